@@ -1,0 +1,25 @@
+"""Gravity compensation plus joint PD toward a posture: the simplest standing controller.
+
+It is the safe command of the control loop (with zero stiffness it is gravity compensation plus
+joint damping) and the reference that tests the scenes stand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+
+class PosturePD:
+    """tau = g_joints(q) + kp (q_ref - q) - kd v, per actuated joint [N m]."""
+
+    def __init__(self, model: pin.Model, q_ref: np.ndarray, kp: float, kd: float) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.q_ref = np.asarray(q_ref, dtype=float)[7:].copy()
+        self.kp = float(kp)
+        self.kd = float(kd)
+
+    def torques(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        gravity = pin.computeGeneralizedGravity(self.model, self.data, q)[6:]
+        return gravity + self.kp * (self.q_ref - q[7:]) - self.kd * v[6:]

@@ -1,0 +1,22 @@
+"""What the robot's state means: Pinocchio whole-body model, balance quantities, features, estimator."""
+
+from __future__ import annotations
+
+from models.capture_point import capture_point, natural_frequency
+from models.com_estimator import ComEstimator, ComEstimatorConfig
+from models.state import RobotState
+from models.support_polygon import SupportPolygon, convex_hull
+from models.whole_body import BalanceState, WholeBodyConfig, WholeBodyModel
+
+__all__ = [
+    "BalanceState",
+    "ComEstimator",
+    "ComEstimatorConfig",
+    "RobotState",
+    "SupportPolygon",
+    "WholeBodyConfig",
+    "WholeBodyModel",
+    "capture_point",
+    "convex_hull",
+    "natural_frequency",
+]

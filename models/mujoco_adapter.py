@@ -1,0 +1,107 @@
+"""Turn MuJoCo's state and contact forces into a :class:`~models.state.RobotState`.
+
+MuJoCo's free joint stores the quaternion as (w, x, y, z), the linear velocity in the world frame
+and the angular velocity in the body frame; Pinocchio wants (x, y, z, w) and the whole twist in
+the base frame. Joints are mapped by name. Contact forces on each sole box are summed into one
+wrench in the sole frame, as an ankle F/T sensor moved to the sole would give it.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from models.linalg import cross3
+from models.state import RobotState
+from robots.scene import Scene
+
+
+class MujocoStateReader:
+    """Reads :class:`RobotState` from ``MjData`` of a :class:`~robots.scene.Scene`."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        model = scene.model
+        self._nq = 7 + len(scene.joint_names)
+        self._nv = 6 + len(scene.joint_names)
+        self._root_qpos = int(model.jnt_qposadr[model.body_jntadr[scene.base_body_id]])
+        self._root_dof = int(model.jnt_dofadr[model.body_jntadr[scene.base_body_id]])
+        self._force6 = np.zeros(6)
+        self._rotation = np.zeros(9)
+
+    def configuration(self, data: mujoco.MjData) -> np.ndarray:
+        """q in Pinocchio's convention."""
+        q = np.empty(self._nq)
+        a = self._root_qpos
+        q[:3] = data.qpos[a : a + 3]
+        q[3:6] = data.qpos[a + 4 : a + 7]
+        q[6] = data.qpos[a + 3]
+        q[7:] = data.qpos[self.scene.qpos_adr]
+        return q
+
+    def velocity(self, data: mujoco.MjData) -> np.ndarray:
+        """v in Pinocchio's convention: base twist in the base frame."""
+        v = np.empty(self._nv)
+        a = self._root_dof
+        # From qpos, not xmat: after mj_step, xmat still holds the pre-step pose.
+        mujoco.mju_quat2Mat(self._rotation, data.qpos[self._root_qpos + 3 : self._root_qpos + 7])
+        v[:3] = self._rotation.reshape(3, 3).T @ data.qvel[a : a + 3]
+        v[3:6] = data.qvel[a + 3 : a + 6]
+        v[6:] = data.qvel[self.scene.dof_adr]
+        return v
+
+    def sole_wrenches(self, data: mujoco.MjData) -> np.ndarray:
+        """(2, 6) contact wrench on each sole, in the sole frame, about the sole frame origin."""
+        model = self.scene.model
+        sites = self.scene.sole_site_ids
+        wrenches = np.zeros((2, 6))
+        ncon = data.ncon
+        if ncon == 0:
+            return wrenches
+        contacts = data.contact
+        geom = np.stack((contacts.geom1[:ncon], contacts.geom2[:ncon]), axis=1)
+        frames = contacts.frame[:ncon].reshape(ncon, 3, 3)
+        positions = contacts.pos[:ncon]
+        for k, sole_geom in enumerate(self.scene.sole_geom_ids):
+            # The force in the contact frame acts on geom2; geom1 receives its opposite.
+            sign = np.where(geom[:, 1] == sole_geom, 1.0, np.where(geom[:, 0] == sole_geom, -1.0, 0.0))
+            rows = np.nonzero(sign)[0]
+            if len(rows) == 0:
+                continue
+            local = np.empty((len(rows), 3))
+            for n, i in enumerate(rows):
+                mujoco.mj_contactForce(model, data, int(i), self._force6)
+                local[n] = self._force6[:3]
+            forces = sign[rows, None] * np.einsum("nji,nj->ni", frames[rows], local)
+            torques = cross3(positions[rows] - data.site_xpos[sites[k]], forces)
+            rotation = data.site_xmat[sites[k]].reshape(3, 3)
+            wrenches[k, :3] = rotation.T @ forces.sum(axis=0)
+            wrenches[k, 3:] = rotation.T @ torques.sum(axis=0)
+        return wrenches
+
+    def joint_torques(self, data: mujoco.MjData) -> np.ndarray:
+        """Actuator torques [N m] in joint_names order."""
+        return np.array(data.qfrc_actuator[self.scene.dof_adr])
+
+    def read(self, data: mujoco.MjData) -> RobotState:
+        return RobotState(
+            time_s=float(data.time),
+            q=self.configuration(data),
+            v=self.velocity(data),
+            sole_wrenches=self.sole_wrenches(data),
+            tau=self.joint_torques(data),
+        )
+
+    def write_configuration(self, data: mujoco.MjData, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Set MjData's qpos (and qvel) from Pinocchio-convention q (and v)."""
+        a = self._root_qpos
+        data.qpos[a : a + 3] = q[:3]
+        data.qpos[a + 3] = q[6]
+        data.qpos[a + 4 : a + 7] = q[3:6]
+        data.qpos[self.scene.qpos_adr] = q[7:]
+        if v is not None:
+            d = self._root_dof
+            mujoco.mju_quat2Mat(self._rotation, data.qpos[a + 3 : a + 7])
+            data.qvel[d : d + 3] = self._rotation.reshape(3, 3) @ v[:3]
+            data.qvel[d + 3 : d + 6] = v[3:6]
+            data.qvel[self.scene.dof_adr] = v[6:]

@@ -1,0 +1,96 @@
+"""The support polygon: convex hull of the sole corners in contact, and signed distances to it."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull of 2D points (n, 2), counter-clockwise, without repeated end point.
+
+    Andrew's monotone chain on Python floats: for the handful of sole corners of a biped this is
+    several times faster than any numpy formulation, whose per-call overhead dominates.
+    Collinear points on an edge are dropped.
+    """
+    pts = sorted(set(map(tuple, np.asarray(points, dtype=float).reshape(-1, 2).tolist())))
+    if len(pts) <= 2:
+        return np.array(pts, dtype=float).reshape(-1, 2)
+
+    def half(chain_points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        chain: list[tuple[float, float]] = []
+        for p in chain_points:
+            while len(chain) >= 2:
+                (ox, oy), (ax, ay) = chain[-2], chain[-1]
+                if (ax - ox) * (p[1] - oy) - (ay - oy) * (p[0] - ox) > 1e-12:
+                    break
+                chain.pop()
+            chain.append(p)
+        return chain
+
+    hull = half(pts)[:-1] + half(pts[::-1])[:-1]
+    return np.array(hull, dtype=float)
+
+
+@dataclass(frozen=True)
+class SupportPolygon:
+    """A convex polygon in the ground plane, vertices counter-clockwise [m]."""
+
+    vertices: np.ndarray  # (n, 2)
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.vertices, dtype=float).reshape(-1, 2)
+        object.__setattr__(self, "vertices", v)
+        # Edges as Python floats: signed_distance loops over a handful of them.
+        points = [tuple(p) for p in v.tolist()]
+        ends = points[1:] + points[:1] if len(points) > 2 else points[::-1]
+        edges = [(ax, ay, bx - ax, by - ay) for (ax, ay), (bx, by) in zip(points, ends, strict=True)]
+        object.__setattr__(self, "_edges", edges)
+
+    @classmethod
+    def from_points(cls, points: np.ndarray) -> SupportPolygon:
+        return cls(convex_hull(points))
+
+    @property
+    def area_m2(self) -> float:
+        v = self.vertices
+        if len(v) < 3:
+            return 0.0
+        x, y = v[:, 0], v[:, 1]
+        return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+    @property
+    def centroid(self) -> np.ndarray:
+        """Area centroid (vertex mean when degenerate) [m]."""
+        v = self.vertices
+        area = self.area_m2
+        if area <= 1e-12:
+            return v.mean(axis=0)
+        x, y = v[:, 0], v[:, 1]
+        xn, yn = np.roll(x, -1), np.roll(y, -1)
+        c = x * yn - xn * y
+        return np.array([np.dot(x + xn, c), np.dot(y + yn, c)]) / (6.0 * area)
+
+    def signed_distance(self, point: np.ndarray) -> float:
+        """Distance from ``point`` (x, y) to the polygon's edge [m]: positive inside, negative out.
+
+        An empty polygon gives -inf; a point or segment has no inside.
+        """
+        edges: list[tuple[float, float, float, float]] = self._edges  # type: ignore[attr-defined]
+        px, py = float(point[0]), float(point[1])
+        if not edges:
+            return float("-inf")
+        best = float("inf")
+        inside = len(edges) >= 3
+        for ax, ay, ex, ey in edges:
+            apx, apy = px - ax, py - ay
+            length2 = ex * ex + ey * ey
+            t = 0.0 if length2 <= 1e-18 else min(1.0, max(0.0, (apx * ex + apy * ey) / length2))
+            dx, dy = apx - t * ex, apy - t * ey
+            best = min(best, dx * dx + dy * dy)
+            if ex * apy - ey * apx < 0.0:
+                inside = False
+        distance = math.sqrt(best)
+        return distance if inside else -distance

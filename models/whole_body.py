@@ -1,0 +1,216 @@
+"""The Pinocchio whole-body model: what a robot state means for balance.
+
+From a :class:`~models.state.RobotState` it computes the CoM and its velocity, the CoM relative to
+the mid-sole point, per-sole CoP and the overall ZMP from measured wrenches, the contact point,
+the support polygon, the instantaneous capture point and the margins of ZMP and capture point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from models.capture_point import capture_point
+from models.linalg import cross3
+from models.state import RobotState
+from models.support_polygon import SupportPolygon
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
+from robots.spec import RobotSpec
+
+
+@dataclass(frozen=True)
+class WholeBodyConfig:
+    """Thresholds of the contact logic.
+
+    contact_force_n: a sole carries load when its normal force exceeds this [N].
+    corner_contact_tolerance_m: a loaded sole's corner touches the ground when it is within this
+        height of the lowest loaded corner [m]; all four touching means the sole is flat.
+    """
+
+    contact_force_n: float = 10.0
+    corner_contact_tolerance_m: float = 0.004
+
+    def __post_init__(self) -> None:
+        if self.contact_force_n <= 0:
+            raise InvalidConfigError("contact_force_n must be positive", "contact_force_n")
+        if self.corner_contact_tolerance_m <= 0:
+            raise InvalidConfigError(
+                "corner_contact_tolerance_m must be positive", "corner_contact_tolerance_m"
+            )
+
+
+@dataclass(frozen=True)
+class BalanceState:
+    """Balance quantities of one state. Positions in the world frame [m] unless named otherwise.
+
+    The mid-sole frame has its origin halfway between the two sole frames, on the ground, its
+    x axis along the soles' mean heading and z up: the paper's "world frame between the toes".
+    """
+
+    time_s: float
+    com: np.ndarray  # (3,)
+    com_velocity: np.ndarray  # (3,) [m/s]
+    midsole: np.ndarray  # (3,) origin of the mid-sole frame
+    midsole_yaw_rad: float
+    com_in_midsole: np.ndarray  # (3,) CoM in the mid-sole frame
+    com_velocity_in_midsole: np.ndarray  # (3,) [m/s]
+    sole_positions: np.ndarray  # (2, 3) left, right sole frame origins
+    sole_normal_forces_n: np.ndarray  # (2,)
+    sole_cops: np.ndarray  # (2, 3) per-sole CoP, NaN for an unloaded sole
+    sole_flat: np.ndarray  # (2,) bool: loaded with all four corners on the ground
+    zmp: np.ndarray  # (3,) on the ground; the CoM projection when nothing is loaded
+    contact_point: np.ndarray  # (3,) ZMP while the loaded soles are flat, else the rotation edge
+    support_polygon: SupportPolygon
+    in_contact: bool
+    capture_point: np.ndarray  # (2,)
+    zmp_margin_m: float  # signed distance of the ZMP to the support polygon's edge (+ inside)
+    capture_point_margin_m: float
+    torso_pitch_rad: float
+    torso_pitch_rate_radps: float
+    sagittal_q_rad: np.ndarray  # hip, knee, ankle pitch of the left then the right leg
+    sagittal_v_radps: np.ndarray
+
+
+class WholeBodyModel:
+    """Pinocchio model of one robot, updated from robot states."""
+
+    def __init__(self, spec: RobotSpec, config: WholeBodyConfig | None = None) -> None:
+        self.spec = spec
+        self.config = config or WholeBodyConfig()
+        self.model = build_pinocchio_model(spec)
+        self.data = self.model.createData()
+        self.joint_names = actuated_joint_names(self.model)
+        self.mass_kg = float(sum(inertia.mass for inertia in self.model.inertias))
+        self._sole_frames = [self.model.getFrameId(s.frame) for s in spec.soles]
+        self._torso_frame = self.model.getFrameId(spec.torso_link)
+        if self._torso_frame >= len(self.model.frames):
+            raise InvalidConfigError(f"URDF has no link {spec.torso_link!r}", "torso_link")
+        self._corners = [np.array([[x, y, 0.0] for x, y in s.corners_local()]) for s in spec.soles]
+        joints = [self.model.joints[self.model.getJointId(n)] for n in spec.sagittal_joints]
+        self._sagittal_q = np.array([j.idx_q for j in joints])
+        self._sagittal_v = np.array([j.idx_v for j in joints])
+
+    @property
+    def nq(self) -> int:
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        return int(self.model.nv)
+
+    def joint_index(self, name: str) -> int:
+        """Index of an actuated joint in ``joint_names`` (and in ``tau``)."""
+        return self.joint_names.index(name)
+
+    def update(self, state: RobotState, validate: bool = True) -> BalanceState:
+        """Compute the balance quantities of ``state``."""
+        if validate:
+            state.validate(self.nq, self.nv)
+        model, data = self.model, self.data
+        com = pin.centerOfMass(model, data, state.q, state.v).copy()
+        com_velocity = data.vcom[0].copy()
+        pin.updateFramePlacements(model, data)
+        soles = [data.oMf[f] for f in self._sole_frames]
+        sole_positions = np.array([s.translation for s in soles])
+
+        # Mid-sole frame: between the soles, on the ground, along their mean heading.
+        midsole = sole_positions.mean(axis=0)
+        headings = [s.rotation[:, 0] for s in soles]
+        yaw = float(np.arctan2(sum(h[1] for h in headings), sum(h[0] for h in headings)))
+        ground = float(midsole[2])
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        to_midsole = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        com_in_midsole = to_midsole @ (com - midsole)
+        com_velocity_in_midsole = to_midsole @ com_velocity
+
+        # Per-sole CoP and the overall ZMP from the measured wrenches.
+        wrenches = state.sole_wrenches
+        normal = wrenches[:, 2].copy()
+        loaded = normal > self.config.contact_force_n
+        cops = np.full((2, 3), np.nan)
+        force_world = np.zeros(3)
+        torque_world = np.zeros(3)
+        corners_world = []
+        for k, sole in enumerate(soles):
+            f_local, t_local = wrenches[k, :3], wrenches[k, 3:]
+            rotation, origin = sole.rotation, sole.translation
+            f = rotation @ f_local
+            force_world += f
+            torque_world += rotation @ t_local + cross3(origin, f)
+            corners_world.append(origin + self._corners[k] @ rotation.T)
+            if loaded[k]:
+                cop_local = np.array([-t_local[1] / f_local[2], t_local[0] / f_local[2], 0.0])
+                cops[k] = origin + rotation @ cop_local
+        in_contact = bool(loaded.any())
+        if in_contact and force_world[2] > 0:
+            zmp = np.array(
+                [
+                    (ground * force_world[0] - torque_world[1]) / force_world[2],
+                    (torque_world[0] + ground * force_world[1]) / force_world[2],
+                    ground,
+                ]
+            )
+        else:
+            zmp = np.array([com[0], com[1], ground])
+
+        # Support polygon and contact point from the corners of the loaded soles.
+        flat = np.zeros(2, dtype=bool)
+        if in_contact:
+            lowest = min(float(corners_world[k][:, 2].min()) for k in range(2) if loaded[k])
+            touching = []
+            points = []
+            weights = []
+            for k in range(2):
+                if not loaded[k]:
+                    continue
+                on_ground = corners_world[k][:, 2] - lowest < self.config.corner_contact_tolerance_m
+                flat[k] = bool(on_ground.all())
+                touching.append(corners_world[k][on_ground, :2])
+                points.append(cops[k] if flat[k] else corners_world[k][on_ground].mean(axis=0))
+                weights.append(normal[k])
+            polygon = SupportPolygon.from_points(np.vstack(touching))
+            if flat[loaded].all():
+                contact_point = zmp.copy()
+            else:
+                contact_point = np.average(np.array(points), axis=0, weights=np.array(weights))
+        else:
+            polygon = SupportPolygon.from_points(np.vstack(corners_world)[:, :2])
+            contact_point = zmp.copy()
+
+        icp = capture_point(com, com_velocity, ground)
+
+        torso = data.oMf[self._torso_frame].rotation
+        torso_heading = to_midsole @ torso
+        pitch = float(np.arctan2(-torso_heading[2, 0], np.hypot(torso_heading[0, 0], torso_heading[1, 0])))
+        omega = pin.getFrameVelocity(
+            model, data, self._torso_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ).angular
+        pitch_rate = float((to_midsole @ omega)[1])
+
+        return BalanceState(
+            time_s=float(state.time_s),
+            com=com,
+            com_velocity=com_velocity,
+            midsole=midsole,
+            midsole_yaw_rad=yaw,
+            com_in_midsole=com_in_midsole,
+            com_velocity_in_midsole=com_velocity_in_midsole,
+            sole_positions=sole_positions,
+            sole_normal_forces_n=normal,
+            sole_cops=cops,
+            sole_flat=flat,
+            zmp=zmp,
+            contact_point=contact_point,
+            support_polygon=polygon,
+            in_contact=in_contact,
+            capture_point=icp,
+            zmp_margin_m=polygon.signed_distance(zmp[:2]),
+            capture_point_margin_m=polygon.signed_distance(icp),
+            torso_pitch_rad=pitch,
+            torso_pitch_rate_radps=pitch_rate,
+            sagittal_q_rad=state.q[self._sagittal_q].copy(),
+            sagittal_v_radps=state.v[self._sagittal_v].copy(),
+        )

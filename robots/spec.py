@@ -1,0 +1,112 @@
+"""What a robot is, for this library: URDF source, posture, soles, pushed body and feature joints.
+
+A :class:`RobotSpec` is plain data. Pinocchio and MuJoCo models are both built from it, and every
+joint is referred to by name so the two libraries' different joint orders never matter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from robots.errors import InvalidConfigError
+
+
+@dataclass(frozen=True)
+class SoleSpec:
+    """A flat rectangular sole.
+
+    The sole frame sits at the centre of the rectangle, on the contact plane, z axis out of the
+    foot (up when standing). ``parent_link`` is the URDF link the sole is rigidly attached to.
+    When the URDF has no frame named ``frame``, ``offset_m`` gives its position in ``parent_link``
+    and the frame is added to the Pinocchio model.
+    """
+
+    side: str  # "left" or "right"
+    frame: str
+    parent_link: str
+    length_m: float  # along the sole's x axis [m]
+    width_m: float  # along the sole's y axis [m]
+    offset_m: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.side not in ("left", "right"):
+            raise InvalidConfigError(f"sole side must be 'left' or 'right', got {self.side!r}", "side")
+        if not (self.length_m > 0 and self.width_m > 0):
+            raise InvalidConfigError("sole length_m and width_m must be positive", "length_m")
+
+    def corners_local(self) -> tuple[tuple[float, float], ...]:
+        """The four corners (x, y) in the sole frame [m], counter-clockwise."""
+        hx, hy = self.length_m / 2, self.width_m / 2
+        return ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))
+
+
+@dataclass(frozen=True)
+class LegJoints:
+    """The sagittal (pitch) joints of one leg, by URDF name."""
+
+    hip_pitch: str
+    knee_pitch: str
+    ankle_pitch: str
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Everything the library needs to know about one robot.
+
+    Attributes
+    ----------
+    name:
+        Short name used on the command line (``talos``, ``g1``).
+    urdf:
+        Path of the URDF relative to example-robot-data's ``robots/`` folder; located at run time.
+    srdf, srdf_posture:
+        Optional SRDF (same root) and the name of the reference configuration used as posture.
+    posture:
+        (joint name, angle [rad]) pairs; overrides or completes the SRDF posture. Unnamed joints are 0.
+    soles:
+        Left then right sole.
+    torso_link:
+        The body that faults push, and whose pitch is a feature.
+    legs:
+        Left then right leg's pitch joints (features).
+    sole_friction:
+        Friction coefficient of the sole contacts in simulation.
+    armature_kgm2:
+        Reflected rotor inertia added to every actuated joint, in MuJoCo and Pinocchio alike.
+    joint_damping_nms:
+        Viscous joint damping [N m s/rad] in simulation (friction of the transmission).
+    pd_kp, pd_kd:
+        Joint PD gains [N m/rad], [N m s/rad] of the simple posture holder used by tests and demos.
+    fall_height_m:
+        The robot has fallen once its CoM height is below this [m].
+    """
+
+    name: str
+    urdf: str
+    soles: tuple[SoleSpec, SoleSpec]
+    torso_link: str
+    legs: tuple[LegJoints, LegJoints]
+    srdf: str | None = None
+    srdf_posture: str | None = None
+    posture: tuple[tuple[str, float], ...] = ()
+    sole_friction: float = 1.0
+    armature_kgm2: float = 0.05
+    joint_damping_nms: float = 0.5
+    pd_kp: float = 600.0
+    pd_kd: float = 30.0
+    fall_height_m: float = 0.3
+
+    def __post_init__(self) -> None:
+        if [s.side for s in self.soles] != ["left", "right"]:
+            raise InvalidConfigError("soles must be (left, right)", "soles")
+        if self.sole_friction <= 0:
+            raise InvalidConfigError("sole_friction must be positive", "sole_friction")
+        if self.armature_kgm2 < 0 or self.joint_damping_nms < 0:
+            raise InvalidConfigError("armature and damping must be non-negative", "armature_kgm2")
+        if (self.srdf is None) != (self.srdf_posture is None):
+            raise InvalidConfigError("srdf and srdf_posture go together", "srdf_posture")
+
+    @property
+    def sagittal_joints(self) -> tuple[str, ...]:
+        """Hip, knee and ankle pitch joints, left leg then right leg."""
+        return tuple(j for leg in self.legs for j in (leg.hip_pitch, leg.knee_pitch, leg.ankle_pitch))

@@ -1,0 +1,28 @@
+"""PAL Robotics Talos (``talos_reduced``: 32 actuated joints, 90.3 kg): the primary robot."""
+
+from __future__ import annotations
+
+from robots.spec import LegJoints, RobotSpec, SoleSpec
+
+TALOS = RobotSpec(
+    name="talos",
+    urdf="talos_data/robots/talos_reduced.urdf",
+    srdf="talos_data/srdf/talos.srdf",
+    srdf_posture="half_sitting",
+    # The SRDF's sole frames sit 0.107 m under the ankle; 0.20 x 0.13 m is the sole used by TSID.
+    soles=(
+        SoleSpec("left", "left_sole_link", "leg_left_6_link", 0.20, 0.13),
+        SoleSpec("right", "right_sole_link", "leg_right_6_link", 0.20, 0.13),
+    ),
+    torso_link="torso_2_link",
+    legs=(
+        LegJoints("leg_left_3_joint", "leg_left_4_joint", "leg_left_5_joint"),
+        LegJoints("leg_right_3_joint", "leg_right_4_joint", "leg_right_5_joint"),
+    ),
+    sole_friction=1.0,
+    armature_kgm2=0.1,
+    joint_damping_nms=1.0,
+    pd_kp=1500.0,
+    pd_kd=180.0,
+    fall_height_m=0.3,
+)

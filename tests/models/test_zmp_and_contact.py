@@ -1,0 +1,96 @@
+"""ZMP, contact point and support polygon from MuJoCo's contact forces on a standing robot."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controller.standing import settle
+from models.state import RobotState
+from models.whole_body import WholeBodyModel
+from robots import TALOS, InvalidStateError, RobotSpec
+from robots.pinocchio_model import standing_configuration
+
+
+def test_zmp_matches_com_projection_when_standing_still(spec: RobotSpec) -> None:
+    _, data, reader, body = settle(spec, duration_s=3.0)
+    state = reader.read(data)
+    balance = body.update(state)
+    # The soles carry the weight, and the ZMP of a still robot is under its CoM.
+    assert state.sole_wrenches[:, 2].sum() == pytest.approx(body.mass_kg * 9.81, rel=0.01)
+    assert np.linalg.norm(balance.zmp[:2] - balance.com[:2]) < 0.005
+    assert balance.sole_flat.all()
+    np.testing.assert_allclose(balance.contact_point, balance.zmp)
+    assert balance.zmp_margin_m > 0.02
+
+
+def test_flat_double_stance_polygon_is_hull_of_both_soles(spec: RobotSpec) -> None:
+    _, data, reader, body = settle(spec, duration_s=0.5)
+    balance = body.update(reader.read(data))
+    left, _right = spec.soles
+    # Both soles are parallel to x in the nominal stance: the hull is one rectangle spanning both.
+    separation = abs(balance.sole_positions[0, 1] - balance.sole_positions[1, 1])
+    expected = left.length_m * (separation + left.width_m)
+    assert balance.support_polygon.area_m2 == pytest.approx(expected, rel=0.01)
+    # Every sole corner lies inside or on the polygon's edge.
+    for k, sole in enumerate(spec.soles):
+        for x, y in sole.corners_local():
+            corner = balance.sole_positions[k, :2] + np.array([x, y])
+            assert balance.support_polygon.signed_distance(corner) > -1e-3
+
+
+def _state(body: WholeBodyModel, q: np.ndarray, wrenches: np.ndarray) -> RobotState:
+    return RobotState(0.0, q, np.zeros(body.nv), wrenches, np.zeros(body.nv - 6))
+
+
+def test_contact_point_moves_to_the_rotation_edge_when_the_feet_tilt() -> None:
+    body = WholeBodyModel(TALOS)
+    q = standing_configuration(TALOS, body.model)
+    weight = np.array([0, 0, 400.0, 0, 0, 0])
+    flat = body.update(_state(body, q, np.stack([weight, weight])))
+    assert flat.sole_flat.all()
+    # Pitch the whole robot forward about the toe line: the heels lift, the toes stay down.
+    toe_x = flat.sole_positions[0, 0] + TALOS.soles[0].length_m / 2
+    tilt = pin.SE3(pin.exp3(np.array([0, 0.1, 0])), np.zeros(3))
+    pivot = pin.SE3(np.eye(3), np.array([toe_x, 0, 0]))
+    base = pin.XYZQUATToSE3(q[:7])
+    q_tilted = q.copy()
+    q_tilted[:7] = pin.SE3ToXYZQUAT(pivot * tilt * pivot.inverse() * base)
+    # Toe loaded: CoP at the front of each sole (ty = -fz * x_cop).
+    toe_load = np.array([0, 0, 400.0, 0, -400.0 * TALOS.soles[0].length_m / 2, 0])
+    tilted = body.update(_state(body, q_tilted, np.stack([toe_load, toe_load])))
+    assert not tilted.sole_flat.any()
+    assert tilted.contact_point[0] == pytest.approx(toe_x, abs=2e-3)
+    # Only the toe edges support: a thin polygon.
+    assert tilted.support_polygon.area_m2 < 1e-3
+
+
+def test_unloaded_robot_is_not_in_contact() -> None:
+    body = WholeBodyModel(TALOS)
+    q = standing_configuration(TALOS, body.model)
+    balance = body.update(_state(body, q, np.zeros((2, 6))))
+    assert not balance.in_contact
+    np.testing.assert_allclose(balance.zmp[:2], balance.com[:2])
+
+
+@pytest.mark.parametrize(
+    ("field", "change"),
+    [
+        ("q", lambda s, n: dataclasses.replace(s, q=s.q[:-1])),
+        ("q", lambda s, n: dataclasses.replace(s, q=np.where(np.arange(n) == 9, np.nan, s.q))),
+        ("v", lambda s, n: dataclasses.replace(s, v=np.zeros(3))),
+        ("sole_wrenches", lambda s, n: dataclasses.replace(s, sole_wrenches=np.full((2, 6), np.inf))),
+        ("tau", lambda s, n: dataclasses.replace(s, tau=np.zeros(5))),
+        ("time_s", lambda s, n: dataclasses.replace(s, time_s=float("nan"))),
+    ],
+)
+def test_bad_state_names_the_field(field: str, change) -> None:  # type: ignore[no-untyped-def]
+    body = WholeBodyModel(TALOS)
+    q = standing_configuration(TALOS, body.model)
+    good = _state(body, q, np.zeros((2, 6)))
+    with pytest.raises(InvalidStateError) as err:
+        body.update(change(good, body.nq))
+    assert err.value.field == field

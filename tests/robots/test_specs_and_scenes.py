@@ -1,0 +1,86 @@
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from robots import TALOS, RobotDataNotFoundError, RobotSpec, UnknownRobotError, load_spec
+from robots.pinocchio_model import build_pinocchio_model, standing_configuration
+from robots.scene import SOLE_THICKNESS_M, build_scene
+
+
+def test_unknown_robot_names_the_field() -> None:
+    with pytest.raises(UnknownRobotError) as err:
+        load_spec("asimo")
+    assert err.value.field == "robot"
+    assert "asimo" in str(err.value) and "talos" in str(err.value)
+
+
+def test_missing_urdf_names_the_field() -> None:
+    bad = dataclasses.replace(TALOS, urdf="talos_data/robots/no_such_robot.urdf")
+    with pytest.raises(RobotDataNotFoundError) as err:
+        build_pinocchio_model(bad)
+    assert err.value.field == "urdf"
+    assert "no_such_robot.urdf" in str(err.value)
+
+
+def test_joint_counts() -> None:
+    assert len(build_scene(load_spec("talos")).joint_names) == 32
+    assert len(build_scene(load_spec("g1")).joint_names) == 29
+
+
+def test_scene_compiles_with_required_options(spec: RobotSpec) -> None:
+    scene = build_scene(spec)
+    model = scene.model
+    pin_model = build_pinocchio_model(spec)
+    assert model.opt.timestep == pytest.approx(0.001)
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    # Free-floating base and one torque motor per actuated joint, limited to the URDF effort.
+    assert model.jnt_type[model.body_jntadr[scene.base_body_id]] == mujoco.mjtJoint.mjJNT_FREE
+    assert model.nu == len(scene.joint_names) == pin_model.nv - 6
+    for name, actuator in zip(scene.joint_names, scene.actuator_ids, strict=True):
+        effort = pin_model.effortLimit[pin_model.joints[pin_model.getJointId(name)].idx_v]
+        assert model.actuator_ctrlrange[actuator] == pytest.approx([-effort, effort])
+        assert model.actuator_trnid[actuator, 0] == mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+    # Same total mass as Pinocchio: MuJoCo did not invent inertia from geoms.
+    assert model.body_mass.sum() == pytest.approx(sum(i.mass for i in pin_model.inertias), rel=1e-9)
+    # Sole boxes match the spec rectangle.
+    for sole, geom in zip(spec.soles, scene.sole_geom_ids, strict=True):
+        assert model.geom_size[geom] == pytest.approx(
+            [sole.length_m / 2, sole.width_m / 2, SOLE_THICKNESS_M / 2]
+        )
+
+
+def test_robot_collides_with_floor_only(spec: RobotSpec) -> None:
+    model = build_scene(spec).model
+    floor = build_scene(spec).floor_geom_id
+    robot_geoms = [g for g in range(model.ngeom) if g != floor]
+    # Every body but the massless ones carries collision geometry that meets the floor ...
+    colliding_bodies = {
+        int(model.geom_bodyid[g])
+        for g in robot_geoms
+        if model.geom_contype[g] & model.geom_conaffinity[floor]
+    }
+    # (G1's 0.2 kg waist yaw link has no URDF collision: it sits inside the pelvis.)
+    heavy = {b for b in range(1, model.nbody) if model.body_mass[b] > 0.3}
+    assert heavy <= colliding_bodies
+    # ... and no pair of robot geoms can collide.
+    for g in robot_geoms:
+        assert model.geom_contype[g] & model.geom_conaffinity[g] == 0
+        assert model.geom_contype[g] & model.geom_conaffinity[robot_geoms[0]] == 0
+
+
+def test_standing_configuration_puts_soles_flat_on_the_ground(spec: RobotSpec) -> None:
+    import pinocchio as pin
+
+    model = build_pinocchio_model(spec)
+    data = model.createData()
+    q = standing_configuration(spec, model)
+    pin.framesForwardKinematics(model, data, q)
+    for sole in spec.soles:
+        placement = data.oMf[model.getFrameId(sole.frame)]
+        assert abs(placement.translation[2]) < 1e-3
+        assert placement.rotation[:, 2] @ np.array([0, 0, 1]) > np.cos(0.01)
