@@ -94,7 +94,7 @@ class RobotSpec:
     joint_damping_nms: float = 0.5
     pd_kp: float = 600.0
     pd_kd: float = 30.0
-    fall_height_m: float = 0.3
+    fall_height_m: float = 0.25
 
     def __post_init__(self) -> None:
         if [s.side for s in self.soles] != ["left", "right"]:

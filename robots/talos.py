@@ -24,5 +24,6 @@ TALOS = RobotSpec(
     joint_damping_nms=1.0,
     pd_kp=1500.0,
     pd_kd=180.0,
-    fall_height_m=0.3,
+    # Lying on the floor its CoM settles at 0.19-0.21 m (measured): 10 % of 0.88 m is out of reach.
+    fall_height_m=0.25,
 )

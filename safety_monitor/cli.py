@@ -10,40 +10,115 @@ from dataclasses import asdict
 from robots import ROBOTS, SafetyMonitorError, load_spec
 
 
-def _stand(args: argparse.Namespace) -> int:
-    from safety_monitor.stand import stand
-
-    summary = stand(load_spec(args.robot), duration_s=args.duration)
-    if args.json:
-        print(json.dumps(asdict(summary)))
-        return 0
-    rows = [
-        ("robot", summary.robot),
-        ("mass [kg]", f"{summary.mass_kg:.2f}"),
-        ("duration [s]", f"{summary.duration_s:.1f}"),
-        ("CoM height over mid-sole [m]", f"{summary.com_height_m:.4f}"),
-        ("CoM horizontal drift [m]", f"{summary.com_drift_m:.4f}"),
-        ("max |ZMP - CoM projection| [m]", f"{summary.zmp_com_distance_max_m:.4f}"),
-        ("min ZMP margin to support edge [m]", f"{summary.zmp_margin_min_m:.4f}"),
-        ("min capture-point margin [m]", f"{summary.capture_point_margin_min_m:.4f}"),
-        ("support polygon area [m^2]", f"{summary.support_area_m2:.4f}"),
-        ("sole normal forces L/R [N]", "{:.1f} / {:.1f}".format(*summary.sole_normal_forces_n)),
-        ("stood", str(summary.stood)),
-    ]
+def _table(rows: list[tuple[str, str]]) -> None:
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"{key:<{width}}  {value}")
+
+
+def _stand(args: argparse.Namespace) -> int:
+    from safety_monitor.stand import stand
+
+    s = stand(load_spec(args.robot), duration_s=args.duration, push_force_n=args.push)
+    if args.json:
+        print(json.dumps(asdict(s)))
+        return 0
+    _table(
+        [
+            ("robot", s.robot),
+            ("mass [kg]", f"{s.mass_kg:.2f}"),
+            ("duration [s]", f"{s.duration_s:.1f}"),
+            ("push (0.075 s, forward) [N]", f"{s.push_force_n:.0f} at {s.push_time_s:.2f} s"),
+            ("fell", str(s.fell)),
+            ("CoM height over mid-sole [m]", f"{s.com_height_m:.4f}"),
+            ("CoM horizontal drift [m]", f"{s.com_drift_m:.4f}"),
+            ("max |ZMP - CoM projection| before push [m]", f"{s.zmp_com_distance_max_m:.4f}"),
+            ("min ZMP margin to support edge [m]", f"{s.zmp_margin_min_m:.4f}"),
+            ("min capture-point margin [m]", f"{s.capture_point_margin_min_m:.4f}"),
+            ("support polygon area [m^2]", f"{s.support_area_m2:.4f}"),
+            ("sole normal forces L/R [N]", "{:.1f} / {:.1f}".format(*s.sole_normal_forces_n)),
+            (
+                "controller tick p50 / p99 [us]",
+                f"{s.controller_tick_us_p50:.0f} / {s.controller_tick_us_p99:.0f}",
+            ),
+            ("solver failures", str(s.solver_failures)),
+        ]
+    )
+    return 0
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from safety_monitor.simulate import fault_start_s, make_push, simulate_push
+
+    spec = load_spec(args.robot)
+    push = make_push(spec, args.fault, args.force, fault_start_s(args.seed), args.direction)
+    result, _ = simulate_push(spec, push, duration_s=args.duration, solver=args.solver)
+    if args.json:
+        print(json.dumps(asdict(result)))
+        return 0
+    fall = f"{result.fall_time_s:.3f} s" if result.fall_time_s is not None else "-"
+    _table(
+        [
+            ("robot", result.robot),
+            ("fault", f"{result.fault} {result.force_n:.1f} N at {result.direction_deg:.0f} deg"),
+            ("fault window [s]", f"{result.fault_time_s:.3f} - {result.fault_end_s:.3f}"),
+            ("fell", str(result.fell)),
+            ("fall time", fall),
+            (
+                "controller tick p50 / p99 [us]",
+                f"{result.controller_tick_us_p50:.0f} / {result.controller_tick_us_p99:.0f}",
+            ),
+            ("solver failures", str(result.solver_failures)),
+        ]
+    )
+    return 0
+
+
+def _thresholds(args: argparse.Namespace) -> int:
+    from safety_monitor.thresholds import push_recovery_thresholds
+
+    thresholds = push_recovery_thresholds(load_spec(args.robot), tolerance=args.tolerance)
+    if args.json:
+        print(json.dumps([asdict(t) | {"threshold_n": t.threshold_n} for t in thresholds]))
+        return 0
+    print(f"{'fault':<10} {'direction':>9} {'stood [N]':>10} {'fell [N]':>9} {'runs':>5}")
+    for t in thresholds:
+        print(
+            f"{t.fault:<10} {t.direction_deg:>9.0f} {t.survived_n:>10.1f} {t.fell_n:>9.1f} {t.simulations:>5}"
+        )
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="safety-monitor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("stand", help="stand a robot in MuJoCo and print CoM, ZMP and margins")
-    p.add_argument("--robot", default="talos", help=f"one of {', '.join(sorted(ROBOTS))}")
-    p.add_argument("--duration", type=float, default=3.0, help="simulated time [s]")
+    robots = f"one of {', '.join(sorted(ROBOTS))}"
+
+    p = sub.add_parser("stand", help="stand a robot under the QP, push it a little, print balance figures")
+    p.add_argument("--robot", default="talos", help=robots)
+    p.add_argument("--duration", type=float, default=4.0, help="simulated time [s]")
+    p.add_argument("--push", type=float, default=100.0, help="0.075 s forward torso push [N]")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_stand)
+
+    p = sub.add_parser("simulate", help="run one push under the standing controller")
+    p.add_argument("--robot", default="talos", help=robots)
+    p.add_argument("--fault", choices=("abrupt", "incipient"), required=True)
+    p.add_argument("--force", type=float, required=True, help="impulse amplitude or trapezoid plateau [N]")
+    p.add_argument("--direction", type=float, default=0.0, help="push azimuth [deg], 0 = forward")
+    p.add_argument("--seed", type=int, default=0, help="seeds the push onset (uniform in 1-2 s)")
+    p.add_argument(
+        "--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)"
+    )
+    p.add_argument("--solver", default="osqp", help="osqp (kept workspace) or any qpsolvers backend name")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_simulate)
+
+    p = sub.add_parser("thresholds", help="find the push-recovery thresholds by bisection")
+    p.add_argument("--robot", default="talos", help=robots)
+    p.add_argument("--tolerance", type=float, default=0.02, help="relative width of the final bracket")
+    p.add_argument("--json", action="store_true", help="print one JSON array")
+    p.set_defaults(func=_thresholds)
     return parser
 
 

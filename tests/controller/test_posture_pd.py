@@ -1,17 +1,18 @@
-"""Both scenes hold their posture for 2 s under gravity compensation plus joint PD."""
+"""Both scenes hold their posture for 2 s under gravity compensation plus joint PD alone."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from controller.standing import settle
 from robots import RobotSpec
-from safety_monitor.stand import stand
 
 
 def test_robot_stays_up_for_two_seconds(spec: RobotSpec) -> None:
-    summary = stand(spec, duration_s=2.0)
-    assert summary.stood
-    assert summary.com_drift_m < 0.05
-    assert summary.zmp_margin_min_m > 0.0
-    assert sum(summary.sole_normal_forces_n) == np.float64(sum(summary.sole_normal_forces_n))
-    assert min(summary.sole_normal_forces_n) > 0.3 * summary.mass_kg * 9.81 / 2
+    _, data, reader, body = settle(spec, duration_s=2.0)
+    balance = body.update(reader.read(data))
+    start = body.update(reader.read(settle(spec, duration_s=0.001)[1]))
+    assert balance.com_in_midsole[2] > 0.95 * start.com_in_midsole[2]
+    assert np.linalg.norm(balance.com[:2] - start.com[:2]) < 0.05
+    assert balance.zmp_margin_m > 0.0
+    assert balance.sole_normal_forces_n.min() > 0.3 * body.mass_kg * 9.81 / 2

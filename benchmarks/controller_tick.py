@@ -1,0 +1,125 @@
+"""Per-tick cost of the standing controller and real-time factor of plant + controller.
+
+Run: python benchmarks/controller_tick.py [--robot talos] [--seconds 3]
+
+1. Runs the loop (plant 1 kHz, controller at its configured rate) with a push at half the measured
+   abrupt threshold, and records every QP it solved.
+2. Replays the same recorded QPs, side by side, through: OSQP with its workspace kept (default),
+   qpsolvers' one-shot OSQP (a new workspace per call) and the dense solvers installed (daqp,
+   proxqp, quadprog).
+3. Prints p50/p99 of each, their ratio to the default, and the real-time factor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import numpy as np
+import qpsolvers
+
+from controller.gains import gains_for
+from controller.loop import ControlLoop
+from controller.qp_solvers import QPBackend, make_backend
+from controller.standing_qp import StandingQP
+from robots import load_spec
+from robots.pinocchio_model import standing_configuration
+from robots.scene import build_scene
+from safety_monitor.calibration import threshold_n
+from safety_monitor.simulate import make_push
+
+
+class RecordingBackend:
+    """Wraps the default backend and keeps a copy of every QP."""
+
+    def __init__(self, inner: QPBackend) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.problems: list[tuple[np.ndarray, ...]] = []
+
+    def solve(self, H, g, A, l, u):  # type: ignore[no-untyped-def]
+        self.problems.append((H.copy(), g.copy(), A.copy(), l.copy(), u.copy()))
+        return self.inner.solve(H, g, A, l, u)
+
+
+def _us(samples: list[float]) -> tuple[float, float]:
+    a = np.array(samples) * 1e6
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99))
+
+
+def main() -> None:
+    warnings.filterwarnings("ignore", module="qpsolvers")  # its dense-to-sparse conversion notice
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--robot", default="talos")
+    parser.add_argument("--seconds", type=float, default=3.0)
+    args = parser.parse_args()
+    spec = load_spec(args.robot)
+    scene = build_scene(spec)
+
+    # Loop without recording: real-time factor and controller tick.
+    controller = StandingQP(spec, gains_for(spec.name))
+    loop = ControlLoop(scene, controller)
+    q0 = standing_configuration(spec, controller.model)
+    loop.reset(q0)
+    # Half the measured abrupt threshold: a push the controller must survive.
+    push = make_push(spec, "abrupt", 0.5 * threshold_n(spec.name, "abrupt"), 1.0)
+    torso = scene.torso_body_id
+    t0 = time.perf_counter()
+    loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
+    wall = time.perf_counter() - t0
+    tick_p50, tick_p99 = _us(loop.record.controller_tick_s)
+    print(
+        f"{spec.name}: plant {1 / scene.model.opt.timestep:.0f} Hz, controller {controller.gains.rate_hz:.0f} Hz, "  # noqa: E501
+        f"{args.seconds:.1f} s simulated, solver failures {loop.counters.solver_failures}"
+    )
+    print(f"  controller tick (state read + model + QP)   p50 {tick_p50:7.1f} us   p99 {tick_p99:7.1f} us")
+    print(f"  real-time factor (plant + controller)       {args.seconds / wall:.2f}x  ({wall:.2f} s wall)")
+
+    # Record the QPs of a second, identical run, then replay them through every backend.
+    controller = StandingQP(spec, gains_for(spec.name))
+    recorder = RecordingBackend(controller.backend)
+    controller.backend = recorder
+    loop = ControlLoop(scene, controller)
+    loop.reset(q0)
+    loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
+    problems = recorder.problems
+    equality = np.zeros(controller.m, dtype=bool)
+    equality[:18] = True
+    candidates = ["osqp", "qpsolvers:osqp"] + [
+        s for s in ("daqp", "proxqp", "quadprog") if s in qpsolvers.available_solvers
+    ]
+    print(
+        f"  replaying {len(problems)} recorded QPs ({controller.n} variables, {controller.m} constraint rows)"
+    )
+    results = {}
+    reference = None
+    for name in candidates:
+        if name == "osqp":
+            backend = make_backend(
+                "osqp", controller.n, controller.m, equality, *controller._sparsity_patterns()
+            )
+        else:
+            backend = make_backend(name, controller.n, controller.m, equality)
+        times, xs, failures = [], [], 0
+        for H, g, A, l, u in problems:
+            t = time.perf_counter()
+            result = backend.solve(H, g, A, l, u)
+            times.append(time.perf_counter() - t)
+            failures += result.x is None
+            xs.append(result.x)
+        results[name] = _us(times)
+        if reference is None:
+            reference = xs
+        gaps = [
+            np.abs(x - r).max() for x, r in zip(xs, reference, strict=True) if x is not None and r is not None
+        ]
+        p50, p99 = results[name]
+        print(
+            f"  {name:<16} p50 {p50:8.1f} us   p99 {p99:8.1f} us   x{p50 / results['osqp'][0]:5.2f} of osqp p50"  # noqa: E501
+            f"   failures {failures}   max |x - x_osqp| {max(gaps) if gaps else float('nan'):.2e}"
+        )
+
+
+if __name__ == "__main__":
+    main()

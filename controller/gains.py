@@ -1,0 +1,68 @@
+"""Gains and weights of the standing QP, one documented config per robot."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from robots.errors import InvalidConfigError
+
+
+@dataclass(frozen=True)
+class StandingGains:
+    """Tasks, weights and contact model of :class:`~controller.standing_qp.StandingQP`.
+
+    Attributes
+    ----------
+    rate_hz: controller rate [Hz]; the torque is held between ticks.
+    dcm_gain: k in xi_dot = -k (xi - xi_ref) [1/s]: capture-point (DCM) feedback toward the
+        support polygon's centre.
+    com_height_kp, com_height_kd: CoM height PD [1/s^2], [1/s].
+    torso_kp, torso_kd: torso orientation PD [1/s^2], [1/s].
+    posture_kp, posture_kd: joint posture PD [1/s^2], [1/s].
+    foot_kd: damping of the feet's residual velocity [1/s].
+    com_weight, torso_weight, posture_weight, force_weight: task weights (relative).
+    friction: linearised friction coefficient used in the QP (below the simulated one).
+    min_normal_force_n: minimum normal force per sole [N].
+    cop_margin: fraction of the sole half-size the CoP may use (0..1].
+    zmp_margin_m: the desired ZMP stays this far inside the support box [m].
+    """
+
+    rate_hz: float = 500.0
+    dcm_gain: float = 3.0
+    com_height_kp: float = 100.0
+    com_height_kd: float = 20.0
+    torso_kp: float = 100.0
+    torso_kd: float = 20.0
+    posture_kp: float = 30.0
+    posture_kd: float = 10.0
+    foot_kd: float = 20.0
+    com_weight: float = 1.0
+    torso_weight: float = 0.3
+    posture_weight: float = 1e-3
+    force_weight: float = 1e-6
+    friction: float = 0.5
+    min_normal_force_n: float = 5.0
+    cop_margin: float = 0.9
+    zmp_margin_m: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("rate_hz", "dcm_gain", "com_weight", "friction"):
+            if not getattr(self, name) > 0:
+                raise InvalidConfigError(f"{name} must be positive", name)
+        if not 0 < self.cop_margin <= 1:
+            raise InvalidConfigError("cop_margin must be in (0, 1]", "cop_margin")
+
+
+GAINS: dict[str, StandingGains] = {
+    # 90 kg, CoM 0.88 m: TSID-like weights (CoM 1, posture 1e-3).
+    "talos": StandingGains(),
+    # 33 kg, CoM 0.67 m, short feet (0.17 m): a tighter ZMP margin.
+    "g1": StandingGains(zmp_margin_m=0.008),
+}
+
+
+def gains_for(robot: str) -> StandingGains:
+    try:
+        return GAINS[robot]
+    except KeyError:
+        raise InvalidConfigError(f"no standing gains for robot {robot!r}", "robot") from None

@@ -1,0 +1,193 @@
+"""The control loop: MuJoCo plant, standing controller, plugins and a fallback hook.
+
+The plant steps at its own rate (1 kHz by default); the controller runs every
+``plant_rate / controller_rate`` steps and its torques are held in between. On each controller
+tick the plugins see the state; once one raises an alarm, the registered fallback commands from
+the next tick on. A failed QP gives the safe command (gravity compensation plus joint damping) and
+is counted. A plugin or fallback that throws is caught, counted and reported once.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from controller.plugins import Alarm, Fallback, Plugin, Tick
+from controller.posture_pd import PosturePD
+from controller.standing_qp import StandingQP
+from models.mujoco_adapter import MujocoStateReader
+from robots.errors import InvalidConfigError
+from robots.scene import Scene
+
+log = logging.getLogger(__name__)
+
+# An external wrench schedule: time [s] -> (body id, force [N] (3,)) or None.
+Disturbance = Callable[[float], "tuple[int, np.ndarray] | None"]
+
+
+@dataclass
+class LoopCounters:
+    """What went wrong, counted; ``errors`` keeps the first message of each source."""
+
+    ticks: int = 0
+    solver_failures: int = 0
+    plugin_errors: dict[str, int] = field(default_factory=dict)
+    fallback_errors: int = 0
+    errors: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class LoopRecord:
+    """Per-controller-tick log of a run."""
+
+    time_s: list[float] = field(default_factory=list)
+    com_height_m: list[float] = field(default_factory=list)
+    controller_tick_s: list[float] = field(default_factory=list)
+    command_source: list[str] = field(default_factory=list)
+
+
+class ControlLoop:
+    """Runs ``controller`` on ``scene``'s plant with plugins and an optional fallback."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        controller: StandingQP,
+        plugins: Sequence[Plugin] = (),
+        fallback: Fallback | None = None,
+        safe_damping_nms: float = 20.0,
+    ) -> None:
+        self.scene = scene
+        self.controller = controller
+        self.plugins = list(plugins)
+        self.fallback = fallback
+        self.reader = MujocoStateReader(scene)
+        self.data = scene.make_data()
+        self.counters = LoopCounters()
+        self.record = LoopRecord()
+        self.alarm: Alarm | None = None
+        self.fallback_engaged_time_s: float | None = None
+        steps = 1.0 / (controller.gains.rate_hz * scene.model.opt.timestep)
+        if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+            raise InvalidConfigError(
+                "controller rate must divide the plant rate "
+                f"({1 / scene.model.opt.timestep:.0f} Hz / {controller.gains.rate_hz:g} Hz)",
+                "rate_hz",
+            )
+        self.steps_per_tick = round(steps)
+        self._safe = PosturePD(controller.model, np.zeros(controller.model.nq), 0.0, safe_damping_nms)
+        self._command = np.zeros(controller.nj)
+        self._fallback_active = False
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Put the robot at configuration q0 (Pinocchio convention), at rest, and the controller's
+        references there."""
+        mujoco.mj_resetData(self.scene.model, self.data)
+        self.reader.write_configuration(self.data, q0, np.zeros(self.controller.nv))
+        mujoco.mj_forward(self.scene.model, self.data)
+        self.controller.reset(q0)
+        self.alarm = None
+        self.fallback_engaged_time_s = None
+        self._fallback_active = False
+
+    def safe_command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Gravity compensation plus joint damping."""
+        return self._safe.torques(q, v)
+
+    def _report(self, source: str, exc: BaseException) -> None:
+        if source not in self.counters.errors:
+            self.counters.errors[source] = f"{type(exc).__name__}: {exc}"
+            log.warning("%s raised %s: %s (counted; reported once)", source, type(exc).__name__, exc)
+
+    def _control_tick(self) -> None:
+        data = self.data
+        t0 = time.perf_counter()
+        q = self.reader.configuration(data)
+        v = self.reader.velocity(data)
+        source = "controller"
+        try:
+            output = self.controller.compute(q, v)
+            solved = output.solved
+            command = output.tau
+        except Exception as exc:  # a controller bug must not crash the loop either
+            self._report("controller", exc)
+            solved = False
+            command = np.empty(0)
+        if not solved:
+            self.counters.solver_failures += 1
+            command = self.safe_command(q, v)
+            source = "safe"
+        tick = Tick(float(data.time), q, v, command, lambda: self.reader.read(data))
+        for plugin in self.plugins:
+            try:
+                plugin.on_tick(tick)
+            except Exception as exc:
+                name = getattr(plugin, "name", type(plugin).__name__)
+                self.counters.plugin_errors[name] = self.counters.plugin_errors.get(name, 0) + 1
+                self._report(f"plugin {name}", exc)
+        if tick.overridden_by is not None:
+            source = tick.overridden_by
+        command = tick.command
+        if self._fallback_active and self.fallback is not None:
+            try:
+                command = np.asarray(self.fallback.command(tick), dtype=float)
+                if command.shape != (self.controller.nj,) or not np.isfinite(command).all():
+                    raise ValueError(f"fallback command must be {self.controller.nj} finite torques")
+                source = f"fallback {self.fallback.name}"
+            except Exception as exc:
+                self.counters.fallback_errors += 1
+                self._report(f"fallback {self.fallback.name}", exc)
+                command = self.safe_command(q, v)
+                source = "safe"
+        if tick.alarms and self.alarm is None:
+            self.alarm = tick.alarms[0]
+        if self.alarm is not None and not self._fallback_active and self.fallback is not None:
+            # Engage now: the fallback commands from the next tick on.
+            self._fallback_active = True
+            self.fallback_engaged_time_s = tick.time_s
+            try:
+                self.fallback.engage(tick, self.alarm)
+            except Exception as exc:
+                self.counters.fallback_errors += 1
+                self._report(f"fallback {self.fallback.name}", exc)
+        self._command = command
+        self.counters.ticks += 1
+        record = self.record
+        record.time_s.append(tick.time_s)
+        record.com_height_m.append(float(data.subtree_com[self.scene.base_body_id][2]))
+        record.controller_tick_s.append(time.perf_counter() - t0)
+        record.command_source.append(source)
+
+    def step(self, disturbance: Disturbance | None = None) -> None:
+        """One controller period: a controller tick, then ``steps_per_tick`` plant steps."""
+        self._control_tick()
+        model, data = self.scene.model, self.data
+        data.ctrl[self.scene.actuator_ids] = self._command
+        for _ in range(self.steps_per_tick):
+            data.xfrc_applied[:] = 0.0
+            if disturbance is not None:
+                push = disturbance(float(data.time))
+                if push is not None:
+                    body, force = push
+                    data.xfrc_applied[body, :3] = force
+            mujoco.mj_step(model, data)
+
+    def run(
+        self,
+        duration_s: float,
+        disturbance: Disturbance | None = None,
+        stop: Callable[[ControlLoop], bool] | None = None,
+    ) -> None:
+        """Run for ``duration_s`` [s] of simulated time, or until ``stop(loop)`` is true."""
+        if not duration_s > 0:
+            raise InvalidConfigError("duration_s must be positive", "duration_s")
+        end = self.data.time + duration_s - 1e-9
+        while self.data.time < end:
+            self.step(disturbance)
+            if stop is not None and stop(self):
+                break

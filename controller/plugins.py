@@ -1,0 +1,98 @@
+"""The control loop's plugin and fallback interfaces.
+
+A plugin is called every control tick with a :class:`Tick`. Observer-style plugins read the state
+and may annotate the tick or raise an alarm; controller-style plugins may also override the
+command. A fallback is a registered behaviour that takes over the command from the tick after an
+alarm. The loop catches whatever a plugin or fallback throws, counts it, reports it once and
+goes on: a monitor never crashes the robot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from models.state import RobotState
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """A plugin's alarm: raised at ``time_s`` [s] by ``source``, with free-form details."""
+
+    time_s: float
+    source: str
+    reason: str
+    details: dict[str, float] = field(default_factory=dict)
+
+
+class Tick:
+    """What one control tick hands the plugins.
+
+    ``q``, ``v``: the measured state (Pinocchio convention); ``command``: the joint torques the
+    controller computed [N m]; ``state()``: the full :class:`RobotState`, sole wrenches included,
+    built only when a plugin asks for it.
+    """
+
+    def __init__(
+        self,
+        time_s: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        command: np.ndarray,
+        state_fn: Callable[[], RobotState],
+    ) -> None:
+        self.time_s = time_s
+        self.q = q
+        self.v = v
+        self.command = command
+        self.annotations: dict[str, object] = {}
+        self.alarms: list[Alarm] = []
+        self.overridden_by: str | None = None
+        self._state_fn = state_fn
+        self._state: RobotState | None = None
+
+    def state(self) -> RobotState:
+        if self._state is None:
+            self._state = self._state_fn()
+        return self._state
+
+    def annotate(self, key: str, value: object) -> None:
+        self.annotations[key] = value
+
+    def raise_alarm(self, source: str, reason: str, **details: float) -> Alarm:
+        alarm = Alarm(self.time_s, source, reason, dict(details))
+        self.alarms.append(alarm)
+        return alarm
+
+    def override_command(self, source: str, tau: np.ndarray) -> None:
+        """Replace the command (controller-style plugins only)."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != self.command.shape or not np.isfinite(tau).all():
+            raise ValueError(f"override from {source}: torques must be {self.command.shape} finite values")
+        self.command = tau
+        self.overridden_by = source
+
+
+class Plugin(Protocol):
+    """Anything with a ``name`` and an ``on_tick(tick)`` method."""
+
+    name: str
+
+    def on_tick(self, tick: Tick) -> None: ...
+
+
+class Fallback(Protocol):
+    """A behaviour that takes over once an alarm is raised.
+
+    ``engage`` is called once, on the first tick after the alarm; ``command`` then gives the
+    torques of every tick from that one on.
+    """
+
+    name: str
+
+    def engage(self, tick: Tick, alarm: Alarm) -> None: ...
+
+    def command(self, tick: Tick) -> np.ndarray: ...

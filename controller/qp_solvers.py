@@ -1,0 +1,144 @@
+"""QP backends for the standing controller: OSQP with a kept workspace, or any qpsolvers solver.
+
+Every backend solves  min 1/2 x'Hx + g'x  s.t.  l <= A x <= u  with a sparsity pattern fixed at
+construction (dense blocks here). The OSQP backend sets its workspace up once and only updates
+values each tick, warm-started from the previous solution; qpsolvers' one-shot ``solve_problem``
+rebuilds everything each call (kept for comparison and for solvers OSQP is not).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+
+from robots.errors import InvalidConfigError
+
+
+@dataclass(frozen=True)
+class QPResult:
+    x: np.ndarray | None  # None when the solver failed
+    status: str
+    iterations: int
+
+
+class QPBackend(Protocol):
+    name: str
+
+    def solve(
+        self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray
+    ) -> QPResult: ...
+
+
+def _csc_order(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column indices of ``mask``'s entries in CSC order (column-major, rows ascending)."""
+    rows, cols = np.nonzero(mask)
+    order = np.lexsort((rows, cols))
+    return rows[order], cols[order]
+
+
+class OsqpBackend:
+    """OSQP, workspace kept across ticks and warm-started.
+
+    ``h_pattern`` and ``a_pattern`` are the structural non-zeros of H and A (dense when omitted):
+    every tick only their values are handed to OSQP, so the KKT factorisation works on the real
+    sparsity of the whole-body dynamics (a leg's joints never couple with the other leg's).
+    """
+
+    name = "osqp"
+
+    def __init__(
+        self,
+        n: int,
+        m: int,
+        h_pattern: np.ndarray | None = None,
+        a_pattern: np.ndarray | None = None,
+        eps: float = 1e-4,
+        max_iter: int = 400,
+    ) -> None:
+        import osqp
+
+        self.n, self.m = n, m
+        h_mask = np.ones((n, n), dtype=bool) if h_pattern is None else np.asarray(h_pattern, dtype=bool)
+        a_mask = np.ones((m, n), dtype=bool) if a_pattern is None else np.asarray(a_pattern, dtype=bool)
+        h_mask = np.triu(h_mask | h_mask.T | np.eye(n, dtype=bool))
+        self._p_rows, self._p_cols = _csc_order(h_mask)
+        self._a_rows, self._a_cols = _csc_order(a_mask)
+        # Set up with ones on the pattern so that no structural entry is dropped as a zero.
+        p_pattern = sp.csc_matrix((np.ones(len(self._p_rows)), (self._p_rows, self._p_cols)), shape=(n, n))
+        a_pattern_csc = sp.csc_matrix(
+            (np.ones(len(self._a_rows)), (self._a_rows, self._a_cols)), shape=(m, n)
+        )
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            P=p_pattern,
+            q=np.zeros(n),
+            A=a_pattern_csc,
+            l=-np.ones(m),
+            u=np.ones(m),
+            eps_abs=eps,
+            eps_rel=eps,
+            max_iter=max_iter,
+            warm_starting=True,
+            polishing=False,
+            verbose=False,
+            adaptive_rho=True,
+            check_termination=10,
+        )
+
+    def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
+        self._solver.update(Px=H[self._p_rows, self._p_cols], q=g, Ax=A[self._a_rows, self._a_cols], l=l, u=u)
+        result = self._solver.solve(raise_error=False)
+        status = str(result.info.status)
+        solved = status in ("solved", "solved inaccurate") and result.x is not None
+        x = np.array(result.x) if solved and np.isfinite(result.x).all() else None
+        return QPResult(x, status, int(result.info.iter))
+
+
+class QpsolversBackend:
+    """Any solver qpsolvers knows (``daqp``, ``proxqp``, ``quadprog``, ``osqp`` one-shot, ...)."""
+
+    def __init__(self, solver: str, equality_rows: np.ndarray) -> None:
+        import qpsolvers
+
+        if solver not in qpsolvers.available_solvers:
+            raise InvalidConfigError(
+                f"QP solver {solver!r} is not installed; available: {', '.join(qpsolvers.available_solvers)}",
+                "solver",
+            )
+        self.name = solver
+        self._eq = np.asarray(equality_rows, dtype=bool)
+
+    def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
+        import qpsolvers
+
+        ineq = ~self._eq
+        a_in, l_in, u_in = A[ineq], l[ineq], u[ineq]
+        upper, lower = np.isfinite(u_in), np.isfinite(l_in)
+        G = np.vstack([a_in[upper], -a_in[lower]])
+        h = np.concatenate([u_in[upper], -l_in[lower]])
+        problem = qpsolvers.Problem(H, g, G, h, A[self._eq], l[self._eq])
+        try:
+            solution = qpsolvers.solve_problem(problem, solver=self.name)
+        except Exception as exc:  # a backend's own error is a failed solve, never a crash
+            return QPResult(None, f"error: {exc}", 0)
+        x = solution.x
+        ok = bool(solution.found) and x is not None and np.isfinite(x).all()
+        return QPResult(np.array(x) if ok else None, "solved" if ok else "failed", 0)
+
+
+def make_backend(
+    solver: str,
+    n: int,
+    m: int,
+    equality_rows: np.ndarray,
+    h_pattern: np.ndarray | None = None,
+    a_pattern: np.ndarray | None = None,
+) -> QPBackend:
+    """``osqp`` (kept workspace) or the name of any qpsolvers backend (``qpsolvers:osqp`` for
+    qpsolvers' one-shot OSQP)."""
+    if solver == "osqp":
+        return OsqpBackend(n, m, h_pattern, a_pattern)
+    return QpsolversBackend(solver.removeprefix("qpsolvers:"), equality_rows)

@@ -1,0 +1,240 @@
+"""Whole-body standing QP: joint accelerations and sole wrenches, torques from the actuated rows.
+
+Formulation (TSID-like, 6D contact wrenches instead of 4 corner forces, which halves the force
+variables and states the CoP constraint directly):
+
+    x = [dv (nv), w_left (6), w_right (6)],  w = [f; tau] in the sole frame at its origin
+    floating-base rows:   M[:6] dv + h[:6] = sum_k J_k[:, :6]' w_k
+    feet held:            J_k dv + dJ_k v = -kd J_k v                   (LOCAL frame, per sole)
+    per sole:             fz >= f_min,  |fx|, |fy| <= mu fz,  CoP inside the shrunk rectangle
+    torque limits:        -tau_max <= M[6:] dv + h[6:] - sum_k J_k[:, 6:]' w_k <= tau_max
+    cost:                 CoM (capture-point feedback), torso orientation, posture, small wrenches
+
+CoM task: the capture point xi = c + c_dot / omega0 is driven to the support polygon's centre with
+xi_dot = -k (xi - xi_ref), i.e. a desired ZMP p = xi + k / omega0 (xi - xi_ref) clamped inside the
+support box, and the LIPM acceleration c_ddot = omega0^2 (c - p). Torques are recovered from the
+actuated rows of the dynamics after the solve.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from controller.gains import StandingGains
+from controller.qp_solvers import QPBackend, make_backend
+from robots.pinocchio_model import build_pinocchio_model
+from robots.spec import RobotSpec
+
+_LOCAL = pin.ReferenceFrame.LOCAL
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+GRAVITY_MPS2 = 9.81
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One controller tick: joint torques [N m] (Pinocchio joint order) and solver figures."""
+
+    tau: np.ndarray
+    solved: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+    total_time_s: float
+
+
+class StandingQP:
+    """Standing controller for one robot; call :meth:`reset` then :meth:`compute` each tick."""
+
+    def __init__(self, spec: RobotSpec, gains: StandingGains, solver: str = "osqp") -> None:
+        self.spec = spec
+        self.gains = gains
+        self.model = build_pinocchio_model(spec)
+        self.data = self.model.createData()
+        nv = self.model.nv
+        self.nv = nv
+        self.nj = nv - 6
+        self.n = nv + 12
+        self._sole_frames = [self.model.getFrameId(s.frame) for s in spec.soles]
+        self._torso_frame = self.model.getFrameId(spec.torso_link)
+        self.tau_max = np.array(self.model.effortLimit[6:])
+        self._zero_a = np.zeros(nv)
+
+        # Constant rows: per-sole wrench inequalities C w <= 0 and fz >= f_min.
+        g = gains
+        rows = []
+        for sole in spec.soles:
+            hx, hy = g.cop_margin * sole.length_m / 2, g.cop_margin * sole.width_m / 2
+            mu = g.friction
+            # w = [fx, fy, fz, tx, ty, tz]
+            rows.append(
+                np.array(
+                    [
+                        [1, 0, -mu, 0, 0, 0],
+                        [-1, 0, -mu, 0, 0, 0],
+                        [0, 1, -mu, 0, 0, 0],
+                        [0, -1, -mu, 0, 0, 0],
+                        [0, 0, -hx, 0, -1, 0],  # -ty / fz <= hx
+                        [0, 0, -hx, 0, 1, 0],  # -ty / fz >= -hx
+                        [0, 0, -hy, 1, 0, 0],  # tx / fz <= hy
+                        [0, 0, -hy, -1, 0, 0],  # tx / fz >= -hy
+                    ],
+                    dtype=float,
+                )
+            )
+        self._wrench_rows = rows
+        # Row layout of A.
+        self._r_dyn = slice(0, 6)
+        self._r_feet = slice(6, 18)
+        self._r_wrench = slice(18, 18 + 2 * 9)
+        self._r_tau = slice(36, 36 + self.nj)
+        self.m = 36 + self.nj
+        self.A = np.zeros((self.m, self.n))
+        self.l = np.full(self.m, -np.inf)
+        self.u = np.full(self.m, np.inf)
+        for k in range(2):
+            base = 18 + 9 * k
+            cols = slice(nv + 6 * k, nv + 6 * k + 6)
+            self.A[base : base + 8, cols] = rows[k]
+            self.u[base : base + 8] = 0.0
+            self.A[base + 8, nv + 6 * k + 2] = 1.0
+            self.l[base + 8] = g.min_normal_force_n
+        equality = np.zeros(self.m, dtype=bool)
+        equality[:18] = True
+        self.H = np.zeros((self.n, self.n))
+        self.g = np.zeros(self.n)
+        h_pattern, a_pattern = self._sparsity_patterns()
+        self.backend: QPBackend = make_backend(solver, self.n, self.m, equality, h_pattern, a_pattern)
+        self._dt = 1.0 / g.rate_hz
+        self.q_ref = np.zeros(self.model.nq)
+        self.com_ref = np.zeros(3)
+        self.torso_ref = np.eye(3)
+        self.support_box = np.zeros((2, 2))
+
+    def _sparsity_patterns(self) -> tuple[np.ndarray, np.ndarray]:
+        """Structural non-zeros of H and A: the union over a few random states (the kinematic
+        tree's sparsity does not depend on the state), plus the constant rows."""
+        rng = np.random.default_rng(0)
+        h_mask = np.zeros((self.n, self.n), dtype=bool)
+        a_mask = self.A != 0
+        saved = (self.A.copy(), self.l.copy(), self.u.copy())
+        self.reset(pin.neutral(self.model))
+        for _ in range(3):
+            q = pin.randomConfiguration(self.model, -np.ones(self.model.nq), np.ones(self.model.nq))
+            q[3:7] /= np.linalg.norm(q[3:7])
+            v = rng.normal(size=self.nv)
+            self._assemble(q, v)
+            h_mask |= self.H != 0
+            a_mask |= self.A != 0
+        self.A[:], self.l[:], self.u[:] = saved
+        return h_mask, a_mask
+
+    def reset(self, q_ref: np.ndarray) -> None:
+        """Take the references (posture, CoM height, torso orientation, support box) from q_ref."""
+        model, data = self.model, self.data
+        self.q_ref = np.array(q_ref, dtype=float)
+        pin.framesForwardKinematics(model, data, self.q_ref)
+        com = pin.centerOfMass(model, data, self.q_ref)
+        corners = []
+        for sole, frame in zip(self.spec.soles, self._sole_frames, strict=True):
+            placement = data.oMf[frame]
+            for x, y in sole.corners_local():
+                corners.append((placement.rotation @ np.array([x, y, 0.0]) + placement.translation)[:2])
+        corners_xy = np.array(corners)
+        m = self.gains.zmp_margin_m
+        self.support_box = np.array([corners_xy.min(axis=0) + m, corners_xy.max(axis=0) - m])
+        sole_mid = np.mean([data.oMf[f].translation for f in self._sole_frames], axis=0)
+        self.com_ref = np.array([sole_mid[0], sole_mid[1], com[2]])
+        self.torso_ref = data.oMf[self._torso_frame].rotation.copy()
+
+    def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+        """Torques for state (q, v); on solver failure ``solved`` is False and ``tau`` is NaN."""
+        t0 = time.perf_counter()
+        h = self._assemble(q, v)
+        A, H, grad, l, u = self.A, self.H, self.g, self.l, self.u
+        t1 = time.perf_counter()
+        result = self.backend.solve(H, grad, A, l, u)
+        t2 = time.perf_counter()
+        if result.x is None:
+            tau = np.full(self.nj, np.nan)
+            solved = False
+        else:
+            x = result.x
+            tau = A[self._r_tau] @ x + h[6:]
+            tau = np.clip(tau, -self.tau_max, self.tau_max)
+            solved = True
+        return ControlOutput(tau, solved, result.status, result.iterations, t2 - t1, time.perf_counter() - t0)
+
+    def _assemble(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Fill H, g, A, l, u for state (q, v); returns the nonlinear effects h."""
+        model, data, g, nv = self.model, self.data, self.gains, self.nv
+        pin.computeAllTerms(model, data, q, v)
+        M = np.triu(data.M)
+        M += np.triu(M, 1).T  # crba fills the upper triangle only
+        h = data.nle.copy()
+        com, vcom = data.com[0], data.vcom[0]
+        Jcom = data.Jcom
+        pin.centerOfMass(model, data, q, v, self._zero_a)  # 2nd-order kinematics with dv = 0: drifts
+        pin.updateFramePlacements(model, data)
+        acom_drift = data.acom[0]
+
+        A, l, u, H, grad = self.A, self.l, self.u, self.H, self.g
+        J_soles = []
+        for k, frame in enumerate(self._sole_frames):
+            J = pin.getFrameJacobian(model, data, frame, _LOCAL)
+            J_soles.append(J)
+            drift = pin.getFrameAcceleration(model, data, frame, _LOCAL).vector
+            rows = slice(6 + 6 * k, 12 + 6 * k)
+            A[rows, :nv] = J
+            target = -g.foot_kd * (J @ v) - drift
+            l[rows] = target
+            u[rows] = target
+        # Dynamics: M dv - J' w = -h (floating base rows equalities, actuated rows = torques).
+        A[self._r_dyn, :nv] = M[:6]
+        A[self._r_tau, :nv] = M[6:]
+        for k, J in enumerate(J_soles):
+            cols = slice(nv + 6 * k, nv + 6 * k + 6)
+            A[self._r_dyn, cols] = -J[:, :6].T
+            A[self._r_tau, cols] = -J[:, 6:].T
+        l[self._r_dyn] = -h[:6]
+        u[self._r_dyn] = -h[:6]
+        l[self._r_tau] = -self.tau_max - h[6:]
+        u[self._r_tau] = self.tau_max - h[6:]
+
+        # CoM task with capture-point feedback.
+        height = max(float(com[2] - self.com_ref[2] + self.com_ref[2]), 0.05)
+        omega = np.sqrt(GRAVITY_MPS2 / height)
+        xi = com[:2] + vcom[:2] / omega
+        zmp_des = xi + (g.dcm_gain / omega) * (xi - self.com_ref[:2])
+        zmp_des = np.clip(zmp_des, self.support_box[0], self.support_box[1])
+        acom_des = np.empty(3)
+        acom_des[:2] = omega**2 * (com[:2] - zmp_des)
+        acom_des[2] = g.com_height_kp * (self.com_ref[2] - com[2]) - g.com_height_kd * vcom[2]
+
+        # Torso orientation task (angular rows, world-aligned).
+        J_torso = pin.getFrameJacobian(model, data, self._torso_frame, _WORLD_ALIGNED)[3:]
+        rotation = data.oMf[self._torso_frame].rotation
+        error = pin.log3(self.torso_ref @ rotation.T)
+        omega_torso = J_torso @ v
+        drift_torso = pin.getFrameAcceleration(model, data, self._torso_frame, _WORLD_ALIGNED).angular
+        atorso_des = g.torso_kp * error - g.torso_kd * omega_torso - drift_torso
+
+        # Posture task on the joints.
+        ajoint_des = g.posture_kp * (self.q_ref[7:] - q[7:]) - g.posture_kd * v[6:]
+
+        H.fill(0.0)
+        Hvv = g.com_weight * (Jcom.T @ Jcom) + g.torso_weight * (J_torso.T @ J_torso)
+        H[:nv, :nv] = Hvv
+        idx = np.arange(6, nv)
+        H[idx, idx] += g.posture_weight
+        w_idx = np.arange(nv, self.n)
+        H[w_idx, w_idx] += g.force_weight
+        grad[:nv] = -(
+            g.com_weight * Jcom.T @ (acom_des - acom_drift) + g.torso_weight * J_torso.T @ atorso_des
+        )
+        grad[6:nv] -= g.posture_weight * ajoint_des
+        grad[nv:] = 0.0
+        return h

@@ -1,0 +1,121 @@
+"""The loop survives throwing plugins and failed solves, and hands over to a fallback."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controller.gains import gains_for
+from controller.loop import ControlLoop
+from controller.plugins import Alarm, Tick
+from controller.qp_solvers import QPResult
+from controller.standing_qp import StandingQP
+from robots import TALOS
+from robots.pinocchio_model import standing_configuration
+from robots.scene import build_scene
+
+
+def _loop(**kwargs) -> ControlLoop:  # type: ignore[no-untyped-def]
+    controller = StandingQP(TALOS, gains_for("talos"))
+    loop = ControlLoop(build_scene(TALOS), controller, **kwargs)
+    loop.reset(standing_configuration(TALOS, controller.model))
+    return loop
+
+
+class Thrower:
+    name = "thrower"
+
+    def on_tick(self, tick: Tick) -> None:
+        raise RuntimeError("boom")
+
+
+class Counter:
+    name = "counter"
+
+    def __init__(self) -> None:
+        self.ticks = 0
+
+    def on_tick(self, tick: Tick) -> None:
+        self.ticks += 1
+
+
+def test_throwing_plugin_is_counted_and_the_loop_goes_on(caplog) -> None:  # type: ignore[no-untyped-def]
+    counter = Counter()
+    loop = _loop(plugins=(Thrower(), counter))
+    loop.run(0.2)
+    assert loop.counters.plugin_errors == {"thrower": 100}
+    assert counter.ticks == 100  # the plugin after the thrower still ran every tick
+    assert "boom" in loop.counters.errors["plugin thrower"]
+    assert sum("thrower" in r.message for r in caplog.records) == 1  # reported once
+
+
+class FailingBackend:
+    name = "failing"
+
+    def solve(self, H, g, A, l, u) -> QPResult:  # type: ignore[no-untyped-def]
+        return QPResult(None, "primal infeasible", 0)
+
+
+def test_solver_failure_gives_the_safe_command() -> None:
+    loop = _loop()
+    loop.run(0.1)
+    assert loop.counters.solver_failures == 0
+    loop.controller.backend = FailingBackend()
+    loop.run(0.1)
+    assert loop.counters.solver_failures == 50
+    assert loop.record.command_source[-1] == "safe"
+    q, v = loop.reader.configuration(loop.data), loop.reader.velocity(loop.data)
+    np.testing.assert_allclose(loop._command, loop.safe_command(q, v), rtol=0.2, atol=5.0)
+    assert np.isfinite(loop.data.qpos).all()
+
+
+class AlarmAt:
+    name = "alarm-at"
+
+    def __init__(self, time_s: float) -> None:
+        self.time_s = time_s
+
+    def on_tick(self, tick: Tick) -> None:
+        if tick.time_s >= self.time_s:
+            tick.raise_alarm(self.name, "test alarm")
+
+
+class Freeze:
+    """A fallback that commands a recognisable torque."""
+
+    name = "freeze"
+
+    def __init__(self, nj: int) -> None:
+        self.engaged_at: float | None = None
+        self.torque = np.full(nj, 0.5)
+
+    def engage(self, tick: Tick, alarm: Alarm) -> None:
+        self.engaged_at = tick.time_s
+
+    def command(self, tick: Tick) -> np.ndarray:
+        return self.torque
+
+
+def test_fallback_takes_over_on_the_tick_after_the_alarm() -> None:
+    fallback = Freeze(32)
+    loop = _loop(plugins=(AlarmAt(0.1),), fallback=fallback)
+    loop.run(0.2)
+    sources = loop.record.command_source
+    times = np.array(loop.record.time_s)
+    alarm_tick = int(np.argmax(times >= 0.1 - 1e-9))
+    assert loop.alarm is not None and abs(loop.alarm.time_s - times[alarm_tick]) < 1e-9
+    assert fallback.engaged_at == loop.alarm.time_s
+    assert sources[alarm_tick] == "controller"
+    assert all(s == "fallback freeze" for s in sources[alarm_tick + 1 :])
+    np.testing.assert_allclose(loop._command, fallback.torque)
+
+
+class BrokenFallback(Freeze):
+    def command(self, tick: Tick) -> np.ndarray:
+        raise ValueError("no torque today")
+
+
+def test_broken_fallback_degrades_to_the_safe_command() -> None:
+    loop = _loop(plugins=(AlarmAt(0.05),), fallback=BrokenFallback(32))
+    loop.run(0.1)
+    assert loop.counters.fallback_errors > 0
+    assert loop.record.command_source[-1] == "safe"
