@@ -84,8 +84,7 @@ def main() -> None:
     loop.reset(q0)
     loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
     problems = recorder.problems
-    equality = np.zeros(controller.m, dtype=bool)
-    equality[:18] = True
+    equality = controller.equality_rows
     candidates = ["osqp", "qpsolvers:osqp"] + [
         s for s in ("daqp", "proxqp", "quadprog") if s in qpsolvers.available_solvers
     ]

@@ -83,11 +83,13 @@ class ControlLoop:
         self._safe = PosturePD(controller.model, np.zeros(controller.model.nq), 0.0, safe_damping_nms)
         self._command = np.zeros(controller.nj)
         self._fallback_active = False
+        self._pushed = False
 
     def reset(self, q0: np.ndarray) -> None:
         """Put the robot at configuration q0 (Pinocchio convention), at rest, and the controller's
         references there."""
         mujoco.mj_resetData(self.scene.model, self.data)
+        self._pushed = False
         self.reader.write_configuration(self.data, q0, np.zeros(self.controller.nv))
         mujoco.mj_forward(self.scene.model, self.data)
         self.controller.reset(q0)
@@ -168,13 +170,18 @@ class ControlLoop:
         self._control_tick()
         model, data = self.scene.model, self.data
         data.ctrl[self.scene.actuator_ids] = self._command
+        if disturbance is None and not self._pushed:
+            mujoco.mj_step(model, data, nstep=self.steps_per_tick)
+            return
         for _ in range(self.steps_per_tick):
-            data.xfrc_applied[:] = 0.0
-            if disturbance is not None:
-                push = disturbance(float(data.time))
-                if push is not None:
-                    body, force = push
-                    data.xfrc_applied[body, :3] = force
+            push = disturbance(float(data.time)) if disturbance is not None else None
+            if self._pushed:
+                data.xfrc_applied[:] = 0.0
+                self._pushed = False
+            if push is not None:
+                body, force = push
+                data.xfrc_applied[body, :3] = force
+                self._pushed = True
             mujoco.mj_step(model, data)
 
     def run(

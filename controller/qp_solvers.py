@@ -45,6 +45,8 @@ class OsqpBackend:
     ``h_pattern`` and ``a_pattern`` are the structural non-zeros of H and A (dense when omitted):
     every tick only their values are handed to OSQP, so the KKT factorisation works on the real
     sparsity of the whole-body dynamics (a leg's joints never couple with the other leg's).
+    ``scaling`` is OSQP's number of Ruiz equilibration passes; they re-run on every matrix update,
+    and on the standing QP they cost more than they save (measured: tick p50 681 -> 481 us).
     """
 
     name = "osqp"
@@ -57,6 +59,7 @@ class OsqpBackend:
         a_pattern: np.ndarray | None = None,
         eps: float = 1e-4,
         max_iter: int = 400,
+        scaling: int = 0,
     ) -> None:
         import osqp
 
@@ -71,6 +74,7 @@ class OsqpBackend:
         a_pattern_csc = sp.csc_matrix(
             (np.ones(len(self._a_rows)), (self._a_rows, self._a_cols)), shape=(m, n)
         )
+        self._px: np.ndarray | None = None
         self._solver = osqp.OSQP()
         self._solver.setup(
             P=p_pattern,
@@ -86,6 +90,7 @@ class OsqpBackend:
             verbose=False,
             adaptive_rho=True,
             check_termination=10,
+            scaling=scaling,
         )
 
     def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:

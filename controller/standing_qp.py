@@ -3,12 +3,18 @@
 Formulation (TSID-like, 6D contact wrenches instead of 4 corner forces, which halves the force
 variables and states the CoP constraint directly):
 
-    x = [dv (nv), w_left (6), w_right (6)],  w = [f; tau] in the sole frame at its origin
+    x = [dv (nv), w_left (6), w_right (6), s_com (3), s_torso (3)],
+        w = [f; tau] in the sole frame at its origin, s = task residuals
     floating-base rows:   M[:6] dv + h[:6] = sum_k J_k[:, :6]' w_k
     feet held:            J_k dv + dJ_k v = -kd J_k v                   (LOCAL frame, per sole)
+    task residuals:       J_com dv - s_com = a_com_des - dJ_com v,  J_torso dv - s_torso = ...
     per sole:             fz >= f_min,  |fx|, |fy| <= mu fz,  CoP inside the shrunk rectangle
     torque limits:        -tau_max <= M[6:] dv + h[6:] - sum_k J_k[:, 6:]' w_k <= tau_max
-    cost:                 CoM (capture-point feedback), torso orientation, posture, small wrenches
+    cost:                 w_com |s_com|^2 + w_torso |s_torso|^2 + w_posture |dv_j - a_j|^2
+                          + w_force |w|^2
+
+The task residuals keep the Hessian diagonal and constant: the dense J'J blocks of the CoM and
+torso tasks become a few constraint rows, which makes OSQP's KKT factorisation much sparser.
 
 CoM task: the capture point xi = c + c_dot / omega0 is driven to the support polygon's centre with
 xi_dot = -k (xi - xi_ref), i.e. a desired ZMP p = xi + k / omega0 (xi - xi_ref) clamped inside the
@@ -57,7 +63,9 @@ class StandingQP:
         nv = self.model.nv
         self.nv = nv
         self.nj = nv - 6
-        self.n = nv + 12
+        self.n = nv + 18
+        self._c_com = slice(nv + 12, nv + 15)
+        self._c_torso = slice(nv + 15, nv + 18)
         self._sole_frames = [self.model.getFrameId(s.frame) for s in spec.soles]
         self._torso_frame = self.model.getFrameId(spec.torso_link)
         self.tau_max = np.array(self.model.effortLimit[6:])
@@ -89,22 +97,33 @@ class StandingQP:
         # Row layout of A.
         self._r_dyn = slice(0, 6)
         self._r_feet = slice(6, 18)
-        self._r_wrench = slice(18, 18 + 2 * 9)
-        self._r_tau = slice(36, 36 + self.nj)
-        self.m = 36 + self.nj
+        self._r_com = slice(18, 21)
+        self._r_torso = slice(21, 24)
+        self._r_wrench = slice(24, 24 + 2 * 9)
+        self._r_tau = slice(42, 42 + self.nj)
+        self.m = 42 + self.nj
         self.A = np.zeros((self.m, self.n))
         self.l = np.full(self.m, -np.inf)
         self.u = np.full(self.m, np.inf)
+        self.A[self._r_com, self._c_com] = -np.eye(3)
+        self.A[self._r_torso, self._c_torso] = -np.eye(3)
         for k in range(2):
-            base = 18 + 9 * k
+            base = 24 + 9 * k
             cols = slice(nv + 6 * k, nv + 6 * k + 6)
             self.A[base : base + 8, cols] = rows[k]
             self.u[base : base + 8] = 0.0
             self.A[base + 8, nv + 6 * k + 2] = 1.0
             self.l[base + 8] = g.min_normal_force_n
         equality = np.zeros(self.m, dtype=bool)
-        equality[:18] = True
-        self.H = np.zeros((self.n, self.n))
+        equality[:24] = True
+        self.equality_rows = equality
+        # Constant diagonal Hessian (a tiny weight on the base keeps it definite for dense solvers).
+        diagonal = np.full(self.n, 1e-8)
+        diagonal[6:nv] = g.posture_weight
+        diagonal[nv : nv + 12] = g.force_weight
+        diagonal[self._c_com] = g.com_weight
+        diagonal[self._c_torso] = g.torso_weight
+        self.H = np.diag(diagonal)
         self.g = np.zeros(self.n)
         h_pattern, a_pattern = self._sparsity_patterns()
         self.backend: QPBackend = make_backend(solver, self.n, self.m, equality, h_pattern, a_pattern)
@@ -118,7 +137,7 @@ class StandingQP:
         """Structural non-zeros of H and A: the union over a few random states (the kinematic
         tree's sparsity does not depend on the state), plus the constant rows."""
         rng = np.random.default_rng(0)
-        h_mask = np.zeros((self.n, self.n), dtype=bool)
+        h_mask = self.H != 0
         a_mask = self.A != 0
         saved = (self.A.copy(), self.l.copy(), self.u.copy())
         self.reset(pin.neutral(self.model))
@@ -127,7 +146,6 @@ class StandingQP:
             q[3:7] /= np.linalg.norm(q[3:7])
             v = rng.normal(size=self.nv)
             self._assemble(q, v)
-            h_mask |= self.H != 0
             a_mask |= self.A != 0
         self.A[:], self.l[:], self.u[:] = saved
         return h_mask, a_mask
@@ -181,7 +199,7 @@ class StandingQP:
         pin.updateFramePlacements(model, data)
         acom_drift = data.acom[0]
 
-        A, l, u, H, grad = self.A, self.l, self.u, self.H, self.g
+        A, l, u, grad = self.A, self.l, self.u, self.g
         J_soles = []
         for k, frame in enumerate(self._sole_frames):
             J = pin.getFrameJacobian(model, data, frame, _LOCAL)
@@ -225,16 +243,11 @@ class StandingQP:
         # Posture task on the joints.
         ajoint_des = g.posture_kp * (self.q_ref[7:] - q[7:]) - g.posture_kd * v[6:]
 
-        H.fill(0.0)
-        Hvv = g.com_weight * (Jcom.T @ Jcom) + g.torso_weight * (J_torso.T @ J_torso)
-        H[:nv, :nv] = Hvv
-        idx = np.arange(6, nv)
-        H[idx, idx] += g.posture_weight
-        w_idx = np.arange(nv, self.n)
-        H[w_idx, w_idx] += g.force_weight
-        grad[:nv] = -(
-            g.com_weight * Jcom.T @ (acom_des - acom_drift) + g.torso_weight * J_torso.T @ atorso_des
-        )
-        grad[6:nv] -= g.posture_weight * ajoint_des
-        grad[nv:] = 0.0
+        A[self._r_com, :nv] = Jcom
+        l[self._r_com] = acom_des - acom_drift
+        u[self._r_com] = l[self._r_com]
+        A[self._r_torso, :nv] = J_torso
+        l[self._r_torso] = atorso_des
+        u[self._r_torso] = atorso_des
+        grad[6:nv] = -g.posture_weight * ajoint_des
         return h
