@@ -125,6 +125,7 @@ class StandingQP:
         diagonal[self._c_torso] = g.torso_weight
         self.H = np.diag(diagonal)
         self.g = np.zeros(self.n)
+        self._symmetrize = True
         h_pattern, a_pattern = self._sparsity_patterns()
         self.backend: QPBackend = make_backend(solver, self.n, self.m, equality, h_pattern, a_pattern)
         self._dt = 1.0 / g.rate_hz
@@ -147,6 +148,8 @@ class StandingQP:
             v = rng.normal(size=self.nv)
             self._assemble(q, v)
             a_mask |= self.A != 0
+        pin.crba(self.model, self.data, q)
+        self._symmetrize = not np.array_equal(self.data.M, self.data.M.T)
         self.A[:], self.l[:], self.u[:] = saved
         return h_mask, a_mask
 
@@ -190,8 +193,10 @@ class StandingQP:
         """Fill H, g, A, l, u for state (q, v); returns the nonlinear effects h."""
         model, data, g, nv = self.model, self.data, self.gains, self.nv
         pin.computeAllTerms(model, data, q, v)
-        M = np.triu(data.M)
-        M += np.triu(M, 1).T  # crba fills the upper triangle only
+        M = data.M
+        if self._symmetrize:  # Pinocchio 3's crba fills the upper triangle only; 4 fills both
+            M = np.triu(M)
+            M += np.triu(M, 1).T
         h = data.nle.copy()
         com, vcom = data.com[0], data.vcom[0]
         Jcom = data.Jcom
