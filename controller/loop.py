@@ -17,10 +17,11 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from controller.plugins import Alarm, Fallback, Plugin, Tick
+from controller.plugins import ActuatorModel, Alarm, Fallback, Plugin, SensorModel, Tick
 from controller.posture_pd import PosturePD
 from controller.standing_qp import StandingQP
 from models.mujoco_adapter import MujocoStateReader
+from models.state import RobotState
 from robots.errors import InvalidConfigError
 from robots.scene import Scene
 
@@ -61,8 +62,12 @@ class ControlLoop:
         plugins: Sequence[Plugin] = (),
         fallback: Fallback | None = None,
         safe_damping_nms: float = 20.0,
+        sensors: SensorModel | None = None,
+        actuators: ActuatorModel | None = None,
     ) -> None:
         self.scene = scene
+        self.sensors = sensors
+        self.actuators = actuators
         self.controller = controller
         self.plugins = list(plugins)
         self.fallback = fallback
@@ -106,11 +111,19 @@ class ControlLoop:
             self.counters.errors[source] = f"{type(exc).__name__}: {exc}"
             log.warning("%s raised %s: %s (counted; reported once)", source, type(exc).__name__, exc)
 
+    def _measured_state(self, q: np.ndarray, v: np.ndarray) -> RobotState:
+        state = self.reader.read(self.data)
+        if self.sensors is None:
+            return state
+        return RobotState(state.time_s, q, v, state.sole_wrenches, state.tau)
+
     def _control_tick(self) -> None:
         data = self.data
         t0 = time.perf_counter()
         q = self.reader.configuration(data)
         v = self.reader.velocity(data)
+        if self.sensors is not None:
+            q, v = self.sensors.measure(float(data.time), q, v)
         source = "controller"
         try:
             output = self.controller.compute(q, v)
@@ -124,7 +137,7 @@ class ControlLoop:
             self.counters.solver_failures += 1
             command = self.safe_command(q, v)
             source = "safe"
-        tick = Tick(float(data.time), q, v, command, lambda: self.reader.read(data))
+        tick = Tick(float(data.time), q, v, command, lambda: self._measured_state(q, v))
         for plugin in self.plugins:
             try:
                 plugin.on_tick(tick)
@@ -165,12 +178,18 @@ class ControlLoop:
         record.controller_tick_s.append(time.perf_counter() - t0)
         record.command_source.append(source)
 
-    def step(self, disturbance: Disturbance | None = None) -> None:
-        """One controller period: a controller tick, then ``steps_per_tick`` plant steps."""
+    def step(
+        self,
+        disturbance: Disturbance | None = None,
+        on_plant_step: Callable[[ControlLoop], None] | None = None,
+    ) -> None:
+        """One controller period: a controller tick, then ``steps_per_tick`` plant steps;
+        ``on_plant_step(loop)`` is called after each plant step (recorders sample there)."""
         self._control_tick()
         model, data = self.scene.model, self.data
-        data.ctrl[self.scene.actuator_ids] = self._command
-        if disturbance is None and not self._pushed:
+        command = self._command if self.actuators is None else self.actuators.apply(self._command)
+        data.ctrl[self.scene.actuator_ids] = command
+        if disturbance is None and not self._pushed and on_plant_step is None:
             mujoco.mj_step(model, data, nstep=self.steps_per_tick)
             return
         for _ in range(self.steps_per_tick):
@@ -183,18 +202,21 @@ class ControlLoop:
                 data.xfrc_applied[body, :3] = force
                 self._pushed = True
             mujoco.mj_step(model, data)
+            if on_plant_step is not None:
+                on_plant_step(self)
 
     def run(
         self,
         duration_s: float,
         disturbance: Disturbance | None = None,
         stop: Callable[[ControlLoop], bool] | None = None,
+        on_plant_step: Callable[[ControlLoop], None] | None = None,
     ) -> None:
         """Run for ``duration_s`` [s] of simulated time, or until ``stop(loop)`` is true."""
         if not duration_s > 0:
             raise InvalidConfigError("duration_s must be positive", "duration_s")
         end = self.data.time + duration_s - 1e-9
         while self.data.time < end:
-            self.step(disturbance)
+            self.step(disturbance, on_plant_step)
             if stop is not None and stop(self):
                 break

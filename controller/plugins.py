@@ -96,3 +96,15 @@ class Fallback(Protocol):
     def engage(self, tick: Tick, alarm: Alarm) -> None: ...
 
     def command(self, tick: Tick) -> np.ndarray: ...
+
+
+class SensorModel(Protocol):
+    """What the controller and plugins see of the true state: noise, latency, bias."""
+
+    def measure(self, time_s: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class ActuatorModel(Protocol):
+    """What the joints receive of the commanded torques: noise, saturation, delay."""
+
+    def apply(self, tau: np.ndarray) -> np.ndarray: ...

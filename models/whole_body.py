@@ -166,7 +166,11 @@ class WholeBodyModel:
             for k in range(2):
                 if not loaded[k]:
                     continue
-                on_ground = corners_world[k][:, 2] - lowest < self.config.corner_contact_tolerance_m
+                heights = corners_world[k][:, 2]
+                # Relative to the lowest loaded corner (the ground height need not be known), but
+                # a loaded sole always touches with at least its own lowest corner.
+                floor = max(lowest, float(heights.min()))
+                on_ground = heights - floor < self.config.corner_contact_tolerance_m
                 flat[k] = bool(on_ground.all())
                 touching.append(corners_world[k][on_ground, :2])
                 points.append(cops[k] if flat[k] else corners_world[k][on_ground].mean(axis=0))

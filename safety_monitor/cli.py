@@ -89,6 +89,33 @@ def _thresholds(args: argparse.Namespace) -> int:
     return 0
 
 
+def _generate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from safety_monitor.generate import GenerationRequest, generate, parse_counts
+
+    request = GenerationRequest(
+        robot=args.robot,
+        counts=parse_counts(args.count),
+        out=Path(args.out),
+        seed=args.seed,
+        domain=args.domain,
+        shard_size=args.shard_size,
+    )
+    summary = generate(request, workers=args.workers, executor=args.executor, address=args.address)
+    if args.json:
+        print(json.dumps(asdict(summary)))
+        return 0
+    print(f"{'fault type':<14} {'trajectories':>12} {'fell':>7}")
+    for kind, row in summary.by_fault_type.items():
+        print(f"{kind:<14} {int(row['trajectories']):>12} {row['fall_fraction']:>7.1%}")
+    print(
+        f"{summary.episodes} trajectories in {summary.out}; {summary.shards_simulated} shards simulated, "
+        f"{summary.shards_skipped} already there; wall time {summary.wall_s:.0f} s"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="safety-monitor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -113,6 +140,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", default="osqp", help="osqp (kept workspace) or any qpsolvers backend name")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_simulate)
+
+    p = sub.add_parser("generate", help="generate a fault dataset (Parquet shards + meta/)")
+    p.add_argument("--robot", default="talos", help=robots)
+    p.add_argument("--count", required=True, help="e.g. abrupt=900,incipient=900,intermittent=100")
+    p.add_argument("--out", required=True, help="dataset folder (a rerun resumes it)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None, help="parallel simulations (default: all cores)")
+    p.add_argument("--executor", choices=("local", "ray"), default="local")
+    p.add_argument("--address", default=None, help="Ray cluster address to join (with --executor ray)")
+    p.add_argument("--domain", choices=("nominal", "hardware-like"), default="nominal")
+    p.add_argument("--shard-size", type=int, default=20, help="episodes per Parquet shard")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(func=_generate)
 
     p = sub.add_parser("thresholds", help="find the push-recovery thresholds by bisection")
     p.add_argument("--robot", default="talos", help=robots)

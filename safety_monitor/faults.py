@@ -1,5 +1,7 @@
 """Push faults on a robot body: abrupt (rectangular impulse) and incipient (trapezoid) profiles.
 
+An intermittent fault is two of these (see :mod:`safety_monitor.protocol`).
+
 Abrupt: ``force_n`` held for ``duration_s`` (0.075 s in the paper). Incipient: a ramp at
 ``slope_nps`` up to ``force_n``, held for ``hold_s`` (1 s), then back down at the same slope.
 The force acts at the pushed body's centre of mass, horizontally, at azimuth ``direction_deg``
@@ -31,6 +33,7 @@ class Push:
     duration_s: float = ABRUPT_DURATION_S
     slope_nps: float = 480.0
     hold_s: float = INCIPIENT_HOLD_S
+    edge_s: float = 0.0  # raised-cosine rise and fall of an abrupt push (a pole, not a hammer)
 
     def __post_init__(self) -> None:
         if self.kind not in ("abrupt", "incipient"):
@@ -39,6 +42,8 @@ class Push:
             raise InvalidConfigError("force must be a finite non-negative number [N]", "force")
         if not self.start_s >= 0:
             raise InvalidConfigError("start_s must be non-negative", "start_s")
+        if not 0 <= self.edge_s <= self.duration_s / 2:
+            raise InvalidConfigError("edge_s must be in [0, duration_s / 2]", "edge_s")
         if self.duration_s <= 0 or self.slope_nps <= 0 or self.hold_s < 0:
             raise InvalidConfigError("push duration, slope and hold must be positive", "duration_s")
 
@@ -57,6 +62,11 @@ class Push:
         if t < 0 or time_s >= self.end_s:
             return 0.0
         if self.kind == "abrupt":
+            edge = self.edge_s
+            if edge > 0:
+                ramp = min(t, self.duration_s - t)
+                if ramp < edge:
+                    return self.force_n * 0.5 * (1.0 - np.cos(np.pi * ramp / edge))
             return self.force_n
         ramp = self.ramp_s
         if t < ramp:

@@ -1,0 +1,164 @@
+"""The fault protocol of the paper, calibrated per robot, and the random draw of one episode.
+
+Every episode starts with a small warm-up impulse; the fault comes at a uniformly random time
+2-3.5 s after it. Abrupt: 0.075 s impulse; incipient: trapezoid at a fixed slope, plateau held 1 s;
+intermittent: two faults, each abrupt or incipient, the first in the safe range, the second in the
+full range, their application windows 2 s apart. Force ranges come from the measured
+push-recovery thresholds (:mod:`safety_monitor.calibration`): 0 to 2x the threshold, so that about
+half the abrupt and half the incipient episodes fall. The paper's Digit ranges (48 kg: warm-up
+0-202.4 N, abrupt 0-414.8 N, incipient 480 N/s with plateau 0-57.6 N) are the model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from robots.errors import InvalidConfigError
+from robots.spec import RobotSpec
+from safety_monitor.calibration import MEASURED_THRESHOLDS_N, threshold_n
+from safety_monitor.faults import ABRUPT_DURATION_S, INCIPIENT_HOLD_S, Push
+from safety_monitor.simulate import incipient_slope_nps
+
+FAULT_TYPES = ("abrupt", "incipient", "intermittent")
+DOMAINS = ("nominal", "hardware-like")
+
+
+def _check_range(name: str, value: tuple[float, float]) -> None:
+    low, high = value
+    if not (np.isfinite(low) and np.isfinite(high) and 0 <= low <= high):
+        raise InvalidConfigError(f"{name} must be 0 <= low <= high [N], got {value}", name)
+
+
+@dataclass(frozen=True)
+class FaultProtocol:
+    """How faults are drawn for one robot. Forces in [N], times in [s], rates in [Hz]."""
+
+    robot: str
+    abrupt_range_n: tuple[float, float]
+    incipient_range_n: tuple[float, float]
+    abrupt_safe_range_n: tuple[float, float]
+    incipient_safe_range_n: tuple[float, float]
+    warmup_range_n: tuple[float, float]
+    incipient_slope_nps: float
+    abrupt_duration_s: float = ABRUPT_DURATION_S
+    incipient_hold_s: float = INCIPIENT_HOLD_S
+    warmup_time_s: float = 0.5
+    fault_delay_s: tuple[float, float] = (2.0, 3.5)
+    intermittent_gap_s: float = 2.0
+    direction_deg: float = 0.0
+    body: str | None = None  # None: the robot spec's torso
+    sample_rate_hz: float = 40.0
+    settle_s: float = 3.0  # an episode runs this long after its last fault ends ...
+    after_fall_s: float = 0.5  # ... or this long after a fall
+    calibration: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "abrupt_range_n",
+            "incipient_range_n",
+            "abrupt_safe_range_n",
+            "incipient_safe_range_n",
+            "warmup_range_n",
+        ):
+            _check_range(name, getattr(self, name))
+        if not self.incipient_slope_nps > 0:
+            raise InvalidConfigError("incipient_slope_nps must be positive", "incipient_slope_nps")
+        low, high = self.fault_delay_s
+        if not 0 <= low <= high:
+            raise InvalidConfigError("fault_delay_s must be 0 <= low <= high", "fault_delay_s")
+        if not self.sample_rate_hz > 0:
+            raise InvalidConfigError("sample_rate_hz must be positive", "sample_rate_hz")
+        if self.settle_s < 0 or self.after_fall_s < 0 or self.intermittent_gap_s < 0:
+            raise InvalidConfigError("settle_s, after_fall_s and intermittent_gap_s must be >= 0", "settle_s")
+
+    def to_json(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def calibrated_protocol(spec: RobotSpec, **overrides: object) -> FaultProtocol:
+    """The paper's protocol scaled to ``spec`` from its measured forward thresholds."""
+    if spec.name not in MEASURED_THRESHOLDS_N:
+        raise InvalidConfigError(f"no measured thresholds for robot {spec.name!r}", "robot")
+    abrupt = threshold_n(spec.name, "abrupt", 0.0)
+    incipient = threshold_n(spec.name, "incipient", 0.0)
+    fields: dict[str, object] = {
+        "robot": spec.name,
+        "abrupt_range_n": (0.0, 2.0 * abrupt),
+        "incipient_range_n": (0.0, 2.0 * incipient),
+        # The safe range stays 20 % under the threshold: the warm-up still rings a little.
+        "abrupt_safe_range_n": (0.0, 0.8 * abrupt),
+        "incipient_safe_range_n": (0.0, 0.8 * incipient),
+        # A warm-up that makes the robot sway without endangering it.
+        "warmup_range_n": (0.0, 0.4 * abrupt),
+        "incipient_slope_nps": incipient_slope_nps(spec),
+        "calibration": {"abrupt_threshold_n": abrupt, "incipient_threshold_n": incipient},
+    }
+    fields.update(overrides)
+    return FaultProtocol(**fields)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode to simulate: its pushes, drawn from the protocol with ``seed``."""
+
+    index: int
+    seed: int
+    fault_type: str
+    domain: str
+    warmup: Push
+    faults: tuple[Push, ...]
+    recorded_fault_time_s: float  # what a keyboard press would have logged (hardware-like)
+
+    @property
+    def fault_time_s(self) -> float:
+        return self.faults[0].start_s
+
+    @property
+    def end_s(self) -> float:
+        return self.faults[-1].end_s
+
+
+def _push(protocol: FaultProtocol, kind: str, start_s: float, force_n: float, edge_s: float) -> Push:
+    return Push(
+        kind,
+        start_s,
+        force_n,
+        protocol.direction_deg,
+        duration_s=protocol.abrupt_duration_s,
+        slope_nps=protocol.incipient_slope_nps,
+        hold_s=protocol.incipient_hold_s,
+        edge_s=edge_s if kind == "abrupt" else 0.0,
+    )
+
+
+def draw_episode(protocol: FaultProtocol, fault_type: str, index: int, seed: int, domain: str) -> EpisodeSpec:
+    """Draw the pushes of one episode. Every random choice comes from ``seed``."""
+    if fault_type not in FAULT_TYPES:
+        raise InvalidConfigError(
+            f"unknown fault type {fault_type!r}; use one of {', '.join(FAULT_TYPES)}", "fault"
+        )
+    if domain not in DOMAINS:
+        raise InvalidConfigError(f"unknown domain {domain!r}; use one of {', '.join(DOMAINS)}", "domain")
+    rng = np.random.default_rng(seed)
+    # A pole push rises and falls over 25 ms instead of a step.
+    edge_s = 0.025 if domain == "hardware-like" else 0.0
+    warmup = _push(
+        protocol, "abrupt", protocol.warmup_time_s, float(rng.uniform(*protocol.warmup_range_n)), edge_s
+    )
+    start = warmup.end_s + float(rng.uniform(*protocol.fault_delay_s))
+    ranges = {"abrupt": protocol.abrupt_range_n, "incipient": protocol.incipient_range_n}
+    safe = {"abrupt": protocol.abrupt_safe_range_n, "incipient": protocol.incipient_safe_range_n}
+    if fault_type == "intermittent":
+        first_kind = "abrupt" if rng.random() < 0.5 else "incipient"
+        first = _push(protocol, first_kind, start, float(rng.uniform(*safe[first_kind])), edge_s)
+        second_kind = "abrupt" if rng.random() < 0.5 else "incipient"
+        second_start = first.end_s + protocol.intermittent_gap_s
+        second = _push(protocol, second_kind, second_start, float(rng.uniform(*ranges[second_kind])), edge_s)
+        faults: tuple[Push, ...] = (first, second)
+    else:
+        faults = (_push(protocol, fault_type, start, float(rng.uniform(*ranges[fault_type])), edge_s),)
+    # A keyboard press logs the push onset within about 50 ms.
+    error = float(rng.normal(0.0, 0.05)) if domain == "hardware-like" else 0.0
+    return EpisodeSpec(index, seed, fault_type, domain, warmup, faults, faults[0].start_s + error)

@@ -1,0 +1,43 @@
+"""The recorded columns of a trajectory: names, units, shapes. One schema, documented here.
+
+Scalar columns are float64; vector columns are fixed-size lists of float64. Names carry their
+units. Positions and velocities of the features are in the mid-sole frame (x forward, z up).
+"""
+
+from __future__ import annotations
+
+from models.features import CLASSIFIER_FEATURES, LEAD_TIME_EXTRA_FEATURES
+
+FORMAT_VERSION = "1.0"
+
+INDEX_COLUMNS = ("episode_index", "frame_index")  # int64
+Y_COMPONENTS = ("com_y_m", "com_vel_y_mps", "contact_point_y_m")
+EXTRA_SCALARS = (
+    "com_height_m",  # world z of the CoM (the fall criterion)
+    "zmp_margin_m",
+    "capture_point_margin_m",
+    "applied_force_x_n",
+    "applied_force_y_n",
+    "applied_force_z_n",
+)
+SCALAR_COLUMNS: tuple[str, ...] = (
+    "time_s",
+    *CLASSIFIER_FEATURES,
+    *LEAD_TIME_EXTRA_FEATURES,
+    *Y_COMPONENTS,
+    *EXTRA_SCALARS,
+)
+
+
+def vector_columns(nq: int, nv: int) -> dict[str, int]:
+    """Vector columns and their sizes for a robot with configuration size nq, velocity size nv."""
+    return {
+        "q": nq,  # Pinocchio convention
+        "v": nv,
+        "tau": nv - 6,  # applied joint torques [N m], Pinocchio joint order
+        "sole_wrenches": 12,  # left then right [fx fy fz tx ty tz] in the sole frame
+        "com": 3,  # world frame [m]
+        "zmp": 3,
+        "capture_point": 2,
+        "contact_point": 3,
+    }
