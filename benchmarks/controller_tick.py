@@ -70,7 +70,7 @@ def main() -> None:
     wall = time.perf_counter() - t0
     tick_p50, tick_p99 = _us(loop.record.controller_tick_s)
     print(
-        f"{spec.name}: plant {1 / scene.model.opt.timestep:.0f} Hz, controller {controller.gains.rate_hz:.0f} Hz, "  # noqa: E501
+        f"{spec.name}: plant {1 / scene.model.opt.timestep:.0f} Hz, controller {controller.gains.rate_hz:.0f} Hz, "
         f"{args.seconds:.1f} s simulated, solver failures {loop.counters.solver_failures}"
     )
     print(f"  controller tick (state read + model + QP)   p50 {tick_p50:7.1f} us   p99 {tick_p99:7.1f} us")
@@ -88,16 +88,12 @@ def main() -> None:
     candidates = ["osqp", "qpsolvers:osqp"] + [
         s for s in ("daqp", "proxqp", "quadprog") if s in qpsolvers.available_solvers
     ]
-    print(
-        f"  replaying {len(problems)} recorded QPs ({controller.n} variables, {controller.m} constraint rows)"
-    )
+    print(f"  replaying {len(problems)} recorded QPs ({controller.n} variables, {controller.m} constraint rows)")
     results = {}
     reference = None
     for name in candidates:
         if name == "osqp":
-            backend = make_backend(
-                "osqp", controller.n, controller.m, equality, *controller._sparsity_patterns()
-            )
+            backend = make_backend("osqp", controller.n, controller.m, equality, *controller._sparsity_patterns())
         else:
             backend = make_backend(name, controller.n, controller.m, equality)
         times, xs, failures = [], [], 0
@@ -110,12 +106,10 @@ def main() -> None:
         results[name] = _us(times)
         if reference is None:
             reference = xs
-        gaps = [
-            np.abs(x - r).max() for x, r in zip(xs, reference, strict=True) if x is not None and r is not None
-        ]
+        gaps = [np.abs(x - r).max() for x, r in zip(xs, reference, strict=True) if x is not None and r is not None]
         p50, p99 = results[name]
         print(
-            f"  {name:<16} p50 {p50:8.1f} us   p99 {p99:8.1f} us   x{p50 / results['osqp'][0]:5.2f} of osqp p50"  # noqa: E501
+            f"  {name:<16} p50 {p50:8.1f} us   p99 {p99:8.1f} us   x{p50 / results['osqp'][0]:5.2f} of osqp p50"
             f"   failures {failures}   max |x - x_osqp| {max(gaps) if gaps else float('nan'):.2e}"
         )
 

@@ -27,9 +27,7 @@ class QPResult:
 class QPBackend(Protocol):
     name: str
 
-    def solve(
-        self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray
-    ) -> QPResult: ...
+    def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult: ...
 
 
 def _csc_order(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -71,9 +69,7 @@ class OsqpBackend:
         self._a_rows, self._a_cols = _csc_order(a_mask)
         # Set up with ones on the pattern so that no structural entry is dropped as a zero.
         p_pattern = sp.csc_matrix((np.ones(len(self._p_rows)), (self._p_rows, self._p_cols)), shape=(n, n))
-        a_pattern_csc = sp.csc_matrix(
-            (np.ones(len(self._a_rows)), (self._a_rows, self._a_cols)), shape=(m, n)
-        )
+        a_pattern_csc = sp.csc_matrix((np.ones(len(self._a_rows)), (self._a_rows, self._a_cols)), shape=(m, n))
         self._px: np.ndarray | None = None
         self._solver = osqp.OSQP()
         self._solver.setup(

@@ -13,9 +13,7 @@ from robots.pinocchio_model import standing_configuration
 from robots.scene import Scene, build_scene
 
 
-def settle(
-    spec: RobotSpec, duration_s: float
-) -> tuple[Scene, mujoco.MjData, MujocoStateReader, WholeBodyModel]:
+def settle(spec: RobotSpec, duration_s: float) -> tuple[Scene, mujoco.MjData, MujocoStateReader, WholeBodyModel]:
     """Stand ``spec`` under gravity compensation + joint PD for ``duration_s``."""
     scene = build_scene(spec)
     data = scene.make_data()

@@ -82,14 +82,10 @@ class ComEstimator:
         use_velocity = self.config.velocity_noise_mps is not None
         if use_velocity:
             if com_velocity_measured is None:
-                raise InvalidStateError(
-                    "this estimator also needs com_velocity_measured", "com_velocity_measured"
-                )
+                raise InvalidStateError("this estimator also needs com_velocity_measured", "com_velocity_measured")
             vel = np.asarray(com_velocity_measured, dtype=float)
             if vel.shape != (3,) or not np.all(np.isfinite(vel)):
-                raise InvalidStateError(
-                    "com_velocity_measured must be 3 finite values", "com_velocity_measured"
-                )
+                raise InvalidStateError("com_velocity_measured must be 3 finite values", "com_velocity_measured")
             z = np.concatenate([com_measured, vel])
         else:
             z = com_measured

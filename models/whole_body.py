@@ -37,9 +37,7 @@ class WholeBodyConfig:
         if self.contact_force_n <= 0:
             raise InvalidConfigError("contact_force_n must be positive", "contact_force_n")
         if self.corner_contact_tolerance_m <= 0:
-            raise InvalidConfigError(
-                "corner_contact_tolerance_m must be positive", "corner_contact_tolerance_m"
-            )
+            raise InvalidConfigError("corner_contact_tolerance_m must be positive", "corner_contact_tolerance_m")
 
 
 @dataclass(frozen=True)
@@ -189,9 +187,7 @@ class WholeBodyModel:
         torso = data.oMf[self._torso_frame].rotation
         torso_heading = to_midsole @ torso
         pitch = float(np.arctan2(-torso_heading[2, 0], np.hypot(torso_heading[0, 0], torso_heading[1, 0])))
-        omega = pin.getFrameVelocity(
-            model, data, self._torso_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        ).angular
+        omega = pin.getFrameVelocity(model, data, self._torso_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).angular
         pitch_rate = float((to_midsole @ omega)[1])
 
         return BalanceState(

@@ -21,9 +21,7 @@ def load_spec(name: str) -> RobotSpec:
     try:
         return ROBOTS[name]
     except KeyError:
-        raise UnknownRobotError(
-            f"unknown robot {name!r}; known robots: {', '.join(sorted(ROBOTS))}", "robot"
-        ) from None
+        raise UnknownRobotError(f"unknown robot {name!r}; known robots: {', '.join(sorted(ROBOTS))}", "robot") from None
 
 
 __all__ = [

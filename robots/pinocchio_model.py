@@ -19,17 +19,13 @@ def _cached_model(spec: RobotSpec) -> pin.Model:
         if model.existFrame(sole.frame):
             continue
         if sole.offset_m is None:
-            raise InvalidConfigError(
-                f"URDF has no frame {sole.frame!r} and the sole spec gives no offset_m", "soles"
-            )
+            raise InvalidConfigError(f"URDF has no frame {sole.frame!r} and the sole spec gives no offset_m", "soles")
         parent = model.getFrameId(sole.parent_link)
         if parent >= len(model.frames):
             raise InvalidConfigError(f"URDF has no link {sole.parent_link!r}", "soles")
         parent_frame = model.frames[parent]
         placement = parent_frame.placement * pin.SE3(np.eye(3), np.array(sole.offset_m))
-        model.addFrame(
-            pin.Frame(sole.frame, parent_frame.parentJoint, parent, placement, pin.FrameType.OP_FRAME)
-        )
+        model.addFrame(pin.Frame(sole.frame, parent_frame.parentJoint, parent, placement, pin.FrameType.OP_FRAME))
     # Reflected rotor inertia: the same value is given to MuJoCo's joints.
     model.armature[6:] = spec.armature_kgm2
     return model

@@ -83,9 +83,7 @@ def _thresholds(args: argparse.Namespace) -> int:
         return 0
     print(f"{'fault':<10} {'direction':>9} {'stood [N]':>10} {'fell [N]':>9} {'runs':>5}")
     for t in thresholds:
-        print(
-            f"{t.fault:<10} {t.direction_deg:>9.0f} {t.survived_n:>10.1f} {t.fell_n:>9.1f} {t.simulations:>5}"
-        )
+        print(f"{t.fault:<10} {t.direction_deg:>9.0f} {t.survived_n:>10.1f} {t.fell_n:>9.1f} {t.simulations:>5}")
     return 0
 
 
@@ -116,6 +114,70 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from safety_monitor.artifacts import save_model
+    from safety_monitor.dataset import load_dataset
+    from safety_monitor.evaluate import evaluate, tables
+    from safety_monitor.report import figure, write_report
+    from safety_monitor.train import TrainConfig, train
+
+    data = load_dataset(args.data)
+    tests = [(Path(t).name, load_dataset(t)) for t in args.test]
+    config = TrainConfig(
+        seed=args.seed,
+        classifier_epochs=args.epochs,
+        lead_time_epochs=args.lead_time_epochs,
+        regressor_epochs=args.regressor_epochs,
+        filters=args.filters,
+        subtract_initial=args.subtract_initial,
+    )
+    model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr))
+    report = evaluate(model, [(Path(args.data).name, data), *tests])
+    model.metrics = report
+    out = save_model(model, args.out)
+    markdown = tables(report)
+    command = (
+        " ".join(["safety-monitor", *sys.argv[1:]])
+        if sys.argv[0].endswith("safety-monitor")
+        else "safety-monitor train ..."
+    )
+    write_report(
+        out,
+        report,
+        markdown,
+        f"# {model.robot} fall predictor\n\nMade by `{command}`; training {model.training['wall_s']:.0f} s.\n",
+    )
+    figure(model, data, out / "figure.png")
+    print(markdown)
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from safety_monitor.artifacts import load_model
+    from safety_monitor.dataset import load_dataset
+    from safety_monitor.evaluate import evaluate, tables
+
+    model = load_model(args.model)
+    datasets = []
+    for d in args.data:
+        dataset = load_dataset(d)
+        if dataset.info["robot"] != model.robot:
+            raise SafetyMonitorError(
+                f"dataset {d} is of {dataset.info['robot']!r}, the model of {model.robot!r}", "robot"
+            )
+        datasets.append((Path(d).name, dataset))
+    report = evaluate(model, datasets)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(tables(report))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="safety-monitor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -134,9 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", type=float, required=True, help="impulse amplitude or trapezoid plateau [N]")
     p.add_argument("--direction", type=float, default=0.0, help="push azimuth [deg], 0 = forward")
     p.add_argument("--seed", type=int, default=0, help="seeds the push onset (uniform in 1-2 s)")
-    p.add_argument(
-        "--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)"
-    )
+    p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)")
     p.add_argument("--solver", default="osqp", help="osqp (kept workspace) or any qpsolvers backend name")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_simulate)
@@ -153,6 +213,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shard-size", type=int, default=20, help="episodes per Parquet shard")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=_generate)
+
+    p = sub.add_parser("train", help="train the fall predictor (three 1D CNNs) and its baselines")
+    p.add_argument("--data", required=True, help="training dataset (abrupt + incipient; intermittent kept for test)")
+    p.add_argument("--test", action="append", default=[], help="extra test-only dataset (repeatable)")
+    p.add_argument("--out", required=True, help="model directory to write")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs")
+    p.add_argument("--lead-time-epochs", type=int, default=30)
+    p.add_argument("--regressor-epochs", type=int, default=60)
+    p.add_argument("--filters", type=int, default=8)
+    p.add_argument("--subtract-initial", action="store_true", help="subtract each episode's first sample")
+    p.set_defaults(func=_train)
+
+    p = sub.add_parser("evaluate", help="evaluate a model and the baselines on datasets")
+    p.add_argument("--model", required=True)
+    p.add_argument("--data", action="append", required=True, help="dataset (repeatable)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_evaluate)
 
     p = sub.add_parser("thresholds", help="find the push-recovery thresholds by bisection")
     p.add_argument("--robot", default="talos", help=robots)

@@ -97,9 +97,7 @@ def read_shard(
             col = table.column(column)
             size = int(spec["shape"][0])  # type: ignore[index]
             if size > 1 and not (pa.types.is_fixed_size_list(col.type) and col.type.list_size == size):
-                raise DatasetError(
-                    f"shard {name}: column {column} is {col.type}, expected {size} float64", name
-                )
+                raise DatasetError(f"shard {name}: column {column} is {col.type}, expected {size} float64", name)
     for column in table.column_names:
         col = table.column(column)
         values = col.combine_chunks()
@@ -146,9 +144,7 @@ def load_dataset(root: str | Path) -> Dataset:
     root = Path(root)
     info_path = root / "meta" / "info.json"
     if not info_path.is_file():
-        raise DatasetError(
-            f"{root} has no meta/info.json: not a dataset, or its generation did not finish", "data"
-        )
+        raise DatasetError(f"{root} has no meta/info.json: not a dataset, or its generation did not finish", "data")
     info = json.loads(info_path.read_text())
     if info.get("format_version") != FORMAT_VERSION:
         raise DatasetError(

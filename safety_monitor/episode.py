@@ -44,17 +44,13 @@ def _streams(seed: int) -> list[np.random.Generator]:
 class _Recorder:
     """Samples the state every 1 / sample_rate_hz [s] of plant time."""
 
-    def __init__(
-        self, robot: str, reader: MujocoStateReader, period_s: float, noise: NoisySensors | None
-    ) -> None:
+    def __init__(self, robot: str, reader: MujocoStateReader, period_s: float, noise: NoisySensors | None) -> None:
         self.body = _whole_body(robot)
         self.reader = reader
         self.period_s = period_s
         self.noise = noise
         self.rows: list[np.ndarray] = []
-        self.vectors: dict[str, list[np.ndarray]] = {
-            k: [] for k in vector_columns(self.body.nq, self.body.nv)
-        }
+        self.vectors: dict[str, list[np.ndarray]] = {k: [] for k in vector_columns(self.body.nq, self.body.nv)}
         self.next_s = 0.0
         spec = self.body.spec
         self._sagittal_tau = np.array([self.body.joint_index(j) for j in spec.sagittal_joints])

@@ -49,9 +49,7 @@ def parse_counts(text: str) -> dict[str, int]:
     for item in text.split(","):
         name, _, value = item.strip().partition("=")
         if name not in FAULT_TYPES:
-            raise InvalidConfigError(
-                f"unknown fault type {name!r} in --count; use {', '.join(FAULT_TYPES)}", "count"
-            )
+            raise InvalidConfigError(f"unknown fault type {name!r} in --count; use {', '.join(FAULT_TYPES)}", "count")
         try:
             counts[name] = int(value)
         except ValueError:
@@ -165,9 +163,7 @@ def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Iterator[Sh
     try:
         import ray
     except ImportError as exc:
-        raise InvalidConfigError(
-            "the ray executor needs: pip install 'safety-monitor[ray]'", "executor"
-        ) from exc
+        raise InvalidConfigError("the ray executor needs: pip install 'safety-monitor[ray]'", "executor") from exc
     started = not ray.is_initialized()
     if started:
         if address:
@@ -287,9 +283,7 @@ def generate(
     lines = "".join(json.dumps(e) + "\n" for e in all_meta)
     write_atomic_bytes(meta / "episodes.jsonl", lines.encode())
     write_atomic_bytes(meta / "info.json", json.dumps(info, indent=2).encode())
-    return GenerationSummary(
-        str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type
-    )
+    return GenerationSummary(str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type)
 
 
 def summary_json(summary: GenerationSummary) -> dict[str, object]:

@@ -136,17 +136,13 @@ def _push(protocol: FaultProtocol, kind: str, start_s: float, force_n: float, ed
 def draw_episode(protocol: FaultProtocol, fault_type: str, index: int, seed: int, domain: str) -> EpisodeSpec:
     """Draw the pushes of one episode. Every random choice comes from ``seed``."""
     if fault_type not in FAULT_TYPES:
-        raise InvalidConfigError(
-            f"unknown fault type {fault_type!r}; use one of {', '.join(FAULT_TYPES)}", "fault"
-        )
+        raise InvalidConfigError(f"unknown fault type {fault_type!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
     if domain not in DOMAINS:
         raise InvalidConfigError(f"unknown domain {domain!r}; use one of {', '.join(DOMAINS)}", "domain")
     rng = np.random.default_rng(seed)
     # A pole push rises and falls over 25 ms instead of a step.
     edge_s = 0.025 if domain == "hardware-like" else 0.0
-    warmup = _push(
-        protocol, "abrupt", protocol.warmup_time_s, float(rng.uniform(*protocol.warmup_range_n)), edge_s
-    )
+    warmup = _push(protocol, "abrupt", protocol.warmup_time_s, float(rng.uniform(*protocol.warmup_range_n)), edge_s)
     start = warmup.end_s + float(rng.uniform(*protocol.fault_delay_s))
     ranges = {"abrupt": protocol.abrupt_range_n, "incipient": protocol.incipient_range_n}
     safe = {"abrupt": protocol.abrupt_safe_range_n, "incipient": protocol.incipient_safe_range_n}

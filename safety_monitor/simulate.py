@@ -45,9 +45,7 @@ def incipient_slope_nps(spec: RobotSpec) -> float:
     return INCIPIENT_SLOPE_NPS_PER_KG * float(sum(i.mass for i in build_pinocchio_model(spec).inertias))
 
 
-def make_push(
-    spec: RobotSpec, fault: str, force_n: float, start_s: float, direction_deg: float = 0.0
-) -> Push:
+def make_push(spec: RobotSpec, fault: str, force_n: float, start_s: float, direction_deg: float = 0.0) -> Push:
     return Push(fault, start_s, force_n, direction_deg, slope_nps=incipient_slope_nps(spec))
 
 

@@ -75,9 +75,7 @@ def stand(
         fell=result.fell,
         com_height_m=float(end.com_in_midsole[2]),
         com_drift_m=float(np.linalg.norm(end.com[:2] - samples[0].com[:2])),
-        zmp_com_distance_max_m=max(
-            float(np.linalg.norm(s.zmp[:2] - s.com[:2])) for s in before[1:] or before
-        ),
+        zmp_com_distance_max_m=max(float(np.linalg.norm(s.zmp[:2] - s.com[:2])) for s in before[1:] or before),
         zmp_margin_min_m=min(s.zmp_margin_m for s in samples[1:]),
         capture_point_margin_min_m=min(s.capture_point_margin_m for s in samples[1:]),
         support_area_m2=end.support_polygon.area_m2,

@@ -39,9 +39,7 @@ def test_velocity_measurements_are_fused() -> None:
     dt = 0.002
     position, velocity = _trajectory(dt)
     rng = np.random.default_rng(4)
-    config = ComEstimatorConfig(
-        dt_s=dt, position_noise_m=0.001, velocity_noise_mps=0.05, acceleration_noise_mps2=1.0
-    )
+    config = ComEstimatorConfig(dt_s=dt, position_noise_m=0.001, velocity_noise_mps=0.05, acceleration_noise_mps2=1.0)
     estimator = ComEstimator(config)
     errors = []
     for p, v in zip(position, velocity, strict=True):

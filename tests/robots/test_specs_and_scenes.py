@@ -49,9 +49,7 @@ def test_scene_compiles_with_required_options(spec: RobotSpec) -> None:
     assert model.body_mass.sum() == pytest.approx(sum(i.mass for i in pin_model.inertias), rel=1e-9)
     # Sole boxes match the spec rectangle.
     for sole, geom in zip(spec.soles, scene.sole_geom_ids, strict=True):
-        assert model.geom_size[geom] == pytest.approx(
-            [sole.length_m / 2, sole.width_m / 2, SOLE_THICKNESS_M / 2]
-        )
+        assert model.geom_size[geom] == pytest.approx([sole.length_m / 2, sole.width_m / 2, SOLE_THICKNESS_M / 2])
 
 
 def test_robot_collides_with_floor_only(spec: RobotSpec) -> None:
@@ -60,9 +58,7 @@ def test_robot_collides_with_floor_only(spec: RobotSpec) -> None:
     robot_geoms = [g for g in range(model.ngeom) if g != floor]
     # Every body but the massless ones carries collision geometry that meets the floor ...
     colliding_bodies = {
-        int(model.geom_bodyid[g])
-        for g in robot_geoms
-        if model.geom_contype[g] & model.geom_conaffinity[floor]
+        int(model.geom_bodyid[g]) for g in robot_geoms if model.geom_contype[g] & model.geom_conaffinity[floor]
     }
     # (G1's 0.2 kg waist yaw link has no URDF collision: it sits inside the pelvis.)
     heavy = {b for b in range(1, model.nbody) if model.body_mass[b] > 0.3}

@@ -25,9 +25,7 @@ def test_bad_duration_is_a_clean_error(capsys: pytest.CaptureFixture[str]) -> No
 
 
 def test_simulate_json_has_the_documented_fields(capsys: pytest.CaptureFixture[str]) -> None:
-    code = main(
-        ["simulate", "--robot", "talos", "--fault", "abrupt", "--force", "50", "--duration", "1.5", "--json"]
-    )
+    code = main(["simulate", "--robot", "talos", "--fault", "abrupt", "--force", "50", "--duration", "1.5", "--json"])
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     for key in (

@@ -15,9 +15,7 @@ def test_abrupt_push_is_a_rectangle_of_the_given_length() -> None:
     assert push.magnitude_n(1.0) == 200.0
     assert push.magnitude_n(1.074) == 200.0
     assert push.magnitude_n(1.075) == 0.0
-    np.testing.assert_allclose(
-        Push("abrupt", 0.0, 100.0, direction_deg=90.0).force(0.01), [0, 100, 0], atol=1e-9
-    )
+    np.testing.assert_allclose(Push("abrupt", 0.0, 100.0, direction_deg=90.0).force(0.01), [0, 100, 0], atol=1e-9)
 
 
 def test_incipient_push_is_a_trapezoid_at_a_fixed_slope() -> None:
@@ -68,9 +66,7 @@ def test_episode_draw_follows_the_protocol_and_the_seed() -> None:
         safe = protocol.abrupt_safe_range_n if first.kind == "abrupt" else protocol.incipient_safe_range_n
         assert first.force_n <= safe[1]
         assert episode.warmup.force_n <= protocol.warmup_range_n[1]
-    assert draw_episode(protocol, "abrupt", 0, 1, "nominal") != draw_episode(
-        protocol, "abrupt", 0, 2, "nominal"
-    )
+    assert draw_episode(protocol, "abrupt", 0, 1, "nominal") != draw_episode(protocol, "abrupt", 0, 2, "nominal")
     hardware = draw_episode(protocol, "abrupt", 0, 5, "hardware-like")
     assert hardware.recorded_fault_time_s != hardware.fault_time_s
     assert hardware.faults[0].edge_s > 0

@@ -128,9 +128,7 @@ def test_another_request_into_the_same_folder_is_refused(reference: Path, tmp_pa
         ({"domain": "moon"}, "domain"),
     ],
 )
-def test_bad_requests_fail_before_any_simulation(
-    tmp_path: Path, kwargs: dict[str, object], field: str
-) -> None:
+def test_bad_requests_fail_before_any_simulation(tmp_path: Path, kwargs: dict[str, object], field: str) -> None:
     out = tmp_path / "never"
     with pytest.raises((InvalidConfigError, UnknownRobotError)) as err:
         _request(out, **kwargs)

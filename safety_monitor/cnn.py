@@ -1,0 +1,60 @@
+"""The paper's 1D CNN (torch), for training: one Conv1d, max pooling, two fully connected layers.
+
+Input (batch, window, features) -> Conv1d over time (filters, kernel) -> ReLU -> MaxPool1d(2) ->
+flatten -> Linear(hidden) -> ReLU -> Linear(outputs). Outputs: 1 logit (critical fault
+classifier), 3 logits (lead-time classifier) or 1 value (lead-time regressor).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from robots.errors import InvalidConfigError
+
+
+@dataclass(frozen=True)
+class CnnConfig:
+    """Architecture. The paper used 8 filters."""
+
+    features: int
+    window: int = 10
+    filters: int = 8
+    kernel: int = 3
+    hidden: int = 32
+    outputs: int = 1
+
+    def __post_init__(self) -> None:
+        if self.window < self.kernel + 1:
+            raise InvalidConfigError("window must exceed the kernel", "window")
+        for name in ("features", "filters", "kernel", "hidden", "outputs"):
+            if getattr(self, name) <= 0:
+                raise InvalidConfigError(f"{name} must be positive", name)
+
+    @property
+    def pooled(self) -> int:
+        return (self.window - self.kernel + 1) // 2
+
+    def to_json(self) -> dict[str, int]:
+        return asdict(self)
+
+
+class Cnn1d(nn.Module):
+    def __init__(self, config: CnnConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.conv = nn.Conv1d(config.features, config.filters, config.kernel)
+        self.pool = nn.MaxPool1d(2)
+        self.fc1 = nn.Linear(config.filters * config.pooled, config.hidden)
+        self.fc2 = nn.Linear(config.hidden, config.outputs)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = torch.relu(self.conv(x.transpose(1, 2)))
+        h = self.pool(h).flatten(1)
+        return self.fc2(torch.relu(self.fc1(h)))
+
+    def parameters_numpy(self) -> dict[str, np.ndarray]:
+        return {k: v.detach().cpu().numpy().astype(np.float32) for k, v in self.state_dict().items()}

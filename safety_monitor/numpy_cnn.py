@@ -1,0 +1,60 @@
+"""NumPy inference of :class:`safety_monitor.cnn.Cnn1d`: the monitor runs without torch.
+
+The convolution is one matrix product over an im2col view of the window; everything is float32
+with preallocated buffers for the single-window case used online.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class NumpyCnn:
+    """Forward pass of the 1D CNN from its parameters (names as in the torch state dict)."""
+
+    def __init__(self, params: dict[str, np.ndarray], window: int) -> None:
+        conv_w = np.asarray(params["conv.weight"], dtype=np.float32)  # (filters, features, kernel)
+        self.filters, self.features, self.kernel = conv_w.shape
+        self.window = window
+        self.steps = window - self.kernel + 1
+        self.pooled = self.steps // 2
+        # (kernel * features, filters), matching the im2col layout [t0 f0..fn, t1 f0..fn, ...].
+        self.conv_w = np.ascontiguousarray(conv_w.transpose(2, 1, 0).reshape(self.kernel * self.features, self.filters))
+        self.conv_b = np.asarray(params["conv.bias"], dtype=np.float32)
+        fc1_w = np.asarray(params["fc1.weight"], dtype=np.float32)  # (hidden, filters * pooled), channel-major
+        hidden = fc1_w.shape[0]
+        # Reorder fc1's inputs from torch's (filter, step) to (step, filter), the layout computed here.
+        self.fc1_w = np.ascontiguousarray(
+            fc1_w.reshape(hidden, self.filters, self.pooled)
+            .transpose(2, 1, 0)
+            .reshape(self.pooled * self.filters, hidden)
+        )
+        self.fc1_b = np.asarray(params["fc1.bias"], dtype=np.float32)
+        self.fc2_w = np.ascontiguousarray(np.asarray(params["fc2.weight"], dtype=np.float32).T)
+        self.fc2_b = np.asarray(params["fc2.bias"], dtype=np.float32)
+        self.outputs = self.fc2_b.shape[0]
+        # im2col of one window as a single gather: row t holds samples t .. t + kernel - 1.
+        rows = np.arange(self.steps)[:, None] * self.features + np.arange(self.kernel * self.features)[None, :]
+        self._im2col = rows
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """x: (batch, window, features) -> (batch, outputs)."""
+        x = np.asarray(x, dtype=np.float32)
+        batch = x.shape[0]
+        cols = np.lib.stride_tricks.sliding_window_view(x, self.kernel, axis=1)  # (b, steps, f, k)
+        cols = cols.transpose(0, 1, 3, 2).reshape(batch, self.steps, self.kernel * self.features)
+        h = cols @ self.conv_w + self.conv_b  # (b, steps, filters)
+        np.maximum(h, 0.0, out=h)
+        h = h[:, : 2 * self.pooled].reshape(batch, self.pooled, 2, self.filters).max(axis=2)
+        h = h.reshape(batch, self.pooled * self.filters) @ self.fc1_w + self.fc1_b
+        np.maximum(h, 0.0, out=h)
+        return h @ self.fc2_w + self.fc2_b
+
+    def one(self, window: np.ndarray) -> np.ndarray:
+        """Single window (window, features) -> (outputs,), the online path."""
+        w = np.asarray(window, dtype=np.float32).ravel()
+        h = w[self._im2col] @ self.conv_w + self.conv_b
+        np.maximum(h, 0.0, out=h)
+        h = h[: 2 * self.pooled].reshape(self.pooled, 2, self.filters).max(axis=1).ravel() @ self.fc1_w + self.fc1_b
+        np.maximum(h, 0.0, out=h)
+        return h @ self.fc2_w + self.fc2_b

@@ -1,0 +1,324 @@
+"""Train the three components (critical fault classifier, lead-time classifier, lead-time
+regressor) and the learned baseline, tune every threshold on validation, save the model.
+
+Split as in the paper: ``test_count`` abrupt + incipient episodes reserved for test, the rest
+80 / 20 train / validation, stratified by fault type and outcome; intermittent and hardware-like
+sets are test-only. Simulated training windows start at the fault onset.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from models.features import CLASSIFIER_FEATURES, LEAD_TIME_FEATURES
+from robots.errors import InvalidConfigError
+from safety_monitor.baselines import RULES, tune_rule
+from safety_monitor.cnn import Cnn1d, CnnConfig
+from safety_monitor.dataset import Dataset
+from safety_monitor.metrics import first_alarms, lowest_threshold_with_zero_fpr, outcomes, summarise
+from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.scaler import MinMaxScaler
+from safety_monitor.windows import WINDOW, Episode, Windows, episodes_from, make_windows, split_episodes
+
+INTERVALS = ("[0,1]", "(1,2]", "(2,H]")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    seed: int = 0
+    test_count: int = 200
+    val_fraction: float = 0.2
+    classifier_epochs: int = 8
+    lead_time_epochs: int = 30
+    regressor_epochs: int = 60
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    filters: int = 8
+    hidden: int = 32
+    subtract_initial: bool = False
+    checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion
+    threads: int = 2
+
+    def __post_init__(self) -> None:
+        for name in (
+            "classifier_epochs",
+            "lead_time_epochs",
+            "regressor_epochs",
+            "batch_size",
+            "filters",
+            "hidden",
+        ):
+            if getattr(self, name) <= 0:
+                raise InvalidConfigError(f"{name} must be positive", name)
+        if not self.learning_rate > 0:
+            raise InvalidConfigError("learning_rate must be positive", "learning_rate")
+
+
+@dataclass
+class TrainedModel:
+    """Everything a model directory holds (see :mod:`safety_monitor.artifacts`)."""
+
+    robot: str
+    sample_rate_hz: float
+    window: int
+    subtract_initial: bool
+    classifier: dict[str, np.ndarray]
+    classifier_config: CnnConfig
+    classifier_scaler: MinMaxScaler
+    threshold: float
+    lead_time_classifier: dict[str, np.ndarray]
+    lead_time_config: CnnConfig
+    lead_time_scaler: MinMaxScaler
+    regressor: dict[str, np.ndarray]
+    regressor_config: CnnConfig
+    horizon_s: float
+    logistic: dict[str, np.ndarray]
+    logistic_threshold: float
+    baseline_thresholds: dict[str, float]
+    dataset_fingerprint: str
+    training: dict[str, object] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+def fingerprint(dataset: Dataset) -> str:
+    """sha256 over the dataset's shard files (content, in order)."""
+    digest = hashlib.sha256()
+    for shard in dataset.info["shards"]:  # type: ignore[attr-defined]
+        digest.update((dataset.root / "data" / shard).read_bytes())
+    return digest.hexdigest()
+
+
+def _batches(n: int, size: int, rng: np.random.Generator) -> list[np.ndarray]:
+    order = rng.permutation(n)
+    return [order[i : i + size] for i in range(0, n, size)]
+
+
+def _fit(
+    net: nn.Module,
+    x: np.ndarray,
+    y: np.ndarray,
+    loss_fn: nn.Module,
+    epochs: int,
+    config: TrainConfig,
+    rng: np.random.Generator,
+    on_epoch: object = None,
+) -> None:
+    optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
+    xt, yt = torch.from_numpy(x), torch.from_numpy(y)
+    for epoch in range(epochs):
+        net.train()
+        for batch in _batches(len(x), config.batch_size, rng):
+            optimiser.zero_grad()
+            loss = loss_fn(net(xt[batch]), yt[batch])
+            loss.backward()
+            optimiser.step()
+        if callable(on_epoch):
+            on_epoch(epoch)
+
+
+def _scores(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
+    return NumpyCnn(params, x.shape[1])(x)
+
+
+def _probabilities(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
+    logits = _scores(params, x)[:, 0].astype(np.float64)
+    return 1.0 / (1.0 + np.exp(-logits))
+
+
+def trajectory_fpr_and_lead(
+    probabilities: np.ndarray, windows: Windows, episodes: Sequence[Episode], threshold: float
+) -> tuple[float, float]:
+    alarms = first_alarms(probabilities, windows.end_time_s, windows.episode, len(episodes), threshold)
+    s = summarise(outcomes(episodes, alarms))
+    return s.fpr, s.mean_lead_time_s or 0.0
+
+
+def lead_time_class(lead_time_s: np.ndarray) -> np.ndarray:
+    return np.where(lead_time_s <= 1.0, 0, np.where(lead_time_s <= 2.0, 1, 2)).astype(np.int64)
+
+
+def train(
+    dataset: Dataset, config: TrainConfig | None = None, log: object = print
+) -> tuple[TrainedModel, dict[str, list[Episode]]]:
+    """Train on ``dataset`` (abrupt + incipient episodes); returns the model and the episode split
+    (``train``, ``val``, ``test``, ``intermittent``)."""
+    config = config or TrainConfig()
+    say = log if callable(log) else (lambda *_: None)
+    started = time.perf_counter()
+    torch.manual_seed(config.seed)
+    torch.set_num_threads(config.threads)
+    rng = np.random.default_rng(config.seed)
+    robot = str(dataset.info["robot"])
+    fps = float(dataset.info["fps"])  # type: ignore[arg-type]
+
+    all_classifier = episodes_from(dataset, CLASSIFIER_FEATURES)
+    all_lead = episodes_from(dataset, LEAD_TIME_FEATURES)
+    simulated = [k for k, e in enumerate(all_classifier) if e.fault_type in ("abrupt", "incipient")]
+    intermittent = [k for k, e in enumerate(all_classifier) if e.fault_type == "intermittent"]
+    if len(simulated) <= config.test_count:
+        raise InvalidConfigError(
+            f"{len(simulated)} abrupt + incipient episodes cannot spare {config.test_count} for test",
+            "test_count",
+        )
+    positions = {e.index: k for k, e in enumerate(all_classifier)}
+    train_e, val_e, test_e = split_episodes(
+        [all_classifier[k] for k in simulated], config.test_count, config.val_fraction, config.seed
+    )
+    say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
+
+    # --- critical fault classifier -------------------------------------------------------------
+    train_w = make_windows(train_e, from_fault=True, subtract_initial=config.subtract_initial)
+    val_w = make_windows(val_e, from_fault=True, subtract_initial=config.subtract_initial)
+    scaler = MinMaxScaler.fit(train_w.x)
+    x_train, x_val = scaler.transform(train_w.x), scaler.transform(val_w.x)
+    cnn_config = CnnConfig(len(CLASSIFIER_FEATURES), WINDOW, config.filters, 3, config.hidden, 1)
+    net = Cnn1d(cnn_config)
+    best: dict[str, object] = {
+        "val_fpr": np.inf,
+        "val_lead": -np.inf,
+        "train_fpr": np.inf,
+        "params": None,
+        "epoch": -1,
+    }
+    history: list[dict[str, float]] = []
+
+    def checkpoint(epoch: int) -> None:
+        params = net.parameters_numpy()
+        val_fpr, val_lead = trajectory_fpr_and_lead(_probabilities(params, x_val), val_w, val_e, 0.5)
+        train_fpr, _ = trajectory_fpr_and_lead(_probabilities(params, x_train), train_w, train_e, 0.5)
+        history.append({"epoch": epoch, "val_fpr": val_fpr, "val_lead_time_s": val_lead, "train_fpr": train_fpr})
+        b_val, b_lead, b_train = float(best["val_fpr"]), float(best["val_lead"]), float(best["train_fpr"])  # type: ignore[arg-type]
+        save = (
+            val_fpr < b_val
+            or (val_fpr == b_val and val_lead > b_lead and train_fpr < b_train)
+            or (val_fpr <= config.checkpoint_max_fpr and train_fpr <= config.checkpoint_max_fpr)
+        )
+        if save:
+            best.update(val_fpr=val_fpr, val_lead=val_lead, train_fpr=train_fpr, params=params, epoch=epoch)
+        say(
+            f"classifier epoch {epoch}: val FPR {val_fpr:.3f}, val lead {val_lead:.2f} s, "
+            f"train FPR {train_fpr:.3f}{' (saved)' if save else ''}"
+        )
+
+    _fit(
+        net,
+        x_train,
+        train_w.label.astype(np.float32)[:, None],
+        nn.BCEWithLogitsLoss(),
+        config.classifier_epochs,
+        config,
+        rng,
+        checkpoint,
+    )
+    classifier = best["params"]
+    assert isinstance(classifier, dict)
+    val_probability = _probabilities(classifier, x_val)
+    threshold = lowest_threshold_with_zero_fpr(val_probability, val_w.end_time_s, val_w.episode, val_e)
+    threshold = max(threshold, 0.5)
+    say(f"classifier: epoch {best['epoch']} kept, threshold {threshold:.6f} (lowest with validation FPR 0)")
+
+    # --- lead-time classifier and regressor ----------------------------------------------------
+    lead_train_e = [all_lead[positions[e.index]] for e in train_e if e.fell]
+    lead_w = make_windows(lead_train_e, from_fault=True, subtract_initial=config.subtract_initial)
+    lead_scaler = MinMaxScaler.fit(lead_w.x)
+    x_lead = lead_scaler.transform(lead_w.x)
+    classes = lead_time_class(lead_w.lead_time_s)
+    horizon = float(lead_w.lead_time_s.max())
+    lead_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.filters, 3, config.hidden, 3)
+    lead_net = Cnn1d(lead_config)
+    _fit(lead_net, x_lead, classes, nn.CrossEntropyLoss(), config.lead_time_epochs, config, rng)
+    near = lead_w.lead_time_s <= 1.0
+    regressor_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.filters, 3, config.hidden, 1)
+    regressor = Cnn1d(regressor_config)
+    _fit(
+        regressor,
+        x_lead[near],
+        lead_w.lead_time_s[near].astype(np.float32)[:, None],
+        nn.MSELoss(),
+        config.regressor_epochs,
+        config,
+        rng,
+    )
+    say(
+        f"lead-time components trained on {len(x_lead)} windows ({int(near.sum())} within 1 s); horizon {horizon:.2f} s"
+    )
+
+    # --- baselines -----------------------------------------------------------------------------
+    logistic = nn.Linear(WINDOW * len(CLASSIFIER_FEATURES), 1)
+    logistic_net = nn.Sequential(nn.Flatten(), logistic)
+    _fit(
+        logistic_net,
+        x_train,
+        train_w.label.astype(np.float32)[:, None],
+        nn.BCEWithLogitsLoss(),
+        config.classifier_epochs,
+        config,
+        rng,
+    )
+    logistic_params = {
+        "weight": logistic.weight.detach().numpy().astype(np.float32),
+        "bias": logistic.bias.detach().numpy().astype(np.float32),
+    }
+    logistic_val = logistic_probability(logistic_params, x_val)
+    logistic_threshold = max(lowest_threshold_with_zero_fpr(logistic_val, val_w.end_time_s, val_w.episode, val_e), 0.5)
+    baseline_thresholds = {name: tune_rule(name, val_e) for name in RULES}
+
+    model = TrainedModel(
+        robot=robot,
+        sample_rate_hz=fps,
+        window=WINDOW,
+        subtract_initial=config.subtract_initial,
+        classifier=classifier,
+        classifier_config=cnn_config,
+        classifier_scaler=scaler,
+        threshold=threshold,
+        lead_time_classifier=lead_net.parameters_numpy(),
+        lead_time_config=lead_config,
+        lead_time_scaler=lead_scaler,
+        regressor=regressor.parameters_numpy(),
+        regressor_config=regressor_config,
+        horizon_s=horizon,
+        logistic=logistic_params,
+        logistic_threshold=logistic_threshold,
+        baseline_thresholds=baseline_thresholds,
+        dataset_fingerprint=fingerprint(dataset),
+        training={
+            "config": asdict(config),
+            "wall_s": time.perf_counter() - started,
+            "train_episodes": len(train_e),
+            "val_episodes": len(val_e),
+            "test_episodes": len(test_e),
+            "classifier_windows": len(x_train),
+            "kept_epoch": best["epoch"],
+            "history": history,
+            "test_episode_indices": sorted(e.index for e in test_e),
+        },
+    )
+    split = {
+        "train": train_e,
+        "val": val_e,
+        "test": test_e,
+        "intermittent": [all_classifier[k] for k in intermittent],
+    }
+    say(f"training wall time {model.training['wall_s']:.1f} s")
+    return model, split
+
+
+def logistic_probability(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
+    logits = x.reshape(len(x), -1).astype(np.float64) @ params["weight"][0].astype(np.float64) + float(
+        params["bias"][0]
+    )
+    return 1.0 / (1.0 + np.exp(-logits))
+
+
+def save_dir(path: str | Path) -> Path:
+    return Path(path)

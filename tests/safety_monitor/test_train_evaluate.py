@@ -1,0 +1,149 @@
+"""Training, artifacts, NumPy runtime and evaluation on a small generated dataset."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from models.features import CLASSIFIER_FEATURES
+from safety_monitor.artifacts import ModelError, load_model, save_model
+from safety_monitor.cli import main
+from safety_monitor.cnn import Cnn1d, CnnConfig
+from safety_monitor.dataset import load_dataset
+from safety_monitor.evaluate import evaluate
+from safety_monitor.generate import GenerationRequest, generate
+from safety_monitor.metrics import first_alarms, outcomes, summarise
+from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.train import TrainConfig, train
+from safety_monitor.windows import WINDOW, episodes_from, make_windows, split_episodes
+
+FAST = {"fault_delay_s": (0.3, 0.5), "settle_s": 1.0, "warmup_time_s": 0.1}
+SMALL = TrainConfig(test_count=6, classifier_epochs=3, lead_time_epochs=3, regressor_epochs=3, threads=1)
+
+
+@pytest.fixture(scope="module")
+def small_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("small")
+    counts = {"abrupt": 12, "incipient": 10, "intermittent": 2}
+    request = GenerationRequest("talos", counts, out, seed=5, shard_size=6, protocol_overrides=FAST)
+    generate(request, workers=2, progress=None)
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    dataset = load_dataset(small_dataset)
+    model, _ = train(dataset, SMALL, log=None)
+    model.metrics = evaluate(model, [("small", dataset)])
+    return save_model(model, tmp_path_factory.mktemp("model") / "talos")
+
+
+def test_numpy_runtime_equals_torch() -> None:
+    torch.manual_seed(1)
+    for outputs in (1, 3):
+        net = Cnn1d(CnnConfig(features=len(CLASSIFIER_FEATURES), outputs=outputs)).eval()
+        x = np.random.default_rng(0).random((50, WINDOW, len(CLASSIFIER_FEATURES)), dtype=np.float32)
+        expected = net(torch.from_numpy(x)).detach().numpy()
+        runtime = NumpyCnn(net.parameters_numpy(), WINDOW)
+        np.testing.assert_allclose(runtime(x), expected, atol=1e-5)
+        np.testing.assert_allclose(runtime.one(x[7]), expected[7], atol=1e-5)
+
+
+def test_windows_and_labels_follow_the_paper(small_dataset: Path) -> None:
+    episodes = episodes_from(load_dataset(small_dataset), CLASSIFIER_FEATURES)
+    windows = make_windows(episodes, from_fault=False)
+    assert windows.x.shape[1:] == (WINDOW, len(CLASSIFIER_FEATURES))
+    for k, e in enumerate(episodes):
+        mine = windows.episode == k
+        ends = windows.end_time_s[mine]
+        np.testing.assert_allclose(ends[0], e.time_s[WINDOW - 1])
+        expected = (ends >= e.fault_time_s - 1e-9) & e.fell
+        np.testing.assert_array_equal(windows.label[mine], expected.astype(int))
+        if e.fell:
+            assert ends.max() <= e.fall_time_s + 1e-9  # type: ignore[operator]
+            np.testing.assert_allclose(windows.lead_time_s[mine], e.fall_time_s - ends)  # type: ignore[operator]
+    from_fault = make_windows(episodes, from_fault=True)
+    assert (from_fault.end_time_s >= np.array([episodes[k].fault_time_s for k in from_fault.episode]) - 1e-9).all()
+
+
+def test_split_is_stratified_and_disjoint(small_dataset: Path) -> None:
+    episodes = [
+        e for e in episodes_from(load_dataset(small_dataset), CLASSIFIER_FEATURES) if e.fault_type != "intermittent"
+    ]
+    train_e, val_e, test_e = split_episodes(episodes, 6, 0.2, seed=0)
+    ids = [e.index for e in train_e + val_e + test_e]
+    assert sorted(ids) == sorted(e.index for e in episodes)
+    assert len(test_e) == pytest.approx(6, abs=2)
+    assert {e.fault_type for e in test_e} == {"abrupt", "incipient"}
+
+
+def test_metrics_on_hand_made_alarms(small_dataset: Path) -> None:
+    episodes = episodes_from(load_dataset(small_dataset), CLASSIFIER_FEATURES)
+    alarms = [e.fault_time_s + 0.1 if e.fell else None for e in episodes]
+    alarms[next(k for k, e in enumerate(episodes) if not e.fell)] = 1.0  # one false alarm
+    summary = summarise(outcomes(episodes, alarms))
+    safe = sum(not e.fell for e in episodes)
+    assert summary.fpr == pytest.approx(1 / safe)
+    assert summary.fnr == 0.0
+    assert summary.mean_response_time_s == pytest.approx(0.1)
+    leads = [e.fall_time_s - e.fault_time_s - 0.1 for e in episodes if e.fell]  # type: ignore[operator]
+    assert summary.mean_lead_time_s == pytest.approx(np.mean(leads))
+    # first_alarms with debouncing needs consecutive hits.
+    scores = np.array([0.0, 1.0, 0.0, 1.0, 1.0])
+    times = np.arange(5.0)
+    assert first_alarms(scores, times, np.zeros(5, dtype=int), 1, 0.5, debounce=2) == [4.0]  # 2nd in a row
+    assert first_alarms(scores, times, np.zeros(5, dtype=int), 1, 0.5) == [1.0]
+
+
+def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
+    model = load_model(trained, robot="talos")
+    meta = json.loads((trained / "model.json").read_text())
+    assert meta["classifier"]["features"] == list(CLASSIFIER_FEATURES)
+    assert 0.5 <= model.threshold < 1.0
+    assert len(model.dataset_fingerprint) == 64
+    # The weights are plain arrays: loadable without pickle.
+    with np.load(trained / "weights.npz", allow_pickle=False) as weights:
+        assert "classifier/conv.weight" in weights.files
+    with pytest.raises(ModelError) as err:
+        load_model(trained, robot="g1")
+    assert err.value.field == "robot"
+    broken = tmp_path / "broken"
+    shutil.copytree(trained, broken)
+    meta["classifier"]["features"] = meta["classifier"]["features"][::-1]
+    (broken / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(ModelError) as err:
+        load_model(broken)
+    assert err.value.field == "features"
+    with pytest.raises(ModelError):
+        load_model(tmp_path / "nothing")
+
+
+def test_evaluate_json_has_the_documented_fields(
+    trained: Path, small_dataset: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report) == {"abrupt+incipient (test)", "intermittent"}
+    for entry in report.values():
+        for key in ("trajectories", "fpr", "fnr", "mean_lead_time_s", "mean_response_time_s"):
+            assert key in entry
+        for name in ("com_height", "capture_point", "zmp_margin", "logistic_regression"):
+            assert {"fpr", "fnr", "mean_lead_time_s", "mean_response_time_s"} <= set(entry["baselines"][name])
+    test = report["abrupt+incipient (test)"]
+    if test["lead_time_classifier"]:
+        assert set(test["lead_time_classifier"]["accuracy"]) == {"[0,1]", "(1,2]", "(2,H]"}
+        assert {"max_abs_error_s", "mean_abs_error_s", "median_abs_error_s"} <= set(test["regressor"])
+
+
+def test_evaluate_refuses_another_robots_data(trained: Path, small_dataset: Path, tmp_path: Path) -> None:
+    other = tmp_path / "g1-data"
+    shutil.copytree(small_dataset, other)
+    info = json.loads((other / "meta" / "info.json").read_text())
+    info["robot"] = "g1"
+    (other / "meta" / "info.json").write_text(json.dumps(info))
+    assert main(["evaluate", "--model", str(trained), "--data", str(other)]) == 2
