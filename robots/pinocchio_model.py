@@ -36,6 +36,11 @@ def build_pinocchio_model(spec: RobotSpec) -> pin.Model:
     return pin.Model(_cached_model(spec))
 
 
+def robot_mass_kg(spec: RobotSpec) -> float:
+    """Total mass of the robot [kg]."""
+    return float(sum(inertia.mass for inertia in _cached_model(spec).inertias))
+
+
 def actuated_joint_names(model: pin.Model) -> tuple[str, ...]:
     """Names of the one-dof joints after the free flyer, in Pinocchio's order."""
     return tuple(model.names[i] for i in range(2, model.njoints))

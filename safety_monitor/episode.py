@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+import mujoco
 import numpy as np
 
 from controller.gains import gains_for
@@ -124,8 +125,6 @@ def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) 
     loop = ControlLoop(scene, controller, sensors=sensors, actuators=actuators)
     loop.reset(standing_configuration(spec, controller.model))
     body_name = protocol.body or spec.torso_link
-    import mujoco
-
     body = int(mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, body_name))
     if body < 0:
         raise InvalidConfigError(f"robot {robot!r} has no body {body_name!r}", "body")

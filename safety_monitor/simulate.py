@@ -11,7 +11,7 @@ from controller.loop import ControlLoop
 from controller.plugins import Fallback, Plugin
 from controller.standing_qp import StandingQP
 from robots.errors import InvalidConfigError
-from robots.pinocchio_model import standing_configuration
+from robots.pinocchio_model import robot_mass_kg, standing_configuration
 from robots.scene import build_scene
 from robots.spec import RobotSpec
 from safety_monitor.faults import INCIPIENT_SLOPE_NPS_PER_KG, Push
@@ -40,9 +40,8 @@ class PushResult:
 
 
 def incipient_slope_nps(spec: RobotSpec) -> float:
-    from robots.pinocchio_model import build_pinocchio_model
-
-    return INCIPIENT_SLOPE_NPS_PER_KG * float(sum(i.mass for i in build_pinocchio_model(spec).inertias))
+    """The incipient ramp slope [N/s] for ``spec``: the paper's, scaled by mass."""
+    return INCIPIENT_SLOPE_NPS_PER_KG * robot_mass_kg(spec)
 
 
 def make_push(spec: RobotSpec, fault: str, force_n: float, start_s: float, direction_deg: float = 0.0) -> Push:

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from robots.errors import InvalidConfigError
+from robots.pinocchio_model import robot_mass_kg
 from robots.spec import RobotSpec
 from safety_monitor.simulate import make_push, simulate_push
 
@@ -51,7 +52,7 @@ def find_threshold(
         raise InvalidConfigError("tolerance must be in (0, 1)", "tolerance")
     runs = 0
     low = 0.0
-    high = initial_n or (4.0 if fault == "abrupt" else 0.6) * sum_mass(spec)
+    high = initial_n or (4.0 if fault == "abrupt" else 0.6) * robot_mass_kg(spec)
     while True:
         runs += 1
         if falls(spec, fault, high, direction_deg):
@@ -67,12 +68,6 @@ def find_threshold(
         else:
             low = middle
     return Threshold(spec.name, fault, direction_deg, low, high, runs)
-
-
-def sum_mass(spec: RobotSpec) -> float:
-    from robots.pinocchio_model import build_pinocchio_model
-
-    return float(sum(i.mass for i in build_pinocchio_model(spec).inertias))
 
 
 def push_recovery_thresholds(spec: RobotSpec, tolerance: float = 0.02) -> list[Threshold]:

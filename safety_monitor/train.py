@@ -12,7 +12,6 @@ import hashlib
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -318,7 +317,3 @@ def logistic_probability(params: dict[str, np.ndarray], x: np.ndarray) -> np.nda
         params["bias"][0]
     )
     return 1.0 / (1.0 + np.exp(-logits))
-
-
-def save_dir(path: str | Path) -> Path:
-    return Path(path)
