@@ -120,7 +120,8 @@ class EpisodeSpec:
         return self.faults[-1].end_s
 
 
-def _push(protocol: FaultProtocol, kind: str, start_s: float, force_n: float, edge_s: float) -> Push:
+def protocol_push(protocol: FaultProtocol, kind: str, start_s: float, force_n: float, edge_s: float = 0.0) -> Push:
+    """A push of ``kind`` with the protocol's duration, slope, hold and direction."""
     return Push(
         kind,
         start_s,
@@ -142,19 +143,21 @@ def draw_episode(protocol: FaultProtocol, fault_type: str, index: int, seed: int
     rng = np.random.default_rng(seed)
     # A pole push rises and falls over 25 ms instead of a step.
     edge_s = 0.025 if domain == "hardware-like" else 0.0
-    warmup = _push(protocol, "abrupt", protocol.warmup_time_s, float(rng.uniform(*protocol.warmup_range_n)), edge_s)
+    warmup = protocol_push(
+        protocol, "abrupt", protocol.warmup_time_s, float(rng.uniform(*protocol.warmup_range_n)), edge_s
+    )
     start = warmup.end_s + float(rng.uniform(*protocol.fault_delay_s))
     ranges = {"abrupt": protocol.abrupt_range_n, "incipient": protocol.incipient_range_n}
     safe = {"abrupt": protocol.abrupt_safe_range_n, "incipient": protocol.incipient_safe_range_n}
     if fault_type == "intermittent":
         first_kind = "abrupt" if rng.random() < 0.5 else "incipient"
-        first = _push(protocol, first_kind, start, float(rng.uniform(*safe[first_kind])), edge_s)
+        first = protocol_push(protocol, first_kind, start, float(rng.uniform(*safe[first_kind])), edge_s)
         second_kind = "abrupt" if rng.random() < 0.5 else "incipient"
         second_start = first.end_s + protocol.intermittent_gap_s
-        second = _push(protocol, second_kind, second_start, float(rng.uniform(*ranges[second_kind])), edge_s)
+        second = protocol_push(protocol, second_kind, second_start, float(rng.uniform(*ranges[second_kind])), edge_s)
         faults: tuple[Push, ...] = (first, second)
     else:
-        faults = (_push(protocol, fault_type, start, float(rng.uniform(*ranges[fault_type])), edge_s),)
+        faults = (protocol_push(protocol, fault_type, start, float(rng.uniform(*ranges[fault_type])), edge_s),)
     # A keyboard press logs the push onset within about 50 ms.
     error = float(rng.normal(0.0, 0.05)) if domain == "hardware-like" else 0.0
     return EpisodeSpec(index, seed, fault_type, domain, warmup, faults, faults[0].start_s + error)

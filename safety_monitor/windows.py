@@ -50,42 +50,47 @@ class Windows:
 BASELINE_COLUMNS = ("com_height_m", "capture_point_margin_m", "zmp_margin_m")
 
 
+def episode_from_columns(
+    columns: dict[str, np.ndarray], meta: dict[str, object], feature_names: Sequence[str]
+) -> Episode:
+    """One episode from its recorded columns (one row per sample) and its metadata."""
+    missing = [f for f in (*feature_names, *BASELINE_COLUMNS) if f not in columns]
+    if missing:
+        raise InvalidConfigError(f"episode {meta.get('episode_index')} lacks columns {missing}", "features")
+    fall = meta["fall_time_s"]
+    return Episode(
+        index=int(meta["episode_index"]),  # type: ignore[call-overload]
+        fault_type=str(meta["fault_type"]),
+        domain=str(meta["domain"]),
+        time_s=np.asarray(columns["time_s"]),
+        features=np.column_stack([columns[f] for f in feature_names]),
+        com_height_m=np.asarray(columns["com_height_m"]),
+        fault_time_s=float(meta["fault_time_s"]),  # type: ignore[arg-type]
+        recorded_fault_time_s=float(meta["recorded_fault_time_s"]),  # type: ignore[arg-type]
+        fell=bool(meta["fell"]),
+        fall_time_s=None if fall is None else float(fall),  # type: ignore[arg-type]
+        extras={c: np.asarray(columns[c]) for c in BASELINE_COLUMNS},
+    )
+
+
 def episodes_from(dataset: Dataset, feature_names: Sequence[str]) -> list[Episode]:
     """Every episode of ``dataset`` with ``feature_names`` as its feature columns."""
     missing = [f for f in feature_names if f not in dataset.table.column_names]
     if missing:
         raise InvalidConfigError(f"dataset {dataset.root} lacks features {missing}", "features")
-    columns = {
-        name: dataset.table.column(name).to_numpy()
-        for name in ("episode_index", "time_s", *feature_names, *BASELINE_COLUMNS)
-    }
+    names = ("episode_index", "time_s", *feature_names, *BASELINE_COLUMNS)
+    columns = {name: dataset.table.column(name).to_numpy() for name in dict.fromkeys(names)}
     order = np.argsort(columns["episode_index"], kind="stable")
-    index = columns["episode_index"][order]
+    columns = {name: values[order] for name, values in columns.items()}
+    index = columns["episode_index"]
     bounds = np.flatnonzero(np.diff(index)) + 1
     starts = np.concatenate(([0], bounds))
     ends = np.concatenate((bounds, [len(index)]))
     meta = {int(e["episode_index"]): e for e in dataset.episodes}  # type: ignore[call-overload]
-    features = np.column_stack([columns[f][order] for f in feature_names])
-    out = []
-    for start, end in zip(starts, ends, strict=True):
-        e = meta[int(index[start])]
-        fall = e["fall_time_s"]
-        out.append(
-            Episode(
-                index=int(index[start]),
-                fault_type=str(e["fault_type"]),
-                domain=str(e["domain"]),
-                time_s=columns["time_s"][order][start:end],
-                features=features[start:end],
-                com_height_m=columns["com_height_m"][order][start:end],
-                fault_time_s=float(e["fault_time_s"]),  # type: ignore[arg-type]
-                recorded_fault_time_s=float(e["recorded_fault_time_s"]),  # type: ignore[arg-type]
-                fell=bool(e["fell"]),
-                fall_time_s=None if fall is None else float(fall),  # type: ignore[arg-type]
-                extras={c: columns[c][order][start:end] for c in BASELINE_COLUMNS},
-            )
-        )
-    return out
+    return [
+        episode_from_columns({k: v[a:b] for k, v in columns.items()}, meta[int(index[a])], feature_names)
+        for a, b in zip(starts, ends, strict=True)
+    ]
 
 
 def make_windows(
