@@ -17,9 +17,13 @@ class MinMaxScaler:
         flat = x.reshape(-1, x.shape[-1])
         return cls(flat.min(axis=0).astype(np.float32), flat.max(axis=0).astype(np.float32))
 
+    @property
+    def span(self) -> np.ndarray:
+        """max - min, 1 where a feature is constant (float32)."""
+        return np.where(self.maximum > self.minimum, self.maximum - self.minimum, 1.0).astype(np.float32)
+
     def transform(self, x: np.ndarray) -> np.ndarray:
-        span = np.where(self.maximum > self.minimum, self.maximum - self.minimum, 1.0).astype(np.float32)
-        return ((x - self.minimum) / span).astype(np.float32)
+        return ((np.asarray(x, dtype=np.float32) - self.minimum) / self.span).astype(np.float32)
 
     def to_json(self) -> dict[str, list[float]]:
         return {"min": self.minimum.tolist(), "max": self.maximum.tolist()}

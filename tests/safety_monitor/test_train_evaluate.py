@@ -11,36 +11,13 @@ import pytest
 import torch
 
 from models.features import CLASSIFIER_FEATURES
-from safety_monitor.artifacts import ModelError, load_model, save_model
+from safety_monitor.artifacts import ModelError, load_model
 from safety_monitor.cli import main
 from safety_monitor.cnn import Cnn1d, CnnConfig
 from safety_monitor.dataset import load_dataset
-from safety_monitor.evaluate import evaluate
-from safety_monitor.generate import GenerationRequest, generate
 from safety_monitor.metrics import first_alarms, outcomes, summarise
 from safety_monitor.numpy_cnn import NumpyCnn
-from safety_monitor.train import TrainConfig, train
 from safety_monitor.windows import WINDOW, episodes_from, make_windows, split_episodes
-
-FAST = {"fault_delay_s": (0.3, 0.5), "settle_s": 1.0, "warmup_time_s": 0.1}
-SMALL = TrainConfig(test_count=6, classifier_epochs=3, lead_time_epochs=3, regressor_epochs=3, threads=1)
-
-
-@pytest.fixture(scope="module")
-def small_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("small")
-    counts = {"abrupt": 12, "incipient": 10, "intermittent": 2}
-    request = GenerationRequest("talos", counts, out, seed=5, shard_size=6, protocol_overrides=FAST)
-    generate(request, workers=2, progress=None)
-    return out
-
-
-@pytest.fixture(scope="module")
-def trained(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    dataset = load_dataset(small_dataset)
-    model, _ = train(dataset, SMALL, log=None)
-    model.metrics = evaluate(model, [("small", dataset)])
-    return save_model(model, tmp_path_factory.mktemp("model") / "talos")
 
 
 def test_numpy_runtime_equals_torch() -> None:

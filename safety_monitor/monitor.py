@@ -1,0 +1,267 @@
+"""The online fall monitor: the trained pipeline on a live state stream, as a loop plugin or alone.
+
+Feed it the robot state and a timestamp at any rate (1 kHz in our loop). It samples the features
+at the model's rate (40 Hz) into preallocated window buffers, runs the critical fault classifier
+on every full window and, on the first window over the threshold, the lead-time classifier and
+regressor, and latches an alarm until :meth:`FallMonitor.reset`. Bad input never raises: the
+monitor turns DEGRADED, counts the reason, and either holds its last verdict or alarms
+(``MonitorConfig.degraded_policy``).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections import Counter
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from controller.plugins import Tick
+from models.features import lead_time_features
+from models.state import RobotState
+from models.whole_body import WholeBodyModel
+from robots.errors import InvalidConfigError, SafetyMonitorError
+from robots.spec import RobotSpec
+from safety_monitor.artifacts import load_model
+from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.train import INTERVALS, TrainedModel
+
+
+class MonitorStatus(enum.Enum):
+    WARMING_UP = "warming_up"  # fewer samples than one window
+    OK = "ok"
+    ALARM = "alarm"  # latched until reset()
+    DEGRADED = "degraded"  # the last input was unusable
+
+
+@dataclass(frozen=True)
+class FallAlarm:
+    """A predicted fall: when, how sure, and how long is left [s]."""
+
+    time_s: float
+    probability: float
+    predicted_lead_time_s: float
+    interval: str  # "[0,1]", "(1,2]" or "(2,H]"
+    reason: str = "critical fault"
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """degraded_policy: ``hold`` keeps the last verdict on bad input, ``alarm`` raises one.
+    max_gap_s: a gap longer than this between inputs restarts the window (stale data)."""
+
+    degraded_policy: str = "hold"
+    max_gap_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.degraded_policy not in ("hold", "alarm"):
+            raise InvalidConfigError("degraded_policy must be 'hold' or 'alarm'", "degraded_policy")
+        if not self.max_gap_s > 0:
+            raise InvalidConfigError("max_gap_s must be positive", "max_gap_s")
+
+
+class FallMonitor:
+    """Online fall predictor for one robot. Also a control-loop plugin (``on_tick``)."""
+
+    name = "fall-monitor"
+
+    def __init__(self, model: TrainedModel | str | Path, spec: RobotSpec, config: MonitorConfig | None = None) -> None:
+        self.config = config or MonitorConfig()
+        self.spec = spec
+        self.model = load_model(model) if isinstance(model, str | Path) else model
+        self.body = WholeBodyModel(spec)
+        self.degraded = Counter[str]()
+        self._fatal: str | None = None
+        if self.model.robot != spec.name:
+            self._fatal = f"model trained for {self.model.robot!r}, robot is {spec.name!r}"
+        m = self.model
+        self.period_s = 1.0 / m.sample_rate_hz
+        self._classifier = NumpyCnn(m.classifier, m.window)
+        self._lead_classifier = NumpyCnn(m.lead_time_classifier, m.window)
+        self._regressor = NumpyCnn(m.regressor, m.window)
+        n_clf = m.classifier_config.features
+        self._n_clf = n_clf
+        n_lead = m.lead_time_config.features
+        # Each sample is written twice (at i and i + window) so the last window is always the
+        # contiguous slice [i + 1, i + 1 + window): no copy, no allocation per sample.
+        self._buffer = np.zeros((2 * m.window, n_lead), dtype=np.float32)
+        self._initial = np.zeros(n_lead, dtype=np.float32)
+        # The same float32 arithmetic as MinMaxScaler.transform: online equals offline exactly.
+        self._clf_min, self._clf_span = m.classifier_scaler.minimum, m.classifier_scaler.span
+        self._lead_min, self._lead_span = m.lead_time_scaler.minimum, m.lead_time_scaler.span
+        self._sagittal_tau = np.array([self.body.joint_index(j) for j in spec.sagittal_joints])
+        self.reset()
+
+    # --- state ----------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Clear the window and the latched alarm."""
+        self.status = MonitorStatus.DEGRADED if self._fatal else MonitorStatus.WARMING_UP
+        self.alarm: FallAlarm | None = None
+        self.last_probability: float | None = None
+        self.samples = 0
+        self.inferences = 0
+        self._index = 0
+        self._last_time_s: float | None = None
+        self._next_sample_s: float | None = None
+        self.last_reason: str | None = self._fatal
+
+    def _degrade(self, reason: str, time_s: float) -> MonitorStatus:
+        self.degraded[reason.split(":")[0]] += 1
+        self.last_reason = reason
+        if self.config.degraded_policy == "alarm" and self.alarm is None:
+            self.alarm = FallAlarm(time_s, float("nan"), 0.0, INTERVALS[0], reason=f"degraded: {reason}")
+        if self.alarm is not None:
+            self.status = MonitorStatus.ALARM
+        else:
+            self.status = MonitorStatus.DEGRADED
+        return self.status
+
+    def _parse(self, state: RobotState | Mapping[str, object], time_s: float | None) -> RobotState | str:
+        if isinstance(state, RobotState):
+            parsed = state if time_s is None else RobotState(time_s, state.q, state.v, state.sole_wrenches, state.tau)
+        elif isinstance(state, Mapping):
+            missing = [k for k in ("q", "v", "sole_wrenches", "tau") if k not in state]
+            if time_s is None and "time_s" not in state:
+                missing.append("time_s")
+            if missing:
+                return f"missing field: {', '.join(missing)}"
+            try:
+                parsed = RobotState(
+                    float(time_s if time_s is not None else state["time_s"]),  # type: ignore[arg-type]
+                    np.asarray(state["q"], dtype=float),
+                    np.asarray(state["v"], dtype=float),
+                    np.asarray(state["sole_wrenches"], dtype=float).reshape(2, 6),
+                    np.asarray(state["tau"], dtype=float),
+                )
+            except (TypeError, ValueError) as exc:
+                return f"malformed field: {exc}"
+        else:
+            return f"malformed field: state is a {type(state).__name__}"
+        try:
+            parsed.validate(self.body.nq, self.body.nv)
+        except SafetyMonitorError as exc:
+            return f"bad field {exc.field}: {exc}"
+        return parsed
+
+    # --- the per-tick path ------------------------------------------------------------------------
+    def sample_due(self, time_s: float) -> bool:
+        """Whether a state at ``time_s`` would be sampled (else only the clock advances)."""
+        return self._next_sample_s is None or time_s + 1e-9 >= self._next_sample_s
+
+    def _clock(self, time_s: object) -> tuple[float, MonitorStatus | None]:
+        """Timestamp checks; a status when the input must stop here."""
+        try:
+            t = float(time_s)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            return float("nan"), self._degrade("missing field: time_s", float("nan"))
+        if self._fatal is not None:
+            return t, self._degrade(self._fatal, t)
+        if not math.isfinite(t):
+            return t, self._degrade("bad field time_s: not finite", t)
+        if self._last_time_s is not None:
+            if t <= self._last_time_s:
+                return t, self._degrade("non-monotonic timestamp", t)
+            if t - self._last_time_s > self.config.max_gap_s:
+                # Stale: the window no longer describes one continuous motion; start it again.
+                gap = t - self._last_time_s
+                self.samples = 0
+                self._next_sample_s = None
+                self._last_time_s = t
+                self._degrade(f"stale input: gap of {gap:.3f} s", t)
+                return t, None
+        self._last_time_s = t
+        return t, None
+
+    def advance(self, time_s: float) -> MonitorStatus:
+        """A tick without a new state (between samples): timestamp checks only, no allocation."""
+        t, stop = self._clock(time_s)
+        if stop is not None:
+            return stop
+        if self.sample_due(t):
+            return self._degrade("missing field: state due at this time", t)
+        if self.status is MonitorStatus.DEGRADED:
+            self.status = self._settled()
+        return self.status
+
+    def _settled(self) -> MonitorStatus:
+        if self.alarm is not None:
+            return MonitorStatus.ALARM
+        return MonitorStatus.OK if self.samples >= self.model.window else MonitorStatus.WARMING_UP
+
+    def update(self, state: RobotState | Mapping[str, object], time_s: float | None = None) -> MonitorStatus:
+        """Take one state: a RobotState, or a dict with q, v, sole_wrenches, tau (and time_s).
+
+        ``time_s`` [s] overrides the state's own timestamp. Between two samples only the clock
+        advances; on a sample the features go into the window and, once it is full, the
+        classifier runs.
+        """
+        stamp = time_s if time_s is not None else getattr(state, "time_s", None)
+        if stamp is None and isinstance(state, Mapping):
+            stamp = state.get("time_s")
+        t, stop = self._clock(stamp)
+        if stop is not None:
+            return stop
+        if not self.sample_due(t):
+            if self.status is MonitorStatus.DEGRADED:
+                self.status = self._settled()
+            return self.status
+        parsed = self._parse(state, t)
+        if isinstance(parsed, str):
+            return self._degrade(parsed, t)
+        self._next_sample_s = t + self.period_s if self._next_sample_s is None else self._next_sample_s + self.period_s
+        return self._sample(parsed)
+
+    def _sample(self, state: RobotState) -> MonitorStatus:
+        m = self.model
+        balance = self.body.update(state, validate=False)
+        features = lead_time_features(balance, state.tau[self._sagittal_tau]).astype(np.float32)
+        if self.samples == 0:
+            self._initial[:] = features
+        if m.subtract_initial:
+            features -= self._initial
+        w = m.window
+        i = self._index
+        self._buffer[i] = features
+        self._buffer[i + w] = features
+        self._index = (i + 1) % w
+        self.samples += 1
+        if self.samples < w:
+            self.status = MonitorStatus.ALARM if self.alarm else MonitorStatus.WARMING_UP
+            return self.status
+        if self.alarm is not None:
+            self.status = MonitorStatus.ALARM
+            return self.status
+        window = self._buffer[self._index : self._index + w]
+        x = (window[:, : self._n_clf] - self._clf_min) / self._clf_span
+        logit = float(self._classifier.one(x)[0])
+        probability = 1.0 / (1.0 + math.exp(-logit)) if logit > -700 else 0.0
+        self.last_probability = probability
+        self.inferences += 1
+        if probability >= m.threshold:
+            xl = (window - self._lead_min) / self._lead_span
+            interval = int(np.argmax(self._lead_classifier.one(xl)))
+            # Within [0, 1] s the regressor; else the interval's infimum, as in the paper.
+            lead = min(max(float(self._regressor.one(xl)[0]), 0.0), 1.0) if interval == 0 else float(interval)
+            self.alarm = FallAlarm(state.time_s, probability, lead, INTERVALS[interval])
+            self.status = MonitorStatus.ALARM
+        else:
+            self.status = MonitorStatus.OK
+        return self.status
+
+    # --- control-loop plugin ------------------------------------------------------------------------
+    def on_tick(self, tick: Tick) -> None:
+        """Plugin hook: builds the full state only on the ticks that sample it."""
+        had_alarm = self.alarm is not None
+        if self.sample_due(tick.time_s):
+            self.update(tick.state(), tick.time_s)
+        else:
+            self.advance(tick.time_s)
+        tick.annotate("fall_monitor_status", self.status.value)
+        if self.alarm is not None and not had_alarm:
+            a = self.alarm
+            tick.raise_alarm(
+                self.name, a.reason, probability=a.probability, predicted_lead_time_s=a.predicted_lead_time_s
+            )

@@ -1,0 +1,109 @@
+"""The online monitor: same alarms as the offline evaluation, and bad input never raises."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from models.features import CLASSIFIER_FEATURES
+from robots import G1, TALOS
+from safety_monitor.artifacts import load_model
+from safety_monitor.dataset import load_dataset
+from safety_monitor.metrics import first_alarms
+from safety_monitor.monitor import FallMonitor, MonitorConfig, MonitorStatus
+from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.windows import episodes_from, make_windows
+
+
+def _replay(monitor: FallMonitor, episode: dict[str, np.ndarray]) -> float | None:
+    monitor.reset()
+    for k in range(len(episode["time_s"])):
+        monitor.update(
+            {
+                "time_s": float(episode["time_s"][k]),
+                "q": episode["q"][k],
+                "v": episode["v"][k],
+                "sole_wrenches": episode["sole_wrenches"][k],
+                "tau": episode["tau"][k],
+            }
+        )
+    return None if monitor.alarm is None else monitor.alarm.time_s
+
+
+def test_online_alarms_equal_offline(trained: Path, small_dataset: Path) -> None:
+    model = load_model(trained)
+    dataset = load_dataset(small_dataset)
+    episodes = episodes_from(dataset, CLASSIFIER_FEATURES)
+    windows = make_windows(episodes, from_fault=False)
+    logits = NumpyCnn(model.classifier, model.window)(model.classifier_scaler.transform(windows.x))[:, 0]
+    probability = 1 / (1 + np.exp(-logits.astype(np.float64)))
+    # A threshold that some windows of some episodes cross: the comparison then has content.
+    model.threshold = float(np.quantile(probability, 0.9))
+    offline = first_alarms(probability, windows.end_time_s, windows.episode, len(episodes), model.threshold)
+    monitor = FallMonitor(model, TALOS)
+    alarmed = 0
+    for k, e in enumerate(episodes):
+        online = _replay(monitor, dataset.episode(e.index))
+        assert online == offline[k], f"episode {e.index}: online {online}, offline {offline[k]}"
+        alarmed += online is not None
+    assert alarmed > 0
+
+
+def _good_state(trained: Path, small_dataset: Path) -> dict[str, np.ndarray]:
+    episode = load_dataset(small_dataset).episode(0)
+    return {k: episode[k][0] for k in ("q", "v", "sole_wrenches", "tau")}
+
+
+@pytest.mark.parametrize(
+    ("change", "reason"),
+    [
+        (lambda s: s | {"q": np.full_like(s["q"], np.nan)}, "bad field q"),
+        (lambda s: s | {"v": np.full_like(s["v"], np.inf)}, "bad field v"),
+        (lambda s: {k: v for k, v in s.items() if k != "tau"}, "missing field"),
+        (lambda s: s | {"q": s["q"][:5]}, "bad field q"),
+    ],
+)
+def test_bad_input_degrades_and_counts(trained: Path, small_dataset: Path, change, reason: str) -> None:  # type: ignore[no-untyped-def]
+    monitor = FallMonitor(load_model(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    assert monitor.update(good, 0.0) is MonitorStatus.WARMING_UP
+    assert monitor.update(change(good), 0.025) is MonitorStatus.DEGRADED
+    assert monitor.degraded[reason] == 1
+    assert reason in (monitor.last_reason or "")
+    # Good input again: it recovers.
+    assert monitor.update(good, 0.05) is MonitorStatus.WARMING_UP
+
+
+def test_timestamps_that_go_back_or_stall(trained: Path, small_dataset: Path) -> None:
+    monitor = FallMonitor(load_model(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    for k in range(12):
+        monitor.update(good, 0.025 * k)
+    assert monitor.status is MonitorStatus.OK and monitor.samples == 12
+    assert monitor.update(good, 0.1) is MonitorStatus.DEGRADED
+    assert monitor.degraded["non-monotonic timestamp"] == 1
+    monitor.update(good, 5.0)  # a 4.7 s gap: the window starts again
+    assert monitor.degraded["stale input"] == 1
+    assert monitor.samples == 1 and monitor.status is MonitorStatus.WARMING_UP
+    assert monitor.update(good, float("nan")) is MonitorStatus.DEGRADED
+
+
+def test_model_for_another_robot_is_degraded_not_raised(trained: Path, small_dataset: Path) -> None:
+    monitor = FallMonitor(load_model(trained), G1)
+    assert monitor.status is MonitorStatus.DEGRADED
+    assert "trained for 'talos'" in (monitor.last_reason or "")
+    assert monitor.update({"time_s": 0.0}) is MonitorStatus.DEGRADED
+
+
+def test_alarm_policy_on_bad_input(trained: Path, small_dataset: Path) -> None:
+    monitor = FallMonitor(load_model(trained), TALOS, MonitorConfig(degraded_policy="alarm"))
+    good = _good_state(trained, small_dataset)
+    monitor.update(good, 0.0)
+    assert monitor.update(good | {"q": np.full_like(good["q"], np.nan)}, 0.025) is MonitorStatus.ALARM
+    assert monitor.alarm is not None and monitor.alarm.reason.startswith("degraded")
+    monitor.update(good, 0.05)
+    assert monitor.status is MonitorStatus.ALARM  # latched until reset
+    monitor.reset()
+    assert monitor.status is MonitorStatus.WARMING_UP and monitor.alarm is None
