@@ -27,6 +27,17 @@ class MujocoStateReader:
         self._root_qpos = int(model.jnt_qposadr[model.body_jntadr[scene.base_body_id]])
         self._root_dof = int(model.jnt_dofadr[model.body_jntadr[scene.base_body_id]])
         self._force6 = np.zeros(6)
+        self._sole_bodies = [int(model.geom_bodyid[g]) for g in scene.sole_geom_ids]
+        self._roots = [int(model.body_rootid[b]) for b in self._sole_bodies]
+        colliding = [
+            {
+                g
+                for g in range(model.ngeom)
+                if model.geom_bodyid[g] == b and (model.geom_contype[g] or model.geom_conaffinity[g])
+            }
+            for b in self._sole_bodies
+        ]
+        self._sole_owns_body = all(c == {g} for c, g in zip(colliding, scene.sole_geom_ids, strict=True))
         self._rotation = np.zeros(9)
 
     def configuration(self, data: mujoco.MjData) -> np.ndarray:
@@ -51,7 +62,28 @@ class MujocoStateReader:
         return v
 
     def sole_wrenches(self, data: mujoco.MjData) -> np.ndarray:
-        """(2, 6) contact wrench on each sole, in the sole frame, about the sole frame origin."""
+        """(2, 6) contact wrench on each sole, in the sole frame, about the sole frame origin.
+
+        When the sole box is the only colliding geom of its body (true of our scenes), the wrench is
+        the body's external contact wrench ``cfrc_ext`` (one ``mj_rnePostConstraint``, ~2 us);
+        otherwise the contacts on the sole geom are summed one by one. Both use the contact
+        forces of the last step, with the positions they were computed at.
+        """
+        if not self._sole_owns_body:
+            return self.sole_wrenches_from_contacts(data)
+        mujoco.mj_rnePostConstraint(self.scene.model, data)
+        wrenches = np.empty((2, 6))
+        for k, (body, site) in enumerate(zip(self._sole_bodies, self.scene.sole_site_ids, strict=True)):
+            external = data.cfrc_ext[body]  # [torque about the subtree CoM, force], world axes
+            force = external[3:]
+            torque = external[:3] + cross3(data.subtree_com[self._roots[k]] - data.site_xpos[site], force)
+            rotation = data.site_xmat[site].reshape(3, 3)
+            wrenches[k, :3] = rotation.T @ force
+            wrenches[k, 3:] = rotation.T @ torque
+        return wrenches
+
+    def sole_wrenches_from_contacts(self, data: mujoco.MjData) -> np.ndarray:
+        """(2, 6) sole wrenches summed contact by contact (the reference implementation)."""
         model = self.scene.model
         sites = self.scene.sole_site_ids
         wrenches = np.zeros((2, 6))

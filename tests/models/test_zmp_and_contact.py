@@ -94,3 +94,9 @@ def test_bad_state_names_the_field(field: str, change) -> None:  # type: ignore[
     with pytest.raises(InvalidStateError) as err:
         body.update(change(good, body.nq))
     assert err.value.field == field
+
+
+def test_sole_wrench_fast_path_equals_the_contact_sum(spec: RobotSpec) -> None:
+    _, data, reader, _ = settle(spec, duration_s=1.0)
+    assert reader._sole_owns_body  # our scenes: the sole box is the foot's only colliding geom
+    np.testing.assert_allclose(reader.sole_wrenches(data), reader.sole_wrenches_from_contacts(data), atol=1e-9)
