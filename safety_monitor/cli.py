@@ -221,7 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs")
     p.add_argument("--lead-time-epochs", type=int, default=30)
-    p.add_argument("--regressor-epochs", type=int, default=60)
+    p.add_argument("--regressor-epochs", type=int, default=120)
     p.add_argument("--filters", type=int, default=8)
     p.add_argument("--subtract-initial", action="store_true", help="subtract each episode's first sample")
     p.set_defaults(func=_train)

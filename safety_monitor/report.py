@@ -41,7 +41,7 @@ def figure(model: TrainedModel, dataset: Dataset, path: Path, count: int = 5) ->
         for k in sorted(kinds):
             if kinds[k] and len(chosen) < count:
                 chosen.append(kinds[k].pop(0))
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, (ax, notes) = plt.subplots(2, 1, figsize=(8, 5.5), height_ratios=[3.2, 1])
     rows = []
     for n, e in enumerate(chosen):
         w = make_windows([e], from_fault=True, subtract_initial=model.subtract_initial)
@@ -74,7 +74,8 @@ def figure(model: TrainedModel, dataset: Dataset, path: Path, count: int = 5) ->
     text = "\n".join(
         f"traj {n}: {kind}, LT true {_s(t)} s, predicted {_s(p)} s, RT {_s(r)} s" for n, kind, t, p, r in rows
     )
-    ax.text(0.99, 0.99, text, transform=ax.transAxes, fontsize=7, ha="right", va="top", family="monospace")
+    notes.axis("off")
+    notes.text(0.0, 1.0, text, transform=notes.transAxes, fontsize=8, ha="left", va="top", family="monospace")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

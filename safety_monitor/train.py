@@ -38,13 +38,17 @@ class TrainConfig:
     val_fraction: float = 0.2
     classifier_epochs: int = 8
     lead_time_epochs: int = 30
-    regressor_epochs: int = 60
+    regressor_epochs: int = 120
     batch_size: int = 256
     learning_rate: float = 1e-3
     filters: int = 8
     hidden: int = 32
+    lead_filters: int = 8  # lead-time classifier and regressor
+    lead_hidden: int = 32
+    lead_class_weights: str = "sqrt"  # none, sqrt or inverse class frequency
+    regressor_range_s: float = 1.0  # lead times the regressor is trained on: [0, this]
     subtract_initial: bool = False
-    checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion
+    checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion (trajectory-level FPR)
     threads: int = 2
 
     def __post_init__(self) -> None:
@@ -58,6 +62,10 @@ class TrainConfig:
         ):
             if getattr(self, name) <= 0:
                 raise InvalidConfigError(f"{name} must be positive", name)
+        if self.lead_class_weights not in ("none", "sqrt", "inverse"):
+            raise InvalidConfigError("lead_class_weights must be none, sqrt or inverse", "lead_class_weights")
+        if not self.regressor_range_s >= 1.0:
+            raise InvalidConfigError("regressor_range_s must be at least 1 s", "regressor_range_s")
         if not self.learning_rate > 0:
             raise InvalidConfigError("learning_rate must be positive", "learning_rate")
 
@@ -187,25 +195,43 @@ def train(
         "train_fpr": np.inf,
         "params": None,
         "epoch": -1,
+        "threshold": 0.5,
     }
     history: list[dict[str, float]] = []
 
     def checkpoint(epoch: int) -> None:
+        # The paper picks a checkpoint by trajectory-level FPR at a fixed threshold and moves the
+        # threshold afterwards; here each epoch gets its own threshold (the lowest with validation
+        # FPR 0, at least 0.5) and the paper's criteria compare epochs at those thresholds.
         params = net.parameters_numpy()
-        val_fpr, val_lead = trajectory_fpr_and_lead(_probabilities(params, x_val), val_w, val_e, 0.5)
-        train_fpr, _ = trajectory_fpr_and_lead(_probabilities(params, x_train), train_w, train_e, 0.5)
-        history.append({"epoch": epoch, "val_fpr": val_fpr, "val_lead_time_s": val_lead, "train_fpr": train_fpr})
+        p_val, p_train = _probabilities(params, x_val), _probabilities(params, x_train)
+        fixed_fpr, _ = trajectory_fpr_and_lead(p_val, val_w, val_e, 0.5)
+        threshold = max(0.5, lowest_threshold_with_zero_fpr(p_val, val_w.end_time_s, val_w.episode, val_e))
+        val_fpr, val_lead = trajectory_fpr_and_lead(p_val, val_w, val_e, threshold)
+        train_fpr, _ = trajectory_fpr_and_lead(p_train, train_w, train_e, threshold)
+        history.append(
+            {
+                "epoch": epoch,
+                "val_fpr_at_0.5": fixed_fpr,
+                "threshold": threshold,
+                "val_fpr": val_fpr,
+                "val_lead_time_s": val_lead,
+                "train_fpr": train_fpr,
+            }
+        )
         b_val, b_lead, b_train = float(best["val_fpr"]), float(best["val_lead"]), float(best["train_fpr"])  # type: ignore[arg-type]
         save = (
             val_fpr < b_val
-            or (val_fpr == b_val and val_lead > b_lead and train_fpr < b_train)
-            or (val_fpr <= config.checkpoint_max_fpr and train_fpr <= config.checkpoint_max_fpr)
+            or (val_fpr == b_val and val_lead > b_lead and train_fpr <= b_train)
+            or (val_fpr <= config.checkpoint_max_fpr and train_fpr <= config.checkpoint_max_fpr and val_lead > b_lead)
         )
         if save:
-            best.update(val_fpr=val_fpr, val_lead=val_lead, train_fpr=train_fpr, params=params, epoch=epoch)
+            best.update(
+                val_fpr=val_fpr, val_lead=val_lead, train_fpr=train_fpr, params=params, epoch=epoch, threshold=threshold
+            )
         say(
-            f"classifier epoch {epoch}: val FPR {val_fpr:.3f}, val lead {val_lead:.2f} s, "
-            f"train FPR {train_fpr:.3f}{' (saved)' if save else ''}"
+            f"classifier epoch {epoch}: val FPR {fixed_fpr:.3f} at 0.5; at {threshold:.4f}: val FPR {val_fpr:.3f}, "
+            f"val lead {val_lead:.2f} s, train FPR {train_fpr:.3f}{' (saved)' if save else ''}"
         )
 
     _fit(
@@ -220,9 +246,7 @@ def train(
     )
     classifier = best["params"]
     assert isinstance(classifier, dict)
-    val_probability = _probabilities(classifier, x_val)
-    threshold = lowest_threshold_with_zero_fpr(val_probability, val_w.end_time_s, val_w.episode, val_e)
-    threshold = max(threshold, 0.5)
+    threshold = float(best["threshold"])  # type: ignore[arg-type]
     say(f"classifier: epoch {best['epoch']} kept, threshold {threshold:.6f} (lowest with validation FPR 0)")
 
     # --- lead-time classifier and regressor ----------------------------------------------------
@@ -232,11 +256,16 @@ def train(
     x_lead = lead_scaler.transform(lead_w.x)
     classes = lead_time_class(lead_w.lead_time_s)
     horizon = float(lead_w.lead_time_s.max())
-    lead_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.filters, 3, config.hidden, 3)
+    lead_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 3)
     lead_net = Cnn1d(lead_config)
-    _fit(lead_net, x_lead, classes, nn.CrossEntropyLoss(), config.lead_time_epochs, config, rng)
-    near = lead_w.lead_time_s <= 1.0
-    regressor_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.filters, 3, config.hidden, 1)
+    # Class weights: windows with more than 2 s to go are rare (paper Fig. 3).
+    counts = np.maximum(np.bincount(classes, minlength=3).astype(np.float64), 1.0)
+    power = {"none": 0.0, "sqrt": 0.5, "inverse": 1.0}[config.lead_class_weights]
+    weights = torch.tensor((counts.sum() / (3 * counts)) ** power, dtype=torch.float32)
+    _fit(lead_net, x_lead, classes, nn.CrossEntropyLoss(weight=weights), config.lead_time_epochs, config, rng)
+    # The regressor learns a little beyond [0, 1] s so that the interval's edge is not its edge.
+    near = lead_w.lead_time_s <= config.regressor_range_s
+    regressor_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 1)
     regressor = Cnn1d(regressor_config)
     _fit(
         regressor,
