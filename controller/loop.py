@@ -125,14 +125,18 @@ class ControlLoop:
         if self.sensors is not None:
             q, v = self.sensors.measure(float(data.time), q, v)
         source = "controller"
-        try:
-            output = self.controller.compute(q, v)
-            solved = output.solved
-            command = output.tau
-        except Exception as exc:  # a controller bug must not crash the loop either
-            self._report("controller", exc)
-            solved = False
-            command = np.empty(0)
+        if self._fallback_active:
+            # The fallback commands; no QP is solved for a command that would be thrown away.
+            solved, command = True, self.safe_command(q, v)
+        else:
+            try:
+                output = self.controller.compute(q, v)
+                solved = output.solved
+                command = output.tau
+            except Exception as exc:  # a controller bug must not crash the loop either
+                self._report("controller", exc)
+                solved = False
+                command = np.empty(0)
         if not solved:
             self.counters.solver_failures += 1
             command = self.safe_command(q, v)

@@ -133,6 +133,7 @@ class StandingQP:
         self.com_ref = np.zeros(3)
         self.torso_ref = np.eye(3)
         self.support_box = np.zeros((2, 2))
+        self._ground_z = 0.0
 
     def _sparsity_patterns(self) -> tuple[np.ndarray, np.ndarray]:
         """Structural non-zeros of H and A: the union over a few random states (the kinematic
@@ -169,6 +170,7 @@ class StandingQP:
         self.support_box = np.array([corners_xy.min(axis=0) + m, corners_xy.max(axis=0) - m])
         sole_mid = np.mean([data.oMf[f].translation for f in self._sole_frames], axis=0)
         self.com_ref = np.array([sole_mid[0], sole_mid[1], com[2]])
+        self._ground_z = float(sole_mid[2])
         self.torso_ref = data.oMf[self._torso_frame].rotation.copy()
 
     def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
@@ -228,7 +230,7 @@ class StandingQP:
         u[self._r_tau] = self.tau_max - h[6:]
 
         # CoM task with capture-point feedback.
-        height = max(float(com[2] - self.com_ref[2] + self.com_ref[2]), 0.05)
+        height = max(float(com[2]) - self._ground_z, 0.05)  # CoM height over the soles
         omega = np.sqrt(GRAVITY_MPS2 / height)
         xi = com[:2] + vcom[:2] / omega
         zmp_des = xi + (g.dcm_gain / omega) * (xi - self.com_ref[:2])

@@ -89,7 +89,7 @@ def evaluate_set(model: TrainedModel, s: EvaluationSet) -> dict[str, Any]:
         model.threshold,
     )
     safe = [k for k, e in enumerate(clf) if not e.fell]
-    early = [k for k, e in enumerate(clf) if e.fell and (whole_alarms[k] or np.inf) < e.fault_time_s]
+    early = [k for k, e in enumerate(clf) if e.fell and (a := whole_alarms[k]) is not None and a < e.fault_time_s]
     report["fpr_whole_trajectory"] = sum(whole_alarms[k] is not None for k in safe) / len(safe) if safe else 0.0
     report["alarms_before_fault_on_unsafe"] = len(early)
 
@@ -122,13 +122,14 @@ def evaluate_set(model: TrainedModel, s: EvaluationSet) -> dict[str, Any]:
             }
         # The whole pipeline at each alarm: predicted vs true lead time, at the real and trimmed fall.
         unsafe_positions = [k for k, e in enumerate(lead) if e.fell]
+        owner_of = {k: n for n, k in enumerate(unsafe_positions)}
         predicted_at_alarm, true_at_alarm, paper_true, trimmed = [], [], [], []
         for k in unsafe_positions:
             alarm = alarms[k]
             e = lead[k]
             if alarm is None or e.fall_time_s is None or alarm > e.fall_time_s:
                 continue
-            owner = unsafe_lead.index(e)
+            owner = owner_of[k]
             rows = np.flatnonzero((lw.episode == owner) & (np.abs(lw.end_time_s - alarm) < 1e-6))
             if not len(rows):
                 continue
@@ -137,7 +138,8 @@ def evaluate_set(model: TrainedModel, s: EvaluationSet) -> dict[str, Any]:
             predicted_at_alarm.append(p)
             true_at_alarm.append(t)
             paper_true.append(t if t <= 1.0 else (1.0 if t <= 2.0 else 2.0))
-            below = np.flatnonzero(e.com_height_m < TRIMMED_FALL_FRACTION * e.com_height_m[0])
+            after = e.time_s >= e.fault_time_s
+            below = np.flatnonzero(after & (e.com_height_m < TRIMMED_FALL_FRACTION * e.com_height_m[0]))
             if len(below):
                 trimmed.append((p, float(e.time_s[below[0]] - alarm)))
         if predicted_at_alarm:

@@ -24,8 +24,9 @@ class Outcome:
     fault_type: str
     fell: bool
     alarm_time_s: float | None
-    lead_time_s: float | None  # unsafe and alarmed before the fall
+    lead_time_s: float | None  # unsafe and alarmed between the fault onset and the fall
     response_time_s: float | None
+    early: bool = False  # unsafe, but alarmed before the fault onset
 
 
 def first_alarms(
@@ -36,7 +37,8 @@ def first_alarms(
     threshold: float,
     debounce: int = 1,
 ) -> list[float | None]:
-    """Per episode, the end time of the first of ``debounce`` consecutive scores >= threshold."""
+    """Per episode, the end time of the sample completing the first run of ``debounce``
+    consecutive scores >= threshold (the causal alarm time)."""
     alarms: list[float | None] = [None] * n_episodes
     above = scores >= threshold
     order = np.lexsort((end_time_s, owner))
@@ -61,15 +63,21 @@ def first_alarms(
 
 
 def outcomes(episodes: Sequence[Episode], alarms: Sequence[float | None]) -> list[Outcome]:
+    """An alarm after the fall is no alarm; one before the fault onset of an unsafe episode is an
+    early (false) alarm: it counts in ``early_alarms``, not as a detection with a lead time."""
     out = []
     for k, (e, alarm) in enumerate(zip(episodes, alarms, strict=True)):
         lead = response = None
-        if alarm is not None and e.fell and e.fall_time_s is not None and alarm <= e.fall_time_s:
-            lead = e.fall_time_s - alarm
-            response = alarm - e.recorded_fault_time_s
-        if alarm is not None and e.fell and e.fall_time_s is not None and alarm > e.fall_time_s:
-            alarm = None  # too late to count
-        out.append(Outcome(k, e.fault_type, e.fell, alarm, lead, response))
+        early = False
+        if alarm is not None and e.fell and e.fall_time_s is not None:
+            if alarm > e.fall_time_s:
+                alarm = None  # too late to count
+            elif alarm < e.fault_time_s - 1e-9:
+                early = True
+            else:
+                lead = e.fall_time_s - alarm
+                response = alarm - e.recorded_fault_time_s
+        out.append(Outcome(k, e.fault_type, e.fell, alarm, lead, response, early))
     return out
 
 
@@ -83,6 +91,7 @@ class Summary:
     mean_lead_time_s: float | None
     min_lead_time_s: float | None
     mean_response_time_s: float | None
+    early_alarms: int = 0  # unsafe episodes alarmed before their fault onset (not detections)
 
     def to_json(self) -> dict[str, float | int | None]:
         return dict(self.__dict__)
@@ -92,7 +101,7 @@ def summarise(results: Sequence[Outcome]) -> Summary:
     safe = [r for r in results if not r.fell]
     unsafe = [r for r in results if r.fell]
     false_positives = sum(r.alarm_time_s is not None for r in safe)
-    missed = sum(r.lead_time_s is None for r in unsafe)
+    missed = sum(r.lead_time_s is None and not r.early for r in unsafe)
     leads = [r.lead_time_s for r in unsafe if r.lead_time_s is not None]
     responses = [r.response_time_s for r in unsafe if r.response_time_s is not None]
     return Summary(
@@ -104,6 +113,7 @@ def summarise(results: Sequence[Outcome]) -> Summary:
         mean_lead_time_s=float(np.mean(leads)) if leads else None,
         min_lead_time_s=float(np.min(leads)) if leads else None,
         mean_response_time_s=float(np.mean(responses)) if responses else None,
+        early_alarms=sum(r.early for r in unsafe),
     )
 
 
@@ -121,7 +131,8 @@ def lowest_threshold_with_zero_fpr(
         # With debouncing, the binding value is the max over episodes of the debounced minimum.
         worst = -np.inf
         for k in np.flatnonzero(safe):
-            s = scores[owner == k]
+            mine = owner == k
+            s = scores[mine][np.argsort(end_time_s[mine], kind="stable")]
             if len(s) >= debounce:
                 worst = max(worst, float(np.lib.stride_tricks.sliding_window_view(s, debounce).min(axis=1).max()))
         top = worst

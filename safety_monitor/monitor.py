@@ -211,7 +211,13 @@ class FallMonitor:
         parsed = self._parse(state, t)
         if isinstance(parsed, str):
             return self._degrade(parsed, t)
-        self._next_sample_s = t + self.period_s if self._next_sample_s is None else self._next_sample_s + self.period_s
+        if self._next_sample_s is None:
+            self._next_sample_s = t + self.period_s
+        else:
+            # Jitter within one period: stay on the 40 Hz grid (as recorded offline). A whole slot
+            # missed: restart the grid here rather than catching up with a burst of close samples.
+            late = t - self._next_sample_s
+            self._next_sample_s = self._next_sample_s + self.period_s if late < self.period_s else t + self.period_s
         return self._sample(parsed)
 
     def _sample(self, state: RobotState) -> MonitorStatus:

@@ -141,12 +141,13 @@ def _probabilities(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-logits))
 
 
-def trajectory_fpr_and_lead(
+def trajectory_rates(
     probabilities: np.ndarray, windows: Windows, episodes: Sequence[Episode], threshold: float
-) -> tuple[float, float]:
+) -> tuple[float, float, float]:
+    """Trajectory-level FPR, FNR and mean lead time [s] (over the detected falls) at ``threshold``."""
     alarms = first_alarms(probabilities, windows.end_time_s, windows.episode, len(episodes), threshold)
     s = summarise(outcomes(episodes, alarms))
-    return s.fpr, s.mean_lead_time_s or 0.0
+    return s.fpr, s.fnr, s.mean_lead_time_s or 0.0
 
 
 def lead_time_class(lead_time_s: np.ndarray) -> np.ndarray:
@@ -191,6 +192,7 @@ def train(
     net = Cnn1d(cnn_config)
     best: dict[str, object] = {
         "val_fpr": np.inf,
+        "val_fnr": np.inf,
         "val_lead": -np.inf,
         "train_fpr": np.inf,
         "params": None,
@@ -205,33 +207,47 @@ def train(
         # FPR 0, at least 0.5) and the paper's criteria compare epochs at those thresholds.
         params = net.parameters_numpy()
         p_val, p_train = _probabilities(params, x_val), _probabilities(params, x_train)
-        fixed_fpr, _ = trajectory_fpr_and_lead(p_val, val_w, val_e, 0.5)
+        fixed_fpr, _, _ = trajectory_rates(p_val, val_w, val_e, 0.5)
         threshold = max(0.5, lowest_threshold_with_zero_fpr(p_val, val_w.end_time_s, val_w.episode, val_e))
-        val_fpr, val_lead = trajectory_fpr_and_lead(p_val, val_w, val_e, threshold)
-        train_fpr, _ = trajectory_fpr_and_lead(p_train, train_w, train_e, threshold)
+        val_fpr, val_fnr, val_lead = trajectory_rates(p_val, val_w, val_e, threshold)
+        train_fpr, _, _ = trajectory_rates(p_train, train_w, train_e, threshold)
         history.append(
             {
                 "epoch": epoch,
                 "val_fpr_at_0.5": fixed_fpr,
                 "threshold": threshold,
                 "val_fpr": val_fpr,
+                "val_fnr": val_fnr,
                 "val_lead_time_s": val_lead,
                 "train_fpr": train_fpr,
             }
         )
         b_val, b_lead, b_train = float(best["val_fpr"]), float(best["val_lead"]), float(best["train_fpr"])  # type: ignore[arg-type]
+        # More lead time must not come from missing falls: the miss rate may not grow.
+        no_more_misses = val_fnr <= float(best["val_fnr"])  # type: ignore[arg-type]
         save = (
             val_fpr < b_val
-            or (val_fpr == b_val and val_lead > b_lead and train_fpr <= b_train)
-            or (val_fpr <= config.checkpoint_max_fpr and train_fpr <= config.checkpoint_max_fpr and val_lead > b_lead)
+            or (val_fpr == b_val and no_more_misses and val_lead > b_lead and train_fpr <= b_train)
+            or (
+                val_fpr <= config.checkpoint_max_fpr
+                and train_fpr <= config.checkpoint_max_fpr
+                and no_more_misses
+                and val_lead > b_lead
+            )
         )
         if save:
             best.update(
-                val_fpr=val_fpr, val_lead=val_lead, train_fpr=train_fpr, params=params, epoch=epoch, threshold=threshold
+                val_fpr=val_fpr,
+                val_fnr=val_fnr,
+                val_lead=val_lead,
+                train_fpr=train_fpr,
+                params=params,
+                epoch=epoch,
+                threshold=threshold,
             )
         say(
             f"classifier epoch {epoch}: val FPR {fixed_fpr:.3f} at 0.5; at {threshold:.4f}: val FPR {val_fpr:.3f}, "
-            f"val lead {val_lead:.2f} s, train FPR {train_fpr:.3f}{' (saved)' if save else ''}"
+            f"FNR {val_fnr:.3f}, val lead {val_lead:.2f} s, train FPR {train_fpr:.3f}{' (saved)' if save else ''}"
         )
 
     _fit(

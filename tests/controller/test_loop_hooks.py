@@ -107,6 +107,12 @@ def test_fallback_takes_over_on_the_tick_after_the_alarm() -> None:
     assert sources[alarm_tick] == "controller"
     assert all(s == "fallback freeze" for s in sources[alarm_tick + 1 :])
     np.testing.assert_allclose(loop._command, fallback.torque)
+    # Once the fallback commands, the QP is no longer solved.
+    calls = []
+    original = loop.controller.compute
+    loop.controller.compute = lambda q, v: calls.append(1) or original(q, v)  # type: ignore[method-assign]
+    loop.run(0.05)
+    assert calls == []
 
 
 class BrokenFallback(Freeze):

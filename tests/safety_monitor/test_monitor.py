@@ -107,3 +107,18 @@ def test_alarm_policy_on_bad_input(trained: Path, small_dataset: Path) -> None:
     assert monitor.status is MonitorStatus.ALARM  # latched until reset
     monitor.reset()
     assert monitor.status is MonitorStatus.WARMING_UP and monitor.alarm is None
+
+
+def test_samples_stay_on_the_40_hz_grid_after_a_late_input(trained: Path, small_dataset: Path) -> None:
+    monitor = FallMonitor(load_model(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    sampled = []
+    times = [k * 0.001 for k in range(300)] + [0.36 + k * 0.001 for k in range(200)]  # a 60 ms gap
+    for t in times:
+        before = monitor.samples
+        monitor.update(good, t)
+        if monitor.samples > before:
+            sampled.append(t)
+    gaps = np.diff(sampled)
+    assert gaps.min() >= 0.025 - 1e-9  # no burst of 1 ms samples to catch up
+    assert monitor.degraded["stale input"] == 0  # 60 ms is under max_gap_s

@@ -70,6 +70,13 @@ def test_metrics_on_hand_made_alarms(small_dataset: Path) -> None:
     assert summary.mean_response_time_s == pytest.approx(0.1)
     leads = [e.fall_time_s - e.fault_time_s - 0.1 for e in episodes if e.fell]  # type: ignore[operator]
     assert summary.mean_lead_time_s == pytest.approx(np.mean(leads))
+    # An alarm before the fault onset of a falling episode is early, not a detection.
+    k = next(k for k, e in enumerate(episodes) if e.fell)
+    early = list(alarms)
+    early[k] = episodes[k].fault_time_s - 0.5
+    with_early = summarise(outcomes(episodes, early))
+    assert with_early.early_alarms == 1
+    assert with_early.fnr == 0.0 and with_early.unsafe == summary.unsafe
     # first_alarms with debouncing needs consecutive hits.
     scores = np.array([0.0, 1.0, 0.0, 1.0, 1.0])
     times = np.arange(5.0)
