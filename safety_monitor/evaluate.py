@@ -17,7 +17,7 @@ from models.features import CLASSIFIER_FEATURES, LEAD_TIME_FEATURES
 from safety_monitor.baselines import RULES, describe, rule_alarms
 from safety_monitor.dataset import Dataset
 from safety_monitor.metrics import first_alarms, outcomes, summarise
-from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.numpy_cnn import NumpyCnn, fault_probability
 from safety_monitor.train import INTERVALS, TrainedModel, fingerprint, lead_time_class, logistic_probability
 from safety_monitor.windows import Episode, episodes_from, make_windows
 
@@ -49,11 +49,6 @@ def sets_from(dataset: Dataset, model: TrainedModel, name: str) -> list[Evaluati
     return [EvaluationSet(n, [clf[k] for k in ks], [lead[k] for k in ks]) for n, ks in picks.items() if ks]
 
 
-def _probability(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
-    logits = NumpyCnn(params, x.shape[1])(x)[:, 0].astype(np.float64)
-    return 1.0 / (1.0 + np.exp(-logits))
-
-
 def _summary_with_types(episodes: Sequence[Episode], alarms: Sequence[float | None]) -> dict[str, Any]:
     results = outcomes(episodes, alarms)
     out: dict[str, Any] = summarise(results).to_json()
@@ -77,12 +72,12 @@ def evaluate_set(model: TrainedModel, s: EvaluationSet) -> dict[str, Any]:
     clf, lead = s.classifier_episodes, s.lead_episodes
     windows = make_windows(clf, from_fault=True, subtract_initial=model.subtract_initial)
     x = model.classifier_scaler.transform(windows.x)
-    probability = _probability(model.classifier, x)
+    probability = fault_probability(model.classifier, x)
     alarms = first_alarms(probability, windows.end_time_s, windows.episode, len(clf), model.threshold)
     report: dict[str, Any] = _summary_with_types(clf, alarms)
     whole = make_windows(clf, from_fault=False, subtract_initial=model.subtract_initial)
     whole_alarms = first_alarms(
-        _probability(model.classifier, model.classifier_scaler.transform(whole.x)),
+        fault_probability(model.classifier, model.classifier_scaler.transform(whole.x)),
         whole.end_time_s,
         whole.episode,
         len(clf),

@@ -58,3 +58,13 @@ class NumpyCnn:
         h = h[: 2 * self.pooled].reshape(self.pooled, 2, self.filters).max(axis=1).ravel() @ self.fc1_w + self.fc1_b
         np.maximum(h, 0.0, out=h)
         return h @ self.fc2_w + self.fc2_b
+
+
+def sigmoid(logits: np.ndarray) -> np.ndarray:
+    """Logistic function in float64 (probabilities from the classifier's logits)."""
+    return 1.0 / (1.0 + np.exp(-np.asarray(logits, dtype=np.float64)))
+
+
+def fault_probability(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
+    """Critical-fault probability of each (scaled) window in x: (batch, window, features)."""
+    return sigmoid(NumpyCnn(params, x.shape[1])(x)[:, 0])

@@ -14,7 +14,7 @@ from models.features import CLASSIFIER_FEATURES, LEAD_TIME_FEATURES
 from safety_monitor.dataset import Dataset
 from safety_monitor.evaluate import predict_lead_time
 from safety_monitor.metrics import first_alarms
-from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.numpy_cnn import fault_probability
 from safety_monitor.train import TrainedModel
 from safety_monitor.windows import episodes_from, make_windows
 
@@ -45,8 +45,7 @@ def figure(model: TrainedModel, dataset: Dataset, path: Path, count: int = 5) ->
     rows = []
     for n, e in enumerate(chosen):
         w = make_windows([e], from_fault=True, subtract_initial=model.subtract_initial)
-        logits = NumpyCnn(model.classifier, model.window)(model.classifier_scaler.transform(w.x))[:, 0]
-        probability = 1 / (1 + np.exp(-logits.astype(np.float64)))
+        probability = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
         (alarm,) = first_alarms(probability, w.end_time_s, w.episode, 1, model.threshold)
         keep = e.time_s >= e.fault_time_s - 0.5
         (line,) = ax.plot(e.time_s[keep] - e.fault_time_s, e.com_height_m[keep], label=f"traj {n + 1} ({e.fault_type})")

@@ -24,7 +24,7 @@ from safety_monitor.baselines import RULES, tune_rule
 from safety_monitor.cnn import Cnn1d, CnnConfig
 from safety_monitor.dataset import Dataset
 from safety_monitor.metrics import first_alarms, lowest_threshold_with_zero_fpr, outcomes, summarise
-from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.numpy_cnn import fault_probability, sigmoid
 from safety_monitor.scaler import MinMaxScaler
 from safety_monitor.windows import WINDOW, Episode, Windows, episodes_from, make_windows, split_episodes
 
@@ -132,15 +132,6 @@ def _fit(
             on_epoch(epoch)
 
 
-def _scores(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
-    return NumpyCnn(params, x.shape[1])(x)
-
-
-def _probabilities(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
-    logits = _scores(params, x)[:, 0].astype(np.float64)
-    return 1.0 / (1.0 + np.exp(-logits))
-
-
 def trajectory_rates(
     probabilities: np.ndarray, windows: Windows, episodes: Sequence[Episode], threshold: float
 ) -> tuple[float, float, float]:
@@ -206,7 +197,7 @@ def train(
         # threshold afterwards; here each epoch gets its own threshold (the lowest with validation
         # FPR 0, at least 0.5) and the paper's criteria compare epochs at those thresholds.
         params = net.parameters_numpy()
-        p_val, p_train = _probabilities(params, x_val), _probabilities(params, x_train)
+        p_val, p_train = fault_probability(params, x_val), fault_probability(params, x_train)
         fixed_fpr, _, _ = trajectory_rates(p_val, val_w, val_e, 0.5)
         threshold = max(0.5, lowest_threshold_with_zero_fpr(p_val, val_w.end_time_s, val_w.episode, val_e))
         val_fpr, val_fnr, val_lead = trajectory_rates(p_val, val_w, val_e, threshold)
@@ -361,4 +352,4 @@ def logistic_probability(params: dict[str, np.ndarray], x: np.ndarray) -> np.nda
     logits = x.reshape(len(x), -1).astype(np.float64) @ params["weight"][0].astype(np.float64) + float(
         params["bias"][0]
     )
-    return 1.0 / (1.0 + np.exp(-logits))
+    return sigmoid(logits)

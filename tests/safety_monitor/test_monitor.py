@@ -13,7 +13,7 @@ from safety_monitor.artifacts import load_model
 from safety_monitor.dataset import load_dataset
 from safety_monitor.metrics import first_alarms
 from safety_monitor.monitor import FallMonitor, MonitorConfig, MonitorStatus
-from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.numpy_cnn import fault_probability
 from safety_monitor.windows import episodes_from, make_windows
 
 
@@ -37,8 +37,7 @@ def test_online_alarms_equal_offline(trained: Path, small_dataset: Path) -> None
     dataset = load_dataset(small_dataset)
     episodes = episodes_from(dataset, CLASSIFIER_FEATURES)
     windows = make_windows(episodes, from_fault=False)
-    logits = NumpyCnn(model.classifier, model.window)(model.classifier_scaler.transform(windows.x))[:, 0]
-    probability = 1 / (1 + np.exp(-logits.astype(np.float64)))
+    probability = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x))
     # A threshold that some windows of some episodes cross: the comparison then has content.
     model.threshold = float(np.quantile(probability, 0.9))
     offline = first_alarms(probability, windows.end_time_s, windows.episode, len(episodes), model.threshold)

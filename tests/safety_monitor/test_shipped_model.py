@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from models.features import CLASSIFIER_FEATURES
@@ -13,7 +12,7 @@ from safety_monitor.artifacts import load_model
 from safety_monitor.calibration import threshold_n
 from safety_monitor.episode import Trajectory, simulate_episode
 from safety_monitor.metrics import first_alarms
-from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.numpy_cnn import fault_probability
 from safety_monitor.protocol import EpisodeSpec, calibrated_protocol, protocol_push
 from safety_monitor.windows import episode_from_columns, make_windows
 
@@ -33,8 +32,7 @@ def _alarm(trajectory: Trajectory) -> tuple[float | None, float | None]:
     model = load_model(SHIPPED, robot="talos")
     episode = episode_from_columns(trajectory.columns, trajectory.meta, CLASSIFIER_FEATURES)
     windows = make_windows([episode], from_fault=False)
-    logits = NumpyCnn(model.classifier, model.window)(model.classifier_scaler.transform(windows.x))[:, 0]
-    probability = 1.0 / (1.0 + np.exp(-logits.astype(np.float64)))
+    probability = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x))
     (alarm,) = first_alarms(probability, windows.end_time_s, windows.episode, 1, model.threshold)
     return alarm, episode.fall_time_s
 
