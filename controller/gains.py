@@ -25,6 +25,9 @@ class StandingGains:
     min_normal_force_n: minimum normal force per sole [N].
     cop_margin: fraction of the sole half-size the CoP may use (0..1].
     zmp_margin_m: the desired ZMP stays this far inside the support box [m].
+    cmp_margin_m: how far outside that box the desired CoM acceleration may put its pivot (the
+        centroidal moment pivot) [m]. 0 for standing; a recovery controller asks for more than the
+        soles can give and lets the QP find it in angular momentum (the hip strategy).
     """
 
     rate_hz: float = 500.0
@@ -44,11 +47,14 @@ class StandingGains:
     min_normal_force_n: float = 5.0
     cop_margin: float = 0.9
     zmp_margin_m: float = 0.01
+    cmp_margin_m: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "dcm_gain", "com_weight", "friction"):
             if not getattr(self, name) > 0:
                 raise InvalidConfigError(f"{name} must be positive", name)
+        if self.cmp_margin_m < 0:
+            raise InvalidConfigError("cmp_margin_m must be non-negative", "cmp_margin_m")
         if not 0 < self.cop_margin <= 1:
             raise InvalidConfigError("cop_margin must be in (0, 1]", "cop_margin")
 

@@ -234,7 +234,7 @@ class StandingQP:
         omega = np.sqrt(GRAVITY_MPS2 / height)
         xi = com[:2] + vcom[:2] / omega
         zmp_des = xi + (g.dcm_gain / omega) * (xi - self.com_ref[:2])
-        zmp_des = np.clip(zmp_des, self.support_box[0], self.support_box[1])
+        zmp_des = np.clip(zmp_des, self.support_box[0] - g.cmp_margin_m, self.support_box[1] + g.cmp_margin_m)
         acom_des = np.empty(3)
         acom_des[:2] = omega**2 * (com[:2] - zmp_des)
         acom_des[2] = g.com_height_kp * (self.com_ref[2] - com[2]) - g.com_height_kd * vcom[2]

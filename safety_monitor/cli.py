@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from dataclasses import asdict
+
+# Headless Linux: MuJoCo's offscreen renderer (``--video``) needs a software GL context, chosen when
+# mujoco is first imported.
+if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 from robots import ROBOTS, SafetyMonitorError, load_spec
 
@@ -47,31 +53,145 @@ def _stand(args: argparse.Namespace) -> int:
     return 0
 
 
-def _simulate(args: argparse.Namespace) -> int:
-    from safety_monitor.simulate import fault_start_s, make_push, simulate_push
+def _model_arg(robot: str, value: str | None) -> str | None:
+    """--model: a directory, ``none``, or (default) the robot's shipped model when there is one."""
+    from models.shipped import SHIPPED_DIR
 
-    spec = load_spec(args.robot)
-    push = make_push(spec, args.fault, args.force, fault_start_s(args.seed), args.direction)
-    result, _ = simulate_push(spec, push, duration_s=args.duration, solver=args.solver)
-    if args.json:
-        print(json.dumps(asdict(result)))
-        return 0
-    fall = f"{result.fall_time_s:.3f} s" if result.fall_time_s is not None else "-"
-    _table(
-        [
-            ("robot", result.robot),
-            ("fault", f"{result.fault} {result.force_n:.1f} N at {result.direction_deg:.0f} deg"),
-            ("fault window [s]", f"{result.fault_time_s:.3f} - {result.fault_end_s:.3f}"),
-            ("fell", str(result.fell)),
-            ("fall time", fall),
-            (
-                "controller tick p50 / p99 [us]",
-                f"{result.controller_tick_us_p50:.0f} / {result.controller_tick_us_p99:.0f}",
-            ),
-            ("solver failures", str(result.solver_failures)),
-        ]
+    if value == "none":
+        return None
+    if value is not None:
+        return value
+    shipped = SHIPPED_DIR / robot
+    return str(shipped) if (shipped / "model.json").is_file() else None
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from safety_monitor.scenario import Scenario, run_scenario
+
+    model = _model_arg(args.robot, args.model)
+    scenario = Scenario(
+        args.robot,
+        args.fault,
+        args.force,
+        direction_deg=args.direction,
+        body=args.body,
+        seed=args.seed,
+        first_force_n=args.first_force,
+        duration_s=args.duration,
     )
+    fallback = None if args.fallback == "none" else args.fallback
+    result = run_scenario(scenario, model=model, fallback=fallback, solver=args.solver, video=args.video)
+    if args.plot:
+        from safety_monitor.plots import plot_runs
+
+        plot_runs([(f"{result.fault} {result.force_n:.0f} N, fallback {result.fallback}", result, None)], args.plot)
+    if args.json:
+        print(json.dumps(result.to_json()))
+        return 0
+
+    def seconds(value: float | None) -> str:
+        return "-" if value is None else f"{value:.3f} s"
+
+    rows = [
+        ("robot", result.robot),
+        ("fault", f"{result.fault} {result.force_n:.1f} N at {result.direction_deg:.0f} deg on {result.body}"),
+        ("fault window [s]", f"{result.fault_time_s:.3f} - {result.fault_end_s:.3f}"),
+        ("fell", f"{result.fell} (fall at {seconds(result.fall_time_s)})"),
+        ("recovered", str(result.recovered)),
+    ]
+    if model is not None:
+        rows += [
+            ("alarm", seconds(result.alarm_time_s)),
+            (
+                "lead time predicted / true",
+                f"{seconds(result.predicted_lead_time_s)} / {seconds(result.true_lead_time_s)}",
+            ),
+            ("fallback", f"{result.fallback} (triggered: {result.fallback_triggered})"),
+            (
+                "monitor per tick p50 / p99 [us]",
+                f"{result.monitor_update_us_p50:.0f} / {result.monitor_update_us_p99:.0f}",
+            ),
+        ]
+    if result.impact_torso_speed_mps is not None:
+        rows.append(
+            (
+                "first non-foot ground contact",
+                f"{result.ground_contact_body} at {seconds(result.ground_contact_time_s)}, "
+                f"torso {result.impact_torso_speed_mps:.2f} m/s",
+            )
+        )
+    rows += [
+        (
+            "controller tick p50 / p99 [us]",
+            f"{result.controller_tick_us_p50:.0f} / {result.controller_tick_us_p99:.0f}",
+        ),
+        ("solver failures", str(result.solver_failures)),
+    ]
+    _table(rows)
     return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    import time
+
+    from safety_monitor.demo import demo_table, plot_demo, run_demo
+
+    model = _model_arg(args.robot, args.model)
+    if model is None:
+        raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
+    t0 = time.perf_counter()
+    rows = run_demo(model, robot=args.robot, fallback=args.fallback, seed=args.seed, workers=args.workers)
+    print(demo_table(rows, args.fallback))
+    path = plot_demo(rows, args.plot)
+    print(f"\nplot: {path}; {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def _fallbacks(args: argparse.Namespace) -> int:
+    from safety_monitor.fallback_study import FallbackStudy, run_study, summarise_study
+
+    model = _model_arg(args.robot, args.model)
+    if model is None:
+        raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
+    study = FallbackStudy(
+        robot=args.robot,
+        model=model,
+        fallbacks=tuple(args.fallback or ("recover", "crouch")),
+        faults=tuple(args.fault or ("abrupt", "incipient")),
+        count=args.count,
+        seed=args.seed,
+    )
+    summary = summarise_study(run_study(study, workers=args.workers))
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(fallback_table(summary, study.fallbacks))
+    return 0
+
+
+def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> str:
+    """Markdown: per fault group, would-fall/safe counts, recovery rate and impact per fallback."""
+
+    def num(value: object, fmt: str) -> str:
+        return "-" if value is None else format(value, fmt)
+
+    lines = [
+        "| pushes | would fall | alarmed before fall | false triggers (safe) | fallback | recovered "
+        "| impact torso speed mean / max [m/s] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for group, entry in summary.items():
+        if not isinstance(entry, dict):
+            continue
+        for name in ("none", *fallbacks):
+            f = entry[name]
+            lines.append(
+                f"| {group} | {entry['would_fall']} | {entry['alarmed_before_fall']} | "
+                f"{entry['false_triggers']} / {entry['safe']} | {name} | "
+                f"{f['recovered']} ({num(f['recovery_rate'], '.2f')}) | "
+                f"{num(f['impact_torso_speed_mean_mps'], '.2f')} / {num(f['impact_torso_speed_max_mps'], '.2f')} |"
+            )
+    return "\n".join(lines)
 
 
 def _thresholds(args: argparse.Namespace) -> int:
@@ -190,16 +310,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_stand)
 
-    p = sub.add_parser("simulate", help="run one push under the standing controller")
+    p = sub.add_parser("simulate", help="run one push with the fall monitor and a fallback in the loop")
     p.add_argument("--robot", default="talos", help=robots)
-    p.add_argument("--fault", choices=("abrupt", "incipient"), required=True)
-    p.add_argument("--force", type=float, required=True, help="impulse amplitude or trapezoid plateau [N]")
+    p.add_argument("--fault", choices=("abrupt", "incipient", "intermittent"), required=True)
+    p.add_argument(
+        "--force", type=float, required=True, help="impulse amplitude or trapezoid plateau [N] (intermittent: the 2nd)"
+    )
+    p.add_argument(
+        "--first-force", type=float, default=None, help="intermittent: 1st push [N] (default: half threshold)"
+    )
     p.add_argument("--direction", type=float, default=0.0, help="push azimuth [deg], 0 = forward")
+    p.add_argument("--body", default=None, help="pushed body (default: the torso)")
     p.add_argument("--seed", type=int, default=0, help="seeds the push onset (uniform in 1-2 s)")
+    p.add_argument("--model", default=None, help="fall predictor directory, or none (default: the shipped one)")
+    p.add_argument("--fallback", default="none", help="recover, crouch or none")
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)")
     p.add_argument("--solver", default="osqp", help="osqp (kept workspace) or any qpsolvers backend name")
+    p.add_argument("--plot", default=None, help="write a PNG of CoM height, fault window and alarm")
+    p.add_argument("--video", default=None, help="write an MP4 (MuJoCo offscreen renderer, software GL)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_simulate)
+
+    p = sub.add_parser("demo", help="the shipped model on safe and unsafe pushes of each fault type, with a plot")
+    p.add_argument("--robot", default="talos", help=robots)
+    p.add_argument("--model", default=None, help="fall predictor directory (default: the shipped one)")
+    p.add_argument("--fallback", default="recover", help="recover or crouch")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--plot", default="demo.png", help="PNG to write")
+    p.set_defaults(func=_demo)
+
+    p = sub.add_parser("fallbacks", help="measure recovery rate, impact severity and false triggers of fallbacks")
+    p.add_argument("--robot", default="talos", help=robots)
+    p.add_argument("--model", default=None, help="fall predictor directory (default: the shipped one)")
+    p.add_argument("--fallback", action="append", default=None, help="recover, crouch (repeatable; default both)")
+    p.add_argument("--fault", action="append", default=None, help="abrupt, incipient, intermittent (repeatable)")
+    p.add_argument("--count", type=int, default=10, help="would-fall and safe pushes per fault type")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_fallbacks)
 
     p = sub.add_parser("generate", help="generate a fault dataset (Parquet shards + meta/)")
     p.add_argument("--robot", default="talos", help=robots)

@@ -13,6 +13,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -137,26 +138,34 @@ def run_shard(job: ShardJob) -> ShardDone:
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
-def _local(jobs: list[ShardJob], workers: int) -> Iterator[ShardDone]:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    if not jobs:
-        return
+@contextmanager
+def single_thread_env() -> Iterator[None]:
+    """SINGLE_THREAD_ENV set for the processes spawned inside (numpy reads it when it loads),
+    the caller's environment restored after."""
     saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
-    os.environ.update(SINGLE_THREAD_ENV)  # read by the spawned workers when numpy loads
+    os.environ.update(SINGLE_THREAD_ENV)
     try:
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-            futures = [pool.submit(run_shard, job) for job in jobs]
-            for future in as_completed(futures):
-                yield future.result()
+        yield
     finally:
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+
+
+def _local(jobs: list[ShardJob], workers: int) -> Iterator[ShardDone]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    if not jobs:
+        return
+    with single_thread_env():
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+            futures = [pool.submit(run_shard, job) for job in jobs]
+            for future in as_completed(futures):
+                yield future.result()
 
 
 def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Iterator[ShardDone]:

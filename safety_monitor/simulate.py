@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from controller.gains import gains_for
@@ -12,7 +14,7 @@ from controller.plugins import Fallback, Plugin
 from controller.standing_qp import StandingQP
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import robot_mass_kg, standing_configuration
-from robots.scene import build_scene
+from robots.scene import Scene, build_scene
 from robots.spec import RobotSpec
 from safety_monitor.faults import INCIPIENT_SLOPE_NPS_PER_KG, Push
 
@@ -39,6 +41,14 @@ class PushResult:
     simulated_s: float
 
 
+def body_id(scene: Scene, name: str) -> int:
+    """The MuJoCo id of body ``name``; a clear error naming the field when it does not exist."""
+    index = int(mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, name))
+    if index < 0:
+        raise InvalidConfigError(f"robot has no body {name!r}", "body")
+    return index
+
+
 def incipient_slope_nps(spec: RobotSpec) -> float:
     """The incipient ramp slope [N/s] for ``spec``: the paper's, scaled by mass."""
     return INCIPIENT_SLOPE_NPS_PER_KG * robot_mass_kg(spec)
@@ -55,26 +65,35 @@ def fault_start_s(seed: int) -> float:
 
 def simulate_push(
     spec: RobotSpec,
-    push: Push,
+    push: Push | tuple[Push, ...],
     duration_s: float | None = None,
     solver: str = "osqp",
     plugins: tuple[Plugin, ...] = (),
     fallback: Fallback | None = None,
+    body: str | None = None,
+    on_plant_step: Callable[[ControlLoop], None] | None = None,
 ) -> tuple[PushResult, ControlLoop]:
-    """Stand ``spec`` under the QP, apply ``push`` to its torso, run until 3 s after the push
-    ends (or ``duration_s``), stopping shortly after a fall."""
+    """Stand ``spec`` under the QP, apply ``push`` (one, or several in time order) to ``body``
+    (default: the torso), run until 3 s after the last push ends (or ``duration_s``), stopping
+    shortly after a fall. ``on_plant_step(loop)`` runs after every plant step."""
     if duration_s is not None and not duration_s > 0:
         raise InvalidConfigError("duration must be positive [s]", "duration")
+    pushes = push if isinstance(push, tuple) else (push,)
+    if not pushes:
+        raise InvalidConfigError("at least one push is needed", "push")
     scene = build_scene(spec)
     controller = StandingQP(spec, gains_for(spec.name), solver=solver)
     loop = ControlLoop(scene, controller, plugins=plugins, fallback=fallback)
     loop.reset(standing_configuration(spec, controller.model))
-    torso = scene.torso_body_id
-    end = push.end_s + SETTLE_S if duration_s is None else duration_s
+    target = scene.torso_body_id if body is None else body_id(scene, body)
+    end = pushes[-1].end_s + SETTLE_S if duration_s is None else duration_s
     fall_time: list[float] = []
 
     def disturbance(t: float) -> tuple[int, np.ndarray] | None:
-        return (torso, push.force(t)) if push.start_s <= t < push.end_s else None
+        for p in pushes:
+            if p.start_s <= t < p.end_s:
+                return target, p.force(t)
+        return None
 
     def stop(lp: ControlLoop) -> bool:
         height = lp.record.com_height_m[-1]
@@ -82,16 +101,16 @@ def simulate_push(
             fall_time.append(lp.record.time_s[-1])
         return bool(fall_time) and lp.data.time > fall_time[0] + AFTER_FALL_S
 
-    loop.run(end, disturbance, stop)
+    loop.run(end, disturbance, stop, on_plant_step)
     ticks_us = np.array(loop.record.controller_tick_s) * 1e6
     result = PushResult(
         robot=spec.name,
-        fault=push.kind,
-        force_n=push.force_n,
-        direction_deg=push.direction_deg,
+        fault=pushes[-1].kind if len(pushes) == 1 else "intermittent",
+        force_n=pushes[-1].force_n,
+        direction_deg=pushes[-1].direction_deg,
         fell=bool(fall_time),
-        fault_time_s=push.start_s,
-        fault_end_s=push.end_s,
+        fault_time_s=pushes[0].start_s,
+        fault_end_s=pushes[-1].end_s,
         fall_time_s=fall_time[0] if fall_time else None,
         controller_tick_us_p50=float(np.percentile(ticks_us, 50)),
         controller_tick_us_p99=float(np.percentile(ticks_us, 99)),

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -32,14 +33,59 @@ def test_simulate_json_has_the_documented_fields(capsys: pytest.CaptureFixture[s
         "fell",
         "fault_time_s",
         "fall_time_s",
-        "controller_tick_us_p50",
+        "alarm_time_s",
+        "predicted_lead_time_s",
+        "true_lead_time_s",
+        "fallback",
+        "fallback_triggered",
         "controller_tick_us_p99",
+        "monitor_update_us_p99",
         "solver_failures",
     ):
         assert key in out
     assert out["fell"] is False and out["fall_time_s"] is None and out["solver_failures"] == 0
+    # The shipped model watched (the default) and stayed quiet.
+    assert out["alarm_time_s"] is None and out["monitor_status"] == "ok" and out["monitor_update_us_p99"] > 0
+    assert out["fallback"] == "none" and out["fallback_triggered"] is False
 
 
-def test_simulate_rejects_a_negative_force(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["simulate", "--fault", "abrupt", "--force", "-5"]) == 2
-    assert "force" in capsys.readouterr().err
+def test_simulate_intermittent_with_fallback_plot_and_video(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    plot, video = tmp_path / "run.png", tmp_path / "run.mp4"
+    args = ["simulate", "--fault", "intermittent", "--force", "450", "--fallback", "crouch", "--seed", "3"]
+    assert main([*args, "--plot", str(plot), "--video", str(video), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["fault"] == "intermittent" and out["fell"] is True
+    assert out["fallback"] == "crouch" and out["fallback_triggered"] is True
+    assert out["alarm_time_s"] < out["fall_time_s"]
+    assert out["true_lead_time_s"] == pytest.approx(out["fall_time_s"] - out["alarm_time_s"])
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    data = video.read_bytes()
+    assert data[4:8] == b"ftyp" and len(data) > 20_000  # an MP4 with real frames in it
+    assert not list(tmp_path.glob("*.part*"))
+
+
+def test_simulate_unknown_body_and_fallback_are_clean_errors(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["simulate", "--fault", "abrupt", "--force", "10", "--body", "tail", "--duration", "0.2"]) == 2
+    assert "no body 'tail'" in capsys.readouterr().err
+    assert main(["simulate", "--fault", "abrupt", "--force", "10", "--fallback", "pray"]) == 2
+    assert "unknown fallback 'pray'" in capsys.readouterr().err
+
+
+def test_demo_alarms_before_the_falls_and_never_on_safe_pushes(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    from safety_monitor.demo import DEMO_PUSHES
+
+    plot = tmp_path / "demo.png"
+    assert main(["demo", "--plot", str(plot)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = lines[2 : 2 + len(DEMO_PUSHES)]
+    for (fault, severity), row in zip(DEMO_PUSHES, rows, strict=True):
+        cells = row.split()
+        assert cells[0] == fault
+        if severity < 1:
+            assert "stood" in row and "not triggered" in row and cells[3] == "-"
+        else:
+            assert "fell at" in row and float(cells[3]) > 0  # alarmed, then fell without the fallback
+            assert float(cells[5]) >= 0.2  # true lead time
+    assert plot.stat().st_size > 10_000

@@ -1,0 +1,171 @@
+"""Fallback behaviours that take over the command once the fall monitor alarms.
+
+Two ship with the library; users register their own (anything with ``name``, ``engage`` and
+``command``, see :class:`controller.plugins.Fallback`):
+
+- :class:`RecoverFallback` (``recover``): a second standing QP tuned for push recovery. It lets the
+  desired centroidal moment pivot leave the support polygon (the hip strategy: the QP finds the
+  missing moment in the upper body's angular momentum because the torso task is all but
+  released) and raises the capture-point gain. An optional squat lowers the CoM (omega =
+  sqrt(g / z) grows as z drops); it is off by default because on Talos it measured worse.
+- :class:`CrouchFallback` (``crouch``): protective. Gravity compensation plus a soft joint PD
+  whose reference sinks into a deep crouch, with heavy joint damping: when the fall cannot be
+  stopped the robot meets the ground lower and slower.
+
+Both are deterministic and keep no state beyond the engagement time; a failed QP gives gravity
+compensation plus damping for that tick (counted in ``failures``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from controller.gains import StandingGains, gains_for
+from controller.plugins import Alarm, Tick
+from controller.posture_pd import PosturePD
+from controller.standing_qp import StandingQP
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import build_pinocchio_model, standing_configuration
+from robots.spec import RobotSpec
+
+
+def _smoothstep(x: float) -> float:
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+@dataclass(frozen=True)
+class RecoverConfig:
+    """Recovery QP settings. squat_m: CoM lowered by [m] over squat_s [s]; the rest overrides
+    the robot's standing gains (see :class:`controller.gains.StandingGains`)."""
+
+    squat_m: float = 0.0
+    squat_s: float = 0.4
+    dcm_gain: float = 5.0
+    cmp_margin_m: float = 0.4
+    torso_weight: float = 0.001
+    torso_kp: float = 5.0
+    torso_kd: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.squat_m < 0:
+            raise InvalidConfigError("squat_m must be non-negative", "squat_m")
+        if not self.squat_s > 0:
+            raise InvalidConfigError("squat_s must be positive", "squat_s")
+
+    def gains(self, base: StandingGains) -> StandingGains:
+        return replace(
+            base,
+            dcm_gain=self.dcm_gain,
+            cmp_margin_m=self.cmp_margin_m,
+            torso_weight=self.torso_weight,
+            torso_kp=self.torso_kp,
+            torso_kd=self.torso_kd,
+        )
+
+
+class RecoverFallback:
+    """Push recovery: hip strategy + squat under a second standing QP (see the module doc)."""
+
+    name = "recover"
+
+    def __init__(self, spec: RobotSpec, config: RecoverConfig | None = None, solver: str = "osqp") -> None:
+        self.config = config or RecoverConfig()
+        self.controller = StandingQP(spec, self.config.gains(gains_for(spec.name)), solver=solver)
+        self._q_ref = standing_configuration(spec, self.controller.model)
+        self._safe = PosturePD(self.controller.model, np.zeros(self.controller.model.nq), 0.0, 20.0)
+        self.controller.reset(self._q_ref)
+        self._height_ref_m = float(self.controller.com_ref[2])
+        self.engaged_s: float | None = None
+        self.failures = 0
+
+    def engage(self, tick: Tick, alarm: Alarm) -> None:
+        self.controller.reset(self._q_ref)
+        self._height_ref_m = float(self.controller.com_ref[2])
+        self.engaged_s = tick.time_s
+
+    def command(self, tick: Tick) -> np.ndarray:
+        start = tick.time_s if self.engaged_s is None else self.engaged_s
+        c = self.config
+        self.controller.com_ref[2] = self._height_ref_m - c.squat_m * _smoothstep((tick.time_s - start) / c.squat_s)
+        out = self.controller.compute(tick.q, tick.v)
+        if not out.solved:
+            self.failures += 1
+            return self._safe.torques(tick.q, tick.v)
+        return out.tau
+
+
+@dataclass(frozen=True)
+class CrouchConfig:
+    """Protective crouch: the knee bends by ``depth_rad`` (hip and ankle by half, so the soles
+    stay flat) over ``crouch_s`` [s], under joint stiffness ``kp`` [N m/rad] and damping ``kd``
+    [N m s/rad] on top of gravity compensation."""
+
+    depth_rad: float = 1.0
+    crouch_s: float = 0.3
+    kp: float = 300.0
+    kd: float = 60.0
+
+    def __post_init__(self) -> None:
+        if self.depth_rad < 0 or self.kp < 0 or self.kd < 0:
+            raise InvalidConfigError("depth_rad, kp and kd must be non-negative", "depth_rad")
+        if not self.crouch_s > 0:
+            raise InvalidConfigError("crouch_s must be positive", "crouch_s")
+
+
+def crouch_offsets(spec: RobotSpec, model_q_index: dict[str, int], q_stand: np.ndarray, depth_rad: float) -> np.ndarray:
+    """Configuration offsets (nq,) of a crouch: knees flex by ``depth_rad`` in the sense they
+    already flex standing; hips and ankles by half of it, the other way, so the shank and thigh
+    turn together and the soles stay flat."""
+    offsets = np.zeros_like(q_stand)
+    for leg in spec.legs:
+        knee = model_q_index[leg.knee_pitch]
+        sense = 1.0 if q_stand[knee] >= 0 else -1.0
+        offsets[knee] = sense * depth_rad
+        offsets[model_q_index[leg.hip_pitch]] = -0.5 * sense * depth_rad
+        offsets[model_q_index[leg.ankle_pitch]] = -0.5 * sense * depth_rad
+    return offsets
+
+
+class CrouchFallback:
+    """Protective fallback: sink into a damped crouch (see the module doc)."""
+
+    name = "crouch"
+
+    def __init__(self, spec: RobotSpec, config: CrouchConfig | None = None) -> None:
+        self.config = config or CrouchConfig()
+        model = build_pinocchio_model(spec)
+        self.model = model
+        q_stand = standing_configuration(spec, model)
+        index = {model.names[j]: model.joints[j].idx_q for j in range(2, model.njoints)}
+        self._offsets = crouch_offsets(spec, index, q_stand, self.config.depth_rad)
+        self._pd = PosturePD(model, q_stand, self.config.kp, self.config.kd)
+        self._start_q = q_stand[7:].copy()
+        self.engaged_s: float | None = None
+        self.failures = 0
+
+    def engage(self, tick: Tick, alarm: Alarm) -> None:
+        self.engaged_s = tick.time_s
+        self._start_q = np.array(tick.q[7:], dtype=float)
+
+    def command(self, tick: Tick) -> np.ndarray:
+        start = tick.time_s if self.engaged_s is None else self.engaged_s
+        s = _smoothstep((tick.time_s - start) / self.config.crouch_s)
+        self._pd.q_ref = self._start_q + s * self._offsets[7:]
+        return self._pd.torques(tick.q, tick.v)
+
+
+FALLBACKS = ("recover", "crouch")
+
+
+def make_fallback(name: str, spec: RobotSpec) -> RecoverFallback | CrouchFallback | None:
+    """A shipped fallback by name (``recover``, ``crouch``), or None for ``none``."""
+    if name == "none":
+        return None
+    if name == "recover":
+        return RecoverFallback(spec)
+    if name == "crouch":
+        return CrouchFallback(spec)
+    raise InvalidConfigError(f"unknown fallback {name!r}; use one of none, {', '.join(FALLBACKS)}", "fallback")

@@ -1,0 +1,108 @@
+"""Helpers for testing fallback triggers in your own test suite (pytest or any other).
+
+    from safety_monitor.testing import push_scenario, check_trigger, assert_fired_before_fall, assert_never_fired
+
+    def test_my_fallback_fires_in_time():
+        report = check_trigger(push_scenario("talos", "abrupt", severity=1.5), MyFallback())
+        assert_fired_before_fall(report, margin_s=0.2)
+
+    def test_my_fallback_stays_quiet_on_a_safe_push():
+        assert_never_fired(check_trigger(push_scenario("talos", "incipient", severity=0.6), MyFallback()))
+
+``severity`` is the push over the robot's measured push-recovery threshold: above 1 the standing
+controller alone falls, below 1 it stands. :func:`check_trigger` runs the scenario twice, without
+and with the fallback (the trigger is the shipped fall monitor unless you pass another model or
+your own alarm-raising plugins), because a fallback that works leaves no fall to measure against.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from controller.plugins import Fallback, Plugin
+from models.shipped import shipped_model_dir
+from safety_monitor.scenario import Scenario, ScenarioResult, push_scenario, run_scenario
+from safety_monitor.train import TrainedModel
+
+__all__ = [
+    "Scenario",
+    "TriggerReport",
+    "assert_fired_before_fall",
+    "assert_never_fired",
+    "check_trigger",
+    "push_scenario",
+]
+
+
+@dataclass(frozen=True)
+class TriggerReport:
+    """``without``: the run with no fallback (where and when it falls); ``with_fallback``: the
+    run with yours. Times in [s] from the start of the run."""
+
+    scenario: Scenario
+    without: ScenarioResult
+    with_fallback: ScenarioResult
+
+    @property
+    def fired(self) -> bool:
+        return self.with_fallback.fallback_triggered
+
+    @property
+    def fired_at_s(self) -> float | None:
+        return self.with_fallback.fallback_time_s
+
+    @property
+    def fall_time_s(self) -> float | None:
+        """When the robot falls without the fallback (None: it does not)."""
+        return self.without.fall_time_s
+
+    @property
+    def margin_s(self) -> float | None:
+        """How long before that fall the fallback took over."""
+        if self.fired_at_s is None or self.fall_time_s is None:
+            return None
+        return self.fall_time_s - self.fired_at_s
+
+
+def check_trigger(
+    scenario: Scenario,
+    fallback: Fallback | str,
+    model: TrainedModel | str | Path | None = None,
+    plugins: tuple[Plugin, ...] = (),
+) -> TriggerReport:
+    """Run ``scenario`` without and with ``fallback``. The trigger: the fall monitor of ``model``
+    (default: the robot's shipped model), or, with ``model="none"``, only your ``plugins``."""
+    if model is None:
+        model = shipped_model_dir(scenario.robot)
+    monitor_model = None if isinstance(model, str) and model == "none" else model
+    without = run_scenario(scenario, model=monitor_model, plugins=plugins)
+    with_fallback = run_scenario(scenario, model=monitor_model, fallback=fallback, plugins=plugins)
+    return TriggerReport(scenario, without, with_fallback)
+
+
+def assert_fired_before_fall(report: TriggerReport, margin_s: float = 0.2) -> None:
+    """The scenario must fall without the fallback, and the fallback must take over at least
+    ``margin_s`` [s] before that fall."""
+    s = report.scenario
+    what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
+    if report.fall_time_s is None:
+        raise AssertionError(f"the {what} does not fall without the fallback: nothing to fire for (push harder)")
+    if not report.fired or report.margin_s is None:
+        raise AssertionError(f"the fallback never fired on the {what}; it falls at {report.fall_time_s:.3f} s")
+    if report.margin_s < margin_s:
+        raise AssertionError(
+            f"the fallback fired {report.margin_s:.3f} s before the fall on the {what} "
+            f"(at {report.fired_at_s:.3f} s, fall at {report.fall_time_s:.3f} s); wanted >= {margin_s:.3f} s"
+        )
+
+
+def assert_never_fired(report: TriggerReport) -> None:
+    """The fallback must not take over (a safe push, or a nominal stand)."""
+    if report.fired:
+        s = report.scenario
+        raise AssertionError(
+            f"the fallback fired at {report.fired_at_s:.3f} s on the {s.fault} push of {s.force_n:.0f} N on "
+            f"{s.robot}, which the robot {'survives' if report.fall_time_s is None else 'does not survive'} "
+            "without it"
+        )
