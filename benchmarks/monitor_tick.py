@@ -1,15 +1,18 @@
 """Cost of the online fall monitor per control tick, and the real-time factor with it, side by side.
 
-Run: python benchmarks/monitor_tick.py [--model models/talos] [--seconds 4]
-The loop (plant 1 kHz, controller 500 Hz) runs twice on the same push: without the monitor and
-with it as a plugin. The monitor's own time is measured around its on_tick (state building
-included), split into sampling ticks (40 Hz: features + inference) and the others.
+Run: python benchmarks/monitor_tick.py [--model models/talos] [--seconds 4] [--rate 1000]
+The loop (plant 1 kHz, controller and plugins at --rate) runs twice on the same push: without the
+monitor and with it as a plugin. Per tick the state the monitor needs (sole wrenches, torques:
+the robot's sensors in a real stack) is built first and timed apart, then the monitor's on_tick.
+Ticks are split into sampling ticks (40 Hz: features), inference ticks (the tick after: the
+classifier) and the others (timestamp checks only).
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -26,28 +29,34 @@ from safety_monitor.simulate import make_push
 
 
 class TimedMonitor:
-    """Wraps the monitor plugin and times each call."""
+    """Wraps the monitor plugin; times the state building and the monitor apart."""
 
     name = "timed-fall-monitor"
 
     def __init__(self, monitor: FallMonitor) -> None:
         self.monitor = monitor
-        self.all_us: list[float] = []
-        self.sampling_us: list[float] = []
+        self.state_us: list[float] = []
+        self.monitor_us: list[float] = []
+        self.kind: list[str] = []
 
     def on_tick(self, tick: Tick) -> None:
-        samples = self.monitor.samples
-        t = time.perf_counter()
-        self.monitor.on_tick(tick)
-        elapsed = (time.perf_counter() - t) * 1e6
-        self.all_us.append(elapsed)
-        if self.monitor.samples != samples:
-            self.sampling_us.append(elapsed)
+        m = self.monitor
+        samples, inferences = m.samples, m.inferences
+        sampling = m.alarm is None and m.sample_due(tick.time_s)
+        t0 = time.perf_counter()
+        if sampling:
+            tick.state()  # what the loop builds for the monitor on its sampling ticks
+        t1 = time.perf_counter()
+        m.on_tick(tick)
+        t2 = time.perf_counter()
+        self.state_us.append((t1 - t0) * 1e6)
+        self.monitor_us.append((t2 - t1) * 1e6)
+        self.kind.append("sampling" if m.samples != samples else "inference" if m.inferences != inferences else "other")
 
 
-def _run(spec, plugins, seconds: float) -> float:  # type: ignore[no-untyped-def]
+def _run(spec, plugins, seconds: float, rate_hz: float) -> float:  # type: ignore[no-untyped-def]
     scene = build_scene(spec)
-    controller = StandingQP(spec, gains_for(spec.name))
+    controller = StandingQP(spec, replace(gains_for(spec.name), rate_hz=rate_hz))
     loop = ControlLoop(scene, controller, plugins=plugins)
     loop.reset(standing_configuration(spec, controller.model))
     push = make_push(spec, "abrupt", 1.5 * threshold_n(spec.name, "abrupt"), 1.0)
@@ -61,19 +70,32 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", default="models/talos")
     parser.add_argument("--seconds", type=float, default=4.0)
+    parser.add_argument("--rate", type=float, default=1000.0, help="controller and plugin rate [Hz]")
     args = parser.parse_args()
     spec = load_spec("talos")
     timed = TimedMonitor(FallMonitor(args.model, spec))
-    rtf_without = _run(spec, [], args.seconds)
-    rtf_with = _run(spec, [timed], args.seconds)
-    all_us, sampling_us = np.array(timed.all_us), np.array(timed.sampling_us)
+    rtf_without = _run(spec, [], args.seconds, args.rate)
+    rtf_with = _run(spec, [timed], args.seconds, args.rate)
+    own, state = np.array(timed.monitor_us), np.array(timed.state_us)
+    kind = np.array(timed.kind)
 
     def pcts(a: np.ndarray) -> str:
-        return f"p50 {np.percentile(a, 50):7.1f} us   p99 {np.percentile(a, 99):7.1f} us"
+        return f"p50 {np.percentile(a, 50):7.1f} us   p99 {np.percentile(a, 99):7.1f} us   max {a.max():7.1f} us"
 
-    print(f"talos, {args.seconds:.1f} s with a push at 1.5x the abrupt threshold; alarm: {timed.monitor.alarm}")
-    print(f"  monitor, every tick ({len(all_us)})         {pcts(all_us)}")
-    print(f"  monitor, sampling ticks ({len(sampling_us)})     {pcts(sampling_us)}")
+    alarm = timed.monitor.alarm
+    print(
+        f"talos, {args.seconds:.1f} s at {args.rate:.0f} Hz, push at 1.5x the abrupt threshold at 1.0 s; "
+        f"alarm at {alarm.time_s:.3f} s"
+        if alarm
+        else "no alarm"
+    )
+    print(f"  monitor alone, every tick ({len(own)})       {pcts(own)}")
+    for name in ("sampling", "inference", "other"):
+        sel = kind == name
+        print(f"  monitor alone, {name} ticks ({sel.sum()}){' ' * (14 - len(name))}{pcts(own[sel])}")
+    both = own + state
+    print(f"  state for the monitor + monitor, every tick {pcts(both)}")
+    print(f"  state for the monitor, sampling ticks      {pcts(state[kind == 'sampling'])}")
     print(f"  real-time factor: plant + controller {rtf_without:.2f}x, plant + controller + monitor {rtf_with:.2f}x")
 
 

@@ -5,8 +5,8 @@ Two ship with the library; users register their own (anything with ``name``, ``e
 
 - :class:`RecoverFallback` (``recover``): a second standing QP tuned for push recovery. It lets the
   desired centroidal moment pivot leave the support polygon (the hip strategy: the QP finds the
-  missing moment in the upper body's angular momentum because the torso task is all but
-  released) and raises the capture-point gain. An optional squat lowers the CoM (omega =
+  missing moment in the upper body's angular momentum because the torso and posture tasks are
+  all but released) and raises the capture-point gain. An optional squat lowers the CoM (omega =
   sqrt(g / z) grows as z drops); it is off by default because on Talos it measured worse.
 - :class:`CrouchFallback` (``crouch``): protective. Gravity compensation plus a soft joint PD
   whose reference sinks into a deep crouch, with heavy joint damping: when the fall cannot be
@@ -48,6 +48,7 @@ class RecoverConfig:
     torso_weight: float = 0.001
     torso_kp: float = 5.0
     torso_kd: float = 10.0
+    posture_weight: float = 1e-5  # the joints free for the hip and arm strategy (1e-3 standing)
 
     def __post_init__(self) -> None:
         if self.squat_m < 0:
@@ -63,6 +64,7 @@ class RecoverConfig:
             torso_weight=self.torso_weight,
             torso_kp=self.torso_kp,
             torso_kd=self.torso_kd,
+            posture_weight=self.posture_weight,
         )
 
 

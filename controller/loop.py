@@ -37,6 +37,7 @@ class LoopCounters:
 
     ticks: int = 0
     solver_failures: int = 0
+    solver_skipped: int = 0  # ticks given the safe command without a solve, after a failure streak
     plugin_errors: dict[str, int] = field(default_factory=dict)
     fallback_errors: int = 0
     errors: dict[str, str] = field(default_factory=dict)
@@ -64,6 +65,7 @@ class ControlLoop:
         safe_damping_nms: float = 20.0,
         sensors: SensorModel | None = None,
         actuators: ActuatorModel | None = None,
+        failure_backoff_ticks: int = 50,
     ) -> None:
         self.scene = scene
         self.sensors = sensors
@@ -85,6 +87,13 @@ class ControlLoop:
                 "rate_hz",
             )
         self.steps_per_tick = round(steps)
+        if failure_backoff_ticks < 1:
+            raise InvalidConfigError("failure_backoff_ticks must be at least 1", "failure_backoff_ticks")
+        # After this many failed solves in a row (a fallen robot: the contact model no longer
+        # holds, and OSQP would run to its iteration limit every tick), solve only every this
+        # many ticks until one succeeds.
+        self.failure_backoff_ticks = failure_backoff_ticks
+        self._failure_streak = 0
         self._safe = PosturePD(controller.model, np.zeros(controller.model.nq), 0.0, safe_damping_nms)
         self._command = np.zeros(controller.nj)
         self._fallback_active = False
@@ -101,6 +110,7 @@ class ControlLoop:
         self.alarm = None
         self.fallback_engaged_time_s = None
         self._fallback_active = False
+        self._failure_streak = 0
 
     def safe_command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gravity compensation plus joint damping."""
@@ -112,10 +122,9 @@ class ControlLoop:
             log.warning("%s raised %s: %s (counted; reported once)", source, type(exc).__name__, exc)
 
     def _measured_state(self, q: np.ndarray, v: np.ndarray) -> RobotState:
-        state = self.reader.read(self.data)
-        if self.sensors is None:
-            return state
-        return RobotState(state.time_s, q, v, state.sole_wrenches, state.tau)
+        # q, v: this tick's (measured) state, already read; the wrenches and torques are read now.
+        data, reader = self.data, self.reader
+        return RobotState(float(data.time), q, v, reader.sole_wrenches(data), reader.joint_torques(data))
 
     def _control_tick(self) -> None:
         data = self.data
@@ -125,16 +134,24 @@ class ControlLoop:
         if self.sensors is not None:
             q, v = self.sensors.measure(float(data.time), q, v)
         source = "controller"
+        streak, backoff = self._failure_streak, self.failure_backoff_ticks
         if self._fallback_active:
             # The fallback commands; no QP is solved for a command that would be thrown away.
             solved, command = True, self.safe_command(q, v)
+        elif streak >= backoff and streak % backoff != 0:
+            self._failure_streak += 1
+            self.counters.solver_skipped += 1
+            solved, command = True, self.safe_command(q, v)
+            source = "safe"
         else:
             try:
                 output = self.controller.compute(q, v)
                 solved = output.solved
                 command = output.tau
+                self._failure_streak = 0 if solved else streak + 1
             except Exception as exc:  # a controller bug must not crash the loop either
                 self._report("controller", exc)
+                self._failure_streak = streak + 1
                 solved = False
                 command = np.empty(0)
         if not solved:

@@ -8,6 +8,7 @@ base frame. Joints follow Pinocchio's order (``WholeBodyModel.joint_names``). So
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,8 @@ class RobotState:
 
     def validate(self, nq: int, nv: int) -> None:
         """Raise :class:`InvalidStateError` naming the first field of wrong size or non-finite."""
+        if self._plausible(nq, nv):
+            return
         if not np.isfinite(self.time_s):
             raise InvalidStateError("time_s is not finite", "time_s")
         for name, value, shape in (
@@ -50,3 +53,24 @@ class RobotState:
         norm = float(np.linalg.norm(self.q[3:7]))
         if abs(norm - 1.0) > 1e-3:
             raise InvalidStateError(f"q's base quaternion has norm {norm:.4f}, not 1", "q")
+
+    def _plausible(self, nq: int, nv: int) -> bool:
+        """The fast path of :meth:`validate` (per sample in a 1 kHz loop): right shapes, a finite
+        sum of everything (false for any NaN or inf, and for absurd magnitudes near 1e308) and a
+        unit quaternion. False sends the state through the field-by-field checks."""
+        q, v, w, tau = self.q, self.v, self.sole_wrenches, self.tau
+        if not (
+            isinstance(q, np.ndarray)
+            and isinstance(v, np.ndarray)
+            and isinstance(w, np.ndarray)
+            and isinstance(tau, np.ndarray)
+            and q.shape == (nq,)
+            and v.shape == (nv,)
+            and w.shape == (2, 6)
+            and tau.shape == (nv - 6,)
+        ):
+            return False
+        qw = q[3:7].tolist()
+        norm_sq = qw[0] * qw[0] + qw[1] * qw[1] + qw[2] * qw[2] + qw[3] * qw[3]
+        total = float(q.sum()) + float(v.sum()) + float(w.sum()) + float(tau.sum()) + float(self.time_s)
+        return math.isfinite(total) and abs(norm_sq - 1.0) < 1e-3

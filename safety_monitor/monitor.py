@@ -6,6 +6,11 @@ on every full window and, on the first window over the threshold, the lead-time 
 regressor, and latches an alarm until :meth:`FallMonitor.reset`. Bad input never raises: the
 monitor turns DEGRADED, counts the reason, and either holds its last verdict or alarms
 (``MonitorConfig.degraded_policy``).
+
+:meth:`FallMonitor.update` does all of a sample's work at once. As a loop plugin (``on_tick``) the
+work is spread: the sampling tick computes the features, the next tick runs the classifier on the
+window (the alarm keeps the sample's time; it is raised one control tick later). No tick then
+carries both.
 """
 
 from __future__ import annotations
@@ -20,9 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from controller.plugins import Tick
-from models.features import lead_time_features
+from models.feature_extractor import FeatureExtractor
 from models.state import RobotState
-from models.whole_body import WholeBodyModel
 from robots.errors import InvalidConfigError, SafetyMonitorError
 from robots.spec import RobotSpec
 from safety_monitor.artifacts import load_model
@@ -72,7 +76,8 @@ class FallMonitor:
         self.config = config or MonitorConfig()
         self.spec = spec
         self.model = load_model(model) if isinstance(model, str | Path) else model
-        self.body = WholeBodyModel(spec)
+        self.features = FeatureExtractor(spec)
+        self._nq, self._nv = int(self.features.model.nq), int(self.features.model.nv)
         self.degraded = Counter[str]()
         self._fatal: str | None = None
         if self.model.robot != spec.name:
@@ -89,10 +94,11 @@ class FallMonitor:
         # contiguous slice [i + 1, i + 1 + window): no copy, no allocation per sample.
         self._buffer = np.zeros((2 * m.window, n_lead), dtype=np.float32)
         self._initial = np.zeros(n_lead, dtype=np.float32)
+        self._scratch = np.zeros(FeatureExtractor.size)
+        self._x_clf = np.zeros((m.window, n_clf), dtype=np.float32)
         # The same float32 arithmetic as MinMaxScaler.transform: online equals offline exactly.
         self._clf_min, self._clf_span = m.classifier_scaler.minimum, m.classifier_scaler.span
         self._lead_min, self._lead_span = m.lead_time_scaler.minimum, m.lead_time_scaler.span
-        self._sagittal_tau = np.array([self.body.joint_index(j) for j in spec.sagittal_joints])
         self.reset()
 
     # --- state ----------------------------------------------------------------------------------
@@ -106,6 +112,7 @@ class FallMonitor:
         self._index = 0
         self._last_time_s: float | None = None
         self._next_sample_s: float | None = None
+        self._pending_s: float | None = None  # time of a sampled window not yet classified
         self.last_reason: str | None = self._fatal
 
     def _degrade(self, reason: str, time_s: float) -> MonitorStatus:
@@ -141,7 +148,7 @@ class FallMonitor:
         else:
             return f"malformed field: state is a {type(state).__name__}"
         try:
-            parsed.validate(self.body.nq, self.body.nv)
+            parsed.validate(self._nq, self._nv)
         except SafetyMonitorError as exc:
             return f"bad field {exc.field}: {exc}"
         return parsed
@@ -180,7 +187,9 @@ class FallMonitor:
         t, stop = self._clock(time_s)
         if stop is not None:
             return stop
-        if self.sample_due(t):
+        if self._pending_s is not None:
+            self._infer()
+        if self.alarm is None and self.sample_due(t):
             return self._degrade("missing field: state due at this time", t)
         if self.status is MonitorStatus.DEGRADED:
             self.status = self._settled()
@@ -191,12 +200,14 @@ class FallMonitor:
             return MonitorStatus.ALARM
         return MonitorStatus.OK if self.samples >= self.model.window else MonitorStatus.WARMING_UP
 
-    def update(self, state: RobotState | Mapping[str, object], time_s: float | None = None) -> MonitorStatus:
+    def update(
+        self, state: RobotState | Mapping[str, object], time_s: float | None = None, defer: bool = False
+    ) -> MonitorStatus:
         """Take one state: a RobotState, or a dict with q, v, sole_wrenches, tau (and time_s).
 
         ``time_s`` [s] overrides the state's own timestamp. Between two samples only the clock
         advances; on a sample the features go into the window and, once it is full, the
-        classifier runs.
+        classifier runs (on the next call instead with ``defer``, as the loop plugin does).
         """
         stamp = time_s if time_s is not None else getattr(state, "time_s", None)
         if stamp is None and isinstance(state, Mapping):
@@ -204,7 +215,11 @@ class FallMonitor:
         t, stop = self._clock(stamp)
         if stop is not None:
             return stop
-        if not self.sample_due(t):
+        if self._pending_s is not None:
+            self._infer()
+        if not self.sample_due(t) or self.alarm is not None:
+            # Between samples only the clock runs; so it does once the alarm is latched (reset()
+            # restarts the window anyway).
             if self.status is MonitorStatus.DEGRADED:
                 self.status = self._settled()
             return self.status
@@ -218,30 +233,46 @@ class FallMonitor:
             # missed: restart the grid here rather than catching up with a burst of close samples.
             late = t - self._next_sample_s
             self._next_sample_s = self._next_sample_s + self.period_s if late < self.period_s else t + self.period_s
-        return self._sample(parsed)
+        self._sample(parsed)
+        if not defer and self._pending_s is not None:
+            self._infer()
+        return self.status
 
-    def _sample(self, state: RobotState) -> MonitorStatus:
+    def _sample(self, state: RobotState) -> None:
+        """The features of ``state`` into the window; the window marked for the classifier."""
         m = self.model
-        balance = self.body.update(state, validate=False)
-        features = lead_time_features(balance, state.tau[self._sagittal_tau]).astype(np.float32)
-        if self.samples == 0:
-            self._initial[:] = features
-        if m.subtract_initial:
-            features -= self._initial
         w = m.window
         i = self._index
-        self._buffer[i] = features
-        self._buffer[i + w] = features
+        row = self._buffer[i]
+        row[:] = self.features.extract(state.q, state.v, state.sole_wrenches, state.tau, self._scratch)
+        if self.samples == 0:
+            self._initial[:] = row
+        if m.subtract_initial:
+            row -= self._initial
+        self._buffer[i + w] = row
         self._index = (i + 1) % w
         self.samples += 1
         if self.samples < w:
             self.status = MonitorStatus.ALARM if self.alarm else MonitorStatus.WARMING_UP
-            return self.status
-        if self.alarm is not None:
+        elif self.alarm is not None:
             self.status = MonitorStatus.ALARM
-            return self.status
+        else:
+            self._pending_s = state.time_s
+            self.status = MonitorStatus.OK  # a good sample clears DEGRADED; the classifier decides next
+
+    def _infer(self) -> None:
+        """The classifier on the last window; on the first probability over the threshold, the
+        lead-time components and the alarm (with the window's sample time)."""
+        m = self.model
+        time_s = self._pending_s
+        self._pending_s = None
+        if time_s is None or self.alarm is not None:
+            return
+        w = m.window
         window = self._buffer[self._index : self._index + w]
-        x = (window[:, : self._n_clf] - self._clf_min) / self._clf_span
+        x = self._x_clf
+        np.subtract(window[:, : self._n_clf], self._clf_min, out=x)
+        np.divide(x, self._clf_span, out=x)
         logit = float(self._classifier.one(x)[0])
         probability = 1.0 / (1.0 + math.exp(-logit)) if logit > -700 else 0.0
         self.last_probability = probability
@@ -251,18 +282,17 @@ class FallMonitor:
             interval = int(np.argmax(self._lead_classifier.one(xl)))
             # Within [0, 1] s the regressor; else the interval's infimum, as in the paper.
             lead = min(max(float(self._regressor.one(xl)[0]), 0.0), 1.0) if interval == 0 else float(interval)
-            self.alarm = FallAlarm(state.time_s, probability, lead, INTERVALS[interval])
+            self.alarm = FallAlarm(time_s, probability, lead, INTERVALS[interval])
             self.status = MonitorStatus.ALARM
         else:
             self.status = MonitorStatus.OK
-        return self.status
 
     # --- control-loop plugin ------------------------------------------------------------------------
     def on_tick(self, tick: Tick) -> None:
         """Plugin hook: builds the full state only on the ticks that sample it."""
         had_alarm = self.alarm is not None
-        if self.sample_due(tick.time_s):
-            self.update(tick.state(), tick.time_s)
+        if self.alarm is None and self.sample_due(tick.time_s):
+            self.update(tick.state(), tick.time_s, defer=True)
         else:
             self.advance(tick.time_s)
         tick.annotate("fall_monitor_status", self.status.value)

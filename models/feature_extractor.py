@@ -1,0 +1,145 @@
+"""The fall predictor's features straight from the state: the monitor's lean per-sample path.
+
+:func:`models.features.lead_time_features` of a full :meth:`WholeBodyModel.update` gives the
+same numbers (tested to 1e-9), but builds the whole balance picture: support polygon, margins,
+capture point, per-sole CoPs as arrays. The monitor needs only the 25 features, so this computes
+them with one Pinocchio CoM pass, three frame placements and scalar arithmetic, into a buffer the
+caller owns (no allocation of feature arrays per sample).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from models.features import LEAD_TIME_FEATURES
+from models.whole_body import WholeBodyConfig
+from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
+from robots.spec import RobotSpec
+
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class FeatureExtractor:
+    """Writes ``LEAD_TIME_FEATURES`` of a state into ``out`` (the classifier's are its first 18)."""
+
+    size = len(LEAD_TIME_FEATURES)
+
+    def __init__(self, spec: RobotSpec, config: WholeBodyConfig | None = None) -> None:
+        self.config = config or WholeBodyConfig()
+        self.model = build_pinocchio_model(spec)
+        self.data = self.model.createData()
+        model = self.model
+        self._sole_frames = [model.getFrameId(s.frame) for s in spec.soles]
+        self._torso_frame = model.getFrameId(spec.torso_link)
+        joints = [model.joints[model.getJointId(n)] for n in spec.sagittal_joints]
+        self._sagittal_q = np.array([j.idx_q for j in joints])
+        self._sagittal_v = np.array([j.idx_v for j in joints])
+        names = actuated_joint_names(model)
+        self._sagittal_tau = np.array([names.index(n) for n in spec.sagittal_joints])
+        # Corners (x, y) of each sole in its frame, as plain floats.
+        self._corners = [s.corners_local() for s in spec.soles]
+
+    def extract(
+        self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray, out: np.ndarray
+    ) -> np.ndarray:
+        """Fill ``out`` (25,) with the features of (q, v, sole wrenches (2, 6), tau); returns it."""
+        model, data = self.model, self.data
+        pin.centerOfMass(model, data, q, v)
+        com, vcom = data.com[0], data.vcom[0]
+        frames = self._sole_frames
+        # Placements as nested float lists: element access on small numpy arrays costs more
+        # than the arithmetic.
+        left = pin.updateFramePlacement(model, data, frames[0])
+        right = pin.updateFramePlacement(model, data, frames[1])
+        torso = pin.updateFramePlacement(model, data, self._torso_frame).rotation.tolist()
+        rl, rr = left.rotation.tolist(), right.rotation.tolist()
+        pl, pr = left.translation.tolist(), right.translation.tolist()
+        cx, cy, cz = com.tolist()
+        vx, vy, vz = vcom.tolist()
+        mx, my, mz = 0.5 * (pl[0] + pr[0]), 0.5 * (pl[1] + pr[1]), 0.5 * (pl[2] + pr[2])
+        yaw = math.atan2(rl[1][0] + rr[1][0], rl[0][0] + rr[0][0])
+        c, s = math.cos(yaw), math.sin(yaw)
+        wx, wy, _ = pin.getFrameVelocity(model, data, self._torso_frame, _WORLD_ALIGNED).angular.tolist()
+        out[:6] = (
+            c * (cx - mx) + s * (cy - my),
+            cz - mz,
+            c * vx + s * vy,
+            vz,
+            # Torso pitch in the mid-sole frame; the yaw rotation leaves hypot(R00, R10) as is.
+            math.atan2(-torso[2][0], math.hypot(torso[0][0], torso[1][0])),
+            -s * wx + c * wy,
+        )
+        out[6:12] = q[self._sagittal_q]
+        out[12:18] = v[self._sagittal_v]
+        out[18:24] = tau[self._sagittal_tau]
+        out[24] = self._contact_x(sole_wrenches.tolist(), (rl, rr), (pl, pr), mz, (mx, my, cx, cy), c, s)
+        return out
+
+    def _contact_x(
+        self,
+        wrenches: list[list[float]],
+        rotations: tuple[list[list[float]], list[list[float]]],
+        origins: tuple[list[float], list[float]],
+        ground: float,
+        mid_com: tuple[float, float, float, float],
+        c: float,
+        s: float,
+    ) -> float:
+        """The contact point's x in the mid-sole frame (see WholeBodyModel: the ZMP while the
+        loaded soles are flat, else the force-weighted rotation edges)."""
+        threshold = self.config.contact_force_n
+        fx = fy = fz = tx = ty = 0.0
+        loaded = [False, False]
+        cops: list[tuple[float, float] | None] = [None, None]
+        corners: list[list[tuple[float, float, float]]] = [[], []]
+        for k in range(2):
+            flx, fly, flz, tlx, tly, tlz = wrenches[k]
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotations[k]
+            ox, oy, oz = origins[k]
+            gx = r00 * flx + r01 * fly + r02 * flz
+            gy = r10 * flx + r11 * fly + r12 * flz
+            gz = r20 * flx + r21 * fly + r22 * flz
+            fx, fy, fz = fx + gx, fy + gy, fz + gz
+            # World torque about the origin: R t_local + o x f (x and y rows are all the ZMP needs).
+            tx += r00 * tlx + r01 * tly + r02 * tlz + (oy * gz - oz * gy)
+            ty += r10 * tlx + r11 * tly + r12 * tlz + (oz * gx - ox * gz)
+            corners[k] = [
+                (ox + r00 * x + r01 * y, oy + r10 * x + r11 * y, oz + r20 * x + r21 * y) for x, y in self._corners[k]
+            ]
+            if flz > threshold:
+                loaded[k] = True
+                px, py = -tly / flz, tlx / flz
+                cops[k] = (ox + r00 * px + r01 * py, oy + r10 * px + r11 * py)
+        mx, my, cx, cy = mid_com
+        if (loaded[0] or loaded[1]) and fz > 0:
+            zx, zy = (ground * fx - ty) / fz, (tx + ground * fy) / fz
+        else:  # nothing loaded (or pulling): the CoM projection stands in, as in WholeBodyModel
+            zx, zy = cx, cy
+        if not (loaded[0] or loaded[1]):
+            return c * (zx - mx) + s * (zy - my)
+        lowest = min(min(p[2] for p in corners[k]) for k in range(2) if loaded[k])
+        tolerance = self.config.corner_contact_tolerance_m
+        all_flat = True
+        px_sum = py_sum = weight = 0.0
+        for k in range(2):
+            if not loaded[k]:
+                continue
+            floor = max(lowest, min(p[2] for p in corners[k]))
+            touching = [p for p in corners[k] if p[2] - floor < tolerance]
+            flat = len(touching) == 4
+            all_flat = all_flat and flat
+            cop = cops[k]
+            if flat and cop is not None:
+                ex, ey = cop
+            else:
+                ex = sum(p[0] for p in touching) / len(touching)
+                ey = sum(p[1] for p in touching) / len(touching)
+            n = wrenches[k][2]
+            px_sum += n * ex
+            py_sum += n * ey
+            weight += n
+        x, y = (zx, zy) if all_flat else (px_sum / weight, py_sum / weight)
+        return c * (x - mx) + s * (y - my)
