@@ -1,6 +1,6 @@
 """Cost of the online fall monitor per control tick, and the real-time factor with it, side by side.
 
-Run: python benchmarks/monitor_tick.py [--model models/talos] [--seconds 4] [--rate 1000]
+Run: python benchmarks/monitor_tick.py [--model models/talos] [--seconds 4] [--rate 1000] [--severity 0.5]
 The loop (plant 1 kHz, controller and plugins at --rate) runs twice on the same push: without the
 monitor and with it as a plugin. Per tick the state the monitor needs (sole wrenches, torques:
 the robot's sensors in a real stack) is built first and timed apart, then the monitor's on_tick.
@@ -54,12 +54,12 @@ class TimedMonitor:
         self.kind.append("sampling" if m.samples != samples else "inference" if m.inferences != inferences else "other")
 
 
-def _run(spec, plugins, seconds: float, rate_hz: float) -> float:  # type: ignore[no-untyped-def]
+def _run(spec, plugins, seconds: float, rate_hz: float, severity: float) -> float:  # type: ignore[no-untyped-def]
     scene = build_scene(spec)
     controller = StandingQP(spec, replace(gains_for(spec.name), rate_hz=rate_hz))
     loop = ControlLoop(scene, controller, plugins=plugins)
     loop.reset(standing_configuration(spec, controller.model))
-    push = make_push(spec, "abrupt", 1.5 * threshold_n(spec.name, "abrupt"), 1.0)
+    push = make_push(spec, "abrupt", severity * threshold_n(spec.name, "abrupt"), 1.0)
     torso = scene.torso_body_id
     start = time.perf_counter()
     loop.run(seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
@@ -71,11 +71,14 @@ def main() -> None:
     parser.add_argument("--model", default="models/talos")
     parser.add_argument("--seconds", type=float, default=4.0)
     parser.add_argument("--rate", type=float, default=1000.0, help="controller and plugin rate [Hz]")
+    parser.add_argument(
+        "--severity", type=float, default=0.5, help="abrupt push at 1 s over the threshold (0.5: safe, no alarm)"
+    )
     args = parser.parse_args()
     spec = load_spec("talos")
     timed = TimedMonitor(FallMonitor(args.model, spec))
-    rtf_without = _run(spec, [], args.seconds, args.rate)
-    rtf_with = _run(spec, [timed], args.seconds, args.rate)
+    rtf_without = _run(spec, [], args.seconds, args.rate, args.severity)
+    rtf_with = _run(spec, [timed], args.seconds, args.rate, args.severity)
     own, state = np.array(timed.monitor_us), np.array(timed.state_us)
     kind = np.array(timed.kind)
 
@@ -83,11 +86,10 @@ def main() -> None:
         return f"p50 {np.percentile(a, 50):7.1f} us   p99 {np.percentile(a, 99):7.1f} us   max {a.max():7.1f} us"
 
     alarm = timed.monitor.alarm
+    verdict = f"alarm at {alarm.time_s:.3f} s" if alarm else "no alarm"
     print(
-        f"talos, {args.seconds:.1f} s at {args.rate:.0f} Hz, push at 1.5x the abrupt threshold at 1.0 s; "
-        f"alarm at {alarm.time_s:.3f} s"
-        if alarm
-        else "no alarm"
+        f"talos, {args.seconds:.1f} s at {args.rate:.0f} Hz, abrupt push of {args.severity:g}x the threshold at 1 s; "
+        f"{verdict}"
     )
     print(f"  monitor alone, every tick ({len(own)})       {pcts(own)}")
     for name in ("sampling", "inference", "other"):

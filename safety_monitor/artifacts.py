@@ -62,6 +62,7 @@ def save_model(model: TrainedModel, directory: str | Path) -> Path:
             "scaler": model.lead_time_scaler.to_json(),
             "intervals_s": [[0.0, 1.0], [1.0, 2.0], [2.0, model.horizon_s]],
             "horizon_s": model.horizon_s,
+            "interval_offsets": list(model.interval_offsets),
         },
         "baselines": {"logistic_threshold": model.logistic_threshold, **model.baseline_thresholds},
         "dataset_fingerprint": model.dataset_fingerprint,
@@ -117,4 +118,12 @@ def load_model(directory: str | Path, robot: str | None = None) -> TrainedModel:
         dataset_fingerprint=str(meta["dataset_fingerprint"]),
         training=meta.get("training", {}),
         metrics=meta.get("metrics", {}),
+        interval_offsets=_offsets(lead.get("interval_offsets", [0.0, 0.0, 0.0]), meta_path),
     )
+
+
+def _offsets(value: object, path: Path) -> tuple[float, float, float]:
+    if not (isinstance(value, list) and len(value) == 3 and all(isinstance(v, int | float) for v in value)):
+        raise ModelError(f"{path}: lead_time.interval_offsets must be three numbers", "interval_offsets")
+    a, b, c = (float(v) for v in value)
+    return (a, b, c)

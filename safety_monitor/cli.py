@@ -251,6 +251,8 @@ def _train(args: argparse.Namespace) -> int:
         lead_time_epochs=args.lead_time_epochs,
         regressor_epochs=args.regressor_epochs,
         filters=args.filters,
+        lead_filters=args.lead_filters,
+        lead_hidden=args.lead_hidden,
         subtract_initial=args.subtract_initial,
     )
     model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr))
@@ -370,9 +372,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="model directory to write")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs")
-    p.add_argument("--lead-time-epochs", type=int, default=30)
+    p.add_argument("--lead-time-epochs", type=int, default=60)
     p.add_argument("--regressor-epochs", type=int, default=120)
-    p.add_argument("--filters", type=int, default=8)
+    p.add_argument("--filters", type=int, default=8, help="critical fault classifier filters")
+    p.add_argument("--lead-filters", type=int, default=16, help="lead-time classifier and regressor filters")
+    p.add_argument("--lead-hidden", type=int, default=64, help="their hidden layer width")
     p.add_argument("--subtract-initial", action="store_true", help="subtract each episode's first sample")
     p.set_defaults(func=_train)
 

@@ -62,7 +62,7 @@ def _summary_with_types(episodes: Sequence[Episode], alarms: Sequence[float | No
 def predict_lead_time(model: TrainedModel, x_lead_scaled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Interval class and predicted lead time [s]: the regressor within [0, 1] s, else the
     interval's infimum (1 or 2 s), as in the paper."""
-    classes = NumpyCnn(model.lead_time_classifier, model.window)(x_lead_scaled).argmax(axis=1)
+    classes = model.lead_time_interval(NumpyCnn(model.lead_time_classifier, model.window)(x_lead_scaled))
     regressed = NumpyCnn(model.regressor, model.window)(x_lead_scaled)[:, 0]
     predicted = np.where(classes == 0, np.clip(regressed, 0.0, 1.0), np.where(classes == 1, 1.0, 2.0))
     return classes, predicted

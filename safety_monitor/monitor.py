@@ -279,7 +279,7 @@ class FallMonitor:
         self.inferences += 1
         if probability >= m.threshold:
             xl = (window - self._lead_min) / self._lead_span
-            interval = int(np.argmax(self._lead_classifier.one(xl)))
+            interval = int(m.lead_time_interval(self._lead_classifier.one(xl)))
             # Within [0, 1] s the regressor; else the interval's infimum, as in the paper.
             lead = min(max(float(self._regressor.one(xl)[0]), 0.0), 1.0) if interval == 0 else float(interval)
             self.alarm = FallAlarm(time_s, probability, lead, INTERVALS[interval])

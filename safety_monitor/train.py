@@ -24,7 +24,7 @@ from safety_monitor.baselines import RULES, tune_rule
 from safety_monitor.cnn import Cnn1d, CnnConfig
 from safety_monitor.dataset import Dataset
 from safety_monitor.metrics import first_alarms, lowest_threshold_with_zero_fpr, outcomes, summarise
-from safety_monitor.numpy_cnn import fault_probability, sigmoid
+from safety_monitor.numpy_cnn import NumpyCnn, fault_probability, sigmoid
 from safety_monitor.scaler import MinMaxScaler
 from safety_monitor.windows import WINDOW, Episode, Windows, episodes_from, make_windows, split_episodes
 
@@ -37,16 +37,20 @@ class TrainConfig:
     test_count: int = 200
     val_fraction: float = 0.2
     classifier_epochs: int = 8
-    lead_time_epochs: int = 30
+    lead_time_epochs: int = 60
     regressor_epochs: int = 120
     batch_size: int = 256
     learning_rate: float = 1e-3
     filters: int = 8
     hidden: int = 32
-    lead_filters: int = 8  # lead-time classifier and regressor
-    lead_hidden: int = 32
-    lead_class_weights: str = "sqrt"  # none, sqrt or inverse class frequency
+    # Lead-time classifier and regressor: twice the paper's width; with unweighted classes and
+    # the interval offsets tuned on validation this met >= 0.95 on [0,1] and (1,2] (8 filters /
+    # 32 units with sqrt weights: 0.88-0.93 on (1,2]).
+    lead_filters: int = 16
+    lead_hidden: int = 64
+    lead_class_weights: str = "none"  # none, sqrt or inverse class frequency
     regressor_range_s: float = 1.0  # lead times the regressor is trained on: [0, this]
+    tune_interval_offsets: bool = True  # per-interval logit offsets chosen on validation windows
     subtract_initial: bool = False
     checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion (trajectory-level FPR)
     threads: int = 2
@@ -94,6 +98,12 @@ class TrainedModel:
     dataset_fingerprint: str
     training: dict[str, object] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
+    # Added to the lead-time classifier's logits before the argmax (see tune_interval_offsets).
+    interval_offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def lead_time_interval(self, logits: np.ndarray) -> np.ndarray:
+        """Interval index (0: [0,1], 1: (1,2], 2: (2,H]) of each row of lead-time logits."""
+        return np.asarray(np.argmax(np.asarray(logits) + np.asarray(self.interval_offsets), axis=-1))
 
 
 def fingerprint(dataset: Dataset) -> str:
@@ -143,6 +153,29 @@ def trajectory_rates(
 
 def lead_time_class(lead_time_s: np.ndarray) -> np.ndarray:
     return np.where(lead_time_s <= 1.0, 0, np.where(lead_time_s <= 2.0, 1, 2)).astype(np.int64)
+
+
+def tune_interval_offsets(
+    logits: np.ndarray, classes: np.ndarray, step: float = 0.05, span: float = 4.0
+) -> tuple[float, float, float]:
+    """Offsets (0, b1, b2) added to the lead-time logits that maximise the smallest of the
+    [0,1] and (1,2] accuracies on these (validation) windows, then the (2,H] accuracy; a grid
+    search, ties to the smallest offsets. Cross-entropy training on windows where (1,2] and
+    (2,H] are rare leaves the argmax biased toward [0,1]; this moves the decision boundaries
+    without retraining."""
+    grid = np.arange(-span, span + step / 2, step)
+    present = [c for c in range(3) if np.any(classes == c)]
+    best_key: tuple[float, float, float] | None = None
+    best = (0.0, 0.0, 0.0)
+    for b1 in grid:
+        shifted1 = logits[:, 1] + b1
+        for b2 in grid:
+            predicted = np.argmax(np.stack((logits[:, 0], shifted1, logits[:, 2] + b2), axis=1), axis=1)
+            acc = [float(np.mean(predicted[classes == c] == c)) if c in present else 1.0 for c in range(3)]
+            key = (min(acc[0], acc[1]), acc[2], -abs(b1) - abs(b2))
+            if best_key is None or key > best_key:
+                best_key, best = key, (0.0, float(b1), float(b2))
+    return best
 
 
 def train(
@@ -286,6 +319,13 @@ def train(
     say(
         f"lead-time components trained on {len(x_lead)} windows ({int(near.sum())} within 1 s); horizon {horizon:.2f} s"
     )
+    offsets = (0.0, 0.0, 0.0)
+    lead_val_e = [all_lead[positions[e.index]] for e in val_e if e.fell]
+    if config.tune_interval_offsets and lead_val_e:
+        lead_val_w = make_windows(lead_val_e, from_fault=True, subtract_initial=config.subtract_initial)
+        val_logits = NumpyCnn(lead_net.parameters_numpy(), WINDOW)(lead_scaler.transform(lead_val_w.x))
+        offsets = tune_interval_offsets(val_logits, lead_time_class(lead_val_w.lead_time_s))
+        say(f"lead-time interval offsets {offsets[1]:+.2f} (1,2], {offsets[2]:+.2f} (2,H] (tuned on validation)")
 
     # --- baselines -----------------------------------------------------------------------------
     logistic = nn.Linear(WINDOW * len(CLASSIFIER_FEATURES), 1)
@@ -326,6 +366,7 @@ def train(
         logistic_threshold=logistic_threshold,
         baseline_thresholds=baseline_thresholds,
         dataset_fingerprint=fingerprint(dataset),
+        interval_offsets=offsets,
         training={
             "config": asdict(config),
             "wall_s": time.perf_counter() - started,

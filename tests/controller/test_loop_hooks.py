@@ -68,6 +68,35 @@ def test_solver_failure_gives_the_safe_command() -> None:
     assert np.isfinite(loop.data.qpos).all()
 
 
+class CountingBackend:
+    """Fails while ``failing`` is set; counts the solves it was asked for."""
+
+    name = "counting"
+
+    def __init__(self, real) -> None:  # type: ignore[no-untyped-def]
+        self.real = real
+        self.failing = True
+        self.calls = 0
+
+    def solve(self, H, g, A, l, u) -> QPResult:  # type: ignore[no-untyped-def]
+        self.calls += 1
+        return QPResult(None, "primal infeasible", 0) if self.failing else self.real.solve(H, g, A, l, u)
+
+
+def test_a_failure_streak_backs_off_and_a_success_ends_it() -> None:
+    loop = _loop(failure_backoff_ticks=10)
+    backend = CountingBackend(loop.controller.backend)
+    loop.controller.backend = backend
+    loop.run(0.2)  # 100 ticks: 10 failed solves, then one solve every 10 ticks
+    assert backend.calls == 10 + 9
+    assert loop.counters.solver_failures == 19 and loop.counters.solver_skipped == 81
+    assert set(loop.record.command_source) == {"safe"}
+    backend.failing = False
+    loop.run(0.1)  # the next retry succeeds and the controller commands every tick again
+    assert loop.record.command_source[-1] == "controller"
+    assert loop.counters.solver_skipped < 81 + 10
+
+
 class AlarmAt:
     name = "alarm-at"
 

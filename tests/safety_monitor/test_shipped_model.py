@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import pytest
-
 from models.features import CLASSIFIER_FEATURES
+from models.shipped import shipped_model_dir
 from robots import TALOS
 from safety_monitor.artifacts import load_model
 from safety_monitor.calibration import threshold_n
@@ -16,7 +13,7 @@ from safety_monitor.numpy_cnn import fault_probability
 from safety_monitor.protocol import EpisodeSpec, calibrated_protocol, protocol_push
 from safety_monitor.windows import episode_from_columns, make_windows
 
-SHIPPED = Path(__file__).resolve().parents[2] / "models" / "talos"
+SHIPPED = shipped_model_dir("talos")  # installed with the package; its absence is a failure
 
 
 def _episode(kind: str, force_n: float, seed: int) -> Trajectory:
@@ -37,7 +34,6 @@ def _alarm(trajectory: Trajectory) -> tuple[float | None, float | None]:
     return alarm, episode.fall_time_s
 
 
-@pytest.mark.skipif(not (SHIPPED / "model.json").is_file(), reason="no shipped model")
 def test_strong_push_is_predicted_early() -> None:
     alarm, fall = _alarm(_episode("abrupt", 1.7 * threshold_n("talos", "abrupt"), seed=123))
     assert fall is not None, "the push must topple the robot"
@@ -45,7 +41,6 @@ def test_strong_push_is_predicted_early() -> None:
     assert fall - alarm >= 0.2
 
 
-@pytest.mark.skipif(not (SHIPPED / "model.json").is_file(), reason="no shipped model")
 def test_safe_pushes_raise_no_alarm() -> None:
     for kind, force in (
         ("abrupt", 0.4 * threshold_n("talos", "abrupt")),

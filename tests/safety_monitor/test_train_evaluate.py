@@ -17,6 +17,7 @@ from safety_monitor.cnn import Cnn1d, CnnConfig
 from safety_monitor.dataset import load_dataset
 from safety_monitor.metrics import first_alarms, outcomes, summarise
 from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.train import tune_interval_offsets
 from safety_monitor.windows import WINDOW, episodes_from, make_windows, split_episodes
 
 
@@ -105,6 +106,29 @@ def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
     assert err.value.field == "features"
     with pytest.raises(ModelError):
         load_model(tmp_path / "nothing")
+    # The tuned interval offsets travel with the model; a malformed entry is refused by name.
+    assert load_model(trained).interval_offsets == tuple(meta["lead_time"]["interval_offsets"])
+    meta["classifier"]["features"] = list(CLASSIFIER_FEATURES)
+    meta["lead_time"]["interval_offsets"] = [0.0, "high"]
+    (broken / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(ModelError) as err:
+        load_model(broken)
+    assert err.value.field == "interval_offsets"
+
+
+def test_interval_offsets_undo_a_biased_argmax() -> None:
+    rng = np.random.default_rng(0)
+    classes = rng.integers(0, 3, 3000)
+    logits = rng.normal(0.0, 0.3, (3000, 3))
+    logits[np.arange(3000), classes] += 1.0  # informative...
+    logits[:, 0] += 1.2  # ...but biased toward [0,1], as rare classes leave cross-entropy
+    plain = np.argmax(logits, axis=1)
+    assert np.mean(plain[classes == 1] == 1) < 0.5
+    offsets = tune_interval_offsets(logits, classes)
+    assert offsets[0] == 0.0 and offsets[1] > 0.5 and offsets[2] > 0.5
+    tuned = np.argmax(logits + np.array(offsets), axis=1)
+    for c in range(3):
+        assert np.mean(tuned[classes == c] == c) > 0.9
 
 
 def test_evaluate_json_has_the_documented_fields(
