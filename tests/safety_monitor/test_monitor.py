@@ -50,6 +50,33 @@ def test_online_alarms_equal_offline(trained: Path, small_dataset: Path) -> None
     assert alarmed > 0
 
 
+def test_the_plugin_path_alarms_at_the_same_sample(trained: Path, small_dataset: Path) -> None:
+    """In the loop the classifier runs on the tick after the sample; the alarm keeps the sample's
+    time, so it equals the synchronous path (and with it the offline evaluation)."""
+    model = load_model(trained)
+    dataset = load_dataset(small_dataset)
+    episodes = episodes_from(dataset, CLASSIFIER_FEATURES)
+    windows = make_windows(episodes, from_fault=False)
+    probability = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x))
+    model.threshold = float(np.quantile(probability, 0.9))
+    synchronous, deferred = FallMonitor(model, TALOS), FallMonitor(model, TALOS)
+    alarmed = 0
+    for e in episodes:
+        episode = dataset.episode(e.index)
+        expected = _replay(synchronous, episode)
+        deferred.reset()
+        for k in range(len(episode["time_s"])):
+            t = float(episode["time_s"][k])
+            state = {name: episode[name][k] for name in ("q", "v", "sole_wrenches", "tau")}
+            deferred.update(state, t, defer=True)
+            deferred.advance(t + 0.002)  # the next control tick
+        got = None if deferred.alarm is None else deferred.alarm.time_s
+        assert got == expected, f"episode {e.index}: deferred {got}, synchronous {expected}"
+        alarmed += got is not None
+    assert alarmed > 0
+    assert not deferred.degraded  # the in-between ticks are not taken for missing samples
+
+
 def _good_state(trained: Path, small_dataset: Path) -> dict[str, np.ndarray]:
     episode = load_dataset(small_dataset).episode(0)
     return {k: episode[k][0] for k in ("q", "v", "sole_wrenches", "tau")}
