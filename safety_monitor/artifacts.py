@@ -15,9 +15,9 @@ import numpy as np
 
 from models.features import CLASSIFIER_FEATURES, LEAD_TIME_FEATURES
 from robots.errors import SafetyMonitorError
-from safety_monitor.cnn import CnnConfig
+from safety_monitor.cnn_config import CnnConfig
+from safety_monitor.predictor import TrainedModel
 from safety_monitor.scaler import MinMaxScaler
-from safety_monitor.train import TrainedModel
 
 MODEL_FORMAT = "safety-monitor-model/1"
 _NETS = ("classifier", "lead_time_classifier", "regressor", "logistic")

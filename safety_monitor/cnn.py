@@ -7,39 +7,13 @@ classifier), 3 logits (lead-time classifier) or 1 value (lead-time regressor).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import numpy as np
 import torch
 from torch import nn
 
-from robots.errors import InvalidConfigError
+from safety_monitor.cnn_config import CnnConfig
 
-
-@dataclass(frozen=True)
-class CnnConfig:
-    """Architecture. The paper used 8 filters."""
-
-    features: int
-    window: int = 10
-    filters: int = 8
-    kernel: int = 3
-    hidden: int = 32
-    outputs: int = 1
-
-    def __post_init__(self) -> None:
-        if self.window < self.kernel + 1:
-            raise InvalidConfigError("window must exceed the kernel", "window")
-        for name in ("features", "filters", "kernel", "hidden", "outputs"):
-            if getattr(self, name) <= 0:
-                raise InvalidConfigError(f"{name} must be positive", name)
-
-    @property
-    def pooled(self) -> int:
-        return (self.window - self.kernel + 1) // 2
-
-    def to_json(self) -> dict[str, int]:
-        return asdict(self)
+__all__ = ["Cnn1d", "CnnConfig"]
 
 
 class Cnn1d(nn.Module):

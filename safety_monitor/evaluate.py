@@ -18,7 +18,8 @@ from safety_monitor.baselines import RULES, describe, rule_alarms
 from safety_monitor.dataset import Dataset
 from safety_monitor.metrics import first_alarms, outcomes, summarise
 from safety_monitor.numpy_cnn import NumpyCnn, fault_probability
-from safety_monitor.train import INTERVALS, TrainedModel, fingerprint, lead_time_class, logistic_probability
+from safety_monitor.predictor import INTERVALS, TrainedModel, lead_time_class
+from safety_monitor.train import fingerprint, logistic_probability
 from safety_monitor.windows import Episode, episodes_from, make_windows
 
 # The paper also reports its pipeline with the fall height trimmed to 0.95 m, the lowest CoM height

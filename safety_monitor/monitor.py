@@ -31,7 +31,7 @@ from robots.errors import InvalidConfigError, SafetyMonitorError
 from robots.spec import RobotSpec
 from safety_monitor.artifacts import load_model
 from safety_monitor.numpy_cnn import NumpyCnn
-from safety_monitor.train import INTERVALS, TrainedModel
+from safety_monitor.predictor import INTERVALS, TrainedModel
 
 
 class MonitorStatus(enum.Enum):

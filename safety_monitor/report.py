@@ -15,7 +15,7 @@ from safety_monitor.dataset import Dataset
 from safety_monitor.evaluate import predict_lead_time
 from safety_monitor.metrics import first_alarms
 from safety_monitor.numpy_cnn import fault_probability
-from safety_monitor.train import TrainedModel
+from safety_monitor.predictor import TrainedModel
 from safety_monitor.windows import episodes_from, make_windows
 
 

@@ -33,8 +33,8 @@ from robots.spec import RobotSpec
 from safety_monitor.calibration import threshold_n
 from safety_monitor.faults import Push
 from safety_monitor.monitor import FallMonitor
+from safety_monitor.predictor import TrainedModel
 from safety_monitor.simulate import fault_start_s, make_push, simulate_push
-from safety_monitor.train import TrainedModel
 
 SCENARIO_FAULTS = ("abrupt", "incipient", "intermittent")
 IMPACT_HEIGHT_FRACTION = 0.75

@@ -22,8 +22,8 @@ from pathlib import Path
 
 from controller.plugins import Fallback, Plugin
 from models.shipped import shipped_model_dir
+from safety_monitor.predictor import TrainedModel
 from safety_monitor.scenario import Scenario, ScenarioResult, push_scenario, run_scenario
-from safety_monitor.train import TrainedModel
 
 __all__ = [
     "Scenario",

@@ -11,8 +11,7 @@ from __future__ import annotations
 import hashlib
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
@@ -25,10 +24,9 @@ from safety_monitor.cnn import Cnn1d, CnnConfig
 from safety_monitor.dataset import Dataset
 from safety_monitor.metrics import first_alarms, lowest_threshold_with_zero_fpr, outcomes, summarise
 from safety_monitor.numpy_cnn import NumpyCnn, fault_probability, sigmoid
+from safety_monitor.predictor import TrainedModel, lead_time_class
 from safety_monitor.scaler import MinMaxScaler
 from safety_monitor.windows import WINDOW, Episode, Windows, episodes_from, make_windows, split_episodes
-
-INTERVALS = ("[0,1]", "(1,2]", "(2,H]")
 
 
 @dataclass(frozen=True)
@@ -74,38 +72,6 @@ class TrainConfig:
             raise InvalidConfigError("learning_rate must be positive", "learning_rate")
 
 
-@dataclass
-class TrainedModel:
-    """Everything a model directory holds (see :mod:`safety_monitor.artifacts`)."""
-
-    robot: str
-    sample_rate_hz: float
-    window: int
-    subtract_initial: bool
-    classifier: dict[str, np.ndarray]
-    classifier_config: CnnConfig
-    classifier_scaler: MinMaxScaler
-    threshold: float
-    lead_time_classifier: dict[str, np.ndarray]
-    lead_time_config: CnnConfig
-    lead_time_scaler: MinMaxScaler
-    regressor: dict[str, np.ndarray]
-    regressor_config: CnnConfig
-    horizon_s: float
-    logistic: dict[str, np.ndarray]
-    logistic_threshold: float
-    baseline_thresholds: dict[str, float]
-    dataset_fingerprint: str
-    training: dict[str, object] = field(default_factory=dict)
-    metrics: dict[str, Any] = field(default_factory=dict)
-    # Added to the lead-time classifier's logits before the argmax (see tune_interval_offsets).
-    interval_offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def lead_time_interval(self, logits: np.ndarray) -> np.ndarray:
-        """Interval index (0: [0,1], 1: (1,2], 2: (2,H]) of each row of lead-time logits."""
-        return np.asarray(np.argmax(np.asarray(logits) + np.asarray(self.interval_offsets), axis=-1))
-
-
 def fingerprint(dataset: Dataset) -> str:
     """sha256 over the dataset's shard files (content, in order)."""
     digest = hashlib.sha256()
@@ -149,10 +115,6 @@ def trajectory_rates(
     alarms = first_alarms(probabilities, windows.end_time_s, windows.episode, len(episodes), threshold)
     s = summarise(outcomes(episodes, alarms))
     return s.fpr, s.fnr, s.mean_lead_time_s or 0.0
-
-
-def lead_time_class(lead_time_s: np.ndarray) -> np.ndarray:
-    return np.where(lead_time_s <= 1.0, 0, np.where(lead_time_s <= 2.0, 1, 2)).astype(np.int64)
 
 
 def tune_interval_offsets(

@@ -148,3 +148,27 @@ def test_samples_stay_on_the_40_hz_grid_after_a_late_input(trained: Path, small_
     gaps = np.diff(sampled)
     assert gaps.min() >= 0.025 - 1e-9  # no burst of 1 ms samples to catch up
     assert monitor.degraded["stale input"] == 0  # 60 ms is under max_gap_s
+
+
+def test_the_monitor_runs_without_torch() -> None:
+    """Run-time inference is NumPy: loading the shipped model and monitoring imports no torch."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from models.shipped import shipped_model_dir\n"
+        "from robots import load_spec\n"
+        "from safety_monitor.monitor import FallMonitor\n"
+        "from robots.pinocchio_model import standing_configuration\n"
+        "spec = load_spec('talos')\n"
+        "m = FallMonitor(shipped_model_dir('talos'), spec)\n"
+        "q = standing_configuration(spec, m.features.model)\n"
+        "w = np.zeros((2, 6)); w[:, 2] = 443.0\n"
+        "for k in range(20):\n"
+        "    m.update({'q': q, 'v': np.zeros(m._nv), 'sole_wrenches': w, 'tau': np.zeros(m._nv - 6)}, k * 0.025)\n"
+        "assert m.status.value == 'ok', m.status\n"
+        "print('torch' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
