@@ -30,6 +30,8 @@ from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model, standing_configuration
 from robots.spec import RobotSpec
 
+FAILURE_BACKOFF_TICKS = 50
+
 
 def _smoothstep(x: float) -> float:
     x = min(max(x, 0.0), 1.0)
@@ -82,8 +84,10 @@ class RecoverFallback:
         self._height_ref_m = float(self.controller.com_ref[2])
         self.engaged_s: float | None = None
         self.failures = 0
+        self._failure_streak = 0
 
     def engage(self, tick: Tick, alarm: Alarm) -> None:
+        self._failure_streak = 0
         self.controller.reset(self._q_ref)
         self._height_ref_m = float(self.controller.com_ref[2])
         self.engaged_s = tick.time_s
@@ -92,10 +96,20 @@ class RecoverFallback:
         start = tick.time_s if self.engaged_s is None else self.engaged_s
         c = self.config
         self.controller.com_ref[2] = self._height_ref_m - c.squat_m * _smoothstep((tick.time_s - start) / c.squat_s)
+        # After a streak of failed solves with the base under half its standing height (the
+        # robot is down), try only every FAILURE_BACKOFF_TICKS ticks: an infeasible QP runs to
+        # its iteration limit.
+        streak = self._failure_streak
+        down = tick.q[2] < 0.5 * self._q_ref[2]
+        if down and streak >= FAILURE_BACKOFF_TICKS and streak % FAILURE_BACKOFF_TICKS:
+            self._failure_streak += 1
+            return self._safe.torques(tick.q, tick.v)
         out = self.controller.compute(tick.q, tick.v)
         if not out.solved:
             self.failures += 1
+            self._failure_streak += 1
             return self._safe.torques(tick.q, tick.v)
+        self._failure_streak = 0
         return out.tau
 
 

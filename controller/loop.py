@@ -66,6 +66,7 @@ class ControlLoop:
         sensors: SensorModel | None = None,
         actuators: ActuatorModel | None = None,
         failure_backoff_ticks: int = 50,
+        backoff_below_com_fraction: float = 0.5,
     ) -> None:
         self.scene = scene
         self.sensors = sensors
@@ -89,10 +90,13 @@ class ControlLoop:
         self.steps_per_tick = round(steps)
         if failure_backoff_ticks < 1:
             raise InvalidConfigError("failure_backoff_ticks must be at least 1", "failure_backoff_ticks")
-        # After this many failed solves in a row (a fallen robot: the contact model no longer
-        # holds, and OSQP would run to its iteration limit every tick), solve only every this
-        # many ticks until one succeeds.
+        # After this many failed solves in a row with the CoM under this fraction of its height
+        # at reset (a fallen robot: the contact model no longer holds, and OSQP would run to its
+        # iteration limit every tick), solve only every this many ticks until one succeeds. A
+        # failure streak while still upright keeps solving every tick.
         self.failure_backoff_ticks = failure_backoff_ticks
+        self.backoff_below_com_fraction = backoff_below_com_fraction
+        self._standing_com_m = 0.0
         self._failure_streak = 0
         self._safe = PosturePD(controller.model, np.zeros(controller.model.nq), 0.0, safe_damping_nms)
         self._command = np.zeros(controller.nj)
@@ -111,6 +115,7 @@ class ControlLoop:
         self.fallback_engaged_time_s = None
         self._fallback_active = False
         self._failure_streak = 0
+        self._standing_com_m = float(self.data.subtree_com[self.scene.base_body_id][2])
 
     def safe_command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gravity compensation plus joint damping."""
@@ -138,7 +143,11 @@ class ControlLoop:
         if self._fallback_active:
             # The fallback commands; no QP is solved for a command that would be thrown away.
             solved, command = True, self.safe_command(q, v)
-        elif streak >= backoff and streak % backoff != 0:
+        elif (
+            streak >= backoff
+            and streak % backoff != 0
+            and data.subtree_com[self.scene.base_body_id][2] < self.backoff_below_com_fraction * self._standing_com_m
+        ):
             self._failure_streak += 1
             self.counters.solver_skipped += 1
             solved, command = True, self.safe_command(q, v)

@@ -16,6 +16,7 @@ import pinocchio as pin
 
 from models.features import LEAD_TIME_FEATURES
 from models.whole_body import WholeBodyConfig
+from robots.errors import InvalidConfigError
 from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
 from robots.spec import RobotSpec
 
@@ -34,6 +35,15 @@ class FeatureExtractor:
         model = self.model
         self._sole_frames = [model.getFrameId(s.frame) for s in spec.soles]
         self._torso_frame = model.getFrameId(spec.torso_link)
+        # Pinocchio answers an unknown name with nframes; using that index corrupts memory.
+        for name, frame in (
+            (spec.torso_link, self._torso_frame),
+            *zip((s.frame for s in spec.soles), self._sole_frames, strict=True),
+        ):
+            if frame >= len(model.frames):
+                raise InvalidConfigError(
+                    f"the robot model has no frame {name!r}", "torso_link" if name == spec.torso_link else "soles"
+                )
         joints = [model.joints[model.getJointId(n)] for n in spec.sagittal_joints]
         self._sagittal_q = np.array([j.idx_q for j in joints])
         self._sagittal_v = np.array([j.idx_v for j in joints])

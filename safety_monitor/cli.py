@@ -80,6 +80,13 @@ def _simulate(args: argparse.Namespace) -> int:
         duration_s=args.duration,
     )
     fallback = None if args.fallback == "none" else args.fallback
+    if args.video is not None:
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise SafetyMonitorError(
+                "--video needs imageio-ffmpeg: pip install 'safety-monitor[video]'", "video"
+            ) from None
     result = run_scenario(scenario, model=model, fallback=fallback, solver=args.solver, video=args.video)
     if args.plot:
         from safety_monitor.plots import plot_runs
@@ -300,6 +307,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+FALLBACKS = ("recover", "crouch")  # controller.fallbacks.FALLBACKS, without importing the controller here
+SCENARIO_FAULTS = ("abrupt", "incipient", "intermittent")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="safety-monitor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -325,7 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--body", default=None, help="pushed body (default: the torso)")
     p.add_argument("--seed", type=int, default=0, help="seeds the push onset (uniform in 1-2 s)")
     p.add_argument("--model", default=None, help="fall predictor directory, or none (default: the shipped one)")
-    p.add_argument("--fallback", default="none", help="recover, crouch or none")
+    p.add_argument("--fallback", default="none", choices=("none", *FALLBACKS))
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)")
     p.add_argument("--solver", default="osqp", help="osqp (kept workspace) or any qpsolvers backend name")
     p.add_argument("--plot", default=None, help="write a PNG of CoM height, fault window and alarm")
@@ -336,7 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the shipped model on safe and unsafe pushes of each fault type, with a plot")
     p.add_argument("--robot", default="talos", help=robots)
     p.add_argument("--model", default=None, help="fall predictor directory (default: the shipped one)")
-    p.add_argument("--fallback", default="recover", help="recover or crouch")
+    p.add_argument("--fallback", default="recover", choices=FALLBACKS)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--plot", default="demo.png", help="PNG to write")
@@ -345,8 +356,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("fallbacks", help="measure recovery rate, impact severity and false triggers of fallbacks")
     p.add_argument("--robot", default="talos", help=robots)
     p.add_argument("--model", default=None, help="fall predictor directory (default: the shipped one)")
-    p.add_argument("--fallback", action="append", default=None, help="recover, crouch (repeatable; default both)")
-    p.add_argument("--fault", action="append", default=None, help="abrupt, incipient, intermittent (repeatable)")
+    p.add_argument(
+        "--fallback", action="append", default=None, choices=FALLBACKS, help="repeatable; default: all of them"
+    )
+    p.add_argument(
+        "--fault", action="append", default=None, choices=SCENARIO_FAULTS, help="repeatable; default: abrupt, incipient"
+    )
     p.add_argument("--count", type=int, default=10, help="would-fall and safe pushes per fault type")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)

@@ -33,6 +33,8 @@ from safety_monitor.artifacts import load_model
 from safety_monitor.numpy_cnn import NumpyCnn
 from safety_monitor.predictor import INTERVALS, TrainedModel
 
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 
 class MonitorStatus(enum.Enum):
     WARMING_UP = "warming_up"  # fewer samples than one window
@@ -93,7 +95,7 @@ class FallMonitor:
         # Each sample is written twice (at i and i + window) so the last window is always the
         # contiguous slice [i + 1, i + 1 + window): no copy, no allocation per sample.
         self._buffer = np.zeros((2 * m.window, n_lead), dtype=np.float32)
-        self._initial = np.zeros(n_lead, dtype=np.float32)
+        self._initial64 = np.zeros(n_lead)
         self._scratch = np.zeros(FeatureExtractor.size)
         self._x_clf = np.zeros((m.window, n_clf), dtype=np.float32)
         # The same float32 arithmetic as MinMaxScaler.transform: online equals offline exactly.
@@ -128,29 +130,39 @@ class FallMonitor:
 
     def _parse(self, state: RobotState | Mapping[str, object], time_s: float | None) -> RobotState | str:
         if isinstance(state, RobotState):
-            parsed = state if time_s is None else RobotState(time_s, state.q, state.v, state.sole_wrenches, state.tau)
+            fields: tuple[object, object, object, object, object] = (
+                state.time_s if time_s is None else time_s,
+                state.q,
+                state.v,
+                state.sole_wrenches,
+                state.tau,
+            )
         elif isinstance(state, Mapping):
             missing = [k for k in ("q", "v", "sole_wrenches", "tau") if k not in state]
             if time_s is None and "time_s" not in state:
                 missing.append("time_s")
             if missing:
                 return f"missing field: {', '.join(missing)}"
-            try:
-                parsed = RobotState(
-                    float(time_s if time_s is not None else state["time_s"]),  # type: ignore[arg-type]
-                    np.asarray(state["q"], dtype=float),
-                    np.asarray(state["v"], dtype=float),
-                    np.asarray(state["sole_wrenches"], dtype=float).reshape(2, 6),
-                    np.asarray(state["tau"], dtype=float),
-                )
-            except (TypeError, ValueError) as exc:
-                return f"malformed field: {exc}"
+            stamp = time_s if time_s is not None else state["time_s"]
+            fields = (stamp, state["q"], state["v"], state["sole_wrenches"], state["tau"])
         else:
             return f"malformed field: state is a {type(state).__name__}"
         try:
+            wrenches = np.asarray(fields[3], dtype=float)
+            if wrenches.shape not in ((2, 6), (12,)):
+                return f"bad field sole_wrenches: shape {wrenches.shape}, expected (2, 6)"
+            parsed = RobotState(
+                float(fields[0]),  # type: ignore[arg-type]
+                np.asarray(fields[1], dtype=float),
+                np.asarray(fields[2], dtype=float),
+                wrenches.reshape(2, 6),
+                np.asarray(fields[4], dtype=float),
+            )
             parsed.validate(self._nq, self._nv)
         except SafetyMonitorError as exc:
             return f"bad field {exc.field}: {exc}"
+        except (TypeError, ValueError) as exc:
+            return f"malformed field: {exc}"
         return parsed
 
     # --- the per-tick path ------------------------------------------------------------------------
@@ -188,7 +200,11 @@ class FallMonitor:
         if stop is not None:
             return stop
         if self._pending_s is not None:
-            self._infer()
+            try:
+                self._infer()
+            except Exception as exc:  # never into the caller's loop
+                self._pending_s = None
+                return self._degrade(f"internal error: {type(exc).__name__}: {exc}", t)
         if self.alarm is None and self.sample_due(t):
             return self._degrade("missing field: state due at this time", t)
         if self.status is MonitorStatus.DEGRADED:
@@ -216,7 +232,11 @@ class FallMonitor:
         if stop is not None:
             return stop
         if self._pending_s is not None:
-            self._infer()
+            try:
+                self._infer()
+            except Exception as exc:  # never into the caller's loop
+                self._pending_s = None
+                return self._degrade(f"internal error: {type(exc).__name__}: {exc}", t)
         if not self.sample_due(t) or self.alarm is not None:
             # Between samples only the clock runs; so it does once the alarm is latched (reset()
             # restarts the window anyway).
@@ -233,22 +253,33 @@ class FallMonitor:
             # missed: restart the grid here rather than catching up with a burst of close samples.
             late = t - self._next_sample_s
             self._next_sample_s = self._next_sample_s + self.period_s if late < self.period_s else t + self.period_s
-        self._sample(parsed)
-        if not defer and self._pending_s is not None:
-            self._infer()
+        try:
+            self._sample(parsed)
+            if not defer and self._pending_s is not None:
+                self._infer()
+        except Exception as exc:  # never into the caller's loop: degrade and count
+            self._pending_s = None
+            return self._degrade(f"internal error: {type(exc).__name__}: {exc}", t)
         return self.status
 
     def _sample(self, state: RobotState) -> None:
         """The features of ``state`` into the window; the window marked for the classifier."""
         m = self.model
         w = m.window
+        features = self.features.extract(state.q, state.v, state.sole_wrenches, state.tau, self._scratch)
+        if self.samples == 0:
+            self._initial64[:] = features
+        if m.subtract_initial:
+            features -= self._initial64  # in float64 and then cast, as the offline windows
+        largest = float(np.abs(features).max())
+        if not largest < _FLOAT32_MAX:  # NaN, inf, or a finite input (1e39 rad/s) past float32
+            # Kept out of the window, or it would blind the classifier for a whole window while
+            # reporting OK.
+            self._degrade("bad features: not finite in float32", state.time_s)
+            return
         i = self._index
         row = self._buffer[i]
-        row[:] = self.features.extract(state.q, state.v, state.sole_wrenches, state.tau, self._scratch)
-        if self.samples == 0:
-            self._initial[:] = row
-        if m.subtract_initial:
-            row -= self._initial
+        row[:] = features
         self._buffer[i + w] = row
         self._index = (i + 1) % w
         self.samples += 1
@@ -274,6 +305,9 @@ class FallMonitor:
         np.subtract(window[:, : self._n_clf], self._clf_min, out=x)
         np.divide(x, self._clf_span, out=x)
         logit = float(self._classifier.one(x)[0])
+        if not math.isfinite(logit):
+            self._degrade("bad features: classifier output not finite", time_s)
+            return
         probability = 1.0 / (1.0 + math.exp(-logit)) if logit > -700 else 0.0
         self.last_probability = probability
         self.inferences += 1

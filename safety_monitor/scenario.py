@@ -30,6 +30,7 @@ from controller.plugins import Fallback, Plugin, Tick
 from robots import load_spec
 from robots.errors import InvalidConfigError
 from robots.spec import RobotSpec
+from safety_monitor.artifacts import load_model
 from safety_monitor.calibration import threshold_n
 from safety_monitor.faults import Push
 from safety_monitor.monitor import FallMonitor
@@ -117,7 +118,8 @@ class ScenarioResult:
     predicted_lead_time_s: float | None
     predicted_interval: str | None
     true_lead_time_s: float | None
-    response_time_s: float | None
+    response_time_s: float | None  # alarm - first push onset, as the offline evaluation counts it
+    alarm_source: str | None  # the plugin whose alarm the loop acted on
     fallback: str
     fallback_triggered: bool
     fallback_time_s: float | None
@@ -225,6 +227,8 @@ def run_scenario(
         fallback = make_fallback(fallback, spec)
     if fallback is not None and model is None and not plugins:
         raise InvalidConfigError("a fallback needs a trigger: give a model or alarm-raising plugins", "fallback")
+    if isinstance(model, str | Path):
+        model = load_model(model, robot=spec.name)  # another robot's model: a clear error now
     monitor = FallMonitor(model, spec) if model is not None else None
     timed = TimedPlugin(monitor) if monitor is not None else None
     all_plugins = (*((timed,) if timed is not None else ()), *plugins)
@@ -259,9 +263,10 @@ def run_scenario(
         pushed = loop.scene.torso_body_id if scenario.body is None else body_id(loop.scene, scenario.body)
         write_video(loop.scene, frames, pushes, pushed, video, video_fps)
     alarm = monitor.alarm if monitor is not None else None
+    trigger = loop.alarm  # what the loop acted on: the monitor's, or a user plugin's
     heights = loop.record.com_height_m
     fall = result.fall_time_s
-    lead_start = alarm.time_s if alarm is not None else None
+    lead_start = alarm.time_s if alarm is not None else trigger.time_s if trigger is not None else None
     return ScenarioResult(
         robot=spec.name,
         fault=scenario.fault,
@@ -279,7 +284,8 @@ def run_scenario(
         predicted_lead_time_s=alarm.predicted_lead_time_s if alarm is not None else None,
         predicted_interval=alarm.interval if alarm is not None else None,
         true_lead_time_s=fall - lead_start if fall is not None and lead_start is not None else None,
-        response_time_s=lead_start - pushes[-1].start_s if lead_start is not None else None,
+        response_time_s=lead_start - pushes[0].start_s if lead_start is not None else None,
+        alarm_source=trigger.source if trigger is not None else None,
         fallback=fallback.name if fallback is not None else "none",
         fallback_triggered=loop.fallback_engaged_time_s is not None,
         fallback_time_s=loop.fallback_engaged_time_s,

@@ -7,6 +7,7 @@ is no display). Frames go to ffmpeg through imageio-ffmpeg (``pip install safety
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -60,7 +61,7 @@ def write_video(
     path = Path(path)
     if path.suffix.lower() != ".mp4":
         raise InvalidConfigError(f"video must be an .mp4 file, got {path.name!r}", "video")
-    model = scene.model
+    model = copy.deepcopy(scene.model)  # the scene's model is shared (cached): colours go on a copy
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
     model.vis.headlight.ambient[:] = (0.35, 0.35, 0.35)
@@ -89,8 +90,9 @@ def write_video(
     writer = imageio_ffmpeg.write_frames(
         str(tmp), (width, height), fps=fps, codec="libx264", pix_fmt_in="rgb24", quality=7, macro_block_size=16
     )
-    writer.send(None)
+    done = False
     try:
+        writer.send(None)
         for time_s, qpos in frames:
             data.qpos[:] = qpos
             mujoco.mj_kinematics(model, data)
@@ -102,8 +104,11 @@ def write_video(
                 if push.start_s <= time_s < push.end_s:
                     _arrow(renderer.scene, data.xipos[body_id].copy(), push.force(time_s))
             writer.send(np.ascontiguousarray(renderer.render()))
+        done = True
     finally:
         writer.close()
         renderer.close()
+        if not done:
+            tmp.unlink(missing_ok=True)  # nothing half-written is left behind
     tmp.replace(path)
     return path

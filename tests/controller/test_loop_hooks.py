@@ -84,7 +84,7 @@ class CountingBackend:
 
 
 def test_a_failure_streak_backs_off_and_a_success_ends_it() -> None:
-    loop = _loop(failure_backoff_ticks=10)
+    loop = _loop(failure_backoff_ticks=10, backoff_below_com_fraction=2.0)  # "fallen" from the start
     backend = CountingBackend(loop.controller.backend)
     loop.controller.backend = backend
     loop.run(0.2)  # 100 ticks: 10 failed solves, then one solve every 10 ticks
@@ -95,6 +95,14 @@ def test_a_failure_streak_backs_off_and_a_success_ends_it() -> None:
     loop.run(0.1)  # the next retry succeeds and the controller commands every tick again
     assert loop.record.command_source[-1] == "controller"
     assert loop.counters.solver_skipped < 81 + 10
+
+
+def test_an_upright_failure_streak_keeps_solving() -> None:
+    loop = _loop(failure_backoff_ticks=10)  # the robot stands: its CoM is far above half height
+    backend = CountingBackend(loop.controller.backend)
+    loop.controller.backend = backend
+    loop.run(0.1)
+    assert backend.calls == 50 and loop.counters.solver_skipped == 0
 
 
 class AlarmAt:

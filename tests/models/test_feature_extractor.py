@@ -47,3 +47,15 @@ def test_lean_features_equal_the_full_model_through_a_fall(spec: RobotSpec) -> N
         unloaded_seen |= not bool(loaded.any())
     assert flat_seen and edge_seen  # both branches of the contact point were compared
     assert unloaded_seen  # and the no-contact fallback (the CoM projection)
+
+
+def test_a_spec_naming_a_missing_frame_is_refused(spec: RobotSpec) -> None:
+    import dataclasses
+
+    import pytest
+
+    from robots.errors import InvalidConfigError
+
+    with pytest.raises(InvalidConfigError) as err:
+        FeatureExtractor(dataclasses.replace(spec, torso_link="no_such_link"))
+    assert err.value.field == "torso_link"

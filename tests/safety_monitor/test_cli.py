@@ -5,7 +5,10 @@ from pathlib import Path
 
 import pytest
 
+from models.shipped import shipped_model_dir
 from safety_monitor.cli import main
+
+SHIPPED = shipped_model_dir("talos")
 
 
 def test_stand_json(capsys: pytest.CaptureFixture[str]) -> None:
@@ -67,8 +70,18 @@ def test_simulate_intermittent_with_fallback_plot_and_video(capsys: pytest.Captu
 def test_simulate_unknown_body_and_fallback_are_clean_errors(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["simulate", "--fault", "abrupt", "--force", "10", "--body", "tail", "--duration", "0.2"]) == 2
     assert "no body 'tail'" in capsys.readouterr().err
-    assert main(["simulate", "--fault", "abrupt", "--force", "10", "--fallback", "pray"]) == 2
-    assert "unknown fallback 'pray'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["simulate", "--fault", "abrupt", "--force", "10", "--fallback", "pray"])
+    assert exit_.value.code == 2 and "invalid choice: 'pray'" in capsys.readouterr().err
+    assert main(["simulate", "--robot", "g1", "--fault", "abrupt", "--force", "10", "--model", str(SHIPPED)]) == 2
+    assert "trained for 'talos', not 'g1'" in capsys.readouterr().err
+
+
+def test_the_cli_offers_every_shipped_fallback() -> None:
+    from controller.fallbacks import FALLBACKS
+    from safety_monitor import cli
+
+    assert cli.FALLBACKS == FALLBACKS
 
 
 def test_demo_alarms_before_the_falls_and_never_on_safe_pushes(

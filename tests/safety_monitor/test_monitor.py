@@ -89,6 +89,10 @@ def _good_state(trained: Path, small_dataset: Path) -> dict[str, np.ndarray]:
         (lambda s: s | {"v": np.full_like(s["v"], np.inf)}, "bad field v"),
         (lambda s: {k: v for k, v in s.items() if k != "tau"}, "missing field"),
         (lambda s: s | {"q": s["q"][:5]}, "bad field q"),
+        (lambda s: s | {"sole_wrenches": s["sole_wrenches"].reshape(2, 6).T}, "bad field sole_wrenches"),
+        (lambda s: s | {"tau": np.array(["a"] * len(s["tau"]), dtype=object)}, "malformed field"),
+        # Finite, so it passes validation, but past float32: it must not blind the classifier.
+        (lambda s: s | {"v": np.full_like(s["v"], 1e39)}, "bad features"),
     ],
 )
 def test_bad_input_degrades_and_counts(trained: Path, small_dataset: Path, change, reason: str) -> None:  # type: ignore[no-untyped-def]
@@ -100,6 +104,18 @@ def test_bad_input_degrades_and_counts(trained: Path, small_dataset: Path, chang
     assert reason in (monitor.last_reason or "")
     # Good input again: it recovers.
     assert monitor.update(good, 0.05) is MonitorStatus.WARMING_UP
+
+
+def test_a_robot_state_with_odd_types_never_raises(trained: Path, small_dataset: Path) -> None:
+    from models.state import RobotState
+
+    monitor = FallMonitor(load_model(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    lists = RobotState(0.0, list(good["q"]), list(good["v"]), good["sole_wrenches"], list(good["tau"]))  # type: ignore[arg-type]
+    assert monitor.update(lists) is MonitorStatus.WARMING_UP  # converted, like the dict path
+    strings = RobotState(0.025, good["q"], good["v"], good["sole_wrenches"], np.array(["x"] * 32, dtype=object))
+    assert monitor.update(strings) is MonitorStatus.DEGRADED
+    assert monitor.degraded["malformed field"] == 1
 
 
 def test_timestamps_that_go_back_or_stall(trained: Path, small_dataset: Path) -> None:
