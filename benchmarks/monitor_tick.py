@@ -5,7 +5,8 @@ The loop (plant 1 kHz, controller and plugins at --rate) runs twice on the same 
 monitor and with it as a plugin. Per tick the state the monitor needs (sole wrenches, torques:
 the robot's sensors in a real stack) is built first and timed apart, then the monitor's on_tick.
 Ticks are split into sampling ticks (40 Hz: features), inference ticks (the tick after: the
-classifier) and the others (timestamp checks only).
+classifier) and the others (timestamp checks only). ``--monitor process`` runs ProcessMonitor
+instead: its sampling ticks copy the state to the worker, its inference ticks read the verdict.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from robots.pinocchio_model import standing_configuration
 from robots.scene import build_scene
 from safety_monitor.calibration import threshold_n
 from safety_monitor.monitor import FallMonitor
+from safety_monitor.monitor_process import ProcessMonitor
 from safety_monitor.simulate import make_push
 
 
@@ -33,7 +35,7 @@ class TimedMonitor:
 
     name = "timed-fall-monitor"
 
-    def __init__(self, monitor: FallMonitor) -> None:
+    def __init__(self, monitor: FallMonitor | ProcessMonitor) -> None:
         self.monitor = monitor
         self.state_us: list[float] = []
         self.monitor_us: list[float] = []
@@ -42,7 +44,7 @@ class TimedMonitor:
     def on_tick(self, tick: Tick) -> None:
         m = self.monitor
         samples, inferences = m.samples, m.inferences
-        sampling = m.alarm is None and m.sample_due(tick.time_s)
+        sampling = m.wants_state(tick.time_s)
         t0 = time.perf_counter()
         if sampling:
             tick.state()  # what the loop builds for the monitor on its sampling ticks
@@ -72,21 +74,30 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=4.0)
     parser.add_argument("--rate", type=float, default=1000.0, help="controller and plugin rate [Hz]")
     parser.add_argument(
+        "--monitor", choices=("thread", "process"), default="thread", help="FallMonitor or ProcessMonitor"
+    )
+    parser.add_argument(
         "--severity", type=float, default=0.5, help="abrupt push at 1 s over the threshold (0.5: safe, no alarm)"
     )
     args = parser.parse_args()
     spec = load_spec("talos")
-    timed = TimedMonitor(FallMonitor(args.model, spec))
+    monitor = FallMonitor(args.model, spec) if args.monitor == "thread" else ProcessMonitor(args.model, spec)
+    timed = TimedMonitor(monitor)
     rtf_without = _run(spec, [], args.seconds, args.rate, args.severity)
     rtf_with = _run(spec, [timed], args.seconds, args.rate, args.severity)
+    if isinstance(monitor, ProcessMonitor):
+        monitor.close()
     own, state = np.array(timed.monitor_us), np.array(timed.state_us)
     kind = np.array(timed.kind)
 
     def pcts(a: np.ndarray) -> str:
+        if not len(a):
+            return "none"
         return f"p50 {np.percentile(a, 50):7.1f} us   p99 {np.percentile(a, 99):7.1f} us   max {a.max():7.1f} us"
 
     alarm = timed.monitor.alarm
     verdict = f"alarm at {alarm.time_s:.3f} s" if alarm else "no alarm"
+    verdict += "; monitor in " + ("a worker process" if args.monitor == "process" else "the control thread")
     print(
         f"talos, {args.seconds:.1f} s at {args.rate:.0f} Hz, abrupt push of {args.severity:g}x the threshold at 1 s; "
         f"{verdict}"

@@ -36,6 +36,30 @@ from safety_monitor.predictor import INTERVALS, TrainedModel
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
+class SampleGrid:
+    """The sampling grid: a state is sampled at the first time at or after each grid point.
+    Jitter within one period keeps the grid (as recorded offline); a whole missed slot restarts
+    it at the late sample rather than catching up with a burst of close samples."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.next_s: float | None = None
+
+    def due(self, time_s: float) -> bool:
+        return self.next_s is None or time_s + 1e-9 >= self.next_s
+
+    def take(self, time_s: float) -> None:
+        """A sample was taken at ``time_s``: move to the next grid point."""
+        period, next_s = self.period_s, self.next_s
+        if next_s is None or time_s - next_s >= period:
+            self.next_s = time_s + period
+        else:
+            self.next_s = next_s + period
+
+    def restart(self) -> None:
+        self.next_s = None
+
+
 class MonitorStatus(enum.Enum):
     WARMING_UP = "warming_up"  # fewer samples than one window
     OK = "ok"
@@ -101,6 +125,10 @@ class FallMonitor:
         # The same float32 arithmetic as MinMaxScaler.transform: online equals offline exactly.
         self._clf_min, self._clf_span = m.classifier_scaler.minimum, m.classifier_scaler.span
         self._lead_min, self._lead_span = m.lead_time_scaler.minimum, m.lead_time_scaler.span
+        # One pass of each network now, so the first alarm does not also pay the first call.
+        self._classifier.one(self._x_clf)
+        self._lead_classifier.one(self._buffer[: m.window])
+        self._regressor.one(self._buffer[: m.window])
         self.reset()
 
     # --- state ----------------------------------------------------------------------------------
@@ -113,7 +141,7 @@ class FallMonitor:
         self.inferences = 0
         self._index = 0
         self._last_time_s: float | None = None
-        self._next_sample_s: float | None = None
+        self._grid = SampleGrid(self.period_s)
         self._pending_s: float | None = None  # time of a sampled window not yet classified
         self.last_reason: str | None = self._fatal
 
@@ -168,7 +196,7 @@ class FallMonitor:
     # --- the per-tick path ------------------------------------------------------------------------
     def sample_due(self, time_s: float) -> bool:
         """Whether a state at ``time_s`` would be sampled (else only the clock advances)."""
-        return self._next_sample_s is None or time_s + 1e-9 >= self._next_sample_s
+        return self._grid.due(time_s)
 
     def _clock(self, time_s: object) -> tuple[float, MonitorStatus | None]:
         """Timestamp checks; a status when the input must stop here."""
@@ -187,7 +215,7 @@ class FallMonitor:
                 # Stale: the window no longer describes one continuous motion; start it again.
                 gap = t - self._last_time_s
                 self.samples = 0
-                self._next_sample_s = None
+                self._grid.restart()
                 self._last_time_s = t
                 self._degrade(f"stale input: gap of {gap:.3f} s", t)
                 return t, None
@@ -246,13 +274,7 @@ class FallMonitor:
         parsed = self._parse(state, t)
         if isinstance(parsed, str):
             return self._degrade(parsed, t)
-        if self._next_sample_s is None:
-            self._next_sample_s = t + self.period_s
-        else:
-            # Jitter within one period: stay on the 40 Hz grid (as recorded offline). A whole slot
-            # missed: restart the grid here rather than catching up with a burst of close samples.
-            late = t - self._next_sample_s
-            self._next_sample_s = self._next_sample_s + self.period_s if late < self.period_s else t + self.period_s
+        self._grid.take(t)
         try:
             self._sample(parsed)
             if not defer and self._pending_s is not None:
@@ -322,10 +344,14 @@ class FallMonitor:
             self.status = MonitorStatus.OK
 
     # --- control-loop plugin ------------------------------------------------------------------------
+    def wants_state(self, time_s: float) -> bool:
+        """Whether a tick at ``time_s`` will take a state (the loop builds it only then)."""
+        return self.alarm is None and self.sample_due(time_s)
+
     def on_tick(self, tick: Tick) -> None:
         """Plugin hook: builds the full state only on the ticks that sample it."""
         had_alarm = self.alarm is not None
-        if self.alarm is None and self.sample_due(tick.time_s):
+        if self.wants_state(tick.time_s):
             self.update(tick.state(), tick.time_s, defer=True)
         else:
             self.advance(tick.time_s)
