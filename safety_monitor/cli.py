@@ -87,7 +87,9 @@ def _simulate(args: argparse.Namespace) -> int:
             raise SafetyMonitorError(
                 "--video needs imageio-ffmpeg: pip install 'safety-monitor[video]'", "video"
             ) from None
-    result = run_scenario(scenario, model=model, fallback=fallback, solver=args.solver, video=args.video)
+    result = run_scenario(
+        scenario, model=model, fallback=fallback, solver=args.solver, video=args.video, monitor_kind=args.monitor
+    )
     if args.plot:
         from safety_monitor.plots import plot_runs
 
@@ -337,6 +339,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seeds the push onset (uniform in 1-2 s)")
     p.add_argument("--model", default=None, help="fall predictor directory, or none (default: the shipped one)")
     p.add_argument("--fallback", default="none", choices=("none", *FALLBACKS))
+    p.add_argument(
+        "--monitor", choices=("thread", "process"), default="thread", help="run the monitor in the loop or a worker"
+    )
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)")
     p.add_argument("--solver", default="osqp", help="osqp (kept workspace) or any qpsolvers backend name")
     p.add_argument("--plot", default=None, help="write a PNG of CoM height, fault window and alarm")

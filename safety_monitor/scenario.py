@@ -20,6 +20,7 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -35,6 +36,9 @@ from safety_monitor.calibration import threshold_n
 from safety_monitor.faults import Push
 from safety_monitor.monitor import FallMonitor
 from safety_monitor.predictor import TrainedModel
+
+if TYPE_CHECKING:
+    from safety_monitor.monitor_process import ProcessMonitor
 from safety_monitor.simulate import fault_start_s, make_push, simulate_push
 
 SCENARIO_FAULTS = ("abrupt", "incipient", "intermittent")
@@ -213,10 +217,17 @@ def run_scenario(
     solver: str = "osqp",
     video: str | Path | None = None,
     video_fps: float = 30.0,
+    monitor_kind: str = "thread",
 ) -> ScenarioResult:
     """Run ``scenario`` with the fall monitor of ``model`` (a directory or a loaded model; None:
     no monitor) and ``fallback`` (a Fallback, the name of a shipped one, or None/"none");
-    ``video``: an .mp4 path to render the run to (see :mod:`safety_monitor.video`)."""
+    ``video``: an .mp4 path to render the run to (see :mod:`safety_monitor.video`);
+    ``monitor_kind``: ``thread`` (FallMonitor in the loop) or ``process`` (ProcessMonitor: a
+    worker process; ``model`` must then be a directory)."""
+    if monitor_kind not in ("thread", "process"):
+        raise InvalidConfigError("monitor_kind must be thread or process", "monitor_kind")
+    if monitor_kind == "process" and not isinstance(model, str | Path):
+        raise InvalidConfigError("a process monitor loads its model from a directory: give its path", "model")
     if video is not None and Path(video).suffix.lower() != ".mp4":
         raise InvalidConfigError(f"video must be an .mp4 file, got {Path(video).name!r}", "video")
     if not video_fps > 0:
@@ -227,9 +238,34 @@ def run_scenario(
         fallback = make_fallback(fallback, spec)
     if fallback is not None and model is None and not plugins:
         raise InvalidConfigError("a fallback needs a trigger: give a model or alarm-raising plugins", "fallback")
-    if isinstance(model, str | Path):
-        model = load_model(model, robot=spec.name)  # another robot's model: a clear error now
-    monitor = FallMonitor(model, spec) if model is not None else None
+    monitor: FallMonitor | ProcessMonitor | None = None
+    if monitor_kind == "process":
+        from safety_monitor.monitor_process import ProcessMonitor
+
+        assert isinstance(model, str | Path)
+        monitor = ProcessMonitor(model, spec)
+    elif model is not None:
+        if isinstance(model, str | Path):
+            model = load_model(model, robot=spec.name)  # another robot's model: a clear error now
+        monitor = FallMonitor(model, spec)
+    try:
+        return _run(scenario, spec, monitor, fallback, plugins, solver, video, video_fps, wall0)
+    finally:
+        if monitor is not None and not isinstance(monitor, FallMonitor):
+            monitor.close()
+
+
+def _run(
+    scenario: Scenario,
+    spec: RobotSpec,
+    monitor: FallMonitor | ProcessMonitor | None,
+    fallback: Fallback | None,
+    plugins: tuple[Plugin, ...],
+    solver: str,
+    video: str | Path | None,
+    video_fps: float,
+    wall0: float,
+) -> ScenarioResult:
     timed = TimedPlugin(monitor) if monitor is not None else None
     all_plugins = (*((timed,) if timed is not None else ()), *plugins)
     pushes = scenario.pushes(spec)

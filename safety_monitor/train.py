@@ -49,6 +49,7 @@ class TrainConfig:
     lead_class_weights: str = "none"  # none, sqrt or inverse class frequency
     regressor_range_s: float = 1.0  # lead times the regressor is trained on: [0, this]
     tune_interval_offsets: bool = True  # per-interval logit offsets chosen on validation windows
+    regressor_loss: str = "mse"  # mse (the paper's), huber (0.1 s) or l1
     subtract_initial: bool = False
     checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion (trajectory-level FPR)
     threads: int = 2
@@ -64,6 +65,8 @@ class TrainConfig:
         ):
             if getattr(self, name) <= 0:
                 raise InvalidConfigError(f"{name} must be positive", name)
+        if self.regressor_loss not in ("mse", "huber", "l1"):
+            raise InvalidConfigError("regressor_loss must be mse, huber or l1", "regressor_loss")
         if self.lead_class_weights not in ("none", "sqrt", "inverse"):
             raise InvalidConfigError("lead_class_weights must be none, sqrt or inverse", "lead_class_weights")
         if not self.regressor_range_s >= 1.0:
@@ -273,7 +276,7 @@ def train(
         regressor,
         x_lead[near],
         lead_w.lead_time_s[near].astype(np.float32)[:, None],
-        nn.MSELoss(),
+        {"mse": nn.MSELoss(), "huber": nn.HuberLoss(delta=0.1), "l1": nn.L1Loss()}[config.regressor_loss],
         config.regressor_epochs,
         config,
         rng,

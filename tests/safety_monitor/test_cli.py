@@ -67,6 +67,17 @@ def test_simulate_intermittent_with_fallback_plot_and_video(capsys: pytest.Captu
     assert not list(tmp_path.glob("*.part*"))
 
 
+def test_simulate_with_the_monitor_in_a_worker(capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["simulate", "--fault", "abrupt", "--force", "450", "--seed", "2", "--fallback", "crouch", "--json"]
+    assert main([*args, "--monitor", "process"]) == 0
+    worker = json.loads(capsys.readouterr().out)
+    assert main(args) == 0
+    thread = json.loads(capsys.readouterr().out)
+    assert worker["alarm_time_s"] == thread["alarm_time_s"] and worker["alarm_source"] == "fall-monitor"
+    assert worker["fallback_time_s"] > thread["fallback_time_s"]  # one latency later
+    assert worker["monitor_degraded"] == {} and worker["fell"] is True
+
+
 def test_simulate_unknown_body_and_fallback_are_clean_errors(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["simulate", "--fault", "abrupt", "--force", "10", "--body", "tail", "--duration", "0.2"]) == 2
     assert "no body 'tail'" in capsys.readouterr().err
