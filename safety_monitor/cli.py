@@ -169,6 +169,8 @@ def _fallbacks(args: argparse.Namespace) -> int:
         faults=tuple(args.fault or ("abrupt", "incipient")),
         count=args.count,
         seed=args.seed,
+        trigger=args.trigger,
+        threshold=args.threshold,
     )
     summary = summarise_study(run_study(study, workers=args.workers))
     if args.json:
@@ -368,6 +370,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--fault", action="append", default=None, choices=SCENARIO_FAULTS, help="repeatable; default: abrupt, incipient"
     )
     p.add_argument("--count", type=int, default=10, help="would-fall and safe pushes per fault type")
+    p.add_argument(
+        "--trigger",
+        choices=("monitor", "onset"),
+        default="monitor",
+        help="engage on the monitor's alarm, or at the push onset (a perfect predictor's bound)",
+    )
+    p.add_argument("--threshold", type=float, default=None, help="alarm probability threshold (default: the model's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--json", action="store_true")

@@ -39,10 +39,14 @@ class FallbackStudy:
     seed: int = 0
     unsafe_severity: tuple[float, float] = (1.05, 1.6)
     safe_severity: tuple[float, float] = (0.3, 0.95)
+    trigger: str = "monitor"  # or "onset": engage at the push onset (a perfect predictor's bound)
+    threshold: float | None = None  # the monitor's alarm threshold (None: the model's)
 
     def __post_init__(self) -> None:
         if self.count < 1:
             raise InvalidConfigError("count must be at least 1", "count")
+        if self.trigger not in ("monitor", "onset"):
+            raise InvalidConfigError("trigger must be monitor or onset", "trigger")
         for fault in self.faults:
             if fault not in STUDY_FAULTS:
                 raise InvalidConfigError(f"unknown fault {fault!r}; use {', '.join(STUDY_FAULTS)}", "faults")
@@ -73,13 +77,18 @@ class StudyRun:
 def run_study(study: FallbackStudy, workers: int = 1) -> list[StudyRun]:
     """Every scenario with no fallback and with each of ``study.fallbacks``. A run whose
     no-fallback twin never alarmed is that twin (the fallback never engages; runs are
-    deterministic), so it is not simulated again."""
+    deterministic), so it is not simulated again. With ``trigger="onset"`` every scenario runs
+    with each fallback engaged at its push onset."""
     scenarios = [s for _, s in study.scenarios()]
-    plain = list(run_jobs([ScenarioJob(s, study.model) for s in scenarios], workers))
+    plain = list(run_jobs([ScenarioJob(s, study.model, threshold=study.threshold) for s in scenarios], workers))
     alarmed = [
-        (s, f) for s, r in zip(scenarios, plain, strict=True) if r.alarm_time_s is not None for f in study.fallbacks
+        (s, f)
+        for s, r in zip(scenarios, plain, strict=True)
+        if r.alarm_time_s is not None or study.trigger == "onset"
+        for f in study.fallbacks
     ]
-    engaged = run_jobs([ScenarioJob(s, study.model, f) for s, f in alarmed], workers)
+    jobs = [ScenarioJob(s, study.model, f, trigger=study.trigger, threshold=study.threshold) for s, f in alarmed]
+    engaged = run_jobs(jobs, workers)
     by_key = dict(zip(alarmed, engaged, strict=True))
     runs = []
     for s, r in zip(scenarios, plain, strict=True):

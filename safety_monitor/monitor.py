@@ -81,12 +81,18 @@ class FallAlarm:
 @dataclass(frozen=True)
 class MonitorConfig:
     """degraded_policy: ``hold`` keeps the last verdict on bad input, ``alarm`` raises one.
-    max_gap_s: a gap longer than this between inputs restarts the window (stale data)."""
+    max_gap_s: a gap longer than this between inputs restarts the window (stale data).
+    threshold: the alarm's probability threshold; None keeps the model's (the lowest with
+    validation FPR 0). A lower one alarms earlier and falsely more often: worth it only for a
+    fallback that does no harm on a push the robot would have survived."""
 
     degraded_policy: str = "hold"
     max_gap_s: float = 0.1
+    threshold: float | None = None
 
     def __post_init__(self) -> None:
+        if self.threshold is not None and not 0.0 < self.threshold < 1.0:
+            raise InvalidConfigError("threshold must be in (0, 1)", "threshold")
         if self.degraded_policy not in ("hold", "alarm"):
             raise InvalidConfigError("degraded_policy must be 'hold' or 'alarm'", "degraded_policy")
         if not self.max_gap_s > 0:
@@ -110,6 +116,7 @@ class FallMonitor:
             self._fatal = f"model trained for {self.model.robot!r}, robot is {spec.name!r}"
         m = self.model
         self.period_s = 1.0 / m.sample_rate_hz
+        self.threshold = m.threshold if self.config.threshold is None else self.config.threshold
         self._classifier = NumpyCnn(m.classifier, m.window)
         self._lead_classifier = NumpyCnn(m.lead_time_classifier, m.window)
         self._regressor = NumpyCnn(m.regressor, m.window)
@@ -333,7 +340,7 @@ class FallMonitor:
         probability = 1.0 / (1.0 + math.exp(-logit)) if logit > -700 else 0.0
         self.last_probability = probability
         self.inferences += 1
-        if probability >= m.threshold:
+        if probability >= self.threshold:
             xl = (window - self._lead_min) / self._lead_span
             interval = int(m.lead_time_interval(self._lead_classifier.one(xl)))
             # Within [0, 1] s the regressor; else the interval's infimum, as in the paper.

@@ -34,7 +34,7 @@ from robots.spec import RobotSpec
 from safety_monitor.artifacts import load_model
 from safety_monitor.calibration import threshold_n
 from safety_monitor.faults import Push
-from safety_monitor.monitor import FallMonitor
+from safety_monitor.monitor import FallMonitor, MonitorConfig
 from safety_monitor.predictor import TrainedModel
 
 if TYPE_CHECKING:
@@ -218,6 +218,7 @@ def run_scenario(
     video: str | Path | None = None,
     video_fps: float = 30.0,
     monitor_kind: str = "thread",
+    monitor_config: MonitorConfig | None = None,
 ) -> ScenarioResult:
     """Run ``scenario`` with the fall monitor of ``model`` (a directory or a loaded model; None:
     no monitor) and ``fallback`` (a Fallback, the name of a shipped one, or None/"none");
@@ -243,11 +244,11 @@ def run_scenario(
         from safety_monitor.monitor_process import ProcessMonitor
 
         assert isinstance(model, str | Path)
-        monitor = ProcessMonitor(model, spec)
+        monitor = ProcessMonitor(model, spec, monitor_config)
     elif model is not None:
         if isinstance(model, str | Path):
             model = load_model(model, robot=spec.name)  # another robot's model: a clear error now
-        monitor = FallMonitor(model, spec)
+        monitor = FallMonitor(model, spec, monitor_config)
     try:
         return _run(scenario, spec, monitor, fallback, plugins, solver, video, video_fps, wall0)
     finally:

@@ -93,3 +93,15 @@ def test_bad_scenarios_name_the_field() -> None:
     with pytest.raises(InvalidConfigError) as err:
         push_scenario("talos", "abrupt", 1.0, direction_deg=45.0)
     assert err.value.field == "severity"
+
+
+def test_a_users_own_trigger_without_the_monitor() -> None:
+    from safety_monitor.parallel import OnsetTrigger
+    from safety_monitor.scenario import run_scenario
+
+    scenario = push_scenario("talos", "abrupt", 1.5, seed=2)
+    onset = scenario.pushes(TALOS)[0].start_s
+    result = run_scenario(scenario, model=None, fallback="crouch", plugins=(OnsetTrigger(onset),))
+    assert result.alarm_source == "onset-trigger" and result.fallback_triggered
+    assert result.fallback_time_s == pytest.approx(onset, abs=0.002 + 1e-9)
+    assert result.monitor_status is None and result.alarm_probability is None

@@ -9,6 +9,7 @@ import pytest
 
 from models.features import CLASSIFIER_FEATURES
 from robots import G1, TALOS
+from robots.errors import InvalidConfigError
 from safety_monitor.artifacts import load_model
 from safety_monitor.dataset import load_dataset
 from safety_monitor.metrics import first_alarms
@@ -188,3 +189,21 @@ def test_the_monitor_runs_without_torch() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_a_lower_threshold_alarms_no_later(trained: Path, small_dataset: Path) -> None:
+    model = load_model(trained)
+    dataset = load_dataset(small_dataset)
+    strict = FallMonitor(model, TALOS)
+    eager = FallMonitor(model, TALOS, MonitorConfig(threshold=0.05))
+    assert eager.threshold == 0.05 and strict.threshold == model.threshold
+    earlier = 0
+    for e in episodes_from(dataset, CLASSIFIER_FEATURES):
+        episode = dataset.episode(e.index)
+        a, b = _replay(strict, episode), _replay(eager, episode)
+        assert a is None or (b is not None and b <= a)
+        earlier += b is not None and (a is None or b < a)
+    assert earlier > 0
+    with pytest.raises(InvalidConfigError) as err:
+        MonitorConfig(threshold=1.5)
+    assert err.value.field == "threshold"
