@@ -13,7 +13,9 @@ from dataclasses import asdict
 if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
+from controller.fallbacks import FALLBACKS
 from robots import ROBOTS, SafetyMonitorError, load_spec
+from safety_monitor.protocol import FAULT_TYPES
 
 
 def _table(rows: list[tuple[str, str]]) -> None:
@@ -311,10 +313,6 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-FALLBACKS = ("recover", "crouch")  # controller.fallbacks.FALLBACKS, without importing the controller here
-SCENARIO_FAULTS = ("abrupt", "incipient", "intermittent")
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="safety-monitor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -367,7 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--fallback", action="append", default=None, choices=FALLBACKS, help="repeatable; default: all of them"
     )
     p.add_argument(
-        "--fault", action="append", default=None, choices=SCENARIO_FAULTS, help="repeatable; default: abrupt, incipient"
+        "--fault", action="append", default=None, choices=FAULT_TYPES, help="repeatable; default: abrupt, incipient"
     )
     p.add_argument("--count", type=int, default=10, help="would-fall and safe pushes per fault type")
     p.add_argument(

@@ -21,9 +21,8 @@ import numpy as np
 
 from robots.errors import InvalidConfigError
 from safety_monitor.parallel import ScenarioJob, run_jobs
+from safety_monitor.protocol import FAULT_TYPES
 from safety_monitor.scenario import Scenario, ScenarioResult, push_scenario
-
-STUDY_FAULTS = ("abrupt", "incipient", "intermittent")
 
 
 @dataclass(frozen=True)
@@ -48,8 +47,8 @@ class FallbackStudy:
         if self.trigger not in ("monitor", "onset"):
             raise InvalidConfigError("trigger must be monitor or onset", "trigger")
         for fault in self.faults:
-            if fault not in STUDY_FAULTS:
-                raise InvalidConfigError(f"unknown fault {fault!r}; use {', '.join(STUDY_FAULTS)}", "faults")
+            if fault not in FAULT_TYPES:
+                raise InvalidConfigError(f"unknown fault {fault!r}; use {', '.join(FAULT_TYPES)}", "faults")
         for name, (low, high) in (("unsafe_severity", self.unsafe_severity), ("safe_severity", self.safe_severity)):
             if not 0 <= low <= high:
                 raise InvalidConfigError(f"{name} must be 0 <= low <= high", name)

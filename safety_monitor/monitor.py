@@ -18,7 +18,7 @@ from __future__ import annotations
 import enum
 import math
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -234,12 +234,8 @@ class FallMonitor:
         t, stop = self._clock(time_s)
         if stop is not None:
             return stop
-        if self._pending_s is not None:
-            try:
-                self._infer()
-            except Exception as exc:  # never into the caller's loop
-                self._pending_s = None
-                return self._degrade(f"internal error: {type(exc).__name__}: {exc}", t)
+        if self._pending_s is not None and (failed := self._guarded(self._infer, t)) is not None:
+            return failed
         if self.alarm is None and self.sample_due(t):
             return self._degrade("missing field: state due at this time", t)
         if self.status is MonitorStatus.DEGRADED:
@@ -266,12 +262,8 @@ class FallMonitor:
         t, stop = self._clock(stamp)
         if stop is not None:
             return stop
-        if self._pending_s is not None:
-            try:
-                self._infer()
-            except Exception as exc:  # never into the caller's loop
-                self._pending_s = None
-                return self._degrade(f"internal error: {type(exc).__name__}: {exc}", t)
+        if self._pending_s is not None and (failed := self._guarded(self._infer, t)) is not None:
+            return failed
         if not self.sample_due(t) or self.alarm is not None:
             # Between samples only the clock runs; so it does once the alarm is latched (reset()
             # restarts the window anyway).
@@ -282,14 +274,24 @@ class FallMonitor:
         if isinstance(parsed, str):
             return self._degrade(parsed, t)
         self._grid.take(t)
-        try:
+
+        def sample() -> None:
             self._sample(parsed)
-            if not defer and self._pending_s is not None:
-                self._infer()
-        except Exception as exc:  # never into the caller's loop: degrade and count
+            if not defer:
+                self._infer()  # a no-op unless the sample completed a window
+
+        failed = self._guarded(sample, t)
+        return self.status if failed is None else failed
+
+    def _guarded(self, work: Callable[[], object], time_s: float) -> MonitorStatus | None:
+        """Run ``work``; an exception never reaches the caller's loop: it is degraded, counted
+        and returned as the status (None when all went well)."""
+        try:
+            work()
+        except Exception as exc:
             self._pending_s = None
-            return self._degrade(f"internal error: {type(exc).__name__}: {exc}", t)
-        return self.status
+            return self._degrade(f"internal error: {type(exc).__name__}: {exc}", time_s)
+        return None
 
     def _sample(self, state: RobotState) -> None:
         """The features of ``state`` into the window; the window marked for the classifier."""

@@ -36,12 +36,12 @@ from safety_monitor.calibration import threshold_n
 from safety_monitor.faults import Push
 from safety_monitor.monitor import FallMonitor, MonitorConfig
 from safety_monitor.predictor import TrainedModel
+from safety_monitor.protocol import FAULT_TYPES
 
 if TYPE_CHECKING:
     from safety_monitor.monitor_process import ProcessMonitor
 from safety_monitor.simulate import fault_start_s, make_push, simulate_push
 
-SCENARIO_FAULTS = ("abrupt", "incipient", "intermittent")
 IMPACT_HEIGHT_FRACTION = 0.75
 STANDING_HEIGHT_FRACTION = 0.75
 INTERMITTENT_GAP_S = 2.0  # between the end of the first push and the start of the second (the paper's)
@@ -64,8 +64,8 @@ class Scenario:
     duration_s: float | None = None
 
     def __post_init__(self) -> None:
-        if self.fault not in SCENARIO_FAULTS:
-            raise InvalidConfigError(f"unknown fault {self.fault!r}; use one of {', '.join(SCENARIO_FAULTS)}", "fault")
+        if self.fault not in FAULT_TYPES:
+            raise InvalidConfigError(f"unknown fault {self.fault!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
         if not (np.isfinite(self.force_n) and self.force_n >= 0):
             raise InvalidConfigError("force_n must be a finite non-negative number [N]", "force_n")
         if not np.isfinite(self.direction_deg):

@@ -239,10 +239,11 @@ def train(
             f"FNR {val_fnr:.3f}, val lead {val_lead:.2f} s, train FPR {train_fpr:.3f}{' (saved)' if save else ''}"
         )
 
+    y_train = train_w.label.astype(np.float32)[:, None]
     _fit(
         net,
         x_train,
-        train_w.label.astype(np.float32)[:, None],
+        y_train,
         nn.BCEWithLogitsLoss(),
         config.classifier_epochs,
         config,
@@ -298,7 +299,7 @@ def train(
     _fit(
         logistic_net,
         x_train,
-        train_w.label.astype(np.float32)[:, None],
+        y_train,
         nn.BCEWithLogitsLoss(),
         config.classifier_epochs,
         config,

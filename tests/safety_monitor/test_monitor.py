@@ -33,14 +33,20 @@ def _replay(monitor: FallMonitor, episode: dict[str, np.ndarray]) -> float | Non
     return None if monitor.alarm is None else monitor.alarm.time_s
 
 
-def test_online_alarms_equal_offline(trained: Path, small_dataset: Path) -> None:
+def _alarming_model(trained: Path, small_dataset: Path):  # type: ignore[no-untyped-def]
+    """The small model with a threshold that some windows of some episodes cross (the
+    comparisons then have content), its data set, episodes, windows and probabilities."""
     model = load_model(trained)
     dataset = load_dataset(small_dataset)
     episodes = episodes_from(dataset, CLASSIFIER_FEATURES)
     windows = make_windows(episodes, from_fault=False)
     probability = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x))
-    # A threshold that some windows of some episodes cross: the comparison then has content.
     model.threshold = float(np.quantile(probability, 0.9))
+    return model, dataset, episodes, windows, probability
+
+
+def test_online_alarms_equal_offline(trained: Path, small_dataset: Path) -> None:
+    model, dataset, episodes, windows, probability = _alarming_model(trained, small_dataset)
     offline = first_alarms(probability, windows.end_time_s, windows.episode, len(episodes), model.threshold)
     monitor = FallMonitor(model, TALOS)
     alarmed = 0
@@ -54,12 +60,7 @@ def test_online_alarms_equal_offline(trained: Path, small_dataset: Path) -> None
 def test_the_plugin_path_alarms_at_the_same_sample(trained: Path, small_dataset: Path) -> None:
     """In the loop the classifier runs on the tick after the sample; the alarm keeps the sample's
     time, so it equals the synchronous path (and with it the offline evaluation)."""
-    model = load_model(trained)
-    dataset = load_dataset(small_dataset)
-    episodes = episodes_from(dataset, CLASSIFIER_FEATURES)
-    windows = make_windows(episodes, from_fault=False)
-    probability = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x))
-    model.threshold = float(np.quantile(probability, 0.9))
+    model, dataset, episodes, _, _ = _alarming_model(trained, small_dataset)
     synchronous, deferred = FallMonitor(model, TALOS), FallMonitor(model, TALOS)
     alarmed = 0
     for e in episodes:
