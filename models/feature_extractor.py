@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from models.features import LEAD_TIME_FEATURES
+from models.linalg import heading_rad
 from models.whole_body import WholeBodyConfig
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
@@ -70,7 +71,7 @@ class FeatureExtractor:
         cx, cy, cz = com.tolist()
         vx, vy, vz = vcom.tolist()
         mx, my, mz = 0.5 * (pl[0] + pr[0]), 0.5 * (pl[1] + pr[1]), 0.5 * (pl[2] + pr[2])
-        yaw = math.atan2(rl[1][0] + rr[1][0], rl[0][0] + rr[0][0])
+        yaw = heading_rad(data.oMi[1].rotation.tolist())  # the floating base's, as WholeBodyModel
         c, s = math.cos(yaw), math.sin(yaw)
         wx, wy, _ = pin.getFrameVelocity(model, data, self._torso_frame, _WORLD_ALIGNED).angular.tolist()
         out[:6] = (

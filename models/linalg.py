@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import numpy as np
 
 
@@ -20,3 +23,15 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         ),
         axis=1,
     )
+
+
+def heading_rad(rotation: Sequence[Sequence[float]] | np.ndarray) -> float:
+    """Heading (yaw about world z) of a rotation matrix, robust to its pitch and roll.
+
+    The angle of the planar rotation nearest to the matrix's upper-left 2 x 2 block,
+    atan2(R10 - R01, R00 + R11): exact for a yaw, unchanged by any pitch or any roll short of
+    pi (unlike atan2(R10, R00), the heading of the x axis, which flips when that axis tips past
+    the vertical). Takes a numpy matrix or nested lists.
+    """
+    r = rotation
+    return math.atan2(float(r[1][0]) - float(r[0][1]), float(r[0][0]) + float(r[1][1]))

@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from models.capture_point import capture_point
-from models.linalg import cross3
+from models.linalg import cross3, heading_rad
 from models.state import RobotState
 from models.support_polygon import SupportPolygon
 from robots.errors import InvalidConfigError
@@ -45,7 +45,11 @@ class BalanceState:
     """Balance quantities of one state. Positions in the world frame [m] unless named otherwise.
 
     The mid-sole frame has its origin halfway between the two sole frames, on the ground, its
-    x axis along the soles' mean heading and z up: the paper's "world frame between the toes".
+    x axis along the floating base's heading and z up: the paper's "world frame between the
+    toes". The heading is the base's, not the soles' mean: when a falling robot's feet spin
+    apart (seen: one foot yawed by +112 deg, the other by -68 deg) the soles' mean heading flips
+    by pi from one sample to the next, while the pelvis turns smoothly; standing, the two agree
+    to the hip yaw. See :func:`heading_rad`.
     """
 
     time_s: float
@@ -114,10 +118,9 @@ class WholeBodyModel:
         soles = [data.oMf[f] for f in self._sole_frames]
         sole_positions = np.array([s.translation for s in soles])
 
-        # Mid-sole frame: between the soles, on the ground, along their mean heading.
+        # Mid-sole frame: between the soles, on the ground, along the base's heading.
         midsole = sole_positions.mean(axis=0)
-        headings = [s.rotation[:, 0] for s in soles]
-        yaw = float(np.arctan2(sum(h[1] for h in headings), sum(h[0] for h in headings)))
+        yaw = heading_rad(data.oMi[1].rotation)
         ground = float(midsole[2])
         cy, sy = np.cos(yaw), np.sin(yaw)
         to_midsole = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])

@@ -38,6 +38,7 @@ G1 = RobotSpec(
     joint_damping_nms=0.5,
     pd_kp=300.0,
     pd_kd=30.0,
-    # Lying on the floor its CoM settles at 0.16-0.20 m (measured).
-    fall_height_m=0.25,
+    # About half the standing CoM height (0.670 m), as Talos; lying, its CoM settles at
+    # 0.16-0.20 m (measured).
+    fall_height_m=0.34,
 )

@@ -78,7 +78,8 @@ class RobotSpec:
     pd_kp, pd_kd:
         Joint PD gains [N m/rad], [N m s/rad] of the simple posture holder used by tests and demos.
     fall_height_m:
-        The robot has fallen once its CoM height is below this [m].
+        The robot has fallen once its CoM height is below this [m]: a level of the free descent
+        (about half the standing CoM height), above anything a robot on the floor reaches.
     """
 
     name: str

@@ -24,6 +24,8 @@ TALOS = RobotSpec(
     joint_damping_nms=1.0,
     pd_kp=1500.0,
     pd_kd=180.0,
-    # Lying on the floor its CoM settles at 0.19-0.21 m (measured): 10 % of 0.88 m is out of reach.
-    fall_height_m=0.25,
+    # About half the standing CoM height (0.877 m): crossed at 1.5-2.5 m/s in the free descent and
+    # never regained (1900 episodes). Lower levels sit among the heights a robot on the floor
+    # bounces or lies at (0.19-0.39 m measured), which made the fall time a bounce's.
+    fall_height_m=0.45,
 )

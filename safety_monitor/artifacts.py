@@ -19,7 +19,8 @@ from safety_monitor.cnn_config import CnnConfig
 from safety_monitor.predictor import TrainedModel
 from safety_monitor.scaler import MinMaxScaler
 
-MODEL_FORMAT = "safety-monitor-model/1"
+# 2: features in the base-heading mid-sole frame, lead times to the 0.45 m (Talos) fall level.
+MODEL_FORMAT = "safety-monitor-model/2"
 _NETS = ("classifier", "lead_time_classifier", "regressor", "logistic")
 
 

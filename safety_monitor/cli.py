@@ -266,9 +266,11 @@ def _train(args: argparse.Namespace) -> int:
         filters=args.filters,
         lead_filters=args.lead_filters,
         lead_hidden=args.lead_hidden,
+        lead_members=args.lead_members,
         subtract_initial=args.subtract_initial,
     )
-    model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr))
+    calibration = [(Path(c).name, load_dataset(c)) for c in args.calibrate]
+    model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr), calibration=calibration)
     report = evaluate(model, [(Path(args.data).name, data), *tests])
     model.metrics = report
     out = save_model(model, args.out)
@@ -396,6 +398,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train the fall predictor (three 1D CNNs) and its baselines")
     p.add_argument("--data", required=True, help="training dataset (abrupt + incipient; intermittent kept for test)")
     p.add_argument("--test", action="append", default=[], help="extra test-only dataset (repeatable)")
+    p.add_argument(
+        "--calibrate",
+        action="append",
+        default=[],
+        help="deployment-domain dataset whose safe trajectories must raise no alarm: raises the threshold (repeatable)",
+    )
     p.add_argument("--out", required=True, help="model directory to write")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs")
@@ -404,6 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--filters", type=int, default=8, help="critical fault classifier filters")
     p.add_argument("--lead-filters", type=int, default=16, help="lead-time classifier and regressor filters")
     p.add_argument("--lead-hidden", type=int, default=64, help="their hidden layer width")
+    p.add_argument("--lead-members", type=int, default=3, help="CNNs averaged in each of them (an ensemble)")
     p.add_argument("--subtract-initial", action="store_true", help="subtract each episode's first sample")
     p.set_defaults(func=_train)
 

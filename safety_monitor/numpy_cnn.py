@@ -6,6 +6,8 @@ with preallocated buffers for the single-window case used online.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 
@@ -68,3 +70,34 @@ def sigmoid(logits: np.ndarray) -> np.ndarray:
 def fault_probability(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
     """Critical-fault probability of each (scaled) window in x: (batch, window, features)."""
     return sigmoid(NumpyCnn(params, x.shape[1])(x)[:, 0])
+
+
+def merge_members(members: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """One CNN whose output is the mean of the members' outputs (an ensemble of same-shaped
+    CNNs, K members of F filters and H hidden units each).
+
+    The members' filters and hidden units sit side by side (K F filters, K H hidden units); the
+    first fully connected layer is block-diagonal, so each member's hidden units see only its own
+    filters; the second averages. The result is still one Conv1d, one max-pool and two fully
+    connected layers with ReLU: :class:`NumpyCnn` runs it, and so does ``Cnn1d`` with
+    ``filters=K F, hidden=K H``.
+    """
+    if not members:
+        raise ValueError("merge_members needs at least one member")
+    k = len(members)
+    fc1 = [np.asarray(m["fc1.weight"], dtype=np.float32) for m in members]
+    hidden, inputs = fc1[0].shape
+    if any(w.shape != (hidden, inputs) for w in fc1):
+        raise ValueError("ensemble members must share one architecture")
+    block = np.zeros((k * hidden, k * inputs), dtype=np.float32)
+    for n, w in enumerate(fc1):
+        # Torch flattens the pooled map filter-major, so member n's inputs are one contiguous run.
+        block[n * hidden : (n + 1) * hidden, n * inputs : (n + 1) * inputs] = w
+    return {
+        "conv.weight": np.concatenate([m["conv.weight"] for m in members], axis=0).astype(np.float32),
+        "conv.bias": np.concatenate([m["conv.bias"] for m in members]).astype(np.float32),
+        "fc1.weight": block,
+        "fc1.bias": np.concatenate([m["fc1.bias"] for m in members]).astype(np.float32),
+        "fc2.weight": (np.concatenate([m["fc2.weight"] for m in members], axis=1) / k).astype(np.float32),
+        "fc2.bias": np.mean([m["fc2.bias"] for m in members], axis=0).astype(np.float32),
+    }

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from models.features import CLASSIFIER_FEATURES, LEAD_TIME_EXTRA_FEATURES
 
-FORMAT_VERSION = "1.0"
+# 1.1: the mid-sole frame's heading is the floating base's (was the soles' mean); Talos and G1
+# fall heights 0.45 m and 0.34 m (were 0.25 m). Data sets of 1.0 are refused, not reinterpreted.
+FORMAT_VERSION = "1.1"
 
 INDEX_COLUMNS = ("episode_index", "frame_index")  # int64
 Y_COMPONENTS = ("com_y_m", "com_vel_y_mps", "contact_point_y_m")

@@ -8,6 +8,7 @@ sets are test-only. Simulated training windows start at the fault onset.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import time
 from collections.abc import Sequence
@@ -23,7 +24,7 @@ from safety_monitor.baselines import RULES, tune_rule
 from safety_monitor.cnn import Cnn1d, CnnConfig
 from safety_monitor.dataset import Dataset
 from safety_monitor.metrics import first_alarms, lowest_threshold_with_zero_fpr, outcomes, summarise
-from safety_monitor.numpy_cnn import NumpyCnn, fault_probability, sigmoid
+from safety_monitor.numpy_cnn import NumpyCnn, fault_probability, merge_members, sigmoid
 from safety_monitor.predictor import TrainedModel, lead_time_class
 from safety_monitor.scaler import MinMaxScaler
 from safety_monitor.windows import WINDOW, Episode, Windows, episodes_from, make_windows, split_episodes
@@ -47,9 +48,17 @@ class TrainConfig:
     lead_filters: int = 16
     lead_hidden: int = 64
     lead_class_weights: str = "none"  # none, sqrt or inverse class frequency
+    # Lead-time classifier and regressor: each an ensemble of this many CNNs from their own
+    # initial weights and batch orders, outputs averaged (saved as one CNN, see merge_members).
+    # Across seeds one regressor's max error on hardware-like data ranged 0.07-0.12 s.
+    lead_members: int = 3
     regressor_range_s: float = 1.0  # lead times the regressor is trained on: [0, this]
     tune_interval_offsets: bool = True  # per-interval logit offsets chosen on validation windows
     regressor_loss: str = "mse"  # mse (the paper's), huber (0.1 s) or l1
+    # Std of Gaussian noise on the lead-time classifier's scaled inputs in training (0: none).
+    # Measured (3 members): (1,2] accuracy on hardware-like data 0.88 without, 0.97 with 0.01.
+    # The regressor trains without: with 0.01 its max error on hardware-like data grew.
+    lead_classifier_noise: float = 0.01
     subtract_initial: bool = False
     checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion (trajectory-level FPR)
     threads: int = 2
@@ -62,6 +71,7 @@ class TrainConfig:
             "batch_size",
             "filters",
             "hidden",
+            "lead_members",
         ):
             if getattr(self, name) <= 0:
                 raise InvalidConfigError(f"{name} must be positive", name)
@@ -71,6 +81,8 @@ class TrainConfig:
             raise InvalidConfigError("lead_class_weights must be none, sqrt or inverse", "lead_class_weights")
         if not self.regressor_range_s >= 1.0:
             raise InvalidConfigError("regressor_range_s must be at least 1 s", "regressor_range_s")
+        if not self.lead_classifier_noise >= 0:
+            raise InvalidConfigError("lead_classifier_noise must be >= 0", "lead_classifier_noise")
         if not self.learning_rate > 0:
             raise InvalidConfigError("learning_rate must be positive", "learning_rate")
 
@@ -97,14 +109,20 @@ def _fit(
     config: TrainConfig,
     rng: np.random.Generator,
     on_epoch: object = None,
+    noise: float = 0.0,
 ) -> None:
+    """Adam on mini-batches; ``noise``: std of Gaussian noise added to each batch's (scaled)
+    inputs, drawn from ``rng``."""
     optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
     xt, yt = torch.from_numpy(x), torch.from_numpy(y)
     for epoch in range(epochs):
         net.train()
         for batch in _batches(len(x), config.batch_size, rng):
             optimiser.zero_grad()
-            loss = loss_fn(net(xt[batch]), yt[batch])
+            inputs = xt[batch]
+            if noise > 0:
+                inputs = inputs + torch.from_numpy(rng.normal(0.0, noise, inputs.shape).astype(np.float32))
+            loss = loss_fn(net(inputs), yt[batch])
             loss.backward()
             optimiser.step()
         if callable(on_epoch):
@@ -143,11 +161,45 @@ def tune_interval_offsets(
     return best
 
 
+def calibration_threshold(
+    classifier: dict[str, np.ndarray],
+    scaler: MinMaxScaler,
+    calibration: Dataset,
+    training: Dataset,
+    name: str,
+    config: TrainConfig,
+) -> tuple[float, int]:
+    """The lowest classifier threshold under which no safe trajectory of ``calibration`` alarms,
+    over each whole trajectory (a deployment log has no known onset); and how many safe
+    trajectories it had. Falls in the set are ignored."""
+    if calibration.info["robot"] != training.info["robot"]:
+        raise InvalidConfigError(
+            f"calibration set {name} is for {calibration.info['robot']!r}, not {training.info['robot']!r}",
+            "calibration",
+        )
+    if fingerprint(calibration) == fingerprint(training):
+        raise InvalidConfigError(f"calibration set {name} is the training data set", "calibration")
+    safe = [e for e in episodes_from(calibration, CLASSIFIER_FEATURES) if not e.fell]
+    if not safe:
+        raise InvalidConfigError(f"calibration set {name} has no safe trajectory", "calibration")
+    w = make_windows(safe, from_fault=False, subtract_initial=config.subtract_initial)
+    p = fault_probability(classifier, scaler.transform(w.x))
+    return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, safe), len(safe)
+
+
 def train(
-    dataset: Dataset, config: TrainConfig | None = None, log: object = print
+    dataset: Dataset,
+    config: TrainConfig | None = None,
+    log: object = print,
+    calibration: Sequence[tuple[str, Dataset]] = (),
 ) -> tuple[TrainedModel, dict[str, list[Episode]]]:
     """Train on ``dataset`` (abrupt + incipient episodes); returns the model and the episode split
-    (``train``, ``val``, ``test``, ``intermittent``)."""
+    (``train``, ``val``, ``test``, ``intermittent``).
+
+    ``calibration``: named data sets of the deployment domain (say, safe pushes recorded on the
+    robot, which cost no fall). The classifier's threshold, chosen on validation for FPR 0, is
+    raised until none of their safe trajectories alarms. They are never trained on.
+    """
     config = config or TrainConfig()
     say = log if callable(log) else (lambda *_: None)
     started = time.perf_counter()
@@ -254,6 +306,20 @@ def train(
     assert isinstance(classifier, dict)
     threshold = float(best["threshold"])  # type: ignore[arg-type]
     say(f"classifier: epoch {best['epoch']} kept, threshold {threshold:.6f} (lowest with validation FPR 0)")
+    validation_threshold = threshold
+    calibrated: list[dict[str, object]] = []
+    for name, cal in calibration:
+        needed, safe_count = calibration_threshold(classifier, scaler, cal, dataset, name, config)
+        calibrated.append(
+            {"name": name, "fingerprint": fingerprint(cal), "safe_trajectories": safe_count, "threshold": needed}
+        )
+        threshold = max(threshold, needed)
+    if calibrated:
+        _, _, val_lead = trajectory_rates(fault_probability(classifier, x_val), val_w, val_e, threshold)
+        say(
+            f"classifier: threshold {threshold:.6f} after calibration on "
+            f"{', '.join(name for name, _ in calibration)} (validation lead {val_lead:.2f} s)"
+        )
 
     # --- lead-time classifier and regressor ----------------------------------------------------
     lead_train_e = [all_lead[positions[e.index]] for e in train_e if e.fell]
@@ -262,26 +328,47 @@ def train(
     x_lead = lead_scaler.transform(lead_w.x)
     classes = lead_time_class(lead_w.lead_time_s)
     horizon = float(lead_w.lead_time_s.max())
-    lead_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 3)
-    lead_net = Cnn1d(lead_config)
+    members = config.lead_members
+    member_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 3)
     # Class weights: windows with more than 2 s to go are rare (paper Fig. 3).
     counts = np.maximum(np.bincount(classes, minlength=3).astype(np.float64), 1.0)
     power = {"none": 0.0, "sqrt": 0.5, "inverse": 1.0}[config.lead_class_weights]
     weights = torch.tensor((counts.sum() / (3 * counts)) ** power, dtype=torch.float32)
-    _fit(lead_net, x_lead, classes, nn.CrossEntropyLoss(weight=weights), config.lead_time_epochs, config, rng)
-    # The regressor learns a little beyond [0, 1] s so that the interval's edge is not its edge.
+    lead_members = []
+    for _ in range(members):
+        net = Cnn1d(member_config)
+        _fit(
+            net,
+            x_lead,
+            classes,
+            nn.CrossEntropyLoss(weight=weights),
+            config.lead_time_epochs,
+            config,
+            rng,
+            noise=config.lead_classifier_noise,
+        )
+        lead_members.append(net.parameters_numpy())
+    # regressor_range_s > 1 lets the regressor learn beyond [0, 1] s (measured: no better at 1.5 s).
     near = lead_w.lead_time_s <= config.regressor_range_s
-    regressor_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 1)
-    regressor = Cnn1d(regressor_config)
-    _fit(
-        regressor,
-        x_lead[near],
-        lead_w.lead_time_s[near].astype(np.float32)[:, None],
-        {"mse": nn.MSELoss(), "huber": nn.HuberLoss(delta=0.1), "l1": nn.L1Loss()}[config.regressor_loss],
-        config.regressor_epochs,
-        config,
-        rng,
-    )
+    regressor_member = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 1)
+    regressor_members = []
+    for _ in range(members):
+        net = Cnn1d(regressor_member)
+        _fit(
+            net,
+            x_lead[near],
+            lead_w.lead_time_s[near].astype(np.float32)[:, None],
+            {"mse": nn.MSELoss(), "huber": nn.HuberLoss(delta=0.1), "l1": nn.L1Loss()}[config.regressor_loss],
+            config.regressor_epochs,
+            config,
+            rng,
+        )
+        regressor_members.append(net.parameters_numpy())
+    # The ensemble as one CNN each (outputs averaged; see merge_members).
+    lead_params, regressor_params = merge_members(lead_members), merge_members(regressor_members)
+    wider = {"filters": members * config.lead_filters, "hidden": members * config.lead_hidden}
+    lead_config = dataclasses.replace(member_config, **wider)
+    regressor_config = dataclasses.replace(regressor_member, **wider)
     say(
         f"lead-time components trained on {len(x_lead)} windows ({int(near.sum())} within 1 s); horizon {horizon:.2f} s"
     )
@@ -289,7 +376,7 @@ def train(
     lead_val_e = [all_lead[positions[e.index]] for e in val_e if e.fell]
     if config.tune_interval_offsets and lead_val_e:
         lead_val_w = make_windows(lead_val_e, from_fault=True, subtract_initial=config.subtract_initial)
-        val_logits = NumpyCnn(lead_net.parameters_numpy(), WINDOW)(lead_scaler.transform(lead_val_w.x))
+        val_logits = NumpyCnn(lead_params, WINDOW)(lead_scaler.transform(lead_val_w.x))
         offsets = tune_interval_offsets(val_logits, lead_time_class(lead_val_w.lead_time_s))
         say(f"lead-time interval offsets {offsets[1]:+.2f} (1,2], {offsets[2]:+.2f} (2,H] (tuned on validation)")
 
@@ -322,10 +409,10 @@ def train(
         classifier_config=cnn_config,
         classifier_scaler=scaler,
         threshold=threshold,
-        lead_time_classifier=lead_net.parameters_numpy(),
+        lead_time_classifier=lead_params,
         lead_time_config=lead_config,
         lead_time_scaler=lead_scaler,
-        regressor=regressor.parameters_numpy(),
+        regressor=regressor_params,
         regressor_config=regressor_config,
         horizon_s=horizon,
         logistic=logistic_params,
@@ -341,6 +428,8 @@ def train(
             "test_episodes": len(test_e),
             "classifier_windows": len(x_train),
             "kept_epoch": best["epoch"],
+            "validation_threshold": validation_threshold,
+            "calibration": calibrated,
             "history": history,
             "test_episode_indices": sorted(e.index for e in test_e),
         },

@@ -155,3 +155,58 @@ def test_evaluate_refuses_another_robots_data(trained: Path, small_dataset: Path
     info["robot"] = "g1"
     (other / "meta" / "info.json").write_text(json.dumps(info))
     assert main(["evaluate", "--model", str(trained), "--data", str(other)]) == 2
+
+
+def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
+    small_dataset: Path, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    import dataclasses
+
+    from robots.errors import InvalidConfigError
+    from safety_monitor.generate import GenerationRequest, generate
+    from safety_monitor.numpy_cnn import fault_probability
+    from safety_monitor.train import train
+
+    from .conftest import FAST, SMALL
+
+    out = tmp_path_factory.mktemp("calibration")
+    request = GenerationRequest(
+        "talos", {"abrupt": 4}, out, seed=9, domain="hardware-like", shard_size=4, protocol_overrides=FAST
+    )
+    generate(request, workers=2, progress=None)
+    dataset, calibration = load_dataset(small_dataset), load_dataset(out)
+    plain, _ = train(dataset, SMALL, log=None)
+    model, _ = train(dataset, SMALL, log=None, calibration=[("cal", calibration)])
+    assert model.training["validation_threshold"] == plain.threshold  # same seed, same classifier
+    (record,) = model.training["calibration"]  # type: ignore[misc]
+    assert record["name"] == "cal" and record["safe_trajectories"] >= 1
+    assert model.threshold == max(plain.threshold, record["threshold"])
+    safe = [e for e in episodes_from(calibration, CLASSIFIER_FEATURES) if not e.fell]
+    w = make_windows(safe, from_fault=False)
+    p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
+    assert p.max() < model.threshold  # over whole trajectories, warm-up included
+    # Not its own training data, and not another robot's.
+    with pytest.raises(InvalidConfigError) as err:
+        train(dataset, SMALL, log=None, calibration=[("self", dataset)])
+    assert err.value.field == "calibration"
+    other = dataclasses.replace(calibration, info={**calibration.info, "robot": "g1"})
+    with pytest.raises(InvalidConfigError, match="'g1'"):
+        train(dataset, SMALL, log=None, calibration=[("g1", other)])
+
+
+def test_an_ensemble_merges_into_one_cnn_that_averages_its_members() -> None:
+    from safety_monitor.numpy_cnn import merge_members
+
+    torch.manual_seed(3)
+    member = CnnConfig(features=len(CLASSIFIER_FEATURES), filters=4, hidden=8, outputs=3)
+    nets = [Cnn1d(member).eval() for _ in range(3)]
+    x = np.random.default_rng(1).random((40, WINDOW, len(CLASSIFIER_FEATURES)), dtype=np.float32)
+    outputs = [net(torch.from_numpy(x)).detach().numpy() for net in nets]
+    merged = merge_members([net.parameters_numpy() for net in nets])
+    np.testing.assert_allclose(NumpyCnn(merged, WINDOW)(x), np.mean(outputs, axis=0), atol=1e-5)
+    # The same parameters load into a plain Cnn1d three times as wide: still the paper's layers.
+    wide = Cnn1d(CnnConfig(features=member.features, filters=12, hidden=24, outputs=3)).eval()
+    wide.load_state_dict({k: torch.from_numpy(v) for k, v in merged.items()})
+    np.testing.assert_allclose(wide(torch.from_numpy(x)).detach().numpy(), np.mean(outputs, axis=0), atol=1e-5)
+    with pytest.raises(ValueError, match="architecture"):
+        merge_members([nets[0].parameters_numpy(), Cnn1d(CnnConfig(features=member.features)).parameters_numpy()])
