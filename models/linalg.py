@@ -29,9 +29,12 @@ def heading_rad(rotation: Sequence[Sequence[float]] | np.ndarray) -> float:
     """Heading (yaw about world z) of a rotation matrix, robust to its pitch and roll.
 
     The angle of the planar rotation nearest to the matrix's upper-left 2 x 2 block,
-    atan2(R10 - R01, R00 + R11): exact for a yaw, unchanged by any pitch or any roll short of
-    pi (unlike atan2(R10, R00), the heading of the x axis, which flips when that axis tips past
-    the vertical). Takes a numpy matrix or nested lists.
+    atan2(R10 - R01, R00 + R11), i.e. the twist about z, 2 atan2(qz, qw) of its quaternion. It is
+    the yaw of a yaw followed by any pitch, or by any roll, short of pi (unlike atan2(R10, R00),
+    the heading of the x axis, which flips when that axis tips past the vertical); with pitch and
+    roll together it differs from the ZYX yaw by atan2(sin p sin r, cos p + cos r), second order
+    in the tilt, and it is 0 for a half turn about a horizontal axis. Continuous in the rotation
+    away from those half turns. Takes a numpy matrix or nested lists.
     """
     r = rotation
     return math.atan2(float(r[1][0]) - float(r[0][1]), float(r[0][0]) + float(r[1][1]))

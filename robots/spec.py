@@ -79,7 +79,8 @@ class RobotSpec:
         Joint PD gains [N m/rad], [N m s/rad] of the simple posture holder used by tests and demos.
     fall_height_m:
         The robot has fallen once its CoM height is below this [m]: a level of the free descent
-        (about half the standing CoM height), above anything a robot on the floor reaches.
+        (about half the standing CoM height), above the heights the robot lies or bounces at
+        on the floor (measured for Talos). The 0.25 m default is a placeholder: set it per robot.
     """
 
     name: str

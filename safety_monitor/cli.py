@@ -250,11 +250,12 @@ def _generate(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from robots.errors import InvalidConfigError
     from safety_monitor.artifacts import save_model
     from safety_monitor.dataset import load_dataset
     from safety_monitor.evaluate import evaluate, tables
     from safety_monitor.report import figure, write_report
-    from safety_monitor.train import TrainConfig, train
+    from safety_monitor.train import TrainConfig, fingerprint, train
 
     data = load_dataset(args.data)
     tests = [(Path(t).name, load_dataset(t)) for t in args.test]
@@ -270,6 +271,10 @@ def _train(args: argparse.Namespace) -> int:
         subtract_initial=args.subtract_initial,
     )
     calibration = [(Path(c).name, load_dataset(c)) for c in args.calibrate]
+    test_prints = {fingerprint(d) for _, d in tests}
+    for name, cal in calibration:
+        if fingerprint(cal) in test_prints:
+            raise InvalidConfigError(f"calibration set {name} is also a test set", "calibrate")
     model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr), calibration=calibration)
     report = evaluate(model, [(Path(args.data).name, data), *tests])
     model.metrics = report

@@ -83,8 +83,8 @@ class MonitorConfig:
     """degraded_policy: ``hold`` keeps the last verdict on bad input, ``alarm`` raises one.
     max_gap_s: a gap longer than this between inputs restarts the window (stale data).
     threshold: the alarm's probability threshold; None keeps the model's (the lowest with
-    validation FPR 0). A lower one alarms earlier and falsely more often: worth it only for a
-    fallback that does no harm on a push the robot would have survived."""
+    validation FPR 0, raised by any calibration set). A lower one alarms earlier and falsely more
+    often: worth it only for a fallback that does no harm on a push the robot would have survived."""
 
     degraded_policy: str = "hold"
     max_gap_s: float = 0.1

@@ -72,6 +72,9 @@ def fault_probability(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarra
     return sigmoid(NumpyCnn(params, x.shape[1])(x)[:, 0])
 
 
+_PARAMETERS = ("conv.weight", "conv.bias", "fc1.weight", "fc1.bias", "fc2.weight", "fc2.bias")
+
+
 def merge_members(members: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     """One CNN whose output is the mean of the members' outputs (an ensemble of same-shaped
     CNNs, K members of F filters and H hidden units each).
@@ -85,10 +88,17 @@ def merge_members(members: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndar
     if not members:
         raise ValueError("merge_members needs at least one member")
     k = len(members)
+    for n, m in enumerate(members):
+        for key in _PARAMETERS:
+            if key not in m:
+                raise ValueError(f"ensemble member {n} has no {key}")
+            if np.shape(m[key]) != np.shape(members[0][key]):
+                raise ValueError(
+                    f"ensemble members must share one architecture: member {n} {key} "
+                    f"{np.shape(m[key])} != {np.shape(members[0][key])}"
+                )
     fc1 = [np.asarray(m["fc1.weight"], dtype=np.float32) for m in members]
     hidden, inputs = fc1[0].shape
-    if any(w.shape != (hidden, inputs) for w in fc1):
-        raise ValueError("ensemble members must share one architecture")
     block = np.zeros((k * hidden, k * inputs), dtype=np.float32)
     for n, w in enumerate(fc1):
         # Torch flattens the pooled map filter-major, so member n's inputs are one contiguous run.

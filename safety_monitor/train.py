@@ -42,7 +42,7 @@ class TrainConfig:
     learning_rate: float = 1e-3
     filters: int = 8
     hidden: int = 32
-    # Lead-time classifier and regressor: twice the paper's width; with unweighted classes and
+    # Lead-time classifier and regressor members: twice the paper's width; with unweighted classes and
     # the interval offsets tuned on validation this met >= 0.95 on [0,1] and (1,2] (8 filters /
     # 32 units with sqrt weights: 0.88-0.93 on (1,2]).
     lead_filters: int = 16
@@ -56,8 +56,9 @@ class TrainConfig:
     tune_interval_offsets: bool = True  # per-interval logit offsets chosen on validation windows
     regressor_loss: str = "mse"  # mse (the paper's), huber (0.1 s) or l1
     # Std of Gaussian noise on the lead-time classifier's scaled inputs in training (0: none).
-    # Measured (3 members): (1,2] accuracy on hardware-like data 0.88 without, 0.97 with 0.01.
-    # The regressor trains without: with 0.01 its max error on hardware-like data grew.
+    # Measured (3 members, seed 0): (1,2] accuracy on hardware-like data 0.88 without, 0.97 with
+    # 0.01. The regressor trains without (one member with noise: no better). All components
+    # draw batch orders from one generator, so this option also reshuffles the regressor's.
     lead_classifier_noise: float = 0.01
     subtract_initial: bool = False
     checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion (trajectory-level FPR)
@@ -161,30 +162,31 @@ def tune_interval_offsets(
     return best
 
 
-def calibration_threshold(
-    classifier: dict[str, np.ndarray],
-    scaler: MinMaxScaler,
-    calibration: Dataset,
-    training: Dataset,
-    name: str,
-    config: TrainConfig,
-) -> tuple[float, int]:
-    """The lowest classifier threshold under which no safe trajectory of ``calibration`` alarms,
-    over each whole trajectory (a deployment log has no known onset); and how many safe
-    trajectories it had. Falls in the set are ignored."""
-    if calibration.info["robot"] != training.info["robot"]:
-        raise InvalidConfigError(
-            f"calibration set {name} is for {calibration.info['robot']!r}, not {training.info['robot']!r}",
-            "calibration",
-        )
+def check_calibration_set(calibration: Dataset, training: Dataset, name: str) -> list[Episode]:
+    """The safe episodes of a calibration set, after checking it suits ``training``: same robot
+    and sample rate, not the training data itself, at least one safe trajectory."""
+    for key in ("robot", "fps"):
+        if calibration.info[key] != training.info[key]:
+            raise InvalidConfigError(
+                f"calibration set {name} has {key} {calibration.info[key]!r}, the training set {training.info[key]!r}",
+                "calibration",
+            )
     if fingerprint(calibration) == fingerprint(training):
         raise InvalidConfigError(f"calibration set {name} is the training data set", "calibration")
     safe = [e for e in episodes_from(calibration, CLASSIFIER_FEATURES) if not e.fell]
     if not safe:
         raise InvalidConfigError(f"calibration set {name} has no safe trajectory", "calibration")
+    return safe
+
+
+def calibration_threshold(
+    classifier: dict[str, np.ndarray], scaler: MinMaxScaler, safe: Sequence[Episode], config: TrainConfig
+) -> float:
+    """The lowest classifier threshold under which none of the ``safe`` episodes alarms, over each
+    whole trajectory (a deployment log has no known onset)."""
     w = make_windows(safe, from_fault=False, subtract_initial=config.subtract_initial)
     p = fault_probability(classifier, scaler.transform(w.x))
-    return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, safe), len(safe)
+    return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, safe)
 
 
 def train(
@@ -202,6 +204,7 @@ def train(
     """
     config = config or TrainConfig()
     say = log if callable(log) else (lambda *_: None)
+    calibration_safe = [check_calibration_set(cal, dataset, name) for name, cal in calibration]
     started = time.perf_counter()
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
@@ -308,17 +311,24 @@ def train(
     say(f"classifier: epoch {best['epoch']} kept, threshold {threshold:.6f} (lowest with validation FPR 0)")
     validation_threshold = threshold
     calibrated: list[dict[str, object]] = []
-    for name, cal in calibration:
-        needed, safe_count = calibration_threshold(classifier, scaler, cal, dataset, name, config)
+    after_calibration: dict[str, float] = {}
+    for (name, cal), safe in zip(calibration, calibration_safe, strict=True):
+        needed = calibration_threshold(classifier, scaler, safe, config)
+        if not needed < 1.0:
+            raise InvalidConfigError(
+                f"calibration set {name}: a safe trajectory reaches probability 1; no threshold keeps it quiet",
+                "calibration",
+            )
         calibrated.append(
-            {"name": name, "fingerprint": fingerprint(cal), "safe_trajectories": safe_count, "threshold": needed}
+            {"name": name, "fingerprint": fingerprint(cal), "safe_trajectories": len(safe), "threshold": needed}
         )
         threshold = max(threshold, needed)
     if calibrated:
-        _, _, val_lead = trajectory_rates(fault_probability(classifier, x_val), val_w, val_e, threshold)
+        val_fpr, val_fnr, val_lead = trajectory_rates(fault_probability(classifier, x_val), val_w, val_e, threshold)
+        after_calibration = {"val_fpr": val_fpr, "val_fnr": val_fnr, "val_lead_time_s": val_lead}
         say(
-            f"classifier: threshold {threshold:.6f} after calibration on "
-            f"{', '.join(name for name, _ in calibration)} (validation lead {val_lead:.2f} s)"
+            f"classifier: threshold {threshold:.6f} after calibration on {', '.join(n for n, _ in calibration)} "
+            f"(validation FNR {val_fnr:.3f}, lead {val_lead:.2f} s)"
         )
 
     # --- lead-time classifier and regressor ----------------------------------------------------
@@ -430,6 +440,7 @@ def train(
             "kept_epoch": best["epoch"],
             "validation_threshold": validation_threshold,
             "calibration": calibrated,
+            "after_calibration": after_calibration,
             "history": history,
             "test_episode_indices": sorted(e.index for e in test_e),
         },

@@ -114,6 +114,25 @@ def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
     with pytest.raises(ModelError) as err:
         load_model(broken)
     assert err.value.field == "interval_offsets"
+    # A model of the first format (soles'-mean heading, 0.25 m fall labels) is refused, not reused.
+    meta["lead_time"]["interval_offsets"] = [0.0, 0.0, 0.0]
+    meta["format"] = "safety-monitor-model/1"
+    (broken / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(ModelError, match="expected 'safety-monitor-model/2'") as err:
+        load_model(broken)
+    assert err.value.field == "format"
+
+
+def test_a_dataset_of_the_first_format_is_refused(small_dataset: Path, tmp_path: Path) -> None:
+    from safety_monitor.dataset import DatasetError
+
+    old = tmp_path / "old"
+    shutil.copytree(small_dataset, old)
+    info = json.loads((old / "meta" / "info.json").read_text())
+    (old / "meta" / "info.json").write_text(json.dumps({**info, "format_version": "1.0"}))
+    with pytest.raises(DatasetError, match="expected 1.1") as err:
+        load_dataset(old)
+    assert err.value.field == "format_version"
 
 
 def test_interval_offsets_undo_a_biased_argmax() -> None:
@@ -165,7 +184,7 @@ def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
     from robots.errors import InvalidConfigError
     from safety_monitor.generate import GenerationRequest, generate
     from safety_monitor.numpy_cnn import fault_probability
-    from safety_monitor.train import train
+    from safety_monitor.train import check_calibration_set, train
 
     from .conftest import FAST, SMALL
 
@@ -181,17 +200,28 @@ def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
     (record,) = model.training["calibration"]  # type: ignore[misc]
     assert record["name"] == "cal" and record["safe_trajectories"] >= 1
     assert model.threshold == max(plain.threshold, record["threshold"])
+    # The calibration threshold is tight: one float step above the highest safe probability over
+    # whole trajectories (warm-up included).
     safe = [e for e in episodes_from(calibration, CLASSIFIER_FEATURES) if not e.fell]
     w = make_windows(safe, from_fault=False)
     p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
-    assert p.max() < model.threshold  # over whole trajectories, warm-up included
-    # Not its own training data, and not another robot's.
-    with pytest.raises(InvalidConfigError) as err:
-        train(dataset, SMALL, log=None, calibration=[("self", dataset)])
-    assert err.value.field == "calibration"
-    other = dataclasses.replace(calibration, info={**calibration.info, "robot": "g1"})
-    with pytest.raises(InvalidConfigError, match="'g1'"):
-        train(dataset, SMALL, log=None, calibration=[("g1", other)])
+    assert record["threshold"] == np.nextafter(p.max(), np.inf)
+    assert set(model.training["after_calibration"]) == {"val_fpr", "val_fnr", "val_lead_time_s"}  # type: ignore[arg-type]
+    # Not its own training data, not another robot's or another rate's, not one without safe runs.
+    for bad, words in (
+        (dataset, "training data set"),
+        (dataclasses.replace(calibration, info={**calibration.info, "robot": "g1"}), "'g1'"),
+        (dataclasses.replace(calibration, info={**calibration.info, "fps": 100.0}), "fps"),
+    ):
+        with pytest.raises(InvalidConfigError, match=words) as err:
+            check_calibration_set(bad, dataset, "bad")
+        assert err.value.field == "calibration"
+    falls_only = dataclasses.replace(calibration, episodes=[{**e, "fell": True} for e in calibration.episodes])
+    with pytest.raises(InvalidConfigError, match="no safe trajectory"):
+        check_calibration_set(falls_only, dataset, "falls")
+    # The CLI refuses to calibrate on a test set (its FPR would be 0 by construction).
+    args = ["train", "--data", str(small_dataset), "--test", str(out), "--calibrate", str(out)]
+    assert main([*args, "--out", str(tmp_path_factory.mktemp("refused") / "m")]) == 2
 
 
 def test_an_ensemble_merges_into_one_cnn_that_averages_its_members() -> None:
