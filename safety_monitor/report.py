@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from models.features import CLASSIFIER_FEATURES, LEAD_TIME_FEATURES
+from robots import load_spec
 from safety_monitor.dataset import Dataset
 from safety_monitor.evaluate import predict_lead_time
 from safety_monitor.metrics import first_alarms
@@ -66,6 +67,8 @@ def figure(model: TrainedModel, dataset: Dataset, path: Path, count: int = 5) ->
             )
         rows.append((n + 1, e.fault_type, true, predicted, None if alarm is None else alarm - e.recorded_fault_time_s))
     ax.axvline(0.0, color="grey", linestyle=":", label="fault onset")
+    fall_height = load_spec(model.robot).fall_height_m
+    ax.axhline(fall_height, color="black", linewidth=0.8, linestyle="--", label=f"fall: CoM < {fall_height:.2f} m")
     ax.set_xlabel("time since fault onset [s]")
     ax.set_ylabel("CoM height [m]")
     ax.set_title(f"{model.robot}: unsafe test trajectories, alarms (stars) at threshold {model.threshold:.3f}")
