@@ -130,6 +130,28 @@ def _fit(
             on_epoch(epoch)
 
 
+def _ensemble(
+    member: CnnConfig,
+    x: np.ndarray,
+    y: np.ndarray,
+    loss_fn: nn.Module,
+    epochs: int,
+    config: TrainConfig,
+    rng: np.random.Generator,
+    noise: float = 0.0,
+) -> tuple[dict[str, np.ndarray], CnnConfig]:
+    """``config.lead_members`` CNNs of architecture ``member``, each from its own initial weights
+    and batch order, merged into one CNN that averages them (see merge_members); returns its
+    parameters and architecture."""
+    members = []
+    for _ in range(config.lead_members):
+        net = Cnn1d(member)
+        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise)
+        members.append(net.parameters_numpy())
+    k = config.lead_members
+    return merge_members(members), dataclasses.replace(member, filters=k * member.filters, hidden=k * member.hidden)
+
+
 def trajectory_rates(
     probabilities: np.ndarray, windows: Windows, episodes: Sequence[Episode], threshold: float
 ) -> tuple[float, float, float]:
@@ -162,16 +184,19 @@ def tune_interval_offsets(
     return best
 
 
-def check_calibration_set(calibration: Dataset, training: Dataset, name: str) -> list[Episode]:
+def check_calibration_set(
+    calibration: Dataset, training: Dataset, name: str, training_fingerprint: str | None = None
+) -> list[Episode]:
     """The safe episodes of a calibration set, after checking it suits ``training``: same robot
-    and sample rate, not the training data itself, at least one safe trajectory."""
+    and sample rate, not the training data itself, at least one safe trajectory.
+    ``training_fingerprint``: the training set's, if already computed (hashing it reads every shard)."""
     for key in ("robot", "fps"):
         if calibration.info[key] != training.info[key]:
             raise InvalidConfigError(
                 f"calibration set {name} has {key} {calibration.info[key]!r}, the training set {training.info[key]!r}",
                 "calibration",
             )
-    if fingerprint(calibration) == fingerprint(training):
+    if fingerprint(calibration) == (training_fingerprint or fingerprint(training)):
         raise InvalidConfigError(f"calibration set {name} is the training data set", "calibration")
     safe = [e for e in episodes_from(calibration, CLASSIFIER_FEATURES) if not e.fell]
     if not safe:
@@ -204,7 +229,8 @@ def train(
     """
     config = config or TrainConfig()
     say = log if callable(log) else (lambda *_: None)
-    calibration_safe = [check_calibration_set(cal, dataset, name) for name, cal in calibration]
+    dataset_fingerprint = fingerprint(dataset)
+    calibration_safe = [check_calibration_set(cal, dataset, name, dataset_fingerprint) for name, cal in calibration]
     started = time.perf_counter()
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
@@ -338,47 +364,32 @@ def train(
     x_lead = lead_scaler.transform(lead_w.x)
     classes = lead_time_class(lead_w.lead_time_s)
     horizon = float(lead_w.lead_time_s.max())
-    members = config.lead_members
     member_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 3)
     # Class weights: windows with more than 2 s to go are rare (paper Fig. 3).
     counts = np.maximum(np.bincount(classes, minlength=3).astype(np.float64), 1.0)
     power = {"none": 0.0, "sqrt": 0.5, "inverse": 1.0}[config.lead_class_weights]
     weights = torch.tensor((counts.sum() / (3 * counts)) ** power, dtype=torch.float32)
-    lead_members = []
-    for _ in range(members):
-        net = Cnn1d(member_config)
-        _fit(
-            net,
-            x_lead,
-            classes,
-            nn.CrossEntropyLoss(weight=weights),
-            config.lead_time_epochs,
-            config,
-            rng,
-            noise=config.lead_classifier_noise,
-        )
-        lead_members.append(net.parameters_numpy())
+    lead_params, lead_config = _ensemble(
+        member_config,
+        x_lead,
+        classes,
+        nn.CrossEntropyLoss(weight=weights),
+        config.lead_time_epochs,
+        config,
+        rng,
+        noise=config.lead_classifier_noise,
+    )
     # regressor_range_s > 1 lets the regressor learn beyond [0, 1] s (measured: no better at 1.5 s).
     near = lead_w.lead_time_s <= config.regressor_range_s
-    regressor_member = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 1)
-    regressor_members = []
-    for _ in range(members):
-        net = Cnn1d(regressor_member)
-        _fit(
-            net,
-            x_lead[near],
-            lead_w.lead_time_s[near].astype(np.float32)[:, None],
-            {"mse": nn.MSELoss(), "huber": nn.HuberLoss(delta=0.1), "l1": nn.L1Loss()}[config.regressor_loss],
-            config.regressor_epochs,
-            config,
-            rng,
-        )
-        regressor_members.append(net.parameters_numpy())
-    # The ensemble as one CNN each (outputs averaged; see merge_members).
-    lead_params, regressor_params = merge_members(lead_members), merge_members(regressor_members)
-    wider = {"filters": members * config.lead_filters, "hidden": members * config.lead_hidden}
-    lead_config = dataclasses.replace(member_config, **wider)
-    regressor_config = dataclasses.replace(regressor_member, **wider)
+    regressor_params, regressor_config = _ensemble(
+        CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 1),
+        x_lead[near],
+        lead_w.lead_time_s[near].astype(np.float32)[:, None],
+        {"mse": nn.MSELoss(), "huber": nn.HuberLoss(delta=0.1), "l1": nn.L1Loss()}[config.regressor_loss],
+        config.regressor_epochs,
+        config,
+        rng,
+    )
     say(
         f"lead-time components trained on {len(x_lead)} windows ({int(near.sum())} within 1 s); horizon {horizon:.2f} s"
     )
@@ -428,7 +439,7 @@ def train(
         logistic=logistic_params,
         logistic_threshold=logistic_threshold,
         baseline_thresholds=baseline_thresholds,
-        dataset_fingerprint=fingerprint(dataset),
+        dataset_fingerprint=dataset_fingerprint,
         interval_offsets=offsets,
         training={
             "config": asdict(config),

@@ -130,7 +130,7 @@ def test_a_dataset_of_the_first_format_is_refused(small_dataset: Path, tmp_path:
     shutil.copytree(small_dataset, old)
     info = json.loads((old / "meta" / "info.json").read_text())
     (old / "meta" / "info.json").write_text(json.dumps({**info, "format_version": "1.0"}))
-    with pytest.raises(DatasetError, match="expected 1.1") as err:
+    with pytest.raises(DatasetError, match=r"expected 1\.1") as err:
         load_dataset(old)
     assert err.value.field == "format_version"
 
