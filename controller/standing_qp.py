@@ -136,23 +136,41 @@ class StandingQP:
         self._ground_z = 0.0
 
     def _sparsity_patterns(self) -> tuple[np.ndarray, np.ndarray]:
-        """Structural non-zeros of H and A: the union over a few random states (the kinematic
-        tree's sparsity does not depend on the state), plus the constant rows."""
-        rng = np.random.default_rng(0)
-        h_mask = self.H != 0
-        a_mask = self.A != 0
-        saved = (self.A.copy(), self.l.copy(), self.u.copy())
-        self.reset(pin.neutral(self.model))
-        for _ in range(3):
-            q = pin.randomConfiguration(self.model, -np.ones(self.model.nq), np.ones(self.model.nq))
-            q[3:7] /= np.linalg.norm(q[3:7])
-            v = rng.normal(size=self.nv)
-            self._assemble(q, v)
-            a_mask |= self.A != 0
-        pin.crba(self.model, self.data, q)
+        """Structural non-zeros of H and A, from the kinematic tree (never from sampled states).
+
+        M[i, j] can be non-zero only when the joints of dofs i and j lie on one branch (one
+        supports the other); a frame Jacobian's column only for a joint that supports the frame;
+        Jcom is dense. The pattern is therefore a function of the model alone: sampling states,
+        as before, let an entry that is zero up to rounding drop in or out of the pattern with the
+        process's random state, and with it OSQP's factorisation and the last bits of a trajectory.
+        """
+        model, nv = self.model, self.nv
+        joint_of_dof = np.zeros(nv, dtype=int)
+        for j in range(1, model.njoints):
+            joint = model.joints[j]
+            joint_of_dof[joint.idx_v : joint.idx_v + joint.nv] = j
+        supports = np.zeros((model.njoints, model.njoints), dtype=bool)  # [j, k]: k is j or above j
+        for j in range(model.njoints):
+            supports[j, list(model.supports[j])] = True
+        on_branch = (supports | supports.T)[np.ix_(joint_of_dof, joint_of_dof)]
+
+        def moves(frame: int) -> np.ndarray:
+            return supports[model.frames[frame].parentJoint][joint_of_dof]
+
+        a_mask = self.A != 0  # the constant rows and columns
+        a_mask[self._r_dyn, :nv] = on_branch[:6]
+        a_mask[self._r_tau, :nv] = on_branch[6:]
+        for k, frame in enumerate(self._sole_frames):
+            sole_dofs = moves(frame)
+            a_mask[6 + 6 * k : 12 + 6 * k, :nv] = sole_dofs
+            cols = slice(nv + 6 * k, nv + 6 * k + 6)
+            a_mask[self._r_dyn, cols] = True
+            a_mask[self._r_tau, cols] = sole_dofs[6:, None]
+        a_mask[self._r_com, :nv] = True
+        a_mask[self._r_torso, :nv] = moves(self._torso_frame)
+        pin.crba(self.model, self.data, pin.neutral(self.model))
         self._symmetrize = not np.array_equal(self.data.M, self.data.M.T)
-        self.A[:], self.l[:], self.u[:] = saved
-        return h_mask, a_mask
+        return self.H != 0, a_mask
 
     def reset(self, q_ref: np.ndarray) -> None:
         """Take the references (posture, CoM height, torso orientation, support box) from q_ref."""

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
+from controller.gains import gains_for
 from controller.plugins import Tick
+from controller.standing_qp import StandingQP
 from models.whole_body import WholeBodyModel
 from robots import G1, TALOS, RobotSpec
 from safety_monitor.faults import Push
@@ -42,3 +45,36 @@ def test_stands_undisturbed(spec: RobotSpec, duration_s: float) -> None:
     settled = np.array(watch.coms[int(loop.controller.gains.rate_hz) :])
     assert np.linalg.norm(settled[:, :2] - settled[0, :2], axis=1).max() < 0.01
     assert abs(settled[-1, 2] - settled[0, 2]) < 0.01
+
+
+def _pattern(controller: StandingQP) -> np.ndarray:
+    backend = controller.backend
+    mask = np.zeros((controller.m, controller.n), dtype=bool)
+    mask[backend._a_rows, backend._a_cols] = True  # type: ignore[attr-defined]
+    return mask
+
+
+def test_sparsity_pattern_holds_every_entry_of_the_qp(spec: RobotSpec) -> None:
+    """OSQP is handed only the pattern's entries: any other non-zero would be dropped silently."""
+    controller = StandingQP(spec, gains_for(spec.name))
+    mask = _pattern(controller)
+    rng = np.random.default_rng(3)
+    nq, nv = controller.model.nq, controller.nv
+    for _ in range(20):
+        quaternion = rng.normal(size=4)
+        q = np.concatenate((rng.normal(size=3), quaternion / np.linalg.norm(quaternion), rng.uniform(-1, 1, nq - 7)))
+        controller._assemble(q, rng.normal(size=nv))
+        assert not controller.A[~mask].any()
+    assert np.array_equal(np.nonzero(controller.H), np.nonzero(np.diag(np.diag(controller.H))))
+
+
+def test_sparsity_pattern_depends_on_the_model_alone() -> None:
+    # Pinocchio's random configurations draw from the C library's generator. Patterns sampled at
+    # random states came two to six entries short for some of its seeds (41, 92 here), so the 37th
+    # controller of a process factorised another KKT pattern and trajectories differed in the
+    # last bits from one worker to another.
+    patterns = []
+    for seed in (0, 41, 92):
+        pin.seed(seed)
+        patterns.append(_pattern(StandingQP(TALOS, gains_for(TALOS.name))))
+    assert all(np.array_equal(p, patterns[0]) for p in patterns)

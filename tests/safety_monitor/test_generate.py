@@ -49,8 +49,20 @@ def _frames(root: Path) -> dict[str, np.ndarray]:
 def _assert_same(a: Path, b: Path) -> None:
     fa, fb = _frames(a), _frames(b)
     assert fa.keys() == fb.keys()
+    episodes = fa["episode_index"]
+    differ: dict[str, object] = {}
     for name in fa:
-        np.testing.assert_array_equal(fa[name], fb[name], err_msg=name)
+        if fa[name].shape != fb[name].shape:
+            differ[name] = "shape"
+            continue
+        x, y = fa[name], fb[name]
+        mismatch = x != y
+        if x.dtype.kind == "f":
+            mismatch &= ~(np.isnan(x) & np.isnan(y))
+        if mismatch.any():
+            rows = np.nonzero(mismatch)[0] // (x.size // len(episodes))
+            differ[name] = sorted({int(e) for e in episodes[rows]})
+    assert not differ, f"columns differ (name: episodes): {differ}"
     assert load_dataset(a).episodes == load_dataset(b).episodes
 
 
