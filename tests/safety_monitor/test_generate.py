@@ -13,6 +13,7 @@ import pytest
 
 from robots import InvalidConfigError, UnknownRobotError
 from safety_monitor.dataset import DatasetError, load_dataset
+from safety_monitor.episode import simulate_episode
 from safety_monitor.generate import GenerationRequest, generate, parse_counts
 
 # Short episodes: the fault soon after the warm-up, 0.5 s of settling.
@@ -92,6 +93,22 @@ def test_same_output_on_ray(reference: Path, tmp_path: Path) -> None:
     pytest.importorskip("ray")
     generate(_request(tmp_path), workers=2, executor="ray", progress=None)
     _assert_same(reference, tmp_path)
+
+
+def test_an_episode_does_not_depend_on_the_process_random_state(tmp_path: Path) -> None:
+    """The C library's and NumPy's global generators (which a worker's earlier work advances)
+    leave a trajectory untouched, to the last bit."""
+    import pinocchio as pin
+
+    request = _request(tmp_path)
+    episode, protocol = request.episodes()[0], request.protocol()
+    runs = []
+    for seed in (0, 41):
+        pin.seed(seed)
+        np.random.seed(seed)
+        runs.append(simulate_episode(request.robot, protocol, episode).columns)
+    assert runs[0].keys() == runs[1].keys()
+    assert [k for k in runs[0] if not np.array_equal(runs[0][k], runs[1][k], equal_nan=True)] == []
 
 
 def test_resumes_after_an_interrupted_run(reference: Path, tmp_path: Path) -> None:
