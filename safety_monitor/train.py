@@ -56,10 +56,13 @@ class TrainConfig:
     tune_interval_offsets: bool = True  # per-interval logit offsets chosen on validation windows
     regressor_loss: str = "mse"  # mse (the paper's), huber (0.1 s) or l1
     # Std of Gaussian noise on the lead-time classifier's scaled inputs in training (0: none).
-    # Measured (3 members, seed 0): (1,2] accuracy on hardware-like data 0.88 without, 0.97 with
-    # 0.01. The regressor trains without (one member with noise: no better). All components
-    # draw batch orders from one generator, so this option also reshuffles the regressor's.
-    lead_classifier_noise: float = 0.01
+    # Measured (3 members, seed 0), (1,2] accuracy on hardware-like data: 0.88 without, 0.97 with
+    # 0.01 on the first data set; on the regenerated one (same seeds, QP pattern fix) 0.01 gave
+    # 0.93 (test) / 0.94 (calibration set), 0.02 gave 0.99 / 0.97, chosen on the calibration set;
+    # (2,H] is then never predicted. The regressor trains without (one member with noise: no
+    # better). All components draw batch orders from one generator, so this option also
+    # reshuffles the regressor's.
+    lead_classifier_noise: float = 0.02
     subtract_initial: bool = False
     checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion (trajectory-level FPR)
     threads: int = 2
