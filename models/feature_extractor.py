@@ -1,8 +1,8 @@
 """The fall predictor's features straight from the state: the monitor's lean per-sample path.
 
-:func:`models.features.lead_time_features` of a full :meth:`WholeBodyModel.update` gives the
-same numbers (tested to 1e-9), but builds the whole balance picture: support polygon, margins,
-capture point, per-sole CoPs as arrays. The monitor needs only the 25 features, so this computes
+:func:`models.features.all_features` of a full :meth:`WholeBodyModel.update` gives the same
+numbers (tested to 1e-9), but builds the whole balance picture: support polygon, margins,
+capture point, per-sole CoPs as arrays. The monitor needs only the features, so this computes
 them with one Pinocchio CoM pass, three frame placements and scalar arithmetic, into a buffer the
 caller owns (no allocation of feature arrays per sample).
 """
@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from models.features import LEAD_TIME_FEATURES
+from models.features import ALL_FEATURES
 from models.linalg import heading_rad
 from models.whole_body import WholeBodyConfig
 from robots.errors import InvalidConfigError
@@ -25,9 +25,9 @@ _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class FeatureExtractor:
-    """Writes ``LEAD_TIME_FEATURES`` of a state into ``out`` (the classifier's are its first 18)."""
+    """Writes :data:`models.features.ALL_FEATURES` of a state into ``out``."""
 
-    size = len(LEAD_TIME_FEATURES)
+    size = len(ALL_FEATURES)
 
     def __init__(self, spec: RobotSpec, config: WholeBodyConfig | None = None) -> None:
         self.config = config or WholeBodyConfig()
@@ -49,14 +49,17 @@ class FeatureExtractor:
         self._sagittal_q = np.array([j.idx_q for j in joints])
         self._sagittal_v = np.array([j.idx_v for j in joints])
         names = actuated_joint_names(model)
-        self._sagittal_tau = np.array([names.index(n) for n in spec.sagittal_joints])
+        frontal = [model.joints[model.getJointId(n)] for n in spec.frontal_joints]
+        self._frontal_q = np.array([j.idx_q for j in frontal])
+        self._frontal_v = np.array([j.idx_v for j in frontal])
+        self._tau = np.array([names.index(n) for n in (*spec.sagittal_joints, *spec.frontal_joints)])
         # Corners (x, y) of each sole in its frame, as plain floats.
         self._corners = [s.corners_local() for s in spec.soles]
 
     def extract(
         self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray, out: np.ndarray
     ) -> np.ndarray:
-        """Fill ``out`` (25,) with the features of (q, v, sole wrenches (2, 6), tau); returns it."""
+        """Fill ``out`` (``size``,) with the features of (q, v, sole wrenches (2, 6), tau); returns it."""
         model, data = self.model, self.data
         pin.centerOfMass(model, data, q, v)
         com, vcom = data.com[0], data.vcom[0]
@@ -74,22 +77,29 @@ class FeatureExtractor:
         yaw = heading_rad(data.oMi[1].rotation.tolist())  # the floating base's, as WholeBodyModel
         c, s = math.cos(yaw), math.sin(yaw)
         wx, wy, _ = pin.getFrameVelocity(model, data, self._torso_frame, _WORLD_ALIGNED).angular.tolist()
-        out[:6] = (
-            c * (cx - mx) + s * (cy - my),
+        dx, dy = cx - mx, cy - my
+        out[:10] = (
+            c * dx + s * dy,
+            -s * dx + c * dy,
             cz - mz,
             c * vx + s * vy,
+            -s * vx + c * vy,
             vz,
-            # Torso pitch in the mid-sole frame; the yaw rotation leaves hypot(R00, R10) as is.
+            # Torso pitch and roll in the mid-sole frame; the yaw rotation leaves the z row as is.
             math.atan2(-torso[2][0], math.hypot(torso[0][0], torso[1][0])),
+            math.atan2(torso[2][1], torso[2][2]),
             -s * wx + c * wy,
+            c * wx + s * wy,
         )
-        out[6:12] = q[self._sagittal_q]
-        out[12:18] = v[self._sagittal_v]
-        out[18:24] = tau[self._sagittal_tau]
-        out[24] = self._contact_x(sole_wrenches.tolist(), (rl, rr), (pl, pr), mz, (mx, my, cx, cy), c, s)
+        out[10:16] = q[self._sagittal_q]
+        out[16:22] = v[self._sagittal_v]
+        out[22:26] = q[self._frontal_q]
+        out[26:30] = v[self._frontal_v]
+        out[30:40] = tau[self._tau]
+        out[40:42] = self._contact_point(sole_wrenches.tolist(), (rl, rr), (pl, pr), mz, (mx, my, cx, cy), c, s)
         return out
 
-    def _contact_x(
+    def _contact_point(
         self,
         wrenches: list[list[float]],
         rotations: tuple[list[list[float]], list[list[float]]],
@@ -98,8 +108,8 @@ class FeatureExtractor:
         mid_com: tuple[float, float, float, float],
         c: float,
         s: float,
-    ) -> float:
-        """The contact point's x in the mid-sole frame (see WholeBodyModel: the ZMP while the
+    ) -> tuple[float, float]:
+        """The contact point's x and y in the mid-sole frame (see WholeBodyModel: the ZMP while the
         loaded soles are flat, else the force-weighted rotation edges)."""
         threshold = self.config.contact_force_n
         fx = fy = fz = tx = ty = 0.0
@@ -130,7 +140,7 @@ class FeatureExtractor:
         else:  # nothing loaded (or pulling): the CoM projection stands in, as in WholeBodyModel
             zx, zy = cx, cy
         if not (loaded[0] or loaded[1]):
-            return c * (zx - mx) + s * (zy - my)
+            return c * (zx - mx) + s * (zy - my), -s * (zx - mx) + c * (zy - my)
         lowest = min(min(p[2] for p in corners[k]) for k in range(2) if loaded[k])
         tolerance = self.config.corner_contact_tolerance_m
         all_flat = True
@@ -153,4 +163,4 @@ class FeatureExtractor:
             py_sum += n * ey
             weight += n
         x, y = (zx, zy) if all_flat else (px_sum / weight, py_sum / weight)
-        return c * (x - mx) + s * (y - my)
+        return c * (x - mx) + s * (y - my), -s * (x - mx) + c * (y - my)

@@ -74,6 +74,11 @@ class BalanceState:
     torso_pitch_rate_radps: float
     sagittal_q_rad: np.ndarray  # hip, knee, ankle pitch of the left then the right leg
     sagittal_v_radps: np.ndarray
+    # Torso roll (ZYX angles in the mid-sole frame) and its rate about the mid-sole frame's x axis.
+    torso_roll_rad: float
+    torso_roll_rate_radps: float
+    frontal_q_rad: np.ndarray  # hip and ankle roll of the left then the right leg
+    frontal_v_radps: np.ndarray
 
 
 class WholeBodyModel:
@@ -94,6 +99,9 @@ class WholeBodyModel:
         joints = [self.model.joints[self.model.getJointId(n)] for n in spec.sagittal_joints]
         self._sagittal_q = np.array([j.idx_q for j in joints])
         self._sagittal_v = np.array([j.idx_v for j in joints])
+        frontal = [self.model.joints[self.model.getJointId(n)] for n in spec.frontal_joints]
+        self._frontal_q = np.array([j.idx_q for j in frontal])
+        self._frontal_v = np.array([j.idx_v for j in frontal])
 
     @property
     def nq(self) -> int:
@@ -191,7 +199,9 @@ class WholeBodyModel:
         torso_heading = to_midsole @ torso
         pitch = float(np.arctan2(-torso_heading[2, 0], np.hypot(torso_heading[0, 0], torso_heading[1, 0])))
         omega = pin.getFrameVelocity(model, data, self._torso_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).angular
-        pitch_rate = float((to_midsole @ omega)[1])
+        omega_heading = to_midsole @ omega
+        pitch_rate = float(omega_heading[1])
+        roll = float(np.arctan2(torso_heading[2, 1], torso_heading[2, 2]))
 
         return BalanceState(
             time_s=float(state.time_s),
@@ -216,4 +226,8 @@ class WholeBodyModel:
             torso_pitch_rate_radps=pitch_rate,
             sagittal_q_rad=state.q[self._sagittal_q].copy(),
             sagittal_v_radps=state.v[self._sagittal_v].copy(),
+            torso_roll_rad=roll,
+            torso_roll_rate_radps=float(omega_heading[0]),
+            frontal_q_rad=state.q[self._frontal_q].copy(),
+            frontal_v_radps=state.v[self._frontal_v].copy(),
         )

@@ -17,9 +17,23 @@ G1 = RobotSpec(
     ),
     torso_link="torso_link",
     legs=(
-        LegJoints("left_hip_pitch_joint", "left_knee_joint", "left_ankle_pitch_joint"),
-        LegJoints("right_hip_pitch_joint", "right_knee_joint", "right_ankle_pitch_joint"),
+        LegJoints(
+            "left_hip_pitch_joint",
+            "left_knee_joint",
+            "left_ankle_pitch_joint",
+            "left_hip_roll_joint",
+            "left_ankle_roll_joint",
+        ),
+        LegJoints(
+            "right_hip_pitch_joint",
+            "right_knee_joint",
+            "right_ankle_pitch_joint",
+            "right_hip_roll_joint",
+            "right_ankle_roll_joint",
+        ),
     ),
+    # Torso, pelvis, and each upper arm (shoulder-to-elbow link).
+    push_links=("torso_link", "pelvis", "left_shoulder_yaw_link", "right_shoulder_yaw_link"),
     # Unitree's nominal standing posture: knees bent, arms down.
     posture=(
         ("left_hip_pitch_joint", -0.312),

@@ -42,11 +42,13 @@ class SoleSpec:
 
 @dataclass(frozen=True)
 class LegJoints:
-    """The sagittal (pitch) joints of one leg, by URDF name."""
+    """The pitch (sagittal) and roll (frontal) joints of one leg, by URDF name."""
 
     hip_pitch: str
     knee_pitch: str
     ankle_pitch: str
+    hip_roll: str
+    ankle_roll: str
 
 
 @dataclass(frozen=True)
@@ -66,9 +68,12 @@ class RobotSpec:
     soles:
         Left then right sole.
     torso_link:
-        The body that faults push, and whose pitch is a feature.
+        The body that faults push by default, and whose pitch and roll are features.
     legs:
-        Left then right leg's pitch joints (features).
+        Left then right leg's pitch and roll joints (features).
+    push_links:
+        The links the omnidirectional fault protocol pushes besides the torso (the pelvis and one
+        link of each arm, say): their thresholds are measured per azimuth.
     sole_friction:
         Friction coefficient of the sole contacts in simulation.
     armature_kgm2:
@@ -88,6 +93,7 @@ class RobotSpec:
     soles: tuple[SoleSpec, SoleSpec]
     torso_link: str
     legs: tuple[LegJoints, LegJoints]
+    push_links: tuple[str, ...] = ()
     srdf: str | None = None
     srdf_posture: str | None = None
     posture: tuple[tuple[str, float], ...] = ()
@@ -107,8 +113,21 @@ class RobotSpec:
             raise InvalidConfigError("armature and damping must be non-negative", "armature_kgm2")
         if (self.srdf is None) != (self.srdf_posture is None):
             raise InvalidConfigError("srdf and srdf_posture go together", "srdf_posture")
+        if len(set(self.push_links)) != len(self.push_links):
+            raise InvalidConfigError("push_links must not repeat a link", "push_links")
 
     @property
     def sagittal_joints(self) -> tuple[str, ...]:
         """Hip, knee and ankle pitch joints, left leg then right leg."""
         return tuple(j for leg in self.legs for j in (leg.hip_pitch, leg.knee_pitch, leg.ankle_pitch))
+
+    @property
+    def frontal_joints(self) -> tuple[str, ...]:
+        """Hip and ankle roll joints, left leg then right leg."""
+        return tuple(j for leg in self.legs for j in (leg.hip_roll, leg.ankle_roll))
+
+    @property
+    def pushed_links(self) -> tuple[str, ...]:
+        """The links the protocol pushes, the torso first (the torso alone when ``push_links`` is
+        empty)."""
+        return (self.torso_link, *(link for link in self.push_links if link != self.torso_link))

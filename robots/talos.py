@@ -16,9 +16,13 @@ TALOS = RobotSpec(
     ),
     torso_link="torso_2_link",
     legs=(
-        LegJoints("leg_left_3_joint", "leg_left_4_joint", "leg_left_5_joint"),
-        LegJoints("leg_right_3_joint", "leg_right_4_joint", "leg_right_5_joint"),
+        LegJoints("leg_left_3_joint", "leg_left_4_joint", "leg_left_5_joint", "leg_left_2_joint", "leg_left_6_joint"),
+        LegJoints(
+            "leg_right_3_joint", "leg_right_4_joint", "leg_right_5_joint", "leg_right_2_joint", "leg_right_6_joint"
+        ),
     ),
+    # Torso, pelvis, and each upper arm (shoulder-to-elbow link).
+    push_links=("torso_2_link", "base_link", "arm_left_3_link", "arm_right_3_link"),
     sole_friction=1.0,
     armature_kgm2=0.1,
     joint_damping_nms=1.0,

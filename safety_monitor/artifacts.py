@@ -13,14 +13,19 @@ from pathlib import Path
 
 import numpy as np
 
-from models.features import CLASSIFIER_FEATURES, LEAD_TIME_FEATURES
+from models.features import FEATURE_SETS
 from robots.errors import SafetyMonitorError
 from safety_monitor.cnn_config import CnnConfig
 from safety_monitor.predictor import TrainedModel
 from safety_monitor.scaler import MinMaxScaler
 
+# 3: the feature set is named ("omni" sees the frontal plane; "sagittal" is the paper's).
 # 2: features in the base-heading mid-sole frame, lead times to the 0.45 m (Talos) fall level.
-MODEL_FORMAT = "safety-monitor-model/2"
+MODEL_FORMAT = "safety-monitor-model/3"
+_REGENERATE = (
+    "regenerate the data set with this library (safety-monitor generate) and train the model again "
+    "(safety-monitor train)"
+)
 _NETS = ("classifier", "lead_time_classifier", "regressor", "logistic")
 
 
@@ -50,14 +55,15 @@ def save_model(model: TrainedModel, directory: str | Path) -> Path:
         "sample_rate_hz": model.sample_rate_hz,
         "window": model.window,
         "subtract_initial": model.subtract_initial,
+        "feature_set": model.feature_set,
         "classifier": {
-            "features": list(CLASSIFIER_FEATURES),
+            "features": list(FEATURE_SETS[model.feature_set].classifier),
             "architecture": model.classifier_config.to_json(),
             "scaler": model.classifier_scaler.to_json(),
             "threshold": model.threshold,
         },
         "lead_time": {
-            "features": list(LEAD_TIME_FEATURES),
+            "features": list(FEATURE_SETS[model.feature_set].lead_time),
             "classifier_architecture": model.lead_time_config.to_json(),
             "regressor_architecture": model.regressor_config.to_json(),
             "scaler": model.lead_time_scaler.to_json(),
@@ -85,13 +91,20 @@ def load_model(directory: str | Path, robot: str | None = None) -> TrainedModel:
     except json.JSONDecodeError as exc:
         raise ModelError(f"{meta_path} is not valid JSON: {exc}", "model") from exc
     if meta.get("format") != MODEL_FORMAT:
-        raise ModelError(f"{meta_path}: format {meta.get('format')!r}, expected {MODEL_FORMAT!r}", "format")
+        raise ModelError(
+            f"{meta_path}: format {meta.get('format')!r}, expected {MODEL_FORMAT!r}: {_REGENERATE}", "format"
+        )
     if robot is not None and meta["robot"] != robot:
         raise ModelError(f"model {directory} was trained for {meta['robot']!r}, not {robot!r}", "robot")
-    if meta["classifier"]["features"] != list(CLASSIFIER_FEATURES) or meta["lead_time"]["features"] != list(
-        LEAD_TIME_FEATURES
+    features = FEATURE_SETS.get(str(meta.get("feature_set")))
+    if features is None:
+        raise ModelError(f"{meta_path}: unknown feature_set {meta.get('feature_set')!r}", "feature_set")
+    if meta["classifier"]["features"] != list(features.classifier) or meta["lead_time"]["features"] != list(
+        features.lead_time
     ):
-        raise ModelError(f"model {directory} uses another feature schema than this library", "features")
+        raise ModelError(
+            f"model {directory} lists other {features.name} features than this library: {_REGENERATE}", "features"
+        )
     with np.load(weights_path, allow_pickle=False) as data:
         weights = {key: data[key] for key in data.files}
     nets = {net: {k.split("/", 1)[1]: v for k, v in weights.items() if k.startswith(net + "/")} for net in _NETS}
@@ -120,6 +133,7 @@ def load_model(directory: str | Path, robot: str | None = None) -> TrainedModel:
         training=meta.get("training", {}),
         metrics=meta.get("metrics", {}),
         interval_offsets=_offsets(lead.get("interval_offsets", [0.0, 0.0, 0.0]), meta_path),
+        feature_set=features.name,
     )
 
 

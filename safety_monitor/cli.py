@@ -208,15 +208,31 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
 
 
 def _thresholds(args: argparse.Namespace) -> int:
-    from safety_monitor.thresholds import push_recovery_thresholds
+    from safety_monitor.thresholds import calibration_literal, threshold_map
 
-    thresholds = push_recovery_thresholds(load_spec(args.robot), tolerance=args.tolerance)
+    spec = load_spec(args.robot)
+    if args.plot_recorded:
+        from safety_monitor.threshold_plot import threshold_polar
+
+        print(threshold_polar(spec.name, args.plot_recorded))
+        return 0
+    links = tuple(args.link) if args.link else None
+    thresholds = []
+    if not args.json and not args.python:
+        print(f"{'fault':<10} {'link':<18} {'azimuth':>7} {'stood [N]':>10} {'fell [N]':>9} {'runs':>5}")
+    for t in threshold_map(spec, args.azimuths, links, tolerance=args.tolerance, workers=args.workers):
+        thresholds.append(t)
+        if not args.json and not args.python:
+            print(
+                f"{t.fault:<10} {t.body or spec.torso_link:<18} {t.direction_deg:>7.0f} {t.survived_n:>10.1f} "
+                f"{t.fell_n:>9.1f} {t.simulations:>5}",
+                flush=True,
+            )
     if args.json:
         print(json.dumps([asdict(t) | {"threshold_n": t.threshold_n} for t in thresholds]))
-        return 0
-    print(f"{'fault':<10} {'direction':>9} {'stood [N]':>10} {'fell [N]':>9} {'runs':>5}")
-    for t in thresholds:
-        print(f"{t.fault:<10} {t.direction_deg:>9.0f} {t.survived_n:>10.1f} {t.fell_n:>9.1f} {t.simulations:>5}")
+    elif args.python:
+        command = f"safety-monitor thresholds --robot {args.robot} --azimuths {args.azimuths} --python"
+        print(calibration_literal(spec.name, thresholds, command))
     return 0
 
 
@@ -232,6 +248,7 @@ def _generate(args: argparse.Namespace) -> int:
         seed=args.seed,
         domain=args.domain,
         shard_size=args.shard_size,
+        directions=args.directions,
     )
     summary = generate(request, workers=args.workers, executor=args.executor, address=args.address)
     if args.json:
@@ -269,13 +286,20 @@ def _train(args: argparse.Namespace) -> int:
         lead_hidden=args.lead_hidden,
         lead_members=args.lead_members,
         subtract_initial=args.subtract_initial,
+        feature_set=args.features,
+        test_count=args.test_count,
     )
     calibration = [(Path(c).name, load_dataset(c)) for c in args.calibrate]
     test_prints = {fingerprint(d) for _, d in tests}
     for name, cal in calibration:
         if fingerprint(cal) in test_prints:
             raise InvalidConfigError(f"calibration set {name} is also a test set", "calibrate")
-    model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr), calibration=calibration)
+    init = None
+    if args.fine_tune:
+        from safety_monitor.artifacts import load_model
+
+        init = load_model(args.fine_tune, str(data.info["robot"]))
+    model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr), calibration=calibration, init=init)
     report = evaluate(model, [(Path(args.data).name, data), *tests])
     model.metrics = report
     out = save_model(model, args.out)
@@ -396,6 +420,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=("local", "ray"), default="local")
     p.add_argument("--address", default=None, help="Ray cluster address to join (with --executor ray)")
     p.add_argument("--domain", choices=("nominal", "hardware-like"), default="nominal")
+    p.add_argument(
+        "--directions",
+        choices=("omni", "sagittal"),
+        default="omni",
+        help="omni: every azimuth and pushed link; sagittal: forward on the torso (the paper's Table I)",
+    )
     p.add_argument("--shard-size", type=int, default=20, help="episodes per Parquet shard")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=_generate)
@@ -419,6 +449,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lead-hidden", type=int, default=64, help="their hidden layer width")
     p.add_argument("--lead-members", type=int, default=3, help="CNNs averaged in each of them (an ensemble)")
     p.add_argument("--subtract-initial", action="store_true", help="subtract each episode's first sample")
+    p.add_argument(
+        "--features",
+        choices=("omni", "sagittal"),
+        default="omni",
+        help="omni: frontal plane too; sagittal: the paper's features",
+    )
+    p.add_argument("--test-count", type=int, default=200, help="abrupt + incipient episodes held out for test")
+    p.add_argument(
+        "--fine-tune",
+        metavar="MODEL",
+        help="start from this model's weights, scalers and features (give --features to match it)",
+    )
     p.set_defaults(func=_train)
 
     p = sub.add_parser("evaluate", help="evaluate a model and the baselines on datasets")
@@ -430,7 +472,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("thresholds", help="find the push-recovery thresholds by bisection")
     p.add_argument("--robot", default="talos", help=robots)
     p.add_argument("--tolerance", type=float, default=0.02, help="relative width of the final bracket")
+    p.add_argument("--azimuths", type=int, default=8, help="push azimuths, evenly spaced from 0 deg (8: every 45)")
+    p.add_argument("--link", action="append", help="pushed link (repeatable; default: the robot's pushed links)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes")
     p.add_argument("--json", action="store_true", help="print one JSON array")
+    p.add_argument("--python", action="store_true", help="print the entry for safety_monitor/calibration.py")
+    p.add_argument(
+        "--plot-recorded", metavar="PNG", help="plot the thresholds recorded in the calibration module; no simulation"
+    )
     p.set_defaults(func=_thresholds)
     return parser
 

@@ -30,5 +30,12 @@ class Cnn1d(nn.Module):
         h = self.pool(h).flatten(1)
         return self.fc2(torch.relu(self.fc1(h)))
 
+    @classmethod
+    def from_numpy(cls, config: CnnConfig, params: dict[str, np.ndarray]) -> Cnn1d:
+        """A network of ``config`` holding ``params`` (as saved by :meth:`parameters_numpy`)."""
+        net = cls(config)
+        net.load_state_dict({k: torch.from_numpy(np.asarray(v, dtype=np.float32).copy()) for k, v in params.items()})
+        return net
+
     def parameters_numpy(self) -> dict[str, np.ndarray]:
         return {k: v.detach().cpu().numpy().astype(np.float32) for k, v in self.state_dict().items()}

@@ -148,7 +148,9 @@ def load_dataset(root: str | Path) -> Dataset:
     info = json.loads(info_path.read_text())
     if info.get("format_version") != FORMAT_VERSION:
         raise DatasetError(
-            f"{root}: format {info.get('format_version')!r}, expected {FORMAT_VERSION}", "format_version"
+            f"{root}: format {info.get('format_version')!r}, expected {FORMAT_VERSION}: regenerate it with this "
+            "library (safety-monitor generate)",
+            "format_version",
         )
     features = info["features"]
     tables, episodes = [], []

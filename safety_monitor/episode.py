@@ -11,7 +11,7 @@ import numpy as np
 from controller.gains import gains_for
 from controller.loop import ControlLoop
 from controller.standing_qp import StandingQP
-from models.features import lead_time_features
+from models.features import all_features
 from models.mujoco_adapter import MujocoStateReader
 from models.state import RobotState
 from models.whole_body import WholeBodyModel
@@ -55,6 +55,7 @@ class _Recorder:
         self.next_s = 0.0
         spec = self.body.spec
         self._sagittal_tau = np.array([self.body.joint_index(j) for j in spec.sagittal_joints])
+        self._frontal_tau = np.array([self.body.joint_index(j) for j in spec.frontal_joints])
         self.force = np.zeros(3)
 
     def sample(self, loop: ControlLoop) -> None:
@@ -70,20 +71,14 @@ class _Recorder:
             v[6:] += rng.normal(0.0, c.joint_velocity_noise_radps, len(v) - 6)
             state = RobotState(state.time_s, q, v, state.sole_wrenches, state.tau)
         balance = self.body.update(state, validate=False)
-        features = lead_time_features(balance, state.tau[self._sagittal_tau])
-        yaw = balance.midsole_yaw_rad
-        c, s = np.cos(yaw), np.sin(yaw)
-        com = balance.com - balance.midsole
-        contact = balance.contact_point - balance.midsole
-        vel = balance.com_velocity
-        y = (-s * com[0] + c * com[1], -s * vel[0] + c * vel[1], -s * contact[0] + c * contact[1])
+        features = all_features(balance, state.tau[self._sagittal_tau], state.tau[self._frontal_tau])
         extra = (
             float(balance.com[2]),
             balance.zmp_margin_m,
             balance.capture_point_margin_m,
             *self.force,
         )
-        self.rows.append(np.concatenate(((state.time_s,), features, y, extra)))
+        self.rows.append(np.concatenate(((state.time_s,), features, extra)))
         vectors = self.vectors
         vectors["q"].append(state.q)
         vectors["v"].append(state.v)
@@ -124,16 +119,17 @@ def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) 
     controller = StandingQP(spec, gains_for(spec.name))
     loop = ControlLoop(scene, controller, sensors=sensors, actuators=actuators)
     loop.reset(standing_configuration(spec, controller.model))
-    body_name = protocol.body or spec.torso_link
-    body = int(mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, body_name))
-    if body < 0:
-        raise InvalidConfigError(f"robot {robot!r} has no body {body_name!r}", "body")
+    pushes = (episode.warmup, *episode.faults)
+    names = [p.body or protocol.body or spec.torso_link for p in pushes]
+    bodies = [int(mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, n)) for n in names]
+    for name, body in zip(names, bodies, strict=True):
+        if body < 0:
+            raise InvalidConfigError(f"robot {robot!r} has no body {name!r}", "body")
     noise = NoisySensors(HardwareLikeConfig(), record_rng, len(scene.joint_names)) if sensors else None
     recorder = _Recorder(spec.name, loop.reader, 1.0 / protocol.sample_rate_hz, noise)
-    pushes = (episode.warmup, *episode.faults)
 
     def disturbance(t: float) -> tuple[int, np.ndarray] | None:
-        for push in pushes:
+        for push, body in zip(pushes, bodies, strict=True):
             if push.start_s <= t < push.end_s:
                 recorder.force = push.force(t)
                 return body, recorder.force
@@ -156,9 +152,14 @@ def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) 
         "domain": episode.domain,
         "seed": episode.seed,
         "fault_type": episode.fault_type,
-        "direction_deg": protocol.direction_deg,
-        "body": body_name,
+        "directions": protocol.directions,
+        # The last fault's (the one that decides the outcome): the per-sector and per-link tables.
+        "direction_deg": episode.faults[-1].direction_deg,
+        "body": names[-1],
         "warmup_force_n": episode.warmup.force_n,
+        "warmup_direction_deg": episode.warmup.direction_deg,
+        "fault_directions_deg": [f.direction_deg for f in episode.faults],
+        "fault_bodies": names[1:],
         "warmup_time_s": episode.warmup.start_s,
         "fault_kinds": [f.kind for f in episode.faults],
         "fault_forces_n": [f.force_n for f in episode.faults],

@@ -13,12 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from models.features import CLASSIFIER_FEATURES, LEAD_TIME_FEATURES
+from models.features import FEATURE_SETS
 from safety_monitor.baselines import RULES, describe, rule_alarms
 from safety_monitor.dataset import Dataset
 from safety_monitor.metrics import first_alarms, outcomes, summarise
 from safety_monitor.numpy_cnn import NumpyCnn, fault_probability
 from safety_monitor.predictor import INTERVALS, TrainedModel, lead_time_class
+from safety_monitor.protocol import sector_name
 from safety_monitor.train import fingerprint, logistic_probability
 from safety_monitor.windows import Episode, episodes_from, make_windows
 
@@ -37,8 +38,9 @@ class EvaluationSet:
 def sets_from(dataset: Dataset, model: TrainedModel, name: str) -> list[EvaluationSet]:
     """The training dataset gives its held-out test split and its intermittent episodes; any other
     dataset is used whole."""
-    clf = episodes_from(dataset, CLASSIFIER_FEATURES)
-    lead = episodes_from(dataset, LEAD_TIME_FEATURES)
+    features = FEATURE_SETS[model.feature_set]
+    clf = episodes_from(dataset, features.classifier)
+    lead = episodes_from(dataset, features.lead_time)
     if fingerprint(dataset) == model.dataset_fingerprint:
         test = set(model.training.get("test_episode_indices", []))  # type: ignore[call-overload]
         picks = {
@@ -107,17 +109,14 @@ def evaluate_set(model: TrainedModel, s: EvaluationSet) -> dict[str, Any]:
             "windows": {name: int(np.sum(truth == c)) for c, name in enumerate(INTERVALS)},
         }
         near = lw.lead_time_s <= 1.0
+        regressor_error = np.full(len(lw.lead_time_s), np.nan)
         if near.any():
             regressed = NumpyCnn(model.regressor, model.window)(xl[near])[:, 0]
-            error = np.abs(regressed - lw.lead_time_s[near])
-            regressor_report = {
-                "max_abs_error_s": float(error.max()),
-                "mean_abs_error_s": float(error.mean()),
-                "median_abs_error_s": float(np.median(error)),
-                "windows": int(near.sum()),
-            }
+            regressor_error[near] = np.abs(regressed - lw.lead_time_s[near])
+            regressor_report = _regressor_summary(regressor_error[near])
         # The whole pipeline at each alarm: predicted vs true lead time, at the real and trimmed fall.
         unsafe_positions = [k for k, e in enumerate(lead) if e.fell]
+        window_owner = np.array(unsafe_positions)[lw.episode]  # each lead window's position in clf
         owner_of = {k: n for n, k in enumerate(unsafe_positions)}
         predicted_at_alarm, true_at_alarm, paper_true, trimmed = [], [], [], []
         for k in unsafe_positions:
@@ -159,6 +158,29 @@ def evaluate_set(model: TrainedModel, s: EvaluationSet) -> dict[str, Any]:
     report["regressor"] = regressor_report
     report["pipeline"] = pipeline
 
+    # The same per azimuth sector and per pushed link of the (last) fault, with the capture-point
+    # rule beside: it is omnidirectional by construction.
+    results = outcomes(clf, alarms)
+    capture = outcomes(clf, rule_alarms("capture_point", model.baseline_thresholds["capture_point"], clf))
+    for field, key in (("by_sector", lambda e: sector_name(e.direction_deg)), ("by_link", lambda e: e.body)):
+        groups: dict[str, list[int]] = {}
+        for k, e in enumerate(clf):
+            groups.setdefault(key(e), []).append(k)
+        table: dict[str, Any] = {}
+        for group, members in sorted(groups.items(), key=lambda item: _group_order(item[0])):
+            entry: dict[str, Any] = summarise([results[k] for k in members]).to_json()
+            entry["capture_point"] = summarise([capture[k] for k in members]).to_json()
+            if unsafe_lead:
+                mine = np.isin(window_owner, members)
+                entry["lead_time_accuracy"] = {
+                    name: float(np.mean(classes[mine & (truth == c)] == c)) if np.any(mine & (truth == c)) else None
+                    for c, name in enumerate(INTERVALS)
+                }
+                errors = regressor_error[mine & near]
+                entry["regressor"] = _regressor_summary(errors) if len(errors) else {}
+            table[group] = entry
+        report[field] = table
+
     baselines: dict[str, Any] = {}
     for name in RULES:
         threshold = model.baseline_thresholds[name]
@@ -173,6 +195,23 @@ def evaluate_set(model: TrainedModel, s: EvaluationSet) -> dict[str, Any]:
     baselines["logistic_regression"] = entry
     report["baselines"] = baselines
     return report
+
+
+def _regressor_summary(error: np.ndarray) -> dict[str, Any]:
+    return {
+        "max_abs_error_s": float(error.max()),
+        "mean_abs_error_s": float(error.mean()),
+        "median_abs_error_s": float(np.median(error)),
+        "windows": len(error),
+    }
+
+
+def _group_order(name: str) -> tuple[int, float | str]:
+    """Sectors in azimuth order, then links by name."""
+    try:
+        return (0, float(name))
+    except ValueError:
+        return (1, name)
 
 
 def evaluate(model: TrainedModel, datasets: Sequence[tuple[str, Dataset]]) -> dict[str, dict[str, Any]]:
@@ -204,7 +243,7 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
         "mean lead time [s]",
         "min lead time [s]",
         "mean response time [s]",
-        "FPR",
+        "FPR (95 % upper bound)",
         "FNR",
         "FPR, whole trajectory",
     )
@@ -216,7 +255,7 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
                 _f(r["mean_lead_time_s"]),
                 _f(r["min_lead_time_s"]),
                 _f(r["mean_response_time_s"]),
-                _f(r["fpr"], 3),
+                f"{_f(r['fpr'], 3)} ({_f(r.get('fpr_upper_95'), 3)})",
                 _f(r["fnr"], 3),
                 _f(r["fpr_whole_trajectory"], 3),
             )
@@ -286,4 +325,33 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
                     _f(b["fnr"], 3),
                 )
             )
+    for field, title in (("by_sector", "azimuth sector of the (last) fault [deg]"), ("by_link", "pushed link")):
+        out += ["", f"By {title}: the 1D CNN, then the capture-point rule (CP) on the same trajectories", ""]
+        out += _header(
+            "data set",
+            "group",
+            "safe / unsafe",
+            "FPR (95 % upper bound)",
+            "FNR",
+            "mean / min lead [s]",
+            "accuracy [0,1] / (1,2]",
+            "regressor max error [s]",
+            "CP: FPR / FNR / mean lead [s]",
+        )
+        for name, r in report.items():
+            for group, g in r.get(field, {}).items():
+                acc, reg, cp = g.get("lead_time_accuracy", {}), g.get("regressor", {}), g["capture_point"]
+                out.append(
+                    _row(
+                        name,
+                        group,
+                        f"{g['safe']} / {g['unsafe']}",
+                        f"{_f(g['fpr'], 3)} ({_f(g['fpr_upper_95'], 3)})",
+                        _f(g["fnr"], 3),
+                        f"{_f(g['mean_lead_time_s'])} / {_f(g['min_lead_time_s'])}",
+                        f"{_f(acc.get('[0,1]'))} / {_f(acc.get('(1,2]'))}",
+                        _f(reg.get("max_abs_error_s"), 3),
+                        f"{_f(cp['fpr'], 3)} / {_f(cp['fnr'], 3)} / {_f(cp['mean_lead_time_s'])}",
+                    )
+                )
     return "\n".join(out) + "\n"

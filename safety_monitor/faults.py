@@ -5,7 +5,8 @@ An intermittent fault is two of these (see :mod:`safety_monitor.protocol`).
 Abrupt: ``force_n`` held for ``duration_s`` (0.075 s in the paper). Incipient: a ramp at
 ``slope_nps`` up to ``force_n``, held for ``hold_s`` (1 s), then back down at the same slope.
 The force acts at the pushed body's centre of mass, horizontally, at azimuth ``direction_deg``
-(0 = +x, forward; 180 = backward).
+(0 = +x, forward; 90 = +y, to the robot's left; 180 = backward); ``body`` names the pushed link
+(None: the robot spec's torso).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ class Push:
     slope_nps: float = 480.0
     hold_s: float = INCIPIENT_HOLD_S
     edge_s: float = 0.0  # raised-cosine rise and fall of an abrupt push (a pole, not a hammer)
+    body: str | None = None  # the pushed link (MuJoCo body name); None: the robot's torso
 
     def __post_init__(self) -> None:
         if self.kind not in ("abrupt", "incipient"):
@@ -44,6 +46,8 @@ class Push:
             raise InvalidConfigError("start_s must be non-negative", "start_s")
         if not 0 <= self.edge_s <= self.duration_s / 2:
             raise InvalidConfigError("edge_s must be in [0, duration_s / 2]", "edge_s")
+        if not np.isfinite(self.direction_deg):
+            raise InvalidConfigError("direction_deg must be finite", "direction_deg")
         if self.duration_s <= 0 or self.slope_nps <= 0 or self.hold_s < 0:
             raise InvalidConfigError("push duration, slope and hold must be positive", "duration_s")
 

@@ -38,6 +38,7 @@ from safety_monitor.protocol import (
     FaultProtocol,
     calibrated_protocol,
     draw_episode,
+    sector_name,
 )
 from safety_monitor.schema import FORMAT_VERSION
 
@@ -68,6 +69,7 @@ class GenerationRequest:
     seed: int = 0
     domain: str = "nominal"
     shard_size: int = 20
+    directions: str = "omni"  # or "sagittal": the paper's protocol (its Table I)
     protocol_overrides: dict[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -88,7 +90,7 @@ class GenerationRequest:
         self.protocol()  # validates the overrides (negative forces, ...)
 
     def protocol(self) -> FaultProtocol:
-        return calibrated_protocol(load_spec(self.robot), **self.protocol_overrides)
+        return calibrated_protocol(load_spec(self.robot), self.directions, **self.protocol_overrides)
 
     def episodes(self) -> list[EpisodeSpec]:
         total = sum(self.counts.values())
@@ -103,6 +105,7 @@ class GenerationRequest:
             "counts": self.counts,
             "seed": self.seed,
             "domain": self.domain,
+            "directions": self.directions,
             "shard_size": self.shard_size,
             "protocol": self.protocol().to_json(),
         }
@@ -273,6 +276,8 @@ def generate(
                 "trajectories": len(chosen),
                 "fall_fraction": float(np.mean([bool(e["fell"]) for e in chosen])),
             }
+    by_sector = _fall_fractions(all_meta, lambda e: sector_name(float(e["direction_deg"])))  # type: ignore[arg-type]
+    by_link = _fall_fractions(all_meta, lambda e: str(e["body"]))
     from safety_monitor import __version__
 
     info = {
@@ -280,6 +285,7 @@ def generate(
         "library_version": __version__,
         "robot": request.robot,
         "domain": request.domain,
+        "directions": request.directions,
         "fps": protocol.sample_rate_hz,
         "seed": request.seed,
         "counts": request.counts,
@@ -288,11 +294,23 @@ def generate(
         "features": features,
         "protocol": protocol.to_json(),
         "summary": by_type,
+        "summary_by_sector": by_sector,
+        "summary_by_link": by_link,
     }
     lines = "".join(json.dumps(e) + "\n" for e in all_meta)
     write_atomic_bytes(meta / "episodes.jsonl", lines.encode())
     write_atomic_bytes(meta / "info.json", json.dumps(info, indent=2).encode())
     return GenerationSummary(str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type)
+
+
+def _fall_fractions(
+    episodes: list[dict[str, object]], key: Callable[[dict[str, object]], str]
+) -> dict[str, dict[str, float]]:
+    groups: dict[str, list[bool]] = {}
+    for e in episodes:
+        if e["fault_type"] != "intermittent":
+            groups.setdefault(key(e), []).append(bool(e["fell"]))
+    return {k: {"trajectories": len(v), "fall_fraction": float(np.mean(v))} for k, v in sorted(groups.items())}
 
 
 def summary_json(summary: GenerationSummary) -> dict[str, object]:

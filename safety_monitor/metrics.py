@@ -8,6 +8,7 @@ fault onset (the logged onset, which for hardware-like data carries the keyboard
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -92,6 +93,7 @@ class Summary:
     min_lead_time_s: float | None
     mean_response_time_s: float | None
     early_alarms: int = 0  # unsafe episodes alarmed before their fault onset (not detections)
+    fpr_upper_95: float | None = None  # one-sided 95 % Clopper-Pearson upper bound on the FPR
 
     def to_json(self) -> dict[str, float | int | None]:
         return dict(self.__dict__)
@@ -114,7 +116,42 @@ def summarise(results: Sequence[Outcome]) -> Summary:
         min_lead_time_s=float(np.min(leads)) if leads else None,
         mean_response_time_s=float(np.mean(responses)) if responses else None,
         early_alarms=sum(r.early for r in unsafe),
+        fpr_upper_95=clopper_pearson_upper(false_positives, len(safe)) if safe else None,
     )
+
+
+def clopper_pearson_upper(failures: int, trials: int, confidence: float = 0.95) -> float:
+    """One-sided Clopper-Pearson upper bound on a rate seen as ``failures`` in ``trials``: the
+    rate p at which seeing at most ``failures`` has probability 1 - ``confidence``. With no
+    failure it is 1 - (1 - confidence)^(1/trials), about 3 / trials at 95 %."""
+    if not 0 <= failures <= trials or trials <= 0:
+        raise ValueError(f"need 0 <= failures <= trials and trials > 0, got {failures} / {trials}")
+    alpha = 1.0 - confidence
+    if failures == trials:
+        return 1.0
+    if failures == 0:
+        return 1.0 - alpha ** (1.0 / trials)
+
+    def at_most(p: float) -> float:  # P(X <= failures) for X ~ Binomial(trials, p), in logs
+        terms = [
+            math.lgamma(trials + 1)
+            - math.lgamma(i + 1)
+            - math.lgamma(trials - i + 1)
+            + i * math.log(p)
+            + (trials - i) * math.log1p(-p)
+            for i in range(failures + 1)
+        ]
+        top = max(terms)
+        return math.exp(top) * sum(math.exp(t - top) for t in terms)
+
+    low, high = failures / trials, 1.0
+    for _ in range(100):  # the tail probability falls with p: bisect for alpha
+        middle = 0.5 * (low + high)
+        if at_most(middle) > alpha:
+            low = middle
+        else:
+            high = middle
+    return high
 
 
 def lowest_threshold_with_zero_fpr(

@@ -26,6 +26,7 @@ import numpy as np
 
 from controller.plugins import Tick
 from models.feature_extractor import FeatureExtractor
+from models.features import FEATURE_SETS
 from models.state import RobotState
 from robots.errors import InvalidConfigError, SafetyMonitorError
 from robots.spec import RobotSpec
@@ -128,6 +129,11 @@ class FallMonitor:
         self._buffer = np.zeros((2 * m.window, n_lead), dtype=np.float32)
         self._initial64 = np.zeros(n_lead)
         self._scratch = np.zeros(FeatureExtractor.size)
+        # The model's features are a selection of the extractor's (all of them for "omni").
+        columns = FEATURE_SETS[m.feature_set].lead_time_columns
+        self._columns = None if np.array_equal(columns, np.arange(FeatureExtractor.size)) else columns
+        if len(columns) != n_lead:
+            self._fatal = f"model's lead-time network takes {n_lead} features, its feature set {len(columns)}"
         self._x_clf = np.zeros((m.window, n_clf), dtype=np.float32)
         # The same float32 arithmetic as MinMaxScaler.transform: online equals offline exactly.
         self._clf_min, self._clf_span = m.classifier_scaler.minimum, m.classifier_scaler.span
@@ -298,6 +304,8 @@ class FallMonitor:
         m = self.model
         w = m.window
         features = self.features.extract(state.q, state.v, state.sole_wrenches, state.tau, self._scratch)
+        if self._columns is not None:
+            features = features[self._columns]
         if self.samples == 0:
             self._initial64[:] = features
         if m.subtract_initial:

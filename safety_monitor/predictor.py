@@ -43,6 +43,8 @@ class TrainedModel:
     metrics: dict[str, Any] = field(default_factory=dict)
     # Added to the lead-time classifier's logits before the argmax (see tune_interval_offsets).
     interval_offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # The features' names (models.features.FEATURE_SETS): "omni" or the paper's "sagittal".
+    feature_set: str = "sagittal"
 
     def lead_time_interval(self, logits: np.ndarray) -> np.ndarray:
         """Interval index (0: [0,1], 1: (1,2], 2: (2,H]) of each row of lead-time logits."""

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from models.features import CLASSIFIER_FEATURES, LEAD_TIME_FEATURES
+from models.features import FEATURE_SETS
 from robots import load_spec
 from safety_monitor.dataset import Dataset
 from safety_monitor.evaluate import predict_lead_time
@@ -32,8 +32,9 @@ def figure(model: TrainedModel, dataset: Dataset, path: Path, count: int = 5) ->
     import matplotlib.pyplot as plt
 
     test = set(model.training.get("test_episode_indices", []))  # type: ignore[call-overload]
-    clf = [e for e in episodes_from(dataset, CLASSIFIER_FEATURES) if e.fell and (not test or e.index in test)]
-    lead = {e.index: e for e in episodes_from(dataset, LEAD_TIME_FEATURES)}
+    features = FEATURE_SETS[model.feature_set]
+    clf = [e for e in episodes_from(dataset, features.classifier) if e.fell and (not test or e.index in test)]
+    lead = {e.index: e for e in episodes_from(dataset, features.lead_time)}
     kinds: dict[str, list[Any]] = {}
     for e in clf:
         kinds.setdefault(e.fault_type, []).append(e)

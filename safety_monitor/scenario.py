@@ -79,7 +79,7 @@ class Scenario:
             return (make_push(spec, self.fault, self.force_n, start, self.direction_deg),)
         first_force = self.first_force_n
         if first_force is None:
-            first_force = 0.5 * threshold_n(spec.name, "abrupt", 0.0)
+            first_force = 0.5 * threshold_n(spec.name, "abrupt", self.direction_deg, self.body)
         first = make_push(spec, "abrupt", first_force, start, self.direction_deg)
         second = make_push(spec, "abrupt", self.force_n, first.end_s + INTERMITTENT_GAP_S, self.direction_deg)
         return (first, second)
@@ -93,12 +93,8 @@ def push_scenario(robot: str, fault: str, severity: float, **kwargs: object) -> 
         raise InvalidConfigError("severity must be a finite non-negative number", "severity")
     kind = "abrupt" if fault == "intermittent" else fault
     direction = float(kwargs.get("direction_deg", 0.0))  # type: ignore[arg-type]
-    try:
-        threshold = threshold_n(robot, kind, direction)
-    except KeyError:
-        raise InvalidConfigError(
-            f"no measured {kind} threshold for robot {robot!r} at {direction:g} deg; give force_n instead", "severity"
-        ) from None
+    body = kwargs.get("body")
+    threshold = threshold_n(robot, kind, direction, None if body is None else str(body))
     return Scenario(robot, fault, severity * threshold, **kwargs)  # type: ignore[arg-type]
 
 

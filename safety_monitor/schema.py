@@ -6,14 +6,15 @@ units. Positions and velocities of the features are in the mid-sole frame (x for
 
 from __future__ import annotations
 
-from models.features import CLASSIFIER_FEATURES, LEAD_TIME_EXTRA_FEATURES
+from models.features import ALL_FEATURES
 
-# 1.1: the mid-sole frame's heading is the floating base's (was the soles' mean); Talos and G1
-# fall heights 0.45 m and 0.34 m (were 0.25 m). Data sets of 1.0 are refused, not reinterpreted.
-FORMAT_VERSION = "1.1"
+# 2.0: the frontal-plane features (CoM y and its velocity, torso roll and its rate, hip and
+# ankle roll angles, rates and torques, the contact point's y) and per-fault azimuths and pushed
+# links in the episode metadata. 1.1: the mid-sole frame's heading is the floating base's; Talos
+# and G1 fall heights 0.45 m and 0.34 m. Older data sets are refused, not reinterpreted.
+FORMAT_VERSION = "2.0"
 
 INDEX_COLUMNS = ("episode_index", "frame_index")  # int64
-Y_COMPONENTS = ("com_y_m", "com_vel_y_mps", "contact_point_y_m")
 EXTRA_SCALARS = (
     "com_height_m",  # world z of the CoM (the fall criterion)
     "zmp_margin_m",
@@ -24,9 +25,7 @@ EXTRA_SCALARS = (
 )
 SCALAR_COLUMNS: tuple[str, ...] = (
     "time_s",
-    *CLASSIFIER_FEATURES,
-    *LEAD_TIME_EXTRA_FEATURES,
-    *Y_COMPONENTS,
+    *ALL_FEATURES,
     *EXTRA_SCALARS,
 )
 

@@ -54,8 +54,10 @@ def incipient_slope_nps(spec: RobotSpec) -> float:
     return INCIPIENT_SLOPE_NPS_PER_KG * robot_mass_kg(spec)
 
 
-def make_push(spec: RobotSpec, fault: str, force_n: float, start_s: float, direction_deg: float = 0.0) -> Push:
-    return Push(fault, start_s, force_n, direction_deg, slope_nps=incipient_slope_nps(spec))
+def make_push(
+    spec: RobotSpec, fault: str, force_n: float, start_s: float, direction_deg: float = 0.0, body: str | None = None
+) -> Push:
+    return Push(fault, start_s, force_n, direction_deg, slope_nps=incipient_slope_nps(spec), body=body)
 
 
 def fault_start_s(seed: int) -> float:
@@ -73,9 +75,9 @@ def simulate_push(
     body: str | None = None,
     on_plant_step: Callable[[ControlLoop], None] | None = None,
 ) -> tuple[PushResult, ControlLoop]:
-    """Stand ``spec`` under the QP, apply ``push`` (one, or several in time order) to ``body``
-    (default: the torso), run until 3 s after the last push ends (or ``duration_s``), stopping
-    shortly after a fall. ``on_plant_step(loop)`` runs after every plant step."""
+    """Stand ``spec`` under the QP, apply ``push`` (one, or several in time order) to its own
+    ``body``, else to ``body`` (default: the torso), run until 3 s after the last push ends (or
+    ``duration_s``), stopping shortly after a fall. ``on_plant_step(loop)`` runs after every plant step."""
     if duration_s is not None and not duration_s > 0:
         raise InvalidConfigError("duration must be positive [s]", "duration")
     pushes = push if isinstance(push, tuple) else (push,)
@@ -85,12 +87,13 @@ def simulate_push(
     controller = StandingQP(spec, gains_for(spec.name), solver=solver)
     loop = ControlLoop(scene, controller, plugins=plugins, fallback=fallback)
     loop.reset(standing_configuration(spec, controller.model))
-    target = scene.torso_body_id if body is None else body_id(scene, body)
+    default = scene.torso_body_id if body is None else body_id(scene, body)
+    targets = [default if p.body is None else body_id(scene, p.body) for p in pushes]
     end = pushes[-1].end_s + SETTLE_S if duration_s is None else duration_s
     fall_time: list[float] = []
 
     def disturbance(t: float) -> tuple[int, np.ndarray] | None:
-        for p in pushes:
+        for p, target in zip(pushes, targets, strict=True):
             if p.start_s <= t < p.end_s:
                 return target, p.force(t)
         return None

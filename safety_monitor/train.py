@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from models.features import CLASSIFIER_FEATURES, LEAD_TIME_FEATURES
+from models.features import FEATURE_SETS, feature_set
 from robots.errors import InvalidConfigError
 from safety_monitor.baselines import RULES, tune_rule
 from safety_monitor.cnn import Cnn1d, CnnConfig
@@ -66,8 +66,11 @@ class TrainConfig:
     subtract_initial: bool = False
     checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion (trajectory-level FPR)
     threads: int = 2
+    # "omni" (CoM, torso and leg roll as well as pitch) or the paper's "sagittal" features.
+    feature_set: str = "omni"
 
     def __post_init__(self) -> None:
+        feature_set(self.feature_set)  # names the field when unknown
         for name in (
             "classifier_epochs",
             "lead_time_epochs",
@@ -142,10 +145,16 @@ def _ensemble(
     config: TrainConfig,
     rng: np.random.Generator,
     noise: float = 0.0,
+    init: tuple[dict[str, np.ndarray], CnnConfig] | None = None,
 ) -> tuple[dict[str, np.ndarray], CnnConfig]:
     """``config.lead_members`` CNNs of architecture ``member``, each from its own initial weights
     and batch order, merged into one CNN that averages them (see merge_members); returns its
-    parameters and architecture."""
+    parameters and architecture. ``init``: fine-tune these (parameters, architecture) instead,
+    as one network."""
+    if init is not None:
+        net = Cnn1d.from_numpy(init[1], init[0])
+        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise)
+        return net.parameters_numpy(), init[1]
     members = []
     for _ in range(config.lead_members):
         net = Cnn1d(member)
@@ -188,7 +197,11 @@ def tune_interval_offsets(
 
 
 def check_calibration_set(
-    calibration: Dataset, training: Dataset, name: str, training_fingerprint: str | None = None
+    calibration: Dataset,
+    training: Dataset,
+    name: str,
+    training_fingerprint: str | None = None,
+    features: str = "omni",
 ) -> list[Episode]:
     """The safe episodes of a calibration set, after checking it suits ``training``: same robot
     and sample rate, not the training data itself, at least one safe trajectory.
@@ -201,7 +214,7 @@ def check_calibration_set(
             )
     if fingerprint(calibration) == (training_fingerprint or fingerprint(training)):
         raise InvalidConfigError(f"calibration set {name} is the training data set", "calibration")
-    safe = [e for e in episodes_from(calibration, CLASSIFIER_FEATURES) if not e.fell]
+    safe = [e for e in episodes_from(calibration, FEATURE_SETS[features].classifier) if not e.fell]
     if not safe:
         raise InvalidConfigError(f"calibration set {name} has no safe trajectory", "calibration")
     return safe
@@ -222,6 +235,7 @@ def train(
     config: TrainConfig | None = None,
     log: object = print,
     calibration: Sequence[tuple[str, Dataset]] = (),
+    init: TrainedModel | None = None,
 ) -> tuple[TrainedModel, dict[str, list[Episode]]]:
     """Train on ``dataset`` (abrupt + incipient episodes); returns the model and the episode split
     (``train``, ``val``, ``test``, ``intermittent``).
@@ -229,11 +243,27 @@ def train(
     ``calibration``: named data sets of the deployment domain (say, safe pushes recorded on the
     robot, which cost no fall). The classifier's threshold, chosen on validation for FPR 0, is
     raised until none of their safe trajectories alarms. They are never trained on.
+
+    ``init``: fine-tune this model instead of training from scratch (the follow-up paper's repair
+    of a sagittal model with a little omnidirectional data): its feature set, scalers and
+    architectures are kept, its weights are the starting point, each component trains for the
+    configured epochs (an ensemble is fine-tuned as the one network it was merged into).
     """
     config = config or TrainConfig()
+    if init is not None:
+        if init.feature_set != config.feature_set:
+            raise InvalidConfigError(
+                f"the model to fine-tune uses {init.feature_set!r} features, the config {config.feature_set!r}",
+                "feature_set",
+            )
+        if init.robot != dataset.info["robot"]:
+            raise InvalidConfigError(f"the model to fine-tune is for {init.robot!r}", "robot")
     say = log if callable(log) else (lambda *_: None)
     dataset_fingerprint = fingerprint(dataset)
-    calibration_safe = [check_calibration_set(cal, dataset, name, dataset_fingerprint) for name, cal in calibration]
+    features = feature_set(config.feature_set)
+    calibration_safe = [
+        check_calibration_set(cal, dataset, name, dataset_fingerprint, features.name) for name, cal in calibration
+    ]
     started = time.perf_counter()
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
@@ -241,8 +271,8 @@ def train(
     robot = str(dataset.info["robot"])
     fps = float(dataset.info["fps"])  # type: ignore[arg-type]
 
-    all_classifier = episodes_from(dataset, CLASSIFIER_FEATURES)
-    all_lead = episodes_from(dataset, LEAD_TIME_FEATURES)
+    all_classifier = episodes_from(dataset, features.classifier)
+    all_lead = episodes_from(dataset, features.lead_time)
     simulated = [k for k, e in enumerate(all_classifier) if e.fault_type in ("abrupt", "incipient")]
     intermittent = [k for k, e in enumerate(all_classifier) if e.fault_type == "intermittent"]
     if len(simulated) <= config.test_count:
@@ -259,10 +289,14 @@ def train(
     # --- critical fault classifier -------------------------------------------------------------
     train_w = make_windows(train_e, from_fault=True, subtract_initial=config.subtract_initial)
     val_w = make_windows(val_e, from_fault=True, subtract_initial=config.subtract_initial)
-    scaler = MinMaxScaler.fit(train_w.x)
+    scaler = MinMaxScaler.fit(train_w.x) if init is None else init.classifier_scaler
     x_train, x_val = scaler.transform(train_w.x), scaler.transform(val_w.x)
-    cnn_config = CnnConfig(len(CLASSIFIER_FEATURES), WINDOW, config.filters, 3, config.hidden, 1)
-    net = Cnn1d(cnn_config)
+    if init is None:
+        cnn_config = CnnConfig(len(features.classifier), WINDOW, config.filters, 3, config.hidden, 1)
+        net = Cnn1d(cnn_config)
+    else:
+        cnn_config = init.classifier_config
+        net = Cnn1d.from_numpy(cnn_config, init.classifier)
     best: dict[str, object] = {
         "val_fpr": np.inf,
         "val_fnr": np.inf,
@@ -363,11 +397,11 @@ def train(
     # --- lead-time classifier and regressor ----------------------------------------------------
     lead_train_e = [all_lead[positions[e.index]] for e in train_e if e.fell]
     lead_w = make_windows(lead_train_e, from_fault=True, subtract_initial=config.subtract_initial)
-    lead_scaler = MinMaxScaler.fit(lead_w.x)
+    lead_scaler = MinMaxScaler.fit(lead_w.x) if init is None else init.lead_time_scaler
     x_lead = lead_scaler.transform(lead_w.x)
     classes = lead_time_class(lead_w.lead_time_s)
     horizon = float(lead_w.lead_time_s.max())
-    member_config = CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 3)
+    member_config = CnnConfig(len(features.lead_time), WINDOW, config.lead_filters, 3, config.lead_hidden, 3)
     # Class weights: windows with more than 2 s to go are rare (paper Fig. 3).
     counts = np.maximum(np.bincount(classes, minlength=3).astype(np.float64), 1.0)
     power = {"none": 0.0, "sqrt": 0.5, "inverse": 1.0}[config.lead_class_weights]
@@ -381,17 +415,19 @@ def train(
         config,
         rng,
         noise=config.lead_classifier_noise,
+        init=None if init is None else (init.lead_time_classifier, init.lead_time_config),
     )
     # regressor_range_s > 1 lets the regressor learn beyond [0, 1] s (measured: no better at 1.5 s).
     near = lead_w.lead_time_s <= config.regressor_range_s
     regressor_params, regressor_config = _ensemble(
-        CnnConfig(len(LEAD_TIME_FEATURES), WINDOW, config.lead_filters, 3, config.lead_hidden, 1),
+        CnnConfig(len(features.lead_time), WINDOW, config.lead_filters, 3, config.lead_hidden, 1),
         x_lead[near],
         lead_w.lead_time_s[near].astype(np.float32)[:, None],
         {"mse": nn.MSELoss(), "huber": nn.HuberLoss(delta=0.1), "l1": nn.L1Loss()}[config.regressor_loss],
         config.regressor_epochs,
         config,
         rng,
+        init=None if init is None else (init.regressor, init.regressor_config),
     )
     say(
         f"lead-time components trained on {len(x_lead)} windows ({int(near.sum())} within 1 s); horizon {horizon:.2f} s"
@@ -405,7 +441,7 @@ def train(
         say(f"lead-time interval offsets {offsets[1]:+.2f} (1,2], {offsets[2]:+.2f} (2,H] (tuned on validation)")
 
     # --- baselines -----------------------------------------------------------------------------
-    logistic = nn.Linear(WINDOW * len(CLASSIFIER_FEATURES), 1)
+    logistic = nn.Linear(WINDOW * len(features.classifier), 1)
     logistic_net = nn.Sequential(nn.Flatten(), logistic)
     _fit(
         logistic_net,
@@ -444,6 +480,7 @@ def train(
         baseline_thresholds=baseline_thresholds,
         dataset_fingerprint=dataset_fingerprint,
         interval_offsets=offsets,
+        feature_set=features.name,
         training={
             "config": asdict(config),
             "wall_s": time.perf_counter() - started,
@@ -457,6 +494,7 @@ def train(
             "after_calibration": after_calibration,
             "history": history,
             "test_episode_indices": sorted(e.index for e in test_e),
+            "fine_tuned_from": None if init is None else init.dataset_fingerprint,
         },
     )
     split = {

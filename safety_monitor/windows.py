@@ -34,6 +34,8 @@ class Episode:
     fell: bool
     fall_time_s: float | None
     extras: dict[str, np.ndarray]  # other columns the baselines use
+    direction_deg: float = 0.0  # azimuth of the (last) fault [deg]
+    body: str = ""  # the link the (last) fault pushed
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,8 @@ def episode_from_columns(
         fell=bool(meta["fell"]),
         fall_time_s=None if fall is None else float(fall),  # type: ignore[arg-type]
         extras={c: np.asarray(columns[c]) for c in BASELINE_COLUMNS},
+        direction_deg=float(meta["direction_deg"]),  # type: ignore[arg-type]
+        body=str(meta["body"]),
     )
 
 

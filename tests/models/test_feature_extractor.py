@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from controller.plugins import Tick
 from models.feature_extractor import FeatureExtractor
-from models.features import LEAD_TIME_FEATURES, lead_time_features
+from models.features import ALL_FEATURES, all_features
 from models.state import RobotState
 from models.whole_body import WholeBodyModel
 from robots import RobotSpec
@@ -25,19 +26,22 @@ class _Collect:
             self.states.append(tick.state())
 
 
-def test_lean_features_equal_the_full_model_through_a_fall(spec: RobotSpec) -> None:
+@pytest.mark.parametrize("direction_deg", [0.0, 120.0], ids=["forward", "back-left"])
+def test_lean_features_equal_the_full_model_through_a_fall(spec: RobotSpec, direction_deg: float) -> None:
     collect = _Collect()
-    push = make_push(spec, "abrupt", 1.6 * threshold_n(spec.name, "abrupt"), 0.5)
+    force = 2.0 * threshold_n(spec.name, "abrupt", direction_deg)
+    push = make_push(spec, "abrupt", force, 0.5, direction_deg)
     result, _ = simulate_push(spec, push, duration_s=3.0, plugins=(collect,))
     assert result.fell  # the states cover standing, tipping on an edge, and lying on the floor
     body = WholeBodyModel(spec)
     lean = FeatureExtractor(spec)
     sagittal = np.array([body.joint_index(j) for j in spec.sagittal_joints])
-    out = np.full(len(LEAD_TIME_FEATURES), np.nan)
+    frontal = np.array([body.joint_index(j) for j in spec.frontal_joints])
+    out = np.full(len(ALL_FEATURES), np.nan)
     flat_seen = edge_seen = unloaded_seen = False
     for state in collect.states:
         balance = body.update(state)
-        expected = lead_time_features(balance, state.tau[sagittal])
+        expected = all_features(balance, state.tau[sagittal], state.tau[frontal])
         np.testing.assert_allclose(
             lean.extract(state.q, state.v, state.sole_wrenches, state.tau, out), expected, rtol=0, atol=1e-9
         )
@@ -47,6 +51,10 @@ def test_lean_features_equal_the_full_model_through_a_fall(spec: RobotSpec) -> N
         unloaded_seen |= not bool(loaded.any())
     assert flat_seen and edge_seen  # both branches of the contact point were compared
     assert unloaded_seen  # and the no-contact fallback (the CoM projection)
+    # The frontal features moved: the lateral component of the push was seen.
+    if direction_deg != 0.0:
+        roll = np.array([body.update(s).torso_roll_rad for s in collect.states])
+        assert np.ptp(roll) > 0.05
 
 
 def test_a_spec_naming_a_missing_frame_is_refused(spec: RobotSpec) -> None:

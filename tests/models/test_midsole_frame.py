@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from models.feature_extractor import FeatureExtractor
-from models.features import LEAD_TIME_FEATURES, lead_time_features
+from models.features import ALL_FEATURES, all_features
 from models.linalg import heading_rad
 from models.state import RobotState
 from models.whole_body import WholeBodyModel
@@ -52,12 +52,13 @@ def test_feet_spinning_apart_leave_the_frame_where_the_base_heads(spec: RobotSpe
     # The soles' mean heading is then ill-defined and flipped by pi between samples.
     body, lean = WholeBodyModel(spec), FeatureExtractor(spec)
     sagittal = np.array([body.joint_index(j) for j in spec.sagittal_joints])
-    out = np.empty(len(LEAD_TIME_FEATURES))
+    frontal = np.array([body.joint_index(j) for j in spec.frontal_joints])
+    out = np.empty(len(ALL_FEATURES))
     for splay in ((0.0, 0.0), (1.9, -1.2), (1.95, -1.15), (-1.2, 1.9)):
         state = _state(spec, body, 0.4, splay)
         balance = body.update(state)
         assert math.isclose(balance.midsole_yaw_rad, 0.4, abs_tol=1e-9), splay
-        expected = lead_time_features(balance, state.tau[sagittal])
+        expected = all_features(balance, state.tau[sagittal], state.tau[frontal])
         np.testing.assert_allclose(
             lean.extract(state.q, state.v, state.sole_wrenches, state.tau, out), expected, atol=1e-9
         )

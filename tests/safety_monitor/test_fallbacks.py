@@ -10,6 +10,7 @@ from controller.plugins import Alarm, Tick
 from robots import TALOS
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
+from safety_monitor.calibration import threshold_n
 from safety_monitor.scenario import Scenario
 from safety_monitor.testing import (
     TriggerReport,
@@ -90,9 +91,12 @@ def test_bad_scenarios_name_the_field() -> None:
     with pytest.raises(InvalidConfigError) as err:
         Scenario("talos", "abrupt", float("nan"))
     assert err.value.field == "force_n"
-    with pytest.raises(InvalidConfigError) as err:
-        push_scenario("talos", "abrupt", 1.0, direction_deg=45.0)
-    assert err.value.field == "severity"
+    with pytest.raises(InvalidConfigError) as err:  # no threshold measured on that link
+        push_scenario("talos", "abrupt", 1.0, direction_deg=45.0, body="head_2_link")
+    assert err.value.field == "body"
+    # Any azimuth scales to the measured thresholds, interpolated between the 45 deg grid.
+    lateral = push_scenario("talos", "abrupt", 1.0, direction_deg=67.5, body="base_link")
+    assert lateral.force_n == pytest.approx(threshold_n("talos", "abrupt", 67.5, "base_link"))
 
 
 def test_a_users_own_trigger_without_the_monitor() -> None:

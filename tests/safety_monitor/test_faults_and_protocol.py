@@ -79,3 +79,54 @@ def test_bad_protocol_values_name_the_field() -> None:
     with pytest.raises(InvalidConfigError) as err:
         draw_episode(calibrated_protocol(TALOS), "sideways", 0, 0, "nominal")
     assert err.value.field == "fault"
+
+
+def test_omni_draws_cover_every_azimuth_and_link_within_their_thresholds() -> None:
+    protocol = calibrated_protocol(TALOS, "omni")
+    assert protocol.links == TALOS.pushed_links
+    azimuths, links = [], []
+    for seed in range(400):
+        episode = draw_episode(protocol, "intermittent" if seed % 4 == 0 else "abrupt", 0, seed, "nominal")
+        assert episode.warmup.body == TALOS.torso_link
+        warmup_limit = 0.4 * threshold_n("talos", "abrupt", episode.warmup.direction_deg)
+        assert episode.warmup.force_n <= warmup_limit + 1e-9
+        for k, fault in enumerate(episode.faults):
+            assert fault.body in TALOS.pushed_links and 0.0 <= fault.direction_deg < 360.0
+            scale = 0.8 if len(episode.faults) == 2 and k == 0 else 2.0
+            assert fault.force_n <= scale * threshold_n("talos", fault.kind, fault.direction_deg, fault.body) + 1e-9
+            azimuths.append(fault.direction_deg)
+            links.append(fault.body)
+        if len(episode.faults) == 2:  # the two faults of an intermittent episode draw their own
+            assert episode.faults[0].direction_deg != episode.faults[1].direction_deg
+    counts = np.histogram(azimuths, bins=8, range=(0.0, 360.0))[0]
+    assert counts.min() > 0.6 * len(azimuths) / 8  # uniform: no empty or starved sector
+    assert {link: links.count(link) > 0.15 * len(links) for link in TALOS.pushed_links} == dict.fromkeys(
+        TALOS.pushed_links, True
+    )
+
+
+def test_sagittal_draws_are_forward_on_the_torso() -> None:
+    episode = draw_episode(calibrated_protocol(TALOS, "sagittal"), "intermittent", 0, 3, "nominal")
+    assert {p.direction_deg for p in (episode.warmup, *episode.faults)} == {0.0}
+    assert {p.body for p in (episode.warmup, *episode.faults)} == {None}
+
+
+def test_thresholds_interpolate_between_measured_azimuths_and_wrap_around() -> None:
+    at_0, at_45 = threshold_n("talos", "abrupt", 0.0), threshold_n("talos", "abrupt", 45.0)
+    at_315 = threshold_n("talos", "abrupt", 315.0)
+    assert threshold_n("talos", "abrupt", 22.5) == pytest.approx(0.5 * (at_0 + at_45))
+    assert threshold_n("talos", "abrupt", 337.5) == pytest.approx(0.5 * (at_0 + at_315))
+    assert threshold_n("talos", "abrupt", -45.0) == pytest.approx(at_315)
+    assert threshold_n("talos", "abrupt", 90.0, "base_link") != threshold_n("talos", "abrupt", 90.0)
+    with pytest.raises(InvalidConfigError) as err:
+        threshold_n("talos", "abrupt", 0.0, "no_such_link")
+    assert err.value.field == "body"
+
+
+def test_an_omni_protocol_without_a_links_thresholds_is_refused() -> None:
+    with pytest.raises(InvalidConfigError) as err:
+        calibrated_protocol(TALOS, "omni", link_thresholds_n={})
+    assert err.value.field == "link_thresholds_n"
+    with pytest.raises(InvalidConfigError) as err:
+        calibrated_protocol(TALOS, "diagonal")
+    assert err.value.field == "directions"

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from models.features import CLASSIFIER_FEATURES
+from models.features import FEATURE_SETS
 from robots import G1, TALOS
 from robots.errors import InvalidConfigError
 from safety_monitor.artifacts import load_model
@@ -38,7 +38,7 @@ def _alarming_model(trained: Path, small_dataset: Path):  # type: ignore[no-unty
     comparisons then have content), its data set, episodes, windows and probabilities."""
     model = load_model(trained)
     dataset = load_dataset(small_dataset)
-    episodes = episodes_from(dataset, CLASSIFIER_FEATURES)
+    episodes = episodes_from(dataset, FEATURE_SETS[model.feature_set].classifier)
     windows = make_windows(episodes, from_fault=False)
     probability = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x))
     model.threshold = float(np.quantile(probability, 0.9))
@@ -199,7 +199,7 @@ def test_a_lower_threshold_alarms_no_later(trained: Path, small_dataset: Path) -
     eager = FallMonitor(model, TALOS, MonitorConfig(threshold=0.05))
     assert eager.threshold == 0.05 and strict.threshold == model.threshold
     earlier = 0
-    for e in episodes_from(dataset, CLASSIFIER_FEATURES):
+    for e in episodes_from(dataset, FEATURE_SETS[model.feature_set].classifier):
         episode = dataset.episode(e.index)
         a, b = _replay(strict, episode), _replay(eager, episode)
         assert a is None or (b is not None and b <= a)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from models.features import CLASSIFIER_FEATURES
+from models.features import CLASSIFIER_FEATURES, FEATURE_SETS, OMNI_CLASSIFIER_FEATURES
 from safety_monitor.artifacts import ModelError, load_model
 from safety_monitor.cli import main
 from safety_monitor.cnn import Cnn1d, CnnConfig
@@ -88,7 +88,10 @@ def test_metrics_on_hand_made_alarms(small_dataset: Path) -> None:
 def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
     model = load_model(trained, robot="talos")
     meta = json.loads((trained / "model.json").read_text())
-    assert meta["classifier"]["features"] == list(CLASSIFIER_FEATURES)
+    assert model.feature_set == meta["feature_set"] == "omni"
+    assert meta["classifier"]["features"] == list(OMNI_CLASSIFIER_FEATURES)
+    assert meta["lead_time"]["features"] == list(FEATURE_SETS["omni"].lead_time)
+    assert model.classifier_config.features == len(OMNI_CLASSIFIER_FEATURES)
     assert 0.5 <= model.threshold < 1.0
     assert len(model.dataset_fingerprint) == 64
     # The weights are plain arrays: loadable without pickle.
@@ -108,29 +111,35 @@ def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
         load_model(tmp_path / "nothing")
     # The tuned interval offsets travel with the model; a malformed entry is refused by name.
     assert load_model(trained).interval_offsets == tuple(meta["lead_time"]["interval_offsets"])
-    meta["classifier"]["features"] = list(CLASSIFIER_FEATURES)
+    meta["classifier"]["features"] = list(OMNI_CLASSIFIER_FEATURES)
     meta["lead_time"]["interval_offsets"] = [0.0, "high"]
     (broken / "model.json").write_text(json.dumps(meta))
     with pytest.raises(ModelError) as err:
         load_model(broken)
     assert err.value.field == "interval_offsets"
-    # A model of the first format (soles'-mean heading, 0.25 m fall labels) is refused, not reused.
+    # An unknown feature set, or the other set's names under this one, is refused by name.
     meta["lead_time"]["interval_offsets"] = [0.0, 0.0, 0.0]
-    meta["format"] = "safety-monitor-model/1"
+    for feature_set, field in (("frontal", "feature_set"), ("sagittal", "features")):
+        (broken / "model.json").write_text(json.dumps({**meta, "feature_set": feature_set}))
+        with pytest.raises(ModelError) as err:
+            load_model(broken)
+        assert err.value.field == field
+    # A model of an older format (sagittal features unnamed) is refused with what to do.
+    meta["format"] = "safety-monitor-model/2"
     (broken / "model.json").write_text(json.dumps(meta))
-    with pytest.raises(ModelError, match="expected 'safety-monitor-model/2'") as err:
+    with pytest.raises(ModelError, match=r"expected 'safety-monitor-model/3'.*regenerate") as err:
         load_model(broken)
     assert err.value.field == "format"
 
 
-def test_a_dataset_of_the_first_format_is_refused(small_dataset: Path, tmp_path: Path) -> None:
+def test_a_dataset_of_an_older_format_is_refused(small_dataset: Path, tmp_path: Path) -> None:
     from safety_monitor.dataset import DatasetError
 
     old = tmp_path / "old"
     shutil.copytree(small_dataset, old)
     info = json.loads((old / "meta" / "info.json").read_text())
-    (old / "meta" / "info.json").write_text(json.dumps({**info, "format_version": "1.0"}))
-    with pytest.raises(DatasetError, match=r"expected 1\.1") as err:
+    (old / "meta" / "info.json").write_text(json.dumps({**info, "format_version": "1.1"}))
+    with pytest.raises(DatasetError, match=r"expected 2\.0.*regenerate") as err:
         load_dataset(old)
     assert err.value.field == "format_version"
 
@@ -162,9 +171,19 @@ def test_evaluate_json_has_the_documented_fields(
         for name in ("com_height", "capture_point", "zmp_margin", "logistic_regression"):
             assert {"fpr", "fnr", "mean_lead_time_s", "mean_response_time_s"} <= set(entry["baselines"][name])
     test = report["abrupt+incipient (test)"]
-    if test["lead_time_classifier"]:
-        assert set(test["lead_time_classifier"]["accuracy"]) == {"[0,1]", "(1,2]", "(2,H]"}
-        assert {"max_abs_error_s", "mean_abs_error_s", "median_abs_error_s"} <= set(test["regressor"])
+    assert test["unsafe"] > 0, "the small test split must hold a fall for the lead-time checks"
+    assert set(test["lead_time_classifier"]["accuracy"]) == {"[0,1]", "(1,2]", "(2,H]"}
+    assert {"max_abs_error_s", "mean_abs_error_s", "median_abs_error_s"} <= set(test["regressor"])
+    assert test["fpr_upper_95"] == pytest.approx(1 - 0.05 ** (1 / test["safe"])) if test["fpr"] == 0 else True
+    # Per azimuth sector and per pushed link: the groups partition the trajectories.
+    meta = {int(e["episode_index"]): e for e in load_dataset(small_dataset).episodes}
+    for field in ("by_sector", "by_link"):
+        groups = test[field]
+        assert sum(g["trajectories"] for g in groups.values()) == test["trajectories"]
+        for g in groups.values():
+            assert {"fpr", "fnr", "fpr_upper_95", "mean_lead_time_s", "capture_point"} <= set(g)
+    assert set(test["by_link"]) <= {str(e["body"]) for e in meta.values()}
+    assert set(test["by_sector"]) <= {str(a) for a in range(0, 360, 45)}
 
 
 def test_evaluate_refuses_another_robots_data(trained: Path, small_dataset: Path, tmp_path: Path) -> None:
@@ -202,7 +221,7 @@ def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
     assert model.threshold == max(plain.threshold, record["threshold"])
     # The calibration threshold is tight: one float step above the highest safe probability over
     # whole trajectories (warm-up included).
-    safe = [e for e in episodes_from(calibration, CLASSIFIER_FEATURES) if not e.fell]
+    safe = [e for e in episodes_from(calibration, OMNI_CLASSIFIER_FEATURES) if not e.fell]
     w = make_windows(safe, from_fault=False)
     p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
     assert record["threshold"] == np.nextafter(p.max(), np.inf)
@@ -240,3 +259,40 @@ def test_an_ensemble_merges_into_one_cnn_that_averages_its_members() -> None:
     np.testing.assert_allclose(wide(torch.from_numpy(x)).detach().numpy(), np.mean(outputs, axis=0), atol=1e-5)
     with pytest.raises(ValueError, match="architecture"):
         merge_members([nets[0].parameters_numpy(), Cnn1d(CnnConfig(features=member.features)).parameters_numpy()])
+
+
+def test_clopper_pearson_bound_matches_the_beta_quantile() -> None:
+    from scipy.stats import beta
+
+    from safety_monitor.metrics import clopper_pearson_upper
+
+    for failures, trials in ((0, 59), (0, 400), (1, 100), (7, 50), (3, 3)):
+        expected = 1.0 if failures == trials else beta.ppf(0.95, failures + 1, trials - failures)
+        assert clopper_pearson_upper(failures, trials) == pytest.approx(expected, rel=1e-9)
+    assert clopper_pearson_upper(0, 100) == pytest.approx(0.0295, abs=1e-4)  # about 3 / n
+
+
+def test_fine_tuning_starts_from_the_models_weights(small_dataset: Path, trained: Path) -> None:
+    import dataclasses
+
+    from robots.errors import InvalidConfigError
+    from safety_monitor.train import train
+
+    from .conftest import SMALL
+
+    base = load_model(trained)
+    dataset = load_dataset(small_dataset)
+    # No epoch at all: the fine-tuned weights are the starting model's, bit for bit.
+    frozen = dataclasses.replace(
+        SMALL, classifier_epochs=1, lead_time_epochs=1, regressor_epochs=1, learning_rate=1e-12
+    )
+    tuned, _ = train(dataset, frozen, log=None, init=base)
+    assert tuned.classifier_config == base.classifier_config and tuned.lead_time_config == base.lead_time_config
+    for name in ("classifier", "lead_time_classifier", "regressor"):
+        for key, value in getattr(base, name).items():
+            np.testing.assert_allclose(getattr(tuned, name)[key], value, atol=1e-6, err_msg=f"{name} {key}")
+    np.testing.assert_array_equal(tuned.classifier_scaler.minimum, base.classifier_scaler.minimum)
+    np.testing.assert_array_equal(tuned.lead_time_scaler.span, base.lead_time_scaler.span)
+    with pytest.raises(InvalidConfigError) as err:
+        train(dataset, dataclasses.replace(SMALL, feature_set="sagittal"), log=None, init=base)
+    assert err.value.field == "feature_set"
