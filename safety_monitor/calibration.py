@@ -154,12 +154,15 @@ MEASURED_THRESHOLDS_N: dict[str, dict[tuple[str, str, float], tuple[float, float
 }
 
 
-def _bracket_grid(robot: str, fault: str, link: str) -> list[tuple[float, float]]:
+def link_grid(robot: str, fault: str, link: str) -> list[tuple[float, float]]:
+    """[(azimuth_deg in [0, 360), threshold_n)] of ``fault`` on ``link``, in azimuth order."""
     table = MEASURED_THRESHOLDS_N.get(robot)
     if table is None:
         raise InvalidConfigError(f"no measured thresholds for robot {robot!r}", "robot")
     grid = sorted(
-        (az, 0.5 * (stood + fell)) for (f, body, az), (stood, fell) in table.items() if (f, body) == (fault, link)
+        (az % 360.0, 0.5 * (stood + fell))
+        for (f, body, az), (stood, fell) in table.items()
+        if (f, body) == (fault, link)
     )
     if not grid:
         raise InvalidConfigError(f"no measured {fault} threshold of robot {robot!r} on link {link!r}", "body")
@@ -184,10 +187,10 @@ def interpolate_azimuth(grid: list[tuple[float, float]], direction_deg: float) -
 def threshold_n(robot: str, fault: str, direction_deg: float = 0.0, body: str | None = None) -> float:
     """The push-recovery threshold [N] of ``fault`` on ``body`` (default: the torso) at azimuth
     ``direction_deg``: the midpoint of the measured bracket, interpolated between azimuths."""
-    return interpolate_azimuth(_bracket_grid(robot, fault, body or load_spec(robot).torso_link), direction_deg)
+    return interpolate_azimuth(link_grid(robot, fault, body or load_spec(robot).torso_link), direction_deg)
 
 
 def thresholds_by_link(robot: str, fault: str) -> dict[str, list[tuple[float, float]]]:
     """link -> [(azimuth_deg, threshold_n)] of ``fault``, in azimuth order (for plots and tables)."""
     links = sorted({body for (f, body, _) in MEASURED_THRESHOLDS_N.get(robot, {}) if f == fault})
-    return {link: _bracket_grid(robot, fault, link) for link in links}
+    return {link: link_grid(robot, fault, link) for link in links}

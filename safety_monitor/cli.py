@@ -276,6 +276,11 @@ def _train(args: argparse.Namespace) -> int:
 
     data = load_dataset(args.data)
     tests = [(Path(t).name, load_dataset(t)) for t in args.test]
+    init = None
+    if args.fine_tune:
+        from safety_monitor.artifacts import load_model
+
+        init = load_model(args.fine_tune, str(data.info["robot"]))
     config = TrainConfig(
         seed=args.seed,
         classifier_epochs=args.epochs,
@@ -286,7 +291,7 @@ def _train(args: argparse.Namespace) -> int:
         lead_hidden=args.lead_hidden,
         lead_members=args.lead_members,
         subtract_initial=args.subtract_initial,
-        feature_set=args.features,
+        feature_set=args.features or (init.feature_set if init else "omni"),
         test_count=args.test_count,
     )
     calibration = [(Path(c).name, load_dataset(c)) for c in args.calibrate]
@@ -294,11 +299,6 @@ def _train(args: argparse.Namespace) -> int:
     for name, cal in calibration:
         if fingerprint(cal) in test_prints:
             raise InvalidConfigError(f"calibration set {name} is also a test set", "calibrate")
-    init = None
-    if args.fine_tune:
-        from safety_monitor.artifacts import load_model
-
-        init = load_model(args.fine_tune, str(data.info["robot"]))
     model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr), calibration=calibration, init=init)
     report = evaluate(model, [(Path(args.data).name, data), *tests])
     model.metrics = report
@@ -452,14 +452,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--features",
         choices=("omni", "sagittal"),
-        default="omni",
-        help="omni: frontal plane too; sagittal: the paper's features",
+        default=None,
+        help="omni (default; with --fine-tune: the model's): frontal plane too; sagittal: the paper's features",
     )
     p.add_argument("--test-count", type=int, default=200, help="abrupt + incipient episodes held out for test")
     p.add_argument(
         "--fine-tune",
         metavar="MODEL",
-        help="start from this model's weights, scalers and features (give --features to match it)",
+        help="start from this model's weights, scalers and feature set",
     )
     p.set_defaults(func=_train)
 

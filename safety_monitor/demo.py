@@ -11,19 +11,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from robots import load_spec
 from safety_monitor.parallel import ScenarioJob, run_jobs
 from safety_monitor.scenario import Scenario, ScenarioResult, push_scenario
 
-# (fault, severity = force / measured threshold): a safe push and two that fall, per fault type.
-DEMO_PUSHES: tuple[tuple[str, float], ...] = (
-    ("abrupt", 0.7),
-    ("abrupt", 1.2),
-    ("abrupt", 1.8),
-    ("incipient", 0.7),
-    ("incipient", 1.2),
-    ("incipient", 1.6),
-    ("intermittent", 0.8),
-    ("intermittent", 1.5),
+# (fault, severity = force / measured threshold at that azimuth and link, azimuth [deg], link:
+# index into the robot's pushed links): a safe push and two that fall, per fault type, from every
+# side.
+DEMO_PUSHES: tuple[tuple[str, float, float, int], ...] = (
+    ("abrupt", 0.7, 0.0, 0),
+    ("abrupt", 1.2, 180.0, 0),
+    ("abrupt", 1.8, 90.0, 1),
+    ("incipient", 0.7, 270.0, 0),
+    ("incipient", 1.2, 135.0, 2),
+    ("incipient", 1.6, 0.0, 0),
+    ("intermittent", 0.8, 45.0, 0),
+    ("intermittent", 1.5, 225.0, 3),
 )
 
 
@@ -37,15 +40,17 @@ class DemoRow:
 def run_demo(
     model: str, robot: str = "talos", fallback: str = "recover", seed: int = 0, workers: int = 2
 ) -> list[DemoRow]:
+    links = load_spec(robot).pushed_links
     scenarios = [
-        push_scenario(robot, fault, severity, seed=seed + i) for i, (fault, severity) in enumerate(DEMO_PUSHES)
+        push_scenario(robot, fault, severity, seed=seed + i, direction_deg=azimuth, body=links[link % len(links)])
+        for i, (fault, severity, azimuth, link) in enumerate(DEMO_PUSHES)
     ]
     plain = list(run_jobs([ScenarioJob(s, model, keep_trace=True) for s in scenarios], workers))
     again: list[Scenario] = [s for s, r in zip(scenarios, plain, strict=True) if r.alarm_time_s is not None]
     engaged = dict(zip(again, run_jobs([ScenarioJob(s, model, fallback, True) for s in again], workers), strict=True))
     return [
         DemoRow(severity, r, engaged.get(s, r))
-        for (_, severity), s, r in zip(DEMO_PUSHES, scenarios, plain, strict=True)
+        for (_, severity, _, _), s, r in zip(DEMO_PUSHES, scenarios, plain, strict=True)
     ]
 
 
@@ -65,6 +70,8 @@ def _seconds(value: float | None) -> str:
 def demo_table(rows: list[DemoRow], fallback: str) -> str:
     header = (
         "fault",
+        "azimuth",
+        "link",
         "force [N]",
         "x thr",
         "alarm after last onset [s]",
@@ -79,6 +86,8 @@ def demo_table(rows: list[DemoRow], fallback: str) -> str:
         lines.append(
             (
                 p.fault,
+                f"{p.direction_deg:.0f}",
+                p.body,
                 f"{p.force_n:.0f}",
                 f"{row.severity:.1f}",
                 _seconds(None if p.alarm_time_s is None else p.alarm_time_s - p.pushes[-1].start_s),
@@ -99,7 +108,7 @@ def plot_demo(rows: list[DemoRow], path: str | Path) -> Path:
 
     panels = [
         (
-            f"{r.plain.fault} {r.plain.force_n:.0f} N ({r.severity:.1f}x)",
+            f"{r.plain.fault} {r.plain.force_n:.0f} N ({r.severity:.1f}x) at {r.plain.direction_deg:.0f} deg",
             r.plain,
             r.with_fallback if r.plain.alarm_time_s is not None else None,
         )

@@ -23,7 +23,7 @@ import numpy as np
 
 from robots.errors import InvalidConfigError
 from robots.spec import RobotSpec
-from safety_monitor.calibration import MEASURED_THRESHOLDS_N, interpolate_azimuth, threshold_n, thresholds_by_link
+from safety_monitor.calibration import MEASURED_THRESHOLDS_N, interpolate_azimuth, link_grid, threshold_n
 from safety_monitor.faults import ABRUPT_DURATION_S, INCIPIENT_HOLD_S, Push
 from safety_monitor.simulate import incipient_slope_nps
 
@@ -66,7 +66,9 @@ class FaultProtocol:
     after_fall_s: float = 0.5  # ... or this long after a fall
     calibration: dict[str, float] = field(default_factory=dict)
     directions: str = "sagittal"
-    # omni: the pushed links and, per fault type and link, the threshold [N] by azimuth [deg].
+    # omni: the pushed links (the first, the torso, also takes the warm-up) and, per fault type
+    # and link, the threshold [N] by azimuth [deg]. The *_range_n fields then serve the sagittal
+    # draws only: omni ranges are multiples of these thresholds (FAULT_RANGE, SAFE_RANGE, ...).
     links: tuple[str, ...] = ()
     link_thresholds_n: dict[str, dict[str, list[tuple[float, float]]]] = field(default_factory=dict)
 
@@ -118,7 +120,7 @@ def sector_name(direction_deg: float, width_deg: float = 45.0) -> str:
     return f"{index * width_deg:g}"
 
 
-def calibrated_protocol(spec: RobotSpec, directions: str = "sagittal", **overrides: object) -> FaultProtocol:
+def calibrated_protocol(spec: RobotSpec, directions: str = "omni", **overrides: object) -> FaultProtocol:
     """The paper's protocol scaled to ``spec`` from its measured thresholds: forward on the torso
     (``sagittal``) or every azimuth on every pushed link (``omni``)."""
     if spec.name not in MEASURED_THRESHOLDS_N:
@@ -140,7 +142,7 @@ def calibrated_protocol(spec: RobotSpec, directions: str = "sagittal", **overrid
     if directions == "omni":
         fields["links"] = spec.pushed_links
         fields["link_thresholds_n"] = {
-            kind: {link: thresholds_by_link(spec.name, kind)[link] for link in spec.pushed_links}
+            kind: {link: link_grid(spec.name, kind, link) for link in spec.pushed_links}
             for kind in ("abrupt", "incipient")
         }
     fields.update(overrides)

@@ -258,6 +258,13 @@ def train(
             )
         if init.robot != dataset.info["robot"]:
             raise InvalidConfigError(f"the model to fine-tune is for {init.robot!r}", "robot")
+        for name, mine, theirs in (
+            ("subtract_initial", config.subtract_initial, init.subtract_initial),
+            ("window", WINDOW, init.window),
+            ("sample_rate_hz", float(dataset.info["fps"]), init.sample_rate_hz),  # type: ignore[arg-type]
+        ):
+            if mine != theirs:
+                raise InvalidConfigError(f"the model to fine-tune has {name} {theirs!r}, this training {mine!r}", name)
     say = log if callable(log) else (lambda *_: None)
     dataset_fingerprint = fingerprint(dataset)
     features = feature_set(config.feature_set)

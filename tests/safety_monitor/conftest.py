@@ -31,3 +31,12 @@ def trained(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
     model, _ = train(dataset, SMALL, log=None)
     model.metrics = evaluate(model, [("small", dataset)])
     return save_model(model, tmp_path_factory.mktemp("model") / "talos")
+
+
+@pytest.fixture(scope="session")
+def trained_sagittal(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same, on the paper's sagittal features (a selection of the recorded ones)."""
+    import dataclasses
+
+    model, _ = train(load_dataset(small_dataset), dataclasses.replace(SMALL, feature_set="sagittal"), log=None)
+    return save_model(model, tmp_path_factory.mktemp("model-sagittal") / "talos")

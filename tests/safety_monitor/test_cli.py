@@ -104,12 +104,12 @@ def test_demo_alarms_before_the_falls_and_never_on_safe_pushes(
     assert main(["demo", "--plot", str(plot)]) == 0
     lines = capsys.readouterr().out.splitlines()
     rows = lines[2 : 2 + len(DEMO_PUSHES)]
-    for (fault, severity), row in zip(DEMO_PUSHES, rows, strict=True):
+    for (fault, severity, azimuth, _), row in zip(DEMO_PUSHES, rows, strict=True):
         cells = row.split()
-        assert cells[0] == fault
+        assert cells[0] == fault and float(cells[1]) == azimuth
         if severity < 1:
-            assert "stood" in row and "not triggered" in row and cells[3] == "-"
+            assert "stood" in row and "not triggered" in row and cells[5] == "-"
         else:
-            assert "fell at" in row and float(cells[3]) > 0  # alarmed, then fell without the fallback
-            assert float(cells[5]) >= 0.2  # true lead time
+            assert "fell at" in row and float(cells[5]) > 0  # alarmed, then fell without the fallback
+            assert float(cells[7]) >= 0.2  # true lead time
     assert plot.stat().st_size > 10_000

@@ -47,7 +47,7 @@ def test_bad_push_names_the_field(kwargs: dict[str, object], field: str) -> None
 
 
 def test_calibrated_ranges_double_the_measured_thresholds() -> None:
-    protocol = calibrated_protocol(TALOS)
+    protocol = calibrated_protocol(TALOS, "sagittal")
     assert protocol.abrupt_range_n[1] == pytest.approx(2 * threshold_n("talos", "abrupt"))
     assert protocol.incipient_range_n[1] == pytest.approx(2 * threshold_n("talos", "incipient"))
     assert protocol.abrupt_safe_range_n[1] < threshold_n("talos", "abrupt")
@@ -55,7 +55,7 @@ def test_calibrated_ranges_double_the_measured_thresholds() -> None:
 
 
 def test_episode_draw_follows_the_protocol_and_the_seed() -> None:
-    protocol = calibrated_protocol(TALOS)
+    protocol = calibrated_protocol(TALOS, "sagittal")
     for seed in range(30):
         episode = draw_episode(protocol, "intermittent", 0, seed, "nominal")
         assert episode == draw_episode(protocol, "intermittent", 0, seed, "nominal")
@@ -105,10 +105,19 @@ def test_omni_draws_cover_every_azimuth_and_link_within_their_thresholds() -> No
     )
 
 
-def test_sagittal_draws_are_forward_on_the_torso() -> None:
-    episode = draw_episode(calibrated_protocol(TALOS, "sagittal"), "intermittent", 0, 3, "nominal")
+def test_sagittal_draws_are_forward_on_the_torso_and_those_of_before() -> None:
+    protocol = calibrated_protocol(TALOS, "sagittal")
+    episode = draw_episode(protocol, "intermittent", 0, 3, "nominal")
     assert {p.direction_deg for p in (episode.warmup, *episode.faults)} == {0.0}
     assert {p.body for p in (episode.warmup, *episode.faults)} == {None}
+    # The same random numbers as the library drew before the omni protocol (commit 576db45: the
+    # forces as fractions of their ranges, which moved with the re-measured thresholds).
+    first, second = episode.faults
+    assert episode.warmup.force_n / protocol.warmup_range_n[1] == pytest.approx(0.08564916714362436, rel=1e-12)
+    assert (first.kind, first.start_s) == ("incipient", pytest.approx(2.93021575989415, rel=1e-12))
+    assert first.force_n / protocol.incipient_safe_range_n[1] == pytest.approx(0.5821620360643678, rel=1e-12)
+    assert (second.kind, second.start_s) == ("abrupt", pytest.approx(5.975203726549319, rel=1e-12))
+    assert second.force_n / protocol.abrupt_range_n[1] == pytest.approx(0.4331269402364738, rel=1e-12)
 
 
 def test_thresholds_interpolate_between_measured_azimuths_and_wrap_around() -> None:

@@ -174,7 +174,10 @@ def test_evaluate_json_has_the_documented_fields(
     assert test["unsafe"] > 0, "the small test split must hold a fall for the lead-time checks"
     assert set(test["lead_time_classifier"]["accuracy"]) == {"[0,1]", "(1,2]", "(2,H]"}
     assert {"max_abs_error_s", "mean_abs_error_s", "median_abs_error_s"} <= set(test["regressor"])
-    assert test["fpr_upper_95"] == pytest.approx(1 - 0.05 ** (1 / test["safe"])) if test["fpr"] == 0 else True
+    from safety_monitor.metrics import clopper_pearson_upper
+
+    false_alarms = round(test["fpr"] * test["safe"])
+    assert test["fpr_upper_95"] == pytest.approx(clopper_pearson_upper(false_alarms, test["safe"]))
     # Per azimuth sector and per pushed link: the groups partition the trajectories.
     meta = {int(e["episode_index"]): e for e in load_dataset(small_dataset).episodes}
     for field in ("by_sector", "by_link"):
@@ -293,6 +296,10 @@ def test_fine_tuning_starts_from_the_models_weights(small_dataset: Path, trained
             np.testing.assert_allclose(getattr(tuned, name)[key], value, atol=1e-6, err_msg=f"{name} {key}")
     np.testing.assert_array_equal(tuned.classifier_scaler.minimum, base.classifier_scaler.minimum)
     np.testing.assert_array_equal(tuned.lead_time_scaler.span, base.lead_time_scaler.span)
-    with pytest.raises(InvalidConfigError) as err:
-        train(dataset, dataclasses.replace(SMALL, feature_set="sagittal"), log=None, init=base)
-    assert err.value.field == "feature_set"
+    for change, field in (
+        ({"feature_set": "sagittal"}, "feature_set"),
+        ({"subtract_initial": True}, "subtract_initial"),
+    ):
+        with pytest.raises(InvalidConfigError) as err:
+            train(dataset, dataclasses.replace(SMALL, **change), log=None, init=base)  # type: ignore[arg-type]
+        assert err.value.field == field

@@ -1,0 +1,67 @@
+"""The in-thread monitor's cost per tick, this checkout against another one, side by side in one run.
+
+Run: python benchmarks/monitor_compare.py --before /path/to/older/checkout [--rounds 3]
+
+Each round runs ``benchmarks/monitor_tick.py`` (the older checkout's own script, model and code,
+then this one's) in fresh processes, alternating, so that both see the same host load; the table
+gives the median over rounds of each line's p50 and p99 and their ratio (this / before). Make the
+older checkout with ``git worktree add /tmp/before <commit>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parents[1]
+_LINE = re.compile(r"^\s+(?P<name>.+?)\s+p50\s+(?P<p50>[\d.]+) us\s+p99\s+(?P<p99>[\d.]+) us")
+
+
+def _run(checkout: Path, model: str) -> dict[str, tuple[float, float]]:
+    env = {**os.environ, "PYTHONPATH": str(checkout), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    out = subprocess.run(
+        [sys.executable, "benchmarks/monitor_tick.py", "--model", model],
+        cwd=checkout,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    rows = {}
+    for line in out.splitlines():
+        if m := _LINE.match(line):
+            rows[re.sub(r"\s*\(\d+\)", "", m["name"]).strip()] = (float(m["p50"]), float(m["p99"]))
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--before", required=True, type=Path, help="the older checkout")
+    parser.add_argument("--before-model", default="models/talos", help="its model, relative to it")
+    parser.add_argument("--model", default="models/talos", help="this checkout's model")
+    parser.add_argument("--rounds", type=int, default=3)
+    header = (
+        f"{'line':<44} {'before p50':>10} {'this p50':>9} {'ratio':>6} {'before p99':>11} {'this p99':>9} {'ratio':>6}"
+    )
+    args = parser.parse_args()
+    runs: dict[str, list[dict[str, tuple[float, float]]]] = {"before": [], "this": []}
+    for _ in range(args.rounds):
+        runs["before"].append(_run(args.before.resolve(), args.before_model))
+        runs["this"].append(_run(HERE, args.model))
+    print(f"monitor_tick.py, median over {args.rounds} alternating rounds [us]: before ({args.before}) vs this one")
+    print(header)
+    for name in runs["this"][0]:
+        b = np.median([r[name] for r in runs["before"] if name in r], axis=0)
+        t = np.median([r[name] for r in runs["this"]], axis=0)
+        ratios = t / b
+        print(f"{name:<44} {b[0]:>10.1f} {t[0]:>9.1f} {ratios[0]:>6.2f} {b[1]:>11.1f} {t[1]:>9.1f} {ratios[1]:>6.2f}")
+
+
+if __name__ == "__main__":
+    main()
