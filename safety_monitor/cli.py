@@ -287,6 +287,7 @@ def _train(args: argparse.Namespace) -> int:
         lead_time_epochs=args.lead_time_epochs,
         regressor_epochs=args.regressor_epochs,
         filters=args.filters,
+        hidden=args.hidden,
         lead_filters=args.lead_filters,
         lead_hidden=args.lead_hidden,
         lead_members=args.lead_members,
@@ -445,6 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lead-time-epochs", type=int, default=60)
     p.add_argument("--regressor-epochs", type=int, default=120)
     p.add_argument("--filters", type=int, default=8, help="critical fault classifier filters")
+    p.add_argument("--hidden", type=int, default=32, help="critical fault classifier hidden units")
     p.add_argument("--lead-filters", type=int, default=16, help="lead-time classifier and regressor filters")
     p.add_argument("--lead-hidden", type=int, default=64, help="their hidden layer width")
     p.add_argument("--lead-members", type=int, default=3, help="CNNs averaged in each of them (an ensemble)")

@@ -102,6 +102,21 @@ class _Recorder:
         return out
 
 
+# "Going down": CoM under this fraction of its height at the start (safe Talos episodes stay
+# above 0.97) or sinking faster than SINKING_MPS over the last 20 ms.
+DOWN_FRACTION = 0.95
+SINKING_MPS = 0.1
+
+
+def _going_down(loop: ControlLoop) -> bool:
+    heights, times = loop.record.com_height_m, loop.record.time_s
+    if heights[-1] < DOWN_FRACTION * heights[0]:
+        return True
+    back = next((k for k in range(len(times) - 1, -1, -1) if times[-1] - times[k] >= 0.02), 0)
+    span = times[-1] - times[back]
+    return span > 0 and (heights[back] - heights[-1]) / span > SINKING_MPS
+
+
 def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) -> Trajectory:
     """Run ``episode`` and record it. Deterministic: the same episode gives the same arrays."""
     spec = load_spec(robot)
@@ -145,6 +160,12 @@ def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) 
 
     recorder.sample(loop)
     loop.run(episode.end_s + protocol.settle_s, disturbance, stop, on_plant_step=recorder.sample)
+    # A robot still going down when the settling time is over has no outcome yet: a slow topple
+    # (seen: CoM at 0.80 m of 0.88 m, sinking at 1.1-1.5 m/s, 3 s after an arm push) would be
+    # labelled safe. Such an episode runs on until it falls or the extension is over.
+    extended = not fall and _going_down(loop)
+    if extended and protocol.undecided_s > 0:
+        loop.run(protocol.undecided_s, disturbance, stop, on_plant_step=recorder.sample)
     first = episode.faults[0]
     meta: dict[str, object] = {
         "episode_index": episode.index,
@@ -169,6 +190,7 @@ def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) 
         "recorded_fault_time_s": episode.recorded_fault_time_s,
         "fell": bool(fall),
         "fall_time_s": fall[0] if fall else None,
+        "extended": extended,
         "solver_failures": loop.counters.solver_failures,
         "frames": len(recorder.rows),
         **{f"domain_{k}": v for k, v in domain_info.items()},

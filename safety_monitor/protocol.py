@@ -64,6 +64,7 @@ class FaultProtocol:
     sample_rate_hz: float = 40.0
     settle_s: float = 3.0  # an episode runs this long after its last fault ends ...
     after_fall_s: float = 0.5  # ... or this long after a fall
+    undecided_s: float = 3.0  # ... or up to this much longer while still going down (episode.py)
     calibration: dict[str, float] = field(default_factory=dict)
     directions: str = "sagittal"
     # omni: the pushed links (the first, the torso, also takes the warm-up) and, per fault type
@@ -102,8 +103,10 @@ class FaultProtocol:
             raise InvalidConfigError("fault_delay_s must be 0 <= low <= high", "fault_delay_s")
         if not self.sample_rate_hz > 0:
             raise InvalidConfigError("sample_rate_hz must be positive", "sample_rate_hz")
-        if self.settle_s < 0 or self.after_fall_s < 0 or self.intermittent_gap_s < 0:
-            raise InvalidConfigError("settle_s, after_fall_s and intermittent_gap_s must be >= 0", "settle_s")
+        if self.settle_s < 0 or self.after_fall_s < 0 or self.intermittent_gap_s < 0 or self.undecided_s < 0:
+            raise InvalidConfigError(
+                "settle_s, after_fall_s, undecided_s and intermittent_gap_s must be >= 0", "settle_s"
+            )
 
     def to_json(self) -> dict[str, object]:
         return asdict(self)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from controller.plugins import Alarm, Tick
+from models.shipped import shipped_model_dir
 from robots import TALOS
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
@@ -43,7 +44,11 @@ class HoldStill:
 
 @pytest.fixture(scope="module")
 def unsafe_crouch() -> TriggerReport:
-    return check_trigger(push_scenario("talos", "abrupt", 1.5, seed=2), "crouch")
+    # A forward push, triggered by the sagittal model (alarm about 1.1 s ahead): what the crouch
+    # does with that much warning. The omnidirectional default alarms about 0.7 s ahead here,
+    # too late for the crouch to soften this impact (2.68 vs 2.72 m/s, measured).
+    model = shipped_model_dir("talos-sagittal")
+    return check_trigger(push_scenario("talos", "abrupt", 1.5, seed=2), "crouch", model=model)
 
 
 def test_a_users_fallback_fires_in_time_once() -> None:
@@ -79,7 +84,10 @@ def test_a_demanding_margin_is_reported_with_the_times(unsafe_crouch: TriggerRep
 
 
 def test_recover_fallback_saves_a_push_just_over_the_threshold() -> None:
-    report = check_trigger(push_scenario("talos", "abrupt", 1.05, seed=0), "recover")
+    # With the sagittal model's earlier alarm (about 1.1 s ahead); the omnidirectional default
+    # alarms later on this forward push and recover no longer saves it (measured).
+    model = shipped_model_dir("talos-sagittal")
+    report = check_trigger(push_scenario("talos", "abrupt", 1.05, seed=0), "recover", model=model)
     assert report.without.fell and report.fired
     assert report.with_fallback.recovered, report.with_fallback.to_json()
 

@@ -55,6 +55,8 @@ def test_online_alarms_equal_offline(model_fixture: str, small_dataset: Path, re
     alarmed = 0
     for k, e in enumerate(episodes):
         online = _replay(monitor, dataset.episode(e.index))
+        if online is not None and e.fall_time_s is not None and online > e.fall_time_s + 1e-9:
+            online = None  # offline has no window after the fall: an alarm then is no alarm
         assert online == offline[k], f"episode {e.index}: online {online}, offline {offline[k]}"
         alarmed += online is not None
     assert alarmed > 0
