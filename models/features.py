@@ -122,14 +122,3 @@ def all_features(balance: BalanceState, sagittal_tau_nm: np.ndarray, frontal_tau
             contact,
         )
     )
-
-
-def lead_time_features(balance: BalanceState, sagittal_tau_nm: np.ndarray) -> np.ndarray:
-    """The paper's lead-time features (``LEAD_TIME_FEATURES`` order); the roll torques are not
-    among them."""
-    return all_features(balance, sagittal_tau_nm, np.zeros(4))[FEATURE_SETS["sagittal"].lead_time_columns]
-
-
-def classifier_features(balance: BalanceState) -> np.ndarray:
-    """The paper's critical-fault classifier features, in ``CLASSIFIER_FEATURES`` order."""
-    return lead_time_features(balance, np.zeros(6))[: len(CLASSIFIER_FEATURES)]

@@ -132,6 +132,7 @@ class FallMonitor:
         # The model's features are a selection of the extractor's (all of them for "omni").
         columns = FEATURE_SETS[m.feature_set].lead_time_columns
         self._columns = None if np.array_equal(columns, np.arange(FeatureExtractor.size)) else columns
+        self._selected = np.zeros(len(columns))  # the selection's buffer: no allocation per sample
         if len(columns) != n_lead:
             self._fatal = f"model's lead-time network takes {n_lead} features, its feature set {len(columns)}"
         self._x_clf = np.zeros((m.window, n_clf), dtype=np.float32)
@@ -305,7 +306,7 @@ class FallMonitor:
         w = m.window
         features = self.features.extract(state.q, state.v, state.sole_wrenches, state.tau, self._scratch)
         if self._columns is not None:
-            features = features[self._columns]
+            features = np.take(features, self._columns, out=self._selected)
         if self.samples == 0:
             self._initial64[:] = features
         if m.subtract_initial:
