@@ -26,8 +26,8 @@ from controller.standing_qp import StandingQP
 from robots import load_spec
 from robots.pinocchio_model import standing_configuration
 from robots.scene import build_scene
-from safety_monitor.calibration import threshold_n
-from safety_monitor.simulate import make_push
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.simulate import make_push
 
 
 class RecordingBackend:

@@ -13,9 +13,9 @@ import time
 import numpy as np
 import torch
 
-from safety_monitor.artifacts import load_model
-from safety_monitor.cnn import Cnn1d
-from safety_monitor.numpy_cnn import NumpyCnn
+from safety_monitor.learning.cnn import Cnn1d
+from safety_monitor.runtime.numpy_cnn import NumpyCnn
+from safety_monitor.runtime.predictor_files import load_predictor
 
 
 def _torch_net(params: dict[str, np.ndarray], config) -> Cnn1d:  # type: ignore[no-untyped-def]
@@ -64,7 +64,7 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=5000)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    model = load_model(args.model)
+    model = load_predictor(args.model)
     rng = np.random.default_rng(0)
     print(
         f"model {args.model}: {model.classifier_config.features} features x {model.window} samples, "

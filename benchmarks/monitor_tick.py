@@ -1,6 +1,6 @@
 """Cost of the online fall monitor per control tick, and the real-time factor with it, side by side.
 
-Run: python benchmarks/monitor_tick.py [--model models/talos] [--seconds 4] [--rate 1000] [--severity 0.5]
+Run: python benchmarks/monitor_tick.py [--model DIR] [--seconds 4] [--rate 1000] [--severity 0.5]
 The loop (plant 1 kHz, controller and plugins at --rate) runs twice on the same push: without the
 monitor and with it as a plugin. Per tick the state the monitor needs (sole wrenches, torques:
 the robot's sensors in a real stack) is built first and timed apart, then the monitor's on_tick.
@@ -24,10 +24,10 @@ from controller.standing_qp import StandingQP
 from robots import load_spec
 from robots.pinocchio_model import standing_configuration
 from robots.scene import build_scene
-from safety_monitor.calibration import threshold_n
-from safety_monitor.monitor import FallMonitor
-from safety_monitor.monitor_process import ProcessMonitor
-from safety_monitor.simulate import make_push
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.simulate import make_push
+from safety_monitor.runtime.monitor import FallMonitor
+from safety_monitor.runtime.monitor_process import ProcessMonitor
 
 
 class TimedMonitor:
@@ -70,7 +70,7 @@ def _run(spec, plugins, seconds: float, rate_hz: float, severity: float) -> floa
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", default="models/talos")
+    parser.add_argument("--model", default="safety_monitor/pretrained/talos")
     parser.add_argument("--seconds", type=float, default=4.0)
     parser.add_argument("--rate", type=float, default=1000.0, help="controller and plugin rate [Hz]")
     parser.add_argument(

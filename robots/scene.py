@@ -4,6 +4,7 @@ The scene: free-floating base, a floor, one torque motor per actuated joint limi
 effort, box soles matching the spec rectangle, and collision geometry fitted to the URDF collision
 meshes so that every body can hit the floor (a fall is physical). Robot geoms collide with the
 floor only, never with each other. 1 ms step, implicitfast integrator, elliptic friction cones.
+:func:`build_visual_scene` adds, for rendering only, the URDF visual meshes and a checkered floor.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -26,6 +28,9 @@ _ROBOT_BIT = 2
 _FLOOR_BIT = 1
 SOLE_THICKNESS_M = 0.01
 TIMESTEP_S = 0.001
+VISUAL_GROUP = 2  # geom group of the URDF visual meshes (visual scene only)
+COLLISION_GROUP = 3  # geom group of the fitted collision boxes
+_DEFAULT_RGBA: tuple[float, ...] = (0.7, 0.7, 0.7, 1.0)  # a URDF visual without a colour
 
 
 @dataclass(frozen=True)
@@ -70,40 +75,62 @@ def _floats(text: str | None, default: str) -> tuple[float, ...]:
 
 
 @dataclass(frozen=True)
-class _Collision:
+class _UrdfGeom:
+    """One ``<collision>`` or ``<visual>`` element of a URDF link."""
+
     link: str
     pos: tuple[float, ...]
     rpy: tuple[float, ...]
     geometry: ET.Element
+    rgba: tuple[float, ...] = _DEFAULT_RGBA  # visuals only
 
 
-def _split_urdf(text: str) -> tuple[str, list[_Collision]]:
-    """The URDF without visual/collision/gazebo elements, and its collision elements."""
+def _parse_geom(link: str, element: ET.Element, colors: dict[str, tuple[float, ...]]) -> _UrdfGeom | None:
+    origin = element.find("origin")
+    geometry = element.find("geometry")
+    if geometry is None or not len(geometry):
+        return None
+    rgba: tuple[float, ...] = _DEFAULT_RGBA
+    material = element.find("material")
+    if material is not None:
+        color = material.find("color")
+        if color is not None:
+            rgba = _floats(color.get("rgba"), "0.7 0.7 0.7 1")
+        else:
+            rgba = colors.get(material.get("name", ""), _DEFAULT_RGBA)
+    return _UrdfGeom(
+        link,
+        _floats(origin.get("xyz") if origin is not None else None, "0 0 0"),
+        _floats(origin.get("rpy") if origin is not None else None, "0 0 0"),
+        geometry[0],
+        rgba,
+    )
+
+
+def _split_urdf(text: str) -> tuple[str, list[_UrdfGeom], list[_UrdfGeom]]:
+    """The URDF without visual/collision/gazebo elements, its collision and its visual elements."""
     root = ET.fromstring(text)
-    collisions: list[_Collision] = []
+    colors = {
+        m.get("name", ""): _floats(c.get("rgba"), "0.7 0.7 0.7 1")
+        for m in root.findall("material")
+        if (c := m.find("color")) is not None
+    }
+    collisions: list[_UrdfGeom] = []
+    visuals: list[_UrdfGeom] = []
     for link in root.findall("link"):
-        for element in link.findall("collision"):
-            origin = element.find("origin")
-            geometry = element.find("geometry")
-            if geometry is not None and len(geometry):
-                collisions.append(
-                    _Collision(
-                        link.get("name", ""),
-                        _floats(origin.get("xyz") if origin is not None else None, "0 0 0"),
-                        _floats(origin.get("rpy") if origin is not None else None, "0 0 0"),
-                        geometry[0],
-                    )
-                )
-            link.remove(element)
-        for element in link.findall("visual"):
-            link.remove(element)
+        for kind, found in (("collision", collisions), ("visual", visuals)):
+            for element in link.findall(kind):
+                geom = _parse_geom(link.get("name", ""), element, colors)
+                if geom is not None:
+                    found.append(geom)
+                link.remove(element)
     for tag in ("gazebo", "transmission"):
         for element in root.findall(tag):
             root.remove(element)
-    return ET.tostring(root, encoding="unicode"), collisions
+    return ET.tostring(root, encoding="unicode"), collisions, visuals
 
 
-def _add_collision(spec: mujoco.MjSpec, body: mujoco.MjsBody, col: _Collision, index: int) -> None:
+def _add_collision(spec: mujoco.MjSpec, body: mujoco.MjsBody, col: _UrdfGeom, index: int) -> None:
     tag = col.geometry.tag
     if tag not in ("mesh", "box", "cylinder", "sphere"):
         raise InvalidConfigError(f"unsupported URDF collision geometry {tag!r} on {col.link}", "urdf")
@@ -112,7 +139,7 @@ def _add_collision(spec: mujoco.MjSpec, body: mujoco.MjsBody, col: _Collision, i
     geom.pos = col.pos
     geom.quat = _rpy_to_quat((col.rpy[0], col.rpy[1], col.rpy[2]))
     geom.contype, geom.conaffinity = _ROBOT_BIT, _FLOOR_BIT
-    geom.group = 3
+    geom.group = COLLISION_GROUP
     if tag == "mesh":
         mesh = spec.add_mesh()
         mesh.name = f"{col.link}_mesh_{index}"
@@ -132,11 +159,97 @@ def _add_collision(spec: mujoco.MjSpec, body: mujoco.MjsBody, col: _Collision, i
         geom.size = (float(col.geometry.get("radius", 0)), 0, 0)
 
 
+def loadable_mesh(path: Path) -> Path | None:
+    """``path``, or for a COLLADA file (MuJoCo reads STL, OBJ and MSH, not DAE) its STL sibling;
+    None when there is none (the visual is then left out)."""
+    if path.suffix.lower() != ".dae":
+        return path
+    for suffix in (".stl", ".STL"):
+        if (sibling := path.with_suffix(suffix)).is_file():
+            return sibling
+    return None
+
+
+def _add_visual(spec: mujoco.MjSpec, body: mujoco.MjsBody, vis: _UrdfGeom, index: int) -> None:
+    """A URDF visual as a geom that is drawn and nothing else: no contact, no mass."""
+    tag = vis.geometry.tag
+    mesh_file = loadable_mesh(resolve_package_uri(vis.geometry.get("filename", ""))) if tag == "mesh" else None
+    if tag == "mesh" and mesh_file is None:
+        return  # a DAE without an STL beside it (none in Talos's and G1's URDFs)
+    geom = body.add_geom()
+    geom.name = f"{vis.link}_visual_{index}"
+    geom.pos = vis.pos
+    geom.quat = _rpy_to_quat((vis.rpy[0], vis.rpy[1], vis.rpy[2]))
+    geom.contype, geom.conaffinity = 0, 0
+    geom.group = VISUAL_GROUP
+    geom.rgba = vis.rgba
+    # The compiler takes no inertia from geoms (inertiafromgeom false): zero density only says so twice.
+    geom.density = 0.0
+    if tag == "mesh":
+        mesh = spec.add_mesh()
+        mesh.name = f"{vis.link}_visual_mesh_{index}"
+        mesh.file = str(mesh_file)
+        mesh.scale = _floats(vis.geometry.get("scale"), "1 1 1")
+        geom.type = mujoco.mjtGeom.mjGEOM_MESH
+        geom.meshname = mesh.name
+    elif tag == "box":
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = np.array(_floats(vis.geometry.get("size"), "0 0 0")) / 2
+    elif tag == "cylinder":
+        geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        geom.size = (float(vis.geometry.get("radius", 0)), float(vis.geometry.get("length", 0)) / 2, 0)
+    elif tag == "sphere":
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = (float(vis.geometry.get("radius", 0)), 0, 0)
+    else:
+        raise InvalidConfigError(f"unsupported URDF visual geometry {tag!r} on {vis.link}", "urdf")
+
+
+def _add_checker_floor(spec: mujoco.MjSpec, floor: mujoco.MjsGeom) -> None:
+    """A 2D checker texture on the floor plane (0.5 m squares) and a sky gradient behind it."""
+    texture = spec.add_texture()
+    texture.name = "floor_checker"
+    texture.type = mujoco.mjtTexture.mjTEXTURE_2D
+    texture.builtin = mujoco.mjtBuiltin.mjBUILTIN_CHECKER
+    texture.width = texture.height = 512
+    texture.rgb1 = (0.82, 0.84, 0.87)
+    texture.rgb2 = (0.55, 0.58, 0.63)
+    material = spec.add_material()
+    material.name = "floor_checker"
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture.name
+    material.texuniform = True
+    material.texrepeat = (1.0, 1.0)  # one texture (2 x 2 squares) per metre
+    floor.material = material.name
+    sky = spec.add_texture()
+    sky.name = "sky"
+    sky.type = mujoco.mjtTexture.mjTEXTURE_SKYBOX
+    sky.builtin = mujoco.mjtBuiltin.mjBUILTIN_GRADIENT
+    sky.width = sky.height = 256
+    sky.rgb1 = (0.75, 0.83, 0.92)
+    sky.rgb2 = (0.25, 0.3, 0.38)
+
+
 @lru_cache(maxsize=8)
 def build_scene(spec: RobotSpec) -> Scene:
     """Compile the MuJoCo scene of ``spec`` (cached per spec: MjModel is read-only here)."""
+    return _compile(spec, visual=False)
+
+
+@lru_cache(maxsize=2)  # 35-85 MB each (the meshes): one per robot
+def build_visual_scene(spec: RobotSpec) -> Scene:
+    """The scene of :func:`build_scene` plus what a camera needs, for rendering only (cached).
+
+    The URDF visual meshes go in geom group :data:`VISUAL_GROUP` on the same bodies, with the URDF
+    origin, scale and colour; they collide with nothing and weigh nothing, so bodies, joints, qpos
+    layout, inertias and collision geoms are those of :func:`build_scene` and a physics qpos shows
+    as is. The floor gets a checker texture. Nothing here should be simulated with: geom ids differ.
+    """
+    return _compile(spec, visual=True)
+
+
+def _compile(spec: RobotSpec, visual: bool) -> Scene:
     urdf_path = robot_file(spec.urdf)
-    urdf_text, collisions = _split_urdf(urdf_path.read_text())
+    urdf_text, collisions, visuals = _split_urdf(urdf_path.read_text())
     mj = mujoco.MjSpec.from_string(urdf_text)
     mj.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     mj.compiler.fitaabb = True
@@ -161,6 +274,11 @@ def build_scene(spec: RobotSpec) -> Scene:
         if col.link in foot_links or col.link not in bodies:
             continue  # the sole box replaces the foot's own collision geometry
         _add_collision(mj, bodies[col.link], col, index)
+    if visual:
+        _add_checker_floor(mj, floor)
+        for index, vis in enumerate(visuals):
+            if vis.link in bodies:
+                _add_visual(mj, bodies[vis.link], vis, index)
 
     pin_model = build_pinocchio_model(spec)
     for sole in spec.soles:

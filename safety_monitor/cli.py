@@ -15,7 +15,7 @@ if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.env
 
 from controller.fallbacks import FALLBACKS
 from robots import ROBOTS, SafetyMonitorError, load_spec
-from safety_monitor.protocol import FAULT_TYPES
+from safety_monitor.data.protocol import FAULT_TYPES
 
 
 def _table(rows: list[tuple[str, str]]) -> None:
@@ -25,7 +25,7 @@ def _table(rows: list[tuple[str, str]]) -> None:
 
 
 def _stand(args: argparse.Namespace) -> int:
-    from safety_monitor.stand import stand
+    from safety_monitor.scenarios.stand import stand
 
     s = stand(load_spec(args.robot), duration_s=args.duration, push_force_n=args.push)
     if args.json:
@@ -57,18 +57,18 @@ def _stand(args: argparse.Namespace) -> int:
 
 def _model_arg(robot: str, value: str | None) -> str | None:
     """--model: a directory, ``none``, or (default) the robot's shipped model when there is one."""
-    from models.shipped import SHIPPED_DIR
+    from safety_monitor.pretrained import PRETRAINED_DIR
 
     if value == "none":
         return None
     if value is not None:
         return value
-    shipped = SHIPPED_DIR / robot
+    shipped = PRETRAINED_DIR / robot
     return str(shipped) if (shipped / "model.json").is_file() else None
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from safety_monitor.scenario import Scenario, run_scenario
+    from safety_monitor.scenarios.scenario import Scenario, run_scenario
 
     model = _model_arg(args.robot, args.model)
     scenario = Scenario(
@@ -93,7 +93,7 @@ def _simulate(args: argparse.Namespace) -> int:
         scenario, model=model, fallback=fallback, solver=args.solver, video=args.video, monitor_kind=args.monitor
     )
     if args.plot:
-        from safety_monitor.plots import plot_runs
+        from safety_monitor.scenarios.plots import plot_runs
 
         plot_runs([(f"{result.fault} {result.force_n:.0f} N, fallback {result.fallback}", result, None)], args.plot)
     if args.json:
@@ -145,7 +145,7 @@ def _simulate(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     import time
 
-    from safety_monitor.demo import demo_table, plot_demo, run_demo
+    from safety_monitor.scenarios.demo import demo_table, plot_demo, run_demo
 
     model = _model_arg(args.robot, args.model)
     if model is None:
@@ -159,7 +159,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _fallbacks(args: argparse.Namespace) -> int:
-    from safety_monitor.fallback_study import FallbackStudy, run_study, summarise_study
+    from safety_monitor.scenarios.fallback_study import FallbackStudy, run_study, summarise_study
 
     model = _model_arg(args.robot, args.model)
     if model is None:
@@ -208,11 +208,11 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
 
 
 def _thresholds(args: argparse.Namespace) -> int:
-    from safety_monitor.thresholds import calibration_literal, threshold_map
+    from safety_monitor.scenarios.thresholds import calibration_literal, threshold_map
 
     spec = load_spec(args.robot)
     if args.plot_recorded:
-        from safety_monitor.threshold_plot import threshold_polar
+        from safety_monitor.scenarios.threshold_plot import threshold_polar
 
         print(threshold_polar(spec.name, args.plot_recorded))
         return 0
@@ -239,7 +239,7 @@ def _thresholds(args: argparse.Namespace) -> int:
 def _generate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from safety_monitor.generate import GenerationRequest, generate, parse_counts
+    from safety_monitor.data.generate import GenerationRequest, generate, parse_counts
 
     request = GenerationRequest(
         robot=args.robot,
@@ -268,19 +268,19 @@ def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from robots.errors import InvalidConfigError
-    from safety_monitor.artifacts import save_model
-    from safety_monitor.dataset import load_dataset
-    from safety_monitor.evaluate import evaluate, tables
-    from safety_monitor.report import figure, write_report
-    from safety_monitor.train import TrainConfig, fingerprint, train
+    from safety_monitor.data.dataset import load_dataset
+    from safety_monitor.learning.evaluate import evaluate, tables
+    from safety_monitor.learning.report import figure, write_report
+    from safety_monitor.learning.train import TrainConfig, fingerprint, train
+    from safety_monitor.runtime.predictor_files import save_predictor
 
     data = load_dataset(args.data)
     tests = [(Path(t).name, load_dataset(t)) for t in args.test]
     init = None
     if args.fine_tune:
-        from safety_monitor.artifacts import load_model
+        from safety_monitor.runtime.predictor_files import load_predictor
 
-        init = load_model(args.fine_tune, str(data.info["robot"]))
+        init = load_predictor(args.fine_tune, str(data.info["robot"]))
     config = TrainConfig(
         seed=args.seed,
         classifier_epochs=args.epochs,
@@ -303,7 +303,7 @@ def _train(args: argparse.Namespace) -> int:
     model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr), calibration=calibration, init=init)
     report = evaluate(model, [(Path(args.data).name, data), *tests])
     model.metrics = report
-    out = save_model(model, args.out)
+    out = save_predictor(model, args.out)
     markdown = tables(report)
     command = (
         " ".join(["safety-monitor", *sys.argv[1:]])
@@ -324,11 +324,11 @@ def _train(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from safety_monitor.artifacts import load_model
-    from safety_monitor.dataset import load_dataset
-    from safety_monitor.evaluate import evaluate, tables
+    from safety_monitor.data.dataset import load_dataset
+    from safety_monitor.learning.evaluate import evaluate, tables
+    from safety_monitor.runtime.predictor_files import load_predictor
 
-    model = load_model(args.model)
+    model = load_predictor(args.model)
     datasets = []
     for d in args.data:
         dataset = load_dataset(d)

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from controller.plugins import Fallback, Plugin
-from models.shipped import shipped_model_dir
-from safety_monitor.predictor import TrainedModel
-from safety_monitor.scenario import Scenario, ScenarioResult, push_scenario, run_scenario
+from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.predictor import FallPredictor
+from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario, run_scenario
 
 __all__ = [
     "Scenario",
@@ -68,13 +68,13 @@ class TriggerReport:
 def check_trigger(
     scenario: Scenario,
     fallback: Fallback | str,
-    model: TrainedModel | str | Path | None = None,
+    model: FallPredictor | str | Path | None = None,
     plugins: tuple[Plugin, ...] = (),
 ) -> TriggerReport:
     """Run ``scenario`` without and with ``fallback``. The trigger: the fall monitor of ``model``
     (default: the robot's shipped model), or, with ``model="none"``, only your ``plugins``."""
     if model is None:
-        model = shipped_model_dir(scenario.robot)
+        model = pretrained_dir(scenario.robot)
     monitor_model = None if isinstance(model, str) and model == "none" else model
     without = run_scenario(scenario, model=monitor_model, plugins=plugins)
     with_fallback = run_scenario(scenario, model=monitor_model, fallback=fallback, plugins=plugins)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from robots import TALOS
-from safety_monitor.calibration import threshold_n
-from safety_monitor.simulate import make_push, simulate_push
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.simulate import make_push, simulate_push
 
 
 @pytest.mark.parametrize("direction_deg", [0.0, 180.0], ids=["forward", "backward"])

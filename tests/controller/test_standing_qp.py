@@ -11,8 +11,8 @@ from controller.plugins import Tick
 from controller.standing_qp import StandingQP
 from models.whole_body import WholeBodyModel
 from robots import G1, TALOS, RobotSpec
-from safety_monitor.faults import Push
-from safety_monitor.simulate import simulate_push
+from safety_monitor.data.faults import Push
+from safety_monitor.data.simulate import simulate_push
 
 
 class ZmpWatch:

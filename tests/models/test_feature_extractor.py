@@ -11,8 +11,8 @@ from models.features import ALL_FEATURES, all_features
 from models.state import RobotState
 from models.whole_body import WholeBodyModel
 from robots import RobotSpec
-from safety_monitor.calibration import threshold_n
-from safety_monitor.simulate import make_push, simulate_push
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.simulate import make_push, simulate_push
 
 
 class _Collect:

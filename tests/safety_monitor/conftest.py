@@ -6,11 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from safety_monitor.artifacts import save_model
-from safety_monitor.dataset import load_dataset
-from safety_monitor.evaluate import evaluate
-from safety_monitor.generate import GenerationRequest, generate
-from safety_monitor.train import TrainConfig, train
+from safety_monitor.data.dataset import load_dataset
+from safety_monitor.data.generate import GenerationRequest, generate
+from safety_monitor.learning.evaluate import evaluate
+from safety_monitor.learning.train import TrainConfig, train
+from safety_monitor.runtime.predictor_files import save_predictor
 
 FAST = {"fault_delay_s": (0.3, 0.5), "settle_s": 1.0, "warmup_time_s": 0.1}
 SMALL = TrainConfig(test_count=6, classifier_epochs=3, lead_time_epochs=3, regressor_epochs=3, threads=1)
@@ -30,7 +30,7 @@ def trained(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
     dataset = load_dataset(small_dataset)
     model, _ = train(dataset, SMALL, log=None)
     model.metrics = evaluate(model, [("small", dataset)])
-    return save_model(model, tmp_path_factory.mktemp("model") / "talos")
+    return save_predictor(model, tmp_path_factory.mktemp("model") / "talos")
 
 
 @pytest.fixture(scope="session")
@@ -39,4 +39,4 @@ def trained_sagittal(small_dataset: Path, tmp_path_factory: pytest.TempPathFacto
     import dataclasses
 
     model, _ = train(load_dataset(small_dataset), dataclasses.replace(SMALL, feature_set="sagittal"), log=None)
-    return save_model(model, tmp_path_factory.mktemp("model-sagittal") / "talos")
+    return save_predictor(model, tmp_path_factory.mktemp("model-sagittal") / "talos")

@@ -5,10 +5,10 @@ from pathlib import Path
 
 import pytest
 
-from models.shipped import shipped_model_dir
 from safety_monitor.cli import main
+from safety_monitor.pretrained import pretrained_dir
 
-SHIPPED = shipped_model_dir("talos")
+SHIPPED = pretrained_dir("talos")
 
 
 def test_stand_json(capsys: pytest.CaptureFixture[str]) -> None:
@@ -98,7 +98,7 @@ def test_the_cli_offers_every_shipped_fallback() -> None:
 def test_demo_alarms_before_the_falls_and_never_on_safe_pushes(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    from safety_monitor.demo import DEMO_PUSHES
+    from safety_monitor.scenarios.demo import DEMO_PUSHES
 
     plot = tmp_path / "demo.png"
     assert main(["demo", "--plot", str(plot)]) == 0

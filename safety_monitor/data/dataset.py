@@ -1,0 +1,164 @@
+"""The on-disk dataset: Parquet shards plus a LeRobot-style ``meta/`` folder. No pickles.
+
+Layout::
+
+    DIR/meta/info.json        format version, robot, domain, fps, features (dtype, shape, unit
+                              names), protocol, seed, counts, shards, library version
+    DIR/meta/episodes.jsonl   one JSON object per episode (fault type, forces, times, fell, ...)
+    DIR/data/shard-00000.parquet  rows of several episodes; columns of safety_monitor.data.schema;
+                              its episodes' metadata also sits in the file's key-value metadata
+
+pandas, pyarrow or polars read the shards without this package. Each shard is written to a
+temporary file and renamed, so a shard on disk is whole or absent; a rerun skips whole shards.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from robots.errors import SafetyMonitorError
+from safety_monitor.data.episode import Trajectory
+from safety_monitor.data.schema import FORMAT_VERSION, INDEX_COLUMNS, SCALAR_COLUMNS, vector_columns
+
+EPISODES_KEY = b"safety_monitor.episodes"
+
+
+class DatasetError(SafetyMonitorError):
+    """A dataset or shard that is missing, corrupt, truncated or inconsistent."""
+
+
+def shard_name(index: int) -> str:
+    return f"shard-{index:05d}.parquet"
+
+
+def features_info(nq: int, nv: int) -> dict[str, dict[str, object]]:
+    info: dict[str, dict[str, object]] = {name: {"dtype": "int64", "shape": [1]} for name in INDEX_COLUMNS}
+    for name in SCALAR_COLUMNS:
+        info[name] = {"dtype": "float64", "shape": [1]}
+    for name, size in vector_columns(nq, nv).items():
+        info[name] = {"dtype": "float64", "shape": [size]}
+    return info
+
+
+def _table(trajectories: list[Trajectory]) -> pa.Table:
+    arrays: dict[str, pa.Array] = {}
+    names = list(trajectories[0].columns)
+    for name in names:
+        values = np.concatenate([t.columns[name] for t in trajectories])
+        if values.ndim == 1:
+            arrays[name] = pa.array(values)
+        else:
+            flat = pa.array(values.ravel())
+            arrays[name] = pa.FixedSizeListArray.from_arrays(flat, values.shape[1])
+    table = pa.table(arrays)
+    episodes = json.dumps([t.meta for t in trajectories]).encode()
+    return table.replace_schema_metadata({EPISODES_KEY: episodes})
+
+
+def write_atomic_bytes(path: Path, payload: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_bytes(payload)
+    os.replace(tmp, path)
+
+
+def write_shard(path: Path, trajectories: list[Trajectory]) -> None:
+    """Write ``trajectories`` as one Parquet shard, atomically (temp file, then rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    pq.write_table(_table(trajectories), tmp, compression="zstd")
+    os.replace(tmp, path)
+
+
+def read_shard(
+    path: Path, features: dict[str, dict[str, object]] | None = None
+) -> tuple[pa.Table, list[dict[str, object]]]:
+    """Read and validate one shard: schema, finite values, monotonic time per episode."""
+    name = path.name
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:
+        raise DatasetError(f"shard {name} is corrupt or truncated: {exc}", name) from exc
+    metadata = table.schema.metadata or {}
+    if EPISODES_KEY not in metadata:
+        raise DatasetError(f"shard {name} has no episode metadata", name)
+    episodes = json.loads(metadata[EPISODES_KEY])
+    if features is not None:
+        missing = [c for c in features if c not in table.column_names]
+        if missing:
+            raise DatasetError(f"shard {name} lacks columns {missing}", name)
+        for column, spec in features.items():
+            col = table.column(column)
+            size = int(spec["shape"][0])  # type: ignore[index]
+            if size > 1 and not (pa.types.is_fixed_size_list(col.type) and col.type.list_size == size):
+                raise DatasetError(f"shard {name}: column {column} is {col.type}, expected {size} float64", name)
+    for column in table.column_names:
+        col = table.column(column)
+        values = col.combine_chunks()
+        if pa.types.is_fixed_size_list(values.type):
+            values = values.flatten()
+        if pa.types.is_floating(values.type) and not np.isfinite(values.to_numpy(zero_copy_only=False)).all():
+            raise DatasetError(f"shard {name}: column {column} has non-finite values", name)
+    episode = table.column("episode_index").to_numpy()
+    time_s = table.column("time_s").to_numpy()
+    same = episode[1:] == episode[:-1]
+    if np.any(same & (np.diff(time_s) <= 0)):
+        raise DatasetError(f"shard {name}: time is not increasing within an episode", name)
+    counted = {int(e) for e in np.unique(episode)}
+    if counted != {int(e["episode_index"]) for e in episodes}:
+        raise DatasetError(f"shard {name}: rows and episode metadata disagree", name)
+    return table, episodes
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A loaded, validated dataset."""
+
+    root: Path
+    info: dict[str, object]
+    episodes: list[dict[str, object]]
+    table: pa.Table
+
+    def episode(self, index: int) -> dict[str, np.ndarray]:
+        """One episode's columns as numpy arrays (vectors as 2D arrays)."""
+        mask = self.table.column("episode_index").to_numpy() == index
+        rows = self.table.filter(pa.array(mask))
+        out: dict[str, np.ndarray] = {}
+        for name in rows.column_names:
+            col = rows.column(name).combine_chunks()
+            if pa.types.is_fixed_size_list(col.type):
+                out[name] = col.flatten().to_numpy().reshape(len(col), col.type.list_size)
+            else:
+                out[name] = col.to_numpy()
+        return out
+
+
+def load_dataset(root: str | Path) -> Dataset:
+    """Load every shard of a dataset, validating each; a bad shard is reported by name."""
+    root = Path(root)
+    info_path = root / "meta" / "info.json"
+    if not info_path.is_file():
+        raise DatasetError(f"{root} has no meta/info.json: not a dataset, or its generation did not finish", "data")
+    info = json.loads(info_path.read_text())
+    if info.get("format_version") != FORMAT_VERSION:
+        raise DatasetError(
+            f"{root}: format {info.get('format_version')!r}, expected {FORMAT_VERSION}: regenerate it with this "
+            "library (safety-monitor generate)",
+            "format_version",
+        )
+    features = info["features"]
+    tables, episodes = [], []
+    for shard in info["shards"]:
+        path = root / "data" / shard
+        if not path.is_file():
+            raise DatasetError(f"shard {shard} is missing from {root / 'data'}", shard)
+        table, shard_episodes = read_shard(path, features)
+        tables.append(table.replace_schema_metadata(None))
+        episodes.extend(shard_episodes)
+    return Dataset(root, info, episodes, pa.concat_tables(tables))

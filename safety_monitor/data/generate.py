@@ -1,0 +1,317 @@
+"""Dataset generation: draw the episodes, simulate them shard by shard on local processes or Ray.
+
+Every episode's seed is spawned from the request's seed (numpy SeedSequence), so an episode is the
+same whatever the executor, the worker count or the order shards finish in. A shard already on
+disk is skipped, which makes an interrupted run resumable; a rerun with another request into the
+same folder is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from robots import load_spec
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import build_pinocchio_model
+from safety_monitor.data.dataset import (
+    DatasetError,
+    features_info,
+    read_shard,
+    shard_name,
+    write_atomic_bytes,
+    write_shard,
+)
+from safety_monitor.data.episode import simulate_episode
+from safety_monitor.data.protocol import (
+    DOMAINS,
+    FAULT_TYPES,
+    EpisodeSpec,
+    FaultProtocol,
+    calibrated_protocol,
+    draw_episode,
+    sector_name,
+)
+from safety_monitor.data.schema import FORMAT_VERSION
+
+EXECUTORS = ("local", "ray")
+
+
+def parse_counts(text: str) -> dict[str, int]:
+    """``abrupt=900,incipient=900,intermittent=100`` -> counts by fault type."""
+    counts: dict[str, int] = {}
+    for item in text.split(","):
+        name, _, value = item.strip().partition("=")
+        if name not in FAULT_TYPES:
+            raise InvalidConfigError(f"unknown fault type {name!r} in --count; use {', '.join(FAULT_TYPES)}", "count")
+        try:
+            counts[name] = int(value)
+        except ValueError:
+            raise InvalidConfigError(f"--count {name}={value!r} is not an integer", "count") from None
+    return counts
+
+
+@dataclass(frozen=True)
+class GenerationRequest:
+    """What to generate. Validated on construction, before any simulation."""
+
+    robot: str
+    counts: dict[str, int]
+    out: Path
+    seed: int = 0
+    domain: str = "nominal"
+    shard_size: int = 20
+    directions: str = "omni"  # or "sagittal": the paper's protocol (its Table I)
+    protocol_overrides: dict[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        load_spec(self.robot)  # names the field when the robot is unknown
+        if not self.counts:
+            raise InvalidConfigError("count names no fault type", "count")
+        for name, count in self.counts.items():
+            if name not in FAULT_TYPES:
+                raise InvalidConfigError(f"unknown fault type {name!r}", "count")
+            if count <= 0:
+                raise InvalidConfigError(f"count of {name} must be positive, got {count}", "count")
+        if self.domain not in DOMAINS:
+            raise InvalidConfigError(f"unknown domain {self.domain!r}; use {', '.join(DOMAINS)}", "domain")
+        if self.shard_size <= 0:
+            raise InvalidConfigError("shard_size must be positive", "shard_size")
+        if self.seed < 0:
+            raise InvalidConfigError("seed must be non-negative", "seed")
+        self.protocol()  # validates the overrides (negative forces, ...)
+
+    def protocol(self) -> FaultProtocol:
+        return calibrated_protocol(load_spec(self.robot), self.directions, **self.protocol_overrides)
+
+    def episodes(self) -> list[EpisodeSpec]:
+        total = sum(self.counts.values())
+        seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(self.seed).spawn(total)]
+        protocol = self.protocol()
+        kinds = [k for k in FAULT_TYPES for _ in range(self.counts.get(k, 0))]
+        return [draw_episode(protocol, kind, i, seeds[i], self.domain) for i, kind in enumerate(kinds)]
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "robot": self.robot,
+            "counts": self.counts,
+            "seed": self.seed,
+            "domain": self.domain,
+            "directions": self.directions,
+            "shard_size": self.shard_size,
+            "protocol": self.protocol().to_json(),
+        }
+
+
+@dataclass(frozen=True)
+class ShardJob:
+    robot: str
+    index: int
+    path: str
+    protocol: FaultProtocol
+    episodes: tuple[EpisodeSpec, ...]
+
+
+@dataclass(frozen=True)
+class ShardDone:
+    index: int
+    wall_s: float
+    episodes: list[dict[str, object]]
+
+
+def run_shard(job: ShardJob) -> ShardDone:
+    """Simulate one shard's episodes and write the shard (the unit of work of every executor)."""
+    start = time.perf_counter()
+    trajectories = [simulate_episode(job.robot, job.protocol, e) for e in job.episodes]
+    write_shard(Path(job.path), trajectories)
+    return ShardDone(job.index, time.perf_counter() - start, [t.meta for t in trajectories])
+
+
+# Every simulation runs in a worker process whose BLAS is single-threaded: a multi-threaded BLAS
+# sums in an order that depends on the thread count, and the same seed must give bit-identical
+# trajectories on any executor with any number of workers.
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextmanager
+def single_thread_env() -> Iterator[None]:
+    """SINGLE_THREAD_ENV set for the processes spawned inside (numpy reads it when it loads),
+    the caller's environment restored after."""
+    saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
+    os.environ.update(SINGLE_THREAD_ENV)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def _local(jobs: list[ShardJob], workers: int) -> Iterator[ShardDone]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    if not jobs:
+        return
+    with single_thread_env():
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+            futures = [pool.submit(run_shard, job) for job in jobs]
+            for future in as_completed(futures):
+                yield future.result()
+
+
+def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Iterator[ShardDone]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise InvalidConfigError("the ray executor needs: pip install 'safety-monitor[ray]'", "executor") from exc
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1, runtime_env={"env_vars": SINGLE_THREAD_ENV})(run_shard)
+        pending = [remote.remote(job) for job in jobs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        if started:
+            ray.shutdown()
+
+
+@dataclass(frozen=True)
+class GenerationSummary:
+    out: str
+    episodes: int
+    shards_simulated: int
+    shards_skipped: int
+    wall_s: float
+    by_fault_type: dict[str, dict[str, float]]
+
+
+def _progress(done: int, total: int, started: float) -> None:
+    elapsed = time.perf_counter() - started
+    eta = elapsed / done * (total - done) if done else float("nan")
+    bar = "#" * int(30 * done / total)
+    sys.stderr.write(f"\r[{bar:<30}] {done}/{total} shards  {elapsed:6.0f} s elapsed  ETA {eta:6.0f} s")
+    sys.stderr.flush()
+    if done == total:
+        sys.stderr.write("\n")
+
+
+def generate(
+    request: GenerationRequest,
+    workers: int | None = None,
+    executor: str = "local",
+    address: str | None = None,
+    progress: Callable[[int, int, float], None] | None = _progress,
+) -> GenerationSummary:
+    """Generate (or finish generating) the dataset of ``request`` into ``request.out``."""
+    if executor not in EXECUTORS:
+        raise InvalidConfigError(f"unknown executor {executor!r}; use local or ray", "executor")
+    workers = workers or os.cpu_count() or 1
+    if workers <= 0:
+        raise InvalidConfigError("workers must be positive", "workers")
+    started = time.perf_counter()
+    out = Path(request.out)
+    meta, data = out / "meta", out / "data"
+    meta.mkdir(parents=True, exist_ok=True)
+    data.mkdir(parents=True, exist_ok=True)
+    request_path = meta / "request.json"
+    payload = json.dumps(request.to_json(), indent=2, sort_keys=True)
+    if request_path.is_file() and request_path.read_text() != payload:
+        raise InvalidConfigError(f"{out} holds a dataset of another request; choose another --out", "out")
+    write_atomic_bytes(request_path, payload.encode())
+
+    episodes = request.episodes()
+    protocol = request.protocol()
+    jobs, skipped, done_meta = [], 0, {}
+    spec = load_spec(request.robot)
+    model = build_pinocchio_model(spec)
+    features = features_info(model.nq, model.nv)
+    for index, first in enumerate(range(0, len(episodes), request.shard_size)):
+        path = data / shard_name(index)
+        chunk = tuple(episodes[first : first + request.shard_size])
+        if path.is_file():
+            try:
+                _, shard_episodes = read_shard(path, features)
+                done_meta[index] = shard_episodes
+                skipped += 1
+                continue
+            except DatasetError:
+                path.unlink()  # a bad shard is simulated again
+        jobs.append(ShardJob(request.robot, index, str(path), protocol, chunk))
+    for stale in data.glob(".shard-*.tmp-*"):
+        stale.unlink()  # left by an interrupted run
+
+    total = len(jobs) + skipped
+    if progress is not None:
+        progress(skipped, total, started)
+    runner = _local(jobs, workers) if executor == "local" else _ray(jobs, workers, address)
+    for count, result in enumerate(runner, start=skipped + 1):
+        done_meta[result.index] = result.episodes
+        if progress is not None:
+            progress(count, total, started)
+
+    all_meta = [e for i in sorted(done_meta) for e in done_meta[i]]
+    by_type: dict[str, dict[str, float]] = {}
+    for kind in FAULT_TYPES:
+        chosen = [e for e in all_meta if e["fault_type"] == kind]
+        if chosen:
+            by_type[kind] = {
+                "trajectories": len(chosen),
+                "fall_fraction": float(np.mean([bool(e["fell"]) for e in chosen])),
+            }
+    by_sector = _fall_fractions(all_meta, lambda e: sector_name(float(e["direction_deg"])))  # type: ignore[arg-type]
+    by_link = _fall_fractions(all_meta, lambda e: str(e["body"]))
+    from safety_monitor import __version__
+
+    info = {
+        "format_version": FORMAT_VERSION,
+        "library_version": __version__,
+        "robot": request.robot,
+        "domain": request.domain,
+        "directions": request.directions,
+        "fps": protocol.sample_rate_hz,
+        "seed": request.seed,
+        "counts": request.counts,
+        "episodes": len(all_meta),
+        "shards": [shard_name(i) for i in sorted(done_meta)],
+        "features": features,
+        "protocol": protocol.to_json(),
+        "summary": by_type,
+        "summary_by_sector": by_sector,
+        "summary_by_link": by_link,
+    }
+    lines = "".join(json.dumps(e) + "\n" for e in all_meta)
+    write_atomic_bytes(meta / "episodes.jsonl", lines.encode())
+    write_atomic_bytes(meta / "info.json", json.dumps(info, indent=2).encode())
+    return GenerationSummary(str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type)
+
+
+def _fall_fractions(
+    episodes: list[dict[str, object]], key: Callable[[dict[str, object]], str]
+) -> dict[str, dict[str, float]]:
+    groups: dict[str, list[bool]] = {}
+    for e in episodes:
+        if e["fault_type"] != "intermittent":
+            groups.setdefault(key(e), []).append(bool(e["fell"]))
+    return {k: {"trajectories": len(v), "fall_fraction": float(np.mean(v))} for k, v in sorted(groups.items())}
+
+
+def summary_json(summary: GenerationSummary) -> dict[str, object]:
+    return asdict(summary)

@@ -1,0 +1,251 @@
+"""The fault protocol of the paper, calibrated per robot, and the random draw of one episode.
+
+Every episode starts with a small warm-up impulse; the fault comes at a uniformly random time
+2-3.5 s after it. Abrupt: 0.075 s impulse; incipient: trapezoid at a fixed slope, plateau held 1 s;
+intermittent: two faults, each abrupt or incipient, the first in the safe range, the second in the
+full range, their application windows 2 s apart. Force ranges come from the measured
+push-recovery thresholds (:mod:`safety_monitor.data.calibration`): 0 to 2x the threshold, so that about
+half the abrupt and half the incipient episodes fall. The paper's Digit ranges (48 kg: warm-up
+0-202.4 N, abrupt 0-414.8 N, incipient 480 N/s with plateau 0-57.6 N) are the model.
+
+Two ways to aim the pushes. ``sagittal`` (the paper's, for its Table I): every push forward on the
+torso. ``omni``: each push (the warm-up on the torso, each fault on its own link) draws its azimuth
+uniformly in [0, 360) deg and a fault its link uniformly from the robot's pushed links, its force
+range scaled to that link's and azimuth's threshold, so that about half the episodes fall in
+every direction and for every link.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from robots.errors import InvalidConfigError
+from robots.spec import RobotSpec
+from safety_monitor.data.calibration import MEASURED_THRESHOLDS_N, interpolate_azimuth, link_grid, threshold_n
+from safety_monitor.data.faults import ABRUPT_DURATION_S, INCIPIENT_HOLD_S, Push
+from safety_monitor.data.runner import AFTER_FALL_S, SETTLE_S, UNDECIDED_S
+from safety_monitor.data.simulate import incipient_slope_nps
+
+FAULT_TYPES = ("abrupt", "incipient", "intermittent")
+DOMAINS = ("nominal", "hardware-like")
+DIRECTIONS = ("sagittal", "omni")
+# Force ranges as multiples of the threshold: a fault 0-2x, the first fault of an intermittent
+# episode 0-0.8x (20 % under: the warm-up still rings a little), the warm-up 0-0.4x the abrupt one.
+FAULT_RANGE = 2.0
+SAFE_RANGE = 0.8
+WARMUP_RANGE = 0.4
+
+
+def _check_range(name: str, value: tuple[float, float]) -> None:
+    low, high = value
+    if not (np.isfinite(low) and np.isfinite(high) and 0 <= low <= high):
+        raise InvalidConfigError(f"{name} must be 0 <= low <= high [N], got {value}", name)
+
+
+@dataclass(frozen=True)
+class FaultProtocol:
+    """How faults are drawn for one robot. Forces in [N], times in [s], rates in [Hz]."""
+
+    robot: str
+    abrupt_range_n: tuple[float, float]
+    incipient_range_n: tuple[float, float]
+    abrupt_safe_range_n: tuple[float, float]
+    incipient_safe_range_n: tuple[float, float]
+    warmup_range_n: tuple[float, float]
+    incipient_slope_nps: float
+    abrupt_duration_s: float = ABRUPT_DURATION_S
+    incipient_hold_s: float = INCIPIENT_HOLD_S
+    warmup_time_s: float = 0.5
+    fault_delay_s: tuple[float, float] = (2.0, 3.5)
+    intermittent_gap_s: float = 2.0
+    direction_deg: float = 0.0
+    body: str | None = None  # None: the robot spec's torso
+    sample_rate_hz: float = 40.0
+    # The runner's rules (safety_monitor.data.runner.RunRules): an episode runs settle_s after its
+    # last fault ends, or after_fall_s after a fall, or up to undecided_s longer while going down.
+    settle_s: float = SETTLE_S
+    after_fall_s: float = AFTER_FALL_S
+    undecided_s: float = UNDECIDED_S
+    calibration: dict[str, float] = field(default_factory=dict)
+    directions: str = "sagittal"
+    # omni: the pushed links (the first, the torso, also takes the warm-up) and, per fault type
+    # and link, the threshold [N] by azimuth [deg]. The *_range_n fields then serve the sagittal
+    # draws only: omni ranges are multiples of these thresholds (FAULT_RANGE, SAFE_RANGE, ...).
+    links: tuple[str, ...] = ()
+    link_thresholds_n: dict[str, dict[str, list[tuple[float, float]]]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.directions not in DIRECTIONS:
+            raise InvalidConfigError(
+                f"unknown directions {self.directions!r}; use one of {', '.join(DIRECTIONS)}", "directions"
+            )
+        if self.directions == "omni":
+            if not self.links:
+                raise InvalidConfigError("an omni protocol needs at least one pushed link", "links")
+            for kind in ("abrupt", "incipient"):
+                for link in self.links:
+                    grid = self.link_thresholds_n.get(kind, {}).get(link)
+                    if not grid or not all(np.isfinite(t) and t > 0 for _, t in grid):
+                        raise InvalidConfigError(
+                            f"no positive {kind} thresholds for link {link!r}", "link_thresholds_n"
+                        )
+        for name in (
+            "abrupt_range_n",
+            "incipient_range_n",
+            "abrupt_safe_range_n",
+            "incipient_safe_range_n",
+            "warmup_range_n",
+        ):
+            _check_range(name, getattr(self, name))
+        if not self.incipient_slope_nps > 0:
+            raise InvalidConfigError("incipient_slope_nps must be positive", "incipient_slope_nps")
+        low, high = self.fault_delay_s
+        if not 0 <= low <= high:
+            raise InvalidConfigError("fault_delay_s must be 0 <= low <= high", "fault_delay_s")
+        if not self.sample_rate_hz > 0:
+            raise InvalidConfigError("sample_rate_hz must be positive", "sample_rate_hz")
+        if self.settle_s < 0 or self.after_fall_s < 0 or self.intermittent_gap_s < 0 or self.undecided_s < 0:
+            raise InvalidConfigError(
+                "settle_s, after_fall_s, undecided_s and intermittent_gap_s must be >= 0", "settle_s"
+            )
+
+    def to_json(self) -> dict[str, object]:
+        return asdict(self)
+
+    def link_threshold_n(self, kind: str, link: str, direction_deg: float) -> float:
+        """omni: the threshold [N] of ``kind`` on ``link`` at azimuth ``direction_deg``."""
+        return interpolate_azimuth(self.link_thresholds_n[kind][link], direction_deg)
+
+
+def sector_name(direction_deg: float, width_deg: float = 45.0) -> str:
+    """The azimuth sector of ``direction_deg``, centred on multiples of ``width_deg``: with 45 deg,
+    "0" holds [-22.5, 22.5), "45" holds [22.5, 67.5), and so on."""
+    index = int(np.floor(((direction_deg % 360.0) + width_deg / 2) / width_deg)) % round(360.0 / width_deg)
+    return f"{index * width_deg:g}"
+
+
+def calibrated_protocol(spec: RobotSpec, directions: str = "omni", **overrides: object) -> FaultProtocol:
+    """The paper's protocol scaled to ``spec`` from its measured thresholds: forward on the torso
+    (``sagittal``) or every azimuth on every pushed link (``omni``)."""
+    if spec.name not in MEASURED_THRESHOLDS_N:
+        raise InvalidConfigError(f"no measured thresholds for robot {spec.name!r}", "robot")
+    abrupt = threshold_n(spec.name, "abrupt", 0.0)
+    incipient = threshold_n(spec.name, "incipient", 0.0)
+    fields: dict[str, object] = {
+        "robot": spec.name,
+        "abrupt_range_n": (0.0, FAULT_RANGE * abrupt),
+        "incipient_range_n": (0.0, FAULT_RANGE * incipient),
+        "abrupt_safe_range_n": (0.0, SAFE_RANGE * abrupt),
+        "incipient_safe_range_n": (0.0, SAFE_RANGE * incipient),
+        # A warm-up that makes the robot sway without endangering it.
+        "warmup_range_n": (0.0, WARMUP_RANGE * abrupt),
+        "incipient_slope_nps": incipient_slope_nps(spec),
+        "calibration": {"abrupt_threshold_n": abrupt, "incipient_threshold_n": incipient},
+        "directions": directions,
+    }
+    if directions == "omni":
+        fields["links"] = spec.pushed_links
+        fields["link_thresholds_n"] = {
+            kind: {link: link_grid(spec.name, kind, link) for link in spec.pushed_links}
+            for kind in ("abrupt", "incipient")
+        }
+    fields.update(overrides)
+    return FaultProtocol(**fields)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode to simulate: its pushes, drawn from the protocol with ``seed``."""
+
+    index: int
+    seed: int
+    fault_type: str
+    domain: str
+    warmup: Push
+    faults: tuple[Push, ...]
+    recorded_fault_time_s: float  # what a keyboard press would have logged (hardware-like)
+
+    @property
+    def fault_time_s(self) -> float:
+        return self.faults[0].start_s
+
+    @property
+    def end_s(self) -> float:
+        return self.faults[-1].end_s
+
+
+def protocol_push(
+    protocol: FaultProtocol,
+    kind: str,
+    start_s: float,
+    force_n: float,
+    edge_s: float = 0.0,
+    direction_deg: float | None = None,
+    body: str | None = None,
+) -> Push:
+    """A push of ``kind`` with the protocol's duration and slope, at ``direction_deg`` on ``body``
+    (default: the protocol's direction and body)."""
+    return Push(
+        kind,
+        start_s,
+        force_n,
+        protocol.direction_deg if direction_deg is None else direction_deg,
+        duration_s=protocol.abrupt_duration_s,
+        slope_nps=protocol.incipient_slope_nps,
+        hold_s=protocol.incipient_hold_s,
+        edge_s=edge_s if kind == "abrupt" else 0.0,
+        body=protocol.body if body is None else body,
+    )
+
+
+def _draw_push(
+    protocol: FaultProtocol, rng: np.random.Generator, kind: str, start_s: float, safe: bool, edge_s: float
+) -> Push:
+    """One fault of ``kind`` with its force uniform in its range (``safe``: the safe one); omni:
+    its azimuth and link drawn first, the range scaled to their threshold."""
+    if protocol.directions == "sagittal":
+        if safe:
+            bounds = {"abrupt": protocol.abrupt_safe_range_n, "incipient": protocol.incipient_safe_range_n}[kind]
+        else:
+            bounds = {"abrupt": protocol.abrupt_range_n, "incipient": protocol.incipient_range_n}[kind]
+        return protocol_push(protocol, kind, start_s, float(rng.uniform(*bounds)), edge_s)
+    scale = SAFE_RANGE if safe else FAULT_RANGE
+    azimuth = float(rng.uniform(0.0, 360.0))
+    link = protocol.links[int(rng.integers(len(protocol.links)))]
+    force = float(rng.uniform(0.0, scale * protocol.link_threshold_n(kind, link, azimuth)))
+    return protocol_push(protocol, kind, start_s, force, edge_s, azimuth, link)
+
+
+def draw_episode(protocol: FaultProtocol, fault_type: str, index: int, seed: int, domain: str) -> EpisodeSpec:
+    """Draw the pushes of one episode. Every random choice comes from ``seed``."""
+    if fault_type not in FAULT_TYPES:
+        raise InvalidConfigError(f"unknown fault type {fault_type!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
+    if domain not in DOMAINS:
+        raise InvalidConfigError(f"unknown domain {domain!r}; use one of {', '.join(DOMAINS)}", "domain")
+    rng = np.random.default_rng(seed)
+    # A pole push rises and falls over 25 ms instead of a step.
+    edge_s = 0.025 if domain == "hardware-like" else 0.0
+    if protocol.directions == "sagittal":
+        warmup_force = float(rng.uniform(*protocol.warmup_range_n))
+        warmup = protocol_push(protocol, "abrupt", protocol.warmup_time_s, warmup_force, edge_s)
+    else:  # on the torso, from any side
+        azimuth = float(rng.uniform(0.0, 360.0))
+        torso = protocol.links[0]
+        high = WARMUP_RANGE * protocol.link_threshold_n("abrupt", torso, azimuth)
+        warmup_force = float(rng.uniform(0.0, high))
+        warmup = protocol_push(protocol, "abrupt", protocol.warmup_time_s, warmup_force, edge_s, azimuth, torso)
+    start = warmup.end_s + float(rng.uniform(*protocol.fault_delay_s))
+    if fault_type == "intermittent":
+        first_kind = "abrupt" if rng.random() < 0.5 else "incipient"
+        first = _draw_push(protocol, rng, first_kind, start, True, edge_s)
+        second_kind = "abrupt" if rng.random() < 0.5 else "incipient"
+        second_start = first.end_s + protocol.intermittent_gap_s
+        second = _draw_push(protocol, rng, second_kind, second_start, False, edge_s)
+        faults: tuple[Push, ...] = (first, second)
+    else:
+        faults = (_draw_push(protocol, rng, fault_type, start, False, edge_s),)
+    # A keyboard press logs the push onset within about 50 ms.
+    error = float(rng.normal(0.0, 0.05)) if domain == "hardware-like" else 0.0
+    return EpisodeSpec(index, seed, fault_type, domain, warmup, faults, faults[0].start_s + error)

@@ -1,0 +1,154 @@
+"""The one push runner: the standing QP in MuJoCo, pushes on their links, one fall rule.
+
+Every simulation of the library goes through :func:`run_pushes`: data generation (episodes),
+``simulate``, the scenarios with monitor and fallback, the threshold search. The rules are
+:class:`RunRules`: a run lasts ``settle_s`` after the last push ends; a fall is the first control
+tick with the CoM under the robot's ``fall_height_m``, and the run stops ``after_fall_s`` after it;
+a robot still going down when the settling time is over (CoM under 95 % of its starting height,
+or sinking faster than 0.1 m/s) has no outcome yet and runs on for up to ``undecided_s`` more.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from controller.gains import gains_for
+from controller.loop import ControlLoop
+from controller.plugins import ActuatorModel, Fallback, Plugin, SensorModel
+from controller.standing_qp import StandingQP
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import standing_configuration
+from robots.scene import Scene, build_scene
+from robots.spec import RobotSpec
+from safety_monitor.data.faults import Push
+
+SETTLE_S = 3.0
+AFTER_FALL_S = 0.5
+UNDECIDED_S = 3.0
+# "Going down": CoM under this fraction of its height at the start (safe Talos episodes stay
+# above 0.97) or sinking faster than SINKING_MPS over the last 20 ms.
+DOWN_FRACTION = 0.95
+SINKING_MPS = 0.1
+
+
+@dataclass(frozen=True)
+class RunRules:
+    """When a push run ends [s]; see the module docstring."""
+
+    settle_s: float = SETTLE_S
+    after_fall_s: float = AFTER_FALL_S
+    undecided_s: float = UNDECIDED_S
+
+    def __post_init__(self) -> None:
+        for name in ("settle_s", "after_fall_s", "undecided_s"):
+            if not getattr(self, name) >= 0:
+                raise InvalidConfigError(f"{name} must be >= 0 [s]", name)
+
+
+def body_id(scene: Scene, name: str) -> int:
+    """The MuJoCo id of body ``name``; a clear error naming the field when it does not exist."""
+    index = int(mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, name))
+    if index < 0:
+        raise InvalidConfigError(f"robot has no body {name!r}", "body")
+    return index
+
+
+class PushSchedule:
+    """The loop's disturbance: each push on its body while it acts; ``force`` is the force
+    applied at the last call [N] (zero between pushes), for recorders."""
+
+    def __init__(self, pushes: Sequence[Push], bodies: Sequence[int]) -> None:
+        self.pushes = tuple(pushes)
+        self.bodies = tuple(bodies)
+        self.force = np.zeros(3)
+
+    def __call__(self, time_s: float) -> tuple[int, np.ndarray] | None:
+        for push, body in zip(self.pushes, self.bodies, strict=True):
+            if push.start_s <= time_s < push.end_s:
+                self.force = push.force(time_s)
+                return body, self.force
+        self.force = np.zeros(3)
+        return None
+
+
+@dataclass
+class PushRun:
+    """What :func:`run_pushes` did: the loop (its record and counters), the outcome, the
+    pushed bodies' names, and whether the run was extended because the robot was going down."""
+
+    loop: ControlLoop
+    schedule: PushSchedule
+    body_names: tuple[str, ...]
+    fell: bool
+    fall_time_s: float | None
+    extended: bool
+
+
+def going_down(loop: ControlLoop) -> bool:
+    """Whether the CoM is low (under DOWN_FRACTION of its start) or sinking (over SINKING_MPS)."""
+    heights, times = loop.record.com_height_m, loop.record.time_s
+    if heights[-1] < DOWN_FRACTION * heights[0]:
+        return True
+    back = next((k for k in range(len(times) - 1, -1, -1) if times[-1] - times[k] >= 0.02), 0)
+    span = times[-1] - times[back]
+    return span > 0 and (heights[back] - heights[-1]) / span > SINKING_MPS
+
+
+def run_pushes(
+    spec: RobotSpec,
+    pushes: Sequence[Push],
+    *,
+    default_body: str | None = None,
+    rules: RunRules | None = None,
+    duration_s: float | None = None,
+    scene: Scene | None = None,
+    sensors: SensorModel | None = None,
+    actuators: ActuatorModel | None = None,
+    plugins: Sequence[Plugin] = (),
+    fallback: Fallback | None = None,
+    solver: str = "osqp",
+    on_start: Callable[[ControlLoop, PushSchedule], None] | None = None,
+    on_plant_step: Callable[[ControlLoop], None] | None = None,
+) -> PushRun:
+    """Stand ``spec`` under the standing QP and apply ``pushes`` (time order), each on its own
+    ``body``, else on ``default_body`` (None: the torso), by :class:`RunRules`.
+
+    ``duration_s``: run exactly this long instead (stopping after a fall all the same, never
+    extended). ``scene``: a prepared scene (e.g. randomised), default the robot's own.
+    ``on_start(loop, schedule)`` runs once after the reset (``schedule.force``: the force being
+    applied, for recorders), ``on_plant_step(loop)`` after every plant step.
+    """
+    if not pushes:
+        raise InvalidConfigError("at least one push is needed", "push")
+    if duration_s is not None and not duration_s > 0:
+        raise InvalidConfigError("duration must be positive [s]", "duration")
+    rules = rules or RunRules()
+    scene = build_scene(spec) if scene is None else scene
+    controller = StandingQP(spec, gains_for(spec.name), solver=solver)
+    loop = ControlLoop(scene, controller, plugins=plugins, fallback=fallback, sensors=sensors, actuators=actuators)
+    loop.reset(standing_configuration(spec, controller.model))
+    fallback_name = default_body or spec.torso_link
+    names = tuple(p.body or fallback_name for p in pushes)
+    schedule = PushSchedule(pushes, [body_id(scene, n) for n in names])
+    fall: list[float] = []
+
+    def stop(lp: ControlLoop) -> bool:
+        if not fall and lp.record.com_height_m[-1] < spec.fall_height_m:
+            fall.append(lp.record.time_s[-1])
+        return bool(fall) and lp.data.time >= fall[0] + rules.after_fall_s
+
+    if on_start is not None:
+        on_start(loop, schedule)
+    end = pushes[-1].end_s + rules.settle_s if duration_s is None else duration_s
+    loop.run(end, schedule, stop, on_plant_step)
+    # A robot still going down when the settling time is over has no outcome yet: a slow topple
+    # (seen: CoM at 0.80 m of 0.88 m, sinking at 1.1-1.5 m/s, 3 s after an arm push) would be
+    # called safe. It runs on until it falls or the extension is over.
+    extended = duration_s is None and not fall and going_down(loop)
+    if extended and rules.undecided_s > 0:
+        loop.run(rules.undecided_s, schedule, stop, on_plant_step)
+    return PushRun(loop, schedule, names, bool(fall), fall[0] if fall else None, extended)

@@ -1,0 +1,90 @@
+"""The evaluation report of a model: ``report.md`` (tables), ``report.json``, and ``figure.png``
+like the paper's Fig. 5 (CoM height of several unsafe trajectories, the alarm marked, predicted
+vs true lead time)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from models.features import FEATURE_SETS
+from robots import load_spec
+from safety_monitor.data.dataset import Dataset
+from safety_monitor.learning.evaluate import predict_lead_time
+from safety_monitor.learning.metrics import first_alarms
+from safety_monitor.learning.windows import episodes_from, make_windows
+from safety_monitor.runtime.numpy_cnn import fault_probability
+from safety_monitor.runtime.predictor import FallPredictor
+
+
+def _s(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+def figure(model: FallPredictor, dataset: Dataset, path: Path, count: int = 5) -> Path:
+    """CoM height vs time of ``count`` unsafe test trajectories with the alarm and lead times."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    test = set(model.training.get("test_episode_indices", []))  # type: ignore[call-overload]
+    features = FEATURE_SETS[model.feature_set]
+    clf = [e for e in episodes_from(dataset, features.classifier) if e.fell and (not test or e.index in test)]
+    lead = {e.index: e for e in episodes_from(dataset, features.lead_time)}
+    kinds: dict[str, list[Any]] = {}
+    for e in clf:
+        kinds.setdefault(e.fault_type, []).append(e)
+    chosen: list[Any] = []
+    while len(chosen) < count and any(kinds.values()):
+        for k in sorted(kinds):
+            if kinds[k] and len(chosen) < count:
+                chosen.append(kinds[k].pop(0))
+    fig, (ax, notes) = plt.subplots(2, 1, figsize=(8, 5.5), height_ratios=[3.2, 1])
+    rows = []
+    for n, e in enumerate(chosen):
+        w = make_windows([e], from_fault=True, subtract_initial=model.subtract_initial)
+        probability = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
+        (alarm,) = first_alarms(probability, w.end_time_s, w.episode, 1, model.threshold)
+        keep = e.time_s >= e.fault_time_s - 0.5
+        (line,) = ax.plot(e.time_s[keep] - e.fault_time_s, e.com_height_m[keep], label=f"traj {n + 1} ({e.fault_type})")
+        predicted = true = None
+        if alarm is not None and e.fall_time_s is not None:
+            lw = make_windows([lead[e.index]], from_fault=True, subtract_initial=model.subtract_initial)
+            row = np.flatnonzero(np.abs(lw.end_time_s - alarm) < 1e-6)
+            _, lt = predict_lead_time(model, model.lead_time_scaler.transform(lw.x[row]))
+            predicted, true = float(lt[0]), e.fall_time_s - alarm
+            height = float(np.interp(alarm, e.time_s, e.com_height_m))
+            ax.plot(
+                alarm - e.fault_time_s,
+                height,
+                "*",
+                color=line.get_color(),
+                markersize=14,
+                markeredgecolor="k",
+            )
+        rows.append((n + 1, e.fault_type, true, predicted, None if alarm is None else alarm - e.recorded_fault_time_s))
+    ax.axvline(0.0, color="grey", linestyle=":", label="fault onset")
+    fall_height = load_spec(model.robot).fall_height_m
+    ax.axhline(fall_height, color="black", linewidth=0.8, linestyle="--", label=f"fall: CoM < {fall_height:.2f} m")
+    ax.set_xlabel("time since fault onset [s]")
+    ax.set_ylabel("CoM height [m]")
+    ax.set_title(f"{model.robot}: unsafe test trajectories, alarms (stars) at threshold {model.threshold:.3f}")
+    ax.legend(fontsize=8, loc="lower left")
+    text = "\n".join(
+        f"traj {n}: {kind}, LT true {_s(t)} s, predicted {_s(p)} s, RT {_s(r)} s" for n, kind, t, p, r in rows
+    )
+    notes.axis("off")
+    notes.text(0.0, 1.0, text, transform=notes.transAxes, fontsize=8, ha="left", va="top", family="monospace")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(directory: Path, report: dict[str, dict[str, Any]], markdown: str, header: str) -> None:
+    (directory / "report.json").write_text(json.dumps(report, indent=1))
+    (directory / "report.md").write_text(header + "\n" + markdown)

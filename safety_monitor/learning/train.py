@@ -1,0 +1,521 @@
+"""Train the three components (critical fault classifier, lead-time classifier, lead-time
+regressor) and the learned baseline, tune every threshold on validation, save the model.
+
+Split as in the paper: ``test_count`` abrupt + incipient episodes reserved for test, the rest
+80 / 20 train / validation, stratified by fault type and outcome; intermittent and hardware-like
+sets are test-only. Simulated training windows start at the fault onset.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from models.features import FEATURE_SETS, feature_set
+from robots.errors import InvalidConfigError
+from safety_monitor.data.dataset import Dataset
+from safety_monitor.learning.baselines import RULES, tune_rule
+from safety_monitor.learning.cnn import Cnn1d, CnnConfig
+from safety_monitor.learning.metrics import first_alarms, lowest_threshold_with_zero_fpr, outcomes, summarise
+from safety_monitor.learning.windows import WINDOW, Episode, Windows, episodes_from, make_windows, split_episodes
+from safety_monitor.runtime.numpy_cnn import NumpyCnn, fault_probability, merge_members, sigmoid
+from safety_monitor.runtime.predictor import FallPredictor, lead_time_class
+from safety_monitor.runtime.scaler import MinMaxScaler
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    seed: int = 0
+    test_count: int = 200
+    val_fraction: float = 0.2
+    classifier_epochs: int = 8
+    lead_time_epochs: int = 60
+    regressor_epochs: int = 120
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    filters: int = 8
+    hidden: int = 32
+    # Lead-time classifier and regressor members: twice the paper's width; with unweighted classes and
+    # the interval offsets tuned on validation this met >= 0.95 on [0,1] and (1,2] (8 filters /
+    # 32 units with sqrt weights: 0.88-0.93 on (1,2]).
+    lead_filters: int = 16
+    lead_hidden: int = 64
+    lead_class_weights: str = "none"  # none, sqrt or inverse class frequency
+    # Lead-time classifier and regressor: each an ensemble of this many CNNs from their own
+    # initial weights and batch orders, outputs averaged (saved as one CNN, see merge_members).
+    # Across seeds one regressor's max error on hardware-like data ranged 0.07-0.12 s.
+    lead_members: int = 3
+    regressor_range_s: float = 1.0  # lead times the regressor is trained on: [0, this]
+    tune_interval_offsets: bool = True  # per-interval logit offsets chosen on validation windows
+    regressor_loss: str = "mse"  # mse (the paper's), huber (0.1 s) or l1
+    # Std of Gaussian noise on the lead-time classifier's scaled inputs in training (0: none).
+    # Measured (3 members, seed 0), (1,2] accuracy on hardware-like data: 0.88 without, 0.97 with
+    # 0.01 on the first data set; on the regenerated one (same seeds, QP pattern fix) 0.01 gave
+    # 0.93 (test) / 0.94 (calibration set), 0.02 gave 0.99 / 0.97, chosen on the calibration set;
+    # (2,H] is then never predicted. The regressor trains without (one member with noise: no
+    # better). All components draw batch orders from one generator, so this option also
+    # reshuffles the regressor's.
+    lead_classifier_noise: float = 0.02
+    subtract_initial: bool = False
+    checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion (trajectory-level FPR)
+    threads: int = 2
+    # "omni" (CoM, torso and leg roll as well as pitch) or the paper's "sagittal" features.
+    feature_set: str = "omni"
+
+    def __post_init__(self) -> None:
+        feature_set(self.feature_set)  # names the field when unknown
+        for name in (
+            "classifier_epochs",
+            "lead_time_epochs",
+            "regressor_epochs",
+            "batch_size",
+            "filters",
+            "hidden",
+            "lead_members",
+        ):
+            if getattr(self, name) <= 0:
+                raise InvalidConfigError(f"{name} must be positive", name)
+        if self.regressor_loss not in ("mse", "huber", "l1"):
+            raise InvalidConfigError("regressor_loss must be mse, huber or l1", "regressor_loss")
+        if self.lead_class_weights not in ("none", "sqrt", "inverse"):
+            raise InvalidConfigError("lead_class_weights must be none, sqrt or inverse", "lead_class_weights")
+        if not self.regressor_range_s >= 1.0:
+            raise InvalidConfigError("regressor_range_s must be at least 1 s", "regressor_range_s")
+        if not self.lead_classifier_noise >= 0:
+            raise InvalidConfigError("lead_classifier_noise must be >= 0", "lead_classifier_noise")
+        if not self.learning_rate > 0:
+            raise InvalidConfigError("learning_rate must be positive", "learning_rate")
+
+
+def fingerprint(dataset: Dataset) -> str:
+    """sha256 over the dataset's shard files (content, in order)."""
+    digest = hashlib.sha256()
+    for shard in dataset.info["shards"]:  # type: ignore[attr-defined]
+        digest.update((dataset.root / "data" / shard).read_bytes())
+    return digest.hexdigest()
+
+
+def _batches(n: int, size: int, rng: np.random.Generator) -> list[np.ndarray]:
+    order = rng.permutation(n)
+    return [order[i : i + size] for i in range(0, n, size)]
+
+
+def _fit(
+    net: nn.Module,
+    x: np.ndarray,
+    y: np.ndarray,
+    loss_fn: nn.Module,
+    epochs: int,
+    config: TrainConfig,
+    rng: np.random.Generator,
+    on_epoch: object = None,
+    noise: float = 0.0,
+) -> None:
+    """Adam on mini-batches; ``noise``: std of Gaussian noise added to each batch's (scaled)
+    inputs, drawn from ``rng``."""
+    optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
+    xt, yt = torch.from_numpy(x), torch.from_numpy(y)
+    for epoch in range(epochs):
+        net.train()
+        for batch in _batches(len(x), config.batch_size, rng):
+            optimiser.zero_grad()
+            inputs = xt[batch]
+            if noise > 0:
+                inputs = inputs + torch.from_numpy(rng.normal(0.0, noise, inputs.shape).astype(np.float32))
+            loss = loss_fn(net(inputs), yt[batch])
+            loss.backward()
+            optimiser.step()
+        if callable(on_epoch):
+            on_epoch(epoch)
+
+
+def _ensemble(
+    member: CnnConfig,
+    x: np.ndarray,
+    y: np.ndarray,
+    loss_fn: nn.Module,
+    epochs: int,
+    config: TrainConfig,
+    rng: np.random.Generator,
+    noise: float = 0.0,
+    init: tuple[dict[str, np.ndarray], CnnConfig] | None = None,
+) -> tuple[dict[str, np.ndarray], CnnConfig]:
+    """``config.lead_members`` CNNs of architecture ``member``, each from its own initial weights
+    and batch order, merged into one CNN that averages them (see merge_members); returns its
+    parameters and architecture. ``init``: fine-tune these (parameters, architecture) instead,
+    as one network."""
+    if init is not None:
+        net = Cnn1d.from_numpy(init[1], init[0])
+        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise)
+        return net.parameters_numpy(), init[1]
+    members = []
+    for _ in range(config.lead_members):
+        net = Cnn1d(member)
+        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise)
+        members.append(net.parameters_numpy())
+    k = config.lead_members
+    return merge_members(members), dataclasses.replace(member, filters=k * member.filters, hidden=k * member.hidden)
+
+
+def trajectory_rates(
+    probabilities: np.ndarray, windows: Windows, episodes: Sequence[Episode], threshold: float
+) -> tuple[float, float, float]:
+    """Trajectory-level FPR, FNR and mean lead time [s] (over the detected falls) at ``threshold``."""
+    alarms = first_alarms(probabilities, windows.end_time_s, windows.episode, len(episodes), threshold)
+    s = summarise(outcomes(episodes, alarms))
+    return s.fpr, s.fnr, s.mean_lead_time_s or 0.0
+
+
+def tune_interval_offsets(
+    logits: np.ndarray, classes: np.ndarray, step: float = 0.05, span: float = 4.0
+) -> tuple[float, float, float]:
+    """Offsets (0, b1, b2) added to the lead-time logits that maximise the smallest of the
+    [0,1] and (1,2] accuracies on these (validation) windows, then the (2,H] accuracy; a grid
+    search, ties to the smallest offsets. Cross-entropy training on windows where (1,2] and
+    (2,H] are rare leaves the argmax biased toward [0,1]; this moves the decision boundaries
+    without retraining."""
+    grid = np.arange(-span, span + step / 2, step)
+    present = [c for c in range(3) if np.any(classes == c)]
+    best_key: tuple[float, float, float] | None = None
+    best = (0.0, 0.0, 0.0)
+    for b1 in grid:
+        shifted1 = logits[:, 1] + b1
+        for b2 in grid:
+            predicted = np.argmax(np.stack((logits[:, 0], shifted1, logits[:, 2] + b2), axis=1), axis=1)
+            acc = [float(np.mean(predicted[classes == c] == c)) if c in present else 1.0 for c in range(3)]
+            key = (min(acc[0], acc[1]), acc[2], -abs(b1) - abs(b2))
+            if best_key is None or key > best_key:
+                best_key, best = key, (0.0, float(b1), float(b2))
+    return best
+
+
+def check_calibration_set(
+    calibration: Dataset,
+    training: Dataset,
+    name: str,
+    training_fingerprint: str | None = None,
+    features: str = "omni",
+) -> list[Episode]:
+    """The safe episodes of a calibration set, after checking it suits ``training``: same robot
+    and sample rate, not the training data itself, at least one safe trajectory.
+    ``training_fingerprint``: the training set's, if already computed (hashing it reads every shard)."""
+    for key in ("robot", "fps"):
+        if calibration.info[key] != training.info[key]:
+            raise InvalidConfigError(
+                f"calibration set {name} has {key} {calibration.info[key]!r}, the training set {training.info[key]!r}",
+                "calibration",
+            )
+    if fingerprint(calibration) == (training_fingerprint or fingerprint(training)):
+        raise InvalidConfigError(f"calibration set {name} is the training data set", "calibration")
+    safe = [e for e in episodes_from(calibration, FEATURE_SETS[features].classifier) if not e.fell]
+    if not safe:
+        raise InvalidConfigError(f"calibration set {name} has no safe trajectory", "calibration")
+    return safe
+
+
+def calibration_threshold(
+    classifier: dict[str, np.ndarray], scaler: MinMaxScaler, safe: Sequence[Episode], config: TrainConfig
+) -> float:
+    """The lowest classifier threshold under which none of the ``safe`` episodes alarms, over each
+    whole trajectory (a deployment log has no known onset)."""
+    w = make_windows(safe, from_fault=False, subtract_initial=config.subtract_initial)
+    p = fault_probability(classifier, scaler.transform(w.x))
+    return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, safe)
+
+
+def train(
+    dataset: Dataset,
+    config: TrainConfig | None = None,
+    log: object = print,
+    calibration: Sequence[tuple[str, Dataset]] = (),
+    init: FallPredictor | None = None,
+) -> tuple[FallPredictor, dict[str, list[Episode]]]:
+    """Train on ``dataset`` (abrupt + incipient episodes); returns the model and the episode split
+    (``train``, ``val``, ``test``, ``intermittent``).
+
+    ``calibration``: named data sets of the deployment domain (say, safe pushes recorded on the
+    robot, which cost no fall). The classifier's threshold, chosen on validation for FPR 0, is
+    raised until none of their safe trajectories alarms. They are never trained on.
+
+    ``init``: fine-tune this model instead of training from scratch (the follow-up paper's repair
+    of a sagittal model with a little omnidirectional data): its feature set, scalers and
+    architectures are kept, its weights are the starting point, each component trains for the
+    configured epochs (an ensemble is fine-tuned as the one network it was merged into).
+    """
+    config = config or TrainConfig()
+    if init is not None:
+        if init.feature_set != config.feature_set:
+            raise InvalidConfigError(
+                f"the model to fine-tune uses {init.feature_set!r} features, the config {config.feature_set!r}",
+                "feature_set",
+            )
+        if init.robot != dataset.info["robot"]:
+            raise InvalidConfigError(f"the model to fine-tune is for {init.robot!r}", "robot")
+        for name, mine, theirs in (
+            ("subtract_initial", config.subtract_initial, init.subtract_initial),
+            ("window", WINDOW, init.window),
+            ("sample_rate_hz", float(dataset.info["fps"]), init.sample_rate_hz),  # type: ignore[arg-type]
+        ):
+            if mine != theirs:
+                raise InvalidConfigError(f"the model to fine-tune has {name} {theirs!r}, this training {mine!r}", name)
+    say = log if callable(log) else (lambda *_: None)
+    dataset_fingerprint = fingerprint(dataset)
+    features = feature_set(config.feature_set)
+    calibration_safe = [
+        check_calibration_set(cal, dataset, name, dataset_fingerprint, features.name) for name, cal in calibration
+    ]
+    started = time.perf_counter()
+    torch.manual_seed(config.seed)
+    torch.set_num_threads(config.threads)
+    rng = np.random.default_rng(config.seed)
+    robot = str(dataset.info["robot"])
+    fps = float(dataset.info["fps"])  # type: ignore[arg-type]
+
+    all_classifier = episodes_from(dataset, features.classifier)
+    all_lead = episodes_from(dataset, features.lead_time)
+    simulated = [k for k, e in enumerate(all_classifier) if e.fault_type in ("abrupt", "incipient")]
+    intermittent = [k for k, e in enumerate(all_classifier) if e.fault_type == "intermittent"]
+    if len(simulated) <= config.test_count:
+        raise InvalidConfigError(
+            f"{len(simulated)} abrupt + incipient episodes cannot spare {config.test_count} for test",
+            "test_count",
+        )
+    positions = {e.index: k for k, e in enumerate(all_classifier)}
+    train_e, val_e, test_e = split_episodes(
+        [all_classifier[k] for k in simulated], config.test_count, config.val_fraction, config.seed
+    )
+    say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
+
+    # --- critical fault classifier -------------------------------------------------------------
+    train_w = make_windows(train_e, from_fault=True, subtract_initial=config.subtract_initial)
+    val_w = make_windows(val_e, from_fault=True, subtract_initial=config.subtract_initial)
+    scaler = MinMaxScaler.fit(train_w.x) if init is None else init.classifier_scaler
+    x_train, x_val = scaler.transform(train_w.x), scaler.transform(val_w.x)
+    if init is None:
+        cnn_config = CnnConfig(len(features.classifier), WINDOW, config.filters, 3, config.hidden, 1)
+        net = Cnn1d(cnn_config)
+    else:
+        cnn_config = init.classifier_config
+        net = Cnn1d.from_numpy(cnn_config, init.classifier)
+    best: dict[str, object] = {
+        "val_fpr": np.inf,
+        "val_fnr": np.inf,
+        "val_lead": -np.inf,
+        "train_fpr": np.inf,
+        "params": None,
+        "epoch": -1,
+        "threshold": 0.5,
+    }
+    history: list[dict[str, float]] = []
+
+    def checkpoint(epoch: int) -> None:
+        # The paper picks a checkpoint by trajectory-level FPR at a fixed threshold and moves the
+        # threshold afterwards; here each epoch gets its own threshold (the lowest with validation
+        # FPR 0, at least 0.5) and the paper's criteria compare epochs at those thresholds.
+        params = net.parameters_numpy()
+        p_val, p_train = fault_probability(params, x_val), fault_probability(params, x_train)
+        fixed_fpr, _, _ = trajectory_rates(p_val, val_w, val_e, 0.5)
+        threshold = max(0.5, lowest_threshold_with_zero_fpr(p_val, val_w.end_time_s, val_w.episode, val_e))
+        val_fpr, val_fnr, val_lead = trajectory_rates(p_val, val_w, val_e, threshold)
+        train_fpr, _, _ = trajectory_rates(p_train, train_w, train_e, threshold)
+        history.append(
+            {
+                "epoch": epoch,
+                "val_fpr_at_0.5": fixed_fpr,
+                "threshold": threshold,
+                "val_fpr": val_fpr,
+                "val_fnr": val_fnr,
+                "val_lead_time_s": val_lead,
+                "train_fpr": train_fpr,
+            }
+        )
+        b_val, b_lead, b_train = float(best["val_fpr"]), float(best["val_lead"]), float(best["train_fpr"])  # type: ignore[arg-type]
+        # More lead time must not come from missing falls: the miss rate may not grow.
+        no_more_misses = val_fnr <= float(best["val_fnr"])  # type: ignore[arg-type]
+        save = (
+            val_fpr < b_val
+            or (val_fpr == b_val and no_more_misses and val_lead > b_lead and train_fpr <= b_train)
+            or (
+                val_fpr <= config.checkpoint_max_fpr
+                and train_fpr <= config.checkpoint_max_fpr
+                and no_more_misses
+                and val_lead > b_lead
+            )
+        )
+        if save:
+            best.update(
+                val_fpr=val_fpr,
+                val_fnr=val_fnr,
+                val_lead=val_lead,
+                train_fpr=train_fpr,
+                params=params,
+                epoch=epoch,
+                threshold=threshold,
+            )
+        say(
+            f"classifier epoch {epoch}: val FPR {fixed_fpr:.3f} at 0.5; at {threshold:.4f}: val FPR {val_fpr:.3f}, "
+            f"FNR {val_fnr:.3f}, val lead {val_lead:.2f} s, train FPR {train_fpr:.3f}{' (saved)' if save else ''}"
+        )
+
+    y_train = train_w.label.astype(np.float32)[:, None]
+    _fit(
+        net,
+        x_train,
+        y_train,
+        nn.BCEWithLogitsLoss(),
+        config.classifier_epochs,
+        config,
+        rng,
+        checkpoint,
+    )
+    classifier = best["params"]
+    assert isinstance(classifier, dict)
+    threshold = float(best["threshold"])  # type: ignore[arg-type]
+    say(f"classifier: epoch {best['epoch']} kept, threshold {threshold:.6f} (lowest with validation FPR 0)")
+    validation_threshold = threshold
+    calibrated: list[dict[str, object]] = []
+    after_calibration: dict[str, float] = {}
+    for (name, cal), safe in zip(calibration, calibration_safe, strict=True):
+        needed = calibration_threshold(classifier, scaler, safe, config)
+        if not needed < 1.0:
+            raise InvalidConfigError(
+                f"calibration set {name}: a safe trajectory reaches probability 1; no threshold keeps it quiet",
+                "calibration",
+            )
+        calibrated.append(
+            {"name": name, "fingerprint": fingerprint(cal), "safe_trajectories": len(safe), "threshold": needed}
+        )
+        threshold = max(threshold, needed)
+    if calibrated:
+        val_fpr, val_fnr, val_lead = trajectory_rates(fault_probability(classifier, x_val), val_w, val_e, threshold)
+        after_calibration = {"val_fpr": val_fpr, "val_fnr": val_fnr, "val_lead_time_s": val_lead}
+        say(
+            f"classifier: threshold {threshold:.6f} after calibration on {', '.join(n for n, _ in calibration)} "
+            f"(validation FNR {val_fnr:.3f}, lead {val_lead:.2f} s)"
+        )
+
+    # --- lead-time classifier and regressor ----------------------------------------------------
+    lead_train_e = [all_lead[positions[e.index]] for e in train_e if e.fell]
+    lead_w = make_windows(lead_train_e, from_fault=True, subtract_initial=config.subtract_initial)
+    lead_scaler = MinMaxScaler.fit(lead_w.x) if init is None else init.lead_time_scaler
+    x_lead = lead_scaler.transform(lead_w.x)
+    classes = lead_time_class(lead_w.lead_time_s)
+    horizon = float(lead_w.lead_time_s.max())
+    member_config = CnnConfig(len(features.lead_time), WINDOW, config.lead_filters, 3, config.lead_hidden, 3)
+    # Class weights: windows with more than 2 s to go are rare (paper Fig. 3).
+    counts = np.maximum(np.bincount(classes, minlength=3).astype(np.float64), 1.0)
+    power = {"none": 0.0, "sqrt": 0.5, "inverse": 1.0}[config.lead_class_weights]
+    weights = torch.tensor((counts.sum() / (3 * counts)) ** power, dtype=torch.float32)
+    lead_params, lead_config = _ensemble(
+        member_config,
+        x_lead,
+        classes,
+        nn.CrossEntropyLoss(weight=weights),
+        config.lead_time_epochs,
+        config,
+        rng,
+        noise=config.lead_classifier_noise,
+        init=None if init is None else (init.lead_time_classifier, init.lead_time_config),
+    )
+    # regressor_range_s > 1 lets the regressor learn beyond [0, 1] s (measured: no better at 1.5 s).
+    near = lead_w.lead_time_s <= config.regressor_range_s
+    regressor_params, regressor_config = _ensemble(
+        CnnConfig(len(features.lead_time), WINDOW, config.lead_filters, 3, config.lead_hidden, 1),
+        x_lead[near],
+        lead_w.lead_time_s[near].astype(np.float32)[:, None],
+        {"mse": nn.MSELoss(), "huber": nn.HuberLoss(delta=0.1), "l1": nn.L1Loss()}[config.regressor_loss],
+        config.regressor_epochs,
+        config,
+        rng,
+        init=None if init is None else (init.regressor, init.regressor_config),
+    )
+    say(
+        f"lead-time components trained on {len(x_lead)} windows ({int(near.sum())} within 1 s); horizon {horizon:.2f} s"
+    )
+    offsets = (0.0, 0.0, 0.0)
+    lead_val_e = [all_lead[positions[e.index]] for e in val_e if e.fell]
+    if config.tune_interval_offsets and lead_val_e:
+        lead_val_w = make_windows(lead_val_e, from_fault=True, subtract_initial=config.subtract_initial)
+        val_logits = NumpyCnn(lead_params, WINDOW)(lead_scaler.transform(lead_val_w.x))
+        offsets = tune_interval_offsets(val_logits, lead_time_class(lead_val_w.lead_time_s))
+        say(f"lead-time interval offsets {offsets[1]:+.2f} (1,2], {offsets[2]:+.2f} (2,H] (tuned on validation)")
+
+    # --- baselines -----------------------------------------------------------------------------
+    logistic = nn.Linear(WINDOW * len(features.classifier), 1)
+    logistic_net = nn.Sequential(nn.Flatten(), logistic)
+    _fit(
+        logistic_net,
+        x_train,
+        y_train,
+        nn.BCEWithLogitsLoss(),
+        config.classifier_epochs,
+        config,
+        rng,
+    )
+    logistic_params = {
+        "weight": logistic.weight.detach().numpy().astype(np.float32),
+        "bias": logistic.bias.detach().numpy().astype(np.float32),
+    }
+    logistic_val = logistic_probability(logistic_params, x_val)
+    logistic_threshold = max(lowest_threshold_with_zero_fpr(logistic_val, val_w.end_time_s, val_w.episode, val_e), 0.5)
+    baseline_thresholds = {name: tune_rule(name, val_e) for name in RULES}
+
+    model = FallPredictor(
+        robot=robot,
+        sample_rate_hz=fps,
+        window=WINDOW,
+        subtract_initial=config.subtract_initial,
+        classifier=classifier,
+        classifier_config=cnn_config,
+        classifier_scaler=scaler,
+        threshold=threshold,
+        lead_time_classifier=lead_params,
+        lead_time_config=lead_config,
+        lead_time_scaler=lead_scaler,
+        regressor=regressor_params,
+        regressor_config=regressor_config,
+        horizon_s=horizon,
+        logistic=logistic_params,
+        logistic_threshold=logistic_threshold,
+        baseline_thresholds=baseline_thresholds,
+        dataset_fingerprint=dataset_fingerprint,
+        interval_offsets=offsets,
+        feature_set=features.name,
+        training={
+            "config": asdict(config),
+            "wall_s": time.perf_counter() - started,
+            "train_episodes": len(train_e),
+            "val_episodes": len(val_e),
+            "test_episodes": len(test_e),
+            "classifier_windows": len(x_train),
+            "kept_epoch": best["epoch"],
+            "validation_threshold": validation_threshold,
+            "calibration": calibrated,
+            "after_calibration": after_calibration,
+            "history": history,
+            "test_episode_indices": sorted(e.index for e in test_e),
+            "fine_tuned_from": None if init is None else init.dataset_fingerprint,
+        },
+    )
+    split = {
+        "train": train_e,
+        "val": val_e,
+        "test": test_e,
+        "intermittent": [all_classifier[k] for k in intermittent],
+    }
+    say(f"training wall time {model.training['wall_s']:.1f} s")
+    return model, split
+
+
+def logistic_probability(params: dict[str, np.ndarray], x: np.ndarray) -> np.ndarray:
+    logits = x.reshape(len(x), -1).astype(np.float64) @ params["weight"][0].astype(np.float64) + float(
+        params["bias"][0]
+    )
+    return sigmoid(logits)

@@ -1,0 +1,321 @@
+"""The online fall monitor: the trained pipeline on a live state stream, as a loop plugin or alone.
+
+Feed it the robot state and a timestamp at any rate (1 kHz in our loop). It samples the features
+at the model's rate (40 Hz) into preallocated window buffers, runs the critical fault classifier
+on every full window and, on the first window over the threshold, the lead-time classifier and
+regressor, and latches an alarm until :meth:`FallMonitor.reset`. Bad input never raises: the
+monitor turns DEGRADED, counts the reason, and either holds its last verdict or alarms
+(``MonitorConfig.degraded_policy``).
+
+:meth:`FallMonitor.update` does all of a sample's work at once. As a loop plugin (``on_tick``) the
+work is spread: the sampling tick computes the features, the next tick runs the classifier on the
+window (the alarm keeps the sample's time; it is raised one control tick later). No tick then
+carries both.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from controller.plugins import Tick
+from models.feature_extractor import FeatureExtractor
+from models.features import FEATURE_SETS
+from models.state import RobotState
+from robots.errors import SafetyMonitorError
+from robots.spec import RobotSpec
+from safety_monitor.runtime.numpy_cnn import NumpyCnn
+from safety_monitor.runtime.predictor import INTERVALS, FallPredictor
+from safety_monitor.runtime.predictor_files import load_predictor
+from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFrontEnd, MonitorStatus
+
+__all__ = ["FallAlarm", "FallMonitor", "MonitorConfig", "MonitorStatus", "SampleGrid"]
+
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+class SampleGrid:
+    """The sampling grid: a state is sampled at the first time at or after each grid point.
+    Jitter within one period keeps the grid (as recorded offline); a whole missed slot restarts
+    it at the late sample rather than catching up with a burst of close samples."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.next_s: float | None = None
+
+    def due(self, time_s: float) -> bool:
+        return self.next_s is None or time_s + 1e-9 >= self.next_s
+
+    def take(self, time_s: float) -> None:
+        """A sample was taken at ``time_s``: move to the next grid point."""
+        period, next_s = self.period_s, self.next_s
+        if next_s is None or time_s - next_s >= period:
+            self.next_s = time_s + period
+        else:
+            self.next_s = next_s + period
+
+    def restart(self) -> None:
+        self.next_s = None
+
+
+class FallMonitor(MonitorFrontEnd):
+    """Online fall predictor for one robot. Also a control-loop plugin (``on_tick``)."""
+
+    def __init__(self, model: FallPredictor | str | Path, spec: RobotSpec, config: MonitorConfig | None = None) -> None:
+        super().__init__(config)
+        self.spec = spec
+        self.model = load_predictor(model) if isinstance(model, str | Path) else model
+        self.features = FeatureExtractor(spec)
+        self.nq, self.nv = int(self.features.model.nq), int(self.features.model.nv)
+        self._fatal: str | None = None
+        if self.model.robot != spec.name:
+            self._fatal = f"model trained for {self.model.robot!r}, robot is {spec.name!r}"
+        m = self.model
+        self.period_s = 1.0 / m.sample_rate_hz
+        self.threshold = m.threshold if self.config.threshold is None else self.config.threshold
+        self._classifier = NumpyCnn(m.classifier, m.window)
+        self._lead_classifier = NumpyCnn(m.lead_time_classifier, m.window)
+        self._regressor = NumpyCnn(m.regressor, m.window)
+        n_clf = m.classifier_config.features
+        self._n_clf = n_clf
+        n_lead = m.lead_time_config.features
+        # Each sample is written twice (at i and i + window) so the last window is always the
+        # contiguous slice [i + 1, i + 1 + window): no copy, no allocation per sample.
+        self._buffer = np.zeros((2 * m.window, n_lead), dtype=np.float32)
+        self._initial64 = np.zeros(n_lead)
+        self._scratch = np.zeros(FeatureExtractor.size)
+        # The model's features are a selection of the extractor's (all of them for "omni").
+        columns = FEATURE_SETS[m.feature_set].lead_time_columns
+        self._columns = None if np.array_equal(columns, np.arange(FeatureExtractor.size)) else columns
+        self._selected = np.zeros(len(columns))  # the selection's buffer: no allocation per sample
+        if len(columns) != n_lead:
+            self._fatal = f"model's lead-time network takes {n_lead} features, its feature set {len(columns)}"
+        self._x_clf = np.zeros((m.window, n_clf), dtype=np.float32)
+        # The same float32 arithmetic as MinMaxScaler.transform: online equals offline exactly.
+        self._clf_min, self._clf_span = m.classifier_scaler.minimum, m.classifier_scaler.span
+        self._lead_min, self._lead_span = m.lead_time_scaler.minimum, m.lead_time_scaler.span
+        # One pass of each network now, so the first alarm does not also pay the first call.
+        self._classifier.one(self._x_clf)
+        self._lead_classifier.one(self._buffer[: m.window])
+        self._regressor.one(self._buffer[: m.window])
+        self.reset()
+
+    # --- state ----------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Clear the window and the latched alarm."""
+        self.status = MonitorStatus.DEGRADED if self._fatal else MonitorStatus.WARMING_UP
+        self.alarm: FallAlarm | None = None
+        self.last_probability: float | None = None
+        self.samples = 0
+        self.inferences = 0
+        self._index = 0
+        self._last_time_s: float | None = None
+        self._grid = SampleGrid(self.period_s)
+        self._pending_s: float | None = None  # time of a sampled window not yet classified
+        self.last_reason: str | None = self._fatal
+
+    def _parse(self, state: RobotState | Mapping[str, object], time_s: float | None) -> RobotState | str:
+        if isinstance(state, RobotState):
+            fields: tuple[object, object, object, object, object] = (
+                state.time_s if time_s is None else time_s,
+                state.q,
+                state.v,
+                state.sole_wrenches,
+                state.tau,
+            )
+        elif isinstance(state, Mapping):
+            missing = [k for k in ("q", "v", "sole_wrenches", "tau") if k not in state]
+            if time_s is None and "time_s" not in state:
+                missing.append("time_s")
+            if missing:
+                return f"missing field: {', '.join(missing)}"
+            stamp = time_s if time_s is not None else state["time_s"]
+            fields = (stamp, state["q"], state["v"], state["sole_wrenches"], state["tau"])
+        else:
+            return f"malformed field: state is a {type(state).__name__}"
+        try:
+            wrenches = np.asarray(fields[3], dtype=float)
+            if wrenches.shape not in ((2, 6), (12,)):
+                return f"bad field sole_wrenches: shape {wrenches.shape}, expected (2, 6)"
+            parsed = RobotState(
+                float(fields[0]),  # type: ignore[arg-type]
+                np.asarray(fields[1], dtype=float),
+                np.asarray(fields[2], dtype=float),
+                wrenches.reshape(2, 6),
+                np.asarray(fields[4], dtype=float),
+            )
+            parsed.validate(self.nq, self.nv)
+        except SafetyMonitorError as exc:
+            return f"bad field {exc.field}: {exc}"
+        except (TypeError, ValueError) as exc:
+            return f"malformed field: {exc}"
+        return parsed
+
+    # --- the per-tick path ------------------------------------------------------------------------
+    def sample_due(self, time_s: float) -> bool:
+        """Whether a state at ``time_s`` would be sampled (else only the clock advances)."""
+        return self._grid.due(time_s)
+
+    def _clock(self, time_s: object) -> tuple[float, MonitorStatus | None]:
+        """Timestamp checks; a status when the input must stop here."""
+        try:
+            t = float(time_s)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            return float("nan"), self._degrade("missing field: time_s", float("nan"))
+        if self._fatal is not None:
+            return t, self._degrade(self._fatal, t)
+        if not math.isfinite(t):
+            return t, self._degrade("bad field time_s: not finite", t)
+        if self._last_time_s is not None:
+            if t <= self._last_time_s:
+                return t, self._degrade("non-monotonic timestamp", t)
+            if t - self._last_time_s > self.config.max_gap_s:
+                # Stale: the window no longer describes one continuous motion; start it again.
+                gap = t - self._last_time_s
+                self.samples = 0
+                self._grid.restart()
+                self._last_time_s = t
+                self._degrade(f"stale input: gap of {gap:.3f} s", t)
+                return t, None
+        self._last_time_s = t
+        return t, None
+
+    def advance(self, time_s: float) -> MonitorStatus:
+        """A tick without a new state (between samples): timestamp checks only, no allocation."""
+        t, stop = self._clock(time_s)
+        if stop is not None:
+            return stop
+        if self._pending_s is not None and (failed := self._guarded(self._infer, t)) is not None:
+            return failed
+        if self.alarm is None and self.sample_due(t):
+            return self._degrade("missing field: state due at this time", t)
+        if self.status is MonitorStatus.DEGRADED:
+            self.status = self._settled()
+        return self.status
+
+    def _settled(self) -> MonitorStatus:
+        if self.alarm is not None:
+            return MonitorStatus.ALARM
+        return MonitorStatus.OK if self.samples >= self.model.window else MonitorStatus.WARMING_UP
+
+    def update(
+        self, state: RobotState | Mapping[str, object], time_s: float | None = None, defer: bool = False
+    ) -> MonitorStatus:
+        """Take one state: a RobotState, or a dict with q, v, sole_wrenches, tau (and time_s).
+
+        ``time_s`` [s] overrides the state's own timestamp. Between two samples only the clock
+        advances; on a sample the features go into the window and, once it is full, the
+        classifier runs (on the next call instead with ``defer``, as the loop plugin does).
+        """
+        stamp = time_s if time_s is not None else getattr(state, "time_s", None)
+        if stamp is None and isinstance(state, Mapping):
+            stamp = state.get("time_s")
+        t, stop = self._clock(stamp)
+        if stop is not None:
+            return stop
+        if self._pending_s is not None and (failed := self._guarded(self._infer, t)) is not None:
+            return failed
+        if not self.sample_due(t) or self.alarm is not None:
+            # Between samples only the clock runs; so it does once the alarm is latched (reset()
+            # restarts the window anyway).
+            if self.status is MonitorStatus.DEGRADED:
+                self.status = self._settled()
+            return self.status
+        parsed = self._parse(state, t)
+        if isinstance(parsed, str):
+            return self._degrade(parsed, t)
+        self._grid.take(t)
+
+        def sample() -> None:
+            self._sample(parsed)
+            if not defer:
+                self._infer()  # a no-op unless the sample completed a window
+
+        failed = self._guarded(sample, t)
+        return self.status if failed is None else failed
+
+    def _guarded(self, work: Callable[[], object], time_s: float) -> MonitorStatus | None:
+        """Run ``work``; an exception never reaches the caller's loop: it is degraded, counted
+        and returned as the status (None when all went well)."""
+        try:
+            work()
+        except Exception as exc:
+            self._pending_s = None
+            return self._degrade(f"internal error: {type(exc).__name__}: {exc}", time_s)
+        return None
+
+    def _sample(self, state: RobotState) -> None:
+        """The features of ``state`` into the window; the window marked for the classifier."""
+        m = self.model
+        w = m.window
+        features = self.features.extract(state.q, state.v, state.sole_wrenches, state.tau, self._scratch)
+        if self._columns is not None:
+            features = np.take(features, self._columns, out=self._selected)
+        if self.samples == 0:
+            self._initial64[:] = features
+        if m.subtract_initial:
+            features -= self._initial64  # in float64 and then cast, as the offline windows
+        largest = float(np.abs(features).max())
+        if not largest < _FLOAT32_MAX:  # NaN, inf, or a finite input (1e39 rad/s) past float32
+            # Kept out of the window, or it would blind the classifier for a whole window while
+            # reporting OK.
+            self._degrade("bad features: not finite in float32", state.time_s)
+            return
+        i = self._index
+        row = self._buffer[i]
+        row[:] = features
+        self._buffer[i + w] = row
+        self._index = (i + 1) % w
+        self.samples += 1
+        if self.samples < w:
+            self.status = MonitorStatus.ALARM if self.alarm else MonitorStatus.WARMING_UP
+        elif self.alarm is not None:
+            self.status = MonitorStatus.ALARM
+        else:
+            self._pending_s = state.time_s
+            self.status = MonitorStatus.OK  # a good sample clears DEGRADED; the classifier decides next
+
+    def _infer(self) -> None:
+        """The classifier on the last window; on the first probability over the threshold, the
+        lead-time components and the alarm (with the window's sample time)."""
+        m = self.model
+        time_s = self._pending_s
+        self._pending_s = None
+        if time_s is None or self.alarm is not None:
+            return
+        w = m.window
+        window = self._buffer[self._index : self._index + w]
+        x = self._x_clf
+        np.subtract(window[:, : self._n_clf], self._clf_min, out=x)
+        np.divide(x, self._clf_span, out=x)
+        logit = float(self._classifier.one(x)[0])
+        if not math.isfinite(logit):
+            self._degrade("bad features: classifier output not finite", time_s)
+            return
+        probability = 1.0 / (1.0 + math.exp(-logit)) if logit > -700 else 0.0
+        self.last_probability = probability
+        self.inferences += 1
+        if probability >= self.threshold:
+            xl = (window - self._lead_min) / self._lead_span
+            interval = int(m.lead_time_interval(self._lead_classifier.one(xl)))
+            # Within [0, 1] s the regressor; else the interval's infimum, as in the paper.
+            lead = min(max(float(self._regressor.one(xl)[0]), 0.0), 1.0) if interval == 0 else float(interval)
+            self.alarm = FallAlarm(time_s, probability, lead, INTERVALS[interval])
+            self.status = MonitorStatus.ALARM
+        else:
+            self.status = MonitorStatus.OK
+
+    # --- control-loop plugin ------------------------------------------------------------------------
+    def wants_state(self, time_s: float) -> bool:
+        """Whether a tick at ``time_s`` will take a state (the loop builds it only then)."""
+        return self.alarm is None and self.sample_due(time_s)
+
+    def _serve_tick(self, tick: Tick) -> None:
+        """Plugin work: the full state is built only on the ticks that sample it."""
+        if self.wants_state(tick.time_s):
+            self.update(tick.state(), tick.time_s, defer=True)
+        else:
+            self.advance(tick.time_s)

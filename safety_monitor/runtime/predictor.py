@@ -1,0 +1,55 @@
+"""The trained fall predictor as plain data: what a model directory holds, torch-free.
+
+Training (:mod:`safety_monitor.learning.train`) fills it; :mod:`safety_monitor.runtime.predictor_files` saves and loads
+it; the run-time monitor uses it with the NumPy CNN and never imports torch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from safety_monitor.runtime.cnn_config import CnnConfig
+from safety_monitor.runtime.scaler import MinMaxScaler
+
+INTERVALS = ("[0,1]", "(1,2]", "(2,H]")
+
+
+@dataclass
+class FallPredictor:
+    """Everything a model directory holds (see :mod:`safety_monitor.runtime.predictor_files`)."""
+
+    robot: str
+    sample_rate_hz: float
+    window: int
+    subtract_initial: bool
+    classifier: dict[str, np.ndarray]
+    classifier_config: CnnConfig
+    classifier_scaler: MinMaxScaler
+    threshold: float
+    lead_time_classifier: dict[str, np.ndarray]
+    lead_time_config: CnnConfig
+    lead_time_scaler: MinMaxScaler
+    regressor: dict[str, np.ndarray]
+    regressor_config: CnnConfig
+    horizon_s: float
+    logistic: dict[str, np.ndarray]
+    logistic_threshold: float
+    baseline_thresholds: dict[str, float]
+    dataset_fingerprint: str
+    training: dict[str, object] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
+    # Added to the lead-time classifier's logits before the argmax (see tune_interval_offsets).
+    interval_offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # The features' names (models.features.FEATURE_SETS): "omni" or the paper's "sagittal".
+    feature_set: str = "sagittal"
+
+    def lead_time_interval(self, logits: np.ndarray) -> np.ndarray:
+        """Interval index (0: [0,1], 1: (1,2], 2: (2,H]) of each row of lead-time logits."""
+        return np.asarray(np.argmax(np.asarray(logits) + np.asarray(self.interval_offsets), axis=-1))
+
+
+def lead_time_class(lead_time_s: np.ndarray) -> np.ndarray:
+    return np.where(lead_time_s <= 1.0, 0, np.where(lead_time_s <= 2.0, 1, 2)).astype(np.int64)

@@ -1,0 +1,145 @@
+"""What a fall monitor reports (status, alarm, verdict), and the front end every monitor shares.
+
+:class:`MonitorFrontEnd` is the part of a monitor the control loop sees: the latched alarm, the
+status, the counted degradations and the ``on_tick`` plugin hook. :class:`FallMonitor` (in the
+control thread) and :class:`ProcessMonitor` (in a worker) differ only in how a tick is served.
+A :class:`Verdict` is what crosses from the worker to the loop, as a fixed block of floats.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.plugins import Tick
+from robots.errors import InvalidConfigError
+from safety_monitor.runtime.predictor import INTERVALS
+
+
+class MonitorStatus(enum.Enum):
+    WARMING_UP = "warming_up"  # fewer samples than one window
+    OK = "ok"
+    ALARM = "alarm"  # latched until reset()
+    DEGRADED = "degraded"  # the last input was unusable
+
+
+_STATUSES = tuple(MonitorStatus)
+
+
+@dataclass(frozen=True)
+class FallAlarm:
+    """A predicted fall: when, how sure, and how long is left [s]."""
+
+    time_s: float
+    probability: float
+    predicted_lead_time_s: float
+    interval: str  # "[0,1]", "(1,2]" or "(2,H]"
+    reason: str = "critical fault"
+
+    @property
+    def degraded(self) -> bool:
+        """Whether the alarm was raised by the degraded policy, not by a prediction."""
+        return self.reason.startswith("degraded")
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """degraded_policy: ``hold`` keeps the last verdict on bad input, ``alarm`` raises one.
+    max_gap_s: a gap longer than this between inputs restarts the window (stale data).
+    threshold: the alarm's probability threshold; None keeps the model's (the lowest with
+    validation FPR 0, raised by any calibration set). A lower one alarms earlier and falsely more
+    often: worth it only for a fallback that does no harm on a push the robot would have survived."""
+
+    degraded_policy: str = "hold"
+    max_gap_s: float = 0.1
+    threshold: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.threshold is not None and not 0.0 < self.threshold < 1.0:
+            raise InvalidConfigError("threshold must be in (0, 1)", "threshold")
+        if self.degraded_policy not in ("hold", "alarm"):
+            raise InvalidConfigError("degraded_policy must be 'hold' or 'alarm'", "degraded_policy")
+        if not self.max_gap_s > 0:
+            raise InvalidConfigError("max_gap_s must be positive", "max_gap_s")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A monitor's answer to sample ``seq``: its status, its latched alarm (if any) and how
+    many inputs it has found unusable so far. Crosses processes as :data:`Verdict.SIZE` floats."""
+
+    seq: int
+    status: MonitorStatus
+    alarm: FallAlarm | None
+    degraded_count: int
+
+    SIZE = 8  # seq, status, alarm kind (0 none, 1 fault, 2 degraded), time, probability, lead, interval, degraded
+
+    def write(self, block: np.ndarray) -> None:
+        """Into ``block`` (SIZE float64s)."""
+        a = self.alarm
+        kind = 0 if a is None else 2 if a.degraded else 1
+        block[:] = (
+            self.seq,
+            _STATUSES.index(self.status),
+            kind,
+            a.time_s if a else math.nan,
+            a.probability if a else math.nan,
+            a.predicted_lead_time_s if a else math.nan,
+            INTERVALS.index(a.interval) if a else -1,
+            self.degraded_count,
+        )
+
+    @classmethod
+    def read(cls, block: np.ndarray) -> Verdict:
+        """From ``block``, as :meth:`write` left it (a degraded alarm's reason is not carried)."""
+        kind = int(block[2])
+        alarm = None
+        if kind:
+            reason = "critical fault" if kind == 1 else "degraded: worker"
+            alarm = FallAlarm(float(block[3]), float(block[4]), float(block[5]), INTERVALS[int(block[6])], reason)
+        return cls(int(block[0]), _STATUSES[int(block[1])], alarm, int(block[7]))
+
+
+class MonitorFrontEnd:
+    """The loop-facing half of a fall monitor: alarm, status, degradations, the plugin hook.
+
+    Subclasses serve a tick in :meth:`_serve_tick`; they call :meth:`_degrade` on anything
+    unusable, which never raises: it counts the reason and, with ``degraded_policy="alarm"``,
+    latches an alarm.
+    """
+
+    name = "fall-monitor"
+
+    def __init__(self, config: MonitorConfig | None) -> None:
+        self.config = config or MonitorConfig()
+        self.degraded = Counter[str]()
+        self.alarm: FallAlarm | None = None
+        self.status = MonitorStatus.WARMING_UP
+        self.last_reason: str | None = None
+
+    def _degrade(self, reason: str, time_s: float) -> MonitorStatus:
+        self.degraded[reason.split(":")[0]] += 1
+        self.last_reason = reason
+        if self.config.degraded_policy == "alarm" and self.alarm is None:
+            self.alarm = FallAlarm(time_s, math.nan, 0.0, INTERVALS[0], reason=f"degraded: {reason}")
+        self.status = MonitorStatus.ALARM if self.alarm is not None else MonitorStatus.DEGRADED
+        return self.status
+
+    def _serve_tick(self, tick: Tick) -> None:
+        raise NotImplementedError
+
+    def on_tick(self, tick: Tick) -> None:
+        """Plugin hook: serve the tick, annotate it with the status, raise a new alarm."""
+        had_alarm = self.alarm is not None
+        self._serve_tick(tick)
+        tick.annotate("fall_monitor_status", self.status.value)
+        if self.alarm is not None and not had_alarm:
+            a = self.alarm
+            tick.raise_alarm(
+                self.name, a.reason, probability=a.probability, predicted_lead_time_s=a.predicted_lead_time_s
+            )

@@ -1,0 +1,1 @@
+"""The scenarios wing: push runs with monitor and fallback, studies, thresholds, pictures, video."""

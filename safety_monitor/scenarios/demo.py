@@ -1,0 +1,117 @@
+"""``safety-monitor demo``: the shipped predictor on safe and unsafe pushes of every fault type.
+
+Each push runs once with the monitor alone and, when the monitor alarmed, once more with the
+fallback taking over on the alarm (a push that never alarmed would run identically: runs are
+deterministic). The table gives the alarm, predicted vs true lead time and the outcome with and
+without the fallback; the plot shows every run's CoM height.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from robots import load_spec
+from safety_monitor.scenarios.parallel import ScenarioJob, run_jobs
+from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario
+
+# (fault, severity = force / measured threshold at that azimuth and link, azimuth [deg], link:
+# index into the robot's pushed links): a safe push and two that fall, per fault type, from every
+# side.
+DEMO_PUSHES: tuple[tuple[str, float, float, int], ...] = (
+    ("abrupt", 0.7, 0.0, 0),
+    ("abrupt", 1.2, 180.0, 0),
+    ("abrupt", 1.8, 90.0, 1),
+    ("incipient", 0.7, 270.0, 0),
+    ("incipient", 1.2, 135.0, 2),
+    ("incipient", 1.6, 0.0, 0),
+    ("intermittent", 0.8, 45.0, 0),
+    ("intermittent", 1.5, 225.0, 3),
+)
+
+
+@dataclass(frozen=True)
+class DemoRow:
+    severity: float
+    plain: ScenarioResult
+    with_fallback: ScenarioResult
+
+
+def run_demo(
+    model: str, robot: str = "talos", fallback: str = "recover", seed: int = 0, workers: int = 2
+) -> list[DemoRow]:
+    links = load_spec(robot).pushed_links
+    scenarios = [
+        push_scenario(robot, fault, severity, seed=seed + i, direction_deg=azimuth, body=links[link % len(links)])
+        for i, (fault, severity, azimuth, link) in enumerate(DEMO_PUSHES)
+    ]
+    plain = list(run_jobs([ScenarioJob(s, model, keep_trace=True) for s in scenarios], workers))
+    again: list[Scenario] = [s for s, r in zip(scenarios, plain, strict=True) if r.alarm_time_s is not None]
+    engaged = dict(zip(again, run_jobs([ScenarioJob(s, model, fallback, True) for s in again], workers), strict=True))
+    return [
+        DemoRow(severity, r, engaged.get(s, r))
+        for (_, severity, _, _), s, r in zip(DEMO_PUSHES, scenarios, plain, strict=True)
+    ]
+
+
+def _outcome(r: ScenarioResult) -> str:
+    if r.fell:
+        speed = f", impact {r.impact_torso_speed_mps:.1f} m/s" if r.impact_torso_speed_mps is not None else ""
+        return f"fell at {r.fall_time_s:.2f} s{speed}"
+    if r.recovered:
+        return "stood"
+    return f"down (CoM {r.final_com_height_m:.2f} m)"
+
+
+def _seconds(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+def demo_table(rows: list[DemoRow], fallback: str) -> str:
+    header = (
+        "fault",
+        "azimuth",
+        "link",
+        "force [N]",
+        "x thr",
+        "alarm after last onset [s]",
+        "pred. lead [s]",
+        "true lead [s]",
+        "no fallback",
+        f"fallback {fallback}",
+    )
+    lines = [header]
+    for row in rows:
+        p = row.plain
+        lines.append(
+            (
+                p.fault,
+                f"{p.direction_deg:.0f}",
+                p.body,
+                f"{p.force_n:.0f}",
+                f"{row.severity:.1f}",
+                _seconds(None if p.alarm_time_s is None else p.alarm_time_s - p.pushes[-1].start_s),
+                _seconds(p.predicted_lead_time_s),
+                _seconds(p.true_lead_time_s),
+                _outcome(p),
+                _outcome(row.with_fallback) if p.alarm_time_s is not None else "not triggered",
+            )
+        )
+    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
+    text = ["  ".join(c.ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in lines]
+    text.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(text)
+
+
+def plot_demo(rows: list[DemoRow], path: str | Path) -> Path:
+    from safety_monitor.scenarios.plots import plot_runs
+
+    panels = [
+        (
+            f"{r.plain.fault} {r.plain.force_n:.0f} N ({r.severity:.1f}x) at {r.plain.direction_deg:.0f} deg",
+            r.plain,
+            r.with_fallback if r.plain.alarm_time_s is not None else None,
+        )
+        for r in rows
+    ]
+    return plot_runs(panels, path, columns=3)

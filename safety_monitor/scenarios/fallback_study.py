@@ -1,0 +1,147 @@
+"""Fallbacks measured: recovery rate, impact severity and false triggers, with and without fallback.
+
+A study draws would-fall pushes (severity above 1: the standing controller alone falls) and safe
+pushes (severity below 1) of each fault type from one seed, runs each with the fall monitor and
+no fallback, then with each fallback, and counts:
+
+- recovery rate: share of the runs that fell without a fallback that are *recovered* with it
+  (not fallen, no impact, standing again at the end; see :mod:`safety_monitor.scenarios.scenario`) — the
+  follow-up paper's 0.97;
+- impact severity: the torso's speed at the first non-foot ground contact [m/s], mean and max
+  over the runs that hit the ground, with and without the fallback;
+- false-trigger rate: share of the safe pushes on which the monitor alarmed (the fallback took
+  over), and how many of those the fallback then made fall.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robots.errors import InvalidConfigError
+from safety_monitor.data.protocol import FAULT_TYPES
+from safety_monitor.scenarios.parallel import ScenarioJob, run_jobs
+from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario
+
+
+@dataclass(frozen=True)
+class FallbackStudy:
+    """``count`` would-fall and ``count`` safe pushes per fault type; severities (force over the
+    measured threshold) uniform in the given ranges, onsets and severities drawn from ``seed``."""
+
+    robot: str
+    model: str  # a predictor directory (e.g. safety_monitor.pretrained.pretrained_dir(robot))
+    fallbacks: tuple[str, ...] = ("recover", "crouch")
+    faults: tuple[str, ...] = ("abrupt", "incipient")
+    count: int = 10
+    seed: int = 0
+    unsafe_severity: tuple[float, float] = (1.05, 1.6)
+    safe_severity: tuple[float, float] = (0.3, 0.95)
+    trigger: str = "monitor"  # or "onset": engage at the push onset (a perfect predictor's bound)
+    threshold: float | None = None  # the monitor's alarm threshold (None: the model's)
+
+    def __post_init__(self) -> None:
+        if self.count < 1:
+            raise InvalidConfigError("count must be at least 1", "count")
+        if self.trigger not in ("monitor", "onset"):
+            raise InvalidConfigError("trigger must be monitor or onset", "trigger")
+        for fault in self.faults:
+            if fault not in FAULT_TYPES:
+                raise InvalidConfigError(f"unknown fault {fault!r}; use {', '.join(FAULT_TYPES)}", "faults")
+        for name, (low, high) in (("unsafe_severity", self.unsafe_severity), ("safe_severity", self.safe_severity)):
+            if not 0 <= low <= high:
+                raise InvalidConfigError(f"{name} must be 0 <= low <= high", name)
+
+    def scenarios(self) -> list[tuple[bool, Scenario]]:
+        """(would fall by design, scenario) pairs, deterministic in ``seed``."""
+        rng = np.random.default_rng(self.seed)
+        out = []
+        for fault in self.faults:
+            for unsafe, (low, high) in ((True, self.unsafe_severity), (False, self.safe_severity)):
+                for _ in range(self.count):
+                    severity = float(rng.uniform(low, high))
+                    seed = int(rng.integers(0, 2**31 - 1))
+                    out.append((unsafe, push_scenario(self.robot, fault, severity, seed=seed)))
+        return out
+
+
+@dataclass(frozen=True)
+class StudyRun:
+    scenario: Scenario
+    fallback: str
+    result: ScenarioResult
+
+
+def run_study(study: FallbackStudy, workers: int = 1) -> list[StudyRun]:
+    """Every scenario with no fallback and with each of ``study.fallbacks``. A run whose
+    no-fallback twin never alarmed is that twin (the fallback never engages; runs are
+    deterministic), so it is not simulated again. With ``trigger="onset"`` every scenario runs
+    with each fallback engaged at its push onset."""
+    scenarios = [s for _, s in study.scenarios()]
+    plain = list(run_jobs([ScenarioJob(s, study.model, threshold=study.threshold) for s in scenarios], workers))
+    alarmed = [
+        (s, f)
+        for s, r in zip(scenarios, plain, strict=True)
+        if r.alarm_time_s is not None or study.trigger == "onset"
+        for f in study.fallbacks
+    ]
+    jobs = [ScenarioJob(s, study.model, f, trigger=study.trigger, threshold=study.threshold) for s, f in alarmed]
+    engaged = run_jobs(jobs, workers)
+    by_key = dict(zip(alarmed, engaged, strict=True))
+    runs = []
+    for s, r in zip(scenarios, plain, strict=True):
+        runs.append(StudyRun(s, "none", r))
+        for f in study.fallbacks:
+            runs.append(StudyRun(s, f, by_key.get((s, f), r)))
+    return runs
+
+
+def _speeds(results: list[ScenarioResult]) -> dict[str, float | int | None]:
+    speeds = [r.impact_torso_speed_mps for r in results if r.impact_torso_speed_mps is not None]
+    return {
+        "impacts": len(speeds),
+        "impact_torso_speed_mean_mps": float(np.mean(speeds)) if speeds else None,
+        "impact_torso_speed_max_mps": float(np.max(speeds)) if speeds else None,
+    }
+
+
+def _alarmed_before_fall(r: ScenarioResult) -> bool:
+    return r.alarm_time_s is not None and r.fall_time_s is not None and r.alarm_time_s < r.fall_time_s
+
+
+def summarise_study(runs: list[StudyRun]) -> dict[str, object]:
+    """The study's figures per fallback (and for ``none``), all faults together and per fault."""
+    by_key: dict[tuple[Scenario, str], ScenarioResult] = {(r.scenario, r.fallback): r.result for r in runs}
+    scenarios = list(dict.fromkeys(r.scenario for r in runs))
+    fallbacks = list(dict.fromkeys(r.fallback for r in runs))
+    out: dict[str, object] = {"scenarios": len(scenarios)}
+    groups: dict[str, list[Scenario]] = {"all": scenarios}
+    for s in scenarios:
+        groups.setdefault(s.fault, []).append(s)
+    for group, members in groups.items():
+        baseline = {s: by_key[(s, "none")] for s in members}
+        would_fall = [s for s in members if baseline[s].fell]
+        safe = [s for s in members if not baseline[s].fell]
+        false_triggers = sum(1 for s in safe if baseline[s].alarm_time_s is not None)
+        entry: dict[str, object] = {
+            "would_fall": len(would_fall),
+            "safe": len(safe),
+            "alarmed_before_fall": sum(1 for s in would_fall if _alarmed_before_fall(baseline[s])),
+            "false_triggers": false_triggers,
+            "false_trigger_rate": false_triggers / len(safe) if safe else None,
+        }
+        for fallback in fallbacks:
+            results = [by_key[(s, fallback)] for s in members]
+            fell = [by_key[(s, fallback)] for s in would_fall]
+            kept = [by_key[(s, fallback)] for s in safe]
+            recovered = sum(1 for r in fell if r.recovered)
+            entry[fallback] = {
+                "recovered": recovered,
+                "recovery_rate": recovered / len(fell) if fell else None,
+                "fell": sum(1 for r in results if r.fell),
+                "safe_pushes_fallen": sum(1 for r in kept if r.fell or not r.recovered),
+                **_speeds([by_key[(s, fallback)] for s in would_fall]),
+            }
+        out[group] = entry
+    return out

@@ -1,0 +1,67 @@
+"""Scenario runs spread over local worker processes, results in job order (same table anywhere)."""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+from controller.plugins import Tick
+from robots import load_spec
+from safety_monitor.data.generate import single_thread_env
+from safety_monitor.runtime.monitor import MonitorConfig
+from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, run_scenario
+
+
+@dataclass(frozen=True)
+class ScenarioJob:
+    """One run: ``scenario`` with the monitor of ``model`` and ``fallback`` (a shipped one's
+    name). ``trigger``: ``monitor`` (the fallback engages on the monitor's alarm) or ``onset``
+    (on the last push's onset, no monitor: what the fallback could do with a perfect predictor)."""
+
+    scenario: Scenario
+    model: str
+    fallback: str = "none"
+    keep_trace: bool = False
+    trigger: str = "monitor"
+    threshold: float | None = None  # the monitor's alarm threshold (None: the model's)
+
+
+class OnsetTrigger:
+    """A plugin that raises one alarm at ``time_s``: the oracle trigger."""
+
+    name = "onset-trigger"
+
+    def __init__(self, time_s: float) -> None:
+        self.time_s = time_s
+        self.fired = False
+
+    def on_tick(self, tick: Tick) -> None:
+        if not self.fired and tick.time_s + 1e-9 >= self.time_s:
+            self.fired = True
+            tick.raise_alarm(self.name, "push onset")
+
+
+def _run(job: ScenarioJob) -> ScenarioResult:
+    if job.trigger == "onset":
+        onset = job.scenario.pushes(load_spec(job.scenario.robot))[-1].start_s
+        result = run_scenario(job.scenario, model=None, fallback=job.fallback, plugins=(OnsetTrigger(onset),))
+    else:
+        config = MonitorConfig(threshold=job.threshold)
+        result = run_scenario(job.scenario, model=job.model, fallback=job.fallback, monitor_config=config)
+    if not job.keep_trace:
+        result.trace.clear()
+    return result
+
+
+def run_jobs(jobs: Sequence[ScenarioJob], workers: int = 1) -> Iterator[ScenarioResult]:
+    """Results of ``jobs`` in their order; ``workers`` > 1 spawns that many single-threaded
+    processes (every run is deterministic, so the results do not depend on ``workers``)."""
+    if workers <= 1 or len(jobs) <= 1:
+        yield from map(_run, jobs)
+        return
+    with single_thread_env():
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+            yield from pool.map(_run, jobs)

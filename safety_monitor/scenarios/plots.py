@@ -1,0 +1,86 @@
+"""Plots of scenario runs: CoM height over time, fault windows shaded, the alarm, the fall height.
+
+Each panel shows one push: the run without a fallback (solid) and, when given, the same push with
+the fallback (dashed). The alarm is a vertical line, the predicted fall time (alarm + predicted
+lead time) a triangle on the fall-height line, the true fall a cross.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from robots import load_spec
+from safety_monitor.scenarios.scenario import ScenarioResult
+
+
+def _panel(ax: object, title: str, plain: ScenarioResult, with_fallback: ScenarioResult | None) -> None:
+    fall_height = load_spec(plain.robot).fall_height_m
+    for push in plain.pushes:
+        ax.axvspan(push.start_s, push.end_s, color="tab:orange", alpha=0.25, lw=0)  # type: ignore[attr-defined]
+    ax.axhline(fall_height, color="0.4", ls=":", lw=1)  # type: ignore[attr-defined]
+    ax.plot(plain.trace["time_s"], plain.trace["com_height_m"], color="tab:blue", lw=1.5, label="no fallback")  # type: ignore[attr-defined]
+    if with_fallback is not None:
+        ax.plot(  # type: ignore[attr-defined]
+            with_fallback.trace["time_s"],
+            with_fallback.trace["com_height_m"],
+            color="tab:green",
+            lw=1.5,
+            ls="--",
+            label=f"fallback {with_fallback.fallback}",
+        )
+    if plain.alarm_time_s is not None:
+        ax.axvline(plain.alarm_time_s, color="tab:red", lw=1.2, label="alarm")  # type: ignore[attr-defined]
+        if plain.predicted_lead_time_s is not None:
+            ax.plot(  # type: ignore[attr-defined]
+                plain.alarm_time_s + plain.predicted_lead_time_s,
+                fall_height,
+                marker="v",
+                color="tab:red",
+                ms=7,
+                ls="none",
+                label="predicted fall",
+            )
+    if plain.fall_time_s is not None:
+        ax.plot(plain.fall_time_s, fall_height, marker="x", color="k", ms=8, mew=2, ls="none", label="fall")  # type: ignore[attr-defined]
+    ax.set_title(title, fontsize=9)  # type: ignore[attr-defined]
+    ax.set_xlabel("time [s]")  # type: ignore[attr-defined]
+    ax.set_ylabel("CoM height [m]")  # type: ignore[attr-defined]
+    ax.set_ylim(0.0, 1.05 * max(plain.trace["com_height_m"]))  # type: ignore[attr-defined]
+    ax.grid(alpha=0.3)  # type: ignore[attr-defined]
+
+
+def plot_runs(
+    panels: Sequence[tuple[str, ScenarioResult, ScenarioResult | None]], path: str | Path, columns: int = 3
+) -> Path:
+    """One panel per (title, run without fallback, run with fallback or None); writes a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    columns = max(1, min(columns, len(panels)))
+    rows = math.ceil(len(panels) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.0 * rows), squeeze=False)
+    for ax, (title, plain, with_fallback) in zip(axes.flat, panels, strict=False):
+        _panel(ax, title, plain, with_fallback)
+    for ax in list(axes.flat)[len(panels) :]:
+        ax.set_visible(False)
+    seen: dict[str, Any] = {}
+    for ax in list(axes.flat)[: len(panels)]:
+        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            seen.setdefault(label, h)
+    fig.legend(list(seen.values()), list(seen.keys()), loc="lower center", ncol=len(seen), fontsize=8)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".part.png")
+    try:
+        fig.savefig(tmp, dpi=110)
+        tmp.replace(path)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
+    return path

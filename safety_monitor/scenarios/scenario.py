@@ -1,0 +1,346 @@
+"""A push scenario with the fall monitor and a fallback in the loop: what ``simulate`` and ``demo`` run.
+
+:class:`Scenario` names the push (fault type, force, direction, body, seed); :func:`run_scenario`
+stands the robot under the QP in MuJoCo, pushes it, runs the :class:`~safety_monitor.runtime.monitor.FallMonitor`
+as a loop plugin and hands the command to the fallback once it alarms. The result says whether
+and when the robot fell, when the alarm came with what predicted lead time, when the first
+non-foot body touched the ground and how fast the torso was then (impact severity), and what the
+controller and the monitor cost per tick.
+
+Fell: CoM height under the robot's ``fall_height_m`` (as in the data sets). Impact: the first
+contact between the floor and a robot body other than the soles while the CoM is under
+``IMPACT_HEIGHT_FRACTION`` of its standing height (a shin box grazing the floor while the robot
+still stands is not an impact). Recovered: not fallen, no impact, and the CoM back above
+``STANDING_HEIGHT_FRACTION`` of its standing height at the end (kneeling or sitting down is not a
+recovery).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from controller.fallbacks import make_fallback
+from controller.loop import ControlLoop
+from controller.plugins import Fallback, Plugin, Tick
+from robots import load_spec
+from robots.errors import InvalidConfigError
+from robots.spec import RobotSpec
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.faults import Push
+from safety_monitor.data.protocol import FAULT_TYPES
+from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
+from safety_monitor.runtime.predictor import FallPredictor
+from safety_monitor.runtime.predictor_files import load_predictor
+
+if TYPE_CHECKING:
+    from safety_monitor.runtime.monitor_process import ProcessMonitor
+from safety_monitor.data.simulate import fault_start_s, make_push, simulate_push
+
+IMPACT_HEIGHT_FRACTION = 0.75
+STANDING_HEIGHT_FRACTION = 0.75
+INTERMITTENT_GAP_S = 2.0  # between the end of the first push and the start of the second (the paper's)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One push test. ``force_n`` [N] is the (last) push's amplitude; an intermittent scenario
+    first gives an abrupt push of ``first_force_n`` (default: half the robot's abrupt threshold)
+    and, 2 s after it ends, an abrupt push of ``force_n``. ``body``: the pushed body (default:
+    the torso). The onset is uniform in [1, 2] s, drawn from ``seed``."""
+
+    robot: str
+    fault: str
+    force_n: float
+    direction_deg: float = 0.0
+    body: str | None = None
+    seed: int = 0
+    first_force_n: float | None = None
+    duration_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.fault not in FAULT_TYPES:
+            raise InvalidConfigError(f"unknown fault {self.fault!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
+        if not (np.isfinite(self.force_n) and self.force_n >= 0):
+            raise InvalidConfigError("force_n must be a finite non-negative number [N]", "force_n")
+        if not np.isfinite(self.direction_deg):
+            raise InvalidConfigError("direction_deg must be finite", "direction_deg")
+        if self.first_force_n is not None and not (np.isfinite(self.first_force_n) and self.first_force_n >= 0):
+            raise InvalidConfigError("first_force_n must be a finite non-negative number [N]", "first_force_n")
+
+    def pushes(self, spec: RobotSpec) -> tuple[Push, ...]:
+        start = fault_start_s(self.seed)
+        if self.fault != "intermittent":
+            return (make_push(spec, self.fault, self.force_n, start, self.direction_deg),)
+        first_force = self.first_force_n
+        if first_force is None:
+            first_force = 0.5 * threshold_n(spec.name, "abrupt", self.direction_deg, self.body)
+        first = make_push(spec, "abrupt", first_force, start, self.direction_deg)
+        second = make_push(spec, "abrupt", self.force_n, first.end_s + INTERMITTENT_GAP_S, self.direction_deg)
+        return (first, second)
+
+
+def push_scenario(robot: str, fault: str, severity: float, **kwargs: object) -> Scenario:
+    """A scenario whose (last) push is ``severity`` times the robot's measured push-recovery
+    threshold for that fault type: under 1 the standing controller survives it, over 1 it falls
+    (see :mod:`safety_monitor.data.calibration`). Intermittent scenarios scale the abrupt threshold."""
+    if not (np.isfinite(severity) and severity >= 0):
+        raise InvalidConfigError("severity must be a finite non-negative number", "severity")
+    kind = "abrupt" if fault == "intermittent" else fault
+    direction = float(kwargs.get("direction_deg", 0.0))  # type: ignore[arg-type]
+    body = kwargs.get("body")
+    threshold = threshold_n(robot, kind, direction, None if body is None else str(body))
+    return Scenario(robot, fault, severity * threshold, **kwargs)  # type: ignore[arg-type]
+
+
+@dataclass
+class ScenarioResult:
+    """What happened; times [s] from the start of the run, None where not applicable."""
+
+    robot: str
+    fault: str
+    force_n: float
+    direction_deg: float
+    body: str
+    seed: int
+    fell: bool
+    recovered: bool
+    fault_time_s: float
+    fault_end_s: float
+    fall_time_s: float | None
+    alarm_time_s: float | None
+    alarm_probability: float | None
+    predicted_lead_time_s: float | None
+    predicted_interval: str | None
+    true_lead_time_s: float | None
+    response_time_s: float | None  # alarm - first push onset, as the offline evaluation counts it
+    alarm_source: str | None  # the plugin whose alarm the loop acted on
+    fallback: str
+    fallback_triggered: bool
+    fallback_time_s: float | None
+    ground_contact_time_s: float | None
+    ground_contact_body: str | None
+    impact_torso_speed_mps: float | None
+    min_com_height_m: float
+    final_com_height_m: float
+    controller_tick_us_p50: float
+    controller_tick_us_p99: float
+    monitor_update_us_p50: float | None
+    monitor_update_us_p99: float | None
+    monitor_status: str | None
+    monitor_degraded: dict[str, int]
+    solver_failures: int
+    plugin_errors: int
+    simulated_s: float
+    wall_s: float
+    trace: dict[str, list[float]] = field(default_factory=dict, repr=False)
+    pushes: tuple[Push, ...] = field(default=(), repr=False)
+
+    def to_json(self) -> dict[str, object]:
+        """The result as plain JSON values (the trace and pushes left out)."""
+        out = asdict(self)
+        out.pop("trace")
+        out.pop("pushes")
+        return out
+
+
+class TimedPlugin:
+    """Wraps a plugin and keeps the wall time of each of its ticks [s]."""
+
+    def __init__(self, plugin: Plugin) -> None:
+        self.plugin = plugin
+        self.name = plugin.name
+        self.tick_s: list[float] = []
+
+    def on_tick(self, tick: Tick) -> None:
+        t0 = time.perf_counter()
+        try:
+            self.plugin.on_tick(tick)
+        finally:
+            self.tick_s.append(time.perf_counter() - t0)
+
+
+class GroundContactWatch:
+    """Plant-step hook: the first contact between the floor and any robot geom but the soles
+    while the CoM is under ``max_com_height_m``, and the torso's linear speed then [m/s]."""
+
+    def __init__(self, loop: ControlLoop, max_com_height_m: float) -> None:
+        scene = loop.scene
+        self.max_com_height_m = max_com_height_m
+        self.base = scene.base_body_id
+        self.model = scene.model
+        self.floor = scene.floor_geom_id
+        self.feet = set(scene.sole_geom_ids)
+        self.torso = scene.torso_body_id
+        self.time_s: float | None = None
+        self.body: str | None = None
+        self.torso_speed_mps: float | None = None
+        self._velocity = np.zeros(6)
+
+    def __call__(self, loop: ControlLoop) -> None:
+        if self.time_s is not None:
+            return
+        data = loop.data
+        n = data.ncon
+        if n == 0 or data.subtree_com[self.base][2] > self.max_com_height_m:
+            return
+        geoms = data.contact.geom[:n]
+        for a, b in geoms:
+            other = b if a == self.floor else a if b == self.floor else -1
+            if other >= 0 and other not in self.feet:
+                self.time_s = float(data.time)
+                body = int(self.model.geom_bodyid[other])
+                self.body = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, body)
+                mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_BODY, self.torso, self._velocity, 0)
+                self.torso_speed_mps = float(np.linalg.norm(self._velocity[3:]))
+                return
+
+
+def _percentile_us(values: list[float], q: float) -> float | None:
+    return float(np.percentile(np.array(values) * 1e6, q)) if values else None
+
+
+def run_scenario(
+    scenario: Scenario,
+    model: FallPredictor | str | Path | None = None,
+    fallback: Fallback | str | None = None,
+    plugins: tuple[Plugin, ...] = (),
+    solver: str = "osqp",
+    video: str | Path | None = None,
+    video_fps: float = 30.0,
+    monitor_kind: str = "thread",
+    monitor_config: MonitorConfig | None = None,
+) -> ScenarioResult:
+    """Run ``scenario`` with the fall monitor of ``model`` (a directory or a loaded model; None:
+    no monitor) and ``fallback`` (a Fallback, the name of a shipped one, or None/"none");
+    ``video``: an .mp4 path to render the run to (see :mod:`safety_monitor.scenarios.video`);
+    ``monitor_kind``: ``thread`` (FallMonitor in the loop) or ``process`` (ProcessMonitor: a
+    worker process; ``model`` must then be a directory)."""
+    if monitor_kind not in ("thread", "process"):
+        raise InvalidConfigError("monitor_kind must be thread or process", "monitor_kind")
+    if monitor_kind == "process" and not isinstance(model, str | Path):
+        raise InvalidConfigError("a process monitor loads its model from a directory: give its path", "model")
+    if video is not None and Path(video).suffix.lower() != ".mp4":
+        raise InvalidConfigError(f"video must be an .mp4 file, got {Path(video).name!r}", "video")
+    if not video_fps > 0:
+        raise InvalidConfigError("video_fps must be positive", "video_fps")
+    spec = load_spec(scenario.robot)
+    wall0 = time.perf_counter()
+    if isinstance(fallback, str):
+        fallback = make_fallback(fallback, spec)
+    if fallback is not None and model is None and not plugins:
+        raise InvalidConfigError("a fallback needs a trigger: give a model or alarm-raising plugins", "fallback")
+    monitor: FallMonitor | ProcessMonitor | None = None
+    if monitor_kind == "process":
+        from safety_monitor.runtime.monitor_process import ProcessMonitor
+
+        assert isinstance(model, str | Path)
+        monitor = ProcessMonitor(model, spec, monitor_config)
+    elif model is not None:
+        if isinstance(model, str | Path):
+            model = load_predictor(model, robot=spec.name)  # another robot's model: a clear error now
+        monitor = FallMonitor(model, spec, monitor_config)
+    try:
+        return _run(scenario, spec, monitor, fallback, plugins, solver, video, video_fps, wall0)
+    finally:
+        if monitor is not None and not isinstance(monitor, FallMonitor):
+            monitor.close()
+
+
+def _run(
+    scenario: Scenario,
+    spec: RobotSpec,
+    monitor: FallMonitor | ProcessMonitor | None,
+    fallback: Fallback | None,
+    plugins: tuple[Plugin, ...],
+    solver: str,
+    video: str | Path | None,
+    video_fps: float,
+    wall0: float,
+) -> ScenarioResult:
+    timed = TimedPlugin(monitor) if monitor is not None else None
+    all_plugins = (*((timed,) if timed is not None else ()), *plugins)
+    pushes = scenario.pushes(spec)
+    watch: list[GroundContactWatch] = []
+    frames: list[tuple[float, np.ndarray]] = []
+    frame_period_s = 1.0 / video_fps
+
+    def on_plant_step(loop: ControlLoop) -> None:
+        if not watch:
+            standing = float(loop.data.subtree_com[loop.scene.base_body_id][2])
+            watch.append(GroundContactWatch(loop, IMPACT_HEIGHT_FRACTION * standing))
+        watch[0](loop)
+        if video is not None and loop.data.time + 1e-9 >= len(frames) * frame_period_s:
+            frames.append((float(loop.data.time), loop.data.qpos.copy()))
+
+    result, loop = simulate_push(
+        spec,
+        pushes,
+        duration_s=scenario.duration_s,
+        solver=solver,
+        plugins=all_plugins,
+        fallback=fallback,
+        body=scenario.body,
+        on_plant_step=on_plant_step,
+    )
+    contact = watch[0]
+    if video is not None:
+        from safety_monitor.data.runner import body_id
+        from safety_monitor.scenarios.video import write_video
+
+        pushed = loop.scene.torso_body_id if scenario.body is None else body_id(loop.scene, scenario.body)
+        write_video(loop.scene, frames, pushes, pushed, video, video_fps)
+    alarm = monitor.alarm if monitor is not None else None
+    trigger = loop.alarm  # what the loop acted on: the monitor's, or a user plugin's
+    heights = loop.record.com_height_m
+    fall = result.fall_time_s
+    lead_start = alarm.time_s if alarm is not None else trigger.time_s if trigger is not None else None
+    return ScenarioResult(
+        robot=spec.name,
+        fault=scenario.fault,
+        force_n=scenario.force_n,
+        direction_deg=scenario.direction_deg,
+        body=scenario.body or spec.torso_link,
+        seed=scenario.seed,
+        fell=result.fell,
+        recovered=not result.fell and contact.time_s is None and heights[-1] >= STANDING_HEIGHT_FRACTION * heights[0],
+        fault_time_s=pushes[0].start_s,
+        fault_end_s=pushes[-1].end_s,
+        fall_time_s=fall,
+        alarm_time_s=lead_start,
+        alarm_probability=alarm.probability if alarm is not None else None,
+        predicted_lead_time_s=alarm.predicted_lead_time_s if alarm is not None else None,
+        predicted_interval=alarm.interval if alarm is not None else None,
+        true_lead_time_s=fall - lead_start if fall is not None and lead_start is not None else None,
+        response_time_s=lead_start - pushes[0].start_s if lead_start is not None else None,
+        alarm_source=trigger.source if trigger is not None else None,
+        fallback=fallback.name if fallback is not None else "none",
+        fallback_triggered=loop.fallback_engaged_time_s is not None,
+        fallback_time_s=loop.fallback_engaged_time_s,
+        ground_contact_time_s=contact.time_s,
+        ground_contact_body=contact.body,
+        impact_torso_speed_mps=contact.torso_speed_mps,
+        min_com_height_m=float(min(heights)),
+        final_com_height_m=float(heights[-1]),
+        controller_tick_us_p50=result.controller_tick_us_p50,
+        controller_tick_us_p99=result.controller_tick_us_p99,
+        monitor_update_us_p50=_percentile_us(timed.tick_s, 50) if timed is not None else None,
+        monitor_update_us_p99=_percentile_us(timed.tick_s, 99) if timed is not None else None,
+        monitor_status=monitor.status.value if monitor is not None else None,
+        monitor_degraded=dict(monitor.degraded) if monitor is not None else {},
+        solver_failures=result.solver_failures,
+        plugin_errors=result.plugin_errors,
+        simulated_s=result.simulated_s,
+        wall_s=time.perf_counter() - wall0,
+        trace={
+            "time_s": list(loop.record.time_s),
+            "com_height_m": list(heights),
+            "fallback_active": [float(s.startswith("fallback")) for s in loop.record.command_source],
+        },
+        pushes=pushes,
+    )

@@ -1,0 +1,170 @@
+"""Push-recovery thresholds: the smallest push that makes the standing robot fall, by bisection.
+
+For the abrupt fault the searched force is the 0.075 s impulse's amplitude; for the incipient
+fault it is the trapezoid's plateau (fixed slope, plateau held 1 s). :func:`threshold_map`
+measures both for every link the protocol pushes at every azimuth of a grid (8 = every 45 deg);
+these brackets calibrate the fault ranges of the dataset (:mod:`safety_monitor.data.calibration`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+from robots import load_spec
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import robot_mass_kg
+from robots.spec import RobotSpec
+from safety_monitor.data.simulate import make_push, simulate_push
+
+PUSH_START_S = 1.0
+# The bracket search steps the force by this factor from the first guess until one push stands
+# and one falls, then bisects.
+_STEP = 1.3
+
+
+@dataclass(frozen=True)
+class Threshold:
+    """Bracket of the fall threshold [N]: ``survived_n`` stood, ``fell_n`` fell."""
+
+    robot: str
+    fault: str
+    direction_deg: float
+    survived_n: float
+    fell_n: float
+    simulations: int
+    body: str | None = None  # None: the torso
+
+    @property
+    def threshold_n(self) -> float:
+        return 0.5 * (self.survived_n + self.fell_n)
+
+
+def falls(spec: RobotSpec, fault: str, force_n: float, direction_deg: float, body: str | None = None) -> bool:
+    result, _ = simulate_push(spec, make_push(spec, fault, force_n, PUSH_START_S, direction_deg, body))
+    return result.fell
+
+
+def find_threshold(
+    spec: RobotSpec,
+    fault: str,
+    direction_deg: float = 0.0,
+    initial_n: float | None = None,
+    tolerance: float = 0.02,
+    max_force_n: float = 20000.0,
+    body: str | None = None,
+) -> Threshold:
+    """Step the force from ``initial_n`` by a factor 1.3 until one push stands and one falls,
+    then bisect until the two are within ``tolerance`` (relative) of each other."""
+    if not 0 < tolerance < 1:
+        raise InvalidConfigError("tolerance must be in (0, 1)", "tolerance")
+    if initial_n is not None and not initial_n > 0:
+        raise InvalidConfigError("initial_n must be positive [N]", "initial_n")
+    runs = 0
+    guess = initial_n or (4.0 if fault == "abrupt" else 0.6) * robot_mass_kg(spec)
+
+    def fell(force: float) -> bool:
+        nonlocal runs
+        runs += 1
+        return falls(spec, fault, force, direction_deg, body)
+
+    if fell(guess):
+        low, high = guess / _STEP, guess
+        while fell(low):
+            high, low = low, low / _STEP
+            if low < 1e-3:
+                raise InvalidConfigError(f"{fault} push at {direction_deg:g} deg falls under 1 mN", "force")
+    else:
+        low, high = guess, guess * _STEP
+        while not fell(high):
+            low, high = high, high * _STEP
+            if high > max_force_n:
+                raise InvalidConfigError(f"no fall below {max_force_n} N", "max_force_n")
+    while high - low > tolerance * high:
+        middle = 0.5 * (low + high)
+        if fell(middle):
+            high = middle
+        else:
+            low = middle
+    return Threshold(spec.name, fault, direction_deg, low, high, runs, body)
+
+
+def push_recovery_thresholds(spec: RobotSpec, tolerance: float = 0.02) -> list[Threshold]:
+    """Abrupt and incipient on the torso, forward and backward."""
+    return [
+        find_threshold(spec, fault, direction, tolerance=tolerance)
+        for fault in ("abrupt", "incipient")
+        for direction in (0.0, 180.0)
+    ]
+
+
+def azimuth_grid(count: int) -> tuple[float, ...]:
+    """``count`` azimuths [deg] evenly spaced from 0 (8: every 45 deg)."""
+    if count < 1:
+        raise InvalidConfigError("the azimuth count must be at least 1", "azimuths")
+    return tuple(360.0 * k / count for k in range(count))
+
+
+@dataclass(frozen=True)
+class _SweepJob:
+    robot: str
+    fault: str
+    body: str
+    azimuths: tuple[float, ...]
+    tolerance: float
+
+
+def _sweep(job: _SweepJob) -> list[Threshold]:
+    """One link and fault around the grid; each azimuth starts from its neighbour's threshold."""
+    spec = load_spec(job.robot)
+    out: list[Threshold] = []
+    guess: float | None = None
+    for azimuth in job.azimuths:
+        t = find_threshold(spec, job.fault, azimuth, initial_n=guess, tolerance=job.tolerance, body=job.body)
+        out.append(t)
+        guess = t.threshold_n
+    return out
+
+
+def threshold_map(
+    spec: RobotSpec,
+    azimuths: int = 8,
+    links: Sequence[str] | None = None,
+    faults: Sequence[str] = ("abrupt", "incipient"),
+    tolerance: float = 0.02,
+    workers: int = 1,
+) -> Iterator[Threshold]:
+    """Thresholds of every (fault, link) at every azimuth of the grid, one sweep per (fault,
+    link) spread over ``workers`` single-threaded processes; yields in (fault, link, azimuth)
+    order. ``links``: default the spec's pushed links."""
+    from safety_monitor.data.generate import single_thread_env
+
+    chosen = tuple(links) if links else spec.pushed_links
+    for fault in faults:
+        if fault not in ("abrupt", "incipient"):
+            raise InvalidConfigError(f"unknown fault {fault!r}; use abrupt or incipient", "fault")
+    if workers <= 0:
+        raise InvalidConfigError("workers must be positive", "workers")
+    jobs = [_SweepJob(spec.name, f, link, azimuth_grid(azimuths), tolerance) for f in faults for link in chosen]
+    if workers == 1:
+        for job in jobs:
+            yield from _sweep(job)
+        return
+    with single_thread_env():
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+            for sweep in pool.map(_sweep, jobs):
+                yield from sweep
+
+
+def calibration_literal(robot: str, thresholds: Sequence[Threshold], command: str) -> str:
+    """The Python entry of :data:`safety_monitor.data.calibration.MEASURED_THRESHOLDS_N` for these
+    thresholds, with the command that measured them."""
+    lines = [f"    # {command}", f"    {robot!r}: {{"]
+    for t in thresholds:
+        body = t.body or load_spec(robot).torso_link
+        lines.append(f"        ({t.fault!r}, {body!r}, {t.direction_deg:.1f}): ({t.survived_n:.1f}, {t.fell_n:.1f}),")
+    lines.append("    },")
+    return "\n".join(lines)

@@ -1,0 +1,31 @@
+"""An episode whose robot is still going down when its settling time is over runs on until the
+outcome is known, so that a slow topple is not labelled safe."""
+
+from __future__ import annotations
+
+from robots import TALOS
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.episode import simulate_episode
+from safety_monitor.data.protocol import EpisodeSpec, calibrated_protocol, protocol_push
+
+
+def _episode(settle_s: float, undecided_s: float, severity: float) -> dict[str, object]:
+    protocol = calibrated_protocol(TALOS, settle_s=settle_s, undecided_s=undecided_s)
+    warmup = protocol_push(protocol, "abrupt", 0.2, 0.0, 0.0, 0.0)
+    fault = protocol_push(protocol, "abrupt", 0.5, severity * threshold_n("talos", "abrupt", 90.0), 0.0, 90.0)
+    return simulate_episode("talos", protocol, EpisodeSpec(0, 1, "abrupt", "nominal", warmup, (fault,), 0.5)).meta
+
+
+def test_an_episode_still_falling_at_its_end_is_extended_until_it_falls() -> None:
+    # Settling 0.8 s after a 1.5 x lateral push (the fall comes 1.0 s after it ends): the robot
+    # is going down, not down yet.
+    cut = _episode(0.8, 0.0, 1.5)
+    assert cut["fell"] is False and cut["extended"] is True  # without the extension: "safe"
+    extended = _episode(0.8, 3.0, 1.5)
+    assert extended["fell"] is True and extended["extended"] is True
+    assert extended["fall_time_s"] > 0.5 + 0.075 + 0.8  # type: ignore[operator]
+
+
+def test_a_standing_robot_is_not_extended() -> None:
+    meta = _episode(1.5, 3.0, 0.4)
+    assert meta["fell"] is False and meta["extended"] is False

@@ -1,0 +1,186 @@
+"""Dataset generation: determinism across executors, resumption, validation on load."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from robots import InvalidConfigError, UnknownRobotError
+from safety_monitor.data.dataset import DatasetError, load_dataset
+from safety_monitor.data.episode import simulate_episode
+from safety_monitor.data.generate import GenerationRequest, generate, parse_counts
+
+# Short episodes: the fault soon after the warm-up, 0.5 s of settling.
+FAST = {"fault_delay_s": (0.3, 0.5), "settle_s": 0.5, "warmup_time_s": 0.1}
+COUNTS = {"abrupt": 2, "incipient": 1, "intermittent": 1}
+
+
+def _request(out: Path, **kwargs: object) -> GenerationRequest:
+    args: dict[str, object] = {"robot": "talos", "counts": COUNTS, "out": out, "seed": 11, "shard_size": 2}
+    args.update(kwargs)
+    args.setdefault("protocol_overrides", FAST)
+    return GenerationRequest(**args)  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("reference")
+    generate(_request(out), workers=1, progress=None)
+    return out
+
+
+def _frames(root: Path) -> dict[str, np.ndarray]:
+    table = load_dataset(root).table
+    return {
+        name: np.asarray(
+            table.column(name).combine_chunks().flatten()
+            if "list" in str(table.column(name).type)
+            else table.column(name)
+        )
+        for name in table.column_names
+    }
+
+
+def _assert_same(a: Path, b: Path) -> None:
+    fa, fb = _frames(a), _frames(b)
+    assert fa.keys() == fb.keys()
+    episodes = fa["episode_index"]
+    differ: dict[str, object] = {}
+    for name in fa:
+        if fa[name].shape != fb[name].shape:
+            differ[name] = "shape"
+            continue
+        x, y = fa[name], fb[name]
+        mismatch = x != y
+        if x.dtype.kind == "f":
+            mismatch &= ~(np.isnan(x) & np.isnan(y))
+        if mismatch.any():
+            rows = np.nonzero(mismatch)[0] // (x.size // len(episodes))
+            differ[name] = sorted({int(e) for e in episodes[rows]})
+    assert not differ, f"columns differ (name: episodes): {differ}"
+    assert load_dataset(a).episodes == load_dataset(b).episodes
+
+
+def test_layout_and_schema(reference: Path) -> None:
+    info = json.loads((reference / "meta" / "info.json").read_text())
+    assert info["robot"] == "talos" and info["fps"] == 40.0 and info["episodes"] == 4
+    assert info["features"]["q"]["shape"] == [39]
+    lines = (reference / "meta" / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 4 and {json.loads(line)["fault_type"] for line in lines} == set(COUNTS)
+    # Readable by plain pyarrow, without this package's loader.
+    table = pq.read_table(reference / "data" / info["shards"][0])
+    assert "com_x_m" in table.column_names and "episode_index" in table.column_names
+    dataset = load_dataset(reference)
+    for meta in dataset.episodes:
+        episode = dataset.episode(int(meta["episode_index"]))  # type: ignore[call-overload]
+        np.testing.assert_allclose(np.diff(episode["time_s"]), 0.025, atol=1e-9)
+        assert episode["q"].shape[1] == 39
+        assert meta["frames"] == len(episode["time_s"])
+
+
+def test_same_output_with_two_workers(reference: Path, tmp_path: Path) -> None:
+    generate(_request(tmp_path), workers=2, progress=None)
+    _assert_same(reference, tmp_path)
+
+
+def test_same_output_on_ray(reference: Path, tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    generate(_request(tmp_path), workers=2, executor="ray", progress=None)
+    _assert_same(reference, tmp_path)
+
+
+def test_an_episode_does_not_depend_on_the_process_random_state(tmp_path: Path) -> None:
+    """The C library's and NumPy's global generators (which a worker's earlier work advances)
+    leave a trajectory untouched, to the last bit."""
+    import pinocchio as pin
+
+    request = _request(tmp_path)
+    episode, protocol = request.episodes()[0], request.protocol()
+    runs = []
+    for seed in (0, 41):
+        pin.seed(seed)
+        np.random.seed(seed)
+        runs.append(simulate_episode(request.robot, protocol, episode).columns)
+    assert runs[0].keys() == runs[1].keys()
+    assert [k for k in runs[0] if not np.array_equal(runs[0][k], runs[1][k], equal_nan=True)] == []
+
+
+def test_resumes_after_an_interrupted_run(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "resumed"
+    shutil.copytree(reference, out)
+    # An interrupted run: one shard never renamed into place, its temp file left behind.
+    (out / "data" / "shard-00001.parquet").rename(out / "data" / ".shard-00001.parquet.tmp-999")
+    (out / "meta" / "info.json").unlink()
+    kept = (out / "data" / "shard-00000.parquet").stat().st_mtime_ns
+    summary = generate(_request(out), workers=1, progress=None)
+    assert summary.shards_simulated == 1 and summary.shards_skipped == 1
+    assert (out / "data" / "shard-00000.parquet").stat().st_mtime_ns == kept
+    assert not list((out / "data").glob(".shard-*"))
+    _assert_same(reference, out)
+
+
+def test_corrupt_shard_is_reported_by_name(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "corrupt"
+    shutil.copytree(reference, out)
+    shard = out / "data" / "shard-00001.parquet"
+    with open(shard, "r+b") as f:
+        f.truncate(os.path.getsize(shard) // 2)
+    with pytest.raises(DatasetError) as err:
+        load_dataset(out)
+    assert "shard-00001.parquet" in str(err.value)
+    (out / "data" / "shard-00000.parquet").unlink()
+    with pytest.raises(DatasetError, match=r"shard-00000\.parquet"):
+        load_dataset(out)
+
+
+def test_another_request_into_the_same_folder_is_refused(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "other"
+    shutil.copytree(reference, out)
+    with pytest.raises(InvalidConfigError) as err:
+        generate(_request(out, seed=12), workers=1, progress=None)
+    assert err.value.field == "out"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"counts": {"abrupt": 0}}, "count"),
+        ({"counts": {"sideways": 3}}, "count"),
+        ({"robot": "asimo"}, "robot"),
+        ({"protocol_overrides": {"abrupt_range_n": (-5.0, 10.0)}}, "abrupt_range_n"),
+        ({"domain": "moon"}, "domain"),
+    ],
+)
+def test_bad_requests_fail_before_any_simulation(tmp_path: Path, kwargs: dict[str, object], field: str) -> None:
+    out = tmp_path / "never"
+    with pytest.raises((InvalidConfigError, UnknownRobotError)) as err:
+        _request(out, **kwargs)
+    assert err.value.field == field
+    assert not out.exists()
+
+
+def test_count_parsing() -> None:
+    assert parse_counts("abrupt=900,incipient=900,intermittent=100") == {
+        "abrupt": 900,
+        "incipient": 900,
+        "intermittent": 100,
+    }
+    with pytest.raises(InvalidConfigError, match="sideways"):
+        parse_counts("sideways=3")
+    with pytest.raises(InvalidConfigError, match="integer"):
+        parse_counts("abrupt=many")
+
+
+def test_hardware_like_episode_records_its_randomisation(tmp_path: Path) -> None:
+    generate(_request(tmp_path, counts={"abrupt": 1}, domain="hardware-like"), workers=1, progress=None)
+    (meta,) = load_dataset(tmp_path).episodes
+    assert meta["domain"] == "hardware-like"
+    assert meta["recorded_fault_time_s"] != meta["fault_time_s"]
+    assert 0.85 < float(meta["domain_mass_scale_total"]) < 1.15  # type: ignore[arg-type]
+    assert 0.7 <= float(meta["domain_friction"]) <= 1.2  # type: ignore[arg-type]

@@ -1,0 +1,303 @@
+"""Training, artifacts, NumPy runtime and evaluation on a small generated dataset."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from models.features import CLASSIFIER_FEATURES, FEATURE_SETS, OMNI_CLASSIFIER_FEATURES
+from safety_monitor.cli import main
+from safety_monitor.data.dataset import load_dataset
+from safety_monitor.learning.cnn import Cnn1d, CnnConfig
+from safety_monitor.learning.metrics import first_alarms, outcomes, summarise
+from safety_monitor.learning.train import tune_interval_offsets
+from safety_monitor.learning.windows import WINDOW, episodes_from, make_windows, split_episodes
+from safety_monitor.runtime.numpy_cnn import NumpyCnn
+from safety_monitor.runtime.predictor_files import PredictorFileError, load_predictor
+
+
+def test_numpy_runtime_equals_torch() -> None:
+    torch.manual_seed(1)
+    for outputs in (1, 3):
+        net = Cnn1d(CnnConfig(features=len(CLASSIFIER_FEATURES), outputs=outputs)).eval()
+        x = np.random.default_rng(0).random((50, WINDOW, len(CLASSIFIER_FEATURES)), dtype=np.float32)
+        expected = net(torch.from_numpy(x)).detach().numpy()
+        runtime = NumpyCnn(net.parameters_numpy(), WINDOW)
+        np.testing.assert_allclose(runtime(x), expected, atol=1e-5)
+        np.testing.assert_allclose(runtime.one(x[7]), expected[7], atol=1e-5)
+
+
+def test_windows_and_labels_follow_the_paper(small_dataset: Path) -> None:
+    episodes = episodes_from(load_dataset(small_dataset), CLASSIFIER_FEATURES)
+    windows = make_windows(episodes, from_fault=False)
+    assert windows.x.shape[1:] == (WINDOW, len(CLASSIFIER_FEATURES))
+    for k, e in enumerate(episodes):
+        mine = windows.episode == k
+        ends = windows.end_time_s[mine]
+        np.testing.assert_allclose(ends[0], e.time_s[WINDOW - 1])
+        expected = (ends >= e.fault_time_s - 1e-9) & e.fell
+        np.testing.assert_array_equal(windows.label[mine], expected.astype(int))
+        if e.fell:
+            assert ends.max() <= e.fall_time_s + 1e-9  # type: ignore[operator]
+            np.testing.assert_allclose(windows.lead_time_s[mine], e.fall_time_s - ends)  # type: ignore[operator]
+    from_fault = make_windows(episodes, from_fault=True)
+    assert (from_fault.end_time_s >= np.array([episodes[k].fault_time_s for k in from_fault.episode]) - 1e-9).all()
+
+
+def test_split_is_stratified_and_disjoint(small_dataset: Path) -> None:
+    episodes = [
+        e for e in episodes_from(load_dataset(small_dataset), CLASSIFIER_FEATURES) if e.fault_type != "intermittent"
+    ]
+    train_e, val_e, test_e = split_episodes(episodes, 6, 0.2, seed=0)
+    ids = [e.index for e in train_e + val_e + test_e]
+    assert sorted(ids) == sorted(e.index for e in episodes)
+    assert len(test_e) == pytest.approx(6, abs=2)
+    assert {e.fault_type for e in test_e} == {"abrupt", "incipient"}
+
+
+def test_metrics_on_hand_made_alarms(small_dataset: Path) -> None:
+    episodes = episodes_from(load_dataset(small_dataset), CLASSIFIER_FEATURES)
+    alarms = [e.fault_time_s + 0.1 if e.fell else None for e in episodes]
+    alarms[next(k for k, e in enumerate(episodes) if not e.fell)] = 1.0  # one false alarm
+    summary = summarise(outcomes(episodes, alarms))
+    safe = sum(not e.fell for e in episodes)
+    assert summary.fpr == pytest.approx(1 / safe)
+    assert summary.fnr == 0.0
+    assert summary.mean_response_time_s == pytest.approx(0.1)
+    leads = [e.fall_time_s - e.fault_time_s - 0.1 for e in episodes if e.fell]  # type: ignore[operator]
+    assert summary.mean_lead_time_s == pytest.approx(np.mean(leads))
+    # An alarm before the fault onset of a falling episode is early, not a detection.
+    k = next(k for k, e in enumerate(episodes) if e.fell)
+    early = list(alarms)
+    early[k] = episodes[k].fault_time_s - 0.5
+    with_early = summarise(outcomes(episodes, early))
+    assert with_early.early_alarms == 1
+    assert with_early.fnr == 0.0 and with_early.unsafe == summary.unsafe
+    # first_alarms with debouncing needs consecutive hits.
+    scores = np.array([0.0, 1.0, 0.0, 1.0, 1.0])
+    times = np.arange(5.0)
+    assert first_alarms(scores, times, np.zeros(5, dtype=int), 1, 0.5, debounce=2) == [4.0]  # 2nd in a row
+    assert first_alarms(scores, times, np.zeros(5, dtype=int), 1, 0.5) == [1.0]
+
+
+def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
+    model = load_predictor(trained, robot="talos")
+    meta = json.loads((trained / "model.json").read_text())
+    assert model.feature_set == meta["feature_set"] == "omni"
+    assert meta["classifier"]["features"] == list(OMNI_CLASSIFIER_FEATURES)
+    assert meta["lead_time"]["features"] == list(FEATURE_SETS["omni"].lead_time)
+    assert model.classifier_config.features == len(OMNI_CLASSIFIER_FEATURES)
+    assert 0.5 <= model.threshold < 1.0
+    assert len(model.dataset_fingerprint) == 64
+    # The weights are plain arrays: loadable without pickle.
+    with np.load(trained / "weights.npz", allow_pickle=False) as weights:
+        assert "classifier/conv.weight" in weights.files
+    with pytest.raises(PredictorFileError) as err:
+        load_predictor(trained, robot="g1")
+    assert err.value.field == "robot"
+    broken = tmp_path / "broken"
+    shutil.copytree(trained, broken)
+    meta["classifier"]["features"] = meta["classifier"]["features"][::-1]
+    (broken / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(PredictorFileError) as err:
+        load_predictor(broken)
+    assert err.value.field == "features"
+    with pytest.raises(PredictorFileError):
+        load_predictor(tmp_path / "nothing")
+    # The tuned interval offsets travel with the model; a malformed entry is refused by name.
+    assert load_predictor(trained).interval_offsets == tuple(meta["lead_time"]["interval_offsets"])
+    meta["classifier"]["features"] = list(OMNI_CLASSIFIER_FEATURES)
+    meta["lead_time"]["interval_offsets"] = [0.0, "high"]
+    (broken / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(PredictorFileError) as err:
+        load_predictor(broken)
+    assert err.value.field == "interval_offsets"
+    # An unknown feature set, or the other set's names under this one, is refused by name.
+    meta["lead_time"]["interval_offsets"] = [0.0, 0.0, 0.0]
+    for feature_set, field in (("frontal", "feature_set"), ("sagittal", "features")):
+        (broken / "model.json").write_text(json.dumps({**meta, "feature_set": feature_set}))
+        with pytest.raises(PredictorFileError) as err:
+            load_predictor(broken)
+        assert err.value.field == field
+    # A model of an older format (sagittal features unnamed) is refused with what to do.
+    meta["format"] = "safety-monitor-model/2"
+    (broken / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(PredictorFileError, match=r"expected 'safety-monitor-model/3'.*regenerate") as err:
+        load_predictor(broken)
+    assert err.value.field == "format"
+
+
+def test_a_dataset_of_an_older_format_is_refused(small_dataset: Path, tmp_path: Path) -> None:
+    from safety_monitor.data.dataset import DatasetError
+
+    old = tmp_path / "old"
+    shutil.copytree(small_dataset, old)
+    info = json.loads((old / "meta" / "info.json").read_text())
+    (old / "meta" / "info.json").write_text(json.dumps({**info, "format_version": "1.1"}))
+    with pytest.raises(DatasetError, match=r"expected 2\.0.*regenerate") as err:
+        load_dataset(old)
+    assert err.value.field == "format_version"
+
+
+def test_interval_offsets_undo_a_biased_argmax() -> None:
+    rng = np.random.default_rng(0)
+    classes = rng.integers(0, 3, 3000)
+    logits = rng.normal(0.0, 0.3, (3000, 3))
+    logits[np.arange(3000), classes] += 1.0  # informative...
+    logits[:, 0] += 1.2  # ...but biased toward [0,1], as rare classes leave cross-entropy
+    plain = np.argmax(logits, axis=1)
+    assert np.mean(plain[classes == 1] == 1) < 0.5
+    offsets = tune_interval_offsets(logits, classes)
+    assert offsets[0] == 0.0 and offsets[1] > 0.5 and offsets[2] > 0.5
+    tuned = np.argmax(logits + np.array(offsets), axis=1)
+    for c in range(3):
+        assert np.mean(tuned[classes == c] == c) > 0.9
+
+
+def test_evaluate_json_has_the_documented_fields(
+    trained: Path, small_dataset: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report) == {"abrupt+incipient (test)", "intermittent"}
+    for entry in report.values():
+        for key in ("trajectories", "fpr", "fnr", "mean_lead_time_s", "mean_response_time_s"):
+            assert key in entry
+        for name in ("com_height", "capture_point", "zmp_margin", "logistic_regression"):
+            assert {"fpr", "fnr", "mean_lead_time_s", "mean_response_time_s"} <= set(entry["baselines"][name])
+    test = report["abrupt+incipient (test)"]
+    assert test["unsafe"] > 0, "the small test split must hold a fall for the lead-time checks"
+    assert set(test["lead_time_classifier"]["accuracy"]) == {"[0,1]", "(1,2]", "(2,H]"}
+    assert {"max_abs_error_s", "mean_abs_error_s", "median_abs_error_s"} <= set(test["regressor"])
+    from safety_monitor.learning.metrics import clopper_pearson_upper
+
+    false_alarms = round(test["fpr"] * test["safe"])
+    assert test["fpr_upper_95"] == pytest.approx(clopper_pearson_upper(false_alarms, test["safe"]))
+    # Per azimuth sector and per pushed link: the groups partition the trajectories.
+    meta = {int(e["episode_index"]): e for e in load_dataset(small_dataset).episodes}
+    for field in ("by_sector", "by_link"):
+        groups = test[field]
+        assert sum(g["trajectories"] for g in groups.values()) == test["trajectories"]
+        for g in groups.values():
+            assert {"fpr", "fnr", "fpr_upper_95", "mean_lead_time_s", "capture_point"} <= set(g)
+    assert set(test["by_link"]) <= {str(e["body"]) for e in meta.values()}
+    assert set(test["by_sector"]) <= {str(a) for a in range(0, 360, 45)}
+
+
+def test_evaluate_refuses_another_robots_data(trained: Path, small_dataset: Path, tmp_path: Path) -> None:
+    other = tmp_path / "g1-data"
+    shutil.copytree(small_dataset, other)
+    info = json.loads((other / "meta" / "info.json").read_text())
+    info["robot"] = "g1"
+    (other / "meta" / "info.json").write_text(json.dumps(info))
+    assert main(["evaluate", "--model", str(trained), "--data", str(other)]) == 2
+
+
+def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
+    small_dataset: Path, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    import dataclasses
+
+    from robots.errors import InvalidConfigError
+    from safety_monitor.data.generate import GenerationRequest, generate
+    from safety_monitor.learning.train import check_calibration_set, train
+    from safety_monitor.runtime.numpy_cnn import fault_probability
+    from tests.safety_monitor.conftest import FAST, SMALL
+
+    out = tmp_path_factory.mktemp("calibration")
+    request = GenerationRequest(
+        "talos", {"abrupt": 4}, out, seed=9, domain="hardware-like", shard_size=4, protocol_overrides=FAST
+    )
+    generate(request, workers=2, progress=None)
+    dataset, calibration = load_dataset(small_dataset), load_dataset(out)
+    plain, _ = train(dataset, SMALL, log=None)
+    model, _ = train(dataset, SMALL, log=None, calibration=[("cal", calibration)])
+    assert model.training["validation_threshold"] == plain.threshold  # same seed, same classifier
+    (record,) = model.training["calibration"]  # type: ignore[misc]
+    assert record["name"] == "cal" and record["safe_trajectories"] >= 1
+    assert model.threshold == max(plain.threshold, record["threshold"])
+    # The calibration threshold is tight: one float step above the highest safe probability over
+    # whole trajectories (warm-up included).
+    safe = [e for e in episodes_from(calibration, OMNI_CLASSIFIER_FEATURES) if not e.fell]
+    w = make_windows(safe, from_fault=False)
+    p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
+    assert record["threshold"] == np.nextafter(p.max(), np.inf)
+    assert set(model.training["after_calibration"]) == {"val_fpr", "val_fnr", "val_lead_time_s"}  # type: ignore[arg-type]
+    # Not its own training data, not another robot's or another rate's, not one without safe runs.
+    for bad, words in (
+        (dataset, "training data set"),
+        (dataclasses.replace(calibration, info={**calibration.info, "robot": "g1"}), "'g1'"),
+        (dataclasses.replace(calibration, info={**calibration.info, "fps": 100.0}), "fps"),
+    ):
+        with pytest.raises(InvalidConfigError, match=words) as err:
+            check_calibration_set(bad, dataset, "bad")
+        assert err.value.field == "calibration"
+    falls_only = dataclasses.replace(calibration, episodes=[{**e, "fell": True} for e in calibration.episodes])
+    with pytest.raises(InvalidConfigError, match="no safe trajectory"):
+        check_calibration_set(falls_only, dataset, "falls")
+    # The CLI refuses to calibrate on a test set (its FPR would be 0 by construction).
+    args = ["train", "--data", str(small_dataset), "--test", str(out), "--calibrate", str(out)]
+    assert main([*args, "--out", str(tmp_path_factory.mktemp("refused") / "m")]) == 2
+
+
+def test_an_ensemble_merges_into_one_cnn_that_averages_its_members() -> None:
+    from safety_monitor.runtime.numpy_cnn import merge_members
+
+    torch.manual_seed(3)
+    member = CnnConfig(features=len(CLASSIFIER_FEATURES), filters=4, hidden=8, outputs=3)
+    nets = [Cnn1d(member).eval() for _ in range(3)]
+    x = np.random.default_rng(1).random((40, WINDOW, len(CLASSIFIER_FEATURES)), dtype=np.float32)
+    outputs = [net(torch.from_numpy(x)).detach().numpy() for net in nets]
+    merged = merge_members([net.parameters_numpy() for net in nets])
+    np.testing.assert_allclose(NumpyCnn(merged, WINDOW)(x), np.mean(outputs, axis=0), atol=1e-5)
+    # The same parameters load into a plain Cnn1d three times as wide: still the paper's layers.
+    wide = Cnn1d(CnnConfig(features=member.features, filters=12, hidden=24, outputs=3)).eval()
+    wide.load_state_dict({k: torch.from_numpy(v) for k, v in merged.items()})
+    np.testing.assert_allclose(wide(torch.from_numpy(x)).detach().numpy(), np.mean(outputs, axis=0), atol=1e-5)
+    with pytest.raises(ValueError, match="architecture"):
+        merge_members([nets[0].parameters_numpy(), Cnn1d(CnnConfig(features=member.features)).parameters_numpy()])
+
+
+def test_clopper_pearson_bound_matches_the_beta_quantile() -> None:
+    from scipy.stats import beta
+
+    from safety_monitor.learning.metrics import clopper_pearson_upper
+
+    for failures, trials in ((0, 59), (0, 400), (1, 100), (7, 50), (3, 3)):
+        expected = 1.0 if failures == trials else beta.ppf(0.95, failures + 1, trials - failures)
+        assert clopper_pearson_upper(failures, trials) == pytest.approx(expected, rel=1e-9)
+    assert clopper_pearson_upper(0, 100) == pytest.approx(0.0295, abs=1e-4)  # about 3 / n
+
+
+def test_fine_tuning_starts_from_the_models_weights(small_dataset: Path, trained: Path) -> None:
+    import dataclasses
+
+    from robots.errors import InvalidConfigError
+    from safety_monitor.learning.train import train
+    from tests.safety_monitor.conftest import SMALL
+
+    base = load_predictor(trained)
+    dataset = load_dataset(small_dataset)
+    # No epoch at all: the fine-tuned weights are the starting model's, bit for bit.
+    frozen = dataclasses.replace(
+        SMALL, classifier_epochs=1, lead_time_epochs=1, regressor_epochs=1, learning_rate=1e-12
+    )
+    tuned, _ = train(dataset, frozen, log=None, init=base)
+    assert tuned.classifier_config == base.classifier_config and tuned.lead_time_config == base.lead_time_config
+    for name in ("classifier", "lead_time_classifier", "regressor"):
+        for key, value in getattr(base, name).items():
+            np.testing.assert_allclose(getattr(tuned, name)[key], value, atol=1e-6, err_msg=f"{name} {key}")
+    np.testing.assert_array_equal(tuned.classifier_scaler.minimum, base.classifier_scaler.minimum)
+    np.testing.assert_array_equal(tuned.lead_time_scaler.span, base.lead_time_scaler.span)
+    for change, field in (
+        ({"feature_set": "sagittal"}, "feature_set"),
+        ({"subtract_initial": True}, "subtract_initial"),
+    ):
+        with pytest.raises(InvalidConfigError) as err:
+            train(dataset, dataclasses.replace(SMALL, **change), log=None, init=base)  # type: ignore[arg-type]
+        assert err.value.field == field

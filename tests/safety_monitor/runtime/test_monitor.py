@@ -1,0 +1,221 @@
+"""The online monitor: same alarms as the offline evaluation, and bad input never raises."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from models.features import FEATURE_SETS
+from robots import G1, TALOS
+from robots.errors import InvalidConfigError
+from safety_monitor.data.dataset import load_dataset
+from safety_monitor.learning.metrics import first_alarms
+from safety_monitor.learning.windows import episodes_from, make_windows
+from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig, MonitorStatus
+from safety_monitor.runtime.numpy_cnn import fault_probability
+from safety_monitor.runtime.predictor_files import load_predictor
+
+
+def _replay(monitor: FallMonitor, episode: dict[str, np.ndarray]) -> float | None:
+    monitor.reset()
+    for k in range(len(episode["time_s"])):
+        monitor.update(
+            {
+                "time_s": float(episode["time_s"][k]),
+                "q": episode["q"][k],
+                "v": episode["v"][k],
+                "sole_wrenches": episode["sole_wrenches"][k],
+                "tau": episode["tau"][k],
+            }
+        )
+    return None if monitor.alarm is None else monitor.alarm.time_s
+
+
+def _alarming_model(trained: Path, small_dataset: Path):  # type: ignore[no-untyped-def]
+    """The small model with a threshold that some windows of some episodes cross (the
+    comparisons then have content), its data set, episodes, windows and probabilities."""
+    model = load_predictor(trained)
+    dataset = load_dataset(small_dataset)
+    episodes = episodes_from(dataset, FEATURE_SETS[model.feature_set].classifier)
+    windows = make_windows(episodes, from_fault=False)
+    probability = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x))
+    model.threshold = float(np.quantile(probability, 0.9))
+    return model, dataset, episodes, windows, probability
+
+
+@pytest.mark.parametrize("model_fixture", ["trained", "trained_sagittal"], ids=["omni", "sagittal"])
+def test_online_alarms_equal_offline(model_fixture: str, small_dataset: Path, request: pytest.FixtureRequest) -> None:
+    trained = request.getfixturevalue(model_fixture)
+    model, dataset, episodes, windows, probability = _alarming_model(trained, small_dataset)
+    assert model.feature_set == {"trained": "omni", "trained_sagittal": "sagittal"}[model_fixture]
+    offline = first_alarms(probability, windows.end_time_s, windows.episode, len(episodes), model.threshold)
+    monitor = FallMonitor(model, TALOS)
+    alarmed = 0
+    for k, e in enumerate(episodes):
+        online = _replay(monitor, dataset.episode(e.index))
+        if online is not None and e.fall_time_s is not None and online > e.fall_time_s + 1e-9:
+            online = None  # offline has no window after the fall: an alarm then is no alarm
+        assert online == offline[k], f"episode {e.index}: online {online}, offline {offline[k]}"
+        alarmed += online is not None
+    assert alarmed > 0
+
+
+def test_the_plugin_path_alarms_at_the_same_sample(trained: Path, small_dataset: Path) -> None:
+    """In the loop the classifier runs on the tick after the sample; the alarm keeps the sample's
+    time, so it equals the synchronous path (and with it the offline evaluation)."""
+    model, dataset, episodes, _, _ = _alarming_model(trained, small_dataset)
+    synchronous, deferred = FallMonitor(model, TALOS), FallMonitor(model, TALOS)
+    alarmed = 0
+    for e in episodes:
+        episode = dataset.episode(e.index)
+        expected = _replay(synchronous, episode)
+        deferred.reset()
+        for k in range(len(episode["time_s"])):
+            t = float(episode["time_s"][k])
+            state = {name: episode[name][k] for name in ("q", "v", "sole_wrenches", "tau")}
+            deferred.update(state, t, defer=True)
+            deferred.advance(t + 0.002)  # the next control tick
+        got = None if deferred.alarm is None else deferred.alarm.time_s
+        assert got == expected, f"episode {e.index}: deferred {got}, synchronous {expected}"
+        alarmed += got is not None
+    assert alarmed > 0
+    assert not deferred.degraded  # the in-between ticks are not taken for missing samples
+
+
+def _good_state(trained: Path, small_dataset: Path) -> dict[str, np.ndarray]:
+    episode = load_dataset(small_dataset).episode(0)
+    return {k: episode[k][0] for k in ("q", "v", "sole_wrenches", "tau")}
+
+
+@pytest.mark.parametrize(
+    ("change", "reason"),
+    [
+        (lambda s: s | {"q": np.full_like(s["q"], np.nan)}, "bad field q"),
+        (lambda s: s | {"v": np.full_like(s["v"], np.inf)}, "bad field v"),
+        (lambda s: {k: v for k, v in s.items() if k != "tau"}, "missing field"),
+        (lambda s: s | {"q": s["q"][:5]}, "bad field q"),
+        (lambda s: s | {"sole_wrenches": s["sole_wrenches"].reshape(2, 6).T}, "bad field sole_wrenches"),
+        (lambda s: s | {"tau": np.array(["a"] * len(s["tau"]), dtype=object)}, "malformed field"),
+        # Finite, so it passes validation, but past float32: it must not blind the classifier.
+        (lambda s: s | {"v": np.full_like(s["v"], 1e39)}, "bad features"),
+    ],
+)
+def test_bad_input_degrades_and_counts(trained: Path, small_dataset: Path, change, reason: str) -> None:  # type: ignore[no-untyped-def]
+    monitor = FallMonitor(load_predictor(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    assert monitor.update(good, 0.0) is MonitorStatus.WARMING_UP
+    assert monitor.update(change(good), 0.025) is MonitorStatus.DEGRADED
+    assert monitor.degraded[reason] == 1
+    assert reason in (monitor.last_reason or "")
+    # Good input again: it recovers.
+    assert monitor.update(good, 0.05) is MonitorStatus.WARMING_UP
+
+
+def test_a_robot_state_with_odd_types_never_raises(trained: Path, small_dataset: Path) -> None:
+    from models.state import RobotState
+
+    monitor = FallMonitor(load_predictor(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    lists = RobotState(0.0, list(good["q"]), list(good["v"]), good["sole_wrenches"], list(good["tau"]))  # type: ignore[arg-type]
+    assert monitor.update(lists) is MonitorStatus.WARMING_UP  # converted, like the dict path
+    strings = RobotState(0.025, good["q"], good["v"], good["sole_wrenches"], np.array(["x"] * 32, dtype=object))
+    assert monitor.update(strings) is MonitorStatus.DEGRADED
+    assert monitor.degraded["malformed field"] == 1
+
+
+def test_timestamps_that_go_back_or_stall(trained: Path, small_dataset: Path) -> None:
+    monitor = FallMonitor(load_predictor(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    for k in range(12):
+        monitor.update(good, 0.025 * k)
+    assert monitor.status is MonitorStatus.OK and monitor.samples == 12
+    assert monitor.update(good, 0.1) is MonitorStatus.DEGRADED
+    assert monitor.degraded["non-monotonic timestamp"] == 1
+    monitor.update(good, 5.0)  # a 4.7 s gap: the window starts again
+    assert monitor.degraded["stale input"] == 1
+    assert monitor.samples == 1 and monitor.status is MonitorStatus.WARMING_UP
+    assert monitor.update(good, float("nan")) is MonitorStatus.DEGRADED
+
+
+def test_model_for_another_robot_is_degraded_not_raised(trained: Path, small_dataset: Path) -> None:
+    monitor = FallMonitor(load_predictor(trained), G1)
+    assert monitor.status is MonitorStatus.DEGRADED
+    assert "trained for 'talos'" in (monitor.last_reason or "")
+    assert monitor.update({"time_s": 0.0}) is MonitorStatus.DEGRADED
+
+
+def test_alarm_policy_on_bad_input(trained: Path, small_dataset: Path) -> None:
+    monitor = FallMonitor(load_predictor(trained), TALOS, MonitorConfig(degraded_policy="alarm"))
+    good = _good_state(trained, small_dataset)
+    monitor.update(good, 0.0)
+    assert monitor.update(good | {"q": np.full_like(good["q"], np.nan)}, 0.025) is MonitorStatus.ALARM
+    assert monitor.alarm is not None and monitor.alarm.reason.startswith("degraded")
+    monitor.update(good, 0.05)
+    assert monitor.status is MonitorStatus.ALARM  # latched until reset
+    monitor.reset()
+    assert monitor.status is MonitorStatus.WARMING_UP and monitor.alarm is None
+
+
+def test_samples_stay_on_the_40_hz_grid_after_a_late_input(trained: Path, small_dataset: Path) -> None:
+    monitor = FallMonitor(load_predictor(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    sampled = []
+    times = [k * 0.001 for k in range(300)] + [0.36 + k * 0.001 for k in range(200)]  # a 60 ms gap
+    for t in times:
+        before = monitor.samples
+        monitor.update(good, t)
+        if monitor.samples > before:
+            sampled.append(t)
+    gaps = np.diff(sampled)
+    assert gaps.min() >= 0.025 - 1e-9  # no burst of 1 ms samples to catch up
+    assert monitor.degraded["stale input"] == 0  # 60 ms is under max_gap_s
+
+
+def test_the_runtime_wing_runs_alone() -> None:
+    """What a control stack embeds imports no torch and no offline wing: load the shipped
+    predictor, monitor 20 samples in a clean interpreter, then list what was loaded."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from safety_monitor.pretrained import pretrained_dir\n"
+        "from robots import load_spec\n"
+        "from safety_monitor.runtime.monitor import FallMonitor\n"
+        "import safety_monitor.runtime.monitor_process\n"
+        "from robots.pinocchio_model import standing_configuration\n"
+        "spec = load_spec('talos')\n"
+        "m = FallMonitor(pretrained_dir('talos'), spec)\n"
+        "q = standing_configuration(spec, m.features.model)\n"
+        "w = np.zeros((2, 6)); w[:, 2] = 443.0\n"
+        "for k in range(20):\n"
+        "    m.update({'q': q, 'v': np.zeros(m.nv), 'sole_wrenches': w, 'tau': np.zeros(m.nv - 6)}, k * 0.025)\n"
+        "assert m.status.value == 'ok', m.status\n"
+        "print(' '.join(sorted(sys.modules)))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded = out.stdout.split()
+    assert "safety_monitor.runtime.monitor" in loaded  # the listing is real
+    forbidden = ("torch", "safety_monitor.data", "safety_monitor.learning", "safety_monitor.scenarios")
+    offending = [m for m in loaded if any(m == f or m.startswith(f + ".") for f in forbidden)]
+    assert offending == []
+
+
+def test_a_lower_threshold_alarms_no_later(trained: Path, small_dataset: Path) -> None:
+    model = load_predictor(trained)
+    dataset = load_dataset(small_dataset)
+    strict = FallMonitor(model, TALOS)
+    eager = FallMonitor(model, TALOS, MonitorConfig(threshold=0.05))
+    assert eager.threshold == 0.05 and strict.threshold == model.threshold
+    earlier = 0
+    for e in episodes_from(dataset, FEATURE_SETS[model.feature_set].classifier):
+        episode = dataset.episode(e.index)
+        a, b = _replay(strict, episode), _replay(eager, episode)
+        assert a is None or (b is not None and b <= a)
+        earlier += b is not None and (a is None or b < a)
+    assert earlier > 0
+    with pytest.raises(InvalidConfigError) as err:
+        MonitorConfig(threshold=1.5)
+    assert err.value.field == "threshold"

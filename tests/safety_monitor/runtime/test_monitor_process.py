@@ -1,0 +1,63 @@
+"""The monitor in a worker process: the same alarm as in the control thread, a dead worker
+degrades instead of raising, and the tick an alarm arrives on does not depend on scheduling."""
+
+from __future__ import annotations
+
+import pytest
+
+from controller.fallbacks import CrouchFallback
+from controller.plugins import Tick
+from robots import G1, TALOS
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.simulate import make_push, simulate_push
+from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig, MonitorStatus
+from safety_monitor.runtime.monitor_process import ProcessMonitor
+from safety_monitor.runtime.predictor_files import PredictorFileError
+
+SHIPPED = pretrained_dir("talos")
+PUSH = make_push(TALOS, "abrupt", 1.5 * threshold_n("talos", "abrupt"), 1.3)
+
+
+def test_same_alarm_as_the_in_thread_monitor_one_latency_later() -> None:
+    in_thread = FallMonitor(SHIPPED, TALOS)
+    _, loop_a = simulate_push(TALOS, PUSH, plugins=(in_thread,), fallback=CrouchFallback(TALOS))
+    with ProcessMonitor(SHIPPED, TALOS, latency_s=0.005) as worker:
+        _, loop_b = simulate_push(TALOS, PUSH, plugins=(worker,), fallback=CrouchFallback(TALOS))
+        assert worker.status is MonitorStatus.ALARM and not worker.degraded
+    assert in_thread.alarm is not None and worker.alarm == in_thread.alarm  # same sample, same numbers
+    assert loop_a.fallback_engaged_time_s is not None and loop_b.fallback_engaged_time_s is not None
+    # The verdict is read on the first 2 ms tick at least 5 ms after the sample.
+    assert loop_b.fallback_engaged_time_s - worker.alarm.time_s == pytest.approx(0.006, abs=1e-9)
+
+
+class KillWorkerAt:
+    name = "kill-worker"
+
+    def __init__(self, monitor: ProcessMonitor, time_s: float) -> None:
+        self.monitor, self.time_s = monitor, time_s
+
+    def on_tick(self, tick: Tick) -> None:
+        if tick.time_s >= self.time_s and self.monitor._process.is_alive():
+            self.monitor._process.kill()
+            self.monitor._process.join()
+
+
+@pytest.mark.parametrize("policy", ["hold", "alarm"])
+def test_a_dead_worker_degrades_the_monitor_not_the_loop(policy: str) -> None:
+    with ProcessMonitor(SHIPPED, TALOS, MonitorConfig(degraded_policy=policy), timeout_s=0.05) as worker:
+        safe = make_push(TALOS, "abrupt", 0.3 * threshold_n("talos", "abrupt"), 0.5)
+        result, loop = simulate_push(TALOS, safe, duration_s=1.5, plugins=(KillWorkerAt(worker, 0.8), worker))
+    assert result.plugin_errors == 0 and not loop.counters.errors
+    assert worker.degraded["worker died"] > 0
+    if policy == "hold":
+        assert worker.status is MonitorStatus.DEGRADED and worker.alarm is None
+    else:
+        assert worker.status is MonitorStatus.ALARM and worker.alarm is not None
+        assert worker.alarm.reason.startswith("degraded") and loop.alarm is not None
+
+
+def test_another_robots_model_is_refused_before_any_worker_starts() -> None:
+    with pytest.raises(PredictorFileError) as err:
+        ProcessMonitor(SHIPPED, G1)
+    assert err.value.field == "robot"

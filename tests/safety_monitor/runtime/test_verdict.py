@@ -1,0 +1,48 @@
+"""The verdict that crosses from the worker to the loop, and the shared front end's degradation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFrontEnd, MonitorStatus, Verdict
+
+
+@pytest.mark.parametrize(
+    "alarm",
+    [
+        None,
+        FallAlarm(2.125, 0.97, 0.61, "[0,1]"),
+        FallAlarm(3.5, 0.9, 1.0, "(1,2]"),
+        FallAlarm(1.0, 0.99, 2.0, "(2,H]"),
+    ],
+)
+@pytest.mark.parametrize("status", list(MonitorStatus))
+def test_a_verdict_survives_its_float_block(status: MonitorStatus, alarm: FallAlarm | None) -> None:
+    block = np.full(Verdict.SIZE, np.nan)
+    sent = Verdict(417, status, alarm, 3)
+    sent.write(block)
+    assert Verdict.read(block) == sent
+
+
+def test_a_degraded_alarm_crosses_as_degraded() -> None:
+    block = np.zeros(Verdict.SIZE)
+    Verdict(5, MonitorStatus.ALARM, FallAlarm(1.5, math.nan, 0.0, "[0,1]", "degraded: stale input"), 1).write(block)
+    back = Verdict.read(block)
+    assert back.alarm is not None and back.alarm.degraded and back.alarm.time_s == 1.5
+
+
+@pytest.mark.parametrize(("policy", "alarms"), [("hold", False), ("alarm", True)])
+def test_degrading_counts_and_follows_the_policy(policy: str, alarms: bool) -> None:
+    front = MonitorFrontEnd(MonitorConfig(degraded_policy=policy))
+    assert front._degrade("stale input: gap of 0.2 s", 1.0) is (
+        MonitorStatus.ALARM if alarms else MonitorStatus.DEGRADED
+    )
+    front._degrade("stale input: gap of 0.3 s", 2.0)
+    assert front.degraded == {"stale input": 2}
+    assert front.last_reason == "stale input: gap of 0.3 s"
+    assert (front.alarm is not None) is alarms
+    if alarms:
+        assert front.alarm is not None and front.alarm.time_s == 1.0 and front.alarm.degraded  # the first one latches

@@ -1,0 +1,119 @@
+"""Fallbacks in the loop, through the public test helpers: fired in time, quiet on safe pushes,
+a would-fall push survived with the recovery fallback, a softer impact with the crouch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.plugins import Alarm, Tick
+from robots import TALOS
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import build_pinocchio_model
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.scenarios.scenario import Scenario
+from safety_monitor.testing import (
+    TriggerReport,
+    assert_fired_before_fall,
+    assert_never_fired,
+    check_trigger,
+    push_scenario,
+)
+
+
+class HoldStill:
+    """A user's fallback: gravity compensation plus stiff joint PD toward the alarm posture."""
+
+    name = "hold-still"
+
+    def __init__(self) -> None:
+        from controller.posture_pd import PosturePD
+
+        model = build_pinocchio_model(TALOS)
+        self.pd = PosturePD(model, np.zeros(model.nq), 800.0, 80.0)
+        self.engaged: list[float] = []
+
+    def engage(self, tick: Tick, alarm: Alarm) -> None:
+        self.engaged.append(tick.time_s)
+        self.pd.q_ref = np.array(tick.q[7:])
+
+    def command(self, tick: Tick) -> np.ndarray:
+        return self.pd.torques(tick.q, tick.v)
+
+
+@pytest.fixture(scope="module")
+def unsafe_crouch() -> TriggerReport:
+    # A forward push, triggered by the sagittal model (alarm about 1.1 s ahead): what the crouch
+    # does with that much warning. The omnidirectional default alarms about 0.7 s ahead here,
+    # too late for the crouch to soften this impact (2.68 vs 2.72 m/s, measured).
+    model = pretrained_dir("talos-sagittal")
+    return check_trigger(push_scenario("talos", "abrupt", 1.5, seed=2), "crouch", model=model)
+
+
+def test_a_users_fallback_fires_in_time_once() -> None:
+    fallback = HoldStill()
+    report = check_trigger(push_scenario("talos", "incipient", 1.5, seed=1), fallback)
+    assert_fired_before_fall(report, margin_s=0.2)
+    assert len(fallback.engaged) == 1 and fallback.engaged[0] == pytest.approx(report.fired_at_s)
+    # Until the alarm both runs are the same trajectory: the alarm comes at the same time.
+    assert report.with_fallback.alarm_time_s == report.without.alarm_time_s
+
+
+def test_a_safe_push_never_fires_and_the_helpers_say_why() -> None:
+    report = check_trigger(push_scenario("talos", "abrupt", 0.6, seed=4, duration_s=3.0), "crouch")
+    assert_never_fired(report)
+    assert report.without.fell is False and report.with_fallback.recovered is True
+    with pytest.raises(AssertionError, match="does not fall without the fallback"):
+        assert_fired_before_fall(report)
+
+
+def test_crouch_fires_before_the_fall_and_softens_the_impact(unsafe_crouch: TriggerReport) -> None:
+    assert_fired_before_fall(unsafe_crouch, margin_s=0.2)
+    with pytest.raises(AssertionError, match="fired at"):
+        assert_never_fired(unsafe_crouch)
+    plain, crouched = unsafe_crouch.without, unsafe_crouch.with_fallback
+    assert plain.impact_torso_speed_mps is not None and crouched.impact_torso_speed_mps is not None
+    # Measured 4.1 vs 1.9 m/s at this push: the crouch meets the ground lower and slower.
+    assert crouched.impact_torso_speed_mps < 0.7 * plain.impact_torso_speed_mps
+
+
+def test_a_demanding_margin_is_reported_with_the_times(unsafe_crouch: TriggerReport) -> None:
+    with pytest.raises(AssertionError, match=r"fired 1\.\d+ s before the fall .* wanted >= 5\.000 s"):
+        assert_fired_before_fall(unsafe_crouch, margin_s=5.0)
+
+
+def test_recover_fallback_saves_a_push_just_over_the_threshold() -> None:
+    # With the sagittal model's earlier alarm (about 1.1 s ahead); the omnidirectional default
+    # alarms later on this forward push and recover no longer saves it (measured).
+    model = pretrained_dir("talos-sagittal")
+    report = check_trigger(push_scenario("talos", "abrupt", 1.05, seed=0), "recover", model=model)
+    assert report.without.fell and report.fired
+    assert report.with_fallback.recovered, report.with_fallback.to_json()
+
+
+def test_bad_scenarios_name_the_field() -> None:
+    with pytest.raises(InvalidConfigError) as err:
+        Scenario("talos", "shove", 10.0)
+    assert err.value.field == "fault"
+    with pytest.raises(InvalidConfigError) as err:
+        Scenario("talos", "abrupt", float("nan"))
+    assert err.value.field == "force_n"
+    with pytest.raises(InvalidConfigError) as err:  # no threshold measured on that link
+        push_scenario("talos", "abrupt", 1.0, direction_deg=45.0, body="head_2_link")
+    assert err.value.field == "body"
+    # Any azimuth scales to the measured thresholds, interpolated between the 45 deg grid.
+    lateral = push_scenario("talos", "abrupt", 1.0, direction_deg=67.5, body="base_link")
+    assert lateral.force_n == pytest.approx(threshold_n("talos", "abrupt", 67.5, "base_link"))
+
+
+def test_a_users_own_trigger_without_the_monitor() -> None:
+    from safety_monitor.scenarios.parallel import OnsetTrigger
+    from safety_monitor.scenarios.scenario import run_scenario
+
+    scenario = push_scenario("talos", "abrupt", 1.5, seed=2)
+    onset = scenario.pushes(TALOS)[0].start_s
+    result = run_scenario(scenario, model=None, fallback="crouch", plugins=(OnsetTrigger(onset),))
+    assert result.alarm_source == "onset-trigger" and result.fallback_triggered
+    assert result.fallback_time_s == pytest.approx(onset, abs=0.002 + 1e-9)
+    assert result.monitor_status is None and result.alarm_probability is None
