@@ -174,7 +174,7 @@ def _fallbacks(args: argparse.Namespace) -> int:
         trigger=args.trigger,
         threshold=args.threshold,
     )
-    summary = summarise_study(run_study(study, workers=args.workers))
+    summary = summarise_study(run_study(study, workers=args.workers, progress=not args.quiet))
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -207,6 +207,17 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
     return "\n".join(lines)
 
 
+def _export(args: argparse.Namespace) -> int:
+    from safety_monitor.learning.onnx_export import export_onnx
+
+    model = _model_arg(args.robot, args.model)
+    if model is None:
+        raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
+    for path in export_onnx(model, args.onnx):
+        print(path)
+    return 0
+
+
 def _thresholds(args: argparse.Namespace) -> int:
     from safety_monitor.scenarios.thresholds import calibration_literal, threshold_map
 
@@ -220,7 +231,9 @@ def _thresholds(args: argparse.Namespace) -> int:
     thresholds = []
     if not args.json and not args.python:
         print(f"{'fault':<10} {'link':<18} {'azimuth':>7} {'stood [N]':>10} {'fell [N]':>9} {'runs':>5}")
-    for t in threshold_map(spec, args.azimuths, links, tolerance=args.tolerance, workers=args.workers):
+    for t in threshold_map(
+        spec, args.azimuths, links, tolerance=args.tolerance, workers=args.workers, progress=not args.quiet
+    ):
         thresholds.append(t)
         if not args.json and not args.python:
             print(
@@ -250,7 +263,9 @@ def _generate(args: argparse.Namespace) -> int:
         shard_size=args.shard_size,
         directions=args.directions,
     )
-    summary = generate(request, workers=args.workers, executor=args.executor, address=args.address)
+    summary = generate(
+        request, workers=args.workers, executor=args.executor, address=args.address, progress=not args.quiet
+    )
     if args.json:
         print(json.dumps(asdict(summary)))
         return 0
@@ -300,7 +315,14 @@ def _train(args: argparse.Namespace) -> int:
     for name, cal in calibration:
         if fingerprint(cal) in test_prints:
             raise InvalidConfigError(f"calibration set {name} is also a test set", "calibrate")
-    model, _ = train(data, config, log=lambda *a: print(*a, file=sys.stderr), calibration=calibration, init=init)
+    model, _ = train(
+        data,
+        config,
+        log=lambda *a: print(*a, file=sys.stderr),
+        calibration=calibration,
+        init=init,
+        progress=not args.quiet,
+    )
     report = evaluate(model, [(Path(args.data).name, data), *tests])
     model.metrics = report
     out = save_predictor(model, args.out)
@@ -391,6 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_demo)
 
     p = sub.add_parser("fallbacks", help="measure recovery rate, impact severity and false triggers of fallbacks")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (none is drawn unless stderr is a terminal)")
     p.add_argument("--robot", default="talos", help=robots)
     p.add_argument("--model", default=None, help="fall predictor directory (default: the shipped one)")
     p.add_argument(
@@ -413,6 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_fallbacks)
 
     p = sub.add_parser("generate", help="generate a fault dataset (Parquet shards + meta/)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (none is drawn unless stderr is a terminal)")
     p.add_argument("--robot", default="talos", help=robots)
     p.add_argument("--count", required=True, help="e.g. abrupt=900,incipient=900,intermittent=100")
     p.add_argument("--out", required=True, help="dataset folder (a rerun resumes it)")
@@ -432,6 +456,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_generate)
 
     p = sub.add_parser("train", help="train the fall predictor (three 1D CNNs) and its baselines")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (none is drawn unless stderr is a terminal)")
     p.add_argument("--data", required=True, help="training dataset (abrupt + incipient; intermittent kept for test)")
     p.add_argument("--test", action="append", default=[], help="extra test-only dataset (repeatable)")
     p.add_argument(
@@ -472,6 +497,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_evaluate)
 
     p = sub.add_parser("thresholds", help="find the push-recovery thresholds by bisection")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (none is drawn unless stderr is a terminal)")
     p.add_argument("--robot", default="talos", help=robots)
     p.add_argument("--tolerance", type=float, default=0.02, help="relative width of the final bracket")
     p.add_argument("--azimuths", type=int, default=8, help="push azimuths, evenly spaced from 0 deg (8: every 45)")
@@ -483,6 +509,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot-recorded", metavar="PNG", help="plot the thresholds recorded in the calibration module; no simulation"
     )
     p.set_defaults(func=_thresholds)
+
+    p = sub.add_parser("export", help="write the three networks as ONNX files, scalers and thresholds as JSON")
+    p.add_argument("--robot", default="talos", help=robots)
+    p.add_argument("--model", help="predictor directory (default: the robot's shipped one)")
+    p.add_argument("--onnx", required=True, metavar="DIR", help="output directory")
+    p.set_defaults(func=_export)
     return parser
 
 

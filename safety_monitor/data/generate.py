@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -41,6 +40,7 @@ from safety_monitor.data.protocol import (
     sector_name,
 )
 from safety_monitor.data.schema import FORMAT_VERSION
+from safety_monitor.progress import progress_bar
 
 EXECUTORS = ("local", "ray")
 
@@ -203,24 +203,15 @@ class GenerationSummary:
     by_fault_type: dict[str, dict[str, float]]
 
 
-def _progress(done: int, total: int, started: float) -> None:
-    elapsed = time.perf_counter() - started
-    eta = elapsed / done * (total - done) if done else float("nan")
-    bar = "#" * int(30 * done / total)
-    sys.stderr.write(f"\r[{bar:<30}] {done}/{total} shards  {elapsed:6.0f} s elapsed  ETA {eta:6.0f} s")
-    sys.stderr.flush()
-    if done == total:
-        sys.stderr.write("\n")
-
-
 def generate(
     request: GenerationRequest,
     workers: int | None = None,
     executor: str = "local",
     address: str | None = None,
-    progress: Callable[[int, int, float], None] | None = _progress,
+    progress: bool = True,
 ) -> GenerationSummary:
-    """Generate (or finish generating) the dataset of ``request`` into ``request.out``."""
+    """Generate (or finish generating) the dataset of ``request`` into ``request.out``;
+    ``progress``: a bar of shards on stderr (a terminal's only)."""
     if executor not in EXECUTORS:
         raise InvalidConfigError(f"unknown executor {executor!r}; use local or ray", "executor")
     workers = workers or os.cpu_count() or 1
@@ -258,14 +249,11 @@ def generate(
     for stale in data.glob(".shard-*.tmp-*"):
         stale.unlink()  # left by an interrupted run
 
-    total = len(jobs) + skipped
-    if progress is not None:
-        progress(skipped, total, started)
     runner = _local(jobs, workers) if executor == "local" else _ray(jobs, workers, address)
-    for count, result in enumerate(runner, start=skipped + 1):
-        done_meta[result.index] = result.episodes
-        if progress is not None:
-            progress(count, total, started)
+    with progress_bar(len(jobs) + skipped, f"generate {request.robot}", "shard", progress, skipped) as bar:
+        for result in runner:
+            done_meta[result.index] = result.episodes
+            bar.update()
 
     all_meta = [e for i in sorted(done_meta) for e in done_meta[i]]
     by_type: dict[str, dict[str, float]] = {}

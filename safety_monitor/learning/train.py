@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 from torch import nn
+from tqdm import tqdm
 
 from models.features import FEATURE_SETS, feature_set
 from robots.errors import InvalidConfigError
@@ -25,6 +26,7 @@ from safety_monitor.learning.baselines import RULES, tune_rule
 from safety_monitor.learning.cnn import Cnn1d, CnnConfig
 from safety_monitor.learning.metrics import first_alarms, lowest_threshold_with_zero_fpr, outcomes, summarise
 from safety_monitor.learning.windows import WINDOW, Episode, Windows, episodes_from, make_windows, split_episodes
+from safety_monitor.progress import progress_bar
 from safety_monitor.runtime.numpy_cnn import NumpyCnn, fault_probability, merge_members, sigmoid
 from safety_monitor.runtime.predictor import FallPredictor, lead_time_class
 from safety_monitor.runtime.scaler import MinMaxScaler
@@ -117,9 +119,10 @@ def _fit(
     rng: np.random.Generator,
     on_epoch: object = None,
     noise: float = 0.0,
+    bar: tqdm | None = None,
 ) -> None:
     """Adam on mini-batches; ``noise``: std of Gaussian noise added to each batch's (scaled)
-    inputs, drawn from ``rng``."""
+    inputs, drawn from ``rng``; ``bar`` advances by one per epoch."""
     optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
     xt, yt = torch.from_numpy(x), torch.from_numpy(y)
     for epoch in range(epochs):
@@ -134,6 +137,8 @@ def _fit(
             optimiser.step()
         if callable(on_epoch):
             on_epoch(epoch)
+        if bar is not None:
+            bar.update()
 
 
 def _ensemble(
@@ -146,6 +151,7 @@ def _ensemble(
     rng: np.random.Generator,
     noise: float = 0.0,
     init: tuple[dict[str, np.ndarray], CnnConfig] | None = None,
+    bar: tqdm | None = None,
 ) -> tuple[dict[str, np.ndarray], CnnConfig]:
     """``config.lead_members`` CNNs of architecture ``member``, each from its own initial weights
     and batch order, merged into one CNN that averages them (see merge_members); returns its
@@ -153,12 +159,12 @@ def _ensemble(
     as one network."""
     if init is not None:
         net = Cnn1d.from_numpy(init[1], init[0])
-        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise)
+        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise, bar=bar)
         return net.parameters_numpy(), init[1]
     members = []
     for _ in range(config.lead_members):
         net = Cnn1d(member)
-        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise)
+        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise, bar=bar)
         members.append(net.parameters_numpy())
     k = config.lead_members
     return merge_members(members), dataclasses.replace(member, filters=k * member.filters, hidden=k * member.hidden)
@@ -236,6 +242,7 @@ def train(
     log: object = print,
     calibration: Sequence[tuple[str, Dataset]] = (),
     init: FallPredictor | None = None,
+    progress: bool = True,
 ) -> tuple[FallPredictor, dict[str, list[Episode]]]:
     """Train on ``dataset`` (abrupt + incipient episodes); returns the model and the episode split
     (``train``, ``val``, ``test``, ``intermittent``).
@@ -248,6 +255,8 @@ def train(
     of a sagittal model with a little omnidirectional data): its feature set, scalers and
     architectures are kept, its weights are the starting point, each component trains for the
     configured epochs (an ensemble is fine-tuned as the one network it was merged into).
+
+    ``progress``: a bar of epochs (all components together) on stderr, a terminal's only.
     """
     config = config or TrainConfig()
     if init is not None:
@@ -265,7 +274,15 @@ def train(
         ):
             if mine != theirs:
                 raise InvalidConfigError(f"the model to fine-tune has {name} {theirs!r}, this training {mine!r}", name)
-    say = log if callable(log) else (lambda *_: None)
+    members = 1 if init is not None else config.lead_members
+    epochs = 2 * config.classifier_epochs + members * (config.lead_time_epochs + config.regressor_epochs)
+    bar = progress_bar(epochs, "train", "epoch", progress)
+
+    def say(message: str) -> None:
+        if callable(log):
+            with bar.external_write_mode():  # the message above the bar, not through it
+                log(message)
+
     dataset_fingerprint = fingerprint(dataset)
     features = feature_set(config.feature_set)
     calibration_safe = [
@@ -374,6 +391,7 @@ def train(
         config,
         rng,
         checkpoint,
+        bar=bar,
     )
     classifier = best["params"]
     assert isinstance(classifier, dict)
@@ -423,6 +441,7 @@ def train(
         rng,
         noise=config.lead_classifier_noise,
         init=None if init is None else (init.lead_time_classifier, init.lead_time_config),
+        bar=bar,
     )
     # regressor_range_s > 1 lets the regressor learn beyond [0, 1] s (measured: no better at 1.5 s).
     near = lead_w.lead_time_s <= config.regressor_range_s
@@ -435,6 +454,7 @@ def train(
         config,
         rng,
         init=None if init is None else (init.regressor, init.regressor_config),
+        bar=bar,
     )
     say(
         f"lead-time components trained on {len(x_lead)} windows ({int(near.sum())} within 1 s); horizon {horizon:.2f} s"
@@ -450,15 +470,8 @@ def train(
     # --- baselines -----------------------------------------------------------------------------
     logistic = nn.Linear(WINDOW * len(features.classifier), 1)
     logistic_net = nn.Sequential(nn.Flatten(), logistic)
-    _fit(
-        logistic_net,
-        x_train,
-        y_train,
-        nn.BCEWithLogitsLoss(),
-        config.classifier_epochs,
-        config,
-        rng,
-    )
+    _fit(logistic_net, x_train, y_train, nn.BCEWithLogitsLoss(), config.classifier_epochs, config, rng, bar=bar)
+    bar.close()
     logistic_params = {
         "weight": logistic.weight.detach().numpy().astype(np.float32),
         "bias": logistic.bias.detach().numpy().astype(np.float32),

@@ -21,6 +21,7 @@ import numpy as np
 
 from robots.errors import InvalidConfigError
 from safety_monitor.data.protocol import FAULT_TYPES
+from safety_monitor.progress import progress_bar
 from safety_monitor.scenarios.parallel import ScenarioJob, run_jobs
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario
 
@@ -73,13 +74,18 @@ class StudyRun:
     result: ScenarioResult
 
 
-def run_study(study: FallbackStudy, workers: int = 1) -> list[StudyRun]:
+def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> list[StudyRun]:
     """Every scenario with no fallback and with each of ``study.fallbacks``. A run whose
     no-fallback twin never alarmed is that twin (the fallback never engages; runs are
     deterministic), so it is not simulated again. With ``trigger="onset"`` every scenario runs
-    with each fallback engaged at its push onset."""
+    with each fallback engaged at its push onset. ``progress``: bars of runs on stderr."""
     scenarios = [s for _, s in study.scenarios()]
-    plain = list(run_jobs([ScenarioJob(s, study.model, threshold=study.threshold) for s in scenarios], workers))
+    plain_jobs = [ScenarioJob(s, study.model, threshold=study.threshold) for s in scenarios]
+    with progress_bar(len(plain_jobs), "runs without fallback", "run", progress) as bar:
+        plain = []
+        for result in run_jobs(plain_jobs, workers):
+            plain.append(result)
+            bar.update()
     alarmed = [
         (s, f)
         for s, r in zip(scenarios, plain, strict=True)
@@ -87,7 +93,11 @@ def run_study(study: FallbackStudy, workers: int = 1) -> list[StudyRun]:
         for f in study.fallbacks
     ]
     jobs = [ScenarioJob(s, study.model, f, trigger=study.trigger, threshold=study.threshold) for s, f in alarmed]
-    engaged = run_jobs(jobs, workers)
+    with progress_bar(len(jobs), "runs with fallbacks", "run", progress) as bar:
+        engaged = []
+        for result in run_jobs(jobs, workers):
+            engaged.append(result)
+            bar.update()
     by_key = dict(zip(alarmed, engaged, strict=True))
     runs = []
     for s, r in zip(scenarios, plain, strict=True):

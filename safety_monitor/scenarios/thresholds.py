@@ -18,6 +18,7 @@ from robots.errors import InvalidConfigError
 from robots.pinocchio_model import robot_mass_kg
 from robots.spec import RobotSpec
 from safety_monitor.data.simulate import make_push, simulate_push
+from safety_monitor.progress import progress_bar
 
 PUSH_START_S = 1.0
 # The bracket search steps the force by this factor from the first guess until one push stands
@@ -135,10 +136,11 @@ def threshold_map(
     faults: Sequence[str] = ("abrupt", "incipient"),
     tolerance: float = 0.02,
     workers: int = 1,
+    progress: bool = True,
 ) -> Iterator[Threshold]:
     """Thresholds of every (fault, link) at every azimuth of the grid, one sweep per (fault,
     link) spread over ``workers`` single-threaded processes; yields in (fault, link, azimuth)
-    order. ``links``: default the spec's pushed links."""
+    order. ``links``: default the spec's pushed links; ``progress``: a bar of sweeps on stderr."""
     from safety_monitor.data.generate import single_thread_env
 
     chosen = tuple(links) if links else spec.pushed_links
@@ -148,15 +150,18 @@ def threshold_map(
     if workers <= 0:
         raise InvalidConfigError("workers must be positive", "workers")
     jobs = [_SweepJob(spec.name, f, link, azimuth_grid(azimuths), tolerance) for f in faults for link in chosen]
-    if workers == 1:
-        for job in jobs:
-            yield from _sweep(job)
-        return
-    with single_thread_env():
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-            for sweep in pool.map(_sweep, jobs):
-                yield from sweep
+    with progress_bar(len(jobs), f"thresholds {spec.name}", "sweep", progress) as bar:
+        if workers == 1:
+            for job in jobs:
+                yield from _sweep(job)
+                bar.update()
+            return
+        with single_thread_env():
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+                for sweep in pool.map(_sweep, jobs):
+                    yield from sweep
+                    bar.update()
 
 
 def calibration_literal(robot: str, thresholds: Sequence[Threshold], command: str) -> str:

@@ -21,7 +21,7 @@ def small_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("small")
     counts = {"abrupt": 12, "incipient": 10, "intermittent": 2}
     request = GenerationRequest("talos", counts, out, seed=5, shard_size=6, protocol_overrides=FAST)
-    generate(request, workers=2, progress=None)
+    generate(request, workers=2, progress=False)
     return out
 
 

@@ -31,7 +31,7 @@ def _request(out: Path, **kwargs: object) -> GenerationRequest:
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("reference")
-    generate(_request(out), workers=1, progress=None)
+    generate(_request(out), workers=1, progress=False)
     return out
 
 
@@ -85,13 +85,13 @@ def test_layout_and_schema(reference: Path) -> None:
 
 
 def test_same_output_with_two_workers(reference: Path, tmp_path: Path) -> None:
-    generate(_request(tmp_path), workers=2, progress=None)
+    generate(_request(tmp_path), workers=2, progress=False)
     _assert_same(reference, tmp_path)
 
 
 def test_same_output_on_ray(reference: Path, tmp_path: Path) -> None:
     pytest.importorskip("ray")
-    generate(_request(tmp_path), workers=2, executor="ray", progress=None)
+    generate(_request(tmp_path), workers=2, executor="ray", progress=False)
     _assert_same(reference, tmp_path)
 
 
@@ -118,7 +118,7 @@ def test_resumes_after_an_interrupted_run(reference: Path, tmp_path: Path) -> No
     (out / "data" / "shard-00001.parquet").rename(out / "data" / ".shard-00001.parquet.tmp-999")
     (out / "meta" / "info.json").unlink()
     kept = (out / "data" / "shard-00000.parquet").stat().st_mtime_ns
-    summary = generate(_request(out), workers=1, progress=None)
+    summary = generate(_request(out), workers=1, progress=False)
     assert summary.shards_simulated == 1 and summary.shards_skipped == 1
     assert (out / "data" / "shard-00000.parquet").stat().st_mtime_ns == kept
     assert not list((out / "data").glob(".shard-*"))
@@ -143,7 +143,7 @@ def test_another_request_into_the_same_folder_is_refused(reference: Path, tmp_pa
     out = tmp_path / "other"
     shutil.copytree(reference, out)
     with pytest.raises(InvalidConfigError) as err:
-        generate(_request(out, seed=12), workers=1, progress=None)
+        generate(_request(out, seed=12), workers=1, progress=False)
     assert err.value.field == "out"
 
 
@@ -178,9 +178,43 @@ def test_count_parsing() -> None:
 
 
 def test_hardware_like_episode_records_its_randomisation(tmp_path: Path) -> None:
-    generate(_request(tmp_path, counts={"abrupt": 1}, domain="hardware-like"), workers=1, progress=None)
+    generate(_request(tmp_path, counts={"abrupt": 1}, domain="hardware-like"), workers=1, progress=False)
     (meta,) = load_dataset(tmp_path).episodes
     assert meta["domain"] == "hardware-like"
     assert meta["recorded_fault_time_s"] != meta["fault_time_s"]
     assert 0.85 < float(meta["domain_mass_scale_total"]) < 1.15  # type: ignore[arg-type]
     assert 0.7 <= float(meta["domain_friction"]) <= 1.2  # type: ignore[arg-type]
+
+
+class _Terminal:
+    """A stand-in stderr that says it is a terminal, keeping what is written."""
+
+    def __init__(self, tty: bool) -> None:
+        self.tty = tty
+        self.text = ""
+
+    def write(self, text: str) -> int:
+        self.text += text
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return self.tty
+
+
+@pytest.mark.parametrize(("tty", "progress", "drawn"), [(True, True, True), (True, False, False), (False, True, False)])
+def test_generate_draws_a_bar_on_a_terminal_only(
+    reference: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, tty: bool, progress: bool, drawn: bool
+) -> None:
+    """A resumed data set (every shard already there) still reports its shards: 2 of 2."""
+    out = tmp_path / "resumed"
+    shutil.copytree(reference, out)
+    stderr = _Terminal(tty)
+    monkeypatch.setattr("sys.stderr", stderr)
+    summary = generate(_request(out), workers=1, progress=progress)
+    assert summary.shards_skipped == 2
+    assert ("generate talos" in stderr.text and "2/2" in stderr.text) is drawn
+    if not drawn:
+        assert stderr.text == ""

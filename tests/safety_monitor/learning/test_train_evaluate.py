@@ -213,7 +213,7 @@ def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
     request = GenerationRequest(
         "talos", {"abrupt": 4}, out, seed=9, domain="hardware-like", shard_size=4, protocol_overrides=FAST
     )
-    generate(request, workers=2, progress=None)
+    generate(request, workers=2, progress=False)
     dataset, calibration = load_dataset(small_dataset), load_dataset(out)
     plain, _ = train(dataset, SMALL, log=None)
     model, _ = train(dataset, SMALL, log=None, calibration=[("cal", calibration)])

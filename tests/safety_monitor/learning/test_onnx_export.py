@@ -1,0 +1,98 @@
+"""ONNX export: the three graphs run by onnxruntime on real windows equal the NumPy runtime."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from models.features import FEATURE_SETS
+from safety_monitor.data.dataset import load_dataset
+from safety_monitor.learning.onnx_export import INPUT_NAME, NETWORKS, OPSET, export_onnx
+from safety_monitor.learning.windows import episodes_from, make_windows
+from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.numpy_cnn import NumpyCnn
+from safety_monitor.runtime.predictor_files import load_predictor
+
+ort = pytest.importorskip("onnxruntime")
+onnx = pytest.importorskip("onnx")
+
+
+def _session(path: Path) -> object:
+    return ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+
+
+@pytest.mark.parametrize("source", ["pretrained", "trained"])
+def test_the_onnx_graphs_match_the_numpy_runtime_on_real_windows(
+    source: str, trained: Path, small_dataset: Path, tmp_path: Path
+) -> None:
+    model_dir = pretrained_dir("talos") if source == "pretrained" else trained
+    model = load_predictor(model_dir)
+    written = export_onnx(model_dir, tmp_path / "onnx")
+    assert sorted(p.name for p in written) == sorted([*(f"{n}.onnx" for n in NETWORKS), "predictor.json"])
+    description = json.loads((tmp_path / "onnx" / "predictor.json").read_text())
+    assert description["opset"] == OPSET and description["robot"] == "talos"
+
+    # Real windows, raw: only the JSON's scaler and the ONNX graphs turn them into verdicts.
+    dataset = load_dataset(small_dataset)
+    features = FEATURE_SETS[model.feature_set]
+    windows = make_windows(episodes_from(dataset, features.lead_time), from_fault=True, subtract_initial=False)
+    assert len(windows.x) > 200
+    nets = description["networks"]
+    assert nets["classifier"]["features"] == list(features.classifier)
+    assert nets["lead_time_classifier"]["features"] == list(features.lead_time)
+    raw_lead = windows.x
+    raw_clf = raw_lead[:, :, : len(features.classifier)]
+
+    def scaled(raw: np.ndarray, scaler: dict[str, list[float]]) -> np.ndarray:
+        minimum, span = np.array(scaler["minimum"], np.float32), np.array(scaler["span"], np.float32)
+        return ((raw - minimum) / span).astype(np.float32)
+
+    x_clf = scaled(raw_clf, nets["classifier"]["scaler"])
+    x_lead = scaled(raw_lead, nets["lead_time_classifier"]["scaler"])
+    np.testing.assert_array_equal(x_clf, model.classifier_scaler.transform(raw_clf))
+    np.testing.assert_array_equal(x_lead, model.lead_time_scaler.transform(raw_lead))
+    for name, x in (("classifier", x_clf), ("lead_time_classifier", x_lead), ("regressor", x_lead)):
+        session = _session(tmp_path / "onnx" / nets[name]["file"])
+        (got,) = session.run(None, {INPUT_NAME: x})  # type: ignore[attr-defined]
+        expected = NumpyCnn(getattr(model, name), model.window)(x)
+        assert got.shape == expected.shape == (len(x), nets[name]["output"]["shape"][1])
+        # float32 sums in another order. On 1595 real windows both runtimes lie 1.2e-5 (NumPy) and
+        # 1.7e-5 (onnxruntime) from a float64 evaluation of the same weights (logits up to 54,
+        # whose float32 spacing is 3.8e-6): 1e-5 between them is below float32's reach here.
+        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=3e-5)
+        if name == "classifier":
+            p_onnx = 1.0 / (1.0 + np.exp(-got[:, 0].astype(np.float64)))
+            p_numpy = 1.0 / (1.0 + np.exp(-expected[:, 0].astype(np.float64)))
+            np.testing.assert_allclose(p_onnx, p_numpy, atol=1e-5)
+            threshold = nets["classifier"]["threshold"]
+            assert threshold == model.threshold
+            assert np.array_equal(p_onnx >= threshold, p_numpy >= threshold)
+        if name == "lead_time_classifier":
+            offsets = np.array(nets[name]["interval_offsets"])
+            np.testing.assert_array_equal(np.argmax(got + offsets, axis=1), model.lead_time_interval(expected))
+
+
+def test_export_refuses_what_is_not_a_model_directory(tmp_path: Path) -> None:
+    from safety_monitor.runtime.predictor_files import PredictorFileError
+
+    with pytest.raises(PredictorFileError):
+        export_onnx(tmp_path, tmp_path / "out")
+    assert not (tmp_path / "out").exists()  # nothing written
+
+
+def test_the_cli_exports_the_shipped_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from safety_monitor.cli import main
+
+    assert main(["export", "--robot", "g1", "--onnx", str(tmp_path / "g1")]) == 0
+    printed = capsys.readouterr().out.split()
+    assert [Path(p).name for p in printed] == [
+        "classifier.onnx",
+        "lead_time_classifier.onnx",
+        "regressor.onnx",
+        "predictor.json",
+    ]
+    for name in NETWORKS:
+        onnx.checker.check_model(str(tmp_path / "g1" / f"{name}.onnx"), full_check=True)
