@@ -22,17 +22,22 @@ def test_kalman_velocity_beats_finite_differences_fivefold() -> None:
     position, velocity = _trajectory(dt)
     measured = position + np.random.default_rng(3).normal(0.0, noise, position.shape)
     estimator = ComEstimator(ComEstimatorConfig(dt_s=dt, position_noise_m=noise, acceleration_noise_mps2=1.0))
-    estimates = []
+    estimates, positions = [], []
     for z in measured:
         estimator.update(z)
         estimates.append(estimator.com_velocity)
+        positions.append(estimator.com)
     kalman = np.array(estimates)
     finite = np.vstack([np.zeros(3), np.diff(measured, axis=0) / dt])
     skip = slice(250, None)  # after the filter's transient
-    ratio = np.var(finite[skip] - velocity[skip]) / np.var(kalman[skip] - velocity[skip])
-    assert ratio >= 5.0
-    # The position estimate is no worse than the raw measurement.
-    assert np.var(estimator.com - position[-1]) <= noise**2 * 9
+    # Mean squared error over time, per axis: a bias counts as much as noise does.
+    kalman_mse = np.mean((kalman[skip] - velocity[skip]) ** 2, axis=0)
+    finite_mse = np.mean((finite[skip] - velocity[skip]) ** 2, axis=0)
+    assert (finite_mse >= 5.0 * kalman_mse).all()
+    # The position estimate is no worse than the raw measurement, per axis.
+    position_mse = np.mean((np.array(positions)[skip] - position[skip]) ** 2, axis=0)
+    measured_mse = np.mean((measured[skip] - position[skip]) ** 2, axis=0)
+    assert (position_mse <= measured_mse).all()
 
 
 def test_velocity_measurements_are_fused() -> None:
@@ -45,7 +50,8 @@ def test_velocity_measurements_are_fused() -> None:
     for p, v in zip(position, velocity, strict=True):
         estimator.update(p + rng.normal(0, 0.001, 3), v + rng.normal(0, 0.05, 3))
         errors.append(estimator.com_velocity - v)
-    assert np.var(np.array(errors)[250:]) < 0.05**2 / 5
+    # Mean squared error per axis (not a variance: a bias must not hide in the mean).
+    assert (np.mean(np.array(errors)[250:] ** 2, axis=0) < 0.05**2 / 5).all()
     with pytest.raises(InvalidStateError) as err:
         estimator.update(position[0])
     assert err.value.field == "com_velocity_measured"

@@ -63,10 +63,13 @@ def test_robot_collides_with_floor_only(spec: RobotSpec) -> None:
     # (G1's 0.2 kg waist yaw link has no URDF collision: it sits inside the pelvis.)
     heavy = {b for b in range(1, model.nbody) if model.body_mass[b] > 0.3}
     assert heavy <= colliding_bodies
-    # ... and no pair of robot geoms can collide.
-    for g in robot_geoms:
-        assert model.geom_contype[g] & model.geom_conaffinity[g] == 0
-        assert model.geom_contype[g] & model.geom_conaffinity[robot_geoms[0]] == 0
+    # ... and no pair of robot geoms can collide: MuJoCo tests a pair when either geom's contype
+    # meets the other's conaffinity; explicit <pair> elements would bypass that.
+    contype = model.geom_contype[robot_geoms].astype(np.int64)
+    conaffinity = model.geom_conaffinity[robot_geoms].astype(np.int64)
+    meets = (contype[:, None] & conaffinity[None, :]) | (conaffinity[:, None] & contype[None, :])
+    assert not meets.any()
+    assert model.npair == 0
 
 
 def test_standing_configuration_puts_soles_flat_on_the_ground(spec: RobotSpec) -> None:

@@ -89,10 +89,31 @@ def test_simulate_unknown_body_and_fallback_are_clean_errors(capsys: pytest.Capt
 
 
 def test_the_cli_offers_every_shipped_fallback() -> None:
-    from controller.fallbacks import FALLBACKS
-    from safety_monitor import cli
+    """Each command with --fallback offers exactly the fallbacks make_fallback can build."""
+    import argparse
 
-    assert cli.FALLBACKS == FALLBACKS
+    from controller.fallbacks import make_fallback
+    from robots import TALOS
+    from safety_monitor.cli import build_parser
+
+    commands = {
+        name: sub
+        for action in build_parser()._actions
+        if isinstance(action, argparse._SubParsersAction)
+        for name, sub in action.choices.items()
+    }
+    offered = {}
+    for name, sub in commands.items():
+        for action in sub._actions:
+            if "--fallback" in action.option_strings:
+                offered[name] = set(action.choices or ())
+    assert set(offered) == {"simulate", "demo", "fallbacks"}
+    shipped = {"recover", "crouch"}
+    assert offered["simulate"] == {"none", *shipped}
+    assert offered["demo"] == offered["fallbacks"] == shipped
+    for name in shipped:
+        fallback = make_fallback(name, TALOS)
+        assert fallback is not None and fallback.name == name
 
 
 def test_demo_alarms_before_the_falls_and_never_on_safe_pushes(

@@ -172,8 +172,19 @@ def test_evaluate_json_has_the_documented_fields(
             assert {"fpr", "fnr", "mean_lead_time_s", "mean_response_time_s"} <= set(entry["baselines"][name])
     test = report["abrupt+incipient (test)"]
     assert test["unsafe"] > 0, "the small test split must hold a fall for the lead-time checks"
-    assert set(test["lead_time_classifier"]["accuracy"]) == {"[0,1]", "(1,2]", "(2,H]"}
-    assert {"max_abs_error_s", "mean_abs_error_s", "median_abs_error_s"} <= set(test["regressor"])
+    # The lead-time figures are there and mean something: never skipped when a fall exists.
+    accuracy, windows = test["lead_time_classifier"]["accuracy"], test["lead_time_classifier"]["windows"]
+    assert set(accuracy) == set(windows) == {"[0,1]", "(1,2]", "(2,H]"}
+    assert windows["[0,1]"] > 0  # every fall has windows within 1 s of it
+    for interval, value in accuracy.items():
+        assert (value is None) == (windows[interval] == 0), interval
+        assert value is None or 0.0 <= value <= 1.0
+    regressor = test["regressor"]
+    assert regressor["windows"] == windows["[0,1]"]
+    assert 0.0 <= regressor["median_abs_error_s"] <= regressor["max_abs_error_s"]
+    assert 0.0 <= regressor["mean_abs_error_s"] <= regressor["max_abs_error_s"] < 10.0
+    if test["fnr"] < 1.0:
+        assert 0.0 < test["mean_lead_time_s"] < 10.0 and 0.0 <= test["mean_response_time_s"] < 10.0
     from safety_monitor.learning.metrics import clopper_pearson_upper
 
     false_alarms = round(test["fpr"] * test["safe"])
