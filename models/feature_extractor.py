@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from models.contact_point import contact_point
 from models.features import ALL_FEATURES
 from models.linalg import heading_rad
 from models.whole_body import WholeBodyConfig
@@ -114,7 +115,7 @@ class FeatureExtractor:
         threshold = self.config.contact_force_n
         fx = fy = fz = tx = ty = 0.0
         loaded = [False, False]
-        cops: list[tuple[float, float] | None] = [None, None]
+        cops: list[tuple[float, float, float] | None] = [None, None]
         corners: list[list[tuple[float, float, float]]] = [[], []]
         for k in range(2):
             flx, fly, flz, tlx, tly, tlz = wrenches[k]
@@ -133,34 +134,14 @@ class FeatureExtractor:
             if flz > threshold:
                 loaded[k] = True
                 px, py = -tly / flz, tlx / flz
-                cops[k] = (ox + r00 * px + r01 * py, oy + r10 * px + r11 * py)
+                cops[k] = (ox + r00 * px + r01 * py, oy + r10 * px + r11 * py, oz + r20 * px + r21 * py)
         mx, my, cx, cy = mid_com
         if (loaded[0] or loaded[1]) and fz > 0:
             zx, zy = (ground * fx - ty) / fz, (tx + ground * fy) / fz
         else:  # nothing loaded (or pulling): the CoM projection stands in, as in WholeBodyModel
             zx, zy = cx, cy
-        if not (loaded[0] or loaded[1]):
-            return c * (zx - mx) + s * (zy - my), -s * (zx - mx) + c * (zy - my)
-        lowest = min(min(p[2] for p in corners[k]) for k in range(2) if loaded[k])
-        tolerance = self.config.corner_contact_tolerance_m
-        all_flat = True
-        px_sum = py_sum = weight = 0.0
-        for k in range(2):
-            if not loaded[k]:
-                continue
-            floor = max(lowest, min(p[2] for p in corners[k]))
-            touching = [p for p in corners[k] if p[2] - floor < tolerance]
-            flat = len(touching) == 4
-            all_flat = all_flat and flat
-            cop = cops[k]
-            if flat and cop is not None:
-                ex, ey = cop
-            else:
-                ex = sum(p[0] for p in touching) / len(touching)
-                ey = sum(p[1] for p in touching) / len(touching)
-            n = wrenches[k][2]
-            px_sum += n * ex
-            py_sum += n * ey
-            weight += n
-        x, y = (zx, zy) if all_flat else (px_sum / weight, py_sum / weight)
+        normal = (wrenches[0][2], wrenches[1][2])
+        x, y, _ = contact_point(
+            loaded, normal, corners, cops, (zx, zy, ground), self.config.corner_contact_tolerance_m
+        ).point
         return c * (x - mx) + s * (y - my), -s * (x - mx) + c * (y - my)

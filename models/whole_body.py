@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from models.capture_point import capture_point
+from models.contact_point import contact_point
 from models.linalg import cross3, heading_rad
 from models.state import RobotState
 from models.support_polygon import SupportPolygon
@@ -166,32 +167,16 @@ class WholeBodyModel:
             zmp = np.array([com[0], com[1], ground])
 
         # Support polygon and contact point from the corners of the loaded soles.
-        flat = np.zeros(2, dtype=bool)
+        contact = contact_point(loaded, normal, corners_world, cops, zmp, self.config.corner_contact_tolerance_m)
+        contact_point_world = np.array(contact.point)
+        flat = np.array([on_ground is not None and all(on_ground) for on_ground in contact.on_ground])
         if in_contact:
-            lowest = min(float(corners_world[k][:, 2].min()) for k in range(2) if loaded[k])
-            touching = []
-            points = []
-            weights = []
-            for k in range(2):
-                if not loaded[k]:
-                    continue
-                heights = corners_world[k][:, 2]
-                # Relative to the lowest loaded corner (the ground height need not be known), but
-                # a loaded sole always touches with at least its own lowest corner.
-                floor = max(lowest, float(heights.min()))
-                on_ground = heights - floor < self.config.corner_contact_tolerance_m
-                flat[k] = bool(on_ground.all())
-                touching.append(corners_world[k][on_ground, :2])
-                points.append(cops[k] if flat[k] else corners_world[k][on_ground].mean(axis=0))
-                weights.append(normal[k])
+            touching = [
+                corners_world[k][np.array(on_ground), :2] for k, on_ground in enumerate(contact.on_ground) if on_ground
+            ]
             polygon = SupportPolygon.from_points(np.vstack(touching))
-            if flat[loaded].all():
-                contact_point = zmp.copy()
-            else:
-                contact_point = np.average(np.array(points), axis=0, weights=np.array(weights))
         else:
             polygon = SupportPolygon.from_points(np.vstack(corners_world)[:, :2])
-            contact_point = zmp.copy()
 
         icp = capture_point(com, com_velocity, ground)
 
@@ -216,7 +201,7 @@ class WholeBodyModel:
             sole_cops=cops,
             sole_flat=flat,
             zmp=zmp,
-            contact_point=contact_point,
+            contact_point=contact_point_world,
             support_polygon=polygon,
             in_contact=in_contact,
             capture_point=icp,
