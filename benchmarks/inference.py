@@ -1,6 +1,6 @@
 """Per-window inference time of the fall predictor: NumPy runtime vs torch eager, side by side.
 
-Run: python benchmarks/inference.py [--model models/talos] [--samples 5000]
+Run: python benchmarks/inference.py [--model DIR (default: the shipped Talos predictor)] [--samples 5000]
 One thread for both (torch.set_num_threads(1)); single windows, as the online monitor runs them,
 and a batch of 256 windows, as offline evaluation runs them.
 """
@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from safety_monitor.learning.cnn import Cnn1d
+from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor_files import load_predictor
 
@@ -60,7 +61,7 @@ def _compare(name, params, config, window, rng, samples) -> None:  # type: ignor
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", default="models/talos")
+    parser.add_argument("--model", default=str(pretrained_dir("talos")))
     parser.add_argument("--samples", type=int, default=5000)
     args = parser.parse_args()
     torch.set_num_threads(1)

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from safety_monitor.pretrained import pretrained_dir
+
 HERE = Path(__file__).resolve().parents[1]
 _LINE = re.compile(r"^\s+(?P<name>.+?)\s+p50\s+(?P<p50>[\d.]+) us\s+p99\s+(?P<p99>[\d.]+) us")
 
@@ -43,8 +45,12 @@ def _run(checkout: Path, model: str) -> dict[str, tuple[float, float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--before", required=True, type=Path, help="the older checkout")
-    parser.add_argument("--before-model", default="models/talos", help="its model, relative to it")
-    parser.add_argument("--model", default="models/talos", help="this checkout's model")
+    parser.add_argument(
+        "--before-model",
+        default="models/talos",
+        help="its model, relative to it (models/talos before the restructuring)",
+    )
+    parser.add_argument("--model", default=str(pretrained_dir("talos")), help="this checkout's model")
     parser.add_argument("--rounds", type=int, default=3)
     header = (
         f"{'line':<44} {'before p50':>10} {'this p50':>9} {'ratio':>6} {'before p99':>11} {'this p99':>9} {'ratio':>6}"

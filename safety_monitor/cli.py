@@ -504,7 +504,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--link", action="append", help="pushed link (repeatable; default: the robot's pushed links)")
     p.add_argument("--workers", type=int, default=1, help="worker processes")
     p.add_argument("--json", action="store_true", help="print one JSON array")
-    p.add_argument("--python", action="store_true", help="print the entry for safety_monitor/calibration.py")
+    p.add_argument("--python", action="store_true", help="print the entry for safety_monitor/data/calibration.py")
     p.add_argument(
         "--plot-recorded", metavar="PNG", help="plot the thresholds recorded in the calibration module; no simulation"
     )

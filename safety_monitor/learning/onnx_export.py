@@ -153,12 +153,15 @@ def export_onnx(model_dir: str | Path, out: str | Path) -> list[Path]:
     }
     payloads["predictor.json"] = (json.dumps(export_description(model), indent=2) + "\n").encode()
     out.mkdir(parents=True, exist_ok=True)
+    umask = os.umask(0)
+    os.umask(umask)
     written = []
     for file, payload in payloads.items():
         fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{file}.")
         try:
             with os.fdopen(fd, "wb") as handle:
                 handle.write(payload)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; these are for others to read
             os.replace(tmp, out / file)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
