@@ -8,6 +8,8 @@ Run: python benchmarks/controller_tick.py [--robot talos] [--seconds 3]
    qpsolvers' one-shot OSQP (a new workspace per call) and the dense solvers installed (daqp,
    proxqp, quadprog).
 3. Prints p50/p99 of each, their ratio to the default, and the real-time factor.
+4. Times a contact change (one sole removed and added back): the formulation is stacked again and
+   OSQP set up for the new size on the next tick, once per change.
 """
 
 from __future__ import annotations
@@ -93,7 +95,7 @@ def main() -> None:
     reference = None
     for name in candidates:
         if name == "osqp":
-            backend = make_backend("osqp", controller.n, controller.m, equality, *controller._sparsity_patterns())
+            backend = make_backend("osqp", controller.n, controller.m, equality, *controller.sparsity_patterns())
         else:
             backend = make_backend(name, controller.n, controller.m, equality)
         times, xs, failures = [], [], 0
@@ -112,6 +114,28 @@ def main() -> None:
             f"  {name:<16} p50 {p50:8.1f} us   p99 {p99:8.1f} us   x{p50 / results['osqp'][0]:5.2f} of osqp p50"
             f"   failures {failures}   max |x - x_osqp| {max(gaps) if gaps else float('nan'):.2e}"
         )
+
+    # A contact change: the next tick stacks the smaller problem and sets OSQP up again.
+    controller = StandingQP(spec, gains_for(spec.name))
+    controller.reset(q0)
+    controller.compute(q0, np.zeros(controller.nv))
+    sole = spec.soles[1].frame
+    changes, ticks = [], []
+    for _ in range(20):
+        t = time.perf_counter()
+        contact = controller.remove_contact(sole)
+        controller.compute(q0, np.zeros(controller.nv))
+        controller.add_contact(contact)
+        controller.compute(q0, np.zeros(controller.nv))
+        changes.append((time.perf_counter() - t) / 2)
+        t = time.perf_counter()
+        controller.compute(q0, np.zeros(controller.nv))
+        ticks.append(time.perf_counter() - t)
+    change_p50, _ = _us(changes)
+    tick_p50, _ = _us(ticks)
+    print(
+        f"  contact change + first tick (rebuild)       p50 {change_p50:7.1f} us   (kept workspace: {tick_p50:7.1f} us)"
+    )
 
 
 if __name__ == "__main__":

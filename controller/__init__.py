@@ -1,4 +1,5 @@
-"""What to do about the state: standing controllers and the control loop with plugin/fallback hooks."""
+"""What to do about the state: the whole-body QP formulation (tasks, contacts, constraints), the
+standing controller built from it, and the control loop with plugin/fallback hooks."""
 
 from __future__ import annotations
 

@@ -13,7 +13,8 @@ Two ship with the library; users register their own (anything with ``name``, ``e
   stopped the robot meets the ground lower and slower.
 
 Both are deterministic and keep no state beyond the engagement time; a failed QP gives gravity
-compensation plus damping for that tick (counted in ``failures``).
+compensation plus damping for that tick (counted in ``failures``), and a fallen robot's failure
+streak backs off as in the loop (:class:`controller.backoff.FailureBackoff`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,9 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+import pinocchio as pin
 
+from controller.backoff import FailureBackoff
 from controller.gains import StandingGains, gains_for
 from controller.plugins import Alarm, Tick
 from controller.posture_pd import PosturePD
@@ -71,45 +74,49 @@ class RecoverConfig:
 
 
 class RecoverFallback:
-    """Push recovery: hip strategy + squat under a second standing QP (see the module doc)."""
+    """Push recovery: hip strategy + squat under a second standing QP (see the module doc).
+
+    The QP is the standing formulation (:class:`~controller.standing_qp.StandingQP`: the same
+    task and contact objects) with :class:`RecoverConfig`'s weights and gains.
+    """
 
     name = "recover"
 
     def __init__(self, spec: RobotSpec, config: RecoverConfig | None = None, solver: str = "osqp") -> None:
         self.config = config or RecoverConfig()
         self.controller = StandingQP(spec, self.config.gains(gains_for(spec.name)), solver=solver)
-        self._q_ref = standing_configuration(spec, self.controller.model)
-        self._safe = PosturePD(self.controller.model, np.zeros(self.controller.model.nq), 0.0, 20.0)
+        model = self.controller.model
+        self._q_ref = standing_configuration(spec, model)
+        self._safe = PosturePD(model, np.zeros(model.nq), 0.0, 20.0)
+        self._com_data = model.createData()  # the fallen test's CoM, apart from the QP's data
+        self.backoff = FailureBackoff(FAILURE_BACKOFF_TICKS)
+        self.backoff.reset(self._com_height_m(self._q_ref))
         self.controller.reset(self._q_ref)
         self._height_ref_m = float(self.controller.com_ref[2])
         self.engaged_s: float | None = None
         self.failures = 0
-        self._failure_streak = 0
 
     def engage(self, tick: Tick, alarm: Alarm) -> None:
-        self._failure_streak = 0
         self.controller.reset(self._q_ref)
         self._height_ref_m = float(self.controller.com_ref[2])
+        self.backoff.reset(self._com_height_m(self._q_ref))
         self.engaged_s = tick.time_s
+
+    def _com_height_m(self, q: np.ndarray) -> float:
+        """The CoM's height [m] at configuration q (the fallen test's, as the loop's)."""
+        return float(pin.centerOfMass(self.controller.model, self._com_data, q)[2])
 
     def command(self, tick: Tick) -> np.ndarray:
         start = tick.time_s if self.engaged_s is None else self.engaged_s
         c = self.config
         self.controller.com_ref[2] = self._height_ref_m - c.squat_m * _smoothstep((tick.time_s - start) / c.squat_s)
-        # After a streak of failed solves with the base under half its standing height (the
-        # robot is down), try only every FAILURE_BACKOFF_TICKS ticks: an infeasible QP runs to
-        # its iteration limit.
-        streak = self._failure_streak
-        down = tick.q[2] < 0.5 * self._q_ref[2]
-        if down and streak >= FAILURE_BACKOFF_TICKS and streak % FAILURE_BACKOFF_TICKS:
-            self._failure_streak += 1
+        if self.backoff.skip(lambda: self._com_height_m(tick.q)):
             return self._safe.torques(tick.q, tick.v)
         out = self.controller.compute(tick.q, tick.v)
+        self.backoff.record(out.solved)
         if not out.solved:
             self.failures += 1
-            self._failure_streak += 1
             return self._safe.torques(tick.q, tick.v)
-        self._failure_streak = 0
         return out.tau
 
 

@@ -1,10 +1,12 @@
-"""The control loop: MuJoCo plant, standing controller, plugins and a fallback hook.
+"""The control loop: MuJoCo plant, a controller, plugins and a fallback hook.
 
-The plant steps at its own rate (1 kHz by default); the controller runs every
+The controller is anything with the :class:`~controller.interface.Controller` interface (the
+standing QP, for one). The plant steps at its own rate (1 kHz by default); the controller runs every
 ``plant_rate / controller_rate`` steps and its torques are held in between. On each controller
 tick the plugins see the state; once one raises an alarm, the registered fallback commands from
 the next tick on. A failed QP gives the safe command (gravity compensation plus joint damping) and
-is counted. A plugin or fallback that throws is caught, counted and reported once.
+is counted; a fallen robot's failure streak backs off (:class:`~controller.backoff.FailureBackoff`).
+A plugin or fallback that throws is caught, counted and reported once.
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from controller.backoff import FailureBackoff
+from controller.interface import Controller
 from controller.plugins import ActuatorModel, Alarm, Fallback, Plugin, SensorModel, Tick
 from controller.posture_pd import PosturePD
-from controller.standing_qp import StandingQP
 from models.mujoco_adapter import MujocoStateReader
 from models.state import RobotState
 from robots.errors import InvalidConfigError
@@ -54,12 +57,16 @@ class LoopRecord:
 
 
 class ControlLoop:
-    """Runs ``controller`` on ``scene``'s plant with plugins and an optional fallback."""
+    """Runs ``controller`` on ``scene``'s plant with plugins and an optional fallback.
+
+    ``failure_backoff_ticks`` and ``backoff_below_com_fraction`` set the failed-solve back-off
+    (:class:`~controller.backoff.FailureBackoff`: its period and its fallen test).
+    """
 
     def __init__(
         self,
         scene: Scene,
-        controller: StandingQP,
+        controller: Controller,
         plugins: Sequence[Plugin] = (),
         fallback: Fallback | None = None,
         safe_damping_nms: float = 20.0,
@@ -80,24 +87,16 @@ class ControlLoop:
         self.record = LoopRecord()
         self.alarm: Alarm | None = None
         self.fallback_engaged_time_s: float | None = None
-        steps = 1.0 / (controller.gains.rate_hz * scene.model.opt.timestep)
+        steps = 1.0 / (controller.rate_hz * scene.model.opt.timestep)
         if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
             raise InvalidConfigError(
                 "controller rate must divide the plant rate "
-                f"({1 / scene.model.opt.timestep:.0f} Hz / {controller.gains.rate_hz:g} Hz)",
+                f"({1 / scene.model.opt.timestep:.0f} Hz / {controller.rate_hz:g} Hz)",
                 "rate_hz",
             )
         self.steps_per_tick = round(steps)
-        if failure_backoff_ticks < 1:
-            raise InvalidConfigError("failure_backoff_ticks must be at least 1", "failure_backoff_ticks")
-        # After this many failed solves in a row with the CoM under this fraction of its height
-        # at reset (a fallen robot: the contact model no longer holds, and OSQP would run to its
-        # iteration limit every tick), solve only every this many ticks until one succeeds. A
-        # failure streak while still upright keeps solving every tick.
-        self.failure_backoff_ticks = failure_backoff_ticks
-        self.backoff_below_com_fraction = backoff_below_com_fraction
-        self._standing_com_m = 0.0
-        self._failure_streak = 0
+        # Fallen: the plant's CoM (MuJoCo's, already computed) under the fraction of its height at reset.
+        self.backoff = FailureBackoff(failure_backoff_ticks, backoff_below_com_fraction)
         self._safe = PosturePD(controller.model, np.zeros(controller.model.nq), 0.0, safe_damping_nms)
         self._command = np.zeros(controller.nj)
         self._fallback_active = False
@@ -114,8 +113,10 @@ class ControlLoop:
         self.alarm = None
         self.fallback_engaged_time_s = None
         self._fallback_active = False
-        self._failure_streak = 0
-        self._standing_com_m = float(self.data.subtree_com[self.scene.base_body_id][2])
+        self.backoff.reset(self._com_height_m())
+
+    def _com_height_m(self) -> float:
+        return float(self.data.subtree_com[self.scene.base_body_id][2])
 
     def safe_command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gravity compensation plus joint damping."""
@@ -139,16 +140,10 @@ class ControlLoop:
         if self.sensors is not None:
             q, v = self.sensors.measure(float(data.time), q, v)
         source = "controller"
-        streak, backoff = self._failure_streak, self.failure_backoff_ticks
         if self._fallback_active:
             # The fallback commands; no QP is solved for a command that would be thrown away.
             solved, command = True, self.safe_command(q, v)
-        elif (
-            streak >= backoff
-            and streak % backoff != 0
-            and data.subtree_com[self.scene.base_body_id][2] < self.backoff_below_com_fraction * self._standing_com_m
-        ):
-            self._failure_streak += 1
+        elif self.backoff.skip(self._com_height_m):
             self.counters.solver_skipped += 1
             solved, command = True, self.safe_command(q, v)
             source = "safe"
@@ -157,12 +152,11 @@ class ControlLoop:
                 output = self.controller.compute(q, v)
                 solved = output.solved
                 command = output.tau
-                self._failure_streak = 0 if solved else streak + 1
             except Exception as exc:  # a controller bug must not crash the loop either
                 self._report("controller", exc)
-                self._failure_streak = streak + 1
                 solved = False
                 command = np.empty(0)
+            self.backoff.record(solved)
         if not solved:
             self.counters.solver_failures += 1
             command = self.safe_command(q, v)

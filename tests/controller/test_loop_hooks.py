@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from controller.gains import gains_for
+from controller.interface import ControlOutput
 from controller.loop import ControlLoop
 from controller.plugins import Alarm, Tick
 from controller.qp_solvers import QPResult
@@ -162,3 +163,36 @@ def test_broken_fallback_degrades_to_the_safe_command() -> None:
     loop.run(0.1)
     assert loop.counters.fallback_errors > 0
     assert loop.record.command_source[-1] == "safe"
+
+
+class PostureController:
+    """Not a QP: gravity compensation plus joint PD, through the loop's Controller interface."""
+
+    rate_hz = 250.0
+
+    def __init__(self) -> None:
+        from controller.posture_pd import PosturePD
+        from robots.pinocchio_model import build_pinocchio_model
+
+        self.model = build_pinocchio_model(TALOS)
+        self.nv = self.model.nv
+        self.nj = self.nv - 6
+        self.pd = PosturePD(self.model, np.zeros(self.model.nq), TALOS.pd_kp, TALOS.pd_kd)
+        self.resets = 0
+
+    def reset(self, q_ref: np.ndarray) -> None:
+        self.pd.q_ref = np.array(q_ref[7:])
+        self.resets += 1
+
+    def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+        return ControlOutput(self.pd.torques(q, v), True, "solved", 0, 0.0, 0.0)
+
+
+def test_the_loop_runs_any_controller_with_the_interface() -> None:
+    controller = PostureController()
+    loop = ControlLoop(build_scene(TALOS), controller)
+    loop.reset(standing_configuration(TALOS, controller.model))
+    loop.run(0.2)
+    assert controller.resets == 1 and loop.steps_per_tick == 4
+    assert loop.counters.ticks == 50 and set(loop.record.command_source) == {"controller"}
+    assert min(loop.record.com_height_m) > 0.95 * loop.record.com_height_m[0]

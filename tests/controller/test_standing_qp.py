@@ -63,9 +63,10 @@ def test_sparsity_pattern_holds_every_entry_of_the_qp(spec: RobotSpec) -> None:
     for _ in range(20):
         quaternion = rng.normal(size=4)
         q = np.concatenate((rng.normal(size=3), quaternion / np.linalg.norm(quaternion), rng.uniform(-1, 1, nq - 7)))
-        controller._assemble(q, rng.normal(size=nv))
-        assert not controller.A[~mask].any()
-    assert np.array_equal(np.nonzero(controller.H), np.nonzero(np.diag(np.diag(controller.H))))
+        controller.formulation.update(q, rng.normal(size=nv))
+        assert not controller.formulation.A[~mask].any()
+    H = controller.formulation.H
+    assert np.array_equal(np.nonzero(H), np.nonzero(np.diag(np.diag(H))))
 
 
 def test_sparsity_pattern_depends_on_the_model_alone() -> None:

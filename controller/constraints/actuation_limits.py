@@ -1,0 +1,55 @@
+"""The actuated rows of the equations of motion, bounded by the joints' torque limits; the
+torques are read back from them after the solve."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from controller.constraints.constraint import Constraint
+from controller.contacts.sole_contact import SoleContact
+from controller.kinematic_tree import KinematicTree
+from controller.layout import RowBlock, VariableLayout
+from controller.whole_body_terms import WholeBodyTerms
+
+
+class ActuationLimits(Constraint):
+    """Rows  -tau_max <= M[6:] dv + h[6:] - sum_k J_k[:, 6:]' w_k <= tau_max  (inequalities).
+
+    Parameters
+    ----------
+    tau_max : (nv - 6,) torque limit of each actuated joint [N m].
+    """
+
+    equality = False
+
+    def __init__(self, tau_max: np.ndarray, name: str = "actuation") -> None:
+        self.name = name
+        self.tau_max = np.asarray(tau_max, dtype=float)
+
+    def n_rows(self, nv: int) -> int:
+        return nv - 6
+
+    def structure(self, tree: KinematicTree, layout: VariableLayout, contacts: Sequence[SoleContact]) -> np.ndarray:
+        mask = np.zeros((layout.nv - 6, layout.n), dtype=bool)
+        mask[:, layout.dv] = tree.on_branch[6:]
+        for contact in contacts:
+            # J_k[:, 6:]' row i: the whole wrench, when joint dof 6 + i moves the sole.
+            mask[:, layout.wrenches[contact.name]] = tree.moves(contact.frame_id)[6:, None]
+        return mask
+
+    def update(
+        self, terms: WholeBodyTerms, rows: RowBlock, layout: VariableLayout, contacts: Sequence[SoleContact]
+    ) -> None:
+        rows.A[:, layout.dv] = terms.M[6:]
+        for contact in contacts:
+            rows.A[:, layout.wrenches[contact.name]] = -contact.jacobian[:, 6:].T
+        h = terms.h
+        rows.l[:] = -self.tau_max - h[6:]
+        rows.u[:] = self.tau_max - h[6:]
+
+    def torques(self, rows: RowBlock, x: np.ndarray, terms: WholeBodyTerms) -> np.ndarray:
+        """Joint torques [N m] of solution ``x``: the actuated rows' value, clipped to the limits."""
+        tau = rows.A @ x + terms.h[6:]
+        return np.clip(tau, -self.tau_max, self.tau_max)

@@ -1,0 +1,116 @@
+"""A flat rectangular sole in 6D contact: its wrench variables, motion rows and wrench cone rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from controller.kinematic_tree import KinematicTree
+from controller.layout import RowBlock, VariableLayout
+from controller.whole_body_terms import WholeBodyTerms
+from robots.errors import InvalidConfigError
+
+_LOCAL = pin.ReferenceFrame.LOCAL
+
+
+class SoleContact:
+    """A sole held on the ground, with wrench w = [f; tau] (6,) at the sole frame's origin, in
+    the sole frame (LOCAL) [N, N m].
+
+    Rows it owns:
+
+    - motion (6 equalities): J dv + dJ v = -kd J v, J the sole's LOCAL frame Jacobian: the
+      sole's acceleration cancels and its residual velocity decays at rate kd.
+    - wrench (9 inequalities, constant): |fx|, |fy| <= mu fz (linearised friction pyramid),
+      the CoP (-ty / fz, tx / fz) inside the sole rectangle shrunk by ``cop_margin``, and
+      fz >= f_min.
+
+    Its Jacobian of the current tick (``jacobian``) is what the dynamics and actuation rows map
+    its wrench with.
+
+    Parameters
+    ----------
+    name : unique within a formulation (the sole frame's name, by convention).
+    frame_id : the Pinocchio sole frame (centre of the rectangle, z out of the foot).
+    length_m, width_m : sole size along its x and y axes [m].
+    friction : linearised friction coefficient mu.
+    cop_margin : fraction (0, 1] of the sole half-sizes the CoP may use.
+    min_normal_force_n : f_min [N].
+    kd : residual velocity damping [1/s].
+    """
+
+    n_wrench = 6
+    n_motion_rows = 6
+    n_wrench_rows = 9
+
+    def __init__(
+        self,
+        name: str,
+        frame_id: int,
+        length_m: float,
+        width_m: float,
+        friction: float,
+        cop_margin: float,
+        min_normal_force_n: float,
+        kd: float,
+    ) -> None:
+        if not (length_m > 0 and width_m > 0):
+            raise InvalidConfigError(f"contact {name!r}: sole length_m and width_m must be positive", "length_m")
+        if not friction > 0:
+            raise InvalidConfigError(f"contact {name!r}: friction must be positive", "friction")
+        if not 0 < cop_margin <= 1:
+            raise InvalidConfigError(f"contact {name!r}: cop_margin must be in (0, 1]", "cop_margin")
+        self.name = name
+        self.frame_id = frame_id
+        self.kd = kd
+        self.min_normal_force_n = min_normal_force_n
+        hx, hy = cop_margin * length_m / 2, cop_margin * width_m / 2
+        mu = friction
+        # w = [fx, fy, fz, tx, ty, tz];  C w <= 0.
+        self.wrench_cone = np.array(
+            [
+                [1, 0, -mu, 0, 0, 0],
+                [-1, 0, -mu, 0, 0, 0],
+                [0, 1, -mu, 0, 0, 0],
+                [0, -1, -mu, 0, 0, 0],
+                [0, 0, -hx, 0, -1, 0],  # -ty / fz <= hx
+                [0, 0, -hx, 0, 1, 0],  # -ty / fz >= -hx
+                [0, 0, -hy, 1, 0, 0],  # tx / fz <= hy
+                [0, 0, -hy, -1, 0, 0],  # tx / fz >= -hy
+            ],
+            dtype=float,
+        )
+        self.jacobian = np.zeros((6, 0))
+
+    def wrench_structure(self, layout: VariableLayout) -> np.ndarray:
+        """(9, n) bool: the structural non-zeros of the wrench rows (constant ones)."""
+        mask = np.zeros((self.n_wrench_rows, layout.n), dtype=bool)
+        columns = layout.wrenches[self.name]
+        mask[:8, columns] = self.wrench_cone != 0
+        mask[8, columns.start + 2] = True
+        return mask
+
+    def motion_structure(self, tree: KinematicTree, layout: VariableLayout) -> np.ndarray:
+        """(6, n) bool: the structural non-zeros of the motion rows (the sole Jacobian's columns)."""
+        mask = np.zeros((self.n_motion_rows, layout.n), dtype=bool)
+        mask[:, layout.dv] = tree.moves(self.frame_id)
+        return mask
+
+    def setup(self, wrench_rows: RowBlock, layout: VariableLayout) -> None:
+        """Write the constant wrench rows."""
+        columns = layout.wrenches[self.name]
+        wrench_rows.A[:8, columns] = self.wrench_cone
+        wrench_rows.u[:8] = 0.0
+        wrench_rows.A[8, columns.start + 2] = 1.0
+        wrench_rows.l[8] = self.min_normal_force_n
+
+    def update(self, terms: WholeBodyTerms, motion_rows: RowBlock, layout: VariableLayout) -> None:
+        """This tick's Jacobian and motion rows."""
+        model, data = terms.model, terms.data
+        J = pin.getFrameJacobian(model, data, self.frame_id, _LOCAL)
+        self.jacobian = J
+        drift = pin.getFrameAcceleration(model, data, self.frame_id, _LOCAL).vector
+        motion_rows.A[:, layout.dv] = J
+        target = -self.kd * (J @ terms.v) - drift
+        motion_rows.l[:] = target
+        motion_rows.u[:] = target

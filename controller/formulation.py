@@ -1,0 +1,207 @@
+"""The whole-body QP as a formulation: constraints, contacts and tasks, stacked into H, g, A, l, u.
+
+Formulation (TSID-like, 6D contact wrenches instead of 4 corner forces, which halves the force
+variables and states the CoP constraint directly):
+
+    x = [dv (nv), w_left (6), w_right (6), s_com (3), s_torso (3)],
+        w = [f; tau] in the sole frame at its origin, s = task residuals
+    floating-base rows:   M[:6] dv + h[:6] = sum_k J_k[:, :6]' w_k
+    feet held:            J_k dv + dJ_k v = -kd J_k v                   (LOCAL frame, per sole)
+    task residuals:       J_com dv - s_com = a_com_des - dJ_com v,  J_torso dv - s_torso = ...
+    per sole:             fz >= f_min,  |fx|, |fy| <= mu fz,  CoP inside the shrunk rectangle
+    torque limits:        -tau_max <= M[6:] dv + h[6:] - sum_k J_k[:, 6:]' w_k <= tau_max
+    cost:                 w_com |s_com|^2 + w_torso |s_torso|^2 + w_posture |dv_j - a_j|^2
+                          + w_force |w|^2
+
+The task residuals keep the Hessian diagonal and constant: the dense J'J blocks of the CoM and
+torso tasks become a few constraint rows, which makes OSQP's KKT factorisation much sparser.
+
+CoM task: the capture point xi = c + c_dot / omega0 is driven to the support polygon's centre with
+xi_dot = -k (xi - xi_ref), i.e. a desired ZMP p = xi + k / omega0 (xi - xi_ref) clamped inside the
+support box, and the LIPM acceleration c_ddot = omega0^2 (c - p). Torques are recovered from the
+actuated rows of the dynamics after the solve.
+
+Stacking. Columns: dv, then each contact's wrench in contact order, then each task's slack in
+task order. Rows: the equality constraints (floating-base dynamics), each contact's motion rows,
+each task's residual rows, each contact's wrench rows, the inequality constraints (torque limits).
+Every part states its own rows, constant entries, Hessian diagonal, gradient and structural
+sparsity; the formulation only works out the offsets. Contacts are added and removed by name,
+which rebuilds the arrays (the problem's size changes) and bumps :attr:`Formulation.revision`,
+the signal for a solver workspace to be set up again. Rebuilt rather than kept with its wrench
+forced to zero: a kept contact would leave its 6 columns and 15 rows in every tick's KKT system,
+with its motion rows to relax and fz >= f_min to turn into fz = 0; contacts change about once a
+step, and a rebuild costs one OSQP setup and that tick's warm start (about 1.5 ms on Talos,
+benchmarks/controller_tick.py).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from controller.constraints.constraint import Constraint
+from controller.contacts.sole_contact import SoleContact
+from controller.kinematic_tree import KinematicTree
+from controller.layout import RowBlock, VariableLayout
+from controller.tasks.task import Task
+from controller.whole_body_terms import WholeBodyTerms
+from robots.errors import InvalidConfigError
+
+REGULARISATION = 1e-8  # Hessian diagonal of the variables no task weighs (keeps it definite for dense solvers)
+
+
+def _motion(name: str) -> str:
+    return f"{name}/motion"
+
+
+def _wrench(name: str) -> str:
+    return f"{name}/wrench"
+
+
+class Formulation:
+    """The QP  min 1/2 x'Hx + g'x  s.t.  l <= A x <= u  of ``constraints``, ``contacts`` and ``tasks``.
+
+    Call :meth:`update` each tick, then solve (H, g, A, l, u); the arrays keep their identity
+    between ticks and are replaced only when a contact is added or removed.
+
+    Parameters
+    ----------
+    model : the Pinocchio model (free flyer first).
+    constraints, contacts, tasks : the parts, each with a unique name.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        constraints: Sequence[Constraint],
+        contacts: Sequence[SoleContact],
+        tasks: Sequence[Task],
+        data: pin.Data | None = None,
+    ) -> None:
+        self.model = model
+        self.nv = model.nv
+        self.terms = WholeBodyTerms(model, data)
+        self.tree = KinematicTree(model)
+        self.constraints = tuple(constraints)
+        self.tasks = tuple(tasks)
+        self._contacts: list[SoleContact] = list(contacts)
+        self.revision = 0
+        self._check_names(self._contacts)
+        self._build()
+
+    # -- the contact set ------------------------------------------------------------------
+    @property
+    def contacts(self) -> tuple[SoleContact, ...]:
+        """The active contacts, in stacking order."""
+        return tuple(self._contacts)
+
+    def contact(self, name: str) -> SoleContact:
+        for contact in self._contacts:
+            if contact.name == name:
+                return contact
+        raise InvalidConfigError(f"no active contact {name!r}", "contact")
+
+    def remove_contact(self, name: str) -> SoleContact:
+        """Drop contact ``name`` (its wrench columns and its rows); returns it for a later add."""
+        contact = self.contact(name)
+        self._contacts.remove(contact)
+        self._build()
+        return contact
+
+    def add_contact(self, contact: SoleContact) -> None:
+        """Append ``contact`` after the active ones (its columns and rows come last of their kind)."""
+        if any(c.name == contact.name for c in self._contacts):
+            raise InvalidConfigError(f"contact {contact.name!r} is already active", "contact")
+        self._check_names([*self._contacts, contact])
+        self._contacts.append(contact)
+        self._build()
+
+    def _check_names(self, contacts: Sequence[SoleContact]) -> None:
+        names = [c.name for c in self.constraints] + [c.name for c in contacts] + [t.name for t in self.tasks]
+        if len(set(names)) != len(names):
+            raise InvalidConfigError(f"names of constraints, contacts and tasks must be unique: {names}", "name")
+
+    # -- stacking ---------------------------------------------------------------------------
+    def _build(self) -> None:
+        """Lay the variables and rows out, allocate the arrays and write the constant entries."""
+        nv, contacts = self.nv, self._contacts
+        layout = VariableLayout.stack(
+            nv,
+            [(c.name, c.n_wrench) for c in contacts],
+            [(t.name, t.n_slack) for t in self.tasks if t.n_slack],
+        )
+        equalities = [c for c in self.constraints if c.equality]
+        inequalities = [c for c in self.constraints if not c.equality]
+        sizes: list[tuple[str, int, bool]] = [
+            *((c.name, c.n_rows(nv), True) for c in equalities),
+            *((_motion(c.name), c.n_motion_rows, True) for c in contacts),
+            *((t.name, t.n_slack, True) for t in self.tasks),
+            *((_wrench(c.name), c.n_wrench_rows, False) for c in contacts),
+            *((c.name, c.n_rows(nv), False) for c in inequalities),
+        ]
+        n, m = layout.n, sum(size for _, size, _ in sizes)
+        self.layout = layout
+        self.n, self.m = n, m
+        self.A = np.zeros((m, n))
+        self.l = np.full(m, -np.inf)
+        self.u = np.full(m, np.inf)
+        self.g = np.zeros(n)
+        self.equality = np.zeros(m, dtype=bool)
+        self.blocks: dict[str, RowBlock] = {}
+        start = 0
+        for name, size, equality in sizes:
+            rows = slice(start, start + size)
+            self.blocks[name] = RowBlock(name, rows, self.A[rows], self.l[rows], self.u[rows], equality)
+            self.equality[rows] = equality
+            start += size
+        # What update() walks every tick: each part with its rows, looked up once here.
+        self._contact_rows = [(c, self.blocks[_motion(c.name)]) for c in contacts]
+        self._constraint_rows = [(c, self.blocks[c.name]) for c in self.constraints]
+        self._task_rows = [(t, self.blocks[t.name]) for t in self.tasks]
+        for contact in contacts:
+            contact.setup(self.blocks[_wrench(contact.name)], layout)
+        diagonal = np.full(n, REGULARISATION)
+        for task in self.tasks:
+            task.setup(self.blocks[task.name], layout)
+            for weight in task.weights(layout):
+                diagonal[weight.columns] = weight.value
+        self.H = np.diag(diagonal)
+        self.revision += 1
+
+    def sparsity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Structural non-zeros of H (n, n) and A (m, n), from the kinematic tree alone."""
+        tree, layout, contacts = self.tree, self.layout, self._contacts
+        a_mask = np.zeros((self.m, self.n), dtype=bool)
+        for constraint in self.constraints:
+            a_mask[self.blocks[constraint.name].rows] = constraint.structure(tree, layout, contacts)
+        for contact in contacts:
+            a_mask[self.blocks[_motion(contact.name)].rows] = contact.motion_structure(tree, layout)
+            a_mask[self.blocks[_wrench(contact.name)].rows] = contact.wrench_structure(layout)
+        for task in self.tasks:
+            a_mask[self.blocks[task.name].rows] = task.structure(tree, layout)
+        return np.eye(self.n, dtype=bool), a_mask
+
+    def update(self, q: np.ndarray, v: np.ndarray) -> WholeBodyTerms:
+        """Fill H, g, A, l, u for state (q, v); returns the tick's whole-body terms.
+
+        Contacts first (their Jacobians are what the constraints map the wrenches with), then the
+        constraints, then the tasks.
+        """
+        terms, layout, contacts = self.terms, self.layout, self._contacts
+        terms.update(q, v)
+        for contact, motion_rows in self._contact_rows:
+            contact.update(terms, motion_rows, layout)
+        for constraint, rows in self._constraint_rows:
+            constraint.update(terms, rows, layout, contacts)
+        for task, rows in self._task_rows:
+            task.update(terms, rows, self.g, layout)
+        return terms
+
+    def rows(self, name: str) -> RowBlock:
+        """The row block of a constraint or task by name, or ``<contact>/motion``, ``<contact>/wrench``."""
+        try:
+            return self.blocks[name]
+        except KeyError:
+            raise InvalidConfigError(f"no rows named {name!r}; have {', '.join(self.blocks)}", "rows") from None

@@ -1,0 +1,50 @@
+"""Frame orientation task: the angular acceleration of one frame under a PD toward a rotation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from controller.kinematic_tree import KinematicTree
+from controller.layout import RowBlock, VariableLayout
+from controller.tasks.task import ResidualTask
+from controller.whole_body_terms import WholeBodyTerms
+
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class OrientationTask(ResidualTask):
+    """Rows  J_w dv - s = kp log3(R_ref R') - kd omega - dJ_w v  (angular, world-aligned).
+
+    Parameters
+    ----------
+    frame_id : the Pinocchio frame (the torso, for standing).
+    weight : cost weight of the residual s.
+    kp, kd : orientation PD [1/s^2], [1/s].
+
+    Attributes
+    ----------
+    rotation_ref : (3, 3) reference orientation of the frame in the world.
+    """
+
+    def __init__(self, frame_id: int, weight: float, kp: float, kd: float, name: str = "torso") -> None:
+        super().__init__(name, weight)
+        self.frame_id = frame_id
+        self.kp = kp
+        self.kd = kd
+        self.rotation_ref = np.eye(3)
+
+    def motion_structure(self, tree: KinematicTree) -> np.ndarray:
+        return tree.moves(self.frame_id)
+
+    def update(self, terms: WholeBodyTerms, rows: RowBlock, gradient: np.ndarray, layout: VariableLayout) -> None:
+        model, data, frame = terms.model, terms.data, self.frame_id
+        J = pin.getFrameJacobian(model, data, frame, _WORLD_ALIGNED)[3:]
+        rotation = data.oMf[frame].rotation
+        error = pin.log3(self.rotation_ref @ rotation.T)
+        angular_velocity = J @ terms.v
+        drift = pin.getFrameAcceleration(model, data, frame, _WORLD_ALIGNED).angular
+        target = self.kp * error - self.kd * angular_velocity - drift
+        rows.A[:, layout.dv] = J
+        rows.l[:] = target
+        rows.u[:] = target

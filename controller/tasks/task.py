@@ -1,0 +1,77 @@
+"""The task base classes: a cost term of the QP, optionally with its own residual rows.
+
+A task contributes constant Hessian diagonal entries, gradient entries each tick and, for a
+:class:`ResidualTask`, equality rows J dv - s = a_des - dJ v on its own slack variables s.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from controller.kinematic_tree import KinematicTree
+from controller.layout import RowBlock, VariableLayout, Weight
+from controller.whole_body_terms import WholeBodyTerms
+from robots.errors import InvalidConfigError
+
+
+class Task(ABC):
+    """A weighted cost term on the variables.
+
+    Attributes
+    ----------
+    name : unique within a formulation.
+    n_slack : slack variables the task adds, and as many equality rows (0: a pure cost).
+    """
+
+    n_slack: int = 0
+
+    def __init__(self, name: str, weight: float) -> None:
+        if not weight >= 0:
+            raise InvalidConfigError(f"task {name!r}: weight must be non-negative", "weight")
+        self.name = name
+        self.weight = float(weight)
+
+    @abstractmethod
+    def weights(self, layout: VariableLayout) -> list[Weight]:
+        """The task's constant Hessian diagonal entries."""
+
+    def structure(self, tree: KinematicTree, layout: VariableLayout) -> np.ndarray:
+        """(n_slack, n) bool: the structural non-zeros of the task's rows."""
+        return np.zeros((self.n_slack, layout.n), dtype=bool)
+
+    def setup(self, rows: RowBlock, layout: VariableLayout) -> None:
+        """Write the constant entries of the task's rows (``rows`` is empty for a pure cost)."""
+        return None  # a pure cost has no rows
+
+    @abstractmethod
+    def update(self, terms: WholeBodyTerms, rows: RowBlock, gradient: np.ndarray, layout: VariableLayout) -> None:
+        """Fill the task's rows and gradient entries for the state of ``terms``."""
+
+
+class ResidualTask(Task):
+    """A task  J dv + dJ v = a_des  relaxed by 3 slack variables s: rows J dv - s = a_des - dJ v,
+    cost weight |s|^2.
+
+    The slack keeps the Hessian diagonal and constant: the dense J'J block of a cost on J dv
+    becomes a few constraint rows, which makes OSQP's KKT factorisation much sparser.
+    """
+
+    n_slack = 3
+
+    def weights(self, layout: VariableLayout) -> list[Weight]:
+        return [Weight(layout.slacks[self.name], self.weight)]
+
+    @abstractmethod
+    def motion_structure(self, tree: KinematicTree) -> np.ndarray:
+        """(nv,) bool: the dofs that move the task's quantity (its Jacobian's columns)."""
+
+    def structure(self, tree: KinematicTree, layout: VariableLayout) -> np.ndarray:
+        mask = np.zeros((self.n_slack, layout.n), dtype=bool)
+        mask[:, layout.dv] = self.motion_structure(tree)
+        mask[:, layout.slacks[self.name]] = np.eye(self.n_slack, dtype=bool)
+        return mask
+
+    def setup(self, rows: RowBlock, layout: VariableLayout) -> None:
+        rows.A[:, layout.slacks[self.name]] = -np.eye(self.n_slack)

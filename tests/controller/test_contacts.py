@@ -1,0 +1,108 @@
+"""The sole contact's rows: motion rows against finite differences of the sole placement, the
+wrench rows against wrenches just inside and just outside each face of the cone and the CoP box."""
+
+from __future__ import annotations
+
+from functools import partial
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controller.standing_qp import StandingQP
+from robots import G1, TALOS
+from tests.controller.qp_helpers import make_qp, random_state, second_difference
+
+
+@pytest.fixture(scope="module", params=[TALOS, G1], ids=lambda s: s.name)
+def qp(request: pytest.FixtureRequest) -> StandingQP:
+    return make_qp(request.param)
+
+
+def test_motion_rows_are_the_sole_velocity_and_acceleration(qp: StandingQP) -> None:
+    # log6(M(0)^-1 M(t)) = V t + a t^2 / 2 + O(t^3) for the LOCAL twist V and its derivative a:
+    # the rows' J v is V, and J dv + dJ v (the rows' left side plus their drift) is a.
+    model, f = qp.model, qp.formulation
+    data = model.createData()
+
+    def moved(q: np.ndarray, frame: int, start: pin.SE3) -> np.ndarray:
+        pin.framesForwardKinematics(model, data, q)
+        return pin.log6(start.actInv(data.oMf[frame])).vector
+
+    rng = np.random.default_rng(4)
+    for contact in f.contacts:
+        for _ in range(4):
+            q, v, dv = random_state(qp, rng)
+            f.update(q, v)
+            rows = f.rows(f"{contact.name}/motion")
+            J = rows.A[:, f.layout.dv]
+            np.testing.assert_array_equal(J, contact.jacobian)
+            drift = -rows.l - contact.kd * (J @ v)  # the rows' right side is -kd J v - drift
+            pin.framesForwardKinematics(model, data, q)
+            start = pin.SE3(data.oMf[contact.frame_id])
+            value = partial(moved, frame=contact.frame_id, start=start)
+            velocity, acceleration = second_difference(model, (q, v, dv), value)
+            np.testing.assert_allclose(J @ v, velocity, rtol=1e-6, atol=1e-6)
+            np.testing.assert_allclose(J @ dv + drift, acceleration, rtol=1e-5, atol=1e-4)
+            np.testing.assert_array_equal(rows.l, rows.u)
+
+
+def _wrench_rows(qp: StandingQP, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    f = qp.formulation
+    rows = f.rows(f"{name}/wrench")
+    return rows.A[:, f.layout.wrenches[name]], rows.l, rows.u
+
+
+def _violated(qp: StandingQP, name: str, wrench: np.ndarray) -> list[int]:
+    C, l, u = _wrench_rows(qp, name)
+    value = C @ wrench
+    return [int(i) for i in np.flatnonzero((value > u) | (value < l))]
+
+
+def test_a_wrench_inside_the_cone_and_cop_box_satisfies_every_row(qp: StandingQP) -> None:
+    g = qp.gains
+    for sole in qp.spec.soles:
+        hx, hy = g.cop_margin * sole.length_m / 2, g.cop_margin * sole.width_m / 2
+        fz = 200.0
+        for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1)):
+            # Near a corner of the pyramid and of the CoP rectangle: CoP (x, y) = (-ty / fz, tx / fz).
+            f_t = 0.99 * g.friction * fz
+            cop = (0.99 * sx * hx, 0.99 * sy * hy)
+            wrench = np.array([sx * f_t / np.sqrt(2), sy * f_t / np.sqrt(2), fz, cop[1] * fz, -cop[0] * fz, 3.0])
+            assert _violated(qp, sole.frame, wrench) == []
+        assert _violated(qp, sole.frame, np.array([0.0, 0.0, 1.01 * g.min_normal_force_n, 0, 0, 0])) == []
+
+
+def test_a_wrench_just_outside_a_face_violates_that_row_only(qp: StandingQP) -> None:
+    g = qp.gains
+    fz = 200.0
+    for sole in qp.spec.soles:
+        hx, hy = g.cop_margin * sole.length_m / 2, g.cop_margin * sole.width_m / 2
+        slip, out_x, out_y = 1.01 * g.friction * fz, 1.01 * hx, 1.01 * hy
+        cases = {
+            0: [slip, 0, fz, 0, 0, 0],  # fx > mu fz
+            1: [-slip, 0, fz, 0, 0, 0],  # fx < -mu fz
+            2: [0, slip, fz, 0, 0, 0],  # fy > mu fz
+            3: [0, -slip, fz, 0, 0, 0],  # fy < -mu fz
+            4: [0, 0, fz, 0, -out_x * fz, 0],  # CoP x = -ty / fz > hx
+            5: [0, 0, fz, 0, out_x * fz, 0],  # CoP x < -hx
+            6: [0, 0, fz, out_y * fz, 0, 0],  # CoP y = tx / fz > hy
+            7: [0, 0, fz, -out_y * fz, 0, 0],  # CoP y < -hy
+            8: [0, 0, 0.99 * g.min_normal_force_n, 0, 0, 0],  # fz < f_min
+        }
+        for row, wrench in cases.items():
+            assert _violated(qp, sole.frame, np.array(wrench, dtype=float)) == [row], (sole.frame, row)
+
+
+def test_motion_rows_pattern_holds_the_jacobian(qp: StandingQP) -> None:
+    f = qp.formulation
+    rng = np.random.default_rng(5)
+    for contact in f.contacts:
+        mask = contact.motion_structure(f.tree, f.layout)
+        assert not mask[:, f.nv :].any()
+        for _ in range(10):
+            q, v, _ = random_state(qp, rng, spread=1.0)
+            f.update(q, v)
+            assert not f.rows(f"{contact.name}/motion").A[~mask].any()
+        # Only the leg carrying the sole (and the base) moves it.
+        assert 6 < mask[0].sum() < qp.nv

@@ -1,0 +1,128 @@
+"""The formulation's stacking: the documented layout, contacts removed and added by name, the
+sparsity pattern, and the solver workspace rebuilt on a change only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.standing_qp import StandingQP
+from robots import G1, TALOS, RobotSpec
+from robots.errors import InvalidConfigError
+from tests.controller.qp_helpers import make_qp, random_state
+
+
+def test_layout_is_the_documented_one(spec: RobotSpec) -> None:
+    qp = make_qp(spec)
+    f, nv, nj = qp.formulation, qp.nv, qp.nj
+    left, right = (s.frame for s in spec.soles)
+    assert f.layout.wrenches == {left: slice(nv, nv + 6), right: slice(nv + 6, nv + 12)}
+    assert f.layout.slacks == {"com": slice(nv + 12, nv + 15), "torso": slice(nv + 15, nv + 18)}
+    rows = {
+        name: (block.rows.start, block.rows.stop)
+        for name, block in f.blocks.items()
+        if block.rows.stop > block.rows.start
+    }
+    assert rows == {
+        "dynamics": (0, 6),
+        f"{left}/motion": (6, 12),
+        f"{right}/motion": (12, 18),
+        "com": (18, 21),
+        "torso": (21, 24),
+        f"{left}/wrench": (24, 33),
+        f"{right}/wrench": (33, 42),
+        "actuation": (42, 42 + nj),
+    }
+    assert (qp.n, qp.m) == (nv + 18, 42 + nj)
+    assert f.equality.tolist() == [True] * 24 + [False] * (18 + nj)
+
+
+def _rows_and_columns(qp: StandingQP, name: str) -> tuple[np.ndarray, np.ndarray]:
+    f = qp.formulation
+    rows = np.r_[f.rows(f"{name}/motion").rows, f.rows(f"{name}/wrench").rows]
+    columns = np.arange(f.layout.wrenches[name].start, f.layout.wrenches[name].stop)
+    return rows, columns
+
+
+@pytest.mark.parametrize("side", [0, 1], ids=["left", "right"])
+def test_removing_a_contact_drops_exactly_its_columns_and_rows(side: int) -> None:
+    qp = make_qp(TALOS)
+    f = qp.formulation
+    name = TALOS.soles[side].frame
+    q, v, _ = random_state(qp, np.random.default_rng(6))
+    f.update(q, v)
+    before = {key: getattr(f, key).copy() for key in ("A", "l", "u", "g", "H", "equality")}
+    rows, columns = _rows_and_columns(qp, name)
+    removed = qp.remove_contact(name)
+    f.update(q, v)
+    assert (f.n, f.m) == (before["A"].shape[1] - 6, before["A"].shape[0] - 15)
+    assert name not in f.layout.wrenches and f"{name}/motion" not in f.blocks
+    np.testing.assert_array_equal(f.A, np.delete(np.delete(before["A"], rows, axis=0), columns, axis=1))
+    for key in ("l", "u", "equality"):
+        np.testing.assert_array_equal(getattr(f, key), np.delete(before[key], rows))
+    np.testing.assert_array_equal(f.g, np.delete(before["g"], columns))
+    np.testing.assert_array_equal(f.H, np.delete(np.delete(before["H"], columns, axis=0), columns, axis=1))
+    # Added back, it comes last of its kind: removing and re-adding the last contact restores the QP.
+    qp.add_contact(removed)
+    f.update(q, v)
+    if side == 1:
+        for key, value in before.items():
+            np.testing.assert_array_equal(getattr(f, key), value)
+    else:
+        assert list(f.layout.wrenches) == [TALOS.soles[1].frame, name]
+
+
+def test_contact_names_are_checked() -> None:
+    qp = make_qp(TALOS)
+    with pytest.raises(InvalidConfigError) as err:
+        qp.remove_contact("no_such_sole")
+    assert err.value.field == "contact"
+    with pytest.raises(InvalidConfigError):
+        qp.add_contact(qp.formulation.contacts[0])  # already active
+
+
+def test_the_solver_is_set_up_again_on_a_contact_change_only() -> None:
+    qp = make_qp(TALOS)
+    q, v = qp.q_ref, np.zeros(qp.nv)
+    first = qp.compute(q, v)
+    backend = qp.backend
+    assert qp.compute(q, v).solved and qp.backend is backend  # the workspace is kept tick to tick
+    right = qp.remove_contact(TALOS.soles[1].frame)
+    single = qp.compute(q, v)
+    assert qp.backend is not backend and qp.backend._a_rows.max() < qp.m  # type: ignore[attr-defined]
+    assert single.solved and np.isfinite(single.tau).all()
+    one_foot = qp.backend
+    qp.compute(q, v)
+    assert qp.backend is one_foot
+    qp.add_contact(right)
+    again = qp.compute(q, v)
+    assert qp.backend is not one_foot and again.solved
+    np.testing.assert_allclose(again.tau, first.tau, rtol=1e-3, atol=0.5)
+
+
+def _pattern(qp: StandingQP) -> np.ndarray:
+    backend = qp.backend
+    mask = np.zeros((qp.m, qp.n), dtype=bool)
+    mask[backend._a_rows, backend._a_cols] = True  # type: ignore[attr-defined]
+    return mask
+
+
+@pytest.mark.parametrize("drop", [None, 0, 1], ids=["both", "no-left", "no-right"])
+@pytest.mark.parametrize("spec", [TALOS, G1], ids=["talos", "g1"])
+def test_sparsity_pattern_holds_every_non_zero_at_random_states(spec: RobotSpec, drop: int | None) -> None:
+    """OSQP is handed only the pattern's entries: any other non-zero would be dropped silently."""
+    qp = make_qp(spec)
+    if drop is not None:
+        qp.remove_contact(spec.soles[drop].frame)
+        qp.compute(qp.q_ref, np.zeros(qp.nv))  # the workspace follows the new size
+    f, mask = qp.formulation, _pattern(qp)
+    h_pattern, a_pattern = f.sparsity()
+    np.testing.assert_array_equal(a_pattern, mask)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q, v, _ = random_state(qp, rng, spread=1.0)
+        f.update(q, v)
+        assert not f.A[~mask].any()
+        assert not f.H[~h_pattern].any()
+    # Structural, not incidental: most of the mask is used at a generic state.
+    assert (f.A[mask] != 0).mean() > 0.9
