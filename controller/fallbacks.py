@@ -20,12 +20,13 @@ streak backs off as in the loop (:class:`controller.backoff.FailureBackoff`).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from controller.backoff import FailureBackoff
 from controller.gains import StandingGains, gains_for
+from controller.guarded_qp import FAILURE_BACKOFF_TICKS, GuardedQP
 from controller.plugins import Alarm, Tick
 from controller.posture_pd import PosturePD
 from controller.standing_qp import StandingQP
@@ -33,7 +34,8 @@ from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model, standing_configuration
 from robots.spec import RobotSpec
 
-FAILURE_BACKOFF_TICKS = 50
+if TYPE_CHECKING:
+    from controller.step_fallback import StepFallback
 
 
 def _smoothstep(x: float) -> float:
@@ -87,37 +89,31 @@ class RecoverFallback:
         self.controller = StandingQP(spec, self.config.gains(gains_for(spec.name)), solver=solver)
         model = self.controller.model
         self._q_ref = standing_configuration(spec, model)
-        self._safe = PosturePD(model, np.zeros(model.nq), 0.0, 20.0)
-        self._com_data = model.createData()  # the fallen test's CoM, apart from the QP's data
-        self.backoff = FailureBackoff(FAILURE_BACKOFF_TICKS)
-        self.backoff.reset(self._com_height_m(self._q_ref))
+        self.guard = GuardedQP(self.controller, FAILURE_BACKOFF_TICKS)
+        self.guard.reset(self._q_ref)
         self.controller.reset(self._q_ref)
         self._height_ref_m = float(self.controller.com_ref[2])
         self.engaged_s: float | None = None
-        self.failures = 0
+
+    @property
+    def backoff(self) -> FailureBackoff:
+        return self.guard.backoff
+
+    @property
+    def failures(self) -> int:
+        return self.guard.failures
 
     def engage(self, tick: Tick, alarm: Alarm) -> None:
         self.controller.reset(self._q_ref)
         self._height_ref_m = float(self.controller.com_ref[2])
-        self.backoff.reset(self._com_height_m(self._q_ref))
+        self.guard.reset(self._q_ref)
         self.engaged_s = tick.time_s
-
-    def _com_height_m(self, q: np.ndarray) -> float:
-        """The CoM's height [m] at configuration q (the fallen test's, as the loop's)."""
-        return float(pin.centerOfMass(self.controller.model, self._com_data, q)[2])
 
     def command(self, tick: Tick) -> np.ndarray:
         start = tick.time_s if self.engaged_s is None else self.engaged_s
         c = self.config
         self.controller.com_ref[2] = self._height_ref_m - c.squat_m * _smoothstep((tick.time_s - start) / c.squat_s)
-        if self.backoff.skip(lambda: self._com_height_m(tick.q)):
-            return self._safe.torques(tick.q, tick.v)
-        out = self.controller.compute(tick.q, tick.v)
-        self.backoff.record(out.solved)
-        if not out.solved:
-            self.failures += 1
-            return self._safe.torques(tick.q, tick.v)
-        return out.tau
+        return self.guard.command(tick.q, tick.v)
 
 
 @dataclass(frozen=True)
@@ -180,15 +176,19 @@ class CrouchFallback:
         return self._pd.torques(tick.q, tick.v)
 
 
-FALLBACKS = ("recover", "crouch")
+FALLBACKS = ("recover", "crouch", "step")
 
 
-def make_fallback(name: str, spec: RobotSpec) -> RecoverFallback | CrouchFallback | None:
-    """A shipped fallback by name (``recover``, ``crouch``), or None for ``none``."""
+def make_fallback(name: str, spec: RobotSpec) -> RecoverFallback | CrouchFallback | StepFallback | None:
+    """A shipped fallback by name (``recover``, ``crouch``, ``step``), or None for ``none``."""
     if name == "none":
         return None
     if name == "recover":
         return RecoverFallback(spec)
     if name == "crouch":
         return CrouchFallback(spec)
+    if name == "step":
+        from controller.step_fallback import StepFallback
+
+        return StepFallback(spec)
     raise InvalidConfigError(f"unknown fallback {name!r}; use one of none, {', '.join(FALLBACKS)}", "fallback")

@@ -25,7 +25,7 @@ Stacking. Columns: dv, then each contact's wrench in contact order, then each ta
 task order. Rows: the equality constraints (floating-base dynamics), each contact's motion rows,
 each task's residual rows, each contact's wrench rows, the inequality constraints (torque limits).
 Every part states its own rows, constant entries, Hessian diagonal, gradient and structural
-sparsity; the formulation only works out the offsets. Contacts are added and removed by name,
+sparsity; the formulation only works out the offsets. Contacts and tasks are added and removed by name,
 which rebuilds the arrays (the problem's size changes) and bumps :attr:`Formulation.revision`,
 the signal for a solver workspace to be set up again. Rebuilt rather than kept with its wrench
 forced to zero: a kept contact would leave its 6 columns and 15 rows in every tick's KKT system,
@@ -85,10 +85,10 @@ class Formulation:
         self.terms = WholeBodyTerms(model, data)
         self.tree = KinematicTree(model)
         self.constraints = tuple(constraints)
-        self.tasks = tuple(tasks)
+        self._tasks: list[Task] = list(tasks)
         self._contacts: list[SoleContact] = list(contacts)
         self.revision = 0
-        self._check_names(self._contacts)
+        self._check_names(self._contacts, self._tasks)
         self._build()
 
     # -- the contact set ------------------------------------------------------------------
@@ -114,12 +114,36 @@ class Formulation:
         """Append ``contact`` after the active ones (its columns and rows come last of their kind)."""
         if any(c.name == contact.name for c in self._contacts):
             raise InvalidConfigError(f"contact {contact.name!r} is already active", "contact")
-        self._check_names([*self._contacts, contact])
+        self._check_names([*self._contacts, contact], self._tasks)
         self._contacts.append(contact)
         self._build()
 
-    def _check_names(self, contacts: Sequence[SoleContact]) -> None:
-        names = [c.name for c in self.constraints] + [c.name for c in contacts] + [t.name for t in self.tasks]
+    # -- the task set ----------------------------------------------------------------------
+    @property
+    def tasks(self) -> tuple[Task, ...]:
+        """The active tasks, in stacking order."""
+        return tuple(self._tasks)
+
+    def add_task(self, task: Task) -> None:
+        """Append ``task`` after the active ones (e.g. a stepping controller's swing-foot task);
+        rebuilds the arrays as a contact change does."""
+        if any(t.name == task.name for t in self._tasks):
+            raise InvalidConfigError(f"task {task.name!r} is already active", "task")
+        self._check_names(self._contacts, [*self._tasks, task])
+        self._tasks.append(task)
+        self._build()
+
+    def remove_task(self, name: str) -> Task:
+        """Drop task ``name`` (its slack columns, rows and weights); returns it for a later add."""
+        for task in self._tasks:
+            if task.name == name:
+                self._tasks.remove(task)
+                self._build()
+                return task
+        raise InvalidConfigError(f"no active task {name!r}", "task")
+
+    def _check_names(self, contacts: Sequence[SoleContact], tasks: Sequence[Task]) -> None:
+        names = [c.name for c in self.constraints] + [c.name for c in contacts] + [t.name for t in tasks]
         if len(set(names)) != len(names):
             raise InvalidConfigError(f"names of constraints, contacts and tasks must be unique: {names}", "name")
 

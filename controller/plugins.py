@@ -88,7 +88,9 @@ class Fallback(Protocol):
     """A behaviour that takes over once an alarm is raised.
 
     ``engage`` is called once, on the first tick after the alarm; ``command`` then gives the
-    torques of every tick from that one on.
+    torques of every tick from that one on. A fallback may also carry ``alarm_threshold`` (a
+    probability): the monitor threshold it asks for when the caller sets none (the ``step``
+    fallback, whose false alarm costs a step, asks for an eager one).
     """
 
     name: str

@@ -133,6 +133,22 @@ class StandingQP:
         self.q_ref = np.array(q_ref, dtype=float)
         pin.framesForwardKinematics(model, data, self.q_ref)
         com = pin.centerOfMass(model, data, self.q_ref)
+        self._support_from_placements()
+        self.com_task.com_ref[2] = com[2]
+        self.torso_task.rotation_ref = data.oMf[self.torso_task.frame_id].rotation.copy()
+        self.posture_task.q_ref = self.q_ref
+
+    def set_support(self, q: np.ndarray) -> None:
+        """The CoM task's support box and capture-point reference (their centre) from the active
+        contacts' soles at configuration ``q``; the CoM height reference is kept (a stepping
+        controller calls this when a contact is made or broken)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        height = float(self.com_task.com_ref[2])
+        self._support_from_placements()
+        self.com_task.com_ref[2] = height
+
+    def _support_from_placements(self) -> None:
+        data = self.data
         contacts = self.formulation.contacts
         corners = []
         for contact in contacts:
@@ -144,10 +160,8 @@ class StandingQP:
         sole_mid = np.mean([data.oMf[c.frame_id].translation for c in contacts], axis=0)
         task = self.com_task
         task.support_box = np.array([corners_xy.min(axis=0) + margin, corners_xy.max(axis=0) - margin])
-        task.com_ref = np.array([sole_mid[0], sole_mid[1], com[2]])
+        task.com_ref = np.array([sole_mid[0], sole_mid[1], 0.0])
         task.ground_z_m = float(sole_mid[2])
-        self.torso_task.rotation_ref = data.oMf[self.torso_task.frame_id].rotation.copy()
-        self.posture_task.q_ref = self.q_ref
 
     # -- one tick ------------------------------------------------------------------------------
     def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:

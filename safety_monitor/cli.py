@@ -89,8 +89,16 @@ def _simulate(args: argparse.Namespace) -> int:
             raise SafetyMonitorError(
                 "--video needs imageio-ffmpeg: pip install 'safety-monitor[video]'", "video"
             ) from None
+    from safety_monitor.runtime.verdict import MonitorConfig
+
     result = run_scenario(
-        scenario, model=model, fallback=fallback, solver=args.solver, video=args.video, monitor_kind=args.monitor
+        scenario,
+        model=model,
+        fallback=fallback,
+        solver=args.solver,
+        video=args.video,
+        monitor_kind=args.monitor,
+        monitor_config=MonitorConfig(threshold=args.threshold),
     )
     if args.plot:
         from safety_monitor.scenarios.plots import plot_runs
@@ -167,12 +175,14 @@ def _fallbacks(args: argparse.Namespace) -> int:
     study = FallbackStudy(
         robot=args.robot,
         model=model,
-        fallbacks=tuple(args.fallback or ("recover", "crouch")),
+        fallbacks=tuple(args.fallback or FALLBACKS),
         faults=tuple(args.fault or ("abrupt", "incipient")),
         count=args.count,
         seed=args.seed,
         trigger=args.trigger,
         threshold=args.threshold,
+        directions=args.directions,
+        unsafe_severity=(1.05, args.max_severity),
     )
     summary = summarise_study(run_study(study, workers=args.workers, progress=not args.quiet))
     if args.json:
@@ -190,8 +200,8 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
 
     lines = [
         "| pushes | would fall | alarmed before fall | false triggers (safe) | fallback | recovered "
-        "| impact torso speed mean / max [m/s] |",
-        "|---|---|---|---|---|---|---|",
+        "| engaged on safe | safe pushes fallen | impact torso speed mean / max [m/s] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for group, entry in summary.items():
         if not isinstance(entry, dict):
@@ -202,6 +212,7 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
                 f"| {group} | {entry['would_fall']} | {entry['alarmed_before_fall']} | "
                 f"{entry['false_triggers']} / {entry['safe']} | {name} | "
                 f"{f['recovered']} ({num(f['recovery_rate'], '.2f')}) | "
+                f"{f['engaged_on_safe']} | {f['safe_pushes_fallen']} | "
                 f"{num(f['impact_torso_speed_mean_mps'], '.2f')} / {num(f['impact_torso_speed_max_mps'], '.2f')} |"
             )
     return "\n".join(lines)
@@ -394,6 +405,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default=None, help="fall predictor directory, or none (default: the shipped one)")
     p.add_argument("--fallback", default="none", choices=("none", *FALLBACKS))
     p.add_argument(
+        "--threshold",
+        type=float,
+        help="the monitor's alarm probability threshold (default: the model's; 0.3 suits step, see README)",
+    )
+    p.add_argument(
         "--monitor", choices=("thread", "process"), default="thread", help="run the monitor in the loop or a worker"
     )
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)")
@@ -429,7 +445,16 @@ def build_parser() -> argparse.ArgumentParser:
         default="monitor",
         help="engage on the monitor's alarm, or at the push onset (a perfect predictor's bound)",
     )
-    p.add_argument("--threshold", type=float, default=None, help="alarm probability threshold (default: the model's)")
+    p.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        help="alarm probability threshold (default: the model's, or the one a fallback asks for: step's 0.3)",
+    )
+    p.add_argument(
+        "--directions", choices=("sagittal", "omni"), default="sagittal", help="forward pushes, or any azimuth"
+    )
+    p.add_argument("--max-severity", type=float, default=1.6, help="would-fall pushes: 1.05 to this x the threshold")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--json", action="store_true")

@@ -41,8 +41,11 @@ class FallbackStudy:
     safe_severity: tuple[float, float] = (0.3, 0.95)
     trigger: str = "monitor"  # or "onset": engage at the push onset (a perfect predictor's bound)
     threshold: float | None = None  # the monitor's alarm threshold (None: the model's)
+    directions: str = "sagittal"  # "omni": each push's azimuth uniform in [0, 360) deg
 
     def __post_init__(self) -> None:
+        if self.directions not in ("sagittal", "omni"):
+            raise InvalidConfigError("directions must be sagittal or omni", "directions")
         if self.count < 1:
             raise InvalidConfigError("count must be at least 1", "count")
         if self.trigger not in ("monitor", "onset"):
@@ -63,7 +66,8 @@ class FallbackStudy:
                 for _ in range(self.count):
                     severity = float(rng.uniform(low, high))
                     seed = int(rng.integers(0, 2**31 - 1))
-                    out.append((unsafe, push_scenario(self.robot, fault, severity, seed=seed)))
+                    azimuth = float(rng.uniform(0.0, 360.0)) if self.directions == "omni" else 0.0
+                    out.append((unsafe, push_scenario(self.robot, fault, severity, seed=seed, direction_deg=azimuth)))
         return out
 
 
@@ -77,7 +81,8 @@ class StudyRun:
 def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> list[StudyRun]:
     """Every scenario with no fallback and with each of ``study.fallbacks``. A run whose
     no-fallback twin never alarmed is that twin (the fallback never engages; runs are
-    deterministic), so it is not simulated again. With ``trigger="onset"`` every scenario runs
+    deterministic), so it is not simulated again, unless the fallback asks for its own monitor
+    threshold (``step``). With ``trigger="onset"`` every scenario runs
     with each fallback engaged at its push onset. ``progress``: bars of runs on stderr."""
     scenarios = [s for _, s in study.scenarios()]
     plain_jobs = [ScenarioJob(s, study.model, threshold=study.threshold) for s in scenarios]
@@ -86,11 +91,16 @@ def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> 
         for result in run_jobs(plain_jobs, workers):
             plain.append(result)
             bar.update()
+    # A fallback that asks for its own (eager) threshold may engage where the plain run never
+    # alarmed: every scenario runs with it.
+    own_threshold = {
+        f: study.threshold is None and _alarm_threshold(f, study.robot) is not None for f in study.fallbacks
+    }
     alarmed = [
         (s, f)
         for s, r in zip(scenarios, plain, strict=True)
-        if r.alarm_time_s is not None or study.trigger == "onset"
         for f in study.fallbacks
+        if r.alarm_time_s is not None or study.trigger == "onset" or own_threshold[f]
     ]
     jobs = [ScenarioJob(s, study.model, f, trigger=study.trigger, threshold=study.threshold) for s, f in alarmed]
     with progress_bar(len(jobs), "runs with fallbacks", "run", progress) as bar:
@@ -105,6 +115,13 @@ def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> 
         for f in study.fallbacks:
             runs.append(StudyRun(s, f, by_key.get((s, f), r)))
     return runs
+
+
+def _alarm_threshold(fallback: str, robot: str) -> float | None:
+    from controller.fallbacks import make_fallback
+    from robots import load_spec
+
+    return getattr(make_fallback(fallback, load_spec(robot)), "alarm_threshold", None)
 
 
 def _speeds(results: list[ScenarioResult]) -> dict[str, float | int | None]:
@@ -151,6 +168,7 @@ def summarise_study(runs: list[StudyRun]) -> dict[str, object]:
                 "recovery_rate": recovered / len(fell) if fell else None,
                 "fell": sum(1 for r in results if r.fell),
                 "safe_pushes_fallen": sum(1 for r in kept if r.fell or not r.recovered),
+                "engaged_on_safe": sum(1 for r in kept if r.fallback_time_s is not None),
                 **_speeds([by_key[(s, fallback)] for s in would_fall]),
             }
         out[group] = entry

@@ -18,7 +18,7 @@ recovery).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -235,6 +235,11 @@ def run_scenario(
         fallback = make_fallback(fallback, spec)
     if fallback is not None and model is None and not plugins:
         raise InvalidConfigError("a fallback needs a trigger: give a model or alarm-raising plugins", "fallback")
+    # A fallback that does no harm on a false alarm (step) asks for an eager monitor; a threshold
+    # given by the caller wins.
+    eager = getattr(fallback, "alarm_threshold", None)
+    if eager is not None and (monitor_config is None or monitor_config.threshold is None):
+        monitor_config = replace(monitor_config or MonitorConfig(), threshold=eager)
     monitor: FallMonitor | ProcessMonitor | None = None
     if monitor_kind == "process":
         from safety_monitor.runtime.monitor_process import ProcessMonitor

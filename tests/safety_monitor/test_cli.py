@@ -108,7 +108,7 @@ def test_the_cli_offers_every_shipped_fallback() -> None:
             if "--fallback" in action.option_strings:
                 offered[name] = set(action.choices or ())
     assert set(offered) == {"simulate", "demo", "fallbacks"}
-    shipped = {"recover", "crouch"}
+    shipped = {"recover", "crouch", "step"}
     assert offered["simulate"] == {"none", *shipped}
     assert offered["demo"] == offered["fallbacks"] == shipped
     for name in shipped:

@@ -117,3 +117,37 @@ def test_a_users_own_trigger_without_the_monitor() -> None:
     assert result.alarm_source == "onset-trigger" and result.fallback_triggered
     assert result.fallback_time_s == pytest.approx(onset, abs=0.002 + 1e-9)
     assert result.monitor_status is None and result.alarm_probability is None
+
+
+def test_the_step_fallback_asks_for_an_eager_monitor_and_steps_on_its_alarm() -> None:
+    """With the shipped model and no threshold given, `step` engages on the eager threshold: a
+    1.5x forward push floors the robot alone and is stood after the step."""
+    from controller.step_fallback import STEP_ALARM_THRESHOLD
+    from safety_monitor.scenarios.scenario import push_scenario, run_scenario
+
+    scenario = push_scenario("talos", "abrupt", 1.5, seed=3)
+    plain = run_scenario(scenario, model=pretrained_dir("talos"))
+    assert plain.fell
+    stepped = run_scenario(scenario, model=pretrained_dir("talos"), fallback="step")
+    assert stepped.fallback_triggered and stepped.alarm_probability is not None
+    assert STEP_ALARM_THRESHOLD <= stepped.alarm_probability < 0.99  # the eager threshold, not the model's
+    assert plain.alarm_time_s is not None and stepped.alarm_time_s is not None
+    assert stepped.alarm_time_s < plain.alarm_time_s
+    assert not stepped.fell and stepped.recovered
+
+
+def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> None:
+    from safety_monitor.scenarios.fallback_study import FallbackStudy, run_study, summarise_study
+
+    study = FallbackStudy(
+        "talos", str(pretrained_dir("talos")), fallbacks=("step",), faults=("abrupt",), count=2, directions="omni"
+    )
+    runs = run_study(study, workers=1, progress=False)
+    assert len({r.scenario.direction_deg for r in runs}) == 4  # one azimuth per push
+    summary = summarise_study(runs)
+    entry = summary["all"]
+    assert isinstance(entry, dict)
+    assert entry["would_fall"] + entry["safe"] == 4
+    step = entry["step"]
+    assert set(step) >= {"recovered", "recovery_rate", "engaged_on_safe", "safe_pushes_fallen"}
+    assert step["safe_pushes_fallen"] == 0  # a step on a push the robot would survive never floors it

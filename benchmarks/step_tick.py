@@ -1,0 +1,87 @@
+"""Cost of the step fallback's ticks against the standing QP's, side by side in one run.
+
+Run: python benchmarks/step_tick.py [--robot talos] [--severity 1.3] [--rounds 3]
+Each round runs the same forward push twice: standing QP only (the robot falls), and with the
+step fallback engaged at the push onset. Per control tick it prints p50 / p99 [us] of the
+standing QP's ticks, of the step's single-support and double-support ticks, and of the ticks that
+switch a contact (the QP's workspace is rebuilt there).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from controller.step_fallback import Phase, StepFallback
+from robots import load_spec
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.simulate import make_push, simulate_push
+from safety_monitor.scenarios.parallel import OnsetTrigger
+
+
+class PhaseLog:
+    """Wraps the fallback's command to note each tick's phase and whether it switched."""
+
+    def __init__(self, step: StepFallback) -> None:
+        self.step, self.phases, self.switched = step, [], []
+        self._command = step.command
+        step.command = self  # type: ignore[method-assign]
+
+    def __call__(self, tick: object) -> np.ndarray:
+        revision = self.step.controller.formulation.revision
+        out = self._command(tick)  # type: ignore[arg-type]
+        self.phases.append(self.step.phase)
+        self.switched.append(self.step.controller.formulation.revision != revision)
+        return out
+
+
+def _us(values: list[float]) -> str:
+    if not values:
+        return "-"
+    a = np.array(values) * 1e6
+    return f"{np.percentile(a, 50):7.0f} / {np.percentile(a, 99):7.0f}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--robot", default="talos")
+    parser.add_argument("--severity", type=float, default=1.3)
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+    spec = load_spec(args.robot)
+    push = make_push(spec, "abrupt", args.severity * threshold_n(spec.name, "abrupt", 0.0), 1.5, 0.0)
+    standing, single, double, switch = [], [], [], []
+    for _ in range(args.rounds):
+        _, plain = simulate_push(spec, push)
+        up = [
+            t
+            for t, h in zip(plain.record.controller_tick_s, plain.record.com_height_m, strict=True)
+            if h > 0.8 * plain.record.com_height_m[0]
+        ]
+        standing += up  # the standing QP's ticks while upright
+        step = StepFallback(spec)
+        log = PhaseLog(step)
+        _, loop = simulate_push(spec, push, plugins=(OnsetTrigger(push.start_s),), fallback=step)
+        ticks = [
+            t
+            for t, s in zip(loop.record.controller_tick_s, loop.record.command_source, strict=True)
+            if s == "fallback step"
+        ]
+        for t, phase, switched in zip(ticks, log.phases, log.switched, strict=True):
+            (switch if switched else single if phase is Phase.SWING else double).append(t)
+    print(f"{args.robot}, {args.severity}x forward push, {args.rounds} rounds; control tick p50 / p99 [us]")
+    print(f"  standing QP (upright)        {_us(standing)}   ({len(standing)} ticks)")
+    print(f"  step, single support (swing) {_us(single)}   ({len(single)} ticks)")
+    print(f"  step, double support         {_us(double)}   ({len(double)} ticks)")
+    print(f"  step, contact switch         {_us(switch)}   ({len(switch)} ticks)")
+    ratio = (
+        np.percentile(np.array(single), 99) / np.percentile(np.array(standing), 99)
+        if single and standing
+        else float("nan")
+    )
+    print(f"  p99 single support / standing: {ratio:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,302 @@
+"""The ``step`` fallback: take a step toward the capture point when the monitor predicts a fall.
+
+On the alarm it plans a step (:mod:`controller.step_plan`: the swing foot and its landing point
+from the capture point), removes the swing sole's contact from the whole-body QP, adds a
+swing-foot task (:class:`controller.tasks.frame_task.FrameTask`) that follows a minimum-jerk
+path with clearance (:mod:`controller.swing_trajectory`) and gives the CoM task the stance sole
+alone as its support. Touchdown is the swing sole's measured normal force over a fraction of the
+robot's weight (or the swing's end plus a grace time): the contact is put back where the sole
+landed, the swing task removed, and the robot stands on the new support polygon. When the
+capture point is still outside it after ``settle_s``, the other foot steps (up to ``max_steps``).
+
+Everything runs on one :class:`~controller.standing_qp.StandingQP`, whose contacts and tasks are
+switched by name; the OSQP workspace is rebuilt on each switch (a few per fall), never per tick.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from controller.contacts import SoleContact
+from controller.gains import gains_for
+from controller.guarded_qp import GuardedQP
+from controller.plugins import Alarm, Tick
+from controller.standing_qp import StandingQP
+from controller.step_plan import Foot, StepLimits, StepPlan, plan_for, plan_step
+from controller.swing_trajectory import SwingTrajectory
+from controller.tasks.frame_task import FrameTask
+from models.capture_point import GRAVITY_MPS2
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import robot_mass_kg, standing_configuration
+from robots.spec import RobotSpec
+
+# Reach per robot [m]: Talos's soles stand 0.17 m apart (0.13 m wide), G1's 0.24 m (0.06 m wide).
+STEP_LIMITS = {
+    "talos": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.50),
+    "g1": StepLimits(max_forward_m=0.30, max_backward_m=0.22, min_width_m=0.20, max_width_m=0.36),
+}
+# The monitor threshold the step asks for: a false alarm costs a step, not a fall (stepping on
+# 24 safe Talos pushes, 0.3-0.9x the threshold from every 45 deg, never made one fall), and an
+# alarm at 0.3 comes 0.40 s after the onset (p50, Talos omni test set) against 0.96 s at the
+# calibrated FPR-0 threshold: the step needs the time. 23 % of safe test pushes then step.
+STEP_ALARM_THRESHOLD = 0.3
+
+
+@dataclass(frozen=True)
+class StepConfig:
+    """Stepping settings.
+
+    swing_s: swing duration [s]; clearance_m: swing-foot height at mid-swing [m];
+    swing_weight, swing_kp, swing_kd: the swing-foot task's weight and PD [1/s^2], [1/s];
+    touchdown_fraction: touchdown when the swing sole carries this fraction of the weight;
+    touchdown_grace_s: touchdown at the latest this long after the swing's end [s];
+    settle_s: double support before judging whether another step is needed [s];
+    max_steps: steps per engagement; dcm_gain: the CoM task's capture-point gain while stepping;
+    wait_s: on engagement, the longest wait in double support for the capture point to leave the
+    support polygon, or to move ``wait_motion_m`` [m] from where it was (an alarm raised during a
+    push comes before the push has shown its direction) [s];
+    replan_fraction: the landing point follows the predicted capture point over this first
+    fraction of the swing, then stays; overshoot_m: the landing point's lead on the predicted
+    capture point along its motion [m]; alarm_threshold: the monitor threshold the fallback asks
+    for (None: the model's calibrated one); capture_margin_m: after a step, the capture point must
+    be this far inside the support box [m], and the trailing foot loaded, or the trailing foot
+    steps too.
+    """
+
+    swing_s: float = 0.3
+    clearance_m: float = 0.05
+    swing_weight: float = 10.0
+    swing_kp: float = 400.0
+    swing_kd: float = 40.0
+    touchdown_fraction: float = 0.1
+    touchdown_grace_s: float = 0.2
+    settle_s: float = 0.15
+    max_steps: int = 3
+    dcm_gain: float = 3.0
+    wait_s: float = 0.3
+    wait_motion_m: float = 0.05
+    capture_margin_m: float = 0.03
+    replan_fraction: float = 0.6
+    overshoot_m: float = 0.06
+    alarm_threshold: float | None = STEP_ALARM_THRESHOLD
+
+    def __post_init__(self) -> None:
+        for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
+            if not getattr(self, name) > 0:
+                raise InvalidConfigError(f"{name} must be positive", name)
+        if self.max_steps < 1:
+            raise InvalidConfigError("max_steps must be at least 1", "max_steps")
+
+
+class Phase(enum.Enum):
+    STANDING = "standing"  # double support, not stepping
+    WAITING = "waiting"  # engaged, double support until the capture point leaves the support
+    SWING = "swing"
+    LANDED = "landed"  # double support after a step
+
+
+# Per robot. G1 (33 kg, 0.06 m wide soles) steps with a softer, lower swing (engaged at the
+# onset of 16 safe pushes from every 45 deg: 9 stood with kp 200 and 3 cm clearance, 3 with the
+# Talos settings); stepping still floors it on some pushes it would have survived, so its step
+# waits for the calibrated alarm instead of asking for an eager one.
+STEP_CONFIGS = {
+    "talos": StepConfig(),
+    "g1": StepConfig(clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, alarm_threshold=None),
+}
+
+
+class StepFallback:
+    """Stepping recovery (see the module doc). ``alarm_threshold``: the monitor threshold this
+    fallback asks for (``config.alarm_threshold``; None: the model's)."""
+
+    name = "step"
+
+    def __init__(self, spec: RobotSpec, config: StepConfig | None = None, solver: str = "osqp") -> None:
+        if spec.name not in STEP_LIMITS:
+            raise InvalidConfigError(f"no step limits for robot {spec.name!r}", "robot")
+        self.spec = spec
+        self.config = config or STEP_CONFIGS.get(spec.name, StepConfig())
+        self.alarm_threshold = self.config.alarm_threshold
+        self.limits = STEP_LIMITS[spec.name]
+        gains = gains_for(spec.name)
+        from dataclasses import replace
+
+        self.controller = StandingQP(spec, replace(gains, dcm_gain=self.config.dcm_gain), solver=solver)
+        model = self.controller.model
+        self._data = model.createData()
+        self._q_ref = standing_configuration(spec, model)
+        self._weight_n = robot_mass_kg(spec) * GRAVITY_MPS2
+        self._sides = {sole.frame: (1.0 if sole.side == "left" else -1.0) for sole in spec.soles}
+        self._soles = {sole.frame: sole for sole in spec.soles}
+        self._order = [sole.frame for sole in spec.soles]  # the measured wrenches' order
+        self._contacts: dict[str, SoleContact] = {c.name: c for c in self.controller.formulation.contacts}
+        c = self.config
+        self._swing_tasks = {
+            name: FrameTask(contact.frame_id, c.swing_weight, c.swing_kp, c.swing_kd, name=f"swing {name}")
+            for name, contact in self._contacts.items()
+        }
+        self.guard = GuardedQP(self.controller)
+        self.engaged_s: float | None = None
+        self.steps: list[StepPlan] = []
+        self.touchdowns_s: list[float] = []
+        self.phase = Phase.STANDING
+        self._swing: tuple[StepPlan, SwingTrajectory, float] | None = None
+        self._xi_engaged: np.ndarray | None = None
+        self._phase_s = 0.0
+        self.controller.reset(self._q_ref)
+        self.guard.reset(self._q_ref)
+
+    @property
+    def failures(self) -> int:
+        """Failed solves since construction (each gave the safe command)."""
+        return self.guard.failures
+
+    # -- state -------------------------------------------------------------------------------
+    def _feet(self, q: np.ndarray, normal_n: np.ndarray) -> tuple[Foot, Foot]:
+        model, data = self.controller.model, self._data
+        pin.framesForwardKinematics(model, data, q)
+        feet = []
+        for k, name in enumerate(self._order):
+            placement = data.oMf[self._contacts[name].frame_id]
+            yaw = math.atan2(placement.rotation[1, 0], placement.rotation[0, 0])
+            sole = self._soles[name]
+            feet.append(
+                Foot(
+                    name,
+                    placement.translation[:2].copy(),
+                    yaw,
+                    sole.length_m,
+                    sole.width_m,
+                    self._sides[name],
+                    float(normal_n[k]),
+                )
+            )
+        return feet[0], feet[1]
+
+    def _capture_point(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, float]:
+        model, data = self.controller.model, self._data
+        com = pin.centerOfMass(model, data, q, v)
+        height = max(float(com[2]) - float(self.controller.com_task.ground_z_m), 0.05)
+        omega = math.sqrt(GRAVITY_MPS2 / height)
+        return com[:2] + data.vcom[0][:2] / omega, omega
+
+    # -- fallback interface ----------------------------------------------------------------------
+    def engage(self, tick: Tick, alarm: Alarm) -> None:
+        f = self.controller.formulation
+        for name, task in self._swing_tasks.items():  # a second engagement starts from standing
+            if task in f.tasks:
+                f.remove_task(task.name)
+            if name not in [c.name for c in f.contacts]:
+                f.add_contact(self._contacts[name])
+        self.controller.reset(self._q_ref)
+        self.controller.set_support(tick.q)
+        self.guard.reset(self._q_ref)
+        self.engaged_s = tick.time_s
+        self.steps, self.touchdowns_s = [], []
+        self.phase = Phase.WAITING
+        self._phase_s = tick.time_s
+        self._xi_engaged = self._capture_point(tick.q, tick.v)[0]
+
+    def _start_step(self, tick: Tick, only: str | None) -> None:
+        c = self.config
+        normal = tick.state().sole_wrenches[:, 2]
+        feet = self._feet(tick.q, normal)
+        xi, omega = self._capture_point(tick.q, tick.v)
+        plan = plan_step(feet, xi, omega, c.swing_s, self.limits, only=only, overshoot_m=c.overshoot_m)
+        swing_foot = next(f for f in feet if f.name == plan.swing)
+        ground = float(self.controller.com_task.ground_z_m)
+        start = np.array([*swing_foot.center, ground])
+        placement = self._data.oMf[self._contacts[plan.swing].frame_id]
+        start[2] = float(placement.translation[2])
+        end = np.array([*plan.landing, ground - 0.005])  # aim a little under the ground: meet it
+        trajectory = SwingTrajectory(start, end, c.swing_s, c.clearance_m)
+        task = self._swing_tasks[plan.swing]
+        yaw = plan.yaw_rad
+        task.rotation_ref = np.array(
+            [[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]]
+        )
+        task.position_ref, task.velocity_ref, task.acceleration_ref = trajectory.at(0.0)
+        f = self.controller.formulation
+        f.remove_contact(plan.swing)
+        f.add_task(task)
+        self.controller.set_support(tick.q)  # the stance sole alone
+        self.steps.append(plan)
+        self._swing = (plan, trajectory, tick.time_s)
+        self.phase = Phase.SWING
+
+    def _replan(self, tick: Tick, plan: StepPlan, trajectory: SwingTrajectory, remaining_s: float) -> SwingTrajectory:
+        """The landing point again from the capture point now, ``remaining_s`` before touchdown."""
+        normal = tick.state().sole_wrenches[:, 2]
+        feet = self._feet(tick.q, normal)
+        xi, omega = self._capture_point(tick.q, tick.v)
+        swing = next(f for f in feet if f.name == plan.swing)
+        stance = next(f for f in feet if f.name == plan.stance)
+        updated = plan_for(swing, stance, xi, omega, remaining_s, self.limits, self.config.overshoot_m)
+        self.steps[-1] = updated
+        end = np.array([*updated.landing, trajectory.end[2]])
+        return SwingTrajectory(trajectory.start, end, trajectory.duration_s, trajectory.clearance_m)
+
+    def _touch_down(self, tick: Tick) -> None:
+        assert self._swing is not None
+        plan = self._swing[0]
+        f = self.controller.formulation
+        f.remove_task(self._swing_tasks[plan.swing].name)
+        f.add_contact(self._contacts[plan.swing])
+        self.controller.set_support(tick.q)
+        self.touchdowns_s.append(tick.time_s)
+        self._swing = None
+        self.phase = Phase.LANDED
+        self._phase_s = tick.time_s
+
+    def _update_phase(self, tick: Tick) -> None:
+        c = self.config
+        if self.phase is Phase.SWING and self._swing is not None:
+            plan, trajectory, start = self._swing
+            elapsed = tick.time_s - start
+            if elapsed < c.replan_fraction * c.swing_s:
+                trajectory = self._replan(tick, plan, trajectory, c.swing_s - elapsed)
+                self._swing = (self.steps[-1], trajectory, start)
+                plan = self.steps[-1]
+            task = self._swing_tasks[plan.swing]
+            task.position_ref, task.velocity_ref, task.acceleration_ref = trajectory.at(elapsed)
+            load = float(tick.state().sole_wrenches[self._order.index(plan.swing), 2])
+            pin.forwardKinematics(self.controller.model, self._data, tick.q)
+            frame = self._contacts[plan.swing].frame_id
+            height = float(pin.updateFramePlacement(self.controller.model, self._data, frame).translation[2])
+            low = height - float(self.controller.com_task.ground_z_m) < 0.004 and elapsed >= c.swing_s
+            landed = elapsed > 0.5 * c.swing_s and (load > c.touchdown_fraction * self._weight_n or low)
+            if landed or elapsed > c.swing_s + c.touchdown_grace_s:
+                self._touch_down(tick)
+        elif self.phase is Phase.WAITING:
+            xi, _ = self._capture_point(tick.q, tick.v)
+            moved = self._xi_engaged is not None and float(np.linalg.norm(xi - self._xi_engaged)) > c.wait_motion_m
+            if moved or not self._captured(tick) or tick.time_s - self._phase_s >= c.wait_s:
+                self._start_step(tick, None)
+        elif self.phase is Phase.LANDED and tick.time_s - self._phase_s >= c.settle_s:
+            last = self.steps[-1].swing
+            trailing = next(name for name in self._order if name != last)
+            load = float(tick.state().sole_wrenches[self._order.index(trailing), 2])
+            unloaded = load < c.touchdown_fraction * self._weight_n
+            if len(self.steps) < c.max_steps and (unloaded or not self._captured(tick, c.capture_margin_m)):
+                last = self.steps[-1].swing
+                other = next(name for name in self._order if name != last)
+                self._start_step(tick, only=other)
+            else:
+                self.phase = Phase.STANDING
+
+    def _captured(self, tick: Tick, margin_m: float = 0.0) -> bool:
+        """Whether the capture point is inside the support box, at least ``margin_m`` [m] in."""
+        xi, _ = self._capture_point(tick.q, tick.v)
+        box = self.controller.com_task.support_box
+        return bool(np.all(xi >= box[0] + margin_m) and np.all(xi <= box[1] - margin_m))
+
+    def command(self, tick: Tick) -> np.ndarray:
+        if self.engaged_s is None:
+            raise InvalidConfigError("the step fallback commands only once engaged", "engage")
+        self._update_phase(tick)
+        return self.guard.command(tick.q, tick.v)

@@ -1,0 +1,140 @@
+"""Where to step: the swing foot and its landing point from the capture point (DCM).
+
+Under the linear inverted pendulum the capture point xi = c + c_dot / omega diverges from the
+ZMP p as xi(t) = p + (xi_0 - p) e^(omega t) (Pratt et al. 2006; Englsberger et al. 2015). With
+one foot on the ground the ZMP can go no further than that sole's edge, so the plan puts it at the
+point of the stance sole nearest the capture point, predicts the capture point at touchdown, and
+lands the swing sole's centre there, within the leg's reach: at most ``max_forward_m`` ahead of
+and ``max_backward_m`` behind the stance sole, and between ``min_width_m`` and ``max_width_m``
+to its own side (the legs never cross). Both feet are tried as the swing foot; the one whose
+landing leaves the predicted capture point closer to the landing sole wins (a tie goes to the
+less loaded foot, the quicker to lift). Everything is in the stance sole's heading frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robots.errors import InvalidConfigError
+
+
+@dataclass(frozen=True)
+class StepLimits:
+    """Reach of a step, relative to the stance sole's centre in its heading frame [m]."""
+
+    max_forward_m: float
+    max_backward_m: float
+    min_width_m: float
+    max_width_m: float
+
+    def __post_init__(self) -> None:
+        if not (self.max_forward_m > 0 and self.max_backward_m > 0):
+            raise InvalidConfigError("max_forward_m and max_backward_m must be positive", "max_forward_m")
+        if not 0 < self.min_width_m < self.max_width_m:
+            raise InvalidConfigError("need 0 < min_width_m < max_width_m", "min_width_m")
+
+
+@dataclass(frozen=True)
+class Foot:
+    """A sole on the ground: its name, centre (x, y) [m], heading [rad], size [m] and load [N]."""
+
+    name: str
+    center: np.ndarray
+    yaw_rad: float
+    length_m: float
+    width_m: float
+    side: float  # +1 for a left foot, -1 for a right one
+    normal_force_n: float = 0.0
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """Swing ``swing`` (a sole name) onto ``landing`` (x, y) [m]; ``capture_point_td`` is the
+    predicted capture point at touchdown [m], ``miss_m`` its distance to the landing sole's
+    rectangle (0: inside, the step captures the motion)."""
+
+    swing: str
+    stance: str
+    landing: np.ndarray
+    yaw_rad: float
+    capture_point_td: np.ndarray
+    miss_m: float
+
+
+def _rotation(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def stance_zmp(xi: np.ndarray, stance: Foot) -> np.ndarray:
+    """The point of the stance sole nearest the capture point: where the ZMP slows it most."""
+    to_world = _rotation(stance.yaw_rad)
+    local = to_world.T @ (xi - stance.center)
+    half = np.array([stance.length_m, stance.width_m]) / 2
+    return stance.center + to_world @ np.clip(local, -half, half)
+
+
+def predicted_capture_point(xi: np.ndarray, stance: Foot, omega: float, duration_s: float) -> np.ndarray:
+    """The capture point after ``duration_s`` [s] on ``stance``, the ZMP held at the stance sole's
+    point nearest the capture point."""
+    zmp = stance_zmp(xi, stance)
+    return zmp + (xi - zmp) * math.exp(omega * duration_s)
+
+
+def _miss_m(point: np.ndarray, center: np.ndarray, yaw: float, foot: Foot) -> float:
+    local = np.abs(_rotation(yaw).T @ (point - center)) - np.array([foot.length_m, foot.width_m]) / 2
+    return float(np.linalg.norm(np.maximum(local, 0.0)))
+
+
+def plan_for(
+    swing: Foot,
+    stance: Foot,
+    xi: np.ndarray,
+    omega: float,
+    duration_s: float,
+    limits: StepLimits,
+    overshoot_m: float = 0.0,
+) -> StepPlan:
+    """The step of ``swing`` around ``stance`` (see the module docstring); the landing goes
+    ``overshoot_m`` beyond the predicted capture point along its motion, so that the ZMP can be
+    put ahead of the capture point on the new sole and stop it."""
+    xi_td = predicted_capture_point(xi, stance, omega, duration_s)
+    motion = xi_td - stance_zmp(xi, stance)
+    norm = float(np.linalg.norm(motion))
+    target = xi_td + (overshoot_m / norm) * motion if norm > 1e-9 else xi_td
+    to_world = _rotation(stance.yaw_rad)
+    local = to_world.T @ (target - stance.center)
+    x = float(np.clip(local[0], -limits.max_backward_m, limits.max_forward_m))
+    lateral = float(np.clip(swing.side * local[1], limits.min_width_m, limits.max_width_m))
+    landing = stance.center + to_world @ np.array([x, swing.side * lateral])
+    return StepPlan(
+        swing.name, stance.name, landing, stance.yaw_rad, xi_td, _miss_m(xi_td, landing, stance.yaw_rad, swing)
+    )
+
+
+def plan_step(
+    feet: tuple[Foot, Foot],
+    xi: np.ndarray,
+    omega: float,
+    duration_s: float,
+    limits: StepLimits,
+    only: str | None = None,
+    overshoot_m: float = 0.0,
+) -> StepPlan:
+    """The better of the two steps (or the step of foot ``only``); ``xi`` the capture point (x, y)
+    [m] now, ``omega`` the pendulum's natural frequency [1/s], ``duration_s`` the swing time [s]."""
+    a, b = feet
+    plans = [
+        plan_for(a, b, xi, omega, duration_s, limits, overshoot_m),
+        plan_for(b, a, xi, omega, duration_s, limits, overshoot_m),
+    ]
+    if only is not None:
+        chosen = [p for p in plans if p.swing == only]
+        if not chosen:
+            raise InvalidConfigError(f"no foot {only!r}", "swing")
+        return chosen[0]
+    load = {f.name: f.normal_force_n for f in feet}
+    return min(plans, key=lambda p: (round(p.miss_m, 3), load[p.swing]))

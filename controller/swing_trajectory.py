@@ -1,0 +1,56 @@
+"""A swing foot's path: minimum-jerk from lift-off to landing, with a clearance bump on top.
+
+Horizontal and vertical progress follow the minimum-jerk profile s(tau) = 10 tau^3 - 15 tau^4
++ 6 tau^5 (zero velocity and acceleration at both ends); the height adds the bump
+64 h tau^3 (1 - tau)^3 (h at mid-swing, flat at both ends). After the swing the reference keeps
+descending at ``descent_mps`` so that a landing that comes late still meets the ground.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robots.errors import InvalidConfigError
+
+
+@dataclass(frozen=True)
+class SwingTrajectory:
+    """From ``start`` to ``end`` (3,) [m] in ``duration_s`` [s], ``clearance_m`` [m] above the
+    straight line at mid-swing."""
+
+    start: np.ndarray
+    end: np.ndarray
+    duration_s: float
+    clearance_m: float
+    descent_mps: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not self.duration_s > 0:
+            raise InvalidConfigError("swing duration_s must be positive", "duration_s")
+        if not self.clearance_m >= 0:
+            raise InvalidConfigError("swing clearance_m must be non-negative", "clearance_m")
+
+    def at(self, time_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position [m], velocity [m/s] and acceleration [m/s^2] at ``time_s`` after lift-off."""
+        T = self.duration_s
+        if time_s >= T:
+            late = time_s - T
+            position = self.end - np.array([0.0, 0.0, self.descent_mps * late])
+            return position, np.array([0.0, 0.0, -self.descent_mps]), np.zeros(3)
+        tau = max(time_s, 0.0) / T
+        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        ds = 30 * tau**2 * (1 - tau) ** 2 / T
+        dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / T**2
+        h = self.clearance_m
+        bump = 64 * h * tau**3 * (1 - tau) ** 3
+        dbump = 192 * h * tau**2 * (1 - tau) ** 2 * (1 - 2 * tau) / T
+        ddbump = 192 * h * tau * (1 - tau) * (2 * (1 - 2 * tau) ** 2 - 2 * tau * (1 - tau)) / T**2
+        delta = self.end - self.start
+        up = np.array([0.0, 0.0, 1.0])
+        return (
+            self.start + s * delta + bump * up,
+            ds * delta + dbump * up,
+            dds * delta + ddbump * up,
+        )

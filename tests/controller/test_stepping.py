@@ -1,0 +1,159 @@
+"""Stepping: the swing-foot task's rows, the swing path, the step plan, and a step that saves a fall."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controller.standing_qp import StandingQP
+from controller.step_plan import Foot, StepLimits, plan_step, predicted_capture_point
+from controller.swing_trajectory import SwingTrajectory
+from controller.tasks.frame_task import FrameTask
+from robots import TALOS
+from tests.controller.qp_helpers import make_qp, random_state, second_difference
+
+LIMITS = StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.50)
+LEFT = Foot("left", np.array([0.0, 0.085]), 0.0, 0.20, 0.13, 1.0, 450.0)
+RIGHT = Foot("right", np.array([0.0, -0.085]), 0.0, 0.20, 0.13, -1.0, 440.0)
+
+
+@pytest.fixture(scope="module")
+def qp() -> StandingQP:
+    return make_qp(TALOS)
+
+
+def test_frame_task_rows_are_the_sole_acceleration(qp: StandingQP) -> None:
+    """J v is the sole's velocity (linear, angular) and J dv + drift its acceleration, against
+    finite differences of its placement along q(t) = q (+) (v t + dv t^2 / 2)."""
+    model, f = qp.model, qp.formulation
+    contact = f.contacts[0]
+    task = FrameTask(contact.frame_id, 10.0, 0.0, 0.0, name="swing")
+    f.remove_contact(contact.name)
+    f.add_task(task)
+    data = model.createData()
+
+    def placement(q: np.ndarray) -> pin.SE3:
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[contact.frame_id].copy()
+
+    def pose(q: np.ndarray, start: pin.SE3) -> np.ndarray:  # position, and rotation since start
+        now = placement(q)
+        return np.concatenate([now.translation, pin.log3(now.rotation @ start.rotation.T)])
+
+    rng = np.random.default_rng(5)
+    try:
+        for _ in range(5):
+            q, v, dv = random_state(qp, rng)
+            f.update(q, v)
+            rows = f.rows(task.name)
+            J = rows.A[:, f.layout.dv]
+            drift = -rows.l  # kp = kd = 0 and zero references: the target is -drift
+            start = placement(q)
+            velocity, acceleration = second_difference(model, (q, v, dv), lambda x, s=start: pose(x, s))
+            np.testing.assert_allclose(J @ v, velocity, rtol=1e-6, atol=1e-6)
+            np.testing.assert_allclose(J @ dv + drift, acceleration, rtol=1e-5, atol=2e-5)
+    finally:
+        f.remove_task(task.name)
+        f.add_contact(contact)
+
+
+def test_the_swing_path_starts_and_ends_at_rest_with_its_clearance() -> None:
+    path = SwingTrajectory(np.array([0.0, -0.085, 0.0]), np.array([0.3, -0.12, -0.005]), 0.3, 0.05)
+    p0, v0, a0 = path.at(0.0)
+    p1, v1, a1 = path.at(0.3)
+    np.testing.assert_allclose(p0, path.start)
+    np.testing.assert_allclose(p1, path.end, atol=1e-12)
+    for vector in (v0, a0, a1):
+        np.testing.assert_allclose(vector, 0.0, atol=1e-9)
+    np.testing.assert_allclose(v1[:2], 0.0, atol=1e-9)
+    assert path.at(0.15)[0][2] == pytest.approx(0.05 + (path.start[2] + path.end[2]) / 2)
+    assert path.at(0.4)[0][2] < path.end[2]  # a late landing keeps going down
+    dt = 1e-6
+    for t in (0.05, 0.12, 0.21):
+        (pa, va, _), (pb, vb, _) = path.at(t - dt), path.at(t + dt)
+        np.testing.assert_allclose((pb - pa) / (2 * dt), path.at(t)[1], atol=1e-7)
+        np.testing.assert_allclose((vb - va) / (2 * dt), path.at(t)[2], atol=1e-5)
+
+
+def test_a_capture_point_over_the_stance_sole_stays() -> None:
+    xi = np.array([0.05, 0.1])  # inside the left sole: the ZMP can sit under it
+    np.testing.assert_allclose(predicted_capture_point(xi, LEFT, 3.3, 0.3), xi)
+
+
+def test_a_forward_capture_point_steps_forward_with_the_lighter_foot() -> None:
+    plan = plan_step((LEFT, RIGHT), np.array([0.15, 0.0]), 3.3, 0.3, LIMITS)
+    assert plan.swing == "right" and plan.stance == "left"  # 440 N < 450 N
+    assert 0.2 < plan.landing[0] <= LIMITS.max_forward_m + 1e-12
+    assert plan.miss_m == 0.0  # within reach: the landing sole holds the predicted capture point
+
+
+@pytest.mark.parametrize(("xi_y", "swing"), [(0.2, "left"), (-0.2, "right")])
+def test_a_sideways_capture_point_steps_with_the_foot_on_its_side(xi_y: float, swing: str) -> None:
+    assert plan_step((LEFT, RIGHT), np.array([0.0, xi_y]), 3.3, 0.3, LIMITS).swing == swing
+
+
+def test_the_legs_never_cross() -> None:
+    """Whatever the capture point, the swing sole lands on its own side of the stance sole,
+    at least min_width_m from it and within reach."""
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        xi = rng.uniform(-1.5, 1.5, 2)
+        for only in (None, "left", "right"):
+            plan = plan_step((LEFT, RIGHT), xi, 3.3, 0.3, LIMITS, only=only, overshoot_m=0.06)
+            stance = LEFT if plan.stance == "left" else RIGHT
+            side = 1.0 if plan.swing == "left" else -1.0
+            offset = plan.landing - stance.center
+            assert LIMITS.min_width_m - 1e-12 <= side * offset[1] <= LIMITS.max_width_m + 1e-12
+            assert -LIMITS.max_backward_m - 1e-12 <= offset[0] <= LIMITS.max_forward_m + 1e-12
+
+
+def test_a_step_saves_a_push_that_floors_the_standing_robot() -> None:
+    """1.3x the forward threshold floors Talos standing; with the step engaged at the onset it
+    stands again after the step, both soles loaded, its CoM over the new support polygon."""
+    from controller.step_fallback import StepFallback
+    from models.support_polygon import SupportPolygon
+    from safety_monitor.data.calibration import threshold_n
+    from safety_monitor.data.simulate import make_push, simulate_push
+    from safety_monitor.scenarios.parallel import OnsetTrigger
+
+    push = make_push(TALOS, "abrupt", 1.3 * threshold_n("talos", "abrupt", 0.0), 1.5, 0.0)
+    fallen, _ = simulate_push(TALOS, push)
+    assert fallen.fell
+    step = StepFallback(TALOS)
+    result, loop = simulate_push(TALOS, push, plugins=(OnsetTrigger(push.start_s),), fallback=step)
+    assert not result.fell and loop.fallback_engaged_time_s is not None
+    assert len(step.touchdowns_s) >= 1 and step.failures == 0
+    state = loop.reader.read(loop.data)
+    assert (state.sole_wrenches[:, 2] > 0.2 * 9.81 * 90.27 / 2).all()  # both soles carry load
+    model, data = step.controller.model, step.controller.model.createData()
+    pin.framesForwardKinematics(model, data, state.q)
+    corners, moved = [], []
+    for sole in TALOS.soles:
+        placement = data.oMf[model.getFrameId(sole.frame)]
+        for x, y in sole.corners_local():
+            corners.append((placement.rotation @ np.array([x, y, 0.0]) + placement.translation)[:2])
+        moved.append(placement.translation[:2].copy())
+    polygon = SupportPolygon.from_points(np.array(corners))
+    com = pin.centerOfMass(model, data, state.q)
+    assert polygon.signed_distance(com[:2]) > 0.02  # well inside
+    pin.framesForwardKinematics(model, data, step.controller.q_ref)
+    standing = [data.oMf[model.getFrameId(sole.frame)].translation[:2] for sole in TALOS.soles]
+    assert max(float(np.linalg.norm(a - b)) for a, b in zip(moved, standing, strict=True)) > 0.1  # it stepped
+
+
+def test_adding_and_removing_a_task_restores_the_problem(qp: StandingQP) -> None:
+    f = qp.formulation
+    q = qp.q_ref
+    f.update(q, np.zeros(qp.nv))
+    before = [a.copy() for a in (f.H, f.g, f.A, f.l, f.u)]
+    n, m, revision = f.n, f.m, f.revision
+    task = FrameTask(f.contacts[0].frame_id, 10.0, 100.0, 20.0, name="swing")
+    f.add_task(task)
+    assert (f.n, f.m) == (n + 6, m + 6) and f.revision == revision + 1
+    with pytest.raises(Exception, match="already active"):
+        f.add_task(task)
+    assert f.remove_task("swing") is task
+    f.update(q, np.zeros(qp.nv))
+    for old, new in zip(before, (f.H, f.g, f.A, f.l, f.u), strict=True):
+        np.testing.assert_array_equal(old, new)
