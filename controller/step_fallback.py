@@ -76,7 +76,7 @@ class StepConfig:
     touchdown_fraction: float = 0.1
     touchdown_grace_s: float = 0.2
     settle_s: float = 0.15
-    max_steps: int = 3
+    max_steps: int = 4
     dcm_gain: float = 3.0
     wait_s: float = 0.3
     wait_motion_m: float = 0.05
@@ -288,6 +288,8 @@ class StepFallback:
                 self._start_step(tick, only=other)
             else:
                 self.phase = Phase.STANDING
+        elif self.phase is Phase.STANDING and len(self.steps) < c.max_steps and not self._captured(tick):
+            self._start_step(tick, None)  # pushed out again (an incipient push keeps pushing)
 
     def _captured(self, tick: Tick, margin_m: float = 0.0) -> bool:
         """Whether the capture point is inside the support box, at least ``margin_m`` [m] in."""

@@ -159,8 +159,9 @@ def _demo(args: argparse.Namespace) -> int:
     if model is None:
         raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
     t0 = time.perf_counter()
-    rows = run_demo(model, robot=args.robot, fallback=args.fallback, seed=args.seed, workers=args.workers)
-    print(demo_table(rows, args.fallback))
+    fallbacks = tuple(args.fallback or ("recover", "step"))
+    rows = run_demo(model, robot=args.robot, fallbacks=fallbacks, seed=args.seed, workers=args.workers)
+    print(demo_table(rows))
     path = plot_demo(rows, args.plot)
     print(f"\nplot: {path}; {time.perf_counter() - t0:.0f} s")
     return 0
@@ -422,7 +423,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the shipped model on safe and unsafe pushes of each fault type, with a plot")
     p.add_argument("--robot", default="talos", help=robots)
     p.add_argument("--model", default=None, help="fall predictor directory (default: the shipped one)")
-    p.add_argument("--fallback", default="recover", choices=FALLBACKS)
+    p.add_argument(
+        "--fallback",
+        action="append",
+        choices=FALLBACKS,
+        help="a column per fallback (repeatable; default: recover, step)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--plot", default="demo.png", help="PNG to write")

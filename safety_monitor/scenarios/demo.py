@@ -1,9 +1,10 @@
 """``safety-monitor demo``: the shipped predictor on safe and unsafe pushes of every fault type.
 
-Each push runs once with the monitor alone and, when the monitor alarmed, once more with the
+Each push runs once with the monitor alone and, when the monitor alarmed, once more with each
 fallback taking over on the alarm (a push that never alarmed would run identically: runs are
-deterministic). The table gives the alarm, predicted vs true lead time and the outcome with and
-without the fallback; the plot shows every run's CoM height.
+deterministic; a fallback that asks for its own, eager threshold, ``step``, runs on every push).
+The table gives the alarm, predicted vs true lead time and the outcome without and with each
+fallback; the plot shows every run's CoM height, with the first fallback.
 """
 
 from __future__ import annotations
@@ -34,22 +35,38 @@ DEMO_PUSHES: tuple[tuple[str, float, float, int], ...] = (
 class DemoRow:
     severity: float
     plain: ScenarioResult
-    with_fallback: ScenarioResult
+    with_fallbacks: dict[str, ScenarioResult]  # fallback name -> its run (the plain one if it never engaged)
+
+    @property
+    def with_fallback(self) -> ScenarioResult:
+        """The first fallback's run."""
+        return next(iter(self.with_fallbacks.values()))
 
 
 def run_demo(
-    model: str, robot: str = "talos", fallback: str = "recover", seed: int = 0, workers: int = 2
+    model: str,
+    robot: str = "talos",
+    fallbacks: tuple[str, ...] = ("recover", "step"),
+    seed: int = 0,
+    workers: int = 2,
 ) -> list[DemoRow]:
-    links = load_spec(robot).pushed_links
+    from controller.fallbacks import make_fallback
+
+    spec = load_spec(robot)
+    links = spec.pushed_links
     scenarios = [
         push_scenario(robot, fault, severity, seed=seed + i, direction_deg=azimuth, body=links[link % len(links)])
         for i, (fault, severity, azimuth, link) in enumerate(DEMO_PUSHES)
     ]
     plain = list(run_jobs([ScenarioJob(s, model, keep_trace=True) for s in scenarios], workers))
-    again: list[Scenario] = [s for s, r in zip(scenarios, plain, strict=True) if r.alarm_time_s is not None]
-    engaged = dict(zip(again, run_jobs([ScenarioJob(s, model, fallback, True) for s in again], workers), strict=True))
+    jobs: list[tuple[Scenario, str]] = []
+    for name in fallbacks:
+        eager = getattr(make_fallback(name, spec), "alarm_threshold", None) is not None
+        jobs += [(s, name) for s, r in zip(scenarios, plain, strict=True) if eager or r.alarm_time_s is not None]
+    results = run_jobs([ScenarioJob(s, model, name, True) for s, name in jobs], workers)
+    engaged = dict(zip(jobs, results, strict=True))
     return [
-        DemoRow(severity, r, engaged.get(s, r))
+        DemoRow(severity, r, {name: engaged.get((s, name), r) for name in fallbacks})
         for (_, severity, _, _), s, r in zip(DEMO_PUSHES, scenarios, plain, strict=True)
     ]
 
@@ -67,7 +84,8 @@ def _seconds(value: float | None) -> str:
     return "-" if value is None else f"{value:.2f}"
 
 
-def demo_table(rows: list[DemoRow], fallback: str) -> str:
+def demo_table(rows: list[DemoRow]) -> str:
+    fallbacks = tuple(rows[0].with_fallbacks) if rows else ()
     header = (
         "fault",
         "azimuth",
@@ -78,7 +96,7 @@ def demo_table(rows: list[DemoRow], fallback: str) -> str:
         "pred. lead [s]",
         "true lead [s]",
         "no fallback",
-        f"fallback {fallback}",
+        *(f"fallback {name}" for name in fallbacks),
     )
     lines = [header]
     for row in rows:
@@ -94,7 +112,10 @@ def demo_table(rows: list[DemoRow], fallback: str) -> str:
                 _seconds(p.predicted_lead_time_s),
                 _seconds(p.true_lead_time_s),
                 _outcome(p),
-                _outcome(row.with_fallback) if p.alarm_time_s is not None else "not triggered",
+                *(
+                    _outcome(r) if r.fallback_time_s is not None else "not triggered"
+                    for r in row.with_fallbacks.values()
+                ),
             )
         )
     widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
@@ -110,7 +131,7 @@ def plot_demo(rows: list[DemoRow], path: str | Path) -> Path:
         (
             f"{r.plain.fault} {r.plain.force_n:.0f} N ({r.severity:.1f}x) at {r.plain.direction_deg:.0f} deg",
             r.plain,
-            r.with_fallback if r.plain.alarm_time_s is not None else None,
+            r.with_fallback if r.with_fallback.fallback_time_s is not None else None,
         )
         for r in rows
     ]
