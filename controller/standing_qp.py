@@ -70,14 +70,28 @@ class StandingQP:
             data=self.data,
         )
         self.solver = solver
+        # One solver workspace per set of contacts and tasks, kept: a stepping controller that
+        # returns to a configuration (double support, left or right stance) reuses its workspace.
+        self._backends: dict[tuple[tuple[str, ...], tuple[str, ...]], QPBackend] = {}
         self._build_backend()
         self.q_ref = np.zeros(model.nq)
 
     # -- the problem and its solver ---------------------------------------------------------
     def _build_backend(self) -> None:
         f = self.formulation
-        self.backend: QPBackend = make_backend(self.solver, f.n, f.m, f.equality, *f.sparsity())
+        key = (tuple(c.name for c in f.contacts), tuple(t.name for t in f.tasks))
+        backend = self._backends.get(key)
+        if backend is None:
+            backend = make_backend(self.solver, f.n, f.m, f.equality, *f.sparsity())
+            self._backends[key] = backend
+        self.backend: QPBackend = backend
         self._backend_revision = f.revision
+
+    def prepare(self) -> None:
+        """Set the solver workspace of the current contacts and tasks up now (it is otherwise
+        made on the next tick): a fallback warms the configurations it will switch to."""
+        if self._backend_revision != self.formulation.revision:
+            self._build_backend()
 
     @property
     def n(self) -> int:

@@ -148,8 +148,22 @@ class StepFallback:
         self._swing: tuple[StepPlan, SwingTrajectory, float] | None = None
         self._xi_engaged: np.ndarray | None = None
         self._phase_s = 0.0
+        self._warm_up()
         self.controller.reset(self._q_ref)
         self.guard.reset(self._q_ref)
+
+    def _warm_up(self) -> None:
+        """Build the solver workspaces of both single-support configurations now, so that the
+        ticks that switch contacts do not pay for them."""
+        f = self.controller.formulation
+        for name, task in self._swing_tasks.items():
+            contact = f.remove_contact(name)
+            f.add_task(task)
+            self.controller.prepare()
+            f.remove_task(task.name)
+            f.add_contact(contact)  # the other contact order: double support after this foot's step
+            self.controller.prepare()
+        # Both soles went out and back in turn: the contacts are in their first order again.
 
     @property
     def failures(self) -> int:
