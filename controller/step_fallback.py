@@ -40,10 +40,11 @@ STEP_LIMITS = {
     "talos": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.50),
     "g1": StepLimits(max_forward_m=0.30, max_backward_m=0.22, min_width_m=0.20, max_width_m=0.36),
 }
-# The monitor threshold the step asks for: a false alarm costs a step, not a fall (stepping on
-# 24 safe Talos pushes, 0.3-0.9x the threshold from every 45 deg, never made one fall), and an
-# alarm at 0.3 comes 0.40 s after the onset (p50, Talos omni test set) against 0.96 s at the
-# calibrated FPR-0 threshold: the step needs the time. 23 % of safe test pushes then step.
+# The monitor threshold the step asks for: a false alarm costs a step, not a fall (stepping at
+# the onset of 24 safe Talos pushes, 0.3-0.9x the threshold from every 45 deg, floored none; of
+# 61 in a larger study, one incipient push), and an alarm at 0.3 comes 0.40 s after the onset
+# (median, Talos omni test set) against 0.96 s at the calibrated FPR-0 threshold: the step needs
+# the time. 23 % of safe test pushes then step.
 STEP_ALARM_THRESHOLD = 0.3
 
 
