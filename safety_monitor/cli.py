@@ -363,6 +363,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     from safety_monitor.runtime.predictor_files import load_predictor
 
     model = load_predictor(args.model)
+    if args.threshold is not None:
+        if not 0.0 < args.threshold < 1.0:
+            raise SafetyMonitorError("threshold must be in (0, 1)", "threshold")
+        import dataclasses
+
+        model = dataclasses.replace(model, threshold=args.threshold)  # the classifier's alarm threshold
     datasets = []
     for d in args.data:
         dataset = load_dataset(d)
@@ -522,6 +528,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_train)
 
     p = sub.add_parser("evaluate", help="evaluate a model and the baselines on datasets")
+    p.add_argument(
+        "--threshold", type=float, help="evaluate the classifier at this alarm threshold (default: the model's)"
+    )
     p.add_argument("--model", required=True)
     p.add_argument("--data", action="append", required=True, help="dataset (repeatable)")
     p.add_argument("--json", action="store_true")

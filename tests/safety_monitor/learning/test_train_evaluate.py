@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -312,3 +313,17 @@ def test_fine_tuning_starts_from_the_models_weights(small_dataset: Path, trained
         with pytest.raises(InvalidConfigError) as err:
             train(dataset, dataclasses.replace(SMALL, **change), log=None, init=base)  # type: ignore[arg-type]
         assert err.value.field == field
+
+
+def test_evaluate_at_another_threshold(trained: Path, small_dataset: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--threshold evaluates the classifier there: a lower one alarms no less often, and earlier."""
+
+    def report(*extra: str) -> dict[str, Any]:
+        assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset), "--json", *extra]) == 0
+        return json.loads(capsys.readouterr().out)["abrupt+incipient (test)"]
+
+    calibrated, eager = report(), report("--threshold", "0.02")
+    assert eager["fpr"] >= calibrated["fpr"] and eager["fnr"] <= calibrated["fnr"]
+    if calibrated["fnr"] < 1.0 and eager["fnr"] < 1.0:
+        assert eager["mean_response_time_s"] <= calibrated["mean_response_time_s"] + 1e-9
+    assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset), "--threshold", "1.5"]) == 2
