@@ -192,3 +192,13 @@ def make_fallback(name: str, spec: RobotSpec) -> RecoverFallback | CrouchFallbac
 
         return StepFallback(spec)
     raise InvalidConfigError(f"unknown fallback {name!r}; use one of none, {', '.join(FALLBACKS)}", "fallback")
+
+
+def fallback_alarm_threshold(name: str, spec: RobotSpec) -> float | None:
+    """The monitor threshold the shipped fallback ``name`` asks for on ``spec`` (None: the
+    model's), without building it."""
+    if name != "step":
+        return None
+    from controller.step_fallback import STEP_CONFIGS, StepConfig
+
+    return STEP_CONFIGS.get(spec.name, StepConfig()).alarm_threshold

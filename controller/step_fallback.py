@@ -280,17 +280,14 @@ class StepFallback:
             task = self._swing_tasks[plan.swing]
             task.position_ref, task.velocity_ref, task.acceleration_ref = trajectory.at(elapsed)
             load = float(tick.state().sole_wrenches[self._order.index(plan.swing), 2])
-            pin.forwardKinematics(self.controller.model, self._data, tick.q)
-            frame = self._contacts[plan.swing].frame_id
-            height = float(pin.updateFramePlacement(self.controller.model, self._data, frame).translation[2])
-            low = height - float(self.controller.com_task.ground_z_m) < 0.004 and elapsed >= c.swing_s
+            low = elapsed >= c.swing_s and self._sole_height_m(tick.q, plan.swing) < 0.004
             landed = elapsed > 0.5 * c.swing_s and (load > c.touchdown_fraction * self._weight_n or low)
             if landed or elapsed > c.swing_s + c.touchdown_grace_s:
                 self._touch_down(tick)
         elif self.phase is Phase.WAITING:
             xi, _ = self._capture_point(tick.q, tick.v)
             moved = self._xi_engaged is not None and float(np.linalg.norm(xi - self._xi_engaged)) > c.wait_motion_m
-            if moved or not self._captured(tick) or tick.time_s - self._phase_s >= c.wait_s:
+            if moved or not self._inside_support(xi) or tick.time_s - self._phase_s >= c.wait_s:
                 self._start_step(tick, None)
         elif self.phase is Phase.LANDED and tick.time_s - self._phase_s >= c.settle_s:
             last = self.steps[-1].swing
@@ -308,9 +305,18 @@ class StepFallback:
 
     def _captured(self, tick: Tick, margin_m: float = 0.0) -> bool:
         """Whether the capture point is inside the support box, at least ``margin_m`` [m] in."""
-        xi, _ = self._capture_point(tick.q, tick.v)
+        return self._inside_support(self._capture_point(tick.q, tick.v)[0], margin_m)
+
+    def _inside_support(self, xi: np.ndarray, margin_m: float = 0.0) -> bool:
         box = self.controller.com_task.support_box
         return bool(np.all(xi >= box[0] + margin_m) and np.all(xi <= box[1] - margin_m))
+
+    def _sole_height_m(self, q: np.ndarray, sole: str) -> float:
+        """Height [m] of ``sole`` above the support's ground at configuration q."""
+        model = self.controller.model
+        pin.forwardKinematics(model, self._data, q)
+        placement = pin.updateFramePlacement(model, self._data, self._contacts[sole].frame_id)
+        return float(placement.translation[2]) - float(self.controller.com_task.ground_z_m)
 
     def command(self, tick: Tick) -> np.ndarray:
         if self.engaged_s is None:

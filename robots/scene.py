@@ -130,6 +130,20 @@ def _split_urdf(text: str) -> tuple[str, list[_UrdfGeom], list[_UrdfGeom]]:
     return ET.tostring(root, encoding="unicode"), collisions, visuals
 
 
+def _set_primitive(geom: mujoco.MjsGeom, element: _UrdfGeom) -> None:
+    """Type and size of a URDF box, cylinder or sphere (sizes: MuJoCo's half-extents)."""
+    shape = element.geometry
+    if shape.tag == "box":
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = np.array(_floats(shape.get("size"), "0 0 0")) / 2
+    elif shape.tag == "cylinder":
+        geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        geom.size = (float(shape.get("radius", 0)), float(shape.get("length", 0)) / 2, 0)
+    else:  # sphere
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = (float(shape.get("radius", 0)), 0, 0)
+
+
 def _add_collision(spec: mujoco.MjSpec, body: mujoco.MjsBody, col: _UrdfGeom, index: int) -> None:
     tag = col.geometry.tag
     if tag not in ("mesh", "box", "cylinder", "sphere"):
@@ -148,15 +162,8 @@ def _add_collision(spec: mujoco.MjSpec, body: mujoco.MjsBody, col: _UrdfGeom, in
         # A box fitted to the mesh's bounding box: cheap against the plane, and conservative.
         geom.type = mujoco.mjtGeom.mjGEOM_BOX
         geom.meshname = mesh.name
-    elif tag == "box":
-        geom.type = mujoco.mjtGeom.mjGEOM_BOX
-        geom.size = np.array(_floats(col.geometry.get("size"), "0 0 0")) / 2
-    elif tag == "cylinder":
-        geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
-        geom.size = (float(col.geometry.get("radius", 0)), float(col.geometry.get("length", 0)) / 2, 0)
-    else:  # sphere
-        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
-        geom.size = (float(col.geometry.get("radius", 0)), 0, 0)
+    else:
+        _set_primitive(geom, col)
 
 
 def loadable_mesh(path: Path) -> Path | None:
@@ -192,15 +199,8 @@ def _add_visual(spec: mujoco.MjSpec, body: mujoco.MjsBody, vis: _UrdfGeom, index
         mesh.scale = _floats(vis.geometry.get("scale"), "1 1 1")
         geom.type = mujoco.mjtGeom.mjGEOM_MESH
         geom.meshname = mesh.name
-    elif tag == "box":
-        geom.type = mujoco.mjtGeom.mjGEOM_BOX
-        geom.size = np.array(_floats(vis.geometry.get("size"), "0 0 0")) / 2
-    elif tag == "cylinder":
-        geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
-        geom.size = (float(vis.geometry.get("radius", 0)), float(vis.geometry.get("length", 0)) / 2, 0)
-    elif tag == "sphere":
-        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
-        geom.size = (float(vis.geometry.get("radius", 0)), 0, 0)
+    elif tag in ("box", "cylinder", "sphere"):
+        _set_primitive(geom, vis)
     else:
         raise InvalidConfigError(f"unsupported URDF visual geometry {tag!r} on {vis.link}", "urdf")
 

@@ -50,7 +50,7 @@ def run_demo(
     seed: int = 0,
     workers: int = 2,
 ) -> list[DemoRow]:
-    from controller.fallbacks import make_fallback
+    from controller.fallbacks import fallback_alarm_threshold
 
     spec = load_spec(robot)
     links = spec.pushed_links
@@ -61,7 +61,7 @@ def run_demo(
     plain = list(run_jobs([ScenarioJob(s, model, keep_trace=True) for s in scenarios], workers))
     jobs: list[tuple[Scenario, str]] = []
     for name in fallbacks:
-        eager = getattr(make_fallback(name, spec), "alarm_threshold", None) is not None
+        eager = fallback_alarm_threshold(name, spec) is not None
         jobs += [(s, name) for s, r in zip(scenarios, plain, strict=True) if eager or r.alarm_time_s is not None]
     results = run_jobs([ScenarioJob(s, model, name, True) for s, name in jobs], workers)
     engaged = dict(zip(jobs, results, strict=True))

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.fallbacks import fallback_alarm_threshold
+from robots import load_spec
 from robots.errors import InvalidConfigError
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.progress import progress_bar
@@ -94,7 +96,8 @@ def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> 
     # A fallback that asks for its own (eager) threshold may engage where the plain run never
     # alarmed: every scenario runs with it.
     own_threshold = {
-        f: study.threshold is None and _alarm_threshold(f, study.robot) is not None for f in study.fallbacks
+        f: study.threshold is None and fallback_alarm_threshold(f, load_spec(study.robot)) is not None
+        for f in study.fallbacks
     }
     alarmed = [
         (s, f)
@@ -115,13 +118,6 @@ def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> 
         for f in study.fallbacks:
             runs.append(StudyRun(s, f, by_key.get((s, f), r)))
     return runs
-
-
-def _alarm_threshold(fallback: str, robot: str) -> float | None:
-    from controller.fallbacks import make_fallback
-    from robots import load_spec
-
-    return getattr(make_fallback(fallback, load_spec(robot)), "alarm_threshold", None)
 
 
 def _speeds(results: list[ScenarioResult]) -> dict[str, float | int | None]:

@@ -157,3 +157,13 @@ def test_adding_and_removing_a_task_restores_the_problem(qp: StandingQP) -> None
     f.update(q, np.zeros(qp.nv))
     for old, new in zip(before, (f.H, f.g, f.A, f.l, f.u), strict=True):
         np.testing.assert_array_equal(old, new)
+
+
+@pytest.mark.parametrize("robot", ["talos", "g1"])
+def test_the_threshold_a_fallback_asks_for_is_known_without_building_it(robot: str) -> None:
+    from controller.fallbacks import FALLBACKS, fallback_alarm_threshold, make_fallback
+    from robots import load_spec
+
+    spec = load_spec(robot)
+    for name in FALLBACKS:
+        assert fallback_alarm_threshold(name, spec) == getattr(make_fallback(name, spec), "alarm_threshold", None)
