@@ -21,7 +21,7 @@ import numpy as np
 
 from controller.backoff import FailureBackoff
 from controller.interface import Controller
-from controller.plugins import ActuatorModel, Alarm, Fallback, Plugin, SensorModel, Tick
+from controller.plugins import ActuatorModel, Alarm, Fallback, Plugin, SensorModel, StateSource, Tick
 from controller.posture_pd import PosturePD
 from models.mujoco_adapter import MujocoStateReader
 from models.state import RobotState
@@ -61,6 +61,12 @@ class ControlLoop:
 
     ``failure_backoff_ticks`` and ``backoff_below_com_fraction`` set the failed-solve back-off
     (:class:`~controller.backoff.FailureBackoff`: its period and its fallen test).
+
+    The state the controller and plugins see: the simulator's (``sensors``: with its noise and
+    latency), or a ``state_source``'s (sensors and an estimator: the whole
+    :class:`~models.state.RobotState` comes from it). ``last_state`` is the state of the last tick
+    when a state source gives it. The loop's own bookkeeping (the fallen test, the record) reads
+    the simulator's truth.
     """
 
     def __init__(
@@ -74,9 +80,14 @@ class ControlLoop:
         actuators: ActuatorModel | None = None,
         failure_backoff_ticks: int = 50,
         backoff_below_com_fraction: float = 0.5,
+        state_source: StateSource | None = None,
     ) -> None:
+        if sensors is not None and state_source is not None:
+            raise InvalidConfigError("give sensors (a noisy true state) or a state source, not both", "state_source")
         self.scene = scene
         self.sensors = sensors
+        self.state_source = state_source
+        self.last_state: RobotState | None = None
         self.actuators = actuators
         self.controller = controller
         self.plugins = list(plugins)
@@ -109,6 +120,9 @@ class ControlLoop:
         self._pushed = False
         self.reader.write_configuration(self.data, q0, np.zeros(self.controller.nv))
         mujoco.mj_forward(self.scene.model, self.data)
+        if self.state_source is not None:
+            self.state_source.reset(self.data, q0)
+        self.last_state = None
         self.controller.reset(q0)
         self.alarm = None
         self.fallback_engaged_time_s = None
@@ -135,10 +149,16 @@ class ControlLoop:
     def _control_tick(self) -> None:
         data = self.data
         t0 = time.perf_counter()
-        q = self.reader.configuration(data)
-        v = self.reader.velocity(data)
-        if self.sensors is not None:
-            q, v = self.sensors.measure(float(data.time), q, v)
+        estimate: RobotState | None = None
+        if self.state_source is not None:
+            estimate = self.state_source.read(data)
+            self.last_state = estimate
+            q, v = estimate.q, estimate.v
+        else:
+            q = self.reader.configuration(data)
+            v = self.reader.velocity(data)
+            if self.sensors is not None:
+                q, v = self.sensors.measure(float(data.time), q, v)
         source = "controller"
         if self._fallback_active:
             # The fallback commands; no QP is solved for a command that would be thrown away.
@@ -161,7 +181,8 @@ class ControlLoop:
             self.counters.solver_failures += 1
             command = self.safe_command(q, v)
             source = "safe"
-        tick = Tick(float(data.time), q, v, command, lambda: self._measured_state(q, v))
+        state_fn = (lambda: estimate) if estimate is not None else (lambda: self._measured_state(q, v))
+        tick = Tick(float(data.time), q, v, command, state_fn)
         for plugin in self.plugins:
             try:
                 plugin.on_tick(tick)

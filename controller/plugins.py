@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
+import mujoco
 import numpy as np
 
 from models.state import RobotState
@@ -104,6 +105,16 @@ class SensorModel(Protocol):
     """What the controller and plugins see of the true state: noise, latency, bias."""
 
     def measure(self, time_s: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class StateSource(Protocol):
+    """Where the controller and plugins get the state instead of the simulator: sensors plus an
+    estimator (:class:`~controller.state_source.EstimatedState`). ``reset(data, q0)`` starts a
+    run at configuration ``q0``; ``read(data)`` gives this tick's state."""
+
+    def reset(self, data: mujoco.MjData, q0: np.ndarray) -> None: ...
+
+    def read(self, data: mujoco.MjData) -> RobotState: ...
 
 
 class ActuatorModel(Protocol):

@@ -55,4 +55,6 @@ G1 = RobotSpec(
     # About half the standing CoM height (0.670 m), as Talos; lying, its CoM settles at
     # 0.16-0.20 m (measured).
     fall_height_m=0.34,
+    # The URDF's pelvis IMU (Unitree also carries one in the torso; the pelvis one is the base's).
+    imu_frame="imu_in_pelvis",
 )

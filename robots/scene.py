@@ -16,6 +16,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from robots.data_path import resolve_package_uri, robot_file
 from robots.errors import InvalidConfigError
@@ -48,6 +49,9 @@ class Scene:
     floor_geom_id: int
     base_body_id: int
     torso_body_id: int
+    imu_site_id: int  # the IMU's site on the base body (spec.imu_frame)
+    # sensordata address of the IMU's outputs: orientation (w x y z, 4), gyro (3), accelerometer (3)
+    imu_sensor_adr: tuple[int, int, int]
 
     def make_data(self) -> mujoco.MjData:
         return mujoco.MjData(self.model)
@@ -247,6 +251,37 @@ def build_visual_scene(spec: RobotSpec) -> Scene:
     return _compile(spec, visual=True)
 
 
+IMU_SITE = "imu"
+_IMU_SENSORS = ("imu_orientation", "imu_gyro", "imu_accelerometer")
+
+
+def _add_imu(mj: mujoco.MjSpec, base: mujoco.MjsBody, spec: RobotSpec, pin_model: pin.Model) -> None:
+    """A site at ``spec.imu_frame`` on the base body, with MuJoCo's orientation, gyro and
+    accelerometer sensors on it (ideal: the noise is the sensor model's, in models/)."""
+    site = base.add_site()
+    site.name = IMU_SITE
+    if spec.imu_frame is not None:
+        if not pin_model.existFrame(spec.imu_frame):
+            raise InvalidConfigError(f"robot has no frame {spec.imu_frame!r}", "imu_frame")
+        frame = pin_model.frames[pin_model.getFrameId(spec.imu_frame)]
+        if frame.parentJoint != 1:
+            raise InvalidConfigError(f"imu_frame {spec.imu_frame!r} is not on the floating base", "imu_frame")
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(frame.placement.rotation).ravel())
+        site.pos = frame.placement.translation
+        site.quat = quat
+    for name, kind in zip(
+        _IMU_SENSORS,
+        (mujoco.mjtSensor.mjSENS_FRAMEQUAT, mujoco.mjtSensor.mjSENS_GYRO, mujoco.mjtSensor.mjSENS_ACCELEROMETER),
+        strict=True,
+    ):
+        sensor = mj.add_sensor()
+        sensor.name = name
+        sensor.type = kind
+        sensor.objtype = mujoco.mjtObj.mjOBJ_SITE
+        sensor.objname = IMU_SITE
+
+
 def _compile(spec: RobotSpec, visual: bool) -> Scene:
     urdf_path = robot_file(spec.urdf)
     urdf_text, collisions, visuals = _split_urdf(urdf_path.read_text())
@@ -308,6 +343,8 @@ def _compile(spec: RobotSpec, visual: bool) -> Scene:
         site.pos = local.translation
         site.quat = quat
 
+    _add_imu(mj, base, spec, pin_model)
+
     names = actuated_joint_names(pin_model)
     joints = {j.name: j for j in mj.joints}
     for name in names:
@@ -350,4 +387,8 @@ def _compile(spec: RobotSpec, visual: bool) -> Scene:
         floor_geom_id=_id(mujoco.mjtObj.mjOBJ_GEOM, "floor"),
         base_body_id=_id(mujoco.mjtObj.mjOBJ_BODY, base.name),
         torso_body_id=_id(mujoco.mjtObj.mjOBJ_BODY, spec.torso_link),
+        imu_site_id=_id(mujoco.mjtObj.mjOBJ_SITE, IMU_SITE),
+        imu_sensor_adr=tuple(  # type: ignore[arg-type]
+            int(model.sensor_adr[_id(mujoco.mjtObj.mjOBJ_SENSOR, name)]) for name in _IMU_SENSORS
+        ),
     )

@@ -82,6 +82,10 @@ class RobotSpec:
         Viscous joint damping [N m s/rad] in simulation (friction of the transmission).
     pd_kp, pd_kd:
         Joint PD gains [N m/rad], [N m s/rad] of the simple posture holder used by tests and demos.
+    imu_frame:
+        The frame of the robot's IMU, rigidly attached to the floating base (the root link of the
+        URDF); None: the base link's own frame. The scene puts a gyro, an accelerometer and an
+        orientation sensor there.
     fall_height_m:
         The robot has fallen once its CoM height is below this [m]: a level of the free descent
         (about half the standing CoM height), above the heights the robot lies or bounces at
@@ -103,6 +107,7 @@ class RobotSpec:
     pd_kp: float = 600.0
     pd_kd: float = 30.0
     fall_height_m: float = 0.25
+    imu_frame: str | None = None
 
     def __post_init__(self) -> None:
         if [s.side for s in self.soles] != ["left", "right"]:

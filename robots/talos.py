@@ -32,4 +32,7 @@ TALOS = RobotSpec(
     # never regained (1900 episodes). Lower levels sit among the heights a robot on the floor
     # bounces or lies at (0.19-0.39 m measured), which made the fall time a bounce's.
     fall_height_m=0.45,
+    # The base link's frame: the reduced URDF's only IMU (imu_link) sits on the torso, behind two
+    # torso joints; the robot carries its estimator's IMU in the base.
+    imu_frame=None,
 )

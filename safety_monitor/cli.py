@@ -80,6 +80,7 @@ def _simulate(args: argparse.Namespace) -> int:
         seed=args.seed,
         first_force_n=args.first_force,
         duration_s=args.duration,
+        state=args.state,
     )
     fallback = None if args.fallback == "none" else args.fallback
     if args.video is not None:
@@ -117,7 +118,15 @@ def _simulate(args: argparse.Namespace) -> int:
         ("fault window [s]", f"{result.fault_time_s:.3f} - {result.fault_end_s:.3f}"),
         ("fell", f"{result.fell} (fall at {seconds(result.fall_time_s)})"),
         ("recovered", str(result.recovered)),
+        ("state", result.state),
     ]
+    if result.base_velocity_error_rms_mps is not None and result.com_velocity_error_rms_mps is not None:
+        rows.append(
+            (
+                "estimate RMS error: base / CoM velocity [m/s]",
+                f"{result.base_velocity_error_rms_mps:.4f} / {result.com_velocity_error_rms_mps:.4f}",
+            )
+        )
     if model is not None:
         rows += [
             ("alarm", seconds(result.alarm_time_s)),
@@ -160,7 +169,9 @@ def _demo(args: argparse.Namespace) -> int:
         raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
     t0 = time.perf_counter()
     fallbacks = tuple(args.fallback or ("recover", "step"))
-    rows = run_demo(model, robot=args.robot, fallbacks=fallbacks, seed=args.seed, workers=args.workers)
+    rows = run_demo(
+        model, robot=args.robot, fallbacks=fallbacks, seed=args.seed, workers=args.workers, state=args.state
+    )
     print(demo_table(rows))
     path = plot_demo(rows, args.plot)
     print(f"\nplot: {path}; {time.perf_counter() - t0:.0f} s")
@@ -184,6 +195,7 @@ def _fallbacks(args: argparse.Namespace) -> int:
         threshold=args.threshold,
         directions=args.directions,
         unsafe_severity=(1.05, args.max_severity),
+        state=args.state,
     )
     summary = summarise_study(run_study(study, workers=args.workers, progress=not args.quiet))
     if args.json:
@@ -274,6 +286,7 @@ def _generate(args: argparse.Namespace) -> int:
         domain=args.domain,
         shard_size=args.shard_size,
         directions=args.directions,
+        state=args.state,
     )
     summary = generate(
         request, workers=args.workers, executor=args.executor, address=args.address, progress=not args.quiet
@@ -419,6 +432,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--monitor", choices=("thread", "process"), default="thread", help="run the monitor in the loop or a worker"
     )
+    p.add_argument(
+        "--state",
+        choices=("true", "estimated"),
+        default="true",
+        help="what the controller and monitor see: the simulator's state, or the estimator's from IMU, encoders, F/T",
+    )
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)")
     p.add_argument("--solver", default="osqp", help="osqp (kept workspace) or any qpsolvers backend name")
     p.add_argument("--plot", default=None, help="write a PNG of CoM height, fault window and alarm")
@@ -434,6 +453,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         choices=FALLBACKS,
         help="a column per fallback (repeatable; default: recover, step)",
+    )
+    p.add_argument(
+        "--state",
+        choices=("true", "estimated"),
+        default="true",
+        help="what the controller and monitor see: the simulator's state, or the estimator's from IMU, encoders, F/T",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
@@ -466,6 +491,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--directions", choices=("sagittal", "omni"), default="sagittal", help="forward pushes, or any azimuth"
     )
+    p.add_argument(
+        "--state",
+        choices=("true", "estimated"),
+        default="true",
+        help="what the controller and monitor see: the simulator's state, or the estimator's from IMU, encoders, F/T",
+    )
     p.add_argument("--max-severity", type=float, default=1.6, help="would-fall pushes: 1.05 to this x the threshold")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
@@ -482,6 +513,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=("local", "ray"), default="local")
     p.add_argument("--address", default=None, help="Ray cluster address to join (with --executor ray)")
     p.add_argument("--domain", choices=("nominal", "hardware-like"), default="nominal")
+    p.add_argument(
+        "--state",
+        choices=("true", "estimated"),
+        default=None,
+        help="what the controller and monitor run on (default: the estimate in the hardware-like domain, else true)",
+    )
     p.add_argument(
         "--directions",
         choices=("omni", "sagittal"),

@@ -25,7 +25,7 @@ import pyarrow.parquet as pq
 
 from robots.errors import SafetyMonitorError
 from safety_monitor.data.episode import Trajectory
-from safety_monitor.data.schema import FORMAT_VERSION, INDEX_COLUMNS, SCALAR_COLUMNS, vector_columns
+from safety_monitor.data.schema import INDEX_COLUMNS, READABLE_VERSIONS, SCALAR_COLUMNS, vector_columns
 
 EPISODES_KEY = b"safety_monitor.episodes"
 
@@ -38,11 +38,11 @@ def shard_name(index: int) -> str:
     return f"shard-{index:05d}.parquet"
 
 
-def features_info(nq: int, nv: int) -> dict[str, dict[str, object]]:
+def features_info(nq: int, nv: int, estimated: bool = False) -> dict[str, dict[str, object]]:
     info: dict[str, dict[str, object]] = {name: {"dtype": "int64", "shape": [1]} for name in INDEX_COLUMNS}
     for name in SCALAR_COLUMNS:
         info[name] = {"dtype": "float64", "shape": [1]}
-    for name, size in vector_columns(nq, nv).items():
+    for name, size in vector_columns(nq, nv, estimated).items():
         info[name] = {"dtype": "float64", "shape": [size]}
     return info
 
@@ -125,6 +125,11 @@ class Dataset:
     episodes: list[dict[str, object]]
     table: pa.Table
 
+    @property
+    def state(self) -> str:
+        """What the controller and monitor ran on: "true" or "estimated" (2.0 sets: "true")."""
+        return str(self.info.get("state", "true"))
+
     def episode(self, index: int) -> dict[str, np.ndarray]:
         """One episode's columns as numpy arrays (vectors as 2D arrays)."""
         mask = self.table.column("episode_index").to_numpy() == index
@@ -146,9 +151,10 @@ def load_dataset(root: str | Path) -> Dataset:
     if not info_path.is_file():
         raise DatasetError(f"{root} has no meta/info.json: not a dataset, or its generation did not finish", "data")
     info = json.loads(info_path.read_text())
-    if info.get("format_version") != FORMAT_VERSION:
+    if info.get("format_version") not in READABLE_VERSIONS:
         raise DatasetError(
-            f"{root}: format {info.get('format_version')!r}, expected {FORMAT_VERSION}: regenerate it with this "
+            f"{root}: format {info.get('format_version')!r}, expected {' or '.join(READABLE_VERSIONS)}: regenerate "
+            "it with this "
             "library (safety-monitor generate)",
             "format_version",
         )

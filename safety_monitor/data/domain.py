@@ -1,5 +1,9 @@
 """The hardware-like domain: a randomised plant, noisy and late sensors, noisy actuators.
 
+Its controller and monitor run on the state estimator's output by default (IMU, encoders and
+sole F/T simulated with ``HardwareLikeConfig.sensors``); on the true state, Gaussian noise and a
+latency on q and v stand in for the sensors (:class:`NoisySensors`).
+
 It stands in for the paper's hardware set. The controller keeps its nominal Pinocchio model, so
 every randomised mass and CoM offset is a model error it has to live with, as on a real robot.
 """
@@ -13,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.simulated_sensors import HARDWARE_LIKE_SENSORS, SensorNoise
 from robots.scene import Scene
 
 
@@ -30,6 +35,9 @@ class HardwareLikeConfig:
     base_position_noise_m: float = 1e-3
     base_velocity_noise_mps: float = 0.01
     latency_s: float = 0.002  # the controller sees the state this late
+    # The IMU, encoders and F/T sensors the estimator reads (state "estimated"); the noise figures
+    # above are the true state's (state "true").
+    sensors: SensorNoise = HARDWARE_LIKE_SENSORS
 
 
 def randomised_scene(

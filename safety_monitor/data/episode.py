@@ -6,8 +6,11 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+import pinocchio as pin
 
 from controller.loop import ControlLoop
+from controller.plugins import Tick
+from controller.state_source import EstimatedState
 from models.features import all_features
 from models.state import RobotState
 from models.whole_body import WholeBodyModel
@@ -39,14 +42,26 @@ def _streams(seed: int) -> list[np.random.Generator]:
 
 
 class _Recorder:
-    """Samples the state every 1 / sample_rate_hz [s] of plant time."""
+    """Samples the state every 1 / sample_rate_hz [s] of plant time.
 
-    def __init__(self, robot: str, period_s: float, noise: NoisySensors | None) -> None:
+    On the true state it samples after plant steps (``sample``); on the estimate it is a loop
+    plugin (``on_tick``): it records the state the tick's controller and monitor saw, at the first
+    tick of each period, and the simulator's truth at that tick beside it.
+    """
+
+    name = "recorder"
+
+    def __init__(self, robot: str, period_s: float, noise: NoisySensors | None, estimated: bool = False) -> None:
         self.body = _whole_body(robot)
+        self.estimated = estimated
+        self._truth_data = self.body.model.createData()
+        self._loop: ControlLoop | None = None
         self.period_s = period_s
         self.noise = noise
         self.rows: list[np.ndarray] = []
-        self.vectors: dict[str, list[np.ndarray]] = {k: [] for k in vector_columns(self.body.nq, self.body.nv)}
+        self.vectors: dict[str, list[np.ndarray]] = {
+            k: [] for k in vector_columns(self.body.nq, self.body.nv, estimated)
+        }
         self.next_s = 0.0
         spec = self.body.spec
         self._sagittal_tau = np.array([self.body.joint_index(j) for j in spec.sagittal_joints])
@@ -56,9 +71,14 @@ class _Recorder:
     def start(self, loop: ControlLoop, schedule: PushSchedule) -> None:
         """The run starts: record the applied force from ``schedule``, sample the first state."""
         self.schedule = schedule
-        self.sample(loop)
+        self._loop = loop
+        if not self.estimated:
+            self.sample(loop)
 
     def sample(self, loop: ControlLoop) -> None:
+        """Plant-step hook (true state)."""
+        if self.estimated:
+            return
         data = loop.data
         if data.time + 1e-9 < self.next_s:
             return
@@ -70,6 +90,23 @@ class _Recorder:
             q[7:] += rng.normal(0.0, c.joint_position_noise_rad, len(q) - 7)
             v[6:] += rng.normal(0.0, c.joint_velocity_noise_radps, len(v) - 6)
             state = RobotState(state.time_s, q, v, state.sole_wrenches, state.tau)
+        self._record(state)
+
+    def on_tick(self, tick: Tick) -> None:
+        """Loop plugin (estimated state): the tick's estimate, and the truth beside it."""
+        if not self.estimated or tick.time_s + 1e-9 < self.next_s:
+            return
+        self.next_s += self.period_s
+        loop = self._loop
+        assert loop is not None, "start() must run first"
+        self._record(tick.state())
+        true_q = loop.reader.configuration(loop.data)
+        true_v = loop.reader.velocity(loop.data)
+        self.vectors["true_q"].append(true_q)
+        self.vectors["true_v"].append(true_v)
+        self.vectors["true_com"].append(pin.centerOfMass(self.body.model, self._truth_data, true_q).copy())
+
+    def _record(self, state: RobotState) -> None:
         balance = self.body.update(state, validate=False)
         features = all_features(balance, state.tau[self._sagittal_tau], state.tau[self._frontal_tau])
         extra = (
@@ -111,14 +148,17 @@ def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) 
     plant_rng, sensor_rng, actuator_rng, record_rng = _streams(episode.seed)
     sensors = actuators = None
     domain_info: dict[str, float] = {}
+    config = HardwareLikeConfig()
     if episode.domain == "hardware-like":
-        config = HardwareLikeConfig()
         scene, domain_info = randomised_scene(scene, config, plant_rng)
-        sensors = NoisySensors(config, sensor_rng, len(scene.joint_names))
         actuators = NoisyActuators(config, actuator_rng)
+    estimated = episode.state == "estimated"
+    source = EstimatedState(scene, config.sensors, sensor_rng, track_errors=False) if estimated else None
+    if episode.domain == "hardware-like" and not estimated:
+        sensors = NoisySensors(config, sensor_rng, len(scene.joint_names))
     pushes = (episode.warmup, *episode.faults)
-    noise = NoisySensors(HardwareLikeConfig(), record_rng, len(scene.joint_names)) if sensors else None
-    recorder = _Recorder(spec.name, 1.0 / protocol.sample_rate_hz, noise)
+    noise = NoisySensors(config, record_rng, len(scene.joint_names)) if sensors else None
+    recorder = _Recorder(spec.name, 1.0 / protocol.sample_rate_hz, noise, estimated)
     run = run_pushes(
         spec,
         pushes,
@@ -127,6 +167,8 @@ def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) 
         scene=scene,
         sensors=sensors,
         actuators=actuators,
+        state_source=source,
+        plugins=(recorder,) if estimated else (),
         on_start=recorder.start,
         on_plant_step=recorder.sample,
     )
@@ -136,6 +178,7 @@ def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) 
         "episode_index": episode.index,
         "robot": spec.name,
         "domain": episode.domain,
+        "state": episode.state,
         "seed": episode.seed,
         "fault_type": episode.fault_type,
         "directions": protocol.directions,

@@ -40,6 +40,7 @@ from safety_monitor.data.protocol import (
     sector_name,
 )
 from safety_monitor.data.schema import FORMAT_VERSION
+from safety_monitor.data.states import check_state, default_state
 from safety_monitor.progress import progress_bar
 
 EXECUTORS = ("local", "ray")
@@ -71,9 +72,12 @@ class GenerationRequest:
     shard_size: int = 20
     directions: str = "omni"  # or "sagittal": the paper's protocol (its Table I)
     protocol_overrides: dict[str, object] = field(default_factory=dict)
+    state: str | None = None  # "true" or "estimated"; None: the domain's default (default_state)
 
     def __post_init__(self) -> None:
         load_spec(self.robot)  # names the field when the robot is unknown
+        if self.domain in DOMAINS:
+            object.__setattr__(self, "state", check_state(self.state or default_state(self.domain)))
         if not self.counts:
             raise InvalidConfigError("count names no fault type", "count")
         for name, count in self.counts.items():
@@ -97,7 +101,8 @@ class GenerationRequest:
         seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(self.seed).spawn(total)]
         protocol = self.protocol()
         kinds = [k for k in FAULT_TYPES for _ in range(self.counts.get(k, 0))]
-        return [draw_episode(protocol, kind, i, seeds[i], self.domain) for i, kind in enumerate(kinds)]
+        state = str(self.state)
+        return [draw_episode(protocol, kind, i, seeds[i], self.domain, state) for i, kind in enumerate(kinds)]
 
     def to_json(self) -> dict[str, object]:
         return {
@@ -105,6 +110,7 @@ class GenerationRequest:
             "counts": self.counts,
             "seed": self.seed,
             "domain": self.domain,
+            "state": self.state,
             "directions": self.directions,
             "shard_size": self.shard_size,
             "protocol": self.protocol().to_json(),
@@ -233,7 +239,7 @@ def generate(
     jobs, skipped, done_meta = [], 0, {}
     spec = load_spec(request.robot)
     model = build_pinocchio_model(spec)
-    features = features_info(model.nq, model.nv)
+    features = features_info(model.nq, model.nv, request.state == "estimated")
     for index, first in enumerate(range(0, len(episodes), request.shard_size)):
         path = data / shard_name(index)
         chunk = tuple(episodes[first : first + request.shard_size])
@@ -273,6 +279,7 @@ def generate(
         "library_version": __version__,
         "robot": request.robot,
         "domain": request.domain,
+        "state": request.state,
         "directions": request.directions,
         "fps": protocol.sample_rate_hz,
         "seed": request.seed,

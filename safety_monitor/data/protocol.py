@@ -27,9 +27,12 @@ from safety_monitor.data.calibration import MEASURED_THRESHOLDS_N, interpolate_a
 from safety_monitor.data.faults import ABRUPT_DURATION_S, INCIPIENT_HOLD_S, Push
 from safety_monitor.data.runner import AFTER_FALL_S, SETTLE_S, UNDECIDED_S
 from safety_monitor.data.simulate import incipient_slope_nps
+from safety_monitor.data.states import check_state
 
 FAULT_TYPES = ("abrupt", "incipient", "intermittent")
 DOMAINS = ("nominal", "hardware-like")
+
+
 DIRECTIONS = ("sagittal", "omni")
 # Force ranges as multiples of the threshold: a fault 0-2x, the first fault of an intermittent
 # episode 0-0.8x (20 % under: the warm-up still rings a little), the warm-up 0-0.4x the abrupt one.
@@ -166,6 +169,7 @@ class EpisodeSpec:
     warmup: Push
     faults: tuple[Push, ...]
     recorded_fault_time_s: float  # what a keyboard press would have logged (hardware-like)
+    state: str = "true"  # what the controller and monitor see: STATES
 
     @property
     def fault_time_s(self) -> float:
@@ -218,8 +222,11 @@ def _draw_push(
     return protocol_push(protocol, kind, start_s, force, edge_s, azimuth, link)
 
 
-def draw_episode(protocol: FaultProtocol, fault_type: str, index: int, seed: int, domain: str) -> EpisodeSpec:
+def draw_episode(
+    protocol: FaultProtocol, fault_type: str, index: int, seed: int, domain: str, state: str = "true"
+) -> EpisodeSpec:
     """Draw the pushes of one episode. Every random choice comes from ``seed``."""
+    check_state(state)
     if fault_type not in FAULT_TYPES:
         raise InvalidConfigError(f"unknown fault type {fault_type!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
     if domain not in DOMAINS:
@@ -248,4 +255,4 @@ def draw_episode(protocol: FaultProtocol, fault_type: str, index: int, seed: int
         faults = (_draw_push(protocol, rng, fault_type, start, False, edge_s),)
     # A keyboard press logs the push onset within about 50 ms.
     error = float(rng.normal(0.0, 0.05)) if domain == "hardware-like" else 0.0
-    return EpisodeSpec(index, seed, fault_type, domain, warmup, faults, faults[0].start_s + error)
+    return EpisodeSpec(index, seed, fault_type, domain, warmup, faults, faults[0].start_s + error, state)

@@ -18,7 +18,7 @@ import numpy as np
 
 from controller.gains import gains_for
 from controller.loop import ControlLoop
-from controller.plugins import ActuatorModel, Fallback, Plugin, SensorModel
+from controller.plugins import ActuatorModel, Fallback, Plugin, SensorModel, StateSource
 from controller.standing_qp import StandingQP
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import standing_configuration
@@ -108,6 +108,7 @@ def run_pushes(
     scene: Scene | None = None,
     sensors: SensorModel | None = None,
     actuators: ActuatorModel | None = None,
+    state_source: StateSource | None = None,
     plugins: Sequence[Plugin] = (),
     fallback: Fallback | None = None,
     solver: str = "osqp",
@@ -119,6 +120,7 @@ def run_pushes(
 
     ``duration_s``: run exactly this long instead (stopping after a fall all the same, never
     extended). ``scene``: a prepared scene (e.g. randomised), default the robot's own.
+    ``sensors`` or ``state_source``: what the controller and plugins see (see ControlLoop).
     ``on_start(loop, schedule)`` runs once after the reset (``schedule.force``: the force being
     applied, for recorders), ``on_plant_step(loop)`` after every plant step.
     """
@@ -129,7 +131,15 @@ def run_pushes(
     rules = rules or RunRules()
     scene = build_scene(spec) if scene is None else scene
     controller = StandingQP(spec, gains_for(spec.name), solver=solver)
-    loop = ControlLoop(scene, controller, plugins=plugins, fallback=fallback, sensors=sensors, actuators=actuators)
+    loop = ControlLoop(
+        scene,
+        controller,
+        plugins=plugins,
+        fallback=fallback,
+        sensors=sensors,
+        actuators=actuators,
+        state_source=state_source,
+    )
     loop.reset(standing_configuration(spec, controller.model))
     fallback_name = default_body or spec.torso_link
     names = tuple(p.body or fallback_name for p in pushes)

@@ -12,10 +12,14 @@ import numpy as np
 
 from controller.loop import ControlLoop
 from controller.plugins import Fallback, Plugin
+from controller.state_source import EstimatedState
+from models.simulated_sensors import HARDWARE_LIKE_SENSORS
 from robots.pinocchio_model import robot_mass_kg
+from robots.scene import Scene, build_scene
 from robots.spec import RobotSpec
 from safety_monitor.data.faults import INCIPIENT_SLOPE_NPS_PER_KG, Push
 from safety_monitor.data.runner import run_pushes
+from safety_monitor.data.states import check_state
 
 
 @dataclass(frozen=True)
@@ -48,6 +52,14 @@ def make_push(
     return Push(fault, start_s, force_n, direction_deg, slope_nps=incipient_slope_nps(spec), body=body)
 
 
+def estimated_state(scene: Scene, seed: int) -> EstimatedState:
+    """Hardware-like sensors (``models.simulated_sensors.HARDWARE_LIKE_SENSORS``, their noise
+    drawn from ``seed``) and the state estimator, tracking its errors: the state a run on
+    ``state="estimated"`` gives the controller and the monitor."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 14]))
+    return EstimatedState(scene, HARDWARE_LIKE_SENSORS, rng)
+
+
 def fault_start_s(seed: int) -> float:
     """The push onset of a seeded run: uniform in [1.0, 2.0] s after the start."""
     return float(np.random.default_rng(seed).uniform(1.0, 2.0))
@@ -62,12 +74,18 @@ def simulate_push(
     fallback: Fallback | None = None,
     body: str | None = None,
     on_plant_step: Callable[[ControlLoop], None] | None = None,
+    state: str = "true",
+    seed: int = 0,
 ) -> tuple[PushResult, ControlLoop]:
     """Stand ``spec`` under the QP, apply ``push`` (one, or several in time order) to its own
     ``body``, else to ``body`` (default: the torso), by the runner's rules
     (:class:`~safety_monitor.data.runner.RunRules`), or for exactly ``duration_s``.
-    ``on_plant_step(loop)`` runs after every plant step."""
+    ``on_plant_step(loop)`` runs after every plant step. ``state``: what the controller and the
+    plugins see, the simulator's state ("true") or the estimator's ("estimated", from sensors
+    whose noise ``seed`` draws; ``loop.state_source.errors`` then holds its errors)."""
     pushes = push if isinstance(push, tuple) else (push,)
+    check_state(state)
+    scene = build_scene(spec)
     run = run_pushes(
         spec,
         pushes,
@@ -77,6 +95,8 @@ def simulate_push(
         fallback=fallback,
         solver=solver,
         on_plant_step=on_plant_step,
+        scene=scene,
+        state_source=estimated_state(scene, seed) if state == "estimated" else None,
     )
     loop = run.loop
     ticks_us = np.array(loop.record.controller_tick_s) * 1e6

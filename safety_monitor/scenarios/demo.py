@@ -49,13 +49,16 @@ def run_demo(
     fallbacks: tuple[str, ...] = ("recover", "step"),
     seed: int = 0,
     workers: int = 2,
+    state: str = "true",
 ) -> list[DemoRow]:
     from controller.fallbacks import fallback_alarm_threshold
 
     spec = load_spec(robot)
     links = spec.pushed_links
     scenarios = [
-        push_scenario(robot, fault, severity, seed=seed + i, direction_deg=azimuth, body=links[link % len(links)])
+        push_scenario(
+            robot, fault, severity, seed=seed + i, direction_deg=azimuth, body=links[link % len(links)], state=state
+        )
         for i, (fault, severity, azimuth, link) in enumerate(DEMO_PUSHES)
     ]
     plain = list(run_jobs([ScenarioJob(s, model, keep_trace=True) for s in scenarios], workers))

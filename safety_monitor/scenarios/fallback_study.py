@@ -23,6 +23,7 @@ from controller.fallbacks import fallback_alarm_threshold
 from robots import load_spec
 from robots.errors import InvalidConfigError
 from safety_monitor.data.protocol import FAULT_TYPES
+from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
 from safety_monitor.scenarios.parallel import ScenarioJob, run_jobs
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario
@@ -44,8 +45,10 @@ class FallbackStudy:
     trigger: str = "monitor"  # or "onset": engage at the push onset (a perfect predictor's bound)
     threshold: float | None = None  # the monitor's alarm threshold (None: the model's)
     directions: str = "sagittal"  # "omni": each push's azimuth uniform in [0, 360) deg
+    state: str = "true"  # what the controller, monitor and fallback see: "true" or "estimated"
 
     def __post_init__(self) -> None:
+        check_state(self.state)
         if self.directions not in ("sagittal", "omni"):
             raise InvalidConfigError("directions must be sagittal or omni", "directions")
         if self.count < 1:
@@ -69,7 +72,10 @@ class FallbackStudy:
                     severity = float(rng.uniform(low, high))
                     seed = int(rng.integers(0, 2**31 - 1))
                     azimuth = float(rng.uniform(0.0, 360.0)) if self.directions == "omni" else 0.0
-                    out.append((unsafe, push_scenario(self.robot, fault, severity, seed=seed, direction_deg=azimuth)))
+                    scenario = push_scenario(
+                        self.robot, fault, severity, seed=seed, direction_deg=azimuth, state=self.state
+                    )
+                    out.append((unsafe, scenario))
         return out
 
 

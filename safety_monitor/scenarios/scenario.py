@@ -28,12 +28,14 @@ import numpy as np
 from controller.fallbacks import make_fallback
 from controller.loop import ControlLoop
 from controller.plugins import Fallback, Plugin, Tick
+from controller.state_source import EstimatedState
 from robots import load_spec
 from robots.errors import InvalidConfigError
 from robots.spec import RobotSpec
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.faults import Push
 from safety_monitor.data.protocol import FAULT_TYPES
+from safety_monitor.data.states import check_state
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.predictor import FallPredictor
 from safety_monitor.runtime.predictor_files import load_predictor
@@ -62,8 +64,10 @@ class Scenario:
     seed: int = 0
     first_force_n: float | None = None
     duration_s: float | None = None
+    state: str = "true"  # what the controller and monitor see: "true" or "estimated"
 
     def __post_init__(self) -> None:
+        check_state(self.state)
         if self.fault not in FAULT_TYPES:
             raise InvalidConfigError(f"unknown fault {self.fault!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
         if not (np.isfinite(self.force_n) and self.force_n >= 0):
@@ -138,6 +142,12 @@ class ScenarioResult:
     plugin_errors: int
     simulated_s: float
     wall_s: float
+    state: str = "true"
+    # On the estimate: its RMS errors against the simulator over the run (None on the true state).
+    base_orientation_error_rms_rad: float | None = None
+    base_velocity_error_rms_mps: float | None = None
+    com_position_error_rms_m: float | None = None
+    com_velocity_error_rms_mps: float | None = None
     trace: dict[str, list[float]] = field(default_factory=dict, repr=False)
     pushes: tuple[Push, ...] = field(default=(), repr=False)
 
@@ -292,8 +302,13 @@ def _run(
         fallback=fallback,
         body=scenario.body,
         on_plant_step=on_plant_step,
+        state=scenario.state,
+        seed=scenario.seed,
     )
     contact = watch[0]
+    errors: dict[str, float] = {}
+    if isinstance(loop.state_source, EstimatedState):
+        errors = loop.state_source.errors.summary()
     if video is not None:
         from safety_monitor.data.runner import body_id
         from safety_monitor.scenarios.video import write_video
@@ -342,6 +357,11 @@ def _run(
         plugin_errors=result.plugin_errors,
         simulated_s=result.simulated_s,
         wall_s=time.perf_counter() - wall0,
+        state=scenario.state,
+        base_orientation_error_rms_rad=errors.get("base_orientation_rad_rms"),
+        base_velocity_error_rms_mps=errors.get("base_velocity_mps_rms"),
+        com_position_error_rms_m=errors.get("com_position_m_rms"),
+        com_velocity_error_rms_mps=errors.get("com_velocity_mps_rms"),
         trace={
             "time_s": list(loop.record.time_s),
             "com_height_m": list(heights),

@@ -140,9 +140,19 @@ def test_a_dataset_of_an_older_format_is_refused(small_dataset: Path, tmp_path: 
     shutil.copytree(small_dataset, old)
     info = json.loads((old / "meta" / "info.json").read_text())
     (old / "meta" / "info.json").write_text(json.dumps({**info, "format_version": "1.1"}))
-    with pytest.raises(DatasetError, match=r"expected 2\.0.*regenerate") as err:
+    with pytest.raises(DatasetError, match=r"expected 2\.0 or 2\.1.*regenerate") as err:
         load_dataset(old)
     assert err.value.field == "format_version"
+
+
+def test_a_format_2_0_dataset_is_read_as_one_on_the_true_state(small_dataset: Path, tmp_path: Path) -> None:
+    old = tmp_path / "old"
+    shutil.copytree(small_dataset, old)
+    info = json.loads((old / "meta" / "info.json").read_text())
+    assert info["state"] == "true"
+    del info["state"]
+    (old / "meta" / "info.json").write_text(json.dumps({**info, "format_version": "2.0"}))
+    assert load_dataset(old).state == "true"
 
 
 def test_interval_offsets_undo_a_biased_argmax() -> None:

@@ -1,0 +1,240 @@
+"""Floating-base state estimation from IMU, joint encoders and sole F/T (filterpy Kalman filter).
+
+In the spirit of Bloesch et al. (2012) and Flayols et al. (2017, "Experimental evaluation of
+simple estimators for humanoid robots"):
+
+- Orientation: the IMU's orientation output, moved to the base through the IMU's fixed placement;
+  angular velocity: the gyro, rotated into the base frame.
+- Contact: a sole is loaded while its normal force is above ``contact_on_fraction`` of the
+  robot's weight, and unloaded once under ``contact_off_fraction`` (hysteresis).
+- Leg odometry: a loaded sole does not move. Its position is anchored when it becomes loaded;
+  while it stays loaded, the base position is the anchor minus the sole's offset from the base
+  (forward kinematics of the measured joints, in world axes through the estimated orientation)
+  and the base velocity is minus the sole's velocity relative to the base, ``w x r + R J qdot``.
+- Fusion: a linear Kalman filter on [base position, base velocity (world), accelerometer bias
+  (IMU frame)] predicts with the accelerometer (rotated to the world, gravity added back) and
+  corrects with the leg odometry of the loaded soles. With no sole loaded (a fall, a flight) it
+  integrates the accelerometer alone: the estimate is worst exactly where the contacts break.
+
+``StateEstimator.update(readings) -> RobotState`` is the one entry point; the CoM and its
+velocity on top (``com()``) come from Pinocchio on the estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from filterpy.kalman import KalmanFilter
+
+from models.sensor_readings import SensorReadings
+from models.state import RobotState
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg
+from robots.spec import RobotSpec
+
+GRAVITY_MPS2 = 9.81
+
+
+@dataclass(frozen=True)
+class StateEstimatorConfig:
+    """Noise model and contact thresholds of the estimator.
+
+    accelerometer_noise_mps2: process noise of the velocity (the accelerometer's noise plus what
+        the constant-acceleration model misses) [m/s^2]; accelerometer_bias_walk_mps2_per_sqrt_s:
+        how fast the bias state may move [m/s^2/sqrt(s)].
+    odometry_position_noise_m, odometry_velocity_noise_mps: leg odometry's measurement noise per
+        loaded sole [m, m/s] (encoder noise through the legs, sole rocking and slip).
+    contact_on_fraction, contact_off_fraction: normal force, as fractions of the robot's weight,
+        above which a sole becomes loaded and under which it is unloaded again [-].
+    """
+
+    accelerometer_noise_mps2: float = 0.5
+    accelerometer_bias_walk_mps2_per_sqrt_s: float = 0.01
+    odometry_position_noise_m: float = 0.005
+    odometry_velocity_noise_mps: float = 0.05
+    contact_on_fraction: float = 0.08
+    contact_off_fraction: float = 0.04
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (math.isfinite(value) and value > 0):
+                raise InvalidConfigError(f"{name} must be positive", name)
+        if self.contact_off_fraction > self.contact_on_fraction:
+            raise InvalidConfigError("contact_off_fraction must not exceed contact_on_fraction", "contact_off_fraction")
+
+
+def _quat_xyzw(rotation: np.ndarray) -> np.ndarray:
+    return np.asarray(pin.Quaternion(rotation).normalized().coeffs(), dtype=float)  # x y z w
+
+
+class StateEstimator:
+    """Estimates :class:`RobotState` from :class:`SensorReadings` of robot ``spec``."""
+
+    def __init__(self, spec: RobotSpec, config: StateEstimatorConfig | None = None) -> None:
+        self.spec = spec
+        self.config = config or StateEstimatorConfig()
+        self.model = build_pinocchio_model(spec)
+        self.data = self.model.createData()
+        self.nq, self.nv = self.model.nq, self.model.nv
+        self.nj = self.nv - 6
+        self._sole_ids = [self.model.getFrameId(s.frame) for s in spec.soles]
+        if spec.imu_frame is None:
+            self._imu_in_base = np.eye(3)
+        else:
+            self._imu_in_base = self.model.frames[self.model.getFrameId(spec.imu_frame)].placement.rotation.copy()
+        weight = robot_mass_kg(spec) * GRAVITY_MPS2
+        self._force_on_n = self.config.contact_on_fraction * weight
+        self._force_off_n = self.config.contact_off_fraction * weight
+        self._filter = KalmanFilter(dim_x=9, dim_z=6)
+        self._filter.H = np.hstack([np.eye(6), np.zeros((6, 3))])
+        self._q_kin = np.zeros(self.nq)
+        self._v_kin = np.zeros(self.nv)
+        self.contacts = [False, False]
+        self._anchors = np.zeros((2, 3))
+        self._time_s: float | None = None
+        self._cached_dt: float | None = None
+        self._F = self._B = self._Q = np.zeros((0, 0))
+        self._base_position: np.ndarray | None = None
+        self.last_state: RobotState | None = None
+
+    # -- set-up --------------------------------------------------------------------------------------
+
+    def reset(self, base_position: np.ndarray | None = None) -> None:
+        """Start over. ``base_position`` [m] (world): the base's position at the first update;
+        None puts the loaded soles' mean on the floor (z = 0) under the world origin (x, y = 0)."""
+        self._base_position = None if base_position is None else np.asarray(base_position, dtype=float).copy()
+        self._time_s = None
+        self.contacts = [False, False]
+        self.last_state = None
+
+    # -- the estimate --------------------------------------------------------------------------------
+
+    @property
+    def accelerometer_bias_mps2(self) -> np.ndarray:
+        """The estimated accelerometer bias, IMU frame [m/s^2]."""
+        return self._filter.x[6:9, 0].copy()
+
+    def update(self, readings: SensorReadings) -> RobotState:
+        """Fuse one tick of readings; the estimate at ``readings.time_s``."""
+        readings.validate(self.nj)
+        imu_rotation = pin.Quaternion(np.asarray(readings.imu_orientation, dtype=float)).normalized().matrix()
+        base_rotation = imu_rotation @ self._imu_in_base.T
+        omega_base = self._imu_in_base @ readings.imu_angular_velocity_radps
+        offsets, relative_velocities = self._sole_kinematics(readings, base_rotation, omega_base)
+        self._detect_contacts(readings.sole_wrenches[:, 2])
+        if self._time_s is None:
+            self._start(offsets, readings.time_s)
+        else:
+            dt = readings.time_s - self._time_s
+            self._time_s = readings.time_s
+            if dt > 0:
+                self._predict(dt, imu_rotation, readings.imu_specific_force_mps2)
+        self._correct(offsets, relative_velocities)
+        position = self._filter.x[0:3, 0]
+        velocity_world = self._filter.x[3:6, 0]
+        q = np.concatenate((position, _quat_xyzw(base_rotation), readings.joint_positions_rad))
+        v = np.concatenate((base_rotation.T @ velocity_world, omega_base, readings.joint_velocities_radps))
+        state = RobotState(readings.time_s, q, v, readings.sole_wrenches, readings.joint_torques_nm)
+        self.last_state = state
+        return state
+
+    def com(self) -> tuple[np.ndarray, np.ndarray]:
+        """CoM position [m] and velocity [m/s] (world) of the last estimate."""
+        if self.last_state is None:
+            raise InvalidConfigError("no estimate yet: call update first", "update")
+        pin.centerOfMass(self.model, self.data, self.last_state.q, self.last_state.v)
+        return self.data.com[0].copy(), self.data.vcom[0].copy()
+
+    # -- steps ----------------------------------------------------------------------------------------
+
+    def _sole_kinematics(
+        self, readings: SensorReadings, base_rotation: np.ndarray, omega_base: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each sole's offset from the base and velocity relative to it, world axes [m, m/s]."""
+        q, v = self._q_kin, self._v_kin
+        q[:3] = 0.0
+        q[3:7] = _quat_xyzw(base_rotation)
+        q[7:] = readings.joint_positions_rad
+        v[:3] = 0.0
+        v[3:6] = omega_base
+        v[6:] = readings.joint_velocities_radps
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, v)
+        offsets = np.empty((2, 3))
+        velocities = np.empty((2, 3))
+        for k, frame in enumerate(self._sole_ids):
+            offsets[k] = pin.updateFramePlacement(model, data, frame).translation
+            velocities[k] = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).linear
+        return offsets, velocities
+
+    def _detect_contacts(self, normal_forces_n: np.ndarray) -> None:
+        for k, force in enumerate(normal_forces_n):
+            if self.contacts[k]:
+                self.contacts[k] = bool(force > self._force_off_n)
+            else:
+                self.contacts[k] = bool(force > self._force_on_n)
+
+    def _start(self, offsets: np.ndarray, time_s: float) -> None:
+        if self._base_position is not None:
+            position = self._base_position
+        else:
+            loaded = [k for k in range(2) if self.contacts[k]] or [0, 1]
+            position = -offsets[loaded].mean(axis=0)
+            position[:2] = 0.0
+        kf = self._filter
+        kf.x = np.concatenate((position, np.zeros(6)))[:, None]
+        kf.P = np.diag([1e-6] * 3 + [1e-4] * 3 + [0.1**2] * 3)
+        self._time_s = time_s
+        self._anchors = position + offsets
+        self._was_loaded = list(self.contacts)
+
+    def _transition(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """F, B and Q of a step of dt [s], cached for the last dt (the rate is fixed in a loop);
+        F's bias columns are filled per step."""
+        if self._cached_dt == dt:
+            return self._F, self._B, self._Q
+        c = self.config
+        F = np.eye(9)
+        F[0:3, 3:6] = np.eye(3) * dt
+        B = np.vstack([np.eye(3) * (0.5 * dt * dt), np.eye(3) * dt, np.zeros((3, 3))])
+        var_a = c.accelerometer_noise_mps2**2
+        Q = np.zeros((9, 9))
+        Q[0:3, 0:3] = np.eye(3) * (dt**4 / 4 * var_a)
+        Q[0:3, 3:6] = Q[3:6, 0:3] = np.eye(3) * (dt**3 / 2 * var_a)
+        Q[3:6, 3:6] = np.eye(3) * (dt**2 * var_a)
+        Q[6:9, 6:9] = np.eye(3) * (c.accelerometer_bias_walk_mps2_per_sqrt_s**2 * dt)
+        self._cached_dt, self._F, self._B, self._Q = dt, F, B, Q
+        return F, B, Q
+
+    def _predict(self, dt: float, imu_rotation: np.ndarray, specific_force: np.ndarray) -> None:
+        F, B, Q = self._transition(dt)
+        F[0:3, 6:9] = (-0.5 * dt * dt) * imu_rotation
+        F[3:6, 6:9] = -dt * imu_rotation
+        acceleration = imu_rotation @ specific_force
+        acceleration[2] -= GRAVITY_MPS2
+        self._filter.predict(u=acceleration[:, None], B=B, F=F, Q=Q)
+
+    def _correct(self, offsets: np.ndarray, relative_velocities: np.ndarray) -> None:
+        c, kf = self.config, self._filter
+        position = kf.x[0:3, 0]
+        loaded = []
+        for k in range(2):
+            if self.contacts[k] and not self._was_loaded[k]:
+                self._anchors[k] = position + offsets[k]  # a new contact: anchor it where it is
+            if self.contacts[k]:
+                loaded.append(k)
+        self._was_loaded = list(self.contacts)
+        if not loaded:
+            return
+        z = np.concatenate(
+            (
+                (self._anchors[loaded] - offsets[loaded]).mean(axis=0),
+                -relative_velocities[loaded].mean(axis=0),
+            )
+        )
+        n = len(loaded)
+        R = np.diag([c.odometry_position_noise_m**2 / n] * 3 + [c.odometry_velocity_noise_mps**2 / n] * 3)
+        kf.update(z[:, None], R=R)
