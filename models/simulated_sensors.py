@@ -16,6 +16,7 @@ draws come from the ``rng`` given, in a fixed order: the same seed gives the sam
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -101,7 +102,7 @@ class SimulatedSensors:
     """Reads noisy :class:`SensorReadings` from a scene's ``MjData``; call :meth:`reset` per run."""
 
     def __init__(self, scene: Scene, noise: SensorNoise = IDEAL_SENSORS, rng: np.random.Generator | None = None):
-        if rng is None and noise != IDEAL_SENSORS:
+        if rng is None and dataclasses.replace(noise, latency_s=0.0) != IDEAL_SENSORS:
             raise InvalidConfigError("noisy sensors need an rng (a seed)", "rng")
         self.scene = scene
         self.noise = noise

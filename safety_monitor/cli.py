@@ -256,7 +256,14 @@ def _thresholds(args: argparse.Namespace) -> int:
     if not args.json and not args.python:
         print(f"{'fault':<10} {'link':<18} {'azimuth':>7} {'stood [N]':>10} {'fell [N]':>9} {'runs':>5}")
     for t in threshold_map(
-        spec, args.azimuths, links, tolerance=args.tolerance, workers=args.workers, progress=not args.quiet
+        spec,
+        args.azimuths,
+        links,
+        faults=tuple(args.fault or ("abrupt", "incipient")),
+        tolerance=args.tolerance,
+        workers=args.workers,
+        progress=not args.quiet,
+        state=args.state,
     ):
         thresholds.append(t)
         if not args.json and not args.python:
@@ -579,6 +586,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tolerance", type=float, default=0.02, help="relative width of the final bracket")
     p.add_argument("--azimuths", type=int, default=8, help="push azimuths, evenly spaced from 0 deg (8: every 45)")
     p.add_argument("--link", action="append", help="pushed link (repeatable; default: the robot's pushed links)")
+    p.add_argument(
+        "--fault", action="append", choices=("abrupt", "incipient"), help="repeatable; default: abrupt, incipient"
+    )
+    p.add_argument(
+        "--state",
+        choices=("true", "estimated"),
+        default="true",
+        help="the controller on the simulator's state or the estimator's (hardware-like sensors, seed 0)",
+    )
     p.add_argument("--workers", type=int, default=1, help="worker processes")
     p.add_argument("--json", action="store_true", help="print one JSON array")
     p.add_argument("--python", action="store_true", help="print the entry for safety_monitor/data/calibration.py")

@@ -43,8 +43,13 @@ class Threshold:
         return 0.5 * (self.survived_n + self.fell_n)
 
 
-def falls(spec: RobotSpec, fault: str, force_n: float, direction_deg: float, body: str | None = None) -> bool:
-    result, _ = simulate_push(spec, make_push(spec, fault, force_n, PUSH_START_S, direction_deg, body))
+def falls(
+    spec: RobotSpec, fault: str, force_n: float, direction_deg: float, body: str | None = None, state: str = "true"
+) -> bool:
+    """Whether the push falls the robot; on ``state="estimated"`` the sensor noise is seed 0's
+    (the same for every force: the bisection compares like with like)."""
+    push = make_push(spec, fault, force_n, PUSH_START_S, direction_deg, body)
+    result, _ = simulate_push(spec, push, state=state, seed=0)
     return result.fell
 
 
@@ -56,9 +61,11 @@ def find_threshold(
     tolerance: float = 0.02,
     max_force_n: float = 20000.0,
     body: str | None = None,
+    state: str = "true",
 ) -> Threshold:
     """Step the force from ``initial_n`` by a factor 1.3 until one push stands and one falls,
-    then bisect until the two are within ``tolerance`` (relative) of each other."""
+    then bisect until the two are within ``tolerance`` (relative) of each other; the controller
+    runs on ``state`` ("true" or "estimated")."""
     if not 0 < tolerance < 1:
         raise InvalidConfigError("tolerance must be in (0, 1)", "tolerance")
     if initial_n is not None and not initial_n > 0:
@@ -69,7 +76,7 @@ def find_threshold(
     def fell(force: float) -> bool:
         nonlocal runs
         runs += 1
-        return falls(spec, fault, force, direction_deg, body)
+        return falls(spec, fault, force, direction_deg, body, state)
 
     if fell(guess):
         low, high = guess / _STEP, guess
@@ -115,6 +122,7 @@ class _SweepJob:
     body: str
     azimuths: tuple[float, ...]
     tolerance: float
+    state: str = "true"
 
 
 def _sweep(job: _SweepJob) -> list[Threshold]:
@@ -123,7 +131,9 @@ def _sweep(job: _SweepJob) -> list[Threshold]:
     out: list[Threshold] = []
     guess: float | None = None
     for azimuth in job.azimuths:
-        t = find_threshold(spec, job.fault, azimuth, initial_n=guess, tolerance=job.tolerance, body=job.body)
+        t = find_threshold(
+            spec, job.fault, azimuth, initial_n=guess, tolerance=job.tolerance, body=job.body, state=job.state
+        )
         out.append(t)
         guess = t.threshold_n
     return out
@@ -137,6 +147,7 @@ def threshold_map(
     tolerance: float = 0.02,
     workers: int = 1,
     progress: bool = True,
+    state: str = "true",
 ) -> Iterator[Threshold]:
     """Thresholds of every (fault, link) at every azimuth of the grid, one sweep per (fault,
     link) spread over ``workers`` single-threaded processes; yields in (fault, link, azimuth)
@@ -149,7 +160,7 @@ def threshold_map(
             raise InvalidConfigError(f"unknown fault {fault!r}; use abrupt or incipient", "fault")
     if workers <= 0:
         raise InvalidConfigError("workers must be positive", "workers")
-    jobs = [_SweepJob(spec.name, f, link, azimuth_grid(azimuths), tolerance) for f in faults for link in chosen]
+    jobs = [_SweepJob(spec.name, f, link, azimuth_grid(azimuths), tolerance, state) for f in faults for link in chosen]
     with progress_bar(len(jobs), f"thresholds {spec.name}", "sweep", progress) as bar:
         if workers == 1:
             for job in jobs:

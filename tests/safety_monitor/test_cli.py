@@ -52,6 +52,24 @@ def test_simulate_json_has_the_documented_fields(capsys: pytest.CaptureFixture[s
     assert out["fallback"] == "none" and out["fallback_triggered"] is False
 
 
+@pytest.mark.parametrize(("force", "alarmed"), [(450.0, True), (100.0, False)])
+def test_simulate_on_the_estimate_alarms_in_time_and_stays_quiet(
+    capsys: pytest.CaptureFixture[str], force: float, alarmed: bool
+) -> None:
+    """The issue's bar: on the estimated state a 450 N forward push is alarmed at least 0.2 s
+    before the fall, a 100 N one raises no alarm; the estimate's errors are reported."""
+    args = ["simulate", "--fault", "abrupt", "--force", str(force), "--state", "estimated", "--json"]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["state"] == "estimated"
+    assert out["base_velocity_error_rms_mps"] > 0 and out["com_velocity_error_rms_mps"] > 0
+    if alarmed:
+        assert out["fell"] is True and out["true_lead_time_s"] >= 0.2
+    else:
+        assert out["fell"] is False and out["alarm_time_s"] is None and out["monitor_status"] == "ok"
+        assert out["base_velocity_error_rms_mps"] <= 0.02 and out["com_velocity_error_rms_mps"] <= 0.02
+
+
 def test_simulate_intermittent_with_fallback_plot_and_video(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     plot, video = tmp_path / "run.png", tmp_path / "run.mp4"
     args = ["simulate", "--fault", "intermittent", "--force", "450", "--fallback", "crouch", "--seed", "3"]

@@ -186,6 +186,28 @@ def test_hardware_like_episode_records_its_randomisation(tmp_path: Path) -> None
     assert 0.7 <= float(meta["domain_friction"]) <= 1.2  # type: ignore[arg-type]
 
 
+def test_the_hardware_like_domain_runs_on_the_estimate_and_records_the_truth(tmp_path: Path) -> None:
+    request = _request(tmp_path / "a", counts={"abrupt": 1}, domain="hardware-like")
+    assert request.state == "estimated"  # the domain's default
+    generate(request, workers=1, progress=False)
+    data = load_dataset(tmp_path / "a")
+    (meta,) = data.episodes
+    assert data.state == "estimated" and meta["state"] == "estimated"
+    episode = data.episode(0)
+    for column in ("true_q", "true_v", "true_com"):
+        assert column in data.info["features"]  # type: ignore[operator]
+    # The estimate is near the truth, and not the truth.
+    base_velocity_error = np.abs(episode["v"][:, :3] - episode["true_v"][:, :3])
+    assert 0 < base_velocity_error.mean() < 0.05
+    np.testing.assert_allclose(episode["com"], episode["true_com"], atol=0.05)
+    # Deterministic: the same request gives the same bytes.
+    generate(_request(tmp_path / "b", counts={"abrupt": 1}, domain="hardware-like"), workers=1, progress=False)
+    for name in ("shard-00000.parquet",):
+        assert (tmp_path / "a" / "data" / name).read_bytes() == (tmp_path / "b" / "data" / name).read_bytes()
+    true_state = _request(tmp_path / "c", counts={"abrupt": 1}, domain="hardware-like", state="true")
+    assert true_state.state == "true" and "true" in json.dumps(true_state.to_json())
+
+
 class _Terminal:
     """A stand-in stderr that says it is a terminal, keeping what is written."""
 

@@ -1,0 +1,83 @@
+"""The estimator in the loop: standing targets, leg odometry against MuJoCo, the hook's rules."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.gains import gains_for
+from controller.loop import ControlLoop
+from controller.standing_qp import StandingQP
+from controller.state_source import EstimatedState
+from models.simulated_sensors import HARDWARE_LIKE_SENSORS, IDEAL_SENSORS
+from robots import TALOS, RobotSpec
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import standing_configuration
+from robots.scene import build_scene
+
+
+def _stand(spec: RobotSpec, source: EstimatedState, duration_s: float, push_n: float = 0.0) -> ControlLoop:
+    scene = build_scene(spec)
+    loop = ControlLoop(scene, StandingQP(spec, gains_for(spec.name)), state_source=source)
+    loop.reset(standing_configuration(spec, loop.controller.model))
+
+    def push(time_s: float) -> tuple[int, np.ndarray] | None:
+        return (scene.torso_body_id, np.array([push_n, 0.0, 0.0])) if 1.0 <= time_s < 1.075 else None
+
+    loop.run(duration_s, push if push_n else None)
+    return loop
+
+
+def test_standing_on_hardware_like_sensors_meets_the_velocity_targets(spec: RobotSpec) -> None:
+    """The issue's targets: base and CoM velocity RMS errors at most 0.02 m/s standing; the
+    accelerometer's bias is found."""
+    source = EstimatedState(build_scene(spec), HARDWARE_LIKE_SENSORS, np.random.default_rng(5))
+    loop = _stand(spec, source, 3.0)
+    errors = source.errors.summary(start_s=0.5)
+    assert errors["base_velocity_mps_rms"] <= 0.02
+    assert errors["com_velocity_mps_rms"] <= 0.02
+    assert errors["base_orientation_rad_max"] < 0.03
+    assert errors["com_position_m_max"] < 0.01
+    np.testing.assert_allclose(source.estimator.accelerometer_bias_mps2, source.sensors._accelerometer_bias, atol=0.03)
+    assert loop.counters.solver_failures == 0
+    assert source.estimator.contacts == [True, True]
+
+
+def test_leg_odometry_follows_the_simulator_through_a_push() -> None:
+    """Ideal sensors: while both soles stay flat, the estimate is the kinematics of the true
+    state (an independent implementation: MuJoCo's free joint against Pinocchio's legs)."""
+    source = EstimatedState(build_scene(TALOS), IDEAL_SENSORS)
+    _stand(TALOS, source, 2.5, push_n=200.0)
+    pushed = source.errors.summary(start_s=1.0, end_s=2.5)
+    assert pushed["base_velocity_mps_rms"] < 0.005
+    assert pushed["base_velocity_mps_max"] < 0.03
+    assert pushed["com_velocity_mps_max"] < 0.03
+    # MuJoCo's sensors describe the state one plant step (1 ms) old: at the push's 0.6 rad/s.
+    assert pushed["base_orientation_rad_max"] < 2e-3
+
+
+def test_the_loop_takes_sensors_or_a_state_source_not_both() -> None:
+    from safety_monitor.data.domain import HardwareLikeConfig, NoisySensors
+
+    scene = build_scene(TALOS)
+    with pytest.raises(InvalidConfigError) as err:
+        ControlLoop(
+            scene,
+            StandingQP(TALOS, gains_for("talos")),
+            sensors=NoisySensors(HardwareLikeConfig(), np.random.default_rng(0), len(scene.joint_names)),
+            state_source=EstimatedState(scene),
+        )
+    assert err.value.field == "state_source"
+
+
+def test_the_standing_controller_holds_30_s_on_the_estimate() -> None:
+    """The issue's target: 30 s on hardware-like sensors without a solver failure, the CoM where
+    it started, the estimate not drifting away from the truth (leg odometry anchors it)."""
+    source = EstimatedState(build_scene(TALOS), HARDWARE_LIKE_SENSORS, np.random.default_rng(30))
+    loop = _stand(TALOS, source, 30.0)
+    heights = np.array(loop.record.com_height_m)
+    assert loop.counters.solver_failures == 0
+    assert np.ptp(heights[500:]) < 0.01
+    late = source.errors.summary(start_s=25.0)
+    assert late["base_velocity_mps_rms"] <= 0.02 and late["com_velocity_mps_rms"] <= 0.02
+    assert late["com_position_m_max"] < 0.01

@@ -1,0 +1,85 @@
+"""The floating-base estimator: accelerometer integration, contacts, its refusals (in the loop:
+tests/controller/test_state_source.py)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from models.mujoco_adapter import MujocoStateReader
+from models.sensor_readings import SensorReadings
+from models.simulated_sensors import SimulatedSensors
+from models.state_estimator import StateEstimator, StateEstimatorConfig
+from robots import TALOS
+from robots.errors import InvalidConfigError, InvalidStateError
+from robots.pinocchio_model import robot_mass_kg, standing_configuration
+from robots.scene import build_scene
+
+
+def test_without_contacts_it_integrates_the_accelerometer() -> None:
+    """In the air no sole is loaded: the estimate falls with g, as the robot does."""
+    scene = build_scene(TALOS)
+    data = scene.make_data()
+    q = standing_configuration(TALOS)
+    q[2] += 2.0
+    MujocoStateReader(scene).write_configuration(data, q, np.zeros(len(q) - 1))
+    sensors = SimulatedSensors(scene)
+    estimator = StateEstimator(TALOS)
+    estimator.reset(q[:3])
+    for _ in range(300):
+        mujoco.mj_step(scene.model, data)
+        state = estimator.update(sensors.read(data))
+    assert estimator.contacts == [False, False]
+    # The sensors describe the state one step old: the estimate at 0.299 s of fall.
+    assert state.v[2] == pytest.approx(-9.81 * 0.299, rel=1e-3)
+    assert state.q[2] == pytest.approx(q[2] - 0.5 * 9.81 * 0.299**2, abs=2e-3)
+
+
+def test_contacts_switch_with_hysteresis() -> None:
+    estimator = StateEstimator(TALOS, StateEstimatorConfig(contact_on_fraction=0.1, contact_off_fraction=0.05))
+    weight = robot_mass_kg(TALOS) * 9.81
+    nj = estimator.nj
+    q0 = standing_configuration(TALOS)
+    seen = []
+    for fraction in (0.0, 0.07, 0.11, 0.07, 0.06, 0.04, 0.07):
+        wrenches = np.zeros((2, 6))
+        wrenches[:, 2] = fraction * weight
+        readings = SensorReadings(
+            0.002 * len(seen),
+            np.array([0.0, 0.0, 0.0, 1.0]),
+            np.zeros(3),
+            np.array([0.0, 0.0, 9.81]),
+            q0[7:].copy(),
+            np.zeros(nj),
+            np.zeros(nj),
+            wrenches,
+        )
+        estimator.update(readings)
+        seen.append(estimator.contacts[0])
+    assert seen == [False, False, True, True, True, False, False]
+
+
+def test_the_estimator_refuses_bad_readings_and_config() -> None:
+    estimator = StateEstimator(TALOS)
+    nj = estimator.nj
+    good = SensorReadings(
+        0.0,
+        np.array([0.0, 0.0, 0.0, 1.0]),
+        np.zeros(3),
+        np.array([0.0, 0.0, 9.81]),
+        np.zeros(nj),
+        np.zeros(nj),
+        np.zeros(nj),
+        np.zeros((2, 6)),
+    )
+    with pytest.raises(InvalidStateError) as err:
+        estimator.update(dataclasses.replace(good, joint_positions_rad=np.zeros(nj - 1)))
+    assert err.value.field == "joint_positions_rad"
+    with pytest.raises(InvalidConfigError) as cfg:
+        StateEstimatorConfig(contact_on_fraction=0.01, contact_off_fraction=0.02)
+    assert cfg.value.field == "contact_off_fraction"
+    with pytest.raises(InvalidConfigError):
+        estimator.com()  # no estimate yet
