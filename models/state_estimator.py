@@ -49,6 +49,11 @@ class StateEstimatorConfig:
         loaded sole [m, m/s] (encoder noise through the legs, sole rocking and slip).
     contact_on_fraction, contact_off_fraction: normal force, as fractions of the robot's weight,
         above which a sole becomes loaded and under which it is unloaded again [-].
+    odometry_gate: a loaded sole's odometry is used only while its base velocity's squared
+        Mahalanobis distance to the prediction is under this (16.3: chi-square, 3 dof, 99.9 %);
+        one over it is slipping or rocking on an edge, and is anchored anew once it agrees again.
+    weight_by_load: each sole's odometry noise scaled by the inverse of its share of the load
+        (floor 5 %), else the same for both.
     """
 
     accelerometer_noise_mps2: float = 0.5
@@ -57,9 +62,13 @@ class StateEstimatorConfig:
     odometry_velocity_noise_mps: float = 0.05
     contact_on_fraction: float = 0.08
     contact_off_fraction: float = 0.04
+    odometry_gate: float = 16.3
+    weight_by_load: bool = True
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
+            if name == "weight_by_load":
+                continue
             if not (math.isfinite(value) and value > 0):
                 raise InvalidConfigError(f"{name} must be positive", name)
         if self.contact_off_fraction > self.contact_on_fraction:
@@ -94,6 +103,8 @@ class StateEstimator:
         self._v_kin = np.zeros(self.nv)
         self.contacts = [False, False]
         self._anchors = np.zeros((2, 3))
+        self._anchored = [False, False]
+        self.rejected_odometry = 0  # loaded-sole updates refused by the gate (slip, rocking), counted
         self._time_s: float | None = None
         self._cached_dt: float | None = None
         self._F = self._B = self._Q = np.zeros((0, 0))
@@ -132,7 +143,7 @@ class StateEstimator:
             self._time_s = readings.time_s
             if dt > 0:
                 self._predict(dt, imu_rotation, readings.imu_specific_force_mps2)
-        self._correct(offsets, relative_velocities)
+        self._correct(offsets, relative_velocities, readings.sole_wrenches[:, 2])
         position = self._filter.x[0:3, 0]
         velocity_world = self._filter.x[3:6, 0]
         q = np.concatenate((position, _quat_xyzw(base_rotation), readings.joint_positions_rad))
@@ -189,7 +200,7 @@ class StateEstimator:
         kf.P = np.diag([1e-6] * 3 + [1e-4] * 3 + [0.1**2] * 3)
         self._time_s = time_s
         self._anchors = position + offsets
-        self._was_loaded = list(self.contacts)
+        self._anchored = list(self.contacts)
 
     def _transition(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """F, B and Q of a step of dt [s], cached for the last dt (the rate is fixed in a loop);
@@ -217,24 +228,30 @@ class StateEstimator:
         acceleration[2] -= GRAVITY_MPS2
         self._filter.predict(u=acceleration[:, None], B=B, F=F, Q=Q)
 
-    def _correct(self, offsets: np.ndarray, relative_velocities: np.ndarray) -> None:
+    def _correct(self, offsets: np.ndarray, relative_velocities: np.ndarray, normal_forces_n: np.ndarray) -> None:
+        """One Kalman update per loaded sole whose odometry agrees with the prediction."""
         c, kf = self.config, self._filter
-        position = kf.x[0:3, 0]
-        loaded = []
+        loaded = [k for k in range(2) if self.contacts[k]]
         for k in range(2):
-            if self.contacts[k] and not self._was_loaded[k]:
-                self._anchors[k] = position + offsets[k]  # a new contact: anchor it where it is
-            if self.contacts[k]:
-                loaded.append(k)
-        self._was_loaded = list(self.contacts)
+            if not self.contacts[k]:
+                self._anchored[k] = False  # lifted: anchored anew where it next touches down
         if not loaded:
             return
-        z = np.concatenate(
-            (
-                (self._anchors[loaded] - offsets[loaded]).mean(axis=0),
-                -relative_velocities[loaded].mean(axis=0),
-            )
-        )
-        n = len(loaded)
-        R = np.diag([c.odometry_position_noise_m**2 / n] * 3 + [c.odometry_velocity_noise_mps**2 / n] * 3)
-        kf.update(z[:, None], R=R)
+        total = float(np.maximum(normal_forces_n[loaded], 0.0).sum())
+        for k in loaded:
+            share = max(float(normal_forces_n[k]) / total, 0.05) if c.weight_by_load and total > 0 else 1.0
+            variance_v = c.odometry_velocity_noise_mps**2 / share
+            velocity = -relative_velocities[k]
+            innovation = velocity - kf.x[3:6, 0]
+            # The gate uses the unscaled noise: a lightly loaded sole is not let through for it.
+            spread = kf.P[3:6, 3:6] + np.eye(3) * c.odometry_velocity_noise_mps**2
+            if float(innovation @ np.linalg.solve(spread, innovation)) > c.odometry_gate:
+                self._anchored[k] = False  # slipping or rocking on an edge: not a fixed point now
+                self.rejected_odometry += 1
+                continue
+            if not self._anchored[k]:
+                self._anchors[k] = kf.x[0:3, 0] + offsets[k]  # where it stands now
+                self._anchored[k] = True
+            z = np.concatenate((self._anchors[k] - offsets[k], velocity))
+            R = np.diag([c.odometry_position_noise_m**2 / share] * 3 + [variance_v] * 3)
+            kf.update(z[:, None], R=R)
