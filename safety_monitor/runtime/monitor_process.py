@@ -2,10 +2,15 @@
 
 :class:`ProcessMonitor` is a loop plugin like :class:`~safety_monitor.runtime.monitor.FallMonitor`, whose
 work (features, classifier, lead time) runs in a spawned process. On a sampling tick the control
-thread copies the state into shared memory and sends the worker one byte; the verdict is read
-back on the first tick at least ``latency_s`` after the sample, waiting for it there if the worker
-is slower (so the tick an alarm reaches the loop does not depend on scheduling: the same seed
-gives the same trajectory). The alarm keeps the sample's time, as the in-process monitor's does.
+thread copies the state into shared memory and sends the worker one byte; from the first tick at
+least ``latency_s`` after the sample on, each tick looks (without waiting) whether the verdict is
+there and takes it when it is: a late worker gives a late verdict, its age reported
+(``verdict_age_s``, ``max_verdict_age_s``, ``late_ticks``), and one later than ``timeout_s`` makes
+the status DEGRADED; the control thread is never held. No new sample is posted while one is
+pending. ``simulation_lockstep=True`` instead waits on the due tick for the verdict (up to
+``timeout_s``), so that the tick an alarm reaches the loop does not depend on scheduling and the
+same seed gives the same trajectory: for simulations only, never for a robot. The alarm keeps the
+sample's time, as the in-process monitor's does.
 
 A worker that dies, answers late or cannot start makes the status DEGRADED with a counted reason,
 never an exception in the loop; ``MonitorConfig.degraded_policy="alarm"`` turns that into an alarm.
@@ -89,6 +94,7 @@ class ProcessMonitor(MonitorFrontEnd):
         latency_s: float = 0.005,
         timeout_s: float = 0.25,
         start_timeout_s: float = 120.0,
+        simulation_lockstep: bool = False,
     ) -> None:
         super().__init__(config)
         trained = load_predictor(model, robot=spec.name)  # another robot's model: refused here, not in the worker
@@ -98,6 +104,7 @@ class ProcessMonitor(MonitorFrontEnd):
         if not timeout_s > 0:
             raise InvalidConfigError("timeout_s must be positive", "timeout_s")
         self.latency_s, self.timeout_s = latency_s, timeout_s
+        self.simulation_lockstep = simulation_lockstep
         pin_model = build_pinocchio_model(spec)
         self._nq, self._nv = int(pin_model.nq), int(pin_model.nv)
         self._slot, total = _layout(self._nq, self._nv)
@@ -119,6 +126,7 @@ class ProcessMonitor(MonitorFrontEnd):
         done_write.close()
         self._request_fd, self._done_fd = self._request.fileno(), self._done.fileno()
         self._dead: str | None = None
+        self._dead_pipe = False
         if self._wait_byte(start_timeout_s) != b"r":
             self._dead = "worker failed to start"
         os.set_blocking(self._done_fd, False)
@@ -142,6 +150,9 @@ class ProcessMonitor(MonitorFrontEnd):
         self.samples = 0
         self.inferences = 0  # verdicts collected
         self.worker_degraded = 0
+        self.verdict_age_s: float | None = None  # sample to collection, of the last verdict [s]
+        self.max_verdict_age_s = 0.0
+        self.late_ticks = 0  # ticks that found a due verdict not there yet (real-time mode)
         self._seq = 0
         self._pending: tuple[int, float] | None = None
         self._last_time_s: float | None = None
@@ -173,18 +184,27 @@ class ProcessMonitor(MonitorFrontEnd):
 
     # --- the per-tick path ------------------------------------------------------------------------
     def _collect(self, time_s: float) -> None:
-        """Read the verdict of the pending sample once it is due (waiting for it if need be)."""
+        """Read the verdict of the pending sample once it is due: if it is there (real time), or
+        waiting for it (simulation lockstep)."""
         pending = self._pending
         if pending is None or time_s + 1e-9 < pending[1] + self.latency_s:
             return
-        self._pending = None
-        if not self._answered(pending[0]):
-            if not self._process.is_alive():
+        answered = self._answered(pending[0], self.timeout_s if self.simulation_lockstep else 0.0)
+        if not answered:
+            late = time_s - pending[1] > self.timeout_s or self.simulation_lockstep
+            if self._dead_pipe or not self._process.is_alive():
+                self._pending = None
                 self._dead = "worker died"
                 self._degrade(self._dead, time_s)
-            else:
+            elif late:
+                self._pending = None
                 self._degrade(f"worker late: no answer {self.timeout_s:g} s after the sample", time_s)
+            else:
+                self.late_ticks += 1
             return
+        self._pending = None
+        self.verdict_age_s = time_s - pending[1]
+        self.max_verdict_age_s = max(self.max_verdict_age_s, self.verdict_age_s)
         verdict = Verdict.read(self._result)
         self.inferences += 1
         self.status = verdict.status
@@ -194,19 +214,20 @@ class ProcessMonitor(MonitorFrontEnd):
         if self.alarm is not None:
             self.status = MonitorStatus.ALARM
 
-    def _answered(self, seq: int) -> bool:
-        """Whether the worker has answered sample ``seq``, waiting up to ``timeout_s`` if not
-        yet (so the tick a verdict reaches the loop does not depend on scheduling). The bytes
-        on the done pipe are drained first: reading them is also the memory barrier after which
-        the result block is the worker's."""
-        deadline = time.perf_counter() + self.timeout_s
+    def _answered(self, seq: int, wait_s: float) -> bool:
+        """Whether the worker has answered sample ``seq``, waiting up to ``wait_s`` if not yet
+        (0: only look). The bytes on the done pipe are drained first: reading them is also the
+        memory barrier after which the result block is the worker's."""
+        deadline = time.perf_counter() + wait_s
         while True:
             try:
                 if os.read(self._done_fd, 64) == b"":
-                    return False  # the pipe is closed: the worker is gone
+                    self._dead_pipe = True  # the pipe is closed: the worker is gone
+                    return False
             except BlockingIOError:
                 pass
             except OSError:
+                self._dead_pipe = True
                 return False
             if int(self._result[0]) == seq:
                 return True

@@ -255,7 +255,8 @@ def run_scenario(
         from safety_monitor.runtime.monitor_process import ProcessMonitor
 
         assert isinstance(model, str | Path)
-        monitor = ProcessMonitor(model, spec, monitor_config)
+        # A simulation: the verdict is waited for on its due tick, so that a seed gives one trajectory.
+        monitor = ProcessMonitor(model, spec, monitor_config, simulation_lockstep=True)
     elif model is not None:
         if isinstance(model, str | Path):
             model = load_predictor(model, robot=spec.name)  # another robot's model: a clear error now

@@ -81,3 +81,17 @@ def test_the_standing_controller_holds_30_s_on_the_estimate() -> None:
     late = source.errors.summary(start_s=25.0)
     assert late["base_velocity_mps_rms"] <= 0.02 and late["com_velocity_mps_rms"] <= 0.02
     assert late["com_position_m_max"] < 0.01
+
+
+def test_leg_odometry_survives_a_lateral_push_that_rocks_the_feet() -> None:
+    """A 370 N push to the right lifts the left sole, which lands rocking on its edge and
+    slipping: loaded, yet moving. Without the gate the base velocity error reached 1.05 m/s."""
+    source = EstimatedState(build_scene(TALOS), IDEAL_SENSORS)
+    scene = build_scene(TALOS)
+    loop = ControlLoop(scene, StandingQP(TALOS, gains_for("talos")), state_source=source)
+    loop.reset(standing_configuration(TALOS, loop.controller.model))
+    push = np.array([0.0, -370.0, 0.0])
+    loop.run(1.7, lambda t: (scene.torso_body_id, push) if 1.0 <= t < 1.075 else None)
+    errors = source.errors.summary(start_s=1.0)
+    assert errors["base_velocity_mps_max"] < 0.1 and errors["com_velocity_mps_max"] < 0.1
+    assert source.estimator.rejected_odometry > 0

@@ -83,3 +83,37 @@ def test_the_estimator_refuses_bad_readings_and_config() -> None:
     assert cfg.value.field == "contact_off_fraction"
     with pytest.raises(InvalidConfigError):
         estimator.com()  # no estimate yet
+
+
+def test_a_sole_that_moves_while_loaded_is_left_out_and_counted() -> None:
+    """Leg odometry assumes a loaded sole stands still; one whose kinematics say otherwise
+    (slipping, rocking on an edge) must not drag the estimate: the gate skips it."""
+    estimator = StateEstimator(TALOS)
+    nj = estimator.nj
+    q0 = standing_configuration(TALOS)
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 400.0
+    left_leg = [estimator.model.joints[estimator.model.getJointId(f"leg_left_{i}_joint")].idx_v - 6 for i in (3, 4)]
+
+    def readings(time_s: float, rocking: bool) -> SensorReadings:
+        velocities = np.zeros(nj)
+        if rocking:
+            velocities[left_leg] = (2.0, -2.0)  # the left leg flexes fast while "loaded"
+        return SensorReadings(
+            time_s,
+            np.array([0.0, 0.0, 0.0, 1.0]),
+            np.zeros(3),
+            np.array([0.0, 0.0, 9.81]),
+            q0[7:].copy(),
+            velocities,
+            np.zeros(nj),
+            wrenches,
+        )
+
+    estimator.reset(q0[:3])
+    for k in range(50):
+        estimator.update(readings(0.002 * k, False))
+    for k in range(50, 100):
+        state = estimator.update(readings(0.002 * k, True))
+    assert estimator.rejected_odometry >= 45
+    assert np.linalg.norm(state.v[:3]) < 0.02  # the right sole says: still

@@ -3,6 +3,10 @@ degrades instead of raising, and the tick an alarm arrives on does not depend on
 
 from __future__ import annotations
 
+import os
+import signal
+import time
+
 import pytest
 
 from controller.fallbacks import CrouchFallback
@@ -22,13 +26,62 @@ PUSH = make_push(TALOS, "abrupt", 1.5 * threshold_n("talos", "abrupt"), 1.3)
 def test_same_alarm_as_the_in_thread_monitor_one_latency_later() -> None:
     in_thread = FallMonitor(SHIPPED, TALOS)
     _, loop_a = simulate_push(TALOS, PUSH, plugins=(in_thread,), fallback=CrouchFallback(TALOS))
-    with ProcessMonitor(SHIPPED, TALOS, latency_s=0.005) as worker:
+    with ProcessMonitor(SHIPPED, TALOS, latency_s=0.005, simulation_lockstep=True) as worker:
         _, loop_b = simulate_push(TALOS, PUSH, plugins=(worker,), fallback=CrouchFallback(TALOS))
         assert worker.status is MonitorStatus.ALARM and not worker.degraded
     assert in_thread.alarm is not None and worker.alarm == in_thread.alarm  # same sample, same numbers
     assert loop_a.fallback_engaged_time_s is not None and loop_b.fallback_engaged_time_s is not None
     # The verdict is read on the first 2 ms tick at least 5 ms after the sample.
     assert loop_b.fallback_engaged_time_s - worker.alarm.time_s == pytest.approx(0.006, abs=1e-9)
+
+
+class StallWorker:
+    """Stops the worker process (SIGSTOP) from ``start_s`` to ``end_s`` of simulated time, and
+    keeps the wall time of the monitor's every tick."""
+
+    name = "stall-worker"
+
+    def __init__(self, monitor: ProcessMonitor, start_s: float, end_s: float) -> None:
+        self.monitor, self.start_s, self.end_s = monitor, start_s, end_s
+        self.stopped = False
+        self.tick_s: list[float] = []
+
+    def on_tick(self, tick: Tick) -> None:
+        pid = self.monitor._process.pid
+        assert pid is not None
+        if not self.stopped and self.start_s <= tick.time_s < self.end_s:
+            os.kill(pid, signal.SIGSTOP)
+            self.stopped = True
+        elif self.stopped and tick.time_s >= self.end_s:
+            os.kill(pid, signal.SIGCONT)
+            self.stopped = False
+        t0 = time.perf_counter()
+        self.monitor.on_tick(tick)
+        self.tick_s.append(time.perf_counter() - t0)
+
+
+def test_a_stalled_worker_gives_late_verdicts_never_a_held_tick() -> None:
+    """Real time (the default): the control thread only looks for the verdict; a worker stopped
+    for 0.15 s (under the 0.25 s timeout) gives verdicts that old, then catches up."""
+    with ProcessMonitor(SHIPPED, TALOS) as worker:
+        stall = StallWorker(worker, 0.8, 0.95)
+        safe = make_push(TALOS, "abrupt", 0.3 * threshold_n("talos", "abrupt"), 1.2)
+        result, _ = simulate_push(TALOS, safe, duration_s=2.0, plugins=(stall,))
+        assert result.plugin_errors == 0
+        assert worker.late_ticks > 10 and worker.max_verdict_age_s > 0.1
+        assert not worker.degraded and worker.status is MonitorStatus.OK and worker.alarm is None
+        assert worker.verdict_age_s is not None and worker.verdict_age_s < 0.02  # caught up
+        # Never held: a tick that waited for the stopped worker would take its 0.15 s.
+        assert max(stall.tick_s) < 0.02
+
+
+def test_a_worker_stalled_past_the_timeout_degrades_without_holding_the_loop() -> None:
+    with ProcessMonitor(SHIPPED, TALOS, timeout_s=0.05) as worker:
+        stall = StallWorker(worker, 0.8, 1.0)
+        safe = make_push(TALOS, "abrupt", 0.3 * threshold_n("talos", "abrupt"), 1.2)
+        simulate_push(TALOS, safe, duration_s=1.5, plugins=(stall,))
+        assert worker.degraded["worker late"] >= 1 and worker.status is MonitorStatus.OK  # back once it answers
+        assert max(stall.tick_s) < 0.02
 
 
 class KillWorkerAt:
