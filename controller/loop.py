@@ -11,9 +11,11 @@ A plugin or fallback that throws is caught, counted and reported once.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -56,6 +58,21 @@ class LoopRecord:
     command_source: list[str] = field(default_factory=list)
 
 
+@contextlib.contextmanager
+def _collector_paused(period_ticks: int) -> Iterator[None]:
+    """Python's cyclic garbage collector off for the run (its pauses, 0.05-5 ms at random ticks,
+    were the controller tick's tail), restored after; the loop collects the young generation
+    every ``period_ticks`` itself (0: the collector is left alone)."""
+    paused = period_ticks > 0 and gc.isenabled()
+    if paused:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if paused:
+            gc.enable()
+
+
 class ControlLoop:
     """Runs ``controller`` on ``scene``'s plant with plugins and an optional fallback.
 
@@ -67,6 +84,9 @@ class ControlLoop:
     :class:`~models.state.RobotState` comes from it). ``last_state`` is the state of the last tick
     when a state source gives it. The loop's own bookkeeping (the fallen test, the record) reads
     the simulator's truth.
+
+    ``gc_period_ticks``: :meth:`run` turns Python's cyclic garbage collector off while it runs and
+    collects the young generation itself every that many ticks (0: leaves the collector alone).
     """
 
     def __init__(
@@ -81,6 +101,7 @@ class ControlLoop:
         failure_backoff_ticks: int = 50,
         backoff_below_com_fraction: float = 0.5,
         state_source: StateSource | None = None,
+        gc_period_ticks: int = 5000,
     ) -> None:
         if sensors is not None and state_source is not None:
             raise InvalidConfigError("give sensors (a noisy true state) or a state source, not both", "state_source")
@@ -88,6 +109,9 @@ class ControlLoop:
         self.sensors = sensors
         self.state_source = state_source
         self.last_state: RobotState | None = None
+        if gc_period_ticks < 0:
+            raise InvalidConfigError("gc_period_ticks must be >= 0 (0: the collector left alone)", "gc_period_ticks")
+        self.gc_period_ticks = gc_period_ticks
         self.actuators = actuators
         self.controller = controller
         self.plugins = list(plugins)
@@ -161,8 +185,9 @@ class ControlLoop:
                 q, v = self.sensors.measure(float(data.time), q, v)
         source = "controller"
         if self._fallback_active:
-            # The fallback commands; no QP is solved for a command that would be thrown away.
-            solved, command = True, self.safe_command(q, v)
+            # The fallback commands: neither a QP nor a safe command is computed to be thrown away
+            # (the safe command is computed below only if the fallback fails).
+            solved, command = True, self._command
         elif self.backoff.skip(self._com_height_m):
             self.counters.solver_skipped += 1
             solved, command = True, self.safe_command(q, v)
@@ -261,7 +286,12 @@ class ControlLoop:
         if not duration_s > 0:
             raise InvalidConfigError("duration_s must be positive", "duration_s")
         end = self.data.time + duration_s - 1e-9
-        while self.data.time < end:
-            self.step(disturbance, on_plant_step)
-            if stop is not None and stop(self):
-                break
+        with _collector_paused(self.gc_period_ticks):
+            ticks = 0
+            while self.data.time < end:
+                self.step(disturbance, on_plant_step)
+                ticks += 1
+                if stop is not None and stop(self):
+                    break
+                if self.gc_period_ticks and ticks % self.gc_period_ticks == 0:
+                    gc.collect(0)  # the young generation only, at a known tick

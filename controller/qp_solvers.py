@@ -90,7 +90,13 @@ class OsqpBackend:
         )
 
     def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
-        self._solver.update(Px=H[self._p_rows, self._p_cols], q=g, Ax=A[self._a_rows, self._a_cols], l=l, u=u)
+        px = H[self._p_rows, self._p_cols]
+        if self._px is not None and np.array_equal(px, self._px):
+            # The standing QP's Hessian is constant: not re-sent (OSQP then refactors for A only).
+            self._solver.update(q=g, Ax=A[self._a_rows, self._a_cols], l=l, u=u)
+        else:
+            self._px = px
+            self._solver.update(Px=px, q=g, Ax=A[self._a_rows, self._a_cols], l=l, u=u)
         result = self._solver.solve(raise_error=False)
         status = str(result.info.status)
         solved = status in ("solved", "solved inaccurate") and result.x is not None

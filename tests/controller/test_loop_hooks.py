@@ -196,3 +196,42 @@ def test_the_loop_runs_any_controller_with_the_interface() -> None:
     assert controller.resets == 1 and loop.steps_per_tick == 4
     assert loop.counters.ticks == 50 and set(loop.record.command_source) == {"controller"}
     assert min(loop.record.com_height_m) > 0.95 * loop.record.com_height_m[0]
+
+
+def test_the_collector_is_paused_during_a_run_and_restored_after() -> None:
+    import gc
+
+    collections: list[int] = []
+    inside = [False]
+
+    def watch(phase: str, info: dict[str, int]) -> None:
+        if phase == "start" and inside[0]:
+            collections.append(info["generation"])
+
+    loop = ControlLoop(build_scene(TALOS), StandingQP(TALOS, gains_for("talos")), gc_period_ticks=100)
+    loop.reset(standing_configuration(TALOS, loop.controller.model))
+    gc.callbacks.append(watch)
+    try:
+        inside[0] = True
+        loop.run(0.5)  # 250 ticks
+        inside[0] = False
+    finally:
+        gc.callbacks.remove(watch)
+    assert gc.isenabled()
+    assert collections == [0, 0]  # only the loop's own, every 100 ticks, of the young generation
+
+
+def test_a_changed_hessian_is_sent_to_osqp() -> None:
+    """The backend skips re-sending an unchanged Hessian; a changed one must reach the solver."""
+    from controller.qp_solvers import OsqpBackend
+
+    backend = OsqpBackend(2, 1)
+    A, l, u = np.array([[1.0, 1.0]]), np.array([1.0]), np.array([1.0])
+    g = np.zeros(2)
+    first = backend.solve(np.diag([1.0, 1.0]), g, A, l, u)
+    again = backend.solve(np.diag([1.0, 1.0]), g, A, l, u)
+    changed = backend.solve(np.diag([1.0, 3.0]), g, A, l, u)
+    assert first.x is not None and again.x is not None and changed.x is not None
+    np.testing.assert_allclose(first.x, [0.5, 0.5], atol=1e-3)
+    np.testing.assert_allclose(again.x, [0.5, 0.5], atol=1e-3)
+    np.testing.assert_allclose(changed.x, [0.75, 0.25], atol=1e-3)  # min x1^2 + 3 x2^2 on x1 + x2 = 1
