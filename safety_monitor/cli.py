@@ -55,22 +55,23 @@ def _stand(args: argparse.Namespace) -> int:
     return 0
 
 
-def _model_arg(robot: str, value: str | None) -> str | None:
-    """--model: a directory, ``none``, or (default) the robot's shipped model when there is one."""
-    from safety_monitor.pretrained import PRETRAINED_DIR
+def _model_arg(robot: str, value: str | None, state: str = "true") -> str | None:
+    """--model: a directory, ``none``, or (default) the robot's shipped model for ``state`` when
+    there is one (``talos-estimated`` on the estimate)."""
+    from safety_monitor.pretrained import default_predictor
 
     if value == "none":
         return None
     if value is not None:
         return value
-    shipped = PRETRAINED_DIR / robot
-    return str(shipped) if (shipped / "model.json").is_file() else None
+    shipped = default_predictor(robot, state)
+    return None if shipped is None else str(shipped)
 
 
 def _simulate(args: argparse.Namespace) -> int:
     from safety_monitor.scenarios.scenario import Scenario, run_scenario
 
-    model = _model_arg(args.robot, args.model)
+    model = _model_arg(args.robot, args.model, args.state)
     scenario = Scenario(
         args.robot,
         args.fault,
@@ -164,7 +165,7 @@ def _demo(args: argparse.Namespace) -> int:
 
     from safety_monitor.scenarios.demo import demo_table, plot_demo, run_demo
 
-    model = _model_arg(args.robot, args.model)
+    model = _model_arg(args.robot, args.model, args.state)
     if model is None:
         raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
     t0 = time.perf_counter()
@@ -181,7 +182,7 @@ def _demo(args: argparse.Namespace) -> int:
 def _fallbacks(args: argparse.Namespace) -> int:
     from safety_monitor.scenarios.fallback_study import FallbackStudy, run_study, summarise_study
 
-    model = _model_arg(args.robot, args.model)
+    model = _model_arg(args.robot, args.model, args.state)
     if model is None:
         raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
     study = FallbackStudy(
@@ -429,7 +430,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--direction", type=float, default=0.0, help="push azimuth [deg], 0 = forward")
     p.add_argument("--body", default=None, help="pushed body (default: the torso)")
     p.add_argument("--seed", type=int, default=0, help="seeds the push onset (uniform in 1-2 s)")
-    p.add_argument("--model", default=None, help="fall predictor directory, or none (default: the shipped one)")
+    p.add_argument(
+        "--model",
+        default=None,
+        help="fall predictor directory, or none (default: the shipped one; on --state estimated talos-estimated)",
+    )
     p.add_argument("--fallback", default="none", choices=("none", *FALLBACKS))
     p.add_argument(
         "--threshold",

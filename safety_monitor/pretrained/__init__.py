@@ -1,8 +1,10 @@
 """The pretrained fall predictors shipped with the library, one directory per robot.
 
 Each ``<name>/`` is a predictor directory (see :mod:`safety_monitor.runtime.predictor_files`):
-``talos`` and ``g1`` (omnidirectional, the defaults) and ``talos-sagittal`` (the paper's Table I).
-They are package data: installed with the wheel.
+``talos`` and ``g1`` (omnidirectional, the defaults, trained on the true state),
+``talos-estimated`` (``talos`` fine-tuned on the state estimator's output and calibrated on it:
+the default on ``--state estimated``) and ``talos-sagittal`` (the paper's Table I). They are
+package data: installed with the wheel.
 """
 
 from __future__ import annotations
@@ -25,3 +27,14 @@ def pretrained_dir(name: str) -> Path:
             "robot",
         )
     return path
+
+
+def default_predictor(robot: str, state: str = "true") -> Path | None:
+    """The shipped predictor a run of ``robot`` on ``state`` uses unless told: ``<robot>-estimated``
+    on the estimate where one is shipped, else ``<robot>``; None when there is none."""
+    names = (f"{robot}-estimated", robot) if state == "estimated" else (robot,)
+    for name in names:
+        path = PRETRAINED_DIR / name
+        if (path / "model.json").is_file():
+            return path
+    return None

@@ -152,3 +152,12 @@ def test_demo_alarms_before_the_falls_and_never_on_safe_pushes(
             assert "fell at" in row and float(cells[5]) > 0  # alarmed, then fell without the fallback
             assert float(cells[7]) >= 0.2  # true lead time
     assert plot.stat().st_size > 10_000
+
+
+def test_the_estimate_gets_the_model_trained_on_it_where_one_is_shipped() -> None:
+    from safety_monitor.pretrained import default_predictor
+
+    assert default_predictor("talos") == pretrained_dir("talos")
+    assert default_predictor("talos", "estimated") == pretrained_dir("talos-estimated")
+    assert default_predictor("g1", "estimated") == pretrained_dir("g1")  # none trained on it yet
+    assert default_predictor("asimo") is None
