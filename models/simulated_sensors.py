@@ -111,11 +111,9 @@ class SimulatedSensors:
         self.nj = len(scene.joint_names)
         self._buffer: deque[SensorReadings] = deque()
         self._last_time_s: float | None = None
-        self._rotation = np.zeros(9)
         self._quat = np.zeros(4)
         self._error = np.zeros(4)
-        self._wrench_sigma = np.repeat([[noise.force_noise_n], [noise.moment_noise_nm]], 3, axis=1).ravel()
-        self._wrench_sigma = np.tile(self._wrench_sigma, (2, 1))
+        self._wrench_sigma = np.array([[noise.force_noise_n] * 3 + [noise.moment_noise_nm] * 3] * 2)
         self.reset()
 
     def reset(self) -> None:

@@ -133,8 +133,9 @@ class StateEstimator:
         readings.validate(self.nj)
         imu_rotation = pin.Quaternion(np.asarray(readings.imu_orientation, dtype=float)).normalized().matrix()
         base_rotation = imu_rotation @ self._imu_in_base.T
+        base_quaternion = _quat_xyzw(base_rotation)
         omega_base = self._imu_in_base @ readings.imu_angular_velocity_radps
-        offsets, relative_velocities = self._sole_kinematics(readings, base_rotation, omega_base)
+        offsets, relative_velocities = self._sole_kinematics(readings, base_quaternion, omega_base)
         self._detect_contacts(readings.sole_wrenches[:, 2])
         if self._time_s is None:
             self._start(offsets, readings.time_s)
@@ -146,7 +147,7 @@ class StateEstimator:
         self._correct(offsets, relative_velocities, readings.sole_wrenches[:, 2])
         position = self._filter.x[0:3, 0]
         velocity_world = self._filter.x[3:6, 0]
-        q = np.concatenate((position, _quat_xyzw(base_rotation), readings.joint_positions_rad))
+        q = np.concatenate((position, base_quaternion, readings.joint_positions_rad))
         v = np.concatenate((base_rotation.T @ velocity_world, omega_base, readings.joint_velocities_radps))
         state = RobotState(readings.time_s, q, v, readings.sole_wrenches, readings.joint_torques_nm)
         self.last_state = state
@@ -162,12 +163,12 @@ class StateEstimator:
     # -- steps ----------------------------------------------------------------------------------------
 
     def _sole_kinematics(
-        self, readings: SensorReadings, base_rotation: np.ndarray, omega_base: np.ndarray
+        self, readings: SensorReadings, base_quaternion: np.ndarray, omega_base: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Each sole's offset from the base and velocity relative to it, world axes [m, m/s]."""
         q, v = self._q_kin, self._v_kin
         q[:3] = 0.0
-        q[3:7] = _quat_xyzw(base_rotation)
+        q[3:7] = base_quaternion
         q[7:] = readings.joint_positions_rad
         v[:3] = 0.0
         v[3:6] = omega_base

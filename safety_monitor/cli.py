@@ -406,6 +406,16 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_state_argument(
+    p: argparse.ArgumentParser,
+    default: str | None = "true",
+    help: str = "what the controller and monitor see: the simulator's state, or the estimator's (IMU, encoders, F/T)",
+) -> None:
+    from safety_monitor.data.states import STATES
+
+    p.add_argument("--state", choices=STATES, default=default, help=help)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="safety-monitor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -444,12 +454,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--monitor", choices=("thread", "process"), default="thread", help="run the monitor in the loop or a worker"
     )
-    p.add_argument(
-        "--state",
-        choices=("true", "estimated"),
-        default="true",
-        help="what the controller and monitor see: the simulator's state, or the estimator's from IMU, encoders, F/T",
-    )
+    _add_state_argument(p)
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)")
     p.add_argument("--solver", default="osqp", help="osqp (kept workspace) or any qpsolvers backend name")
     p.add_argument("--plot", default=None, help="write a PNG of CoM height, fault window and alarm")
@@ -466,12 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=FALLBACKS,
         help="a column per fallback (repeatable; default: recover, step)",
     )
-    p.add_argument(
-        "--state",
-        choices=("true", "estimated"),
-        default="true",
-        help="what the controller and monitor see: the simulator's state, or the estimator's from IMU, encoders, F/T",
-    )
+    _add_state_argument(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--plot", default="demo.png", help="PNG to write")
@@ -503,12 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--directions", choices=("sagittal", "omni"), default="sagittal", help="forward pushes, or any azimuth"
     )
-    p.add_argument(
-        "--state",
-        choices=("true", "estimated"),
-        default="true",
-        help="what the controller and monitor see: the simulator's state, or the estimator's from IMU, encoders, F/T",
-    )
+    _add_state_argument(p)
     p.add_argument("--max-severity", type=float, default=1.6, help="would-fall pushes: 1.05 to this x the threshold")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
@@ -525,11 +520,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=("local", "ray"), default="local")
     p.add_argument("--address", default=None, help="Ray cluster address to join (with --executor ray)")
     p.add_argument("--domain", choices=("nominal", "hardware-like"), default="nominal")
-    p.add_argument(
-        "--state",
-        choices=("true", "estimated"),
-        default=None,
-        help="what the controller and monitor run on (default: the estimate in the hardware-like domain, else true)",
+    _add_state_argument(
+        p, None, "what the controller and monitor run on (default: the estimate in the hardware-like domain, else true)"
     )
     p.add_argument(
         "--directions",
@@ -594,12 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--fault", action="append", choices=("abrupt", "incipient"), help="repeatable; default: abrupt, incipient"
     )
-    p.add_argument(
-        "--state",
-        choices=("true", "estimated"),
-        default="true",
-        help="the controller on the simulator's state or the estimator's (hardware-like sensors, seed 0)",
-    )
+    _add_state_argument(p, "true", "the controller on the simulator's state or the estimator's (sensor noise: seed 0)")
     p.add_argument("--workers", type=int, default=1, help="worker processes")
     p.add_argument("--json", action="store_true", help="print one JSON array")
     p.add_argument("--python", action="store_true", help="print the entry for safety_monitor/data/calibration.py")

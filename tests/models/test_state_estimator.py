@@ -19,6 +19,23 @@ from robots.pinocchio_model import robot_mass_kg, standing_configuration
 from robots.scene import build_scene
 
 
+def _at_rest(
+    time_s: float, joints: np.ndarray, sole_wrenches: np.ndarray, joint_velocities: np.ndarray | None = None
+) -> SensorReadings:
+    """Readings of an upright, unmoving IMU (g up), these joints and sole wrenches."""
+    nj = len(joints)
+    return SensorReadings(
+        time_s,
+        np.array([0.0, 0.0, 0.0, 1.0]),
+        np.zeros(3),
+        np.array([0.0, 0.0, 9.81]),
+        np.array(joints, dtype=float),
+        np.zeros(nj) if joint_velocities is None else joint_velocities,
+        np.zeros(nj),
+        sole_wrenches,
+    )
+
+
 def test_without_contacts_it_integrates_the_accelerometer() -> None:
     """In the air no sole is loaded: the estimate falls with g, as the robot does."""
     scene = build_scene(TALOS)
@@ -41,23 +58,12 @@ def test_without_contacts_it_integrates_the_accelerometer() -> None:
 def test_contacts_switch_with_hysteresis() -> None:
     estimator = StateEstimator(TALOS, StateEstimatorConfig(contact_on_fraction=0.1, contact_off_fraction=0.05))
     weight = robot_mass_kg(TALOS) * 9.81
-    nj = estimator.nj
     q0 = standing_configuration(TALOS)
     seen = []
     for fraction in (0.0, 0.07, 0.11, 0.07, 0.06, 0.04, 0.07):
         wrenches = np.zeros((2, 6))
         wrenches[:, 2] = fraction * weight
-        readings = SensorReadings(
-            0.002 * len(seen),
-            np.array([0.0, 0.0, 0.0, 1.0]),
-            np.zeros(3),
-            np.array([0.0, 0.0, 9.81]),
-            q0[7:].copy(),
-            np.zeros(nj),
-            np.zeros(nj),
-            wrenches,
-        )
-        estimator.update(readings)
+        estimator.update(_at_rest(0.002 * len(seen), q0[7:], wrenches))
         seen.append(estimator.contacts[0])
     assert seen == [False, False, True, True, True, False, False]
 
@@ -65,16 +71,7 @@ def test_contacts_switch_with_hysteresis() -> None:
 def test_the_estimator_refuses_bad_readings_and_config() -> None:
     estimator = StateEstimator(TALOS)
     nj = estimator.nj
-    good = SensorReadings(
-        0.0,
-        np.array([0.0, 0.0, 0.0, 1.0]),
-        np.zeros(3),
-        np.array([0.0, 0.0, 9.81]),
-        np.zeros(nj),
-        np.zeros(nj),
-        np.zeros(nj),
-        np.zeros((2, 6)),
-    )
+    good = _at_rest(0.0, np.zeros(nj), np.zeros((2, 6)))
     with pytest.raises(InvalidStateError) as err:
         estimator.update(dataclasses.replace(good, joint_positions_rad=np.zeros(nj - 1)))
     assert err.value.field == "joint_positions_rad"
@@ -99,16 +96,7 @@ def test_a_sole_that_moves_while_loaded_is_left_out_and_counted() -> None:
         velocities = np.zeros(nj)
         if rocking:
             velocities[left_leg] = (2.0, -2.0)  # the left leg flexes fast while "loaded"
-        return SensorReadings(
-            time_s,
-            np.array([0.0, 0.0, 0.0, 1.0]),
-            np.zeros(3),
-            np.array([0.0, 0.0, 9.81]),
-            q0[7:].copy(),
-            velocities,
-            np.zeros(nj),
-            wrenches,
-        )
+        return _at_rest(time_s, q0[7:], wrenches, velocities)
 
     estimator.reset(q0[:3])
     for k in range(50):
