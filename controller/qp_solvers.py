@@ -104,6 +104,51 @@ class OsqpBackend:
         return QPResult(x, status, int(result.info.iter))
 
 
+class DaqpBackend:
+    """DAQP (dual active-set, dense), solved cold each tick.
+
+    The standing QP is small and dense enough (56 variables, 74 rows on Talos) that a dense
+    active-set solve beats OSQP's sparse factorisation: measured on the same recorded problems,
+    p50 48 against 111 us (``benchmarks/controller_tick.py``). An active-set solution is exact
+    on its active set, where OSQP's stops at its tolerance. Warm-starting from the previous
+    tick's multipliers cuts the iterations to one but not the time (the dense factorisation
+    dominates; measured p50 55 against 48 us cold), so every tick starts cold: no state.
+    """
+
+    name = "daqp"
+    _EQUALITY, _UNBOUNDED = 5, 1e30
+
+    def __init__(self, equality_rows: np.ndarray, iter_limit: int = 1000) -> None:
+        try:
+            import daqp
+        except ImportError as exc:  # pragma: no cover - daqp is a dependency
+            raise InvalidConfigError("QP solver 'daqp' is not installed (pip install daqp)", "solver") from exc
+        self._daqp = daqp
+        self._sense = np.where(np.asarray(equality_rows, dtype=bool), self._EQUALITY, 0).astype(np.intc)
+        self._iter_limit = iter_limit
+
+    def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
+        big = self._UNBOUNDED
+        upper = np.minimum(u, big)
+        lower = np.maximum(l, -big)
+        try:
+            x, _, flag, info = self._daqp.solve(
+                np.ascontiguousarray(H),
+                np.ascontiguousarray(g),
+                np.ascontiguousarray(A),
+                upper,
+                lower,
+                self._sense.copy(),  # DAQP writes the active set into it
+                iter_limit=self._iter_limit,
+            )
+        except Exception as exc:  # a backend's own error is a failed solve, never a crash
+            return QPResult(None, f"error: {exc}", 0)
+        iterations = int(info.get("iterations", 0))
+        if flag != 1 or not np.isfinite(x).all():
+            return QPResult(None, f"daqp exit flag {flag}", iterations)
+        return QPResult(np.array(x), "solved", iterations)
+
+
 class QpsolversBackend:
     """Any solver qpsolvers knows (``daqp``, ``proxqp``, ``quadprog``, ``osqp`` one-shot, ...)."""
 
@@ -144,8 +189,10 @@ def make_backend(
     h_pattern: np.ndarray | None = None,
     a_pattern: np.ndarray | None = None,
 ) -> QPBackend:
-    """``osqp`` (kept workspace) or the name of any qpsolvers backend (``qpsolvers:osqp`` for
-    qpsolvers' one-shot OSQP)."""
+    """``osqp`` (kept workspace), ``daqp`` (dense active set, warm-started) or the name of any
+    qpsolvers backend (``qpsolvers:osqp`` for qpsolvers' one-shot OSQP)."""
     if solver == "osqp":
         return OsqpBackend(n, m, h_pattern, a_pattern)
+    if solver == "daqp":
+        return DaqpBackend(equality_rows)
     return QpsolversBackend(solver.removeprefix("qpsolvers:"), equality_rows)

@@ -406,6 +406,17 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    """argparse type of counts such as --workers: 0 or less is refused, never read as "all"."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {value}")
+    return value
+
+
 def _add_state_argument(
     p: argparse.ArgumentParser,
     default: str | None = "true",
@@ -456,7 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_state_argument(p)
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: 3 s after the push)")
-    p.add_argument("--solver", default="osqp", help="osqp (kept workspace) or any qpsolvers backend name")
+    p.add_argument(
+        "--solver", default="osqp", help="osqp (kept workspace), daqp (dense active set) or any qpsolvers backend name"
+    )
     p.add_argument("--plot", default=None, help="write a PNG of CoM height, fault window and alarm")
     p.add_argument("--video", default=None, help="write an MP4 (MuJoCo offscreen renderer, software GL)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -473,7 +486,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_state_argument(p)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--workers", type=_positive_int, default=2)
     p.add_argument("--plot", default="demo.png", help="PNG to write")
     p.set_defaults(func=_demo)
 
@@ -506,7 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_state_argument(p)
     p.add_argument("--max-severity", type=float, default=1.6, help="would-fall pushes: 1.05 to this x the threshold")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--workers", type=_positive_int, default=2)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_fallbacks)
 
@@ -516,7 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--count", required=True, help="e.g. abrupt=900,incipient=900,intermittent=100")
     p.add_argument("--out", required=True, help="dataset folder (a rerun resumes it)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None, help="parallel simulations (default: all cores)")
+    p.add_argument("--workers", type=_positive_int, default=None, help="parallel simulations (default: all cores)")
     p.add_argument("--executor", choices=("local", "ray"), default="local")
     p.add_argument("--address", default=None, help="Ray cluster address to join (with --executor ray)")
     p.add_argument("--domain", choices=("nominal", "hardware-like"), default="nominal")
@@ -531,7 +544,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--shard-size", type=int, default=20, help="episodes per Parquet shard")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    p.set_defaults(func=_generate)
+    p.set_defaults(
+        interrupt_hint="; the finished shards are kept: run the same command again to resume", func=_generate
+    )
 
     p = sub.add_parser("train", help="train the fall predictor (three 1D CNNs) and its baselines")
     p.add_argument("--quiet", action="store_true", help="no progress bar (none is drawn unless stderr is a terminal)")
@@ -587,7 +602,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--fault", action="append", choices=("abrupt", "incipient"), help="repeatable; default: abrupt, incipient"
     )
     _add_state_argument(p, "true", "the controller on the simulator's state or the estimator's (sensor noise: seed 0)")
-    p.add_argument("--workers", type=int, default=1, help="worker processes")
+    p.add_argument("--workers", type=_positive_int, default=1, help="worker processes")
     p.add_argument("--json", action="store_true", help="print one JSON array")
     p.add_argument("--python", action="store_true", help="print the entry for safety_monitor/data/calibration.py")
     p.add_argument(
@@ -610,6 +625,9 @@ def main(argv: list[str] | None = None) -> int:
     except SafetyMonitorError as exc:
         print(f"safety-monitor: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"safety-monitor: interrupted{getattr(args, 'interrupt_hint', '')}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -42,6 +42,7 @@ from safety_monitor.data.protocol import (
 from safety_monitor.data.schema import FORMAT_VERSION
 from safety_monitor.data.states import check_state, default_state
 from safety_monitor.progress import progress_bar
+from safety_monitor.workers import SINGLE_THREAD_ENV, worker_pool
 
 EXECUTORS = ("local", "ray")
 
@@ -53,6 +54,8 @@ def parse_counts(text: str) -> dict[str, int]:
         name, _, value = item.strip().partition("=")
         if name not in FAULT_TYPES:
             raise InvalidConfigError(f"unknown fault type {name!r} in --count; use {', '.join(FAULT_TYPES)}", "count")
+        if name in counts:
+            raise InvalidConfigError(f"--count names {name} twice", "count")
         try:
             counts[name] = int(value)
         except ValueError:
@@ -141,40 +144,15 @@ def run_shard(job: ShardJob) -> ShardDone:
     return ShardDone(job.index, time.perf_counter() - start, [t.meta for t in trajectories])
 
 
-# Every simulation runs in a worker process whose BLAS is single-threaded: a multi-threaded BLAS
-# sums in an order that depends on the thread count, and the same seed must give bit-identical
-# trajectories on any executor with any number of workers.
-SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-
-
-@contextmanager
-def single_thread_env() -> Iterator[None]:
-    """SINGLE_THREAD_ENV set for the processes spawned inside (numpy reads it when it loads),
-    the caller's environment restored after."""
-    saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
-    os.environ.update(SINGLE_THREAD_ENV)
-    try:
-        yield
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
-
-
 def _local(jobs: list[ShardJob], workers: int) -> Iterator[ShardDone]:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import as_completed
 
     if not jobs:
         return
-    with single_thread_env():
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-            futures = [pool.submit(run_shard, job) for job in jobs]
-            for future in as_completed(futures):
-                yield future.result()
+    with worker_pool(min(workers, len(jobs))) as pool:
+        futures = [pool.submit(run_shard, job) for job in jobs]
+        for future in as_completed(futures):
+            yield future.result()
 
 
 def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Iterator[ShardDone]:
@@ -220,11 +198,13 @@ def generate(
     ``progress``: a bar of shards on stderr (a terminal's only)."""
     if executor not in EXECUTORS:
         raise InvalidConfigError(f"unknown executor {executor!r}; use local or ray", "executor")
-    workers = workers or os.cpu_count() or 1
-    if workers <= 0:
-        raise InvalidConfigError("workers must be positive", "workers")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers <= 0:
+        raise InvalidConfigError(f"workers must be a positive integer, got {workers!r}", "workers")
     started = time.perf_counter()
     out = Path(request.out)
+    check_out_folder(out)
     meta, data = out / "meta", out / "data"
     meta.mkdir(parents=True, exist_ok=True)
     data.mkdir(parents=True, exist_ok=True)
@@ -296,6 +276,48 @@ def generate(
     write_atomic_bytes(meta / "episodes.jsonl", lines.encode())
     write_atomic_bytes(meta / "info.json", json.dumps(info, indent=2).encode())
     return GenerationSummary(str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type)
+
+
+_META_FILES = ("request.json", "info.json", "episodes.jsonl")
+_SHARD = re.compile(r"shard-\d{5}\.parquet")
+_TEMPORARY = re.compile(r"\.(shard-\d{5}\.parquet|request\.json|info\.json|episodes\.jsonl)\.tmp-\d+")
+
+
+def check_out_folder(out: Path) -> None:
+    """Refuse an ``--out`` that holds anything but a data set of this library's own (finished or
+    not): generate deletes and rewrites what it finds there, so a foreign folder (a LeRobot data
+    set, an older data set of ours without ``meta/request.json``, anything else) is never touched.
+    An empty or missing folder is fine."""
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise InvalidConfigError(f"--out {out} is a file, not a folder", "out")
+    advice = "choose another --out (generate writes into an empty folder or a data set it started)"
+    foreign = sorted(p.name for p in out.iterdir() if p.name not in ("meta", "data"))
+    if foreign:
+        raise InvalidConfigError(f"{out} holds {foreign[0]!r}, which no data set of this library has: {advice}", "out")
+    allowed_in: dict[str, tuple[str, ...]] = {"meta": _META_FILES, "data": ()}
+    for sub, allowed in allowed_in.items():
+        folder = out / sub
+        if folder.exists() and not folder.is_dir():
+            raise InvalidConfigError(f"{folder} is a file, not a folder: {advice}", "out")
+        for path in sorted(folder.iterdir()) if folder.is_dir() else []:
+            name = path.name
+            ours = name in allowed or _TEMPORARY.fullmatch(name) or (sub == "data" and _SHARD.fullmatch(name))
+            if ours and path.is_file():
+                continue
+            raise InvalidConfigError(
+                f"{out} holds {sub}/{name}, which no data set of this library has: {advice}", "out"
+            )
+    meta = out / "meta"
+    if (meta / "info.json").exists() and not (meta / "request.json").exists():
+        raise InvalidConfigError(
+            f"{out} holds a data set that this library did not start (meta/info.json without meta/request.json): "
+            f"{advice}",
+            "out",
+        )
+    if not (meta / "request.json").exists() and any((out / "data").glob("shard-*.parquet")):
+        raise InvalidConfigError(f"{out} holds shards without meta/request.json: {advice}", "out")
 
 
 def _fall_fractions(

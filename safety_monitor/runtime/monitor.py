@@ -24,11 +24,13 @@ import numpy as np
 from controller.plugins import Tick
 from models.feature_extractor import FeatureExtractor
 from models.features import FEATURE_SETS
+from models.plausibility import StateBounds, floating_point_field
 from models.state import RobotState
 from robots.errors import SafetyMonitorError
 from robots.spec import RobotSpec
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor import INTERVALS, FallPredictor
+from safety_monitor.runtime.predictor_checks import check_predictor
 from safety_monitor.runtime.predictor_files import load_predictor
 from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFrontEnd, MonitorStatus
 
@@ -67,9 +69,14 @@ class FallMonitor(MonitorFrontEnd):
     def __init__(self, model: FallPredictor | str | Path, spec: RobotSpec, config: MonitorConfig | None = None) -> None:
         super().__init__(config)
         self.spec = spec
-        self.model = load_predictor(model) if isinstance(model, str | Path) else model
+        if isinstance(model, str | Path):
+            self.model = load_predictor(model)  # checked on load
+        else:
+            check_predictor(model)  # a predictor built in memory is refused as a file would be
+            self.model = model
         self.features = FeatureExtractor(spec)
         self.nq, self.nv = int(self.features.model.nq), int(self.features.model.nv)
+        self.bounds = StateBounds(self.features.model, self.config.plausibility)
         self._fatal: str | None = None
         if self.model.robot != spec.name:
             self._fatal = f"model trained for {self.model.robot!r}, robot is {spec.name!r}"
@@ -116,6 +123,7 @@ class FallMonitor(MonitorFrontEnd):
         self._grid = SampleGrid(self.period_s)
         self._pending_s: float | None = None  # time of a sampled window not yet classified
         self.last_reason: str | None = self._fatal
+        self._internal_error: str | None = None
 
     def _parse(self, state: RobotState | Mapping[str, object], time_s: float | None) -> RobotState | str:
         if isinstance(state, RobotState):
@@ -137,6 +145,11 @@ class FallMonitor(MonitorFrontEnd):
         else:
             return f"malformed field: state is a {type(state).__name__}"
         try:
+            # Real floating point only: booleans or integers converted to 0/1 would pass every
+            # later check and read as a state (seen: false alarms on boolean arrays).
+            for name, value in zip(("q", "v", "sole_wrenches", "tau"), fields[1:], strict=True):
+                if (bad := floating_point_field(name, value)) is not None:
+                    return bad
             wrenches = np.asarray(fields[3], dtype=float)
             if wrenches.shape not in ((2, 6), (12,)):
                 return f"bad field sole_wrenches: shape {wrenches.shape}, expected (2, 6)"
@@ -152,7 +165,8 @@ class FallMonitor(MonitorFrontEnd):
             return f"bad field {exc.field}: {exc}"
         except (TypeError, ValueError) as exc:
             return f"malformed field: {exc}"
-        return parsed
+        implausible = self.bounds.reason(parsed.q, parsed.v, parsed.sole_wrenches, parsed.tau)
+        return parsed if implausible is None else implausible
 
     # --- the per-tick path ------------------------------------------------------------------------
     def sample_due(self, time_s: float) -> bool:
@@ -165,8 +179,8 @@ class FallMonitor(MonitorFrontEnd):
             t = float(time_s)  # type: ignore[arg-type]
         except (TypeError, ValueError):
             return float("nan"), self._degrade("missing field: time_s", float("nan"))
-        if self._fatal is not None:
-            return t, self._degrade(self._fatal, t)
+        if (fatal := self._fatal or self._internal_error) is not None:
+            return t, self._degrade(fatal, t)
         if not math.isfinite(t):
             return t, self._degrade("bad field time_s: not finite", t)
         if self._last_time_s is not None:
@@ -239,12 +253,15 @@ class FallMonitor(MonitorFrontEnd):
 
     def _guarded(self, work: Callable[[], object], time_s: float) -> MonitorStatus | None:
         """Run ``work``; an exception never reaches the caller's loop: it is degraded, counted
-        and returned as the status (None when all went well)."""
+        and returned as the status (None when all went well). An internal error latches
+        DEGRADED until :meth:`reset`: the pipeline that raised once cannot be trusted to report
+        OK on the next sample."""
         try:
             work()
         except Exception as exc:
             self._pending_s = None
-            return self._degrade(f"internal error: {type(exc).__name__}: {exc}", time_s)
+            self._internal_error = f"internal error: {type(exc).__name__}: {exc}"
+            return self._degrade(self._internal_error, time_s)
         return None
 
     def _sample(self, state: RobotState) -> None:

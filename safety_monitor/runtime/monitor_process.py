@@ -33,6 +33,7 @@ from types import TracebackType
 import numpy as np
 
 from controller.plugins import Tick
+from models.plausibility import floating_point_field
 from robots import load_spec
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
@@ -245,6 +246,11 @@ class ProcessMonitor(MonitorFrontEnd):
         if q.shape != (self._nq,) or v.shape != (self._nv,) or w.size != 12 or tau.shape != (self._nv - 6,):
             self._degrade("bad field: state of the wrong size", tick.time_s)
             return
+        for name, value in (("q", q), ("v", v), ("sole_wrenches", w), ("tau", tau)):
+            # Checked here: copied into the float64 block, booleans would arrive as 0/1 states.
+            if (bad := floating_point_field(name, value)) is not None:
+                self._degrade(bad, tick.time_s)
+                return
         self._seq += 1
         seq, nq, nv = self._seq, self._nq, self._nv
         x = self._memory[(seq % 2) * self._slot : (seq % 2 + 1) * self._slot]

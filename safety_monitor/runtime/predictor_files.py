@@ -9,14 +9,17 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from models.features import FEATURE_SETS
-from robots.errors import SafetyMonitorError
+from robots.errors import InvalidConfigError, SafetyMonitorError
 from safety_monitor.runtime.cnn_config import CnnConfig
 from safety_monitor.runtime.predictor import FallPredictor
+from safety_monitor.runtime.predictor_checks import PredictorCheckError, check_predictor
 from safety_monitor.runtime.scaler import MinMaxScaler
 
 # 3: the feature set is named ("omni" sees the frontal plane; "sagittal" is the paper's).
@@ -81,60 +84,137 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
 
 
 def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredictor:
-    """Load a model directory; ``robot`` (if given) must be the robot it was trained for."""
+    """Load a model directory; ``robot`` (if given) must be the robot it was trained for.
+
+    Everything is checked before a predictor is returned (:func:`check_predictor`): the
+    format, the feature schema, every array's name, dtype, shape and finiteness against the
+    architecture, thresholds, offsets and scaler ranges. A refusal names the file and the field.
+    """
     directory = Path(directory)
     meta_path, weights_path = directory / "model.json", directory / "weights.npz"
     if not meta_path.is_file() or not weights_path.is_file():
         raise PredictorFileError(f"{directory} is not a model directory (model.json and weights.npz)", "model")
     try:
         meta = json.loads(meta_path.read_text())
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise PredictorFileError(f"{meta_path} is not valid JSON: {exc}", "model") from exc
+    if not isinstance(meta, dict):
+        raise PredictorFileError(f"{meta_path} must hold a JSON object", "model")
     if meta.get("format") != MODEL_FORMAT:
         raise PredictorFileError(
             f"{meta_path}: format {meta.get('format')!r}, expected {MODEL_FORMAT!r}: {_REGENERATE}", "format"
         )
-    if robot is not None and meta["robot"] != robot:
-        raise PredictorFileError(f"model {directory} was trained for {meta['robot']!r}, not {robot!r}", "robot")
+    field = _Fields(meta, meta_path)
+    model_robot = field.get("robot", str)
+    if robot is not None and model_robot != robot:
+        raise PredictorFileError(f"model {directory} was trained for {model_robot!r}, not {robot!r}", "robot")
     features = FEATURE_SETS.get(str(meta.get("feature_set")))
     if features is None:
         raise PredictorFileError(f"{meta_path}: unknown feature_set {meta.get('feature_set')!r}", "feature_set")
-    if meta["classifier"]["features"] != list(features.classifier) or meta["lead_time"]["features"] != list(
-        features.lead_time
-    ):
+    if field.get("classifier.features", list) != list(features.classifier) or field.get(
+        "lead_time.features", list
+    ) != list(features.lead_time):
         raise PredictorFileError(
             f"model {directory} lists other {features.name} features than this library: {_REGENERATE}", "features"
         )
-    with np.load(weights_path, allow_pickle=False) as data:
-        weights = {key: data[key] for key in data.files}
-    nets = {net: {k.split("/", 1)[1]: v for k, v in weights.items() if k.startswith(net + "/")} for net in _NETS}
-    lead = meta["lead_time"]
-    baselines = dict(meta["baselines"])
-    logistic_threshold = float(baselines.pop("logistic_threshold"))
-    return FallPredictor(
-        robot=meta["robot"],
-        sample_rate_hz=float(meta["sample_rate_hz"]),
-        window=int(meta["window"]),
-        subtract_initial=bool(meta["subtract_initial"]),
+    nets = _load_weights(weights_path)
+    baselines = dict(field.get("baselines", dict))
+    if "logistic_threshold" not in baselines:
+        raise PredictorFileError(
+            f"{meta_path}: baselines.logistic_threshold is missing", "baselines.logistic_threshold"
+        )
+    logistic_threshold = baselines.pop("logistic_threshold")
+    model = FallPredictor(
+        robot=model_robot,
+        sample_rate_hz=field.get("sample_rate_hz", float),
+        window=field.get("window", int),
+        subtract_initial=field.get("subtract_initial", bool),
         classifier=nets["classifier"],
-        classifier_config=CnnConfig(**meta["classifier"]["architecture"]),
-        classifier_scaler=MinMaxScaler.from_json(meta["classifier"]["scaler"]),
-        threshold=float(meta["classifier"]["threshold"]),
+        classifier_config=field.cnn("classifier.architecture"),
+        classifier_scaler=field.scaler("classifier.scaler"),
+        threshold=field.get("classifier.threshold", float),
         lead_time_classifier=nets["lead_time_classifier"],
-        lead_time_config=CnnConfig(**lead["classifier_architecture"]),
-        lead_time_scaler=MinMaxScaler.from_json(lead["scaler"]),
+        lead_time_config=field.cnn("lead_time.classifier_architecture"),
+        lead_time_scaler=field.scaler("lead_time.scaler"),
         regressor=nets["regressor"],
-        regressor_config=CnnConfig(**lead["regressor_architecture"]),
-        horizon_s=float(lead["horizon_s"]),
+        regressor_config=field.cnn("lead_time.regressor_architecture"),
+        horizon_s=field.get("lead_time.horizon_s", float),
         logistic=nets["logistic"],
         logistic_threshold=logistic_threshold,
-        baseline_thresholds={k: float(v) for k, v in baselines.items()},
-        dataset_fingerprint=str(meta["dataset_fingerprint"]),
-        training=meta.get("training", {}),
-        metrics=meta.get("metrics", {}),
-        interval_offsets=_offsets(lead.get("interval_offsets", [0.0, 0.0, 0.0]), meta_path),
+        baseline_thresholds=baselines,
+        dataset_fingerprint=str(meta.get("dataset_fingerprint", "")),
+        training=meta.get("training", {}) if isinstance(meta.get("training", {}), dict) else {},
+        metrics=meta.get("metrics", {}) if isinstance(meta.get("metrics", {}), dict) else {},
+        interval_offsets=_offsets(field.get("lead_time.interval_offsets", list), meta_path),
         feature_set=features.name,
     )
+    try:
+        check_predictor(model, str(directory))
+    except PredictorCheckError as exc:
+        raise PredictorFileError(str(exc), exc.field) from exc
+    return model
+
+
+class _Fields:
+    """Typed access to model.json's dotted fields; a missing or mistyped one is refused by name."""
+
+    def __init__(self, meta: dict[str, Any], path: Path) -> None:
+        self.meta, self.path = meta, path
+
+    def get(self, dotted: str, kind: type) -> Any:
+        value: Any = self.meta
+        for part in dotted.split("."):
+            if not isinstance(value, dict) or part not in value:
+                raise PredictorFileError(f"{self.path}: {dotted} is missing", dotted)
+            value = value[part]
+        if kind is float:
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+        elif kind is int:
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        else:
+            ok = isinstance(value, kind)
+        if not ok:
+            raise PredictorFileError(f"{self.path}: {dotted} must be a {kind.__name__}, got {value!r}", dotted)
+        return float(value) if kind is float else value
+
+    def cnn(self, dotted: str) -> CnnConfig:
+        data = self.get(dotted, dict)
+        names = set(CnnConfig.__dataclass_fields__)
+        if set(data) - names or "features" not in data:
+            raise PredictorFileError(f"{self.path}: {dotted} must hold {sorted(names)}, got {sorted(data)}", dotted)
+        for key, value in data.items():
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise PredictorFileError(f"{self.path}: {dotted}.{key} must be an integer, got {value!r}", dotted)
+        try:
+            return CnnConfig(**data)
+        except InvalidConfigError as exc:
+            raise PredictorFileError(f"{self.path}: {dotted}: {exc}", f"{dotted}.{exc.field}") from exc
+
+    def scaler(self, dotted: str) -> MinMaxScaler:
+        data = self.get(dotted, dict)
+        for part in ("min", "max"):
+            values = data.get(part)
+            if not isinstance(values, list) or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) for v in values
+            ):
+                raise PredictorFileError(f"{self.path}: {dotted}.{part} must be a list of numbers", f"{dotted}.{part}")
+        return MinMaxScaler.from_json(data)
+
+
+def _load_weights(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """weights.npz as {network: {parameter: array}}; names outside the networks are refused."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            weights = {key: data[key] for key in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise PredictorFileError(f"{path} is not a readable .npz of plain arrays: {exc}", "weights") from exc
+    nets: dict[str, dict[str, np.ndarray]] = {net: {} for net in _NETS}
+    for key, value in weights.items():
+        net, _, name = key.partition("/")
+        if net not in nets or not name:
+            raise PredictorFileError(f"{path}: {key} is not a parameter of any of {list(_NETS)}", key)
+        nets[net][name] = value
+    return nets
 
 
 def _offsets(value: object, path: Path) -> tuple[float, float, float]:

@@ -11,11 +11,12 @@ from __future__ import annotations
 import enum
 import math
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from controller.plugins import Tick
+from models.plausibility import PlausibilityConfig
 from robots.errors import InvalidConfigError
 from safety_monitor.runtime.predictor import INTERVALS
 
@@ -52,13 +53,18 @@ class MonitorConfig:
     max_gap_s: a gap longer than this between inputs restarts the window (stale data).
     threshold: the alarm's probability threshold; None keeps the model's (the lowest with
     validation FPR 0, raised by any calibration set). A lower one alarms earlier and falsely more
-    often: worth it only for a fallback that does no harm on a push the robot would have survived."""
+    often: worth it only for a fallback that does no harm on a push the robot would have survived.
+    plausibility: the bounds past which a state is refused as no real robot's
+    (:class:`models.plausibility.PlausibilityConfig`)."""
 
     degraded_policy: str = "hold"
     max_gap_s: float = 0.1
     threshold: float | None = None
+    plausibility: PlausibilityConfig = field(default_factory=PlausibilityConfig)
 
     def __post_init__(self) -> None:
+        if isinstance(self.plausibility, dict):  # from asdict(), across the process boundary
+            object.__setattr__(self, "plausibility", PlausibilityConfig(**self.plausibility))
         if self.threshold is not None and not 0.0 < self.threshold < 1.0:
             raise InvalidConfigError("threshold must be in (0, 1)", "threshold")
         if self.degraded_policy not in ("hold", "alarm"):

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 from controller.plugins import Tick
 from robots import load_spec
-from safety_monitor.data.generate import single_thread_env
 from safety_monitor.runtime.monitor import MonitorConfig
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, run_scenario
+from safety_monitor.workers import worker_pool
 
 
 @dataclass(frozen=True)
@@ -61,7 +59,5 @@ def run_jobs(jobs: Sequence[ScenarioJob], workers: int = 1) -> Iterator[Scenario
     if workers <= 1 or len(jobs) <= 1:
         yield from map(_run, jobs)
         return
-    with single_thread_env():
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-            yield from pool.map(_run, jobs)
+    with worker_pool(min(workers, len(jobs))) as pool:
+        yield from pool.map(_run, jobs)

@@ -8,9 +8,7 @@ these brackets calibrate the fault ranges of the dataset (:mod:`safety_monitor.d
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 from robots import load_spec
@@ -152,7 +150,7 @@ def threshold_map(
     """Thresholds of every (fault, link) at every azimuth of the grid, one sweep per (fault,
     link) spread over ``workers`` single-threaded processes; yields in (fault, link, azimuth)
     order. ``links``: default the spec's pushed links; ``progress``: a bar of sweeps on stderr."""
-    from safety_monitor.data.generate import single_thread_env
+    from safety_monitor.workers import worker_pool
 
     chosen = tuple(links) if links else spec.pushed_links
     for fault in faults:
@@ -167,12 +165,10 @@ def threshold_map(
                 yield from _sweep(job)
                 bar.update()
             return
-        with single_thread_env():
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-                for sweep in pool.map(_sweep, jobs):
-                    yield from sweep
-                    bar.update()
+        with worker_pool(min(workers, len(jobs))) as pool:
+            for sweep in pool.map(_sweep, jobs):
+                yield from sweep
+                bar.update()
 
 
 def calibration_literal(robot: str, thresholds: Sequence[Threshold], command: str) -> str:

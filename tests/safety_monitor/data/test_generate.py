@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -240,3 +245,121 @@ def test_generate_draws_a_bar_on_a_terminal_only(
     assert ("generate talos" in stderr.text and "2/2" in stderr.text) is drawn
     if not drawn:
         assert stderr.text == ""
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda out: (out / "meta").mkdir(parents=True) or (out / "meta" / "info.json").write_text("{}"),  # LeRobot
+        lambda out: out.mkdir() or (out / "notes.txt").write_text("mine"),
+        lambda out: (out / "data").mkdir(parents=True) or (out / "data" / "episode_000000.parquet").write_text("x"),
+        lambda out: (out / "data").mkdir(parents=True) or (out / "data" / "shard-00000.parquet").write_text("x"),
+        lambda out: (out / "meta" / "sub").mkdir(parents=True),
+        lambda out: out.parent.mkdir(parents=True, exist_ok=True) or out.write_text("a file"),
+    ],
+    ids=["foreign-info", "other-file", "foreign-shard", "shard-without-request", "folder-in-meta", "a-file"],
+)
+def test_generate_never_writes_into_a_folder_that_is_not_its_own(tmp_path: Path, make) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "out"
+    make(out)
+    before = {p: p.read_bytes() for p in sorted(tmp_path.rglob("*")) if p.is_file()}
+    with pytest.raises(InvalidConfigError) as refused:
+        generate(_request(out), workers=1, progress=False)
+    assert refused.value.field == "out"
+    after = {p: p.read_bytes() for p in sorted(tmp_path.rglob("*")) if p.is_file()}
+    assert after == before  # nothing written, nothing deleted
+
+
+def test_an_empty_folder_is_fine(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "empty"
+    out.mkdir()
+    generate(_request(out), workers=1, progress=False)
+    _assert_same(reference, out)
+
+
+def test_workers_zero_and_a_repeated_count_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(InvalidConfigError) as refused:
+        generate(_request(tmp_path / "zero"), workers=0, progress=False)
+    assert refused.value.field == "workers"
+    assert not (tmp_path / "zero").exists()
+    with pytest.raises(InvalidConfigError, match="twice"):
+        parse_counts("abrupt=2,abrupt=3")
+
+
+_GENERATE_SCRIPT = """
+import sys
+from pathlib import Path
+from safety_monitor.data.generate import GenerationRequest, generate
+FAST = {FAST!r}
+request = GenerationRequest("talos", {{"abrupt": 6, "incipient": 4}}, Path(sys.argv[1]), seed=11, shard_size=1,
+                            protocol_overrides=FAST)
+try:
+    generate(request, workers=2, progress=False)
+except KeyboardInterrupt:
+    sys.exit(130)
+"""
+
+
+def _start_generation(out: Path) -> subprocess.Popen[bytes]:
+    # A session of its own: a SIGINT to its process group is what a terminal's Ctrl-C sends.
+    script = _GENERATE_SCRIPT.format(FAST=FAST)
+    return subprocess.Popen([sys.executable, "-c", script, str(out)], start_new_session=True)
+
+
+def _children(pid: int) -> set[int]:
+    try:
+        return {int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()}
+    except OSError:
+        return set()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    return "State:\tZ" not in status
+
+
+def _wait_for(condition, timeout_s: float = 120.0) -> None:  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "timed out waiting"
+        time.sleep(0.05)
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_ctrl_c_stops_generation_and_a_resume_gives_the_same_bytes(tmp_path: Path) -> None:
+    reference = tmp_path / "reference"
+    request = GenerationRequest(
+        "talos", {"abrupt": 6, "incipient": 4}, reference, seed=11, shard_size=1, protocol_overrides=FAST
+    )
+    generate(request, workers=2, progress=False)
+    out = tmp_path / "interrupted"
+    process = _start_generation(out)
+    _wait_for(lambda: len(list((out / "data").glob("shard-*.parquet"))) >= 2)
+    workers = _children(process.pid)
+    os.killpg(process.pid, signal.SIGINT)
+    assert process.wait(timeout=30) == 130
+    _wait_for(lambda: not any(_alive(w) for w in workers), 10.0)
+    kept = len(list((out / "data").glob("shard-*.parquet")))
+    assert 2 <= kept < 10, "interrupted before the end"
+    assert not (out / "meta" / "info.json").exists()
+    summary = generate(dataclasses.replace(request, out=out), workers=2, progress=False)
+    assert summary.shards_skipped == kept
+    assert _files(out) == _files(reference)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_killing_the_main_process_stops_its_workers(tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    process = _start_generation(out)
+    _wait_for(lambda: len(_children(process.pid)) >= 2)
+    workers = _children(process.pid)
+    process.kill()
+    process.wait(timeout=10)
+    _wait_for(lambda: not any(_alive(w) for w in workers), 10.0)

@@ -97,9 +97,19 @@ def _good_state(trained: Path, small_dataset: Path) -> dict[str, np.ndarray]:
         (lambda s: {k: v for k, v in s.items() if k != "tau"}, "missing field"),
         (lambda s: s | {"q": s["q"][:5]}, "bad field q"),
         (lambda s: s | {"sole_wrenches": s["sole_wrenches"].reshape(2, 6).T}, "bad field sole_wrenches"),
-        (lambda s: s | {"tau": np.array(["a"] * len(s["tau"]), dtype=object)}, "malformed field"),
-        # Finite, so it passes validation, but past float32: it must not blind the classifier.
-        (lambda s: s | {"v": np.full_like(s["v"], 1e39)}, "bad features"),
+        (lambda s: s | {"tau": np.array(["a"] * len(s["tau"]), dtype=object)}, "bad field tau"),
+        (lambda s: s | {"tau": [1 + 2j] * len(s["tau"])}, "bad field tau"),
+        (lambda s: s | {"q": "not an array"}, "bad field q"),
+        # Booleans and integers would be read as 0/1 states: refused for their dtype.
+        (lambda s: s | {"v": np.zeros(len(s["v"]), dtype=bool)}, "bad field v"),
+        (lambda s: s | {"sole_wrenches": np.ones((2, 6), dtype=np.int64)}, "bad field sole_wrenches"),
+        # Finite but no real robot's: past float32 (it would blind the classifier), a joint far
+        # past its stop, a sole pulling the ground, the soles carrying 100 robots.
+        (lambda s: s | {"v": np.full_like(s["v"], 1e39)}, "implausible v"),
+        (lambda s: s | {"q": np.concatenate([s["q"][:7], s["q"][7:] + 3.0])}, "implausible q"),
+        (lambda s: s | {"sole_wrenches": np.tile([0.0, 0, -1e4, 0, 0, 0], (2, 1))}, "implausible sole_wrenches"),
+        (lambda s: s | {"sole_wrenches": np.tile([0.0, 0, 5e5, 0, 0, 0], (2, 1))}, "implausible sole_wrenches"),
+        (lambda s: s | {"tau": np.full_like(s["tau"], 1e4)}, "implausible tau"),
     ],
 )
 def test_bad_input_degrades_and_counts(trained: Path, small_dataset: Path, change, reason: str) -> None:  # type: ignore[no-untyped-def]
@@ -122,7 +132,7 @@ def test_a_robot_state_with_odd_types_never_raises(trained: Path, small_dataset:
     assert monitor.update(lists) is MonitorStatus.WARMING_UP  # converted, like the dict path
     strings = RobotState(0.025, good["q"], good["v"], good["sole_wrenches"], np.array(["x"] * 32, dtype=object))
     assert monitor.update(strings) is MonitorStatus.DEGRADED
-    assert monitor.degraded["malformed field"] == 1
+    assert monitor.degraded["bad field tau"] == 1
 
 
 def test_timestamps_that_go_back_or_stall(trained: Path, small_dataset: Path) -> None:

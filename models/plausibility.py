@@ -1,0 +1,117 @@
+"""A plausibility gate on robot states: what no real robot (simulated or not) can report.
+
+:meth:`RobotState.validate` checks shapes, finiteness and the unit quaternion. A finite state can
+still be garbage (boolean arrays read as 0/1, a joint ten radians past its stop, 10^4 N on one
+sole of a 90 kg robot) and a monitor fed on it raises false alarms. :class:`StateBounds` refuses
+such states with the reason; the monitor then reports DEGRADED and never turns one into an alarm
+under its ``hold`` policy.
+
+The bounds are wide on purpose: a fall in MuJoCo is violent. Measured over every sample of our
+Talos and G1 training, test and hardware-like sets, true and estimated state
+(``docs/reference.md#plausibility``): joints up to 0.83 rad past their URDF limits (MuJoCo's
+limits are soft), joint speeds up to 128 rad/s (G1's flailing wrists; 15x Talos's URDF velocity
+limits), base speed 4.8 m/s and rate 43 rad/s, a sole's normal force down to -2.0 m g (G1; the F/T
+sensor carries the swinging foot's inertia), the soles' normal forces summing to 8.9 m g and a
+wrench component of 7.8 kN at impacts, torques at the effort limit. The gate sits well outside.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from robots.errors import InvalidConfigError
+
+_GRAVITY_MPS2 = 9.81
+
+
+@dataclass(frozen=True)
+class PlausibilityConfig:
+    """Margins of the gate.
+
+    joint_margin_rad: joint positions may leave their URDF limits by this much.
+    joint_speed_radps: the largest joint speed [rad/s].
+    base_speed_mps, base_rate_radps: the largest base linear and angular speed.
+    base_position_m: the base may be this far from the world origin, any axis.
+    sole_pull_weight: a sole's normal force may be negative down to this fraction of m g (noise,
+        the foot's inertia).
+    total_force_weights: the soles' normal forces may sum to this many m g (impacts).
+    torque_factor: measured joint torques may reach this multiple of the effort limit.
+    """
+
+    joint_margin_rad: float = 1.5
+    joint_speed_radps: float = 300.0
+    base_speed_mps: float = 20.0
+    base_rate_radps: float = 100.0
+    base_position_m: float = 1000.0
+    sole_pull_weight: float = 2.5
+    total_force_weights: float = 20.0
+    torque_factor: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise InvalidConfigError(f"{name} must be a positive finite number, got {value!r}", name)
+
+
+class StateBounds:
+    """The gate for one robot, from its Pinocchio model (free-flyer first)."""
+
+    def __init__(self, model: pin.Model, config: PlausibilityConfig | None = None) -> None:
+        self.config = c = config or PlausibilityConfig()
+        nq, nv = int(model.nq), int(model.nv)
+        self.nq, self.nv = nq, nv
+        lower = np.full(nq, -c.base_position_m)
+        upper = np.full(nq, c.base_position_m)
+        lower[3:7], upper[3:7] = -1.01, 1.01  # the quaternion's norm is checked apart
+        limited = np.isfinite(model.lowerPositionLimit[7:]) & np.isfinite(model.upperPositionLimit[7:])
+        lower[7:] = np.where(limited, model.lowerPositionLimit[7:] - c.joint_margin_rad, -1e3)
+        upper[7:] = np.where(limited, model.upperPositionLimit[7:] + c.joint_margin_rad, 1e3)
+        self._q_lower, self._q_upper = lower, upper
+        speed = np.full(nv, c.joint_speed_radps)
+        speed[:3], speed[3:6] = c.base_speed_mps, c.base_rate_radps
+        self._v_bound = speed
+        effort = np.asarray(model.effortLimit[6:], dtype=float)
+        self._tau_bound = np.where(np.isfinite(effort) & (effort > 0), c.torque_factor * effort, 1e4)
+        weight_n = float(sum(inertia.mass for inertia in model.inertias)) * _GRAVITY_MPS2
+        self.weight_n = weight_n
+        self._pull_n = -c.sole_pull_weight * weight_n
+        self._total_n = c.total_force_weights * weight_n
+
+    def reason(self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray) -> str | None:
+        """Why this (shape-checked, finite) state cannot be real; None when it can."""
+        if (q < self._q_lower).any() or (q > self._q_upper).any():
+            return f"implausible q: {self._worst(q, self._q_lower, self._q_upper)}"
+        if (np.abs(v) > self._v_bound).any():
+            k = int(np.argmax(np.abs(v) - self._v_bound))
+            return f"implausible v: v[{k}] = {v[k]:.3g}, bound {self._v_bound[k]:.3g}"
+        if (np.abs(tau) > self._tau_bound).any():
+            k = int(np.argmax(np.abs(tau) - self._tau_bound))
+            return f"implausible tau: tau[{k}] = {tau[k]:.3g} N m, bound {self._tau_bound[k]:.3g}"
+        fz = sole_wrenches[:, 2]
+        if fz.min() < self._pull_n:
+            return f"implausible sole_wrenches: normal force {fz.min():.4g} N pulls past {self._pull_n:.4g} N"
+        if fz.sum() > self._total_n:
+            return f"implausible sole_wrenches: normal forces sum to {fz.sum():.4g} N, over {self._total_n:.4g} N"
+        if (np.abs(sole_wrenches) > 2 * self._total_n).any():
+            return "implausible sole_wrenches: a component past twice the total normal force bound"
+        return None
+
+    @staticmethod
+    def _worst(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> str:
+        k = int(np.argmax(np.maximum(lower - x, x - upper)))
+        return f"q[{k}] = {x[k]:.3g} outside [{lower[k]:.3g}, {upper[k]:.3g}]"
+
+
+def floating_point_field(name: str, value: object) -> str | None:
+    """Why ``value`` is not a real floating-point array (booleans, integers, complex, objects,
+    strings); None when it is. Lists of Python floats count as floating point."""
+    kind = np.asarray(value).dtype.kind if not isinstance(value, np.ndarray) else value.dtype.kind
+    if kind == "f":
+        return None
+    dtype = value.dtype if isinstance(value, np.ndarray) else np.asarray(value).dtype
+    return f"bad field {name}: dtype {dtype}, expected real floating point"

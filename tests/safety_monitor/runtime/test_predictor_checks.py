@@ -1,0 +1,201 @@
+"""Model directories are checked whole on load: every corruption a refusal that names the field."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robots import TALOS
+from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.monitor import FallMonitor
+from safety_monitor.runtime.predictor_checks import PredictorCheckError
+from safety_monitor.runtime.predictor_files import PredictorFileError, load_predictor
+
+SHIPPED = pretrained_dir("talos")
+
+
+def _copy(tmp_path: Path) -> Path:
+    target = tmp_path / "model"
+    shutil.copytree(SHIPPED, target, dirs_exist_ok=True)
+    return target
+
+
+def _edit_json(directory: Path, change: Callable[[dict[str, Any]], None]) -> None:
+    meta = json.loads((directory / "model.json").read_text())
+    change(meta)
+    (directory / "model.json").write_text(json.dumps(meta))
+
+
+def _edit_weights(directory: Path, change: Callable[[dict[str, np.ndarray]], None]) -> None:
+    with np.load(directory / "weights.npz") as data:
+        arrays = {k: data[k] for k in data.files}
+    change(arrays)
+    np.savez(directory / "weights.npz", **arrays)
+
+
+def _set(path: str, value: object) -> Callable[[dict[str, Any]], None]:
+    def change(meta: dict[str, Any]) -> None:
+        *parents, last = path.split(".")
+        node = meta
+        for part in parents:
+            node = node[part]
+        node[last] = value
+
+    return change
+
+
+def _drop(path: str) -> Callable[[dict[str, Any]], None]:
+    def change(meta: dict[str, Any]) -> None:
+        *parents, last = path.split(".")
+        node = meta
+        for part in parents:
+            node = node[part]
+        del node[last]
+
+    return change
+
+
+JSON_CASES = [
+    (_set("classifier.threshold", 2.0), "classifier.threshold"),  # would never alarm
+    (_set("classifier.threshold", 0.0), "classifier.threshold"),  # would alarm before any push
+    (_set("classifier.threshold", float("nan")), "classifier.threshold"),
+    (_set("classifier.threshold", "0.5"), "classifier.threshold"),
+    (_drop("classifier.threshold"), "classifier.threshold"),
+    (_set("sample_rate_hz", -40.0), "sample_rate_hz"),
+    (_set("sample_rate_hz", 1e9), "sample_rate_hz"),
+    (_set("window", 9), "classifier.architecture.window"),  # the networks were built for 10
+    (_set("window", 10.5), "window"),
+    (_drop("robot"), "robot"),
+    (_set("lead_time.horizon_s", float("inf")), "lead_time.horizon_s"),
+    (_set("lead_time.interval_offsets", [0.0, float("nan"), 0.0]), "lead_time.interval_offsets"),
+    (_set("lead_time.interval_offsets", [0.0, 1.0]), "interval_offsets"),
+    (_set("baselines.logistic_threshold", 7.0), "baselines.logistic_threshold"),
+    (_set("baselines.com_height", None), "baselines.com_height"),
+    (_set("classifier.scaler.min", [0.0] * 3), "classifier.scaler.min"),
+    (_set("lead_time.scaler.max", ["x"] * 42), "lead_time.scaler.max"),
+    (_set("classifier.architecture.filters", 17), "classifier/conv.weight"),
+    (_set("lead_time.classifier_architecture.outputs", 2), "lead_time.classifier_architecture.outputs"),
+    (_set("lead_time.regressor_architecture.kernel", "3"), "lead_time.regressor_architecture"),
+    (_set("lead_time.regressor_architecture.surprise", 3), "lead_time.regressor_architecture"),
+]
+
+
+@pytest.mark.parametrize(("change", "field"), JSON_CASES, ids=[f for _, f in JSON_CASES])
+def test_a_corrupt_model_json_is_refused_naming_the_field(
+    tmp_path: Path, change: Callable[[dict[str, Any]], None], field: str
+) -> None:
+    directory = _copy(tmp_path)
+    _edit_json(directory, change)
+    with pytest.raises(PredictorFileError) as refused:
+        load_predictor(directory)
+    assert refused.value.field == field, str(refused.value)
+    assert str(directory) in str(refused.value) or "model.json" in str(refused.value)
+
+
+def _cut_channel(arrays: dict[str, np.ndarray]) -> None:
+    arrays["classifier/conv.weight"] = arrays["classifier/conv.weight"][:, :-1]
+
+
+def _nan(key: str) -> Callable[[dict[str, np.ndarray]], None]:
+    def change(arrays: dict[str, np.ndarray]) -> None:
+        arrays[key] = arrays[key].copy()
+        arrays[key].flat[0] = np.nan
+
+    return change
+
+
+def _as(key: str, dtype: str) -> Callable[[dict[str, np.ndarray]], None]:
+    def change(arrays: dict[str, np.ndarray]) -> None:
+        arrays[key] = arrays[key].astype(dtype)
+
+    return change
+
+
+WEIGHT_CASES = [
+    (_cut_channel, "classifier/conv.weight"),  # 30 -> 29 input channels
+    (_nan("classifier/fc2.bias"), "classifier/fc2.bias"),
+    (_nan("lead_time_classifier/fc1.weight"), "lead_time_classifier/fc1.weight"),
+    (_as("regressor/conv.weight", "int32"), "regressor/conv.weight"),
+    (_as("classifier/fc1.bias", "bool"), "classifier/fc1.bias"),
+    (lambda a: a.pop("lead_time_classifier/fc2.weight"), "lead_time_classifier/fc2.weight"),
+    (lambda a: a.update({"classifier/extra": np.zeros(3, np.float32)}), "classifier/extra"),
+    (lambda a: a.update({"backdoor": np.zeros(3, np.float32)}), "backdoor"),
+    (lambda a: a.update({"logistic/weight": np.zeros((1, 299), np.float32)}), "logistic/weight"),
+]
+
+
+@pytest.mark.parametrize(("change", "field"), WEIGHT_CASES, ids=[f for _, f in WEIGHT_CASES])
+def test_corrupt_weights_are_refused_naming_the_array(
+    tmp_path: Path, change: Callable[[dict[str, np.ndarray]], None], field: str
+) -> None:
+    directory = _copy(tmp_path)
+    _edit_weights(directory, change)
+    with pytest.raises(PredictorFileError) as refused:
+        load_predictor(directory)
+    assert refused.value.field == field, str(refused.value)
+
+
+def test_a_truncated_or_foreign_weights_file_is_refused(tmp_path: Path) -> None:
+    directory = _copy(tmp_path)
+    payload = (directory / "weights.npz").read_bytes()
+    (directory / "weights.npz").write_bytes(payload[: len(payload) // 2])
+    with pytest.raises(PredictorFileError, match="not a readable"):
+        load_predictor(directory)
+    (directory / "weights.npz").write_text("not a zip")
+    with pytest.raises(PredictorFileError, match="not a readable"):
+        load_predictor(directory)
+    (directory / "model.json").write_text("[1, 2]")
+    with pytest.raises(PredictorFileError, match="JSON object"):
+        load_predictor(directory)
+
+
+def test_a_broken_predictor_in_memory_is_refused_at_construction() -> None:
+    model = load_predictor(SHIPPED)
+    model.threshold = 1.5
+    with pytest.raises(PredictorCheckError) as refused:
+        FallMonitor(model, TALOS)
+    assert refused.value.field == "classifier.threshold"
+    model = load_predictor(SHIPPED)
+    model.regressor = {**model.regressor, "fc1.bias": np.zeros(5, np.float32)}
+    with pytest.raises(PredictorCheckError) as refused:
+        FallMonitor(model, TALOS)
+    assert refused.value.field == "regressor/fc1.bias"
+
+
+def test_the_shipped_models_pass() -> None:
+    for name in ("talos", "g1", "talos-sagittal", "talos-estimated"):
+        load_predictor(pretrained_dir(name))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    key=st.sampled_from(sorted(np.load(SHIPPED / "weights.npz").files)),
+    index=st.integers(min_value=0),
+    value=st.one_of(st.just(float("nan")), st.just(float("inf")), st.just(-float("inf"))),
+    reshape=st.booleans(),
+)
+def test_any_non_finite_or_reshaped_weight_is_refused(
+    tmp_path_factory: pytest.TempPathFactory, key: str, index: int, value: float, reshape: bool
+) -> None:
+    directory = _copy(tmp_path_factory.mktemp("model"))
+
+    def change(arrays: dict[str, np.ndarray]) -> None:
+        a = arrays[key].copy()
+        if reshape:
+            a = a.reshape(-1)[: max(a.size - 1, 0)]
+        else:
+            a.flat[index % a.size] = value
+        arrays[key] = a
+
+    _edit_weights(directory, change)
+    with pytest.raises(PredictorFileError) as refused:
+        load_predictor(directory)
+    assert refused.value.field == key
