@@ -7,6 +7,11 @@ the robot's sensors in a real stack) is built first and timed apart, then the mo
 Ticks are split into sampling ticks (40 Hz: features), inference ticks (the tick after: the
 classifier) and the others (timestamp checks only). ``--monitor process`` runs ProcessMonitor
 instead: its sampling ticks copy the state to the worker, its inference ticks read the verdict.
+``--solver daqp`` runs the controller on DAQP (the real-time factor's other half).
+
+Then the stages of the sampling and inference ticks, each timed alone on the states the run
+sampled (replayed through a fresh FallMonitor): reading the state (types, shapes, finiteness),
+the plausibility gate, the features (Pinocchio), the window bookkeeping, the classifier.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ class TimedMonitor:
         self.state_us: list[float] = []
         self.monitor_us: list[float] = []
         self.kind: list[str] = []
+        self.sampled: list[object] = []
 
     def on_tick(self, tick: Tick) -> None:
         m = self.monitor
@@ -47,7 +53,7 @@ class TimedMonitor:
         sampling = m.wants_state(tick.time_s)
         t0 = time.perf_counter()
         if sampling:
-            tick.state()  # what the loop builds for the monitor on its sampling ticks
+            self.sampled.append(tick.state())  # what the loop builds for the monitor on its sampling ticks
         t1 = time.perf_counter()
         m.on_tick(tick)
         t2 = time.perf_counter()
@@ -56,9 +62,9 @@ class TimedMonitor:
         self.kind.append("sampling" if m.samples != samples else "inference" if m.inferences != inferences else "other")
 
 
-def _run(spec, plugins, seconds: float, rate_hz: float, severity: float) -> float:  # type: ignore[no-untyped-def]
+def _run(spec, plugins, seconds: float, rate_hz: float, severity: float, solver: str) -> float:  # type: ignore[no-untyped-def]
     scene = build_scene(spec)
-    controller = StandingQP(spec, replace(gains_for(spec.name), rate_hz=rate_hz))
+    controller = StandingQP(spec, replace(gains_for(spec.name), rate_hz=rate_hz), solver=solver)
     loop = ControlLoop(scene, controller, plugins=plugins)
     loop.reset(standing_configuration(spec, controller.model))
     push = make_push(spec, "abrupt", severity * threshold_n(spec.name, "abrupt"), 1.0)
@@ -79,12 +85,13 @@ def main() -> None:
     parser.add_argument(
         "--severity", type=float, default=0.5, help="abrupt push at 1 s over the threshold (0.5: safe, no alarm)"
     )
+    parser.add_argument("--solver", default="osqp", help="the controller's QP solver: osqp or daqp")
     args = parser.parse_args()
     spec = load_spec("talos")
     monitor = FallMonitor(args.model, spec) if args.monitor == "thread" else ProcessMonitor(args.model, spec)
     timed = TimedMonitor(monitor)
-    rtf_without = _run(spec, [], args.seconds, args.rate, args.severity)
-    rtf_with = _run(spec, [timed], args.seconds, args.rate, args.severity)
+    rtf_without = _run(spec, [], args.seconds, args.rate, args.severity, args.solver)
+    rtf_with = _run(spec, [timed], args.seconds, args.rate, args.severity, args.solver)
     if isinstance(monitor, ProcessMonitor):
         monitor.close()
     own, state = np.array(timed.monitor_us), np.array(timed.state_us)
@@ -109,7 +116,56 @@ def main() -> None:
     both = own + state
     print(f"  state for the monitor + monitor, every tick {pcts(both)}")
     print(f"  state for the monitor, sampling ticks      {pcts(state[kind == 'sampling'])}")
-    print(f"  real-time factor: plant + controller {rtf_without:.2f}x, plant + controller + monitor {rtf_with:.2f}x")
+    print(
+        f"  real-time factor ({args.solver}): plant + controller {rtf_without:.2f}x, "
+        f"plant + controller + monitor {rtf_with:.2f}x"
+    )
+    print("  stages, each alone on the sampled states (FallMonitor):")
+    for name, times in _stages(args.model, spec, timed.sampled).items():
+        print(f"    {name:<34} {pcts(np.array(times))}")
+
+
+def _stages(model: str, spec, states: list) -> dict[str, list[float]]:  # type: ignore[no-untyped-def]
+    """Per-stage times [us] of the monitor's sampling and inference ticks, on ``states``."""
+    monitor = FallMonitor(model, spec)
+    out = np.zeros(monitor.features.size)
+    stages: dict[str, list[float]] = {
+        "read the state (types, shapes, finite)": [],
+        "plausibility gate": [],
+        "features (Pinocchio + arithmetic)": [],
+        "whole sampling tick (update)": [],
+        "window bookkeeping (the rest)": [],
+        "classifier (inference tick)": [],
+    }
+    for k, state in enumerate(states * 3):
+        t0 = time.perf_counter()
+        monitor.bounds, bounds = _NoGate(), monitor.bounds  # type: ignore[assignment]
+        parsed = monitor._parse(state, 0.0)
+        t1 = time.perf_counter()
+        monitor.bounds = bounds
+        bounds.reason(parsed.q, parsed.v, parsed.sole_wrenches, parsed.tau)  # type: ignore[union-attr]
+        t2 = time.perf_counter()
+        monitor.features.extract(parsed.q, parsed.v, parsed.sole_wrenches, parsed.tau, out)  # type: ignore[union-attr]
+        t3 = time.perf_counter()
+        monitor.update(state, 0.025 * (k + 1), defer=True)
+        t4 = time.perf_counter()
+        monitor.advance(0.025 * (k + 1) + 0.001)
+        t5 = time.perf_counter()
+        monitor.alarm = None  # keep sampling past an alarm
+        stages["read the state (types, shapes, finite)"].append((t1 - t0) * 1e6)
+        stages["plausibility gate"].append((t2 - t1) * 1e6)
+        stages["features (Pinocchio + arithmetic)"].append((t3 - t2) * 1e6)
+        stages["whole sampling tick (update)"].append((t4 - t3) * 1e6)
+        stages["window bookkeeping (the rest)"].append(((t4 - t3) - (t3 - t0)) * 1e6)
+        stages["classifier (inference tick)"].append((t5 - t4) * 1e6)
+    return stages
+
+
+class _NoGate:
+    """Stands in for the gate while the state's reading is timed alone."""
+
+    def reason(self, *_: object) -> None:
+        return None
 
 
 if __name__ == "__main__":

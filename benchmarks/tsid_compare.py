@@ -144,19 +144,26 @@ class TsidStanding:
         return ControlOutput(np.asarray(tau), solved, str(solution.status), 0, t2 - t1, time.perf_counter() - t0)
 
 
-def _run(spec: RobotSpec, controller: object, force_n: float, seconds: float) -> tuple[ControlLoop, float]:
+def _run(
+    spec: RobotSpec, controller: object, force_n: float, seconds: float, stop_at_fall: bool = False
+) -> tuple[ControlLoop, float]:
     scene = build_scene(spec)
     loop = ControlLoop(scene, controller)  # type: ignore[arg-type]
     loop.reset(standing_configuration(spec, build_pinocchio_model(spec)))
     push = make_push(spec, "abrupt", force_n, 1.0)
     torso = scene.torso_body_id
     start = time.perf_counter()
-    loop.run(seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
+
+    def fallen(loop: ControlLoop) -> bool:
+        heights = loop.record.com_height_m
+        return stop_at_fall and bool(heights) and heights[-1] < spec.fall_height_m
+
+    loop.run(seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None, stop=fallen)
     return loop, time.perf_counter() - start
 
 
 def _falls(spec: RobotSpec, make: object, force_n: float) -> bool:
-    loop, _ = _run(spec, make(), force_n, 4.0)  # type: ignore[operator]
+    loop, _ = _run(spec, make(), force_n, 4.0, stop_at_fall=True)  # type: ignore[operator]
     return min(loop.record.com_height_m) < spec.fall_height_m
 
 

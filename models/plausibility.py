@@ -101,6 +101,27 @@ class StateBounds:
             return "implausible sole_wrenches: a component past twice the total normal force bound"
         return None
 
+    def first_violation(
+        self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray
+    ) -> tuple[int, str] | None:
+        """The first row (of (N, nq), (N, nv), (N, 2, 6), (N, nv - 6) arrays) that :meth:`reason`
+        refuses, with its reason; None when every row passes. Vectorised: a whole data set."""
+        fz = sole_wrenches[:, :, 2]
+        bad = (
+            (q < self._q_lower).any(axis=1)
+            | (q > self._q_upper).any(axis=1)
+            | (np.abs(v) > self._v_bound).any(axis=1)
+            | (np.abs(tau) > self._tau_bound).any(axis=1)
+            | (fz.min(axis=1) < self._pull_n)
+            | (fz.sum(axis=1) > self._total_n)
+            | (np.abs(sole_wrenches) > 2 * self._total_n).reshape(len(q), -1).any(axis=1)
+        )
+        if not bad.any():
+            return None
+        row = int(np.argmax(bad))
+        reason = self.reason(q[row], v[row], sole_wrenches[row], tau[row])
+        return row, reason or "implausible state"
+
     @staticmethod
     def _worst(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> str:
         k = int(np.argmax(np.maximum(lower - x, x - upper)))

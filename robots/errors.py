@@ -32,3 +32,8 @@ class InvalidStateError(SafetyMonitorError, ValueError):
 
 class InvalidConfigError(SafetyMonitorError, ValueError):
     """A configuration value outside its valid range."""
+
+
+class SimulationDivergedError(SafetyMonitorError):
+    """A simulation whose physics blew up (non-finite or absurd state, MuJoCo's own instability
+    warnings): its outcome is no result, and is never reported as a fall."""

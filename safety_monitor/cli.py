@@ -7,6 +7,7 @@ import json
 import os
 import sys
 from dataclasses import asdict
+from pathlib import Path
 
 # Headless Linux: MuJoCo's offscreen renderer (``--video``) needs a software GL context, chosen when
 # mujoco is first imported.
@@ -84,6 +85,8 @@ def _simulate(args: argparse.Namespace) -> int:
         state=args.state,
     )
     fallback = None if args.fallback == "none" else args.fallback
+    _check_output(args.plot, "plot", ".png")
+    _check_output(args.video, "video", ".mp4")
     if args.video is not None:
         try:
             import imageio_ffmpeg  # noqa: F401
@@ -168,6 +171,7 @@ def _demo(args: argparse.Namespace) -> int:
     model = _model_arg(args.robot, args.model, args.state)
     if model is None:
         raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
+    _check_output(args.plot, "plot", ".png")
     t0 = time.perf_counter()
     fallbacks = tuple(args.fallback or ("recover", "step"))
     rows = run_demo(
@@ -404,6 +408,28 @@ def _evaluate(args: argparse.Namespace) -> int:
     else:
         print(tables(report))
     return 0
+
+
+def _check_output(path: str | None, field: str, suffix: str | None = None) -> None:
+    """Refuse, before any simulation, an output file that could not be written at the end."""
+    if path is None:
+        return
+    target = Path(path)
+    parent = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise SafetyMonitorError(f"--{field} {path} is a folder; give a file name", field)
+    if not parent.is_dir():
+        raise SafetyMonitorError(f"--{field} {path}: folder {parent} does not exist", field)
+    if suffix is not None and target.suffix.lower() != suffix:
+        raise SafetyMonitorError(f"--{field} {path} must end in {suffix}", field)
+    existed = target.exists()
+    try:  # the one sure test (permissions, read-only mounts, /proc): open it for appending
+        with open(target, "ab"):
+            pass
+        if not existed:
+            target.unlink()
+    except OSError as exc:
+        raise SafetyMonitorError(f"--{field} {path} is not writable: {exc.strerror}", field) from None
 
 
 def _positive_int(text: str) -> int:

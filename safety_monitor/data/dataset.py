@@ -24,10 +24,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from robots.errors import SafetyMonitorError
+from safety_monitor.data.dataset_checks import MAX_MAGNITUDE, DatasetCheckError, check_dataset, check_shard_list
 from safety_monitor.data.episode import Trajectory
 from safety_monitor.data.schema import INDEX_COLUMNS, READABLE_VERSIONS, SCALAR_COLUMNS, vector_columns
 
 EPISODES_KEY = b"safety_monitor.episodes"
+_ARROW_TYPES = {"float64": pa.float64(), "int64": pa.int64()}
 
 
 class DatasetError(SafetyMonitorError):
@@ -98,13 +100,27 @@ def read_shard(
             size = int(spec["shape"][0])  # type: ignore[index]
             if size > 1 and not (pa.types.is_fixed_size_list(col.type) and col.type.list_size == size):
                 raise DatasetError(f"shard {name}: column {column} is {col.type}, expected {size} float64", name)
+            value_type = col.type.value_type if pa.types.is_fixed_size_list(col.type) else col.type
+            expected = _ARROW_TYPES.get(str(spec.get("dtype")))
+            if expected is None or value_type != expected:
+                raise DatasetError(
+                    f"shard {name}: column {column} holds {col.type}, info.json says {spec.get('dtype')}", column
+                )
     for column in table.column_names:
         col = table.column(column)
         values = col.combine_chunks()
         if pa.types.is_fixed_size_list(values.type):
             values = values.flatten()
-        if pa.types.is_floating(values.type) and not np.isfinite(values.to_numpy(zero_copy_only=False)).all():
-            raise DatasetError(f"shard {name}: column {column} has non-finite values", name)
+        if pa.types.is_floating(values.type):
+            array = values.to_numpy(zero_copy_only=False)
+            if array.size and not float(np.abs(array).max()) <= MAX_MAGNITUDE:  # false for NaN too
+                if not np.isfinite(array).all():
+                    raise DatasetError(f"shard {name}: column {column} has non-finite values", name)
+                raise DatasetError(
+                    f"shard {name}: column {column} holds {float(np.abs(array).max()):.3g}, past any physical "
+                    f"value ({MAX_MAGNITUDE:g})",
+                    name,
+                )
     episode = table.column("episode_index").to_numpy()
     time_s = table.column("time_s").to_numpy()
     same = episode[1:] == episode[:-1]
@@ -150,7 +166,12 @@ def load_dataset(root: str | Path) -> Dataset:
     info_path = root / "meta" / "info.json"
     if not info_path.is_file():
         raise DatasetError(f"{root} has no meta/info.json: not a dataset, or its generation did not finish", "data")
-    info = json.loads(info_path.read_text())
+    try:
+        info = json.loads(info_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"{info_path} is not valid JSON: {exc}", "info") from exc
+    if not isinstance(info, dict):
+        raise DatasetError(f"{info_path} must hold a JSON object", "info")
     if info.get("format_version") not in READABLE_VERSIONS:
         raise DatasetError(
             f"{root}: format {info.get('format_version')!r}, expected {' or '.join(READABLE_VERSIONS)}: regenerate "
@@ -158,13 +179,32 @@ def load_dataset(root: str | Path) -> Dataset:
             "library (safety-monitor generate)",
             "format_version",
         )
-    features = info["features"]
+    features = info.get("features")
+    if not isinstance(features, dict):
+        raise DatasetError(f"{info_path}: features must be an object of column specs", "features")
     tables, episodes = [], []
-    for shard in info["shards"]:
+    try:
+        shards = check_shard_list(info.get("shards"), str(info_path))
+    except DatasetCheckError as exc:
+        raise DatasetError(str(exc), exc.field) from exc
+    for shard in shards:
         path = root / "data" / shard
         if not path.is_file():
             raise DatasetError(f"shard {shard} is missing from {root / 'data'}", shard)
         table, shard_episodes = read_shard(path, features)
         tables.append(table.replace_schema_metadata(None))
         episodes.extend(shard_episodes)
-    return Dataset(root, info, episodes, pa.concat_tables(tables))
+    if not tables:
+        raise DatasetError(f"{root} lists no shards", "shards")
+    try:
+        table = pa.concat_tables(tables)
+    except pa.ArrowInvalid as exc:
+        raise DatasetError(f"{root}: the shards' schemas differ: {exc}", "shards") from exc
+    numbers = [e.get("episode_index") for e in episodes]
+    if len(set(numbers)) != len(numbers):
+        raise DatasetError(f"{root}: an episode index appears in two shards", "episode_index")
+    try:
+        check_dataset(info, episodes, table, str(root))
+    except DatasetCheckError as exc:
+        raise DatasetError(str(exc), exc.field) from exc
+    return Dataset(root, info, episodes, table)

@@ -10,6 +10,7 @@ or sinking faster than 0.1 m/s) has no outcome yet and runs on for up to ``undec
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -20,7 +21,7 @@ from controller.gains import gains_for
 from controller.loop import ControlLoop
 from controller.plugins import ActuatorModel, Fallback, Plugin, SensorModel, StateSource
 from controller.standing_qp import StandingQP
-from robots.errors import InvalidConfigError
+from robots.errors import InvalidConfigError, SimulationDivergedError
 from robots.pinocchio_model import standing_configuration
 from robots.scene import Scene, build_scene
 from robots.spec import RobotSpec
@@ -88,6 +89,40 @@ class PushRun:
     extended: bool
 
 
+# Past these the physics has blown up; no fall in our data sets comes near (joint speeds up to
+# 128 rad/s, base speeds up to 4.8 m/s: models/plausibility.py).
+MAX_SPEED = 1e3  # [m/s, rad/s], any component of qvel
+MAX_HEIGHT_M = 50.0  # the base above the ground: flung into the air
+_INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQPOS)
+
+
+def check_physics(data: mujoco.MjData, schedule: PushSchedule | None = None, time_s: float | None = None) -> None:
+    """Raise :class:`SimulationDivergedError` once the simulation has blown up: MuJoCo's
+    instability warnings (it then resets the state to the model's initial pose, which would
+    read as a fall at the time of the reset), a non-finite or absurd velocity, a base flung up.
+    ``time_s``: the last time known good (MuJoCo's reset sets ``data.time`` back to 0)."""
+    when = data.time if time_s is None else time_s
+    for warning in _INSTABILITY:
+        if data.warning[warning].number > 0:
+            name = mujoco.mjtWarning(warning).name.removeprefix("mjWARN_")
+            _diverged(when, f"MuJoCo reports {name} (unstable integration)", schedule)
+    speed = float(np.abs(data.qvel).max())
+    if not speed < MAX_SPEED:
+        _diverged(when, f"a velocity component of {speed:.3g} (over {MAX_SPEED:g})", schedule)
+    if not float(data.qpos[2]) < MAX_HEIGHT_M:
+        _diverged(when, f"the base at {float(data.qpos[2]):.3g} m height", schedule)
+
+
+def _diverged(time_s: float, what: str, schedule: PushSchedule | None) -> None:
+    force = float(np.linalg.norm(schedule.force)) if schedule is not None else 0.0
+    pushing = f" under a push of {force:.3g} N" if force > 0 else ""
+    raise SimulationDivergedError(
+        f"the simulation blew up at {time_s:.3f} s{pushing}: {what}; no outcome can be read from it. "
+        "A push this strong is beyond what the physics integrates: use a smaller force",
+        "force",
+    )
+
+
 def going_down(loop: ControlLoop) -> bool:
     """Whether the CoM is low (under DOWN_FRACTION of its start) or sinking (over SINKING_MPS)."""
     heights, times = loop.record.com_height_m, loop.record.time_s
@@ -126,8 +161,8 @@ def run_pushes(
     """
     if not pushes:
         raise InvalidConfigError("at least one push is needed", "push")
-    if duration_s is not None and not duration_s > 0:
-        raise InvalidConfigError("duration must be positive [s]", "duration")
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise InvalidConfigError(f"duration must be finite and positive [s], got {duration_s}", "duration")
     rules = rules or RunRules()
     scene = build_scene(spec) if scene is None else scene
     controller = StandingQP(spec, gains_for(spec.name), solver=solver)
@@ -147,6 +182,7 @@ def run_pushes(
     fall: list[float] = []
 
     def stop(lp: ControlLoop) -> bool:
+        check_physics(lp.data, schedule, lp.record.time_s[-1] if lp.record.time_s else None)
         if not fall and lp.record.com_height_m[-1] < spec.fall_height_m:
             fall.append(lp.record.time_s[-1])
         return bool(fall) and lp.data.time >= fall[0] + rules.after_fall_s

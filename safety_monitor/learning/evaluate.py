@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from models.features import FEATURE_SETS
-from safety_monitor.data.dataset import Dataset
+from safety_monitor.data.dataset import Dataset, DatasetError
 from safety_monitor.data.protocol import sector_name
 from safety_monitor.learning.baselines import RULES, describe, rule_alarms
 from safety_monitor.learning.metrics import first_alarms, outcomes, summarise
@@ -38,6 +38,13 @@ class EvaluationSet:
 def sets_from(dataset: Dataset, model: FallPredictor, name: str) -> list[EvaluationSet]:
     """The training dataset gives its held-out test split and its intermittent episodes; any other
     dataset is used whole."""
+    fps = dataset.info.get("fps")
+    if fps != model.sample_rate_hz:
+        raise DatasetError(
+            f"{name} is sampled at {fps} Hz, the model at {model.sample_rate_hz:g} Hz: evaluate on a data set "
+            "generated at the model's rate",
+            "fps",
+        )
     features = FEATURE_SETS[model.feature_set]
     clf = episodes_from(dataset, features.classifier)
     lead = episodes_from(dataset, features.lead_time)

@@ -175,10 +175,12 @@ class FallMonitor(MonitorFrontEnd):
 
     def _clock(self, time_s: object) -> tuple[float, MonitorStatus | None]:
         """Timestamp checks; a status when the input must stop here."""
-        try:
-            t = float(time_s)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
+        if time_s is None:
             return float("nan"), self._degrade("missing field: time_s", float("nan"))
+        if isinstance(time_s, bool) or not isinstance(time_s, int | float | np.integer | np.floating):
+            # A string "1" would parse: a number in another type is no timestamp.
+            return float("nan"), self._degrade(f"bad field time_s: {type(time_s).__name__}, not a number", math.nan)
+        t = float(time_s)
         if (fatal := self._fatal or self._internal_error) is not None:
             return t, self._degrade(fatal, t)
         if not math.isfinite(t):

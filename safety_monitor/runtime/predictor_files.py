@@ -45,6 +45,10 @@ def _atomic(path: Path, payload: bytes) -> None:
 def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
     from safety_monitor import __version__
 
+    try:  # a model with NaN weights or a threshold of 1 is refused before anything is written
+        check_predictor(model, str(directory))
+    except PredictorCheckError as exc:
+        raise PredictorFileError(f"not saved: {exc}", exc.field) from exc
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     arrays = {f"{net}/{name}": value for net in _NETS for name, value in getattr(model, net).items()}

@@ -17,6 +17,7 @@ recovery).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -282,6 +283,15 @@ def _run(
     timed = TimedPlugin(monitor) if monitor is not None else None
     all_plugins = (*((timed,) if timed is not None else ()), *plugins)
     pushes = scenario.pushes(spec)
+    duration = scenario.duration_s
+    if duration is not None and not (math.isfinite(duration) and duration > pushes[-1].end_s):
+        # A run that ends before the push has no outcome ("recovered" from nothing); an infinite
+        # one never returns when the robot stands.
+        raise InvalidConfigError(
+            f"duration must be finite and outlast the last push, which ends at {pushes[-1].end_s:.3f} s; "
+            f"got {duration} s",
+            "duration",
+        )
     watch: list[GroundContactWatch] = []
     frames: list[tuple[float, np.ndarray]] = []
     frame_period_s = 1.0 / video_fps

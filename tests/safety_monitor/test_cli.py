@@ -29,7 +29,7 @@ def test_bad_duration_is_a_clean_error(capsys: pytest.CaptureFixture[str]) -> No
 
 
 def test_simulate_json_has_the_documented_fields(capsys: pytest.CaptureFixture[str]) -> None:
-    code = main(["simulate", "--robot", "talos", "--fault", "abrupt", "--force", "50", "--duration", "1.5", "--json"])
+    code = main(["simulate", "--robot", "talos", "--fault", "abrupt", "--force", "50", "--duration", "2", "--json"])
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     for key in (
@@ -97,7 +97,7 @@ def test_simulate_with_the_monitor_in_a_worker(capsys: pytest.CaptureFixture[str
 
 
 def test_simulate_unknown_body_and_fallback_are_clean_errors(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["simulate", "--fault", "abrupt", "--force", "10", "--body", "tail", "--duration", "0.2"]) == 2
+    assert main(["simulate", "--fault", "abrupt", "--force", "10", "--body", "tail", "--duration", "2"]) == 2
     assert "no body 'tail'" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_:
         main(["simulate", "--fault", "abrupt", "--force", "10", "--fallback", "pray"])

@@ -1,0 +1,138 @@
+"""What a loaded data set must satisfy beyond its shards' schema: the checks behind every load.
+
+:func:`safety_monitor.data.dataset.read_shard` checks each shard's columns, finite values under
+:data:`MAX_MAGNITUDE` (1e300 in a column made the CNN's output NaN, read as "no alarm") and
+monotonic time. A set can still be garbage that trains and evaluates silently: a joint ten
+radians past its stop, a shard listed twice (read twice), samples at another rate than
+``info.json`` says, an episode labelled safe whose CoM went under the fall level.
+:func:`check_dataset` refuses these, naming the shard, episode and field.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pyarrow as pa
+
+from models.plausibility import StateBounds
+from robots import load_spec
+from robots.errors import SafetyMonitorError
+from robots.pinocchio_model import build_pinocchio_model
+
+# Any recorded scalar past this is no physical quantity of a standing robot (m, rad, N, N m, s);
+# read_shard checks it with the finite values, in the same pass.
+MAX_MAGNITUDE = 1e7
+# Samples of one episode are 1/fps apart to within this fraction (measured: 0.024-0.026 s at
+# 40 Hz, the control tick's 1-2 ms jitter).
+PERIOD_TOLERANCE = 0.1
+# A fall's recorded time and the first sample under the fall level agree to within one sample
+# period plus this [s] (measured: at most 0.029 s at 40 Hz).
+FALL_TIME_SLACK_S = 0.01
+# The recorded CoM is the nominal model's; the fall rule reads the (in the hardware-like domain,
+# mass-randomised) plant's. Labels are checked against the fall level with this margin [m]
+# (seen: a fall 0.07 s before the nominal CoM crossed the level).
+FALL_LEVEL_MARGIN_M = 0.05
+
+
+class DatasetCheckError(SafetyMonitorError):
+    """A data set whose contents no model may be trained or evaluated on."""
+
+
+def _column(table: pa.Table, name: str) -> np.ndarray:
+    col = table.column(name).combine_chunks()
+    if pa.types.is_fixed_size_list(col.type):
+        return col.flatten().to_numpy().reshape(len(col), col.type.list_size)
+    return col.to_numpy()
+
+
+def check_shard_list(shards: object, where: str) -> list[str]:
+    """info.json's shard list: names, each once."""
+    if not isinstance(shards, list) or not all(isinstance(s, str) for s in shards):
+        raise DatasetCheckError(f"{where}: shards must be a list of file names", "shards")
+    seen: set[str] = set()
+    for name in shards:
+        if name in seen:
+            raise DatasetCheckError(f"{where}: shard {name} is listed twice", "shards")
+        seen.add(name)
+    return list(shards)
+
+
+def check_dataset(info: dict[str, object], episodes: list[dict[str, object]], table: pa.Table, where: str) -> None:
+    """Raise :class:`DatasetCheckError` on the first thing no model may be trained on."""
+    robot = info.get("robot")
+    if not isinstance(robot, str):
+        raise DatasetCheckError(f"{where}: info.json has no robot", "robot")
+    spec = load_spec(robot)
+    fps = info.get("fps")
+    if isinstance(fps, bool) or not isinstance(fps, int | float) or not 0 < fps <= 1000:
+        raise DatasetCheckError(f"{where}: fps must be a sample rate in (0, 1000] Hz, got {fps!r}", "fps")
+    _check_states(spec.name, table, where)
+    _check_episodes(spec.fall_height_m, float(fps), episodes, table, where)
+
+
+def _check_states(robot: str, table: pa.Table, where: str) -> None:
+    """Every recorded state through the monitor's plausibility gate (models.plausibility)."""
+    bounds = StateBounds(build_pinocchio_model(load_spec(robot)))
+    q, v, w, tau = (_column(table, n) for n in ("q", "v", "sole_wrenches", "tau"))
+    if q.ndim != 2 or q.shape[1] != bounds.nq or v.shape[1] != bounds.nv:
+        raise DatasetCheckError(f"{where}: q and v are not {robot}'s ({bounds.nq}, {bounds.nv})", "q")
+    reason = bounds.first_violation(q, v, w.reshape(len(w), 2, 6), tau)
+    if reason is not None:
+        row, why = reason
+        episode = int(_column(table, "episode_index")[row])
+        raise DatasetCheckError(f"{where}: episode {episode}, row {row}: {why}", why.split(":")[0].split()[-1])
+
+
+def _check_episodes(
+    fall_height_m: float, fps: float, episodes: list[dict[str, object]], table: pa.Table, where: str
+) -> None:
+    """Sample spacing and fall labels of each episode against its recorded CoM height."""
+    index = _column(table, "episode_index")
+    time_s = _column(table, "time_s")
+    # The truth's CoM where the set ran on an estimate: the labels come from the simulator.
+    com = _column(table, "true_com" if "true_com" in table.column_names else "com")[:, 2]
+    period = 1.0 / fps
+    same = index[1:] == index[:-1]
+    steps = np.diff(time_s)[same]
+    if steps.size and (np.abs(steps - period) > PERIOD_TOLERANCE * period).any():
+        k = int(np.argmax(np.abs(steps - period)))
+        raise DatasetCheckError(
+            f"{where}: samples {steps[k]:.4f} s apart, info.json says {fps:g} Hz ({period:.4f} s)", "fps"
+        )
+    starts = np.concatenate([[0], np.nonzero(~same)[0] + 1, [len(index)]])
+    rows = {int(index[a]): (int(a), int(b)) for a, b in itertools.pairwise(starts)}
+    for e in episodes:
+        number = int(e["episode_index"])  # type: ignore[call-overload]
+        if number not in rows:
+            raise DatasetCheckError(f"{where}: episode {number} has no rows", "episode_index")
+        a, b = rows[number]
+        height, times = com[a:b], time_s[a:b]
+        fell, fall_time = bool(e.get("fell")), e.get("fall_time_s")
+        lowest = float(height.min())
+        if fell and not lowest < fall_height_m + FALL_LEVEL_MARGIN_M:
+            raise DatasetCheckError(
+                f"{where}: episode {number} is labelled 'fell' but its CoM stays above the fall level "
+                f"({lowest:.3f} m at the lowest, level {fall_height_m} m)",
+                "fell",
+            )
+        if not fell and not lowest > fall_height_m - FALL_LEVEL_MARGIN_M:
+            raise DatasetCheckError(
+                f"{where}: episode {number} is labelled 'did not fall' but its CoM went down to {lowest:.3f} m, "
+                f"under the fall level {fall_height_m} m",
+                "fell",
+            )
+        if fell:
+            slack = period + FALL_TIME_SLACK_S
+            high = np.nonzero(height < fall_height_m + FALL_LEVEL_MARGIN_M)[0]
+            low = np.nonzero(height < fall_height_m - FALL_LEVEL_MARGIN_M)[0]
+            if (
+                not isinstance(fall_time, int | float)
+                or float(times[high[0]]) > fall_time + slack
+                or (low.size and float(times[low[0]]) < fall_time - slack)
+            ):
+                raise DatasetCheckError(
+                    f"{where}: episode {number} fell at {fall_time!r} s by its label, its CoM first under "
+                    f"{fall_height_m} m at {float(times[high[0]]):.3f} s",
+                    "fall_time_s",
+                )

@@ -1,0 +1,165 @@
+"""Data sets are checked whole on load: garbage that would train or evaluate silently is refused."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from safety_monitor.data.dataset import EPISODES_KEY, DatasetError, load_dataset
+from safety_monitor.data.generate import GenerationRequest, generate
+from safety_monitor.learning.evaluate import evaluate
+from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.predictor_files import PredictorFileError, load_predictor, save_predictor
+
+FAST = {"fault_delay_s": (0.3, 0.5), "settle_s": 0.5, "warmup_time_s": 0.1}
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("clean")
+    # Forces over the threshold for some: both labels occur.
+    request = GenerationRequest(
+        "talos", {"abrupt": 3, "incipient": 1}, out, seed=3, shard_size=2, protocol_overrides=FAST
+    )
+    generate(request, workers=1, progress=False)
+    return out
+
+
+def _copy(clean: Path, tmp_path: Path) -> Path:
+    out = tmp_path / "copy"
+    shutil.copytree(clean, out)
+    return out
+
+
+def _rewrite_shard(root: Path, change: Callable[[pa.Table], pa.Table], episodes=None, shard: int = 0) -> None:  # type: ignore[no-untyped-def]
+    path = root / "data" / f"shard-{shard:05d}.parquet"
+    table = pq.read_table(path)
+    metadata = dict(table.schema.metadata)
+    if episodes is not None:
+        metadata[EPISODES_KEY] = json.dumps(episodes(json.loads(metadata[EPISODES_KEY]))).encode()
+    table = change(table.replace_schema_metadata(None))
+    pq.write_table(table.replace_schema_metadata(metadata), path)
+
+
+def _set_vector(name: str, row: int, index: int, value: float) -> Callable[[pa.Table], pa.Table]:
+    def change(table: pa.Table) -> pa.Table:
+        col = table.column(name).combine_chunks()
+        values = col.flatten().to_numpy().reshape(len(col), col.type.list_size).copy()
+        values[row, index] = value
+        array = pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), col.type.list_size)
+        return table.set_column(table.column_names.index(name), name, array)
+
+    return change
+
+
+def _refused(root: Path, field: str, text: str) -> None:
+    with pytest.raises(DatasetError) as refused:
+        load_dataset(root)
+    assert text in str(refused.value)
+    assert refused.value.field == field, str(refused.value)
+
+
+def test_the_clean_set_loads_and_has_both_labels(clean: Path) -> None:
+    dataset = load_dataset(clean)
+    assert {bool(e["fell"]) for e in dataset.episodes} == {True, False}
+
+
+def test_an_absurd_finite_value_is_refused(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+    _rewrite_shard(root, _set_vector("v", 5, 10, 1e300))
+    _refused(root, "shard-00000.parquet", "past any physical value")
+
+
+def test_a_joint_far_past_its_limit_is_refused(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+    _rewrite_shard(root, _set_vector("q", 5, 12, 25.0))
+    _refused(root, "q", "implausible q")
+
+
+def test_a_column_of_another_dtype_is_refused(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+
+    def as_int(table: pa.Table) -> pa.Table:
+        k = table.column_names.index("com_height_m")
+        return table.set_column(k, "com_height_m", pa.array(np.zeros(len(table), dtype=np.int64)))
+
+    _rewrite_shard(root, as_int)
+    _refused(root, "com_height_m", "info.json says float64")  # named before the shards are joined
+
+
+def test_a_shard_listed_twice_is_refused(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    info["shards"].append(info["shards"][0])
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    _refused(root, "shards", "listed twice")
+
+
+def test_a_sample_rate_that_is_not_the_recorded_one_is_refused(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    info["fps"] = 50.0
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    _refused(root, "fps", "info.json says 50 Hz")
+
+
+def test_labels_that_contradict_the_recorded_com_are_refused(clean: Path, tmp_path: Path) -> None:
+    dataset = load_dataset(clean)
+    first_shard = [e for e in dataset.episodes if e["episode_index"] in (0, 1)]
+    root = _copy(clean, tmp_path)
+    flipped = first_shard[0]["episode_index"]
+
+    def flip(episodes: list[dict[str, object]]) -> list[dict[str, object]]:
+        for e in episodes:
+            if e["episode_index"] == flipped:
+                e["fell"] = not e["fell"]
+                e["fall_time_s"] = 3.0 if e["fell"] else None
+        return episodes
+
+    _rewrite_shard(root, lambda t: t, flip)
+    _refused(root, "fell", "labelled")
+
+
+def test_a_fall_time_off_the_recorded_fall_is_refused(clean: Path, tmp_path: Path) -> None:
+    dataset = load_dataset(clean)
+    fallen = [e for e in dataset.episodes if e["fell"]]
+    root = _copy(clean, tmp_path)
+
+    def shift(episodes: list[dict[str, object]]) -> list[dict[str, object]]:
+        for e in episodes:
+            if e["episode_index"] == fallen[0]["episode_index"]:
+                e["fall_time_s"] = float(e["fall_time_s"]) - 0.5  # type: ignore[arg-type]
+        return episodes
+
+    _rewrite_shard(root, lambda t: t, shift, shard=int(fallen[0]["episode_index"]) // 2)  # type: ignore[call-overload]
+    _refused(root, "fall_time_s", "by its label")
+
+
+def test_info_json_that_is_not_json_is_refused(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+    (root / "meta" / "info.json").write_text("{not json")
+    _refused(root, "info", "not valid JSON")
+
+
+def test_evaluate_refuses_data_at_another_rate_than_the_models(clean: Path) -> None:
+    model = load_predictor(pretrained_dir("talos"))
+    model.sample_rate_hz = 50.0
+    with pytest.raises(DatasetError) as refused:
+        evaluate(model, [("clean", load_dataset(clean))])
+    assert refused.value.field == "fps"
+
+
+def test_a_model_with_non_finite_weights_is_never_saved(tmp_path: Path) -> None:
+    model = load_predictor(pretrained_dir("talos"))
+    model.classifier = {**model.classifier, "fc2.bias": np.array([np.nan], dtype=np.float32)}
+    with pytest.raises(PredictorFileError) as refused:
+        save_predictor(model, tmp_path / "model")
+    assert refused.value.field == "classifier/fc2.bias"
+    assert not (tmp_path / "model").exists()
