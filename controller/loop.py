@@ -50,12 +50,18 @@ class LoopCounters:
 
 @dataclass
 class LoopRecord:
-    """Per-controller-tick log of a run."""
+    """Per-controller-tick log of a run: about 100 bytes a tick, so a loop that runs for hours
+    clears it now and then (:meth:`clear`; ``benchmarks/soak.py`` does every minute)."""
 
     time_s: list[float] = field(default_factory=list)
     com_height_m: list[float] = field(default_factory=list)
     controller_tick_s: list[float] = field(default_factory=list)
     command_source: list[str] = field(default_factory=list)
+
+    def clear(self) -> None:
+        """Drop every tick logged so far."""
+        for ticks in (self.time_s, self.com_height_m, self.controller_tick_s, self.command_source):
+            ticks.clear()
 
 
 @contextlib.contextmanager

@@ -50,7 +50,8 @@ class RobotState:
                 raise InvalidStateError(f"{name} has shape {np.shape(value)}, expected {shape}", name)
             if not np.isfinite(value).all():
                 raise InvalidStateError(f"{name} has a NaN or infinite value", name)
-        norm = float(np.linalg.norm(self.q[3:7]))
+        with np.errstate(over="ignore", invalid="ignore"):  # a norm of 1e300s is just "not 1"
+            norm = float(np.linalg.norm(self.q[3:7]))
         if abs(norm - 1.0) > 1e-3:
             raise InvalidStateError(f"q's base quaternion has norm {norm:.4f}, not 1", "q")
 

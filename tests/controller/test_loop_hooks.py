@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from controller.gains import gains_for
 from controller.interface import ControlOutput
 from controller.loop import ControlLoop
 from controller.plugins import Alarm, Tick
-from controller.qp_solvers import QPResult
+from controller.qp_solvers import DaqpBackend, OsqpBackend, QPResult, QpsolversBackend
 from controller.standing_qp import StandingQP
 from robots import TALOS
+from robots.errors import InvalidConfigError
 from robots.pinocchio_model import standing_configuration
 from robots.scene import build_scene
 
@@ -235,3 +237,67 @@ def test_a_changed_hessian_is_sent_to_osqp() -> None:
     np.testing.assert_allclose(first.x, [0.5, 0.5], atol=1e-3)
     np.testing.assert_allclose(again.x, [0.5, 0.5], atol=1e-3)
     np.testing.assert_allclose(changed.x, [0.75, 0.25], atol=1e-3)  # min x1^2 + 3 x2^2 on x1 + x2 = 1
+
+
+class RaisingController:
+    """The standing QP, but its compute raises between ``start_s`` and ``end_s`` of loop time."""
+
+    def __init__(self, loop_time, start_s: float, end_s: float) -> None:  # type: ignore[no-untyped-def]
+        self.inner = StandingQP(TALOS, gains_for("talos"))
+        self.loop_time = loop_time
+        self.start_s, self.end_s = start_s, end_s
+
+    def __getattr__(self, name: str):  # type: ignore[no-untyped-def]
+        return getattr(self.inner, name)
+
+    def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+        if self.start_s <= self.loop_time() < self.end_s:
+            raise ZeroDivisionError("controller bug")
+        return self.inner.compute(q, v)
+
+
+def test_a_controller_that_raises_is_counted_and_the_robot_stands_on() -> None:
+    scene = build_scene(TALOS)
+    holder: list[ControlLoop] = []
+    controller = RaisingController(lambda: float(holder[0].data.time), 0.5, 0.6)
+    loop = ControlLoop(scene, controller)  # type: ignore[arg-type]
+    holder.append(loop)
+    loop.reset(standing_configuration(TALOS, controller.inner.model))
+    loop.run(1.5)
+    assert loop.counters.solver_failures == 50  # 0.1 s at 500 Hz on the safe command
+    assert "ZeroDivisionError: controller bug" in loop.counters.errors["controller"]
+    assert loop.record.command_source[-1] == "controller"  # back in command after the stretch
+    assert min(loop.record.com_height_m) > 0.95 * loop.record.com_height_m[0]  # it never sagged
+
+
+def test_a_solver_failing_for_a_stretch_then_recovering_keeps_the_robot_up() -> None:
+    loop = _loop()
+    real = loop.controller.backend
+    loop.run(0.3)
+    loop.controller.backend = FailingBackend()
+    loop.run(0.04)  # 20 ticks on the safe command
+    loop.controller.backend = real
+    loop.run(1.5)
+    assert loop.counters.solver_failures == 20
+    sources = loop.record.command_source
+    assert sources.count("safe") == 20 and sources[-1] == "controller"
+    assert min(loop.record.com_height_m) > 0.95 * loop.record.com_height_m[0]
+
+
+def test_a_backend_is_chosen_by_name_and_the_qps_agree() -> None:
+    loop = _loop()
+    loop.run(0.1)
+    f = loop.controller.formulation
+    problem = (f.H, f.g, f.A, f.l, f.u)
+    solutions = {}
+    for name, kind in (("osqp", OsqpBackend), ("daqp", DaqpBackend), ("qpsolvers:osqp", QpsolversBackend)):
+        controller = StandingQP(TALOS, gains_for("talos"), solver=name)
+        assert isinstance(controller.backend, kind)
+        solutions[name] = controller.backend.solve(*problem).x
+    assert all(x is not None for x in solutions.values())
+    # The same optimum: DAQP exact on its active set, OSQP to its 1e-4 tolerance.
+    accelerations = loop.controller.formulation.layout.dv
+    np.testing.assert_allclose(solutions["daqp"][accelerations], solutions["osqp"][accelerations], atol=0.05)
+    with pytest.raises(InvalidConfigError) as unknown:
+        StandingQP(TALOS, gains_for("talos"), solver="no-such-solver")
+    assert unknown.value.field == "solver"

@@ -1,0 +1,176 @@
+"""Soak: hours of simulated standing in the hardware-like domain, the fall monitor in the loop.
+
+Run: python benchmarks/soak.py [--robot talos] [--minutes 60] [--seed 0] [--json FILE]
+
+One plant randomised as in the hardware-like data sets (link masses and CoMs +-10 %, friction,
+torque noise), the controller and the monitor on the state estimator (simulated IMU, encoders,
+F/T with noise, bias walks and 2 ms latency), and every 4-8 s a small abrupt push on the torso
+(0.2-0.5x the measured threshold at a random azimuth) that the robot survives. Every seeded draw
+is reproducible. Reported each ``--report-minutes`` and at the end: false alarms (any alarm: no
+push here makes the robot fall; the monitor is reset after one), the monitor's degraded inputs,
+solver failures, falls, and the process's resident memory (the loop's per-tick record is cleared
+each simulated minute, as a long-running embedding would).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from controller.gains import gains_for
+from controller.loop import ControlLoop
+from controller.plugins import Tick
+from controller.standing_qp import StandingQP
+from controller.state_source import EstimatedState
+from robots import load_spec
+from robots.pinocchio_model import standing_configuration
+from robots.scene import build_scene
+from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.domain import HardwareLikeConfig, NoisyActuators, randomised_scene
+from safety_monitor.data.simulate import make_push
+from safety_monitor.pretrained import default_predictor
+from safety_monitor.runtime.monitor import FallMonitor
+
+
+def rss_mb() -> float:
+    """Resident memory now [MB] (Linux /proc; elsewhere the peak from getrusage)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+class AlarmCounter:
+    """After the monitor: counts its alarms (each one false here) and resets it to go on."""
+
+    name = "alarm-counter"
+
+    def __init__(self, monitor: FallMonitor) -> None:
+        self.monitor = monitor
+        self.alarms: list[float] = []
+
+    def on_tick(self, tick: Tick) -> None:
+        if self.monitor.alarm is not None:
+            self.alarms.append(self.monitor.alarm.time_s)
+            self.monitor.reset()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="talos")
+    parser.add_argument("--minutes", type=float, default=60.0, help="simulated time [min]")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--report-minutes", type=float, default=5.0)
+    parser.add_argument("--json", default=None, help="write the final figures here")
+    args = parser.parse_args()
+    spec = load_spec(args.robot)
+    config = HardwareLikeConfig()
+    plant, actuator, sensor, pushes_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(args.seed).spawn(4))
+    scene, domain = randomised_scene(build_scene(spec), config, plant)
+    controller = StandingQP(spec, gains_for(spec.name))
+    model = default_predictor(spec.name, "estimated")
+    if model is None:
+        sys.exit(f"no shipped model for {spec.name}")
+    monitor = FallMonitor(model, spec)
+    counter = AlarmCounter(monitor)
+    loop = ControlLoop(
+        scene,
+        controller,
+        plugins=(monitor, counter),
+        actuators=NoisyActuators(config, actuator),
+        state_source=EstimatedState(scene, config.sensors, sensor, track_errors=False),
+    )
+    loop.reset(standing_configuration(spec, controller.model))
+
+    total_s = 60.0 * args.minutes
+    pushes = []
+    t = 3.0
+    while t < total_s:
+        azimuth = float(pushes_rng.uniform(0.0, 360.0))
+        scale = float(pushes_rng.uniform(0.2, 0.5))
+        pushes.append(make_push(spec, "abrupt", scale * threshold_n(spec.name, "abrupt", azimuth), t, azimuth))
+        t += float(pushes_rng.uniform(4.0, 8.0))
+    torso = scene.torso_body_id
+    cursor = [0]
+
+    def disturbance(time_s: float) -> tuple[int, np.ndarray] | None:
+        k = cursor[0]
+        while k < len(pushes) and pushes[k].end_s <= time_s:
+            k += 1
+        cursor[0] = k
+        if k < len(pushes) and pushes[k].start_s <= time_s:
+            return torso, pushes[k].force(time_s)
+        return None
+
+    print(
+        f"{spec.name}, hardware-like plant (mass x{domain['mass_scale_total']:.3f}, friction "
+        f"{domain['friction']:.2f}), estimated state, monitor {Path(model).name}; {len(pushes)} pushes over "
+        f"{args.minutes:g} simulated min",
+        flush=True,
+    )
+    columns = ("simulated [min]", "wall [s]", "real-time factor", "RSS [MB]", "false alarms", "degraded inputs")
+    print("| " + " | ".join((*columns, "solver failures", "falls")) + " |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    start_rss, start_wall = rss_mb(), time.perf_counter()
+    fell_at: float | None = None
+    simulated = 0.0
+    next_report = 60.0 * args.report_minutes
+    rows = []
+    while simulated < total_s - 1e-9 and fell_at is None:
+        chunk = min(60.0, total_s - simulated)
+        loop.run(chunk, disturbance)
+        simulated += chunk
+        if min(loop.record.com_height_m) < spec.fall_height_m:
+            fell_at = loop.record.time_s[int(np.argmin(loop.record.com_height_m))]
+        loop.record.clear()
+        if simulated + 1e-9 >= next_report or simulated >= total_s - 1e-9 or fell_at is not None:
+            next_report += 60.0 * args.report_minutes
+            wall = time.perf_counter() - start_wall
+            row = {
+                "simulated_min": simulated / 60.0,
+                "wall_s": wall,
+                "real_time_factor": simulated / wall,
+                "rss_mb": rss_mb(),
+                "false_alarms": len(counter.alarms),
+                "degraded_inputs": int(sum(monitor.degraded.values())),
+                "solver_failures": loop.counters.solver_failures,
+                "falls": int(fell_at is not None),
+            }
+            rows.append(row)
+            print(
+                f"| {row['simulated_min']:.0f} | {wall:.0f} | {row['real_time_factor']:.2f} | {row['rss_mb']:.0f} | "
+                f"{row['false_alarms']} | {row['degraded_inputs']} | {row['solver_failures']} | {row['falls']} |",
+                flush=True,
+            )
+    summary = {
+        "robot": spec.name,
+        "seed": args.seed,
+        "minutes": args.minutes,
+        "pushes": len(pushes),
+        "rss_start_mb": start_rss,
+        "rss_end_mb": rss_mb(),
+        "false_alarm_times_s": counter.alarms,
+        "degraded": dict(monitor.degraded),
+        "fell_at_s": None if fell_at is None or math.isnan(fell_at) else fell_at,
+        "rows": rows,
+    }
+    print(
+        f"RSS {summary['rss_start_mb']:.0f} MB at the start, {summary['rss_end_mb']:.0f} MB at the end; "
+        f"false alarms {len(counter.alarms)}; degraded {dict(monitor.degraded)}; fell at {summary['fell_at_s']}"
+    )
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=1))
+
+
+if __name__ == "__main__":
+    main()
