@@ -7,9 +7,9 @@ such states with the reason; the monitor then reports DEGRADED and never turns o
 under its ``hold`` policy.
 
 The bounds are wide on purpose: a fall in MuJoCo is violent. Measured over every sample of our
-Talos and G1 training, test and hardware-like sets, true and estimated state
-(``docs/reference.md#plausibility``): joints up to 0.83 rad past their URDF limits (MuJoCo's
-limits are soft), joint speeds up to 128 rad/s (G1's flailing wrists; 15x Talos's URDF velocity
+Talos and G1 training, test and hardware-like sets, true and estimated state (README, "What is
+checked, and what is refused"): joints up to 0.83 rad past their URDF limits (MuJoCo's limits
+are soft), joint speeds up to 128 rad/s (G1's flailing wrists; 15x Talos's URDF velocity
 limits), base speed 4.8 m/s and rate 43 rad/s, a sole's normal force down to -2.0 m g (G1; the F/T
 sensor carries the swinging foot's inertia), the soles' normal forces summing to 8.9 m g and a
 wrench component of 7.8 kN at impacts, torques at the effort limit. The gate sits well outside.

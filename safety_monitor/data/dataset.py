@@ -14,6 +14,7 @@ temporary file and renamed, so a shard on disk is whole or absent; a rerun skips
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -62,6 +63,15 @@ def _table(trajectories: list[Trajectory]) -> pa.Table:
     table = pa.table(arrays)
     episodes = json.dumps([t.meta for t in trajectories]).encode()
     return table.replace_schema_metadata({EPISODES_KEY: episodes})
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes, read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(1 << 20):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def write_atomic_bytes(path: Path, payload: bytes) -> None:
@@ -187,10 +197,19 @@ def load_dataset(root: str | Path) -> Dataset:
         shards = check_shard_list(info.get("shards"), str(info_path))
     except DatasetCheckError as exc:
         raise DatasetError(str(exc), exc.field) from exc
+    checksums = info.get("shard_sha256") or {}  # sets of format 2.0 and early 2.1 have none
+    if not isinstance(checksums, dict):
+        raise DatasetError(f"{info_path}: shard_sha256 must map shard names to digests", "shard_sha256")
     for shard in shards:
         path = root / "data" / shard
         if not path.is_file():
             raise DatasetError(f"shard {shard} is missing from {root / 'data'}", shard)
+        expected = checksums.get(shard)
+        if expected is not None and file_sha256(path) != expected:
+            raise DatasetError(
+                f"shard {shard} does not match its shard_sha256 in {info_path}: modified or corrupted after generation",
+                shard,
+            )
         table, shard_episodes = read_shard(path, features)
         tables.append(table.replace_schema_metadata(None))
         episodes.extend(shard_episodes)

@@ -24,6 +24,7 @@ from robots.pinocchio_model import build_pinocchio_model
 from safety_monitor.data.dataset import (
     DatasetError,
     features_info,
+    file_sha256,
     read_shard,
     shard_name,
     write_atomic_bytes,
@@ -266,6 +267,8 @@ def generate(
         "counts": request.counts,
         "episodes": len(all_meta),
         "shards": [shard_name(i) for i in sorted(done_meta)],
+        # Checked on load: a flipped bit in a shard can still parse as finite, plausible numbers.
+        "shard_sha256": {shard_name(i): file_sha256(data / shard_name(i)) for i in sorted(done_meta)},
         "features": features,
         "protocol": protocol.to_json(),
         "summary": by_type,

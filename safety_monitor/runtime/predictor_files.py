@@ -7,6 +7,7 @@ version. Loading checks the format, the robot and the feature schema, and refuse
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import zipfile
@@ -54,10 +55,13 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
     arrays = {f"{net}/{name}": value for net in _NETS for name, value in getattr(model, net).items()}
     tmp = directory / f".weights.npz.tmp-{os.getpid()}.npz"
     np.savez(tmp, **arrays)
+    weights_sha256 = hashlib.sha256(tmp.read_bytes()).hexdigest()
     os.replace(tmp, directory / "weights.npz")
     meta = {
         "format": MODEL_FORMAT,
         "library_version": __version__,
+        # A flipped bit in a weight is still a finite float of the right shape: only this sees it.
+        "weights_sha256": weights_sha256,
         "robot": model.robot,
         "sample_rate_hz": model.sample_rate_hz,
         "window": model.window,
@@ -120,6 +124,12 @@ def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredi
     ) != list(features.lead_time):
         raise PredictorFileError(
             f"model {directory} lists other {features.name} features than this library: {_REGENERATE}", "features"
+        )
+    expected = meta.get("weights_sha256")
+    if expected is not None and hashlib.sha256(weights_path.read_bytes()).hexdigest() != expected:
+        raise PredictorFileError(
+            f"{weights_path} does not match weights_sha256 in {meta_path}: modified or corrupted after saving",
+            "weights_sha256",
         )
     nets = _load_weights(weights_path)
     baselines = dict(field.get("baselines", dict))

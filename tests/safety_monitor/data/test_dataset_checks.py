@@ -11,8 +11,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from safety_monitor.data.dataset import EPISODES_KEY, DatasetError, load_dataset
+from safety_monitor.data.dataset import EPISODES_KEY, DatasetError, file_sha256, load_dataset
 from safety_monitor.data.generate import GenerationRequest, generate
 from safety_monitor.learning.evaluate import evaluate
 from safety_monitor.pretrained import pretrained_dir
@@ -46,6 +48,19 @@ def _rewrite_shard(root: Path, change: Callable[[pa.Table], pa.Table], episodes=
         metadata[EPISODES_KEY] = json.dumps(episodes(json.loads(metadata[EPISODES_KEY]))).encode()
     table = change(table.replace_schema_metadata(None))
     pq.write_table(table.replace_schema_metadata(metadata), path)
+    # As whoever rewrote the shard would: its checksum made anew, so the content checks are reached.
+    info = json.loads((root / "meta" / "info.json").read_text())
+    info["shard_sha256"][path.name] = file_sha256(path)
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+
+
+def test_a_shard_changed_after_generation_is_refused_by_its_checksum(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+    _rewrite_shard(root, _set_vector("v", 5, 10, 0.5))  # plausible, finite: only the checksum sees it
+    info = json.loads((root / "meta" / "info.json").read_text())
+    info["shard_sha256"]["shard-00000.parquet"] = "0" * 64
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    _refused(root, "shard-00000.parquet", "does not match its shard_sha256")
 
 
 def _set_vector(name: str, row: int, index: int, value: float) -> Callable[[pa.Table], pa.Table]:
@@ -163,3 +178,34 @@ def test_a_model_with_non_finite_weights_is_never_saved(tmp_path: Path) -> None:
         save_predictor(model, tmp_path / "model")
     assert refused.value.field == "classifier/fc2.bias"
     assert not (tmp_path / "model").exists()
+
+
+@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    offset=st.floats(0.0, 1.0, exclude_max=True),
+    how=st.sampled_from(("flip", "truncate", "append")),
+    shard=st.integers(0, 1),
+)
+def test_any_corrupted_shard_is_refused_whole(clean: Path, scratch: Path, offset: float, how: str, shard: int) -> None:
+    path = scratch / "data" / f"shard-{shard:05d}.parquet"
+    original = (clean / "data" / path.name).read_bytes()
+    k = int(offset * len(original))
+    corrupted = {
+        "flip": original[:k] + bytes([original[k] ^ 0x01]) + original[k + 1 :],  # one bit
+        "truncate": original[:k],
+        "append": original + b"\x00",
+    }[how]
+    path.write_bytes(corrupted)
+    try:
+        with pytest.raises(DatasetError) as refused:
+            load_dataset(scratch)
+        assert refused.value.field == path.name
+    finally:
+        path.write_bytes(original)
+
+
+@pytest.fixture(scope="module")
+def scratch(clean: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("scratch") / "set"
+    shutil.copytree(clean, out)
+    return out

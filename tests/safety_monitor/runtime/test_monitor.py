@@ -229,3 +229,25 @@ def test_a_lower_threshold_alarms_no_later(trained: Path, small_dataset: Path) -
     with pytest.raises(InvalidConfigError) as err:
         MonitorConfig(threshold=1.5)
     assert err.value.field == "threshold"
+
+
+def test_an_internal_error_latches_degraded_until_reset(trained: Path, small_dataset: Path) -> None:
+    monitor = FallMonitor(load_predictor(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    for k in range(10):
+        monitor.update(good, 0.025 * k)
+    assert monitor.status is MonitorStatus.OK
+
+    def broken(window: np.ndarray) -> np.ndarray:
+        raise FloatingPointError("a broken network")
+
+    working, monitor._classifier.one = monitor._classifier.one, broken  # type: ignore[method-assign]
+    assert monitor.update(good, 0.25) is MonitorStatus.DEGRADED
+    monitor._classifier.one = working  # type: ignore[method-assign]
+    for k in range(11, 20):  # good input and a working network again: still not OK
+        assert monitor.update(good, 0.025 * k) is MonitorStatus.DEGRADED
+    assert "internal error: FloatingPointError" in (monitor.last_reason or "")
+    monitor.reset()
+    for k in range(10):
+        monitor.update(good, 1.0 + 0.025 * k)
+    assert monitor.status is MonitorStatus.OK

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 from collections.abc import Callable
@@ -10,7 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from robots import TALOS
@@ -39,6 +40,9 @@ def _edit_weights(directory: Path, change: Callable[[dict[str, np.ndarray]], Non
         arrays = {k: data[k] for k in data.files}
     change(arrays)
     np.savez(directory / "weights.npz", **arrays)
+    # As whoever wrote the file would: the checksum made anew, so the content checks are reached.
+    digest = hashlib.sha256((directory / "weights.npz").read_bytes()).hexdigest()
+    _edit_json(directory, _set("weights_sha256", digest))
 
 
 def _set(path: str, value: object) -> Callable[[dict[str, Any]], None]:
@@ -143,8 +147,20 @@ def test_corrupt_weights_are_refused_naming_the_array(
     assert refused.value.field == field, str(refused.value)
 
 
+def test_a_weights_file_changed_after_saving_is_refused_by_its_checksum(tmp_path: Path) -> None:
+    directory = _copy(tmp_path)
+    with np.load(directory / "weights.npz") as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["classifier/fc2.bias"] = arrays["classifier/fc2.bias"] + np.float32(0.5)  # finite, right shape
+    np.savez(directory / "weights.npz", **arrays)
+    with pytest.raises(PredictorFileError) as refused:
+        load_predictor(directory)
+    assert refused.value.field == "weights_sha256"
+
+
 def test_a_truncated_or_foreign_weights_file_is_refused(tmp_path: Path) -> None:
     directory = _copy(tmp_path)
+    _edit_json(directory, _drop("weights_sha256"))  # the parser's own refusal, behind the checksum
     payload = (directory / "weights.npz").read_bytes()
     (directory / "weights.npz").write_bytes(payload[: len(payload) // 2])
     with pytest.raises(PredictorFileError, match="not a readable"):
@@ -199,3 +215,42 @@ def test_any_non_finite_or_reshaped_weight_is_refused(
     with pytest.raises(PredictorFileError) as refused:
         load_predictor(directory)
     assert refused.value.field == key
+
+
+@pytest.fixture(scope="module")
+def scratch(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _copy(tmp_path_factory.mktemp("scratch"))
+
+
+@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    name=st.sampled_from(("weights.npz", "model.json")),
+    offset=st.floats(0.0, 1.0, exclude_max=True),
+    how=st.sampled_from(("flip", "truncate", "append", "zero")),
+)
+def test_any_corrupted_model_file_is_refused_whole(scratch: Path, name: str, offset: float, how: str) -> None:
+    path = scratch / name
+    original = (SHIPPED / name).read_bytes()
+    k = int(offset * len(original))
+    corrupted = {
+        "flip": original[:k] + bytes([original[k] ^ 0x5A]) + original[k + 1 :],
+        "truncate": original[:k],
+        "append": original + b"\x00garbage",
+        "zero": original[:k] + bytes(min(64, len(original) - k)) + original[k + 64 :],
+    }[how]
+    assume(corrupted != original)  # zeros written over zeros change nothing
+    path.write_bytes(corrupted)
+    try:
+        if name == "model.json":
+            # JSON edits can land in free text (a metric's name): refused or loaded, never garbage.
+            try:
+                model = load_predictor(scratch)
+            except PredictorFileError:
+                return
+            check = load_predictor(SHIPPED)
+            assert model.threshold == check.threshold and model.window == check.window
+        else:
+            with pytest.raises(PredictorFileError):  # the checksum sees every byte
+                load_predictor(scratch)
+    finally:
+        path.write_bytes(original)
