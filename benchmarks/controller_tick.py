@@ -59,24 +59,31 @@ def main() -> None:
     spec = load_spec(args.robot)
     scene = build_scene(spec)
 
-    # Loop without recording: real-time factor and controller tick.
-    controller = StandingQP(spec, gains_for(spec.name))
-    loop = ControlLoop(scene, controller)
-    q0 = standing_configuration(spec, controller.model)
-    loop.reset(q0)
+    # Loop without recording: real-time factor and controller tick, OSQP and DAQP alternated.
     # Half the measured abrupt threshold: a push the controller must survive.
     push = make_push(spec, "abrupt", 0.5 * threshold_n(spec.name, "abrupt"), 1.0)
     torso = scene.torso_body_id
-    t0 = time.perf_counter()
-    loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
-    wall = time.perf_counter() - t0
-    tick_p50, tick_p99 = _us(loop.record.controller_tick_s)
-    print(
-        f"{spec.name}: plant {1 / scene.model.opt.timestep:.0f} Hz, controller {controller.gains.rate_hz:.0f} Hz, "
-        f"{args.seconds:.1f} s simulated, solver failures {loop.counters.solver_failures}"
-    )
-    print(f"  controller tick (state read + model + QP)   p50 {tick_p50:7.1f} us   p99 {tick_p99:7.1f} us")
-    print(f"  real-time factor (plant + controller)       {args.seconds / wall:.2f}x  ({wall:.2f} s wall)")
+    q0 = standing_configuration(spec, StandingQP(spec, gains_for(spec.name)).model)
+    for run in range(2):
+        for solver in ("osqp", "daqp"):
+            controller = StandingQP(spec, gains_for(spec.name), solver=solver)
+            loop = ControlLoop(scene, controller)
+            loop.reset(q0)
+            t0 = time.perf_counter()
+            loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
+            wall = time.perf_counter() - t0
+            tick_p50, tick_p99 = _us(loop.record.controller_tick_s)
+            if run == 0 and solver == "osqp":
+                print(
+                    f"{spec.name}: plant {1 / scene.model.opt.timestep:.0f} Hz, controller "
+                    f"{controller.gains.rate_hz:.0f} Hz, {args.seconds:.1f} s simulated"
+                )
+            print(
+                f"  run {run + 1} {solver:<5} controller tick (state read + model + QP)   p50 {tick_p50:7.1f} us   "
+                f"p99 {tick_p99:7.1f} us   p99/p50 {tick_p99 / tick_p50:4.2f}   real-time factor (plant + controller) "
+                f"{args.seconds / wall:5.2f}x   solver failures {loop.counters.solver_failures}"
+            )
+    controller = StandingQP(spec, gains_for(spec.name))
 
     # Record the QPs of a second, identical run, then replay them through every backend.
     controller = StandingQP(spec, gains_for(spec.name))
@@ -87,8 +94,8 @@ def main() -> None:
     loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
     problems = recorder.problems
     equality = controller.equality_rows
-    candidates = ["osqp", "qpsolvers:osqp"] + [
-        s for s in ("daqp", "proxqp", "quadprog") if s in qpsolvers.available_solvers
+    candidates = ["osqp", "qpsolvers:osqp", "daqp"] + [
+        f"qpsolvers:{s}" for s in ("daqp", "proxqp", "quadprog") if s in qpsolvers.available_solvers
     ]
     print(f"  replaying {len(problems)} recorded QPs ({controller.n} variables, {controller.m} constraint rows)")
     results = {}

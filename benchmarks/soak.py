@@ -6,10 +6,11 @@ One plant randomised as in the hardware-like data sets (link masses and CoMs +-1
 torque noise), the controller and the monitor on the state estimator (simulated IMU, encoders,
 F/T with noise, bias walks and 2 ms latency), and every 4-8 s a small abrupt push on the torso
 (0.2-0.5x the measured threshold at a random azimuth) that the robot survives. Every seeded draw
-is reproducible. Reported each ``--report-minutes`` and at the end: false alarms (any alarm: no
-push here makes the robot fall; the monitor is reset after one), the monitor's degraded inputs,
-solver failures, falls, and the process's resident memory (the loop's per-tick record is cleared
-each simulated minute, as a long-running embedding would).
+is reproducible. Reported each ``--report-minutes`` and at the end: false alarms (an alarm with no
+fall within 3 s; the monitor is reset after each alarm), the monitor's degraded inputs, solver
+failures, falls, and the process's resident memory (the loop's per-tick record is cleared each
+simulated minute, as a long-running embedding would). A fall ends the soak: it is reported with
+the push before it and how long before the fall the monitor alarmed.
 """
 
 from __future__ import annotations
@@ -63,6 +64,11 @@ class AlarmCounter:
         if self.monitor.alarm is not None:
             self.alarms.append(self.monitor.alarm.time_s)
             self.monitor.reset()
+
+
+def false_alarms(alarms: list[float], fell_at: float | None) -> int:
+    """Alarms with no fall within 3 s after them."""
+    return sum(1 for a in alarms if fell_at is None or a < fell_at - 3.0)
 
 
 def main() -> None:
@@ -130,9 +136,11 @@ def main() -> None:
         chunk = min(60.0, total_s - simulated)
         loop.run(chunk, disturbance)
         simulated += chunk
-        if min(loop.record.com_height_m) < spec.fall_height_m:
-            fell_at = loop.record.time_s[int(np.argmin(loop.record.com_height_m))]
+        heights = np.asarray(loop.record.com_height_m)
+        if heights.min() < spec.fall_height_m:
+            fell_at = loop.record.time_s[int(np.argmax(heights < spec.fall_height_m))]  # the first tick under
         loop.record.clear()
+
         if simulated + 1e-9 >= next_report or simulated >= total_s - 1e-9 or fell_at is not None:
             next_report += 60.0 * args.report_minutes
             wall = time.perf_counter() - start_wall
@@ -141,7 +149,7 @@ def main() -> None:
                 "wall_s": wall,
                 "real_time_factor": simulated / wall,
                 "rss_mb": rss_mb(),
-                "false_alarms": len(counter.alarms),
+                "false_alarms": false_alarms(counter.alarms, fell_at),
                 "degraded_inputs": int(sum(monitor.degraded.values())),
                 "solver_failures": loop.counters.solver_failures,
                 "falls": int(fell_at is not None),
@@ -152,21 +160,37 @@ def main() -> None:
                 f"{row['false_alarms']} | {row['degraded_inputs']} | {row['solver_failures']} | {row['falls']} |",
                 flush=True,
             )
+    true_alarm = next((a for a in counter.alarms if fell_at is not None and fell_at - 3.0 <= a <= fell_at), None)
+    last_push = next((p for p in reversed(pushes) if fell_at is not None and p.start_s <= fell_at), None)
     summary = {
         "robot": spec.name,
+        "fall": None
+        if fell_at is None or last_push is None
+        else {
+            "time_s": fell_at,
+            "last_push": {
+                "start_s": last_push.start_s,
+                "force_n": last_push.force_n,
+                "direction_deg": last_push.direction_deg,
+                "of_threshold": last_push.force_n / threshold_n(spec.name, "abrupt", last_push.direction_deg),
+            },
+            "alarm_lead_s": None if true_alarm is None else fell_at - true_alarm,
+        },
         "seed": args.seed,
         "minutes": args.minutes,
         "pushes": len(pushes),
         "rss_start_mb": start_rss,
         "rss_end_mb": rss_mb(),
-        "false_alarm_times_s": counter.alarms,
+        "false_alarms": false_alarms(counter.alarms, fell_at),
+        "alarm_times_s": counter.alarms[:50],
         "degraded": dict(monitor.degraded),
         "fell_at_s": None if fell_at is None or math.isnan(fell_at) else fell_at,
         "rows": rows,
     }
     print(
         f"RSS {summary['rss_start_mb']:.0f} MB at the start, {summary['rss_end_mb']:.0f} MB at the end; "
-        f"false alarms {len(counter.alarms)}; degraded {dict(monitor.degraded)}; fell at {summary['fell_at_s']}"
+        f"false alarms {false_alarms(counter.alarms, fell_at)}; degraded {dict(monitor.degraded)}; "
+        f"fall {summary['fall']}"
     )
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=1))

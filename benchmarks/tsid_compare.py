@@ -16,7 +16,7 @@ gains and weights, the torque limits, TSID's eiquadprog solver (SolverHQuadProgF
 be the same: our CoM task clamps its desired ZMP inside the support box; TSID's CoM task has no
 such clamp. All run in the same MuJoCo loop (plant 1 kHz, controller 500 Hz) on the same push,
 alternately: ours with OSQP (the default), ours with DAQP, TSID; ``--threshold`` also bisects
-each one's forward abrupt push threshold (2 %). The tick is the loop's (state read, model, QP,
+each one's forward abrupt push threshold (to ``--tolerance``, 4 %). The tick is the loop's (state read, model, QP,
 torques), the same code around each controller.
 """
 
@@ -167,15 +167,26 @@ def _falls(spec: RobotSpec, make: object, force_n: float) -> bool:
     return min(loop.record.com_height_m) < spec.fall_height_m
 
 
-def _threshold(spec: RobotSpec, make: object, guess_n: float) -> tuple[float, float]:
+def _threshold(spec: RobotSpec, make: object, guess_n: float, tolerance: float) -> tuple[float, float]:
+    """Bisect to ``tolerance`` of the upper end; each trial printed with its wall time (TSID's
+    runs at the edge of its threshold take minutes: eiquadprog fails slowly on a sagging robot)."""
+
+    def falls(force_n: float) -> bool:
+        start = time.perf_counter()
+        fell = _falls(spec, make, force_n)
+        print(
+            f"    {force_n:7.1f} N: {'falls' if fell else 'stands'} ({time.perf_counter() - start:.1f} s)", flush=True
+        )
+        return fell
+
     low, high = guess_n, guess_n
-    while not _falls(spec, make, high):
+    while not falls(high):
         high *= 1.3
-    while _falls(spec, make, low):
+    while falls(low):
         low /= 1.3
-    while high - low > 0.02 * high:
+    while high - low > tolerance * high:
         middle = 0.5 * (low + high)
-        if _falls(spec, make, middle):
+        if falls(middle):
             high = middle
         else:
             low = middle
@@ -187,6 +198,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=8.0)
     parser.add_argument("--runs", type=int, default=2, help="alternated runs of each")
     parser.add_argument("--threshold", action="store_true", help="also bisect each one's forward abrupt threshold")
+    parser.add_argument("--tolerance", type=float, default=0.04, help="the bisection's relative bracket")
     args = parser.parse_args()
     spec = load_spec("talos")
     makers = {
@@ -221,7 +233,8 @@ def main() -> None:
     if args.threshold:
         guess = threshold_n("talos", "abrupt")
         for name, make in makers.items():
-            low, high = _threshold(spec, make, guess)
+            print(f"{name}:", flush=True)
+            low, high = _threshold(spec, make, guess, args.tolerance)
             print(f"{name}: forward abrupt torso push threshold {low:.0f}-{high:.0f} N")
 
 
