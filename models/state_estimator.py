@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 from filterpy.kalman import KalmanFilter
@@ -76,7 +77,17 @@ class StateEstimatorConfig:
 
 
 def _quat_xyzw(rotation: np.ndarray) -> np.ndarray:
-    return np.asarray(pin.Quaternion(rotation).normalized().coeffs(), dtype=float)  # x y z w
+    """The unit quaternion (x y z w, w >= 0) of a rotation matrix.
+
+    Not ``pin.Quaternion(rotation)``: built from a matrix, Pinocchio 4.1's Python quaternion leaks
+    about 70 bytes per call (measured: 20 MB per 300,000 calls; the one-hour soak's 2.4 MB a
+    minute at 500 Hz), where MuJoCo's conversion allocates nothing that outlives the call.
+    """
+    wxyz = np.empty(4)
+    mujoco.mju_mat2Quat(wxyz, np.ascontiguousarray(rotation, dtype=float).ravel())
+    w, x, y, z = wxyz
+    q = np.array([x, y, z, w]) if w >= 0 else np.array([-x, -y, -z, -w])
+    return q / math.sqrt(float(q @ q))
 
 
 class StateEstimator:

@@ -4,9 +4,12 @@ tests/controller/test_state_source.py)."""
 from __future__ import annotations
 
 import dataclasses
+import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from models.mujoco_adapter import MujocoStateReader
@@ -105,3 +108,21 @@ def test_a_sole_that_moves_while_loaded_is_left_out_and_counted() -> None:
         state = estimator.update(readings(0.002 * k, True))
     assert estimator.rejected_odometry >= 45
     assert np.linalg.norm(state.v[:3]) < 0.02  # the right sole says: still
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
+def test_the_base_quaternion_conversion_allocates_nothing_that_stays() -> None:
+    """pin.Quaternion built from a matrix leaked ~70 bytes a call (2.4 MB a minute at 500 Hz)."""
+    from models.state_estimator import _quat_xyzw
+
+    def rss_kb() -> int:
+        line = next(x for x in Path("/proc/self/status").read_text().splitlines() if x.startswith("VmRSS:"))
+        return int(line.split()[1])
+
+    rotation = pin.exp3(np.array([0.3, -0.2, 1.1]))
+    quaternion = _quat_xyzw(rotation)
+    np.testing.assert_allclose(pin.Quaternion(quaternion).matrix(), rotation, atol=1e-12)
+    before = rss_kb()
+    for _ in range(200_000):
+        _quat_xyzw(rotation)
+    assert rss_kb() - before < 4_000  # the leak: 14 MB
