@@ -1,16 +1,18 @@
 """Soak: hours of simulated standing in the hardware-like domain, the fall monitor in the loop.
 
-Run: python benchmarks/soak.py [--robot talos] [--minutes 60] [--seed 0] [--json FILE]
+Run: python benchmarks/soak.py [--robot talos] [--minutes 60] [--seed 0] [--push-min 0.2]
+     [--push-max 0.5] [--json FILE]
 
 One plant randomised as in the hardware-like data sets (link masses and CoMs +-10 %, friction,
 torque noise), the controller and the monitor on the state estimator (simulated IMU, encoders,
 F/T with noise, bias walks and 2 ms latency), and every 4-8 s a small abrupt push on the torso
-(0.2-0.5x the measured threshold at a random azimuth) that the robot survives. Every seeded draw
-is reproducible. Reported each ``--report-minutes`` and at the end: false alarms (an alarm with no
-fall within 3 s; the monitor is reset after each alarm), the monitor's degraded inputs, solver
-failures, falls, and the process's resident memory (the loop's per-tick record is cleared each
-simulated minute, as a long-running embedding would). A fall ends the soak: it is reported with
-the push before it and how long before the fall the monitor alarmed.
+(``--push-min`` to ``--push-max`` x the measured threshold at a random azimuth). Every seeded
+draw is reproducible. Reported each ``--report-minutes`` and at the end: false alarms (an alarm
+with no fall within 3 s; the monitor is reset after each alarm), the monitor's degraded inputs,
+solver failures, falls, how far the feet have slid and the stance width, and the process's
+resident memory (the loop's per-tick record is cleared each simulated minute, as a long-running
+embedding would). A fall ends the soak: it is reported with the push before it and how long
+before the fall the monitor alarmed.
 """
 
 from __future__ import annotations
@@ -77,6 +79,8 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=60.0, help="simulated time [min]")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--report-minutes", type=float, default=5.0)
+    parser.add_argument("--push-min", type=float, default=0.2, help="smallest push, x the threshold at its azimuth")
+    parser.add_argument("--push-max", type=float, default=0.5, help="largest push, x the threshold at its azimuth")
     parser.add_argument("--json", default=None, help="write the final figures here")
     args = parser.parse_args()
     spec = load_spec(args.robot)
@@ -103,7 +107,7 @@ def main() -> None:
     t = 3.0
     while t < total_s:
         azimuth = float(pushes_rng.uniform(0.0, 360.0))
-        scale = float(pushes_rng.uniform(0.2, 0.5))
+        scale = float(pushes_rng.uniform(args.push_min, args.push_max))
         pushes.append(make_push(spec, "abrupt", scale * threshold_n(spec.name, "abrupt", azimuth), t, azimuth))
         t += float(pushes_rng.uniform(4.0, 8.0))
     torso = scene.torso_body_id
@@ -125,9 +129,11 @@ def main() -> None:
         flush=True,
     )
     columns = ("simulated [min]", "wall [s]", "real-time factor", "RSS [MB]", "false alarms", "degraded inputs")
-    print("| " + " | ".join((*columns, "solver failures", "falls")) + " |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| " + " | ".join((*columns, "solver failures", "falls", "feet slid [m]", "stance width [m]")) + " |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     start_rss, start_wall = rss_mb(), time.perf_counter()
+    soles = list(scene.sole_geom_ids)
+    soles_at_start = loop.data.geom_xpos[soles].copy()
     fell_at: float | None = None
     simulated = 0.0
     next_report = 60.0 * args.report_minutes
@@ -153,11 +159,15 @@ def main() -> None:
                 "degraded_inputs": int(sum(monitor.degraded.values())),
                 "solver_failures": loop.counters.solver_failures,
                 "falls": int(fell_at is not None),
+                # How far the feet have slid since the start, and the stance width now [m].
+                "feet_moved_m": float(np.linalg.norm(loop.data.geom_xpos[soles] - soles_at_start, axis=1).max()),
+                "stance_width_m": float(np.linalg.norm(np.diff(loop.data.geom_xpos[soles][:, :2], axis=0))),
             }
             rows.append(row)
             print(
                 f"| {row['simulated_min']:.0f} | {wall:.0f} | {row['real_time_factor']:.2f} | {row['rss_mb']:.0f} | "
-                f"{row['false_alarms']} | {row['degraded_inputs']} | {row['solver_failures']} | {row['falls']} |",
+                f"{row['false_alarms']} | {row['degraded_inputs']} | {row['solver_failures']} | {row['falls']} | "
+                f"{row['feet_moved_m']:.3f} | {row['stance_width_m']:.3f} |",
                 flush=True,
             )
     true_alarm = next((a for a in counter.alarms if fell_at is not None and fell_at - 3.0 <= a <= fell_at), None)
