@@ -4,7 +4,8 @@ For any sequence of malformed states (NaN, inf, absurd finite values, booleans, 
 complex numbers, strings, wrong shapes, a sole pulling the ground, a broken quaternion, bad
 timestamps) fed to a monitor that has a full window of a standing robot: it never raises, never
 alarms under ``hold``, reports DEGRADED with a reason for each, and is OK again on the next good
-state. 2000 sequences of 1-8 inputs: about 9000 malformed inputs per run.
+state. 8500 sequences of 1-8 inputs: about 38,000 malformed inputs per run (with the loaders' 1300
+examples and 300 timestamps, over 10^4 hypothesis examples in CI).
 """
 
 from __future__ import annotations
@@ -112,7 +113,7 @@ def _warm(monitor: FallMonitor, states: list[RobotState]) -> float:
     return t
 
 
-@settings(max_examples=2000, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=8500, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_malformed_states_never_raise_never_alarm_and_the_next_good_one_is_ok(
     data: st.DataObject, monitor: FallMonitor, standing: list[RobotState]
