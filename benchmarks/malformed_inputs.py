@@ -19,28 +19,15 @@ from collections import Counter
 
 import numpy as np
 
-from controller.plugins import Tick
-from models.state import RobotState
 from robots import TALOS
-from safety_monitor.data.simulate import make_push, simulate_push
 from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.monitor import FallMonitor, MonitorStatus
+from safety_monitor.testing import standing_states
 
 KINDS = (
     "nan", "inf", "huge", "bool", "int", "complex", "text", "none", "short", "long", "matrix", "pull", "quat", "time",
 )  # fmt: skip
 FIELDS = ("q", "v", "sole_wrenches", "tau")
-
-
-class Collect:
-    name = "collect"
-
-    def __init__(self) -> None:
-        self.states: list[RobotState] = []
-
-    def on_tick(self, tick: Tick) -> None:
-        if tick.time_s + 1e-9 >= 0.025 * len(self.states):
-            self.states.append(tick.state())
 
 
 def corrupt(rng: np.random.Generator, good: dict[str, object], kind: str) -> dict[str, object]:
@@ -87,9 +74,7 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    collect = Collect()
-    simulate_push(TALOS, make_push(TALOS, "abrupt", 20.0, 0.5), duration_s=1.5, plugins=(collect,))
-    states = collect.states[-20:]
+    states = standing_states(TALOS)
     monitor = FallMonitor(pretrained_dir("talos"), TALOS)
     t = 0.0
     for s in states[:12]:

@@ -131,8 +131,5 @@ class StateBounds:
 def floating_point_field(name: str, value: object) -> str | None:
     """Why ``value`` is not a real floating-point array (booleans, integers, complex, objects,
     strings); None when it is. Lists of Python floats count as floating point."""
-    kind = np.asarray(value).dtype.kind if not isinstance(value, np.ndarray) else value.dtype.kind
-    if kind == "f":
-        return None
     dtype = value.dtype if isinstance(value, np.ndarray) else np.asarray(value).dtype
-    return f"bad field {name}: dtype {dtype}, expected real floating point"
+    return None if dtype.kind == "f" else f"bad field {name}: dtype {dtype}, expected real floating point"

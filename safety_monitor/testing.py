@@ -20,7 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from controller.plugins import Fallback, Plugin
+from controller.plugins import Fallback, Plugin, Tick
+from models.state import RobotState
+from robots.spec import RobotSpec
 from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.predictor import FallPredictor
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario, run_scenario
@@ -106,3 +108,27 @@ def assert_never_fired(report: TriggerReport) -> None:
             f"{s.robot}, which the robot {'survives' if report.fall_time_s is None else 'does not survive'} "
             "without it"
         )
+
+
+class _StateSampler:
+    """Loop plugin keeping the state every ``period_s`` (the monitor's rate by default)."""
+
+    name = "state-sampler"
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.states: list[RobotState] = []
+
+    def on_tick(self, tick: Tick) -> None:
+        if tick.time_s + 1e-9 >= self.period_s * len(self.states):
+            self.states.append(tick.state())
+
+
+def standing_states(spec: RobotSpec, count: int = 20, period_s: float = 0.025) -> list[RobotState]:
+    """The last ``count`` states, ``period_s`` apart, of 1.5 s of standing after a 20 N nudge at
+    0.5 s: good input for a monitor, to corrupt in tests of its input handling."""
+    from safety_monitor.data.simulate import make_push, simulate_push
+
+    sampler = _StateSampler(period_s)
+    simulate_push(spec, make_push(spec, "abrupt", 20.0, 0.5), duration_s=1.5, plugins=(sampler,))
+    return sampler.states[-count:]

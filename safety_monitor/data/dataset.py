@@ -25,7 +25,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from robots.errors import SafetyMonitorError
-from safety_monitor.data.dataset_checks import MAX_MAGNITUDE, DatasetCheckError, check_dataset, check_shard_list
+from safety_monitor.data.dataset_checks import (
+    MAX_MAGNITUDE,
+    DatasetCheckError,
+    check_dataset,
+    check_shard_list,
+    column_array,
+)
 from safety_monitor.data.episode import Trajectory
 from safety_monitor.data.schema import INDEX_COLUMNS, READABLE_VERSIONS, SCALAR_COLUMNS, vector_columns
 
@@ -160,14 +166,7 @@ class Dataset:
         """One episode's columns as numpy arrays (vectors as 2D arrays)."""
         mask = self.table.column("episode_index").to_numpy() == index
         rows = self.table.filter(pa.array(mask))
-        out: dict[str, np.ndarray] = {}
-        for name in rows.column_names:
-            col = rows.column(name).combine_chunks()
-            if pa.types.is_fixed_size_list(col.type):
-                out[name] = col.flatten().to_numpy().reshape(len(col), col.type.list_size)
-            else:
-                out[name] = col.to_numpy()
-        return out
+        return {name: column_array(rows, name) for name in rows.column_names}
 
 
 def load_dataset(root: str | Path) -> Dataset:

@@ -19,6 +19,7 @@ from models.plausibility import StateBounds
 from robots import load_spec
 from robots.errors import SafetyMonitorError
 from robots.pinocchio_model import build_pinocchio_model
+from robots.spec import RobotSpec
 
 # Any recorded scalar past this is no physical quantity of a standing robot (m, rad, N, N m, s);
 # read_shard checks it with the finite values, in the same pass.
@@ -39,7 +40,8 @@ class DatasetCheckError(SafetyMonitorError):
     """A data set whose contents no model may be trained or evaluated on."""
 
 
-def _column(table: pa.Table, name: str) -> np.ndarray:
+def column_array(table: pa.Table, name: str) -> np.ndarray:
+    """A column as numpy: (rows,) for scalars, (rows, size) for fixed-size lists."""
     col = table.column(name).combine_chunks()
     if pa.types.is_fixed_size_list(col.type):
         return col.flatten().to_numpy().reshape(len(col), col.type.list_size)
@@ -67,20 +69,21 @@ def check_dataset(info: dict[str, object], episodes: list[dict[str, object]], ta
     fps = info.get("fps")
     if isinstance(fps, bool) or not isinstance(fps, int | float) or not 0 < fps <= 1000:
         raise DatasetCheckError(f"{where}: fps must be a sample rate in (0, 1000] Hz, got {fps!r}", "fps")
-    _check_states(spec.name, table, where)
+    _check_states(spec, table, where)
     _check_episodes(spec.fall_height_m, float(fps), episodes, table, where)
 
 
-def _check_states(robot: str, table: pa.Table, where: str) -> None:
+def _check_states(spec: RobotSpec, table: pa.Table, where: str) -> None:
     """Every recorded state through the monitor's plausibility gate (models.plausibility)."""
-    bounds = StateBounds(build_pinocchio_model(load_spec(robot)))
-    q, v, w, tau = (_column(table, n) for n in ("q", "v", "sole_wrenches", "tau"))
+    bounds = StateBounds(build_pinocchio_model(spec))
+    robot = spec.name
+    q, v, w, tau = (column_array(table, n) for n in ("q", "v", "sole_wrenches", "tau"))
     if q.ndim != 2 or q.shape[1] != bounds.nq or v.shape[1] != bounds.nv:
         raise DatasetCheckError(f"{where}: q and v are not {robot}'s ({bounds.nq}, {bounds.nv})", "q")
     reason = bounds.first_violation(q, v, w.reshape(len(w), 2, 6), tau)
     if reason is not None:
         row, why = reason
-        episode = int(_column(table, "episode_index")[row])
+        episode = int(column_array(table, "episode_index")[row])
         raise DatasetCheckError(f"{where}: episode {episode}, row {row}: {why}", why.split(":")[0].split()[-1])
 
 
@@ -88,10 +91,10 @@ def _check_episodes(
     fall_height_m: float, fps: float, episodes: list[dict[str, object]], table: pa.Table, where: str
 ) -> None:
     """Sample spacing and fall labels of each episode against its recorded CoM height."""
-    index = _column(table, "episode_index")
-    time_s = _column(table, "time_s")
+    index = column_array(table, "episode_index")
+    time_s = column_array(table, "time_s")
     # The truth's CoM where the set ran on an estimate: the labels come from the simulator.
-    com = _column(table, "true_com" if "true_com" in table.column_names else "com")[:, 2]
+    com = column_array(table, "true_com" if "true_com" in table.column_names else "com")[:, 2]
     period = 1.0 / fps
     same = index[1:] == index[:-1]
     steps = np.diff(time_s)[same]

@@ -17,34 +17,18 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from controller.plugins import Tick
 from models.state import RobotState
 from robots import TALOS
-from safety_monitor.data.simulate import make_push, simulate_push
 from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.monitor import FallMonitor, MonitorStatus
+from safety_monitor.testing import standing_states
 
 WEIGHT_N = 9.81 * 90.0
 
 
-class _Collect:
-    """Keeps a state every 25 ms (the monitor's rate)."""
-
-    name = "collect"
-
-    def __init__(self) -> None:
-        self.states: list[RobotState] = []
-
-    def on_tick(self, tick: Tick) -> None:
-        if tick.time_s + 1e-9 >= 0.025 * len(self.states):
-            self.states.append(tick.state())
-
-
 @pytest.fixture(scope="module")
 def standing() -> list[RobotState]:
-    collect = _Collect()
-    simulate_push(TALOS, make_push(TALOS, "abrupt", 20.0, 0.5), duration_s=1.5, plugins=(collect,))
-    return collect.states[-20:]
+    return standing_states(TALOS)
 
 
 @pytest.fixture(scope="module")
