@@ -8,12 +8,12 @@ from __future__ import annotations
 import numpy as np
 
 GRAVITY_MPS2 = 9.81
-_MIN_HEIGHT_M = 1e-3
+MIN_HEIGHT_M = 1e-3
 
 
 def natural_frequency(com_height_m: float, gravity_mps2: float = GRAVITY_MPS2) -> float:
     """omega0 [1/s] of a pendulum of height ``com_height_m`` [m] above the ground."""
-    return float(np.sqrt(gravity_mps2 / max(com_height_m, _MIN_HEIGHT_M)))
+    return float(np.sqrt(gravity_mps2 / max(com_height_m, MIN_HEIGHT_M)))
 
 
 def capture_point(com: np.ndarray, com_velocity: np.ndarray, ground_height_m: float = 0.0) -> np.ndarray:

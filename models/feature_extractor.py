@@ -3,7 +3,8 @@
 :func:`models.features.all_features` of a full :meth:`WholeBodyModel.update` gives the same
 numbers (tested to 1e-9), but builds the whole balance picture: support polygon, margins,
 capture point, per-sole CoPs as arrays. The monitor needs only the features, so this computes
-them with one Pinocchio CoM pass, three frame placements and scalar arithmetic, into a buffer the
+them with one Pinocchio CoM pass, three frame placements and scalar arithmetic (the support
+polygon as a list of float pairs, through the same hull and distance functions), into a buffer the
 caller owns (no allocation of feature arrays per sample).
 """
 
@@ -14,9 +15,11 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from models.capture_point import GRAVITY_MPS2, MIN_HEIGHT_M
 from models.contact_point import contact_point
 from models.features import ALL_FEATURES
 from models.linalg import heading_rad
+from models.support_polygon import hull_vertices, polygon_edges, signed_distance_to_edges
 from models.whole_body import WholeBodyConfig
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
@@ -97,7 +100,9 @@ class FeatureExtractor:
         out[22:26] = q[self._frontal_q]
         out[26:30] = v[self._frontal_v]
         out[30:40] = tau[self._tau]
-        out[40:42] = self._contact_point(sole_wrenches.tolist(), (rl, rr), (pl, pr), mz, (mx, my, cx, cy), c, s)
+        omega = math.sqrt(GRAVITY_MPS2 / max(cz - mz, MIN_HEIGHT_M))
+        icp = (cx + vx / omega, cy + vy / omega)
+        out[40:43] = self._contact_point(sole_wrenches.tolist(), (rl, rr), (pl, pr), mz, (mx, my, cx, cy), icp, c, s)
         return out
 
     def _contact_point(
@@ -107,11 +112,14 @@ class FeatureExtractor:
         origins: tuple[list[float], list[float]],
         ground: float,
         mid_com: tuple[float, float, float, float],
+        icp: tuple[float, float],
         c: float,
         s: float,
-    ) -> tuple[float, float]:
+    ) -> tuple[float, float, float]:
         """The contact point's x and y in the mid-sole frame (see WholeBodyModel: the ZMP while the
-        loaded soles are flat, else the force-weighted rotation edges)."""
+        loaded soles are flat, else the force-weighted rotation edges), and the capture point
+        ``icp``'s signed distance to the support polygon (the loaded soles' corners on the ground;
+        every corner when nothing is loaded)."""
         threshold = self.config.contact_force_n
         fx = fy = fz = tx = ty = 0.0
         loaded = [False, False]
@@ -141,7 +149,17 @@ class FeatureExtractor:
         else:  # nothing loaded (or pulling): the CoM projection stands in, as in WholeBodyModel
             zx, zy = cx, cy
         normal = (wrenches[0][2], wrenches[1][2])
-        x, y, _ = contact_point(
-            loaded, normal, corners, cops, (zx, zy, ground), self.config.corner_contact_tolerance_m
-        ).point
-        return c * (x - mx) + s * (y - my), -s * (x - mx) + c * (y - my)
+        contact = contact_point(loaded, normal, corners, cops, (zx, zy, ground), self.config.corner_contact_tolerance_m)
+        x, y, _ = contact.point
+        if loaded[0] or loaded[1]:
+            touching = [
+                (p[0], p[1])
+                for k, on_ground in enumerate(contact.on_ground)
+                if on_ground
+                for p, down in zip(corners[k], on_ground, strict=True)
+                if down
+            ]
+        else:
+            touching = [(p[0], p[1]) for sole in corners for p in sole]
+        margin = signed_distance_to_edges(polygon_edges(hull_vertices(touching)), icp[0], icp[1])
+        return c * (x - mx) + s * (y - my), -s * (x - mx) + c * (y - my), margin

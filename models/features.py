@@ -4,9 +4,11 @@ Two feature sets. ``sagittal`` is the paper's (eq. 1): CoM minus mid-sole point 
 velocity in x and z (mid-sole frame), torso pitch and its rate, hip/knee/ankle pitch angle and rate
 of each leg; the lead-time components add the pitch torques and the contact point's x. ``omni``
 sees the frontal plane too: the CoM and its velocity along both horizontal axes, torso roll and its
-rate, hip and ankle roll angles, rates and torques, the contact point in x and y. Every sagittal
-feature is an omni feature: :data:`ALL_FEATURES` (the omni lead-time vector) is what the recorder
-and the monitor compute, and a feature set is a selection of its columns.
+rate, hip and ankle roll angles, rates and torques, the contact point in x and y. ``omni-cp`` adds
+the capture point's signed distance to the support polygon (positive inside), the quantity the
+capture-point rule thresholds: the CNN did not learn it from the CoM and its velocity (validation
+of that choice: docs/experiments.md). Every feature is in :data:`ALL_FEATURES`, what the recorder
+and the monitor compute; a feature set is a selection of its columns.
 """
 
 from __future__ import annotations
@@ -60,8 +62,14 @@ OMNI_LEAD_TIME_FEATURES: tuple[str, ...] = (
     "contact_point_x_m",
     "contact_point_y_m",
 )
-# Every feature either set uses, in the order the recorder and the monitor compute them.
-ALL_FEATURES = OMNI_LEAD_TIME_FEATURES
+CAPTURE_POINT_FEATURES: tuple[str, ...] = ("capture_point_margin_m",)
+OMNI_CP_CLASSIFIER_FEATURES: tuple[str, ...] = (*OMNI_CLASSIFIER_FEATURES, *CAPTURE_POINT_FEATURES)
+OMNI_CP_LEAD_TIME_FEATURES: tuple[str, ...] = (
+    *OMNI_CP_CLASSIFIER_FEATURES,
+    *OMNI_LEAD_TIME_FEATURES[len(OMNI_CLASSIFIER_FEATURES) :],
+)
+# Every feature a set uses, in the order the recorder and the monitor compute them.
+ALL_FEATURES: tuple[str, ...] = (*OMNI_LEAD_TIME_FEATURES, *CAPTURE_POINT_FEATURES)
 
 
 @dataclass(frozen=True)
@@ -89,6 +97,7 @@ class FeatureSet:
 FEATURE_SETS: dict[str, FeatureSet] = {
     "sagittal": FeatureSet("sagittal", CLASSIFIER_FEATURES, LEAD_TIME_FEATURES),
     "omni": FeatureSet("omni", OMNI_CLASSIFIER_FEATURES, OMNI_LEAD_TIME_FEATURES),
+    "omni-cp": FeatureSet("omni-cp", OMNI_CP_CLASSIFIER_FEATURES, OMNI_CP_LEAD_TIME_FEATURES),
 }
 
 
@@ -120,5 +129,6 @@ def all_features(balance: BalanceState, sagittal_tau_nm: np.ndarray, frontal_tau
             np.asarray(sagittal_tau_nm),
             np.asarray(frontal_tau_nm),
             contact,
+            (balance.capture_point_margin_m,),
         )
     )

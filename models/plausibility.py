@@ -81,9 +81,25 @@ class StateBounds:
         self.weight_n = weight_n
         self._pull_n = -c.sole_pull_weight * weight_n
         self._total_n = c.total_force_weights * weight_n
+        # Every per-element bound of one state as one interval per entry of (q, v, tau, wrenches):
+        # the monitor's check per sample is then two comparisons (the reason is looked up only
+        # for a refused state).
+        component = np.full(12, 2 * self._total_n)
+        pull = -component.copy()
+        pull[[2, 8]] = np.maximum(self._pull_n, -2 * self._total_n)
+        self._lower = np.concatenate((self._q_lower, -self._v_bound, -self._tau_bound, pull))
+        self._upper = np.concatenate((self._q_upper, self._v_bound, self._tau_bound, component))
 
     def reason(self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray) -> str | None:
         """Why this (shape-checked, finite) state cannot be real; None when it can."""
+        x = np.concatenate((q, v, tau, sole_wrenches.reshape(12)))
+        within = not ((x < self._lower).any() or (x > self._upper).any())
+        if within and float(sole_wrenches[0, 2]) + float(sole_wrenches[1, 2]) <= self._total_n:
+            return None
+        return self._explain(q, v, sole_wrenches, tau)
+
+    def _explain(self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray) -> str | None:
+        """:meth:`reason`'s answer, bound by bound: the first one broken, in words."""
         if (q < self._q_lower).any() or (q > self._q_upper).any():
             return f"implausible q: {self._worst(q, self._q_lower, self._q_upper)}"
         if (np.abs(v) > self._v_bound).any():

@@ -8,16 +8,16 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull of 2D points (n, 2), counter-clockwise, without repeated end point.
+def hull_vertices(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Convex hull of 2D points given as float pairs, counter-clockwise, without repeated end point.
 
     Andrew's monotone chain on Python floats: for the handful of sole corners of a biped this is
     several times faster than any numpy formulation, whose per-call overhead dominates.
     Collinear points on an edge are dropped.
     """
-    pts = sorted(set(map(tuple, np.asarray(points, dtype=float).reshape(-1, 2).tolist())))
+    pts = sorted(set(points))
     if len(pts) <= 2:
-        return np.array(pts, dtype=float).reshape(-1, 2)
+        return pts
 
     def half(chain_points: list[tuple[float, float]]) -> list[tuple[float, float]]:
         chain: list[tuple[float, float]] = []
@@ -30,8 +30,42 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
             chain.append(p)
         return chain
 
-    hull = half(pts)[:-1] + half(pts[::-1])[:-1]
-    return np.array(hull, dtype=float)
+    return half(pts)[:-1] + half(pts[::-1])[:-1]
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull of 2D points (n, 2), counter-clockwise, without repeated end point (see
+    :func:`hull_vertices`)."""
+    pts = list(map(tuple, np.asarray(points, dtype=float).reshape(-1, 2).tolist()))
+    return np.array(hull_vertices(pts), dtype=float).reshape(-1, 2)
+
+
+Edge = tuple[float, float, float, float]  # start x, y and the vector to the next vertex [m]
+
+
+def polygon_edges(vertices: list[tuple[float, float]]) -> list[Edge]:
+    """The edges of a counter-clockwise polygon (a point or a segment: one or two degenerate ones)."""
+    ends = vertices[1:] + vertices[:1] if len(vertices) > 2 else vertices[::-1]
+    return [(ax, ay, bx - ax, by - ay) for (ax, ay), (bx, by) in zip(vertices, ends, strict=True)]
+
+
+def signed_distance_to_edges(edges: list[Edge], px: float, py: float) -> float:
+    """Distance from (px, py) to the edge of the polygon of ``edges`` [m]: positive inside,
+    negative out; -inf for no edges (a point or segment has no inside)."""
+    if not edges:
+        return float("-inf")
+    best = float("inf")
+    inside = len(edges) >= 3
+    for ax, ay, ex, ey in edges:
+        apx, apy = px - ax, py - ay
+        length2 = ex * ex + ey * ey
+        t = 0.0 if length2 <= 1e-18 else min(1.0, max(0.0, (apx * ex + apy * ey) / length2))
+        dx, dy = apx - t * ex, apy - t * ey
+        best = min(best, dx * dx + dy * dy)
+        if ex * apy - ey * apx < 0.0:
+            inside = False
+    distance = math.sqrt(best)
+    return distance if inside else -distance
 
 
 @dataclass(frozen=True)
@@ -44,10 +78,7 @@ class SupportPolygon:
         v = np.asarray(self.vertices, dtype=float).reshape(-1, 2)
         object.__setattr__(self, "vertices", v)
         # Edges as Python floats: signed_distance loops over a handful of them.
-        points = [tuple(p) for p in v.tolist()]
-        ends = points[1:] + points[:1] if len(points) > 2 else points[::-1]
-        edges = [(ax, ay, bx - ax, by - ay) for (ax, ay), (bx, by) in zip(points, ends, strict=True)]
-        object.__setattr__(self, "_edges", edges)
+        object.__setattr__(self, "_edges", polygon_edges([(p[0], p[1]) for p in v.tolist()]))
 
     @classmethod
     def from_points(cls, points: np.ndarray) -> SupportPolygon:
@@ -78,19 +109,5 @@ class SupportPolygon:
 
         An empty polygon gives -inf; a point or segment has no inside.
         """
-        edges: list[tuple[float, float, float, float]] = self._edges  # type: ignore[attr-defined]
-        px, py = float(point[0]), float(point[1])
-        if not edges:
-            return float("-inf")
-        best = float("inf")
-        inside = len(edges) >= 3
-        for ax, ay, ex, ey in edges:
-            apx, apy = px - ax, py - ay
-            length2 = ex * ex + ey * ey
-            t = 0.0 if length2 <= 1e-18 else min(1.0, max(0.0, (apx * ex + apy * ey) / length2))
-            dx, dy = apx - t * ex, apy - t * ey
-            best = min(best, dx * dx + dy * dy)
-            if ex * apy - ey * apx < 0.0:
-                inside = False
-        distance = math.sqrt(best)
-        return distance if inside else -distance
+        edges: list[Edge] = self._edges  # type: ignore[attr-defined]
+        return signed_distance_to_edges(edges, float(point[0]), float(point[1]))

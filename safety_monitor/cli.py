@@ -15,6 +15,7 @@ if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.env
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 from controller.fallbacks import FALLBACKS
+from models.features import FEATURE_SETS
 from robots import ROBOTS, SafetyMonitorError, load_spec
 from safety_monitor.data.protocol import FAULT_TYPES
 
@@ -597,9 +598,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--subtract-initial", action="store_true", help="subtract each episode's first sample")
     p.add_argument(
         "--features",
-        choices=("omni", "sagittal"),
+        choices=tuple(FEATURE_SETS),
         default=None,
-        help="omni (default; with --fine-tune: the model's): frontal plane too; sagittal: the paper's features",
+        help="omni (default; with --fine-tune: the model's): frontal plane too; omni-cp: and the capture point's "
+        "margin to the support polygon; sagittal: the paper's features",
     )
     p.add_argument("--test-count", type=int, default=200, help="abrupt + incipient episodes held out for test")
     p.add_argument(

@@ -112,7 +112,6 @@ class _Recorder:
         extra = (
             float(balance.com[2]),
             balance.zmp_margin_m,
-            balance.capture_point_margin_m,
             *(self.schedule.force if self.schedule is not None else np.zeros(3)),
         )
         self.rows.append(np.concatenate(((state.time_s,), features, extra)))

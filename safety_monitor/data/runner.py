@@ -5,7 +5,8 @@ Every simulation of the library goes through :func:`run_pushes`: data generation
 :class:`RunRules`: a run lasts ``settle_s`` after the last push ends; a fall is the first control
 tick with the CoM under the robot's ``fall_height_m``, and the run stops ``after_fall_s`` after it;
 a robot still going down when the settling time is over (CoM under 95 % of its starting height,
-or sinking faster than 0.1 m/s) has no outcome yet and runs on for up to ``undecided_s`` more.
+sinking faster than 0.1 m/s, or moving sideways faster than 0.05 m/s) has no outcome yet and runs
+on for up to ``undecided_s`` more.
 """
 
 from __future__ import annotations
@@ -34,6 +35,11 @@ UNDECIDED_S = 3.0
 # above 0.97) or sinking faster than SINKING_MPS over the last 20 ms.
 DOWN_FRACTION = 0.95
 SINKING_MPS = 0.1
+# "Still moving": the CoM's horizontal speed over this. Settled safe episodes end under 0.025 m/s
+# (99th percentile 0.003-0.007 m/s on the Talos and G1 sets); four Talos "safe" ones ended toppling
+# sideways over a sole's edge at 0.13-0.35 m/s with the CoM height unchanged and the capture point
+# 0.08-0.23 m outside the support polygon: the height rules alone called them safe.
+MOVING_MPS = 0.05
 
 
 @dataclass(frozen=True)
@@ -123,14 +129,29 @@ def _diverged(time_s: float, what: str, schedule: PushSchedule | None) -> None:
     )
 
 
+def com_horizontal_speed_mps(loop: ControlLoop) -> float:
+    """The plant's CoM speed in the ground plane now [m/s] (MuJoCo's subtree velocity of the base,
+    from the current qpos and qvel: only kinematic quantities the next step recomputes are written)."""
+    model, data = loop.scene.model, loop.data
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    mujoco.mj_comVel(model, data)
+    mujoco.mj_subtreeVel(model, data)
+    velocity = data.subtree_linvel[loop.scene.base_body_id]
+    return math.hypot(float(velocity[0]), float(velocity[1]))
+
+
 def going_down(loop: ControlLoop) -> bool:
-    """Whether the CoM is low (under DOWN_FRACTION of its start) or sinking (over SINKING_MPS)."""
+    """Whether the CoM is low (under DOWN_FRACTION of its start), sinking (over SINKING_MPS) or
+    still moving in the ground plane (over MOVING_MPS)."""
     heights, times = loop.record.com_height_m, loop.record.time_s
     if heights[-1] < DOWN_FRACTION * heights[0]:
         return True
     back = next((k for k in range(len(times) - 1, -1, -1) if times[-1] - times[k] >= 0.02), 0)
     span = times[-1] - times[back]
-    return span > 0 and (heights[back] - heights[-1]) / span > SINKING_MPS
+    if span > 0 and (heights[back] - heights[-1]) / span > SINKING_MPS:
+        return True
+    return com_horizontal_speed_mps(loop) > MOVING_MPS
 
 
 def run_pushes(

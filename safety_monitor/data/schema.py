@@ -21,8 +21,7 @@ READABLE_VERSIONS = ("2.0", "2.1")
 INDEX_COLUMNS = ("episode_index", "frame_index")  # int64
 EXTRA_SCALARS = (
     "com_height_m",  # world z of the CoM (the fall criterion)
-    "zmp_margin_m",
-    "capture_point_margin_m",
+    "zmp_margin_m",  # the capture point's margin is a feature (in ALL_FEATURES)
     "applied_force_x_n",
     "applied_force_y_n",
     "applied_force_z_n",

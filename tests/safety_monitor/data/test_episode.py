@@ -3,10 +3,18 @@ outcome is known, so that a slow topple is not labelled safe."""
 
 from __future__ import annotations
 
+import pytest
+
+from controller.gains import gains_for
+from controller.loop import ControlLoop
+from controller.standing_qp import StandingQP
 from robots import TALOS
+from robots.pinocchio_model import standing_configuration
+from robots.scene import build_scene
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.episode import simulate_episode
 from safety_monitor.data.protocol import EpisodeSpec, calibrated_protocol, protocol_push
+from safety_monitor.data.runner import MOVING_MPS, com_horizontal_speed_mps, going_down
 
 
 def _episode(settle_s: float, undecided_s: float, severity: float) -> dict[str, object]:
@@ -29,3 +37,25 @@ def test_an_episode_still_falling_at_its_end_is_extended_until_it_falls() -> Non
 def test_a_standing_robot_is_not_extended() -> None:
     meta = _episode(1.5, 3.0, 0.4)
     assert meta["fell"] is False and meta["extended"] is False
+
+
+def _standing_loop() -> ControlLoop:
+    scene = build_scene(TALOS)
+    controller = StandingQP(TALOS, gains_for("talos"))
+    loop = ControlLoop(scene, controller)
+    loop.reset(standing_configuration(TALOS, controller.model))
+    for t in (0.0, 0.05):  # two ticks at the same height: not low, not sinking
+        loop.record.time_s.append(t)
+        loop.record.com_height_m.append(0.88)
+    return loop
+
+
+def test_a_robot_still_moving_sideways_is_going_down_though_its_com_height_holds() -> None:
+    # The topple the height rules missed: over a sole's edge, CoM height unchanged, the CoM moving.
+    loop = _standing_loop()
+    assert not going_down(loop)
+    loop.data.qvel[1] = 0.3  # the floating base (and so the CoM) at 0.3 m/s along y
+    assert com_horizontal_speed_mps(loop) == pytest.approx(0.3, rel=1e-6)
+    assert going_down(loop)
+    loop.data.qvel[1] = 0.5 * MOVING_MPS
+    assert not going_down(loop)

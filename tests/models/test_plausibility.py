@@ -1,0 +1,45 @@
+"""The plausibility gate's one-comparison path refuses exactly what its bound-by-bound reasons do."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from models.plausibility import StateBounds
+from robots import TALOS
+from robots.pinocchio_model import build_pinocchio_model, standing_configuration
+
+
+def test_the_fast_check_and_the_bound_by_bound_reasons_refuse_the_same_states() -> None:
+    model = build_pinocchio_model(TALOS)
+    bounds = StateBounds(model)
+    q0 = standing_configuration(TALOS, model)
+    rng = np.random.default_rng(0)
+    weight = bounds.weight_n
+    refused = 0
+    for _ in range(3000):
+        q = q0.copy()
+        v = np.zeros(model.nv)
+        tau = np.zeros(model.nv - 6)
+        wrenches = np.zeros((2, 6))
+        wrenches[:, 2] = 0.5 * weight
+        # One field pushed near or past one of its bounds (scaled so that about half are refused).
+        field = rng.integers(5)
+        scale = rng.uniform(0.5, 1.5)
+        if field == 0:
+            k = rng.integers(7, model.nq)
+            q[k] = (bounds._q_upper if rng.random() < 0.5 else bounds._q_lower)[k] * scale
+        elif field == 1:
+            k = rng.integers(model.nv)
+            v[k] = rng.choice((-1, 1)) * bounds._v_bound[k] * scale
+        elif field == 2:
+            k = rng.integers(model.nv - 6)
+            tau[k] = rng.choice((-1, 1)) * bounds._tau_bound[k] * scale
+        elif field == 3:
+            wrenches[rng.integers(2), 2] = bounds._pull_n * scale  # pulling
+        else:
+            wrenches[:, 2] = 0.5 * bounds._total_n * scale  # the sum of the normal forces
+            wrenches[0, rng.choice((0, 1, 3, 4, 5))] = rng.choice((-1, 1)) * 2 * bounds._total_n * rng.uniform(0.5, 1.5)
+        fast = bounds.reason(q, v, wrenches, tau)
+        assert fast == bounds._explain(q, v, wrenches, tau)
+        refused += fast is not None
+    assert 1000 < refused < 2500  # both answers exercised
