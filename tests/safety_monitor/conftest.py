@@ -40,3 +40,12 @@ def trained_sagittal(small_dataset: Path, tmp_path_factory: pytest.TempPathFacto
 
     model, _ = train(load_dataset(small_dataset), dataclasses.replace(SMALL, feature_set="sagittal"), log=None)
     return save_predictor(model, tmp_path_factory.mktemp("model-sagittal") / "talos")
+
+
+@pytest.fixture(scope="session")
+def trained_omni_cp(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same, on the omni features and the capture point's margin (a feature past the omni set's)."""
+    import dataclasses
+
+    model, _ = train(load_dataset(small_dataset), dataclasses.replace(SMALL, feature_set="omni-cp"), log=None)
+    return save_predictor(model, tmp_path_factory.mktemp("model-omni-cp") / "talos")

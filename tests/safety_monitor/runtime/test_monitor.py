@@ -45,11 +45,14 @@ def _alarming_model(trained: Path, small_dataset: Path):  # type: ignore[no-unty
     return model, dataset, episodes, windows, probability
 
 
-@pytest.mark.parametrize("model_fixture", ["trained", "trained_sagittal"], ids=["omni", "sagittal"])
+@pytest.mark.parametrize(
+    "model_fixture", ["trained", "trained_sagittal", "trained_omni_cp"], ids=["omni", "sagittal", "omni-cp"]
+)
 def test_online_alarms_equal_offline(model_fixture: str, small_dataset: Path, request: pytest.FixtureRequest) -> None:
     trained = request.getfixturevalue(model_fixture)
     model, dataset, episodes, windows, probability = _alarming_model(trained, small_dataset)
-    assert model.feature_set == {"trained": "omni", "trained_sagittal": "sagittal"}[model_fixture]
+    expected = {"trained": "omni", "trained_sagittal": "sagittal", "trained_omni_cp": "omni-cp"}[model_fixture]
+    assert model.feature_set == expected
     offline = first_alarms(probability, windows.end_time_s, windows.episode, len(episodes), model.threshold)
     monitor = FallMonitor(model, TALOS)
     alarmed = 0

@@ -150,4 +150,38 @@ def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> Non
     assert entry["would_fall"] + entry["safe"] == 4
     step = entry["step"]
     assert set(step) >= {"recovered", "recovery_rate", "engaged_on_safe", "safe_pushes_fallen"}
-    assert step["safe_pushes_fallen"] == 0  # a step on a push the robot would survive never floors it
+    stood_alone = {id(r.scenario) for r in runs if r.fallback == "none" and not r.result.fell}
+    fallen = sum(r.result.fell for r in runs if r.fallback == "step" and id(r.scenario) in stood_alone)
+    assert step["safe_pushes_fallen"] == fallen  # harm is counted (the push below: stepping floors it)
+
+
+class _EngageAt:
+    """Raises an alarm at a given time: the fallback engaged there, whatever the monitor says."""
+
+    name = "engage-at"
+
+    def __init__(self, time_s: float) -> None:
+        self.time_s = time_s
+        self.raised = False
+
+    def on_tick(self, tick) -> None:  # type: ignore[no-untyped-def]
+        if not self.raised and tick.time_s >= self.time_s:
+            self.raised = True
+            tick.raise_alarm(self.name, "engaged by the test")
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 13, open: engaging `step` on this survivable lateral push (370 N at 293 deg, 0.93x) "
+    "floors Talos at most engagement times (20 of 25 from 2.00 to 2.48 s)",
+)
+def test_stepping_on_a_survivable_lateral_push_never_floors_the_robot() -> None:
+    from safety_monitor.scenarios.fallback_study import FallbackStudy
+    from safety_monitor.scenarios.scenario import run_scenario
+
+    # The study above's second safe push.
+    study = FallbackStudy("talos", "", fallbacks=("step",), faults=("abrupt",), count=2, directions="omni")
+    scenario = next(s for unsafe, s in study.scenarios() if not unsafe and 290 < s.direction_deg < 295)
+    assert not run_scenario(scenario).fell  # the robot survives the push alone
+    for time_s in (2.10, 2.20, 2.30, 2.40):
+        assert not run_scenario(scenario, fallback="step", plugins=(_EngageAt(time_s),)).fell, time_s
