@@ -59,7 +59,7 @@ def _stand(args: argparse.Namespace) -> int:
 
 def _model_arg(robot: str, value: str | None, state: str = "true") -> str | None:
     """--model: a directory, ``none``, or (default) the robot's shipped model for ``state`` when
-    there is one (``talos-estimated`` on the estimate)."""
+    there is one (``<robot>-estimated`` on the estimate where one is shipped; none is today)."""
     from safety_monitor.pretrained import default_predictor
 
     if value == "none":
@@ -481,7 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--model",
         default=None,
-        help="fall predictor directory, or none (default: the shipped one; on --state estimated talos-estimated)",
+        help="fall predictor directory, or none (default: the robot's shipped one)",
     )
     p.add_argument("--fallback", default="none", choices=("none", *FALLBACKS))
     p.add_argument(

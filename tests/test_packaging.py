@@ -36,7 +36,7 @@ def wheel(tmp_path_factory: pytest.TempPathFactory) -> zipfile.ZipFile:
 def test_the_wheel_holds_every_pretrained_predictor(wheel: zipfile.ZipFile) -> None:
     names = set(wheel.namelist())
     shipped = sorted(p.name for p in (ROOT / "safety_monitor" / "pretrained").iterdir() if (p / "model.json").is_file())
-    assert shipped == ["g1", "talos", "talos-estimated", "talos-sagittal"]
+    assert shipped == ["g1", "talos", "talos-sagittal"]
     for predictor in shipped:
         for file in PREDICTOR_FILES:
             entry = f"safety_monitor/pretrained/{predictor}/{file}"

@@ -11,7 +11,7 @@ import pinocchio as pin
 from controller.loop import ControlLoop
 from controller.plugins import Tick
 from controller.state_source import EstimatedState
-from models.features import all_features
+from models.features import ALL_FEATURES, all_features
 from models.state import RobotState
 from models.whole_body import WholeBodyModel
 from robots import load_spec
@@ -21,6 +21,10 @@ from safety_monitor.data.domain import HardwareLikeConfig, NoisyActuators, Noisy
 from safety_monitor.data.protocol import EpisodeSpec, FaultProtocol
 from safety_monitor.data.runner import PushSchedule, RunRules, run_pushes
 from safety_monitor.data.schema import SCALAR_COLUMNS, vector_columns
+
+# A recorded row: the time, the features, then the other scalars; written out in SCALAR_COLUMNS' order.
+_ROW = ("time_s", *ALL_FEATURES, "com_height_m", "zmp_margin_m", *(f"applied_force_{a}_n" for a in "xyz"))
+_ROW_INDEX = {name: i for i, name in enumerate(_ROW)}
 
 
 @dataclass(frozen=True)
@@ -131,8 +135,8 @@ class _Recorder:
             "episode_index": np.full(len(table), episode_index, dtype=np.int64),
             "frame_index": np.arange(len(table), dtype=np.int64),
         }
-        for i, name in enumerate(SCALAR_COLUMNS):
-            out[name] = table[:, i]
+        for name in SCALAR_COLUMNS:
+            out[name] = table[:, _ROW_INDEX[name]]
         for name, rows in self.vectors.items():
             out[name] = np.array(rows)
         return out

@@ -21,14 +21,16 @@ READABLE_VERSIONS = ("2.0", "2.1")
 INDEX_COLUMNS = ("episode_index", "frame_index")  # int64
 EXTRA_SCALARS = (
     "com_height_m",  # world z of the CoM (the fall criterion)
-    "zmp_margin_m",  # the capture point's margin is a feature (in ALL_FEATURES)
+    "zmp_margin_m",
+    "capture_point_margin_m",  # also a feature (omni-cp): it keeps its place in the files
     "applied_force_x_n",
     "applied_force_y_n",
     "applied_force_z_n",
 )
+# The scalar columns in their order in the files (a data set's shards must agree on it).
 SCALAR_COLUMNS: tuple[str, ...] = (
     "time_s",
-    *ALL_FEATURES,
+    *(f for f in ALL_FEATURES if f not in EXTRA_SCALARS),
     *EXTRA_SCALARS,
 )
 

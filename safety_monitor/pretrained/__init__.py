@@ -1,9 +1,9 @@
 """The pretrained fall predictors shipped with the library, one directory per robot.
 
 Each ``<name>/`` is a predictor directory (see :mod:`safety_monitor.runtime.predictor_files`):
-``talos`` and ``g1`` (omnidirectional, the defaults, trained on the true state),
-``talos-estimated`` (``talos`` fine-tuned on the state estimator's output and calibrated on it:
-the default on ``--state estimated``) and ``talos-sagittal`` (the paper's Table I). They are
+``talos`` and ``g1`` (omnidirectional, the defaults, trained on the true state; also the
+defaults on ``--state estimated``: ``talos`` keeps FPR 0 and FNR 0 on the estimate, and fine-tuned
+on it did no better, see the README's State estimation) and ``talos-sagittal`` (the paper's Table I). They are
 package data: installed with the wheel.
 """
 

@@ -158,6 +158,6 @@ def test_the_estimate_gets_the_model_trained_on_it_where_one_is_shipped() -> Non
     from safety_monitor.pretrained import default_predictor
 
     assert default_predictor("talos") == pretrained_dir("talos")
-    assert default_predictor("talos", "estimated") == pretrained_dir("talos-estimated")
+    assert default_predictor("talos", "estimated") == pretrained_dir("talos")  # it keeps FPR 0 on the estimate
     assert default_predictor("g1", "estimated") == pretrained_dir("g1")  # none trained on it yet
     assert default_predictor("asimo") is None

@@ -20,6 +20,7 @@ from robots import InvalidConfigError, UnknownRobotError
 from safety_monitor.data.dataset import DatasetError, load_dataset
 from safety_monitor.data.episode import simulate_episode
 from safety_monitor.data.generate import GenerationRequest, generate, parse_counts
+from safety_monitor.data.schema import INDEX_COLUMNS, SCALAR_COLUMNS, vector_columns
 
 # Short episodes: the fault soon after the warm-up, 0.5 s of settling.
 FAST = {"fault_delay_s": (0.3, 0.5), "settle_s": 0.5, "warmup_time_s": 0.1}
@@ -81,6 +82,21 @@ def test_layout_and_schema(reference: Path) -> None:
     # Readable by plain pyarrow, without this package's loader.
     table = pq.read_table(reference / "data" / info["shards"][0])
     assert "com_x_m" in table.column_names and "episode_index" in table.column_names
+    # The column order of format 2.0/2.1 files: a resumed data set's new shards must match its old
+    # ones (pyarrow refuses shards whose schemas differ), whatever becomes a feature.
+    scalars = table.column_names[2 : 2 + len(SCALAR_COLUMNS)]
+    assert scalars[:4] == ["time_s", "com_x_m", "com_y_m", "com_z_m"]
+    assert scalars[-8:] == [
+        "contact_point_x_m",
+        "contact_point_y_m",
+        "com_height_m",
+        "zmp_margin_m",
+        "capture_point_margin_m",
+        "applied_force_x_n",
+        "applied_force_y_n",
+        "applied_force_z_n",
+    ]
+    assert table.column_names == [*INDEX_COLUMNS, *SCALAR_COLUMNS, *vector_columns(39, 38)]
     dataset = load_dataset(reference)
     for meta in dataset.episodes:
         episode = dataset.episode(int(meta["episode_index"]))  # type: ignore[call-overload]

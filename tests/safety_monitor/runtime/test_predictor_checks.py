@@ -187,7 +187,7 @@ def test_a_broken_predictor_in_memory_is_refused_at_construction() -> None:
 
 
 def test_the_shipped_models_pass() -> None:
-    for name in ("talos", "g1", "talos-sagittal", "talos-estimated"):
+    for name in ("talos", "g1", "talos-sagittal"):
         load_predictor(pretrained_dir(name))
 
 
