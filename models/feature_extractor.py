@@ -29,12 +29,19 @@ _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class FeatureExtractor:
-    """Writes :data:`models.features.ALL_FEATURES` of a state into ``out``."""
+    """Writes :data:`models.features.ALL_FEATURES` of a state into ``out``.
+
+    ``capture_point_margin=False``: the last feature (the support polygon's hull and the distance
+    to it, the costliest per sample) is not computed and reads NaN, for models that do not use it.
+    """
 
     size = len(ALL_FEATURES)
 
-    def __init__(self, spec: RobotSpec, config: WholeBodyConfig | None = None) -> None:
+    def __init__(
+        self, spec: RobotSpec, config: WholeBodyConfig | None = None, capture_point_margin: bool = True
+    ) -> None:
         self.config = config or WholeBodyConfig()
+        self.capture_point_margin = capture_point_margin
         self.model = build_pinocchio_model(spec)
         self.data = self.model.createData()
         model = self.model
@@ -151,7 +158,9 @@ class FeatureExtractor:
         normal = (wrenches[0][2], wrenches[1][2])
         contact = contact_point(loaded, normal, corners, cops, (zx, zy, ground), self.config.corner_contact_tolerance_m)
         x, y, _ = contact.point
-        if loaded[0] or loaded[1]:
+        if not self.capture_point_margin:
+            margin = math.nan
+        elif loaded[0] or loaded[1]:
             touching = [
                 (p[0], p[1])
                 for k, on_ground in enumerate(contact.on_ground)
@@ -159,7 +168,8 @@ class FeatureExtractor:
                 for p, down in zip(corners[k], on_ground, strict=True)
                 if down
             ]
+            margin = signed_distance_to_edges(polygon_edges(hull_vertices(touching)), icp[0], icp[1])
         else:
             touching = [(p[0], p[1]) for sole in corners for p in sole]
-        margin = signed_distance_to_edges(polygon_edges(hull_vertices(touching)), icp[0], icp[1])
+            margin = signed_distance_to_edges(polygon_edges(hull_vertices(touching)), icp[0], icp[1])
         return c * (x - mx) + s * (y - my), -s * (x - mx) + c * (y - my), margin

@@ -74,7 +74,9 @@ class FallMonitor(MonitorFrontEnd):
         else:
             check_predictor(model)  # a predictor built in memory is refused as a file would be
             self.model = model
-        self.features = FeatureExtractor(spec)
+        # The capture point's margin only for a model that reads it (its hull costs 7-18 us a sample).
+        margin = "capture_point_margin_m" in FEATURE_SETS[self.model.feature_set].lead_time
+        self.features = FeatureExtractor(spec, capture_point_margin=margin)
         self.nq, self.nv = int(self.features.model.nq), int(self.features.model.nv)
         self.bounds = StateBounds(self.features.model, self.config.plausibility)
         self._fatal: str | None = None

@@ -50,6 +50,14 @@ def test_lean_features_equal_the_full_model_through_a_fall(spec: RobotSpec, dire
         edge_seen |= bool(loaded.any() and not balance.sole_flat[loaded].all())
         unloaded_seen |= not bool(loaded.any())
     assert flat_seen and edge_seen  # both branches of the contact point were compared
+    # Without the capture point's margin: the other features the same, the margin NaN.
+    skip = FeatureExtractor(spec, capture_point_margin=False)
+    state = collect.states[-1]
+    without = skip.extract(state.q, state.v, state.sole_wrenches, state.tau, np.zeros(len(ALL_FEATURES)))
+    np.testing.assert_array_equal(
+        without[:-1], lean.extract(state.q, state.v, state.sole_wrenches, state.tau, out)[:-1]
+    )
+    assert ALL_FEATURES[-1] == "capture_point_margin_m" and np.isnan(without[-1])
     assert unloaded_seen  # and the no-contact fallback (the CoM projection)
     # The frontal features moved: the lateral component of the push was seen.
     if direction_deg != 0.0:
