@@ -158,18 +158,13 @@ class FeatureExtractor:
         normal = (wrenches[0][2], wrenches[1][2])
         contact = contact_point(loaded, normal, corners, cops, (zx, zy, ground), self.config.corner_contact_tolerance_m)
         x, y, _ = contact.point
-        if not self.capture_point_margin:
-            margin = math.nan
-        elif loaded[0] or loaded[1]:
-            touching = [
-                (p[0], p[1])
-                for k, on_ground in enumerate(contact.on_ground)
-                if on_ground
-                for p, down in zip(corners[k], on_ground, strict=True)
-                if down
-            ]
-            margin = signed_distance_to_edges(polygon_edges(hull_vertices(touching)), icp[0], icp[1])
-        else:
-            touching = [(p[0], p[1]) for sole in corners for p in sole]
+        margin = math.nan
+        if self.capture_point_margin:
+            # The loaded soles' corners on the ground; every corner when nothing is loaded.
+            if loaded[0] or loaded[1]:
+                soles = [(c3, down) for c3, down in zip(corners, contact.on_ground, strict=True) if down]
+            else:
+                soles = [(c3, (True,) * len(c3)) for c3 in corners]
+            touching = [(p[0], p[1]) for c3, down in soles for p, d in zip(c3, down, strict=True) if d]
             margin = signed_distance_to_edges(polygon_edges(hull_vertices(touching)), icp[0], icp[1])
         return c * (x - mx) + s * (y - my), -s * (x - mx) + c * (y - my), margin

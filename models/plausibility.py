@@ -85,7 +85,7 @@ class StateBounds:
         # the monitor's check per sample is then two comparisons (the reason is looked up only
         # for a refused state).
         component = np.full(12, 2 * self._total_n)
-        pull = -component.copy()
+        pull = -component
         pull[[2, 8]] = np.maximum(self._pull_n, -2 * self._total_n)
         self._lower = np.concatenate((self._q_lower, -self._v_bound, -self._tau_bound, pull))
         self._upper = np.concatenate((self._q_upper, self._v_bound, self._tau_bound, component))
