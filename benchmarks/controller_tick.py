@@ -10,6 +10,10 @@ Run: python benchmarks/controller_tick.py [--robot talos] [--seconds 3]
 3. Prints p50/p99 of each, their ratio to the default, and the real-time factor.
 4. Times a contact change (one sole removed and added back): the formulation is stacked again and
    OSQP set up for the new size on the next tick, once per change.
+5. The host's share of the tail: the same loop again, each tick also timing a twin controller on
+   one fixed state (the same work every tick: the same assembly, the same QP and iterations).
+   Its p99 / p50 is what this host does to a constant workload between plant steps; the
+   controller's own tail is what its ratio has beyond that.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 import qpsolvers
 
 from controller.gains import gains_for
+from controller.interface import ControlOutput
 from controller.loop import ControlLoop
 from controller.qp_solvers import QPBackend, make_backend
 from controller.standing_qp import StandingQP
@@ -43,6 +48,26 @@ class RecordingBackend:
     def solve(self, H, g, A, l, u):  # type: ignore[no-untyped-def]
         self.problems.append((H.copy(), g.copy(), A.copy(), l.copy(), u.copy()))
         return self.inner.solve(H, g, A, l, u)
+
+
+class FixedStateTwin:
+    """Drives the robot with ``inner``; on every tick also times ``twin`` on one fixed state."""
+
+    def __init__(self, inner: StandingQP, twin: StandingQP, q: np.ndarray, v: np.ndarray) -> None:
+        self.inner, self.twin, self.q, self.v = inner, twin, q, v
+        self.rate_hz, self.model, self.nv, self.nj = inner.rate_hz, inner.model, inner.nv, inner.nj
+        self.times: list[float] = []
+
+    def reset(self, q_ref: np.ndarray) -> None:
+        self.inner.reset(q_ref)
+        self.twin.reset(q_ref)
+
+    def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+        output = self.inner.compute(q, v)
+        t = time.perf_counter()
+        self.twin.compute(self.q, self.v)
+        self.times.append(time.perf_counter() - t)
+        return output
 
 
 def _us(samples: list[float]) -> tuple[float, float]:
@@ -83,7 +108,22 @@ def main() -> None:
                 f"p99 {tick_p99:7.1f} us   p99/p50 {tick_p99 / tick_p50:4.2f}   real-time factor (plant + controller) "
                 f"{args.seconds / wall:5.2f}x   solver failures {loop.counters.solver_failures}"
             )
-    controller = StandingQP(spec, gains_for(spec.name))
+    # The host's share: the same loop, a twin timed on one fixed state every tick.
+    for solver in ("osqp", "daqp"):
+        twin = FixedStateTwin(
+            StandingQP(spec, gains_for(spec.name), solver=solver),
+            StandingQP(spec, gains_for(spec.name), solver=solver),
+            q0,
+            np.zeros(len(q0) - 1),
+        )
+        loop = ControlLoop(scene, twin)
+        loop.reset(q0)
+        loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
+        fixed_p50, fixed_p99 = _us(twin.times[1:])  # the first solve sets the warm start up
+        print(
+            f"  {solver:<5} the same tick on one fixed state, in the loop   p50 {fixed_p50:7.1f} us   "
+            f"p99 {fixed_p99:7.1f} us   p99/p50 {fixed_p99 / fixed_p50:4.2f}   (the host's share of the tail)"
+        )
 
     # Record the QPs of a second, identical run, then replay them through every backend.
     controller = StandingQP(spec, gains_for(spec.name))

@@ -7,7 +7,10 @@ the robot's sensors in a real stack) is built first and timed apart, then the mo
 Ticks are split into sampling ticks (40 Hz: features), inference ticks (the tick after: the
 classifier) and the others (timestamp checks only). ``--monitor process`` runs ProcessMonitor
 instead: its sampling ticks copy the state to the worker, its inference ticks read the verdict.
-``--solver daqp`` runs the controller on DAQP (the real-time factor's other half).
+``--solver daqp`` runs the controller on DAQP (the real-time factor's other half). ``--spread``
+spreads the in-thread monitor's sample over four ticks (``MonitorConfig(spread_sample=True)``):
+the sampling tick reads and checks the state, the next two compute the features (the body's, then
+the contact point's and the capture point's margin), the fourth runs the classifier.
 
 Then the stages of the sampling and inference ticks, each timed alone on the states the run
 sampled (replayed through a fresh FallMonitor): reading the state (types, shapes, finiteness),
@@ -31,7 +34,7 @@ from robots.pinocchio_model import standing_configuration
 from robots.scene import build_scene
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.simulate import make_push
-from safety_monitor.runtime.monitor import FallMonitor
+from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.monitor_process import ProcessMonitor
 
 
@@ -49,7 +52,8 @@ class TimedMonitor:
 
     def on_tick(self, tick: Tick) -> None:
         m = self.monitor
-        samples, inferences = m.samples, m.inferences
+        inferences = m.inferences
+        staged = getattr(m, "_stage", 0)  # a spread sample's stage due (FallMonitor only)
         sampling = m.wants_state(tick.time_s)
         t0 = time.perf_counter()
         if sampling:
@@ -59,7 +63,13 @@ class TimedMonitor:
         t2 = time.perf_counter()
         self.state_us.append((t1 - t0) * 1e6)
         self.monitor_us.append((t2 - t1) * 1e6)
-        self.kind.append("sampling" if m.samples != samples else "inference" if m.inferences != inferences else "other")
+        if sampling:
+            kind = "sampling"
+        elif m.inferences != inferences:
+            kind = "inference"
+        else:
+            kind = ("other", "body features", "contact features")[staged]
+        self.kind.append(kind)
 
 
 def _run(spec, plugins, seconds: float, rate_hz: float, severity: float, solver: str) -> float:  # type: ignore[no-untyped-def]
@@ -86,9 +96,13 @@ def main() -> None:
         "--severity", type=float, default=0.5, help="abrupt push at 1 s over the threshold (0.5: safe, no alarm)"
     )
     parser.add_argument("--solver", default="osqp", help="the controller's QP solver: osqp or daqp")
+    parser.add_argument("--spread", action="store_true", help="spread the in-thread monitor's sample over four ticks")
     args = parser.parse_args()
     spec = load_spec("talos")
-    monitor = FallMonitor(args.model, spec) if args.monitor == "thread" else ProcessMonitor(args.model, spec)
+    if args.monitor == "thread":
+        monitor: FallMonitor | ProcessMonitor = FallMonitor(args.model, spec, MonitorConfig(spread_sample=args.spread))
+    else:
+        monitor = ProcessMonitor(args.model, spec)
     timed = TimedMonitor(monitor)
     rtf_without = _run(spec, [], args.seconds, args.rate, args.severity, args.solver)
     rtf_with = _run(spec, [timed], args.seconds, args.rate, args.severity, args.solver)
@@ -105,14 +119,15 @@ def main() -> None:
     alarm = timed.monitor.alarm
     verdict = f"alarm at {alarm.time_s:.3f} s" if alarm else "no alarm"
     verdict += "; monitor in " + ("a worker process" if args.monitor == "process" else "the control thread")
+    verdict += ", sample spread over four ticks" if args.spread else ""
     print(
         f"talos, {args.seconds:.1f} s at {args.rate:.0f} Hz, abrupt push of {args.severity:g}x the threshold at 1 s; "
         f"{verdict}"
     )
     print(f"  monitor alone, every tick ({len(own)})       {pcts(own)}")
-    for name in ("sampling", "inference", "other"):
+    for name in ("sampling", "body features", "contact features", "inference", "other"):
         sel = kind == name
-        print(f"  monitor alone, {name} ticks ({sel.sum()}){' ' * (14 - len(name))}{pcts(own[sel])}")
+        print(f"  monitor alone, {name} ticks ({sel.sum()}){' ' * max(1, 14 - len(name))}{pcts(own[sel])}")
     both = own + state
     print(f"  state for the monitor + monitor, every tick {pcts(both)}")
     print(f"  state for the monitor, sampling ticks      {pcts(state[kind == 'sampling'])}")

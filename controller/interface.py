@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import pinocchio as pin
 
 
-@dataclass(frozen=True)
-class ControlOutput:
-    """One controller tick: joint torques [N m] (Pinocchio joint order) and solver figures."""
+class ControlOutput(NamedTuple):
+    """One controller tick: joint torques [N m] (Pinocchio joint order) and solver figures.
+
+    A named tuple, immutable like a frozen dataclass but built in a fifth of the time (it is made
+    every tick)."""
 
     tau: np.ndarray
     solved: bool

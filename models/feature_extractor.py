@@ -11,6 +11,7 @@ caller owns (no allocation of feature arrays per sample).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -26,6 +27,20 @@ from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
 from robots.spec import RobotSpec
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class SoleGeometry(NamedTuple):
+    """What :meth:`FeatureExtractor.contact` needs of a state's kinematics, as plain floats: each
+    sole's rotation and origin in the world, the ground height and the mid-sole point [m], the CoM
+    (x, y) [m], the capture point (x, y) [m] and the heading's cosine and sine."""
+
+    rotations: tuple[list[list[float]], list[list[float]]]
+    origins: tuple[list[float], list[float]]
+    ground: float
+    mid_com: tuple[float, float, float, float]  # mid-sole x, y, CoM x, y
+    icp: tuple[float, float]
+    c: float
+    s: float
 
 
 class FeatureExtractor:
@@ -71,6 +86,12 @@ class FeatureExtractor:
         self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray, out: np.ndarray
     ) -> np.ndarray:
         """Fill ``out`` (``size``,) with the features of (q, v, sole wrenches (2, 6), tau); returns it."""
+        self.contact(self.body(q, v, tau, out), sole_wrenches, out)
+        return out
+
+    def body(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> SoleGeometry:
+        """The first part of :meth:`extract`: every feature but the last three (the CoM, the torso,
+        the joints) into ``out``; returns what :meth:`contact` needs of the kinematics."""
         model, data = self.model, self.data
         pin.centerOfMass(model, data, q, v)
         com, vcom = data.com[0], data.vcom[0]
@@ -108,8 +129,15 @@ class FeatureExtractor:
         out[26:30] = v[self._frontal_v]
         out[30:40] = tau[self._tau]
         omega = math.sqrt(GRAVITY_MPS2 / max(cz - mz, MIN_HEIGHT_M))
-        icp = (cx + vx / omega, cy + vy / omega)
-        out[40:43] = self._contact_point(sole_wrenches.tolist(), (rl, rr), (pl, pr), mz, (mx, my, cx, cy), icp, c, s)
+        return SoleGeometry((rl, rr), (pl, pr), mz, (mx, my, cx, cy), (cx + vx / omega, cy + vy / omega), c, s)
+
+    def contact(self, geometry: SoleGeometry, sole_wrenches: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The second part of :meth:`extract`: the last three features (the contact point, the
+        capture point's margin) into ``out``, from :meth:`body`'s geometry and the sole wrenches."""
+        g = geometry
+        out[40:43] = self._contact_point(
+            sole_wrenches.tolist(), g.rotations, g.origins, g.ground, g.mid_com, g.icp, g.c, g.s
+        )
         return out
 
     def _contact_point(

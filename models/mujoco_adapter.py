@@ -39,26 +39,22 @@ class MujocoStateReader:
         ]
         self._sole_owns_body = all(c == {g} for c, g in zip(colliding, scene.sole_geom_ids, strict=True))
         self._rotation = np.zeros(9)
+        # One gather each for q and v: MuJoCo's (x y z, w x y z, joints) to Pinocchio's
+        # (x y z, x y z w, joints); the base's linear velocity is rotated afterwards.
+        a, d = self._root_qpos, self._root_dof
+        self._q_index = np.r_[a : a + 3, a + 4 : a + 7, a + 3, np.asarray(scene.qpos_adr, dtype=int)]
+        self._v_index = np.r_[d : d + 6, np.asarray(scene.dof_adr, dtype=int)]
 
     def configuration(self, data: mujoco.MjData) -> np.ndarray:
         """q in Pinocchio's convention."""
-        q = np.empty(self._nq)
-        a = self._root_qpos
-        q[:3] = data.qpos[a : a + 3]
-        q[3:6] = data.qpos[a + 4 : a + 7]
-        q[6] = data.qpos[a + 3]
-        q[7:] = data.qpos[self.scene.qpos_adr]
-        return q
+        return data.qpos[self._q_index]
 
     def velocity(self, data: mujoco.MjData) -> np.ndarray:
         """v in Pinocchio's convention: base twist in the base frame."""
-        v = np.empty(self._nv)
-        a = self._root_dof
+        v = data.qvel[self._v_index]
         # From qpos, not xmat: after mj_step, xmat still holds the pre-step pose.
         mujoco.mju_quat2Mat(self._rotation, data.qpos[self._root_qpos + 3 : self._root_qpos + 7])
-        v[:3] = self._rotation.reshape(3, 3).T @ data.qvel[a : a + 3]
-        v[3:6] = data.qvel[a + 3 : a + 6]
-        v[6:] = data.qvel[self.scene.dof_adr]
+        v[:3] = self._rotation.reshape(3, 3).T @ v[:3]
         return v
 
     def sole_wrenches(self, data: mujoco.MjData) -> np.ndarray:

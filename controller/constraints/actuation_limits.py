@@ -26,7 +26,9 @@ class ActuationLimits(Constraint):
 
     def __init__(self, tau_max: np.ndarray, name: str = "actuation") -> None:
         self.name = name
-        self.tau_max = np.asarray(tau_max, dtype=float)
+        self.tau_max = np.array(tau_max, dtype=float)
+        self.tau_max.flags.writeable = False  # _tau_min below must stay its negative
+        self._tau_min = -self.tau_max
 
     def n_rows(self, nv: int) -> int:
         return nv - 6
@@ -52,4 +54,4 @@ class ActuationLimits(Constraint):
     def torques(self, rows: RowBlock, x: np.ndarray, terms: WholeBodyTerms) -> np.ndarray:
         """Joint torques [N m] of solution ``x``: the actuated rows' value, clipped to the limits."""
         tau = rows.A @ x + terms.h[6:]
-        return np.clip(tau, -self.tau_max, self.tau_max)
+        return np.minimum(np.maximum(tau, self._tau_min, out=tau), self.tau_max, out=tau)  # np.clip's result

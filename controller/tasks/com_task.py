@@ -7,6 +7,8 @@ support box, and the horizontal CoM acceleration c_ddot = omega0^2 (c - p); the 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controller.kinematic_tree import KinematicTree
@@ -62,16 +64,25 @@ class ComTask(ResidualTask):
 
     def desired_acceleration(self, terms: WholeBodyTerms) -> np.ndarray:
         """a_com_des (3,) [m/s^2] for the CoM of ``terms``."""
-        com, vcom = terms.com, terms.vcom
-        height = max(float(com[2]) - self.ground_z_m, MIN_HEIGHT_M)
-        omega = np.sqrt(GRAVITY_MPS2 / height)
-        xi = com[:2] + vcom[:2] / omega
-        zmp_des = xi + (self.dcm_gain / omega) * (xi - self.com_ref[:2])
+        # On Python floats: the same IEEE operations as on (2,) arrays, without NumPy's per-call
+        # cost (12 against 4 us a tick).
+        cx, cy, cz = terms.com.tolist()
+        vx, vy, vz = terms.vcom.tolist()
+        rx, ry, rz = self.com_ref.tolist()
+        (lo_x, lo_y), (hi_x, hi_y) = self.support_box.tolist()
+        height = max(cz - self.ground_z_m, MIN_HEIGHT_M)
+        omega = math.sqrt(GRAVITY_MPS2 / height)
+        xi_x, xi_y = cx + vx / omega, cy + vy / omega
+        gain = self.dcm_gain / omega
         margin = self.cmp_margin_m
-        zmp_des = np.clip(zmp_des, self.support_box[0] - margin, self.support_box[1] + margin)
+        # Clamped as np.clip would: the lower bound first, then the upper.
+        zx = min(max(xi_x + gain * (xi_x - rx), lo_x - margin), hi_x + margin)
+        zy = min(max(xi_y + gain * (xi_y - ry), lo_y - margin), hi_y + margin)
+        omega2 = float(np.float64(omega) ** 2)  # NumPy's power, as before (x * x can differ by an ulp)
         acom_des = np.empty(3)
-        acom_des[:2] = omega**2 * (com[:2] - zmp_des)
-        acom_des[2] = self.height_kp * (self.com_ref[2] - com[2]) - self.height_kd * vcom[2]
+        acom_des[0] = omega2 * (cx - zx)
+        acom_des[1] = omega2 * (cy - zy)
+        acom_des[2] = self.height_kp * (rz - cz) - self.height_kd * vz
         return acom_des
 
     def update(self, terms: WholeBodyTerms, rows: RowBlock, gradient: np.ndarray, layout: VariableLayout) -> None:

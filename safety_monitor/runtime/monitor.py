@@ -10,7 +10,10 @@ monitor turns DEGRADED, counts the reason, and either holds its last verdict or 
 :meth:`FallMonitor.update` does all of a sample's work at once. As a loop plugin (``on_tick``) the
 work is spread: the sampling tick computes the features, the next tick runs the classifier on the
 window (the alarm keeps the sample's time; it is raised one control tick later). No tick then
-carries both.
+carries both. With ``MonitorConfig(spread_sample=True)`` it is spread over four ticks: the
+sampling tick reads, checks and copies the state, the next two compute its features (the body's,
+then the contact point's and the capture point's margin), the fourth classifies; the alarm comes
+three control ticks after its sample, the features and verdicts are the same.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from controller.plugins import Tick
-from models.feature_extractor import FeatureExtractor
+from models.feature_extractor import FeatureExtractor, SoleGeometry
 from models.features import FEATURE_SETS
 from models.plausibility import StateBounds, floating_point_field
 from models.state import RobotState
@@ -102,6 +105,8 @@ class FallMonitor(MonitorFrontEnd):
         self._selected = np.zeros(len(columns))  # the selection's buffer: no allocation per sample
         if len(columns) != n_lead:
             self._fatal = f"model's lead-time network takes {n_lead} features, its feature set {len(columns)}"
+        # A spread sample's state, copied (the caller may reuse its arrays), between its stages.
+        self._held = RobotState(0.0, np.zeros(self.nq), np.zeros(self.nv), np.zeros((2, 6)), np.zeros(self.nv - 6))
         self._x_clf = np.zeros((m.window, n_clf), dtype=np.float32)
         # The same float32 arithmetic as MinMaxScaler.transform: online equals offline exactly.
         self._clf_min, self._clf_span = m.classifier_scaler.minimum, m.classifier_scaler.span
@@ -124,6 +129,8 @@ class FallMonitor(MonitorFrontEnd):
         self._last_time_s: float | None = None
         self._grid = SampleGrid(self.period_s)
         self._pending_s: float | None = None  # time of a sampled window not yet classified
+        self._stage = 0  # a spread sample's next stage: 0 none, 1 body features, 2 contact features
+        self._geometry: SoleGeometry | None = None
         self.last_reason: str | None = self._fatal
         self._internal_error: str | None = None
 
@@ -177,9 +184,11 @@ class FallMonitor(MonitorFrontEnd):
 
     def _clock(self, time_s: object) -> tuple[float, MonitorStatus | None]:
         """Timestamp checks; a status when the input must stop here."""
-        if time_s is None:
+        if type(time_s) is float:  # the loop's own (the checks below cost 1-2 us a tick)
+            pass
+        elif time_s is None:
             return float("nan"), self._degrade("missing field: time_s", float("nan"))
-        if isinstance(time_s, bool) or not isinstance(time_s, int | float | np.integer | np.floating):
+        elif isinstance(time_s, bool) or not isinstance(time_s, int | float | np.integer | np.floating):
             # A string "1" would parse: a number in another type is no timestamp.
             return float("nan"), self._degrade(f"bad field time_s: {type(time_s).__name__}, not a number", math.nan)
         t = float(time_s)
@@ -194,6 +203,7 @@ class FallMonitor(MonitorFrontEnd):
                 # Stale: the window no longer describes one continuous motion; start it again.
                 gap = t - self._last_time_s
                 self.samples = 0
+                self._stage = 0  # a spread sample from before the gap is dropped with the window
                 self._grid.restart()
                 self._last_time_s = t
                 self._degrade(f"stale input: gap of {gap:.3f} s", t)
@@ -206,7 +216,7 @@ class FallMonitor(MonitorFrontEnd):
         t, stop = self._clock(time_s)
         if stop is not None:
             return stop
-        if self._pending_s is not None and (failed := self._guarded(self._infer, t)) is not None:
+        if (failed := self._guarded(self._next_work, t)) is not None:
             return failed
         if self.alarm is None and self.sample_due(t):
             return self._degrade("missing field: state due at this time", t)
@@ -231,11 +241,22 @@ class FallMonitor(MonitorFrontEnd):
         stamp = time_s if time_s is not None else getattr(state, "time_s", None)
         if stamp is None and isinstance(state, Mapping):
             stamp = state.get("time_s")
+        return self._take(state, stamp, defer, spread=False)
+
+    def _take(
+        self, state: RobotState | Mapping[str, object], stamp: object, defer: bool, spread: bool
+    ) -> MonitorStatus:
+        """:meth:`update`; with ``spread`` a sample is only read, checked and held (its features
+        come on the next calls, one stage each: :meth:`_next_work`)."""
         t, stop = self._clock(stamp)
         if stop is not None:
             return stop
-        if self._pending_s is not None and (failed := self._guarded(self._infer, t)) is not None:
-            return failed
+        if self._stage or self._pending_s is not None:
+            # The last sample's work is done before a new state is taken (one piece a tick
+            # between samples, all of it when the next one comes first).
+            while self._stage or self._pending_s is not None:
+                if (failed := self._guarded(self._next_work, t)) is not None:
+                    return failed
         if not self.sample_due(t) or self.alarm is not None:
             # Between samples only the clock runs; so it does once the alarm is latched (reset()
             # restarts the window anyway).
@@ -246,6 +267,9 @@ class FallMonitor(MonitorFrontEnd):
         if isinstance(parsed, str):
             return self._degrade(parsed, t)
         self._grid.take(t)
+        if spread:
+            self._hold(parsed)
+            return self.status
 
         def sample() -> None:
             self._sample(parsed)
@@ -264,15 +288,47 @@ class FallMonitor(MonitorFrontEnd):
             work()
         except Exception as exc:
             self._pending_s = None
+            self._stage = 0
             self._internal_error = f"internal error: {type(exc).__name__}: {exc}"
             return self._degrade(self._internal_error, time_s)
         return None
 
+    def _hold(self, state: RobotState) -> None:
+        """A spread sample: ``state`` copied, its features due on the next calls."""
+        held = self._held
+        for buffer, value in (
+            (held.q, state.q),
+            (held.v, state.v),
+            (held.sole_wrenches, state.sole_wrenches),
+            (held.tau, state.tau),
+        ):
+            np.copyto(buffer, value)
+        self._held = RobotState(state.time_s, held.q, held.v, held.sole_wrenches, held.tau)
+        self._stage = 1
+
+    def _next_work(self) -> None:
+        """The next piece of pending work: a spread sample's next stage, else the classifier."""
+        if self._stage == 1:
+            held = self._held
+            self._geometry = self.features.body(held.q, held.v, held.tau, self._scratch)
+            self._stage = 2
+        elif self._stage == 2:
+            assert self._geometry is not None
+            self._stage = 0
+            features = self.features.contact(self._geometry, self._held.sole_wrenches, self._scratch)
+            self._commit(features, self._held.time_s)
+        elif self._pending_s is not None:
+            self._infer()
+
     def _sample(self, state: RobotState) -> None:
         """The features of ``state`` into the window; the window marked for the classifier."""
+        features = self.features.extract(state.q, state.v, state.sole_wrenches, state.tau, self._scratch)
+        self._commit(features, state.time_s)
+
+    def _commit(self, features: np.ndarray, time_s: float) -> None:
+        """A sample's features (all of the extractor's) into the window."""
         m = self.model
         w = m.window
-        features = self.features.extract(state.q, state.v, state.sole_wrenches, state.tau, self._scratch)
         if self._columns is not None:
             features = np.take(features, self._columns, out=self._selected)
         if self.samples == 0:
@@ -283,7 +339,7 @@ class FallMonitor(MonitorFrontEnd):
         if not largest < _FLOAT32_MAX:  # NaN, inf, or a finite input (1e39 rad/s) past float32
             # Kept out of the window, or it would blind the classifier for a whole window while
             # reporting OK.
-            self._degrade("bad features: not finite in float32", state.time_s)
+            self._degrade("bad features: not finite in float32", time_s)
             return
         i = self._index
         row = self._buffer[i]
@@ -296,7 +352,7 @@ class FallMonitor(MonitorFrontEnd):
         elif self.alarm is not None:
             self.status = MonitorStatus.ALARM
         else:
-            self._pending_s = state.time_s
+            self._pending_s = time_s
             self.status = MonitorStatus.OK  # a good sample clears DEGRADED; the classifier decides next
 
     def _infer(self) -> None:
@@ -337,6 +393,6 @@ class FallMonitor(MonitorFrontEnd):
     def _serve_tick(self, tick: Tick) -> None:
         """Plugin work: the full state is built only on the ticks that sample it."""
         if self.wants_state(tick.time_s):
-            self.update(tick.state(), tick.time_s, defer=True)
+            self._take(tick.state(), tick.time_s, defer=True, spread=self.config.spread_sample)
         else:
             self.advance(tick.time_s)

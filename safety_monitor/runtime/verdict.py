@@ -55,12 +55,17 @@ class MonitorConfig:
     validation FPR 0, raised by any calibration set). A lower one alarms earlier and falsely more
     often: worth it only for a fallback that does no harm on a push the robot would have survived.
     plausibility: the bounds past which a state is refused as no real robot's
-    (:class:`models.plausibility.PlausibilityConfig`)."""
+    (:class:`models.plausibility.PlausibilityConfig`).
+    spread_sample: as a loop plugin, a sample's work is spread over four control ticks instead
+    of two (the reading and the gate; the body's features; the contact point and the capture
+    point's margin; the classifier), for a loop whose every tick has a tight budget: the same
+    features and verdicts, the alarm raised two control ticks later (2 ms at 1 kHz)."""
 
     degraded_policy: str = "hold"
     max_gap_s: float = 0.1
     threshold: float | None = None
     plausibility: PlausibilityConfig = field(default_factory=PlausibilityConfig)
+    spread_sample: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.plausibility, dict):  # from asdict(), across the process boundary

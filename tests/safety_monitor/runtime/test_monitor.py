@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from controller.plugins import Tick
 from models.features import FEATURE_SETS
+from models.state import RobotState
 from robots import G1, TALOS
 from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import load_dataset
@@ -85,6 +87,50 @@ def test_the_plugin_path_alarms_at_the_same_sample(trained: Path, small_dataset:
         alarmed += got is not None
     assert alarmed > 0
     assert not deferred.degraded  # the in-between ticks are not taken for missing samples
+
+
+@pytest.mark.parametrize("spread", [False, True], ids=["two-ticks", "spread"])
+def test_the_loop_plugin_keeps_the_features_and_the_alarm(
+    trained_omni_cp: Path, small_dataset: Path, spread: bool
+) -> None:
+    """As a plugin at 1 kHz, with its sample's work on two ticks or spread over four: the same
+    window (bit for bit), probabilities and alarm as the synchronous path, the alarm raised one or
+    three ticks after its sample. The caller's arrays are reused and scribbled over between
+    ticks: a spread sample works on its own copy."""
+    model, dataset, episodes, _, _ = _alarming_model(trained_omni_cp, small_dataset)
+    synchronous = FallMonitor(model, TALOS)
+    plugin = FallMonitor(model, TALOS, MonitorConfig(spread_sample=spread))
+    fields = ("q", "v", "sole_wrenches", "tau")
+    alarmed = 0
+    for e in episodes:
+        episode = dataset.episode(e.index)
+        synchronous.reset()
+        plugin.reset()
+        buffers = {name: np.array(episode[name][0], dtype=float) for name in fields}
+        raised_tick: int | None = None
+        for k in range(len(episode["time_s"])):
+            t = float(episode["time_s"][k])
+            for name in fields:
+                buffers[name][...] = episode[name][k]
+            state = RobotState(t, buffers["q"], buffers["v"], buffers["sole_wrenches"].reshape(2, 6), buffers["tau"])
+            synchronous.update(state)
+            for j in range(4):  # the sampling tick and three more, 1 ms apart
+                tick = Tick(t + 0.001 * j, state.q, state.v, np.zeros(0), lambda state=state: state)
+                plugin.on_tick(tick)
+                if tick.alarms and raised_tick is None:
+                    raised_tick = j
+                for name in fields:
+                    buffers[name][...] = 1e3  # the caller's arrays reused for something else
+            assert plugin.last_probability == synchronous.last_probability, f"episode {e.index}, sample {k}"
+        assert np.array_equal(plugin._buffer, synchronous._buffer)
+        got = None if plugin.alarm is None else plugin.alarm.time_s
+        expected = None if synchronous.alarm is None else synchronous.alarm.time_s
+        assert got == expected, f"episode {e.index}: plugin {got}, synchronous {expected}"
+        if got is not None:
+            alarmed += 1
+            assert raised_tick == (3 if spread else 1)
+    assert alarmed > 0
+    assert not plugin.degraded
 
 
 def _good_state(trained: Path, small_dataset: Path) -> dict[str, np.ndarray]:

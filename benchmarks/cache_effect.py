@@ -1,0 +1,90 @@
+"""What the control loop does to the monitor's cost: each stage of a sample timed warm and cold.
+
+Run: python benchmarks/cache_effect.py [--model DIR] [--count 1000]
+
+In the loop a sample's stages run once every 25 control ticks (40 Hz in 1 kHz), and between two
+samples the controller's QPs and the plant's steps refill the caches with their own code and data.
+This times each stage of the in-thread monitor (the features of the body, those of the contact
+point and the capture point's margin, the classifier) on the same sampled states:
+
+- warm: the stage run back to back, as a micro-benchmark would;
+- after one controller tick, after 25 controller ticks (what the loop does between samples);
+- after reading 8 MB of memory (caches refilled with data that is not the monitor's).
+
+The gap between the warm and the cold figures is the share of a sampling tick that no
+rewrite of the stage's arithmetic removes: it is the cost of the stage's code and data coming
+back from memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from controller.gains import gains_for
+from controller.standing_qp import StandingQP
+from models.feature_extractor import FeatureExtractor
+from robots import load_spec
+from robots.pinocchio_model import standing_configuration
+from safety_monitor.runtime.monitor import FallMonitor
+
+
+def _time(stage: Callable[[], object], before: Callable[[], object], count: int) -> tuple[float, float]:
+    times = []
+    for _ in range(count):
+        before()
+        t = time.perf_counter()
+        stage()
+        times.append(time.perf_counter() - t)
+    p50, p99 = np.percentile(np.array(times) * 1e6, [50, 99])
+    return float(p50), float(p99)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--model", default="safety_monitor/pretrained/talos")
+    parser.add_argument("--count", type=int, default=1000, help="timings per stage and condition")
+    args = parser.parse_args()
+    spec = load_spec("talos")
+    controller = StandingQP(spec, gains_for(spec.name))
+    q = standing_configuration(spec, controller.model)
+    controller.reset(q)
+    rng = np.random.default_rng(0)
+    v = 0.05 * rng.standard_normal(controller.nv)
+    tau = rng.standard_normal(controller.nj)
+    wrenches = np.array([[2.0, -1.0, 430.0, 3.0, -4.0, 0.5], [1.0, 1.5, 450.0, -2.0, 5.0, -0.3]])
+    extractor = FeatureExtractor(spec)
+    out = np.zeros(extractor.size)
+    geometry = extractor.body(q, v, tau, out)
+    monitor = FallMonitor(args.model, spec)
+    window = monitor._buffer[: monitor.model.window]  # a window's worth of features, any values
+    x_clf = np.ascontiguousarray(window[:, : monitor.model.classifier_config.features])
+    stages: dict[str, Callable[[], object]] = {
+        "body features (Pinocchio CoM, frames)": lambda: extractor.body(q, v, tau, out),
+        "contact features (contact point, margin)": lambda: extractor.contact(geometry, wrenches, out),
+        "classifier (NumPy CNN)": lambda: monitor._classifier.one(x_clf),
+    }
+    memory = np.ones(2**20)  # 8 MB
+    conditions: dict[str, Callable[[], object]] = {
+        "warm (back to back)": lambda: None,
+        "after 1 controller tick": lambda: controller.compute(q, v),
+        "after 25 controller ticks": lambda: [controller.compute(q, v) for _ in range(25)],
+        "after reading 8 MB": memory.sum,
+    }
+    print(f"talos, the in-thread monitor's stages, {args.count} timings each (p50 / p99 [us])")
+    header = "".join(f"{name:>28}" for name in conditions)
+    print(f"{'stage':<42}{header}")
+    for name, stage in stages.items():
+        cells = []
+        for condition_name, before in conditions.items():
+            count = args.count if "25" not in condition_name else max(args.count // 5, 50)
+            p50, p99 = _time(stage, before, count)
+            cells.append(f"{p50:>12.1f} / {p99:>7.1f}{'':>6}")
+        print(f"{name:<42}{''.join(cells)}")
+
+
+if __name__ == "__main__":
+    main()
