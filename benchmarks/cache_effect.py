@@ -4,8 +4,8 @@ Run: python benchmarks/cache_effect.py [--model DIR] [--count 1000]
 
 In the loop a sample's stages run once every 25 control ticks (40 Hz in 1 kHz), and between two
 samples the controller's QPs and the plant's steps refill the caches with their own code and data.
-This times each stage of the in-thread monitor (the features of the body, those of the contact
-point and the capture point's margin, the classifier) on the same sampled states:
+This times each stage of the in-thread monitor (the features of the body, the contact point, the
+capture point's margin, the classifier) on the same sampled states:
 
 - warm: the stage run back to back, as a micro-benchmark would;
 - after one controller tick, after 25 controller ticks (what the loop does between samples);
@@ -59,12 +59,14 @@ def main() -> None:
     extractor = FeatureExtractor(spec)
     out = np.zeros(extractor.size)
     geometry = extractor.body(q, v, tau, out)
+    corners = extractor.contact(geometry, wrenches, out)
     monitor = FallMonitor(args.model, spec)
     window = monitor._buffer[: monitor.model.window]  # a window's worth of features, any values
     x_clf = np.ascontiguousarray(window[:, : monitor.model.classifier_config.features])
     stages: dict[str, Callable[[], object]] = {
         "body features (Pinocchio CoM, frames)": lambda: extractor.body(q, v, tau, out),
-        "contact features (contact point, margin)": lambda: extractor.contact(geometry, wrenches, out),
+        "contact point": lambda: extractor.contact(geometry, wrenches, out),
+        "capture point's margin (hull, distance)": lambda: extractor.margin(corners, out),
         "classifier (NumPy CNN)": lambda: monitor._classifier.one(x_clf),
     }
     memory = np.ones(2**20)  # 8 MB

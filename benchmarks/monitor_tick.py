@@ -8,9 +8,9 @@ Ticks are split into sampling ticks (40 Hz: features), inference ticks (the tick
 classifier) and the others (timestamp checks only). ``--monitor process`` runs ProcessMonitor
 instead: its sampling ticks copy the state to the worker, its inference ticks read the verdict.
 ``--solver daqp`` runs the controller on DAQP (the real-time factor's other half). ``--spread``
-spreads the in-thread monitor's sample over four ticks (``MonitorConfig(spread_sample=True)``):
-the sampling tick reads and checks the state, the next two compute the features (the body's, then
-the contact point's and the capture point's margin), the fourth runs the classifier.
+spreads the in-thread monitor's sample over five ticks (``MonitorConfig(spread_sample=True)``):
+the sampling tick reads and checks the state, the next three compute the features (the body's,
+the contact point, the capture point's margin), the fifth runs the classifier.
 
 Then the stages of the sampling and inference ticks, each timed alone on the states the run
 sampled (replayed through a fresh FallMonitor): reading the state (types, shapes, finiteness),
@@ -68,7 +68,7 @@ class TimedMonitor:
         elif m.inferences != inferences:
             kind = "inference"
         else:
-            kind = ("other", "body features", "contact features")[staged]
+            kind = ("other", "body features", "contact point", "margin")[staged]
         self.kind.append(kind)
 
 
@@ -96,7 +96,7 @@ def main() -> None:
         "--severity", type=float, default=0.5, help="abrupt push at 1 s over the threshold (0.5: safe, no alarm)"
     )
     parser.add_argument("--solver", default="osqp", help="the controller's QP solver: osqp or daqp")
-    parser.add_argument("--spread", action="store_true", help="spread the in-thread monitor's sample over four ticks")
+    parser.add_argument("--spread", action="store_true", help="spread the in-thread monitor's sample over five ticks")
     args = parser.parse_args()
     spec = load_spec("talos")
     if args.monitor == "thread":
@@ -119,13 +119,13 @@ def main() -> None:
     alarm = timed.monitor.alarm
     verdict = f"alarm at {alarm.time_s:.3f} s" if alarm else "no alarm"
     verdict += "; monitor in " + ("a worker process" if args.monitor == "process" else "the control thread")
-    verdict += ", sample spread over four ticks" if args.spread else ""
+    verdict += ", sample spread over five ticks" if args.spread else ""
     print(
         f"talos, {args.seconds:.1f} s at {args.rate:.0f} Hz, abrupt push of {args.severity:g}x the threshold at 1 s; "
         f"{verdict}"
     )
     print(f"  monitor alone, every tick ({len(own)})       {pcts(own)}")
-    for name in ("sampling", "body features", "contact features", "inference", "other"):
+    for name in ("sampling", "body features", "contact point", "margin", "inference", "other"):
         sel = kind == name
         print(f"  monitor alone, {name} ticks ({sel.sum()}){' ' * max(1, 14 - len(name))}{pcts(own[sel])}")
     both = own + state

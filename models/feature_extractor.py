@@ -29,6 +29,14 @@ from robots.spec import RobotSpec
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
+class SupportCorners(NamedTuple):
+    """What :meth:`FeatureExtractor.margin` needs: the support polygon's corners (x, y) [m] and the
+    capture point (x, y) [m]."""
+
+    touching: list[tuple[float, float]]
+    icp: tuple[float, float]
+
+
 class SoleGeometry(NamedTuple):
     """What :meth:`FeatureExtractor.contact` needs of a state's kinematics, as plain floats: each
     sole's rotation and origin in the world, the ground height and the mid-sole point [m], the CoM
@@ -86,8 +94,7 @@ class FeatureExtractor:
         self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray, out: np.ndarray
     ) -> np.ndarray:
         """Fill ``out`` (``size``,) with the features of (q, v, sole wrenches (2, 6), tau); returns it."""
-        self.contact(self.body(q, v, tau, out), sole_wrenches, out)
-        return out
+        return self.margin(self.contact(self.body(q, v, tau, out), sole_wrenches, out), out)
 
     def body(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> SoleGeometry:
         """The first part of :meth:`extract`: every feature but the last three (the CoM, the torso,
@@ -131,13 +138,24 @@ class FeatureExtractor:
         omega = math.sqrt(GRAVITY_MPS2 / max(cz - mz, MIN_HEIGHT_M))
         return SoleGeometry((rl, rr), (pl, pr), mz, (mx, my, cx, cy), (cx + vx / omega, cy + vy / omega), c, s)
 
-    def contact(self, geometry: SoleGeometry, sole_wrenches: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """The second part of :meth:`extract`: the last three features (the contact point, the
-        capture point's margin) into ``out``, from :meth:`body`'s geometry and the sole wrenches."""
+    def contact(self, geometry: SoleGeometry, sole_wrenches: np.ndarray, out: np.ndarray) -> SupportCorners:
+        """The second part of :meth:`extract`: the contact point's two features into ``out``, from
+        :meth:`body`'s geometry and the sole wrenches; returns what :meth:`margin` needs."""
         g = geometry
-        out[40:43] = self._contact_point(
-            sole_wrenches.tolist(), g.rotations, g.origins, g.ground, g.mid_com, g.icp, g.c, g.s
-        )
+        x, y, touching = self._contact_point(sole_wrenches.tolist(), g.rotations, g.origins, g.ground, g.mid_com)
+        mx, my, _, _ = g.mid_com
+        out[40] = g.c * (x - mx) + g.s * (y - my)
+        out[41] = -g.s * (x - mx) + g.c * (y - my)
+        return SupportCorners(touching, g.icp)
+
+    def margin(self, corners: SupportCorners, out: np.ndarray) -> np.ndarray:
+        """The last part of :meth:`extract`: the capture point's signed distance to the support
+        polygon (NaN with ``capture_point_margin=False``) into ``out``; returns ``out``."""
+        margin = math.nan
+        if self.capture_point_margin:
+            edges = polygon_edges(hull_vertices(corners.touching))
+            margin = signed_distance_to_edges(edges, corners.icp[0], corners.icp[1])
+        out[42] = margin
         return out
 
     def _contact_point(
@@ -147,14 +165,11 @@ class FeatureExtractor:
         origins: tuple[list[float], list[float]],
         ground: float,
         mid_com: tuple[float, float, float, float],
-        icp: tuple[float, float],
-        c: float,
-        s: float,
-    ) -> tuple[float, float, float]:
-        """The contact point's x and y in the mid-sole frame (see WholeBodyModel: the ZMP while the
-        loaded soles are flat, else the force-weighted rotation edges), and the capture point
-        ``icp``'s signed distance to the support polygon (the loaded soles' corners on the ground;
-        every corner when nothing is loaded)."""
+    ) -> tuple[float, float, list[tuple[float, float]]]:
+        """The contact point's x and y in the world frame (see WholeBodyModel: the ZMP while the
+        loaded soles are flat, else the force-weighted rotation edges), and the corners (x, y) of
+        the support polygon: the loaded soles' corners on the ground, every corner when nothing is
+        loaded (empty with ``capture_point_margin=False``, which does not need them)."""
         threshold = self.config.contact_force_n
         fx = fy = fz = tx = ty = 0.0
         loaded = [False, False]
@@ -178,7 +193,7 @@ class FeatureExtractor:
                 loaded[k] = True
                 px, py = -tly / flz, tlx / flz
                 cops[k] = (ox + r00 * px + r01 * py, oy + r10 * px + r11 * py, oz + r20 * px + r21 * py)
-        mx, my, cx, cy = mid_com
+        _, _, cx, cy = mid_com
         if (loaded[0] or loaded[1]) and fz > 0:
             zx, zy = (ground * fx - ty) / fz, (tx + ground * fy) / fz
         else:  # nothing loaded (or pulling): the CoM projection stands in, as in WholeBodyModel
@@ -186,13 +201,11 @@ class FeatureExtractor:
         normal = (wrenches[0][2], wrenches[1][2])
         contact = contact_point(loaded, normal, corners, cops, (zx, zy, ground), self.config.corner_contact_tolerance_m)
         x, y, _ = contact.point
-        margin = math.nan
+        touching: list[tuple[float, float]] = []
         if self.capture_point_margin:
-            # The loaded soles' corners on the ground; every corner when nothing is loaded.
             if loaded[0] or loaded[1]:
                 soles = [(c3, down) for c3, down in zip(corners, contact.on_ground, strict=True) if down]
             else:
                 soles = [(c3, (True,) * len(c3)) for c3 in corners]
             touching = [(p[0], p[1]) for c3, down in soles for p, d in zip(c3, down, strict=True) if d]
-            margin = signed_distance_to_edges(polygon_edges(hull_vertices(touching)), icp[0], icp[1])
-        return c * (x - mx) + s * (y - my), -s * (x - mx) + c * (y - my), margin
+        return x, y, touching

@@ -10,10 +10,10 @@ monitor turns DEGRADED, counts the reason, and either holds its last verdict or 
 :meth:`FallMonitor.update` does all of a sample's work at once. As a loop plugin (``on_tick``) the
 work is spread: the sampling tick computes the features, the next tick runs the classifier on the
 window (the alarm keeps the sample's time; it is raised one control tick later). No tick then
-carries both. With ``MonitorConfig(spread_sample=True)`` it is spread over four ticks: the
-sampling tick reads, checks and copies the state, the next two compute its features (the body's,
-then the contact point's and the capture point's margin), the fourth classifies; the alarm comes
-three control ticks after its sample, the features and verdicts are the same.
+carries both. With ``MonitorConfig(spread_sample=True)`` it is spread over five ticks: the
+sampling tick reads, checks and copies the state, the next three compute its features (the
+body's, the contact point, the capture point's margin), the fifth classifies; the alarm comes four
+control ticks after its sample, the features and verdicts are the same.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from controller.plugins import Tick
-from models.feature_extractor import FeatureExtractor, SoleGeometry
+from models.feature_extractor import FeatureExtractor, SoleGeometry, SupportCorners
 from models.features import FEATURE_SETS
 from models.plausibility import StateBounds, floating_point_field
 from models.state import RobotState
@@ -129,8 +129,9 @@ class FallMonitor(MonitorFrontEnd):
         self._last_time_s: float | None = None
         self._grid = SampleGrid(self.period_s)
         self._pending_s: float | None = None  # time of a sampled window not yet classified
-        self._stage = 0  # a spread sample's next stage: 0 none, 1 body features, 2 contact features
+        self._stage = 0  # a spread sample's next stage: 0 none, 1 body, 2 contact point, 3 margin
         self._geometry: SoleGeometry | None = None
+        self._corners: SupportCorners | None = None
         self.last_reason: str | None = self._fatal
         self._internal_error: str | None = None
 
@@ -314,9 +315,12 @@ class FallMonitor(MonitorFrontEnd):
             self._stage = 2
         elif self._stage == 2:
             assert self._geometry is not None
+            self._corners = self.features.contact(self._geometry, self._held.sole_wrenches, self._scratch)
+            self._stage = 3
+        elif self._stage == 3:
+            assert self._corners is not None
             self._stage = 0
-            features = self.features.contact(self._geometry, self._held.sole_wrenches, self._scratch)
-            self._commit(features, self._held.time_s)
+            self._commit(self.features.margin(self._corners, self._scratch), self._held.time_s)
         elif self._pending_s is not None:
             self._infer()
 

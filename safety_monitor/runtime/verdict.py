@@ -56,10 +56,10 @@ class MonitorConfig:
     often: worth it only for a fallback that does no harm on a push the robot would have survived.
     plausibility: the bounds past which a state is refused as no real robot's
     (:class:`models.plausibility.PlausibilityConfig`).
-    spread_sample: as a loop plugin, a sample's work is spread over four control ticks instead
-    of two (the reading and the gate; the body's features; the contact point and the capture
+    spread_sample: as a loop plugin, a sample's work is spread over five control ticks instead
+    of two (the reading and the gate; the body's features; the contact point; the capture
     point's margin; the classifier), for a loop whose every tick has a tight budget: the same
-    features and verdicts, the alarm raised two control ticks later (2 ms at 1 kHz)."""
+    features and verdicts, the alarm raised three control ticks later (3 ms at 1 kHz)."""
 
     degraded_policy: str = "hold"
     max_gap_s: float = 0.1

@@ -93,9 +93,9 @@ def test_the_plugin_path_alarms_at_the_same_sample(trained: Path, small_dataset:
 def test_the_loop_plugin_keeps_the_features_and_the_alarm(
     trained_omni_cp: Path, small_dataset: Path, spread: bool
 ) -> None:
-    """As a plugin at 1 kHz, with its sample's work on two ticks or spread over four: the same
+    """As a plugin at 1 kHz, with its sample's work on two ticks or spread over five: the same
     window (bit for bit), probabilities and alarm as the synchronous path, the alarm raised one or
-    three ticks after its sample. The caller's arrays are reused and scribbled over between
+    four ticks after its sample. The caller's arrays are reused and scribbled over between
     ticks: a spread sample works on its own copy."""
     model, dataset, episodes, _, _ = _alarming_model(trained_omni_cp, small_dataset)
     synchronous = FallMonitor(model, TALOS)
@@ -114,7 +114,7 @@ def test_the_loop_plugin_keeps_the_features_and_the_alarm(
                 buffers[name][...] = episode[name][k]
             state = RobotState(t, buffers["q"], buffers["v"], buffers["sole_wrenches"].reshape(2, 6), buffers["tau"])
             synchronous.update(state)
-            for j in range(4):  # the sampling tick and three more, 1 ms apart
+            for j in range(5):  # the sampling tick and four more, 1 ms apart
                 tick = Tick(t + 0.001 * j, state.q, state.v, np.zeros(0), lambda state=state: state)
                 plugin.on_tick(tick)
                 if tick.alarms and raised_tick is None:
@@ -128,7 +128,7 @@ def test_the_loop_plugin_keeps_the_features_and_the_alarm(
         assert got == expected, f"episode {e.index}: plugin {got}, synchronous {expected}"
         if got is not None:
             alarmed += 1
-            assert raised_tick == (3 if spread else 1)
+            assert raised_tick == (4 if spread else 1)
     assert alarmed > 0
     assert not plugin.degraded
 
