@@ -1,6 +1,6 @@
 """The in-thread monitor's cost per tick, this checkout against another one, side by side in one run.
 
-Run: python benchmarks/monitor_compare.py --before /path/to/older/checkout [--rounds 3]
+Run: python benchmarks/monitor_compare.py --before /path/to/older/checkout [--rounds 3] [--spread]
 
 Each round runs ``benchmarks/monitor_tick.py`` (the older checkout's own script, model and code,
 then this one's) in fresh processes, alternating, so that both see the same host load; the table
@@ -25,10 +25,10 @@ HERE = Path(__file__).resolve().parents[1]
 _LINE = re.compile(r"^\s+(?P<name>.+?)\s+p50\s+(?P<p50>[\d.]+) us\s+p99\s+(?P<p99>[\d.]+) us")
 
 
-def _run(checkout: Path, model: str) -> dict[str, tuple[float, float]]:
+def _run(checkout: Path, model: str, extra: list[str]) -> dict[str, tuple[float, float]]:
     env = {**os.environ, "PYTHONPATH": str(checkout), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     out = subprocess.run(
-        [sys.executable, "benchmarks/monitor_tick.py", "--model", model],
+        [sys.executable, "benchmarks/monitor_tick.py", "--model", model, *extra],
         cwd=checkout,
         env=env,
         capture_output=True,
@@ -52,19 +52,23 @@ def main() -> None:
     )
     parser.add_argument("--model", default=str(pretrained_dir("talos")), help="this checkout's model")
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--spread", action="store_true", help="this checkout's monitor with spread_sample")
     header = (
         f"{'line':<44} {'before p50':>10} {'this p50':>9} {'ratio':>6} {'before p99':>11} {'this p99':>9} {'ratio':>6}"
     )
     args = parser.parse_args()
     runs: dict[str, list[dict[str, tuple[float, float]]]] = {"before": [], "this": []}
     for _ in range(args.rounds):
-        runs["before"].append(_run(args.before.resolve(), args.before_model))
-        runs["this"].append(_run(HERE, args.model))
+        runs["before"].append(_run(args.before.resolve(), args.before_model, []))
+        runs["this"].append(_run(HERE, args.model, ["--spread"] if args.spread else []))
     print(f"monitor_tick.py, median over {args.rounds} alternating rounds [us]: before ({args.before}) vs this one")
     print(header)
     for name in runs["this"][0]:
-        b = np.median([r[name] for r in runs["before"] if name in r], axis=0)
         t = np.median([r[name] for r in runs["this"]], axis=0)
+        if not all(name in r for r in runs["before"]):  # a line the older script does not print
+            print(f"{name:<44} {'-':>10} {t[0]:>9.1f} {'':>6} {'-':>11} {t[1]:>9.1f}")
+            continue
+        b = np.median([r[name] for r in runs["before"]], axis=0)
         ratios = t / b
         print(f"{name:<44} {b[0]:>10.1f} {t[0]:>9.1f} {ratios[0]:>6.2f} {b[1]:>11.1f} {t[1]:>9.1f} {ratios[1]:>6.2f}")
 

@@ -1,7 +1,13 @@
 """Our standing QP against TSID on the same Talos standing problem, side by side in one run.
 
-    pip install --no-binary tsid,libtsid tsid   # from source, about 15 min on 2 cores
+    pip install wheel eiquadprog cmeel-eigen jrl-cmakemodules cmeel-urdfdom-headers cmake
+    CMEEL_JOBS=2 pip install --no-build-isolation --no-binary libtsid libtsid   # from source
+    CMEEL_JOBS=2 pip install --no-build-isolation --no-binary tsid tsid         # about 10 min in all
     python benchmarks/tsid_compare.py [--seconds 8] [--runs 2] [--threshold]
+
+(the build dependencies by hand and no build isolation: in an isolated build environment
+libtsid's CMake finds no Eigen, and the bindings need the library built first; measured on
+2026-12-18 with pin 4.1.0, eigenpy 3.13.0, cmeel-boost 1.90.0.)
 
 Build TSID from source: PyPI's prebuilt ``tsid`` 1.10.0 wheel was compiled against another
 Pinocchio than ``pin`` 4.1.0 and corrupts memory on its first RobotWrapper (MemoryError, or a

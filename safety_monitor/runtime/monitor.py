@@ -217,7 +217,7 @@ class FallMonitor(MonitorFrontEnd):
         t, stop = self._clock(time_s)
         if stop is not None:
             return stop
-        if (failed := self._guarded(self._next_work, t)) is not None:
+        if (self._stage or self._pending_s is not None) and (failed := self._guarded(self._next_work, t)) is not None:
             return failed
         if self.alarm is None and self.sample_due(t):
             return self._degrade("missing field: state due at this time", t)

@@ -1,0 +1,74 @@
+"""The host's own tail: one fixed workload timed over and over, p50 / p99.
+
+Run: python benchmarks/host_noise.py [--count 4000] [--work-us 170]
+
+The same NumPy and Python work (a few small matrix products and a scalar loop, sized to about a
+controller tick) repeated with a busy gap between repetitions, as a control loop's plant step
+would leave one. Nothing in it varies: its p99 / p50 is what the machine does to a constant
+workload (other tenants, frequency, caches, interrupts). Then the same under ``SCHED_FIFO`` on
+one pinned CPU, where the process may set that (root or CAP_SYS_NICE on Linux).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import time
+
+import numpy as np
+
+
+def _workload(a: np.ndarray, loops: int) -> float:
+    x = a
+    for _ in range(6):
+        x = x @ a
+        x /= np.abs(x).max()
+    total = 0.0
+    for i in range(loops):
+        total += i * 0.5
+    return total + float(x[0, 0])
+
+
+def _measure(count: int, loops: int) -> np.ndarray:
+    a = np.random.default_rng(0).standard_normal((60, 60))
+    for _ in range(200):
+        _workload(a, loops)
+    times = np.empty(count)
+    for k in range(count):
+        t = time.perf_counter()
+        _workload(a, loops)
+        times[k] = time.perf_counter() - t
+        gap = time.perf_counter()
+        while time.perf_counter() - gap < 100e-6:  # the plant's step between two ticks
+            pass
+    return times * 1e6
+
+
+def _report(name: str, times: np.ndarray) -> None:
+    p50, p90, p99 = np.percentile(times, [50, 90, 99])
+    print(f"  {name:<34} p50 {p50:7.1f} us   p90 {p90:7.1f} us   p99 {p99:7.1f} us   p99/p50 {p99 / p50:4.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--count", type=int, default=4000)
+    parser.add_argument("--work-us", type=float, default=170.0, help="the workload's length to aim at [us]")
+    args = parser.parse_args()
+    gc.disable()
+    loops = 2000
+    probe = np.median(_measure(200, loops))
+    loops = max(100, int(loops * args.work_us / probe))  # size the scalar loop to the aim
+    print(f"a fixed workload of about {args.work_us:.0f} us, {args.count} times, a 100 us gap between")
+    _report("plain", _measure(args.count, loops))
+    try:
+        os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))
+    except (OSError, AttributeError) as exc:
+        print(f"  SCHED_FIFO on one CPU: not permitted here ({exc})")
+        return
+    _report("SCHED_FIFO, one pinned CPU", _measure(args.count, loops))
+
+
+if __name__ == "__main__":
+    main()
