@@ -28,6 +28,11 @@ class StandingGains:
     cmp_margin_m: how far outside that box the desired CoM acceleration may put its pivot (the
         centroidal moment pivot) [m]. 0 for standing; a recovery controller asks for more than the
         soles can give and lets the QP find it in angular momentum (the hip strategy).
+    torsion_limit: bound each sole's yaw torque by what friction over the sole can hold,
+        |tz| <= mu r fz (r: two thirds of the smaller CoP half-size, the friction torque of a
+        uniformly loaded disc inscribed in the sole). Off for standing (both soles flat, the
+        bound never binds there); the stepping controller turns it on (a single stance sole
+        asked for more yaw torque than it holds spins on the ground).
     """
 
     rate_hz: float = 500.0
@@ -48,6 +53,7 @@ class StandingGains:
     cop_margin: float = 0.9
     zmp_margin_m: float = 0.01
     cmp_margin_m: float = 0.0
+    torsion_limit: bool = False
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "dcm_gain", "com_weight", "friction"):

@@ -36,6 +36,7 @@ def sole_contact(model: pin.Model, sole: SoleSpec, gains: StandingGains) -> Sole
         gains.cop_margin,
         gains.min_normal_force_n,
         gains.foot_kd,
+        gains.torsion_limit,
     )
 
 

@@ -42,7 +42,8 @@ STEP_LIMITS = {
 }
 # The monitor threshold the step asks for: a false alarm costs a step, not a fall (stepping at
 # the onset of 24 safe Talos pushes, 0.3-0.9x the threshold from every 45 deg, floored none; of
-# 61 in a larger study, one incipient push), and an alarm at 0.3 comes 0.40 s after the onset
+# 61 in a larger study, none since the soles' yaw torque is bounded, one incipient push before;
+# but see the knife edge in docs/experiments.md), and an alarm at 0.3 comes 0.40 s after the onset
 # (median, Talos omni test set) against 0.96 s at the calibrated FPR-0 threshold: the step needs
 # the time. 23 % of safe test pushes then step.
 STEP_ALARM_THRESHOLD = 0.3
@@ -66,7 +67,10 @@ class StepConfig:
     capture point along its motion [m]; alarm_threshold: the monitor threshold the fallback asks
     for (None: the model's calibrated one); capture_margin_m: after a step, the capture point must
     be this far inside the support box [m], and the trailing foot loaded, or the trailing foot
-    steps too.
+    steps too; torsion_limit: each sole's yaw torque bounded by what friction over it holds
+    (:class:`controller.gains.StandingGains`): without it the QP asked a single stance sole for more
+    yaw torque than it holds, and the sole spun on the ground (seen: 140 deg within 0.4 s of a
+    lateral step, the robot turning with it).
     """
 
     swing_s: float = 0.3
@@ -85,6 +89,7 @@ class StepConfig:
     replan_fraction: float = 0.6
     overshoot_m: float = 0.06
     alarm_threshold: float | None = STEP_ALARM_THRESHOLD
+    torsion_limit: bool = True
 
     def __post_init__(self) -> None:
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
@@ -103,7 +108,8 @@ class Phase(enum.Enum):
 
 # Per robot. G1 (33 kg, 0.06 m wide soles) steps with a softer, lower swing (engaged at the
 # onset of 16 safe pushes from every 45 deg: 9 stood with kp 200 and 3 cm clearance, 3 with the
-# Talos settings); stepping still floors it on some pushes it would have survived, so its step
+# Talos settings; with the yaw torque bounded, 24 of 24 abrupt ones at 0.3-0.9x); stepping still
+# floors it on some incipient pushes it would have survived (3 of 22 in the study), so its step
 # waits for the calibrated alarm instead of asking for an eager one.
 STEP_CONFIGS = {
     "talos": StepConfig(),
@@ -127,7 +133,9 @@ class StepFallback:
         gains = gains_for(spec.name)
         from dataclasses import replace
 
-        self.controller = StandingQP(spec, replace(gains, dcm_gain=self.config.dcm_gain), solver=solver)
+        self.controller = StandingQP(
+            spec, replace(gains, dcm_gain=self.config.dcm_gain, torsion_limit=self.config.torsion_limit), solver=solver
+        )
         model = self.controller.model
         self._data = model.createData()
         self._q_ref = standing_configuration(spec, model)

@@ -23,7 +23,8 @@ class SoleContact:
       sole's acceleration cancels and its residual velocity decays at rate kd.
     - wrench (9 inequalities, constant): |fx|, |fy| <= mu fz (linearised friction pyramid),
       the CoP (-ty / fz, tx / fz) inside the sole rectangle shrunk by ``cop_margin``, and
-      fz >= f_min.
+      fz >= f_min; with ``torsion_limit`` two more, |tz| <= mu r fz (r: two thirds of the
+      smaller CoP half-size).
 
     Its Jacobian of the current tick (``jacobian``) is what the dynamics and actuation rows map
     its wrench with.
@@ -37,11 +38,11 @@ class SoleContact:
     cop_margin : fraction (0, 1] of the sole half-sizes the CoP may use.
     min_normal_force_n : f_min [N].
     kd : residual velocity damping [1/s].
+    torsion_limit : bound the yaw torque as well.
     """
 
     n_wrench = 6
     n_motion_rows = 6
-    n_wrench_rows = 9
 
     def __init__(
         self,
@@ -53,6 +54,7 @@ class SoleContact:
         cop_margin: float,
         min_normal_force_n: float,
         kd: float,
+        torsion_limit: bool = False,
     ) -> None:
         if not (length_m > 0 and width_m > 0):
             raise InvalidConfigError(f"contact {name!r}: sole length_m and width_m must be positive", "length_m")
@@ -66,6 +68,10 @@ class SoleContact:
         self.min_normal_force_n = min_normal_force_n
         hx, hy = cop_margin * length_m / 2, cop_margin * width_m / 2
         mu = friction
+        self.torsion_limit = torsion_limit
+        self.n_wrench_rows = 11 if torsion_limit else 9
+        radius = 2.0 / 3.0 * min(hx, hy)
+        self.torsion_rows = np.array([[0, 0, -mu * radius, 0, 0, 1], [0, 0, -mu * radius, 0, 0, -1]], dtype=float)
         # w = [fx, fy, fz, tx, ty, tz];  C w <= 0.
         self.wrench_cone = np.array(
             [
@@ -83,11 +89,13 @@ class SoleContact:
         self.jacobian = np.zeros((6, 0))
 
     def wrench_structure(self, layout: VariableLayout) -> np.ndarray:
-        """(9, n) bool: the structural non-zeros of the wrench rows (constant ones)."""
+        """(9 or 11, n) bool: the structural non-zeros of the wrench rows (constant ones)."""
         mask = np.zeros((self.n_wrench_rows, layout.n), dtype=bool)
         columns = layout.wrenches[self.name]
         mask[:8, columns] = self.wrench_cone != 0
         mask[8, columns.start + 2] = True
+        if self.torsion_limit:
+            mask[9:, columns] = self.torsion_rows != 0
         return mask
 
     def motion_structure(self, tree: KinematicTree, layout: VariableLayout) -> np.ndarray:
@@ -103,6 +111,9 @@ class SoleContact:
         wrench_rows.u[:8] = 0.0
         wrench_rows.A[8, columns.start + 2] = 1.0
         wrench_rows.l[8] = self.min_normal_force_n
+        if self.torsion_limit:
+            wrench_rows.A[9:, columns] = self.torsion_rows
+            wrench_rows.u[9:] = 0.0
 
     def update(self, terms: WholeBodyTerms, motion_rows: RowBlock, layout: VariableLayout) -> None:
         """This tick's Jacobian and motion rows."""

@@ -106,3 +106,34 @@ def test_motion_rows_pattern_holds_the_jacobian(qp: StandingQP) -> None:
             assert not f.rows(f"{contact.name}/motion").A[~mask].any()
         # Only the leg carrying the sole (and the base) moves it.
         assert 6 < mask[0].sum() < qp.nv
+
+
+@pytest.mark.parametrize("spec", [TALOS, G1], ids=lambda s: s.name)
+def test_the_torsion_limit_bounds_the_yaw_torque_by_friction_over_the_sole(spec) -> None:  # type: ignore[no-untyped-def]
+    """With ``torsion_limit`` (the stepping controller's), two more rows: |tz| <= mu r fz, r two
+    thirds of the smaller CoP half-size; every other row as before. Without it, any tz passes."""
+    from dataclasses import replace
+
+    from controller.gains import gains_for
+    from robots.pinocchio_model import standing_configuration
+
+    gains = replace(gains_for(spec.name), torsion_limit=True)
+    limited = StandingQP(spec, gains)
+    limited.reset(standing_configuration(spec, limited.model))
+    plain = make_qp(spec)
+    fz = 300.0
+    for sole in spec.soles:
+        radius = 2 / 3 * min(gains.cop_margin * sole.length_m / 2, gains.cop_margin * sole.width_m / 2)
+        bound = gains.friction * radius * fz
+        assert _wrench_rows(limited, sole.frame)[0].shape[0] == 11
+        assert _violated(limited, sole.frame, np.array([0, 0, fz, 0, 0, 0.99 * bound])) == []
+        assert _violated(limited, sole.frame, np.array([0, 0, fz, 0, 0, -0.99 * bound])) == []
+        assert _violated(limited, sole.frame, np.array([0, 0, fz, 0, 0, 1.01 * bound])) == [9]
+        assert _violated(limited, sole.frame, np.array([0, 0, fz, 0, 0, -1.01 * bound])) == [10]
+        assert _violated(plain, sole.frame, np.array([0, 0, fz, 0, 0, 100 * bound])) == []
+        # The other nine rows are the plain contact's.
+        for a, b in zip(_wrench_rows(limited, sole.frame), _wrench_rows(plain, sole.frame), strict=True):
+            np.testing.assert_array_equal(a[:9], b)
+    # Its rows' structure is what the tree-derived sparsity pattern says (the OSQP pattern).
+    _, a_mask = limited.formulation.sparsity()
+    assert not (limited.formulation.A[~a_mask]).any()

@@ -172,16 +172,19 @@ class _EngageAt:
 
 @pytest.mark.xfail(
     strict=True,
+    raises=AssertionError,
     reason="issue 13, open: engaging `step` on this survivable lateral push (370 N at 293 deg, 0.93x) "
-    "floors Talos at most engagement times (20 of 25 from 2.00 to 2.48 s)",
+    "floors Talos at about half the engagement times (12 of 25 from 2.00 to 2.48 s; 20 before the "
+    "stance sole's yaw torque was bounded)",
 )
 def test_stepping_on_a_survivable_lateral_push_never_floors_the_robot() -> None:
     from safety_monitor.scenarios.fallback_study import FallbackStudy
     from safety_monitor.scenarios.scenario import run_scenario
 
-    # The study above's second safe push.
+    # The study above's second push: drawn as a would-fall one (severity over 1 against the
+    # recorded threshold) but survived alone. Only an assertion counts as the expected failure.
     study = FallbackStudy("talos", "", fallbacks=("step",), faults=("abrupt",), count=2, directions="omni")
-    scenario = next(s for unsafe, s in study.scenarios() if not unsafe and 290 < s.direction_deg < 295)
+    scenario = next(s for _, s in study.scenarios() if 290 < s.direction_deg < 295)
     assert not run_scenario(scenario).fell  # the robot survives the push alone
     for time_s in (2.10, 2.20, 2.30, 2.40):
         assert not run_scenario(scenario, fallback="step", plugins=(_EngageAt(time_s),)).fell, time_s
