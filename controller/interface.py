@@ -11,8 +11,8 @@ import pinocchio as pin
 class ControlOutput(NamedTuple):
     """One controller tick: joint torques [N m] (Pinocchio joint order) and solver figures.
 
-    A named tuple, immutable like a frozen dataclass but built in a fifth of the time (it is made
-    every tick)."""
+    A named tuple, immutable like a frozen dataclass but built in under half the time (0.3
+    against 0.8 us; it is made every tick)."""
 
     tau: np.ndarray
     solved: bool
