@@ -53,7 +53,7 @@ class TimedMonitor:
     def on_tick(self, tick: Tick) -> None:
         m = self.monitor
         inferences = m.inferences
-        staged = getattr(m, "_stage", 0)  # a spread sample's stage due (FallMonitor only)
+        staged = getattr(m, "stage_due", 0)  # a spread sample's stage due (FallMonitor only)
         sampling = m.wants_state(tick.time_s)
         t0 = time.perf_counter()
         if sampling:

@@ -30,9 +30,9 @@ class StandingGains:
         soles can give and lets the QP find it in angular momentum (the hip strategy).
     torsion_limit: bound each sole's yaw torque by what friction over the sole can hold,
         |tz| <= mu r fz (r: two thirds of the smaller CoP half-size, the friction torque of a
-        uniformly loaded disc inscribed in the sole). Off for standing (both soles flat, the
-        bound never binds there); the stepping controller turns it on (a single stance sole
-        asked for more yaw torque than it holds spins on the ground).
+        uniformly loaded disc inscribed in the sole). Off for standing (the recorded thresholds,
+        data sets and models were made without it); the stepping controller turns it on (a
+        single stance sole asked for more yaw torque than it holds spins on the ground).
     """
 
     rate_hz: float = 500.0

@@ -37,8 +37,6 @@ class Tick:
     built only when a plugin asks for it.
     """
 
-    __slots__ = ("_state", "_state_fn", "alarms", "annotations", "command", "overridden_by", "q", "time_s", "v")
-
     def __init__(
         self,
         time_s: float,

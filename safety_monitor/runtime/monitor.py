@@ -178,6 +178,12 @@ class FallMonitor(MonitorFrontEnd):
         implausible = self.bounds.reason(parsed.q, parsed.v, parsed.sole_wrenches, parsed.tau)
         return parsed if implausible is None else implausible
 
+    @property
+    def stage_due(self) -> int:
+        """A spread sample's next stage: 0 none, 1 the body's features, 2 the contact point, 3 the
+        capture point's margin (``MonitorConfig.spread_sample``)."""
+        return self._stage
+
     # --- the per-tick path ------------------------------------------------------------------------
     def sample_due(self, time_s: float) -> bool:
         """Whether a state at ``time_s`` would be sampled (else only the clock advances)."""
@@ -252,12 +258,11 @@ class FallMonitor(MonitorFrontEnd):
         t, stop = self._clock(stamp)
         if stop is not None:
             return stop
-        if self._stage or self._pending_s is not None:
-            # The last sample's work is done before a new state is taken (one piece a tick
-            # between samples, all of it when the next one comes first).
-            while self._stage or self._pending_s is not None:
-                if (failed := self._guarded(self._next_work, t)) is not None:
-                    return failed
+        # The last sample's work is done before a new state is taken (one piece a tick between
+        # samples, all of it when the next one comes first).
+        while self._stage or self._pending_s is not None:
+            if (failed := self._guarded(self._next_work, t)) is not None:
+                return failed
         if not self.sample_due(t) or self.alarm is not None:
             # Between samples only the clock runs; so it does once the alarm is latched (reset()
             # restarts the window anyway).
