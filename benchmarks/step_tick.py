@@ -1,8 +1,9 @@
 """Cost of the step fallback's ticks against the standing QP's, side by side in one run.
 
-Run: python benchmarks/step_tick.py [--robot talos] [--severity 1.3] [--rounds 3]
-Each round runs the same forward push twice: standing QP only (the robot falls), and with the
-step fallback engaged at the push onset. Per control tick it prints p50 / p99 [us] of the
+Run: python benchmarks/step_tick.py [--robot talos] [--severity 1.3] [--rounds 3] [--swing-s 0.2 0.3]
+Each round runs the same forward push: standing QP only (the robot falls), then with the step
+fallback engaged at the push onset, once per swing time asked for (default: the robot's), in
+turn, so that the swing times are compared in one run. Per control tick it prints p50 / p99 [us] of the
 standing QP's ticks, of the step's single-support and double-support ticks, and of the ticks that
 switch a contact (the QP's workspace is rebuilt there).
 """
@@ -10,10 +11,11 @@ switch a contact (the QP's workspace is rebuilt there).
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 import numpy as np
 
-from controller.step_fallback import Phase, StepFallback
+from controller.step_fallback import STEP_CONFIGS, Phase, StepConfig, StepFallback
 from robots import load_spec
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.simulate import make_push, simulate_push
@@ -48,10 +50,14 @@ def main() -> None:
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--severity", type=float, default=1.3)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--swing-s", type=float, nargs="+", default=None, help="swing times [s] to compare")
     args = parser.parse_args()
     spec = load_spec(args.robot)
     push = make_push(spec, "abrupt", args.severity * threshold_n(spec.name, "abrupt", 0.0), 1.5, 0.0)
-    standing, single, double, switch = [], [], [], []
+    base = STEP_CONFIGS.get(spec.name, StepConfig())
+    configs = [base] if args.swing_s is None else [replace(base, swing_s=s) for s in args.swing_s]
+    standing: list[float] = []
+    ticks_by: dict[float, tuple[list[float], list[float], list[float]]] = {c.swing_s: ([], [], []) for c in configs}
     for _ in range(args.rounds):
         _, plain = simulate_push(spec, push)
         up = [
@@ -60,27 +66,30 @@ def main() -> None:
             if h > 0.8 * plain.record.com_height_m[0]
         ]
         standing += up  # the standing QP's ticks while upright
-        step = StepFallback(spec)
-        log = PhaseLog(step)
-        _, loop = simulate_push(spec, push, plugins=(OnsetTrigger(push.start_s),), fallback=step)
-        ticks = [
-            t
-            for t, s in zip(loop.record.controller_tick_s, loop.record.command_source, strict=True)
-            if s == "fallback step"
-        ]
-        for t, phase, switched in zip(ticks, log.phases, log.switched, strict=True):
-            (switch if switched else single if phase is Phase.SWING else double).append(t)
+        for config in configs:
+            single, double, switch = ticks_by[config.swing_s]
+            step = StepFallback(spec, config)
+            log = PhaseLog(step)
+            _, loop = simulate_push(spec, push, plugins=(OnsetTrigger(push.start_s),), fallback=step)
+            ticks = [
+                t
+                for t, s in zip(loop.record.controller_tick_s, loop.record.command_source, strict=True)
+                if s == "fallback step"
+            ]
+            for t, phase, switched in zip(ticks, log.phases, log.switched, strict=True):
+                (switch if switched else single if phase is Phase.SWING else double).append(t)
     print(f"{args.robot}, {args.severity}x forward push, {args.rounds} rounds; control tick p50 / p99 [us]")
-    print(f"  standing QP (upright)        {_us(standing)}   ({len(standing)} ticks)")
-    print(f"  step, single support (swing) {_us(single)}   ({len(single)} ticks)")
-    print(f"  step, double support         {_us(double)}   ({len(double)} ticks)")
-    print(f"  step, contact switch         {_us(switch)}   ({len(switch)} ticks)")
-    ratio = (
-        np.percentile(np.array(single), 99) / np.percentile(np.array(standing), 99)
-        if single and standing
-        else float("nan")
-    )
-    print(f"  p99 single support / standing: {ratio:.2f}")
+    print(f"  standing QP (upright)              {_us(standing)}   ({len(standing)} ticks)")
+    for swing_s, (single, double, switch) in ticks_by.items():
+        print(f"  step {swing_s:.2f} s, single support      {_us(single)}   ({len(single)} ticks)")
+        print(f"  step {swing_s:.2f} s, double support      {_us(double)}   ({len(double)} ticks)")
+        print(f"  step {swing_s:.2f} s, contact switch      {_us(switch)}   ({len(switch)} ticks)")
+        ratio = (
+            np.percentile(np.array(single), 99) / np.percentile(np.array(standing), 99)
+            if single and standing
+            else float("nan")
+        )
+        print(f"  step {swing_s:.2f} s, p99 single support / standing: {ratio:.2f}")
 
 
 if __name__ == "__main__":

@@ -33,6 +33,10 @@ class StandingGains:
         uniformly loaded disc inscribed in the sole). Off for standing (the recorded thresholds,
         data sets and models were made without it); the stepping controller turns it on (a
         single stance sole asked for more yaw torque than it holds spins on the ground).
+    polygon_zmp: put the CoM task's desired ZMP at the support polygon's nearest point (the
+        loaded soles' hull, each sole shrunk by ``zmp_margin_m``) rather than clamping it to the
+        polygon's bounding box; the CMP margin is then not used. Off for standing (the recorded
+        data were made with the box); the stepping controller turns it on.
     """
 
     rate_hz: float = 500.0
@@ -54,6 +58,7 @@ class StandingGains:
     zmp_margin_m: float = 0.01
     cmp_margin_m: float = 0.0
     torsion_limit: bool = False
+    polygon_zmp: bool = False
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "dcm_gain", "com_weight", "friction"):

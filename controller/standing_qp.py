@@ -19,6 +19,7 @@ from controller.gains import StandingGains
 from controller.interface import ControlOutput
 from controller.qp_solvers import QPBackend, make_backend
 from controller.tasks import ComTask, OrientationTask, PostureTask, WrenchRegularisation
+from models.support_polygon import Edge, hull_vertices, polygon_edges
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec, SoleSpec
 
@@ -175,8 +176,21 @@ class StandingQP:
         sole_mid = np.mean([data.oMf[c.frame_id].translation for c in contacts], axis=0)
         task = self.com_task
         task.support_box = np.array([corners_xy.min(axis=0) + margin, corners_xy.max(axis=0) - margin])
+        task.support_edges = self._support_edges(margin) if self.gains.polygon_zmp else None
         task.com_ref = np.array([sole_mid[0], sole_mid[1], 0.0])
         task.ground_z_m = float(sole_mid[2])
+
+    def _support_edges(self, margin_m: float) -> list[Edge]:
+        """The edges of the active soles' hull, each sole shrunk by ``margin_m`` on every side."""
+        data, shrunk = self.data, []
+        for contact in self.formulation.contacts:
+            placement = data.oMf[contact.frame_id]
+            sole = self.soles[contact.name]
+            hx, hy = sole.length_m / 2 - margin_m, sole.width_m / 2 - margin_m
+            for x, y in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)):
+                point = placement.rotation @ np.array([x, y, 0.0]) + placement.translation
+                shrunk.append((float(point[0]), float(point[1])))
+        return polygon_edges(hull_vertices(shrunk))
 
     # -- one tick ------------------------------------------------------------------------------
     def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:

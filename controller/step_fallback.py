@@ -31,6 +31,7 @@ from controller.step_plan import Foot, StepLimits, StepPlan, plan_for, plan_step
 from controller.swing_trajectory import SwingTrajectory
 from controller.tasks.frame_task import FrameTask
 from models.capture_point import GRAVITY_MPS2
+from models.linalg import heading_rad
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import robot_mass_kg, standing_configuration
 from robots.spec import RobotSpec
@@ -53,7 +54,10 @@ STEP_ALARM_THRESHOLD = 0.3
 class StepConfig:
     """Stepping settings.
 
-    swing_s: swing duration [s]; clearance_m: swing-foot height at mid-swing [m];
+    swing_s: swing duration [s] (0.2: the capture point grows by e^(omega T) while one sole
+    stands, 1.95x against 2.72x at 0.3 s on Talos; with the onset trigger 28 of 28 abrupt
+    would-fall pushes up to 2x stood against 24 at 0.3 s, G1 24 of 26 against 20, and on G1 no safe
+    incipient push floored against 17 of 30 at 0.3 s); clearance_m: swing-foot height at mid-swing [m];
     swing_weight, swing_kp, swing_kd: the swing-foot task's weight and PD [1/s^2], [1/s];
     touchdown_fraction: touchdown when the swing sole carries this fraction of the weight;
     touchdown_grace_s: touchdown at the latest this long after the swing's end [s];
@@ -61,7 +65,8 @@ class StepConfig:
     max_steps: steps per engagement; dcm_gain: the CoM task's capture-point gain while stepping;
     wait_s: on engagement, the longest wait in double support for the capture point to leave the
     support polygon, or to move ``wait_motion_m`` [m] from where it was (an alarm raised during a
-    push comes before the push has shown its direction) [s];
+    push comes before the push has shown its direction) [s]; a capture point that neither left
+    nor moved by then needs no step (standing again: a push that moves it out later still steps);
     replan_fraction: the landing point follows the predicted capture point over this first
     fraction of the swing, then stays; overshoot_m: the landing point's lead on the predicted
     capture point along its motion [m]; alarm_threshold: the monitor threshold the fallback asks
@@ -70,10 +75,11 @@ class StepConfig:
     steps too; torsion_limit: each sole's yaw torque bounded by what friction over it holds
     (:class:`controller.gains.StandingGains`): without it the QP asked a single stance sole for more
     yaw torque than it holds, and the sole spun on the ground (seen: 140 deg within 0.4 s of a
-    lateral step, the robot turning with it).
+    lateral step, the robot turning with it); polygon_zmp: the CoM task's desired ZMP on the
+    support polygon rather than its bounding box (:class:`controller.gains.StandingGains`).
     """
 
-    swing_s: float = 0.3
+    swing_s: float = 0.2
     clearance_m: float = 0.05
     swing_weight: float = 10.0
     swing_kp: float = 400.0
@@ -90,6 +96,7 @@ class StepConfig:
     overshoot_m: float = 0.06
     alarm_threshold: float | None = STEP_ALARM_THRESHOLD
     torsion_limit: bool = True
+    polygon_zmp: bool = True
 
     def __post_init__(self) -> None:
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
@@ -108,12 +115,16 @@ class Phase(enum.Enum):
 
 # Per robot. G1 (33 kg, 0.06 m wide soles) steps with a softer, lower swing (engaged at the
 # onset of 16 safe pushes from every 45 deg: 9 stood with kp 200 and 3 cm clearance, 3 with the
-# Talos settings; with the yaw torque bounded, 24 of 24 abrupt ones at 0.3-0.9x); stepping still
-# floors it on some incipient pushes it would have survived (3 of 22 in the study), so its step
-# waits for the calibrated alarm instead of asking for an eager one.
+# Talos settings). With the 0.2 s swing planned in the base's heading, stepping at the onset of
+# 64 safe G1 pushes (abrupt and incipient, every azimuth) floored none, and on the eager alarm
+# none of the 11 it engaged on (study, --count 30), so G1 asks for the eager threshold too (the 0.3 s swing had
+# floored 17 of 30 safe incipient pushes at the onset). The ZMP on the support polygon (Talos:
+# 26 against 25 of 28 abrupt would-fall pushes with the monitor, 21 against 20 of 31 incipient)
+# costs G1 incipient pushes (15 against 21 of 30 at the onset, 16 against 19 with the monitor;
+# abrupt ones unchanged), so G1 keeps the box.
 STEP_CONFIGS = {
     "talos": StepConfig(),
-    "g1": StepConfig(clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, alarm_threshold=None),
+    "g1": StepConfig(clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, polygon_zmp=False),
 }
 
 
@@ -134,7 +145,14 @@ class StepFallback:
         from dataclasses import replace
 
         self.controller = StandingQP(
-            spec, replace(gains, dcm_gain=self.config.dcm_gain, torsion_limit=self.config.torsion_limit), solver=solver
+            spec,
+            replace(
+                gains,
+                dcm_gain=self.config.dcm_gain,
+                torsion_limit=self.config.torsion_limit,
+                polygon_zmp=self.config.polygon_zmp,
+            ),
+            solver=solver,
         )
         model = self.controller.model
         self._data = model.createData()
@@ -230,7 +248,10 @@ class StepFallback:
         normal = tick.state().sole_wrenches[:, 2]
         feet = self._feet(tick.q, normal)
         xi, omega = self._capture_point(tick.q, tick.v)
-        plan = plan_step(feet, xi, omega, c.swing_s, self.limits, only=only, overshoot_m=c.overshoot_m)
+        heading = heading_rad(self._data.oMi[1].rotation)  # the base's, after _feet's kinematics
+        plan = plan_step(
+            feet, xi, omega, c.swing_s, self.limits, only=only, overshoot_m=c.overshoot_m, heading_rad=heading
+        )
         swing_foot = next(f for f in feet if f.name == plan.swing)
         ground = float(self.controller.com_task.ground_z_m)
         start = np.array([*swing_foot.center, ground])
@@ -259,7 +280,8 @@ class StepFallback:
         xi, omega = self._capture_point(tick.q, tick.v)
         swing = next(f for f in feet if f.name == plan.swing)
         stance = next(f for f in feet if f.name == plan.stance)
-        updated = plan_for(swing, stance, xi, omega, remaining_s, self.limits, self.config.overshoot_m)
+        heading = heading_rad(self._data.oMi[1].rotation)
+        updated = plan_for(swing, stance, xi, omega, remaining_s, self.limits, self.config.overshoot_m, heading)
         self.steps[-1] = updated
         end = np.array([*updated.landing, trajectory.end[2]])
         return SwingTrajectory(trajectory.start, end, trajectory.duration_s, trajectory.clearance_m)
@@ -295,8 +317,12 @@ class StepFallback:
         elif self.phase is Phase.WAITING:
             xi, _ = self._capture_point(tick.q, tick.v)
             moved = self._xi_engaged is not None and float(np.linalg.norm(xi - self._xi_engaged)) > c.wait_motion_m
-            if moved or not self._inside_support(xi) or tick.time_s - self._phase_s >= c.wait_s:
+            if moved or not self._inside_support(xi):
                 self._start_step(tick, None)
+            elif tick.time_s - self._phase_s >= c.wait_s:
+                # The capture point stayed in: no step is needed. Standing still steps if a push
+                # moves it out later.
+                self.phase = Phase.STANDING
         elif self.phase is Phase.LANDED and tick.time_s - self._phase_s >= c.settle_s:
             last = self.steps[-1].swing
             trailing = next(name for name in self._order if name != last)

@@ -8,7 +8,10 @@ lands the swing sole's centre there, within the leg's reach: at most ``max_forwa
 and ``max_backward_m`` behind the stance sole, and between ``min_width_m`` and ``max_width_m``
 to its own side (the legs never cross). Both feet are tried as the swing foot; the one whose
 landing leaves the predicted capture point closer to the landing sole wins (a tie goes to the
-less loaded foot, the quicker to lift). Everything is in the stance sole's heading frame.
+less loaded foot, the quicker to lift). Reach and landing heading are in the robot's heading
+frame, ``heading_rad`` (the floating base's yaw; by default the stance sole's): a sole that a push
+has turned in the air lands turned (51 deg seen on Talos 0.12 s after a 750 N lateral push), and a
+plan in its frame steps the wrong way.
 """
 
 from __future__ import annotations
@@ -97,22 +100,23 @@ def plan_for(
     duration_s: float,
     limits: StepLimits,
     overshoot_m: float = 0.0,
+    heading_rad: float | None = None,
 ) -> StepPlan:
     """The step of ``swing`` around ``stance`` (see the module docstring); the landing goes
     ``overshoot_m`` beyond the predicted capture point along its motion, so that the ZMP can be
-    put ahead of the capture point on the new sole and stop it."""
+    put ahead of the capture point on the new sole and stop it. ``heading_rad``: the frame of the
+    reach limits and the landing sole's heading [rad] (None: the stance sole's heading)."""
     xi_td = predicted_capture_point(xi, stance, omega, duration_s)
     motion = xi_td - stance_zmp(xi, stance)
     norm = float(np.linalg.norm(motion))
     target = xi_td + (overshoot_m / norm) * motion if norm > 1e-9 else xi_td
-    to_world = _rotation(stance.yaw_rad)
+    yaw = stance.yaw_rad if heading_rad is None else heading_rad
+    to_world = _rotation(yaw)
     local = to_world.T @ (target - stance.center)
     x = float(np.clip(local[0], -limits.max_backward_m, limits.max_forward_m))
     lateral = float(np.clip(swing.side * local[1], limits.min_width_m, limits.max_width_m))
     landing = stance.center + to_world @ np.array([x, swing.side * lateral])
-    return StepPlan(
-        swing.name, stance.name, landing, stance.yaw_rad, xi_td, _miss_m(xi_td, landing, stance.yaw_rad, swing)
-    )
+    return StepPlan(swing.name, stance.name, landing, yaw, xi_td, _miss_m(xi_td, landing, yaw, swing))
 
 
 def plan_step(
@@ -123,13 +127,15 @@ def plan_step(
     limits: StepLimits,
     only: str | None = None,
     overshoot_m: float = 0.0,
+    heading_rad: float | None = None,
 ) -> StepPlan:
     """The better of the two steps (or the step of foot ``only``); ``xi`` the capture point (x, y)
-    [m] now, ``omega`` the pendulum's natural frequency [1/s], ``duration_s`` the swing time [s]."""
+    [m] now, ``omega`` the pendulum's natural frequency [1/s], ``duration_s`` the swing time [s],
+    ``heading_rad`` the robot's heading [rad] (see :func:`plan_for`)."""
     a, b = feet
     plans = [
-        plan_for(a, b, xi, omega, duration_s, limits, overshoot_m),
-        plan_for(b, a, xi, omega, duration_s, limits, overshoot_m),
+        plan_for(a, b, xi, omega, duration_s, limits, overshoot_m, heading_rad),
+        plan_for(b, a, xi, omega, duration_s, limits, overshoot_m, heading_rad),
     ]
     if only is not None:
         chosen = [p for p in plans if p.swing == only]

@@ -68,6 +68,24 @@ def signed_distance_to_edges(edges: list[Edge], px: float, py: float) -> float:
     return distance if inside else -distance
 
 
+def nearest_point_in_polygon(edges: list[Edge], px: float, py: float) -> tuple[float, float]:
+    """The point of the polygon of ``edges`` nearest (px, py) [m]: the point itself inside (as
+    :func:`signed_distance_to_edges` counts it), else the nearest point of its boundary."""
+    inside = len(edges) >= 3
+    best, bx, by = float("inf"), px, py
+    for ax, ay, ex, ey in edges:
+        apx, apy = px - ax, py - ay
+        length2 = ex * ex + ey * ey
+        t = 0.0 if length2 <= 1e-18 else min(1.0, max(0.0, (apx * ex + apy * ey) / length2))
+        qx, qy = ax + t * ex, ay + t * ey
+        d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy)
+        if d2 < best:
+            best, bx, by = d2, qx, qy
+        if ex * apy - ey * apx < 0.0:
+            inside = False
+    return (px, py) if inside else (bx, by)
+
+
 @dataclass(frozen=True)
 class SupportPolygon:
     """A convex polygon in the ground plane, vertices counter-clockwise [m]."""

@@ -2,7 +2,8 @@
 
 The capture point xi = c + c_dot / omega0 is driven to the reference with
 xi_dot = -k (xi - xi_ref), i.e. a desired ZMP p = xi + k / omega0 (xi - xi_ref) clamped inside the
-support box, and the horizontal CoM acceleration c_ddot = omega0^2 (c - p); the height follows a PD.
+support box (or, given the support polygon's edges, moved to the polygon's nearest point), and the
+horizontal CoM acceleration c_ddot = omega0^2 (c - p); the height follows a PD.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from controller.layout import RowBlock, VariableLayout
 from controller.tasks.task import ResidualTask
 from controller.whole_body_terms import WholeBodyTerms
 from models.capture_point import GRAVITY_MPS2
+from models.support_polygon import Edge, nearest_point_in_polygon
 from robots.errors import InvalidConfigError
 
 MIN_HEIGHT_M = 0.05  # omega0 = sqrt(g / z) stays finite for a CoM at (or under) the soles
@@ -36,6 +38,10 @@ class ComTask(ResidualTask):
     ----------
     com_ref : (3,) reference CoM [m]: (x, y) is xi_ref, z the height reference; set in place.
     support_box : (2, 2) [[x_min, y_min], [x_max, y_max]] the desired ZMP is clamped to [m].
+    support_edges : None, or the support polygon's edges (:func:`models.support_polygon.polygon_edges`):
+        the desired ZMP is then the polygon's point nearest it, not the box's clamp (the box's
+        corner can lie off both soles when they are staggered or turned: seen after a lateral
+        step, the capture point held over the landed sole's edge instead of coming back).
     ground_z_m : height of the soles [m]; omega0 uses the CoM height above it.
     """
 
@@ -57,6 +63,7 @@ class ComTask(ResidualTask):
         self.cmp_margin_m = cmp_margin_m
         self.com_ref = np.zeros(3)
         self.support_box = np.zeros((2, 2))
+        self.support_edges: list[Edge] | None = None
         self.ground_z_m = 0.0
 
     def motion_structure(self, tree: KinematicTree) -> np.ndarray:
@@ -76,8 +83,11 @@ class ComTask(ResidualTask):
         gain = self.dcm_gain / omega
         margin = self.cmp_margin_m
         # Clamped as np.clip would: the lower bound first, then the upper.
-        zx = min(max(xi_x + gain * (xi_x - rx), lo_x - margin), hi_x + margin)
-        zy = min(max(xi_y + gain * (xi_y - ry), lo_y - margin), hi_y + margin)
+        if self.support_edges is not None:
+            zx, zy = nearest_point_in_polygon(self.support_edges, xi_x + gain * (xi_x - rx), xi_y + gain * (xi_y - ry))
+        else:
+            zx = min(max(xi_x + gain * (xi_x - rx), lo_x - margin), hi_x + margin)
+            zy = min(max(xi_y + gain * (xi_y - ry), lo_y - margin), hi_y + margin)
         omega2 = float(np.float64(omega) ** 2)  # NumPy's power, as before (x * x can differ by an ulp)
         acom_des = np.empty(3)
         acom_des[0] = omega2 * (cx - zx)

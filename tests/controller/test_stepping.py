@@ -93,6 +93,23 @@ def test_a_sideways_capture_point_steps_with_the_foot_on_its_side(xi_y: float, s
     assert plan_step((LEFT, RIGHT), np.array([0.0, xi_y]), 3.3, 0.3, LIMITS).swing == swing
 
 
+def test_a_turned_stance_sole_plans_in_the_robots_heading() -> None:
+    """A push has turned the left (stance) sole by 60 deg: planned in its own heading, a step of
+    the right foot toward a capture point far to the right lands ahead of the robot (the turned
+    sole's right is the world's +x, -y); in the robot's heading (0) it lands to the right, level
+    with the stance sole, heading as the robot does, and holds the capture point better."""
+    turned = Foot("left", np.array([0.0, 0.085]), np.radians(60.0), 0.20, 0.13, 1.0, 900.0)
+    right = Foot("right", np.array([0.0, -0.085]), 0.0, 0.20, 0.13, -1.0, 0.0)
+    xi = np.array([0.0, -0.35])
+    own = plan_step((turned, right), xi, 3.3, 0.2, LIMITS, only="right")
+    robot = plan_step((turned, right), xi, 3.3, 0.2, LIMITS, only="right", heading_rad=0.0)
+    assert own.yaw_rad == pytest.approx(np.radians(60.0)) and robot.yaw_rad == 0.0
+    offset_own, offset_robot = own.landing - turned.center, robot.landing - turned.center
+    assert offset_own[0] > 0.1  # ahead: the turned frame's lateral axis
+    assert abs(offset_robot[0]) < 0.02 and -LIMITS.max_width_m - 1e-12 <= offset_robot[1] <= -LIMITS.min_width_m
+    assert robot.miss_m < own.miss_m
+
+
 def test_the_legs_never_cross() -> None:
     """Whatever the capture point, the swing sole lands on its own side of the stance sole,
     at least min_width_m from it and within reach."""

@@ -10,6 +10,7 @@ import pytest
 
 from controller.standing_qp import StandingQP
 from models.capture_point import GRAVITY_MPS2
+from models.support_polygon import nearest_point_in_polygon, polygon_edges, signed_distance_to_edges
 from robots import G1, TALOS
 from tests.controller.qp_helpers import make_qp, random_state, second_difference
 
@@ -62,8 +63,21 @@ def test_com_target_is_the_capture_point_law(qp: StandingQP) -> None:
         task.support_box = np.array([[0.5, 0.5], [0.6, 0.6]])
         acc = task.desired_acceleration(terms)
         np.testing.assert_allclose(acc[:2], omega**2 * (com[:2] - (0.5 - task.cmp_margin_m)))
+        # On a support polygon (the stepping controller's) the desired ZMP is its nearest point:
+        # the same corner of the same box, and on a diamond beyond it the nearest vertex.
+        task.support_edges = polygon_edges([(0.5, 0.5), (0.6, 0.5), (0.6, 0.6), (0.5, 0.6)])
+        acc = task.desired_acceleration(terms)
+        np.testing.assert_allclose(acc[:2], omega**2 * (com[:2] - 0.5))
+        task.support_edges = polygon_edges([(1.0, 0.0), (1.2, 0.2), (1.0, 0.4), (0.8, 0.2)])
+        acc = task.desired_acceleration(terms)
+        xi = com[:2] + vcom[:2] / omega
+        zmp = xi + task.dcm_gain / omega * (xi - task.com_ref[:2])
+        expected = nearest_point_in_polygon(task.support_edges, float(zmp[0]), float(zmp[1]))
+        np.testing.assert_allclose(acc[:2], omega**2 * (com[:2] - np.array(expected)))
+        assert signed_distance_to_edges(task.support_edges, *expected) == pytest.approx(0.0, abs=1e-12)
     finally:
         task.support_box = saved
+        task.support_edges = None
 
 
 def test_torso_rows_are_the_frame_angular_acceleration(qp: StandingQP) -> None:

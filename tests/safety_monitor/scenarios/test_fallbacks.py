@@ -174,8 +174,10 @@ class _EngageAt:
     strict=True,
     raises=AssertionError,
     reason="issue 13, open: engaging `step` on this survivable lateral push (370 N at 293 deg, 0.93x) "
-    "floors Talos at about half the engagement times (12 of 25 from 2.00 to 2.48 s; 20 before the "
-    "stance sole's yaw torque was bounded)",
+    "floors Talos when engaged 0.37 s or more after the push (8 of 25 engagement times from 2.00 to "
+    "2.48 s, all from 2.28 s on; 12 before the step was planned in the base's heading, 20 before the "
+    "stance sole's yaw torque was bounded): the standing controller has by then let both soles spin "
+    "on the ground (about 110 and -75 deg)",
 )
 def test_stepping_on_a_survivable_lateral_push_never_floors_the_robot() -> None:
     from safety_monitor.scenarios.fallback_study import FallbackStudy
