@@ -200,10 +200,12 @@ class StepFallback:
     # -- state -------------------------------------------------------------------------------
     def _feet(self, q: np.ndarray, normal_n: np.ndarray) -> tuple[Foot, Foot]:
         model, data = self.controller.model, self._data
-        pin.framesForwardKinematics(model, data, q)
+        # The joints' placements and the two soles' frames only: every frame of the model
+        # (framesForwardKinematics, the same numbers) cost most of a replanning tick.
+        pin.forwardKinematics(model, data, q)
         feet = []
         for k, name in enumerate(self._order):
-            placement = data.oMf[self._contacts[name].frame_id]
+            placement = pin.updateFramePlacement(model, data, self._contacts[name].frame_id)
             yaw = math.atan2(placement.rotation[1, 0], placement.rotation[0, 0])
             sole = self._soles[name]
             feet.append(

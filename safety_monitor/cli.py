@@ -219,8 +219,9 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
 
     lines = [
         "| pushes | would fall | alarmed before fall | false triggers (safe) | fallback | recovered "
-        "| engaged on safe | safe pushes fallen | impact torso speed mean / max [m/s] |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| engaged on safe | safe pushes fallen | impact torso speed mean / max [m/s] "
+        "| past a joint limit, standing runs [rad] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for group, entry in summary.items():
         if not isinstance(entry, dict):
@@ -232,7 +233,8 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
                 f"{entry['false_triggers']} / {entry['safe']} | {name} | "
                 f"{f['recovered']} ({num(f['recovery_rate'], '.2f')}) | "
                 f"{f['engaged_on_safe']} | {f['safe_pushes_fallen']} | "
-                f"{num(f['impact_torso_speed_mean_mps'], '.2f')} / {num(f['impact_torso_speed_max_mps'], '.2f')} |"
+                f"{num(f['impact_torso_speed_mean_mps'], '.2f')} / {num(f['impact_torso_speed_max_mps'], '.2f')} | "
+                f"{num(f['joint_limit_excess_standing_max_rad'], '.3f')} |"
             )
     return "\n".join(lines)
 

@@ -10,7 +10,9 @@ no fallback, then with each fallback, and counts:
 - impact severity: the torso's speed at the first non-foot ground contact [m/s], mean and max
   over the runs that hit the ground, with and without the fallback;
 - false-trigger rate: share of the safe pushes on which the monitor alarmed (the fallback took
-  over), and how many of those the fallback then made fall.
+  over), and how many of those the fallback then made fall;
+- joint limits: the furthest any joint went past its model range in a run that ends standing
+  [rad] (MuJoCo's limits are soft; none of the QPs has a joint-position limit).
 """
 
 from __future__ import annotations
@@ -172,6 +174,10 @@ def summarise_study(runs: list[StudyRun]) -> dict[str, object]:
                 "safe_pushes_fallen": sum(1 for r in kept if r.fell or not r.recovered),
                 "engaged_on_safe": sum(1 for r in kept if r.fallback_time_s is not None),
                 **_speeds([by_key[(s, fallback)] for s in would_fall]),
+                # Of the runs that end standing (a fall's impact bends joints past anything).
+                "joint_limit_excess_standing_max_rad": max(
+                    (r.joint_limit_excess_rad for r in results if r.recovered), default=None
+                ),
             }
         out[group] = entry
     return out

@@ -131,6 +131,10 @@ class ScenarioResult:
     ground_contact_time_s: float | None
     ground_contact_body: str | None
     impact_torso_speed_mps: float | None
+    # The furthest any limited joint went past its model range over the run [rad] (0: within),
+    # and which (MuJoCo's joint limits are soft; the QP has no joint-position limit).
+    joint_limit_excess_rad: float
+    joint_limit_excess_joint: str | None
     min_com_height_m: float
     final_com_height_m: float
     controller_tick_us_p50: float
@@ -210,6 +214,27 @@ class GroundContactWatch:
                 mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_BODY, self.torso, self._velocity, 0)
                 self.torso_speed_mps = float(np.linalg.norm(self._velocity[3:]))
                 return
+
+
+class JointLimitWatch:
+    """Plant-step hook: how far [rad] the robot's limited hinge joints have gone past their
+    model ranges (MuJoCo's limits are soft), the largest over the run, and the joint."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        hinge = (model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE) & (model.jnt_limited == 1)
+        self.joints = np.flatnonzero(hinge)
+        self.qpos = model.jnt_qposadr[self.joints]
+        self.low, self.high = model.jnt_range[self.joints, 0], model.jnt_range[self.joints, 1]
+        self.names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, int(j)) for j in self.joints]
+        self.excess_rad = 0.0
+        self.joint: str | None = None
+
+    def __call__(self, loop: ControlLoop) -> None:
+        q = loop.data.qpos[self.qpos]
+        excess = np.maximum(q - self.high, self.low - q)
+        k = int(np.argmax(excess))
+        if excess[k] > self.excess_rad:
+            self.excess_rad, self.joint = float(excess[k]), self.names[k]
 
 
 def _percentile_us(values: list[float], q: float) -> float | None:
@@ -293,6 +318,7 @@ def _run(
             "duration",
         )
     watch: list[GroundContactWatch] = []
+    limits: list[JointLimitWatch] = []
     frames: list[tuple[float, np.ndarray]] = []
     frame_period_s = 1.0 / video_fps
 
@@ -300,7 +326,9 @@ def _run(
         if not watch:
             standing = float(loop.data.subtree_com[loop.scene.base_body_id][2])
             watch.append(GroundContactWatch(loop, IMPACT_HEIGHT_FRACTION * standing))
+            limits.append(JointLimitWatch(loop.scene.model))
         watch[0](loop)
+        limits[0](loop)
         if video is not None and loop.data.time + 1e-9 >= len(frames) * frame_period_s:
             frames.append((float(loop.data.time), loop.data.qpos.copy()))
 
@@ -356,6 +384,8 @@ def _run(
         ground_contact_time_s=contact.time_s,
         ground_contact_body=contact.body,
         impact_torso_speed_mps=contact.torso_speed_mps,
+        joint_limit_excess_rad=limits[0].excess_rad,
+        joint_limit_excess_joint=limits[0].joint,
         min_com_height_m=float(min(heights)),
         final_com_height_m=float(heights[-1]),
         controller_tick_us_p50=result.controller_tick_us_p50,

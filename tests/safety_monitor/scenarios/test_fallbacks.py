@@ -150,6 +150,8 @@ def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> Non
     assert entry["would_fall"] + entry["safe"] == 4
     step = entry["step"]
     assert set(step) >= {"recovered", "recovery_rate", "engaged_on_safe", "safe_pushes_fallen"}
+    standing = [r.result.joint_limit_excess_rad for r in runs if r.fallback == "step" and r.result.recovered]
+    assert step["joint_limit_excess_standing_max_rad"] == (max(standing) if standing else None)
     stood_alone = {id(r.scenario) for r in runs if r.fallback == "none" and not r.result.fell}
     fallen = sum(r.result.fell for r in runs if r.fallback == "step" and id(r.scenario) in stood_alone)
     assert step["safe_pushes_fallen"] == fallen  # harm is counted (the push below: stepping floors it)
@@ -190,3 +192,31 @@ def test_stepping_on_a_survivable_lateral_push_never_floors_the_robot() -> None:
     assert not run_scenario(scenario).fell  # the robot survives the push alone
     for time_s in (2.10, 2.20, 2.30, 2.40):
         assert not run_scenario(scenario, fallback="step", plugins=(_EngageAt(time_s),)).fell, time_s
+
+
+def test_the_joint_limit_watch_reads_the_urdf_ranges_and_the_worst_excess() -> None:
+    """The scene's limited hinges carry Pinocchio's URDF ranges (an independent reading); a joint
+    put past its range by 0.05 rad is the one reported, by that much, and the worst is kept."""
+    from types import SimpleNamespace
+
+    from robots.scene import build_scene
+    from safety_monitor.scenarios.scenario import JointLimitWatch
+
+    scene = build_scene(TALOS)
+    model = build_pinocchio_model(TALOS)
+    watch = JointLimitWatch(scene.model)
+    for name, low, high in zip(watch.names, watch.low, watch.high, strict=True):
+        idx = model.joints[model.getJointId(name)].idx_q
+        assert (low, high) == pytest.approx((model.lowerPositionLimit[idx], model.upperPositionLimit[idx]))
+    data = scene.make_data()
+    loop = SimpleNamespace(data=data)
+    data.qpos[watch.qpos] = 0.5 * (watch.low + watch.high)
+    watch(loop)  # type: ignore[arg-type]
+    assert watch.excess_rad == 0.0 and watch.joint is None
+    k = watch.names.index("leg_left_4_joint")
+    data.qpos[watch.qpos[k]] = watch.high[k] + 0.05
+    watch(loop)  # type: ignore[arg-type]
+    assert watch.joint == "leg_left_4_joint" and watch.excess_rad == pytest.approx(0.05)
+    data.qpos[watch.qpos[k]] = watch.high[k] + 0.01  # less than before: the worst is kept
+    watch(loop)  # type: ignore[arg-type]
+    assert watch.excess_rad == pytest.approx(0.05)
