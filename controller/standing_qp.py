@@ -19,7 +19,7 @@ from controller.gains import StandingGains
 from controller.interface import ControlOutput
 from controller.qp_solvers import QPBackend, make_backend
 from controller.tasks import ComTask, OrientationTask, PostureTask, WrenchRegularisation
-from models.support_polygon import Edge, hull_vertices, polygon_edges
+from models.support_polygon import hull_vertices, polygon_edges
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec, SoleSpec
 
@@ -166,31 +166,26 @@ class StandingQP:
     def _support_from_placements(self) -> None:
         data = self.data
         contacts = self.formulation.contacts
-        corners = []
-        for contact in contacts:
-            placement = data.oMf[contact.frame_id]
-            for x, y in self.soles[contact.name].corners_local():
-                corners.append((placement.rotation @ np.array([x, y, 0.0]) + placement.translation)[:2])
-        corners_xy = np.array(corners)
+        corners_xy = self._sole_corners(0.0)
         margin = self.gains.zmp_margin_m
         sole_mid = np.mean([data.oMf[c.frame_id].translation for c in contacts], axis=0)
         task = self.com_task
         task.support_box = np.array([corners_xy.min(axis=0) + margin, corners_xy.max(axis=0) - margin])
-        task.support_edges = self._support_edges(margin) if self.gains.polygon_zmp else None
+        task.support_edges = None
+        if self.gains.polygon_zmp:  # the active soles' hull, each sole shrunk by the margin
+            task.support_edges = polygon_edges(hull_vertices([(x, y) for x, y in self._sole_corners(margin).tolist()]))
         task.com_ref = np.array([sole_mid[0], sole_mid[1], 0.0])
         task.ground_z_m = float(sole_mid[2])
 
-    def _support_edges(self, margin_m: float) -> list[Edge]:
-        """The edges of the active soles' hull, each sole shrunk by ``margin_m`` on every side."""
-        data, shrunk = self.data, []
+    def _sole_corners(self, shrink_m: float) -> np.ndarray:
+        """(4 per active sole, 2) the active soles' corners (x, y) on the ground [m], each sole
+        shrunk by ``shrink_m`` [m] on every side."""
+        corners = []
         for contact in self.formulation.contacts:
-            placement = data.oMf[contact.frame_id]
-            sole = self.soles[contact.name]
-            hx, hy = sole.length_m / 2 - margin_m, sole.width_m / 2 - margin_m
-            for x, y in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)):
-                point = placement.rotation @ np.array([x, y, 0.0]) + placement.translation
-                shrunk.append((float(point[0]), float(point[1])))
-        return polygon_edges(hull_vertices(shrunk))
+            placement = self.data.oMf[contact.frame_id]
+            for x, y in self.soles[contact.name].corners_local(shrink_m):
+                corners.append((placement.rotation @ np.array([x, y, 0.0]) + placement.translation)[:2])
+        return np.array(corners)
 
     # -- one tick ------------------------------------------------------------------------------
     def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:

@@ -49,21 +49,30 @@ def polygon_edges(vertices: list[tuple[float, float]]) -> list[Edge]:
     return [(ax, ay, bx - ax, by - ay) for (ax, ay), (bx, by) in zip(vertices, ends, strict=True)]
 
 
-def signed_distance_to_edges(edges: list[Edge], px: float, py: float) -> float:
-    """Distance from (px, py) to the edge of the polygon of ``edges`` [m]: positive inside,
-    negative out; -inf for no edges (a point or segment has no inside)."""
-    if not edges:
-        return float("-inf")
-    best = float("inf")
+def _closest_on_edges(edges: list[Edge], px: float, py: float) -> tuple[float, float, float, bool]:
+    """The boundary point of the polygon of ``edges`` nearest (px, py) [m], its squared
+    distance [m^2], and whether (px, py) is inside."""
     inside = len(edges) >= 3
+    best, bx, by = float("inf"), px, py
     for ax, ay, ex, ey in edges:
         apx, apy = px - ax, py - ay
         length2 = ex * ex + ey * ey
         t = 0.0 if length2 <= 1e-18 else min(1.0, max(0.0, (apx * ex + apy * ey) / length2))
         dx, dy = apx - t * ex, apy - t * ey
-        best = min(best, dx * dx + dy * dy)
+        d2 = dx * dx + dy * dy
+        if d2 < best:
+            best, bx, by = d2, ax + t * ex, ay + t * ey
         if ex * apy - ey * apx < 0.0:
             inside = False
+    return bx, by, best, inside
+
+
+def signed_distance_to_edges(edges: list[Edge], px: float, py: float) -> float:
+    """Distance from (px, py) to the edge of the polygon of ``edges`` [m]: positive inside,
+    negative out; -inf for no edges (a point or segment has no inside)."""
+    if not edges:
+        return float("-inf")
+    _, _, best, inside = _closest_on_edges(edges, px, py)
     distance = math.sqrt(best)
     return distance if inside else -distance
 
@@ -71,18 +80,7 @@ def signed_distance_to_edges(edges: list[Edge], px: float, py: float) -> float:
 def nearest_point_in_polygon(edges: list[Edge], px: float, py: float) -> tuple[float, float]:
     """The point of the polygon of ``edges`` nearest (px, py) [m]: the point itself inside (as
     :func:`signed_distance_to_edges` counts it), else the nearest point of its boundary."""
-    inside = len(edges) >= 3
-    best, bx, by = float("inf"), px, py
-    for ax, ay, ex, ey in edges:
-        apx, apy = px - ax, py - ay
-        length2 = ex * ex + ey * ey
-        t = 0.0 if length2 <= 1e-18 else min(1.0, max(0.0, (apx * ex + apy * ey) / length2))
-        qx, qy = ax + t * ex, ay + t * ey
-        d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy)
-        if d2 < best:
-            best, bx, by = d2, qx, qy
-        if ex * apy - ey * apx < 0.0:
-            inside = False
+    bx, by, _, inside = _closest_on_edges(edges, px, py)
     return (px, py) if inside else (bx, by)
 
 

@@ -34,9 +34,10 @@ class SoleSpec:
         if not (self.length_m > 0 and self.width_m > 0):
             raise InvalidConfigError("sole length_m and width_m must be positive", "length_m")
 
-    def corners_local(self) -> tuple[tuple[float, float], ...]:
-        """The four corners (x, y) in the sole frame [m], counter-clockwise."""
-        hx, hy = self.length_m / 2, self.width_m / 2
+    def corners_local(self, shrink_m: float = 0.0) -> tuple[tuple[float, float], ...]:
+        """The four corners (x, y) in the sole frame [m], counter-clockwise; ``shrink_m`` [m]
+        moves every side that far in."""
+        hx, hy = self.length_m / 2 - shrink_m, self.width_m / 2 - shrink_m
         return ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))
 
 
