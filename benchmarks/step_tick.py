@@ -1,9 +1,11 @@
 """Cost of the step fallback's ticks against the standing QP's, side by side in one run.
 
 Run: python benchmarks/step_tick.py [--robot talos] [--severity 1.3] [--rounds 3] [--swing-s 0.2 0.3]
+    [--solver daqp osqp] [--joint-limits on off]
 Each round runs the same forward push: standing QP only (the robot falls), then with the step
-fallback engaged at the push onset, once per swing time asked for (default: the robot's), in
-turn, so that the swing times are compared in one run. Per control tick it prints p50 / p99 [us] of the
+fallback engaged at the push onset, once per variant asked for (every combination of the swing
+times, QP solvers and joint-limit rows given; default: the fallback's own settings), in turn, so
+that the variants are compared in one run. Per control tick it prints p50 / p99 [us] of the
 standing QP's ticks, of the step's single-support and double-support ticks, and of the ticks that
 switch a contact (the QP's workspace is rebuilt there).
 """
@@ -11,6 +13,7 @@ switch a contact (the QP's workspace is rebuilt there).
 from __future__ import annotations
 
 import argparse
+import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -51,13 +54,23 @@ def main() -> None:
     parser.add_argument("--severity", type=float, default=1.3)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--swing-s", type=float, nargs="+", default=None, help="swing times [s] to compare")
+    parser.add_argument("--solver", nargs="+", default=["daqp"], help="the step QP's solvers to compare")
+    parser.add_argument("--joint-limits", nargs="+", choices=("on", "off"), default=None, help="with/without")
     args = parser.parse_args()
     spec = load_spec(args.robot)
     push = make_push(spec, "abrupt", args.severity * threshold_n(spec.name, "abrupt", 0.0), 1.5, 0.0)
     base = STEP_CONFIGS.get(spec.name, StepConfig())
-    configs = [base] if args.swing_s is None else [replace(base, swing_s=s) for s in args.swing_s]
+    swings = [base.swing_s] if args.swing_s is None else args.swing_s
+    limits = [base.joint_limits] if args.joint_limits is None else [x == "on" for x in args.joint_limits]
+    variants: dict[str, tuple[StepConfig, str]] = {
+        f"{swing:.2f} s, {solver}, joint limits {'on' if on else 'off'}": (
+            replace(base, swing_s=swing, joint_limits=on),
+            solver,
+        )
+        for swing, solver, on in itertools.product(swings, args.solver, limits)
+    }
     standing: list[float] = []
-    ticks_by: dict[float, tuple[list[float], list[float], list[float]]] = {c.swing_s: ([], [], []) for c in configs}
+    ticks_by: dict[str, tuple[list[float], list[float], list[float]]] = {label: ([], [], []) for label in variants}
     for _ in range(args.rounds):
         _, plain = simulate_push(spec, push)
         up = [
@@ -66,9 +79,9 @@ def main() -> None:
             if h > 0.8 * plain.record.com_height_m[0]
         ]
         standing += up  # the standing QP's ticks while upright
-        for config in configs:
-            single, double, switch = ticks_by[config.swing_s]
-            step = StepFallback(spec, config)
+        for label, (config, solver) in variants.items():
+            single, double, switch = ticks_by[label]
+            step = StepFallback(spec, config, solver=solver)
             log = PhaseLog(step)
             _, loop = simulate_push(spec, push, plugins=(OnsetTrigger(push.start_s),), fallback=step)
             ticks = [
@@ -80,16 +93,17 @@ def main() -> None:
                 (switch if switched else single if phase is Phase.SWING else double).append(t)
     print(f"{args.robot}, {args.severity}x forward push, {args.rounds} rounds; control tick p50 / p99 [us]")
     print(f"  standing QP (upright)              {_us(standing)}   ({len(standing)} ticks)")
-    for swing_s, (single, double, switch) in ticks_by.items():
-        print(f"  step {swing_s:.2f} s, single support      {_us(single)}   ({len(single)} ticks)")
-        print(f"  step {swing_s:.2f} s, double support      {_us(double)}   ({len(double)} ticks)")
-        print(f"  step {swing_s:.2f} s, contact switch      {_us(switch)}   ({len(switch)} ticks)")
+    for label, (single, double, switch) in ticks_by.items():
+        print(f"  step {label}")
+        print(f"    single support                   {_us(single)}   ({len(single)} ticks)")
+        print(f"    double support                   {_us(double)}   ({len(double)} ticks)")
+        print(f"    contact switch                   {_us(switch)}   ({len(switch)} ticks)")
         ratio = (
             np.percentile(np.array(single), 99) / np.percentile(np.array(standing), 99)
             if single and standing
             else float("nan")
         )
-        print(f"  step {swing_s:.2f} s, p99 single support / standing: {ratio:.2f}")
+        print(f"    p99 single support / standing    {ratio:.2f}")
 
 
 if __name__ == "__main__":

@@ -161,7 +161,7 @@ class Formulation:
         sizes: list[tuple[str, int, bool]] = [
             *((c.name, c.n_rows(nv), True) for c in equalities),
             *((_motion(c.name), c.n_motion_rows, True) for c in contacts),
-            *((t.name, t.n_slack, True) for t in self.tasks),
+            *((t.name, t.n_slack, t.equality) for t in self.tasks),
             *((_wrench(c.name), c.n_wrench_rows, False) for c in contacts),
             *((c.name, c.n_rows(nv), False) for c in inequalities),
         ]

@@ -37,6 +37,12 @@ class StandingGains:
         loaded soles' hull, each sole shrunk by ``zmp_margin_m``) rather than clamping it to the
         polygon's bounding box; the CMP margin is then not used. Off for standing (the recorded
         data were made with the box); the stepping controller turns it on.
+    joint_limits: bound each joint's acceleration so that braking at
+        ``joint_limit_braking_radps2`` still stops it inside its position range (soft bounds,
+        :class:`controller.tasks.JointPositionLimits`). Off for standing (the recorded data were
+        made without them); the stepping controller turns them on.
+    joint_limit_weight: the cost weight of going past those bounds.
+    joint_limit_braking_radps2: the deceleration those bounds brake a joint with [rad/s^2].
     """
 
     rate_hz: float = 500.0
@@ -59,6 +65,9 @@ class StandingGains:
     cmp_margin_m: float = 0.0
     torsion_limit: bool = False
     polygon_zmp: bool = False
+    joint_limits: bool = False
+    joint_limit_weight: float = 100.0
+    joint_limit_braking_radps2: float = 50.0
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "dcm_gain", "com_weight", "friction"):
@@ -66,6 +75,8 @@ class StandingGains:
                 raise InvalidConfigError(f"{name} must be positive", name)
         if self.cmp_margin_m < 0:
             raise InvalidConfigError("cmp_margin_m must be non-negative", "cmp_margin_m")
+        if not self.joint_limit_braking_radps2 > 0:
+            raise InvalidConfigError("joint_limit_braking_radps2 must be positive", "joint_limit_braking_radps2")
         if not 0 < self.cop_margin <= 1:
             raise InvalidConfigError("cop_margin must be in (0, 1]", "cop_margin")
 

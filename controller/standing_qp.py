@@ -18,7 +18,7 @@ from controller.formulation import Formulation
 from controller.gains import StandingGains
 from controller.interface import ControlOutput
 from controller.qp_solvers import QPBackend, make_backend
-from controller.tasks import ComTask, OrientationTask, PostureTask, WrenchRegularisation
+from controller.tasks import ComTask, JointPositionLimits, OrientationTask, PostureTask, Task, WrenchRegularisation
 from models.support_polygon import hull_vertices, polygon_edges
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec, SoleSpec
@@ -64,11 +64,16 @@ class StandingQP:
         self.torso_task = OrientationTask(model.getFrameId(spec.torso_link), g.torso_weight, g.torso_kp, g.torso_kd)
         self.posture_task = PostureTask(g.posture_weight, g.posture_kp, g.posture_kd, model.nq)
         self.actuation = ActuationLimits(self.tau_max)
+        tasks: list[Task] = [self.com_task, self.torso_task, self.posture_task, WrenchRegularisation(g.force_weight)]
+        if g.joint_limits:
+            tasks.append(
+                JointPositionLimits(model, g.joint_limit_weight, 1.0 / g.rate_hz, g.joint_limit_braking_radps2)
+            )
         self.formulation = Formulation(
             model,
             constraints=(FloatingBaseDynamics(), self.actuation),
             contacts=[sole_contact(model, sole, g) for sole in spec.soles],
-            tasks=(self.com_task, self.torso_task, self.posture_task, WrenchRegularisation(g.force_weight)),
+            tasks=tasks,
             data=self.data,
         )
         self.solver = solver

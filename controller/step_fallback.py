@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from controller.contacts import SoleContact
+from controller.fallbacks import CrouchFallback
 from controller.gains import gains_for
 from controller.guarded_qp import GuardedQP
 from controller.plugins import Alarm, Tick
@@ -76,7 +77,20 @@ class StepConfig:
     (:class:`controller.gains.StandingGains`): without it the QP asked a single stance sole for more
     yaw torque than it holds, and the sole spun on the ground (seen: 140 deg within 0.4 s of a
     lateral step, the robot turning with it); polygon_zmp: the CoM task's desired ZMP on the
-    support polygon rather than its bounding box (:class:`controller.gains.StandingGains`).
+    support polygon rather than its bounding box (:class:`controller.gains.StandingGains`);
+    joint_limits, joint_limit_braking_radps2: each joint's acceleration bounded so that braking at
+    this deceleration [rad/s^2] still stops it inside its range (soft bounds,
+    :class:`controller.tasks.JointPositionLimits`; without them the joints went up to 0.085 rad past
+    their ranges in steps that caught a fall, MuJoCo's limits being soft. Talos, engaged at the
+    onset of 28 abrupt would-fall pushes: 100 rad/s^2 caught 28 with 0.002 rad at most past a
+    range, 50 caught 27 with 0.004, 20 caught 27 with 0.014: braking from further out cost a
+    strong lateral push its step's reach); crouch_tilt_deg: the second stage, off by default
+    (None): the base tilted this far from upright [deg] means the steps have not caught the fall,
+    and the protective crouch (:class:`controller.fallbacks.CrouchFallback`) takes over to the end.
+    Measured at 45 deg (no run the steps saved tilted past 39 deg on Talos, 34 on G1): it took over
+    in all 29 falls the steps left (eager monitor, both robots, abrupt and incipient) and in no run
+    they saved, but too late to matter: impact torso speed 3.25 against 3.17 m/s mean, 4.16
+    against 4.68 max (docs/experiments.md, "A second stage").
     """
 
     swing_s: float = 0.2
@@ -97,6 +111,9 @@ class StepConfig:
     alarm_threshold: float | None = STEP_ALARM_THRESHOLD
     torsion_limit: bool = True
     polygon_zmp: bool = True
+    joint_limits: bool = True
+    joint_limit_braking_radps2: float = 100.0
+    crouch_tilt_deg: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
@@ -104,6 +121,8 @@ class StepConfig:
                 raise InvalidConfigError(f"{name} must be positive", name)
         if self.max_steps < 1:
             raise InvalidConfigError("max_steps must be at least 1", "max_steps")
+        if self.crouch_tilt_deg is not None and not 0 < self.crouch_tilt_deg < 90:
+            raise InvalidConfigError("crouch_tilt_deg must be in (0, 90) deg, or None", "crouch_tilt_deg")
 
 
 class Phase(enum.Enum):
@@ -111,6 +130,7 @@ class Phase(enum.Enum):
     WAITING = "waiting"  # engaged, double support until the capture point leaves the support
     SWING = "swing"
     LANDED = "landed"  # double support after a step
+    CROUCH = "crouch"  # the fall is lost: the protective crouch commands to the end
 
 
 # Per robot. G1 (33 kg, 0.06 m wide soles) steps with a softer, lower swing (engaged at the
@@ -121,20 +141,28 @@ class Phase(enum.Enum):
 # floored 17 of 30 safe incipient pushes at the onset). The ZMP on the support polygon (Talos:
 # 26 against 25 of 28 abrupt would-fall pushes with the monitor, 21 against 20 of 31 incipient)
 # costs G1 incipient pushes (15 against 21 of 30 at the onset, 16 against 19 with the monitor;
-# abrupt ones unchanged), so G1 keeps the box.
+# abrupt ones unchanged), so G1 keeps the box. Its lighter limbs brake their joints at 200 rad/s^2
+# (monitor trigger, 26 abrupt would-fall pushes: 22 caught against 19 at Talos's 100, 22 at 400,
+# 21 without the joint-limit rows).
 STEP_CONFIGS = {
     "talos": StepConfig(),
-    "g1": StepConfig(clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, polygon_zmp=False),
+    "g1": StepConfig(
+        clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, polygon_zmp=False, joint_limit_braking_radps2=200.0
+    ),
 }
 
 
 class StepFallback:
     """Stepping recovery (see the module doc). ``alarm_threshold``: the monitor threshold this
-    fallback asks for (``config.alarm_threshold``; None: the model's)."""
+    fallback asks for (``config.alarm_threshold``; None: the model's). ``solver``: the QP backend
+    (:func:`controller.qp_solvers.make_backend`); DAQP by default: with the joint-limit rows OSQP
+    ran out of iterations on 1 % of a lateral step's ticks (each a tick of gravity compensation
+    mid-swing), which DAQP, an active-set method exact on its active set, never did; and its
+    single-support tick took p50 490 against 660 us."""
 
     name = "step"
 
-    def __init__(self, spec: RobotSpec, config: StepConfig | None = None, solver: str = "osqp") -> None:
+    def __init__(self, spec: RobotSpec, config: StepConfig | None = None, solver: str = "daqp") -> None:
         if spec.name not in STEP_LIMITS:
             raise InvalidConfigError(f"no step limits for robot {spec.name!r}", "robot")
         self.spec = spec
@@ -151,6 +179,8 @@ class StepFallback:
                 dcm_gain=self.config.dcm_gain,
                 torsion_limit=self.config.torsion_limit,
                 polygon_zmp=self.config.polygon_zmp,
+                joint_limits=self.config.joint_limits,
+                joint_limit_braking_radps2=self.config.joint_limit_braking_radps2,
             ),
             solver=solver,
         )
@@ -175,6 +205,9 @@ class StepFallback:
         self._swing: tuple[StepPlan, SwingTrajectory, float] | None = None
         self._xi_engaged: np.ndarray | None = None
         self._phase_s = 0.0
+        self._crouch = CrouchFallback(spec)
+        self.crouched_s: float | None = None  # when the crouch took over, if it did
+        self._alarm: Alarm | None = None
         self._warm_up()
         self.controller.reset(self._q_ref)
         self.guard.reset(self._q_ref)
@@ -241,6 +274,7 @@ class StepFallback:
         self.guard.reset(self._q_ref)
         self.engaged_s = tick.time_s
         self.steps, self.touchdowns_s = [], []
+        self.crouched_s, self._alarm = None, alarm
         self.phase = Phase.WAITING
         self._phase_s = tick.time_s
         self._xi_engaged = self._capture_point(tick.q, tick.v)[0]
@@ -355,7 +389,23 @@ class StepFallback:
         return float(placement.translation[2]) - float(self.controller.com_task.ground_z_m)
 
     def command(self, tick: Tick) -> np.ndarray:
-        if self.engaged_s is None:
+        if self.engaged_s is None or self._alarm is None:
             raise InvalidConfigError("the step fallback commands only once engaged", "engage")
+        if self.phase is not Phase.CROUCH and self._lost(tick.q):
+            self.phase = Phase.CROUCH
+            self.crouched_s = tick.time_s
+            self._crouch.engage(tick, self._alarm)
+        if self.phase is Phase.CROUCH:
+            return self._crouch.command(tick)
         self._update_phase(tick)
         return self.guard.command(tick.q, tick.v)
+
+    def _lost(self, q: np.ndarray) -> bool:
+        """Whether the base has tilted past ``crouch_tilt_deg`` from upright (q: Pinocchio's,
+        the base quaternion x, y, z, w at q[3:7])."""
+        limit = self.config.crouch_tilt_deg
+        if limit is None:
+            return False
+        x, y = float(q[3]), float(q[4])
+        up = 1.0 - 2.0 * (x * x + y * y)  # the base z-axis' world z component: cos(tilt)
+        return up < math.cos(math.radians(limit))

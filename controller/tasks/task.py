@@ -22,10 +22,13 @@ class Task(ABC):
     Attributes
     ----------
     name : unique within a formulation.
-    n_slack : slack variables the task adds, and as many equality rows (0: a pure cost).
+    n_slack : slack variables the task adds, and as many rows (0: a pure cost).
+    equality : whether those rows are equalities (a residual task's) or inequalities (a soft
+        bound's, :class:`~controller.tasks.joint_position_limits.JointPositionLimits`).
     """
 
     n_slack: int = 0
+    equality: bool = True
 
     def __init__(self, name: str, weight: float) -> None:
         if not weight >= 0:

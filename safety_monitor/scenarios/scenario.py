@@ -132,7 +132,8 @@ class ScenarioResult:
     ground_contact_body: str | None
     impact_torso_speed_mps: float | None
     # The furthest any limited joint went past its model range over the run [rad] (0: within),
-    # and which (MuJoCo's joint limits are soft; the QP has no joint-position limit).
+    # and which (MuJoCo's joint limits are soft; the standing QP bounds no joint position, the
+    # stepping QP's bounds are soft: controller.tasks.JointPositionLimits).
     joint_limit_excess_rad: float
     joint_limit_excess_joint: str | None
     min_com_height_m: float

@@ -184,3 +184,40 @@ def test_the_threshold_a_fallback_asks_for_is_known_without_building_it(robot: s
     spec = load_spec(robot)
     for name in FALLBACKS:
         assert fallback_alarm_threshold(name, spec) == getattr(make_fallback(name, spec), "alarm_threshold", None)
+
+
+def test_a_base_tilted_past_the_limit_hands_over_to_the_crouch_for_good() -> None:
+    """Engaged upright, the step commands its QP; the base tilted 50 deg (past the 45 deg limit),
+    the crouch takes over and keeps the command even once the base is upright again; at 40 deg
+    it does not; with no limit it never does."""
+    from dataclasses import replace
+
+    from controller.plugins import Alarm, Tick
+    from controller.step_fallback import STEP_CONFIGS, Phase, StepFallback
+    from models.state import RobotState
+
+    def tick(step: StepFallback, time_s: float, tilt_deg: float) -> Tick:
+        q = step.controller.q_ref.copy()
+        half = np.radians(tilt_deg) / 2  # about the x-axis: quaternion (x, y, z, w) = (sin, 0, 0, cos)
+        q[3:7] = [np.sin(half), 0.0, 0.0, np.cos(half)]
+        v = np.zeros(step.controller.nv)
+        wrenches = np.zeros((2, 6))
+        wrenches[:, 2] = 9.81 * 90.27 / 2
+        state = RobotState(time_s, q, v, wrenches, np.zeros(step.controller.nj))
+        return Tick(time_s, q, v, np.zeros(step.controller.nj), lambda: state)
+
+    alarm = Alarm(1.0, "test", "critical fault", {})
+    for limit, tilts, crouched in (
+        (45.0, (0.0, 40.0, 50.0, 0.0), [False, False, True, True]),
+        (None, (50.0,), [False]),
+    ):
+        step = StepFallback(TALOS, replace(STEP_CONFIGS["talos"], crouch_tilt_deg=limit))
+        step.engage(tick(step, 1.0, 0.0), alarm)
+        for k, (tilt, expected) in enumerate(zip(tilts, crouched, strict=True)):
+            t = tick(step, 1.002 + 0.002 * k, tilt)
+            command = step.command(t)
+            assert (step.phase is Phase.CROUCH) is expected
+            assert np.isfinite(command).all()
+            if expected:
+                np.testing.assert_array_equal(command, step._crouch.command(t))  # the crouch's torques
+        assert (step.crouched_s is not None) is any(crouched)

@@ -176,10 +176,11 @@ class _EngageAt:
     strict=True,
     raises=AssertionError,
     reason="issue 13, open: engaging `step` on this survivable lateral push (370 N at 293 deg, 0.93x) "
-    "floors Talos when engaged 0.37 s or more after the push (8 of 25 engagement times from 2.00 to "
-    "2.48 s, all from 2.28 s on; 12 before the step was planned in the base's heading, 20 before the "
-    "stance sole's yaw torque was bounded): the standing controller has by then let both soles spin "
-    "on the ground (about 110 and -75 deg)",
+    "floors Talos when engaged 0.5 s or more after the push (4 of 25 engagement times from 2.00 to "
+    "2.48 s, all from 2.42 s on; 8 before the stepping QP bounded the joints' positions and solved "
+    "with DAQP, 12 before the step was planned in the base's heading, 20 before the stance sole's "
+    "yaw torque was bounded): the standing controller has by then let both soles spin on the "
+    "ground (about 110 and -75 deg)",
 )
 def test_stepping_on_a_survivable_lateral_push_never_floors_the_robot() -> None:
     from safety_monitor.scenarios.fallback_study import FallbackStudy
@@ -190,7 +191,7 @@ def test_stepping_on_a_survivable_lateral_push_never_floors_the_robot() -> None:
     study = FallbackStudy("talos", "", fallbacks=("step",), faults=("abrupt",), count=2, directions="omni")
     scenario = next(s for _, s in study.scenarios() if 290 < s.direction_deg < 295)
     assert not run_scenario(scenario).fell  # the robot survives the push alone
-    for time_s in (2.10, 2.20, 2.30, 2.40):
+    for time_s in (2.10, 2.20, 2.30, 2.40, 2.44):
         assert not run_scenario(scenario, fallback="step", plugins=(_EngageAt(time_s),)).fell, time_s
 
 
