@@ -157,8 +157,9 @@ class StepFallback:
     fallback asks for (``config.alarm_threshold``; None: the model's). ``solver``: the QP backend
     (:func:`controller.qp_solvers.make_backend`); DAQP by default: with the joint-limit rows OSQP
     ran out of iterations on 1 % of a lateral step's ticks (each a tick of gravity compensation
-    mid-swing), which DAQP, an active-set method exact on its active set, never did; and its
-    single-support tick took p50 490 against 660 us."""
+    mid-swing), which DAQP, an active-set method exact on its active set, never did; its
+    single-support tick p50 / p99 513 / 971 against OSQP's 555 / 1030 us
+    (``benchmarks/step_tick.py``)."""
 
     name = "step"
 
