@@ -206,7 +206,8 @@ class StepFallback:
         self._swing: tuple[StepPlan, SwingTrajectory, float] | None = None
         self._xi_engaged: np.ndarray | None = None
         self._phase_s = 0.0
-        self._crouch = CrouchFallback(spec)
+        # The second stage's controller, built only when it can engage (a Pinocchio model of its own).
+        self._crouch = CrouchFallback(spec) if self.config.crouch_tilt_deg is not None else None
         self.crouched_s: float | None = None  # when the crouch took over, if it did
         self._alarm: Alarm | None = None
         self._warm_up()
@@ -392,12 +393,13 @@ class StepFallback:
     def command(self, tick: Tick) -> np.ndarray:
         if self.engaged_s is None or self._alarm is None:
             raise InvalidConfigError("the step fallback commands only once engaged", "engage")
-        if self.phase is not Phase.CROUCH and self._lost(tick.q):
+        crouch = self._crouch
+        if crouch is not None and self.phase is not Phase.CROUCH and self._lost(tick.q):
             self.phase = Phase.CROUCH
             self.crouched_s = tick.time_s
-            self._crouch.engage(tick, self._alarm)
-        if self.phase is Phase.CROUCH:
-            return self._crouch.command(tick)
+            crouch.engage(tick, self._alarm)
+        if crouch is not None and self.phase is Phase.CROUCH:
+            return crouch.command(tick)
         self._update_phase(tick)
         return self.guard.command(tick.q, tick.v)
 

@@ -219,5 +219,7 @@ def test_a_base_tilted_past_the_limit_hands_over_to_the_crouch_for_good() -> Non
             assert (step.phase is Phase.CROUCH) is expected
             assert np.isfinite(command).all()
             if expected:
+                assert step._crouch is not None
                 np.testing.assert_array_equal(command, step._crouch.command(t))  # the crouch's torques
         assert (step.crouched_s is not None) is any(crouched)
+        assert (step._crouch is None) is (limit is None)  # nothing built that cannot engage
