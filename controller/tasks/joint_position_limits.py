@@ -113,7 +113,9 @@ class JointPositionLimits(Task):
 
     def _stop_speed(self, distance: np.ndarray) -> np.ndarray:
         """The speed [rad/s] toward a limit after one period from which braking at B stops at
-        the limit: the positive root of v1^2 + B dt v1 - 2 B distance = 0 (0 when none)."""
+        the limit: the larger root of v1^2 + B dt v1 - 2 B distance = 0 (negative: move away);
+        with no real root (the joint already past its stopping point), the vertex -B dt / 2,
+        whose bound the caller caps at braking at B."""
         b_dt = self.max_braking_radps2 * self.period_s
         disc = np.maximum(b_dt * b_dt + 8.0 * self.max_braking_radps2 * distance, 0.0)
         return 0.5 * (np.sqrt(disc) - b_dt)
