@@ -303,9 +303,13 @@ def test_workers_zero_and_a_repeated_count_are_refused(tmp_path: Path) -> None:
 
 
 _GENERATE_SCRIPT = """
+import signal
 import sys
 from pathlib import Path
 from safety_monitor.data.generate import GenerationRequest, generate
+# As in a terminal's process: a test suite started in the background (nohup, `cmd &`) hands its
+# children SIGINT ignored, and the Ctrl-C would never arrive.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 FAST = {FAST!r}
 request = GenerationRequest("talos", {{"abrupt": 6, "incipient": 4}}, Path(sys.argv[1]), seed=11, shard_size=1,
                             protocol_overrides=FAST)
