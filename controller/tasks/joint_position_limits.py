@@ -81,6 +81,7 @@ class JointPositionLimits(Task):
         # The absent limits as 0 in the arithmetic (their bound is then set to infinity).
         self._q_min = np.where(self._low_set, self.q_min, 0.0)
         self._q_max = np.where(self._high_set, self.q_max, 0.0)
+        self._low_unset, self._high_unset = ~self._low_set, ~self._high_set  # per tick: no inversions
 
     def weights(self, layout: VariableLayout) -> list[Weight]:
         return [Weight(layout.slacks[self.name], self.weight)]
@@ -104,8 +105,8 @@ class JointPositionLimits(Task):
         a_min = (-self._stop_speed(qj - self._q_min + 0.5 * dt * vj) - vj) / dt
         np.maximum(a_max, -brake, out=a_max)  # past stopping in time: brake at B, no harder
         np.minimum(a_min, brake, out=a_min)
-        a_max[~self._high_set] = np.inf
-        a_min[~self._low_set] = -np.inf
+        a_max[self._high_unset] = np.inf
+        a_min[self._low_unset] = -np.inf
         # Past both stopping points at once (a narrow range, a joint already beyond one end):
         # the interval would be empty; the lower bound gives way.
         np.minimum(a_min, a_max, out=a_min)
