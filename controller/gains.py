@@ -30,9 +30,11 @@ class StandingGains:
         soles can give and lets the QP find it in angular momentum (the hip strategy).
     torsion_limit: bound each sole's yaw torque by what friction over the sole can hold,
         |tz| <= mu r fz (r: two thirds of the smaller CoP half-size, the friction torque of a
-        uniformly loaded disc inscribed in the sole). Off for standing (the recorded thresholds,
-        data sets and models were made without it); the stepping controller turns it on (a
-        single stance sole asked for more yaw torque than it holds spins on the ground).
+        uniformly loaded disc inscribed in the sole). On for both robots (the calibration module,
+        data sets and shipped models were made with it): without it an abrupt push off the
+        sagittal plane spun the soles on the ground (Talos's diagonal thresholds 18-41 % lower,
+        G1's 1.5-1.9x lower); the stepping controller has it on too (a single stance sole asked
+        for more yaw torque than it holds spins on the ground).
     polygon_zmp: put the CoM task's desired ZMP at the support polygon's nearest point (the
         loaded soles' hull, each sole shrunk by ``zmp_margin_m``) rather than clamping it to the
         polygon's bounding box; the CMP margin is then not used. Off for standing (the recorded
@@ -83,9 +85,9 @@ class StandingGains:
 
 GAINS: dict[str, StandingGains] = {
     # 90 kg, CoM 0.88 m: TSID-like weights (CoM 1, posture 1e-3).
-    "talos": StandingGains(),
+    "talos": StandingGains(torsion_limit=True),
     # 33 kg, CoM 0.67 m, short feet (0.17 m): a tighter ZMP margin.
-    "g1": StandingGains(zmp_margin_m=0.008),
+    "g1": StandingGains(zmp_margin_m=0.008, torsion_limit=True),
 }
 
 

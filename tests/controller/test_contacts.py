@@ -68,7 +68,7 @@ def test_a_wrench_inside_the_cone_and_cop_box_satisfies_every_row(qp: StandingQP
             # Near a corner of the pyramid and of the CoP rectangle: CoP (x, y) = (-ty / fz, tx / fz).
             f_t = 0.99 * g.friction * fz
             cop = (0.99 * sx * hx, 0.99 * sy * hy)
-            wrench = np.array([sx * f_t / np.sqrt(2), sy * f_t / np.sqrt(2), fz, cop[1] * fz, -cop[0] * fz, 3.0])
+            wrench = np.array([sx * f_t / np.sqrt(2), sy * f_t / np.sqrt(2), fz, cop[1] * fz, -cop[0] * fz, 1.0])
             assert _violated(qp, sole.frame, wrench) == []
         assert _violated(qp, sole.frame, np.array([0.0, 0.0, 1.01 * g.min_normal_force_n, 0, 0, 0])) == []
 
@@ -120,7 +120,8 @@ def test_the_torsion_limit_bounds_the_yaw_torque_by_friction_over_the_sole(spec)
     gains = replace(gains_for(spec.name), torsion_limit=True)
     limited = StandingQP(spec, gains)
     limited.reset(standing_configuration(spec, limited.model))
-    plain = make_qp(spec)
+    plain = StandingQP(spec, replace(gains_for(spec.name), torsion_limit=False))
+    plain.reset(standing_configuration(spec, plain.model))
     fz = 300.0
     for sole in spec.soles:
         radius = 2 / 3 * min(gains.cop_margin * sole.length_m / 2, gains.cop_margin * sole.width_m / 2)

@@ -23,18 +23,19 @@ def test_layout_is_the_documented_one(spec: RobotSpec) -> None:
         for name, block in f.blocks.items()
         if block.rows.stop > block.rows.start
     }
+    w = 11 if qp.gains.torsion_limit else 9  # cone 4, normal force 1, CoP 4, torsion 2
     assert rows == {
         "dynamics": (0, 6),
         f"{left}/motion": (6, 12),
         f"{right}/motion": (12, 18),
         "com": (18, 21),
         "torso": (21, 24),
-        f"{left}/wrench": (24, 33),
-        f"{right}/wrench": (33, 42),
-        "actuation": (42, 42 + nj),
+        f"{left}/wrench": (24, 24 + w),
+        f"{right}/wrench": (24 + w, 24 + 2 * w),
+        "actuation": (24 + 2 * w, 24 + 2 * w + nj),
     }
-    assert (qp.n, qp.m) == (nv + 18, 42 + nj)
-    assert f.equality.tolist() == [True] * 24 + [False] * (18 + nj)
+    assert (qp.n, qp.m) == (nv + 18, 24 + 2 * w + nj)
+    assert f.equality.tolist() == [True] * 24 + [False] * (2 * w + nj)
 
 
 def _rows_and_columns(qp: StandingQP, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -55,7 +56,7 @@ def test_removing_a_contact_drops_exactly_its_columns_and_rows(side: int) -> Non
     rows, columns = _rows_and_columns(qp, name)
     removed = qp.remove_contact(name)
     f.update(q, v)
-    assert (f.n, f.m) == (before["A"].shape[1] - 6, before["A"].shape[0] - 15)
+    assert (f.n, f.m) == (before["A"].shape[1] - 6, before["A"].shape[0] - 6 - removed.n_wrench_rows)
     assert name not in f.layout.wrenches and f"{name}/motion" not in f.blocks
     np.testing.assert_array_equal(f.A, np.delete(np.delete(before["A"], rows, axis=0), columns, axis=1))
     for key in ("l", "u", "equality"):

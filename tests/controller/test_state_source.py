@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -85,10 +87,14 @@ def test_the_standing_controller_holds_30_s_on_the_estimate() -> None:
 
 def test_leg_odometry_survives_a_lateral_push_that_rocks_the_feet() -> None:
     """A 370 N push to the right lifts the left sole, which lands rocking on its edge and
-    slipping: loaded, yet moving. Without the gate the base velocity error reached 1.05 m/s."""
+    slipping: loaded, yet moving. Without the gate the base velocity error reached 1.05 m/s.
+    The feet rock when the soles' yaw torque is unbounded; with the bound (the default) torso
+    pushes of 370-420 N at 225-315 deg, up to the threshold, gated nothing out, so this runs the
+    standing QP without it: the gate is for what a user's own controller may do."""
     source = EstimatedState(build_scene(TALOS), IDEAL_SENSORS)
     scene = build_scene(TALOS)
-    loop = ControlLoop(scene, StandingQP(TALOS, gains_for("talos")), state_source=source)
+    gains = replace(gains_for("talos"), torsion_limit=False)
+    loop = ControlLoop(scene, StandingQP(TALOS, gains), state_source=source)
     loop.reset(standing_configuration(TALOS, loop.controller.model))
     push = np.array([0.0, -370.0, 0.0])
     loop.run(1.7, lambda t: (scene.torso_body_id, push) if 1.0 <= t < 1.075 else None)

@@ -172,24 +172,21 @@ class _EngageAt:
             tick.raise_alarm(self.name, "engaged by the test")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="issue 13, open: engaging `step` on this survivable lateral push (370 N at 293 deg, 0.93x) "
-    "floors Talos when engaged 0.5 s or more after the push (4 of 25 engagement times from 2.00 to "
-    "2.48 s, all from 2.42 s on; 8 before the stepping QP bounded the joints' positions and solved "
-    "with DAQP, 12 before the step was planned in the base's heading, 20 before the stance sole's "
-    "yaw torque was bounded): the standing controller has by then let both soles spin on the "
-    "ground (about 110 and -75 deg)",
-)
 def test_stepping_on_a_survivable_lateral_push_never_floors_the_robot() -> None:
+    """Issue 13's harm target on a survivable lateral push (the study's push at 293 deg, 440 N:
+    drawn as a would-fall one, 1.06 x the recorded threshold, but survived alone): engaging
+    `step` at any of these times never floors it. Before the standing QP bounded the soles' yaw
+    torque the thresholds were lower and this draw was 370 N, which `step` floored at 4 of 25
+    engagement times from 2.42 s on (the standing controller had let both soles spin on the
+    ground); with the bound the 370 N push stands at all 25 (docs/experiments.md) and this one
+    at the five below."""
+    from safety_monitor.data.calibration import threshold_n
     from safety_monitor.scenarios.fallback_study import FallbackStudy
     from safety_monitor.scenarios.scenario import run_scenario
 
-    # The study above's second push: drawn as a would-fall one (severity over 1 against the
-    # recorded threshold) but survived alone. Only an assertion counts as the expected failure.
     study = FallbackStudy("talos", "", fallbacks=("step",), faults=("abrupt",), count=2, directions="omni")
     scenario = next(s for _, s in study.scenarios() if 290 < s.direction_deg < 295)
+    assert scenario.force_n > threshold_n("talos", "abrupt", scenario.direction_deg)  # drawn as would-fall
     assert not run_scenario(scenario).fell  # the robot survives the push alone
     for time_s in (2.10, 2.20, 2.30, 2.40, 2.44):
         assert not run_scenario(scenario, fallback="step", plugins=(_EngageAt(time_s),)).fell, time_s
