@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -171,8 +171,6 @@ class StepFallback:
         self.alarm_threshold = self.config.alarm_threshold
         self.limits = STEP_LIMITS[spec.name]
         gains = gains_for(spec.name)
-        from dataclasses import replace
-
         self.controller = StandingQP(
             spec,
             replace(
