@@ -15,6 +15,7 @@ if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.env
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 from controller.fallbacks import FALLBACKS
+from models.dcm_frame import FRAMES
 from models.features import FEATURE_SETS
 from robots import ROBOTS, SafetyMonitorError, load_spec
 from safety_monitor.data.protocol import FAULT_TYPES
@@ -348,6 +349,9 @@ def _train(args: argparse.Namespace) -> int:
         lead_members=args.lead_members,
         subtract_initial=args.subtract_initial,
         feature_set=args.features or (init.feature_set if init else "omni"),
+        classifier_frame=args.classifier_frame or (init.classifier_frame if init else "midsole"),
+        lead_time_frame=args.lead_time_frame
+        or (init.lead_time_frame if init else "midsole" if args.features == "sagittal" else "dcm"),
         test_count=args.test_count,
     )
     calibration = [(Path(c).name, load_dataset(c)) for c in args.calibrate]
@@ -605,6 +609,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="omni (default; with --fine-tune: the model's): frontal plane too; omni-cp: and the capture point's "
         "margin to the support polygon; sagittal: the paper's features",
     )
+    for component, default in (("classifier", "midsole"), ("lead-time", "dcm")):
+        p.add_argument(
+            f"--{component}-frame",
+            choices=FRAMES,
+            default=None,
+            help=f"the {component} networks' windows as recorded (midsole) or turned into the DCM's frame (dcm); "
+            f"default {default} (sagittal features: midsole; with --fine-tune: the model's)",
+        )
     p.add_argument("--test-count", type=int, default=200, help="abrupt + incipient episodes held out for test")
     p.add_argument(
         "--fine-tune",

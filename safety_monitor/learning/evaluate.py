@@ -80,12 +80,16 @@ def predict_lead_time(model: FallPredictor, x_lead_scaled: np.ndarray) -> tuple[
 
 def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
     clf, lead = s.classifier_episodes, s.lead_episodes
-    windows = make_windows(clf, from_fault=True, subtract_initial=model.subtract_initial)
+    windows = make_windows(
+        clf, from_fault=True, subtract_initial=model.subtract_initial, frame=model.classifier_dcm_frame
+    )
     x = model.classifier_scaler.transform(windows.x)
     probability = fault_probability(model.classifier, x)
     alarms = first_alarms(probability, windows.end_time_s, windows.episode, len(clf), model.threshold)
     report: dict[str, Any] = _summary_with_types(clf, alarms)
-    whole = make_windows(clf, from_fault=False, subtract_initial=model.subtract_initial)
+    whole = make_windows(
+        clf, from_fault=False, subtract_initial=model.subtract_initial, frame=model.classifier_dcm_frame
+    )
     whole_alarms = first_alarms(
         fault_probability(model.classifier, model.classifier_scaler.transform(whole.x)),
         whole.end_time_s,
@@ -104,7 +108,9 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
     regressor_report: dict[str, Any] = {}
     pipeline: dict[str, Any] = {}
     if unsafe_lead:
-        lw = make_windows(unsafe_lead, from_fault=True, subtract_initial=model.subtract_initial)
+        lw = make_windows(
+            unsafe_lead, from_fault=True, subtract_initial=model.subtract_initial, frame=model.lead_time_dcm_frame
+        )
         xl = model.lead_time_scaler.transform(lw.x)
         classes, predicted = predict_lead_time(model, xl)
         truth = lead_time_class(lw.lead_time_s)

@@ -10,7 +10,9 @@ Transpose -> Conv -> Relu -> MaxPool(2) -> Flatten -> Gemm -> Relu -> Gemm, the 
 order, each scaler's minimum and span (``x_scaled = (x - minimum) / span``, after subtracting the
 window's first sample when ``subtract_initial``), the alarm threshold on the classifier's
 sigmoid, the lead-time intervals and the offsets added to their logits before the argmax, and
-the sample rate. onnx and onnxruntime are the ``onnx`` extra: ``pip install safety-monitor[onnx]``.
+the sample rate, and each network's ``frame``: "midsole" (the window as recorded) or "dcm" (the
+horizontal pairs turned into the DCM's frame before scaling, :mod:`models.dcm_frame`: the pairs and
+the DCM's inputs are listed by name). onnx and onnxruntime are the ``onnx`` extra: ``pip install safety-monitor[onnx]``.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from models.dcm_frame import DcmFrame
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError
 from safety_monitor.runtime.cnn_config import CnnConfig
@@ -110,6 +113,7 @@ def export_description(model: FallPredictor) -> dict[str, object]:
                 "file": "classifier.onnx",
                 **io(model.classifier_config),
                 "features": list(features.classifier),
+                "frame": _frame(model.classifier_frame, features.classifier),
                 "scaler": _scaler(model.classifier_scaler.minimum, model.classifier_scaler.span),
                 "output_meaning": "critical-fault logit: p = sigmoid(logit); alarm when p >= threshold",
                 "threshold": model.threshold,
@@ -118,6 +122,7 @@ def export_description(model: FallPredictor) -> dict[str, object]:
                 "file": "lead_time_classifier.onnx",
                 **io(model.lead_time_config),
                 "features": list(features.lead_time),
+                "frame": _frame(model.lead_time_frame, features.lead_time),
                 "scaler": _scaler(model.lead_time_scaler.minimum, model.lead_time_scaler.span),
                 "output_meaning": "logits of the lead-time intervals; interval = argmax(logits + interval_offsets)",
                 "intervals": list(INTERVALS),
@@ -127,11 +132,27 @@ def export_description(model: FallPredictor) -> dict[str, object]:
                 "file": "regressor.onnx",
                 **io(model.regressor_config),
                 "features": list(features.lead_time),
+                "frame": "as lead_time_classifier",
                 "scaler": "as lead_time_classifier",
                 "output_meaning": "lead time [s], used (clipped to [0, 1]) when the interval is [0,1]",
             },
         },
         "horizon_s": model.horizon_s,
+    }
+
+
+def _frame(frame: str, names: tuple[str, ...]) -> dict[str, Any]:
+    if frame == "midsole":
+        return {"name": "midsole"}
+    dcm = DcmFrame.of(names)
+    return {
+        "name": "dcm",
+        "pairs": [
+            [names[a], names[b], float(s)] for a, b, s in zip(dcm.x_columns, dcm.y_columns, dcm.y_signs, strict=True)
+        ],
+        "dcm_inputs": [names[k] for k in dcm.dcm_columns],
+        "meaning": "each (x, s*y) pair minus the run's first sample, turned by -azimuth of the DCM's displacement "
+        "since the first sample at the window's last sample; DCM = com_xy + com_vel_xy / sqrt(9.81 / com_z)",
     }
 
 

@@ -46,14 +46,21 @@ def figure(model: FallPredictor, dataset: Dataset, path: Path, count: int = 5) -
     fig, (ax, notes) = plt.subplots(2, 1, figsize=(8, 5.5), height_ratios=[3.2, 1])
     rows = []
     for n, e in enumerate(chosen):
-        w = make_windows([e], from_fault=True, subtract_initial=model.subtract_initial)
+        w = make_windows(
+            [e], from_fault=True, subtract_initial=model.subtract_initial, frame=model.classifier_dcm_frame
+        )
         probability = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
         (alarm,) = first_alarms(probability, w.end_time_s, w.episode, 1, model.threshold)
         keep = e.time_s >= e.fault_time_s - 0.5
         (line,) = ax.plot(e.time_s[keep] - e.fault_time_s, e.com_height_m[keep], label=f"traj {n + 1} ({e.fault_type})")
         predicted = true = None
         if alarm is not None and e.fall_time_s is not None:
-            lw = make_windows([lead[e.index]], from_fault=True, subtract_initial=model.subtract_initial)
+            lw = make_windows(
+                [lead[e.index]],
+                from_fault=True,
+                subtract_initial=model.subtract_initial,
+                frame=model.lead_time_dcm_frame,
+            )
             row = np.flatnonzero(np.abs(lw.end_time_s - alarm) < 1e-6)
             _, lt = predict_lead_time(model, model.lead_time_scaler.transform(lw.x[row]))
             predicted, true = float(lt[0]), e.fall_time_s - alarm

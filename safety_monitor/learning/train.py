@@ -19,6 +19,7 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+from models.dcm_frame import check_frame, frame_of
 from models.features import FEATURE_SETS, feature_set
 from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import Dataset
@@ -70,9 +71,25 @@ class TrainConfig:
     threads: int = 2
     # "omni" (CoM, torso and leg roll as well as pitch) or the paper's "sagittal" features.
     feature_set: str = "omni"
+    # Each component's windows as recorded ("midsole") or turned into the DCM's frame ("dcm",
+    # models.dcm_frame). Measured on Talos's and G1's omnidirectional sets (docs/experiments.md):
+    # the lead-time components gain in accuracy and error; the classifier's lead is robot-dependent.
+    classifier_frame: str = "midsole"
+    lead_time_frame: str = "dcm"
 
     def __post_init__(self) -> None:
         feature_set(self.feature_set)  # names the field when unknown
+        check_frame(self.classifier_frame, "classifier_frame")
+        check_frame(self.lead_time_frame, "lead_time_frame")
+        names = feature_set(self.feature_set)
+        for field, frame, columns in (
+            ("classifier_frame", self.classifier_frame, names.classifier),
+            ("lead_time_frame", self.lead_time_frame, names.lead_time),
+        ):
+            if frame == "dcm" and not {"com_y_m", "com_vel_y_mps"} <= set(columns):
+                raise InvalidConfigError(
+                    f"{field} dcm needs the frontal plane: not the {self.feature_set} features", field
+                )
         for name in (
             "classifier_epochs",
             "lead_time_epochs",
@@ -231,7 +248,8 @@ def calibration_threshold(
 ) -> float:
     """The lowest classifier threshold under which none of the ``safe`` episodes alarms, over each
     whole trajectory (a deployment log has no known onset)."""
-    w = make_windows(safe, from_fault=False, subtract_initial=config.subtract_initial)
+    frame = frame_of(config.classifier_frame, feature_set(config.feature_set).classifier)
+    w = make_windows(safe, from_fault=False, subtract_initial=config.subtract_initial, frame=frame)
     p = fault_probability(classifier, scaler.transform(w.x))
     return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, safe)
 
@@ -269,6 +287,8 @@ def train(
             raise InvalidConfigError(f"the model to fine-tune is for {init.robot!r}", "robot")
         for name, mine, theirs in (
             ("subtract_initial", config.subtract_initial, init.subtract_initial),
+            ("classifier_frame", config.classifier_frame, init.classifier_frame),
+            ("lead_time_frame", config.lead_time_frame, init.lead_time_frame),
             ("window", WINDOW, init.window),
             ("sample_rate_hz", float(dataset.info["fps"]), init.sample_rate_hz),  # type: ignore[arg-type]
         ):
@@ -311,8 +331,10 @@ def train(
     say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
 
     # --- critical fault classifier -------------------------------------------------------------
-    train_w = make_windows(train_e, from_fault=True, subtract_initial=config.subtract_initial)
-    val_w = make_windows(val_e, from_fault=True, subtract_initial=config.subtract_initial)
+    clf_frame = frame_of(config.classifier_frame, features.classifier)
+    lead_frame = frame_of(config.lead_time_frame, features.lead_time)
+    train_w = make_windows(train_e, from_fault=True, subtract_initial=config.subtract_initial, frame=clf_frame)
+    val_w = make_windows(val_e, from_fault=True, subtract_initial=config.subtract_initial, frame=clf_frame)
     scaler = MinMaxScaler.fit(train_w.x) if init is None else init.classifier_scaler
     x_train, x_val = scaler.transform(train_w.x), scaler.transform(val_w.x)
     if init is None:
@@ -421,7 +443,7 @@ def train(
 
     # --- lead-time classifier and regressor ----------------------------------------------------
     lead_train_e = [all_lead[positions[e.index]] for e in train_e if e.fell]
-    lead_w = make_windows(lead_train_e, from_fault=True, subtract_initial=config.subtract_initial)
+    lead_w = make_windows(lead_train_e, from_fault=True, subtract_initial=config.subtract_initial, frame=lead_frame)
     lead_scaler = MinMaxScaler.fit(lead_w.x) if init is None else init.lead_time_scaler
     x_lead = lead_scaler.transform(lead_w.x)
     classes = lead_time_class(lead_w.lead_time_s)
@@ -462,7 +484,9 @@ def train(
     offsets = (0.0, 0.0, 0.0)
     lead_val_e = [all_lead[positions[e.index]] for e in val_e if e.fell]
     if config.tune_interval_offsets and lead_val_e:
-        lead_val_w = make_windows(lead_val_e, from_fault=True, subtract_initial=config.subtract_initial)
+        lead_val_w = make_windows(
+            lead_val_e, from_fault=True, subtract_initial=config.subtract_initial, frame=lead_frame
+        )
         val_logits = NumpyCnn(lead_params, WINDOW)(lead_scaler.transform(lead_val_w.x))
         offsets = tune_interval_offsets(val_logits, lead_time_class(lead_val_w.lead_time_s))
         say(f"lead-time interval offsets {offsets[1]:+.2f} (1,2], {offsets[2]:+.2f} (2,H] (tuned on validation)")
@@ -501,6 +525,8 @@ def train(
         dataset_fingerprint=dataset_fingerprint,
         interval_offsets=offsets,
         feature_set=features.name,
+        classifier_frame=config.classifier_frame,
+        lead_time_frame=config.lead_time_frame,
         training={
             "config": asdict(config),
             "wall_s": time.perf_counter() - started,

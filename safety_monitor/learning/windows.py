@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.dcm_frame import DcmFrame
 from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import Dataset
 
@@ -102,9 +103,11 @@ def make_windows(
     from_fault: bool,
     subtract_initial: bool = False,
     window: int = WINDOW,
+    frame: DcmFrame | None = None,
 ) -> Windows:
     """All windows of ``episodes``; ``from_fault`` keeps only those ending at or after the onset
-    (the paper's training windows for simulated data)."""
+    (the paper's training windows for simulated data). ``frame``: each window turned into the DCM's
+    frame (:mod:`models.dcm_frame`), from its float32 values, as the monitor does."""
     xs, labels, leads, ends, owners = [], [], [], [], []
     for k, e in enumerate(episodes):
         f = e.features - e.features[0] if subtract_initial else e.features
@@ -122,7 +125,7 @@ def make_windows(
         else:
             lead = np.full(len(end), np.inf)
             label = np.zeros(len(end), dtype=np.int64)
-        xs.append(view[keep])
+        xs.append(view[keep] if frame is None else frame.rotate(view[keep].astype(np.float32), f[0]))
         labels.append(label[keep])
         leads.append(lead[keep])
         ends.append(end[keep])

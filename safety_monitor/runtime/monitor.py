@@ -111,6 +111,10 @@ class FallMonitor(MonitorFrontEnd):
         # The same float32 arithmetic as MinMaxScaler.transform: online equals offline exactly.
         self._clf_min, self._clf_span = m.classifier_scaler.minimum, m.classifier_scaler.span
         self._lead_min, self._lead_span = m.lead_time_scaler.minimum, m.lead_time_scaler.span
+        # Networks that read their window in the DCM's frame (models.dcm_frame) turn it about the
+        # run's first sample (zeros when the window already had it subtracted).
+        self._clf_frame, self._lead_frame = m.classifier_dcm_frame, m.lead_time_dcm_frame
+        self._origin = np.zeros(n_lead) if m.subtract_initial else self._initial64
         # One pass of each network now, so the first alarm does not also pay the first call.
         self._classifier.one(self._x_clf)
         self._lead_classifier.one(self._buffer[: m.window])
@@ -375,7 +379,10 @@ class FallMonitor(MonitorFrontEnd):
         w = m.window
         window = self._buffer[self._index : self._index + w]
         x = self._x_clf
-        np.subtract(window[:, : self._n_clf], self._clf_min, out=x)
+        clf_window = window[:, : self._n_clf]
+        if self._clf_frame is not None:
+            clf_window = self._clf_frame.rotate(clf_window, self._origin[: self._n_clf])
+        np.subtract(clf_window, self._clf_min, out=x)
         np.divide(x, self._clf_span, out=x)
         logit = float(self._classifier.one(x)[0])
         if not math.isfinite(logit):
@@ -385,7 +392,8 @@ class FallMonitor(MonitorFrontEnd):
         self.last_probability = probability
         self.inferences += 1
         if probability >= self.threshold:
-            xl = (window - self._lead_min) / self._lead_span
+            lead_window = window if self._lead_frame is None else self._lead_frame.rotate(window, self._origin)
+            xl = (lead_window - self._lead_min) / self._lead_span
             interval = int(m.lead_time_interval(self._lead_classifier.one(xl)))
             # Within [0, 1] s the regressor; else the interval's infimum, as in the paper.
             lead = min(max(float(self._regressor.one(xl)[0]), 0.0), 1.0) if interval == 0 else float(interval)

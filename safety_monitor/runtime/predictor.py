@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from models.dcm_frame import DcmFrame, frame_of
+from models.features import FEATURE_SETS
 from safety_monitor.runtime.cnn_config import CnnConfig
 from safety_monitor.runtime.scaler import MinMaxScaler
 
@@ -45,6 +47,19 @@ class FallPredictor:
     interval_offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # The features' names (models.features.FEATURE_SETS): "omni" or the paper's "sagittal".
     feature_set: str = "sagittal"
+    # Each component's windows as recorded ("midsole") or in the DCM's frame ("dcm", models.dcm_frame).
+    classifier_frame: str = "midsole"
+    lead_time_frame: str = "midsole"
+
+    @property
+    def classifier_dcm_frame(self) -> DcmFrame | None:
+        """The classifier's :class:`DcmFrame`, None when its windows are taken as recorded."""
+        return frame_of(self.classifier_frame, FEATURE_SETS[self.feature_set].classifier)
+
+    @property
+    def lead_time_dcm_frame(self) -> DcmFrame | None:
+        """The lead-time components' :class:`DcmFrame`, None when their windows are taken as recorded."""
+        return frame_of(self.lead_time_frame, FEATURE_SETS[self.feature_set].lead_time)
 
     def lead_time_interval(self, logits: np.ndarray) -> np.ndarray:
         """Interval index (0: [0,1], 1: (1,2], 2: (2,H]) of each row of lead-time logits."""

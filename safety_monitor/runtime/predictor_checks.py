@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from models.dcm_frame import FRAMES
 from models.features import FEATURE_SETS
 from robots.errors import SafetyMonitorError
 from safety_monitor.runtime.cnn_config import CnnConfig
@@ -90,6 +91,9 @@ def check_predictor(model: FallPredictor, where: str = "model") -> None:
     features = FEATURE_SETS.get(model.feature_set)
     if features is None:
         raise _fail(where, "feature_set", f"{model.feature_set!r} is not one of {sorted(FEATURE_SETS)}")
+    for field, frame in (("classifier.frame", model.classifier_frame), ("lead_time.frame", model.lead_time_frame)):
+        if frame not in FRAMES:
+            raise _fail(where, field, f"{frame!r} is not one of {list(FRAMES)}")
     _check_number(model.sample_rate_hz, where, "sample_rate_hz", 0.0, MAX_SAMPLE_RATE_HZ, open_ends=False)
     if model.sample_rate_hz <= 0:
         raise _fail(where, "sample_rate_hz", "must be positive")

@@ -23,9 +23,12 @@ from safety_monitor.runtime.predictor import FallPredictor
 from safety_monitor.runtime.predictor_checks import PredictorCheckError, check_predictor
 from safety_monitor.runtime.scaler import MinMaxScaler
 
+# 4: each network's frame ("midsole" or "dcm", models.dcm_frame); a 3 file is read as midsole
+#    (what it means), while a library that knows only 3 refuses a 4 file instead of ignoring the frame.
 # 3: the feature set is named ("omni" sees the frontal plane; "sagittal" is the paper's).
 # 2: features in the base-heading mid-sole frame, lead times to the 0.45 m (Talos) fall level.
-MODEL_FORMAT = "safety-monitor-model/3"
+MODEL_FORMAT = "safety-monitor-model/4"
+_READABLE = (MODEL_FORMAT, "safety-monitor-model/3")
 _REGENERATE = (
     "regenerate the data set with this library (safety-monitor generate) and train the model again "
     "(safety-monitor train)"
@@ -72,6 +75,7 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
             "architecture": model.classifier_config.to_json(),
             "scaler": model.classifier_scaler.to_json(),
             "threshold": model.threshold,
+            "frame": model.classifier_frame,
         },
         "lead_time": {
             "features": list(FEATURE_SETS[model.feature_set].lead_time),
@@ -81,6 +85,7 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
             "intervals_s": [[0.0, 1.0], [1.0, 2.0], [2.0, model.horizon_s]],
             "horizon_s": model.horizon_s,
             "interval_offsets": list(model.interval_offsets),
+            "frame": model.lead_time_frame,
         },
         "baselines": {"logistic_threshold": model.logistic_threshold, **model.baseline_thresholds},
         "dataset_fingerprint": model.dataset_fingerprint,
@@ -108,11 +113,12 @@ def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredi
         raise PredictorFileError(f"{meta_path} is not valid JSON: {exc}", "model") from exc
     if not isinstance(meta, dict):
         raise PredictorFileError(f"{meta_path} must hold a JSON object", "model")
-    if meta.get("format") != MODEL_FORMAT:
+    if meta.get("format") not in _READABLE:
         raise PredictorFileError(
             f"{meta_path}: format {meta.get('format')!r}, expected {MODEL_FORMAT!r}: {_REGENERATE}", "format"
         )
     field = _Fields(meta, meta_path)
+    modern = meta["format"] == MODEL_FORMAT
     model_robot = field.get("robot", str)
     if robot is not None and model_robot != robot:
         raise PredictorFileError(f"model {directory} was trained for {model_robot!r}, not {robot!r}", "robot")
@@ -161,6 +167,8 @@ def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredi
         metrics=meta.get("metrics", {}) if isinstance(meta.get("metrics", {}), dict) else {},
         interval_offsets=_offsets(field.get("lead_time.interval_offsets", list), meta_path),
         feature_set=features.name,
+        classifier_frame=field.get("classifier.frame", str) if modern else "midsole",
+        lead_time_frame=field.get("lead_time.frame", str) if modern else "midsole",
     )
     try:
         check_predictor(model, str(directory))

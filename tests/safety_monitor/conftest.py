@@ -38,7 +38,11 @@ def trained_sagittal(small_dataset: Path, tmp_path_factory: pytest.TempPathFacto
     """The same, on the paper's sagittal features (a selection of the recorded ones)."""
     import dataclasses
 
-    model, _ = train(load_dataset(small_dataset), dataclasses.replace(SMALL, feature_set="sagittal"), log=None)
+    model, _ = train(
+        load_dataset(small_dataset),
+        dataclasses.replace(SMALL, feature_set="sagittal", lead_time_frame="midsole"),
+        log=None,
+    )
     return save_predictor(model, tmp_path_factory.mktemp("model-sagittal") / "talos")
 
 
@@ -49,3 +53,13 @@ def trained_omni_cp(small_dataset: Path, tmp_path_factory: pytest.TempPathFactor
 
     model, _ = train(load_dataset(small_dataset), dataclasses.replace(SMALL, feature_set="omni-cp"), log=None)
     return save_predictor(model, tmp_path_factory.mktemp("model-omni-cp") / "talos")
+
+
+@pytest.fixture(scope="session")
+def trained_dcm(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same, omni-cp, every network on windows in the DCM's frame (models.dcm_frame)."""
+    import dataclasses
+
+    config = dataclasses.replace(SMALL, feature_set="omni-cp", classifier_frame="dcm", lead_time_frame="dcm")
+    model, _ = train(load_dataset(small_dataset), config, log=None)
+    return save_predictor(model, tmp_path_factory.mktemp("model-dcm") / "talos")

@@ -43,6 +43,30 @@ def test_the_onnx_graphs_match_the_numpy_runtime_on_real_windows(
     nets = description["networks"]
     assert nets["classifier"]["features"] == list(features.classifier)
     assert nets["lead_time_classifier"]["features"] == list(features.lead_time)
+    assert nets["classifier"]["frame"]["name"] == model.classifier_frame
+    assert nets["lead_time_classifier"]["frame"]["name"] == model.lead_time_frame == "dcm"
+    # The DCM frame as predictor.json describes it, implemented from its names alone, turns the
+    # windows as the library does (first sample of the run = each window's own first here).
+    frame = nets["lead_time_classifier"]["frame"]
+    names = list(features.lead_time)
+    x = windows.x[:50].astype(np.float64)
+    start = x[:, 0, :]
+    cx, cy, cz, vx, vy = (names.index(n) for n in frame["dcm_inputs"])
+    last = x[:, -1, :]
+    omega = np.sqrt(9.81 / last[:, cz])
+    dx = last[:, cx] - start[:, cx] + (last[:, vx] - start[:, vx]) / omega
+    dy = last[:, cy] - start[:, cy] + (last[:, vy] - start[:, vy]) / omega
+    theta = np.arctan2(dy, dx)[:, None]
+    by_hand = x.copy()
+    for a_name, b_name, sign in frame["pairs"]:
+        a, b = names.index(a_name), names.index(b_name)
+        u, w = x[:, :, a] - start[:, None, a], sign * (x[:, :, b] - start[:, None, b])
+        by_hand[:, :, a] = np.cos(theta) * u + np.sin(theta) * w
+        by_hand[:, :, b] = np.cos(theta) * w - np.sin(theta) * u
+    dcm = model.lead_time_dcm_frame
+    assert dcm is not None
+    library = np.stack([dcm.rotate(windows.x[k], start[k]) for k in range(50)])
+    np.testing.assert_allclose(by_hand, library, atol=1e-6)
     raw_lead = windows.x
     raw_clf = raw_lead[:, :, : len(features.classifier)]
 

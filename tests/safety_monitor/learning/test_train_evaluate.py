@@ -125,10 +125,28 @@ def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
         with pytest.raises(PredictorFileError) as err:
             load_predictor(broken)
         assert err.value.field == field
+    # A frame this library does not know is refused by name; a format-3 file (no frames) reads as
+    # "midsole", what it meant.
+    meta["lead_time"]["frame"] = "heading"
+    (broken / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(PredictorFileError) as err:
+        load_predictor(broken)
+    assert err.value.field == "lead_time.frame"
+    del meta["lead_time"]["frame"]
+    (broken / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(PredictorFileError) as err:
+        load_predictor(broken)
+    assert err.value.field == "lead_time.frame"
+    meta["format"] = "safety-monitor-model/3"
+    del meta["classifier"]["frame"]
+    (broken / "model.json").write_text(json.dumps(meta))
+    old = load_predictor(broken)
+    assert (old.classifier_frame, old.lead_time_frame) == ("midsole", "midsole")
+    assert model.lead_time_frame == "dcm" and model.classifier_frame == "midsole"  # the training defaults
     # A model of an older format (sagittal features unnamed) is refused with what to do.
     meta["format"] = "safety-monitor-model/2"
     (broken / "model.json").write_text(json.dumps(meta))
-    with pytest.raises(PredictorFileError, match=r"expected 'safety-monitor-model/3'.*regenerate") as err:
+    with pytest.raises(PredictorFileError, match=r"expected 'safety-monitor-model/4'.*regenerate") as err:
         load_predictor(broken)
     assert err.value.field == "format"
 
@@ -317,8 +335,10 @@ def test_fine_tuning_starts_from_the_models_weights(small_dataset: Path, trained
     np.testing.assert_array_equal(tuned.classifier_scaler.minimum, base.classifier_scaler.minimum)
     np.testing.assert_array_equal(tuned.lead_time_scaler.span, base.lead_time_scaler.span)
     for change, field in (
-        ({"feature_set": "sagittal"}, "feature_set"),
+        ({"feature_set": "sagittal", "lead_time_frame": "midsole"}, "feature_set"),
         ({"subtract_initial": True}, "subtract_initial"),
+        ({"lead_time_frame": "midsole"}, "lead_time_frame"),
+        ({"classifier_frame": "dcm"}, "classifier_frame"),
     ):
         with pytest.raises(InvalidConfigError) as err:
             train(dataset, dataclasses.replace(SMALL, **change), log=None, init=base)  # type: ignore[arg-type]

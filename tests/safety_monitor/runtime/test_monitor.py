@@ -41,19 +41,26 @@ def _alarming_model(trained: Path, small_dataset: Path):  # type: ignore[no-unty
     model = load_predictor(trained)
     dataset = load_dataset(small_dataset)
     episodes = episodes_from(dataset, FEATURE_SETS[model.feature_set].classifier)
-    windows = make_windows(episodes, from_fault=False)
+    windows = make_windows(episodes, from_fault=False, frame=model.classifier_dcm_frame)
     probability = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x))
     model.threshold = float(np.quantile(probability, 0.9))
     return model, dataset, episodes, windows, probability
 
 
 @pytest.mark.parametrize(
-    "model_fixture", ["trained", "trained_sagittal", "trained_omni_cp"], ids=["omni", "sagittal", "omni-cp"]
+    "model_fixture",
+    ["trained", "trained_sagittal", "trained_omni_cp", "trained_dcm"],
+    ids=["omni", "sagittal", "omni-cp", "dcm"],
 )
 def test_online_alarms_equal_offline(model_fixture: str, small_dataset: Path, request: pytest.FixtureRequest) -> None:
     trained = request.getfixturevalue(model_fixture)
     model, dataset, episodes, windows, probability = _alarming_model(trained, small_dataset)
-    expected = {"trained": "omni", "trained_sagittal": "sagittal", "trained_omni_cp": "omni-cp"}[model_fixture]
+    expected = {
+        "trained": "omni",
+        "trained_sagittal": "sagittal",
+        "trained_omni_cp": "omni-cp",
+        "trained_dcm": "omni-cp",
+    }[model_fixture]
     assert model.feature_set == expected
     offline = first_alarms(probability, windows.end_time_s, windows.episode, len(episodes), model.threshold)
     monitor = FallMonitor(model, TALOS)
@@ -65,6 +72,33 @@ def test_online_alarms_equal_offline(model_fixture: str, small_dataset: Path, re
         assert online == offline[k], f"episode {e.index}: online {online}, offline {offline[k]}"
         alarmed += online is not None
     assert alarmed > 0
+
+
+@pytest.mark.parametrize("model_fixture", ["trained", "trained_dcm", "trained_sagittal"])
+def test_online_lead_time_equals_offline(
+    model_fixture: str, small_dataset: Path, request: pytest.FixtureRequest
+) -> None:
+    """At each alarm the monitor's lead time and interval are the offline pipeline's on the same
+    window (the DCM frame turned online as offline, about the run's first sample)."""
+    from safety_monitor.learning.evaluate import predict_lead_time
+
+    model, dataset, episodes, _, _ = _alarming_model(request.getfixturevalue(model_fixture), small_dataset)
+    lead = episodes_from(dataset, FEATURE_SETS[model.feature_set].lead_time)
+    monitor = FallMonitor(model, TALOS)
+    compared = 0
+    for e, le in zip(episodes, lead, strict=True):
+        online = _replay(monitor, dataset.episode(e.index))
+        if online is None or (e.fall_time_s is not None and online > e.fall_time_s):
+            continue
+        windows = make_windows([le], from_fault=False, frame=model.lead_time_dcm_frame)
+        row = np.flatnonzero(np.abs(windows.end_time_s - online) < 1e-9)
+        assert len(row) == 1
+        classes, predicted = predict_lead_time(model, model.lead_time_scaler.transform(windows.x[row]))
+        assert monitor.alarm is not None
+        assert monitor.alarm.interval == ("[0,1]", "(1,2]", "(2,H]")[int(classes[0])]
+        assert monitor.alarm.predicted_lead_time_s == pytest.approx(float(predicted[0]), abs=1e-5)
+        compared += 1
+    assert compared > 0
 
 
 def test_the_plugin_path_alarms_at_the_same_sample(trained: Path, small_dataset: Path) -> None:
