@@ -1,13 +1,13 @@
 """Feature windows in the frame of the DCM's motion: "along" the way the robot is pushed and "across" it.
 
-The horizontal pairs of a window (CoM, CoM velocity, torso tilt and its rate, contact point; mid-
-sole frame) are taken as deviations from the first sample of the run and turned about the vertical
-by the azimuth of the divergent component of motion's displacement since then (of the deviation:
-exact for a run that starts at rest), read at the window's last sample. A push at any azimuth then
-looks like one along +x, and a network trained on pushes from every side sees one problem instead of
-eight. Tilt is the horizontal vector (pitch, -roll), which turns with the azimuth as a position
-does. The other features (joint angles, rates and torques, the capture point's margin) are left as
-they are: they are the robot's own, left and right, and not symmetric.
+The horizontal pairs of a window (CoM, CoM velocity, torso tilt and its rate, contact point;
+mid-sole frame) are taken as deviations from the first sample of the run and turned about the
+vertical by the azimuth of the divergent component of motion's displacement since then (of the
+deviation: exact for a run that starts at rest), read at the window's last sample. A push at any
+azimuth then looks like one along +x, and a network trained on pushes from every side sees one
+problem instead of eight. Tilt is the horizontal vector (pitch, -roll), which turns with the azimuth
+as a position does. The other features (joint angles, rates and torques, the capture point's margin)
+are left as they are: they are the robot's own, left and right, and not symmetric.
 """
 
 from __future__ import annotations
