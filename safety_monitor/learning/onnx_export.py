@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from models.capture_point import GRAVITY_MPS2
 from models.dcm_frame import DcmFrame
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError
@@ -151,8 +152,9 @@ def _frame(frame: str, names: tuple[str, ...]) -> dict[str, Any]:
             [names[a], names[b], float(s)] for a, b, s in zip(dcm.x_columns, dcm.y_columns, dcm.y_signs, strict=True)
         ],
         "dcm_inputs": [names[k] for k in dcm.dcm_columns],
-        "meaning": "each (x, s*y) pair minus the run's first sample, turned by -azimuth of the DCM's displacement "
-        "since the first sample at the window's last sample; DCM = com_xy + com_vel_xy / sqrt(9.81 / com_z)",
+        "meaning": "each (x, s*y) pair minus the run's first sample (0), turned by -theta, theta the azimuth of "
+        f"(com_xy - com_xy(0)) + (com_vel_xy - com_vel_xy(0)) / sqrt({GRAVITY_MPS2} / com_z) "
+        "at the window's last sample",
     }
 
 

@@ -86,10 +86,12 @@ class TrainConfig:
             ("classifier_frame", self.classifier_frame, names.classifier),
             ("lead_time_frame", self.lead_time_frame, names.lead_time),
         ):
-            if frame == "dcm" and not {"com_y_m", "com_vel_y_mps"} <= set(columns):
+            try:  # the frame itself knows which features it needs
+                frame_of(frame, columns)
+            except InvalidConfigError as exc:
                 raise InvalidConfigError(
-                    f"{field} dcm needs the frontal plane: not the {self.feature_set} features", field
-                )
+                    f"{field} dcm needs the frontal plane: not the {self.feature_set} features ({exc})", field
+                ) from exc
         for name in (
             "classifier_epochs",
             "lead_time_epochs",
