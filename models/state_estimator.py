@@ -4,7 +4,11 @@ In the spirit of Bloesch et al. (2012) and Flayols et al. (2017, "Experimental e
 simple estimators for humanoid robots"):
 
 - Orientation: the IMU's orientation output, moved to the base through the IMU's fixed placement;
-  angular velocity: the gyro, rotated into the base frame.
+  angular velocity: the gyro, rotated into the base frame. Levelling: for ``level_start_s`` after
+  the first update, while both soles are loaded, the soles' normals (forward kinematics of the
+  measured joints through the IMU's orientation) are averaged; taking the floor under a standing
+  robot as level, the rotation that turns their mean back to vertical is the IMU's roll and pitch
+  error (a mounting tilt, an attitude filter's offset), removed from then on.
 - Contact: a sole is loaded while its normal force is above ``contact_on_fraction`` of the
   robot's weight, and unloaded once under ``contact_off_fraction`` (hysteresis).
 - Leg odometry: a loaded sole does not move. Its position is anchored when it becomes loaded;
@@ -55,6 +59,9 @@ class StateEstimatorConfig:
         one over it is slipping or rocking on an edge, and is anchored anew once it agrees again.
     weight_by_load: each sole's odometry noise scaled by the inverse of its share of the load
         (floor 5 %), else the same for both.
+    level_start_s: how long after the first update the IMU's roll and pitch error is learnt
+        from the loaded soles, the floor taken as level [s] (0: off; a robot started on a slope
+        sets 0, or it would take the slope for the IMU's error).
     """
 
     accelerometer_noise_mps2: float = 0.5
@@ -65,10 +72,15 @@ class StateEstimatorConfig:
     contact_off_fraction: float = 0.04
     odometry_gate: float = 16.3
     weight_by_load: bool = True
+    level_start_s: float = 0.1
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
             if name == "weight_by_load":
+                continue
+            if name == "level_start_s":
+                if not (math.isfinite(value) and value >= 0):
+                    raise InvalidConfigError(f"{name} must be >= 0", name)
                 continue
             if not (math.isfinite(value) and value > 0):
                 raise InvalidConfigError(f"{name} must be positive", name)
@@ -121,6 +133,9 @@ class StateEstimator:
         self._F = self._B = self._Q = np.zeros((0, 0))
         self._base_position: np.ndarray | None = None
         self.last_state: RobotState | None = None
+        self._level = np.eye(3)  # world-side correction of the IMU's orientation (levelling)
+        self._normal_sum = np.zeros(3)
+        self._start_s = 0.0
 
     # -- set-up --------------------------------------------------------------------------------------
 
@@ -131,6 +146,8 @@ class StateEstimator:
         self._time_s = None
         self.contacts = [False, False]
         self.last_state = None
+        self._level = np.eye(3)
+        self._normal_sum = np.zeros(3)
 
     # -- the estimate --------------------------------------------------------------------------------
 
@@ -142,12 +159,16 @@ class StateEstimator:
     def update(self, readings: SensorReadings) -> RobotState:
         """Fuse one tick of readings; the estimate at ``readings.time_s``."""
         readings.validate(self.nj)
-        imu_rotation = pin.Quaternion(np.asarray(readings.imu_orientation, dtype=float)).normalized().matrix()
+        measured = pin.Quaternion(np.asarray(readings.imu_orientation, dtype=float)).normalized().matrix()
+        imu_rotation = self._level @ measured
         base_rotation = imu_rotation @ self._imu_in_base.T
         base_quaternion = _quat_xyzw(base_rotation)
         omega_base = self._imu_in_base @ readings.imu_angular_velocity_radps
         offsets, relative_velocities = self._sole_kinematics(readings, base_quaternion, omega_base)
         self._detect_contacts(readings.sole_wrenches[:, 2])
+        elapsed_s = 0.0 if self._time_s is None else readings.time_s - self._start_s
+        if elapsed_s < self.config.level_start_s and all(self.contacts):
+            self._learn_level()
         if self._time_s is None:
             self._start(offsets, readings.time_s)
         else:
@@ -193,6 +214,21 @@ class StateEstimator:
             velocities[k] = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).linear
         return offsets, velocities
 
+    def _learn_level(self) -> None:
+        """Fold the soles' normals of this update into the levelling correction. They were
+        computed through the corrected orientation; ``self._level.T`` takes them back to the IMU's
+        own, whose mean m is E e_z for the IMU's world-side error E (the soles flat, the floor
+        level). The correction is E's inverse, E the shortest rotation from e_z to m."""
+        for frame in self._sole_ids:
+            self._normal_sum += self._level.T @ self.data.oMf[frame].rotation[:, 2]
+        m = self._normal_sum / np.linalg.norm(self._normal_sum)
+        skew = pin.skew(np.array([-m[1], m[0], 0.0]))  # [e_z x m]x
+        error = np.eye(3) + skew + skew @ skew / (1.0 + m[2])
+        self._level = error.T
+        # The soles' anchors were placed through the old correction: placed anew where the filter
+        # has the base now, or the base would carry the tilt times the leg's length.
+        self._anchored = [False, False]
+
     def _detect_contacts(self, normal_forces_n: np.ndarray) -> None:
         for k, force in enumerate(normal_forces_n):
             if self.contacts[k]:
@@ -210,7 +246,7 @@ class StateEstimator:
         kf = self._filter
         kf.x = np.concatenate((position, np.zeros(6)))[:, None]
         kf.P = np.diag([1e-6] * 3 + [1e-4] * 3 + [0.1**2] * 3)
-        self._time_s = time_s
+        self._time_s = self._start_s = time_s
         self._anchors = position + offsets
         self._anchored = list(self.contacts)
 

@@ -126,3 +126,43 @@ def test_the_base_quaternion_conversion_allocates_nothing_that_stays() -> None:
     for _ in range(200_000):
         _quat_xyzw(rotation)
     assert rss_kb() - before < 4_000  # the leak: 14 MB
+
+
+def test_levelling_removes_the_imus_tilt_from_the_flat_soles_then_stops_learning() -> None:
+    """Standing on a level floor with the soles flat, an IMU whose attitude is off by a constant
+    tilt: levelling takes the tilt out within the first update; after ``level_start_s`` a new
+    tilt is the robot's own and passes through (the correction is no longer learnt)."""
+    q0 = standing_configuration(TALOS)
+    weight = robot_mass_kg(TALOS) * 9.81
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 0.5 * weight
+    tilt = np.array([0.01, -0.006, 0.0])  # roll, pitch error [rad]
+    levelled = StateEstimator(TALOS)
+    # The base's true orientation: the standing posture's, whose soles are flat on the floor.
+    base = pin.Quaternion(q0[3:7]).normalized().matrix()
+
+    def tilted(time_s: float, rotation_vector: np.ndarray) -> SensorReadings:
+        imu = pin.exp3(rotation_vector) @ base @ levelled._imu_in_base
+        return dataclasses.replace(_at_rest(time_s, q0[7:], wrenches), imu_orientation=pin.Quaternion(imu).coeffs())
+
+    def tilt_of(state_q: np.ndarray) -> float:
+        """The estimate's orientation error against the true one [rad]."""
+        rotation = pin.Quaternion(state_q[3:7]).normalized().matrix()
+        return float(np.linalg.norm(pin.log3(rotation @ base.T)))
+
+    plain = StateEstimator(TALOS, StateEstimatorConfig(level_start_s=0.0))
+    for estimator in (levelled, plain):
+        estimator.reset(q0[:3])
+    for k in range(300):  # 0.6 s at 500 Hz: past level_start_s
+        a = levelled.update(tilted(0.002 * k, tilt))
+        b = plain.update(tilted(0.002 * k, tilt))
+        if k >= 1:
+            assert tilt_of(a.q) < 1e-9
+    assert tilt_of(b.q) == pytest.approx(np.linalg.norm(tilt), rel=1e-6)
+    # Learning has stopped: the robot leaning 0.02 rad further reads as 0.02 rad of lean.
+    lean = np.array([0.02, 0.0, 0.0])
+    a = levelled.update(tilted(0.6, pin.log3(pin.exp3(lean) @ pin.exp3(tilt))))
+    assert tilt_of(a.q) == pytest.approx(0.02, abs=1e-6)
+    with pytest.raises(InvalidConfigError) as err:
+        StateEstimatorConfig(level_start_s=-1.0)
+    assert err.value.field == "level_start_s"
