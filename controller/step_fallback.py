@@ -39,8 +39,8 @@ from robots.spec import RobotSpec
 
 # Reach per robot [m]: Talos's soles stand 0.17 m apart (0.13 m wide), G1's 0.24 m (0.06 m wide).
 STEP_LIMITS = {
-    "talos": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.50),
-    "g1": StepLimits(max_forward_m=0.30, max_backward_m=0.22, min_width_m=0.20, max_width_m=0.36),
+    "talos": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.60),
+    "g1": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.20, max_width_m=0.50),
 }
 # The monitor threshold the step asks for: a false alarm costs a step, not a fall (stepping at
 # the onset of 24 safe Talos pushes, 0.3-0.9x the threshold from every 45 deg, floored none; of
@@ -204,6 +204,7 @@ class StepFallback:
         self._swing: tuple[StepPlan, SwingTrajectory, float] | None = None
         self._xi_engaged: np.ndarray | None = None
         self._phase_s = 0.0
+        self._unloaded_s: dict[str, float] = {}  # since when each sole has been unloaded [s]
         # The second stage's controller, built only when it can engage (a Pinocchio model of its own).
         self._crouch = CrouchFallback(spec) if self.config.crouch_tilt_deg is not None else None
         self.crouched_s: float | None = None  # when the crouch took over, if it did
@@ -277,6 +278,7 @@ class StepFallback:
         self.crouched_s, self._alarm = None, alarm
         self.phase = Phase.WAITING
         self._phase_s = tick.time_s
+        self._unloaded_s = {}
         self._xi_engaged = self._capture_point(tick.q, tick.v)[0]
 
     def _start_step(self, tick: Tick, only: str | None) -> None:
@@ -306,6 +308,7 @@ class StepFallback:
         f.add_task(task)
         self.controller.set_support(tick.q)  # the stance sole alone
         self.steps.append(plan)
+        self._unloaded_s = {}
         self._swing = (plan, trajectory, tick.time_s)
         self.phase = Phase.SWING
 
@@ -370,8 +373,26 @@ class StepFallback:
                 self._start_step(tick, only=other)
             else:
                 self.phase = Phase.STANDING
-        elif self.phase is Phase.STANDING and len(self.steps) < c.max_steps and not self._captured(tick):
-            self._start_step(tick, None)  # pushed out again (an incipient push keeps pushing)
+        elif self.phase is Phase.STANDING and len(self.steps) < c.max_steps:
+            if not self._captured(tick):
+                self._start_step(tick, None)  # pushed out again (an incipient push keeps pushing)
+            elif (lifted := self._lifted(tick)) is not None:
+                self._start_step(tick, only=lifted)
+
+    def _lifted(self, tick: Tick) -> str | None:
+        """A sole that has carried less than ``touchdown_fraction`` of the weight for ``settle_s``
+        while standing after a step (the robot is on one foot though both are in the QP's
+        support), else None."""
+        c = self.config
+        if not self.steps:
+            return None
+        loads = tick.state().sole_wrenches[:, 2]
+        for k, name in enumerate(self._order):
+            if float(loads[k]) >= c.touchdown_fraction * self._weight_n:
+                self._unloaded_s.pop(name, None)
+            elif tick.time_s - self._unloaded_s.setdefault(name, tick.time_s) >= c.settle_s:
+                return name
+        return None
 
     def _captured(self, tick: Tick, margin_m: float = 0.0) -> bool:
         """Whether the capture point is inside the support box, at least ``margin_m`` [m] in."""

@@ -223,3 +223,48 @@ def test_a_base_tilted_past_the_limit_hands_over_to_the_crouch_for_good() -> Non
                 np.testing.assert_array_equal(command, step._crouch.command(t))  # the crouch's torques
         assert (step.crouched_s is not None) is any(crouched)
         assert (step._crouch is None) is (limit is None)  # nothing built that cannot engage
+
+
+def test_a_sole_left_unloaded_after_a_step_steps_under_the_robot() -> None:
+    """Standing again after a step, the robot can end up on one foot while the QP still counts
+    both soles (seen on G1 after a 0.43 m step: the trailing sole on its toe, unloaded for 0.5 s,
+    the capture point inside the two soles' box until the fall). A sole unloaded for settle_s
+    then steps; a loaded one, a short unloading, or standing before any step does not."""
+    from controller.plugins import Alarm, Tick
+    from controller.step_fallback import Phase, StepFallback
+    from models.state import RobotState
+
+    weight = 9.81 * 90.27
+
+    def tick(step: StepFallback, time_s: float, left_n: float, right_n: float) -> Tick:
+        q, v = step.controller.q_ref.copy(), np.zeros(step.controller.nv)
+        wrenches = np.zeros((2, 6))
+        wrenches[:, 2] = (left_n, right_n)  # spec.soles' order: left, right
+        state = RobotState(time_s, q, v, wrenches, np.zeros(step.controller.nj))
+        return Tick(time_s, q, v, np.zeros(step.controller.nj), lambda: state)
+
+    def standing_after(steps: int) -> StepFallback:
+        step = StepFallback(TALOS)
+        step.engage(tick(step, 1.0, weight / 2, weight / 2), Alarm(1.0, "test", "critical fault", {}))
+        step.phase = Phase.STANDING
+        step.steps = [plan_step((LEFT, RIGHT), np.array([0.15, 0.0]), 3.3, 0.2, LIMITS)] * steps
+        return step
+
+    settle = standing_after(1).config.settle_s
+    times = 1.002 + 0.002 * np.arange(round(settle / 0.002) + 2)
+    for steps, left_n, expected in ((1, 0.0, "left_sole_link"), (1, weight / 2, None), (0, 0.0, None)):
+        step = standing_after(steps)
+        for t in times:
+            step.command(tick(step, float(t), left_n, weight - left_n))
+            if step.phase is Phase.SWING:
+                break
+        swung = step.steps[-1].swing if step.phase is Phase.SWING else None
+        assert swung == expected, (steps, left_n)
+        if expected is not None:
+            assert t >= 1.002 + settle - 1e-9  # not before settle_s unloaded
+    # Unloaded for less than settle_s, loaded again: the clock starts over.
+    step = standing_after(1)
+    for k, t in enumerate(times):
+        left_n = weight / 2 if k == len(times) // 2 else 0.0
+        step.command(tick(step, float(t), left_n, weight - left_n))
+    assert step.phase is Phase.STANDING
