@@ -38,6 +38,9 @@ from robots.pinocchio_model import robot_mass_kg, standing_configuration
 from robots.spec import RobotSpec
 
 # Reach per robot [m]: Talos's soles stand 0.17 m apart (0.13 m wide), G1's 0.24 m (0.06 m wide).
+# G1, monitor trigger, 26 abrupt would-fall pushes up to 2x (study, --count 30): forward / back /
+# out 0.30 / 0.22 / 0.45 saved 14, 0.40 / 0.30 / 0.45 17, 0.45 / 0.35 / 0.50 21, 0.50 / 0.40 /
+# 0.55 20, 0.55 / 0.45 / 0.60 19; out 0.40 14, 0.47 18, 0.53 22 (docs/experiments.md, 2026-12-20).
 STEP_LIMITS = {
     "talos": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.60),
     "g1": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.20, max_width_m=0.50),
@@ -59,6 +62,12 @@ class StepConfig:
     stands, 1.95x against 2.72x at 0.3 s on Talos; with the onset trigger 28 of 28 abrupt
     would-fall pushes up to 2x stood against 24 at 0.3 s, G1 24 of 26 against 20, and on G1 no safe
     incipient push floored against 17 of 30 at 0.3 s); clearance_m: swing-foot height at mid-swing [m];
+    swing_horizontal_fraction: the sole's horizontal motion ends at this fraction of the swing
+    (:class:`controller.swing_trajectory.SwingTrajectory`), so that a touchdown that comes early
+    still comes with no horizontal speed. 1 by default: on G1 (monitor trigger, 26 abrupt
+    would-fall pushes up to 2x) 1.0 caught 21 with 0.100 rad at most past a joint range (one ankle
+    roll, the sole landing 0.04 s early while sweeping outward), 0.9 caught 17 with 0.062, 0.8
+    caught 19 with 0.025: the earlier end costs more steps than it saves the ankles;
     swing_weight, swing_kp, swing_kd: the swing-foot task's weight and PD [1/s^2], [1/s];
     touchdown_fraction: touchdown when the swing sole carries this fraction of the weight;
     touchdown_grace_s: touchdown at the latest this long after the swing's end [s];
@@ -95,6 +104,7 @@ class StepConfig:
 
     swing_s: float = 0.2
     clearance_m: float = 0.05
+    swing_horizontal_fraction: float = 1.0
     swing_weight: float = 10.0
     swing_kp: float = 400.0
     swing_kd: float = 40.0
@@ -119,6 +129,8 @@ class StepConfig:
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
             if not getattr(self, name) > 0:
                 raise InvalidConfigError(f"{name} must be positive", name)
+        if not 0 < self.swing_horizontal_fraction <= 1:
+            raise InvalidConfigError("swing_horizontal_fraction must be in (0, 1]", "swing_horizontal_fraction")
         if self.max_steps < 1:
             raise InvalidConfigError("max_steps must be at least 1", "max_steps")
         if self.crouch_tilt_deg is not None and not 0 < self.crouch_tilt_deg < 90:
@@ -296,7 +308,9 @@ class StepFallback:
         placement = self._data.oMf[self._contacts[plan.swing].frame_id]
         start[2] = float(placement.translation[2])
         end = np.array([*plan.landing, ground - 0.005])  # aim a little under the ground: meet it
-        trajectory = SwingTrajectory(start, end, c.swing_s, c.clearance_m)
+        trajectory = SwingTrajectory(
+            start, end, c.swing_s, c.clearance_m, horizontal_fraction=c.swing_horizontal_fraction
+        )
         task = self._swing_tasks[plan.swing]
         yaw = plan.yaw_rad
         task.rotation_ref = np.array(
@@ -323,7 +337,7 @@ class StepFallback:
         updated = plan_for(swing, stance, xi, omega, remaining_s, self.limits, self.config.overshoot_m, heading)
         self.steps[-1] = updated
         end = np.array([*updated.landing, trajectory.end[2]])
-        return SwingTrajectory(trajectory.start, end, trajectory.duration_s, trajectory.clearance_m)
+        return replace(trajectory, end=end)
 
     def _touch_down(self, tick: Tick) -> None:
         assert self._swing is not None

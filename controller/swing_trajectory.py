@@ -2,8 +2,12 @@
 
 Horizontal and vertical progress follow the minimum-jerk profile s(tau) = 10 tau^3 - 15 tau^4
 + 6 tau^5 (zero velocity and acceleration at both ends); the height adds the bump
-64 h tau^3 (1 - tau)^3 (h at mid-swing, flat at both ends). After the swing the reference keeps
-descending at ``descent_mps`` so that a landing that comes late still meets the ground.
+64 h tau^3 (1 - tau)^3 (h at mid-swing, flat at both ends). The horizontal part may end early,
+at ``horizontal_fraction`` of the swing, so that the foot comes down over its landing point with
+no horizontal speed left (a robot falling onto its swing leg meets the ground before the swing's
+end: G1's sole, still sweeping outward at 2.6 m/s, slid 9 cm past its landing point and drove the
+ankle 0.10 rad past its roll range). After the swing the reference keeps descending at
+``descent_mps`` so that a landing that comes late still meets the ground.
 """
 
 from __future__ import annotations
@@ -25,12 +29,15 @@ class SwingTrajectory:
     duration_s: float
     clearance_m: float
     descent_mps: float = 0.1
+    horizontal_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         if not self.duration_s > 0:
             raise InvalidConfigError("swing duration_s must be positive", "duration_s")
         if not self.clearance_m >= 0:
             raise InvalidConfigError("swing clearance_m must be non-negative", "clearance_m")
+        if not 0 < self.horizontal_fraction <= 1:
+            raise InvalidConfigError("swing horizontal_fraction must be in (0, 1]", "horizontal_fraction")
 
     def at(self, time_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position [m], velocity [m/s] and acceleration [m/s^2] at ``time_s`` after lift-off."""
@@ -40,17 +47,30 @@ class SwingTrajectory:
             position = self.end - np.array([0.0, 0.0, self.descent_mps * late])
             return position, np.array([0.0, 0.0, -self.descent_mps]), np.zeros(3)
         tau = max(time_s, 0.0) / T
-        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        ds = 30 * tau**2 * (1 - tau) ** 2 / T
-        dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / T**2
+        s, ds, dds = _minimum_jerk(tau, T)
+        Th = self.horizontal_fraction * T
+        sh, dsh, ddsh = _minimum_jerk(min(max(time_s, 0.0) / Th, 1.0), Th)
         h = self.clearance_m
         bump = 64 * h * tau**3 * (1 - tau) ** 3
         dbump = 192 * h * tau**2 * (1 - tau) ** 2 * (1 - 2 * tau) / T
         ddbump = 192 * h * tau * (1 - tau) * (2 * (1 - 2 * tau) ** 2 - 2 * tau * (1 - tau)) / T**2
         delta = self.end - self.start
+        profile = np.array([sh, sh, s]), np.array([dsh, dsh, ds]), np.array([ddsh, ddsh, dds])
         up = np.array([0.0, 0.0, 1.0])
         return (
-            self.start + s * delta + bump * up,
-            ds * delta + dbump * up,
-            dds * delta + ddbump * up,
+            self.start + profile[0] * delta + bump * up,
+            profile[1] * delta + dbump * up,
+            profile[2] * delta + ddbump * up,
         )
+
+
+def _minimum_jerk(tau: float, duration_s: float) -> tuple[float, float, float]:
+    """Progress s(tau) in [0, 1] and its first two time derivatives over ``duration_s`` [s]."""
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    T = duration_s
+    return (
+        tau**3 * (10 - 15 * tau + 6 * tau**2),
+        30 * tau**2 * (1 - tau) ** 2 / T,
+        60 * tau * (1 - tau) * (1 - 2 * tau) / T**2,
+    )

@@ -11,6 +11,7 @@ from controller.step_plan import Foot, StepLimits, plan_step, predicted_capture_
 from controller.swing_trajectory import SwingTrajectory
 from controller.tasks.frame_task import FrameTask
 from robots import TALOS
+from robots.errors import InvalidConfigError
 from tests.controller.qp_helpers import make_qp, random_state, second_difference
 
 LIMITS = StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.50)
@@ -74,6 +75,28 @@ def test_the_swing_path_starts_and_ends_at_rest_with_its_clearance() -> None:
         (pa, va, _), (pb, vb, _) = path.at(t - dt), path.at(t + dt)
         np.testing.assert_allclose((pb - pa) / (2 * dt), path.at(t)[1], atol=1e-7)
         np.testing.assert_allclose((vb - va) / (2 * dt), path.at(t)[2], atol=1e-5)
+
+
+def test_an_early_horizontal_end_holds_the_landing_point_while_the_sole_comes_down() -> None:
+    start, end = np.array([0.0, -0.085, 0.0]), np.array([0.1, -0.4, -0.005])
+    path = SwingTrajectory(start, end, 0.2, 0.05, horizontal_fraction=0.8)
+    for t in (0.16, 0.18, 0.2):
+        p, v, a = path.at(t)
+        np.testing.assert_allclose(p[:2], end[:2], atol=1e-12)  # over the landing point, at rest
+        np.testing.assert_allclose(np.r_[v[:2], a[:2]], 0.0, atol=1e-9)
+    assert path.at(0.16)[0][2] > path.at(0.18)[0][2] > path.at(0.2)[0][2]  # still coming down
+    assert path.at(0.18)[1][2] < 0
+    same = SwingTrajectory(start, end, 0.2, 0.05)  # the vertical profile does not depend on it
+    for t in (0.05, 0.1, 0.17):
+        assert path.at(t)[0][2] == pytest.approx(same.at(t)[0][2])
+        assert abs(path.at(t)[0][1] - end[1]) < abs(same.at(t)[0][1] - end[1])  # further along
+    dt = 1e-6
+    for t in (0.05, 0.12, 0.17):
+        (pa, va, _), (pb, vb, _) = path.at(t - dt), path.at(t + dt)
+        np.testing.assert_allclose((pb - pa) / (2 * dt), path.at(t)[1], atol=1e-7)
+        np.testing.assert_allclose((vb - va) / (2 * dt), path.at(t)[2], atol=1e-4)
+    with pytest.raises(InvalidConfigError, match="horizontal_fraction"):
+        SwingTrajectory(start, end, 0.2, 0.05, horizontal_fraction=0.0)
 
 
 def test_a_capture_point_over_the_stance_sole_stays() -> None:
