@@ -1,18 +1,21 @@
 """Where to step: the swing foot and its landing point from the capture point (DCM).
 
-Under the linear inverted pendulum the capture point xi = c + c_dot / omega diverges from the
-ZMP p as xi(t) = p + (xi_0 - p) e^(omega t) (Pratt et al. 2006; Englsberger et al. 2015). With
-one foot on the ground the ZMP can go no further than that sole's edge, so the plan puts it at the
-point of the stance sole nearest the capture point, predicts the capture point at touchdown, and
-lands the swing sole's centre there, within the leg's reach: at most ``max_forward_m`` ahead of
-and ``max_backward_m`` behind the stance sole, and between ``min_width_m`` and ``max_width_m``
-to its own side (the legs never cross). Both feet are tried as the swing foot; the one whose
-landing leaves the predicted capture point closer to the landing sole wins (a tie goes to the
-less loaded foot, the quicker to lift). Reach and landing heading are in the robot's heading
-frame, ``heading_rad`` (the floating base's yaw; by default the stance sole's): a sole that a push
-has turned in the air lands turned (51 deg seen on Talos 0.12 s after a 750 N lateral push), and a
-plan in its frame steps the wrong way.
-"""
+Under the linear inverted pendulum the capture point xi = c + c_dot / omega diverges from the ZMP p
+as xi(t) = p + (xi_0 - p) e^(omega t) (Pratt et al. 2006; Englsberger et al. 2015). With one foot
+on the ground the ZMP can go no further than that sole's edge, so the plan puts it at the point of
+the stance sole nearest the capture point, predicts the capture point at touchdown, and lands the
+swing sole's centre there, within the leg's reach: at most ``max_forward_m`` ahead of and
+``max_backward_m`` behind the stance sole, and between ``min_width_m`` and ``max_width_m`` to its
+own side (the legs never cross). Both feet are tried as the swing foot; the one whose landing
+leaves the predicted capture point closer to the landing sole wins; a tie goes to the foot on the
+side of the feet's midpoint that the capture point is on (the side it is falling to: the other
+foot's step toward it would cross the legs, or stop at ``min_width_m``), and one right between them
+to the less loaded foot, the quicker to lift. The lighter foot alone (before 2026-12-20) was the
+wrong one when a push toward the front left loads the left foot: G1, engaged at the onset of a 196
+N push at 33 deg, stepped its right foot and fell. Reach and landing heading are in the robot's
+heading frame, ``heading_rad`` (the floating base's yaw; by default the stance sole's): a sole that
+a push has turned in the air lands turned (51 deg seen on Talos 0.12 s after a 750 N lateral push),
+and a plan in its frame steps the wrong way."""
 
 from __future__ import annotations
 
@@ -142,5 +145,9 @@ def plan_step(
         if not chosen:
             raise InvalidConfigError(f"no foot {only!r}", "swing")
         return chosen[0]
+    # A tie goes to the foot on the side the capture point has moved to, then to the lighter foot.
+    yaw = (a.yaw_rad + b.yaw_rad) / 2 if heading_rad is None else heading_rad
+    lateral = float((_rotation(yaw).T @ (xi - (a.center + b.center) / 2))[1])
+    side = {f.name: f.side * lateral for f in feet}
     load = {f.name: f.normal_force_n for f in feet}
-    return min(plans, key=lambda p: (round(p.miss_m, 3), load[p.swing]))
+    return min(plans, key=lambda p: (round(p.miss_m, 3), -side[p.swing], load[p.swing]))

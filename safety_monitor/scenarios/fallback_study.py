@@ -12,7 +12,8 @@ no fallback, then with each fallback, and counts:
 - false-trigger rate: share of the safe pushes on which the monitor alarmed (the fallback took
   over), and how many of those the fallback then made fall;
 - joint limits: the furthest any joint went past its model range in a run that ends standing
-  [rad] (MuJoCo's limits are soft; none of the QPs has a joint-position limit).
+  [rad] (MuJoCo's limits are soft; the standing QP has no joint-position limit, the stepping
+  QP's are soft: :class:`controller.tasks.JointPositionLimits`).
 """
 
 from __future__ import annotations

@@ -111,6 +111,16 @@ def test_a_forward_capture_point_steps_forward_with_the_lighter_foot() -> None:
     assert plan.miss_m == 0.0  # within reach: the landing sole holds the predicted capture point
 
 
+def test_a_tie_goes_to_the_foot_on_the_capture_points_side_before_the_lighter_one() -> None:
+    """Both feet hold a forward capture point (miss 0): one a little to the left of the feet's
+    midpoint steps with the left foot though it carries more; one between them, the lighter."""
+    for xi_y, swing in ((0.01, "left"), (-0.01, "right"), (0.0, "right")):
+        plan = plan_step((LEFT, RIGHT), np.array([0.15, xi_y]), 3.3, 0.3, LIMITS)
+        assert plan.miss_m == 0.0 and plan.swing == swing, xi_y
+    heavier_right = Foot("right", RIGHT.center, 0.0, 0.20, 0.13, -1.0, 460.0)
+    assert plan_step((LEFT, heavier_right), np.array([0.15, 0.0]), 3.3, 0.3, LIMITS).swing == "left"
+
+
 @pytest.mark.parametrize(("xi_y", "swing"), [(0.2, "left"), (-0.2, "right")])
 def test_a_sideways_capture_point_steps_with_the_foot_on_its_side(xi_y: float, swing: str) -> None:
     assert plan_step((LEFT, RIGHT), np.array([0.0, xi_y]), 3.3, 0.3, LIMITS).swing == swing
