@@ -85,8 +85,16 @@ class StepConfig:
     steps too; torsion_limit: each sole's yaw torque bounded by what friction over it holds
     (:class:`controller.gains.StandingGains`): without it the QP asked a single stance sole for more
     yaw torque than it holds, and the sole spun on the ground (seen: 140 deg within 0.4 s of a
-    lateral step, the robot turning with it); polygon_zmp: the CoM task's desired ZMP on the
-    support polygon rather than its bounding box (:class:`controller.gains.StandingGains`);
+    lateral step, the robot turning with it); cmp_margin_m: how far past the support box the
+    CoM task's desired ZMP may go [m] (:class:`controller.tasks.ComTask`): the contacts cannot put
+    the ZMP there, and the QP's compromise turns the upper body, whose angular momentum puts the
+    centroidal moment pivot past the sole (the hip strategy, on one foot). Abrupt would-fall pushes
+    up to 2x, every azimuth (study, --count 60), recovered with 0 against 0.3: G1 38 against 46 of
+    58 on the monitor's trigger, 41 against 49 at the onset; Talos (its ZMP on the polygon before)
+    55 against 58, 57 against 58. On G1's 56 monitor-trigger runs 0.05 caught 34, 0.15 39, 0.2
+    42, 0.3 44, 0.4 and 0.6 43, and freeing the upper body further (torso weight 0.001, posture
+    1e-5, as ``recover``) 30; polygon_zmp: the desired ZMP on the support polygon rather than its
+    bounding box (:class:`controller.gains.StandingGains`; the margin then does not apply);
     joint_limits, joint_limit_braking_radps2: each joint's acceleration bounded so that braking at
     this deceleration [rad/s^2] still stops it inside its range (soft bounds,
     :class:`controller.tasks.JointPositionLimits`; without them the joints went up to 0.085 rad past
@@ -120,10 +128,11 @@ class StepConfig:
     overshoot_m: float = 0.06
     alarm_threshold: float | None = STEP_ALARM_THRESHOLD
     torsion_limit: bool = True
-    polygon_zmp: bool = True
+    polygon_zmp: bool = False
     joint_limits: bool = True
     joint_limit_braking_radps2: float = 100.0
     crouch_tilt_deg: float | None = None
+    cmp_margin_m: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
@@ -131,6 +140,8 @@ class StepConfig:
                 raise InvalidConfigError(f"{name} must be positive", name)
         if not 0 < self.swing_horizontal_fraction <= 1:
             raise InvalidConfigError("swing_horizontal_fraction must be in (0, 1]", "swing_horizontal_fraction")
+        if not self.cmp_margin_m >= 0:
+            raise InvalidConfigError("cmp_margin_m must be non-negative", "cmp_margin_m")
         if self.max_steps < 1:
             raise InvalidConfigError("max_steps must be at least 1", "max_steps")
         if self.crouch_tilt_deg is not None and not 0 < self.crouch_tilt_deg < 90:
@@ -150,17 +161,12 @@ class Phase(enum.Enum):
 # Talos settings). With the 0.2 s swing planned in the base's heading, stepping at the onset of
 # 64 safe G1 pushes (abrupt and incipient, every azimuth) floored none, and on the eager alarm
 # none of the 11 it engaged on (study, --count 30), so G1 asks for the eager threshold too (the 0.3 s swing had
-# floored 17 of 30 safe incipient pushes at the onset). The ZMP on the support polygon (Talos:
-# 26 against 25 of 28 abrupt would-fall pushes with the monitor, 21 against 20 of 31 incipient)
-# costs G1 incipient pushes (15 against 21 of 30 at the onset, 16 against 19 with the monitor;
-# abrupt ones unchanged), so G1 keeps the box. Its lighter limbs brake their joints at 200 rad/s^2
-# (monitor trigger, 26 abrupt would-fall pushes: 22 caught against 19 at Talos's 100, 22 at 400,
-# 21 without the joint-limit rows).
+# floored 17 of 30 safe incipient pushes at the onset). Its lighter limbs brake their joints at
+# 200 rad/s^2 (monitor trigger, 26 abrupt would-fall pushes: 22 caught against 19 at Talos's
+# 100, 22 at 400, 21 without the joint-limit rows).
 STEP_CONFIGS = {
     "talos": StepConfig(),
-    "g1": StepConfig(
-        clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, polygon_zmp=False, joint_limit_braking_radps2=200.0
-    ),
+    "g1": StepConfig(clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, joint_limit_braking_radps2=200.0),
 }
 
 
@@ -192,6 +198,7 @@ class StepFallback:
                 polygon_zmp=self.config.polygon_zmp,
                 joint_limits=self.config.joint_limits,
                 joint_limit_braking_radps2=self.config.joint_limit_braking_radps2,
+                cmp_margin_m=self.config.cmp_margin_m,
             ),
             solver=solver,
         )
