@@ -67,7 +67,8 @@ class StepConfig:
     still comes with no horizontal speed. 1 by default: on G1 (monitor trigger, 26 abrupt
     would-fall pushes up to 2x) 1.0 caught 21 with 0.100 rad at most past a joint range (one ankle
     roll, the sole landing 0.04 s early while sweeping outward), 0.9 caught 17 with 0.062, 0.8
-    caught 19 with 0.025: the earlier end costs more steps than it saves the ankles;
+    caught 19 with 0.025 (with ``cmp_margin_m`` 0.3, on 56 abrupt runs: 44 against 37 at 0.8):
+    the earlier end costs more steps than it saves the ankles;
     swing_weight, swing_kp, swing_kd: the swing-foot task's weight and PD [1/s^2], [1/s];
     touchdown_fraction: touchdown when the swing sole carries this fraction of the weight;
     touchdown_grace_s: touchdown at the latest this long after the swing's end [s];

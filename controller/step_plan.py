@@ -146,7 +146,10 @@ def plan_step(
             raise InvalidConfigError(f"no foot {only!r}", "swing")
         return chosen[0]
     # A tie goes to the foot on the side the capture point has moved to, then to the lighter foot.
-    yaw = (a.yaw_rad + b.yaw_rad) / 2 if heading_rad is None else heading_rad
+    if heading_rad is None:  # the soles' mean heading, on the circle
+        yaw = math.atan2(math.sin(a.yaw_rad) + math.sin(b.yaw_rad), math.cos(a.yaw_rad) + math.cos(b.yaw_rad))
+    else:
+        yaw = heading_rad
     lateral = float((_rotation(yaw).T @ (xi - (a.center + b.center) / 2))[1])
     side = {f.name: f.side * lateral for f in feet}
     load = {f.name: f.normal_force_n for f in feet}

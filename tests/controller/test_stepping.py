@@ -301,3 +301,12 @@ def test_a_sole_left_unloaded_after_a_step_steps_under_the_robot() -> None:
         left_n = weight / 2 if k == len(times) // 2 else 0.0
         step.command(tick(step, float(t), left_n, weight - left_n))
     assert step.phase is Phase.STANDING
+
+
+def test_the_tie_break_reads_the_side_in_the_soles_heading_across_plus_minus_pi() -> None:
+    """Both soles turned to face -x (yaws +-179 deg): the robot's left is the world's -y. A
+    capture point ahead of the robot (world -x) and a little to the world's -y is on its left."""
+    left = Foot("left", np.array([0.0, -0.085]), np.radians(179.0), 0.20, 0.13, 1.0, 450.0)
+    right = Foot("right", np.array([0.0, 0.085]), np.radians(-179.0), 0.20, 0.13, -1.0, 440.0)
+    plan = plan_step((left, right), np.array([-0.15, -0.01]), 3.3, 0.3, LIMITS)
+    assert plan.miss_m == 0.0 and plan.swing == "left"  # the heavier foot, on the capture point's side
