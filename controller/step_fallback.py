@@ -207,6 +207,7 @@ class StepFallback:
         self._data = model.createData()
         self._q_ref = standing_configuration(spec, model)
         self._weight_n = robot_mass_kg(spec) * GRAVITY_MPS2
+        self._touchdown_n = self.config.touchdown_fraction * self._weight_n  # a sole loaded past it bears weight
         self._sides = {sole.frame: (1.0 if sole.side == "left" else -1.0) for sole in spec.soles}
         self._soles = {sole.frame: sole for sole in spec.soles}
         self._order = [sole.frame for sole in spec.soles]  # the measured wrenches' order
@@ -372,7 +373,7 @@ class StepFallback:
             task.position_ref, task.velocity_ref, task.acceleration_ref = trajectory.at(elapsed)
             load = float(tick.state().sole_wrenches[self._order.index(plan.swing), 2])
             low = elapsed >= c.swing_s and self._sole_height_m(tick.q, plan.swing) < 0.004
-            landed = elapsed > 0.5 * c.swing_s and (load > c.touchdown_fraction * self._weight_n or low)
+            landed = elapsed > 0.5 * c.swing_s and (load > self._touchdown_n or low)
             if landed or elapsed > c.swing_s + c.touchdown_grace_s:
                 self._touch_down(tick)
         elif self.phase is Phase.WAITING:
@@ -388,7 +389,7 @@ class StepFallback:
             last = self.steps[-1].swing
             trailing = next(name for name in self._order if name != last)
             load = float(tick.state().sole_wrenches[self._order.index(trailing), 2])
-            unloaded = load < c.touchdown_fraction * self._weight_n
+            unloaded = load < self._touchdown_n
             if len(self.steps) < c.max_steps and (unloaded or not self._captured(tick, c.capture_margin_m)):
                 last = self.steps[-1].swing
                 other = next(name for name in self._order if name != last)
@@ -410,7 +411,7 @@ class StepFallback:
             return None
         loads = tick.state().sole_wrenches[:, 2]
         for k, name in enumerate(self._order):
-            if float(loads[k]) >= c.touchdown_fraction * self._weight_n:
+            if float(loads[k]) >= self._touchdown_n:
                 self._unloaded_s.pop(name, None)
             elif tick.time_s - self._unloaded_s.setdefault(name, tick.time_s) >= c.settle_s:
                 return name
