@@ -19,8 +19,9 @@ import numpy as np
 
 from safety_monitor.learning.metrics import first_alarms, lowest_threshold_with_zero_fpr
 from safety_monitor.learning.windows import Episode
+from safety_monitor.runtime.verdict import RULE_DEBOUNCE
 
-DEBOUNCE = 2  # samples (50 ms at 40 Hz)
+DEBOUNCE = RULE_DEBOUNCE  # samples in a row (50 ms at 40 Hz), as the monitor's capture-point rule
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ import numpy as np
 
 from controller.plugins import Tick
 from models.feature_extractor import FeatureExtractor, SoleGeometry, SupportCorners
-from models.features import FEATURE_SETS
+from models.features import ALL_FEATURES, FEATURE_SETS
 from models.plausibility import StateBounds, floating_point_field
 from models.state import RobotState
 from robots.errors import SafetyMonitorError
@@ -35,11 +35,20 @@ from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor import INTERVALS, FallPredictor
 from safety_monitor.runtime.predictor_checks import check_predictor
 from safety_monitor.runtime.predictor_files import load_predictor
-from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFrontEnd, MonitorStatus
+from safety_monitor.runtime.verdict import (
+    CAPTURE_POINT_REASON,
+    FAULT_REASON,
+    RULE_DEBOUNCE,
+    FallAlarm,
+    MonitorConfig,
+    MonitorFrontEnd,
+    MonitorStatus,
+)
 
 __all__ = ["FallAlarm", "FallMonitor", "MonitorConfig", "MonitorStatus", "SampleGrid"]
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
+_MARGIN = ALL_FEATURES.index("capture_point_margin_m")  # in the extractor's vector
 
 
 class SampleGrid:
@@ -77,14 +86,21 @@ class FallMonitor(MonitorFrontEnd):
         else:
             check_predictor(model)  # a predictor built in memory is refused as a file would be
             self.model = model
-        # The capture point's margin only for a model that reads it (its hull costs 7-18 us a sample).
-        margin = "capture_point_margin_m" in FEATURE_SETS[self.model.feature_set].lead_time
+        # The capture point's margin only for a model that reads it or the capture-point rule (its
+        # hull costs 7-18 us a sample).
+        rule = self.config.capture_point_rule
+        margin = rule or "capture_point_margin_m" in FEATURE_SETS[self.model.feature_set].lead_time
         self.features = FeatureExtractor(spec, capture_point_margin=margin)
+        # The rule: -margin >= threshold for RULE_DEBOUNCE samples (learning.baselines' capture_point).
+        self._rule_threshold = self.model.baseline_thresholds.get("capture_point") if rule else None
+        self._rule_run = 0  # samples in a row over the rule's threshold
         self.nq, self.nv = int(self.features.model.nq), int(self.features.model.nv)
         self.bounds = StateBounds(self.features.model, self.config.plausibility)
         self._fatal: str | None = None
         if self.model.robot != spec.name:
             self._fatal = f"model trained for {self.model.robot!r}, robot is {spec.name!r}"
+        if rule and self._rule_threshold is None:
+            self._fatal = "capture_point_rule: the model stores no baselines.capture_point threshold"
         m = self.model
         self.period_s = 1.0 / m.sample_rate_hz
         self.threshold = m.threshold if self.config.threshold is None else self.config.threshold
@@ -342,6 +358,7 @@ class FallMonitor(MonitorFrontEnd):
         """A sample's features (all of the extractor's) into the window."""
         m = self.model
         w = m.window
+        margin = float(features[_MARGIN])  # read from the full vector, before the model's selection
         if self._columns is not None:
             features = np.take(features, self._columns, out=self._selected)
         if self.samples == 0:
@@ -354,6 +371,10 @@ class FallMonitor(MonitorFrontEnd):
             # reporting OK.
             self._degrade("bad features: not finite in float32", time_s)
             return
+        if self._rule_threshold is not None:
+            # The rule's run of samples restarts with the window (a reset, a stale gap).
+            over = -margin >= self._rule_threshold
+            self._rule_run = (self._rule_run + 1 if self.samples else 1) if over else 0
         i = self._index
         row = self._buffer[i]
         row[:] = features
@@ -391,13 +412,15 @@ class FallMonitor(MonitorFrontEnd):
         probability = 1.0 / (1.0 + math.exp(-logit)) if logit > -700 else 0.0
         self.last_probability = probability
         self.inferences += 1
-        if probability >= self.threshold:
+        by_rule = self._rule_run >= RULE_DEBOUNCE
+        if probability >= self.threshold or by_rule:
             lead_window = window if self._lead_frame is None else self._lead_frame.rotate(window, self._origin)
             xl = (lead_window - self._lead_min) / self._lead_span
             interval = int(m.lead_time_interval(self._lead_classifier.one(xl)))
             # Within [0, 1] s the regressor; else the interval's infimum, as in the paper.
             lead = min(max(float(self._regressor.one(xl)[0]), 0.0), 1.0) if interval == 0 else float(interval)
-            self.alarm = FallAlarm(time_s, probability, lead, INTERVALS[interval])
+            reason = CAPTURE_POINT_REASON if probability < self.threshold else FAULT_REASON
+            self.alarm = FallAlarm(time_s, probability, lead, INTERVALS[interval], reason)
             self.status = MonitorStatus.ALARM
         else:
             self.status = MonitorStatus.OK

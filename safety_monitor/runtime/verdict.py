@@ -29,6 +29,11 @@ class MonitorStatus(enum.Enum):
 
 
 _STATUSES = tuple(MonitorStatus)
+FAULT_REASON = "critical fault"  # the classifier's alarm
+CAPTURE_POINT_REASON = "critical fault: capture point"  # MonitorConfig.capture_point_rule's
+# The classical rules' debounce: samples in a row over the threshold (50 ms at 40 Hz), offline
+# (safety_monitor.learning.baselines) and in the monitor's capture-point rule.
+RULE_DEBOUNCE = 2
 
 
 @dataclass(frozen=True)
@@ -39,7 +44,7 @@ class FallAlarm:
     probability: float
     predicted_lead_time_s: float
     interval: str  # "[0,1]", "(1,2]" or "(2,H]"
-    reason: str = "critical fault"
+    reason: str = FAULT_REASON  # or CAPTURE_POINT_REASON, or "degraded: ..."
 
     @property
     def degraded(self) -> bool:
@@ -59,13 +64,21 @@ class MonitorConfig:
     spread_sample: as a loop plugin, a sample's work is spread over five control ticks instead
     of two (the reading and the gate; the body's features; the contact point; the capture
     point's margin; the classifier), for a loop whose every tick has a tight budget: the same
-    features and verdicts, the alarm raised three control ticks later (3 ms at 1 kHz)."""
+    features and verdicts, the alarm raised three control ticks later (3 ms at 1 kHz).
+    capture_point_rule: also alarm when the capture point has been within the model's
+    capture-point rule threshold of the support polygon's edge for 2 samples in a row (the
+    classical baseline, tuned on the same validation split as the classifier's threshold and
+    stored with the model); the alarm's reason says which fired, the lead-time networks read the
+    same window. Off by default: measured on Talos it alarms first on 255 of 281 falls with FPR 0
+    (mean lead 1.19 against 1.13 s), on G1 it adds two false alarms in 315 safe pushes
+    (``benchmarks/alarm_race.py``)."""
 
     degraded_policy: str = "hold"
     max_gap_s: float = 0.1
     threshold: float | None = None
     plausibility: PlausibilityConfig = field(default_factory=PlausibilityConfig)
     spread_sample: bool = False
+    capture_point_rule: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.plausibility, dict):  # from asdict(), across the process boundary
@@ -76,6 +89,9 @@ class MonitorConfig:
             raise InvalidConfigError("degraded_policy must be 'hold' or 'alarm'", "degraded_policy")
         if not self.max_gap_s > 0:
             raise InvalidConfigError("max_gap_s must be positive", "max_gap_s")
+        for name in ("spread_sample", "capture_point_rule"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidConfigError(f"{name} must be True or False", name)
 
 
 @dataclass(frozen=True)
@@ -88,12 +104,13 @@ class Verdict:
     alarm: FallAlarm | None
     degraded_count: int
 
-    SIZE = 8  # seq, status, alarm kind (0 none, 1 fault, 2 degraded), time, probability, lead, interval, degraded
+    SIZE = 8  # seq, status, alarm kind (0 none, 1 fault, 2 degraded, 3 capture point), time, probability, lead,
+    # interval, degraded
 
     def write(self, block: np.ndarray) -> None:
         """Into ``block`` (SIZE float64s)."""
         a = self.alarm
-        kind = 0 if a is None else 2 if a.degraded else 1
+        kind = 0 if a is None else 2 if a.degraded else 3 if a.reason == CAPTURE_POINT_REASON else 1
         block[:] = (
             self.seq,
             _STATUSES.index(self.status),
@@ -111,7 +128,7 @@ class Verdict:
         kind = int(block[2])
         alarm = None
         if kind:
-            reason = "critical fault" if kind == 1 else "degraded: worker"
+            reason = {1: FAULT_REASON, 3: CAPTURE_POINT_REASON}.get(kind, "degraded: worker")
             alarm = FallAlarm(float(block[3]), float(block[4]), float(block[5]), INTERVALS[int(block[6])], reason)
         return cls(int(block[0]), _STATUSES[int(block[1])], alarm, int(block[7]))
 

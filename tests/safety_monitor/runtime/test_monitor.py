@@ -101,6 +101,55 @@ def test_online_lead_time_equals_offline(
     assert compared > 0
 
 
+def test_the_capture_point_rule_alarms_as_offline(trained_omni_cp: Path, small_dataset: Path) -> None:
+    """With ``capture_point_rule`` the monitor alarms at the first of the classifier's alarm and
+    the rule's (the capture point's margin over the threshold for 2 samples in a row), both
+    computed offline over whole trajectories; the alarm says which fired."""
+    from safety_monitor.runtime.verdict import CAPTURE_POINT_REASON, FAULT_REASON
+
+    model, dataset, episodes, windows, probability = _alarming_model(trained_omni_cp, small_dataset)
+    model.threshold = float(np.quantile(probability, 0.98))  # the classifier alarms on fewer episodes
+    scores = [-e.extras["capture_point_margin_m"] for e in episodes]
+    model.baseline_thresholds["capture_point"] = float(np.quantile(np.concatenate(scores), 0.9))
+    cnn = first_alarms(probability, windows.end_time_s, windows.episode, len(episodes), model.threshold)
+    rule = first_alarms(
+        np.concatenate(scores),
+        np.concatenate([e.time_s for e in episodes]),
+        np.concatenate([np.full(len(e.time_s), k) for k, e in enumerate(episodes)]),
+        len(episodes),
+        model.baseline_thresholds["capture_point"],
+        debounce=2,
+    )
+    monitor = FallMonitor(model, TALOS, MonitorConfig(capture_point_rule=True))
+    reasons = []
+    for k, e in enumerate(episodes):
+        online = _replay(monitor, dataset.episode(e.index))
+        if online is not None and e.fall_time_s is not None and online > e.fall_time_s + 1e-9:
+            online = None  # past the fall: no window offline
+        first = [t for t in (cnn[k], rule[k]) if t is not None]
+        assert online == (min(first) if first else None), f"episode {e.index}"
+        if online is not None:
+            assert monitor.alarm is not None
+            by_classifier = cnn[k] is not None and cnn[k] == online
+            assert monitor.alarm.reason == (FAULT_REASON if by_classifier else CAPTURE_POINT_REASON)
+            reasons.append((k, monitor.alarm.reason))
+    by_rule = [k for k, reason in reasons if reason == CAPTURE_POINT_REASON]
+    assert by_rule  # the rule came first somewhere
+    plain = FallMonitor(model, TALOS)  # off by default: the classifier's alarm alone
+    for k in by_rule:
+        online = _replay(plain, dataset.episode(episodes[k].index))
+        fall = episodes[k].fall_time_s
+        assert (None if online is not None and fall is not None and online > fall + 1e-9 else online) == cnn[k]
+
+
+def test_the_capture_point_rule_needs_its_threshold(trained: Path) -> None:
+    model = load_predictor(trained)
+    del model.baseline_thresholds["capture_point"]
+    monitor = FallMonitor(model, TALOS, MonitorConfig(capture_point_rule=True))
+    assert monitor.status is MonitorStatus.DEGRADED
+    assert "capture_point" in str(monitor.last_reason)
+
+
 def test_the_plugin_path_alarms_at_the_same_sample(trained: Path, small_dataset: Path) -> None:
     """In the loop the classifier runs on the tick after the sample; the alarm keeps the sample's
     time, so it equals the synchronous path (and with it the offline evaluation)."""

@@ -7,7 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFrontEnd, MonitorStatus, Verdict
+from robots.errors import InvalidConfigError
+from safety_monitor.runtime.verdict import (
+    CAPTURE_POINT_REASON,
+    FallAlarm,
+    MonitorConfig,
+    MonitorFrontEnd,
+    MonitorStatus,
+    Verdict,
+)
 
 
 @pytest.mark.parametrize(
@@ -17,6 +25,7 @@ from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFron
         FallAlarm(2.125, 0.97, 0.61, "[0,1]"),
         FallAlarm(3.5, 0.9, 1.0, "(1,2]"),
         FallAlarm(1.0, 0.99, 2.0, "(2,H]"),
+        FallAlarm(2.2, 0.41, 0.8, "[0,1]", CAPTURE_POINT_REASON),
     ],
 )
 @pytest.mark.parametrize("status", list(MonitorStatus))
@@ -46,3 +55,10 @@ def test_degrading_counts_and_follows_the_policy(policy: str, alarms: bool) -> N
     assert (front.alarm is not None) is alarms
     if alarms:
         assert front.alarm is not None and front.alarm.time_s == 1.0 and front.alarm.degraded  # the first one latches
+
+
+@pytest.mark.parametrize("field", ["spread_sample", "capture_point_rule"])
+def test_a_switch_that_is_not_a_bool_is_refused_by_name(field: str) -> None:
+    with pytest.raises(InvalidConfigError) as caught:
+        MonitorConfig(**{field: "yes"})  # type: ignore[arg-type]
+    assert caught.value.field == field
