@@ -105,7 +105,7 @@ def _simulate(args: argparse.Namespace) -> int:
         solver=args.solver,
         video=args.video,
         monitor_kind=args.monitor,
-        monitor_config=MonitorConfig(threshold=args.threshold),
+        monitor_config=MonitorConfig(threshold=args.threshold, capture_point_rule=args.capture_point_rule),
     )
     if args.plot:
         from safety_monitor.scenarios.plots import plot_runs
@@ -135,7 +135,7 @@ def _simulate(args: argparse.Namespace) -> int:
         )
     if model is not None:
         rows += [
-            ("alarm", seconds(result.alarm_time_s)),
+            ("alarm", seconds(result.alarm_time_s) + (f" ({result.alarm_reason})" if result.alarm_reason else "")),
             (
                 "lead time predicted / true",
                 f"{seconds(result.predicted_lead_time_s)} / {seconds(result.true_lead_time_s)}",
@@ -494,6 +494,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--threshold",
         type=float,
         help="the monitor's alarm probability threshold (default: the model's; 0.3 suits step, see README)",
+    )
+    p.add_argument(
+        "--capture-point-rule",
+        action="store_true",
+        help="also alarm on the capture-point rule stored with the model, whichever comes first",
     )
     p.add_argument(
         "--monitor", choices=("thread", "process"), default="thread", help="run the monitor in the loop or a worker"

@@ -96,6 +96,22 @@ def test_simulate_with_the_monitor_in_a_worker(capsys: pytest.CaptureFixture[str
     assert worker["monitor_degraded"] == {} and worker["fell"] is True
 
 
+def test_simulate_with_the_capture_point_rule_alarms_no_later(capsys: pytest.CaptureFixture[str]) -> None:
+    """A 450 N forward push on Talos: the rule fires one sample (25 ms) before the classifier, the
+    alarm says so, in the thread and across the worker's verdict; without the flag the classifier's."""
+    args = ["simulate", "--fault", "abrupt", "--force", "450", "--json"]
+    assert main(args) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert main([*args, "--capture-point-rule"]) == 0
+    rule = json.loads(capsys.readouterr().out)
+    assert main([*args, "--capture-point-rule", "--monitor", "process"]) == 0
+    worker = json.loads(capsys.readouterr().out)
+    assert plain["alarm_reason"] == "critical fault" and plain["fell"] is True
+    assert rule["alarm_reason"] == worker["alarm_reason"] == "critical fault: capture point"
+    assert rule["alarm_time_s"] < plain["alarm_time_s"] and worker["alarm_time_s"] == rule["alarm_time_s"]
+    assert rule["fall_time_s"] == plain["fall_time_s"]  # no fallback: the same run, watched
+
+
 def test_simulate_unknown_body_and_fallback_are_clean_errors(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["simulate", "--fault", "abrupt", "--force", "10", "--body", "tail", "--duration", "2"]) == 2
     assert "no body 'tail'" in capsys.readouterr().err
