@@ -186,8 +186,9 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _fallbacks(args: argparse.Namespace) -> int:
-    from safety_monitor.scenarios.fallback_study import FallbackStudy, run_study, summarise_study
+    from safety_monitor.scenarios.fallback_study import FallbackStudy, run_study, study_rows, summarise_study
 
+    _check_output(args.runs, "runs")
     model = _model_arg(args.robot, args.model, args.state)
     if model is None:
         raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
@@ -204,7 +205,13 @@ def _fallbacks(args: argparse.Namespace) -> int:
         unsafe_severity=(1.05, args.max_severity),
         state=args.state,
     )
-    summary = summarise_study(run_study(study, workers=args.workers, progress=not args.quiet))
+    runs = run_study(study, workers=args.workers, progress=not args.quiet)
+    summary = summarise_study(runs)
+    if args.runs is not None:
+        from safety_monitor.data.dataset import write_atomic_bytes
+
+        lines = "".join(json.dumps(row) + "\n" for row in study_rows(study, runs))
+        write_atomic_bytes(Path(args.runs), lines.encode())
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -559,6 +566,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=_positive_int, default=2)
     p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--runs",
+        default=None,
+        metavar="FILE",
+        help="also write one JSON object per run (push, fallback, trigger, outcome) to FILE, JSON Lines",
+    )
     p.set_defaults(func=_fallbacks)
 
     p = sub.add_parser("generate", help="generate a fault dataset (Parquet shards + meta/)")

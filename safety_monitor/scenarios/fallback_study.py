@@ -25,6 +25,7 @@ import numpy as np
 from controller.fallbacks import fallback_alarm_threshold
 from robots import load_spec
 from robots.errors import InvalidConfigError
+from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
@@ -182,3 +183,50 @@ def summarise_study(runs: list[StudyRun]) -> dict[str, object]:
             }
         out[group] = entry
     return out
+
+
+def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, object]]:
+    """One record per run, in the runs' order: the push (fault, severity over the threshold at its
+    azimuth and link, force [N], azimuth [deg], pushed link, seed), the fallback and what engaged
+    it, and the outcome (``would_fall``: the run without a fallback fell). Times [s] from the run's
+    start, None where nothing happened (``onset_s``: the first push's, ``last_onset_s``: the last
+    push's, which ``engaged_after_onset_s`` counts from); ``threshold``: the alarm threshold the run's monitor used
+    (None: the model's calibrated one; ``trigger`` onset runs use none)."""
+    spec = load_spec(study.robot)
+    baseline = {id(r.scenario): r.result.fell for r in runs if r.fallback == "none"}
+    rows = []
+    for run in runs:
+        s, r = run.scenario, run.result
+        kind = "abrupt" if s.fault == "intermittent" else s.fault
+        threshold = study.threshold
+        if threshold is None and run.fallback != "none":
+            threshold = fallback_alarm_threshold(run.fallback, spec)
+        engaged = r.fallback_time_s
+        last_onset = s.pushes(spec)[-1].start_s  # an intermittent run's second push
+        rows.append(
+            {
+                "robot": s.robot,
+                "fault": s.fault,
+                "severity": s.force_n / threshold_n(s.robot, kind, s.direction_deg, s.body),
+                "force_n": s.force_n,
+                "direction_deg": s.direction_deg,
+                "body": r.body,
+                "seed": s.seed,
+                "fallback": run.fallback,
+                "trigger": study.trigger if run.fallback != "none" else "monitor",
+                "threshold": None if study.trigger == "onset" and run.fallback != "none" else threshold,
+                "would_fall": baseline[id(s)],
+                "fell": r.fell,
+                "recovered": r.recovered,
+                "onset_s": r.fault_time_s,
+                "last_onset_s": last_onset,
+                "alarm_s": r.alarm_time_s,
+                "engaged_s": engaged,
+                "engaged_after_onset_s": None if engaged is None else engaged - last_onset,
+                "fall_s": r.fall_time_s,
+                "ground_contact_body": r.ground_contact_body,
+                "impact_torso_speed_mps": r.impact_torso_speed_mps,
+                "joint_limit_excess_rad": r.joint_limit_excess_rad,
+            }
+        )
+    return rows

@@ -177,3 +177,25 @@ def test_the_estimate_gets_the_model_trained_on_it_where_one_is_shipped() -> Non
     assert default_predictor("talos", "estimated") == pretrained_dir("talos")  # it keeps FPR 0 on the estimate
     assert default_predictor("g1", "estimated") == pretrained_dir("g1")  # none trained on it yet
     assert default_predictor("asimo") is None
+
+
+def test_fallbacks_writes_one_record_per_run_that_adds_up_to_its_summary(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    runs = tmp_path / "runs.jsonl"
+    argv = ["fallbacks", "--count", "1", "--fault", "abrupt", "--fallback", "step", "--directions", "omni"]
+    assert main([*argv, "--trigger", "onset", "--workers", "1", "--json", "--quiet", "--runs", str(runs)]) == 0
+    summary = json.loads(capsys.readouterr().out)["abrupt"]
+    rows = [json.loads(line) for line in runs.read_text().splitlines()]
+    assert len(rows) == 4 and [r["fallback"] for r in rows] == ["none", "step"] * 2  # 2 pushes, each twice
+    assert not list(tmp_path.glob(".*tmp*"))  # written whole, no temporary left
+    for none, step in (rows[0:2], rows[2:4]):
+        assert none["seed"] == step["seed"] and none["direction_deg"] == step["direction_deg"]
+        assert none["would_fall"] == step["would_fall"] == none["fell"]
+        assert none["engaged_s"] is None and none["threshold"] is None  # the model's calibrated one
+        assert step["trigger"] == "onset" and step["threshold"] is None
+        assert step["engaged_after_onset_s"] == pytest.approx(0.0, abs=2.5e-3)  # within a control tick
+    would_fall = [r for r in rows if r["would_fall"]]
+    assert [r["severity"] > 1 for r in rows[::2]] == [True, False]  # one would-fall draw, one safe
+    assert sum(r["fallback"] == "none" for r in would_fall) == summary["would_fall"]
+    assert sum(r["recovered"] for r in would_fall if r["fallback"] == "step") == summary["step"]["recovered"]

@@ -57,3 +57,12 @@ def test_workers_zero_is_refused_not_read_as_all_cores(command: str, tmp_path: P
 def test_a_repeated_count_key_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["generate", "--count", "abrupt=2,abrupt=3", "--out", str(tmp_path / "d")]) == 2
     assert "twice" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("runs", "message"), [("/nonexistent/runs.jsonl", "does not exist"), ("/tmp", "is a folder")])
+def test_fallbacks_refuses_a_runs_file_it_could_not_write(
+    runs: str, message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["fallbacks", "--count", "1", "--fault", "abrupt", "--runs", runs, "--quiet"]) == 2
+    err = capsys.readouterr()
+    assert message in err.err and "--runs" in err.err and err.out == ""  # refused before any run
