@@ -41,15 +41,9 @@ from robots.spec import RobotSpec
 # G1, monitor trigger, 26 abrupt would-fall pushes up to 2x (study, --count 30): forward / back /
 # out 0.30 / 0.22 / 0.45 saved 14, 0.40 / 0.30 / 0.45 17, 0.45 / 0.35 / 0.50 21, 0.50 / 0.40 /
 # 0.55 20, 0.55 / 0.45 / 0.60 19; out 0.40 14, 0.47 18, 0.53 22 (docs/experiments.md, 2026-12-20).
-# G1's lateral reach went to 0.55 m, its landing 3 cm past the predicted capture point instead of
-# 6 (docs/experiments.md, 2026-12-21): of the --count 120 draw's 115 abrupt would-fall pushes with
-# the monitor, 0.50 / 0.53 / 0.55 / 0.57 m with the 6 cm saved 87 / 90 / 91 / 93, 0.55 m with 3
-# / 0 cm 95 / 97, 0.60 m with 0 cm 90; but on the count-30 draw's 58 (abrupt and incipient) at the
-# onset, where the push still acts while the step is planned, 0.55 m with 0 cm saved 38 against
-# 46 (0.50 m, 6 cm) and 46 with 3 cm.
 STEP_LIMITS = {
     "talos": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.60),
-    "g1": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.20, max_width_m=0.55),
+    "g1": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.20, max_width_m=0.50),
 }
 # The monitor threshold the step asks for: a false alarm costs a step, not a fall (stepping at
 # the onset of 24 safe Talos pushes, 0.3-0.9x the threshold from every 45 deg, floored none; of
@@ -170,14 +164,10 @@ class Phase(enum.Enum):
 # none of the 11 it engaged on (study, --count 30), so G1 asks for the eager threshold too (the 0.3 s swing had
 # floored 17 of 30 safe incipient pushes at the onset). Its lighter limbs brake their joints at
 # 200 rad/s^2 (monitor trigger, 26 abrupt would-fall pushes: 22 caught against 19 at Talos's
-# 100, 22 at 400, 21 without the joint-limit rows). It lands 3 cm past the predicted capture
-# point, not 6: with its narrow soles the overshoot spent reach that strong sideways pushes need
-# (see STEP_LIMITS).
+# 100, 22 at 400, 21 without the joint-limit rows).
 STEP_CONFIGS = {
     "talos": StepConfig(),
-    "g1": StepConfig(
-        clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, joint_limit_braking_radps2=200.0, overshoot_m=0.03
-    ),
+    "g1": StepConfig(clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, joint_limit_braking_radps2=200.0),
 }
 
 

@@ -157,12 +157,11 @@ def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> Non
     assert step["safe_pushes_fallen"] == fallen  # harm is counted (the push below: stepping floors it)
 
 
-def test_g1_steps_out_of_a_strong_lateral_push() -> None:
+def test_g1_steps_out_of_a_strong_lateral_push_with_its_upper_body_helping() -> None:
     """G1, 205 N at 264 deg (1.05-2x study draw): alone it falls; stepping on the monitor's alarm
-    (the CoM task's desired ZMP free to leave the stance sole by 0.3 m, so that the upper body
-    turns and the centroidal moment pivot goes past the sole; the landing 3 cm past the predicted
-    capture point) it stands on both feet. With the ZMP kept on the sole box (as before 2026-12-20) and the
-    landing 6 cm past it (before 2026-12-21) the same steps do not catch it."""
+    with the CoM task's desired ZMP free to leave the stance sole by 0.3 m (the upper body turns,
+    the centroidal moment pivot goes past the sole) it stands on both feet; with the ZMP kept on the
+    sole box (cmp_margin_m=0, as before 2026-12-20) the same steps do not catch it."""
     from dataclasses import replace
 
     from controller.step_fallback import STEP_CONFIGS, StepFallback
@@ -173,14 +172,14 @@ def test_g1_steps_out_of_a_strong_lateral_push() -> None:
     scenario = Scenario("g1", "abrupt", 205.1941526659628, direction_deg=263.5222304363619, seed=950804459)
     model = pretrained_dir("g1")
     assert run_scenario(scenario, model=model).fell
-    assert STEP_CONFIGS["g1"].cmp_margin_m == 0.3 and STEP_CONFIGS["g1"].overshoot_m == 0.03
+    assert STEP_CONFIGS["g1"].cmp_margin_m == 0.3
     stepped = StepFallback(spec)
     result = run_scenario(scenario, model=model, fallback=stepped)
     assert result.fallback_triggered and not result.fell and result.recovered
     assert stepped.steps and stepped.controller.com_task.cmp_margin_m == 0.3
     assert result.joint_limit_excess_rad < 0.02
-    before = StepFallback(spec, config=replace(STEP_CONFIGS["g1"], cmp_margin_m=0.0, overshoot_m=0.06))
-    assert run_scenario(scenario, model=model, fallback=before).fell
+    boxed = StepFallback(spec, config=replace(STEP_CONFIGS["g1"], cmp_margin_m=0.0))
+    assert run_scenario(scenario, model=model, fallback=boxed).fell
 
 
 class _EngageAt:
