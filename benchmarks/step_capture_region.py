@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from controller.step_fallback import STEP_CONFIGS, STEP_LIMITS, StepConfig
-from models.capture_point import GRAVITY_MPS2
+from models.capture_point import natural_frequency
 from robots import load_spec
 from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg, standing_configuration
 from safety_monitor.data.faults import ABRUPT_DURATION_S
@@ -58,7 +58,7 @@ def main() -> None:
         raise SystemExit(f"the files hold runs of {sorted(robots)}: give one robot's studies")
     robot = robots.pop()
     mass, height, half_width = _standing_geometry(robot)
-    omega = math.sqrt(GRAVITY_MPS2 / height)
+    omega = natural_frequency(height)
     swing_s = STEP_CONFIGS.get(robot, StepConfig()).swing_s
     reach = STEP_LIMITS[robot].max_width_m
     sole_half = load_spec(robot).soles[0].width_m / 2
@@ -100,8 +100,8 @@ def main() -> None:
             print(f"| {low:.2f}-{low + args.band_m:.2f} | {len(seeds)} | " + " | ".join(cells) + " |")
         low += args.band_m
     for i, name in enumerate(names):
-        saved = [d for (j, s), ok in outcomes.items() if j == i and ok for d in (ds[s],)]
-        lost = [d for (j, s), ok in outcomes.items() if j == i and not ok for d in (ds[s],)]
+        saved = [ds[s] for (j, s), ok in outcomes.items() if j == i and ok]
+        lost = [ds[s] for (j, s), ok in outcomes.items() if j == i and not ok]
         print(
             f"{name}: largest d saved {max(saved, default=float('nan')):.3f} m, "
             f"smallest d lost {min(lost, default=float('nan')):.3f} m"

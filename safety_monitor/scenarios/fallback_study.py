@@ -25,12 +25,11 @@ import numpy as np
 from controller.fallbacks import fallback_alarm_threshold
 from robots import load_spec
 from robots.errors import InvalidConfigError
-from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
 from safety_monitor.scenarios.parallel import ScenarioJob, run_jobs
-from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario
+from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario, push_threshold_n
 
 
 @dataclass(frozen=True)
@@ -197,24 +196,27 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
     rows = []
     for run in runs:
         s, r = run.scenario, run.result
-        kind = "abrupt" if s.fault == "intermittent" else s.fault
-        threshold = study.threshold
-        if threshold is None and run.fallback != "none":
-            threshold = fallback_alarm_threshold(run.fallback, spec)
+        if run.fallback == "none":
+            trigger, threshold = "monitor", study.threshold
+        elif study.trigger == "onset":
+            trigger, threshold = "onset", None
+        else:
+            trigger = "monitor"
+            threshold = study.threshold if study.threshold is not None else fallback_alarm_threshold(run.fallback, spec)
         engaged = r.fallback_time_s
         last_onset = s.pushes(spec)[-1].start_s  # an intermittent run's second push
         rows.append(
             {
                 "robot": s.robot,
                 "fault": s.fault,
-                "severity": s.force_n / threshold_n(s.robot, kind, s.direction_deg, s.body),
+                "severity": s.force_n / push_threshold_n(s.robot, s.fault, s.direction_deg, s.body),
                 "force_n": s.force_n,
                 "direction_deg": s.direction_deg,
                 "body": r.body,
                 "seed": s.seed,
                 "fallback": run.fallback,
-                "trigger": study.trigger if run.fallback != "none" else "monitor",
-                "threshold": None if study.trigger == "onset" and run.fallback != "none" else threshold,
+                "trigger": trigger,
+                "threshold": threshold,
                 "would_fall": baseline[id(s)],
                 "fell": r.fell,
                 "recovered": r.recovered,

@@ -96,11 +96,16 @@ def push_scenario(robot: str, fault: str, severity: float, **kwargs: object) -> 
     (see :mod:`safety_monitor.data.calibration`). Intermittent scenarios scale the abrupt threshold."""
     if not (np.isfinite(severity) and severity >= 0):
         raise InvalidConfigError("severity must be a finite non-negative number", "severity")
-    kind = "abrupt" if fault == "intermittent" else fault
     direction = float(kwargs.get("direction_deg", 0.0))  # type: ignore[arg-type]
     body = kwargs.get("body")
-    threshold = threshold_n(robot, kind, direction, None if body is None else str(body))
+    threshold = push_threshold_n(robot, fault, direction, None if body is None else str(body))
     return Scenario(robot, fault, severity * threshold, **kwargs)  # type: ignore[arg-type]
+
+
+def push_threshold_n(robot: str, fault: str, direction_deg: float, body: str | None) -> float:
+    """The measured threshold [N] a scenario's (last) push is scaled to: intermittent scenarios
+    scale the abrupt one."""
+    return threshold_n(robot, "abrupt" if fault == "intermittent" else fault, direction_deg, body)
 
 
 @dataclass
