@@ -5,7 +5,8 @@ Run: python benchmarks/controller_tick.py [--robot talos] [--seconds 3]
 1. Runs the loop (plant 1 kHz, controller at its configured rate) with a push at half the measured
    abrupt threshold, and records every QP it solved.
 2. Replays the same recorded QPs, side by side, through: OSQP with its workspace kept (default),
-   qpsolvers' one-shot OSQP (a new workspace per call) and the dense solvers installed (daqp,
+   qpsolvers' one-shot OSQP (a new workspace per call), DAQP called directly (ours, and with
+   DAQP's own equality reduction, its default) and the dense solvers installed (daqp,
    proxqp, quadprog).
 3. Prints p50/p99 of each, their ratio to the default, and the real-time factor.
 4. Times a contact change (one sole removed and added back): the formulation is stacked again and
@@ -28,7 +29,7 @@ import qpsolvers
 from controller.gains import gains_for
 from controller.interface import ControlOutput
 from controller.loop import ControlLoop
-from controller.qp_solvers import QPBackend, make_backend
+from controller.qp_solvers import DaqpBackend, QPBackend, make_backend
 from controller.standing_qp import StandingQP
 from robots import load_spec
 from robots.pinocchio_model import standing_configuration
@@ -134,7 +135,7 @@ def main() -> None:
     loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
     problems = recorder.problems
     equality = controller.equality_rows
-    candidates = ["osqp", "qpsolvers:osqp", "daqp"] + [
+    candidates = ["osqp", "qpsolvers:osqp", "daqp", "daqp-reduced"] + [
         f"qpsolvers:{s}" for s in ("daqp", "proxqp", "quadprog") if s in qpsolvers.available_solvers
     ]
     print(f"  replaying {len(problems)} recorded QPs ({controller.n} variables, {controller.m} constraint rows)")
@@ -143,6 +144,8 @@ def main() -> None:
     for name in candidates:
         if name == "osqp":
             backend = make_backend("osqp", controller.n, controller.m, equality, *controller.sparsity_patterns())
+        elif name == "daqp-reduced":  # DAQP with its own equality reduction (its default; off in ours)
+            backend = DaqpBackend(equality, reduce_equalities=True)
         else:
             backend = make_backend(name, controller.n, controller.m, equality)
         times, xs, failures = [], [], 0

@@ -177,7 +177,8 @@ class Formulation:
         start = 0
         for name, size, equality in sizes:
             rows = slice(start, start + size)
-            self.blocks[name] = RowBlock(name, rows, self.A[rows], self.l[rows], self.u[rows], equality)
+            A = self.A[rows]
+            self.blocks[name] = RowBlock(name, rows, A, self.l[rows], self.u[rows], equality, A[:, layout.dv])
             self.equality[rows] = equality
             start += size
         # What update() walks every tick: each part with its rows, looked up once here.

@@ -50,7 +50,8 @@ class RowBlock(NamedTuple):
     """One component's rows of l <= A x <= u: views into the stacked arrays.
 
     ``A`` spans every column (index it with the :class:`VariableLayout`); writes go straight into
-    the QP handed to the solver.
+    the QP handed to the solver. ``dv`` is ``A``'s joint-acceleration columns, the view every
+    tick's Jacobian rows are written into (made once: a view costs about as much as the copy).
     """
 
     name: str
@@ -59,6 +60,7 @@ class RowBlock(NamedTuple):
     l: np.ndarray
     u: np.ndarray
     equality: bool
+    dv: np.ndarray
 
 
 class Weight(NamedTuple):

@@ -107,18 +107,25 @@ class OsqpBackend:
 class DaqpBackend:
     """DAQP (dual active-set, dense), solved cold each tick.
 
-    The standing QP is small and dense enough (56 variables, 74 rows on Talos) that a dense
+    The standing QP is small and dense enough (56 variables, 78 rows on Talos) that a dense
     active-set solve beats OSQP's sparse factorisation: measured on the same recorded problems,
     p50 48 against 111 us (``benchmarks/controller_tick.py``). An active-set solution is exact
     on its active set, where OSQP's stops at its tolerance. Warm-starting from the previous
     tick's multipliers cuts the iterations to one but not the time (the dense factorisation
     dominates; measured p50 55 against 48 us cold), so every tick starts cold: no state.
+
+    ``reduce_equalities``: DAQP's equality reduction (its default, ``eq_reduction`` automatic)
+    eliminates the equality rows in its setup; off (here the default) they enter the active
+    set as constraints that never leave it. On the standing QP's 24 equality rows the reduction
+    costs more than it saves: the setup is most of a solve (1 to 3 active-set iterations), and
+    on the same recorded problems DAQP reports 26 against 64 us of setup, the whole call p50 47
+    against 79 us, the same solutions to 6e-13 (``benchmarks/controller_tick.py`` prints both).
     """
 
     name = "daqp"
     _EQUALITY, _UNBOUNDED = 5, 1e30
 
-    def __init__(self, equality_rows: np.ndarray, iter_limit: int = 1000) -> None:
+    def __init__(self, equality_rows: np.ndarray, iter_limit: int = 1000, reduce_equalities: bool = False) -> None:
         try:
             import daqp
         except ImportError as exc:  # pragma: no cover - daqp is a dependency
@@ -126,6 +133,7 @@ class DaqpBackend:
         self._daqp = daqp
         self._sense = np.where(np.asarray(equality_rows, dtype=bool), self._EQUALITY, 0).astype(np.intc)
         self._iter_limit = iter_limit
+        self._eq_reduction = 0 if reduce_equalities else -1  # DAQP's: 0 automatic, -1 off
 
     def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
         big = self._UNBOUNDED
@@ -140,6 +148,7 @@ class DaqpBackend:
                 lower,
                 self._sense.copy(),  # DAQP writes the active set into it
                 iter_limit=self._iter_limit,
+                eq_reduction=self._eq_reduction,
             )
         except Exception as exc:  # a backend's own error is a failed solve, never a crash
             return QPResult(None, f"error: {exc}", 0)

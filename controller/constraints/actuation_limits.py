@@ -44,12 +44,13 @@ class ActuationLimits(Constraint):
     def update(
         self, terms: WholeBodyTerms, rows: RowBlock, layout: VariableLayout, contacts: Sequence[SoleContact]
     ) -> None:
-        rows.A[:, layout.dv] = terms.M[6:]
+        rows.dv[...] = terms.M[6:]
+        A = rows.A
         for contact in contacts:
-            rows.A[:, layout.wrenches[contact.name]] = -contact.jacobian[:, 6:].T
-        h = terms.h
-        rows.l[:] = -self.tau_max - h[6:]
-        rows.u[:] = self.tau_max - h[6:]
+            np.negative(contact.jacobian[:, 6:].T, out=A[:, layout.wrenches[contact.name]])
+        h = terms.h[6:]
+        np.subtract(self._tau_min, h, out=rows.l)  # -tau_max - h
+        np.subtract(self.tau_max, h, out=rows.u)
 
     def torques(self, rows: RowBlock, x: np.ndarray, terms: WholeBodyTerms) -> np.ndarray:
         """Joint torques [N m] of solution ``x``: the actuated rows' value, clipped to the limits."""

@@ -35,9 +35,9 @@ class FloatingBaseDynamics(Constraint):
     def update(
         self, terms: WholeBodyTerms, rows: RowBlock, layout: VariableLayout, contacts: Sequence[SoleContact]
     ) -> None:
-        rows.A[:, layout.dv] = terms.M[:6]
+        rows.dv[...] = terms.M[:6]
+        A = rows.A
         for contact in contacts:
-            rows.A[:, layout.wrenches[contact.name]] = -contact.jacobian[:, :6].T
-        h = terms.h
-        rows.l[:] = -h[:6]
-        rows.u[:] = -h[:6]
+            np.negative(contact.jacobian[:, :6].T, out=A[:, layout.wrenches[contact.name]])
+        np.negative(terms.h[:6], out=rows.l)
+        rows.u[:] = rows.l

@@ -121,7 +121,8 @@ class SoleContact:
         J = pin.getFrameJacobian(model, data, self.frame_id, _LOCAL)
         self.jacobian = J
         drift = pin.getFrameAcceleration(model, data, self.frame_id, _LOCAL).vector
-        motion_rows.A[:, layout.dv] = J
-        target = -self.kd * (J @ terms.v) - drift
-        motion_rows.l[:] = target
-        motion_rows.u[:] = target
+        motion_rows.dv[...] = J
+        target = J @ terms.v
+        target *= -self.kd
+        np.subtract(target, drift, out=motion_rows.l)  # -kd J v - dJ v
+        motion_rows.u[:] = motion_rows.l

@@ -97,6 +97,6 @@ class ComTask(ResidualTask):
 
     def update(self, terms: WholeBodyTerms, rows: RowBlock, gradient: np.ndarray, layout: VariableLayout) -> None:
         acom_des = self.desired_acceleration(terms)
-        rows.A[:, layout.dv] = terms.Jcom
-        rows.l[:] = acom_des - terms.acom_drift
+        rows.dv[...] = terms.Jcom
+        np.subtract(acom_des, terms.acom_drift, out=rows.l)
         rows.u[:] = rows.l

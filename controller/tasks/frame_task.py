@@ -65,6 +65,6 @@ class FrameTask(ResidualTask):
             - drift.linear
         )
         target[3:] = self.kp * pin.log3(self.rotation_ref @ placement.rotation.T) - self.kd * twist[3:] - drift.angular
-        rows.A[:, layout.dv] = J
+        rows.dv[...] = J
         rows.l[:] = target
         rows.u[:] = target

@@ -45,6 +45,6 @@ class OrientationTask(ResidualTask):
         angular_velocity = J @ terms.v
         drift = pin.getFrameAcceleration(model, data, frame, _WORLD_ALIGNED).angular
         target = self.kp * error - self.kd * angular_velocity - drift
-        rows.A[:, layout.dv] = J
+        rows.dv[...] = J
         rows.l[:] = target
         rows.u[:] = target
