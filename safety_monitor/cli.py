@@ -208,7 +208,7 @@ def _fallbacks(args: argparse.Namespace) -> int:
     runs = run_study(study, workers=args.workers, progress=not args.quiet)
     summary = summarise_study(runs)
     if args.runs is not None:
-        from safety_monitor.data.dataset import write_atomic_bytes
+        from safety_monitor.atomic_write import write_atomic_bytes
 
         lines = "".join(json.dumps(row) + "\n" for row in study_rows(study, runs))
         write_atomic_bytes(Path(args.runs), lines.encode())

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +24,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from robots.errors import SafetyMonitorError
+from safety_monitor.atomic_write import atomic_path
 from safety_monitor.data.dataset_checks import (
     MAX_MAGNITUDE,
     DatasetCheckError,
@@ -80,18 +80,11 @@ def file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def write_atomic_bytes(path: Path, payload: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_bytes(payload)
-    os.replace(tmp, path)
-
-
 def write_shard(path: Path, trajectories: list[Trajectory]) -> None:
     """Write ``trajectories`` as one Parquet shard, atomically (temp file, then rename)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(_table(trajectories), tmp, compression="zstd")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        pq.write_table(_table(trajectories), tmp, compression="zstd")
 
 
 def read_shard(

@@ -21,13 +21,13 @@ import numpy as np
 from robots import load_spec
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
+from safety_monitor.atomic_write import write_atomic_bytes
 from safety_monitor.data.dataset import (
     DatasetError,
     features_info,
     file_sha256,
     read_shard,
     shard_name,
-    write_atomic_bytes,
     write_shard,
 )
 from safety_monitor.data.episode import simulate_episode

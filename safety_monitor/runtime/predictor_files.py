@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ import numpy as np
 
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError, SafetyMonitorError
+from safety_monitor.atomic_write import atomic_path, write_atomic_bytes
 from safety_monitor.runtime.cnn_config import CnnConfig
 from safety_monitor.runtime.predictor import FallPredictor
 from safety_monitor.runtime.predictor_checks import PredictorCheckError, check_predictor
@@ -40,12 +40,6 @@ class PredictorFileError(SafetyMonitorError):
     """A model directory that is missing, malformed, or made for another robot or schema."""
 
 
-def _atomic(path: Path, payload: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_bytes(payload)
-    os.replace(tmp, path)
-
-
 def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
     from safety_monitor import __version__
 
@@ -56,10 +50,10 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     arrays = {f"{net}/{name}": value for net in _NETS for name, value in getattr(model, net).items()}
-    tmp = directory / f".weights.npz.tmp-{os.getpid()}.npz"
-    np.savez(tmp, **arrays)
-    weights_sha256 = hashlib.sha256(tmp.read_bytes()).hexdigest()
-    os.replace(tmp, directory / "weights.npz")
+    with atomic_path(directory / "weights.npz") as tmp:
+        with tmp.open("wb") as file:  # a file object: np.savez adds no ".npz" to the name
+            np.savez(file, **arrays)
+        weights_sha256 = hashlib.sha256(tmp.read_bytes()).hexdigest()
     meta = {
         "format": MODEL_FORMAT,
         "library_version": __version__,
@@ -92,7 +86,7 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
         "training": model.training,
         "metrics": model.metrics,
     }
-    _atomic(directory / "model.json", json.dumps(meta, indent=1).encode())
+    write_atomic_bytes(directory / "model.json", json.dumps(meta, indent=1).encode())
     return directory
 
 

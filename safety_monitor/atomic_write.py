@@ -1,0 +1,38 @@
+"""Files written whole or not at all: a temporary file beside the target, then one rename.
+
+A reader sees the old file or the new one, never part of either; a write that fails (a full
+disk, an exception while the file is produced) leaves the target as it was and no temporary
+behind. The temporary's name, ``.NAME.tmp-PID``, is hidden and tells which process left it
+(:mod:`safety_monitor.data.generate` sweeps a killed run's away on resume).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+
+def temporary_path(path: Path) -> Path:
+    """Where ``path``'s content is written before the rename."""
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+@contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """Yields the temporary path to write ``path``'s content to; leaving the block normally
+    renames it over ``path`` (atomic on one file system), an exception removes it."""
+    tmp = temporary_path(path)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_atomic_bytes(path: Path, payload: bytes) -> None:
+    """Write ``payload`` to ``path`` whole, or leave ``path`` as it was."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(payload)
