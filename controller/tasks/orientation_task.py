@@ -41,10 +41,13 @@ class OrientationTask(ResidualTask):
         model, data, frame = terms.model, terms.data, self.frame_id
         J = pin.getFrameJacobian(model, data, frame, _WORLD_ALIGNED)[3:]
         rotation = data.oMf[frame].rotation
-        error = pin.log3(self.rotation_ref @ rotation.T)
-        angular_velocity = J @ terms.v
-        drift = pin.getFrameAcceleration(model, data, frame, _WORLD_ALIGNED).angular
-        target = self.kp * error - self.kd * angular_velocity - drift
+        ex, ey, ez = pin.log3(self.rotation_ref @ rotation.T).tolist()
+        wx, wy, wz = (J @ terms.v).tolist()  # the frame's angular velocity
+        ax, ay, az = pin.getFrameAcceleration(model, data, frame, _WORLD_ALIGNED).angular.tolist()  # drift
+        # kp e - kd w - drift on Python floats: the same IEEE operations as on (3,) arrays,
+        # without NumPy's per-call cost.
+        kp, kd = self.kp, self.kd
+        target = np.array((kp * ex - kd * wx - ax, kp * ey - kd * wy - ay, kp * ez - kd * wz - az))
         rows.dv[...] = J
         rows.l[:] = target
         rows.u[:] = target
