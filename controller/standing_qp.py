@@ -19,7 +19,7 @@ from controller.gains import StandingGains
 from controller.interface import ControlOutput
 from controller.qp_solvers import QPBackend, make_backend
 from controller.tasks import ComTask, JointPositionLimits, OrientationTask, PostureTask, Task, WrenchRegularisation
-from models.support_polygon import hull_vertices, polygon_edges
+from models.support_polygon import Edge, hull_vertices, polygon_edges
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec, SoleSpec
 
@@ -82,6 +82,9 @@ class StandingQP:
         self._backends: dict[tuple[tuple[str, ...], tuple[str, ...]], QPBackend] = {}
         self._build_backend()
         self.q_ref = np.zeros(model.nq)
+        # The support polygon's edges (the active soles' hull, each sole shrunk by the ZMP margin),
+        # set with the support box by reset and set_support.
+        self.support_edges: list[Edge] = []
 
     # -- the problem and its solver ---------------------------------------------------------
     def _build_backend(self) -> None:
@@ -176,9 +179,9 @@ class StandingQP:
         sole_mid = np.mean([data.oMf[c.frame_id].translation for c in contacts], axis=0)
         task = self.com_task
         task.support_box = np.array([corners_xy.min(axis=0) + margin, corners_xy.max(axis=0) - margin])
-        task.support_edges = None
-        if self.gains.polygon_zmp:  # the active soles' hull, each sole shrunk by the margin
-            task.support_edges = polygon_edges(hull_vertices([(x, y) for x, y in self._sole_corners(margin).tolist()]))
+        # The active soles' hull, each sole shrunk by the margin.
+        self.support_edges = polygon_edges(hull_vertices([(x, y) for x, y in self._sole_corners(margin).tolist()]))
+        task.support_edges = self.support_edges if self.gains.polygon_zmp else None
         task.com_ref = np.array([sole_mid[0], sole_mid[1], 0.0])
         task.ground_z_m = float(sole_mid[2])
 

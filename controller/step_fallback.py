@@ -33,6 +33,7 @@ from controller.swing_trajectory import SwingTrajectory
 from controller.tasks.frame_task import FrameTask
 from models.capture_point import GRAVITY_MPS2
 from models.linalg import heading_rad
+from models.support_polygon import signed_distance_to_edges
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import robot_mass_kg, standing_configuration
 from robots.spec import RobotSpec
@@ -96,6 +97,10 @@ class StepConfig:
     42, 0.3 44, 0.4 and 0.6 43, and freeing the upper body further (torso weight 0.001, posture
     1e-5, as ``recover``) 30; polygon_zmp: the desired ZMP on the support polygon rather than its
     bounding box (:class:`controller.gains.StandingGains`; the margin then does not apply);
+    capture_polygon: whether the capture point is in the support (to step or not, after a step
+    and while standing) is judged on the support polygon, the active soles' hull, rather than its
+    bounding box, whose corner lies off both soles once they are staggered: the capture point
+    held there while the robot slowly fell;
     joint_limits, joint_limit_braking_radps2: each joint's acceleration bounded so that braking at
     this deceleration [rad/s^2] still stops it inside its range (soft bounds,
     :class:`controller.tasks.JointPositionLimits`; without them the joints went up to 0.085 rad past
@@ -130,6 +135,7 @@ class StepConfig:
     alarm_threshold: float | None = STEP_ALARM_THRESHOLD
     torsion_limit: bool = True
     polygon_zmp: bool = False
+    capture_polygon: bool = False
     joint_limits: bool = True
     joint_limit_braking_radps2: float = 100.0
     crouch_tilt_deg: float | None = None
@@ -422,6 +428,9 @@ class StepFallback:
         return self._inside_support(self._capture_point(tick.q, tick.v)[0], margin_m)
 
     def _inside_support(self, xi: np.ndarray, margin_m: float = 0.0) -> bool:
+        if self.config.capture_polygon:
+            x, y = xi.tolist()
+            return signed_distance_to_edges(self.controller.support_edges, x, y) >= margin_m
         box = self.controller.com_task.support_box
         return bool(np.all(xi >= box[0] + margin_m) and np.all(xi <= box[1] - margin_m))
 
