@@ -100,7 +100,9 @@ class StepConfig:
     capture_polygon: whether the capture point is in the support (to step or not, after a step
     and while standing) is judged on the support polygon, the active soles' hull, rather than its
     bounding box, whose corner lies off both soles once they are staggered: the capture point
-    held there while the robot slowly fell;
+    held there while the robot slowly fell (G1, abrupt pushes up to 2x, study: 47 against 46 of
+    58 with the monitor, 50 against 49 at the onset, seed 1 37 against 35; count 30's incipient
+    pushes 23 against 18 and 24 against 22; Talos unchanged at 58 of 58; no safe push floored);
     joint_limits, joint_limit_braking_radps2: each joint's acceleration bounded so that braking at
     this deceleration [rad/s^2] still stops it inside its range (soft bounds,
     :class:`controller.tasks.JointPositionLimits`; without them the joints went up to 0.085 rad past
@@ -135,7 +137,7 @@ class StepConfig:
     alarm_threshold: float | None = STEP_ALARM_THRESHOLD
     torsion_limit: bool = True
     polygon_zmp: bool = False
-    capture_polygon: bool = False
+    capture_polygon: bool = True
     joint_limits: bool = True
     joint_limit_braking_radps2: float = 100.0
     crouch_tilt_deg: float | None = None
