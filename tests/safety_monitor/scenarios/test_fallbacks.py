@@ -243,3 +243,20 @@ def test_the_joint_limit_watch_reads_the_urdf_ranges_and_the_worst_excess() -> N
     data.qpos[watch.qpos[k]] = watch.high[k] + 0.01  # less than before: the worst is kept
     watch(loop)  # type: ignore[arg-type]
     assert watch.excess_rad == pytest.approx(0.05)
+
+
+@pytest.mark.parametrize("direction_deg", [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0])
+def test_stepping_engaged_at_the_onset_of_a_safe_push_never_floors_the_robot(direction_deg: float) -> None:
+    """Issue 13's harm target, the README's claim: `step` engaged at the onset of safe abrupt
+    pushes of 0.3, 0.6 and 0.9 x the threshold at the push's azimuth, from every 45 deg, leaves
+    Talos standing (a false alarm costs a step, not a fall)."""
+    from safety_monitor.scenarios.parallel import OnsetTrigger
+    from safety_monitor.scenarios.scenario import run_scenario
+
+    for severity in (0.3, 0.6, 0.9):
+        force = severity * threshold_n("talos", "abrupt", direction_deg)
+        scenario = Scenario("talos", "abrupt", force, direction_deg=direction_deg, seed=3)
+        onset = scenario.pushes(TALOS)[-1].start_s
+        result = run_scenario(scenario, fallback="step", plugins=(OnsetTrigger(onset),))
+        assert result.fallback_time_s is not None, severity  # it engaged
+        assert not result.fell and result.recovered, (direction_deg, severity)
