@@ -17,12 +17,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+from checkout_run import run_in_checkout
 
 HERE = Path(__file__).resolve().parents[1]
 
@@ -62,15 +60,7 @@ for _ in range(repeats):
 
 
 def _run(checkout: Path, solver: str, rate: float, seconds: float, repeats: int) -> list[dict[str, float]]:
-    env = {**os.environ, "PYTHONPATH": str(checkout), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-    out = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(checkout), solver, str(rate), str(seconds), str(repeats)],
-        cwd=checkout,
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    out = run_in_checkout(checkout, ["-c", _CHILD, str(checkout), solver, str(rate), str(seconds), str(repeats)])
     return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
 
 

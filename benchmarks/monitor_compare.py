@@ -11,13 +11,11 @@ older checkout with ``git worktree add /tmp/before <commit>``.
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+from checkout_run import run_in_checkout
 
 from safety_monitor.pretrained import pretrained_dir
 
@@ -26,15 +24,7 @@ _LINE = re.compile(r"^\s+(?P<name>.+?)\s+p50\s+(?P<p50>[\d.]+) us\s+p99\s+(?P<p9
 
 
 def _run(checkout: Path, model: str, extra: list[str]) -> dict[str, tuple[float, float]]:
-    env = {**os.environ, "PYTHONPATH": str(checkout), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-    out = subprocess.run(
-        [sys.executable, "benchmarks/monitor_tick.py", "--model", model, *extra],
-        cwd=checkout,
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    out = run_in_checkout(checkout, ["benchmarks/monitor_tick.py", "--model", model, *extra])
     rows = {}
     for line in out.splitlines():
         if m := _LINE.match(line):
