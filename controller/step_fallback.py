@@ -101,8 +101,10 @@ class StepConfig:
     and while standing) is judged on the support polygon, the active soles' hull, rather than its
     bounding box, whose corner lies off both soles once they are staggered: the capture point
     held there while the robot slowly fell (G1, abrupt pushes up to 2x, study: 47 against 46 of
-    58 with the monitor, 50 against 49 at the onset, seed 1 37 against 35; count 30's incipient
-    pushes 23 against 18 and 24 against 22; Talos unchanged at 58 of 58; no safe push floored);
+    58 with the monitor, 50 against 49 at the onset, seed 1 37 against 35, count 120 89 against
+    87 and 97 against 95 of 115; count 30's incipient pushes 23 against 18 and 24 against 22;
+    Talos's abrupt unchanged at 58 of 58, its count-30 incipient at the onset 27 against 23 of 31;
+    no safe push floored);
     joint_limits, joint_limit_braking_radps2: each joint's acceleration bounded so that braking at
     this deceleration [rad/s^2] still stops it inside its range (soft bounds,
     :class:`controller.tasks.JointPositionLimits`; without them the joints went up to 0.085 rad past

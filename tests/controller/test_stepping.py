@@ -310,3 +310,29 @@ def test_the_tie_break_reads_the_side_in_the_soles_heading_across_plus_minus_pi(
     right = Foot("right", np.array([0.0, 0.085]), np.radians(-179.0), 0.20, 0.13, -1.0, 440.0)
     plan = plan_step((left, right), np.array([-0.15, -0.01]), 3.3, 0.3, LIMITS)
     assert plan.miss_m == 0.0 and plan.swing == "left"  # the heavier foot, on the capture point's side
+
+
+def test_the_capture_test_reads_the_soles_hull_not_its_bounding_box() -> None:
+    """Staggered soles (the left one 0.3 m back and 0.1 m out): a capture point in the box's
+    empty back-right corner, off both soles, is outside the support for the hull test (the
+    default) and inside for the box test; one between the soles is inside for both. Seen on G1:
+    the box test let a robot stand on with its capture point 1 cm off the hull, falling slowly,
+    for 0.75 s."""
+    from dataclasses import replace
+
+    from controller.step_fallback import STEP_CONFIGS, StepFallback
+
+    hull = StepFallback(TALOS)
+    box = StepFallback(TALOS, replace(STEP_CONFIGS["talos"], capture_polygon=False))
+    assert hull.config.capture_polygon
+    for step in (hull, box):
+        qp = step.controller
+        qp.reset(step._q_ref)  # the soles' placements of the standing pose
+        placement = qp.data.oMf[qp.formulation.contact("left_sole_link").frame_id]
+        placement.translation = placement.translation + np.array([-0.3, 0.1, 0.0])
+        qp._support_from_placements()
+    (lo_x, lo_y), (hi_x, hi_y) = hull.controller.com_task.support_box
+    back_right = np.array([lo_x + 0.02, lo_y + 0.02])
+    middle = np.array([0.5 * (lo_x + hi_x), 0.5 * (lo_y + hi_y)])
+    assert not hull._inside_support(back_right) and box._inside_support(back_right)
+    assert hull._inside_support(middle) and box._inside_support(middle)
