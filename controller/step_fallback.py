@@ -167,17 +167,21 @@ class Phase(enum.Enum):
     CROUCH = "crouch"  # the fall is lost: the protective crouch commands to the end
 
 
-# Per robot. G1 (33 kg, 0.06 m wide soles) steps with a softer, lower swing (engaged at the
+# Per robot. G1 (33 kg, 0.06 m wide soles) steps with a softer, lower, quicker swing (engaged at the
 # onset of 16 safe pushes from every 45 deg: 9 stood with kp 200 and 3 cm clearance, 3 with the
 # Talos settings). With the 0.2 s swing planned in the base's heading, stepping at the onset of
 # 64 safe G1 pushes (abrupt and incipient, every azimuth) floored none, and on the eager alarm
 # none of the 11 it engaged on (study, --count 30), so G1 asks for the eager threshold too (the 0.3 s swing had
 # floored 17 of 30 safe incipient pushes at the onset). Its lighter limbs brake their joints at
 # 200 rad/s^2 (monitor trigger, 26 abrupt would-fall pushes: 22 caught against 19 at Talos's
-# 100, 22 at 400, 21 without the joint-limit rows).
+# 100, 22 at 400, 21 without the joint-limit rows). It swings in 0.17 s: with the capture test on
+# the soles' hull, abrupt pushes up to 2x (study), 51 against 47 of 58 with the monitor and 52
+# against 50 at the onset, seed 1 43 against 37 and 50 against 43, count 120 99 against 89 and
+# 102 against 97 of 115, count 30 with the incipient pushes 48 against 47 and 47 against 48; no
+# safe push floored (with the box test, 0.17 s had saved 45 against 44 of 56).
 STEP_CONFIGS = {
     "talos": StepConfig(),
-    "g1": StepConfig(clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, joint_limit_braking_radps2=200.0),
+    "g1": StepConfig(swing_s=0.17, clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, joint_limit_braking_radps2=200.0),
 }
 
 

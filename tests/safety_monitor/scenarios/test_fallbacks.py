@@ -161,7 +161,9 @@ def test_g1_steps_out_of_a_strong_lateral_push_with_its_upper_body_helping() -> 
     """G1, 205 N at 264 deg (1.05-2x study draw): alone it falls; stepping on the monitor's alarm
     with the CoM task's desired ZMP free to leave the stance sole by 0.3 m (the upper body turns,
     the centroidal moment pivot goes past the sole) it stands on both feet; with the ZMP kept on the
-    sole box (cmp_margin_m=0, as before 2026-12-20) the same steps do not catch it."""
+    sole box (cmp_margin_m=0, as before 2026-12-20) the same 0.2 s steps do not catch it. (G1's
+    0.17 s swing of 2026-12-21 catches this one without the upper body too: the counterfactual is
+    the 0.2 s one's.)"""
     from dataclasses import replace
 
     from controller.step_fallback import STEP_CONFIGS, StepFallback
@@ -178,7 +180,9 @@ def test_g1_steps_out_of_a_strong_lateral_push_with_its_upper_body_helping() -> 
     assert result.fallback_triggered and not result.fell and result.recovered
     assert stepped.steps and stepped.controller.com_task.cmp_margin_m == 0.3
     assert result.joint_limit_excess_rad < 0.02
-    boxed = StepFallback(spec, config=replace(STEP_CONFIGS["g1"], cmp_margin_m=0.0))
+    slower = StepFallback(spec, config=replace(STEP_CONFIGS["g1"], swing_s=0.2))
+    assert run_scenario(scenario, model=model, fallback=slower).recovered
+    boxed = StepFallback(spec, config=replace(STEP_CONFIGS["g1"], cmp_margin_m=0.0, swing_s=0.2))
     assert run_scenario(scenario, model=model, fallback=boxed).fell
 
 
