@@ -16,10 +16,10 @@ from safety_monitor.cli import main
 from safety_monitor.data.dataset import load_dataset
 from safety_monitor.learning.cnn import Cnn1d, CnnConfig
 from safety_monitor.learning.metrics import first_alarms, outcomes, summarise
-from safety_monitor.learning.train import tune_interval_offsets
+from safety_monitor.learning.train import train, tune_interval_offsets
 from safety_monitor.learning.windows import WINDOW, episodes_from, make_windows, split_episodes
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
-from safety_monitor.runtime.predictor_files import PredictorFileError, load_predictor
+from safety_monitor.runtime.predictor_files import PredictorFileError, load_predictor, save_predictor
 
 
 def test_numpy_runtime_equals_torch() -> None:
@@ -357,3 +357,31 @@ def test_evaluate_at_another_threshold(trained: Path, small_dataset: Path, capsy
     if calibrated["fnr"] < 1.0 and eager["fnr"] < 1.0:
         assert eager["mean_response_time_s"] <= calibrated["mean_response_time_s"] + 1e-9
     assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset), "--threshold", "1.5"]) == 2
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_same_data_and_seed_train_the_same_networks(
+    small_dataset: Path, trained: Path, tmp_path: Path, threads: int
+) -> None:
+    """Training is reproducible: a retrain on the same data with the same seed and thread count gives the
+    same weights, bit for bit, and the same threshold (a model's figures can be made again from its command;
+    the shipped models train on 2 threads, the default)."""
+    import dataclasses
+
+    from tests.safety_monitor.conftest import SMALL
+
+    config = dataclasses.replace(SMALL, threads=threads)
+    dataset = load_dataset(small_dataset)
+    runs = (
+        [trained]
+        if threads == SMALL.threads
+        else [save_predictor(train(dataset, config, log=None)[0], tmp_path / "a" / "talos")]
+    )
+    runs.append(save_predictor(train(dataset, config, log=None)[0], tmp_path / "b" / "talos"))
+    first, second = (json.loads((d / "model.json").read_text()) for d in runs)
+    assert second["weights_sha256"] == first["weights_sha256"]
+    assert second["classifier"]["threshold"] == first["classifier"]["threshold"]
+    with np.load(runs[0] / "weights.npz") as a, np.load(runs[1] / "weights.npz") as b:
+        assert sorted(a.files) == sorted(b.files)
+        for name in a.files:
+            assert np.array_equal(a[name], b[name]), name
