@@ -327,6 +327,13 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _host_words(host: object) -> str:
+    """The training host in the report's first line: a model's figures are remade exactly only there."""
+    if not isinstance(host, dict):
+        return ""
+    return f" on {host.get('cpu')} ({host.get('torch_cpu_capability')} kernels, torch {host.get('torch')})"
+
+
 def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -387,7 +394,8 @@ def _train(args: argparse.Namespace) -> int:
         out,
         report,
         markdown,
-        f"# {model.robot} fall predictor\n\nMade by `{command}`; training {model.training['wall_s']:.0f} s.\n",
+        f"# {model.robot} fall predictor\n\nMade by `{command}`; training {model.training['wall_s']:.0f} s"
+        f"{_host_words(model.training.get('host'))}.\n",
     )
     figure(model, data, out / "figure.png")
     print(markdown)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import platform
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -121,6 +122,27 @@ def fingerprint(dataset: Dataset) -> str:
     for shard in dataset.info["shards"]:  # type: ignore[attr-defined]
         digest.update((dataset.root / "data" / shard).read_bytes())
     return digest.hexdigest()
+
+
+def training_host() -> dict[str, str]:
+    """What decides a training run's arithmetic besides its data, seed and thread count: the CPU, the
+    kernels torch dispatches to on it, and the library builds. A run is reproducible bit for bit on one
+    host; on another CPU (another SIMD path) the weights differ in the last bits, which the epochs
+    amplify (G1's classifier threshold 0.9875 against 0.9850 on the same data, seed and threads)."""
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            cpu = next((line.split(":", 1)[1].strip() for line in info if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {
+        "cpu": cpu or "unknown",
+        "machine": platform.machine(),
+        "torch": torch.__version__,
+        "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
 
 
 def _batches(n: int, size: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -543,6 +565,7 @@ def train(
             "history": history,
             "test_episode_indices": sorted(e.index for e in test_e),
             "fine_tuned_from": None if init is None else init.dataset_fingerprint,
+            "host": training_host(),
         },
     )
     split = {

@@ -385,3 +385,12 @@ def test_the_same_data_and_seed_train_the_same_networks(
         assert sorted(a.files) == sorted(b.files)
         for name in a.files:
             assert np.array_equal(a[name], b[name]), name
+
+
+def test_the_training_record_names_its_host(trained: Path) -> None:
+    """model.json says where the model was trained (weights are reproducible bit for bit on one host only)."""
+    host = json.loads((trained / "model.json").read_text())["training"]["host"]
+    assert host["torch"] == torch.__version__
+    assert host["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert host["numpy"] == np.__version__
+    assert isinstance(host["cpu"], str) and host["cpu"]
