@@ -127,8 +127,8 @@ def fingerprint(dataset: Dataset) -> str:
 def training_host() -> dict[str, str]:
     """What decides a training run's arithmetic besides its data, seed and thread count: the CPU, the
     kernels torch dispatches to on it, and the library builds. A run is reproducible bit for bit on one
-    host; on another CPU (another SIMD path) the weights differ in the last bits, which the epochs
-    amplify (G1's classifier threshold 0.9875 against 0.9850 on the same data, seed and threads)."""
+    host (a test); on another the last bits may differ and the epochs amplify them (seen: G1's classifier
+    threshold 0.9875 against 0.9850, trained again on the same data, seed and threads on a later day's host)."""
     cpu = platform.processor()
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as info:
