@@ -14,6 +14,23 @@ change (force [N], its duration tau [s]); T: the step's swing duration [s]; the 
 the push ends. One step that lands no further than the reach limit (``StepLimits.max_width_m``)
 from the stance sole can hold it only while d stays within that limit plus half a sole; the script
 prints, per band of d, how many of the pushes each file's fallback saved.
+
+Then what further steps can add when the legs may not cross (a side-shuffle: the trailing foot
+steps in to ``min_width_m`` of the landed one, then the landed one steps out again by
+``max_width_m``), in the same pendulum with the ZMP on the soles: let e be the capture point's
+distance past the landed sole's outer edge at the first touchdown. While the landed sole stands
+(the settle, the trailing foot's swing, the next settle) the ZMP can be no further out than that
+edge, so e grows by e^(omega (T + 2 s)) (s: ``settle_s``); then the trailing sole alone stands,
+``min_width_m`` further in, and the outer foot's swing lands ``max_width_m`` further out:
+
+    e' = (e e^(omega (T + 2 s)) + min_width) e^(omega T) - max_width
+
+One such pair of steps catches e up to (max_width - min_width e^(omega T)) / e^(omega (2 T + 2 s));
+any number of them, up to the fixed point (max_width - min_width e^(omega T)) / (e^(omega (2 T +
+2 s)) - 1). Past it no non-crossing sequence of steps holds the push in this model, whatever the
+trigger (the hip strategy, the upper body's angular momentum, adds a little the pendulum does not
+have). The script prints both bounds, for the robot's settle time and for none, and how many of
+the files' lateral pushes lie beyond them.
 """
 
 from __future__ import annotations
@@ -43,6 +60,17 @@ def _standing_geometry(robot: str) -> tuple[float, float, float]:
     pin.framesForwardKinematics(model, data, q)
     left, right = (data.oMf[model.getFrameId(sole.frame)].translation for sole in spec.soles)
     return robot_mass_kg(spec), float(com[2]), float(np.linalg.norm(left[:2] - right[:2]) / 2)
+
+
+def shuffle_bounds(
+    omega: float, swing_s: float, settle_s: float, min_width_m: float, max_width_m: float
+) -> tuple[float, float]:
+    """How far past the landed sole's outer edge [m] the capture point may be at the first
+    touchdown for one more pair of non-crossing steps to hold it, and for any number of pairs
+    (the recursion's fixed point); see the module doc. Negative when the shuffle cannot gain."""
+    grow = math.exp(omega * (2 * swing_s + 2 * settle_s))  # the landed sole's stance, then the trailing one's
+    gain = max_width_m - min_width_m * math.exp(omega * swing_s)
+    return gain / grow, gain / (grow - 1.0)
 
 
 def main() -> None:
@@ -99,6 +127,21 @@ def main() -> None:
                 cells.append(f"{sum(ran)} / {len(ran)}")
             print(f"| {low:.2f}-{low + args.band_m:.2f} | {len(seeds)} | " + " | ".join(cells) + " |")
         low += args.band_m
+    config, limits = STEP_CONFIGS.get(robot, StepConfig()), STEP_LIMITS[robot]
+    one_step = reach + sole_half
+    print()
+    print(
+        f"one step holds d up to {one_step:.3f} m; with a side-shuffle (min width {limits.min_width_m:.2f} m, "
+        f"swing {swing_s} s):"
+    )
+    for settle_s in (config.settle_s, 0.0):
+        pair, limit = shuffle_bounds(omega, swing_s, settle_s, limits.min_width_m, reach)
+        beyond = sum(d > one_step + limit for d in ds.values())
+        print(
+            f"  settle {settle_s:.2f} s: one more pair of steps holds e up to {pair * 100:.1f} cm, any number "
+            f"{limit * 100:.1f} cm (d up to {one_step + limit:.3f} m); {beyond} of the {len(ds)} lateral "
+            f"pushes lie beyond"
+        )
     for i, name in enumerate(names):
         saved = [ds[s] for (j, s), ok in outcomes.items() if j == i and ok]
         lost = [ds[s] for (j, s), ok in outcomes.items() if j == i and not ok]

@@ -117,7 +117,19 @@ class StepConfig:
     Measured at 45 deg (no run the steps saved tilted past 39 deg on Talos, 34 on G1): it took over
     in all 29 falls the steps left (eager monitor, both robots, abrupt and incipient) and in no run
     they saved, but too late to matter: impact torso speed 3.25 against 3.17 m/s mean, 4.16
-    against 4.68 max (docs/experiments.md, "A second stage").
+    against 4.68 max (docs/experiments.md, "A second stage"); prompt_step_s: after a touchdown,
+    the other foot steps as soon as this long [s] has passed with the capture point outside the
+    support polygon, instead of after ``settle_s`` (None: always ``settle_s``). In double support
+    the ZMP can go no further than the outer sole's edge, so a capture point outside it diverges
+    by e^(omega t) while the robot settles: in the pendulum a side-shuffle (the trailing foot in,
+    the outer one out again, the legs never crossing) holds a capture point at most 1.1 cm past
+    the landed sole with G1's 0.15 s settle and 4.4 cm with none
+    (``benchmarks/step_capture_region.py``). Off by default: at 0.03 s (the landing's impact
+    passed) G1's abrupt pushes up to 2x (study) stood 51, 45 and 97 times with the monitor against
+    51, 43 and 99 (count 60, seed 1, count 120) and 54, 51 and 105 at the onset against 52, 50 and
+    102, count 30's with the incipient pushes 48 against 48 and 45 against 47, Talos's count 60
+    57 against 58 with the monitor, no safe push floored: within one run's chaos on the
+    monitor's trigger (docs/experiments.md, "The settle after a touchdown").
     """
 
     swing_s: float = 0.2
@@ -144,6 +156,7 @@ class StepConfig:
     joint_limit_braking_radps2: float = 100.0
     crouch_tilt_deg: float | None = None
     cmp_margin_m: float = 0.3
+    prompt_step_s: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
@@ -155,6 +168,8 @@ class StepConfig:
             raise InvalidConfigError("cmp_margin_m must be non-negative", "cmp_margin_m")
         if self.max_steps < 1:
             raise InvalidConfigError("max_steps must be at least 1", "max_steps")
+        if self.prompt_step_s is not None and not 0 <= self.prompt_step_s <= self.settle_s:
+            raise InvalidConfigError("prompt_step_s must be in [0, settle_s] s, or None", "prompt_step_s")
         if self.crouch_tilt_deg is not None and not 0 < self.crouch_tilt_deg < 90:
             raise InvalidConfigError("crouch_tilt_deg must be in (0, 90) deg, or None", "crouch_tilt_deg")
 
@@ -399,7 +414,7 @@ class StepFallback:
                 # The capture point stayed in: no step is needed. Standing still steps if a push
                 # moves it out later.
                 self.phase = Phase.STANDING
-        elif self.phase is Phase.LANDED and tick.time_s - self._phase_s >= c.settle_s:
+        elif self.phase is Phase.LANDED and self._settled(tick):
             last = self.steps[-1].swing
             trailing = next(name for name in self._order if name != last)
             load = float(tick.state().sole_wrenches[self._order.index(trailing), 2])
@@ -415,6 +430,14 @@ class StepFallback:
                 self._start_step(tick, None)  # pushed out again (an incipient push keeps pushing)
             elif (lifted := self._lifted(tick)) is not None:
                 self._start_step(tick, only=lifted)
+
+    def _settled(self, tick: Tick) -> bool:
+        """Whether the double support after a touchdown has lasted long enough to judge the next
+        step: ``settle_s``, or ``prompt_step_s`` with the capture point outside the support."""
+        c, landed_for = self.config, tick.time_s - self._phase_s
+        if landed_for >= c.settle_s:
+            return True
+        return c.prompt_step_s is not None and landed_for >= c.prompt_step_s and not self._captured(tick)
 
     def _lifted(self, tick: Tick) -> str | None:
         """A sole that has carried less than ``touchdown_fraction`` of the weight for ``settle_s``

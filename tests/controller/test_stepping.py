@@ -336,3 +336,46 @@ def test_the_capture_test_reads_the_soles_hull_not_its_bounding_box() -> None:
     middle = np.array([0.5 * (lo_x + hi_x), 0.5 * (lo_y + hi_y)])
     assert not hull._inside_support(back_right) and box._inside_support(back_right)
     assert hull._inside_support(middle) and box._inside_support(middle)
+
+
+def test_a_capture_point_outside_after_touchdown_steps_at_once_with_prompt_step() -> None:
+    """After a touchdown the robot settles ``settle_s`` before judging the next step; with
+    ``prompt_step_s`` a capture point outside the support polygon starts the other foot's step
+    once that much has passed, and one inside still waits. Without it, the settle is kept."""
+    from dataclasses import replace
+
+    from controller.plugins import Alarm, Tick
+    from controller.step_fallback import STEP_CONFIGS, Phase, StepFallback
+    from models.state import RobotState
+
+    weight = 9.81 * 90.27
+
+    def tick(step: StepFallback, time_s: float, lateral_mps: float) -> Tick:
+        q, v = step.controller.q_ref.copy(), np.zeros(step.controller.nv)
+        v[1] = lateral_mps  # the base (and nearly all the CoM) moving to the left
+        wrenches = np.zeros((2, 6))
+        wrenches[:, 2] = weight / 2
+        state = RobotState(time_s, q, v, wrenches, np.zeros(step.controller.nj))
+        return Tick(time_s, q, v, np.zeros(step.controller.nj), lambda: state)
+
+    def first_swing_s(prompt_s: float | None, lateral_mps: float) -> float | None:
+        step = StepFallback(TALOS, replace(STEP_CONFIGS["talos"], prompt_step_s=prompt_s))
+        step.engage(tick(step, 1.0, 0.0), Alarm(1.0, "test", "critical fault", {}))
+        step.phase, step._phase_s = Phase.LANDED, 1.0  # the right foot has just landed
+        plan = plan_step((LEFT, RIGHT), np.array([0.0, -0.3]), 3.3, 0.2, LIMITS)
+        assert plan.swing == "right"
+        step.steps = [replace(plan, swing="right_sole_link", stance="left_sole_link")]
+        for t in 1.002 + 0.002 * np.arange(round(step.config.settle_s / 0.002) + 2):
+            step.command(tick(step, float(t), lateral_mps))
+            if step.phase is Phase.SWING:
+                assert step.steps[-1].swing == "left_sole_link"  # the other foot
+                return float(t) - 1.0
+        return None
+
+    settle = STEP_CONFIGS["talos"].settle_s
+    outside = 1.0  # m/s: the capture point about 0.3 m to the left, off both soles
+    assert first_swing_s(0.03, outside) == pytest.approx(0.03, abs=0.0021)
+    assert first_swing_s(None, outside) == pytest.approx(settle, abs=0.0021)
+    assert first_swing_s(0.03, 0.0) is None  # inside: it settles and stands
+    with pytest.raises(InvalidConfigError, match="prompt_step_s"):
+        replace(STEP_CONFIGS["talos"], prompt_step_s=settle + 0.01)
