@@ -402,6 +402,50 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _calibrate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from safety_monitor.data.dataset import load_dataset
+    from safety_monitor.learning.calibrate import recalibrate
+    from safety_monitor.learning.evaluate import evaluate, tables
+    from safety_monitor.learning.report import write_report
+    from safety_monitor.learning.train import fingerprint
+    from safety_monitor.runtime.predictor_files import load_predictor, save_predictor
+
+    source, out = Path(args.model), Path(args.out)
+    if out.resolve() == source.resolve():
+        raise SafetyMonitorError("--out is the model's own directory: write the calibrated model beside it", "out")
+    model = load_predictor(source)
+    calibration = [(Path(c).name, load_dataset(c)) for c in args.data]
+    tests = [(Path(t).name, load_dataset(t)) for t in args.test]
+    for name, test in tests:
+        if test.info["robot"] != model.robot:
+            raise SafetyMonitorError(
+                f"test set {name} is of {test.info['robot']!r}, the model of {model.robot!r}", "test"
+            )
+    test_prints = {fingerprint(d) for _, d in tests}
+    for name, cal in calibration:
+        if fingerprint(cal) in test_prints:
+            raise SafetyMonitorError(f"calibration set {name} is also a test set", "data")
+    calibrated, entries = recalibrate(model, calibration)
+    report = evaluate(calibrated, tests) if tests else {}
+    calibrated.metrics = report
+    saved = save_predictor(calibrated, out)
+    command = " ".join(["safety-monitor", *sys.argv[1:]]) if sys.argv[0].endswith("safety-monitor") else ""
+    made = f"Calibrated by `{command}` from" if command else "Calibrated from"
+    sets = ", ".join(f"{e['name']} ({e['safe_trajectories']} safe: {float(e['threshold']):.4f})" for e in entries)  # type: ignore[arg-type]
+    summary = f"threshold {model.threshold:.4f} -> {calibrated.threshold:.4f} after {sets}"
+    markdown = (
+        tables(report)
+        if tests
+        else "Not evaluated at the new threshold: `safety-monitor evaluate --model DIR --data DIR`.\n"
+    )
+    write_report(saved, report, markdown, f"# {model.robot} fall predictor\n\n{made} {source}: {summary}.\n")
+    print(summary, file=sys.stderr)
+    print(markdown)
+    return 0
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -650,6 +694,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="start from this model's weights, scalers and feature set",
     )
     p.set_defaults(func=_train)
+
+    p = sub.add_parser(
+        "calibrate", help="raise a trained model's threshold until no safe trajectory of the given sets alarms"
+    )
+    p.add_argument("--model", required=True, help="model directory to start from (left as it is)")
+    p.add_argument(
+        "--data", action="append", required=True, help="calibration dataset whose safe trajectories must stay quiet"
+    )
+    p.add_argument("--test", action="append", default=[], help="dataset to evaluate the calibrated model on")
+    p.add_argument("--out", required=True, help="model directory to write")
+    p.set_defaults(func=_calibrate)
 
     p = sub.add_parser("evaluate", help="evaluate a model and the baselines on datasets")
     p.add_argument(

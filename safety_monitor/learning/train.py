@@ -20,7 +20,7 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from models.dcm_frame import check_frame, frame_of
+from models.dcm_frame import DcmFrame, check_frame, frame_of
 from models.features import FEATURE_SETS, feature_set
 from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import Dataset
@@ -253,13 +253,29 @@ def check_calibration_set(
     """The safe episodes of a calibration set, after checking it suits ``training``: same robot
     and sample rate, not the training data itself, at least one safe trajectory.
     ``training_fingerprint``: the training set's, if already computed (hashing it reads every shard)."""
-    for key in ("robot", "fps"):
-        if calibration.info[key] != training.info[key]:
+    return calibration_safe_episodes(
+        calibration,
+        name,
+        str(training.info["robot"]),
+        float(training.info["fps"]),  # type: ignore[arg-type]
+        training_fingerprint or fingerprint(training),
+        features,
+        "the training set",
+    )
+
+
+def calibration_safe_episodes(
+    calibration: Dataset, name: str, robot: str, fps: float, training_fingerprint: str, features: str, whose: str
+) -> list[Episode]:
+    """The safe episodes of calibration set ``name``, after checking it is of ``robot`` at
+    ``fps`` [Hz] (``whose``: what those belong to, for the message), is not the training set
+    (``training_fingerprint``) and holds at least one safe trajectory."""
+    for key, expected in (("robot", robot), ("fps", fps)):
+        if calibration.info[key] != expected:
             raise InvalidConfigError(
-                f"calibration set {name} has {key} {calibration.info[key]!r}, the training set {training.info[key]!r}",
-                "calibration",
+                f"calibration set {name} has {key} {calibration.info[key]!r}, {whose} {expected!r}", "calibration"
             )
-    if fingerprint(calibration) == (training_fingerprint or fingerprint(training)):
+    if fingerprint(calibration) == training_fingerprint:
         raise InvalidConfigError(f"calibration set {name} is the training data set", "calibration")
     safe = [e for e in episodes_from(calibration, FEATURE_SETS[features].classifier) if not e.fell]
     if not safe:
@@ -273,7 +289,19 @@ def calibration_threshold(
     """The lowest classifier threshold under which none of the ``safe`` episodes alarms, over each
     whole trajectory (a deployment log has no known onset)."""
     frame = frame_of(config.classifier_frame, feature_set(config.feature_set).classifier)
-    w = make_windows(safe, from_fault=False, subtract_initial=config.subtract_initial, frame=frame)
+    return quiet_threshold(classifier, scaler, safe, frame, config.subtract_initial)
+
+
+def quiet_threshold(
+    classifier: dict[str, np.ndarray],
+    scaler: MinMaxScaler,
+    safe: Sequence[Episode],
+    frame: DcmFrame | None,
+    subtract_initial: bool,
+) -> float:
+    """:func:`calibration_threshold` for a classifier whose windows are in ``frame`` (None: as
+    recorded), with the run's first sample subtracted or not."""
+    w = make_windows(safe, from_fault=False, subtract_initial=subtract_initial, frame=frame)
     p = fault_probability(classifier, scaler.transform(w.x))
     return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, safe)
 

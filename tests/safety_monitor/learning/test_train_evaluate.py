@@ -283,6 +283,45 @@ def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
     # The CLI refuses to calibrate on a test set (its FPR would be 0 by construction).
     args = ["train", "--data", str(small_dataset), "--test", str(out), "--calibrate", str(out)]
     assert main([*args, "--out", str(tmp_path_factory.mktemp("refused") / "m")]) == 2
+    _calibrating_afterwards_is_calibrating_in_training(plain, model, dataset, out, small_dataset, tmp_path_factory)
+
+
+def _calibrating_afterwards_is_calibrating_in_training(
+    plain: Any, model: Any, dataset: Any, out: Path, small_dataset: Path, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    """``recalibrate`` (and ``safety-monitor calibrate``) on the model trained without the set
+    gives the threshold that training with it gave, the networks untouched; it never lowers a
+    threshold; it refuses the training set, its own directory as output, and a test set."""
+    import dataclasses
+
+    from robots.errors import InvalidConfigError
+    from safety_monitor.learning.calibrate import recalibrate
+
+    calibration = load_dataset(out)
+    again, (entry,) = recalibrate(plain, [("cal", calibration)])
+    (record,) = model.training["calibration"]
+    assert again.threshold == model.threshold and entry["threshold"] == record["threshold"]
+    assert again.classifier is plain.classifier and again.regressor is plain.regressor
+    assert again.metrics == {} and again.training["threshold_before_recalibration"] == plain.threshold
+    high = dataclasses.replace(plain, threshold=float(np.nextafter(1.0, 0.0)))
+    assert recalibrate(high, [("cal", calibration)])[0].threshold == high.threshold  # raised, never lowered
+    with pytest.raises(InvalidConfigError, match="training data set"):
+        recalibrate(plain, [("train", dataset)])
+    source = save_predictor(plain, tmp_path_factory.mktemp("plain") / "m")
+    target = tmp_path_factory.mktemp("calibrated") / "m"
+    assert main(["calibrate", "--model", str(source), "--data", str(out), "--out", str(target)]) == 0
+    saved = load_predictor(target)
+    assert saved.threshold == model.threshold
+    assert saved.training["calibration"][-1]["name"] == out.name  # type: ignore[index]
+    assert "Not evaluated" in (target / "report.md").read_text()
+    assert load_predictor(source).threshold == plain.threshold  # the source is left as it is
+    assert main(["calibrate", "--model", str(source), "--data", str(out), "--out", str(source)]) == 2
+    refused = ["calibrate", "--model", str(source), "--data", str(out), "--test", str(out)]
+    assert main([*refused, "--out", str(tmp_path_factory.mktemp("r") / "m")]) == 2
+    tested = ["calibrate", "--model", str(source), "--data", str(out), "--test", str(small_dataset)]
+    evaluated = tmp_path_factory.mktemp("evaluated") / "m"
+    assert main([*tested, "--out", str(evaluated)]) == 0
+    assert load_predictor(evaluated).metrics  # evaluated at the new threshold
 
 
 def test_an_ensemble_merges_into_one_cnn_that_averages_its_members() -> None:
