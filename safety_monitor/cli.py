@@ -8,6 +8,7 @@ import os
 import sys
 from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 # Headless Linux: MuJoCo's offscreen renderer (``--video``) needs a software GL context, chosen when
 # mujoco is first imported.
@@ -19,6 +20,9 @@ from models.dcm_frame import FRAMES
 from models.features import FEATURE_SETS
 from robots import ROBOTS, SafetyMonitorError, load_spec
 from safety_monitor.data.protocol import FAULT_TYPES
+
+if TYPE_CHECKING:
+    from safety_monitor.data.dataset import Dataset
 
 
 def _table(rows: list[tuple[str, str]]) -> None:
@@ -327,6 +331,22 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _refuse_test_sets(calibration: list[tuple[str, Dataset]], tests: list[tuple[str, Dataset]], field: str) -> None:
+    """A calibration set that is also a test set would give that test FPR 0 by construction."""
+    from robots.errors import InvalidConfigError
+    from safety_monitor.learning.train import fingerprint
+
+    test_prints = {fingerprint(d) for _, d in tests}
+    for name, cal in calibration:
+        if fingerprint(cal) in test_prints:
+            raise InvalidConfigError(f"calibration set {name} is also a test set", field)
+
+
+def _command_line() -> str | None:
+    """The command as typed, when it came through the ``safety-monitor`` entry point."""
+    return " ".join(["safety-monitor", *sys.argv[1:]]) if sys.argv[0].endswith("safety-monitor") else None
+
+
 def _host_words(host: object) -> str:
     """The training host in the report's first line: a model's figures are remade exactly only there."""
     if not isinstance(host, dict):
@@ -337,11 +357,10 @@ def _host_words(host: object) -> str:
 def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from robots.errors import InvalidConfigError
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.evaluate import evaluate, tables
     from safety_monitor.learning.report import figure, write_report
-    from safety_monitor.learning.train import TrainConfig, fingerprint, train
+    from safety_monitor.learning.train import TrainConfig, train
     from safety_monitor.runtime.predictor_files import save_predictor
 
     data = load_dataset(args.data)
@@ -369,10 +388,7 @@ def _train(args: argparse.Namespace) -> int:
         test_count=args.test_count,
     )
     calibration = [(Path(c).name, load_dataset(c)) for c in args.calibrate]
-    test_prints = {fingerprint(d) for _, d in tests}
-    for name, cal in calibration:
-        if fingerprint(cal) in test_prints:
-            raise InvalidConfigError(f"calibration set {name} is also a test set", "calibrate")
+    _refuse_test_sets(calibration, tests, "calibrate")
     model, _ = train(
         data,
         config,
@@ -385,11 +401,7 @@ def _train(args: argparse.Namespace) -> int:
     model.metrics = report
     out = save_predictor(model, args.out)
     markdown = tables(report)
-    command = (
-        " ".join(["safety-monitor", *sys.argv[1:]])
-        if sys.argv[0].endswith("safety-monitor")
-        else "safety-monitor train ..."
-    )
+    command = _command_line() or "safety-monitor train ..."
     write_report(
         out,
         report,
@@ -409,7 +421,6 @@ def _calibrate(args: argparse.Namespace) -> int:
     from safety_monitor.learning.calibrate import recalibrate
     from safety_monitor.learning.evaluate import evaluate, tables
     from safety_monitor.learning.report import write_report
-    from safety_monitor.learning.train import fingerprint
     from safety_monitor.runtime.predictor_files import load_predictor, save_predictor
 
     source, out = Path(args.model), Path(args.out)
@@ -423,15 +434,12 @@ def _calibrate(args: argparse.Namespace) -> int:
             raise SafetyMonitorError(
                 f"test set {name} is of {test.info['robot']!r}, the model of {model.robot!r}", "test"
             )
-    test_prints = {fingerprint(d) for _, d in tests}
-    for name, cal in calibration:
-        if fingerprint(cal) in test_prints:
-            raise SafetyMonitorError(f"calibration set {name} is also a test set", "data")
+    _refuse_test_sets(calibration, tests, "data")
     calibrated, entries = recalibrate(model, calibration)
     report = evaluate(calibrated, tests) if tests else {}
     calibrated.metrics = report
     saved = save_predictor(calibrated, out)
-    command = " ".join(["safety-monitor", *sys.argv[1:]]) if sys.argv[0].endswith("safety-monitor") else ""
+    command = _command_line()
     made = f"Calibrated by `{command}` from" if command else "Calibrated from"
     sets = ", ".join(f"{e['name']} ({e['safe_trajectories']} safe: {float(e['threshold']):.4f})" for e in entries)  # type: ignore[arg-type]
     summary = f"threshold {model.threshold:.4f} -> {calibrated.threshold:.4f} after {sets}"

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import Dataset
-from safety_monitor.learning.train import calibration_safe_episodes, fingerprint, quiet_threshold
+from safety_monitor.learning.train import calibration_safe_episodes, calibration_threshold, fingerprint
 from safety_monitor.runtime.predictor import FallPredictor
 
 
@@ -42,7 +42,7 @@ def recalibrate(
             model.feature_set,
             f"the model (trained for {model.robot!r} at {model.sample_rate_hz:g} Hz)",
         )
-        needed = quiet_threshold(
+        needed = calibration_threshold(
             model.classifier, model.classifier_scaler, safe, model.classifier_dcm_frame, model.subtract_initial
         )
         if not needed < 1.0:

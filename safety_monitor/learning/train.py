@@ -284,23 +284,15 @@ def calibration_safe_episodes(
 
 
 def calibration_threshold(
-    classifier: dict[str, np.ndarray], scaler: MinMaxScaler, safe: Sequence[Episode], config: TrainConfig
-) -> float:
-    """The lowest classifier threshold under which none of the ``safe`` episodes alarms, over each
-    whole trajectory (a deployment log has no known onset)."""
-    frame = frame_of(config.classifier_frame, feature_set(config.feature_set).classifier)
-    return quiet_threshold(classifier, scaler, safe, frame, config.subtract_initial)
-
-
-def quiet_threshold(
     classifier: dict[str, np.ndarray],
     scaler: MinMaxScaler,
     safe: Sequence[Episode],
     frame: DcmFrame | None,
     subtract_initial: bool,
 ) -> float:
-    """:func:`calibration_threshold` for a classifier whose windows are in ``frame`` (None: as
-    recorded), with the run's first sample subtracted or not."""
+    """The lowest classifier threshold under which none of the ``safe`` episodes alarms, over each
+    whole trajectory (a deployment log has no known onset); the classifier's windows in ``frame``
+    (None: as recorded), the run's first sample subtracted or not."""
     w = make_windows(safe, from_fault=False, subtract_initial=subtract_initial, frame=frame)
     p = fault_probability(classifier, scaler.transform(w.x))
     return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, safe)
@@ -475,7 +467,7 @@ def train(
     calibrated: list[dict[str, object]] = []
     after_calibration: dict[str, float] = {}
     for (name, cal), safe in zip(calibration, calibration_safe, strict=True):
-        needed = calibration_threshold(classifier, scaler, safe, config)
+        needed = calibration_threshold(classifier, scaler, safe, clf_frame, config.subtract_initial)
         if not needed < 1.0:
             raise InvalidConfigError(
                 f"calibration set {name}: a safe trajectory reaches probability 1; no threshold keeps it quiet",
