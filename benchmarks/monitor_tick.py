@@ -21,17 +21,20 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
 from controller.gains import gains_for
 from controller.loop import ControlLoop
-from controller.plugins import Tick
+from controller.plugins import Plugin, Tick
 from controller.standing_qp import StandingQP
 from robots import load_spec
 from robots.pinocchio_model import standing_configuration
 from robots.scene import build_scene
+from robots.spec import RobotSpec
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.simulate import make_push
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
@@ -72,7 +75,9 @@ class TimedMonitor:
         self.kind.append(kind)
 
 
-def _run(spec, plugins, seconds: float, rate_hz: float, severity: float, solver: str) -> float:  # type: ignore[no-untyped-def]
+def _run(
+    spec: RobotSpec, plugins: Sequence[Plugin], seconds: float, rate_hz: float, severity: float, solver: str
+) -> float:
     scene = build_scene(spec)
     controller = StandingQP(spec, replace(gains_for(spec.name), rate_hz=rate_hz), solver=solver)
     loop = ControlLoop(scene, controller, plugins=plugins)
@@ -97,17 +102,28 @@ def main() -> None:
     )
     parser.add_argument("--solver", default="osqp", help="the controller's QP solver: osqp or daqp")
     parser.add_argument("--spread", action="store_true", help="spread the in-thread monitor's sample over five ticks")
+    parser.add_argument(
+        "--worker-poll",
+        type=float,
+        default=0.0005,
+        help="ProcessMonitor's worker_poll_s [s] (0: the worker sleeps in a read and each sample wakes it)",
+    )
     args = parser.parse_args()
     spec = load_spec("talos")
     if args.monitor == "thread":
         monitor: FallMonitor | ProcessMonitor = FallMonitor(args.model, spec, MonitorConfig(spread_sample=args.spread))
     else:
-        monitor = ProcessMonitor(args.model, spec)
+        monitor = ProcessMonitor(args.model, spec, worker_poll_s=args.worker_poll)
     timed = TimedMonitor(monitor)
     rtf_without = _run(spec, [], args.seconds, args.rate, args.severity, args.solver)
     rtf_with = _run(spec, [timed], args.seconds, args.rate, args.severity, args.solver)
+    ages = ""
     if isinstance(monitor, ProcessMonitor):
         monitor.close()
+        ages = (
+            f"  verdicts {monitor.inferences}, ticks that found theirs not yet there {monitor.late_ticks}, "
+            f"oldest verdict {monitor.max_verdict_age_s * 1e3:.1f} ms after its sample"
+        )
     own, state = np.array(timed.monitor_us), np.array(timed.state_us)
     kind = np.array(timed.kind)
 
@@ -118,7 +134,9 @@ def main() -> None:
 
     alarm = timed.monitor.alarm
     verdict = f"alarm at {alarm.time_s:.3f} s" if alarm else "no alarm"
-    verdict += "; monitor in " + ("a worker process" if args.monitor == "process" else "the control thread")
+    verdict += "; monitor in " + (
+        f"a worker process (worker_poll_s {args.worker_poll:g})" if args.monitor == "process" else "the control thread"
+    )
     verdict += ", sample spread over five ticks" if args.spread else ""
     print(
         f"talos, {args.seconds:.1f} s at {args.rate:.0f} Hz, abrupt push of {args.severity:g}x the threshold at 1 s; "
@@ -135,12 +153,14 @@ def main() -> None:
         f"  real-time factor ({args.solver}): plant + controller {rtf_without:.2f}x, "
         f"plant + controller + monitor {rtf_with:.2f}x"
     )
+    if ages:
+        print(ages)
     print("  stages, each alone on the sampled states (FallMonitor):")
     for name, times in _stages(args.model, spec, timed.sampled).items():
         print(f"    {name:<34} {pcts(np.array(times))}")
 
 
-def _stages(model: str, spec, states: list) -> dict[str, list[float]]:  # type: ignore[no-untyped-def]
+def _stages(model: str, spec: RobotSpec, states: list[Any]) -> dict[str, list[float]]:
     """Per-stage times [us] of the monitor's sampling and inference ticks, on ``states``."""
     monitor = FallMonitor(model, spec)
     out = np.zeros(monitor.features.size)

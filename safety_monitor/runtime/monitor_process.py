@@ -12,6 +12,14 @@ pending. ``simulation_lockstep=True`` instead waits on the due tick for the verd
 same seed gives the same trajectory: for simulations only, never for a robot. The alarm keeps the
 sample's time, as the in-process monitor's does.
 
+In real-time mode the worker looks for a posted sample every ``worker_poll_s`` (0.5 ms) instead of
+sleeping in a read of the pipe: a write that wakes a sleeping process costs the writer the
+wake-up (30-70 us on this project's virtual machines, ``benchmarks/monitor_modes.py``), a write
+nobody waits on a few microseconds. The verdict is due ``latency_s``
+(5 ms) after the sample, so the poll delays nothing the loop sees; ``worker_poll_s=0`` restores
+the sleeping read. In lockstep the worker always sleeps in the read: the control thread waits
+for it there anyway.
+
 A worker that dies, answers late or cannot start makes the status DEGRADED with a counted reason,
 never an exception in the loop; ``MonitorConfig.degraded_policy="alarm"`` turns that into an alarm.
 Call :meth:`close` (or use it as a context manager) to stop the worker and free the memory.
@@ -53,13 +61,23 @@ def _layout(nq: int, nv: int) -> tuple[int, int]:
 
 
 def _serve(
-    model: str, robot: str, config: dict[str, object], shm_name: str, request: Connection, done: Connection
+    model: str,
+    robot: str,
+    config: dict[str, object],
+    shm_name: str,
+    request: Connection,
+    done: Connection,
+    poll_s: float,
 ) -> None:
     """The worker: a FallMonitor fed from shared memory. The pipes carry one byte per sample
     each way (raw reads and writes: no framing, and each is a memory barrier between the two
-    processes); a byte 0 on the request pipe means quit."""
+    processes); a byte 0 on the request pipe means quit. With ``poll_s`` > 0 the worker looks at
+    the request pipe every ``poll_s`` instead of sleeping in a read, so that the control thread's
+    write does not have to wake it."""
     shm = shared_memory.SharedMemory(name=shm_name)
     request_fd, done_fd = request.fileno(), done.fileno()
+    if poll_s > 0:
+        os.set_blocking(request_fd, False)
     try:
         monitor = FallMonitor(model, load_spec(robot), MonitorConfig(**config))  # type: ignore[arg-type]
         nq, nv = monitor.nq, monitor.nv
@@ -68,7 +86,11 @@ def _serve(
         result = memory[2 * slot : 2 * slot + _RESULT]
         os.write(done_fd, b"r")
         while True:
-            message = os.read(request_fd, 1)
+            try:
+                message = os.read(request_fd, 1)
+            except BlockingIOError:  # nothing posted yet (polling only)
+                time.sleep(poll_s)
+                continue
             if message in (b"", b"\x00"):
                 break
             seq = int(memory[2 * slot + _RESULT])  # the request's sequence number
@@ -96,6 +118,7 @@ class ProcessMonitor(MonitorFrontEnd):
         timeout_s: float = 0.25,
         start_timeout_s: float = 120.0,
         simulation_lockstep: bool = False,
+        worker_poll_s: float = 0.0005,
     ) -> None:
         super().__init__(config)
         trained = load_predictor(model, robot=spec.name)  # another robot's model: refused here, not in the worker
@@ -104,6 +127,8 @@ class ProcessMonitor(MonitorFrontEnd):
             raise InvalidConfigError(f"latency_s must be in (0, {self.period_s:g}) s", "latency_s")
         if not timeout_s > 0:
             raise InvalidConfigError("timeout_s must be positive", "timeout_s")
+        if not 0 <= worker_poll_s < latency_s:
+            raise InvalidConfigError(f"worker_poll_s must be in [0, latency_s = {latency_s:g}) s", "worker_poll_s")
         self.latency_s, self.timeout_s = latency_s, timeout_s
         self.simulation_lockstep = simulation_lockstep
         pin_model = build_pinocchio_model(spec)
@@ -118,7 +143,15 @@ class ProcessMonitor(MonitorFrontEnd):
         self._done, done_write = context.Pipe(duplex=False)
         self._process = context.Process(
             target=_serve,
-            args=(str(model), spec.name, asdict(self.config), self._shm.name, request_read, done_write),
+            args=(
+                str(model),
+                spec.name,
+                asdict(self.config),
+                self._shm.name,
+                request_read,
+                done_write,
+                0.0 if simulation_lockstep else worker_poll_s,
+            ),
             daemon=True,
             name="fall-monitor",
         )

@@ -12,6 +12,7 @@ import pytest
 from controller.fallbacks import CrouchFallback
 from controller.plugins import Tick
 from robots import G1, TALOS
+from robots.errors import InvalidConfigError
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.simulate import make_push, simulate_push
 from safety_monitor.pretrained import pretrained_dir
@@ -33,6 +34,27 @@ def test_same_alarm_as_the_in_thread_monitor_one_latency_later() -> None:
     assert loop_a.fallback_engaged_time_s is not None and loop_b.fallback_engaged_time_s is not None
     # The verdict is read on the first 2 ms tick at least 5 ms after the sample.
     assert loop_b.fallback_engaged_time_s - worker.alarm.time_s == pytest.approx(0.006, abs=1e-9)
+
+
+@pytest.mark.parametrize("poll_s", [0.0005, 0.0])
+def test_real_time_verdicts_are_the_in_thread_monitors_polled_or_woken(poll_s: float) -> None:
+    """Real time, the worker polling for samples (the default) or sleeping in a read: the same
+    alarm as in the control thread whenever no tick found its verdict late (a late verdict
+    skips a sample, and the windows differ from then on); every verdict within the timeout."""
+    in_thread = FallMonitor(SHIPPED, TALOS)
+    simulate_push(TALOS, PUSH, plugins=(in_thread,))
+    with ProcessMonitor(SHIPPED, TALOS, worker_poll_s=poll_s) as worker:
+        simulate_push(TALOS, PUSH, plugins=(worker,))
+        assert worker.alarm is not None and not worker.degraded
+        assert worker.inferences == worker.samples and worker.max_verdict_age_s < worker.timeout_s
+        assert worker.alarm == in_thread.alarm or worker.late_ticks > 0
+
+
+@pytest.mark.parametrize("poll_s", [-0.001, 0.005, 0.01])
+def test_a_worker_poll_outside_zero_to_the_latency_is_refused(poll_s: float) -> None:
+    with pytest.raises(InvalidConfigError) as err:
+        ProcessMonitor(SHIPPED, TALOS, latency_s=0.005, worker_poll_s=poll_s)
+    assert err.value.field == "worker_poll_s"
 
 
 class StallWorker:

@@ -1,0 +1,95 @@
+"""The fall monitor's ways of running, side by side in one process: the control thread's cost per
+tick and the real-time factor of plant + controller + monitor.
+
+Run: python benchmarks/monitor_modes.py [--rounds 5] [--rate 500] [--solver daqp] [--seconds 4]
+
+Each round runs the same loop as ``benchmarks/monitor_tick.py`` (Talos, plant 1 kHz, a safe
+abrupt push at 1 s, no alarm) once per mode, in this order: no monitor; ``FallMonitor`` in the
+control thread; the same with ``spread_sample``; ``ProcessMonitor`` with its worker polling
+for samples (``worker_poll_s`` 0.5 ms, the default); ``ProcessMonitor`` with its worker
+sleeping in a read (``worker_poll_s=0``: each sample's write wakes it). Each monitor is made
+fresh for its run. Printed per mode: the real-time factor's median and range over the rounds
+and its median ratio to the no-monitor run of the same round; the monitor's own time in the
+control thread per tick (every tick, sampling ticks, the ticks that collect a verdict or run
+the classifier), pooled over the rounds; for the worker, the ticks that found a due verdict
+not there yet and the oldest verdict. The verdict is due ``latency_s`` (5 ms) of simulated
+time after its sample: at a real-time factor of 9 that is about 0.55 ms of wall time, so late
+verdicts here say how fast the worker answers, not that a robot's loop (real-time factor 1)
+would see them late.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+import numpy as np
+from monitor_tick import TimedMonitor, _run
+
+from robots import load_spec
+from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
+from safety_monitor.runtime.monitor_process import ProcessMonitor
+
+Monitor = FallMonitor | ProcessMonitor
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--model", default=str(pretrained_dir("talos")))
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=4.0)
+    parser.add_argument("--rate", type=float, default=500.0, help="controller and plugin rate [Hz]")
+    parser.add_argument("--solver", default="daqp", help="the controller's QP solver: osqp or daqp")
+    parser.add_argument("--severity", type=float, default=0.5, help="abrupt push at 1 s over the threshold")
+    args = parser.parse_args()
+    spec = load_spec("talos")
+    modes: dict[str, Callable[[], Monitor] | None] = {
+        "no monitor": None,
+        "FallMonitor, in the thread": lambda: FallMonitor(args.model, spec),
+        "FallMonitor, spread_sample": lambda: FallMonitor(args.model, spec, MonitorConfig(spread_sample=True)),
+        "ProcessMonitor, worker polls (0.5 ms)": lambda: ProcessMonitor(args.model, spec, worker_poll_s=0.0005),
+        "ProcessMonitor, worker woken (poll 0)": lambda: ProcessMonitor(args.model, spec, worker_poll_s=0.0),
+    }
+    rtf: dict[str, list[float]] = {name: [] for name in modes}
+    ticks: dict[str, list[tuple[str, float]]] = {name: [] for name in modes}
+    late: dict[str, list[tuple[int, float]]] = {name: [] for name in modes}
+    for _ in range(args.rounds):
+        for name, make in modes.items():
+            monitor = make() if make is not None else None
+            timed = TimedMonitor(monitor) if monitor is not None else None
+            plugins = [timed] if timed is not None else []
+            rtf[name].append(_run(spec, plugins, args.seconds, args.rate, args.severity, args.solver))
+            if timed is not None:
+                ticks[name] += list(zip(timed.kind, timed.monitor_us, strict=True))
+            if isinstance(monitor, ProcessMonitor):
+                monitor.close()
+                late[name].append((monitor.late_ticks, monitor.max_verdict_age_s))
+    base = np.array(rtf["no monitor"])
+    print(
+        f"talos, {args.seconds:g} s at {args.rate:g} Hz ({args.solver}), safe abrupt push of {args.severity:g}x "
+        f"the threshold; {args.rounds} rounds, the modes alternated in each"
+    )
+    print(f"{'mode':<40} {'RTF median':>10} {'RTF range':>13} {'ratio':>6}   monitor in the control thread [us]")
+    for name in modes:
+        r = np.array(rtf[name])
+        line = f"{name:<40} {np.median(r):>9.2f}x {r.min():>5.2f}-{r.max():>5.2f}x {np.median(r / base):>6.2f}"
+        if ticks[name]:
+            kind = np.array([k for k, _ in ticks[name]])
+            us = np.array([t for _, t in ticks[name]])
+            work = us[(kind == "sampling") | (kind == "inference")]
+            line += (
+                f"   every tick p50 {np.percentile(us, 50):5.1f} p99 {np.percentile(us, 99):6.1f} max {us.max():6.1f}"
+                f"; sampling and verdict ticks p50 {np.percentile(work, 50):5.1f} p99 {np.percentile(work, 99):6.1f}"
+            )
+        if late[name]:
+            n = sum(k for k, _ in late[name])
+            line += f"; late ticks {n}, oldest verdict {max(a for _, a in late[name]) * 1e3:.0f} ms (simulated)"
+        print(line)
+    print("real-time factor per round:")
+    for name in modes:
+        print(f"  {name:<38} " + " ".join(f"{x:.2f}" for x in rtf[name]))
+
+
+if __name__ == "__main__":
+    main()
