@@ -7,7 +7,8 @@ Each round runs the same loop as ``benchmarks/monitor_tick.py`` (Talos, plant 1 
 abrupt push at 1 s, no alarm) once per mode, in this order: no monitor; ``FallMonitor`` in the
 control thread; the same with ``spread_sample``; ``ProcessMonitor`` with its worker polling
 for samples (``worker_poll_s`` 0.5 ms, the default); ``ProcessMonitor`` with its worker
-sleeping in a read (``worker_poll_s=0``: each sample's write wakes it). Each monitor is made
+sleeping in a read (``worker_poll_s=0``: each sample's write wakes it); and, first after the bare loop, a plugin
+that does nothing, timed the same way (its slowest ticks are the host's). Each monitor is made
 fresh for its run. Printed per mode: the real-time factor's median and range over the rounds
 and its median ratio to the no-monitor run of the same round; the monitor's own time in the
 control thread per tick (every tick, sampling ticks, the ticks that collect a verdict or run
@@ -26,12 +27,29 @@ from collections.abc import Callable
 import numpy as np
 from monitor_tick import TimedMonitor, _run
 
+from controller.plugins import Tick
 from robots import load_spec
 from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.monitor_process import ProcessMonitor
 
-Monitor = FallMonitor | ProcessMonitor
+
+class IdlePlugin:
+    """A plugin that does nothing, timed like the monitors: its slowest ticks are the host's
+    (preemption, interrupts), the baseline for a monitor tick's max."""
+
+    name = "idle"
+    inferences = 0
+    alarm = None
+
+    def wants_state(self, time_s: float) -> bool:
+        return False
+
+    def on_tick(self, tick: Tick) -> None:
+        return None
+
+
+Monitor = FallMonitor | ProcessMonitor | IdlePlugin
 
 
 def main() -> None:
@@ -46,6 +64,7 @@ def main() -> None:
     spec = load_spec("talos")
     modes: dict[str, Callable[[], Monitor] | None] = {
         "no monitor": None,
+        "a plugin that does nothing": IdlePlugin,
         "FallMonitor, in the thread": lambda: FallMonitor(args.model, spec),
         "FallMonitor, spread_sample": lambda: FallMonitor(args.model, spec, MonitorConfig(spread_sample=True)),
         "ProcessMonitor, worker polls (0.5 ms)": lambda: ProcessMonitor(args.model, spec, worker_poll_s=0.0005),
@@ -80,8 +99,11 @@ def main() -> None:
             work = us[(kind == "sampling") | (kind == "inference")]
             line += (
                 f"   every tick p50 {np.percentile(us, 50):5.1f} p99 {np.percentile(us, 99):6.1f} max {us.max():6.1f}"
-                f"; sampling and verdict ticks p50 {np.percentile(work, 50):5.1f} p99 {np.percentile(work, 99):6.1f}"
+                f", over 1 ms {int((us > 1000).sum())} of {len(us)}"
             )
+            if len(work):
+                p50, p99 = np.percentile(work, [50, 99])
+                line += f"; sampling and verdict ticks p50 {p50:5.1f} p99 {p99:6.1f}"
         if late[name]:
             n = sum(k for k, _ in late[name])
             line += f"; late ticks {n}, oldest verdict {max(a for _, a in late[name]) * 1e3:.0f} ms (simulated)"

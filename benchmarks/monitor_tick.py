@@ -23,7 +23,7 @@ import argparse
 import time
 from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -41,12 +41,22 @@ from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.monitor_process import ProcessMonitor
 
 
+class MonitorPlugin(Protocol):
+    """What TimedMonitor reads of the plugin it times."""
+
+    inferences: int
+
+    def wants_state(self, time_s: float) -> bool: ...
+
+    def on_tick(self, tick: Tick) -> None: ...
+
+
 class TimedMonitor:
     """Wraps the monitor plugin; times the state building and the monitor apart."""
 
     name = "timed-fall-monitor"
 
-    def __init__(self, monitor: FallMonitor | ProcessMonitor) -> None:
+    def __init__(self, monitor: MonitorPlugin) -> None:
         self.monitor = monitor
         self.state_us: list[float] = []
         self.monitor_us: list[float] = []
@@ -132,7 +142,7 @@ def main() -> None:
             return "none"
         return f"p50 {np.percentile(a, 50):7.1f} us   p99 {np.percentile(a, 99):7.1f} us   max {a.max():7.1f} us"
 
-    alarm = timed.monitor.alarm
+    alarm = monitor.alarm
     verdict = f"alarm at {alarm.time_s:.3f} s" if alarm else "no alarm"
     verdict += "; monitor in " + (
         f"a worker process (worker_poll_s {args.worker_poll:g})" if args.monitor == "process" else "the control thread"
