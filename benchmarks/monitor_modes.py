@@ -12,7 +12,9 @@ that does nothing, timed the same way (its slowest ticks are the host's). Each m
 fresh for its run. Printed per mode: the real-time factor's median and range over the rounds
 and its median ratio to the no-monitor run of the same round; the monitor's own time in the
 control thread per tick (every tick, sampling ticks, the ticks that collect a verdict or run
-the classifier), pooled over the rounds; for the worker, the ticks that found a due verdict
+the classifier), pooled over the rounds, and the ticks over 1 ms with the thread's CPU time in
+them (``time.thread_time``: far less than the wall time means the thread was waiting or
+preempted, not working); for the worker, the ticks that found a due verdict
 not there yet and the oldest verdict. The verdict is due ``latency_s`` (5 ms) of simulated
 time after its sample: at a real-time factor of 9 that is about 0.55 ms of wall time, so late
 verdicts here say how fast the worker answers, not that a robot's loop (real-time factor 1)
@@ -71,16 +73,16 @@ def main() -> None:
         "ProcessMonitor, worker woken (poll 0)": lambda: ProcessMonitor(args.model, spec, worker_poll_s=0.0),
     }
     rtf: dict[str, list[float]] = {name: [] for name in modes}
-    ticks: dict[str, list[tuple[str, float]]] = {name: [] for name in modes}
+    ticks: dict[str, list[tuple[str, float, float]]] = {name: [] for name in modes}
     late: dict[str, list[tuple[int, float]]] = {name: [] for name in modes}
     for _ in range(args.rounds):
         for name, make in modes.items():
             monitor = make() if make is not None else None
-            timed = TimedMonitor(monitor) if monitor is not None else None
+            timed = TimedMonitor(monitor, cpu_time=True) if monitor is not None else None
             plugins = [timed] if timed is not None else []
             rtf[name].append(_run(spec, plugins, args.seconds, args.rate, args.severity, args.solver))
             if timed is not None:
-                ticks[name] += list(zip(timed.kind, timed.monitor_us, strict=True))
+                ticks[name] += list(zip(timed.kind, timed.monitor_us, timed.monitor_cpu_us, strict=True))
             if isinstance(monitor, ProcessMonitor):
                 monitor.close()
                 late[name].append((monitor.late_ticks, monitor.max_verdict_age_s))
@@ -94,13 +96,16 @@ def main() -> None:
         r = np.array(rtf[name])
         line = f"{name:<40} {np.median(r):>9.2f}x {r.min():>5.2f}-{r.max():>5.2f}x {np.median(r / base):>6.2f}"
         if ticks[name]:
-            kind = np.array([k for k, _ in ticks[name]])
-            us = np.array([t for _, t in ticks[name]])
+            kind = np.array([k for k, _, _ in ticks[name]])
+            us = np.array([t for _, t, _ in ticks[name]])
+            cpu = np.array([c for _, _, c in ticks[name]])
             work = us[(kind == "sampling") | (kind == "inference")]
             line += (
                 f"   every tick p50 {np.percentile(us, 50):5.1f} p99 {np.percentile(us, 99):6.1f} max {us.max():6.1f}"
                 f", over 1 ms {int((us > 1000).sum())} of {len(us)}"
             )
+            if (us > 1000).any():
+                line += f" (the thread's CPU time in them at most {cpu[us > 1000].max():.0f} us)"
             if len(work):
                 p50, p99 = np.percentile(work, [50, 99])
                 line += f"; sampling and verdict ticks p50 {p50:5.1f} p99 {p99:6.1f}"

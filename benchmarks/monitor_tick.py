@@ -56,10 +56,15 @@ class TimedMonitor:
 
     name = "timed-fall-monitor"
 
-    def __init__(self, monitor: MonitorPlugin) -> None:
+    def __init__(self, monitor: MonitorPlugin, cpu_time: bool = False) -> None:
+        """cpu_time: also keep the control thread's CPU time over each monitor tick
+        (``monitor_cpu_us``): a tick much longer in wall time than in CPU time was the thread
+        waiting or preempted, not the monitor working."""
         self.monitor = monitor
+        self.cpu_time = cpu_time
         self.state_us: list[float] = []
         self.monitor_us: list[float] = []
+        self.monitor_cpu_us: list[float] = []
         self.kind: list[str] = []
         self.sampled: list[object] = []
 
@@ -71,9 +76,12 @@ class TimedMonitor:
         t0 = time.perf_counter()
         if sampling:
             self.sampled.append(tick.state())  # what the loop builds for the monitor on its sampling ticks
+        c1 = time.thread_time() if self.cpu_time else 0.0
         t1 = time.perf_counter()
         m.on_tick(tick)
         t2 = time.perf_counter()
+        if self.cpu_time:
+            self.monitor_cpu_us.append((time.thread_time() - c1) * 1e6)
         self.state_us.append((t1 - t0) * 1e6)
         self.monitor_us.append((t2 - t1) * 1e6)
         if sampling:
