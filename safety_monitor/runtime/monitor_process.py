@@ -14,11 +14,11 @@ sample's time, as the in-process monitor's does.
 
 In real-time mode the worker looks for a posted sample every ``worker_poll_s`` (0.5 ms) instead of
 sleeping in a read of the pipe: a write that wakes a sleeping process costs the writer the
-wake-up (30-70 us on this project's virtual machines, ``benchmarks/monitor_modes.py``), a write
-nobody waits on a few microseconds. The verdict is due ``latency_s``
-(5 ms) after the sample, so the poll delays nothing the loop sees; ``worker_poll_s=0`` restores
-the sleeping read. In lockstep the worker always sleeps in the read: the control thread waits
-for it there anyway.
+wake-up (30-70 us on this project's virtual machines), a write nobody waits on a few
+microseconds (``benchmarks/monitor_modes.py`` compares the two). The verdict is due
+``latency_s`` (5 ms) after the sample, so on a robot the poll delays nothing the loop sees;
+``worker_poll_s=0`` restores the sleeping read. In lockstep the worker always sleeps in the read:
+the control thread waits for it there anyway.
 
 A worker that dies, answers late or cannot start makes the status DEGRADED with a counted reason,
 never an exception in the loop; ``MonitorConfig.degraded_policy="alarm"`` turns that into an alarm.
