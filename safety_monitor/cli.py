@@ -608,9 +608,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--count", type=int, default=10, help="would-fall and safe pushes per fault type")
     p.add_argument(
         "--trigger",
-        choices=("monitor", "onset"),
+        choices=("monitor", "monitor+reflex", "onset"),
         default="monitor",
-        help="engage on the monitor's alarm, or at the push onset (a perfect predictor's bound)",
+        help="engage on the monitor's alarm; on it or the capture-point reflex's (the capture point out of the "
+        "support polygon, every control tick), whichever comes first; or at the push onset (a perfect "
+        "predictor's bound)",
     )
     p.add_argument(
         "--threshold",

@@ -31,6 +31,8 @@ from safety_monitor.progress import progress_bar
 from safety_monitor.scenarios.parallel import ScenarioJob, run_jobs
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario, push_threshold_n
 
+TRIGGERS = ("monitor", "monitor+reflex", "onset")
+
 
 @dataclass(frozen=True)
 class FallbackStudy:
@@ -45,7 +47,9 @@ class FallbackStudy:
     seed: int = 0
     unsafe_severity: tuple[float, float] = (1.05, 1.6)
     safe_severity: tuple[float, float] = (0.3, 0.95)
-    trigger: str = "monitor"  # or "onset": engage at the push onset (a perfect predictor's bound)
+    # "monitor", "monitor+reflex" (the monitor or the capture-point reflex, whichever alarms
+    # first) or "onset": engage at the push onset (a perfect predictor's bound)
+    trigger: str = "monitor"
     threshold: float | None = None  # the monitor's alarm threshold (None: the model's)
     directions: str = "sagittal"  # "omni": each push's azimuth uniform in [0, 360) deg
     state: str = "true"  # what the controller, monitor and fallback see: "true" or "estimated"
@@ -56,8 +60,8 @@ class FallbackStudy:
             raise InvalidConfigError("directions must be sagittal or omni", "directions")
         if self.count < 1:
             raise InvalidConfigError("count must be at least 1", "count")
-        if self.trigger not in ("monitor", "onset"):
-            raise InvalidConfigError("trigger must be monitor or onset", "trigger")
+        if self.trigger not in TRIGGERS:
+            raise InvalidConfigError(f"trigger must be one of {', '.join(TRIGGERS)}", "trigger")
         for fault in self.faults:
             if fault not in FAULT_TYPES:
                 raise InvalidConfigError(f"unknown fault {fault!r}; use {', '.join(FAULT_TYPES)}", "faults")
@@ -93,8 +97,10 @@ def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> 
     """Every scenario with no fallback and with each of ``study.fallbacks``. A run whose
     no-fallback twin never alarmed is that twin (the fallback never engages; runs are
     deterministic), so it is not simulated again, unless the fallback asks for its own monitor
-    threshold (``step``). With ``trigger="onset"`` every scenario runs
-    with each fallback engaged at its push onset. ``progress``: bars of runs on stderr."""
+    threshold (``step``) or the trigger is not the monitor alone. With ``trigger="onset"`` every
+    scenario runs with each fallback engaged at its push onset; with ``"monitor+reflex"`` on the
+    first of the monitor's alarm and the capture-point reflex's (the runs without a fallback keep
+    the monitor alone: their alarms are the monitor's). ``progress``: bars of runs on stderr."""
     scenarios = [s for _, s in study.scenarios()]
     plain_jobs = [ScenarioJob(s, study.model, threshold=study.threshold) for s in scenarios]
     with progress_bar(len(plain_jobs), "runs without fallback", "run", progress) as bar:
@@ -112,7 +118,7 @@ def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> 
         (s, f)
         for s, r in zip(scenarios, plain, strict=True)
         for f in study.fallbacks
-        if r.alarm_time_s is not None or study.trigger == "onset" or own_threshold[f]
+        if r.alarm_time_s is not None or study.trigger != "monitor" or own_threshold[f]
     ]
     jobs = [ScenarioJob(s, study.model, f, trigger=study.trigger, threshold=study.threshold) for s, f in alarmed]
     with progress_bar(len(jobs), "runs with fallbacks", "run", progress) as bar:
@@ -201,7 +207,7 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
         elif study.trigger == "onset":
             trigger, threshold = "onset", None
         else:
-            trigger = "monitor"
+            trigger = study.trigger
             threshold = study.threshold if study.threshold is not None else fallback_alarm_threshold(run.fallback, spec)
         engaged = r.fallback_time_s
         last_onset = s.pushes(spec)[-1].start_s  # an intermittent run's second push

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from controller.plugins import Tick
 from robots import load_spec
+from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
 from safety_monitor.runtime.monitor import MonitorConfig
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, run_scenario
 from safety_monitor.workers import worker_pool
@@ -15,7 +16,9 @@ from safety_monitor.workers import worker_pool
 @dataclass(frozen=True)
 class ScenarioJob:
     """One run: ``scenario`` with the monitor of ``model`` and ``fallback`` (a shipped one's
-    name). ``trigger``: ``monitor`` (the fallback engages on the monitor's alarm) or ``onset``
+    name). ``trigger``: ``monitor`` (the fallback engages on the monitor's alarm),
+    ``monitor+reflex`` (on the monitor's alarm or the capture-point reflex's, whichever comes
+    first: :class:`~safety_monitor.runtime.capture_point_reflex.CapturePointReflex`) or ``onset``
     (on the last push's onset, no monitor: what the fallback could do with a perfect predictor)."""
 
     scenario: Scenario
@@ -47,7 +50,11 @@ def _run(job: ScenarioJob) -> ScenarioResult:
         result = run_scenario(job.scenario, model=None, fallback=job.fallback, plugins=(OnsetTrigger(onset),))
     else:
         config = MonitorConfig(threshold=job.threshold)
-        result = run_scenario(job.scenario, model=job.model, fallback=job.fallback, monitor_config=config)
+        spec = load_spec(job.scenario.robot)
+        reflex = (CapturePointReflex(spec),) if job.trigger == "monitor+reflex" else ()
+        result = run_scenario(
+            job.scenario, model=job.model, fallback=job.fallback, monitor_config=config, plugins=reflex
+        )
     if not job.keep_trace:
         result.trace.clear()
     return result

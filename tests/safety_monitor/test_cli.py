@@ -199,3 +199,29 @@ def test_fallbacks_writes_one_record_per_run_that_adds_up_to_its_summary(
     assert [r["severity"] > 1 for r in rows[::2]] == [True, False]  # one would-fall draw, one safe
     assert sum(r["fallback"] == "none" for r in would_fall) == summary["would_fall"]
     assert sum(r["recovered"] for r in would_fall if r["fallback"] == "step") == summary["step"]["recovered"]
+
+
+def test_fallbacks_with_the_reflex_engages_step_no_later_than_the_monitor_alone(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """``--trigger monitor+reflex``: the same pushes, each step engaged on the first of the
+    monitor's alarm and the capture-point reflex's; the runs without a fallback keep the monitor's
+    alarms."""
+    argv = ["fallbacks", "--count", "1", "--fault", "abrupt", "--fallback", "step", "--directions", "omni"]
+    argv += ["--workers", "1", "--json", "--quiet"]
+    rows = {}
+    for trigger in ("monitor", "monitor+reflex"):
+        runs = tmp_path / f"{trigger}.jsonl"
+        assert main([*argv, "--trigger", trigger, "--runs", str(runs)]) == 0
+        capsys.readouterr()
+        rows[trigger] = [json.loads(line) for line in runs.read_text().splitlines()]
+    for plain, both in zip(rows["monitor"], rows["monitor+reflex"], strict=True):
+        assert plain["seed"] == both["seed"] and plain["fallback"] == both["fallback"]
+        if plain["fallback"] == "none":
+            assert plain["alarm_s"] == both["alarm_s"] and both["trigger"] == "monitor"
+        else:
+            assert both["trigger"] == "monitor+reflex"
+            if plain["engaged_s"] is not None:
+                assert both["engaged_s"] is not None and both["engaged_s"] <= plain["engaged_s"]
+    would_fall = next(r for r in rows["monitor+reflex"] if r["fallback"] == "step" and r["would_fall"])
+    assert would_fall["engaged_after_onset_s"] < 0.06  # the reflex's, a few ticks after the push

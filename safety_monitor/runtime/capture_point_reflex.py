@@ -1,0 +1,84 @@
+"""A control-rate trigger for a fallback whose false alarm is cheap: the capture point outside the support polygon.
+
+:class:`CapturePointReflex` is a loop plugin. On every control tick it computes the
+instantaneous capture point (Pratt et al. 2006: the CoM plus its velocity over the pendulum's
+natural frequency) and its signed distance to the support polygon of the loaded soles (the
+corners of both when neither is loaded), with the same code as the monitor's
+``capture_point_margin_m`` feature (:class:`models.feature_extractor.FeatureExtractor`), and
+raises one alarm, latched until :meth:`reset`, on the first tick with the capture point more
+than ``margin_m`` outside. It is armed by the first tick with both soles loaded (standing: the
+first ticks of a simulation land on one sole before the other, the capture point outside the
+first one's polygon). Beside the fall monitor (whose 40 Hz windows and calibrated threshold
+need 45-200 ms after an abrupt push to alarm) it engages a stepping fallback within a tick or
+two of the capture point leaving the soles. It alarms on pushes the robot would survive too
+(the capture point out and back): worth it only for a fallback that costs no fall when engaged
+needlessly, as ``step`` (measured: ``safety-monitor fallbacks --trigger monitor+reflex``, the
+README's Fallbacks).
+
+A state it cannot use (non-finite, the wrong size) is counted in ``degraded`` and skipped:
+the plugin never raises into the loop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+
+from controller.plugins import Tick
+from models.feature_extractor import FeatureExtractor
+from models.features import ALL_FEATURES
+from robots.errors import InvalidConfigError
+from robots.spec import RobotSpec
+
+REFLEX_REASON = "capture point outside the support polygon"
+_MARGIN = ALL_FEATURES.index("capture_point_margin_m")
+
+
+class CapturePointReflex:
+    """Alarms when the capture point is more than ``margin_m`` [m] outside the support polygon
+    (see the module doc). ``margin``: the last tick's signed distance [m], positive inside."""
+
+    name = "capture-point-reflex"
+
+    def __init__(self, spec: RobotSpec, margin_m: float = 0.0) -> None:
+        number = isinstance(margin_m, int | float) and not isinstance(margin_m, bool)
+        if not (number and math.isfinite(margin_m) and margin_m >= 0):
+            raise InvalidConfigError("margin_m must be a finite distance >= 0 m", "margin_m")
+        self.margin_m = float(margin_m)
+        self._extractor = FeatureExtractor(spec)
+        self._out = np.zeros(self._extractor.size)
+        self._nq, self._nv = int(self._extractor.model.nq), int(self._extractor.model.nv)
+        self.degraded = Counter[str]()
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the latched alarm (a new episode)."""
+        self.alarm_time_s: float | None = None
+        self.margin: float | None = None
+        self.armed = False  # both soles loaded once
+
+    def on_tick(self, tick: Tick) -> None:
+        if self.alarm_time_s is not None:
+            return
+        try:
+            state = tick.state()
+            q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
+            if q.shape != (self._nq,) or v.shape != (self._nv,) or w.size != 12 or tau.shape != (self._nv - 6,):
+                self.degraded["bad field: state of the wrong size"] += 1
+                return
+            if not (np.isfinite(q).all() and np.isfinite(v).all() and np.isfinite(w).all()):
+                self.degraded["bad field: non-finite state"] += 1
+                return
+            wrenches = w.reshape(2, 6)
+            margin = float(self._extractor.extract(q, v, wrenches, tau, self._out)[_MARGIN])
+        except Exception as exc:  # never into the loop
+            self.degraded[f"error: {type(exc).__name__}"] += 1
+            return
+        self.margin = margin
+        if not self.armed:
+            self.armed = bool((wrenches[:, 2] > self._extractor.config.contact_force_n).all())
+        if self.armed and margin < -self.margin_m:
+            self.alarm_time_s = tick.time_s
+            tick.raise_alarm(self.name, REFLEX_REASON, capture_point_margin_m=margin)

@@ -1,0 +1,82 @@
+"""The capture-point reflex: a step engaged a tick after the capture point leaves the soles saves a
+lateral push the monitor's alarm comes too late for; quiet standing never fires it; bad input
+degrades it, never the loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.plugins import Tick
+from models.state import RobotState
+from robots import G1, TALOS
+from robots.errors import InvalidConfigError
+from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.capture_point_reflex import REFLEX_REASON, CapturePointReflex
+from safety_monitor.scenarios.parallel import ScenarioJob, _run
+from safety_monitor.scenarios.scenario import Scenario, push_scenario, run_scenario
+
+# A G1 study draw (`fallbacks --robot g1 --seed 1 --count 60 --fault abrupt`): 249 N at 93 deg
+# on the torso, 1.29x the threshold there.
+LATERAL = Scenario("g1", "abrupt", 248.74017074603518, direction_deg=92.80912283882517, seed=668021669)
+
+
+def test_the_reflex_engages_step_in_time_for_a_lateral_push_the_monitor_alarms_too_late_for() -> None:
+    model = str(pretrained_dir("g1"))
+    alone = _run(ScenarioJob(LATERAL, model))
+    assert alone.fell and alone.alarm_time_s is not None
+    monitor = _run(ScenarioJob(LATERAL, model, "step"))
+    both = _run(ScenarioJob(LATERAL, model, "step", trigger="monitor+reflex"))
+    onset = LATERAL.pushes(G1)[-1].start_s
+    assert monitor.fallback_time_s is not None and both.fallback_time_s is not None
+    assert both.alarm_source == CapturePointReflex.name
+    assert both.fallback_time_s - onset < 0.05 < monitor.fallback_time_s - onset
+    assert monitor.fell  # the step on the monitor's alarm comes too late
+    assert not both.fell and both.recovered  # the same step 0.1 s sooner stands
+
+
+def test_quiet_standing_never_fires_it_and_the_capture_point_stays_inside() -> None:
+    reflex = CapturePointReflex(TALOS)
+    result = run_scenario(push_scenario("talos", "abrupt", 0.0, seed=0, duration_s=2.5), plugins=(reflex,))
+    assert not result.fell and result.alarm_time_s is None and reflex.alarm_time_s is None
+    assert reflex.armed and reflex.margin is not None and reflex.margin > 0.05  # well inside the soles
+    assert not reflex.degraded
+
+
+def _tick(state: RobotState) -> Tick:
+    return Tick(state.time_s, state.q, state.v, np.zeros(len(state.tau)), lambda: state)
+
+
+def test_bad_states_are_counted_and_skipped_never_raised() -> None:
+    from robots.pinocchio_model import build_pinocchio_model, standing_configuration
+
+    reflex = CapturePointReflex(TALOS)
+    model = build_pinocchio_model(TALOS)
+    q = standing_configuration(TALOS, model)
+    good = RobotState(0.0, q, np.zeros(model.nv), np.zeros((2, 6)), np.zeros(model.nv - 6))
+    bad_v = good.v.copy()
+    bad_v[0] = np.nan
+    reflex.on_tick(_tick(RobotState(0.0, q, bad_v, good.sole_wrenches, good.tau)))
+    reflex.on_tick(_tick(RobotState(0.0, q[:-1], good.v, good.sole_wrenches, good.tau)))
+    assert reflex.degraded == {"bad field: non-finite state": 1, "bad field: state of the wrong size": 1}
+    assert reflex.alarm_time_s is None and reflex.margin is None
+    # Still: a capture point far outside (the CoM moving at 2 m/s) fires it on the next good tick,
+    # once both soles have been loaded.
+    fast = good.v.copy()
+    fast[0] = 2.0
+    unloaded = _tick(RobotState(0.1, q, fast, good.sole_wrenches, good.tau))
+    reflex.on_tick(unloaded)
+    assert not reflex.armed and reflex.alarm_time_s is None and not unloaded.alarms
+    loaded = np.zeros((2, 6))
+    loaded[:, 2] = 400.0
+    tick = _tick(RobotState(0.2, q, fast, loaded, good.tau))
+    reflex.on_tick(tick)
+    assert reflex.armed and reflex.alarm_time_s == 0.2 and tick.alarms and tick.alarms[0].reason == REFLEX_REASON
+    assert reflex.margin is not None and reflex.margin < -0.3
+
+
+@pytest.mark.parametrize("margin", [-0.01, float("nan"), float("inf"), True])
+def test_a_margin_that_is_no_distance_is_refused(margin: float) -> None:
+    with pytest.raises(InvalidConfigError) as err:
+        CapturePointReflex(TALOS, margin_m=margin)
+    assert err.value.field == "margin_m"
