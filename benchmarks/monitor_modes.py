@@ -4,11 +4,12 @@ tick and the real-time factor of plant + controller + monitor.
 Run: python benchmarks/monitor_modes.py [--rounds 5] [--rate 500] [--solver daqp] [--seconds 4]
 
 Each round runs the same loop as ``benchmarks/monitor_tick.py`` (Talos, plant 1 kHz, a safe
-abrupt push at 1 s, no alarm) once per mode, in this order: no monitor; ``FallMonitor`` in the
-control thread; the same with ``spread_sample``; ``ProcessMonitor`` with its worker polling
-for samples (``worker_poll_s`` 0.5 ms, the default); ``ProcessMonitor`` with its worker
-sleeping in a read (``worker_poll_s=0``: each sample's write wakes it); and, first after the bare loop, a plugin
-that does nothing, timed the same way (its slowest ticks are the host's). Each monitor is made
+abrupt push at 1 s, no alarm) once per mode, in this order: no monitor; a plugin that does
+nothing, timed the same way (its slowest ticks are the host's); ``FallMonitor`` in the control
+thread; the same with ``spread_sample``; ``FallMonitor`` with the capture-point reflex beside it
+(the reflex reads the whole state and the support polygon every tick; then every 10 ms); ``ProcessMonitor`` with
+its worker polling for samples (``worker_poll_s`` 0.5 ms, the default); ``ProcessMonitor`` with
+its worker sleeping in a read (``worker_poll_s=0``: each sample's write wakes it). Each monitor is made
 fresh for its run. Printed per mode: the real-time factor's median and range over the rounds
 and its median ratio to the no-monitor run of the same round; the monitor's own time in the
 control thread per tick (every tick, sampling ticks, the ticks that collect a verdict or run
@@ -32,6 +33,7 @@ from monitor_tick import TimedMonitor, _run
 from controller.plugins import Tick
 from robots import load_spec
 from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.monitor_process import ProcessMonitor
 
@@ -51,7 +53,29 @@ class IdlePlugin:
         return None
 
 
-Monitor = FallMonitor | ProcessMonitor | IdlePlugin
+class WithReflex:
+    """FallMonitor and the capture-point reflex, timed as one plugin (the reflex reads the full
+    state every tick: its building is in the time)."""
+
+    name = "fall-monitor+reflex"
+
+    def __init__(self, monitor: FallMonitor, reflex: CapturePointReflex) -> None:
+        self.monitor, self.reflex = monitor, reflex
+        self.alarm = None
+
+    @property
+    def inferences(self) -> int:
+        return self.monitor.inferences
+
+    def wants_state(self, time_s: float) -> bool:
+        return self.monitor.wants_state(time_s)
+
+    def on_tick(self, tick: Tick) -> None:
+        self.monitor.on_tick(tick)
+        self.reflex.on_tick(tick)
+
+
+Monitor = FallMonitor | ProcessMonitor | IdlePlugin | WithReflex
 
 
 def main() -> None:
@@ -69,6 +93,10 @@ def main() -> None:
         "a plugin that does nothing": IdlePlugin,
         "FallMonitor, in the thread": lambda: FallMonitor(args.model, spec),
         "FallMonitor, spread_sample": lambda: FallMonitor(args.model, spec, MonitorConfig(spread_sample=True)),
+        "FallMonitor + CapturePointReflex": lambda: WithReflex(FallMonitor(args.model, spec), CapturePointReflex(spec)),
+        "FallMonitor + reflex every 10 ms": lambda: WithReflex(
+            FallMonitor(args.model, spec), CapturePointReflex(spec, period_s=0.01)
+        ),
         "ProcessMonitor, worker polls (0.5 ms)": lambda: ProcessMonitor(args.model, spec, worker_poll_s=0.0005),
         "ProcessMonitor, worker woken (poll 0)": lambda: ProcessMonitor(args.model, spec, worker_poll_s=0.0),
     }

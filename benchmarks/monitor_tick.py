@@ -44,7 +44,8 @@ from safety_monitor.runtime.monitor_process import ProcessMonitor
 class MonitorPlugin(Protocol):
     """What TimedMonitor reads of the plugin it times."""
 
-    inferences: int
+    @property
+    def inferences(self) -> int: ...
 
     def wants_state(self, time_s: float) -> bool: ...
 

@@ -16,7 +16,9 @@ needlessly, as ``step`` (measured: ``safety-monitor fallbacks --trigger monitor+
 README's Fallbacks).
 
 A state it cannot use (non-finite, the wrong size) is counted in ``degraded`` and skipped:
-the plugin never raises into the loop.
+the plugin never raises into the loop. Each look costs about what the monitor's sampling tick
+does (the full state and the features' code: 160 us at the median in a 500 Hz loop on this
+project's 2-core machine, ``benchmarks/monitor_modes.py``); ``period_s`` looks less often.
 """
 
 from __future__ import annotations
@@ -42,11 +44,14 @@ class CapturePointReflex:
 
     name = "capture-point-reflex"
 
-    def __init__(self, spec: RobotSpec, margin_m: float = 0.0) -> None:
-        number = isinstance(margin_m, int | float) and not isinstance(margin_m, bool)
-        if not (number and math.isfinite(margin_m) and margin_m >= 0):
-            raise InvalidConfigError("margin_m must be a finite distance >= 0 m", "margin_m")
-        self.margin_m = float(margin_m)
+    def __init__(self, spec: RobotSpec, margin_m: float = 0.0, period_s: float = 0.0) -> None:
+        """period_s: look at most this often [s] (0: every control tick, as measured in the
+        studies); a tick costs about as much as the monitor's sampling tick."""
+        for name, value in (("margin_m", margin_m), ("period_s", period_s)):
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if not (number and math.isfinite(value) and value >= 0):
+                raise InvalidConfigError(f"{name} must be finite and >= 0", name)
+        self.margin_m, self.period_s = float(margin_m), float(period_s)
         self._extractor = FeatureExtractor(spec)
         self._out = np.zeros(self._extractor.size)
         self._nq, self._nv = int(self._extractor.model.nq), int(self._extractor.model.nv)
@@ -58,10 +63,12 @@ class CapturePointReflex:
         self.alarm_time_s: float | None = None
         self.margin: float | None = None
         self.armed = False  # both soles loaded once
+        self._next_s = -math.inf
 
     def on_tick(self, tick: Tick) -> None:
-        if self.alarm_time_s is not None:
+        if self.alarm_time_s is not None or tick.time_s + 1e-9 < self._next_s:
             return
+        self._next_s = tick.time_s + self.period_s
         try:
             state = tick.state()
             q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau

@@ -75,8 +75,23 @@ def test_bad_states_are_counted_and_skipped_never_raised() -> None:
     assert reflex.margin is not None and reflex.margin < -0.3
 
 
-@pytest.mark.parametrize("margin", [-0.01, float("nan"), float("inf"), True])
-def test_a_margin_that_is_no_distance_is_refused(margin: float) -> None:
+@pytest.mark.parametrize("field", ["margin_m", "period_s"])
+@pytest.mark.parametrize("value", [-0.01, float("nan"), float("inf"), True])
+def test_a_margin_or_period_that_is_no_number_is_refused(field: str, value: float) -> None:
     with pytest.raises(InvalidConfigError) as err:
-        CapturePointReflex(TALOS, margin_m=margin)
-    assert err.value.field == "margin_m"
+        CapturePointReflex(TALOS, **{field: value})
+    assert err.value.field == field
+
+
+def test_with_a_period_it_looks_that_often() -> None:
+    reflex = CapturePointReflex(TALOS, period_s=0.01)
+    looks = []
+    original = reflex._extractor.extract
+
+    def counted(*args):  # type: ignore[no-untyped-def]
+        looks.append(1)
+        return original(*args)
+
+    reflex._extractor.extract = counted  # type: ignore[method-assign]
+    run_scenario(push_scenario("talos", "abrupt", 0.0, seed=0, duration_s=2.5), plugins=(reflex,))
+    assert reflex.alarm_time_s is None and len(looks) == pytest.approx(2.5 / 0.01, abs=2)
