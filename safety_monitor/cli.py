@@ -20,6 +20,7 @@ from models.dcm_frame import FRAMES
 from models.features import FEATURE_SETS
 from robots import ROBOTS, SafetyMonitorError, load_spec
 from safety_monitor.data.protocol import FAULT_TYPES
+from safety_monitor.scenarios.fallback_study import TRIGGERS
 
 if TYPE_CHECKING:
     from safety_monitor.data.dataset import Dataset
@@ -608,7 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--count", type=int, default=10, help="would-fall and safe pushes per fault type")
     p.add_argument(
         "--trigger",
-        choices=("monitor", "monitor+reflex", "onset"),
+        choices=TRIGGERS,
         default="monitor",
         help="engage on the monitor's alarm; on it or the capture-point reflex's (the capture point out of the "
         "support polygon, every control tick), whichever comes first; or at the push onset (a perfect "

@@ -50,8 +50,7 @@ def _run(job: ScenarioJob) -> ScenarioResult:
         result = run_scenario(job.scenario, model=None, fallback=job.fallback, plugins=(OnsetTrigger(onset),))
     else:
         config = MonitorConfig(threshold=job.threshold)
-        spec = load_spec(job.scenario.robot)
-        reflex = (CapturePointReflex(spec),) if job.trigger == "monitor+reflex" else ()
+        reflex = (CapturePointReflex(load_spec(job.scenario.robot)),) if job.trigger == "monitor+reflex" else ()
         result = run_scenario(
             job.scenario, model=job.model, fallback=job.fallback, monitor_config=config, plugins=reflex
         )
