@@ -202,3 +202,14 @@ def fallback_alarm_threshold(name: str, spec: RobotSpec) -> float | None:
     from controller.step_fallback import STEP_CONFIGS, StepConfig
 
     return STEP_CONFIGS.get(spec.name, StepConfig()).alarm_threshold
+
+
+def fallback_wants_reflex(name: str, spec: RobotSpec) -> bool:
+    """Whether the shipped fallback ``name`` asks on ``spec`` to be engaged by the capture-point
+    reflex too (``step``: :attr:`controller.step_fallback.StepConfig.capture_point_reflex`),
+    without building it."""
+    if name != "step":
+        return False
+    from controller.step_fallback import STEP_CONFIGS, StepConfig
+
+    return STEP_CONFIGS.get(spec.name, StepConfig()).capture_point_reflex

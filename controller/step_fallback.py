@@ -59,77 +59,81 @@ STEP_ALARM_THRESHOLD = 0.3
 class StepConfig:
     """Stepping settings.
 
-    swing_s: swing duration [s] (0.2: the capture point grows by e^(omega T) while one sole
-    stands, 1.95x against 2.72x at 0.3 s on Talos; with the onset trigger 28 of 28 abrupt
-    would-fall pushes up to 2x stood against 24 at 0.3 s, G1 24 of 26 against 20, and on G1 no safe
-    incipient push floored against 17 of 30 at 0.3 s); clearance_m: swing-foot height at mid-swing [m];
+    swing_s: swing duration [s] (0.2: the capture point grows by e^(omega T) while one sole stands,
+    1.95x against 2.72x at 0.3 s on Talos; with the onset trigger 28 of 28 abrupt would-fall pushes
+    up to 2x stood against 24 at 0.3 s, G1 24 of 26 against 20, and on G1 no safe incipient push
+    floored against 17 of 30 at 0.3 s); clearance_m: swing-foot height at mid-swing [m];
     swing_horizontal_fraction: the sole's horizontal motion ends at this fraction of the swing
     (:class:`controller.swing_trajectory.SwingTrajectory`), so that a touchdown that comes early
-    still comes with no horizontal speed. 1 by default: on G1 (monitor trigger, 26 abrupt
-    would-fall pushes up to 2x) 1.0 caught 21 with 0.100 rad at most past a joint range (one ankle
-    roll, the sole landing 0.04 s early while sweeping outward), 0.9 caught 17 with 0.062, 0.8
-    caught 19 with 0.025 (with ``cmp_margin_m`` 0.3, on 56 abrupt runs: 44 against 37 at 0.8):
-    the earlier end costs more steps than it saves the ankles;
-    swing_weight, swing_kp, swing_kd: the swing-foot task's weight and PD [1/s^2], [1/s];
-    touchdown_fraction: touchdown when the swing sole carries this fraction of the weight;
-    touchdown_grace_s: touchdown at the latest this long after the swing's end [s];
-    settle_s: double support before judging whether another step is needed [s];
+    still comes with no horizontal speed. 1 by default: on G1 (monitor trigger, 26 abrupt would-fall
+    pushes up to 2x) 1.0 caught 21 with 0.100 rad at most past a joint range (one ankle roll, the
+    sole landing 0.04 s early while sweeping outward), 0.9 caught 17 with 0.062, 0.8 caught 19 with
+    0.025 (with ``cmp_margin_m`` 0.3, on 56 abrupt runs: 44 against 37 at 0.8): the earlier end
+    costs more steps than it saves the ankles; swing_weight, swing_kp, swing_kd: the swing-foot
+    task's weight and PD [1/s^2], [1/s]; touchdown_fraction: touchdown when the swing sole carries
+    this fraction of the weight; touchdown_grace_s: touchdown at the latest this long after the
+    swing's end [s]; settle_s: double support before judging whether another step is needed [s];
     max_steps: steps per engagement; dcm_gain: the CoM task's capture-point gain while stepping;
     wait_s: on engagement, the longest wait in double support for the capture point to leave the
     support polygon, or to move ``wait_motion_m`` [m] from where it was (an alarm raised during a
-    push comes before the push has shown its direction) [s]; a capture point that neither left
-    nor moved by then needs no step (standing again: a push that moves it out later still steps);
-    replan_fraction: the landing point follows the predicted capture point over this first
-    fraction of the swing, then stays; overshoot_m: the landing point's lead on the predicted
-    capture point along its motion [m]; alarm_threshold: the monitor threshold the fallback asks
-    for (None: the model's calibrated one); capture_margin_m: after a step, the capture point must
-    be this far inside the support box [m], and the trailing foot loaded, or the trailing foot
-    steps too; torsion_limit: each sole's yaw torque bounded by what friction over it holds
-    (:class:`controller.gains.StandingGains`): without it the QP asked a single stance sole for more
-    yaw torque than it holds, and the sole spun on the ground (seen: 140 deg within 0.4 s of a
-    lateral step, the robot turning with it); cmp_margin_m: how far past the support box the
+    push comes before the push has shown its direction) [s]; a capture point that neither left nor
+    moved by then needs no step (standing again: a push that moves it out later still steps);
+    replan_fraction: the landing point follows the predicted capture point over this first fraction
+    of the swing, then stays; overshoot_m: the landing point's lead on the predicted capture point
+    along its motion [m]; alarm_threshold: the monitor threshold the fallback asks for (None: the
+    model's calibrated one); capture_point_reflex: whether it asks to be engaged also by the
+    capture-point reflex (:class:`safety_monitor.runtime.capture_point_reflex.CapturePointReflex`:
+    the capture point out of the loaded soles' polygon, looked at every control tick), whichever of
+    it and the monitor alarms first. On by default: the monitor's 40 Hz windows need 45-200 ms after
+    an abrupt push's onset, in which G1's capture point doubles its distance; abrupt would-fall
+    pushes up to 2x (study, every azimuth) recovered G1 49 against 43 of 58 (seed 1), 53 against 51
+    (count 60), 101 against 99 of 115 (count 120), Talos 58 of 58 either way; the step engaged on
+    1.5-2x as many safe pushes and floored none (README, Fallbacks); capture_margin_m: after a step,
+    the capture point must be this far inside the support box [m], and the trailing foot loaded, or
+    the trailing foot steps too; torsion_limit: each sole's yaw torque bounded by what friction over
+    it holds (:class:`controller.gains.StandingGains`): without it the QP asked a single stance sole
+    for more yaw torque than it holds, and the sole spun on the ground (seen: 140 deg within 0.4 s
+    of a lateral step, the robot turning with it); cmp_margin_m: how far past the support box the
     CoM task's desired ZMP may go [m] (:class:`controller.tasks.ComTask`): the contacts cannot put
     the ZMP there, and the QP's compromise turns the upper body, whose angular momentum puts the
     centroidal moment pivot past the sole (the hip strategy, on one foot). Abrupt would-fall pushes
     up to 2x, every azimuth (study, --count 60), recovered with 0 against 0.3: G1 38 against 46 of
     58 on the monitor's trigger, 41 against 49 at the onset; Talos (its ZMP on the polygon before)
-    55 against 58, 57 against 58. On G1's 56 monitor-trigger runs 0.05 caught 34, 0.15 39, 0.2
-    42, 0.3 44, 0.4 and 0.6 43, and freeing the upper body further (torso weight 0.001, posture
-    1e-5, as ``recover``) 30; polygon_zmp: the desired ZMP on the support polygon rather than its
-    bounding box (:class:`controller.gains.StandingGains`; the margin then does not apply);
-    capture_polygon: whether the capture point is in the support (to step or not, after a step
-    and while standing) is judged on the support polygon, the active soles' hull, rather than its
-    bounding box, whose corner lies off both soles once they are staggered: the capture point
-    held there while the robot slowly fell (G1, abrupt pushes up to 2x, study: 47 against 46 of
-    58 with the monitor, 50 against 49 at the onset, seed 1 37 against 35, count 120 89 against
-    87 and 97 against 95 of 115; count 30's incipient pushes 23 against 18 and 24 against 22;
-    Talos's abrupt unchanged at 58 of 58, its count-30 incipient at the onset 27 against 23 of 31;
-    no safe push floored);
-    joint_limits, joint_limit_braking_radps2: each joint's acceleration bounded so that braking at
-    this deceleration [rad/s^2] still stops it inside its range (soft bounds,
+    55 against 58, 57 against 58. On G1's 56 monitor-trigger runs 0.05 caught 34, 0.15 39, 0.2 42,
+    0.3 44, 0.4 and 0.6 43, and freeing the upper body further (torso weight 0.001, posture 1e-5, as
+    ``recover``) 30; polygon_zmp: the desired ZMP on the support polygon rather than its bounding
+    box (:class:`controller.gains.StandingGains`; the margin then does not apply); capture_polygon:
+    whether the capture point is in the support (to step or not, after a step and while standing) is
+    judged on the support polygon, the active soles' hull, rather than its bounding box, whose
+    corner lies off both soles once they are staggered: the capture point held there while the robot
+    slowly fell (G1, abrupt pushes up to 2x, study: 47 against 46 of 58 with the monitor, 50 against
+    49 at the onset, seed 1 37 against 35, count 120 89 against 87 and 97 against 95 of 115; count
+    30's incipient pushes 23 against 18 and 24 against 22; Talos's abrupt unchanged at 58 of 58, its
+    count-30 incipient at the onset 27 against 23 of 31; no safe push floored); joint_limits,
+    joint_limit_braking_radps2: each joint's acceleration bounded so that braking at this
+    deceleration [rad/s^2] still stops it inside its range (soft bounds,
     :class:`controller.tasks.JointPositionLimits`; without them the joints went up to 0.085 rad past
     their ranges in steps that caught a fall, MuJoCo's limits being soft. Talos, engaged at the
-    onset of 28 abrupt would-fall pushes: 100 rad/s^2 caught 28 with 0.002 rad at most past a
-    range, 50 caught 27 with 0.004, 20 caught 27 with 0.014: braking from further out cost a
-    strong lateral push its step's reach); crouch_tilt_deg: the second stage, off by default
-    (None): the base tilted this far from upright [deg] means the steps have not caught the fall,
-    and the protective crouch (:class:`controller.fallbacks.CrouchFallback`) takes over to the end.
-    Measured at 45 deg (no run the steps saved tilted past 39 deg on Talos, 34 on G1): it took over
-    in all 29 falls the steps left (eager monitor, both robots, abrupt and incipient) and in no run
-    they saved, but too late to matter: impact torso speed 3.25 against 3.17 m/s mean, 4.16
-    against 4.68 max (docs/experiments.md, "A second stage"); prompt_step_s: after a touchdown,
-    the other foot steps as soon as this long [s] has passed with the capture point outside the
-    support polygon, instead of after ``settle_s`` (None: always ``settle_s``). In double support
-    the ZMP can go no further than the outer sole's edge, so a capture point outside it diverges
-    by e^(omega t) while the robot settles: in the pendulum a side-shuffle (the trailing foot in,
-    the outer one out again, the legs never crossing) holds a capture point at most 1.1 cm past
-    the landed sole with G1's 0.15 s settle and 4.4 cm with none
-    (``benchmarks/step_capture_region.py``). Off by default: at 0.03 s (the landing's impact
-    passed) G1's abrupt pushes up to 2x (study) stood 51, 45 and 97 times with the monitor against
-    51, 43 and 99 (count 60, seed 1, count 120) and 54, 51 and 105 at the onset against 52, 50 and
-    102, count 30's with the incipient pushes 48 against 48 and 45 against 47, Talos's count 60
-    57 against 58 with the monitor, no safe push floored: within one run's chaos on the
-    monitor's trigger (docs/experiments.md, "The settle after a touchdown").
+    onset of 28 abrupt would-fall pushes: 100 rad/s^2 caught 28 with 0.002 rad at most past a range,
+    50 caught 27 with 0.004, 20 caught 27 with 0.014: braking from further out cost a strong lateral
+    push its step's reach); crouch_tilt_deg: the second stage, off by default (None): the base
+    tilted this far from upright [deg] means the steps have not caught the fall, and the protective
+    crouch (:class:`controller.fallbacks.CrouchFallback`) takes over to the end. Measured at 45 deg
+    (no run the steps saved tilted past 39 deg on Talos, 34 on G1): it took over in all 29 falls the
+    steps left (eager monitor, both robots, abrupt and incipient) and in no run they saved, but too
+    late to matter: impact torso speed 3.25 against 3.17 m/s mean, 4.16 against 4.68 max
+    (docs/experiments.md, "A second stage"); prompt_step_s: after a touchdown, the other foot steps
+    as soon as this long [s] has passed with the capture point outside the support polygon, instead
+    of after ``settle_s`` (None: always ``settle_s``). In double support the ZMP can go no further
+    than the outer sole's edge, so a capture point outside it diverges by e^(omega t) while the
+    robot settles: in the pendulum a side-shuffle (the trailing foot in, the outer one out again,
+    the legs never crossing) holds a capture point at most 1.1 cm past the landed sole with G1's
+    0.15 s settle and 4.4 cm with none (``benchmarks/step_capture_region.py``). Off by default: at
+    0.03 s (the landing's impact passed) G1's abrupt pushes up to 2x (study) stood 51, 45 and 97
+    times with the monitor against 51, 43 and 99 (count 60, seed 1, count 120) and 54, 51 and 105 at
+    the onset against 52, 50 and 102, count 30's with the incipient pushes 48 against 48 and 45
+    against 47, Talos's count 60 57 against 58 with the monitor, no safe push floored: within one
+    run's chaos on the monitor's trigger (docs/experiments.md, "The settle after a touchdown").
     """
 
     swing_s: float = 0.2
@@ -149,6 +153,7 @@ class StepConfig:
     replan_fraction: float = 0.6
     overshoot_m: float = 0.06
     alarm_threshold: float | None = STEP_ALARM_THRESHOLD
+    capture_point_reflex: bool = True
     torsion_limit: bool = True
     polygon_zmp: bool = False
     capture_polygon: bool = True
@@ -202,7 +207,8 @@ STEP_CONFIGS = {
 
 class StepFallback:
     """Stepping recovery (see the module doc). ``alarm_threshold``: the monitor threshold this
-    fallback asks for (``config.alarm_threshold``; None: the model's). ``solver``: the QP backend
+    fallback asks for (``config.alarm_threshold``; None: the model's); ``capture_point_reflex``:
+    whether it asks for the capture-point reflex as a second trigger (``config``'s). ``solver``: the QP backend
     (:func:`controller.qp_solvers.make_backend`); DAQP by default: with the joint-limit rows OSQP
     ran out of iterations on 1 % of a lateral step's ticks (each a tick of gravity compensation
     mid-swing), which DAQP, an active-set method exact on its active set, never did; its
@@ -217,6 +223,7 @@ class StepFallback:
         self.spec = spec
         self.config = config or STEP_CONFIGS.get(spec.name, StepConfig())
         self.alarm_threshold = self.config.alarm_threshold
+        self.capture_point_reflex = self.config.capture_point_reflex
         self.limits = STEP_LIMITS[spec.name]
         gains = gains_for(spec.name)
         self.controller = StandingQP(

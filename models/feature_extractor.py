@@ -40,7 +40,8 @@ class SupportCorners(NamedTuple):
 class SoleGeometry(NamedTuple):
     """What :meth:`FeatureExtractor.contact` needs of a state's kinematics, as plain floats: each
     sole's rotation and origin in the world, the ground height and the mid-sole point [m], the CoM
-    (x, y) [m], the capture point (x, y) [m] and the heading's cosine and sine."""
+    (x, y) [m], the capture point (x, y) [m] and the heading's cosine and sine; and for
+    :meth:`FeatureExtractor.body`, the CoM's height [m] and velocity [m/s]."""
 
     rotations: tuple[list[list[float]], list[list[float]]]
     origins: tuple[list[float], list[float]]
@@ -49,6 +50,8 @@ class SoleGeometry(NamedTuple):
     icp: tuple[float, float]
     c: float
     s: float
+    com_z: float
+    vcom: tuple[float, float, float]
 
 
 class FeatureExtractor:
@@ -89,6 +92,7 @@ class FeatureExtractor:
         self._tau = np.array([names.index(n) for n in (*spec.sagittal_joints, *spec.frontal_joints)])
         # Corners (x, y) of each sole in its frame, as plain floats.
         self._corners = [s.corners_local() for s in spec.soles]
+        self._scratch = np.zeros(self.size)  # support_margin's row
 
     def extract(
         self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray, out: np.ndarray
@@ -96,31 +100,61 @@ class FeatureExtractor:
         """Fill ``out`` (``size``,) with the features of (q, v, sole wrenches (2, 6), tau); returns it."""
         return self.margin(self.contact(self.body(q, v, tau, out), sole_wrenches, out), out)
 
-    def body(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> SoleGeometry:
-        """The first part of :meth:`extract`: every feature but the last three (the CoM, the torso,
-        the joints) into ``out``; returns what :meth:`contact` needs of the kinematics."""
+    def support_margin(self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray) -> float:
+        """The capture point's signed distance to the support polygon [m] (positive inside), the
+        last feature of :meth:`extract` by the same code, without the others: the torso's and
+        the joints' features are not computed (the contact point's are, into a scratch row: the
+        polygon's corners come out of the same pass)."""
+        if not self.capture_point_margin:
+            raise InvalidConfigError("this extractor was built with capture_point_margin=False", "capture_point_margin")
+        scratch = self._scratch
+        self.margin(self.contact(self.geometry(q, v), sole_wrenches, scratch), scratch)
+        return float(scratch[-1])
+
+    def geometry(self, q: np.ndarray, v: np.ndarray) -> SoleGeometry:
+        """The kinematics :meth:`contact` and :meth:`body` read: one Pinocchio CoM pass (which
+        also places the joints) and the two soles' placements."""
         model, data = self.model, self.data
         pin.centerOfMass(model, data, q, v)
-        com, vcom = data.com[0], data.vcom[0]
         frames = self._sole_frames
         # Placements as nested float lists: element access on small numpy arrays costs more
         # than the arithmetic.
         left = pin.updateFramePlacement(model, data, frames[0])
         right = pin.updateFramePlacement(model, data, frames[1])
-        torso = pin.updateFramePlacement(model, data, self._torso_frame).rotation.tolist()
         rl, rr = left.rotation.tolist(), right.rotation.tolist()
         pl, pr = left.translation.tolist(), right.translation.tolist()
-        cx, cy, cz = com.tolist()
-        vx, vy, vz = vcom.tolist()
+        cx, cy, cz = data.com[0].tolist()
+        vx, vy, vz = data.vcom[0].tolist()
         mx, my, mz = 0.5 * (pl[0] + pr[0]), 0.5 * (pl[1] + pr[1]), 0.5 * (pl[2] + pr[2])
         yaw = heading_rad(data.oMi[1].rotation.tolist())  # the floating base's, as WholeBodyModel
-        c, s = math.cos(yaw), math.sin(yaw)
+        omega = math.sqrt(GRAVITY_MPS2 / max(cz - mz, MIN_HEIGHT_M))
+        return SoleGeometry(
+            (rl, rr),
+            (pl, pr),
+            mz,
+            (mx, my, cx, cy),
+            (cx + vx / omega, cy + vy / omega),
+            math.cos(yaw),
+            math.sin(yaw),
+            cz,
+            (vx, vy, vz),
+        )
+
+    def body(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> SoleGeometry:
+        """The first part of :meth:`extract`: every feature but the last three (the CoM, the torso,
+        the joints) into ``out``; returns what :meth:`contact` needs of the kinematics."""
+        g = self.geometry(q, v)
+        model, data = self.model, self.data
+        torso = pin.updateFramePlacement(model, data, self._torso_frame).rotation.tolist()
         wx, wy, _ = pin.getFrameVelocity(model, data, self._torso_frame, _WORLD_ALIGNED).angular.tolist()
+        mx, my, cx, cy = g.mid_com
+        vx, vy, vz = g.vcom
+        c, s = g.c, g.s
         dx, dy = cx - mx, cy - my
         out[:10] = (
             c * dx + s * dy,
             -s * dx + c * dy,
-            cz - mz,
+            g.com_z - g.ground,
             c * vx + s * vy,
             -s * vx + c * vy,
             vz,
@@ -135,8 +169,7 @@ class FeatureExtractor:
         out[22:26] = q[self._frontal_q]
         out[26:30] = v[self._frontal_v]
         out[30:40] = tau[self._tau]
-        omega = math.sqrt(GRAVITY_MPS2 / max(cz - mz, MIN_HEIGHT_M))
-        return SoleGeometry((rl, rr), (pl, pr), mz, (mx, my, cx, cy), (cx + vx / omega, cy + vy / omega), c, s)
+        return g
 
     def contact(self, geometry: SoleGeometry, sole_wrenches: np.ndarray, out: np.ndarray) -> SupportCorners:
         """The second part of :meth:`extract`: the contact point's two features into ``out``, from

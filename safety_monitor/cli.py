@@ -111,6 +111,7 @@ def _simulate(args: argparse.Namespace) -> int:
         video=args.video,
         monitor_kind=args.monitor,
         monitor_config=MonitorConfig(threshold=args.threshold, capture_point_rule=args.capture_point_rule),
+        reflex={"auto": None, "on": True, "off": False}[args.reflex],
     )
     if args.plot:
         from safety_monitor.scenarios.plots import plot_runs
@@ -145,7 +146,15 @@ def _simulate(args: argparse.Namespace) -> int:
                 "lead time predicted / true",
                 f"{seconds(result.predicted_lead_time_s)} / {seconds(result.true_lead_time_s)}",
             ),
-            ("fallback", f"{result.fallback} (triggered: {result.fallback_triggered})"),
+            (
+                "fallback",
+                f"{result.fallback} (triggered: {result.fallback_triggered}"
+                + (
+                    f", by {result.alarm_source}, engaged at {seconds(result.fallback_time_s)})"
+                    if result.fallback_triggered
+                    else ")"
+                ),
+            ),
             (
                 "monitor per tick p50 / p99 [us]",
                 f"{result.monitor_update_us_p50:.0f} / {result.monitor_update_us_p99:.0f}",
@@ -559,6 +568,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--fallback", default="none", choices=("none", *FALLBACKS))
     p.add_argument(
+        "--reflex",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="the capture-point reflex (the capture point out of the support polygon, every control tick) as a "
+        "second trigger of the fallback: auto, where the fallback asks for it (step); on; off (the monitor alone)",
+    )
+    p.add_argument(
         "--threshold",
         type=float,
         help="the monitor's alarm probability threshold (default: the model's; 0.3 suits step, see README)",
@@ -610,9 +626,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--trigger",
         choices=TRIGGERS,
-        default="monitor",
-        help="engage on the monitor's alarm; on it or the capture-point reflex's (the capture point out of the "
-        "support polygon, every control tick), whichever comes first; or at the push onset (a perfect "
+        default="policy",
+        help="engage each fallback on its own trigger (the monitor's alarm, and for step the capture-point "
+        "reflex's too); on the monitor's alarm alone; on it or the capture-point reflex's (the capture point out "
+        "of the support polygon, every control tick), whichever comes first; or at the push onset (a perfect "
         "predictor's bound)",
     )
     p.add_argument(

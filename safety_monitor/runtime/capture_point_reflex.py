@@ -26,16 +26,13 @@ from __future__ import annotations
 import math
 from collections import Counter
 
-import numpy as np
-
 from controller.plugins import Tick
 from models.feature_extractor import FeatureExtractor
-from models.features import ALL_FEATURES
+from models.plausibility import state_arrays_problem
 from robots.errors import InvalidConfigError
 from robots.spec import RobotSpec
 
 REFLEX_REASON = "capture point outside the support polygon"
-_MARGIN = ALL_FEATURES.index("capture_point_margin_m")
 
 
 class CapturePointReflex:
@@ -53,7 +50,6 @@ class CapturePointReflex:
                 raise InvalidConfigError(f"{name} must be finite and >= 0", name)
         self.margin_m, self.period_s = float(margin_m), float(period_s)
         self._extractor = FeatureExtractor(spec)
-        self._out = np.zeros(self._extractor.size)
         self._nq, self._nv = int(self._extractor.model.nq), int(self._extractor.model.nv)
         self.degraded = Counter[str]()
         self.reset()
@@ -71,15 +67,12 @@ class CapturePointReflex:
         self._next_s = tick.time_s + self.period_s
         try:
             state = tick.state()
-            q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
-            if q.shape != (self._nq,) or v.shape != (self._nv,) or w.size != 12 or tau.shape != (self._nv - 6,):
-                self.degraded["bad field: state of the wrong size"] += 1
-                return
-            if not (np.isfinite(q).all() and np.isfinite(v).all() and np.isfinite(w).all()):
-                self.degraded["bad field: non-finite state"] += 1
+            q, v, w = state.q, state.v, state.sole_wrenches
+            if (bad := state_arrays_problem(q, v, w, state.tau, self._nq, self._nv)) is not None:
+                self.degraded[bad] += 1
                 return
             wrenches = w.reshape(2, 6)
-            margin = float(self._extractor.extract(q, v, wrenches, tau, self._out)[_MARGIN])
+            margin = self._extractor.support_margin(q, v, wrenches)
         except Exception as exc:  # never into the loop
             self.degraded[f"error: {type(exc).__name__}"] += 1
             return

@@ -41,7 +41,7 @@ from types import TracebackType
 import numpy as np
 
 from controller.plugins import Tick
-from models.plausibility import floating_point_field
+from models.plausibility import state_arrays_problem
 from robots import load_spec
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
@@ -276,14 +276,11 @@ class ProcessMonitor(MonitorFrontEnd):
     def _post(self, tick: Tick) -> None:
         state = tick.state()
         q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
-        if q.shape != (self._nq,) or v.shape != (self._nv,) or w.size != 12 or tau.shape != (self._nv - 6,):
-            self._degrade("bad field: state of the wrong size", tick.time_s)
+        # Sizes and dtypes here (copied into the float64 block, booleans would arrive as 0/1
+        # states); the worker checks the rest as FallMonitor does.
+        if (bad := state_arrays_problem(q, v, w, tau, self._nq, self._nv, finite=False)) is not None:
+            self._degrade(bad, tick.time_s)
             return
-        for name, value in (("q", q), ("v", v), ("sole_wrenches", w), ("tau", tau)):
-            # Checked here: copied into the float64 block, booleans would arrive as 0/1 states.
-            if (bad := floating_point_field(name, value)) is not None:
-                self._degrade(bad, tick.time_s)
-                return
         self._seq += 1
         seq, nq, nv = self._seq, self._nq, self._nv
         x = self._memory[(seq % 2) * self._slot : (seq % 2 + 1) * self._slot]

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.fallbacks import fallback_alarm_threshold
-from robots import load_spec
+from controller.fallbacks import fallback_alarm_threshold, fallback_wants_reflex
+from robots import RobotSpec, load_spec
 from robots.errors import InvalidConfigError
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
@@ -31,7 +31,7 @@ from safety_monitor.progress import progress_bar
 from safety_monitor.scenarios.parallel import ScenarioJob, run_jobs
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario, push_threshold_n
 
-TRIGGERS = ("monitor", "monitor+reflex", "onset")
+TRIGGERS = ("policy", "monitor", "monitor+reflex", "onset")
 
 
 @dataclass(frozen=True)
@@ -47,9 +47,11 @@ class FallbackStudy:
     seed: int = 0
     unsafe_severity: tuple[float, float] = (1.05, 1.6)
     safe_severity: tuple[float, float] = (0.3, 0.95)
-    # "monitor", "monitor+reflex" (the monitor or the capture-point reflex, whichever alarms
-    # first) or "onset": engage at the push onset (a perfect predictor's bound)
-    trigger: str = "monitor"
+    # "policy" (each fallback's own: the monitor, and the capture-point reflex too where the
+    # fallback asks for it, as step does), "monitor" (its alarm alone), "monitor+reflex" (the
+    # monitor or the capture-point reflex, whichever alarms first) or "onset": engage at the push
+    # onset (a perfect predictor's bound)
+    trigger: str = "policy"
     threshold: float | None = None  # the monitor's alarm threshold (None: the model's)
     directions: str = "sagittal"  # "omni": each push's azimuth uniform in [0, 360) deg
     state: str = "true"  # what the controller, monitor and fallback see: "true" or "estimated"
@@ -93,6 +95,14 @@ class StudyRun:
     result: ScenarioResult
 
 
+def trigger_of(study: FallbackStudy, fallback: str, spec: RobotSpec) -> str:
+    """What engages ``fallback`` in ``study``: ``monitor``, ``monitor+reflex`` or ``onset``
+    (``policy`` resolved: ``monitor+reflex`` for a fallback that asks for the reflex)."""
+    if study.trigger != "policy":
+        return study.trigger
+    return "monitor+reflex" if fallback_wants_reflex(fallback, spec) else "monitor"
+
+
 def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> list[StudyRun]:
     """Every scenario with no fallback and with each of ``study.fallbacks``. A run whose
     no-fallback twin never alarmed is that twin (the fallback never engages; runs are
@@ -100,7 +110,8 @@ def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> 
     threshold (``step``) or the trigger is not the monitor alone. With ``trigger="onset"`` every
     scenario runs with each fallback engaged at its push onset; with ``"monitor+reflex"`` on the
     first of the monitor's alarm and the capture-point reflex's (the runs without a fallback keep
-    the monitor alone: their alarms are the monitor's). ``progress``: bars of runs on stderr."""
+    the monitor alone: their alarms are the monitor's); with ``"policy"`` each fallback on its
+    own trigger (``step``'s: the reflex too). ``progress``: bars of runs on stderr."""
     scenarios = [s for _, s in study.scenarios()]
     plain_jobs = [ScenarioJob(s, study.model, threshold=study.threshold) for s in scenarios]
     with progress_bar(len(plain_jobs), "runs without fallback", "run", progress) as bar:
@@ -110,17 +121,22 @@ def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> 
             bar.update()
     # A fallback that asks for its own (eager) threshold may engage where the plain run never
     # alarmed: every scenario runs with it.
-    own_threshold = {
-        f: study.threshold is None and fallback_alarm_threshold(f, load_spec(study.robot)) is not None
+    spec = load_spec(study.robot)
+    own_trigger = {
+        f: (study.threshold is None and fallback_alarm_threshold(f, spec) is not None)
+        or trigger_of(study, f, spec) != "monitor"
         for f in study.fallbacks
     }
     alarmed = [
         (s, f)
         for s, r in zip(scenarios, plain, strict=True)
         for f in study.fallbacks
-        if r.alarm_time_s is not None or study.trigger != "monitor" or own_threshold[f]
+        if r.alarm_time_s is not None or own_trigger[f]
     ]
-    jobs = [ScenarioJob(s, study.model, f, trigger=study.trigger, threshold=study.threshold) for s, f in alarmed]
+    jobs = [
+        ScenarioJob(s, study.model, f, trigger=trigger_of(study, f, spec), threshold=study.threshold)
+        for s, f in alarmed
+    ]
     with progress_bar(len(jobs), "runs with fallbacks", "run", progress) as bar:
         engaged = []
         for result in run_jobs(jobs, workers):
@@ -207,7 +223,7 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
         elif study.trigger == "onset":
             trigger, threshold = "onset", None
         else:
-            trigger = study.trigger
+            trigger = trigger_of(study, run.fallback, spec)
             threshold = study.threshold if study.threshold is not None else fallback_alarm_threshold(run.fallback, spec)
         engaged = r.fallback_time_s
         last_onset = s.pushes(spec)[-1].start_s  # an intermittent run's second push

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 from controller.plugins import Tick
 from robots import load_spec
-from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
 from safety_monitor.runtime.monitor import MonitorConfig
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, run_scenario
 from safety_monitor.workers import worker_pool
@@ -16,16 +15,18 @@ from safety_monitor.workers import worker_pool
 @dataclass(frozen=True)
 class ScenarioJob:
     """One run: ``scenario`` with the monitor of ``model`` and ``fallback`` (a shipped one's
-    name). ``trigger``: ``monitor`` (the fallback engages on the monitor's alarm),
-    ``monitor+reflex`` (on the monitor's alarm or the capture-point reflex's, whichever comes
-    first: :class:`~safety_monitor.runtime.capture_point_reflex.CapturePointReflex`) or ``onset``
-    (on the last push's onset, no monitor: what the fallback could do with a perfect predictor)."""
+    name). ``trigger``: ``policy`` (the fallback's own: on the monitor's alarm, and on the
+    capture-point reflex's too where the fallback asks for it, as ``step`` does), ``monitor`` (on
+    the monitor's alarm alone), ``monitor+reflex`` (on the monitor's alarm or the capture-point
+    reflex's, whichever comes first:
+    :class:`~safety_monitor.runtime.capture_point_reflex.CapturePointReflex`) or ``onset`` (on the
+    last push's onset, no monitor: what the fallback could do with a perfect predictor)."""
 
     scenario: Scenario
     model: str
     fallback: str = "none"
     keep_trace: bool = False
-    trigger: str = "monitor"
+    trigger: str = "policy"
     threshold: float | None = None  # the monitor's alarm threshold (None: the model's)
 
 
@@ -50,9 +51,9 @@ def _run(job: ScenarioJob) -> ScenarioResult:
         result = run_scenario(job.scenario, model=None, fallback=job.fallback, plugins=(OnsetTrigger(onset),))
     else:
         config = MonitorConfig(threshold=job.threshold)
-        reflex = (CapturePointReflex(load_spec(job.scenario.robot)),) if job.trigger == "monitor+reflex" else ()
+        reflex = {"policy": None, "monitor": False, "monitor+reflex": True}[job.trigger]
         result = run_scenario(
-            job.scenario, model=job.model, fallback=job.fallback, monitor_config=config, plugins=reflex
+            job.scenario, model=job.model, fallback=job.fallback, monitor_config=config, reflex=reflex
         )
     if not job.keep_trace:
         result.trace.clear()

@@ -37,6 +37,7 @@ from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.faults import Push
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
+from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.predictor import FallPredictor
 from safety_monitor.runtime.predictor_files import load_predictor
@@ -258,9 +259,14 @@ def run_scenario(
     video_fps: float = 30.0,
     monitor_kind: str = "thread",
     monitor_config: MonitorConfig | None = None,
+    reflex: bool | None = None,
 ) -> ScenarioResult:
     """Run ``scenario`` with the fall monitor of ``model`` (a directory or a loaded model; None:
     no monitor) and ``fallback`` (a Fallback, the name of a shipped one, or None/"none");
+    ``reflex``: the capture-point reflex
+    (:class:`~safety_monitor.runtime.capture_point_reflex.CapturePointReflex`) beside the monitor
+    as a second trigger of the fallback (None: beside a monitor, where the fallback asks for it,
+    its ``capture_point_reflex``, as ``step`` does; True / False: with it or without);
     ``video``: an .mp4 path to render the run to (see :mod:`safety_monitor.scenarios.video`);
     ``monitor_kind``: ``thread`` (FallMonitor in the loop) or ``process`` (ProcessMonitor: a
     worker process; ``model`` must then be a directory)."""
@@ -276,6 +282,11 @@ def run_scenario(
     wall0 = time.perf_counter()
     if isinstance(fallback, str):
         fallback = make_fallback(fallback, spec)
+    if reflex is None:
+        # Beside the monitor only: a caller's own trigger plugins are left as they are.
+        reflex = model is not None and fallback is not None and bool(getattr(fallback, "capture_point_reflex", False))
+    if reflex:
+        plugins = (*plugins, CapturePointReflex(spec))
     if fallback is not None and model is None and not plugins:
         raise InvalidConfigError("a fallback needs a trigger: give a model or alarm-raising plugins", "fallback")
     # A fallback that does no harm on a false alarm (step) asks for an eager monitor; a threshold

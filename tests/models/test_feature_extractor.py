@@ -11,6 +11,7 @@ from models.features import ALL_FEATURES, all_features
 from models.state import RobotState
 from models.whole_body import WholeBodyModel
 from robots import RobotSpec
+from robots.errors import InvalidConfigError
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.simulate import make_push, simulate_push
 
@@ -45,6 +46,8 @@ def test_lean_features_equal_the_full_model_through_a_fall(spec: RobotSpec, dire
         np.testing.assert_allclose(
             lean.extract(state.q, state.v, state.sole_wrenches, state.tau, out), expected, rtol=0, atol=1e-9
         )
+        # The reflex's margin-only path: the same number, to the bit.
+        assert lean.support_margin(state.q, state.v, state.sole_wrenches) == out[-1]
         loaded = balance.sole_normal_forces_n > body.config.contact_force_n
         flat_seen |= bool(loaded.any() and balance.sole_flat[loaded].all())
         edge_seen |= bool(loaded.any() and not balance.sole_flat[loaded].all())
@@ -58,6 +61,9 @@ def test_lean_features_equal_the_full_model_through_a_fall(spec: RobotSpec, dire
         without[:-1], lean.extract(state.q, state.v, state.sole_wrenches, state.tau, out)[:-1]
     )
     assert ALL_FEATURES[-1] == "capture_point_margin_m" and np.isnan(without[-1])
+    with pytest.raises(InvalidConfigError, match="capture_point_margin=False") as refused:
+        skip.support_margin(state.q, state.v, state.sole_wrenches)
+    assert refused.value.field == "capture_point_margin"
     assert unloaded_seen  # and the no-contact fallback (the CoM projection)
     # The frontal features moved: the lateral component of the push was seen.
     if direction_deg != 0.0:

@@ -206,15 +206,18 @@ def test_fallbacks_with_the_reflex_engages_step_no_later_than_the_monitor_alone(
 ) -> None:
     """``--trigger monitor+reflex``: the same pushes, each step engaged on the first of the
     monitor's alarm and the capture-point reflex's; the runs without a fallback keep the monitor's
-    alarms."""
+    alarms. The default trigger (each fallback's policy) gives step the same."""
     argv = ["fallbacks", "--count", "1", "--fault", "abrupt", "--fallback", "step", "--directions", "omni"]
     argv += ["--workers", "1", "--json", "--quiet"]
     rows = {}
-    for trigger in ("monitor", "monitor+reflex"):
+    for trigger in ("monitor", "monitor+reflex", "policy"):
         runs = tmp_path / f"{trigger}.jsonl"
-        assert main([*argv, "--trigger", trigger, "--runs", str(runs)]) == 0
+        flag = [] if trigger == "policy" else ["--trigger", trigger]  # policy: the default
+        assert main([*argv, *flag, "--runs", str(runs)]) == 0
         capsys.readouterr()
         rows[trigger] = [json.loads(line) for line in runs.read_text().splitlines()]
+    # step's own policy is the monitor and the reflex: the same runs, record for record.
+    assert rows["policy"] == rows["monitor+reflex"]
     for plain, both in zip(rows["monitor"], rows["monitor+reflex"], strict=True):
         assert plain["seed"] == both["seed"] and plain["fallback"] == both["fallback"]
         if plain["fallback"] == "none":

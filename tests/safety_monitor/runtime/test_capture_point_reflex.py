@@ -25,7 +25,7 @@ def test_the_reflex_engages_step_in_time_for_a_lateral_push_the_monitor_alarms_t
     model = str(pretrained_dir("g1"))
     alone = _run(ScenarioJob(LATERAL, model))
     assert alone.fell and alone.alarm_time_s is not None
-    monitor = _run(ScenarioJob(LATERAL, model, "step"))
+    monitor = _run(ScenarioJob(LATERAL, model, "step", trigger="monitor"))
     both = _run(ScenarioJob(LATERAL, model, "step", trigger="monitor+reflex"))
     onset = LATERAL.pushes(G1)[-1].start_s
     assert monitor.fallback_time_s is not None and both.fallback_time_s is not None
@@ -33,6 +33,28 @@ def test_the_reflex_engages_step_in_time_for_a_lateral_push_the_monitor_alarms_t
     assert both.fallback_time_s - onset < 0.05 < monitor.fallback_time_s - onset
     assert monitor.fell  # the step on the monitor's alarm comes too late
     assert not both.fell and both.recovered  # the same step 0.1 s sooner stands
+
+
+def test_step_asks_for_the_reflex_and_gets_it_by_default() -> None:
+    """``step``'s trigger policy: its eager threshold and the reflex. run_scenario's default (the
+    fallback's ask) engages on the reflex and stands; ``reflex=False`` is the monitor alone, too
+    late; a fallback that does not ask for it (``recover``) runs without it."""
+    from controller.fallbacks import fallback_wants_reflex, make_fallback
+
+    model = str(pretrained_dir("g1"))
+    step = make_fallback("step", G1)
+    assert getattr(step, "capture_point_reflex", False) and fallback_wants_reflex("step", G1)
+    assert not fallback_wants_reflex("recover", G1) and not fallback_wants_reflex("crouch", TALOS)
+    default = run_scenario(LATERAL, model=model, fallback="step")
+    onset = LATERAL.pushes(G1)[-1].start_s
+    assert default.alarm_source == CapturePointReflex.name and not default.fell
+    assert default.fallback_time_s is not None and default.fallback_time_s - onset < 0.05
+    # A job's "policy" trigger (its default) is the fallback's ask: the same run.
+    assert _run(ScenarioJob(LATERAL, model, "step")).fallback_time_s == default.fallback_time_s
+    without = run_scenario(LATERAL, model=model, fallback="step", reflex=False)
+    assert without.alarm_source != CapturePointReflex.name and without.fell
+    plain = run_scenario(LATERAL, model=model, fallback="recover")
+    assert plain.alarm_source != CapturePointReflex.name
 
 
 def test_quiet_standing_never_fires_it_and_the_capture_point_stays_inside() -> None:
@@ -58,7 +80,11 @@ def test_bad_states_are_counted_and_skipped_never_raised() -> None:
     bad_v[0] = np.nan
     reflex.on_tick(_tick(RobotState(0.0, q, bad_v, good.sole_wrenches, good.tau)))
     reflex.on_tick(_tick(RobotState(0.0, q[:-1], good.v, good.sole_wrenches, good.tau)))
-    assert reflex.degraded == {"bad field: non-finite state": 1, "bad field: state of the wrong size": 1}
+    short = f"bad field q: shape ({model.nq - 1},), expected ({model.nq},)"
+    assert reflex.degraded == {"bad field v: a NaN or infinite value": 1, short: 1}
+    booleans = good.tau.astype(bool)
+    reflex.on_tick(_tick(RobotState(0.0, q, good.v, good.sole_wrenches, booleans)))
+    assert reflex.degraded["bad field tau: dtype bool, expected real floating point"] == 1
     assert reflex.alarm_time_s is None and reflex.margin is None
     # Still: a capture point far outside (the CoM moving at 2 m/s) fires it on the next good tick,
     # once both soles have been loaded.
@@ -86,12 +112,12 @@ def test_a_margin_or_period_that_is_no_number_is_refused(field: str, value: floa
 def test_with_a_period_it_looks_that_often() -> None:
     reflex = CapturePointReflex(TALOS, period_s=0.01)
     looks = []
-    original = reflex._extractor.extract
+    original = reflex._extractor.support_margin
 
     def counted(*args):  # type: ignore[no-untyped-def]
         looks.append(1)
         return original(*args)
 
-    reflex._extractor.extract = counted  # type: ignore[method-assign]
+    reflex._extractor.support_margin = counted  # type: ignore[method-assign]
     run_scenario(push_scenario("talos", "abrupt", 0.0, seed=0, duration_s=2.5), plugins=(reflex,))
     assert reflex.alarm_time_s is None and len(looks) == pytest.approx(2.5 / 0.01, abs=2)

@@ -163,7 +163,8 @@ def test_g1_steps_out_of_a_strong_lateral_push_with_its_upper_body_helping() -> 
     the centroidal moment pivot goes past the sole) it stands on both feet; with the ZMP kept on the
     sole box (cmp_margin_m=0, as before 2026-12-20) the same 0.2 s steps do not catch it. (G1's
     0.17 s swing of 2026-12-21 catches this one without the upper body too: the counterfactual is
-    the 0.2 s one's.)"""
+    the 0.2 s one's. On the monitor's alarm alone, ``reflex=False``: step's capture-point reflex
+    engages it sooner, and then the boxed ZMP catches it too.)"""
     from dataclasses import replace
 
     from controller.step_fallback import STEP_CONFIGS, StepFallback
@@ -176,14 +177,14 @@ def test_g1_steps_out_of_a_strong_lateral_push_with_its_upper_body_helping() -> 
     assert run_scenario(scenario, model=model).fell
     assert STEP_CONFIGS["g1"].cmp_margin_m == 0.3
     stepped = StepFallback(spec)
-    result = run_scenario(scenario, model=model, fallback=stepped)
+    result = run_scenario(scenario, model=model, fallback=stepped, reflex=False)
     assert result.fallback_triggered and not result.fell and result.recovered
     assert stepped.steps and stepped.controller.com_task.cmp_margin_m == 0.3
     assert result.joint_limit_excess_rad < 0.02
     slower = StepFallback(spec, config=replace(STEP_CONFIGS["g1"], swing_s=0.2))
-    assert run_scenario(scenario, model=model, fallback=slower).recovered
+    assert run_scenario(scenario, model=model, fallback=slower, reflex=False).recovered
     boxed = StepFallback(spec, config=replace(STEP_CONFIGS["g1"], cmp_margin_m=0.0, swing_s=0.2))
-    assert run_scenario(scenario, model=model, fallback=boxed).fell
+    assert run_scenario(scenario, model=model, fallback=boxed, reflex=False).fell
 
 
 class _EngageAt:
