@@ -159,10 +159,25 @@ def main() -> None:
         if reference is None:
             reference = xs
         gaps = [np.abs(x - r).max() for x, r in zip(xs, reference, strict=True) if x is not None and r is not None]
+        # Whether a gap in x is a worse answer or another one as good (a flat direction of the
+        # objective, as the split of a sole's force over its corners): the objective against
+        # OSQP's, and how far each answer leaves its constraints.
+        cost_gaps, violations = [], []
+        for (H, g, A, lower, upper), x, r in zip(problems, xs, reference, strict=True):
+            if x is None or r is None:
+                continue
+            cost, cost_ref = 0.5 * x @ H @ x + g @ x, 0.5 * r @ H @ r + g @ r
+            cost_gaps.append((cost - cost_ref) / max(abs(cost_ref), 1e-12))
+            ax = A @ x
+            violations.append(float(np.max(np.maximum(lower - ax, ax - upper), initial=0.0)))
         p50, p99 = results[name]
+        nan = float("nan")
+        low, high = (min(cost_gaps), max(cost_gaps)) if cost_gaps else (nan, nan)
         print(
             f"  {name:<16} p50 {p50:8.1f} us   p99 {p99:8.1f} us   x{p50 / results['osqp'][0]:5.2f} of osqp p50"
-            f"   failures {failures}   max |x - x_osqp| {max(gaps) if gaps else float('nan'):.2e}"
+            f"   failures {failures}   max |x - x_osqp| {max(gaps) if gaps else nan:.2e}"
+            f"   cost vs osqp's {low:+.1e} .. {high:+.1e}"
+            f"   max violation {max(violations) if violations else nan:.1e}"
         )
 
     # A contact change: the next tick stacks the smaller problem and sets OSQP up again.
