@@ -155,13 +155,14 @@ def state_arrays_problem(
     q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray, nq: int, nv: int, finite: bool = True
 ) -> str | None:
     """Why a state's arrays cannot be read as one of a robot with ``nq`` / ``nv``, naming the first
-    bad field: the wrong size (sole wrenches: 12 values, (2, 6) or flat), not real floating point
+    bad field: the wrong shape (sole wrenches: (2, 6), or flat (12,)), not real floating point
     (booleans or integers would read as 0/1 states), or with ``finite`` a NaN or infinity; None
     when they can. The check a plugin can afford in the control thread, per tick."""
     fields = (("q", q, (nq,)), ("v", v, (nv,)), ("sole_wrenches", sole_wrenches, None), ("tau", tau, (nv - 6,)))
     for name, value, size in fields:
         shape = np.shape(value)
-        if (size is None and np.size(value) != 12) or (size is not None and shape != size):
+        sized = shape == size if size is not None else shape in ((2, 6), (12,))
+        if not sized:
             return f"bad field {name}: shape {shape}, expected {size or (2, 6)}"
         if (bad := floating_point_field(name, value)) is not None:
             return bad

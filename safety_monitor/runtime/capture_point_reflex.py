@@ -16,9 +16,15 @@ needlessly, as ``step`` (measured: ``safety-monitor fallbacks --trigger monitor+
 README's Fallbacks).
 
 A state it cannot use (non-finite, the wrong size) is counted in ``degraded`` and skipped:
-the plugin never raises into the loop. Each look costs about what the monitor's sampling tick
-does (the full state and the features' code: 160 us at the median in a 500 Hz loop on this
-project's 2-core machine, ``benchmarks/monitor_modes.py``); ``period_s`` looks less often.
+the plugin never raises into the loop. Each look reads the full state and computes the margin
+(:meth:`FeatureExtractor.support_margin`, the features' code without the torso's and the
+joints'): about what the monitor's sampling tick costs, 160-170 us at the median in a 500 Hz
+loop with the state's building and the monitor on this project's 2-core machine
+(``benchmarks/monitor_modes.py``); ``period_s`` looks less often.
+
+``step`` asks for it (:attr:`controller.step_fallback.StepConfig.capture_point_reflex`):
+:func:`safety_monitor.scenarios.scenario.run_scenario` adds one beside the monitor then; a
+:class:`controller.loop.ControlLoop` of your own takes it among its plugins.
 """
 
 from __future__ import annotations

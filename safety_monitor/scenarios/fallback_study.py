@@ -28,10 +28,8 @@ from robots.errors import InvalidConfigError
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
-from safety_monitor.scenarios.parallel import ScenarioJob, run_jobs
+from safety_monitor.scenarios.parallel import TRIGGERS, ScenarioJob, run_jobs
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario, push_threshold_n
-
-TRIGGERS = ("policy", "monitor", "monitor+reflex", "onset")
 
 
 @dataclass(frozen=True)
@@ -246,6 +244,7 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
                 "last_onset_s": last_onset,
                 "alarm_s": r.alarm_time_s,
                 "engaged_s": engaged,
+                "engaged_by": r.alarm_source if engaged is not None else None,
                 "engaged_after_onset_s": None if engaged is None else engaged - last_onset,
                 "fall_s": r.fall_time_s,
                 "ground_contact_body": r.ground_contact_body,

@@ -7,9 +7,12 @@ from dataclasses import dataclass
 
 from controller.plugins import Tick
 from robots import load_spec
+from robots.errors import InvalidConfigError
 from safety_monitor.runtime.monitor import MonitorConfig
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, run_scenario
 from safety_monitor.workers import worker_pool
+
+TRIGGERS = ("policy", "monitor", "monitor+reflex", "onset")
 
 
 @dataclass(frozen=True)
@@ -28,6 +31,10 @@ class ScenarioJob:
     keep_trace: bool = False
     trigger: str = "policy"
     threshold: float | None = None  # the monitor's alarm threshold (None: the model's)
+
+    def __post_init__(self) -> None:
+        if self.trigger not in TRIGGERS:
+            raise InvalidConfigError(f"trigger must be one of {', '.join(TRIGGERS)}", "trigger")
 
 
 class OnsetTrigger:

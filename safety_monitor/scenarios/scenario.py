@@ -266,7 +266,8 @@ def run_scenario(
     ``reflex``: the capture-point reflex
     (:class:`~safety_monitor.runtime.capture_point_reflex.CapturePointReflex`) beside the monitor
     as a second trigger of the fallback (None: beside a monitor, where the fallback asks for it,
-    its ``capture_point_reflex``, as ``step`` does; True / False: with it or without);
+    its ``capture_point_reflex``, as ``step`` does, unless ``plugins`` hold one already; True /
+    False: with it or without; True needs a fallback);
     ``video``: an .mp4 path to render the run to (see :mod:`safety_monitor.scenarios.video`);
     ``monitor_kind``: ``thread`` (FallMonitor in the loop) or ``process`` (ProcessMonitor: a
     worker process; ``model`` must then be a directory)."""
@@ -282,10 +283,14 @@ def run_scenario(
     wall0 = time.perf_counter()
     if isinstance(fallback, str):
         fallback = make_fallback(fallback, spec)
+    own_reflex = any(isinstance(p, CapturePointReflex) for p in plugins)
+    if reflex and fallback is None:
+        raise InvalidConfigError("the capture-point reflex is a fallback's trigger: give a fallback", "reflex")
     if reflex is None:
-        # Beside the monitor only: a caller's own trigger plugins are left as they are.
-        reflex = model is not None and fallback is not None and bool(getattr(fallback, "capture_point_reflex", False))
-    if reflex:
+        # Beside the monitor only, and not over a reflex of the caller's (its margin and period win).
+        asks = fallback is not None and bool(getattr(fallback, "capture_point_reflex", False))
+        reflex = model is not None and asks and not own_reflex
+    if reflex and not own_reflex:
         plugins = (*plugins, CapturePointReflex(spec))
     if fallback is not None and model is None and not plugins:
         raise InvalidConfigError("a fallback needs a trigger: give a model or alarm-raising plugins", "fallback")

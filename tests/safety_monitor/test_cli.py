@@ -193,7 +193,8 @@ def test_fallbacks_writes_one_record_per_run_that_adds_up_to_its_summary(
         assert none["seed"] == step["seed"] and none["direction_deg"] == step["direction_deg"]
         assert none["would_fall"] == step["would_fall"] == none["fell"]
         assert none["engaged_s"] is None and none["threshold"] is None  # the model's calibrated one
-        assert step["trigger"] == "onset" and step["threshold"] is None
+        assert none["engaged_by"] is None
+        assert step["trigger"] == "onset" and step["threshold"] is None and step["engaged_by"] == "onset-trigger"
         assert step["engaged_after_onset_s"] == pytest.approx(0.0, abs=2.5e-3)  # within a control tick
     would_fall = [r for r in rows if r["would_fall"]]
     assert [r["severity"] > 1 for r in rows[::2]] == [True, False]  # one would-fall draw, one safe
@@ -227,4 +228,27 @@ def test_fallbacks_with_the_reflex_engages_step_no_later_than_the_monitor_alone(
             if plain["engaged_s"] is not None:
                 assert both["engaged_s"] is not None and both["engaged_s"] <= plain["engaged_s"]
     would_fall = next(r for r in rows["monitor+reflex"] if r["fallback"] == "step" and r["would_fall"])
-    assert would_fall["engaged_after_onset_s"] < 0.06  # the reflex's, a few ticks after the push
+    assert would_fall["engaged_after_onset_s"] < 0.06  # a few ticks after the push
+    # Who engaged the step, in each record: the monitor alone, or either of the two.
+    for plain, both in zip(rows["monitor"], rows["monitor+reflex"], strict=True):
+        assert plain["engaged_by"] in ((None,) if plain["engaged_s"] is None else ("fall-monitor",))
+        either = ("fall-monitor", "capture-point-reflex")
+        assert both["engaged_by"] in ((None,) if both["engaged_s"] is None else either)
+
+
+def test_simulate_steps_on_the_reflex_by_default_and_on_the_monitor_with_reflex_off(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """G1's 249 N push at 93 deg (tests/safety_monitor/runtime/test_capture_point_reflex.py):
+    ``simulate --fallback step`` engages on the reflex and stands; ``--reflex off`` on the monitor,
+    too late; the human-readable table says who engaged it."""
+    argv = ["simulate", "--robot", "g1", "--fault", "abrupt", "--force", "248.74017074603518"]
+    argv += ["--direction", "92.80912283882517", "--seed", "668021669", "--fallback", "step"]
+    results = {}
+    for reflex in ("auto", "off"):
+        assert main([*argv, "--reflex", reflex, "--json"]) == 0
+        results[reflex] = json.loads(capsys.readouterr().out)
+    assert results["auto"]["alarm_source"] == "capture-point-reflex" and results["auto"]["recovered"]
+    assert results["off"]["alarm_source"] == "fall-monitor" and results["off"]["fell"]
+    assert main(argv) == 0
+    assert "by capture-point-reflex, engaged at" in capsys.readouterr().out

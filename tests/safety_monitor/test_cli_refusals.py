@@ -38,6 +38,7 @@ def test_the_runner_raises_naming_the_time_of_the_last_good_state() -> None:
         (["--plot", "run.jpg"], "must end in .png"),
         (["--video", "/proc/run.mp4"], "not writable"),
         (["--plot", "/tmp"], "is a folder"),
+        (["--reflex", "on"], "give a fallback"),  # the reflex is a fallback's trigger
     ],
 )
 def test_simulate_refuses_before_running(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:

@@ -57,6 +57,19 @@ def test_step_asks_for_the_reflex_and_gets_it_by_default() -> None:
     assert plain.alarm_source != CapturePointReflex.name
 
 
+def test_a_reflex_of_the_callers_is_not_doubled_and_the_reflex_needs_a_fallback() -> None:
+    """A caller's own reflex (here one that would need the capture point 10 m out) replaces the
+    default one: the step waits for the monitor, too late, as with ``reflex=False``."""
+    model = str(pretrained_dir("g1"))
+    mine = CapturePointReflex(G1, margin_m=10.0)
+    result = run_scenario(LATERAL, model=model, fallback="step", plugins=(mine,))
+    assert mine.armed and mine.margin is not None and mine.alarm_time_s is None  # it looked, never fired
+    assert result.alarm_source == "fall-monitor" and result.fell
+    with pytest.raises(InvalidConfigError, match="give a fallback") as refused:
+        run_scenario(LATERAL, model=model, reflex=True)
+    assert refused.value.field == "reflex"
+
+
 def test_quiet_standing_never_fires_it_and_the_capture_point_stays_inside() -> None:
     reflex = CapturePointReflex(TALOS)
     result = run_scenario(push_scenario("talos", "abrupt", 0.0, seed=0, duration_s=2.5), plugins=(reflex,))

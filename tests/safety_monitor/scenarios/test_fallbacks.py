@@ -128,7 +128,7 @@ def test_the_step_fallback_asks_for_an_eager_monitor_and_steps_on_its_alarm() ->
     scenario = push_scenario("talos", "abrupt", 1.5, seed=3)
     plain = run_scenario(scenario, model=pretrained_dir("talos"))
     assert plain.fell
-    stepped = run_scenario(scenario, model=pretrained_dir("talos"), fallback="step")
+    stepped = run_scenario(scenario, model=pretrained_dir("talos"), fallback="step", reflex=False)
     assert stepped.fallback_triggered and stepped.alarm_probability is not None
     assert STEP_ALARM_THRESHOLD <= stepped.alarm_probability < 0.99  # the eager threshold, not the model's
     assert plain.alarm_time_s is not None and stepped.alarm_time_s is not None
