@@ -1,4 +1,5 @@
-"""The plausibility gate's one-comparison path refuses exactly what its bound-by-bound reasons do."""
+"""The plausibility gate's one-comparison path refuses exactly what its bound-by-bound reasons do; the
+plugins' state check names the field."""
 
 from __future__ import annotations
 
@@ -43,3 +44,23 @@ def test_the_fast_check_and_the_bound_by_bound_reasons_refuse_the_same_states() 
         assert fast == bounds._explain(q, v, wrenches, tau)
         refused += fast is not None
     assert 1000 < refused < 2500  # both answers exercised
+
+
+def test_the_plugins_state_check_names_the_first_bad_field() -> None:
+    """``state_arrays_problem``, the reflex's and ProcessMonitor's check: shapes (sole wrenches
+    (2, 6) or flat, never transposed), real floating point, and finite values when asked."""
+    from models.plausibility import state_arrays_problem
+
+    nq, nv = 7 + 3, 6 + 3
+    q, v, w, tau = np.r_[0, 0, 1, 0, 0, 0, 1, 0, 0, 0.0], np.zeros(nv), np.zeros((2, 6)), np.zeros(nv - 6)
+    assert state_arrays_problem(q, v, w, tau, nq, nv) is None
+    assert state_arrays_problem(q, v, w.ravel(), tau, nq, nv) is None
+    assert state_arrays_problem(q, v, w.T, tau, nq, nv) == "bad field sole_wrenches: shape (6, 2), expected (2, 6)"
+    assert state_arrays_problem(q[:-1], v, w, tau, nq, nv) == "bad field q: shape (9,), expected (10,)"
+    assert state_arrays_problem(q, v, w, tau.astype(int), nq, nv) == (
+        "bad field tau: dtype int64, expected real floating point"
+    )
+    bad = v.copy()
+    bad[2] = np.inf
+    assert state_arrays_problem(q, bad, w, tau, nq, nv) == "bad field v: a NaN or infinite value"
+    assert state_arrays_problem(q, bad, w, tau, nq, nv, finite=False) is None  # left to the worker
