@@ -29,7 +29,7 @@ import qpsolvers
 from controller.gains import gains_for
 from controller.interface import ControlOutput
 from controller.loop import ControlLoop
-from controller.qp_solvers import DaqpBackend, QPBackend, make_backend
+from controller.qp_solvers import DaqpBackend, QPBackend, QPResult, make_backend
 from controller.standing_qp import StandingQP
 from robots import load_spec
 from robots.pinocchio_model import standing_configuration
@@ -46,7 +46,7 @@ class RecordingBackend:
         self.name = inner.name
         self.problems: list[tuple[np.ndarray, ...]] = []
 
-    def solve(self, H, g, A, l, u):  # type: ignore[no-untyped-def]
+    def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
         self.problems.append((H.copy(), g.copy(), A.copy(), l.copy(), u.copy()))
         return self.inner.solve(H, g, A, l, u)
 
