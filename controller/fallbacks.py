@@ -35,7 +35,7 @@ from robots.pinocchio_model import build_pinocchio_model, standing_configuration
 from robots.spec import RobotSpec
 
 if TYPE_CHECKING:
-    from controller.step_fallback import StepFallback
+    from controller.step_fallback import StepConfig, StepFallback
 
 
 def _smoothstep(x: float) -> float:
@@ -194,22 +194,25 @@ def make_fallback(name: str, spec: RobotSpec) -> RecoverFallback | CrouchFallbac
     raise InvalidConfigError(f"unknown fallback {name!r}; use one of none, {', '.join(FALLBACKS)}", "fallback")
 
 
-def fallback_alarm_threshold(name: str, spec: RobotSpec) -> float | None:
-    """The monitor threshold the shipped fallback ``name`` asks for on ``spec`` (None: the
-    model's), without building it."""
+def _shipped_step_config(name: str, spec: RobotSpec) -> StepConfig | None:
+    """The config the shipped fallback ``name`` is built with on ``spec`` if it is ``step``, else None."""
     if name != "step":
         return None
     from controller.step_fallback import STEP_CONFIGS, StepConfig
 
-    return STEP_CONFIGS.get(spec.name, StepConfig()).alarm_threshold
+    return STEP_CONFIGS.get(spec.name, StepConfig())
+
+
+def fallback_alarm_threshold(name: str, spec: RobotSpec) -> float | None:
+    """The monitor threshold the shipped fallback ``name`` asks for on ``spec`` (None: the
+    model's), without building it."""
+    config = _shipped_step_config(name, spec)
+    return None if config is None else config.alarm_threshold
 
 
 def fallback_wants_reflex(name: str, spec: RobotSpec) -> bool:
     """Whether the shipped fallback ``name`` asks on ``spec`` to be engaged by the capture-point
     reflex too (``step``: :attr:`controller.step_fallback.StepConfig.capture_point_reflex`),
     without building it."""
-    if name != "step":
-        return False
-    from controller.step_fallback import STEP_CONFIGS, StepConfig
-
-    return STEP_CONFIGS.get(spec.name, StepConfig()).capture_point_reflex
+    config = _shipped_step_config(name, spec)
+    return config is not None and config.capture_point_reflex
