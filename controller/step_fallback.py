@@ -53,6 +53,12 @@ STEP_LIMITS = {
 # (median, Talos omni test set) against 0.96 s at the calibrated FPR-0 threshold: the step needs
 # the time. 23 % of safe test pushes then step.
 STEP_ALARM_THRESHOLD = 0.3
+# A probability is a point on one model's scale, so G1 asks for its own: its model (omni-cp, 2900
+# episodes) alarms at 0.9 on 11 % of g1-omni-test's safe pushes with 0.98 s of mean lead, where
+# its previous model did at 0.3; at 0.3 it alarms on 39 % (1.22 s). Beside the capture-point
+# reflex both saved the same 49 of 58 would-fall pushes of the count-30 study, run for run, with
+# 16 safe pushes stepped on at 0.9 against 33 (docs/experiments.md, 2026-12-21, eighth session).
+G1_STEP_ALARM_THRESHOLD = 0.9
 
 
 @dataclass(frozen=True)
@@ -201,7 +207,14 @@ class Phase(enum.Enum):
 # safe push floored (with the box test, 0.17 s had saved 45 against 44 of 56).
 STEP_CONFIGS = {
     "talos": StepConfig(),
-    "g1": StepConfig(swing_s=0.17, clearance_m=0.03, swing_kp=200.0, swing_kd=28.0, joint_limit_braking_radps2=200.0),
+    "g1": StepConfig(
+        swing_s=0.17,
+        clearance_m=0.03,
+        swing_kp=200.0,
+        swing_kd=28.0,
+        joint_limit_braking_radps2=200.0,
+        alarm_threshold=G1_STEP_ALARM_THRESHOLD,
+    ),
 }
 
 

@@ -577,7 +577,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--threshold",
         type=float,
-        help="the monitor's alarm probability threshold (default: the model's; 0.3 suits step, see README)",
+        help="the monitor's alarm probability threshold (default: the model's, or step's eager one: Talos 0.3, G1 0.9)",
     )
     p.add_argument(
         "--capture-point-rule",
@@ -636,7 +636,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--threshold",
         type=float,
         default=None,
-        help="alarm probability threshold (default: the model's, or the one a fallback asks for: step's 0.3)",
+        help="alarm probability threshold (default: the model's, or the one a fallback asks for: step's, "
+        "Talos 0.3, G1 0.9)",
     )
     p.add_argument(
         "--directions", choices=("sagittal", "omni"), default="sagittal", help="forward pushes, or any azimuth"

@@ -30,7 +30,7 @@ def _episode(spec: RobotSpec, kind: str, severity: float, azimuth: float, body: 
 def _alarm(spec: RobotSpec, trajectory: Trajectory) -> tuple[float | None, float | None]:
     """The first alarm over the whole trajectory (the warm-up included) and the fall time."""
     model = load_predictor(pretrained_dir(spec.name), robot=spec.name)  # its absence is a failure
-    assert model.feature_set == {"talos": "omni-cp", "g1": "omni"}[spec.name]  # sees every direction
+    assert model.feature_set == "omni-cp"  # sees every direction, and the capture point's margin
     features = FEATURE_SETS[model.feature_set].classifier
     episode = episode_from_columns(trajectory.columns, trajectory.meta, features)
     windows = make_windows([episode], from_fault=False)
