@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from controller.plugins import Alarm, Tick
-from robots import TALOS
+from robots import TALOS, RobotSpec
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
 from safety_monitor.data.calibration import threshold_n
@@ -134,6 +134,26 @@ def test_the_step_fallback_asks_for_an_eager_monitor_and_steps_on_its_alarm() ->
     assert plain.alarm_time_s is not None and stepped.alarm_time_s is not None
     assert stepped.alarm_time_s < plain.alarm_time_s
     assert not stepped.fell and stepped.recovered
+
+
+def test_steps_eager_trigger_never_steps_a_robot_standing_still(spec: RobotSpec) -> None:
+    """`step`'s own trigger (its eager threshold on the shipped model, and the capture-point reflex)
+    on a robot that stands 3 s unpushed: no alarm, no step. The threshold is the robot's own, under
+    its model's calibrated one (a probability is a point on one model's scale: G1 asks 0.9)."""
+    from controller.fallbacks import fallback_alarm_threshold
+    from safety_monitor.runtime.predictor_files import load_predictor
+    from safety_monitor.scenarios.scenario import run_scenario
+
+    eager = fallback_alarm_threshold("step", spec)
+    assert eager is not None and eager < load_predictor(pretrained_dir(spec.name)).threshold
+    result = run_scenario(
+        push_scenario(spec.name, "abrupt", 0.0, seed=0, duration_s=3.0),
+        model=pretrained_dir(spec.name),
+        fallback="step",
+    )
+    assert result.monitor_status is not None  # the monitor ran
+    assert result.alarm_time_s is None and not result.fallback_triggered
+    assert not result.fell
 
 
 def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> None:
