@@ -55,7 +55,7 @@ STEP_LIMITS = {
 STEP_ALARM_THRESHOLD = 0.3
 # A probability is a point on one model's scale, so G1 asks for its own: its model (omni-cp, 2900
 # episodes) alarms at 0.9 on 11 % of g1-omni-test's safe pushes with 0.98 s of mean lead, where
-# its previous model did at 0.3; at 0.3 it alarms on 39 % (1.22 s). Beside the capture-point
+# the omni model on the same episodes did at 0.3; at 0.3 it alarms on 39 % (1.22 s). Beside the capture-point
 # reflex both saved the same 49 of 58 would-fall pushes of the count-30 study, run for run, with
 # 16 safe pushes stepped on at 0.9 against 33 (docs/experiments.md, 2026-12-21, eighth session).
 G1_STEP_ALARM_THRESHOLD = 0.9
@@ -197,7 +197,7 @@ class Phase(enum.Enum):
 # onset of 16 safe pushes from every 45 deg: 9 stood with kp 200 and 3 cm clearance, 3 with the
 # Talos settings). With the 0.2 s swing planned in the base's heading, stepping at the onset of
 # 64 safe G1 pushes (abrupt and incipient, every azimuth) floored none, and on the eager alarm
-# none of the 11 it engaged on (study, --count 30), so G1 asks for the eager threshold too (the 0.3 s swing had
+# none of the 11 it engaged on (study, --count 30), so G1 asks for an eager threshold too, its own (the 0.3 s swing had
 # floored 17 of 30 safe incipient pushes at the onset). Its lighter limbs brake their joints at
 # 200 rad/s^2 (monitor trigger, 26 abrupt would-fall pushes: 22 caught against 19 at Talos's
 # 100, 22 at 400, 21 without the joint-limit rows). It swings in 0.17 s: with the capture test on

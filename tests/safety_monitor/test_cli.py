@@ -239,11 +239,11 @@ def test_fallbacks_with_the_reflex_engages_step_no_later_than_the_monitor_alone(
 def test_simulate_steps_on_the_reflex_by_default_and_on_the_monitor_with_reflex_off(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    """G1's 249 N push at 93 deg (tests/safety_monitor/runtime/test_capture_point_reflex.py):
+    """G1's 226 N push at 113 deg (tests/safety_monitor/runtime/test_capture_point_reflex.py):
     ``simulate --fallback step`` engages on the reflex and stands; ``--reflex off`` on the monitor,
     too late; the human-readable table says who engaged it."""
-    argv = ["simulate", "--robot", "g1", "--fault", "abrupt", "--force", "248.74017074603518"]
-    argv += ["--direction", "92.80912283882517", "--seed", "668021669", "--fallback", "step"]
+    argv = ["simulate", "--robot", "g1", "--fault", "abrupt", "--force", "226.24478587203092"]
+    argv += ["--direction", "113.08820241682879", "--seed", "235653396", "--fallback", "step"]
     results = {}
     for reflex in ("auto", "off"):
         assert main([*argv, "--reflex", reflex, "--json"]) == 0

@@ -16,9 +16,10 @@ from safety_monitor.runtime.capture_point_reflex import REFLEX_REASON, CapturePo
 from safety_monitor.scenarios.parallel import ScenarioJob, _run
 from safety_monitor.scenarios.scenario import Scenario, push_scenario, run_scenario
 
-# A G1 study draw (`fallbacks --robot g1 --seed 1 --count 60 --fault abrupt`): 249 N at 93 deg
-# on the torso, 1.29x the threshold there.
-LATERAL = Scenario("g1", "abrupt", 248.74017074603518, direction_deg=92.80912283882517, seed=668021669)
+# A G1 study draw (`fallbacks --robot g1 --seed 1 --count 60 --fault abrupt`): 226 N at 113 deg
+# on the torso, 1.32x the threshold there. (The draw these tests used before G1's omni-cp model,
+# 249 N at 93 deg, the monitor alone now catches in time.)
+LATERAL = Scenario("g1", "abrupt", 226.24478587203092, direction_deg=113.08820241682879, seed=235653396)
 
 
 def test_the_reflex_engages_step_in_time_for_a_lateral_push_the_monitor_alarms_too_late_for() -> None:

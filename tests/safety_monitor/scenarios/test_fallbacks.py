@@ -12,7 +12,7 @@ from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.pretrained import pretrained_dir
-from safety_monitor.scenarios.scenario import Scenario
+from safety_monitor.scenarios.scenario import Scenario, ScenarioResult
 from safety_monitor.testing import (
     TriggerReport,
     assert_fired_before_fall,
@@ -156,6 +156,23 @@ def test_steps_eager_trigger_never_steps_a_robot_standing_still(spec: RobotSpec)
     assert not result.fell
 
 
+def test_g1s_eager_threshold_is_its_own_a_gentle_push_steps_at_0_3_not_at_0_9() -> None:
+    """A forward push at 0.58x G1's threshold (a draw of the count-30 study): at 0.3, Talos's eager
+    threshold, G1's model alarms about 0.1 s after the onset and the robot takes a needless step; at
+    G1's own, 0.9 (step's default on G1), neither the monitor nor the reflex engages and it stands."""
+    from controller.step_fallback import G1_STEP_ALARM_THRESHOLD, STEP_ALARM_THRESHOLD
+    from safety_monitor.scenarios.parallel import ScenarioJob, _run
+
+    scenario = Scenario("g1", "abrupt", 61.71845649751262, 358.2347418847167, "torso_link", seed=2030045015)
+    model = str(pretrained_dir("g1"))
+    default = _run(ScenarioJob(scenario, model, "step"))
+    assert default.fallback_time_s is None and not default.fell
+    assert G1_STEP_ALARM_THRESHOLD > STEP_ALARM_THRESHOLD
+    eager = _run(ScenarioJob(scenario, model, "step", threshold=STEP_ALARM_THRESHOLD))
+    assert eager.fallback_time_s is not None and eager.alarm_source == "fall-monitor"
+    assert not eager.fell  # a needless step, not a fall
+
+
 def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> None:
     from safety_monitor.scenarios.fallback_study import FallbackStudy, run_study, summarise_study
 
@@ -178,13 +195,15 @@ def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> Non
 
 
 def test_g1_steps_out_of_a_strong_lateral_push_with_its_upper_body_helping() -> None:
-    """G1, 205 N at 264 deg (1.05-2x study draw): alone it falls; stepping on the monitor's alarm
+    """G1, 205 N at 264 deg (1.05-2x study draw): alone it falls; stepping 0.08 s after the onset
     with the CoM task's desired ZMP free to leave the stance sole by 0.3 m (the upper body turns,
     the centroidal moment pivot goes past the sole) it stands on both feet; with the ZMP kept on the
     sole box (cmp_margin_m=0, as before 2026-12-20) the same 0.2 s steps do not catch it. (G1's
     0.17 s swing of 2026-12-21 catches this one without the upper body too: the counterfactual is
-    the 0.2 s one's. On the monitor's alarm alone, ``reflex=False``: step's capture-point reflex
-    engages it sooner, and then the boxed ZMP catches it too.)"""
+    the 0.2 s one's.) The step is engaged at a fixed time, where G1's 1900-episode model alarmed
+    at 0.3 (its eager threshold then), so that this tests the stepping, not a model: G1's omni-cp
+    model alarms later at 0.9 (0.63 s after the onset, still stood in the study), the reflex
+    sooner."""
     from dataclasses import replace
 
     from controller.step_fallback import STEP_CONFIGS, StepFallback
@@ -193,18 +212,19 @@ def test_g1_steps_out_of_a_strong_lateral_push_with_its_upper_body_helping() -> 
 
     spec = load_spec("g1")
     scenario = Scenario("g1", "abrupt", 205.1941526659628, direction_deg=263.5222304363619, seed=950804459)
-    model = pretrained_dir("g1")
-    assert run_scenario(scenario, model=model).fell
+    assert run_scenario(scenario, model=pretrained_dir("g1")).fell
     assert STEP_CONFIGS["g1"].cmp_margin_m == 0.3
+
+    def engaged(fallback: StepFallback) -> ScenarioResult:
+        return run_scenario(scenario, fallback=fallback, plugins=(_EngageAt(1.826),))
+
     stepped = StepFallback(spec)
-    result = run_scenario(scenario, model=model, fallback=stepped, reflex=False)
+    result = engaged(stepped)
     assert result.fallback_triggered and not result.fell and result.recovered
     assert stepped.steps and stepped.controller.com_task.cmp_margin_m == 0.3
     assert result.joint_limit_excess_rad < 0.02
-    slower = StepFallback(spec, config=replace(STEP_CONFIGS["g1"], swing_s=0.2))
-    assert run_scenario(scenario, model=model, fallback=slower, reflex=False).recovered
-    boxed = StepFallback(spec, config=replace(STEP_CONFIGS["g1"], cmp_margin_m=0.0, swing_s=0.2))
-    assert run_scenario(scenario, model=model, fallback=boxed, reflex=False).fell
+    assert engaged(StepFallback(spec, config=replace(STEP_CONFIGS["g1"], swing_s=0.2))).recovered
+    assert engaged(StepFallback(spec, config=replace(STEP_CONFIGS["g1"], cmp_margin_m=0.0, swing_s=0.2))).fell
 
 
 class _EngageAt:
