@@ -30,6 +30,7 @@ from models.feature_extractor import FeatureExtractor
 from robots import load_spec
 from robots.pinocchio_model import standing_configuration
 from safety_monitor.runtime.monitor import FallMonitor
+from safety_monitor.runtime.predictor_files import load_predictor
 
 
 def _time(stage: Callable[[], object], before: Callable[[], object], count: int) -> tuple[float, float]:
@@ -48,6 +49,8 @@ def main() -> None:
     parser.add_argument("--model", default="safety_monitor/pretrained/talos")
     parser.add_argument("--count", type=int, default=1000, help="timings per stage and condition")
     args = parser.parse_args()
+    if (robot := load_predictor(args.model).robot) != "talos":  # the stages run on Talos's standing state
+        parser.error(f"--model: trained for {robot!r}; this benchmark times Talos's monitor")
     spec = load_spec("talos")
     controller = StandingQP(spec, gains_for(spec.name))
     q = standing_configuration(spec, controller.model)

@@ -36,6 +36,7 @@ from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.monitor_process import ProcessMonitor
+from safety_monitor.runtime.predictor_files import load_predictor
 
 
 class IdlePlugin:
@@ -87,7 +88,7 @@ def main() -> None:
     parser.add_argument("--solver", default="daqp", help="the controller's QP solver: osqp or daqp")
     parser.add_argument("--severity", type=float, default=0.5, help="abrupt push at 1 s over the threshold")
     args = parser.parse_args()
-    spec = load_spec("talos")
+    spec = load_spec(load_predictor(args.model).robot)  # the loop is the model's robot
     modes: dict[str, Callable[[], Monitor] | None] = {
         "no monitor": None,
         "a plugin that does nothing": IdlePlugin,
@@ -116,7 +117,7 @@ def main() -> None:
                 late[name].append((monitor.late_ticks, monitor.max_verdict_age_s))
     base = np.array(rtf["no monitor"])
     print(
-        f"talos, {args.seconds:g} s at {args.rate:g} Hz ({args.solver}), safe abrupt push of {args.severity:g}x "
+        f"{spec.name}, {args.seconds:g} s at {args.rate:g} Hz ({args.solver}), safe abrupt push of {args.severity:g}x "
         f"the threshold; {args.rounds} rounds, the modes alternated in each"
     )
     print(f"{'mode':<40} {'RTF median':>10} {'RTF range':>13} {'ratio':>6}   monitor in the control thread [us]")

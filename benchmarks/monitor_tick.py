@@ -39,6 +39,7 @@ from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.simulate import make_push
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.monitor_process import ProcessMonitor
+from safety_monitor.runtime.predictor_files import load_predictor
 
 
 class MonitorPlugin(Protocol):
@@ -128,7 +129,7 @@ def main() -> None:
         help="ProcessMonitor's worker_poll_s [s] (0: the worker sleeps in a read and each sample wakes it)",
     )
     args = parser.parse_args()
-    spec = load_spec("talos")
+    spec = load_spec(load_predictor(args.model).robot)  # the loop is the model's robot
     if args.monitor == "thread":
         monitor: FallMonitor | ProcessMonitor = FallMonitor(args.model, spec, MonitorConfig(spread_sample=args.spread))
     else:
@@ -158,8 +159,8 @@ def main() -> None:
     )
     verdict += ", sample spread over five ticks" if args.spread else ""
     print(
-        f"talos, {args.seconds:.1f} s at {args.rate:.0f} Hz, abrupt push of {args.severity:g}x the threshold at 1 s; "
-        f"{verdict}"
+        f"{spec.name}, {args.seconds:.1f} s at {args.rate:.0f} Hz, "
+        f"abrupt push of {args.severity:g}x the threshold at 1 s; {verdict}"
     )
     print(f"  monitor alone, every tick ({len(own)})       {pcts(own)}")
     for name in ("sampling", "body features", "contact point", "margin", "inference", "other"):
