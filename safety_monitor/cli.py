@@ -527,6 +527,13 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _step_thresholds() -> str:
+    """The eager thresholds the shipped ``step`` asks for, per robot, for the help texts."""
+    from controller.step_fallback import STEP_CONFIGS
+
+    return ", ".join(f"{robot} {config.alarm_threshold:g}" for robot, config in STEP_CONFIGS.items())
+
+
 def _add_state_argument(
     p: argparse.ArgumentParser,
     default: str | None = "true",
@@ -577,7 +584,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--threshold",
         type=float,
-        help="the monitor's alarm probability threshold (default: the model's, or step's eager one: Talos 0.3, G1 0.9)",
+        help="the monitor's alarm probability threshold (default: the model's, or step's eager one: "
+        f"{_step_thresholds()})",
     )
     p.add_argument(
         "--capture-point-rule",
@@ -636,8 +644,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--threshold",
         type=float,
         default=None,
-        help="alarm probability threshold (default: the model's, or the one a fallback asks for: step's, "
-        "Talos 0.3, G1 0.9)",
+        help=f"alarm probability threshold (default: the model's, or the one a fallback asks for: step's, "
+        f"{_step_thresholds()})",
     )
     p.add_argument(
         "--directions", choices=("sagittal", "omni"), default="sagittal", help="forward pushes, or any azimuth"
