@@ -396,6 +396,7 @@ def _train(args: argparse.Namespace) -> int:
         lead_time_frame=args.lead_time_frame
         or (init.lead_time_frame if init else "midsole" if args.features == "sagittal" else "dcm"),
         test_count=args.test_count,
+        threshold_on_training=args.threshold_on_training,
     )
     calibration = [(Path(c).name, load_dataset(c)) for c in args.calibrate]
     _refuse_test_sets(calibration, tests, "calibrate")
@@ -725,6 +726,11 @@ def build_parser() -> argparse.ArgumentParser:
             f"default {default} (sagittal features: midsole; with --fine-tune: the model's)",
         )
     p.add_argument("--test-count", type=int, default=200, help="abrupt + incipient episodes held out for test")
+    p.add_argument(
+        "--threshold-on-training",
+        action="store_true",
+        help="each epoch's threshold keeps the training set's safe trajectories quiet too (for large sets)",
+    )
     p.add_argument(
         "--fine-tune",
         metavar="MODEL",

@@ -69,6 +69,11 @@ class TrainConfig:
     lead_classifier_noise: float = 0.02
     subtract_initial: bool = False
     checkpoint_max_fpr: float = 0.0  # the paper's third saving criterion (trajectory-level FPR)
+    # Each epoch's threshold keeps the training set's safe trajectories quiet too, not only the
+    # validation set's (train FPR 0 then holds by construction and the epochs compete on lead).
+    # On large sets the validation threshold lets a few training safe trajectories alarm at every
+    # epoch but the first, and the checkpoint rule then keeps that first one (docs/experiments.md).
+    threshold_on_training: bool = False
     threads: int = 2
     # "omni" (CoM, torso and leg roll as well as pitch) or the paper's "sagittal" features.
     feature_set: str = "omni"
@@ -406,6 +411,9 @@ def train(
         p_val, p_train = fault_probability(params, x_val), fault_probability(params, x_train)
         fixed_fpr, _, _ = trajectory_rates(p_val, val_w, val_e, 0.5)
         threshold = max(0.5, lowest_threshold_with_zero_fpr(p_val, val_w.end_time_s, val_w.episode, val_e))
+        if config.threshold_on_training:
+            train_safe = lowest_threshold_with_zero_fpr(p_train, train_w.end_time_s, train_w.episode, train_e)
+            threshold = max(threshold, train_safe)
         val_fpr, val_fnr, val_lead = trajectory_rates(p_val, val_w, val_e, threshold)
         train_fpr, _, _ = trajectory_rates(p_train, train_w, train_e, threshold)
         history.append(
@@ -462,7 +470,8 @@ def train(
     classifier = best["params"]
     assert isinstance(classifier, dict)
     threshold = float(best["threshold"])  # type: ignore[arg-type]
-    say(f"classifier: epoch {best['epoch']} kept, threshold {threshold:.6f} (lowest with validation FPR 0)")
+    sets = "validation and training" if config.threshold_on_training else "validation"
+    say(f"classifier: epoch {best['epoch']} kept, threshold {threshold:.6f} (lowest with {sets} FPR 0)")
     validation_threshold = threshold
     calibrated: list[dict[str, object]] = []
     after_calibration: dict[str, float] = {}

@@ -433,3 +433,31 @@ def test_the_training_record_names_its_host(trained: Path) -> None:
     assert host["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
     assert host["numpy"] == np.__version__
     assert isinstance(host["cpu"], str) and host["cpu"]
+
+
+def test_a_threshold_on_training_keeps_every_known_safe_trajectory_quiet(small_dataset: Path) -> None:
+    """With ``threshold_on_training`` each epoch's threshold is the lowest that keeps the
+    validation and the training set's safe trajectories quiet: no false alarm on either at the
+    kept threshold, one float step above the higher of the two sets' safe peaks."""
+    import dataclasses
+
+    from safety_monitor.runtime.numpy_cnn import fault_probability
+    from tests.safety_monitor.conftest import SMALL
+
+    config = dataclasses.replace(SMALL, classifier_epochs=4, lead_time_epochs=1, regressor_epochs=1)
+    strict = dataclasses.replace(config, threshold_on_training=True)
+    model, split = train(load_dataset(small_dataset), strict, log=None)
+    plain, _ = train(load_dataset(small_dataset), config, log=None)
+    assert all(h["train_fpr"] == 0.0 and h["val_fpr"] == 0.0 for h in model.training["history"])  # type: ignore[union-attr]
+    peaks = []
+    for part in ("train", "val"):
+        w = make_windows(split[part], from_fault=True)
+        p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
+        alarms = first_alarms(p, w.end_time_s, w.episode, len(split[part]), model.threshold)
+        safe = [k for k, e in enumerate(split[part]) if not e.fell]
+        assert safe and all(alarms[k] is None for k in safe), part
+        peaks.append(max(float(p[w.episode == k].max()) for k in safe))
+    assert model.threshold == max(0.5, float(np.nextafter(max(peaks), np.inf)))
+    # Epoch by epoch the threshold is never below the validation-only one (same seed, same networks).
+    for a, b in zip(model.training["history"], plain.training["history"], strict=True):  # type: ignore[arg-type]
+        assert a["threshold"] >= b["threshold"]
