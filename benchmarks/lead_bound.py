@@ -24,18 +24,16 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from alarm_race import cnn_alarms  # the classifier's first alarms, as Table I
 
 from models.features import FEATURE_SETS
 from safety_monitor.data.dataset import Dataset, load_dataset
 from safety_monitor.data.protocol import FaultProtocol
 from safety_monitor.learning.baselines import rule_alarms
-from safety_monitor.learning.metrics import first_alarms
-from safety_monitor.learning.windows import Episode, episodes_from, make_windows
-from safety_monitor.runtime.numpy_cnn import fault_probability
+from safety_monitor.learning.windows import episodes_from
 from safety_monitor.runtime.predictor import FallPredictor
 from safety_monitor.runtime.predictor_files import load_predictor
 
@@ -64,14 +62,6 @@ def _last(meta: dict[str, object], field: str) -> object:
     if not isinstance(values, list) or not values:
         raise ValueError(f"episode {meta.get('episode_index')}: {field} must be a non-empty list")
     return values[-1]
-
-
-def cnn_alarms(model: FallPredictor, episodes: Sequence[Episode]) -> list[float | None]:
-    w = make_windows(
-        episodes, from_fault=True, subtract_initial=model.subtract_initial, frame=model.classifier_dcm_frame
-    )
-    p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
-    return first_alarms(p, w.end_time_s, w.episode, len(episodes), model.threshold)
 
 
 def bound_report(model: FallPredictor, dataset: Dataset) -> dict[str, Any]:

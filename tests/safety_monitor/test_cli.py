@@ -242,8 +242,10 @@ def test_simulate_steps_on_the_reflex_by_default_and_on_the_monitor_with_reflex_
     """G1's 226 N push at 113 deg (tests/safety_monitor/runtime/test_capture_point_reflex.py):
     ``simulate --fallback step`` engages on the reflex and stands; ``--reflex off`` on the monitor,
     too late; the human-readable table says who engaged it."""
-    argv = ["simulate", "--robot", "g1", "--fault", "abrupt", "--force", "226.24478587203092"]
-    argv += ["--direction", "113.08820241682879", "--seed", "235653396", "--fallback", "step"]
+    from tests.safety_monitor.runtime.test_capture_point_reflex import LATERAL
+
+    argv = ["simulate", "--robot", "g1", "--fault", "abrupt", "--force", repr(LATERAL.force_n)]
+    argv += ["--direction", repr(LATERAL.direction_deg), "--seed", str(LATERAL.seed), "--fallback", "step"]
     results = {}
     for reflex in ("auto", "off"):
         assert main([*argv, "--reflex", reflex, "--json"]) == 0
