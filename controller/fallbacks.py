@@ -20,7 +20,7 @@ streak backs off as in the loop (:class:`controller.backoff.FailureBackoff`).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -203,11 +203,37 @@ def _shipped_step_config(name: str, spec: RobotSpec) -> StepConfig | None:
     return STEP_CONFIGS.get(spec.name, StepConfig())
 
 
-def fallback_alarm_threshold(name: str, spec: RobotSpec) -> float | None:
-    """The monitor threshold the shipped fallback ``name`` asks for on ``spec`` (None: the
-    model's), without building it."""
+class ThresholdsByRate(Protocol):
+    """A model that answers a false-alarm rate with its threshold
+    (:meth:`safety_monitor.runtime.predictor.FallPredictor.threshold_at_fpr`)."""
+
+    def threshold_at_fpr(self, fpr: float) -> float | None: ...
+
+
+def asked_threshold(
+    alarm_fpr: float | None, alarm_threshold: float | None, model: ThresholdsByRate | None
+) -> float | None:
+    """The monitor threshold a fallback asks for: ``model``'s threshold at the false-alarm rate
+    ``alarm_fpr`` where the model carries a curve, else the fixed ``alarm_threshold`` (a model
+    trained before curves, or none given); None: the model's own (calibrated) threshold."""
+    if alarm_fpr is not None and model is not None:
+        threshold = model.threshold_at_fpr(alarm_fpr)
+        if threshold is not None:
+            return threshold
+    return alarm_threshold
+
+
+def fallback_asks_threshold(name: str, spec: RobotSpec) -> bool:
+    """Whether the shipped fallback ``name`` asks on ``spec`` for a threshold of its own."""
     config = _shipped_step_config(name, spec)
-    return None if config is None else config.alarm_threshold
+    return config is not None and (config.alarm_fpr is not None or config.alarm_threshold is not None)
+
+
+def fallback_alarm_threshold(name: str, spec: RobotSpec, model: ThresholdsByRate | None = None) -> float | None:
+    """The monitor threshold the shipped fallback ``name`` asks for on ``spec`` with ``model``
+    (None: the model's own), without building it (:func:`asked_threshold`)."""
+    config = _shipped_step_config(name, spec)
+    return None if config is None else asked_threshold(config.alarm_fpr, config.alarm_threshold, model)
 
 
 def fallback_wants_reflex(name: str, spec: RobotSpec) -> bool:

@@ -46,7 +46,8 @@ STEP_LIMITS = {
     "talos": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.60),
     "g1": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.20, max_width_m=0.50),
 }
-# The monitor threshold the step asks for: a false alarm costs a step, not a fall (stepping at
+# The monitor threshold the step asks for on a model without a false-alarm curve (Talos's shipped
+# one predates them; see STEP_ALARM_FPR): a false alarm costs a step, not a fall (stepping at
 # the onset of 24 safe Talos pushes, 0.3-0.9x the threshold from every 45 deg, floored none; of
 # 61 in a larger study, none since the soles' yaw torque is bounded, one incipient push before;
 # but see the knife edge in docs/experiments.md), and an alarm at 0.3 comes 0.40 s after the onset
@@ -59,6 +60,15 @@ STEP_ALARM_THRESHOLD = 0.3
 # reflex both saved the same 49 of 58 would-fall pushes of the count-30 study, run for run, with
 # 16 safe pushes stepped on at 0.9 against 33 (docs/experiments.md, 2026-12-21, eighth session).
 G1_STEP_ALARM_THRESHOLD = 0.9
+# A probability is a point on one model's scale, a false-alarm rate is not: what step asks each
+# model for is the threshold at which this share of its validation set's safe trajectories alarms
+# (whole trajectories). Each robot keeps the level its fixed threshold had on its model: Talos's
+# 0.3 alarmed on 46 of 160 (0.29) validation safe trajectories (0.31 of talos-omni-test's safe
+# pushes); G1's 0.9 on 36 of 260 (0.14) of the 2900-episode model's, 0.11 of g1-omni-test's, and
+# G1 asks for 0.12: on the 5000-episode model 0.12 is 0.59, where its step studies (0.6) saved
+# what the 2900-episode one did at 0.9, run counts the same (docs/experiments.md, 2026-12-22).
+STEP_ALARM_FPR = 0.29
+G1_STEP_ALARM_FPR = 0.12
 
 
 @dataclass(frozen=True)
@@ -86,8 +96,12 @@ class StepConfig:
     moved by then needs no step (standing again: a push that moves it out later still steps);
     replan_fraction: the landing point follows the predicted capture point over this first fraction
     of the swing, then stays; overshoot_m: the landing point's lead on the predicted capture point
-    along its motion [m]; alarm_threshold: the monitor threshold the fallback asks for (None: the
-    model's calibrated one); capture_point_reflex: whether it asks to be engaged also by the
+    along its motion [m]; alarm_fpr: the false-alarm rate the fallback accepts (a share of survived
+    pushes it engages on): it asks the monitor for the model's threshold at that rate, from the
+    curve a trained model carries (:meth:`safety_monitor.runtime.predictor.FallPredictor.threshold_at_fpr`);
+    alarm_threshold: the probability asked for where the model has no curve (trained before
+    the library made them), or where ``alarm_fpr`` is None (both None: the model's calibrated
+    threshold); capture_point_reflex: whether it asks to be engaged also by the
     capture-point reflex (:class:`safety_monitor.runtime.capture_point_reflex.CapturePointReflex`:
     the capture point out of the loaded soles' polygon, looked at every control tick), whichever of
     it and the monitor alarms first. On by default: the monitor's 40 Hz windows need 45-200 ms after
@@ -158,6 +172,7 @@ class StepConfig:
     capture_margin_m: float = 0.03
     replan_fraction: float = 0.6
     overshoot_m: float = 0.06
+    alarm_fpr: float | None = STEP_ALARM_FPR
     alarm_threshold: float | None = STEP_ALARM_THRESHOLD
     capture_point_reflex: bool = True
     torsion_limit: bool = True
@@ -181,6 +196,10 @@ class StepConfig:
             raise InvalidConfigError("max_steps must be at least 1", "max_steps")
         if self.prompt_step_s is not None and not 0 <= self.prompt_step_s <= self.settle_s:
             raise InvalidConfigError("prompt_step_s must be in [0, settle_s] s, or None", "prompt_step_s")
+        if self.alarm_fpr is not None and not 0 < self.alarm_fpr < 1:
+            raise InvalidConfigError("alarm_fpr must be in (0, 1), or None", "alarm_fpr")
+        if self.alarm_threshold is not None and not 0 < self.alarm_threshold < 1:
+            raise InvalidConfigError("alarm_threshold must be in (0, 1), or None", "alarm_threshold")
         if self.crouch_tilt_deg is not None and not 0 < self.crouch_tilt_deg < 90:
             raise InvalidConfigError("crouch_tilt_deg must be in (0, 90) deg, or None", "crouch_tilt_deg")
 
@@ -213,14 +232,16 @@ STEP_CONFIGS = {
         swing_kp=200.0,
         swing_kd=28.0,
         joint_limit_braking_radps2=200.0,
+        alarm_fpr=G1_STEP_ALARM_FPR,
         alarm_threshold=G1_STEP_ALARM_THRESHOLD,
     ),
 }
 
 
 class StepFallback:
-    """Stepping recovery (see the module doc). ``alarm_threshold``: the monitor threshold this
-    fallback asks for (``config.alarm_threshold``; None: the model's); ``capture_point_reflex``:
+    """Stepping recovery (see the module doc). ``alarm_fpr`` and ``alarm_threshold``: the
+    false-alarm rate and the fixed threshold that give the monitor threshold this fallback asks for
+    (``config``'s; :func:`controller.fallbacks.asked_threshold`); ``capture_point_reflex``:
     whether it asks for the capture-point reflex as a second trigger (``config``'s). ``solver``: the QP backend
     (:func:`controller.qp_solvers.make_backend`); DAQP by default: with the joint-limit rows OSQP
     ran out of iterations on 1 % of a lateral step's ticks (each a tick of gravity compensation
@@ -235,6 +256,7 @@ class StepFallback:
             raise InvalidConfigError(f"no step limits for robot {spec.name!r}", "robot")
         self.spec = spec
         self.config = config or STEP_CONFIGS.get(spec.name, StepConfig())
+        self.alarm_fpr = self.config.alarm_fpr
         self.alarm_threshold = self.config.alarm_threshold
         self.capture_point_reflex = self.config.capture_point_reflex
         self.limits = STEP_LIMITS[spec.name]

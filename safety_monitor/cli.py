@@ -24,6 +24,7 @@ from safety_monitor.scenarios.fallback_study import TRIGGERS
 
 if TYPE_CHECKING:
     from safety_monitor.data.dataset import Dataset
+    from safety_monitor.runtime.predictor import FallPredictor
 
 
 def _table(rows: list[tuple[str, str]]) -> None:
@@ -418,11 +419,23 @@ def _train(args: argparse.Namespace) -> int:
         report,
         markdown,
         f"# {model.robot} fall predictor\n\nMade by `{command}`; training {model.training['wall_s']:.0f} s"
-        f"{_host_words(model.training.get('host'))}.\n",
+        f"{_host_words(model.training.get('host'))}.\n{_curve_words(model)}",
     )
     figure(model, data, out / "figure.png")
     print(markdown)
     return 0
+
+
+def _curve_words(model: FallPredictor) -> str:
+    """The false-alarm curve at a few rates, for the report's header ('' without one)."""
+    curve = model.false_alarm_curve
+    if curve is None:
+        return ""
+    points = ", ".join(f"{rate:g}: {model.threshold_at_fpr(rate):.4f}" for rate in (0.02, 0.05, 0.1, 0.2, 0.3))
+    return (
+        f"\nThreshold by false-alarm rate on the {curve.safe_trajectories} {curve.source} safe trajectories "
+        f"(whole length; the calibrated threshold {model.threshold:.4f}): {points}.\n"
+    )
 
 
 def _calibrate(args: argparse.Namespace) -> int:
@@ -529,10 +542,12 @@ def _positive_int(text: str) -> int:
 
 
 def _step_thresholds() -> str:
-    """The eager thresholds the shipped ``step`` asks for, per robot, for the help texts."""
+    """The false-alarm rates the shipped ``step`` asks each robot's model for, for the help texts."""
     from controller.step_fallback import STEP_CONFIGS
 
-    return ", ".join(f"{robot} {config.alarm_threshold:g}" for robot, config in STEP_CONFIGS.items())
+    rates = ", ".join(f"{robot} {config.alarm_fpr:g}" for robot, config in STEP_CONFIGS.items())
+    fixed = ", ".join(f"{robot} {config.alarm_threshold:g}" for robot, config in STEP_CONFIGS.items())
+    return f"the model's threshold at false-alarm rate {rates}; {fixed} for a model without a curve"
 
 
 def _add_state_argument(

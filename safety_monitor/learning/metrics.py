@@ -176,3 +176,25 @@ def lowest_threshold_with_zero_fpr(
     else:
         top = float(safe_scores.max()) if len(safe_scores) else -np.inf
     return float(np.nextafter(top, np.inf)) if np.isfinite(top) else float(np.min(scores))
+
+
+def thresholds_by_false_alarm_rate(
+    scores: np.ndarray, owner: np.ndarray, episodes: Sequence[Episode], rates: Sequence[float]
+) -> tuple[list[float], int]:
+    """For each rate, the lowest threshold under which at most that share of the safe ``episodes``
+    alarms (a score at or over the threshold in any of its windows, ``owner`` naming each
+    window's episode), and the number of safe episodes. A rate that allows k of n alarms puts
+    the threshold one float step over the (k+1)-th highest safe peak."""
+    safe = np.flatnonzero([not e.fell for e in episodes])
+    if not len(safe):
+        raise ValueError("no safe episode to count false alarms on")
+    peaks = np.full(len(episodes), -np.inf)
+    np.maximum.at(peaks, owner, scores)
+    ordered = np.sort(peaks[safe])[::-1]
+    n = len(ordered)
+    thresholds = []
+    for rate in rates:
+        allowed = math.floor(rate * n + 1e-9)  # alarmed trajectories the rate allows
+        top = ordered[allowed] if allowed < n else ordered[-1]
+        thresholds.append(float(np.nextafter(top, np.inf)) if np.isfinite(top) else float(np.min(scores)))
+    return thresholds, n

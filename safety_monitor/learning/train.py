@@ -26,11 +26,17 @@ from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import Dataset
 from safety_monitor.learning.baselines import RULES, tune_rule
 from safety_monitor.learning.cnn import Cnn1d, CnnConfig
-from safety_monitor.learning.metrics import first_alarms, lowest_threshold_with_zero_fpr, outcomes, summarise
+from safety_monitor.learning.metrics import (
+    first_alarms,
+    lowest_threshold_with_zero_fpr,
+    outcomes,
+    summarise,
+    thresholds_by_false_alarm_rate,
+)
 from safety_monitor.learning.windows import WINDOW, Episode, Windows, episodes_from, make_windows, split_episodes
 from safety_monitor.progress import progress_bar
 from safety_monitor.runtime.numpy_cnn import NumpyCnn, fault_probability, merge_members, sigmoid
-from safety_monitor.runtime.predictor import FallPredictor, lead_time_class
+from safety_monitor.runtime.predictor import FALSE_ALARM_LEVELS, FallPredictor, FalseAlarmCurve, lead_time_class
 from safety_monitor.runtime.scaler import MinMaxScaler
 
 
@@ -303,6 +309,28 @@ def calibration_threshold(
     return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, safe)
 
 
+def false_alarm_curve(
+    classifier: dict[str, np.ndarray],
+    scaler: MinMaxScaler,
+    episodes: Sequence[Episode],
+    frame: DcmFrame | None,
+    subtract_initial: bool,
+    threshold: float,
+    source: str = "validation",
+) -> FalseAlarmCurve:
+    """The classifier's thresholds at the rates of :data:`FALSE_ALARM_LEVELS`, over the safe
+    ``episodes``' whole trajectories (a deployed monitor sees no onset), none above ``threshold``."""
+    w = make_windows(episodes, from_fault=False, subtract_initial=subtract_initial, frame=frame)
+    p = fault_probability(classifier, scaler.transform(w.x))
+    values, n = thresholds_by_false_alarm_rate(p, w.episode, episodes, FALSE_ALARM_LEVELS)
+    return FalseAlarmCurve(
+        fpr=FALSE_ALARM_LEVELS,
+        threshold=tuple(min(v, threshold) for v in values),
+        safe_trajectories=n,
+        source=source,
+    )
+
+
 def train(
     dataset: Dataset,
     config: TrainConfig | None = None,
@@ -494,6 +522,16 @@ def train(
             f"(validation FNR {val_fnr:.3f}, lead {val_lead:.2f} s)"
         )
 
+    curve = None
+    if any(not e.fell for e in val_e):  # a validation split with no safe trajectory has no rate to count
+        curve = false_alarm_curve(classifier, scaler, val_e, clf_frame, config.subtract_initial, threshold)
+        say(
+            f"classifier: false-alarm curve on {curve.safe_trajectories} validation safe trajectories, "
+            f"threshold {curve.threshold[9]:.4f} at rate {curve.fpr[9]:.2f}"
+        )
+    else:
+        say("classifier: no safe validation trajectory, no false-alarm curve")
+
     # --- lead-time classifier and regressor ----------------------------------------------------
     lead_train_e = [all_lead[positions[e.index]] for e in train_e if e.fell]
     lead_w = make_windows(lead_train_e, from_fault=True, subtract_initial=config.subtract_initial, frame=lead_frame)
@@ -580,6 +618,7 @@ def train(
         feature_set=features.name,
         classifier_frame=config.classifier_frame,
         lead_time_frame=config.lead_time_frame,
+        false_alarm_curve=curve,
         training={
             "config": asdict(config),
             "wall_s": time.perf_counter() - started,

@@ -13,10 +13,36 @@ import numpy as np
 
 from models.dcm_frame import DcmFrame, frame_of
 from models.features import FEATURE_SETS
+from robots.errors import InvalidConfigError
 from safety_monitor.runtime.cnn_config import CnnConfig
 from safety_monitor.runtime.scaler import MinMaxScaler
 
 INTERVALS = ("[0,1]", "(1,2]", "(2,H]")
+# The false-alarm rates a trained model's curve holds a threshold for: 0.01 to 0.50.
+FALSE_ALARM_LEVELS = tuple(round(0.01 * k, 2) for k in range(1, 51))
+
+
+@dataclass(frozen=True)
+class FalseAlarmCurve:
+    """A model's alarm threshold as a function of the false-alarm rate it accepts: for each rate in
+    ``fpr`` (increasing), the lowest threshold under which at most that share of the
+    ``safe_trajectories`` safe trajectories of ``source`` alarms anywhere on their whole length.
+    A probability is a point on one model's scale; a rate means the same on every model, so a
+    fallback whose false alarm costs little (a step) asks for a rate and each model answers
+    with its own threshold (:meth:`FallPredictor.threshold_at_fpr`)."""
+
+    fpr: tuple[float, ...]
+    threshold: tuple[float, ...]
+    safe_trajectories: int
+    source: str = "validation"
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "source": self.source,
+            "safe_trajectories": self.safe_trajectories,
+            "fpr": list(self.fpr),
+            "threshold": list(self.threshold),
+        }
 
 
 @dataclass
@@ -50,6 +76,20 @@ class FallPredictor:
     # Each component's windows as recorded ("midsole") or in the DCM's frame ("dcm", models.dcm_frame).
     classifier_frame: str = "midsole"
     lead_time_frame: str = "midsole"
+    # Thresholds by false-alarm rate (None: a model trained before the library made them).
+    false_alarm_curve: FalseAlarmCurve | None = None
+
+    def threshold_at_fpr(self, fpr: float) -> float | None:
+        """The lowest threshold whose false-alarm rate on the curve's safe trajectories is at most
+        ``fpr`` (a rate under the curve's first: the model's own threshold); None when the model
+        has no curve. Never above the model's threshold (calibration may have raised that one)."""
+        if not 0.0 < fpr < 1.0:
+            raise InvalidConfigError(f"a false-alarm rate is in (0, 1), got {fpr!r}", "fpr")
+        curve = self.false_alarm_curve
+        if curve is None:
+            return None
+        allowed = [t for f, t in zip(curve.fpr, curve.threshold, strict=True) if f <= fpr + 1e-12]
+        return min([self.threshold, *allowed])
 
     @property
     def classifier_dcm_frame(self) -> DcmFrame | None:

@@ -17,7 +17,7 @@ from models.dcm_frame import FRAMES
 from models.features import FEATURE_SETS
 from robots.errors import SafetyMonitorError
 from safety_monitor.runtime.cnn_config import CnnConfig
-from safety_monitor.runtime.predictor import FallPredictor
+from safety_monitor.runtime.predictor import FallPredictor, FalseAlarmCurve
 from safety_monitor.runtime.scaler import MinMaxScaler
 
 # Sample rates the networks can be run at [Hz]: above 1 kHz is faster than any control loop here.
@@ -142,3 +142,31 @@ def check_predictor(model: FallPredictor, where: str = "model") -> None:
     check_arrays(model.logistic, {"weight": (1, logistic_inputs), "bias": (1,)}, where, "logistic")
     _check_scaler(model.classifier_scaler, len(features.classifier), where, "classifier.scaler")
     _check_scaler(model.lead_time_scaler, len(features.lead_time), where, "lead_time.scaler")
+    if model.false_alarm_curve is not None:
+        _check_curve(model.false_alarm_curve, model.threshold, where)
+
+
+def _check_curve(curve: FalseAlarmCurve, threshold: float, where: str) -> None:
+    """Rates increasing in (0, 1), one threshold each in (0, threshold], none rising with the rate:
+    a curve that breaks these would hand a fallback a threshold that means another rate."""
+    field = "classifier.false_alarm_curve"
+    count = curve.safe_trajectories
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise _fail(where, f"{field}.safe_trajectories", f"must be a positive whole number, got {count!r}")
+    if not curve.fpr or len(curve.fpr) != len(curve.threshold):
+        raise _fail(
+            where,
+            field,
+            f"must hold as many thresholds as rates, at least one ({len(curve.fpr)} rates, "
+            f"{len(curve.threshold)} thresholds)",
+        )
+    for rate in curve.fpr:
+        _check_number(rate, where, f"{field}.fpr", 0.0, 1.0, open_ends=True)
+    for value in curve.threshold:
+        _check_number(value, where, f"{field}.threshold", 0.0, 1.0, open_ends=True)
+        if value > threshold:
+            raise _fail(where, f"{field}.threshold", f"holds {value!r}, above the classifier's threshold {threshold!r}")
+    if any(b <= a for a, b in zip(curve.fpr, curve.fpr[1:], strict=False)):
+        raise _fail(where, f"{field}.fpr", "must increase")
+    if any(b > a for a, b in zip(curve.threshold, curve.threshold[1:], strict=False)):
+        raise _fail(where, f"{field}.threshold", "must not rise as the rate does")

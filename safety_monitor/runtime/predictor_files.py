@@ -19,16 +19,19 @@ from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError, SafetyMonitorError
 from safety_monitor.atomic_write import atomic_path, write_atomic_bytes
 from safety_monitor.runtime.cnn_config import CnnConfig
-from safety_monitor.runtime.predictor import FallPredictor
+from safety_monitor.runtime.predictor import FallPredictor, FalseAlarmCurve
 from safety_monitor.runtime.predictor_checks import PredictorCheckError, check_predictor
 from safety_monitor.runtime.scaler import MinMaxScaler
 
+# 5: the classifier's false-alarm curve (thresholds by rate, for a fallback that asks for a rate);
+#    a 4 file is read without one, while a library that knows only 4 refuses a 5 file: it would
+#    hand ``step`` its robot's fixed threshold, a point on another model's scale.
 # 4: each network's frame ("midsole" or "dcm", models.dcm_frame); a 3 file is read as midsole
 #    (what it means), while a library that knows only 3 refuses a 4 file instead of ignoring the frame.
 # 3: the feature set is named ("omni" sees the frontal plane; "sagittal" is the paper's).
 # 2: features in the base-heading mid-sole frame, lead times to the 0.45 m (Talos) fall level.
-MODEL_FORMAT = "safety-monitor-model/4"
-_READABLE = (MODEL_FORMAT, "safety-monitor-model/3")
+MODEL_FORMAT = "safety-monitor-model/5"
+_READABLE = (MODEL_FORMAT, "safety-monitor-model/4", "safety-monitor-model/3")
 _REGENERATE = (
     "regenerate the data set with this library (safety-monitor generate) and train the model again "
     "(safety-monitor train)"
@@ -70,6 +73,7 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
             "scaler": model.classifier_scaler.to_json(),
             "threshold": model.threshold,
             "frame": model.classifier_frame,
+            **({} if model.false_alarm_curve is None else {"false_alarm_curve": model.false_alarm_curve.to_json()}),
         },
         "lead_time": {
             "features": list(FEATURE_SETS[model.feature_set].lead_time),
@@ -112,7 +116,7 @@ def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredi
             f"{meta_path}: format {meta.get('format')!r}, expected {MODEL_FORMAT!r}: {_REGENERATE}", "format"
         )
     field = _Fields(meta, meta_path)
-    modern = meta["format"] == MODEL_FORMAT
+    modern = meta["format"] != "safety-monitor-model/3"
     model_robot = field.get("robot", str)
     if robot is not None and model_robot != robot:
         raise PredictorFileError(f"model {directory} was trained for {model_robot!r}, not {robot!r}", "robot")
@@ -163,6 +167,7 @@ def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredi
         feature_set=features.name,
         classifier_frame=field.get("classifier.frame", str) if modern else "midsole",
         lead_time_frame=field.get("lead_time.frame", str) if modern else "midsole",
+        false_alarm_curve=field.curve("classifier.false_alarm_curve") if meta["format"] == MODEL_FORMAT else None,
     )
     try:
         check_predictor(model, str(directory))
@@ -205,6 +210,32 @@ class _Fields:
             return CnnConfig(**data)
         except InvalidConfigError as exc:
             raise PredictorFileError(f"{self.path}: {dotted}: {exc}", f"{dotted}.{exc.field}") from exc
+
+    def curve(self, dotted: str) -> FalseAlarmCurve | None:
+        """The curve at ``dotted``, None where the file has none; its values checked by check_predictor."""
+        parent, _, name = dotted.rpartition(".")
+        if name not in self.get(parent, dict):
+            return None
+        data = self.get(dotted, dict)
+        if set(data) != {"source", "safe_trajectories", "fpr", "threshold"}:
+            raise PredictorFileError(
+                f"{self.path}: {dotted} must hold source, safe_trajectories, fpr and threshold, got {sorted(data)}",
+                dotted,
+            )
+        lists = {}
+        for part in ("fpr", "threshold"):
+            values = data[part]
+            if not isinstance(values, list) or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) for v in values
+            ):
+                raise PredictorFileError(f"{self.path}: {dotted}.{part} must be a list of numbers", f"{dotted}.{part}")
+            lists[part] = tuple(float(v) for v in values)
+        return FalseAlarmCurve(
+            fpr=lists["fpr"],
+            threshold=lists["threshold"],
+            safe_trajectories=self.get(f"{dotted}.safe_trajectories", int),
+            source=self.get(f"{dotted}.source", str),
+        )
 
     def scaler(self, dotted: str) -> MinMaxScaler:
         data = self.get(dotted, dict)

@@ -51,7 +51,7 @@ def run_demo(
     workers: int = 2,
     state: str = "true",
 ) -> list[DemoRow]:
-    from controller.fallbacks import fallback_alarm_threshold
+    from controller.fallbacks import fallback_asks_threshold
 
     spec = load_spec(robot)
     links = spec.pushed_links
@@ -64,7 +64,7 @@ def run_demo(
     plain = list(run_jobs([ScenarioJob(s, model, keep_trace=True) for s in scenarios], workers))
     jobs: list[tuple[Scenario, str]] = []
     for name in fallbacks:
-        eager = fallback_alarm_threshold(name, spec) is not None
+        eager = fallback_asks_threshold(name, spec)
         jobs += [(s, name) for s, r in zip(scenarios, plain, strict=True) if eager or r.alarm_time_s is not None]
     results = run_jobs([ScenarioJob(s, model, name, True) for s, name in jobs], workers)
     engaged = dict(zip(jobs, results, strict=True))

@@ -22,12 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.fallbacks import fallback_alarm_threshold, fallback_wants_reflex
+from controller.fallbacks import fallback_alarm_threshold, fallback_asks_threshold, fallback_wants_reflex
 from robots import RobotSpec, load_spec
 from robots.errors import InvalidConfigError
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
+from safety_monitor.runtime.predictor_files import load_predictor
 from safety_monitor.scenarios.parallel import TRIGGERS, ScenarioJob, run_jobs
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario, push_threshold_n
 
@@ -121,8 +122,7 @@ def run_study(study: FallbackStudy, workers: int = 1, progress: bool = True) -> 
     # alarmed: every scenario runs with it.
     spec = load_spec(study.robot)
     own_trigger = {
-        f: (study.threshold is None and fallback_alarm_threshold(f, spec) is not None)
-        or trigger_of(study, f, spec) != "monitor"
+        f: (study.threshold is None and fallback_asks_threshold(f, spec)) or trigger_of(study, f, spec) != "monitor"
         for f in study.fallbacks
     }
     alarmed = [
@@ -212,6 +212,7 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
     push's, which ``engaged_after_onset_s`` counts from); ``threshold``: the alarm threshold the run's monitor used
     (None: the model's calibrated one; ``trigger`` onset runs use none)."""
     spec = load_spec(study.robot)
+    model = load_predictor(study.model, robot=spec.name)
     baseline = {id(r.scenario): r.result.fell for r in runs if r.fallback == "none"}
     rows = []
     for run in runs:
@@ -222,7 +223,9 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
             trigger, threshold = "onset", None
         else:
             trigger = trigger_of(study, run.fallback, spec)
-            threshold = study.threshold if study.threshold is not None else fallback_alarm_threshold(run.fallback, spec)
+            threshold = study.threshold
+            if threshold is None:
+                threshold = fallback_alarm_threshold(run.fallback, spec, model)
         engaged = r.fallback_time_s
         last_onset = s.pushes(spec)[-1].start_s  # an intermittent run's second push
         rows.append(

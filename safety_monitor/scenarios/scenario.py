@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from controller.fallbacks import make_fallback
+from controller.fallbacks import asked_threshold, make_fallback
 from controller.loop import ControlLoop
 from controller.plugins import Fallback, Plugin, Tick
 from controller.state_source import EstimatedState
@@ -294,11 +294,16 @@ def run_scenario(
         plugins = (*plugins, CapturePointReflex(spec))
     if fallback is not None and model is None and not plugins:
         raise InvalidConfigError("a fallback needs a trigger: give a model or alarm-raising plugins", "fallback")
-    # A fallback that does no harm on a false alarm (step) asks for an eager monitor; a threshold
-    # given by the caller wins.
-    eager = getattr(fallback, "alarm_threshold", None)
-    if eager is not None and (monitor_config is None or monitor_config.threshold is None):
-        monitor_config = replace(monitor_config or MonitorConfig(), threshold=eager)
+    if isinstance(model, str | Path) and monitor_kind != "process":
+        model = load_predictor(model, robot=spec.name)  # another robot's model: a clear error now
+    # A fallback that does no harm on a false alarm (step) asks for an eager monitor: the model's
+    # threshold at the false-alarm rate it accepts; a threshold given by the caller wins.
+    fpr, fixed = getattr(fallback, "alarm_fpr", None), getattr(fallback, "alarm_threshold", None)
+    if (fpr is not None or fixed is not None) and (monitor_config is None or monitor_config.threshold is None):
+        curve = load_predictor(model, robot=spec.name) if isinstance(model, str | Path) else model
+        eager = asked_threshold(fpr, fixed, curve)
+        if eager is not None:
+            monitor_config = replace(monitor_config or MonitorConfig(), threshold=eager)
     monitor: FallMonitor | ProcessMonitor | None = None
     if monitor_kind == "process":
         from safety_monitor.runtime.monitor_process import ProcessMonitor
@@ -307,8 +312,7 @@ def run_scenario(
         # A simulation: the verdict is waited for on its due tick, so that a seed gives one trajectory.
         monitor = ProcessMonitor(model, spec, monitor_config, simulation_lockstep=True)
     elif model is not None:
-        if isinstance(model, str | Path):
-            model = load_predictor(model, robot=spec.name)  # another robot's model: a clear error now
+        assert isinstance(model, FallPredictor)
         monitor = FallMonitor(model, spec, monitor_config)
     try:
         return _run(scenario, spec, monitor, fallback, plugins, solver, video, video_fps, wall0)

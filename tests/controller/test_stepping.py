@@ -211,12 +211,18 @@ def test_adding_and_removing_a_task_restores_the_problem(qp: StandingQP) -> None
 
 @pytest.mark.parametrize("robot", ["talos", "g1"])
 def test_the_threshold_a_fallback_asks_for_is_known_without_building_it(robot: str) -> None:
-    from controller.fallbacks import FALLBACKS, fallback_alarm_threshold, make_fallback
+    from controller.fallbacks import FALLBACKS, asked_threshold, fallback_alarm_threshold, make_fallback
     from robots import load_spec
+    from safety_monitor.pretrained import pretrained_dir
+    from safety_monitor.runtime.predictor_files import load_predictor
 
     spec = load_spec(robot)
+    model = load_predictor(pretrained_dir(robot))
     for name in FALLBACKS:
-        assert fallback_alarm_threshold(name, spec) == getattr(make_fallback(name, spec), "alarm_threshold", None)
+        fallback = make_fallback(name, spec)
+        fpr, fixed = getattr(fallback, "alarm_fpr", None), getattr(fallback, "alarm_threshold", None)
+        assert fallback_alarm_threshold(name, spec) == fixed
+        assert fallback_alarm_threshold(name, spec, model) == asked_threshold(fpr, fixed, model)
 
 
 def test_a_base_tilted_past_the_limit_hands_over_to_the_crouch_for_good() -> None:

@@ -146,7 +146,7 @@ def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
     # A model of an older format (sagittal features unnamed) is refused with what to do.
     meta["format"] = "safety-monitor-model/2"
     (broken / "model.json").write_text(json.dumps(meta))
-    with pytest.raises(PredictorFileError, match=r"expected 'safety-monitor-model/4'.*regenerate") as err:
+    with pytest.raises(PredictorFileError, match=r"expected 'safety-monitor-model/5'.*regenerate") as err:
         load_predictor(broken)
     assert err.value.field == "format"
 

@@ -254,3 +254,54 @@ def test_any_corrupted_model_file_is_refused_whole(scratch: Path, name: str, off
                 load_predictor(scratch)
     finally:
         path.write_bytes(original)
+
+
+def _curve(change: Callable[[dict[str, Any]], None]) -> Callable[[dict[str, Any]], None]:
+    def edit(meta: dict[str, Any]) -> None:
+        change(meta["classifier"]["false_alarm_curve"])
+
+    return edit
+
+
+def _above_threshold(curve: dict[str, Any]) -> None:
+    curve["threshold"][0] = 0.99999
+
+
+CURVE = "classifier.false_alarm_curve"
+CURVE_CASES = [
+    (_curve(lambda c: c["threshold"].reverse()), f"{CURVE}.threshold"),  # rising with the rate
+    (_curve(_above_threshold), f"{CURVE}.threshold"),  # stricter than the model itself
+    (_curve(lambda c: c["fpr"].__setitem__(0, 0.0)), f"{CURVE}.fpr"),
+    (_curve(lambda c: c["fpr"].reverse()), f"{CURVE}.fpr"),
+    (_curve(lambda c: c["fpr"].pop()), CURVE),  # one rate short of the thresholds
+    (_curve(lambda c: c.pop("source")), CURVE),
+    (_curve(lambda c: c.__setitem__("safe_trajectories", 0)), f"{CURVE}.safe_trajectories"),
+    (_curve(lambda c: c.__setitem__("safe_trajectories", 12.5)), f"{CURVE}.safe_trajectories"),
+    (_curve(lambda c: c["threshold"].__setitem__(3, "0.5")), f"{CURVE}.threshold"),
+    (_curve(lambda c: c["threshold"].__setitem__(3, float("nan"))), f"{CURVE}.threshold"),
+    (_set(CURVE, [0.1, 0.5]), CURVE),
+]
+
+
+@pytest.mark.parametrize(("change", "field"), CURVE_CASES, ids=[f"{f}-{k}" for k, (_, f) in enumerate(CURVE_CASES)])
+def test_a_corrupt_false_alarm_curve_is_refused_naming_the_field(
+    tmp_path: Path, change: Callable[[dict[str, Any]], None], field: str
+) -> None:
+    """A curve that would hand a fallback a threshold meaning another rate is refused whole."""
+    directory = tmp_path / "g1"
+    shutil.copytree(pretrained_dir("g1"), directory)
+    _edit_json(directory, change)
+    with pytest.raises(PredictorFileError) as refused:
+        load_predictor(directory)
+    assert refused.value.field == field, str(refused.value)
+
+
+def test_a_format_4_file_reads_without_a_curve_and_a_5_file_must_hold_a_well_formed_one(tmp_path: Path) -> None:
+    directory = tmp_path / "g1"
+    shutil.copytree(pretrained_dir("g1"), directory)
+    assert load_predictor(directory).false_alarm_curve is not None
+    _edit_json(directory, _set("format", "safety-monitor-model/4"))
+    assert load_predictor(directory).false_alarm_curve is None  # format 4 had none: not read
+    _edit_json(directory, _set("format", "safety-monitor-model/5"))
+    _edit_json(directory, _drop(CURVE))
+    assert load_predictor(directory).false_alarm_curve is None  # optional: a model made without one

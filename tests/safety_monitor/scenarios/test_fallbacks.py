@@ -138,14 +138,16 @@ def test_the_step_fallback_asks_for_an_eager_monitor_and_steps_on_its_alarm() ->
 
 def test_steps_eager_trigger_never_steps_a_robot_standing_still(spec: RobotSpec) -> None:
     """`step`'s own trigger (its eager threshold on the shipped model, and the capture-point reflex)
-    on a robot that stands 3 s unpushed: no alarm, no step. The threshold is the robot's own, under
-    its model's calibrated one (a probability is a point on one model's scale: G1 asks 0.9)."""
+    on a robot that stands 3 s unpushed: no alarm, no step. The threshold is the model's own at its
+    robot's false-alarm rate (or the robot's fixed one, for a model without a curve), under the
+    model's calibrated one."""
     from controller.fallbacks import fallback_alarm_threshold
     from safety_monitor.runtime.predictor_files import load_predictor
     from safety_monitor.scenarios.scenario import run_scenario
 
-    eager = fallback_alarm_threshold("step", spec)
-    assert eager is not None and eager < load_predictor(pretrained_dir(spec.name)).threshold
+    model = load_predictor(pretrained_dir(spec.name))
+    eager = fallback_alarm_threshold("step", spec, model)
+    assert eager is not None and eager < model.threshold
     result = run_scenario(
         push_scenario(spec.name, "abrupt", 0.0, seed=0, duration_s=3.0),
         model=pretrained_dir(spec.name),

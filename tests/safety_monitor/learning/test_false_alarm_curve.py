@@ -1,0 +1,117 @@
+"""The false-alarm curve: thresholds by rate, how a trained model carries it, and how step asks it."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controller.fallbacks import asked_threshold, fallback_alarm_threshold
+from robots import G1, TALOS
+from robots.errors import InvalidConfigError
+from safety_monitor.data.dataset import load_dataset
+from safety_monitor.learning.metrics import thresholds_by_false_alarm_rate
+from safety_monitor.learning.train import false_alarm_curve, train
+from safety_monitor.learning.windows import Episode, make_windows
+from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.numpy_cnn import fault_probability
+from safety_monitor.runtime.predictor import FALSE_ALARM_LEVELS, FalseAlarmCurve
+from safety_monitor.runtime.predictor_files import load_predictor, save_predictor
+from tests.safety_monitor.conftest import SMALL
+
+
+def _episode(index: int, fell: bool) -> Episode:
+    empty = np.zeros(0)
+    return Episode(index, "abrupt", "sim", empty, np.zeros((0, 1)), empty, 0.0, 0.0, fell, None, {})
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    peaks=st.lists(
+        st.tuples(st.floats(0.0, 1.0, allow_nan=False), st.booleans(), st.integers(1, 4)), min_size=1, max_size=40
+    ),
+    rate=st.sampled_from(FALSE_ALARM_LEVELS),
+)
+def test_each_rate_gets_the_lowest_threshold_that_alarms_on_at_most_that_share(
+    peaks: list[tuple[float, bool, int]], rate: float
+) -> None:
+    """Invariants on any scores: at the threshold at most floor(rate n) safe trajectories alarm
+    (a score at or over it anywhere), and one float step lower, one more would; falls never count."""
+    episodes = [_episode(k, fell) for k, (_, fell, _) in enumerate(peaks)]
+    if all(e.fell for e in episodes):
+        with pytest.raises(ValueError, match="no safe episode"):
+            thresholds_by_false_alarm_rate(np.zeros(1), np.zeros(1, int), episodes, [rate])
+        return
+    # Each episode's windows: its peak and some lower scores.
+    scores = np.concatenate([np.r_[p, np.linspace(0.0, p, windows)] for p, _, windows in peaks])
+    owner = np.concatenate([np.full(windows + 1, k) for k, (_, _, windows) in enumerate(peaks)])
+    (threshold,), n = thresholds_by_false_alarm_rate(scores, owner, episodes, [rate])
+    safe_peaks = np.array([p for p, fell, _ in peaks if not fell])
+    assert n == len(safe_peaks)
+    allowed = math.floor(rate * n + 1e-9)
+    assert int((safe_peaks >= threshold).sum()) <= allowed
+    assert int((safe_peaks >= np.nextafter(threshold, -np.inf)).sum()) > allowed
+
+
+def test_a_trained_model_carries_its_curve_and_it_holds_on_validation(small_dataset: Path, tmp_path: Path) -> None:
+    """train's curve: the classifier's thresholds at every level on the validation split's safe
+    trajectories, whole length; saved and loaded as written; never over the model's threshold."""
+    config = dataclasses.replace(SMALL, test_count=4, val_fraction=0.4)
+    model, split = train(load_dataset(small_dataset), config, log=None)
+    curve = model.false_alarm_curve
+    assert curve is not None and curve.fpr == FALSE_ALARM_LEVELS and curve.source == "validation"
+    val = split["val"]
+    safe = [k for k, e in enumerate(val) if not e.fell]
+    assert curve.safe_trajectories == len(safe) > 0
+    w = make_windows(val, from_fault=False, frame=model.classifier_dcm_frame)
+    p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
+    peaks = np.array([p[w.episode == k].max() for k in safe])
+    for rate, threshold in zip(curve.fpr, curve.threshold, strict=True):
+        assert 0 < threshold <= model.threshold
+        assert (peaks >= threshold).sum() <= math.floor(rate * len(safe) + 1e-9)
+    again = false_alarm_curve(
+        model.classifier, model.classifier_scaler, val, model.classifier_dcm_frame, False, model.threshold
+    )
+    assert again == curve
+    loaded = load_predictor(save_predictor(model, tmp_path / "model"))
+    assert loaded.false_alarm_curve == curve
+
+
+def test_a_rate_picks_the_curves_threshold_and_a_model_without_one_the_fixed_threshold() -> None:
+    model = load_predictor(pretrained_dir("g1"))
+    curve = FalseAlarmCurve(fpr=(0.05, 0.1, 0.2), threshold=(0.9, 0.7, 0.4), safe_trajectories=100)
+    model = dataclasses.replace(model, threshold=0.95, false_alarm_curve=curve)
+    assert model.threshold_at_fpr(0.1) == 0.7
+    assert model.threshold_at_fpr(0.15) == 0.7  # between levels: the stricter one, at most the rate asked
+    assert model.threshold_at_fpr(0.5) == 0.4
+    assert model.threshold_at_fpr(0.01) == 0.95  # under the curve: the model's own
+    for wrong in (0.0, 1.0, -0.1, float("nan")):
+        with pytest.raises(InvalidConfigError) as refused:
+            model.threshold_at_fpr(wrong)
+        assert refused.value.field == "fpr"
+    assert asked_threshold(0.1, 0.3, model) == 0.7
+    assert asked_threshold(None, 0.3, model) == 0.3  # no rate asked: the fixed one
+    assert asked_threshold(0.1, None, None) is None  # no model, no fixed one: the model's own
+    old = dataclasses.replace(model, false_alarm_curve=None)
+    assert old.threshold_at_fpr(0.1) is None and asked_threshold(0.1, 0.3, old) == 0.3
+
+
+def test_step_asks_each_shipped_model_for_its_robots_rate() -> None:
+    """G1's shipped model carries a curve: step's threshold on it is the curve's at G1's rate, not
+    the fixed 0.9 of a model without one; Talos's shipped model predates curves: its fixed 0.3."""
+    from controller.step_fallback import STEP_CONFIGS
+
+    g1 = load_predictor(pretrained_dir("g1"))
+    assert g1.false_alarm_curve is not None
+    rate = STEP_CONFIGS["g1"].alarm_fpr
+    assert rate is not None
+    assert fallback_alarm_threshold("step", G1, g1) == g1.threshold_at_fpr(rate) < g1.threshold
+    talos = load_predictor(pretrained_dir("talos"))
+    assert talos.false_alarm_curve is None
+    assert fallback_alarm_threshold("step", TALOS, talos) == STEP_CONFIGS["talos"].alarm_threshold
+    assert fallback_alarm_threshold("recover", G1, g1) is None
