@@ -90,16 +90,14 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
     whole = make_windows(
         clf, from_fault=False, subtract_initial=model.subtract_initial, frame=model.classifier_dcm_frame
     )
-    whole_alarms = first_alarms(
-        fault_probability(model.classifier, model.classifier_scaler.transform(whole.x)),
-        whole.end_time_s,
-        whole.episode,
-        len(clf),
-        model.threshold,
-    )
+    whole_p = fault_probability(model.classifier, model.classifier_scaler.transform(whole.x))
+    whole_alarms = first_alarms(whole_p, whole.end_time_s, whole.episode, len(clf), model.threshold)
     safe = [k for k, e in enumerate(clf) if not e.fell]
     early = [k for k, e in enumerate(clf) if e.fell and (a := whole_alarms[k]) is not None and a < e.fault_time_s]
     report["fpr_whole_trajectory"] = sum(whole_alarms[k] is not None for k in safe) / len(safe) if safe else 0.0
+    # How near the safe trajectory that came nearest came to the threshold (a safety case's margin).
+    safe_windows = np.isin(whole.episode, safe)
+    report["highest_safe_probability"] = float(whole_p[safe_windows].max()) if safe_windows.any() else None
     report["alarms_before_fault_on_unsafe"] = len(early)
 
     # Lead-time components on every window of the unsafe episodes between the onset and the fall.

@@ -239,7 +239,7 @@ def test_fallbacks_with_the_reflex_engages_step_no_later_than_the_monitor_alone(
 def test_simulate_steps_on_the_reflex_by_default_and_on_the_monitor_with_reflex_off(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    """G1's 226 N push at 113 deg (tests/safety_monitor/runtime/test_capture_point_reflex.py):
+    """G1's lateral push (tests/safety_monitor/runtime/test_capture_point_reflex.py):
     ``simulate --fallback step`` engages on the reflex and stands; ``--reflex off`` on the monitor,
     too late; the human-readable table says who engaged it."""
     from tests.safety_monitor.runtime.test_capture_point_reflex import LATERAL

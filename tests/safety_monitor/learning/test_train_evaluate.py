@@ -393,6 +393,12 @@ def test_evaluate_at_another_threshold(trained: Path, small_dataset: Path, capsy
 
     calibrated, eager = report(), report("--threshold", "0.02")
     assert eager["fpr"] >= calibrated["fpr"] and eager["fnr"] <= calibrated["fnr"]
+    # The nearest safe trajectory's peak decides the whole-trajectory FPR at any threshold.
+    peak = calibrated["highest_safe_probability"]
+    assert peak == eager["highest_safe_probability"] and 0.0 <= peak <= 1.0
+    for threshold in (peak, float(np.nextafter(peak, 2.0))):
+        whole = report("--threshold", repr(threshold))["fpr_whole_trajectory"]
+        assert (whole > 0) == (threshold <= peak), threshold
     if calibrated["fnr"] < 1.0 and eager["fnr"] < 1.0:
         assert eager["mean_response_time_s"] <= calibrated["mean_response_time_s"] + 1e-9
     assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset), "--threshold", "1.5"]) == 2

@@ -16,10 +16,11 @@ from safety_monitor.runtime.capture_point_reflex import REFLEX_REASON, CapturePo
 from safety_monitor.scenarios.parallel import ScenarioJob, _run
 from safety_monitor.scenarios.scenario import Scenario, push_scenario, run_scenario
 
-# A G1 study draw (`fallbacks --robot g1 --seed 1 --count 60 --fault abrupt`): 226 N at 113 deg
-# on the torso, 1.32x the threshold there. (The draw these tests used before G1's omni-cp model,
-# 249 N at 93 deg, the monitor alone now catches in time.)
-LATERAL = Scenario("g1", "abrupt", 226.24478587203092, direction_deg=113.08820241682879, seed=235653396)
+# A G1 study draw (`fallbacks --robot g1 --count 30`): 284 N at 108 deg on the torso, 1.60x the
+# threshold there; the shipped model at step's threshold alarms 0.10 s after the onset, the reflex
+# 0.02 s. (The draws these tests used before, 226 N at 113 deg and 249 N at 93 deg, G1's models
+# since then catch in time with the monitor alone.)
+LATERAL = Scenario("g1", "abrupt", 283.65846199697404, direction_deg=107.53060781481213, seed=426303516)
 
 
 def test_the_reflex_engages_step_in_time_for_a_lateral_push_the_monitor_alarms_too_late_for() -> None:

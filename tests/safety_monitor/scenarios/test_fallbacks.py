@@ -158,21 +158,30 @@ def test_steps_eager_trigger_never_steps_a_robot_standing_still(spec: RobotSpec)
     assert not result.fell
 
 
-def test_g1s_eager_threshold_is_its_own_a_gentle_push_steps_at_0_3_not_at_0_9() -> None:
-    """A forward push at 0.58x G1's threshold (a draw of the count-30 study): at 0.3, Talos's eager
-    threshold, G1's model alarms about 0.1 s after the onset and the robot takes a needless step; at
-    G1's own, 0.9 (step's default on G1), neither the monitor nor the reflex engages and it stands."""
-    from controller.step_fallback import G1_STEP_ALARM_THRESHOLD, STEP_ALARM_THRESHOLD
+def test_g1s_step_reads_its_threshold_off_the_models_curve_a_survived_push_steps() -> None:
+    """A forward push at 0.85x G1's threshold (a draw of the count-30 study) that the robot survives:
+    the calibrated monitor stays quiet; `step`, no threshold given, engages on the monitor at the
+    threshold the model's false-alarm curve gives at G1's rate (0.59 on the shipped model), takes a
+    needless step and stands. At 0.9, the fixed threshold G1 asked for before curves (the rate's
+    threshold on the 2900-episode model, a rate of 0.03 on this one), nothing engages."""
+    from controller.fallbacks import fallback_alarm_threshold
+    from controller.step_fallback import G1_STEP_ALARM_THRESHOLD
+    from robots import G1
+    from safety_monitor.runtime.predictor_files import load_predictor
     from safety_monitor.scenarios.parallel import ScenarioJob, _run
 
-    scenario = Scenario("g1", "abrupt", 61.71845649751262, 358.2347418847167, "torso_link", seed=2030045015)
+    scenario = Scenario("g1", "abrupt", 108.8419795716659, 24.008403156156504, "torso_link", seed=1995236120)
     model = str(pretrained_dir("g1"))
-    default = _run(ScenarioJob(scenario, model, "step"))
-    assert default.fallback_time_s is None and not default.fell
-    assert G1_STEP_ALARM_THRESHOLD > STEP_ALARM_THRESHOLD
-    eager = _run(ScenarioJob(scenario, model, "step", threshold=STEP_ALARM_THRESHOLD))
-    assert eager.fallback_time_s is not None and eager.alarm_source == "fall-monitor"
-    assert not eager.fell  # a needless step, not a fall
+    eager = fallback_alarm_threshold("step", G1, load_predictor(model))
+    assert eager is not None and eager < G1_STEP_ALARM_THRESHOLD
+    plain = _run(ScenarioJob(scenario, model))
+    assert plain.alarm_time_s is None and not plain.fell
+    stepped = _run(ScenarioJob(scenario, model, "step"))
+    assert stepped.alarm_source == "fall-monitor" and stepped.fallback_time_s is not None
+    assert stepped.alarm_probability is not None and eager <= stepped.alarm_probability < G1_STEP_ALARM_THRESHOLD
+    assert not stepped.fell and stepped.recovered  # a needless step, not a fall
+    fixed = _run(ScenarioJob(scenario, model, "step", threshold=G1_STEP_ALARM_THRESHOLD))
+    assert fixed.fallback_time_s is None and not fixed.fell
 
 
 def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> None:
