@@ -224,7 +224,9 @@ def asked_threshold(
 
 
 def fallback_asks_threshold(name: str, spec: RobotSpec) -> bool:
-    """Whether the shipped fallback ``name`` asks on ``spec`` for a threshold of its own."""
+    """Whether the shipped fallback ``name`` asks on ``spec`` for a threshold of its own (a rate
+    or a fixed one; a rate asked of a model without a curve, with no fixed one, resolves to the
+    model's own threshold)."""
     config = _shipped_step_config(name, spec)
     return config is not None and (config.alarm_fpr is not None or config.alarm_threshold is not None)
 

@@ -545,8 +545,8 @@ def _step_thresholds() -> str:
     """The false-alarm rates the shipped ``step`` asks each robot's model for, for the help texts."""
     from controller.step_fallback import STEP_CONFIGS
 
-    rates = ", ".join(f"{robot} {config.alarm_fpr:g}" for robot, config in STEP_CONFIGS.items())
-    fixed = ", ".join(f"{robot} {config.alarm_threshold:g}" for robot, config in STEP_CONFIGS.items())
+    rates = ", ".join(f"{robot} {config.alarm_fpr}" for robot, config in STEP_CONFIGS.items())
+    fixed = ", ".join(f"{robot} {config.alarm_threshold}" for robot, config in STEP_CONFIGS.items())
     return f"the model's threshold at false-alarm rate {rates}; {fixed} for a model without a curve"
 
 

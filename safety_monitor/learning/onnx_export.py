@@ -118,6 +118,8 @@ def export_description(model: FallPredictor) -> dict[str, object]:
                 "scaler": _scaler(model.classifier_scaler.minimum, model.classifier_scaler.span),
                 "output_meaning": "critical-fault logit: p = sigmoid(logit); alarm when p >= threshold",
                 "threshold": model.threshold,
+                # Thresholds by false-alarm rate (an eager monitor's, say a stepping fallback's).
+                **({} if model.false_alarm_curve is None else {"false_alarm_curve": model.false_alarm_curve.to_json()}),
             },
             "lead_time_classifier": {
                 "file": "lead_time_classifier.onnx",

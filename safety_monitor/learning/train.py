@@ -12,7 +12,7 @@ import dataclasses
 import hashlib
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -317,12 +317,19 @@ def false_alarm_curve(
     subtract_initial: bool,
     threshold: float,
     source: str = "validation",
+    log: Callable[[str], None] | None = None,
 ) -> FalseAlarmCurve:
     """The classifier's thresholds at the rates of :data:`FALSE_ALARM_LEVELS`, over the safe
     ``episodes``' whole trajectories (a deployed monitor sees no onset), none above ``threshold``."""
     w = make_windows(episodes, from_fault=False, subtract_initial=subtract_initial, frame=frame)
     p = fault_probability(classifier, scaler.transform(w.x))
     values, n = thresholds_by_false_alarm_rate(p, w.episode, episodes, FALSE_ALARM_LEVELS)
+    clamped = [rate for rate, v in zip(FALSE_ALARM_LEVELS, values, strict=True) if v > threshold]
+    if clamped and log is not None:
+        log(
+            f"false-alarm curve: at rates {clamped[0]:g}-{clamped[-1]:g} the model's threshold {threshold:.4f} "
+            "is lower than the whole-trajectory one: more safe trajectories may alarm there than the rate says"
+        )
     return FalseAlarmCurve(
         fpr=FALSE_ALARM_LEVELS,
         threshold=tuple(min(v, threshold) for v in values),
@@ -524,10 +531,11 @@ def train(
 
     curve = None
     if any(not e.fell for e in val_e):  # a validation split with no safe trajectory has no rate to count
-        curve = false_alarm_curve(classifier, scaler, val_e, clf_frame, config.subtract_initial, threshold)
+        curve = false_alarm_curve(classifier, scaler, val_e, clf_frame, config.subtract_initial, threshold, log=say)
+        at_tenth = curve.threshold[curve.fpr.index(0.1)]
         say(
             f"classifier: false-alarm curve on {curve.safe_trajectories} validation safe trajectories, "
-            f"threshold {curve.threshold[9]:.4f} at rate {curve.fpr[9]:.2f}"
+            f"threshold {at_tenth:.4f} at rate 0.1"
         )
     else:
         say("classifier: no safe validation trajectory, no false-alarm curve")

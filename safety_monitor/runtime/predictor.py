@@ -26,7 +26,10 @@ FALSE_ALARM_LEVELS = tuple(round(0.01 * k, 2) for k in range(1, 51))
 class FalseAlarmCurve:
     """A model's alarm threshold as a function of the false-alarm rate it accepts: for each rate in
     ``fpr`` (increasing), the lowest threshold under which at most that share of the
-    ``safe_trajectories`` safe trajectories of ``source`` alarms anywhere on their whole length.
+    ``safe_trajectories`` safe trajectories of ``source`` alarms anywhere on their whole length,
+    or the model's own threshold where that is lower (it is chosen on windows from the push's
+    onset, the curve on whole trajectories: a safe run that peaks before its push can make the
+    two differ; ``train`` says when it does).
     A probability is a point on one model's scale; a rate means the same on every model, so a
     fallback whose false alarm costs little (a step) asks for a rate and each model answers
     with its own threshold (:meth:`FallPredictor.threshold_at_fpr`)."""
@@ -80,9 +83,9 @@ class FallPredictor:
     false_alarm_curve: FalseAlarmCurve | None = None
 
     def threshold_at_fpr(self, fpr: float) -> float | None:
-        """The lowest threshold whose false-alarm rate on the curve's safe trajectories is at most
-        ``fpr`` (a rate under the curve's first: the model's own threshold); None when the model
-        has no curve. Never above the model's threshold (calibration may have raised that one)."""
+        """The curve's threshold at the highest of its rates that is at most ``fpr`` (a rate under
+        the curve's first: the model's own threshold); None when the model has no curve. Never
+        above the model's threshold (one lowered in memory, say by ``dataclasses.replace``, wins)."""
         if not 0.0 < fpr < 1.0:
             raise InvalidConfigError(f"a false-alarm rate is in (0, 1), got {fpr!r}", "fpr")
         curve = self.false_alarm_curve

@@ -229,7 +229,10 @@ class _Fields:
                 isinstance(v, int | float) and not isinstance(v, bool) for v in values
             ):
                 raise PredictorFileError(f"{self.path}: {dotted}.{part} must be a list of numbers", f"{dotted}.{part}")
-            lists[part] = tuple(float(v) for v in values)
+            try:
+                lists[part] = tuple(float(v) for v in values)
+            except OverflowError as exc:  # an integer literal too large for a float
+                raise PredictorFileError(f"{self.path}: {dotted}.{part}: {exc}", f"{dotted}.{part}") from exc
         return FalseAlarmCurve(
             fpr=lists["fpr"],
             threshold=lists["threshold"],

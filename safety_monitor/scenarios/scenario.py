@@ -294,14 +294,15 @@ def run_scenario(
         plugins = (*plugins, CapturePointReflex(spec))
     if fallback is not None and model is None and not plugins:
         raise InvalidConfigError("a fallback needs a trigger: give a model or alarm-raising plugins", "fallback")
-    if isinstance(model, str | Path) and monitor_kind != "process":
-        model = load_predictor(model, robot=spec.name)  # another robot's model: a clear error now
+    # Another robot's model: a clear error now. A process monitor loads its own from the path.
+    loaded = load_predictor(model, robot=spec.name) if isinstance(model, str | Path) else model
+    if monitor_kind != "process":
+        model = loaded
     # A fallback that does no harm on a false alarm (step) asks for an eager monitor: the model's
     # threshold at the false-alarm rate it accepts; a threshold given by the caller wins.
     fpr, fixed = getattr(fallback, "alarm_fpr", None), getattr(fallback, "alarm_threshold", None)
     if (fpr is not None or fixed is not None) and (monitor_config is None or monitor_config.threshold is None):
-        curve = load_predictor(model, robot=spec.name) if isinstance(model, str | Path) else model
-        eager = asked_threshold(fpr, fixed, curve)
+        eager = asked_threshold(fpr, fixed, loaded)
         if eager is not None:
             monitor_config = replace(monitor_config or MonitorConfig(), threshold=eager)
     monitor: FallMonitor | ProcessMonitor | None = None

@@ -68,16 +68,19 @@ def test_a_trained_model_carries_its_curve_and_it_holds_on_validation(small_data
     val = split["val"]
     safe = [k for k, e in enumerate(val) if not e.fell]
     assert curve.safe_trajectories == len(safe) > 0
-    w = make_windows(val, from_fault=False, frame=model.classifier_dcm_frame)
+    w = make_windows(val, from_fault=False, subtract_initial=model.subtract_initial, frame=model.classifier_dcm_frame)
     p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
     peaks = np.array([p[w.episode == k].max() for k in safe])
     for rate, threshold in zip(curve.fpr, curve.threshold, strict=True):
         assert 0 < threshold <= model.threshold
         assert (peaks >= threshold).sum() <= math.floor(rate * len(safe) + 1e-9)
-    again = false_alarm_curve(
-        model.classifier, model.classifier_scaler, val, model.classifier_dcm_frame, False, model.threshold
-    )
-    assert again == curve
+    frame, subtract = model.classifier_dcm_frame, model.subtract_initial
+    assert false_alarm_curve(model.classifier, model.classifier_scaler, val, frame, subtract, model.threshold) == curve
+    # A model threshold under the whole-trajectory one caps the curve, and says so.
+    said: list[str] = []
+    low = min(curve.threshold) / 2
+    capped = false_alarm_curve(model.classifier, model.classifier_scaler, val, frame, subtract, low, log=said.append)
+    assert all(t == low for t in capped.threshold) and said and "more safe trajectories may alarm" in said[0]
     loaded = load_predictor(save_predictor(model, tmp_path / "model"))
     assert loaded.false_alarm_curve == curve
 
@@ -115,3 +118,12 @@ def test_step_asks_each_shipped_model_for_its_robots_rate() -> None:
     assert talos.false_alarm_curve is None
     assert fallback_alarm_threshold("step", TALOS, talos) == STEP_CONFIGS["talos"].alarm_threshold
     assert fallback_alarm_threshold("recover", G1, g1) is None
+
+
+@pytest.mark.parametrize(("field", "value"), [("alarm_fpr", 0.0), ("alarm_fpr", 1.0), ("alarm_threshold", 1.5)])
+def test_a_step_config_refuses_a_rate_or_threshold_outside_0_1(field: str, value: float) -> None:
+    from controller.step_fallback import StepConfig
+
+    with pytest.raises(InvalidConfigError) as refused:
+        StepConfig(**{field: value})
+    assert refused.value.field == field

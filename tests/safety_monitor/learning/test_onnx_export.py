@@ -94,6 +94,8 @@ def test_the_onnx_graphs_match_the_numpy_runtime_on_real_windows(
             threshold = nets["classifier"]["threshold"]
             assert threshold == model.threshold
             assert np.array_equal(p_onnx >= threshold, p_numpy >= threshold)
+            curve = model.false_alarm_curve  # the eager thresholds travel with it, where there are any
+            assert nets["classifier"].get("false_alarm_curve") == (None if curve is None else curve.to_json())
         if name == "lead_time_classifier":
             offsets = np.array(nets[name]["interval_offsets"])
             np.testing.assert_array_equal(np.argmax(got + offsets, axis=1), model.lead_time_interval(expected))
@@ -120,3 +122,6 @@ def test_the_cli_exports_the_shipped_model(tmp_path: Path, capsys: pytest.Captur
     ]
     for name in NETWORKS:
         onnx.checker.check_model(str(tmp_path / "g1" / f"{name}.onnx"), full_check=True)
+    # G1's shipped model carries its false-alarm curve: step's threshold is there for a C++ stack too.
+    description = json.loads((tmp_path / "g1" / "predictor.json").read_text())
+    assert description["networks"]["classifier"]["false_alarm_curve"]["fpr"][0] == 0.01

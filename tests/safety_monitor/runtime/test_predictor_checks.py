@@ -269,29 +269,35 @@ def _above_threshold(curve: dict[str, Any]) -> None:
 
 CURVE = "classifier.false_alarm_curve"
 CURVE_CASES = [
-    (_curve(lambda c: c["threshold"].reverse()), f"{CURVE}.threshold"),  # rising with the rate
-    (_curve(_above_threshold), f"{CURVE}.threshold"),  # stricter than the model itself
-    (_curve(lambda c: c["fpr"].__setitem__(0, 0.0)), f"{CURVE}.fpr"),
-    (_curve(lambda c: c["fpr"].reverse()), f"{CURVE}.fpr"),
-    (_curve(lambda c: c["fpr"].pop()), CURVE),  # one rate short of the thresholds
-    (_curve(lambda c: c.pop("source")), CURVE),
-    (_curve(lambda c: c.__setitem__("safe_trajectories", 0)), f"{CURVE}.safe_trajectories"),
-    (_curve(lambda c: c.__setitem__("safe_trajectories", 12.5)), f"{CURVE}.safe_trajectories"),
-    (_curve(lambda c: c["threshold"].__setitem__(3, "0.5")), f"{CURVE}.threshold"),
-    (_curve(lambda c: c["threshold"].__setitem__(3, float("nan"))), f"{CURVE}.threshold"),
-    (_set(CURVE, [0.1, 0.5]), CURVE),
+    (_curve(lambda c: c["threshold"].reverse()), f"{CURVE}.threshold", "must not rise"),
+    (_curve(_above_threshold), f"{CURVE}.threshold", "above the classifier's threshold"),
+    (_curve(lambda c: c["threshold"].__setitem__(-1, 0.0)), f"{CURVE}.threshold", "outside"),
+    (_curve(lambda c: c["fpr"].__setitem__(0, 0.0)), f"{CURVE}.fpr", "outside"),
+    (_curve(lambda c: c["fpr"].__setitem__(-1, 1.0)), f"{CURVE}.fpr", "outside"),
+    (_curve(lambda c: c["fpr"].reverse()), f"{CURVE}.fpr", "must increase"),
+    (_curve(lambda c: c["fpr"].pop()), CURVE, "as many thresholds as rates"),
+    (_curve(lambda c: c.pop("source")), CURVE, "must hold source"),
+    (_curve(lambda c: c.__setitem__("surprise", 1)), CURVE, "must hold source"),
+    (_curve(lambda c: c.__setitem__("safe_trajectories", 0)), f"{CURVE}.safe_trajectories", "positive"),
+    (_curve(lambda c: c.__setitem__("safe_trajectories", 12.5)), f"{CURVE}.safe_trajectories", "must be a int"),
+    (_curve(lambda c: c["threshold"].__setitem__(3, "0.5")), f"{CURVE}.threshold", "list of numbers"),
+    (_curve(lambda c: c["threshold"].__setitem__(3, float("nan"))), f"{CURVE}.threshold", "finite"),
+    (_curve(lambda c: c["fpr"].__setitem__(3, 10**400)), f"{CURVE}.fpr", "too large"),
+    (_set(CURVE, [0.1, 0.5]), CURVE, "must be a dict"),
 ]
 
 
-@pytest.mark.parametrize(("change", "field"), CURVE_CASES, ids=[f"{f}-{k}" for k, (_, f) in enumerate(CURVE_CASES)])
+@pytest.mark.parametrize(
+    ("change", "field", "message"), CURVE_CASES, ids=[f"{f}-{k}" for k, (_, f, _) in enumerate(CURVE_CASES)]
+)
 def test_a_corrupt_false_alarm_curve_is_refused_naming_the_field(
-    tmp_path: Path, change: Callable[[dict[str, Any]], None], field: str
+    tmp_path: Path, change: Callable[[dict[str, Any]], None], field: str, message: str
 ) -> None:
     """A curve that would hand a fallback a threshold meaning another rate is refused whole."""
     directory = tmp_path / "g1"
     shutil.copytree(pretrained_dir("g1"), directory)
     _edit_json(directory, change)
-    with pytest.raises(PredictorFileError) as refused:
+    with pytest.raises(PredictorFileError, match=message) as refused:
         load_predictor(directory)
     assert refused.value.field == field, str(refused.value)
 
