@@ -478,6 +478,26 @@ def _calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _curve(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from safety_monitor.atomic_write import write_atomic_bytes
+    from safety_monitor.data.dataset import load_dataset
+    from safety_monitor.learning.calibrate import add_false_alarm_curve
+    from safety_monitor.runtime.predictor_files import load_predictor, save_predictor
+
+    source, out = Path(args.model), Path(args.out)
+    model = add_false_alarm_curve(load_predictor(source), load_dataset(args.data))
+    if out.resolve() != source.resolve():  # the report travels with the model it describes
+        out.mkdir(parents=True, exist_ok=True)
+        for name in ("report.md", "report.json", "figure.png"):
+            if (source / name).is_file():
+                write_atomic_bytes(out / name, (source / name).read_bytes())
+    save_predictor(model, out)
+    print(_curve_words(model).strip())
+    return 0
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -763,6 +783,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--test", action="append", default=[], help="dataset to evaluate the calibrated model on")
     p.add_argument("--out", required=True, help="model directory to write")
     p.set_defaults(func=_calibrate)
+
+    p = sub.add_parser(
+        "curve",
+        help="give a model trained before false-alarm curves (model.json format 3 or 4) the one train stores now, "
+        "from its own training set (its validation split rebuilt and checked against the training record)",
+    )
+    p.add_argument("--model", required=True, help="the model directory")
+    p.add_argument("--data", required=True, help="the data set the model was trained on")
+    p.add_argument("--out", required=True, help="where to write the model (its own directory: in place)")
+    p.set_defaults(func=_curve)
 
     p = sub.add_parser("evaluate", help="evaluate a model and the baselines on datasets")
     p.add_argument(

@@ -8,6 +8,9 @@ validation's FPR 0 is kept), over each safe trajectory's whole length (a deploym
 known onset); the networks, scalers and lead-time components are left as they are. The sets it
 was calibrated on are appended to ``training["calibration"]``, and the evaluation the model
 carried, made at the old threshold, is dropped: evaluate it again.
+
+:func:`add_false_alarm_curve` gives a model trained before false-alarm curves the one ``train``
+stores now, from its own training set, without touching its weights or thresholds.
 """
 
 from __future__ import annotations
@@ -15,9 +18,18 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 
+from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import Dataset
-from safety_monitor.learning.train import calibration_safe_episodes, calibration_threshold, fingerprint
+from safety_monitor.learning.metrics import lowest_threshold_with_zero_fpr
+from safety_monitor.learning.train import (
+    calibration_safe_episodes,
+    calibration_threshold,
+    false_alarm_curve,
+    fingerprint,
+)
+from safety_monitor.learning.windows import Episode, episodes_from, make_windows, split_episodes
+from safety_monitor.runtime.numpy_cnn import fault_probability
 from safety_monitor.runtime.predictor import FallPredictor
 
 
@@ -65,3 +77,53 @@ def recalibrate(
     training["calibration"] = [*(before if isinstance(before, list) else []), *entries]
     training["threshold_before_recalibration"] = model.threshold
     return dataclasses.replace(model, threshold=threshold, training=training, metrics={}), entries
+
+
+def add_false_alarm_curve(model: FallPredictor, training_set: Dataset) -> FallPredictor:
+    """``model`` with the false-alarm curve ``train`` would have stored, for a model trained before
+    curves (model.json format 3 or 4): its validation split rebuilt from ``training_set`` (the set
+    it was trained on, by fingerprint) and the split settings of its training record, and checked
+    before use: the test split must hold the recorded episodes and the validation split must give
+    the recorded validation threshold, to the bit (another split, or weights changed since,
+    would not). Everything else is left as it is; ``training["false_alarm_curve_added"]`` says so."""
+    if fingerprint(training_set) != model.dataset_fingerprint:
+        raise InvalidConfigError(
+            f"this data set is not the one the model was trained on (fingerprint {model.dataset_fingerprint[:12]}...)",
+            "data",
+        )
+    config, recorded = model.training.get("config"), model.training.get("test_episode_indices")
+    wanted = model.training.get("validation_threshold")
+    if not isinstance(config, dict) or not isinstance(recorded, list) or not isinstance(wanted, float):
+        raise InvalidConfigError(
+            "the model's training record lacks its config, test episodes or validation threshold", "training"
+        )
+    try:
+        test_count, val_fraction, seed = int(config["test_count"]), float(config["val_fraction"]), int(config["seed"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InvalidConfigError(f"the model's training config lacks its split settings: {exc}", "training") from exc
+    episodes = episodes_from(training_set, FEATURE_SETS[model.feature_set].classifier)
+    simulated = [e for e in episodes if e.fault_type in ("abrupt", "incipient")]
+    train_e, val_e, test_e = split_episodes(simulated, test_count, val_fraction, seed)
+    if sorted(e.index for e in test_e) != recorded:
+        raise InvalidConfigError("the rebuilt test split is not the one recorded: not this model's split", "training")
+    frame, subtract = model.classifier_dcm_frame, model.subtract_initial
+
+    def zero_fpr_threshold(part: list[Episode]) -> float:
+        w = make_windows(part, from_fault=True, subtract_initial=subtract, frame=frame)
+        p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
+        return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, part)
+
+    rebuilt = max(0.5, zero_fpr_threshold(val_e))
+    if config.get("threshold_on_training"):
+        rebuilt = max(rebuilt, zero_fpr_threshold(train_e))
+    if rebuilt != wanted:
+        raise InvalidConfigError(
+            f"the rebuilt validation split gives threshold {rebuilt!r}, the record {wanted!r}: "
+            "the weights or the split differ from the training's",
+            "training",
+        )
+    if not any(not e.fell for e in val_e):
+        raise InvalidConfigError("the validation split holds no safe trajectory to count false alarms on", "training")
+    curve = false_alarm_curve(model.classifier, model.classifier_scaler, val_e, frame, subtract, model.threshold)
+    training = {**model.training, "false_alarm_curve_added": True}
+    return dataclasses.replace(model, false_alarm_curve=curve, training=training)

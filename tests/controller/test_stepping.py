@@ -223,12 +223,12 @@ def test_the_threshold_a_fallback_asks_for_is_known_without_building_it(robot: s
         fpr, fixed = getattr(fallback, "alarm_fpr", None), getattr(fallback, "alarm_threshold", None)
         assert fallback_alarm_threshold(name, spec) == fixed
         assert fallback_alarm_threshold(name, spec, model) == asked_threshold(fpr, fixed, model)
-    # Read off the curve where the model has one (G1's shipped), the fixed one where not (Talos's).
+    # Read off the shipped model's curve at the robot's rate.
     from controller.step_fallback import STEP_CONFIGS
 
     config = STEP_CONFIGS[robot]
     assert config.alarm_fpr is not None
-    expected = model.threshold_at_fpr(config.alarm_fpr) if robot == "g1" else config.alarm_threshold
+    expected = model.threshold_at_fpr(config.alarm_fpr)
     assert expected is not None and fallback_alarm_threshold("step", spec, model) == expected
 
 

@@ -105,8 +105,8 @@ def test_a_rate_picks_the_curves_threshold_and_a_model_without_one_the_fixed_thr
 
 
 def test_step_asks_each_shipped_model_for_its_robots_rate() -> None:
-    """G1's shipped model carries a curve: step's threshold on it is the curve's at G1's rate, not
-    the fixed 0.9 of a model without one; Talos's shipped model predates curves: its fixed 0.3."""
+    """Both shipped models carry a curve (Talos's added by `safety-monitor curve`): step's threshold
+    on each is the curve's at its robot's rate, not the fixed one of a model without a curve."""
     from controller.step_fallback import STEP_CONFIGS
 
     g1 = load_predictor(pretrained_dir("g1"))
@@ -115,8 +115,12 @@ def test_step_asks_each_shipped_model_for_its_robots_rate() -> None:
     assert rate is not None
     assert fallback_alarm_threshold("step", G1, g1) == g1.threshold_at_fpr(rate) < g1.threshold
     talos = load_predictor(pretrained_dir("talos"))
-    assert talos.false_alarm_curve is None
-    assert fallback_alarm_threshold("step", TALOS, talos) == STEP_CONFIGS["talos"].alarm_threshold
+    assert talos.false_alarm_curve is not None and talos.training["false_alarm_curve_added"] is True
+    talos_rate = STEP_CONFIGS["talos"].alarm_fpr
+    assert talos_rate is not None
+    assert fallback_alarm_threshold("step", TALOS, talos) == talos.threshold_at_fpr(talos_rate) < talos.threshold
+    old = dataclasses.replace(talos, false_alarm_curve=None)
+    assert fallback_alarm_threshold("step", TALOS, old) == STEP_CONFIGS["talos"].alarm_threshold
     assert fallback_alarm_threshold("recover", G1, g1) is None
 
 
@@ -127,3 +131,47 @@ def test_a_step_config_refuses_a_rate_or_threshold_outside_0_1(field: str, value
     with pytest.raises(InvalidConfigError) as refused:
         StepConfig(**{field: value})
     assert refused.value.field == field
+
+
+def test_a_model_made_before_curves_gets_the_one_train_would_have_stored(
+    trained: Path, small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`safety-monitor curve`: a format-4 model (no curve) given its training set gets exactly the
+    curve train stores, weights and thresholds untouched; another set, or a training record the
+    rebuilt split does not reproduce, is refused by name and nothing is written."""
+    import json
+
+    from safety_monitor.cli import main
+    from safety_monitor.learning.calibrate import add_false_alarm_curve
+
+    model = load_predictor(trained)
+    if model.false_alarm_curve is None:
+        pytest.skip("the small model's validation split holds no safe trajectory")
+    old = tmp_path / "old"
+    save_predictor(dataclasses.replace(model, false_alarm_curve=None), old)
+    meta = json.loads((old / "model.json").read_text())
+    (old / "model.json").write_text(json.dumps({**meta, "format": "safety-monitor-model/4"}))
+    assert load_predictor(old).false_alarm_curve is None
+    assert main(["curve", "--model", str(old), "--data", str(small_dataset), "--out", str(tmp_path / "new")]) == 0
+    assert "Threshold by false-alarm rate" in capsys.readouterr().out
+    new = load_predictor(tmp_path / "new")
+    assert new.false_alarm_curve == model.false_alarm_curve and new.threshold == model.threshold
+    for net in ("classifier", "lead_time_classifier", "regressor"):
+        for name, value in getattr(model, net).items():
+            np.testing.assert_array_equal(getattr(new, net)[name], value)
+    assert new.training["false_alarm_curve_added"] is True
+    # A record the rebuilt split does not reproduce: refused, nothing written.
+    for field, value in (("validation_threshold", model.training["validation_threshold"] + 1e-9),):
+        broken = dataclasses.replace(model, false_alarm_curve=None, training={**model.training, field: value})
+        with pytest.raises(InvalidConfigError) as refused:
+            add_false_alarm_curve(broken, load_dataset(small_dataset))
+        assert refused.value.field == "training"
+    moved = dataclasses.replace(model, false_alarm_curve=None, dataset_fingerprint="0" * 64)
+    with pytest.raises(InvalidConfigError) as refused:
+        add_false_alarm_curve(moved, load_dataset(small_dataset))
+    assert refused.value.field == "data"
+    shifted = {**model.training, "test_episode_indices": [i + 1 for i in model.training["test_episode_indices"]]}  # type: ignore[union-attr]
+    with pytest.raises(InvalidConfigError, match="test split"):
+        add_false_alarm_curve(dataclasses.replace(model, training=shifted), load_dataset(small_dataset))
+    assert main(["curve", "--model", str(old), "--data", str(trained), "--out", str(tmp_path / "none")]) != 0
+    assert not (tmp_path / "none").exists()

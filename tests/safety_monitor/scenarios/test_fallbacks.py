@@ -122,15 +122,19 @@ def test_a_users_own_trigger_without_the_monitor() -> None:
 def test_the_step_fallback_asks_for_an_eager_monitor_and_steps_on_its_alarm() -> None:
     """With the shipped model and no threshold given, `step` engages on the eager threshold: a
     1.5x forward push floors the robot alone and is stood after the step."""
-    from controller.step_fallback import STEP_ALARM_THRESHOLD
+    from controller.fallbacks import fallback_alarm_threshold
+    from safety_monitor.runtime.predictor_files import load_predictor
     from safety_monitor.scenarios.scenario import push_scenario, run_scenario
 
     scenario = push_scenario("talos", "abrupt", 1.5, seed=3)
     plain = run_scenario(scenario, model=pretrained_dir("talos"))
     assert plain.fell
+    model = load_predictor(pretrained_dir("talos"))
+    eager = fallback_alarm_threshold("step", TALOS, model)
+    assert eager is not None and eager < model.threshold
     stepped = run_scenario(scenario, model=pretrained_dir("talos"), fallback="step", reflex=False)
     assert stepped.fallback_triggered and stepped.alarm_probability is not None
-    assert STEP_ALARM_THRESHOLD <= stepped.alarm_probability < 0.99  # the eager threshold, not the model's
+    assert eager <= stepped.alarm_probability < model.threshold  # the eager threshold, not the model's
     assert plain.alarm_time_s is not None and stepped.alarm_time_s is not None
     assert stepped.alarm_time_s < plain.alarm_time_s
     assert not stepped.fell and stepped.recovered
