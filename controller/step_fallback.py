@@ -46,8 +46,8 @@ STEP_LIMITS = {
     "talos": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.17, max_width_m=0.60),
     "g1": StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.20, max_width_m=0.50),
 }
-# The monitor threshold the step asks for on a model without a false-alarm curve (Talos's shipped
-# one predates them; see STEP_ALARM_FPR): a false alarm costs a step, not a fall (stepping at
+# The monitor threshold the step asks for on a model without a false-alarm curve (see
+# STEP_ALARM_FPR for one with a curve): a false alarm costs a step, not a fall (stepping at
 # the onset of 24 safe Talos pushes, 0.3-0.9x the threshold from every 45 deg, floored none; of
 # 61 in a larger study, none since the soles' yaw torque is bounded, one incipient push before;
 # but see the knife edge in docs/experiments.md), and an alarm at 0.3 comes 0.40 s after the onset
