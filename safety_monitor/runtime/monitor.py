@@ -29,7 +29,7 @@ from models.feature_extractor import FeatureExtractor, SoleGeometry, SupportCorn
 from models.features import ALL_FEATURES, FEATURE_SETS
 from models.plausibility import StateBounds, floating_point_field
 from models.state import RobotState
-from robots.errors import SafetyMonitorError
+from robots.errors import InvalidConfigError, SafetyMonitorError
 from robots.spec import RobotSpec
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor import INTERVALS, FallPredictor
@@ -75,6 +75,23 @@ class SampleGrid:
         self.next_s = None
 
 
+def monitor_threshold(model: FallPredictor, config: MonitorConfig) -> float:
+    """The alarm threshold ``config`` asks of ``model``: its own, a given one, or the one at a
+    false-alarm rate off the model's curve (a model without one refused, naming ``alarm_fpr``)."""
+    if config.threshold is not None:
+        return config.threshold
+    if config.alarm_fpr is None:
+        return model.threshold
+    threshold = model.threshold_at_fpr(config.alarm_fpr)
+    if threshold is None:
+        raise InvalidConfigError(
+            "alarm_fpr: the model carries no false-alarm curve (one made before curves gets it from "
+            "`safety-monitor curve --model DIR --data TRAINING_SET --out DIR`); give a threshold instead",
+            "alarm_fpr",
+        )
+    return threshold
+
+
 class FallMonitor(MonitorFrontEnd):
     """Online fall predictor for one robot. Also a control-loop plugin (``on_tick``)."""
 
@@ -103,7 +120,7 @@ class FallMonitor(MonitorFrontEnd):
             self._fatal = "capture_point_rule: the model stores no baselines.capture_point threshold"
         m = self.model
         self.period_s = 1.0 / m.sample_rate_hz
-        self.threshold = m.threshold if self.config.threshold is None else self.config.threshold
+        self.threshold = monitor_threshold(m, self.config)
         self._classifier = NumpyCnn(m.classifier, m.window)
         self._lead_classifier = NumpyCnn(m.lead_time_classifier, m.window)
         self._regressor = NumpyCnn(m.regressor, m.window)

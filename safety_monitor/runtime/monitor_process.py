@@ -46,7 +46,7 @@ from robots import load_spec
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
-from safety_monitor.runtime.monitor import FallMonitor, SampleGrid
+from safety_monitor.runtime.monitor import FallMonitor, SampleGrid, monitor_threshold
 from safety_monitor.runtime.predictor_files import load_predictor
 from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFrontEnd, MonitorStatus, Verdict
 
@@ -122,6 +122,7 @@ class ProcessMonitor(MonitorFrontEnd):
     ) -> None:
         super().__init__(config)
         trained = load_predictor(model, robot=spec.name)  # another robot's model: refused here, not in the worker
+        monitor_threshold(trained, self.config)  # a rate asked of a model without a curve: likewise
         self.period_s = 1.0 / trained.sample_rate_hz
         if not 0 < latency_s < self.period_s:
             raise InvalidConfigError(f"latency_s must be in (0, {self.period_s:g}) s", "latency_s")

@@ -59,6 +59,10 @@ class MonitorConfig:
     threshold: the alarm's probability threshold; None keeps the model's (the lowest with
     validation FPR 0, raised by any calibration set). A lower one alarms earlier and falsely more
     often: worth it only for a fallback that does no harm on a push the robot would have survived.
+    alarm_fpr: instead of a threshold, the false-alarm rate such a fallback accepts (the share of
+    survived pushes it is engaged on): the model's threshold at that rate, from the curve a trained
+    model carries (:meth:`safety_monitor.runtime.predictor.FallPredictor.threshold_at_fpr`); a
+    model without a curve is refused when the monitor is built. Not with ``threshold``.
     plausibility: the bounds past which a state is refused as no real robot's
     (:class:`models.plausibility.PlausibilityConfig`).
     spread_sample: as a loop plugin, a sample's work is spread over five control ticks instead
@@ -76,6 +80,7 @@ class MonitorConfig:
     degraded_policy: str = "hold"
     max_gap_s: float = 0.1
     threshold: float | None = None
+    alarm_fpr: float | None = None
     plausibility: PlausibilityConfig = field(default_factory=PlausibilityConfig)
     spread_sample: bool = False
     capture_point_rule: bool = False
@@ -85,6 +90,10 @@ class MonitorConfig:
             object.__setattr__(self, "plausibility", PlausibilityConfig(**self.plausibility))
         if self.threshold is not None and not 0.0 < self.threshold < 1.0:
             raise InvalidConfigError("threshold must be in (0, 1)", "threshold")
+        if self.alarm_fpr is not None and not 0.0 < self.alarm_fpr < 1.0:
+            raise InvalidConfigError("alarm_fpr must be in (0, 1)", "alarm_fpr")
+        if self.alarm_fpr is not None and self.threshold is not None:
+            raise InvalidConfigError("give threshold or alarm_fpr, not both", "alarm_fpr")
         if self.degraded_policy not in ("hold", "alarm"):
             raise InvalidConfigError("degraded_policy must be 'hold' or 'alarm'", "degraded_policy")
         if not self.max_gap_s > 0:

@@ -299,9 +299,11 @@ def run_scenario(
     if monitor_kind != "process":
         model = loaded
     # A fallback that does no harm on a false alarm (step) asks for an eager monitor: the model's
-    # threshold at the false-alarm rate it accepts; a threshold given by the caller wins.
+    # threshold at the false-alarm rate it accepts; a threshold or rate given by the caller wins.
     fpr, fixed = getattr(fallback, "alarm_fpr", None), getattr(fallback, "alarm_threshold", None)
-    if (fpr is not None or fixed is not None) and (monitor_config is None or monitor_config.threshold is None):
+    given = monitor_config or MonitorConfig()
+    chosen = given.threshold is not None or given.alarm_fpr is not None
+    if (fpr is not None or fixed is not None) and not chosen:
         eager = asked_threshold(fpr, fixed, loaded)
         if eager is not None:
             monitor_config = replace(monitor_config or MonitorConfig(), threshold=eager)

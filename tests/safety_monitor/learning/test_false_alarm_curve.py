@@ -175,3 +175,49 @@ def test_a_model_made_before_curves_gets_the_one_train_would_have_stored(
         add_false_alarm_curve(dataclasses.replace(model, training=shifted), load_dataset(small_dataset))
     assert main(["curve", "--model", str(old), "--data", str(trained), "--out", str(tmp_path / "none")]) != 0
     assert not (tmp_path / "none").exists()
+
+
+def test_a_monitor_asked_for_a_rate_alarms_at_the_curves_threshold(tmp_path: Path) -> None:
+    """`MonitorConfig(alarm_fpr=r)`: the monitor's threshold is the model's at rate r, in the
+    thread and for a worker; a model without a curve is refused when the monitor is built, naming
+    the field, and a rate with a threshold is refused as ambiguous."""
+    from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
+    from safety_monitor.runtime.monitor_process import ProcessMonitor
+
+    model = load_predictor(pretrained_dir("g1"))
+    monitor = FallMonitor(model, G1, MonitorConfig(alarm_fpr=0.12))
+    assert monitor.threshold == model.threshold_at_fpr(0.12) < model.threshold
+    assert FallMonitor(model, G1).threshold == model.threshold
+    old = tmp_path / "old"
+    save_predictor(dataclasses.replace(model, false_alarm_curve=None), old)
+    for build in (
+        lambda: FallMonitor(load_predictor(old), G1, MonitorConfig(alarm_fpr=0.12)),
+        lambda: ProcessMonitor(old, G1, MonitorConfig(alarm_fpr=0.12)),  # refused before a worker starts
+    ):
+        with pytest.raises(InvalidConfigError, match="no false-alarm curve") as refused:
+            build()
+        assert refused.value.field == "alarm_fpr"
+    for wrong in ({"alarm_fpr": 0.0}, {"alarm_fpr": 1.0}, {"alarm_fpr": 0.1, "threshold": 0.5}):
+        with pytest.raises(InvalidConfigError) as refused:
+            MonitorConfig(**wrong)  # type: ignore[arg-type]
+        assert refused.value.field == "alarm_fpr"
+
+
+def test_a_rate_of_the_callers_wins_over_steps_own() -> None:
+    """run_scenario with `step` (the monitor alone as its trigger) and a monitor config asking for
+    a rate: the caller's rate, not step's, sets the threshold, and the two never clash into an
+    ambiguous config; step's own rate alarms no later."""
+    from safety_monitor.runtime.monitor import MonitorConfig
+    from safety_monitor.scenarios.scenario import push_scenario, run_scenario
+
+    model = load_predictor(pretrained_dir("g1"))
+    scenario = push_scenario("g1", "abrupt", 1.5, seed=3, duration_s=2.5)
+    strict = model.threshold_at_fpr(0.02)
+    eager = fallback_alarm_threshold("step", G1, model)
+    assert strict is not None and eager is not None and eager < strict
+    config = MonitorConfig(alarm_fpr=0.02)
+    mine = run_scenario(scenario, model=model, fallback="step", reflex=False, monitor_config=config)
+    own = run_scenario(scenario, model=model, fallback="step", reflex=False)
+    assert mine.alarm_probability is not None and mine.alarm_probability >= strict
+    assert own.alarm_probability is not None and eager <= own.alarm_probability
+    assert mine.alarm_time_s is not None and own.alarm_time_s is not None and own.alarm_time_s <= mine.alarm_time_s
