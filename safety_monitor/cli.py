@@ -111,7 +111,9 @@ def _simulate(args: argparse.Namespace) -> int:
         solver=args.solver,
         video=args.video,
         monitor_kind=args.monitor,
-        monitor_config=MonitorConfig(threshold=args.threshold, capture_point_rule=args.capture_point_rule),
+        monitor_config=MonitorConfig(
+            threshold=args.threshold, alarm_fpr=args.alarm_fpr, capture_point_rule=args.capture_point_rule
+        ),
         reflex={"auto": None, "on": True, "off": False}[args.reflex],
     )
     if args.plot:
@@ -503,15 +505,17 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.evaluate import evaluate, tables
+    from safety_monitor.runtime.monitor import monitor_threshold
     from safety_monitor.runtime.predictor_files import load_predictor
+    from safety_monitor.runtime.verdict import MonitorConfig
 
     model = load_predictor(args.model)
-    if args.threshold is not None:
-        if not 0.0 < args.threshold < 1.0:
-            raise SafetyMonitorError("threshold must be in (0, 1)", "threshold")
+    if args.threshold is not None or args.alarm_fpr is not None:
         import dataclasses
 
-        model = dataclasses.replace(model, threshold=args.threshold)  # the classifier's alarm threshold
+        # The monitor's rules: a threshold in (0, 1), or a rate off the model's curve, not both.
+        asked = monitor_threshold(model, MonitorConfig(threshold=args.threshold, alarm_fpr=args.alarm_fpr))
+        model = dataclasses.replace(model, threshold=asked)  # the classifier's alarm threshold
     datasets = []
     for d in args.data:
         dataset = load_dataset(d)
@@ -622,6 +626,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help="the monitor's alarm probability threshold (default: the model's, or step's eager one: "
         f"{_step_thresholds()})",
+    )
+    p.add_argument(
+        "--alarm-fpr",
+        type=float,
+        help="instead of --threshold, the false-alarm rate to alarm at: the model's threshold there, from its curve",
     )
     p.add_argument(
         "--capture-point-rule",
@@ -797,6 +806,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="evaluate a model and the baselines on datasets")
     p.add_argument(
         "--threshold", type=float, help="evaluate the classifier at this alarm threshold (default: the model's)"
+    )
+    p.add_argument(
+        "--alarm-fpr", type=float, help="instead of --threshold, at the model's threshold for this false-alarm rate"
     )
     p.add_argument("--model", required=True)
     p.add_argument("--data", action="append", required=True, help="dataset (repeatable)")

@@ -221,3 +221,28 @@ def test_a_rate_of_the_callers_wins_over_steps_own() -> None:
     assert mine.alarm_probability is not None and mine.alarm_probability >= strict
     assert own.alarm_probability is not None and eager <= own.alarm_probability
     assert mine.alarm_time_s is not None and own.alarm_time_s is not None and own.alarm_time_s <= mine.alarm_time_s
+
+
+def test_the_cli_takes_a_rate_where_it_takes_a_threshold(
+    trained: Path, small_dataset: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`evaluate --alarm-fpr r` is `evaluate --threshold` at the curve's threshold for r; with both,
+    or with a model without a curve, it is refused (exit 2)."""
+    import json
+
+    from safety_monitor.cli import main
+
+    model = load_predictor(trained)
+    if model.false_alarm_curve is None:
+        pytest.skip("the small model's validation split holds no safe trajectory")
+    threshold = model.threshold_at_fpr(0.3)
+    assert threshold is not None
+
+    def report(*extra: str) -> dict[str, object]:
+        assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset), "--json", *extra]) == 0
+        return dict(json.loads(capsys.readouterr().out)["abrupt+incipient (test)"])
+
+    assert report("--alarm-fpr", "0.3") == report("--threshold", repr(threshold))
+    both = ["evaluate", "--model", str(trained), "--data", str(small_dataset), "--alarm-fpr", "0.3"]
+    assert main([*both, "--threshold", "0.5"]) == 2
+    assert "not both" in capsys.readouterr().err
