@@ -18,17 +18,20 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 
+import numpy as np
+
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import Dataset
-from safety_monitor.learning.metrics import lowest_threshold_with_zero_fpr
 from safety_monitor.learning.train import (
     calibration_safe_episodes,
     calibration_threshold,
+    checkpoint_threshold,
     false_alarm_curve,
     fingerprint,
+    split_simulated,
 )
-from safety_monitor.learning.windows import Episode, episodes_from, make_windows, split_episodes
+from safety_monitor.learning.windows import Episode, Windows, episodes_from, make_windows
 from safety_monitor.runtime.numpy_cnn import fault_probability
 from safety_monitor.runtime.predictor import FallPredictor
 
@@ -102,20 +105,16 @@ def add_false_alarm_curve(model: FallPredictor, training_set: Dataset) -> FallPr
     except (KeyError, TypeError, ValueError) as exc:
         raise InvalidConfigError(f"the model's training config lacks its split settings: {exc}", "training") from exc
     episodes = episodes_from(training_set, FEATURE_SETS[model.feature_set].classifier)
-    simulated = [e for e in episodes if e.fault_type in ("abrupt", "incipient")]
-    train_e, val_e, test_e = split_episodes(simulated, test_count, val_fraction, seed)
+    train_e, val_e, test_e = split_simulated(episodes, test_count, val_fraction, seed)
     if sorted(e.index for e in test_e) != recorded:
         raise InvalidConfigError("the rebuilt test split is not the one recorded: not this model's split", "training")
     frame, subtract = model.classifier_dcm_frame, model.subtract_initial
 
-    def zero_fpr_threshold(part: list[Episode]) -> float:
+    def scored(part: list[Episode]) -> tuple[np.ndarray, Windows, list[Episode]]:
         w = make_windows(part, from_fault=True, subtract_initial=subtract, frame=frame)
-        p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
-        return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, part)
+        return fault_probability(model.classifier, model.classifier_scaler.transform(w.x)), w, part
 
-    rebuilt = max(0.5, zero_fpr_threshold(val_e))
-    if config.get("threshold_on_training"):
-        rebuilt = max(rebuilt, zero_fpr_threshold(train_e))
+    rebuilt = checkpoint_threshold([scored(val_e), *([scored(train_e)] if config.get("threshold_on_training") else [])])
     if rebuilt != wanted:
         raise InvalidConfigError(
             f"the rebuilt validation split gives threshold {rebuilt!r}, the record {wanted!r}: "

@@ -309,6 +309,25 @@ def calibration_threshold(
     return lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, safe)
 
 
+def split_simulated(
+    episodes: Sequence[Episode], test_count: int, val_fraction: float, seed: int
+) -> tuple[list[Episode], list[Episode], list[Episode]]:
+    """The abrupt and incipient ``episodes`` split into training, validation and test, as
+    :func:`train` splits them (the intermittent ones are a test set of their own)."""
+    simulated = [e for e in episodes if e.fault_type in ("abrupt", "incipient")]
+    if len(simulated) <= test_count:
+        raise InvalidConfigError(
+            f"{len(simulated)} abrupt + incipient episodes cannot spare {test_count} for test", "test_count"
+        )
+    return split_episodes(simulated, test_count, val_fraction, seed)
+
+
+def checkpoint_threshold(parts: Sequence[tuple[np.ndarray, Windows, Sequence[Episode]]]) -> float:
+    """The threshold an epoch is judged at: the lowest under which none of the safe episodes of
+    any part (probabilities, their windows, the episodes) alarms, and at least 0.5."""
+    return max([0.5, *(lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, e) for p, w, e in parts)])
+
+
 def false_alarm_curve(
     classifier: dict[str, np.ndarray],
     scaler: MinMaxScaler,
@@ -401,17 +420,9 @@ def train(
 
     all_classifier = episodes_from(dataset, features.classifier)
     all_lead = episodes_from(dataset, features.lead_time)
-    simulated = [k for k, e in enumerate(all_classifier) if e.fault_type in ("abrupt", "incipient")]
     intermittent = [k for k, e in enumerate(all_classifier) if e.fault_type == "intermittent"]
-    if len(simulated) <= config.test_count:
-        raise InvalidConfigError(
-            f"{len(simulated)} abrupt + incipient episodes cannot spare {config.test_count} for test",
-            "test_count",
-        )
     positions = {e.index: k for k, e in enumerate(all_classifier)}
-    train_e, val_e, test_e = split_episodes(
-        [all_classifier[k] for k in simulated], config.test_count, config.val_fraction, config.seed
-    )
+    train_e, val_e, test_e = split_simulated(all_classifier, config.test_count, config.val_fraction, config.seed)
     say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
 
     # --- critical fault classifier -------------------------------------------------------------
@@ -445,10 +456,8 @@ def train(
         params = net.parameters_numpy()
         p_val, p_train = fault_probability(params, x_val), fault_probability(params, x_train)
         fixed_fpr, _, _ = trajectory_rates(p_val, val_w, val_e, 0.5)
-        threshold = max(0.5, lowest_threshold_with_zero_fpr(p_val, val_w.end_time_s, val_w.episode, val_e))
-        if config.threshold_on_training:
-            train_safe = lowest_threshold_with_zero_fpr(p_train, train_w.end_time_s, train_w.episode, train_e)
-            threshold = max(threshold, train_safe)
+        parts = [(p_val, val_w, val_e), *([(p_train, train_w, train_e)] if config.threshold_on_training else [])]
+        threshold = checkpoint_threshold(parts)
         val_fpr, val_fnr, val_lead = trajectory_rates(p_val, val_w, val_e, threshold)
         train_fpr, _, _ = trajectory_rates(p_train, train_w, train_e, threshold)
         history.append(

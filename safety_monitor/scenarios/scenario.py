@@ -306,7 +306,7 @@ def run_scenario(
     if (fpr is not None or fixed is not None) and not chosen:
         eager = asked_threshold(fpr, fixed, loaded)
         if eager is not None:
-            monitor_config = replace(monitor_config or MonitorConfig(), threshold=eager)
+            monitor_config = replace(given, threshold=eager)
     monitor: FallMonitor | ProcessMonitor | None = None
     if monitor_kind == "process":
         from safety_monitor.runtime.monitor_process import ProcessMonitor
