@@ -146,6 +146,11 @@ def _simulate(args: argparse.Namespace) -> int:
         rows += [
             ("alarm", seconds(result.alarm_time_s) + (f" ({result.alarm_reason})" if result.alarm_reason else "")),
             (
+                "alarm probability / threshold",
+                f"{'-' if result.alarm_probability is None else f'{result.alarm_probability:.4f}'} / "
+                f"{'-' if result.alarm_threshold is None else f'{result.alarm_threshold:.4f}'}",
+            ),
+            (
                 "lead time predicted / true",
                 f"{seconds(result.predicted_lead_time_s)} / {seconds(result.true_lead_time_s)}",
             ),

@@ -122,7 +122,8 @@ class ProcessMonitor(MonitorFrontEnd):
     ) -> None:
         super().__init__(config)
         trained = load_predictor(model, robot=spec.name)  # another robot's model: refused here, not in the worker
-        monitor_threshold(trained, self.config)  # a rate asked of a model without a curve: likewise
+        # A rate asked of a model without a curve: likewise. The worker's monitor alarms at this.
+        self.threshold = monitor_threshold(trained, self.config)
         self.period_s = 1.0 / trained.sample_rate_hz
         if not 0 < latency_s < self.period_s:
             raise InvalidConfigError(f"latency_s must be in (0, {self.period_s:g}) s", "latency_s")

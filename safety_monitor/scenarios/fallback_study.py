@@ -22,13 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.fallbacks import fallback_alarm_threshold, fallback_asks_threshold, fallback_wants_reflex
+from controller.fallbacks import fallback_asks_threshold, fallback_wants_reflex
 from robots import RobotSpec, load_spec
 from robots.errors import InvalidConfigError
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
-from safety_monitor.runtime.predictor_files import load_predictor
 from safety_monitor.scenarios.parallel import TRIGGERS, ScenarioJob, run_jobs
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario, push_threshold_n
 
@@ -209,23 +208,19 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
     azimuth and link, force [N], azimuth [deg], pushed link, seed), the fallback and what engaged
     it, and the outcome (``would_fall``: the run without a fallback fell). Times [s] from the run's
     start, None where nothing happened (``onset_s``: the first push's, ``last_onset_s``: the last
-    push's, which ``engaged_after_onset_s`` counts from); ``threshold``: the alarm threshold the run's monitor used
-    (None: the model's calibrated one; ``trigger`` onset runs use none)."""
+    push's, which ``engaged_after_onset_s`` counts from); ``threshold``: the probability the run's monitor
+    alarmed at (``ScenarioResult.alarm_threshold``; None where no monitor ran, as on ``trigger`` onset runs)."""
     spec = load_spec(study.robot)
-    model = load_predictor(study.model, robot=spec.name)
     baseline = {id(r.scenario): r.result.fell for r in runs if r.fallback == "none"}
     rows = []
     for run in runs:
         s, r = run.scenario, run.result
         if run.fallback == "none":
-            trigger, threshold = "monitor", study.threshold
+            trigger = "monitor"
         elif study.trigger == "onset":
-            trigger, threshold = "onset", None
+            trigger = "onset"
         else:
             trigger = trigger_of(study, run.fallback, spec)
-            threshold = study.threshold
-            if threshold is None:
-                threshold = fallback_alarm_threshold(run.fallback, spec, model)
         engaged = r.fallback_time_s
         last_onset = s.pushes(spec)[-1].start_s  # an intermittent run's second push
         rows.append(
@@ -239,7 +234,7 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
                 "seed": s.seed,
                 "fallback": run.fallback,
                 "trigger": trigger,
-                "threshold": threshold,
+                "threshold": r.alarm_threshold,
                 "would_fall": baseline[id(s)],
                 "fell": r.fell,
                 "recovered": r.recovered,

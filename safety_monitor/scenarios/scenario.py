@@ -126,6 +126,9 @@ class ScenarioResult:
     fall_time_s: float | None
     alarm_time_s: float | None
     alarm_probability: float | None
+    # The probability the monitor alarms at: the model's calibrated one, a caller's, or the eager one
+    # a fallback asks for (``step``'s, off the model's false-alarm curve); None without a monitor.
+    alarm_threshold: float | None
     predicted_lead_time_s: float | None
     predicted_interval: str | None
     true_lead_time_s: float | None
@@ -403,6 +406,7 @@ def _run(
         fall_time_s=fall,
         alarm_time_s=lead_start,
         alarm_probability=alarm.probability if alarm is not None else None,
+        alarm_threshold=monitor.threshold if monitor is not None else None,
         predicted_lead_time_s=alarm.predicted_lead_time_s if alarm is not None else None,
         predicted_interval=alarm.interval if alarm is not None else None,
         true_lead_time_s=fall - lead_start if fall is not None and lead_start is not None else None,

@@ -7,6 +7,7 @@ import pytest
 
 from safety_monitor.cli import main
 from safety_monitor.pretrained import pretrained_dir
+from safety_monitor.runtime.predictor_files import load_predictor
 
 SHIPPED = pretrained_dir("talos")
 
@@ -187,14 +188,16 @@ def test_fallbacks_writes_one_record_per_run_that_adds_up_to_its_summary(
     assert main([*argv, "--trigger", "onset", "--workers", "1", "--json", "--quiet", "--runs", str(runs)]) == 0
     summary = json.loads(capsys.readouterr().out)["abrupt"]
     rows = [json.loads(line) for line in runs.read_text().splitlines()]
+    calibrated = load_predictor(pretrained_dir("talos")).threshold
     assert len(rows) == 4 and [r["fallback"] for r in rows] == ["none", "step"] * 2  # 2 pushes, each twice
     assert not list(tmp_path.glob(".*tmp*"))  # written whole, no temporary left
     for none, step in (rows[0:2], rows[2:4]):
         assert none["seed"] == step["seed"] and none["direction_deg"] == step["direction_deg"]
         assert none["would_fall"] == step["would_fall"] == none["fell"]
-        assert none["engaged_s"] is None and none["threshold"] is None  # the model's calibrated one
+        assert none["engaged_s"] is None and none["threshold"] == calibrated  # the model's own
         assert none["engaged_by"] is None
-        assert step["trigger"] == "onset" and step["threshold"] is None and step["engaged_by"] == "onset-trigger"
+        assert step["trigger"] == "onset" and step["engaged_by"] == "onset-trigger"
+        assert step["threshold"] is None  # an onset-engaged run runs no monitor
         assert step["engaged_after_onset_s"] == pytest.approx(0.0, abs=2.5e-3)  # within a control tick
     would_fall = [r for r in rows if r["would_fall"]]
     assert [r["severity"] > 1 for r in rows[::2]] == [True, False]  # one would-fall draw, one safe

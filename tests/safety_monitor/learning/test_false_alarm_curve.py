@@ -188,6 +188,8 @@ def test_a_monitor_asked_for_a_rate_alarms_at_the_curves_threshold(tmp_path: Pat
     monitor = FallMonitor(model, G1, MonitorConfig(alarm_fpr=0.12))
     assert monitor.threshold == model.threshold_at_fpr(0.12) < model.threshold
     assert FallMonitor(model, G1).threshold == model.threshold
+    with ProcessMonitor(pretrained_dir("g1"), G1, MonitorConfig(alarm_fpr=0.12)) as worker:
+        assert worker.threshold == monitor.threshold  # what the worker's monitor alarms at, reported
     old = tmp_path / "old"
     save_predictor(dataclasses.replace(model, false_alarm_curve=None), old)
     for build in (

@@ -135,6 +135,7 @@ def test_the_step_fallback_asks_for_an_eager_monitor_and_steps_on_its_alarm() ->
     stepped = run_scenario(scenario, model=pretrained_dir("talos"), fallback="step", reflex=False)
     assert stepped.fallback_triggered and stepped.alarm_probability is not None
     assert eager <= stepped.alarm_probability < model.threshold  # the eager threshold, not the model's
+    assert (plain.alarm_threshold, stepped.alarm_threshold) == (model.threshold, eager)  # as reported
     assert plain.alarm_time_s is not None and stepped.alarm_time_s is not None
     assert stepped.alarm_time_s < plain.alarm_time_s
     assert not stepped.fell and stepped.recovered
@@ -186,6 +187,7 @@ def test_g1s_step_reads_its_threshold_off_the_models_curve_a_survived_push_steps
     assert not stepped.fell and stepped.recovered  # a needless step, not a fall
     fixed = _run(ScenarioJob(scenario, model, "step", threshold=G1_STEP_ALARM_THRESHOLD))
     assert fixed.fallback_time_s is None and not fixed.fell
+    assert (stepped.alarm_threshold, fixed.alarm_threshold) == (eager, G1_STEP_ALARM_THRESHOLD)
 
 
 def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> None:
