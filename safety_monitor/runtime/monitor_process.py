@@ -47,7 +47,7 @@ from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
 from safety_monitor.runtime.monitor import FallMonitor, SampleGrid, monitor_threshold
-from safety_monitor.runtime.predictor_files import load_predictor
+from safety_monitor.runtime.predictor_files import load_predictor_and_digest
 from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFrontEnd, MonitorStatus, Verdict
 
 _RESULT = Verdict.SIZE
@@ -62,6 +62,7 @@ def _layout(nq: int, nv: int) -> tuple[int, int]:
 
 def _serve(
     model: str,
+    digest: str,
     robot: str,
     config: dict[str, object],
     shm_name: str,
@@ -73,13 +74,18 @@ def _serve(
     each way (raw reads and writes: no framing, and each is a memory barrier between the two
     processes); a byte 0 on the request pipe means quit. With ``poll_s`` > 0 the worker looks at
     the request pipe every ``poll_s`` instead of sleeping in a read, so that the control thread's
-    write does not have to wake it."""
+    write does not have to wake it. The model's files must hash to ``digest``, the bytes the
+    parent loaded: else the worker answers "m" and stops (files replaced in between)."""
     shm = shared_memory.SharedMemory(name=shm_name)
     request_fd, done_fd = request.fileno(), done.fileno()
     if poll_s > 0:
         os.set_blocking(request_fd, False)
     try:
-        monitor = FallMonitor(model, load_spec(robot), MonitorConfig(**config))  # type: ignore[arg-type]
+        predictor, seen = load_predictor_and_digest(model, robot)
+        if seen != digest:
+            os.write(done_fd, b"m")
+            return
+        monitor = FallMonitor(predictor, load_spec(robot), MonitorConfig(**config))  # type: ignore[arg-type]
         nq, nv = monitor.nq, monitor.nv
         slot, total = _layout(nq, nv)
         memory = np.ndarray((total,), dtype=np.float64, buffer=shm.buf)
@@ -121,7 +127,8 @@ class ProcessMonitor(MonitorFrontEnd):
         worker_poll_s: float = 0.0005,
     ) -> None:
         super().__init__(config)
-        trained = load_predictor(model, robot=spec.name)  # another robot's model: refused here, not in the worker
+        # Another robot's model: refused here, not in the worker; the worker loads the same bytes.
+        trained, digest = load_predictor_and_digest(model, robot=spec.name)
         # A rate asked of a model without a curve: likewise. The worker's monitor alarms at this.
         self.threshold = monitor_threshold(trained, self.config)
         self.period_s = 1.0 / trained.sample_rate_hz
@@ -147,6 +154,7 @@ class ProcessMonitor(MonitorFrontEnd):
             target=_serve,
             args=(
                 str(model),
+                digest,
                 spec.name,
                 asdict(self.config),
                 self._shm.name,
@@ -163,7 +171,10 @@ class ProcessMonitor(MonitorFrontEnd):
         self._request_fd, self._done_fd = self._request.fileno(), self._done.fileno()
         self._dead: str | None = None
         self._dead_pipe = False
-        if self._wait_byte(start_timeout_s) != b"r":
+        started = self._wait_byte(start_timeout_s)
+        if started == b"m":
+            self._dead = "worker failed to start: the model's files changed after the monitor loaded them"
+        elif started != b"r":
             self._dead = "worker failed to start"
         os.set_blocking(self._done_fd, False)
         self.reset()

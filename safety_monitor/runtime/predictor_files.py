@@ -8,6 +8,7 @@ version. Loading checks the format, the robot and the feature schema, and refuse
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import zipfile
 from pathlib import Path
@@ -101,12 +102,25 @@ def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredi
     format, the feature schema, every array's name, dtype, shape and finiteness against the
     architecture, thresholds, offsets and scaler ranges. A refusal names the file and the field.
     """
+    return load_predictor_and_digest(directory, robot)[0]
+
+
+def load_predictor_and_digest(directory: str | Path, robot: str | None = None) -> tuple[FallPredictor, str]:
+    """:func:`load_predictor`, and the SHA-256 of the bytes it read (model.json's, then
+    weights.npz's): a second reader of the same directory compares it to know that it loaded the
+    same model (a worker process: :class:`~safety_monitor.runtime.monitor_process.ProcessMonitor`).
+    Each file is read once; the weights' hash is checked on the bytes that are then parsed."""
     directory = Path(directory)
     meta_path, weights_path = directory / "model.json", directory / "weights.npz"
     if not meta_path.is_file() or not weights_path.is_file():
         raise PredictorFileError(f"{directory} is not a model directory (model.json and weights.npz)", "model")
     try:
-        meta = json.loads(meta_path.read_text())
+        meta_bytes, weights_bytes = meta_path.read_bytes(), weights_path.read_bytes()
+    except OSError as exc:
+        raise PredictorFileError(f"{directory}: cannot read the model: {exc}", "model") from exc
+    digest = hashlib.sha256(meta_bytes + b"\0" + weights_bytes).hexdigest()
+    try:
+        meta = json.loads(meta_bytes.decode())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise PredictorFileError(f"{meta_path} is not valid JSON: {exc}", "model") from exc
     if not isinstance(meta, dict):
@@ -130,12 +144,12 @@ def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredi
             f"model {directory} lists other {features.name} features than this library: {_REGENERATE}", "features"
         )
     expected = meta.get("weights_sha256")
-    if expected is not None and hashlib.sha256(weights_path.read_bytes()).hexdigest() != expected:
+    if expected is not None and hashlib.sha256(weights_bytes).hexdigest() != expected:
         raise PredictorFileError(
             f"{weights_path} does not match weights_sha256 in {meta_path}: modified or corrupted after saving",
             "weights_sha256",
         )
-    nets = _load_weights(weights_path)
+    nets = _load_weights(weights_bytes, weights_path)
     baselines = dict(field.get("baselines", dict))
     if "logistic_threshold" not in baselines:
         raise PredictorFileError(
@@ -173,7 +187,7 @@ def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredi
         check_predictor(model, str(directory))
     except PredictorCheckError as exc:
         raise PredictorFileError(str(exc), exc.field) from exc
-    return model
+    return model, digest
 
 
 class _Fields:
@@ -251,10 +265,11 @@ class _Fields:
         return MinMaxScaler.from_json(data)
 
 
-def _load_weights(path: Path) -> dict[str, dict[str, np.ndarray]]:
-    """weights.npz as {network: {parameter: array}}; names outside the networks are refused."""
+def _load_weights(content: bytes, path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """weights.npz's ``content`` (read from ``path``) as {network: {parameter: array}}; names
+    outside the networks are refused."""
     try:
-        with np.load(path, allow_pickle=False) as data:
+        with np.load(io.BytesIO(content), allow_pickle=False) as data:
             weights = {key: data[key] for key in data.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise PredictorFileError(f"{path} is not a readable .npz of plain arrays: {exc}", "weights") from exc

@@ -136,3 +136,25 @@ def test_another_robots_model_is_refused_before_any_worker_starts() -> None:
     with pytest.raises(PredictorFileError) as err:
         ProcessMonitor(SHIPPED, G1)
     assert err.value.field == "robot"
+
+
+def test_a_worker_that_loads_other_model_files_than_the_parent_degrades_by_name(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The parent checks the model and reports its threshold; the worker loads the directory again
+    and must find the same bytes (their SHA-256): files replaced in between leave the monitor
+    DEGRADED with the reason, never a worker running a model nobody checked. The replacement is
+    simulated by handing the worker another digest than its files have."""
+    import safety_monitor.runtime.monitor_process as monitor_process
+    from safety_monitor.runtime.predictor_files import load_predictor_and_digest
+
+    predictor, digest = load_predictor_and_digest(SHIPPED)
+    assert load_predictor_and_digest(SHIPPED)[1] == digest  # the same files, the same digest
+    monkeypatch.setattr(monitor_process, "load_predictor_and_digest", lambda *a, **k: (predictor, "0" * 64))
+    with ProcessMonitor(SHIPPED, TALOS) as worker:
+        safe = make_push(TALOS, "abrupt", 0.3 * threshold_n("talos", "abrupt"), 0.5)
+        result, _ = simulate_push(TALOS, safe, duration_s=1.0, plugins=(worker,))
+    reason = "worker failed to start: the model's files changed after the monitor loaded them"
+    assert result.plugin_errors == 0 and worker.degraded["worker failed to start"] > 0  # counted by kind
+    assert worker.last_reason == reason
+    assert worker.status is MonitorStatus.DEGRADED and worker.alarm is None and worker.samples == 0
