@@ -50,13 +50,27 @@ def module_name(path: Path) -> str:
 
 
 def imports(path: Path) -> list[str]:
+    """Every module ``path`` imports, relative imports resolved against its package."""
+    return imports_in(path.read_text(), module_name(path), path.name == "__init__.py", str(path))
+
+
+def imports_in(source: str, module: str, is_package: bool = False, filename: str = "<source>") -> list[str]:
+    """Every module the source of ``module`` imports (``from . import x`` as the package itself)."""
     found = []
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    package = module.split(".")
+    if not is_package:
+        package.pop()
+    for node in ast.walk(ast.parse(source, filename)):
         if isinstance(node, ast.Import):
             found += [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            found.append(node.module)
-            found += [f"{node.module}.{alias.name}" for alias in node.names]  # from pkg import wing
+        elif isinstance(node, ast.ImportFrom):
+            if node.level == 0:
+                resolved = node.module or ""
+            else:
+                base = package[: len(package) - (node.level - 1)]
+                resolved = ".".join([*base, node.module] if node.module else base)
+            found.append(resolved)
+            found += [f"{resolved}.{alias.name}" for alias in node.names]  # from pkg import wing
     return found
 
 
@@ -81,7 +95,18 @@ def test_no_import_reaches_up(path: Path) -> None:
 
 
 def test_the_runtime_wing_imports_no_torch() -> None:
-    runtime = [p for p in SOURCES if layer(module_name(p)) in ("safety_monitor.runtime", "models", "controller")]
-    assert runtime
+    """Statically, beside the clean-interpreter test in tests/safety_monitor/runtime: the runtime
+    wing, the layers under it and the package root's modules it may import (all but the top)."""
+    wings = ("safety_monitor.runtime", "safety_monitor.pretrained", "safety_monitor", "robots", "models", "controller")
+    runtime = [p for p in SOURCES if layer(module_name(p)) in wings]
+    assert {"safety_monitor.atomic_write", "safety_monitor.runtime.monitor"} <= {module_name(p) for p in runtime}
     for path in runtime:
         assert not [n for n in imports(path) if n.split(".")[0] == "torch"], path
+
+
+def test_relative_imports_are_resolved() -> None:
+    source = "from . import monitor\nfrom ..data import dataset\nfrom .verdict import Verdict\nimport torch\n"
+    found = set(imports_in(source, "safety_monitor.runtime.probe"))
+    assert {"safety_monitor.runtime.monitor", "safety_monitor.data", "safety_monitor.runtime.verdict", "torch"} <= found
+    assert layer("safety_monitor.data") == "safety_monitor.data"  # an upward import from the runtime, seen
+    assert "safety_monitor.x" in imports_in("from .. import x\n", "safety_monitor.runtime", is_package=True)

@@ -58,16 +58,39 @@ class FailingBackend:
         return QPResult(None, "primal infeasible", 0)
 
 
+class TickRecorder:
+    """Keeps each tick's measured state and the command it carried."""
+
+    name = "tick-recorder"
+
+    def __init__(self) -> None:
+        self.ticks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def on_tick(self, tick: Tick) -> None:
+        self.ticks.append((tick.q.copy(), tick.v.copy(), tick.command.copy()))
+
+
 def test_solver_failure_gives_the_safe_command() -> None:
-    loop = _loop()
+    """On a failed solve the tick's command is gravity compensation plus 20 N m s/rad of joint
+    damping on that tick's state: against Pinocchio's gravity on a model of its own."""
+    import pinocchio as pin
+
+    from robots.pinocchio_model import build_pinocchio_model
+
+    recorder = TickRecorder()
+    loop = _loop(plugins=(recorder,))
     loop.run(0.1)
     assert loop.counters.solver_failures == 0
     loop.controller.backend = FailingBackend()
     loop.run(0.1)
     assert loop.counters.solver_failures == 50
     assert loop.record.command_source[-1] == "safe"
-    q, v = loop.reader.configuration(loop.data), loop.reader.velocity(loop.data)
-    np.testing.assert_allclose(loop._command, loop.safe_command(q, v), rtol=0.2, atol=5.0)
+    model = build_pinocchio_model(TALOS)
+    data = model.createData()
+    for q, v, command in recorder.ticks[-50:]:
+        expected = pin.computeGeneralizedGravity(model, data, q)[6:] - 20.0 * v[6:]
+        np.testing.assert_allclose(command, expected, rtol=1e-12, atol=1e-9)
+    assert np.abs(recorder.ticks[-1][2]).max() > 10  # gravity's torques, not zeros
     assert np.isfinite(loop.data.qpos).all()
 
 
@@ -295,9 +318,21 @@ def test_a_backend_is_chosen_by_name_and_the_qps_agree() -> None:
         assert isinstance(controller.backend, kind)
         solutions[name] = controller.backend.solve(*problem).x
     assert all(x is not None for x in solutions.values())
-    # The same optimum: DAQP exact on its active set, OSQP to its 1e-4 tolerance.
-    accelerations = loop.controller.formulation.layout.dv
-    np.testing.assert_allclose(solutions["daqp"][accelerations], solutions["osqp"][accelerations], atol=0.05)
+    # The same optimum: DAQP exact on its active set, both OSQPs to their 1e-4 tolerance (their
+    # answers leave the dynamics' rows by up to 0.07 N or N m here, their objectives 4e-5 apart).
+    H = f.H.toarray() if hasattr(f.H, "toarray") else np.asarray(f.H)
+    A = f.A.toarray() if hasattr(f.A, "toarray") else np.asarray(f.A)
+    exact = solutions["daqp"]
+    assert np.all(A @ exact >= f.l - 1e-9) and np.all(A @ exact <= f.u + 1e-9)
+    best = 0.5 * exact @ H @ exact + f.g @ exact
+    for name, x in solutions.items():
+        assert 0.5 * x @ H @ x + f.g @ x == pytest.approx(best, rel=1e-3), name
+        assert np.all(A @ x >= f.l - 0.2) and np.all(A @ x <= f.u + 0.2), name
+        np.testing.assert_allclose(x[f.layout.dv], exact[f.layout.dv], atol=0.03, err_msg=name)
+        for sole, columns in f.layout.wrenches.items():
+            wrench, reference = x[columns], exact[columns]
+            assert reference[2] > 400  # each sole carries half of Talos's weight
+            np.testing.assert_allclose(wrench[:3], reference[:3], atol=1.0, err_msg=f"{name} {sole}")
     with pytest.raises(InvalidConfigError) as unknown:
         StandingQP(TALOS, gains_for("talos"), solver="no-such-solver")
     assert unknown.value.field == "solver"

@@ -40,7 +40,12 @@ def test_standing_on_hardware_like_sensors_meets_the_velocity_targets(spec: Robo
     assert errors["com_velocity_mps_rms"] <= 0.02
     assert errors["base_orientation_rad_max"] < 0.03
     assert errors["com_position_m_max"] < 0.01
-    np.testing.assert_allclose(source.estimator.accelerometer_bias_mps2, source.sensors._accelerometer_bias, atol=0.03)
+    # Found to within 0.015 m/s^2 (Talos 0.003, G1 0.013 off) on each axis, and at least 2/3 of the
+    # way from zero on the two that the draw made large (0.04 and -0.08 m/s^2 on both robots).
+    found, true = source.estimator.accelerometer_bias_mps2, source.sensors._accelerometer_bias
+    np.testing.assert_allclose(found, true, atol=0.015)
+    large = np.abs(true) > 0.03
+    assert large.sum() == 2 and np.all(np.abs(found - true)[large] < np.abs(true)[large] / 3)
     assert loop.counters.solver_failures == 0
     assert source.estimator.contacts == [True, True]
 

@@ -50,7 +50,7 @@ def test_com_target_is_the_capture_point_law(qp: StandingQP) -> None:
     terms = f.update(q, v)
     com, vcom = terms.com.copy(), terms.vcom.copy()
     omega = np.sqrt(GRAVITY_MPS2 / (com[2] - task.ground_z_m))
-    saved = task.support_box.copy()
+    saved, saved_margin = task.support_box.copy(), task.cmp_margin_m
     try:
         task.support_box = np.array([[-10.0, -10.0], [10.0, 10.0]])  # nothing clamps
         acc = task.desired_acceleration(terms)
@@ -58,13 +58,15 @@ def test_com_target_is_the_capture_point_law(qp: StandingQP) -> None:
         np.testing.assert_allclose(vcom[:2] + acc[:2] / omega, -task.dcm_gain * (xi - task.com_ref[:2]), atol=1e-12)
         height = task.height_kp * (task.com_ref[2] - com[2]) - task.height_kd * vcom[2]
         assert acc[2] == pytest.approx(height)
-        # A box far ahead and left clamps the desired ZMP to its near corner (less the CMP margin):
-        # c_ddot = omega0^2 (c - corner).
+        # A box far ahead and left clamps the desired ZMP to its near corner: c_ddot = omega0^2
+        # (c - corner); with a CMP margin the pivot may go that far past the corner, toward the CoM.
         task.support_box = np.array([[0.5, 0.5], [0.6, 0.6]])
-        acc = task.desired_acceleration(terms)
-        np.testing.assert_allclose(acc[:2], omega**2 * (com[:2] - (0.5 - task.cmp_margin_m)))
-        # On a support polygon (the stepping controller's) the desired ZMP is its nearest point:
-        # the same corner of the same box, and on a diamond beyond it the nearest vertex.
+        task.cmp_margin_m = 0.0
+        np.testing.assert_allclose(task.desired_acceleration(terms)[:2], omega**2 * (com[:2] - 0.5))
+        task.cmp_margin_m = 0.05
+        np.testing.assert_allclose(task.desired_acceleration(terms)[:2], omega**2 * (com[:2] - 0.45))
+        # On a support polygon (the stepping controller's) the desired ZMP is its nearest point, with
+        # no margin: the same corner of the same box, and on a diamond beyond it the nearest vertex.
         task.support_edges = polygon_edges([(0.5, 0.5), (0.6, 0.5), (0.6, 0.6), (0.5, 0.6)])
         acc = task.desired_acceleration(terms)
         np.testing.assert_allclose(acc[:2], omega**2 * (com[:2] - 0.5))
@@ -76,7 +78,7 @@ def test_com_target_is_the_capture_point_law(qp: StandingQP) -> None:
         np.testing.assert_allclose(acc[:2], omega**2 * (com[:2] - np.array(expected)))
         assert signed_distance_to_edges(task.support_edges, *expected) == pytest.approx(0.0, abs=1e-12)
     finally:
-        task.support_box = saved
+        task.support_box, task.cmp_margin_m = saved, saved_margin
         task.support_edges = None
 
 

@@ -43,8 +43,25 @@ def test_com_position_and_velocity_match_mujoco(spec: RobotSpec) -> None:
 
 
 def test_joint_order_is_matched_by_name(spec: RobotSpec) -> None:
+    """Each Pinocchio joint's position and velocity land on MuJoCo's joint of the same name: a
+    distinct value per joint written through the adapter, read back by name on MuJoCo's side."""
+    from robots.pinocchio_model import actuated_joint_names
+
     scene = build_scene(spec)
     model = scene.model
-    for name, adr in zip(scene.joint_names, scene.qpos_adr, strict=True):
+    body = WholeBodyModel(spec)
+    names = actuated_joint_names(body.model)
+    assert list(scene.joint_names) == list(names)
+    data = scene.make_data()
+    reader = MujocoStateReader(scene)
+    q = pin.neutral(body.model)
+    v = np.zeros(body.nv)
+    q[7:] = 0.001 * np.arange(1, len(names) + 1)
+    v[6:] = -0.01 * np.arange(1, len(names) + 1)
+    reader.write_configuration(data, q, v)
+    for k, name in enumerate(names):
         joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-        assert model.jnt_qposadr[joint] == adr
+        assert joint >= 0, name
+        pin_joint = body.model.joints[body.model.getJointId(name)]
+        assert data.qpos[model.jnt_qposadr[joint]] == q[pin_joint.idx_q] == 0.001 * (k + 1), name
+        assert data.qvel[model.jnt_dofadr[joint]] == v[pin_joint.idx_v] == -0.01 * (k + 1), name

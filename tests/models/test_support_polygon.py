@@ -40,20 +40,32 @@ def test_degenerate_polygons_count_everything_as_outside() -> None:
 
 
 def test_the_nearest_point_of_a_polygon_is_the_point_inside_and_on_the_boundary_outside() -> None:
-    """Against the signed distance (an independent loop): inside, the point itself; outside, a
-    boundary point (distance 0) as far from the point as the polygon's edge is."""
+    """Against a brute force written here: inside (left of every counter-clockwise edge), the
+    point itself; outside, the closest of the edges' clamped projections, and the signed distance
+    minus that distance."""
     rng = np.random.default_rng(0)
+    outside = 0
     for _ in range(20):
         corners = [tuple(p) for p in rng.uniform(-0.3, 0.3, (8, 2))]
-        edges = polygon_edges(hull_vertices(corners))
-        for px, py in rng.uniform(-0.6, 0.6, (50, 2)):
-            qx, qy = nearest_point_in_polygon(edges, float(px), float(py))
-            d = signed_distance_to_edges(edges, float(px), float(py))
-            if d >= 0:
-                assert (qx, qy) == (px, py)
-            else:
-                assert abs(signed_distance_to_edges(edges, qx, qy)) < 1e-12
-                assert np.hypot(px - qx, py - qy) == pytest.approx(-d, abs=1e-12)
+        hull = np.array(hull_vertices(corners))
+        edges = polygon_edges([tuple(v) for v in hull])
+        a, b = hull, np.roll(hull, -1, axis=0)
+        for p in rng.uniform(-0.6, 0.6, (50, 2)):
+            px, py = float(p[0]), float(p[1])
+            qx, qy = nearest_point_in_polygon(edges, px, py)
+            d = signed_distance_to_edges(edges, px, py)
+            ab, ap = b - a, p - a
+            inside = bool(np.all(ab[:, 0] * ap[:, 1] - ab[:, 1] * ap[:, 0] >= 0))
+            if inside:
+                assert (qx, qy) == (px, py) and d >= 0
+                continue
+            outside += 1
+            t = np.clip(np.sum(ap * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+            candidates = a + t[:, None] * ab
+            k = int(np.argmin(np.hypot(*(p - candidates).T)))
+            np.testing.assert_allclose((qx, qy), candidates[k], atol=1e-12)
+            assert d == pytest.approx(-float(np.hypot(*(p - candidates[k]))), abs=1e-12)
+    assert outside > 100  # the brute force's outside branch ran
 
 
 def test_the_nearest_point_of_a_box_is_the_clamp() -> None:

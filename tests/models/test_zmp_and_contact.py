@@ -59,11 +59,18 @@ def test_contact_point_moves_to_the_rotation_edge_when_the_feet_tilt() -> None:
     base = pin.XYZQUATToSE3(q[:7])
     q_tilted = q.copy()
     q_tilted[:7] = pin.SE3ToXYZQUAT(pivot * tilt * pivot.inverse() * base)
-    # Toe loaded: CoP at the front of each sole (ty = -fz * x_cop).
+    # Toe loaded: CoP at the front of each sole (ty = -fz * x_cop), the ZMP near the toes too.
     toe_load = np.array([0, 0, 400.0, 0, -400.0 * TALOS.soles[0].length_m / 2, 0])
     tilted = body.update(_state(body, q_tilted, np.stack([toe_load, toe_load])))
     assert not tilted.sole_flat.any()
-    assert tilted.contact_point[0] == pytest.approx(toe_x, abs=2e-3)
+    assert tilted.contact_point[0] == pytest.approx(toe_x, abs=1e-6)
+    # The rule reads the tilt, not the CoP: with the wrenches' CoPs mid-sole (the ZMP about 0.1 m
+    # behind the toes) the tilted soles still pivot on their toe edge.
+    mid_load = np.array([0, 0, 400.0, 0, 0, 0])
+    tilted = body.update(_state(body, q_tilted, np.stack([mid_load, mid_load])))
+    assert not tilted.sole_flat.any()
+    assert tilted.contact_point[0] == pytest.approx(toe_x, abs=1e-6)
+    assert toe_x - tilted.zmp[0] > 0.05
     # Only the toe edges support: a thin polygon.
     assert tilted.support_polygon.area_m2 < 1e-3
 
