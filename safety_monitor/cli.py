@@ -846,12 +846,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def error_message(exc: SafetyMonitorError) -> str:
+    """The error's text, with the field it names appended where the text does not say it (an
+    option's or a file's field: ``--alarm-fpr`` and ``alarm_fpr`` are the same)."""
+    message, field = str(exc), getattr(exc, "field", None)
+    if field and field.replace("_", "-") not in message.replace("_", "-"):
+        message += f" (field: {field})"
+    return message
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
     except SafetyMonitorError as exc:
-        print(f"safety-monitor: error: {exc}", file=sys.stderr)
+        print(f"safety-monitor: error: {error_message(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"safety-monitor: interrupted{getattr(args, 'interrupt_hint', '')}", file=sys.stderr)

@@ -29,30 +29,45 @@ def test_the_runner_raises_naming_the_time_of_the_last_good_state() -> None:
 
 
 @pytest.mark.parametrize(
-    ("argv", "message"),
+    ("argv", "message", "field"),
     [
-        (["--duration", "0.5"], "outlast the last push"),
-        (["--duration", "inf"], "finite"),
-        (["--duration", "nan"], "finite"),
-        (["--plot", "/nonexistent/run.png"], "does not exist"),
-        (["--plot", "run.jpg"], "must end in .png"),
-        (["--video", "/proc/run.mp4"], "not writable"),
-        (["--plot", "/tmp"], "is a folder"),
-        (["--reflex", "on"], "give a fallback"),  # the reflex is a fallback's trigger
+        (["--duration", "0.5"], "outlast the last push", "duration"),
+        (["--duration", "inf"], "finite", "duration"),
+        (["--duration", "nan"], "finite", "duration"),
+        (["--plot", "/nonexistent/run.png"], "does not exist", "--plot"),
+        (["--plot", "run.jpg"], "must end in .png", "--plot"),
+        (["--video", "/proc/run.mp4"], "not writable", "--video"),
+        (["--plot", "/tmp"], "is a folder", "--plot"),
+        (["--reflex", "on"], "give a fallback", "reflex"),  # the reflex is a fallback's trigger
     ],
 )
-def test_simulate_refuses_before_running(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
+def test_simulate_refuses_before_running(
+    argv: list[str], message: str, field: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["simulate", "--fault", "abrupt", "--force", "100", "--model", "none", *argv]) == 2
-    assert message in capsys.readouterr().err
+    err = capsys.readouterr()
+    assert message in err.err and field in err.err and err.out == ""
+
+
+def test_an_error_names_its_field_where_its_text_does_not() -> None:
+    from robots.errors import SafetyMonitorError
+    from safety_monitor.cli import error_message
+
+    assert error_message(SafetyMonitorError("must be positive", "rate_hz")) == "must be positive (field: rate_hz)"
+    assert error_message(SafetyMonitorError("--alarm-fpr: no curve", "alarm_fpr")) == "--alarm-fpr: no curve"
+    assert error_message(SafetyMonitorError("no field here")) == "no field here"
 
 
 @pytest.mark.parametrize("command", ["generate", "fallbacks", "demo"])
-def test_workers_zero_is_refused_not_read_as_all_cores(command: str, tmp_path: Path) -> None:
+def test_workers_zero_is_refused_not_read_as_all_cores(
+    command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     extra = {"generate": ["--count", "abrupt=1", "--out", str(tmp_path / "d")], "fallbacks": [], "demo": []}[command]
     with pytest.raises(SystemExit) as exited:
         main([command, "--workers", "0", *extra])
     assert exited.value.code == 2
-    assert not (tmp_path / "d").exists()
+    assert "--workers" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # refused before anything was written
 
 
 def test_a_repeated_count_key_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -73,7 +73,10 @@ def test_a_trained_model_carries_its_curve_and_it_holds_on_validation(small_data
     peaks = np.array([p[w.episode == k].max() for k in safe])
     for rate, threshold in zip(curve.fpr, curve.threshold, strict=True):
         assert 0 < threshold <= model.threshold
-        assert (peaks >= threshold).sum() <= math.floor(rate * len(safe) + 1e-9)
+        allowed = math.floor(rate * len(safe) + 1e-9)
+        assert (peaks >= threshold).sum() <= allowed
+        if threshold < model.threshold:  # the lowest such threshold: one float step lower alarms more
+            assert (peaks >= np.nextafter(threshold, -np.inf)).sum() > allowed
     frame, subtract = model.classifier_dcm_frame, model.subtract_initial
     assert false_alarm_curve(model.classifier, model.classifier_scaler, val, frame, subtract, model.threshold) == curve
     # A model threshold under the whole-trajectory one caps the curve, and says so.
@@ -173,7 +176,9 @@ def test_a_model_made_before_curves_gets_the_one_train_would_have_stored(
     shifted = {**model.training, "test_episode_indices": [i + 1 for i in model.training["test_episode_indices"]]}  # type: ignore[union-attr]
     with pytest.raises(InvalidConfigError, match="test split"):
         add_false_alarm_curve(dataclasses.replace(model, training=shifted), load_dataset(small_dataset))
-    assert main(["curve", "--model", str(old), "--data", str(trained), "--out", str(tmp_path / "none")]) != 0
+    capsys.readouterr()
+    assert main(["curve", "--model", str(old), "--data", str(trained), "--out", str(tmp_path / "none")]) == 2
+    assert "not a dataset" in capsys.readouterr().err  # a model directory given as --data
     assert not (tmp_path / "none").exists()
 
 
@@ -220,13 +225,14 @@ def test_a_rate_of_the_callers_wins_over_steps_own() -> None:
     config = MonitorConfig(alarm_fpr=0.02)
     mine = run_scenario(scenario, model=model, fallback="step", reflex=False, monitor_config=config)
     own = run_scenario(scenario, model=model, fallback="step", reflex=False)
+    assert (mine.alarm_threshold, own.alarm_threshold) == (strict, eager)
     assert mine.alarm_probability is not None and mine.alarm_probability >= strict
     assert own.alarm_probability is not None and eager <= own.alarm_probability
     assert mine.alarm_time_s is not None and own.alarm_time_s is not None and own.alarm_time_s <= mine.alarm_time_s
 
 
 def test_the_cli_takes_a_rate_where_it_takes_a_threshold(
-    trained: Path, small_dataset: Path, capsys: pytest.CaptureFixture[str]
+    trained: Path, small_dataset: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     """`evaluate --alarm-fpr r` is `evaluate --threshold` at the curve's threshold for r; with both,
     or with a model without a curve, it is refused (exit 2)."""
@@ -248,3 +254,8 @@ def test_the_cli_takes_a_rate_where_it_takes_a_threshold(
     both = ["evaluate", "--model", str(trained), "--data", str(small_dataset), "--alarm-fpr", "0.3"]
     assert main([*both, "--threshold", "0.5"]) == 2
     assert "not both" in capsys.readouterr().err
+    curveless = tmp_path / "curveless"
+    save_predictor(dataclasses.replace(model, false_alarm_curve=None), curveless)
+    assert main(["evaluate", "--model", str(curveless), "--data", str(small_dataset), "--alarm-fpr", "0.3"]) == 2
+    err = capsys.readouterr().err
+    assert "alarm-fpr" in err.replace("_", "-") and "no false-alarm curve" in err

@@ -104,8 +104,9 @@ def test_the_onnx_graphs_match_the_numpy_runtime_on_real_windows(
 def test_export_refuses_what_is_not_a_model_directory(tmp_path: Path) -> None:
     from safety_monitor.runtime.predictor_files import PredictorFileError
 
-    with pytest.raises(PredictorFileError):
+    with pytest.raises(PredictorFileError) as refused:
         export_onnx(tmp_path, tmp_path / "out")
+    assert refused.value.field == "model"
     assert not (tmp_path / "out").exists()  # nothing written
 
 

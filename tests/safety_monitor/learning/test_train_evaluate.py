@@ -57,8 +57,14 @@ def test_split_is_stratified_and_disjoint(small_dataset: Path) -> None:
     train_e, val_e, test_e = split_episodes(episodes, 6, 0.2, seed=0)
     ids = [e.index for e in train_e + val_e + test_e]
     assert sorted(ids) == sorted(e.index for e in episodes)
-    assert len(test_e) == pytest.approx(6, abs=2)
     assert {e.fault_type for e in test_e} == {"abrupt", "incipient"}
+    # Each (fault type, outcome) stratum gives the test split its share of the 6, rounded.
+    strata = {(e.fault_type, e.fell) for e in episodes}
+    for key in strata:
+        members = [e for e in episodes if (e.fault_type, e.fell) == key]
+        in_test = [e for e in test_e if (e.fault_type, e.fell) == key]
+        assert len(in_test) == round(6 * len(members) / len(episodes)), key
+    assert abs(len(test_e) - 6) <= len(strata) / 2  # the roundings' drift at most
 
 
 def test_metrics_on_hand_made_alarms(small_dataset: Path) -> None:
@@ -108,8 +114,9 @@ def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
     with pytest.raises(PredictorFileError) as err:
         load_predictor(broken)
     assert err.value.field == "features"
-    with pytest.raises(PredictorFileError):
+    with pytest.raises(PredictorFileError) as err:
         load_predictor(tmp_path / "nothing")
+    assert err.value.field == "model" and "not a model directory" in str(err.value)
     # The tuned interval offsets travel with the model; a malformed entry is refused by name.
     assert load_predictor(trained).interval_offsets == tuple(meta["lead_time"]["interval_offsets"])
     meta["classifier"]["features"] = list(OMNI_CLASSIFIER_FEATURES)
@@ -229,13 +236,36 @@ def test_evaluate_json_has_the_documented_fields(
     assert set(test["by_sector"]) <= {str(a) for a in range(0, 360, 45)}
 
 
-def test_evaluate_refuses_another_robots_data(trained: Path, small_dataset: Path, tmp_path: Path) -> None:
+def test_evaluate_refuses_another_robots_data(
+    trained: Path,
+    small_dataset: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A Talos set relabelled as G1's is refused by its own checks (its arrays are Talos's); a
+    valid set of another robot than the model's is refused by evaluate, naming both robots."""
+    import dataclasses
+
+    import safety_monitor.data.dataset as dataset_module
+
     other = tmp_path / "g1-data"
     shutil.copytree(small_dataset, other)
     info = json.loads((other / "meta" / "info.json").read_text())
     info["robot"] = "g1"
     (other / "meta" / "info.json").write_text(json.dumps(info))
     assert main(["evaluate", "--model", str(trained), "--data", str(other)]) == 2
+    assert "q and v are not g1's" in capsys.readouterr().err
+    real = dataset_module.load_dataset
+
+    def as_g1(path: str | Path) -> object:
+        loaded = real(small_dataset)
+        return dataclasses.replace(loaded, info={**loaded.info, "robot": "g1"})
+
+    monkeypatch.setattr(dataset_module, "load_dataset", as_g1)
+    assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset)]) == 2
+    err = capsys.readouterr().err
+    assert "is of 'g1', the model of 'talos'" in err
 
 
 def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
@@ -454,7 +484,9 @@ def test_a_threshold_on_training_keeps_every_known_safe_trajectory_quiet(small_d
     strict = dataclasses.replace(config, threshold_on_training=True)
     model, split = train(load_dataset(small_dataset), strict, log=None)
     plain, _ = train(load_dataset(small_dataset), config, log=None)
-    assert all(h["train_fpr"] == 0.0 and h["val_fpr"] == 0.0 for h in model.training["history"])  # type: ignore[union-attr]
+    history = model.training["history"]
+    assert isinstance(history, list) and len(history) == 4  # one record per classifier epoch
+    assert all(h["train_fpr"] == 0.0 and h["val_fpr"] == 0.0 for h in history)
     peaks = []
     for part in ("train", "val"):
         w = make_windows(split[part], from_fault=True)

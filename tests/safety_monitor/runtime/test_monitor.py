@@ -304,14 +304,24 @@ def test_samples_stay_on_the_40_hz_grid_after_a_late_input(trained: Path, small_
     monitor = FallMonitor(load_predictor(trained), TALOS)
     good = _good_state(trained, small_dataset)
     sampled = []
-    times = [k * 0.001 for k in range(300)] + [0.36 + k * 0.001 for k in range(200)]  # a 60 ms gap
-    for t in times:
+    # Ticks of 0.7 ms (off the 25 ms grid), then a 60 ms gap that skips two grid points.
+    first = [k * 0.0007 for k in range(300)]
+    second = [0.27 + k * 0.0007 for k in range(200)]
+    for t in first + second:
         before = monitor.samples
         monitor.update(good, t)
         if monitor.samples > before:
             sampled.append(t)
-    gaps = np.diff(sampled)
-    assert gaps.min() >= 0.025 - 1e-9  # no burst of 1 ms samples to catch up
+
+    def on_grid(ticks: list[float], start_s: float, end_s: float) -> list[float]:
+        """The first tick at or after each 25 ms grid point from start_s."""
+        points = np.arange(start_s, end_s - 1e-12, 0.025)
+        return [min(t for t in ticks if t >= p - 1e-9) for p in points if p <= ticks[-1] + 1e-9]
+
+    # Jitter keeps the grid (0.0252, 0.0504, 0.0756, 0.1001 s ...: no drift by the late ticks), and
+    # after the gap the late sample restarts it (no burst of close samples to catch up).
+    assert sampled[:5] == pytest.approx([0.0, 0.0252, 0.0504, 0.0756, 0.1001], abs=1e-12)
+    assert sampled == pytest.approx(on_grid(first, 0.0, 0.21) + on_grid(second, 0.27, 0.41), abs=1e-12)
     assert monitor.degraded["stale input"] == 0  # 60 ms is under max_gap_s
 
 

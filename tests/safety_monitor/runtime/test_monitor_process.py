@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import os
 import signal
-import time
 
 import pytest
 
@@ -28,8 +27,10 @@ def test_same_alarm_as_the_in_thread_monitor_one_latency_later() -> None:
     in_thread = FallMonitor(SHIPPED, TALOS)
     _, loop_a = simulate_push(TALOS, PUSH, plugins=(in_thread,), fallback=CrouchFallback(TALOS))
     with ProcessMonitor(SHIPPED, TALOS, latency_s=0.005, simulation_lockstep=True) as worker:
-        _, loop_b = simulate_push(TALOS, PUSH, plugins=(worker,), fallback=CrouchFallback(TALOS))
+        spy = StallWorker(worker, 10.0, 10.0)  # never stalls: only records the waits
+        _, loop_b = simulate_push(TALOS, PUSH, plugins=(spy,), fallback=CrouchFallback(TALOS))
         assert worker.status is MonitorStatus.ALARM and not worker.degraded
+        assert set(spy.waits_s) == {worker.timeout_s}  # lockstep waits on the due tick
     assert in_thread.alarm is not None and worker.alarm == in_thread.alarm  # same sample, same numbers
     assert loop_a.fallback_engaged_time_s is not None and loop_b.fallback_engaged_time_s is not None
     # The verdict is read on the first 2 ms tick at least 5 ms after the sample.
@@ -59,14 +60,21 @@ def test_a_worker_poll_outside_zero_to_the_latency_is_refused(poll_s: float) -> 
 
 class StallWorker:
     """Stops the worker process (SIGSTOP) from ``start_s`` to ``end_s`` of simulated time, and
-    keeps the wall time of the monitor's every tick."""
+    keeps how long each look for a verdict was allowed to wait (the monitor's ``_answered``)."""
 
     name = "stall-worker"
 
     def __init__(self, monitor: ProcessMonitor, start_s: float, end_s: float) -> None:
         self.monitor, self.start_s, self.end_s = monitor, start_s, end_s
         self.stopped = False
-        self.tick_s: list[float] = []
+        self.waits_s: list[float] = []
+        answered = monitor._answered
+
+        def spy(seq: int, wait_s: float) -> bool:
+            self.waits_s.append(wait_s)
+            return answered(seq, wait_s)
+
+        monitor._answered = spy  # type: ignore[method-assign]
 
     def on_tick(self, tick: Tick) -> None:
         pid = self.monitor._process.pid
@@ -77,9 +85,7 @@ class StallWorker:
         elif self.stopped and tick.time_s >= self.end_s:
             os.kill(pid, signal.SIGCONT)
             self.stopped = False
-        t0 = time.perf_counter()
         self.monitor.on_tick(tick)
-        self.tick_s.append(time.perf_counter() - t0)
 
 
 def test_a_stalled_worker_gives_late_verdicts_never_a_held_tick() -> None:
@@ -92,9 +98,10 @@ def test_a_stalled_worker_gives_late_verdicts_never_a_held_tick() -> None:
         assert result.plugin_errors == 0
         assert worker.late_ticks > 10 and worker.max_verdict_age_s > 0.1
         assert not worker.degraded and worker.status is MonitorStatus.OK and worker.alarm is None
-        assert worker.verdict_age_s is not None and worker.verdict_age_s < 0.02  # caught up
-        # Never held: a tick that waited for the stopped worker would take its 0.15 s.
-        assert max(stall.tick_s) < 0.02
+        # Caught up: the last verdict far younger than the stall's.
+        assert worker.verdict_age_s is not None and worker.verdict_age_s < worker.max_verdict_age_s / 2
+        # Never held: every look for a verdict only looked (a wait would be the lockstep's timeout).
+        assert len(stall.waits_s) > worker.late_ticks and set(stall.waits_s) == {0.0}
 
 
 def test_a_worker_stalled_past_the_timeout_degrades_without_holding_the_loop() -> None:
@@ -103,7 +110,7 @@ def test_a_worker_stalled_past_the_timeout_degrades_without_holding_the_loop() -
         safe = make_push(TALOS, "abrupt", 0.3 * threshold_n("talos", "abrupt"), 1.2)
         simulate_push(TALOS, safe, duration_s=1.5, plugins=(stall,))
         assert worker.degraded["worker late"] >= 1 and worker.status is MonitorStatus.OK  # back once it answers
-        assert max(stall.tick_s) < 0.02
+        assert stall.waits_s and set(stall.waits_s) == {0.0}  # only looked, never waited
 
 
 class KillWorkerAt:

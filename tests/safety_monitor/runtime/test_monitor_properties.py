@@ -107,8 +107,11 @@ def test_malformed_states_never_raise_never_alarm_and_the_next_good_one_is_ok(
     count = data.draw(st.integers(1, 8))
     for _ in range(count):
         field, value = data.draw(malformed(good))
+        before = sum(monitor.degraded.values())
         status = monitor.update(good | {field: value}, t)
         assert status is MonitorStatus.DEGRADED, (field, monitor.last_reason)
+        assert field in (monitor.last_reason or ""), (field, monitor.last_reason)  # the reason names it
+        assert sum(monitor.degraded.values()) == before + 1  # and is counted once
         assert monitor.alarm is None
         t += 0.025
     assert monitor.update(good, t) is MonitorStatus.OK
@@ -120,8 +123,10 @@ def test_malformed_states_never_raise_never_alarm_and_the_next_good_one_is_ok(
 def test_bad_timestamps_degrade_and_time_goes_on(
     stamp: object, monitor: FallMonitor, standing: list[RobotState]
 ) -> None:
-    t = _warm(monitor, standing)
+    t = _warm(monitor, standing)  # the last sample at t - 0.025, the next one due at t
     good = _as_dict(standing[12])
-    assert monitor.update(good | {"time_s": stamp}) in (MonitorStatus.DEGRADED, MonitorStatus.OK)
+    between = isinstance(stamp, float) and t - 0.025 < stamp < t  # a valid time, not yet due: the clock only
+    expected = MonitorStatus.OK if between else MonitorStatus.DEGRADED
+    assert monitor.update(good | {"time_s": stamp}) is expected, (stamp, monitor.last_reason)
     assert monitor.alarm is None
     assert monitor.update(good, t + 0.025) is MonitorStatus.OK

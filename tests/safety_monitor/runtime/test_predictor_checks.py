@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import shutil
@@ -17,8 +18,10 @@ from hypothesis import strategies as st
 from robots import TALOS
 from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.monitor import FallMonitor
+from safety_monitor.runtime.predictor import FallPredictor
 from safety_monitor.runtime.predictor_checks import PredictorCheckError
 from safety_monitor.runtime.predictor_files import PredictorFileError, load_predictor
+from safety_monitor.runtime.scaler import MinMaxScaler
 
 SHIPPED = pretrained_dir("talos")
 
@@ -163,14 +166,17 @@ def test_a_truncated_or_foreign_weights_file_is_refused(tmp_path: Path) -> None:
     _edit_json(directory, _drop("weights_sha256"))  # the parser's own refusal, behind the checksum
     payload = (directory / "weights.npz").read_bytes()
     (directory / "weights.npz").write_bytes(payload[: len(payload) // 2])
-    with pytest.raises(PredictorFileError, match="not a readable"):
+    with pytest.raises(PredictorFileError, match="not a readable") as refused:
         load_predictor(directory)
+    assert refused.value.field == "weights"
     (directory / "weights.npz").write_text("not a zip")
-    with pytest.raises(PredictorFileError, match="not a readable"):
+    with pytest.raises(PredictorFileError, match="not a readable") as refused:
         load_predictor(directory)
+    assert refused.value.field == "weights"
     (directory / "model.json").write_text("[1, 2]")
-    with pytest.raises(PredictorFileError, match="JSON object"):
+    with pytest.raises(PredictorFileError, match="JSON object") as refused:
         load_predictor(directory)
+    assert refused.value.field == "model"
 
 
 def test_a_broken_predictor_in_memory_is_refused_at_construction() -> None:
@@ -217,6 +223,40 @@ def test_any_non_finite_or_reshaped_weight_is_refused(
     assert refused.value.field == key
 
 
+# What a corrupted model.json may change and still load: records that decide nothing.
+_RECORDS = ("dataset_fingerprint", "training", "metrics")
+
+
+def _same_decisions(directory: Path, shipped: FallPredictor) -> None:
+    """Every field of the model in ``directory`` that the monitor's verdicts read is the shipped
+    model's; a changed robot name is refused where the model is loaded for its robot."""
+    model = load_predictor(directory)
+    for f in dataclasses.fields(FallPredictor):
+        ours, theirs = getattr(model, f.name), getattr(shipped, f.name)
+        if f.name in _RECORDS:
+            continue
+        if f.name == "robot" and ours != theirs:
+            with pytest.raises(PredictorFileError) as refused:
+                load_predictor(directory, robot=theirs)
+            assert refused.value.field == "robot"
+        elif f.name == "false_alarm_curve" and ours is not None and theirs is not None:
+            # Its source is a label; the rates, thresholds and count decide.
+            assert (ours.fpr, ours.threshold, ours.safe_trajectories) == (
+                theirs.fpr,
+                theirs.threshold,
+                theirs.safe_trajectories,
+            )
+        elif isinstance(theirs, dict) and theirs and isinstance(next(iter(theirs.values())), np.ndarray):
+            assert ours.keys() == theirs.keys(), f.name
+            for key in theirs:
+                np.testing.assert_array_equal(ours[key], theirs[key], err_msg=f"{f.name}.{key}")
+        elif isinstance(theirs, MinMaxScaler):
+            np.testing.assert_array_equal(ours.minimum, theirs.minimum, err_msg=f.name)
+            np.testing.assert_array_equal(ours.span, theirs.span, err_msg=f.name)
+        else:
+            assert ours == theirs, f.name
+
+
 @pytest.fixture(scope="module")
 def scratch(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _copy(tmp_path_factory.mktemp("scratch"))
@@ -244,11 +284,10 @@ def test_any_corrupted_model_file_is_refused_whole(scratch: Path, name: str, off
         if name == "model.json":
             # JSON edits can land in free text (a metric's name): refused or loaded, never garbage.
             try:
-                model = load_predictor(scratch)
+                load_predictor(scratch)
             except PredictorFileError:
                 return
-            check = load_predictor(SHIPPED)
-            assert model.threshold == check.threshold and model.window == check.window
+            _same_decisions(scratch, load_predictor(SHIPPED))
         else:
             with pytest.raises(PredictorFileError):  # the checksum sees every byte
                 load_predictor(scratch)

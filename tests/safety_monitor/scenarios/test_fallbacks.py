@@ -3,6 +3,8 @@ a would-fall push survived with the recovery fallback, a softer impact with the 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -209,6 +211,14 @@ def test_the_fallback_study_runs_step_on_every_push_and_counts_its_harm() -> Non
     stood_alone = {id(r.scenario) for r in runs if r.fallback == "none" and not r.result.fell}
     fallen = sum(r.result.fell for r in runs if r.fallback == "step" and id(r.scenario) in stood_alone)
     assert step["safe_pushes_fallen"] == fallen  # harm is counted (the push below: stepping floors it)
+    # The count itself: the same runs with one safe push's step run turned into a fall count one more.
+    assert stood_alone
+    k = next(i for i, r in enumerate(runs) if r.fallback == "step" and id(r.scenario) in stood_alone)
+    floored = dataclasses.replace(runs[k].result, fell=True, recovered=False)
+    harmed = summarise_study([*runs[:k], dataclasses.replace(runs[k], result=floored), *runs[k + 1 :]])
+    harmed_step = harmed["all"]["step"]  # type: ignore[index]
+    assert harmed_step["safe_pushes_fallen"] == step["safe_pushes_fallen"] + 1
+    assert harmed_step["recovered"] == step["recovered"]  # a safe push is not a would-fall one
 
 
 def test_g1_steps_out_of_a_strong_lateral_push_with_its_upper_body_helping() -> None:
