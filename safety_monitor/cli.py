@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import sys
@@ -77,10 +78,41 @@ def _model_arg(robot: str, value: str | None, state: str = "true") -> str | None
     return None if shipped is None else str(shipped)
 
 
+def _max_severity(value: float) -> float:
+    """--max-severity: the would-fall pushes run from 1.05x the threshold up to it."""
+    if not value >= 1.05:
+        raise SafetyMonitorError(
+            f"--max-severity must be at least 1.05 (would-fall pushes start there), got {value:g}", "max_severity"
+        )
+    return value
+
+
+def _required_model(robot: str, value: str | None, state: str = "true") -> str:
+    """--model for a command that needs one: an unknown robot, ``none`` or a robot without a
+    shipped model refused, each for what it is."""
+    load_spec(robot)  # an unknown robot: named with the known ones
+    if value == "none":
+        raise SafetyMonitorError("this command runs the monitor: give a model directory, not none", "model")
+    model = _model_arg(robot, value, state)
+    if model is None:
+        raise SafetyMonitorError(f"no shipped model for {robot!r}: give --model DIR", "model")
+    return model
+
+
 def _simulate(args: argparse.Namespace) -> int:
     from safety_monitor.scenarios.scenario import Scenario, run_scenario
 
     model = _model_arg(args.robot, args.model, args.state)
+    if model is None:
+        # Options of the monitor, with no monitor to take them: refused, not silently dropped.
+        for option, given in (
+            ("--threshold", args.threshold is not None),
+            ("--alarm-fpr", args.alarm_fpr is not None),
+            ("--capture-point-rule", args.capture_point_rule),
+            ("--monitor process", args.monitor == "process"),
+        ):
+            if given:
+                raise SafetyMonitorError(f"{option} sets the monitor, and there is none (--model none)", "model")
     scenario = Scenario(
         args.robot,
         args.fault,
@@ -144,7 +176,10 @@ def _simulate(args: argparse.Namespace) -> int:
         )
     if model is not None:
         rows += [
-            ("alarm", seconds(result.alarm_time_s) + (f" ({result.alarm_reason})" if result.alarm_reason else "")),
+            (
+                "monitor alarm",
+                seconds(result.alarm_time_s) + (f" ({result.alarm_reason})" if result.alarm_reason else ""),
+            ),
             (
                 "alarm probability / threshold",
                 f"{'-' if result.alarm_probability is None else f'{result.alarm_probability:.4f}'} / "
@@ -192,9 +227,7 @@ def _demo(args: argparse.Namespace) -> int:
 
     from safety_monitor.scenarios.demo import demo_table, plot_demo, run_demo
 
-    model = _model_arg(args.robot, args.model, args.state)
-    if model is None:
-        raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
+    model = _required_model(args.robot, args.model, args.state)
     _check_output(args.plot, "plot", ".png")
     t0 = time.perf_counter()
     fallbacks = tuple(args.fallback or ("recover", "step"))
@@ -211,9 +244,7 @@ def _fallbacks(args: argparse.Namespace) -> int:
     from safety_monitor.scenarios.fallback_study import FallbackStudy, run_study, study_rows, summarise_study
 
     _check_output(args.runs, "runs")
-    model = _model_arg(args.robot, args.model, args.state)
-    if model is None:
-        raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
+    model = _required_model(args.robot, args.model, args.state)
     study = FallbackStudy(
         robot=args.robot,
         model=model,
@@ -224,7 +255,7 @@ def _fallbacks(args: argparse.Namespace) -> int:
         trigger=args.trigger,
         threshold=args.threshold,
         directions=args.directions,
-        unsafe_severity=(1.05, args.max_severity),
+        unsafe_severity=(1.05, _max_severity(args.max_severity)),
         state=args.state,
     )
     runs = run_study(study, workers=args.workers, progress=not args.quiet)
@@ -272,9 +303,12 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
 def _export(args: argparse.Namespace) -> int:
     from safety_monitor.learning.onnx_export import export_onnx
 
-    model = _model_arg(args.robot, args.model)
-    if model is None:
-        raise SafetyMonitorError(f"no shipped model for {args.robot!r}: give --model DIR", "model")
+    robot = args.robot or "talos"
+    model = _required_model(robot, args.model)
+    if args.model is not None and args.robot is not None:
+        from safety_monitor.runtime.predictor_files import load_predictor
+
+        load_predictor(model, robot=args.robot)  # another robot's model than the one asked for: refused
     for path in export_onnx(model, args.onnx):
         print(path)
     return 0
@@ -287,13 +321,12 @@ def _thresholds(args: argparse.Namespace) -> int:
     if args.plot_recorded:
         from safety_monitor.scenarios.threshold_plot import threshold_polar
 
+        _check_output(args.plot_recorded, "plot-recorded", ".png")
         print(threshold_polar(spec.name, args.plot_recorded))
         return 0
     links = tuple(args.link) if args.link else None
     thresholds = []
-    if not args.json and not args.python:
-        print(f"{'fault':<10} {'link':<18} {'azimuth':>7} {'stood [N]':>10} {'fell [N]':>9} {'runs':>5}")
-    for t in threshold_map(
+    rows = threshold_map(
         spec,
         args.azimuths,
         links,
@@ -302,7 +335,11 @@ def _thresholds(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=not args.quiet,
         state=args.state,
-    ):
+    )
+    first = next(rows, None)  # bad options are refused here, before the table's header is printed
+    if not args.json and not args.python:
+        print(f"{'fault':<10} {'link':<18} {'azimuth':>7} {'stood [N]':>10} {'fell [N]':>9} {'runs':>5}")
+    for t in () if first is None else itertools.chain((first,), rows):  # each row as it is measured
         thresholds.append(t)
         if not args.json and not args.python:
             print(
@@ -313,7 +350,14 @@ def _thresholds(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([asdict(t) | {"threshold_n": t.threshold_n} for t in thresholds]))
     elif args.python:
-        command = f"safety-monitor thresholds --robot {args.robot} --azimuths {args.azimuths} --python"
+        given = [f"--link {link}" for link in args.link or ()] + [f"--fault {f}" for f in args.fault or ()]
+        if args.tolerance != 0.02:
+            given.append(f"--tolerance {args.tolerance:g}")
+        if args.state != "true":
+            given.append(f"--state {args.state}")
+        command = " ".join(
+            ["safety-monitor thresholds", f"--robot {args.robot}", f"--azimuths {args.azimuths}", *given, "--python"]
+        )
         print(calibration_literal(spec.name, thresholds, command))
     return 0
 
@@ -349,6 +393,17 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _set_names(paths: list[str]) -> list[tuple[str, str]]:
+    """(name, path) of each data set given: its folder's name, or the path as given where two
+    folders share a name (a/test and b/test); one folder given twice is refused."""
+    resolved = [Path(p).resolve() for p in paths]
+    for k, r in enumerate(resolved):
+        if r in resolved[:k]:
+            raise SafetyMonitorError(f"data set {paths[k]} is given twice", "data")
+    names = [Path(p).name for p in paths]
+    return [(n if names.count(n) == 1 else str(p), str(p)) for n, p in zip(names, paths, strict=True)]
+
+
 def _refuse_test_sets(calibration: list[tuple[str, Dataset]], tests: list[tuple[str, Dataset]], field: str) -> None:
     """A calibration set that is also a test set would give that test FPR 0 by construction."""
     from robots.errors import InvalidConfigError
@@ -379,10 +434,11 @@ def _train(args: argparse.Namespace) -> int:
     from safety_monitor.learning.evaluate import evaluate, tables
     from safety_monitor.learning.report import figure, write_report
     from safety_monitor.learning.train import TrainConfig, train
-    from safety_monitor.runtime.predictor_files import save_predictor
+    from safety_monitor.runtime.predictor_files import check_model_directory, save_predictor
 
+    check_model_directory(args.out, "out")  # before the training, not after it
     data = load_dataset(args.data)
-    tests = [(Path(t).name, load_dataset(t)) for t in args.test]
+    tests = [(name, load_dataset(t)) for name, t in _set_names(args.test)]
     init = None
     if args.fine_tune:
         from safety_monitor.runtime.predictor_files import load_predictor
@@ -406,7 +462,7 @@ def _train(args: argparse.Namespace) -> int:
         test_count=args.test_count,
         threshold_on_training=args.threshold_on_training,
     )
-    calibration = [(Path(c).name, load_dataset(c)) for c in args.calibrate]
+    calibration = [(name, load_dataset(c)) for name, c in _set_names(args.calibrate)]
     _refuse_test_sets(calibration, tests, "calibrate")
     model, _ = train(
         data,
@@ -452,14 +508,15 @@ def _calibrate(args: argparse.Namespace) -> int:
     from safety_monitor.learning.calibrate import recalibrate
     from safety_monitor.learning.evaluate import evaluate, tables
     from safety_monitor.learning.report import write_report
-    from safety_monitor.runtime.predictor_files import load_predictor, save_predictor
+    from safety_monitor.runtime.predictor_files import check_model_directory, load_predictor, save_predictor
 
     source, out = Path(args.model), Path(args.out)
+    check_model_directory(out, "out")
     if out.resolve() == source.resolve():
         raise SafetyMonitorError("--out is the model's own directory: write the calibrated model beside it", "out")
     model = load_predictor(source)
-    calibration = [(Path(c).name, load_dataset(c)) for c in args.data]
-    tests = [(Path(t).name, load_dataset(t)) for t in args.test]
+    calibration = [(name, load_dataset(c)) for name, c in _set_names(args.data)]
+    tests = [(name, load_dataset(t)) for name, t in _set_names(args.test)]
     for name, test in tests:
         if test.info["robot"] != model.robot:
             raise SafetyMonitorError(
@@ -491,9 +548,10 @@ def _curve(args: argparse.Namespace) -> int:
     from safety_monitor.atomic_write import write_atomic_bytes
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.calibrate import add_false_alarm_curve
-    from safety_monitor.runtime.predictor_files import load_predictor, save_predictor
+    from safety_monitor.runtime.predictor_files import check_model_directory, load_predictor, save_predictor
 
     source, out = Path(args.model), Path(args.out)
+    check_model_directory(out, "out")
     model = add_false_alarm_curve(load_predictor(source), load_dataset(args.data))
     if out.resolve() != source.resolve():  # the report travels with the model it describes
         out.mkdir(parents=True, exist_ok=True)
@@ -506,7 +564,6 @@ def _curve(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.evaluate import evaluate, tables
@@ -522,13 +579,13 @@ def _evaluate(args: argparse.Namespace) -> int:
         asked = monitor_threshold(model, MonitorConfig(threshold=args.threshold, alarm_fpr=args.alarm_fpr))
         model = dataclasses.replace(model, threshold=asked)  # the classifier's alarm threshold
     datasets = []
-    for d in args.data:
+    for name, d in _set_names(args.data):
         dataset = load_dataset(d)
         if dataset.info["robot"] != model.robot:
             raise SafetyMonitorError(
                 f"dataset {d} is of {dataset.info['robot']!r}, the model of {model.robot!r}", "robot"
             )
-        datasets.append((Path(d).name, dataset))
+        datasets.append((name, dataset))
     report = evaluate(model, datasets)
     if args.json:
         print(json.dumps(report))
@@ -774,7 +831,12 @@ def build_parser() -> argparse.ArgumentParser:
             help=f"the {component} networks' windows as recorded (midsole) or turned into the DCM's frame (dcm); "
             f"default {default} (sagittal features: midsole; with --fine-tune: the model's)",
         )
-    p.add_argument("--test-count", type=int, default=200, help="abrupt + incipient episodes held out for test")
+    p.add_argument(
+        "--test-count",
+        type=int,
+        default=200,
+        help="abrupt + incipient episodes held out for test, about (each fault type and outcome its share, rounded)",
+    )
     p.add_argument(
         "--threshold-on-training",
         action="store_true",
@@ -839,7 +901,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_thresholds)
 
     p = sub.add_parser("export", help="write the three networks as ONNX files, scalers and thresholds as JSON")
-    p.add_argument("--robot", default="talos", help=robots)
+    p.add_argument("--robot", help=f"{robots} (default talos; with --model, the robot it must be for)")
     p.add_argument("--model", help="predictor directory (default: the robot's shipped one)")
     p.add_argument("--onnx", required=True, metavar="DIR", help="output directory")
     p.set_defaults(func=_export)
@@ -859,6 +921,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
+    except BrokenPipeError:
+        # The reader went away (`safety-monitor evaluate ... | head`): no traceback, and no second
+        # error when Python flushes stdout at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except SafetyMonitorError as exc:
         print(f"safety-monitor: error: {error_message(exc)}", file=sys.stderr)
         return 2

@@ -199,6 +199,8 @@ def generate(
     ``progress``: a bar of shards on stderr (a terminal's only)."""
     if executor not in EXECUTORS:
         raise InvalidConfigError(f"unknown executor {executor!r}; use local or ray", "executor")
+    if address is not None and executor != "ray":
+        raise InvalidConfigError("address is a Ray cluster's: give executor ray with it", "address")
     if workers is None:
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers <= 0:

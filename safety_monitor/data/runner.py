@@ -60,7 +60,10 @@ def body_id(scene: Scene, name: str) -> int:
     """The MuJoCo id of body ``name``; a clear error naming the field when it does not exist."""
     index = int(mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, name))
     if index < 0:
-        raise InvalidConfigError(f"robot has no body {name!r}", "body")
+        names = sorted(
+            n for b in range(1, scene.model.nbody) if (n := mujoco.mj_id2name(scene.model, mujoco.mjtObj.mjOBJ_BODY, b))
+        )
+        raise InvalidConfigError(f"robot has no body {name!r}; its bodies: {', '.join(names)}", "body")
     return index
 
 

@@ -55,7 +55,7 @@ def recalibrate(
             model.sample_rate_hz,
             model.dataset_fingerprint,
             model.feature_set,
-            f"the model (trained for {model.robot!r} at {model.sample_rate_hz:g} Hz)",
+            "the model",
         )
         needed = calibration_threshold(
             model.classifier, model.classifier_scaler, safe, model.classifier_dcm_frame, model.subtract_initial

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from models.features import FEATURE_SETS
+from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import Dataset, DatasetError
 from safety_monitor.data.protocol import sector_name
 from safety_monitor.learning.baselines import RULES, describe, rule_alarms
@@ -226,9 +227,13 @@ def _group_order(name: str) -> tuple[int, float | str]:
 
 
 def evaluate(model: FallPredictor, datasets: Sequence[tuple[str, Dataset]]) -> dict[str, dict[str, Any]]:
+    """Each named set's report under its name; two sets of one name are refused (the second
+    would replace the first's row)."""
     out: dict[str, dict[str, Any]] = {}
     for name, dataset in datasets:
         for s in sets_from(dataset, model, name):
+            if s.name in out:
+                raise InvalidConfigError(f"two evaluation sets are named {s.name!r}: give them different names", "data")
             out[s.name] = evaluate_set(model, s)
     return out
 

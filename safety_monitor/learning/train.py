@@ -284,7 +284,8 @@ def calibration_safe_episodes(
     for key, expected in (("robot", robot), ("fps", fps)):
         if calibration.info[key] != expected:
             raise InvalidConfigError(
-                f"calibration set {name} has {key} {calibration.info[key]!r}, {whose} {expected!r}", "calibration"
+                f"calibration set {name} has {key} {calibration.info[key]!r} where {whose} has {expected!r}",
+                "calibration",
             )
     if fingerprint(calibration) == training_fingerprint:
         raise InvalidConfigError(f"calibration set {name} is the training data set", "calibration")
@@ -424,6 +425,13 @@ def train(
     positions = {e.index: k for k, e in enumerate(all_classifier)}
     train_e, val_e, test_e = split_simulated(all_classifier, config.test_count, config.val_fraction, config.seed)
     say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
+    for part, kept, field in (("training", train_e, "test_count"), ("validation", val_e, "val_fraction")):
+        if not kept:  # each (fault type, outcome) stratum is split apart: small sets can leave one empty
+            raise InvalidConfigError(
+                f"the {part} split is empty ({len(train_e)} train, {len(val_e)} validation, {len(test_e)} test): "
+                "give more episodes, a smaller test_count or a larger val_fraction",
+                field,
+            )
 
     # --- critical fault classifier -------------------------------------------------------------
     clf_frame = frame_of(config.classifier_frame, features.classifier)

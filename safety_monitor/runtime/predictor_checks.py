@@ -75,6 +75,9 @@ def _check_scaler(scaler: MinMaxScaler, features: int, where: str, field: str) -
             raise _fail(where, f"{field}.{part}", "holds non-finite values")
     if (np.asarray(scaler.maximum) < np.asarray(scaler.minimum)).any():
         raise _fail(where, f"{field}.max", "is below its min")
+    if features > 1 and (np.asarray(scaler.maximum) == np.asarray(scaler.minimum)).all():
+        # Every input constant over the training windows: no network learns from that; a damaged file.
+        raise _fail(where, f"{field}.max", "equals its min for every feature")
 
 
 def _check_number(value: object, where: str, field: str, low: float, high: float, *, open_ends: bool) -> None:

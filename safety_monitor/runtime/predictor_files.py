@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,30 @@ class PredictorFileError(SafetyMonitorError):
     """A model directory that is missing, malformed, or made for another robot or schema."""
 
 
+# What a model directory holds: the model and what train, calibrate and curve write beside it.
+MODEL_DIRECTORY_FILES = frozenset({"model.json", "weights.npz", "report.md", "report.json", "figure.png"})
+
+
+def check_model_directory(directory: str | Path, field: str = "out") -> None:
+    """Refuse, before anything is written, a path that cannot become a model directory: a file,
+    or a folder holding anything but a model's files (a data set, a home folder), which a saved
+    model would be mixed into. A new folder or an existing model's is fine."""
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise PredictorFileError(f"{directory} is a file, not a model directory", field)
+    if directory.is_dir():
+        foreign = sorted(
+            p.name
+            for p in directory.iterdir()
+            if p.name not in MODEL_DIRECTORY_FILES and not (p.name.startswith(".") and ".tmp" in p.name)
+        )
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+            raise PredictorFileError(
+                f"{directory} holds other things than a model ({shown}): give a new or a model's directory", field
+            )
+
+
 def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
     from safety_monitor import __version__
 
@@ -51,6 +76,7 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
         check_predictor(model, str(directory))
     except PredictorCheckError as exc:
         raise PredictorFileError(f"not saved: {exc}", exc.field) from exc
+    check_model_directory(directory, "directory")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     arrays = {f"{net}/{name}": value for net in _NETS for name, value in getattr(model, net).items()}
@@ -170,7 +196,7 @@ def load_predictor_and_digest(directory: str | Path, robot: str | None = None) -
         lead_time_scaler=field.scaler("lead_time.scaler"),
         regressor=nets["regressor"],
         regressor_config=field.cnn("lead_time.regressor_architecture"),
-        horizon_s=field.get("lead_time.horizon_s", float),
+        horizon_s=_horizon(field, meta_path),
         logistic=nets["logistic"],
         logistic_threshold=logistic_threshold,
         baseline_thresholds=baselines,
@@ -280,6 +306,19 @@ def _load_weights(content: bytes, path: Path) -> dict[str, dict[str, np.ndarray]
             raise PredictorFileError(f"{path}: {key} is not a parameter of any of {list(_NETS)}", key)
         nets[net][name] = value
     return nets
+
+
+def _horizon(field: _Fields, path: Path) -> float:
+    """lead_time.horizon_s, and the intervals written beside it: this library's, ending there (they
+    are not read otherwise: a file that says other intervals describes another pipeline)."""
+    horizon = field.get("lead_time.horizon_s", float)
+    intervals = field.get("lead_time.intervals_s", list)
+    if math.isfinite(horizon) and intervals != [[0.0, 1.0], [1.0, 2.0], [2.0, horizon]]:  # else horizon_s refused
+        raise PredictorFileError(
+            f"{path}: lead_time.intervals_s must be [[0, 1], [1, 2], [2, horizon_s]] s, got {intervals!r}",
+            "lead_time.intervals_s",
+        )
+    return horizon
 
 
 def _offsets(value: object, path: Path) -> tuple[float, float, float]:

@@ -133,7 +133,10 @@ class ScenarioResult:
     predicted_interval: str | None
     true_lead_time_s: float | None
     response_time_s: float | None  # alarm - first push onset, as the offline evaluation counts it
-    alarm_source: str | None  # the plugin whose alarm the loop acted on
+    # alarm_time_s, alarm_probability, the predicted lead and alarm_reason are the monitor's alarm
+    # (with no monitor, the time and reason of the alarm the loop acted on); alarm_source is the
+    # plugin whose alarm the loop acted on, which may come first (the capture-point reflex).
+    alarm_source: str | None
     alarm_reason: str | None  # the monitor's: "critical fault", or "critical fault: capture point"
     fallback: str
     fallback_triggered: bool
@@ -412,7 +415,7 @@ def _run(
         true_lead_time_s=fall - lead_start if fall is not None and lead_start is not None else None,
         response_time_s=lead_start - pushes[0].start_s if lead_start is not None else None,
         alarm_source=trigger.source if trigger is not None else None,
-        alarm_reason=alarm.reason if alarm is not None else None,
+        alarm_reason=alarm.reason if alarm is not None else trigger.reason if trigger is not None else None,
         fallback=fallback.name if fallback is not None else "none",
         fallback_triggered=loop.fallback_engaged_time_s is not None,
         fallback_time_s=loop.fallback_engaged_time_s,

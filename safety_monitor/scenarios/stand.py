@@ -59,7 +59,10 @@ def stand(
     if not duration_s > 0:
         raise InvalidConfigError("duration_s must be positive", "duration_s")
     if not 0 <= push_time_s < duration_s:
-        raise InvalidConfigError("push_time_s must fall inside the run", "push_time_s")
+        raise InvalidConfigError(
+            f"the push at {push_time_s:g} s must fall inside the run: give a duration over {push_time_s:g} s",
+            "duration_s" if push_time_s >= 0 else "push_time_s",
+        )
     recorder = BalanceRecorder(spec)
     push = make_push(spec, "abrupt", push_force_n, push_time_s)
     result, _ = simulate_push(spec, push, duration_s=duration_s, plugins=(recorder,))

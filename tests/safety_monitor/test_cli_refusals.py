@@ -82,3 +82,84 @@ def test_fallbacks_refuses_a_runs_file_it_could_not_write(
     assert main(["fallbacks", "--count", "1", "--fault", "abrupt", "--runs", runs, "--quiet"]) == 2
     err = capsys.readouterr()
     assert message in err.err and "--runs" in err.err and err.out == ""  # refused before any run
+
+
+def test_evaluate_names_two_folders_of_one_name_by_their_paths(
+    small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Two data sets in folders of the same name are both reported (by their paths; before, the
+    second replaced the first's row); one folder given twice is refused. (The shipped model: the
+    small set is not its training set, whose held-out parts carry the split's own names.)"""
+    import json
+    import shutil
+
+    from safety_monitor.pretrained import pretrained_dir
+
+    trained = pretrained_dir("talos")
+
+    a, b = tmp_path / "a" / "set", tmp_path / "b" / "set"
+    shutil.copytree(small_dataset, a)
+    shutil.copytree(small_dataset, b)
+    assert main(["evaluate", "--model", str(trained), "--data", str(a), "--data", str(b), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert {str(a), str(b)} <= set(report) and report[str(a)] == report[str(b)]
+    assert main(["evaluate", "--model", str(trained), "--data", str(a), "--data", str(a)]) == 2
+    assert "given twice" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["train", "calibrate", "curve"])
+def test_a_model_is_not_written_over_a_file_or_into_a_foreign_folder(
+    command: str, trained: Path, small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--out is checked before any work: a file, or a folder holding a data set, is refused by
+    name and left as it was."""
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("mine")
+    given = {
+        "train": ["--data", str(small_dataset)],
+        "calibrate": ["--model", str(trained), "--data", str(small_dataset)],
+        "curve": ["--model", str(trained), "--data", str(small_dataset)],
+    }[command]
+    for out, message in ((a_file, "is a file"), (small_dataset, "holds other things than a model")):
+        before = sorted(p.name for p in Path(out).parent.iterdir())
+        assert main([command, *given, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert message in err and "out" in err
+        assert sorted(p.name for p in Path(out).parent.iterdir()) == before
+    assert a_file.read_text() == "mine"
+
+
+def test_thresholds_refuses_before_printing_anything(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["thresholds", "--plot-recorded", str(tmp_path / "no-folder" / "t.png")]) == 2
+    err = capsys.readouterr()
+    assert "--plot-recorded" in err.err and "does not exist" in err.err and err.out == ""
+    assert main(["thresholds", "--link", "no_such_link", "--quiet"]) == 2
+    err = capsys.readouterr()
+    assert "no_such_link" in err.err and err.out == ""  # no table header before the refusal
+
+
+def test_a_reader_that_goes_away_is_no_traceback(trained: Path, small_dataset: Path) -> None:
+    """`safety-monitor evaluate ... | head`: the pipe closes before the tables are written."""
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "safety_monitor", "evaluate", "--model", str(trained)]
+    command += ["--data", str(small_dataset)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout is not None and process.stderr is not None
+    process.stdout.close()  # the reader is gone before the first line
+    err = process.stderr.read().decode()
+    assert process.wait() == 141 and "Traceback" not in err and err == ""
+
+
+def test_two_sets_that_report_under_one_name_are_refused(
+    trained: Path, small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The model's training set from two folders: both report their held-out split under the
+    split's names; the second would replace the first's rows, so evaluate refuses."""
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(small_dataset, copy)
+    assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset), "--data", str(copy)]) == 2
+    assert "two evaluation sets are named 'abrupt+incipient (test)'" in capsys.readouterr().err

@@ -499,3 +499,16 @@ def test_a_threshold_on_training_keeps_every_known_safe_trajectory_quiet(small_d
     # Epoch by epoch the threshold is never below the validation-only one (same seed, same networks).
     for a, b in zip(model.training["history"], plain.training["history"], strict=True):  # type: ignore[arg-type]
         assert a["threshold"] >= b["threshold"]
+
+
+def test_an_empty_validation_split_is_refused_by_its_name(small_dataset: Path) -> None:
+    """A split that leaves no validation episode (each stratum rounds its share to 0) is refused
+    naming val_fraction, before any training (not, later, as windows that are too short)."""
+    import dataclasses
+
+    from robots.errors import InvalidConfigError
+    from tests.safety_monitor.conftest import SMALL
+
+    with pytest.raises(InvalidConfigError) as refused:
+        train(load_dataset(small_dataset), dataclasses.replace(SMALL, val_fraction=0.01), log=None)
+    assert refused.value.field == "val_fraction" and "validation split is empty" in str(refused.value)

@@ -70,6 +70,16 @@ def _drop(path: str) -> Callable[[dict[str, Any]], None]:
     return change
 
 
+def _equal_scaler(path: str) -> Callable[[dict[str, Any]], None]:
+    def change(meta: dict[str, Any]) -> None:
+        node = meta
+        for part in path.split("."):
+            node = node[part]
+        node["max"] = list(node["min"])
+
+    return change
+
+
 JSON_CASES = [
     (_set("classifier.threshold", 2.0), "classifier.threshold"),  # would never alarm
     (_set("classifier.threshold", 0.0), "classifier.threshold"),  # would alarm before any push
@@ -92,6 +102,9 @@ JSON_CASES = [
     (_set("lead_time.classifier_architecture.outputs", 2), "lead_time.classifier_architecture.outputs"),
     (_set("lead_time.regressor_architecture.kernel", "3"), "lead_time.regressor_architecture"),
     (_set("lead_time.regressor_architecture.surprise", 3), "lead_time.regressor_architecture"),
+    (_equal_scaler("classifier.scaler"), "classifier.scaler.max"),  # every input scaled by 1: garbage out
+    (_set("lead_time.intervals_s", "x"), "lead_time.intervals_s"),
+    (_set("lead_time.intervals_s", [[0.0, 2.0], [1.0, 2.0], [2.0, 3.0]]), "lead_time.intervals_s"),
 ]
 
 
