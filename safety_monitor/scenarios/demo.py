@@ -134,7 +134,7 @@ def plot_demo(rows: list[DemoRow], path: str | Path) -> Path:
         (
             f"{r.plain.fault} {r.plain.force_n:.0f} N ({r.severity:.1f}x) at {r.plain.direction_deg:.0f} deg",
             r.plain,
-            r.with_fallback if r.with_fallback.fallback_time_s is not None else None,
+            [run for run in r.with_fallbacks.values() if run.fallback_time_s is not None],
         )
         for r in rows
     ]

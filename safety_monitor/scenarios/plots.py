@@ -1,8 +1,9 @@
 """Plots of scenario runs: CoM height over time, fault windows shaded, the alarm, the fall height.
 
 Each panel shows one push: the run without a fallback (solid) and, when given, the same push with
-the fallback (dashed). The alarm is a vertical line, the predicted fall time (alarm + predicted
-lead time) a triangle on the fall-height line, the true fall a cross.
+each fallback that engaged (dashed, a colour per fallback). The alarm is a vertical line, the
+predicted fall time (alarm + predicted lead time) a triangle on the fall-height line, the true fall
+a cross.
 """
 
 from __future__ import annotations
@@ -15,21 +16,25 @@ from typing import Any
 from robots import load_spec
 from safety_monitor.scenarios.scenario import ScenarioResult
 
+_FALLBACK_COLOURS = {"recover": "tab:green", "step": "tab:purple", "crouch": "tab:brown"}
+Fallbacks = ScenarioResult | Sequence[ScenarioResult] | None
 
-def _panel(ax: object, title: str, plain: ScenarioResult, with_fallback: ScenarioResult | None) -> None:
+
+def _panel(ax: object, title: str, plain: ScenarioResult, with_fallback: Fallbacks) -> None:
     fall_height = load_spec(plain.robot).fall_height_m
     for push in plain.pushes:
         ax.axvspan(push.start_s, push.end_s, color="tab:orange", alpha=0.25, lw=0)  # type: ignore[attr-defined]
     ax.axhline(fall_height, color="0.4", ls=":", lw=1)  # type: ignore[attr-defined]
     ax.plot(plain.trace["time_s"], plain.trace["com_height_m"], color="tab:blue", lw=1.5, label="no fallback")  # type: ignore[attr-defined]
-    if with_fallback is not None:
+    runs = [with_fallback] if isinstance(with_fallback, ScenarioResult) else list(with_fallback or ())
+    for run in runs:
         ax.plot(  # type: ignore[attr-defined]
-            with_fallback.trace["time_s"],
-            with_fallback.trace["com_height_m"],
-            color="tab:green",
+            run.trace["time_s"],
+            run.trace["com_height_m"],
+            color=_FALLBACK_COLOURS.get(run.fallback, "tab:gray"),
             lw=1.5,
             ls="--",
-            label=f"fallback {with_fallback.fallback}",
+            label=f"fallback {run.fallback}",
         )
     if plain.alarm_time_s is not None:
         ax.axvline(plain.alarm_time_s, color="tab:red", lw=1.2, label="alarm")  # type: ignore[attr-defined]
@@ -52,10 +57,9 @@ def _panel(ax: object, title: str, plain: ScenarioResult, with_fallback: Scenari
     ax.grid(alpha=0.3)  # type: ignore[attr-defined]
 
 
-def plot_runs(
-    panels: Sequence[tuple[str, ScenarioResult, ScenarioResult | None]], path: str | Path, columns: int = 3
-) -> Path:
-    """One panel per (title, run without fallback, run with fallback or None); writes a PNG."""
+def plot_runs(panels: Sequence[tuple[str, ScenarioResult, Fallbacks]], path: str | Path, columns: int = 3) -> Path:
+    """One panel per (title, run without fallback, the run or runs with a fallback, or None);
+    writes a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
