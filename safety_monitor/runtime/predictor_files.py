@@ -117,8 +117,17 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
         "training": model.training,
         "metrics": model.metrics,
     }
+    meta["meta_sha256"] = meta_digest(meta)
     write_atomic_bytes(directory / "model.json", json.dumps(meta, indent=1).encode())
     return directory
+
+
+def meta_digest(meta: dict[str, Any]) -> str:
+    """SHA-256 of model.json's content but ``meta_sha256`` itself, in a canonical form (sorted keys,
+    no spaces; floats as Python writes them, which read back to the same bits): a value edited
+    after saving, a scaler's bound or a threshold that still parses, changes it."""
+    content = {k: v for k, v in meta.items() if k != "meta_sha256"}
+    return hashlib.sha256(json.dumps(content, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredictor:
@@ -154,6 +163,13 @@ def load_predictor_and_digest(directory: str | Path, robot: str | None = None) -
     if meta.get("format") not in _READABLE:
         raise PredictorFileError(
             f"{meta_path}: format {meta.get('format')!r}, expected {MODEL_FORMAT!r}: {_REGENERATE}", "format"
+        )
+    recorded = meta.get("meta_sha256")
+    if recorded is not None and recorded != meta_digest(meta):
+        raise PredictorFileError(
+            f"{meta_path} does not match its meta_sha256: modified or corrupted after saving "
+            "(to use an edited file anyway, delete its meta_sha256)",
+            "meta_sha256",
         )
     field = _Fields(meta, meta_path)
     modern = meta["format"] != "safety-monitor-model/3"

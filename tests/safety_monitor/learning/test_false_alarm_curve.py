@@ -153,6 +153,7 @@ def test_a_model_made_before_curves_gets_the_one_train_would_have_stored(
     old = tmp_path / "old"
     save_predictor(dataclasses.replace(model, false_alarm_curve=None), old)
     meta = json.loads((old / "model.json").read_text())
+    meta.pop("meta_sha256")  # a format-4 file has none
     (old / "model.json").write_text(json.dumps({**meta, "format": "safety-monitor-model/4"}))
     assert load_predictor(old).false_alarm_curve is None
     assert main(["curve", "--model", str(old), "--data", str(small_dataset), "--out", str(tmp_path / "new")]) == 0

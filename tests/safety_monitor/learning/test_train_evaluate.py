@@ -95,6 +95,7 @@ def test_metrics_on_hand_made_alarms(small_dataset: Path) -> None:
 def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
     model = load_predictor(trained, robot="talos")
     meta = json.loads((trained / "model.json").read_text())
+    meta.pop("meta_sha256")  # the edits below test the field checks behind the content's checksum
     assert model.feature_set == meta["feature_set"] == "omni"
     assert meta["classifier"]["features"] == list(OMNI_CLASSIFIER_FEATURES)
     assert meta["lead_time"]["features"] == list(FEATURE_SETS["omni"].lead_time)

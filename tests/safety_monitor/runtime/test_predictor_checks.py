@@ -33,7 +33,10 @@ def _copy(tmp_path: Path) -> Path:
 
 
 def _edit_json(directory: Path, change: Callable[[dict[str, Any]], None]) -> None:
+    """An edit behind the content's checksum (dropped, as a user who edits the file on purpose
+    would): the field checks' own refusals. The checksum's: test_an_edited_model_json_is_refused."""
     meta = json.loads((directory / "model.json").read_text())
+    meta.pop("meta_sha256", None)
     change(meta)
     (directory / "model.json").write_text(json.dumps(meta))
 
@@ -363,3 +366,41 @@ def test_a_format_4_file_reads_without_a_curve_and_a_5_file_must_hold_a_well_for
     _edit_json(directory, _set("format", "safety-monitor-model/5"))
     _edit_json(directory, _drop(CURVE))
     assert load_predictor(directory).false_alarm_curve is None  # optional: a model made without one
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        _set("classifier.threshold", 0.99),  # a valid threshold, not the model's
+        _set("lead_time.interval_offsets", [0.0, 0.5, 0.0]),
+        _set("robot", "g1"),
+        _set("metrics", {}),
+    ],
+)
+def test_an_edited_model_json_is_refused(tmp_path: Path, change: Callable[[dict[str, Any]], None]) -> None:
+    """Any value changed after saving, even one every field check accepts (a scaler's bound, a
+    threshold in range), no longer matches meta_sha256; whitespace and key order do not matter;
+    without the key (an edit on purpose, or a file saved before it) the field checks decide."""
+    directory = _copy(tmp_path)
+    meta = json.loads((directory / "model.json").read_text())
+    (directory / "model.json").write_text(json.dumps(meta, indent=4, sort_keys=True))  # reformatted only
+    load_predictor(directory)
+    change(meta)
+    (directory / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(PredictorFileError) as refused:
+        load_predictor(directory)
+    assert refused.value.field == "meta_sha256"
+    meta.pop("meta_sha256")
+    (directory / "model.json").write_text(json.dumps(meta))
+    if meta["robot"] == "talos":
+        load_predictor(directory)  # accepted on its fields
+
+
+def test_a_scaler_bound_edited_in_range_is_refused_by_the_checksum(tmp_path: Path) -> None:
+    directory = _copy(tmp_path)
+    meta = json.loads((directory / "model.json").read_text())
+    meta["classifier"]["scaler"]["max"][3] = meta["classifier"]["scaler"]["min"][3]  # one feature constant
+    (directory / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(PredictorFileError) as refused:
+        load_predictor(directory)
+    assert refused.value.field == "meta_sha256"
