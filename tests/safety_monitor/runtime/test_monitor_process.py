@@ -39,16 +39,31 @@ def test_same_alarm_as_the_in_thread_monitor_one_latency_later() -> None:
 
 @pytest.mark.parametrize("poll_s", [0.0005, 0.0])
 def test_real_time_verdicts_are_the_in_thread_monitors_polled_or_woken(poll_s: float) -> None:
-    """Real time, the worker polling for samples (the default) or sleeping in a read: the same
-    alarm as in the control thread whenever no tick found its verdict late (a late verdict
-    skips a sample, and the windows differ from then on); every verdict within the timeout."""
+    """Real time, the worker polling for samples (the default) or sleeping in a read: the alarm is
+    the in-thread monitor's on the states the worker was sent (a late verdict skips a grid slot,
+    so those are the loop's own samples only when none was late), every verdict within the timeout."""
     in_thread = FallMonitor(SHIPPED, TALOS)
     simulate_push(TALOS, PUSH, plugins=(in_thread,))
     with ProcessMonitor(SHIPPED, TALOS, worker_poll_s=poll_s) as worker:
+        posted: list[tuple[float, dict[str, object]]] = []
+        post = worker._post
+
+        def recording(tick: Tick) -> None:
+            state = tick.state()
+            sent = {"q": state.q.copy(), "v": state.v.copy(), "sole_wrenches": state.sole_wrenches.copy()}
+            posted.append((tick.time_s, sent | {"tau": state.tau.copy()}))
+            post(tick)
+
+        worker._post = recording  # type: ignore[method-assign]
         simulate_push(TALOS, PUSH, plugins=(worker,))
         assert worker.alarm is not None and not worker.degraded
-        assert worker.inferences == worker.samples and worker.max_verdict_age_s < worker.timeout_s
-        assert worker.alarm == in_thread.alarm or worker.late_ticks > 0
+        assert worker.inferences == worker.samples == len(posted) and worker.max_verdict_age_s < worker.timeout_s
+    replay = FallMonitor(SHIPPED, TALOS)
+    for time_s, state in posted:
+        replay.update(state, time_s)
+    assert replay.alarm == worker.alarm  # the same samples, the same windows, the same numbers
+    if worker.late_ticks == 0:
+        assert worker.alarm == in_thread.alarm
 
 
 @pytest.mark.parametrize("poll_s", [-0.001, 0.005, 0.01])
