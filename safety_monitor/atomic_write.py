@@ -19,6 +19,13 @@ def temporary_path(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
+def is_temporary_name(name: str) -> bool:
+    """Whether a file name is one of :func:`temporary_path`'s (a write under way, or one a killed
+    process left)."""
+    stem, _, pid = name.rpartition(".tmp-")
+    return name.startswith(".") and bool(stem) and pid.isdigit()
+
+
 @contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
     """Yields the temporary path to write ``path``'s content to; leaving the block normally

@@ -151,7 +151,7 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.plot:
         from safety_monitor.scenarios.plots import plot_runs
 
-        plot_runs([(f"{result.fault} {result.force_n:.0f} N, fallback {result.fallback}", result, None)], args.plot)
+        plot_runs([(f"{result.fault} {result.force_n:.0f} N, fallback {result.fallback}", result, ())], args.plot)
     if args.json:
         print(json.dumps(result.to_json()))
         return 0
@@ -548,14 +548,19 @@ def _curve(args: argparse.Namespace) -> int:
     from safety_monitor.atomic_write import write_atomic_bytes
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.calibrate import add_false_alarm_curve
-    from safety_monitor.runtime.predictor_files import check_model_directory, load_predictor, save_predictor
+    from safety_monitor.runtime.predictor_files import (
+        REPORT_FILES,
+        check_model_directory,
+        load_predictor,
+        save_predictor,
+    )
 
     source, out = Path(args.model), Path(args.out)
     check_model_directory(out, "out")
     model = add_false_alarm_curve(load_predictor(source), load_dataset(args.data))
     if out.resolve() != source.resolve():  # the report travels with the model it describes
         out.mkdir(parents=True, exist_ok=True)
-        for name in ("report.md", "report.json", "figure.png"):
+        for name in REPORT_FILES:
             if (source / name).is_file():
                 write_atomic_bytes(out / name, (source / name).read_bytes())
     save_predictor(model, out)
@@ -564,7 +569,6 @@ def _curve(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.evaluate import evaluate, tables
     from safety_monitor.runtime.monitor import monitor_threshold

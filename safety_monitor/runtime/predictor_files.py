@@ -19,7 +19,7 @@ import numpy as np
 
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError, SafetyMonitorError
-from safety_monitor.atomic_write import atomic_path, write_atomic_bytes
+from safety_monitor.atomic_write import atomic_path, is_temporary_name, write_atomic_bytes
 from safety_monitor.runtime.cnn_config import CnnConfig
 from safety_monitor.runtime.predictor import FallPredictor, FalseAlarmCurve
 from safety_monitor.runtime.predictor_checks import PredictorCheckError, check_predictor
@@ -45,8 +45,9 @@ class PredictorFileError(SafetyMonitorError):
     """A model directory that is missing, malformed, or made for another robot or schema."""
 
 
-# What a model directory holds: the model and what train, calibrate and curve write beside it.
-MODEL_DIRECTORY_FILES = frozenset({"model.json", "weights.npz", "report.md", "report.json", "figure.png"})
+# What a model directory holds: the model, and the report train, calibrate and curve write beside it.
+REPORT_FILES = ("report.md", "report.json", "figure.png")
+MODEL_DIRECTORY_FILES = frozenset({"model.json", "weights.npz", *REPORT_FILES})
 
 
 def check_model_directory(directory: str | Path, field: str = "out") -> None:
@@ -58,9 +59,7 @@ def check_model_directory(directory: str | Path, field: str = "out") -> None:
         raise PredictorFileError(f"{directory} is a file, not a model directory", field)
     if directory.is_dir():
         foreign = sorted(
-            p.name
-            for p in directory.iterdir()
-            if p.name not in MODEL_DIRECTORY_FILES and not (p.name.startswith(".") and ".tmp" in p.name)
+            p.name for p in directory.iterdir() if p.name not in MODEL_DIRECTORY_FILES and not is_temporary_name(p.name)
         )
         if foreign:
             shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")

@@ -17,17 +17,15 @@ from robots import load_spec
 from safety_monitor.scenarios.scenario import ScenarioResult
 
 _FALLBACK_COLOURS = {"recover": "tab:green", "step": "tab:purple", "crouch": "tab:brown"}
-Fallbacks = ScenarioResult | Sequence[ScenarioResult] | None
 
 
-def _panel(ax: object, title: str, plain: ScenarioResult, with_fallback: Fallbacks) -> None:
+def _panel(ax: object, title: str, plain: ScenarioResult, with_fallbacks: Sequence[ScenarioResult]) -> None:
     fall_height = load_spec(plain.robot).fall_height_m
     for push in plain.pushes:
         ax.axvspan(push.start_s, push.end_s, color="tab:orange", alpha=0.25, lw=0)  # type: ignore[attr-defined]
     ax.axhline(fall_height, color="0.4", ls=":", lw=1)  # type: ignore[attr-defined]
     ax.plot(plain.trace["time_s"], plain.trace["com_height_m"], color="tab:blue", lw=1.5, label="no fallback")  # type: ignore[attr-defined]
-    runs = [with_fallback] if isinstance(with_fallback, ScenarioResult) else list(with_fallback or ())
-    for run in runs:
+    for run in with_fallbacks:
         ax.plot(  # type: ignore[attr-defined]
             run.trace["time_s"],
             run.trace["com_height_m"],
@@ -57,8 +55,10 @@ def _panel(ax: object, title: str, plain: ScenarioResult, with_fallback: Fallbac
     ax.grid(alpha=0.3)  # type: ignore[attr-defined]
 
 
-def plot_runs(panels: Sequence[tuple[str, ScenarioResult, Fallbacks]], path: str | Path, columns: int = 3) -> Path:
-    """One panel per (title, run without fallback, the run or runs with a fallback, or None);
+def plot_runs(
+    panels: Sequence[tuple[str, ScenarioResult, Sequence[ScenarioResult]]], path: str | Path, columns: int = 3
+) -> Path:
+    """One panel per (title, run without fallback, the runs with a fallback, empty for none);
     writes a PNG."""
     import matplotlib
 
@@ -69,8 +69,8 @@ def plot_runs(panels: Sequence[tuple[str, ScenarioResult, Fallbacks]], path: str
     columns = max(1, min(columns, len(panels)))
     rows = math.ceil(len(panels) / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.0 * rows), squeeze=False)
-    for ax, (title, plain, with_fallback) in zip(axes.flat, panels, strict=False):
-        _panel(ax, title, plain, with_fallback)
+    for ax, (title, plain, with_fallbacks) in zip(axes.flat, panels, strict=False):
+        _panel(ax, title, plain, with_fallbacks)
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
     seen: dict[str, Any] = {}

@@ -39,3 +39,10 @@ def test_a_failed_first_write_leaves_nothing(tmp_path: Path) -> None:
 def test_the_temporary_is_hidden_and_names_the_process(tmp_path: Path) -> None:
     name = temporary_path(tmp_path / "episodes.jsonl").name
     assert name.startswith(".episodes.jsonl.tmp-") and name.rsplit("-", 1)[1].isdigit()
+
+
+def test_a_temporary_is_told_by_its_name() -> None:
+    from safety_monitor.atomic_write import is_temporary_name, temporary_path
+
+    assert is_temporary_name(temporary_path(Path("model.json")).name)
+    assert not any(is_temporary_name(n) for n in ("model.json", ".hidden", ".x.tmp-", "x.tmp-12"))
