@@ -30,7 +30,8 @@ class StandingGains:
         soles can give and lets the QP find it in angular momentum (the hip strategy).
     torsion_limit: bound each sole's yaw torque by what friction over the sole can hold,
         |tz| <= mu r fz (r: two thirds of the smaller CoP half-size, the friction torque of a
-        uniformly loaded disc inscribed in the sole). On for both robots (the calibration module,
+        uniformly loaded disc inscribed in the sole). Off in a bare ``StandingGains()``, on in
+        both robots' gains (:func:`gains_for`; the calibration module,
         data sets and shipped models were made with it): without it an abrupt push off the
         sagittal plane spun the soles on the ground (Talos's diagonal thresholds 18-41 % lower,
         G1's 1.5-1.9x lower); the stepping controller has it on too (a single stance sole asked

@@ -145,7 +145,8 @@ class ControlLoop:
 
     def reset(self, q0: np.ndarray) -> None:
         """Put the robot at configuration q0 (Pinocchio convention), at rest, and the controller's
-        references there."""
+        references there; a new episode for the plugins too: each that has a ``reset()`` (a fall
+        monitor's latched alarm, a reflex's) is reset, what it raises counted as a tick's would be."""
         mujoco.mj_resetData(self.scene.model, self.data)
         self._pushed = False
         self.reader.write_configuration(self.data, q0, np.zeros(self.controller.nv))
@@ -158,6 +159,15 @@ class ControlLoop:
         self.fallback_engaged_time_s = None
         self._fallback_active = False
         self.backoff.reset(self._com_height_m())
+        for plugin in self.plugins:
+            reset = getattr(plugin, "reset", None)
+            if callable(reset):
+                try:
+                    reset()
+                except Exception as exc:  # never out of the loop's own reset either
+                    name = getattr(plugin, "name", type(plugin).__name__)
+                    self.counters.plugin_errors[name] = self.counters.plugin_errors.get(name, 0) + 1
+                    self._report(f"plugin {name}", exc)
 
     def _com_height_m(self) -> float:
         return float(self.data.subtree_com[self.scene.base_body_id][2])

@@ -78,7 +78,8 @@ class Tick:
 
 
 class Plugin(Protocol):
-    """Anything with a ``name`` and an ``on_tick(tick)`` method."""
+    """Anything with a ``name`` and an ``on_tick(tick)`` method; one that also has ``reset()``
+    (no arguments) is reset by :meth:`controller.loop.ControlLoop.reset`, a new episode."""
 
     name: str
 

@@ -54,7 +54,8 @@ class PlausibilityConfig:
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            number = isinstance(value, int | float) and not isinstance(value, bool)  # True is no margin
+            if not (number and math.isfinite(value) and value > 0):
                 raise InvalidConfigError(f"{name} must be a positive finite number, got {value!r}", name)
 
 
@@ -81,6 +82,7 @@ class StateBounds:
         self.weight_n = weight_n
         self._pull_n = -c.sole_pull_weight * weight_n
         self._total_n = c.total_force_weights * weight_n
+        self._standing_n = 0.5 * weight_n  # soles carrying the robot: its base cannot be upside down
         # Every per-element bound of one state as one interval per entry of (q, v, tau, wrenches):
         # the monitor's check per sample is then two comparisons (the reason is looked up only
         # for a refused state).
@@ -94,7 +96,9 @@ class StateBounds:
         """Why this (shape-checked, finite) state cannot be real; None when it can."""
         x = np.concatenate((q, v, tau, sole_wrenches.reshape(12)))
         within = not ((x < self._lower).any() or (x > self._upper).any())
-        if within and float(sole_wrenches[0, 2]) + float(sole_wrenches[1, 2]) <= self._total_n:
+        normal = float(sole_wrenches[0, 2]) + float(sole_wrenches[1, 2])
+        qx, qy = float(q[3]), float(q[4])
+        if within and normal <= self._total_n and not (qx * qx + qy * qy > 0.5 and normal > self._standing_n):
             return None
         return self._explain(q, v, sole_wrenches, tau)
 
@@ -115,6 +119,13 @@ class StateBounds:
             return f"implausible sole_wrenches: normal forces sum to {fz.sum():.4g} N, over {self._total_n:.4g} N"
         if (np.abs(sole_wrenches) > 2 * self._total_n).any():
             return "implausible sole_wrenches: a component past twice the total normal force bound"
+        if (tilt := _tilt_deg(q)) > 90.0 and fz.sum() > self._standing_n:
+            # The base's z axis points down while the soles carry the robot: seen with MuJoCo's
+            # (w, x, y, z) quaternion order handed in as Pinocchio's (x, y, z, w).
+            return (
+                f"implausible q: the base is upside down (tilted {tilt:.0f} deg) on soles carrying "
+                f"{fz.sum():.4g} N; q's base quaternion is x y z w (MuJoCo's qpos is w x y z)"
+            )
         return None
 
     def first_violation(
@@ -131,6 +142,7 @@ class StateBounds:
             | (fz.min(axis=1) < self._pull_n)
             | (fz.sum(axis=1) > self._total_n)
             | (np.abs(sole_wrenches) > 2 * self._total_n).reshape(len(q), -1).any(axis=1)
+            | ((q[:, 3] ** 2 + q[:, 4] ** 2 > 0.5) & (fz.sum(axis=1) > self._standing_n))
         )
         if not bad.any():
             return None
@@ -142,6 +154,20 @@ class StateBounds:
     def _worst(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> str:
         k = int(np.argmax(np.maximum(lower - x, x - upper)))
         return f"q[{k}] = {x[k]:.3g} outside [{lower[k]:.3g}, {upper[k]:.3g}]"
+
+
+def _tilt_deg(q: np.ndarray) -> float:
+    """The base's tilt from upright [deg]: the angle between its z axis and the world's, from the
+    unit quaternion (x y z w) in ``q[3:7]`` (the rotation's zz entry is 1 - 2 (x^2 + y^2))."""
+    zz = 1.0 - 2.0 * (float(q[3]) ** 2 + float(q[4]) ** 2)
+    return math.degrees(math.acos(min(max(zz, -1.0), 1.0)))
+
+
+def quaternion_problem(q: np.ndarray) -> str | None:
+    """Why ``q``'s base quaternion (``q[3:7]``, finite) is no rotation's: its norm is not 1."""
+    x, y, z, w = (float(e) for e in q[3:7])
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    return None if abs(norm - 1.0) < 1e-3 else f"bad field q: q's base quaternion has norm {norm:.4f}, not 1"
 
 
 def floating_point_field(name: str, value: object) -> str | None:

@@ -46,8 +46,11 @@ class SensorReadings:
         value, or (the orientation) not a unit quaternion."""
         if self._plausible(nj):
             return
-        if not isinstance(self.time_s, (float, int)) or not math.isfinite(self.time_s):
-            raise InvalidStateError("time_s is not a finite number", "time_s")
+        stamp = self.time_s
+        if isinstance(stamp, bool) or not isinstance(stamp, float | int | np.floating | np.integer):
+            raise InvalidStateError(f"time_s must be a number, got {type(stamp).__name__}", "time_s")
+        if not math.isfinite(stamp):
+            raise InvalidStateError("time_s is not finite", "time_s")
         for name, shape in (
             ("imu_orientation", (4,)),
             ("imu_angular_velocity_radps", (3,)),

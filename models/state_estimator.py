@@ -27,6 +27,7 @@ velocity on top (``com()``) come from Pinocchio on the estimate.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass
 
 import mujoco
@@ -36,7 +37,7 @@ from filterpy.kalman import KalmanFilter
 
 from models.sensor_readings import SensorReadings
 from models.state import RobotState
-from robots.errors import InvalidConfigError
+from robots.errors import InvalidConfigError, InvalidStateError
 from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg
 from robots.spec import RobotSpec
 
@@ -128,6 +129,8 @@ class StateEstimator:
         self._anchors = np.zeros((2, 3))
         self._anchored = [False, False]
         self.rejected_odometry = 0  # loaded-sole updates refused by the gate (slip, rocking), counted
+        self.refused = Counter[str]()  # readings not fused, by field (see update)
+        self.last_refusal: str | None = None
         self._time_s: float | None = None
         self._cached_dt: float | None = None
         self._F = self._B = self._Q = np.zeros((0, 0))
@@ -157,8 +160,23 @@ class StateEstimator:
         return self._filter.x[6:9, 0].copy()
 
     def update(self, readings: SensorReadings) -> RobotState:
-        """Fuse one tick of readings; the estimate at ``readings.time_s``."""
-        readings.validate(self.nj)
+        """Fuse one tick of readings; the estimate at ``readings.time_s``.
+
+        A reading that fails its checks (:meth:`SensorReadings.validate`: a NaN gyro, a short
+        joint array, a broken quaternion) is not fused: it is counted in ``refused`` by field
+        (``last_refusal`` says why) and the last estimate is returned as it was, with its own
+        time (a monitor skips the repeated stamp), so that one bad packet never stops a control
+        loop. Before any estimate there is none to hold: the first reading's refusal raises
+        :class:`~robots.errors.InvalidStateError` naming the field.
+        """
+        try:
+            readings.validate(self.nj)
+        except InvalidStateError as exc:
+            if self.last_state is None:
+                raise
+            self.refused[exc.field or "readings"] += 1
+            self.last_refusal = str(exc)
+            return self.last_state
         measured = pin.Quaternion(np.asarray(readings.imu_orientation, dtype=float)).normalized().matrix()
         imu_rotation = self._level @ measured
         base_rotation = imu_rotation @ self._imu_in_base.T

@@ -37,3 +37,8 @@ class InvalidConfigError(SafetyMonitorError, ValueError):
 class SimulationDivergedError(SafetyMonitorError):
     """A simulation whose physics blew up (non-finite or absurd state, MuJoCo's own instability
     warnings): its outcome is no result, and is never reported as a fall."""
+
+
+class WorkerStartError(SafetyMonitorError, RuntimeError):
+    """A monitor's worker process that did not start (it died loading, or found other model files
+    than the monitor checked)."""

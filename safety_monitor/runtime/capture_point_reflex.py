@@ -15,8 +15,10 @@ two of the capture point leaving the soles. It alarms on pushes the robot would 
 needlessly, as ``step`` (measured: ``safety-monitor fallbacks --trigger monitor+reflex``, the
 README's Fallbacks).
 
-A state it cannot use (non-finite, the wrong size) is counted in ``degraded`` and skipped:
-the plugin never raises into the loop. Each look reads the full state and computes the margin
+A state it cannot use (non-finite, the wrong size, not a unit quaternion, or one no real robot
+can report: the fall monitor's plausibility gate, :class:`models.plausibility.StateBounds`) is
+counted in ``degraded`` and skipped: the plugin never raises into the loop, and never alarms on a
+glitch. Each look reads the full state and computes the margin
 (:meth:`FeatureExtractor.support_margin`, the features' code without the torso's and the
 joints'): about what the monitor's sampling tick costs, 160-170 us at the median in a 500 Hz
 loop with the state's building and the monitor on this project's 2-core machine
@@ -32,9 +34,11 @@ from __future__ import annotations
 import math
 from collections import Counter
 
+import numpy as np
+
 from controller.plugins import Tick
 from models.feature_extractor import FeatureExtractor
-from models.plausibility import state_arrays_problem
+from models.plausibility import StateBounds, quaternion_problem, state_arrays_problem
 from robots.errors import InvalidConfigError
 from robots.spec import RobotSpec
 
@@ -57,7 +61,9 @@ class CapturePointReflex:
         self.margin_m, self.period_s = float(margin_m), float(period_s)
         self._extractor = FeatureExtractor(spec)
         self._nq, self._nv = int(self._extractor.model.nq), int(self._extractor.model.nv)
-        self.degraded = Counter[str]()
+        self._bounds = StateBounds(self._extractor.model)
+        self.degraded = Counter[str]()  # unusable states, by reason (its kind, as the monitor counts)
+        self.last_reason: str | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -74,10 +80,14 @@ class CapturePointReflex:
         try:
             state = tick.state()
             q, v, w = state.q, state.v, state.sole_wrenches
-            if (bad := state_arrays_problem(q, v, w, state.tau, self._nq, self._nv)) is not None:
-                self.degraded[bad] += 1
+            bad = state_arrays_problem(q, v, w, state.tau, self._nq, self._nv) or quaternion_problem(q)
+            wrenches = np.reshape(w, (2, 6))
+            if bad is None:
+                bad = self._bounds.reason(q, v, wrenches, state.tau)
+            if bad is not None:
+                self.degraded[bad.split(":")[0]] += 1
+                self.last_reason = bad
                 return
-            wrenches = w.reshape(2, 6)
             margin = self._extractor.support_margin(q, v, wrenches)
         except Exception as exc:  # never into the loop
             self.degraded[f"error: {type(exc).__name__}"] += 1

@@ -34,7 +34,7 @@ from robots.spec import RobotSpec
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor import INTERVALS, FallPredictor
 from safety_monitor.runtime.predictor_checks import check_predictor
-from safety_monitor.runtime.predictor_files import load_predictor
+from safety_monitor.runtime.predictor_files import PredictorFileError, load_predictor
 from safety_monitor.runtime.verdict import (
     CAPTURE_POINT_REASON,
     FAULT_REASON,
@@ -54,11 +54,15 @@ _MARGIN = ALL_FEATURES.index("capture_point_margin_m")  # in the extractor's vec
 class SampleGrid:
     """The sampling grid: a state is sampled at the first time at or after each grid point.
     Jitter within one period keeps the grid (as recorded offline); a whole missed slot restarts
-    it at the late sample rather than catching up with a burst of close samples."""
+    it at the late sample rather than catching up with a burst of close samples, and is counted
+    in ``missed`` (grid points without a sample: a window with a hole in it). Inputs at about the
+    grid's own rate miss slots when their stamps jitter (one a little early waits for the next):
+    feed at least twice the rate."""
 
     def __init__(self, period_s: float) -> None:
         self.period_s = period_s
         self.next_s: float | None = None
+        self.missed = 0
 
     def due(self, time_s: float) -> bool:
         return self.next_s is None or time_s + 1e-9 >= self.next_s
@@ -67,6 +71,8 @@ class SampleGrid:
         """A sample was taken at ``time_s``: move to the next grid point."""
         period, next_s = self.period_s, self.next_s
         if next_s is None or time_s - next_s >= period:
+            if next_s is not None:
+                self.missed += int((time_s - next_s) // period)
             self.next_s = time_s + period
         else:
             self.next_s = next_s + period
@@ -96,13 +102,23 @@ class FallMonitor(MonitorFrontEnd):
     """Online fall predictor for one robot. Also a control-loop plugin (``on_tick``)."""
 
     def __init__(self, model: FallPredictor | str | Path, spec: RobotSpec, config: MonitorConfig | None = None) -> None:
+        if not isinstance(spec, RobotSpec):
+            raise InvalidConfigError(f"spec must be a RobotSpec (robots.load_spec), got {type(spec).__name__}", "spec")
+        if config is not None and not isinstance(config, MonitorConfig):
+            raise InvalidConfigError(f"config must be a MonitorConfig, got {type(config).__name__}", "config")
         super().__init__(config)
         self.spec = spec
         if isinstance(model, str | Path):
-            self.model = load_predictor(model)  # checked on load
-        else:
+            self.model = load_predictor(model, robot=spec.name)  # checked on load, another robot's refused
+        elif isinstance(model, FallPredictor):
             check_predictor(model)  # a predictor built in memory is refused as a file would be
+            if model.robot != spec.name:
+                raise PredictorFileError(f"the model was trained for {model.robot!r}, not {spec.name!r}", "robot")
             self.model = model
+        else:
+            raise InvalidConfigError(
+                f"model must be a model directory or a FallPredictor, got {type(model).__name__}", "model"
+            )
         # The capture point's margin only for a model that reads it or the capture-point rule (its
         # hull costs 7-18 us a sample).
         rule = self.config.capture_point_rule
@@ -113,11 +129,10 @@ class FallMonitor(MonitorFrontEnd):
         self._rule_run = 0  # samples in a row over the rule's threshold
         self.nq, self.nv = int(self.features.model.nq), int(self.features.model.nv)
         self.bounds = StateBounds(self.features.model, self.config.plausibility)
-        self._fatal: str | None = None
-        if self.model.robot != spec.name:
-            self._fatal = f"model trained for {self.model.robot!r}, robot is {spec.name!r}"
         if rule and self._rule_threshold is None:
-            self._fatal = "capture_point_rule: the model stores no baselines.capture_point threshold"
+            raise InvalidConfigError(
+                "capture_point_rule: the model stores no baselines.capture_point threshold", "capture_point_rule"
+            )
         m = self.model
         self.period_s = 1.0 / m.sample_rate_hz
         self.threshold = monitor_threshold(m, self.config)
@@ -137,7 +152,10 @@ class FallMonitor(MonitorFrontEnd):
         self._columns = None if np.array_equal(columns, np.arange(FeatureExtractor.size)) else columns
         self._selected = np.zeros(len(columns))  # the selection's buffer: no allocation per sample
         if len(columns) != n_lead:
-            self._fatal = f"model's lead-time network takes {n_lead} features, its feature set {len(columns)}"
+            raise PredictorFileError(
+                f"the model's lead-time network takes {n_lead} features, its feature set {len(columns)}",
+                "lead_time.features",
+            )
         # A spread sample's state, copied (the caller may reuse its arrays), between its stages.
         self._held = RobotState(0.0, np.zeros(self.nq), np.zeros(self.nv), np.zeros((2, 6)), np.zeros(self.nv - 6))
         self._x_clf = np.zeros((m.window, n_clf), dtype=np.float32)
@@ -157,19 +175,20 @@ class FallMonitor(MonitorFrontEnd):
     # --- state ----------------------------------------------------------------------------------
     def reset(self) -> None:
         """Clear the window and the latched alarm."""
-        self.status = MonitorStatus.DEGRADED if self._fatal else MonitorStatus.WARMING_UP
+        self.status = MonitorStatus.WARMING_UP
         self.alarm: FallAlarm | None = None
         self.last_probability: float | None = None
         self.samples = 0
         self.inferences = 0
         self._index = 0
         self._last_time_s: float | None = None
+        self._behind = 0
         self._grid = SampleGrid(self.period_s)
         self._pending_s: float | None = None  # time of a sampled window not yet classified
         self._stage = 0  # a spread sample's next stage: 0 none, 1 body, 2 contact point, 3 margin
         self._geometry: SoleGeometry | None = None
         self._corners: SupportCorners | None = None
-        self.last_reason: str | None = self._fatal
+        self.last_reason: str | None = None
         self._internal_error: str | None = None
 
     def _parse(self, state: RobotState | Mapping[str, object], time_s: float | None) -> RobotState | str:
@@ -216,6 +235,13 @@ class FallMonitor(MonitorFrontEnd):
         return parsed if implausible is None else implausible
 
     @property
+    def missed_samples(self) -> int:
+        """Grid points since :meth:`reset` that no input came near enough to sample (a late
+        input a whole period after its point; gaps over ``max_gap_s`` count as stale instead):
+        see :class:`SampleGrid`."""
+        return self._grid.missed
+
+    @property
     def stage_due(self) -> int:
         """A spread sample's next stage: 0 none, 1 the body's features, 2 the contact point, 3 the
         capture point's margin (``MonitorConfig.spread_sample``)."""
@@ -236,24 +262,44 @@ class FallMonitor(MonitorFrontEnd):
             # A string "1" would parse: a number in another type is no timestamp.
             return float("nan"), self._degrade(f"bad field time_s: {type(time_s).__name__}, not a number", math.nan)
         t = float(time_s)
-        if (fatal := self._fatal or self._internal_error) is not None:
+        if (fatal := self._internal_error) is not None:
             return t, self._degrade(fatal, t)
         if not math.isfinite(t):
             return t, self._degrade("bad field time_s: not finite", t)
-        if self._last_time_s is not None:
-            if t <= self._last_time_s:
-                return t, self._degrade("non-monotonic timestamp", t)
-            if t - self._last_time_s > self.config.max_gap_s:
-                # Stale: the window no longer describes one continuous motion; start it again.
-                gap = t - self._last_time_s
-                self.samples = 0
-                self._stage = 0  # a spread sample from before the gap is dropped with the window
-                self._grid.restart()
+        last = self._last_time_s
+        if last is not None:
+            if t <= last:
+                if t == last:  # a reading published twice: skipped, not bad input
+                    self.repeated += 1
+                    return t, self.status
+                if not self._behind_clock(t, last):
+                    return t, self.status
+                self._restart_window()  # the clock was set back: this input starts its window
                 self._last_time_s = t
-                self._degrade(f"stale input: gap of {gap:.3f} s", t)
                 return t, None
+            if t - last > self.config.max_gap_s:
+                # Stale: the window no longer describes one continuous motion; start it again.
+                self._restart_window()
+                self._last_time_s = t
+                self._degrade(f"stale input: gap of {t - last:.3f} s", t)
+                return t, None
+        if self._behind:
+            self._behind = 0
         self._last_time_s = t
         return t, None
+
+    def _restart_window(self) -> None:
+        self.samples = 0
+        self._stage = 0  # a spread sample from before is dropped with the window
+        self._grid.restart()
+
+    def restart_clock(self) -> None:
+        """Take the next input's timestamp as the clock's start, whatever it is: the window starts
+        again, a latched alarm stays (a clock known to have been set back; :class:`ProcessMonitor`
+        tells its worker so)."""
+        self._restart_window()
+        self._last_time_s = None
+        self._behind = 0
 
     def advance(self, time_s: float) -> MonitorStatus:
         """A tick without a new state (between samples): timestamp checks only, no allocation."""
@@ -282,6 +328,10 @@ class FallMonitor(MonitorFrontEnd):
         advances; on a sample the features go into the window and, once it is full, the
         classifier runs (on the next call instead with ``defer``, as the loop plugin does).
         """
+        if not isinstance(state, RobotState | Mapping):
+            stamp_s = time_s if isinstance(time_s, float) else math.nan
+            kind = type(state).__name__
+            return self._degrade(f"malformed field: state is a {kind}, not a RobotState or a dict", stamp_s)
         stamp = time_s if time_s is not None else getattr(state, "time_s", None)
         if stamp is None and isinstance(state, Mapping):
             stamp = state.get("time_s")
@@ -450,6 +500,11 @@ class FallMonitor(MonitorFrontEnd):
     def _serve_tick(self, tick: Tick) -> None:
         """Plugin work: the full state is built only on the ticks that sample it."""
         if self.wants_state(tick.time_s):
-            self._take(tick.state(), tick.time_s, defer=True, spread=self.config.spread_sample)
+            try:
+                state = tick.state()
+            except Exception as exc:  # the loop's state source failed: no input this tick, never a raise
+                self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", tick.time_s)
+                return
+            self._take(state, tick.time_s, defer=True, spread=self.config.spread_sample)
         else:
             self.advance(tick.time_s)

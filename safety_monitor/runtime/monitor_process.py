@@ -28,11 +28,12 @@ Call :meth:`close` (or use it as a context manager) to stop the worker and free 
 from __future__ import annotations
 
 import contextlib
+import math
 import multiprocessing
 import os
 import select
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from multiprocessing import shared_memory
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -43,7 +44,7 @@ import numpy as np
 from controller.plugins import Tick
 from models.plausibility import state_arrays_problem
 from robots import load_spec
-from robots.errors import InvalidConfigError
+from robots.errors import InvalidConfigError, WorkerStartError
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
 from safety_monitor.runtime.monitor import FallMonitor, SampleGrid, monitor_threshold
@@ -53,11 +54,27 @@ from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFron
 _RESULT = Verdict.SIZE
 
 
+_REASON_BYTES = 240  # the worker's last degradation reason, UTF-8, NUL-terminated, after the floats
+# Request bytes, control thread to worker.
+_QUIT, _SAMPLE, _RESET, _RESTART_CLOCK = b"\x00", b"\x01", b"\x02", b"\x03"
+
+
 def _layout(nq: int, nv: int) -> tuple[int, int]:
     """(floats per input slot, total floats): two input slots, the result block, the request's
-    sequence number."""
+    sequence number. The reason's bytes follow the floats."""
     slot = 1 + nq + nv + 12 + (nv - 6)
     return slot, 2 * slot + _RESULT + 1
+
+
+def _write_reason(area: np.ndarray, reason: str) -> None:
+    text = reason.encode("utf-8", "replace")[: _REASON_BYTES - 1]
+    area[: len(text)] = np.frombuffer(text, dtype=np.uint8)
+    area[len(text)] = 0
+
+
+def _read_reason(area: np.ndarray) -> str:
+    raw = area.tobytes()
+    return raw.split(b"\x00", 1)[0].decode("utf-8", "ignore")
 
 
 def _serve(
@@ -72,7 +89,8 @@ def _serve(
 ) -> None:
     """The worker: a FallMonitor fed from shared memory. The pipes carry one byte per sample
     each way (raw reads and writes: no framing, and each is a memory barrier between the two
-    processes); a byte 0 on the request pipe means quit. With ``poll_s`` > 0 the worker looks at
+    processes); on the request pipe a byte 0 means quit, 2 reset the monitor (a new episode), 3
+    restart its clock (the control thread's was set back). With ``poll_s`` > 0 the worker looks at
     the request pipe every ``poll_s`` instead of sleeping in a read, so that the control thread's
     write does not have to wake it. The model's files must hash to ``digest``, the bytes the
     parent loaded: else the worker answers "m" and stops (files replaced in between)."""
@@ -90,6 +108,8 @@ def _serve(
         slot, total = _layout(nq, nv)
         memory = np.ndarray((total,), dtype=np.float64, buffer=shm.buf)
         result = memory[2 * slot : 2 * slot + _RESULT]
+        reason_area = np.ndarray((_REASON_BYTES,), dtype=np.uint8, buffer=shm.buf, offset=8 * total)
+        reported = 0  # degradations whose reason the control thread has been given
         os.write(done_fd, b"r")
         while True:
             try:
@@ -97,14 +117,24 @@ def _serve(
             except BlockingIOError:  # nothing posted yet (polling only)
                 time.sleep(poll_s)
                 continue
-            if message in (b"", b"\x00"):
+            if message in (b"", _QUIT):
                 break
+            if message == _RESET:
+                monitor.reset()
+                continue
+            if message == _RESTART_CLOCK:
+                monitor.restart_clock()
+                continue
             seq = int(memory[2 * slot + _RESULT])  # the request's sequence number
             x = memory[(seq % 2) * slot : (seq % 2 + 1) * slot].copy()
             a, b = 1 + nq, 1 + nq + nv
             state = {"q": x[1:a], "v": x[a:b], "sole_wrenches": x[b : b + 12], "tau": x[b + 12 :]}
             status = monitor.update(state, float(x[0]))
-            Verdict(seq, status, monitor.alarm, sum(monitor.degraded.values())).write(result)
+            degraded = sum(monitor.degraded.values())
+            if degraded != reported:  # written before the verdict, which the done byte publishes
+                _write_reason(reason_area, monitor.last_reason or "")
+                reported = degraded
+            Verdict(seq, status, monitor.alarm, degraded).write(result)
             os.write(done_fd, b"d")
     except (EOFError, OSError, KeyboardInterrupt):
         pass
@@ -126,11 +156,23 @@ class ProcessMonitor(MonitorFrontEnd):
         simulation_lockstep: bool = False,
         worker_poll_s: float = 0.0005,
     ) -> None:
+        if not isinstance(model, str | Path):
+            raise InvalidConfigError(
+                f"model must be a model directory (the worker loads its files), got {type(model).__name__}", "model"
+            )
+        if not isinstance(spec, RobotSpec):
+            raise InvalidConfigError(f"spec must be a RobotSpec (robots.load_spec), got {type(spec).__name__}", "spec")
+        if config is not None and not isinstance(config, MonitorConfig):
+            raise InvalidConfigError(f"config must be a MonitorConfig, got {type(config).__name__}", "config")
         super().__init__(config)
         # Another robot's model: refused here, not in the worker; the worker loads the same bytes.
         trained, digest = load_predictor_and_digest(model, robot=spec.name)
         # A rate asked of a model without a curve: likewise. The worker's monitor alarms at this.
         self.threshold = monitor_threshold(trained, self.config)
+        if self.config.capture_point_rule and "capture_point" not in trained.baseline_thresholds:
+            raise InvalidConfigError(
+                "capture_point_rule: the model stores no baselines.capture_point threshold", "capture_point_rule"
+            )
         self.period_s = 1.0 / trained.sample_rate_hz
         if not 0 < latency_s < self.period_s:
             raise InvalidConfigError(f"latency_s must be in (0, {self.period_s:g}) s", "latency_s")
@@ -143,10 +185,23 @@ class ProcessMonitor(MonitorFrontEnd):
         pin_model = build_pinocchio_model(spec)
         self._nq, self._nv = int(pin_model.nq), int(pin_model.nv)
         self._slot, total = _layout(self._nq, self._nv)
-        self._shm = shared_memory.SharedMemory(create=True, size=8 * total)
+        self._shm = shared_memory.SharedMemory(create=True, size=8 * total + _REASON_BYTES)
+        try:
+            self._start(model, digest, spec, total, start_timeout_s, worker_poll_s)
+        except BaseException:
+            self._release()
+            raise
+        self._reset_local()
+
+    def _start(
+        self, model: str | Path, digest: str, spec: RobotSpec, total: int, start_timeout_s: float, worker_poll_s: float
+    ) -> None:
+        """Spawn the worker and wait for it to load the model; a worker that does not start is
+        refused here, before any loop runs."""
         self._memory = np.ndarray((total,), dtype=np.float64, buffer=self._shm.buf)
         self._result = self._memory[2 * self._slot : 2 * self._slot + _RESULT]
         self._request_seq = self._memory[2 * self._slot + _RESULT :]
+        self._reason = np.ndarray((_REASON_BYTES,), dtype=np.uint8, buffer=self._shm.buf, offset=8 * total)
         context = multiprocessing.get_context("spawn")
         request_read, self._request = context.Pipe(duplex=False)
         self._done, done_write = context.Pipe(duplex=False)
@@ -160,7 +215,7 @@ class ProcessMonitor(MonitorFrontEnd):
                 self._shm.name,
                 request_read,
                 done_write,
-                0.0 if simulation_lockstep else worker_poll_s,
+                0.0 if self.simulation_lockstep else worker_poll_s,
             ),
             daemon=True,
             name="fall-monitor",
@@ -171,13 +226,42 @@ class ProcessMonitor(MonitorFrontEnd):
         self._request_fd, self._done_fd = self._request.fileno(), self._done.fileno()
         self._dead: str | None = None
         self._dead_pipe = False
+        self._seq = 0
+        self.worker_degraded = 0  # inputs the worker found unusable (their reasons: ``degraded``)
         started = self._wait_byte(start_timeout_s)
         if started == b"m":
-            self._dead = "worker failed to start: the model's files changed after the monitor loaded them"
-        elif started != b"r":
-            self._dead = "worker failed to start"
+            raise WorkerStartError(
+                f"the monitor's worker found other files in {model} than the monitor checked: they changed "
+                "after it loaded them",
+                "model",
+            )
+        if started != b"r":
+            self._process.join(1.0)
+            code = self._process.exitcode
+            ended = f"exited with code {code}" if code is not None else f"did not answer in {start_timeout_s:g} s"
+            raise WorkerStartError(
+                f"the monitor's worker process {ended}: a script that builds a ProcessMonitor must do so under "
+                '`if __name__ == "__main__":` (the worker is spawned and imports the script), and the model '
+                "must load in a fresh interpreter (the worker's traceback is on stderr)",
+                "worker",
+            )
         os.set_blocking(self._done_fd, False)
-        self.reset()
+
+    def _release(self) -> None:
+        """A constructor that failed: the worker stopped, the pipes and the shared memory freed."""
+        process = getattr(self, "_process", None)
+        if process is not None and process.pid is not None and process.is_alive():
+            process.terminate()
+            process.join(2.0)
+        for pipe in ("_request", "_done"):
+            if (connection := getattr(self, pipe, None)) is not None:
+                connection.close()
+        for view in ("_memory", "_result", "_request_seq", "_reason"):  # views keep the block exported
+            self.__dict__.pop(view, None)
+        with contextlib.suppress(FileNotFoundError):
+            self._shm.unlink()
+        with contextlib.suppress(BufferError):
+            self._shm.close()
 
     def _wait_byte(self, timeout_s: float) -> bytes:
         """One byte from the worker, waiting up to ``timeout_s``; b"" on timeout or a closed pipe."""
@@ -189,21 +273,37 @@ class ProcessMonitor(MonitorFrontEnd):
 
     # --- lifecycle ------------------------------------------------------------------------------
     def reset(self) -> None:
-        """Clear the latched alarm and the local clock (the worker restarts its window on the
-        next sample through its own stale-gap rule if time jumped; a fresh worker for a fresh
-        episode is cleaner: make a new ProcessMonitor)."""
+        """Clear the latched alarm, the window and the clock, here and in the worker (a new
+        episode; the worker takes the reset before the next sample). A verdict in flight is
+        dropped."""
+        self._reset_local()
+        if self._dead is None:
+            self._send(_RESET)
+
+    def _reset_local(self) -> None:
         self.alarm: FallAlarm | None = None
         self.status = MonitorStatus.DEGRADED if self._dead else MonitorStatus.WARMING_UP
         self.samples = 0
         self.inferences = 0  # verdicts collected
-        self.worker_degraded = 0
         self.verdict_age_s: float | None = None  # sample to collection, of the last verdict [s]
         self.max_verdict_age_s = 0.0
         self.late_ticks = 0  # ticks that found a due verdict not there yet (real-time mode)
-        self._seq = 0
-        self._pending: tuple[int, float] | None = None
+        self._pending: tuple[int, float] | None = None  # (seq, time) of the sample in flight
         self._last_time_s: float | None = None
+        self._behind = 0
         self._grid = SampleGrid(self.period_s)
+
+    @property
+    def missed_samples(self) -> int:
+        """Grid points no tick came near enough to sample (see :class:`~safety_monitor.runtime.monitor.SampleGrid`)."""
+        return self._grid.missed
+
+    def _send(self, request: bytes) -> None:
+        """A request byte to the worker; a closed pipe marks it dead."""
+        try:
+            os.write(self._request_fd, request)
+        except OSError:
+            self._dead = "worker died"
 
     def close(self) -> None:
         """Stop the worker and free the shared memory (idempotent)."""
@@ -220,6 +320,7 @@ class ProcessMonitor(MonitorFrontEnd):
             self._shm.close()
             self._shm.unlink()
         self._dead = self._dead or "closed"
+        self.status = MonitorStatus.ALARM if self.alarm is not None else MonitorStatus.DEGRADED
 
     def __enter__(self) -> ProcessMonitor:
         return self
@@ -255,9 +356,17 @@ class ProcessMonitor(MonitorFrontEnd):
         verdict = Verdict.read(self._result)
         self.inferences += 1
         self.status = verdict.status
+        alarm = verdict.alarm
+        if (new := verdict.degraded_count - self.worker_degraded) > 0:
+            # The worker's reason for what it refused, counted here as the in-thread monitor would.
+            reason = _read_reason(self._reason)
+            self.degraded[reason.split(":")[0]] += new
+            self.last_reason = reason
+            if alarm is not None and alarm.degraded:
+                alarm = replace(alarm, reason=f"degraded: {reason}")
         self.worker_degraded = verdict.degraded_count
-        if verdict.alarm is not None and self.alarm is None:
-            self.alarm = verdict.alarm
+        if alarm is not None and self.alarm is None:
+            self.alarm = alarm
         if self.alarm is not None:
             self.status = MonitorStatus.ALARM
 
@@ -287,7 +396,11 @@ class ProcessMonitor(MonitorFrontEnd):
                 return False
 
     def _post(self, tick: Tick) -> None:
-        state = tick.state()
+        try:
+            state = tick.state()
+        except Exception as exc:  # the loop's state source failed: no sample this tick, never a raise
+            self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", tick.time_s)
+            return
         q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
         # Sizes and dtypes here (copied into the float64 block, booleans would arrive as 0/1
         # states); the worker checks the rest as FallMonitor does.
@@ -304,10 +417,8 @@ class ProcessMonitor(MonitorFrontEnd):
         x[b : b + 12] = w.ravel()
         x[b + 12 :] = tau
         self._request_seq[0] = seq
-        try:
-            os.write(self._request_fd, b"\x01")
-        except OSError:
-            self._dead = "worker died"
+        self._send(_SAMPLE)
+        if self._dead is not None:
             self._degrade(self._dead, tick.time_s)
             return
         self._grid.take(tick.time_s)
@@ -323,10 +434,25 @@ class ProcessMonitor(MonitorFrontEnd):
         t = tick.time_s
         if self._dead is not None:
             self._degrade(self._dead, t)
-        elif self._last_time_s is not None and not t > self._last_time_s:
-            self._degrade("non-monotonic timestamp", t)
-        else:
-            self._last_time_s = t
-            self._collect(t)
-            if self.wants_state(t):
-                self._post(tick)
+            return
+        last = self._last_time_s
+        if last is not None and not t > last:
+            if not math.isfinite(t):
+                self._degrade("bad field time_s: not finite", t)
+                return
+            if t == last:  # a tick stamped twice: skipped, not bad input
+                self.repeated += 1
+                return
+            if not self._behind_clock(t, last):
+                return
+            # The clock was set back: the verdict in flight is due in the old clock; the sampling
+            # and the worker's window start again from this tick.
+            self._pending = None
+            self._grid.restart()
+            self._send(_RESTART_CLOCK)
+        elif self._behind:
+            self._behind = 0
+        self._last_time_s = t
+        self._collect(t)
+        if self.wants_state(t):
+            self._post(tick)

@@ -69,13 +69,21 @@ class MonitorConfig:
     of two (the reading and the gate; the body's features; the contact point; the capture
     point's margin; the classifier), for a loop whose every tick has a tight budget: the same
     features and verdicts, the alarm raised three control ticks later (3 ms at 1 kHz).
+    clock_resync_inputs: after this many inputs in a row stamped before the last accepted one
+    (each later than the one before), the monitor takes their clock as its own (a clock set back,
+    a restarted driver) and starts its window again; the ones before are DEGRADED
+    ("non-monotonic timestamp"). A single stamp out of order costs one input; one glitched into
+    the future (a gap, which restarts the window) costs this many more, not the time until the
+    real clock catches up with it. An input stamped exactly as the last accepted one (a driver
+    publishing a reading twice) is skipped and counted in ``repeated``, not degraded.
     capture_point_rule: also alarm when the capture point has been within the model's
     capture-point rule threshold of the support polygon's edge for 2 samples in a row (the
     classical baseline, tuned on the same validation split as the classifier's threshold and
     stored with the model); the alarm's reason says which fired, the lead-time networks read the
     same window. Off by default: measured on Talos it alarms first on 255 of 281 falls with FPR 0
-    (mean lead 1.19 against 1.13 s), on G1 it adds two false alarms in 315 safe pushes
-    (``benchmarks/alarm_race.py``)."""
+    (mean lead 1.19 against 1.13 s), on G1 (the model shipped 2026-12-22) it adds 6 false alarms
+    in g1-omni-test's 315 safe pushes, 8 in the 1647 of G1's four independent sets
+    (``benchmarks/alarm_race.py``; README, "Embedding the monitor")."""
 
     degraded_policy: str = "hold"
     max_gap_s: float = 0.1
@@ -84,10 +92,21 @@ class MonitorConfig:
     plausibility: PlausibilityConfig = field(default_factory=PlausibilityConfig)
     spread_sample: bool = False
     capture_point_rule: bool = False
+    clock_resync_inputs: int = 3
 
     def __post_init__(self) -> None:
         if isinstance(self.plausibility, dict):  # from asdict(), across the process boundary
-            object.__setattr__(self, "plausibility", PlausibilityConfig(**self.plausibility))
+            try:
+                object.__setattr__(self, "plausibility", PlausibilityConfig(**self.plausibility))
+            except TypeError as exc:  # an unknown key
+                raise InvalidConfigError(f"plausibility: {exc}", "plausibility") from None
+        if not isinstance(self.plausibility, PlausibilityConfig):
+            raise InvalidConfigError("plausibility must be a PlausibilityConfig", "plausibility")
+        for name in ("threshold", "alarm_fpr", "max_gap_s"):
+            value = getattr(self, name)
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if not (number or (value is None and name != "max_gap_s")):
+                raise InvalidConfigError(f"{name} must be a number, got {type(value).__name__}", name)
         if self.threshold is not None and not 0.0 < self.threshold < 1.0:
             raise InvalidConfigError("threshold must be in (0, 1)", "threshold")
         if self.alarm_fpr is not None and not 0.0 < self.alarm_fpr < 1.0:
@@ -101,6 +120,9 @@ class MonitorConfig:
         for name in ("spread_sample", "capture_point_rule"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfigError(f"{name} must be True or False", name)
+        resync = self.clock_resync_inputs
+        if isinstance(resync, bool) or not isinstance(resync, int) or resync < 1:
+            raise InvalidConfigError("clock_resync_inputs must be an integer >= 1", "clock_resync_inputs")
 
 
 @dataclass(frozen=True)
@@ -158,6 +180,23 @@ class MonitorFrontEnd:
         self.alarm: FallAlarm | None = None
         self.status = MonitorStatus.WARMING_UP
         self.last_reason: str | None = None
+        self.repeated = 0  # inputs skipped for repeating the last accepted timestamp
+        self._behind = 0  # inputs in a row stamped before the last accepted one
+        self._behind_s = math.nan  # the last of those
+
+    def _behind_clock(self, time_s: float, last_s: float) -> bool:
+        """An input stamped ``time_s``, before the last accepted one (``last_s``): DEGRADED
+        ("non-monotonic timestamp"), or, the ``clock_resync_inputs``-th in a row each later than
+        the one before, True: the caller takes ``time_s`` as its clock and starts its window
+        again (counted as "clock set back")."""
+        self._behind = self._behind + 1 if self._behind and time_s > self._behind_s else 1
+        self._behind_s = time_s
+        if self._behind < self.config.clock_resync_inputs:
+            self._degrade("non-monotonic timestamp", time_s)
+            return False
+        self._behind = 0
+        self._degrade(f"clock set back: {last_s - time_s:.3f} s behind the last input, the window starts again", time_s)
+        return True
 
     def _degrade(self, reason: str, time_s: float) -> MonitorStatus:
         self.degraded[reason.split(":")[0]] += 1

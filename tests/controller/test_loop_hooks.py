@@ -336,3 +336,42 @@ def test_a_backend_is_chosen_by_name_and_the_qps_agree() -> None:
     with pytest.raises(InvalidConfigError) as unknown:
         StandingQP(TALOS, gains_for("talos"), solver="no-such-solver")
     assert unknown.value.field == "solver"
+
+
+class Latching:
+    """A monitor-like plugin: latches an alarm on its first tick past ``at_s`` until reset."""
+
+    name = "latching"
+
+    def __init__(self, at_s: float, fail_reset: bool = False) -> None:
+        self.at_s, self.fail_reset = at_s, fail_reset
+        self.latched = False
+        self.resets = 0
+
+    def reset(self) -> None:
+        self.resets += 1
+        if self.fail_reset:
+            raise RuntimeError("reset failed")
+        self.latched = False
+
+    def on_tick(self, tick: Tick) -> None:
+        if not self.latched and tick.time_s >= self.at_s:
+            self.latched = True
+            tick.raise_alarm(self.name, "latched")
+
+
+def test_the_loops_reset_resets_its_plugins_and_counts_what_their_reset_raises() -> None:
+    """One loop over two episodes: a latched plugin must alarm again in the second (before, the
+    loop's reset cleared the loop's alarm and left the plugin latched, so the second episode's
+    alarm never came); a reset that raises is counted, never out of the loop's reset."""
+    latching, broken = Latching(0.05), Latching(0.05, fail_reset=True)
+    broken.name = "broken"
+    loop = _loop(plugins=[latching, broken])
+    assert latching.resets == 1 and loop.counters.plugin_errors == {"broken": 1}
+    loop.run(0.1)
+    assert loop.alarm is not None and latching.latched
+    loop.reset(standing_configuration(TALOS, loop.controller.model))
+    assert loop.alarm is None and not latching.latched and latching.resets == 2
+    loop.run(0.1)
+    assert loop.alarm is not None and loop.alarm.source == "latching"
+    assert loop.counters.plugin_errors == {"broken": 2} and "reset failed" in loop.counters.errors["plugin broken"]

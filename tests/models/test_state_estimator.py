@@ -18,7 +18,7 @@ from models.simulated_sensors import SimulatedSensors
 from models.state_estimator import StateEstimator, StateEstimatorConfig
 from robots import TALOS
 from robots.errors import InvalidConfigError, InvalidStateError
-from robots.pinocchio_model import robot_mass_kg, standing_configuration
+from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg, standing_configuration
 from robots.scene import build_scene
 
 
@@ -83,6 +83,35 @@ def test_the_estimator_refuses_bad_readings_and_config() -> None:
     assert cfg.value.field == "contact_off_fraction"
     with pytest.raises(InvalidConfigError):
         estimator.com()  # no estimate yet
+
+
+def test_a_bad_reading_after_the_first_holds_the_estimate_and_is_counted() -> None:
+    """In the loop one bad packet must not stop the robot: it is not fused, the last estimate comes
+    back unchanged (its own time, which a monitor skips as a repeated stamp), the refusal is
+    counted by field, and the next good reading is fused as if the bad one had not come."""
+    q0 = standing_configuration(TALOS, build_pinocchio_model(TALOS))
+    weight = robot_mass_kg(TALOS) * 9.81
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 0.5 * weight
+    held, plain = StateEstimator(TALOS), StateEstimator(TALOS)
+    for k in range(5):
+        reading = _at_rest(0.002 * k, q0[7:], wrenches)
+        held.update(reading)
+        plain.update(reading)
+    last = held.last_state
+    bad_gyro = _at_rest(0.010, q0[7:], wrenches)
+    bad_gyro.imu_angular_velocity_radps[1] = np.nan
+    assert held.update(bad_gyro) is last
+    assert held.update(dataclasses.replace(bad_gyro, time_s=np.float32(0.011))) is last  # its NaN, not its type
+    assert held.refused == {"imu_angular_velocity_radps": 2}
+    assert "NaN" in (held.last_refusal or "")
+    good = _at_rest(0.012, q0[7:], wrenches)
+    after, reference = held.update(good), plain.update(good)
+    assert after.time_s == 0.012
+    np.testing.assert_array_equal(after.q, reference.q)
+    np.testing.assert_array_equal(after.v, reference.v)
+    float32_time = dataclasses.replace(good, time_s=np.float32(0.014))
+    assert held.update(float32_time).time_s == np.float32(0.014)  # a number of another type is a time
 
 
 def test_a_sole_that_moves_while_loaded_is_left_out_and_counted() -> None:

@@ -96,10 +96,11 @@ def test_bad_states_are_counted_and_skipped_never_raised() -> None:
     reflex.on_tick(_tick(RobotState(0.0, q, bad_v, good.sole_wrenches, good.tau)))
     reflex.on_tick(_tick(RobotState(0.0, q[:-1], good.v, good.sole_wrenches, good.tau)))
     short = f"bad field q: shape ({model.nq - 1},), expected ({model.nq},)"
-    assert reflex.degraded == {"bad field v: a NaN or infinite value": 1, short: 1}
+    assert reflex.degraded == {"bad field v": 1, "bad field q": 1} and reflex.last_reason == short
     booleans = good.tau.astype(bool)
     reflex.on_tick(_tick(RobotState(0.0, q, good.v, good.sole_wrenches, booleans)))
-    assert reflex.degraded["bad field tau: dtype bool, expected real floating point"] == 1
+    assert reflex.degraded["bad field tau"] == 1
+    assert reflex.last_reason == "bad field tau: dtype bool, expected real floating point"
     assert reflex.alarm_time_s is None and reflex.margin is None
     # Still: a capture point far outside (the CoM moving at 2 m/s) fires it on the next good tick,
     # once both soles have been loaded.
@@ -136,3 +137,44 @@ def test_with_a_period_it_looks_that_often() -> None:
     reflex._extractor.support_margin = counted  # type: ignore[method-assign]
     run_scenario(push_scenario("talos", "abrupt", 0.0, seed=0, duration_s=2.5), plugins=(reflex,))
     assert reflex.alarm_time_s is None and len(looks) == pytest.approx(2.5 / 0.01, abs=2)
+
+
+def test_a_state_no_robot_can_report_is_counted_never_alarmed_on() -> None:
+    """The reflex sits before ``step``: one glitched state must not engage it. Each of these is a
+    state the fall monitor's gate refuses; armed on a standing state (the capture point inside),
+    the reflex counts each, never alarms, and still looks at the next good state."""
+    from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg, standing_configuration
+
+    model = build_pinocchio_model(TALOS)
+    q = standing_configuration(TALOS, model)
+    half = 0.5 * robot_mass_kg(TALOS) * 9.81
+    wrenches = np.array([[0.0, 0.0, half, 0.0, 0.0, 0.0]] * 2)
+    good = RobotState(0.0, q, np.zeros(model.nv), wrenches, np.zeros(model.nv - 6))
+    reflex = CapturePointReflex(TALOS)
+    reflex.on_tick(_tick(good))
+    assert reflex.armed and reflex.margin is not None and reflex.margin > 0
+
+    def edited(t: float, q_edit: dict[int, float] | None = None, v0: float = 0.0, fz: float = half) -> RobotState:
+        q2, v2, w2 = q.copy(), good.v.copy(), wrenches.copy()
+        for k, value in (q_edit or {}).items():
+            q2[k] = value
+        v2[0], w2[0, 2] = v0, fz
+        return RobotState(t, q2, v2, w2, good.tau)
+
+    glitches = {
+        "implausible v": edited(0.002, v0=25.0),  # 25 m/s: the margin would be metres outside
+        "bad field q": edited(0.004, {6: 0.0}),  # a zero quaternion
+        "implausible sole_wrenches": edited(0.006, fz=-1e5),
+    }
+    twice = edited(0.008, {6: 2.0})  # norm 2
+    wxyz = edited(0.010, {3: q[6], 4: q[3], 5: q[4], 6: q[5]})  # MuJoCo's order: upside down on its soles
+    for state in (*glitches.values(), twice, wxyz):
+        tick = _tick(state)
+        reflex.on_tick(tick)
+        assert not tick.alarms and reflex.alarm_time_s is None
+    assert reflex.degraded == {"implausible v": 1, "bad field q": 2, "implausible sole_wrenches": 1, "implausible q": 1}
+    assert reflex.last_reason is not None and "upside down" in reflex.last_reason
+    fast = edited(0.012, v0=2.0)  # a real 2 m/s push: the capture point far outside, the alarm
+    tick = _tick(fast)
+    reflex.on_tick(tick)
+    assert reflex.alarm_time_s == pytest.approx(0.012) and tick.alarms

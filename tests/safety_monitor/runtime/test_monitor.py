@@ -145,9 +145,10 @@ def test_the_capture_point_rule_alarms_as_offline(trained_omni_cp: Path, small_d
 def test_the_capture_point_rule_needs_its_threshold(trained: Path) -> None:
     model = load_predictor(trained)
     del model.baseline_thresholds["capture_point"]
-    monitor = FallMonitor(model, TALOS, MonitorConfig(capture_point_rule=True))
-    assert monitor.status is MonitorStatus.DEGRADED
-    assert "capture_point" in str(monitor.last_reason)
+    with pytest.raises(InvalidConfigError, match=r"baselines\.capture_point") as refused:
+        FallMonitor(model, TALOS, MonitorConfig(capture_point_rule=True))
+    assert refused.value.field == "capture_point_rule"
+    assert FallMonitor(model, TALOS).status is MonitorStatus.WARMING_UP  # the rule off: the model is fine
 
 
 def test_the_plugin_path_alarms_at_the_same_sample(trained: Path, small_dataset: Path) -> None:
@@ -275,17 +276,93 @@ def test_timestamps_that_go_back_or_stall(trained: Path, small_dataset: Path) ->
     assert monitor.status is MonitorStatus.OK and monitor.samples == 12
     assert monitor.update(good, 0.1) is MonitorStatus.DEGRADED
     assert monitor.degraded["non-monotonic timestamp"] == 1
+    assert monitor.update(good, 0.3) is MonitorStatus.OK  # one stamp out of order costs one input
     monitor.update(good, 5.0)  # a 4.7 s gap: the window starts again
     assert monitor.degraded["stale input"] == 1
     assert monitor.samples == 1 and monitor.status is MonitorStatus.WARMING_UP
     assert monitor.update(good, float("nan")) is MonitorStatus.DEGRADED
 
 
-def test_model_for_another_robot_is_degraded_not_raised(trained: Path, small_dataset: Path) -> None:
-    monitor = FallMonitor(load_predictor(trained), G1)
-    assert monitor.status is MonitorStatus.DEGRADED
-    assert "trained for 'talos'" in (monitor.last_reason or "")
-    assert monitor.update({"time_s": 0.0}) is MonitorStatus.DEGRADED
+def test_a_repeated_stamp_is_skipped_and_a_clock_set_back_is_taken_after_three_inputs(
+    trained: Path, small_dataset: Path
+) -> None:
+    """A reading published twice is no bad input (under the ``alarm`` policy it would be an
+    alarm); a clock set back (or one stamp glitched into the future, which then leaves every
+    real stamp behind it) must not blind the monitor until the real clock catches up: after
+    ``clock_resync_inputs`` stamps in a row behind the last accepted one, each later than the one
+    before, the monitor takes their clock and starts its window again."""
+    good = _good_state(trained, small_dataset)
+    strict = FallMonitor(load_predictor(trained), TALOS, MonitorConfig(degraded_policy="alarm"))
+    for t in (0.0, 0.0, 0.001, 0.001, 0.025):
+        strict.update(good, t)
+    assert strict.alarm is None and strict.repeated == 2 and not strict.degraded and strict.samples == 2
+
+    monitor = FallMonitor(load_predictor(trained), TALOS)
+    for k in range(12):
+        monitor.update(good, 0.025 * k)
+    monitor.update(good, 1000.3)  # a glitch into the future: a stale gap, the window restarts
+    statuses = [monitor.update(good, 0.3 + 0.025 * k) for k in range(1, 4)]
+    assert statuses[:2] == [MonitorStatus.DEGRADED] * 2 and monitor.degraded["non-monotonic timestamp"] == 2
+    assert monitor.degraded["clock set back"] == 1 and monitor.samples == 1  # the third starts the window
+    assert "999.925 s behind" in (monitor.last_reason or "")
+    for k in range(4, 14):
+        monitor.update(good, 0.3 + 0.025 * k)
+    assert monitor.status is MonitorStatus.OK and monitor.samples == 11
+    # Stamps behind that go back among themselves are no clock: never taken.
+    for t in (0.1, 0.05, 0.1, 0.05, 0.1, 0.05):
+        assert monitor.update(good, t) is MonitorStatus.DEGRADED
+    assert monitor.degraded["clock set back"] == 1
+    eager = FallMonitor(load_predictor(trained), TALOS, MonitorConfig(clock_resync_inputs=1))
+    eager.update(good, 1.0)
+    assert eager.update(good, 0.5) is MonitorStatus.WARMING_UP and eager.degraded == {"clock set back": 1}
+
+
+def test_a_stream_at_about_the_models_rate_counts_the_grid_points_it_misses(trained: Path, small_dataset: Path) -> None:
+    """40 Hz inputs whose stamps jitter by 0.5 ms miss grid points (one a little early waits
+    for the next, a period late): the window has a hole, which ``missed_samples`` counts; at
+    1 kHz none is missed."""
+    good = _good_state(trained, small_dataset)
+    rng = np.random.default_rng(0)
+    jittered = FallMonitor(load_predictor(trained), TALOS)
+    for k in range(160):
+        jittered.update(good, 0.025 * k + rng.normal(0.0, 0.0005))
+    assert jittered.missed_samples > 0
+    assert jittered.samples + jittered.missed_samples == pytest.approx(160, abs=1)
+    steady = FallMonitor(load_predictor(trained), TALOS)
+    for k in range(4000):
+        steady.update(good, 0.001 * k)
+    assert steady.missed_samples == 0 and steady.samples == 160
+
+
+def test_a_model_for_another_robot_or_a_wrong_argument_is_refused_when_built(trained: Path) -> None:
+    """Outside the loop the constructor refuses, naming the field, what would leave a monitor
+    DEGRADED on every input (and never alarming under ``hold``): the other robot's model, in
+    memory or as a directory (as ProcessMonitor does), or arguments of the wrong type."""
+    from safety_monitor.runtime.predictor_files import PredictorFileError
+
+    for model in (load_predictor(trained), trained):
+        with pytest.raises(PredictorFileError, match="trained for 'talos', not 'g1'") as refused:
+            FallMonitor(model, G1)
+        assert refused.value.field == "robot"
+    for args, field in (
+        ((trained, "talos"), "spec"),
+        ((trained, TALOS, {"threshold": 0.5}), "config"),
+        ((123, TALOS), "model"),
+    ):
+        with pytest.raises(InvalidConfigError) as wrong:
+            FallMonitor(*args)  # type: ignore[arg-type]
+        assert wrong.value.field == field
+    for kwargs, field in (
+        ({"threshold": "0.5"}, "threshold"),
+        ({"alarm_fpr": "0.1"}, "alarm_fpr"),
+        ({"max_gap_s": None}, "max_gap_s"),
+        ({"plausibility": {"typo": 2.0}}, "plausibility"),
+        ({"clock_resync_inputs": 0}, "clock_resync_inputs"),
+        ({"clock_resync_inputs": True}, "clock_resync_inputs"),
+    ):
+        with pytest.raises(InvalidConfigError) as bad:
+            MonitorConfig(**kwargs)  # type: ignore[arg-type]
+        assert bad.value.field == field
 
 
 def test_alarm_policy_on_bad_input(trained: Path, small_dataset: Path) -> None:
@@ -393,3 +470,22 @@ def test_an_internal_error_latches_degraded_until_reset(trained: Path, small_dat
     for k in range(10):
         monitor.update(good, 1.0 + 0.025 * k)
     assert monitor.status is MonitorStatus.OK
+
+
+def test_a_state_of_no_state_type_or_a_failing_state_source_is_degraded_by_what_it_is(trained: Path) -> None:
+    """None, a list or a tuple is reported as what it is (before: "missing field: time_s"); a
+    loop tick whose state cannot be built (the state source raised) turns the status DEGRADED
+    with the reason instead of leaving an OK that no state backs, and never raises."""
+    monitor = FallMonitor(load_predictor(trained), TALOS)
+    for state in (None, [0.0, 1.0], (0.0,)):
+        assert monitor.update(state, 0.0) is MonitorStatus.DEGRADED  # type: ignore[arg-type]
+        assert (monitor.last_reason or "").startswith(f"malformed field: state is a {type(state).__name__}")
+
+    def broken() -> RobotState:
+        raise RuntimeError("sensor thread died")
+
+    nv = monitor.nv
+    tick = Tick(0.0, np.zeros(monitor.nq), np.zeros(nv), np.zeros(nv - 6), broken)
+    monitor.on_tick(tick)
+    assert monitor.status is MonitorStatus.DEGRADED and not tick.alarms
+    assert monitor.last_reason == "state unavailable: RuntimeError: sensor thread died"

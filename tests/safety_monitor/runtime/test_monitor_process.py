@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import signal
 
+import numpy as np
 import pytest
 
 from controller.fallbacks import CrouchFallback
@@ -105,14 +106,18 @@ class StallWorker:
 
 def test_a_stalled_worker_gives_late_verdicts_never_a_held_tick() -> None:
     """Real time (the default): the control thread only looks for the verdict; a worker stopped
-    for 0.15 s (under the 0.25 s timeout) gives verdicts that old, then catches up."""
+    for 0.15 s (under the 0.25 s timeout) gives verdicts that old, then catches up. No sample is
+    posted while one is pending, so the worker sees a gap of more than ``max_gap_s`` between two
+    samples and starts its window again: counted here with the worker's own reason."""
     with ProcessMonitor(SHIPPED, TALOS) as worker:
         stall = StallWorker(worker, 0.8, 0.95)
         safe = make_push(TALOS, "abrupt", 0.3 * threshold_n("talos", "abrupt"), 1.2)
         result, _ = simulate_push(TALOS, safe, duration_s=2.0, plugins=(stall,))
         assert result.plugin_errors == 0
         assert worker.late_ticks > 10 and worker.max_verdict_age_s > 0.1
-        assert not worker.degraded and worker.status is MonitorStatus.OK and worker.alarm is None
+        assert worker.degraded == {"stale input": 1} and worker.worker_degraded == 1
+        assert (worker.last_reason or "").startswith("stale input: gap of 0.1")
+        assert worker.status is MonitorStatus.OK and worker.alarm is None
         # Caught up: the last verdict far younger than the stall's.
         assert worker.verdict_age_s is not None and worker.verdict_age_s < worker.max_verdict_age_s / 2
         # Never held: every look for a verdict only looked (a wait would be the lockstep's timeout).
@@ -160,23 +165,99 @@ def test_another_robots_model_is_refused_before_any_worker_starts() -> None:
     assert err.value.field == "robot"
 
 
-def test_a_worker_that_loads_other_model_files_than_the_parent_degrades_by_name(
+def test_a_worker_that_loads_other_model_files_than_the_parent_is_refused_when_built(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """The parent checks the model and reports its threshold; the worker loads the directory again
-    and must find the same bytes (their SHA-256): files replaced in between leave the monitor
-    DEGRADED with the reason, never a worker running a model nobody checked. The replacement is
-    simulated by handing the worker another digest than its files have."""
+    and must find the same bytes (their SHA-256): files replaced in between are refused by the
+    constructor, naming the model, never a worker running a model nobody checked. The
+    replacement is simulated by handing the worker another digest than its files have. Nothing
+    is left behind: the worker stopped, the shared memory unlinked."""
+    from multiprocessing import shared_memory
+
     import safety_monitor.runtime.monitor_process as monitor_process
+    from robots.errors import WorkerStartError
     from safety_monitor.runtime.predictor_files import load_predictor_and_digest
 
     predictor, digest = load_predictor_and_digest(SHIPPED)
     assert load_predictor_and_digest(SHIPPED)[1] == digest  # the same files, the same digest
     monkeypatch.setattr(monitor_process, "load_predictor_and_digest", lambda *a, **k: (predictor, "0" * 64))
-    with ProcessMonitor(SHIPPED, TALOS) as worker:
+    created: list[str] = []
+    real = shared_memory.SharedMemory
+
+    def recording(*args: object, **kwargs: object) -> shared_memory.SharedMemory:
+        block = real(*args, **kwargs)  # type: ignore[arg-type]
+        created.append(block.name)
+        return block
+
+    monkeypatch.setattr(monitor_process.shared_memory, "SharedMemory", recording)
+    with pytest.raises(WorkerStartError, match="changed after it loaded them") as refused:
+        ProcessMonitor(SHIPPED, TALOS)
+    assert refused.value.field == "model"
+    assert len(created) == 1
+    with pytest.raises(FileNotFoundError):
+        real(name=created[0])  # unlinked
+
+
+def test_reset_starts_the_worker_over_too() -> None:
+    """One ProcessMonitor over two episodes: after the fall's alarm, ``reset()`` must clear the
+    worker's latched alarm and clock as well as the parent's (else the next episode's first
+    verdict brings the old alarm back, stamped with the old episode's time); the same loop's
+    ``reset`` does it by itself (a plugin with ``reset()`` is reset with the loop)."""
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        result, _ = simulate_push(TALOS, PUSH, duration_s=3.0, plugins=(worker,))
+        assert result.fell and worker.alarm is not None and worker.alarm.time_s > PUSH.start_s
         safe = make_push(TALOS, "abrupt", 0.3 * threshold_n("talos", "abrupt"), 0.5)
-        result, _ = simulate_push(TALOS, safe, duration_s=1.0, plugins=(worker,))
-    reason = "worker failed to start: the model's files changed after the monitor loaded them"
-    assert result.plugin_errors == 0 and worker.degraded["worker failed to start"] > 0  # counted by kind
-    assert worker.last_reason == reason
-    assert worker.status is MonitorStatus.DEGRADED and worker.alarm is None and worker.samples == 0
+        quiet, loop = simulate_push(TALOS, safe, duration_s=1.5, plugins=(worker,))  # a new loop, reset
+        assert not quiet.fell and loop.alarm is None
+        assert worker.alarm is None and worker.status is MonitorStatus.OK and worker.inferences > 40
+        assert not worker.degraded and worker.worker_degraded == 0  # no old clock in the worker
+        simulate_push(TALOS, PUSH, duration_s=3.0, plugins=(worker,))
+        assert worker.alarm is not None
+        worker.reset()  # by hand, no loop: the standing robot's ticks from time 0 again
+        for tick in _standing_ticks(0.0, 500):
+            worker.on_tick(tick)
+            assert not tick.alarms
+        assert worker.alarm is None and worker.status is MonitorStatus.OK and worker.samples == 20
+        assert not worker.degraded
+
+
+def _standing_ticks(start_s: float, count: int, edit: dict[int, float] | None = None) -> list[Tick]:
+    from models.state import RobotState
+    from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg, standing_configuration
+
+    model = build_pinocchio_model(TALOS)
+    q = standing_configuration(TALOS, model)
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 0.5 * robot_mass_kg(TALOS) * 9.81
+    ticks = []
+    for k in range(count):
+        t = start_s + 0.001 * k
+        v = np.zeros(model.nv)
+        for index, value in (edit or {}).items():
+            if k == index:
+                v[0] = value
+        state = RobotState(t, q, v, wrenches, np.zeros(model.nv - 6))
+        ticks.append(Tick(t, q, v, np.zeros(model.nv - 6), lambda state=state: state))
+    return ticks
+
+
+def test_the_workers_reasons_reach_the_parent_and_a_clock_set_back_is_followed() -> None:
+    """What the worker refuses is counted in ``degraded`` by the worker's reason, as the
+    in-thread monitor would count it (before: only a count in ``worker_degraded``); a clock set
+    back is taken after three ticks and the worker told, so verdicts keep coming."""
+    config = MonitorConfig(degraded_policy="alarm")
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for tick in _standing_ticks(0.0, 400, edit={100: 1e6}):  # a sampling tick's base at 10^6 m/s
+            worker.on_tick(tick)
+        assert worker.degraded == {"implausible v": 1} and worker.worker_degraded == 1
+        assert (worker.last_reason or "").startswith("implausible v: v[0] = 1e+06")
+        before = worker.inferences
+        for tick in _standing_ticks(0.2, 400):  # the clock set back by 0.2 s
+            worker.on_tick(tick)
+        assert worker.degraded["non-monotonic timestamp"] == 2 and worker.degraded["clock set back"] == 1
+        assert worker.inferences - before >= 14 and worker.status is MonitorStatus.OK
+    with ProcessMonitor(SHIPPED, TALOS, config, simulation_lockstep=True) as strict:
+        for tick in _standing_ticks(0.0, 200, edit={100: 1e6}):
+            strict.on_tick(tick)
+        assert strict.alarm is not None and strict.alarm.reason.startswith("degraded: implausible v")

@@ -87,7 +87,13 @@ def _as_dict(state: RobotState) -> dict[str, np.ndarray]:
     return {"q": state.q, "v": state.v, "sole_wrenches": state.sole_wrenches, "tau": state.tau}
 
 
+# The time of the next sample the last malformed-input example left its monitor at (each ends on
+# a good state, OK): the next example goes on from there instead of warming a window again.
+_NEXT_S: dict[int, float] = {}
+
+
 def _warm(monitor: FallMonitor, states: list[RobotState]) -> float:
+    _NEXT_S.pop(id(monitor), None)
     monitor.reset()
     t = 0.0
     for s in states[:12]:
@@ -102,7 +108,9 @@ def _warm(monitor: FallMonitor, states: list[RobotState]) -> float:
 def test_malformed_states_never_raise_never_alarm_and_the_next_good_one_is_ok(
     data: st.DataObject, monitor: FallMonitor, standing: list[RobotState]
 ) -> None:
-    t = _warm(monitor, standing)
+    t = _NEXT_S.get(id(monitor), math.nan)
+    if not (monitor.status is MonitorStatus.OK and monitor.alarm is None and math.isfinite(t)):
+        t = _warm(monitor, standing)
     good = _as_dict(standing[12])
     count = data.draw(st.integers(1, 8))
     for _ in range(count):
@@ -116,6 +124,7 @@ def test_malformed_states_never_raise_never_alarm_and_the_next_good_one_is_ok(
         t += 0.025
     assert monitor.update(good, t) is MonitorStatus.OK
     assert monitor.alarm is None
+    _NEXT_S[id(monitor)] = t + 0.025
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
