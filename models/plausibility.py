@@ -26,6 +26,9 @@ import pinocchio as pin
 from robots.errors import InvalidConfigError
 
 _GRAVITY_MPS2 = 9.81
+# x^2 + y^2 of the base quaternion past which its z axis points more than 120 deg from the
+# world's (the rotation's zz entry, 1 - 2 (x^2 + y^2), under -0.5).
+_TURNED_OVER = 0.75
 
 
 @dataclass(frozen=True)
@@ -82,7 +85,8 @@ class StateBounds:
         self.weight_n = weight_n
         self._pull_n = -c.sole_pull_weight * weight_n
         self._total_n = c.total_force_weights * weight_n
-        self._standing_n = 0.5 * weight_n  # soles carrying the robot: its base cannot be upside down
+        # Both soles each carrying a quarter of the weight or more: the base cannot be turned over.
+        self._both_n = 0.25 * weight_n
         # Every per-element bound of one state as one interval per entry of (q, v, tau, wrenches):
         # the monitor's check per sample is then two comparisons (the reason is looked up only
         # for a refused state).
@@ -96,9 +100,10 @@ class StateBounds:
         """Why this (shape-checked, finite) state cannot be real; None when it can."""
         x = np.concatenate((q, v, tau, sole_wrenches.reshape(12)))
         within = not ((x < self._lower).any() or (x > self._upper).any())
-        normal = float(sole_wrenches[0, 2]) + float(sole_wrenches[1, 2])
+        left, right = float(sole_wrenches[0, 2]), float(sole_wrenches[1, 2])
         qx, qy = float(q[3]), float(q[4])
-        if within and normal <= self._total_n and not (qx * qx + qy * qy > 0.5 and normal > self._standing_n):
+        turned_over = qx * qx + qy * qy > _TURNED_OVER and min(left, right) > self._both_n
+        if within and left + right <= self._total_n and not turned_over:
             return None
         return self._explain(q, v, sole_wrenches, tau)
 
@@ -119,12 +124,13 @@ class StateBounds:
             return f"implausible sole_wrenches: normal forces sum to {fz.sum():.4g} N, over {self._total_n:.4g} N"
         if (np.abs(sole_wrenches) > 2 * self._total_n).any():
             return "implausible sole_wrenches: a component past twice the total normal force bound"
-        if (tilt := _tilt_deg(q)) > 90.0 and fz.sum() > self._standing_n:
-            # The base's z axis points down while the soles carry the robot: seen with MuJoCo's
-            # (w, x, y, z) quaternion order handed in as Pinocchio's (x, y, z, w).
+        if float(q[3]) ** 2 + float(q[4]) ** 2 > _TURNED_OVER and fz.min() > self._both_n:
+            # The base turned over while both soles carry the robot: seen with MuJoCo's (w, x, y, z)
+            # quaternion order handed in as Pinocchio's (x, y, z, w) (a robot facing within 60 deg
+            # of the world's x axis reads as turned over about x).
             return (
-                f"implausible q: the base is upside down (tilted {tilt:.0f} deg) on soles carrying "
-                f"{fz.sum():.4g} N; q's base quaternion is x y z w (MuJoCo's qpos is w x y z)"
+                f"implausible q: the base is upside down (tilted {_tilt_deg(q):.0f} deg) on both soles "
+                f"loaded ({fz[0]:.4g} and {fz[1]:.4g} N); q's base quaternion is x y z w (MuJoCo's qpos is w x y z)"
             )
         return None
 
@@ -142,7 +148,7 @@ class StateBounds:
             | (fz.min(axis=1) < self._pull_n)
             | (fz.sum(axis=1) > self._total_n)
             | (np.abs(sole_wrenches) > 2 * self._total_n).reshape(len(q), -1).any(axis=1)
-            | ((q[:, 3] ** 2 + q[:, 4] ** 2 > 0.5) & (fz.sum(axis=1) > self._standing_n))
+            | ((q[:, 3] ** 2 + q[:, 4] ** 2 > _TURNED_OVER) & (fz.min(axis=1) > self._both_n))
         )
         if not bad.any():
             return None
