@@ -26,9 +26,10 @@ import pinocchio as pin
 from robots.errors import InvalidConfigError
 
 _GRAVITY_MPS2 = 9.81
-# x^2 + y^2 of the base quaternion past which its z axis points more than 120 deg from the
-# world's (the rotation's zz entry, 1 - 2 (x^2 + y^2), under -0.5).
-_TURNED_OVER = 0.75
+# x^2 + y^2 of the base quaternion past which its z axis points more than 150 deg from the
+# world's (the rotation's zz entry, 1 - 2 (x^2 + y^2), under cos 150 deg). Falls in our data
+# reach 107 deg with both soles loaded, 137 deg with one (2026-12-23, scan of 240 episodes).
+_TURNED_OVER = (1.0 - math.cos(math.radians(150.0))) / 2.0
 
 
 @dataclass(frozen=True)
@@ -126,8 +127,8 @@ class StateBounds:
             return "implausible sole_wrenches: a component past twice the total normal force bound"
         if float(q[3]) ** 2 + float(q[4]) ** 2 > _TURNED_OVER and fz.min() > self._both_n:
             # The base turned over while both soles carry the robot: seen with MuJoCo's (w, x, y, z)
-            # quaternion order handed in as Pinocchio's (x, y, z, w) (a robot facing within 60 deg
-            # of the world's x axis reads as turned over about x).
+            # quaternion order handed in as Pinocchio's (x, y, z, w) (a robot facing within 30 deg
+            # of the world's x axis reads as turned over about x by 180 deg less its heading).
             return (
                 f"implausible q: the base is upside down (tilted {_tilt_deg(q):.0f} deg) on both soles "
                 f"loaded ({fz[0]:.4g} and {fz[1]:.4g} N); q's base quaternion is x y z w (MuJoCo's qpos is w x y z)"

@@ -165,9 +165,11 @@ class StateEstimator:
         A reading that fails its checks (:meth:`SensorReadings.validate`: a NaN gyro, a short
         joint array, a broken quaternion) is not fused: it is counted in ``refused`` by field
         (``last_refusal`` says why) and the last estimate is returned as it was, with its own
-        time (a monitor skips the repeated stamp), so that one bad packet never stops a control
-        loop. Before any estimate there is none to hold: the first reading's refusal raises
-        :class:`~robots.errors.InvalidStateError` naming the field.
+        time, so that one bad packet never stops a control loop (a monitor fed the estimate's
+        own stamps skips the repeated one; one fed the loop's clock, as a ``ControlLoop``
+        plugin is, takes the held estimate for that tick). Before any estimate there is none to
+        hold: the first reading's refusal raises :class:`~robots.errors.InvalidStateError` naming
+        the field.
         """
         try:
             readings.validate(self.nj)

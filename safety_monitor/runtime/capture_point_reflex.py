@@ -38,7 +38,7 @@ import numpy as np
 
 from controller.plugins import Tick
 from models.feature_extractor import FeatureExtractor
-from models.plausibility import StateBounds, quaternion_problem, state_arrays_problem
+from models.plausibility import PlausibilityConfig, StateBounds, quaternion_problem, state_arrays_problem
 from robots.errors import InvalidConfigError
 from robots.spec import RobotSpec
 
@@ -51,9 +51,18 @@ class CapturePointReflex:
 
     name = "capture-point-reflex"
 
-    def __init__(self, spec: RobotSpec, margin_m: float = 0.0, period_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        spec: RobotSpec,
+        margin_m: float = 0.0,
+        period_s: float = 0.0,
+        plausibility: PlausibilityConfig | None = None,
+    ) -> None:
         """period_s: look at most this often [s] (0: every control tick, as measured in the
-        studies); a tick costs about as much as the monitor's sampling tick."""
+        studies); a tick costs about as much as the monitor's sampling tick. plausibility: the
+        gate's bounds (the fall monitor's ``MonitorConfig.plausibility``; the defaults by default)."""
+        if plausibility is not None and not isinstance(plausibility, PlausibilityConfig):
+            raise InvalidConfigError("plausibility must be a PlausibilityConfig", "plausibility")
         for name, value in (("margin_m", margin_m), ("period_s", period_s)):
             number = isinstance(value, int | float) and not isinstance(value, bool)
             if not (number and math.isfinite(value) and value >= 0):
@@ -61,7 +70,7 @@ class CapturePointReflex:
         self.margin_m, self.period_s = float(margin_m), float(period_s)
         self._extractor = FeatureExtractor(spec)
         self._nq, self._nv = int(self._extractor.model.nq), int(self._extractor.model.nv)
-        self._bounds = StateBounds(self._extractor.model)
+        self._bounds = StateBounds(self._extractor.model, plausibility)
         self.degraded = Counter[str]()  # unusable states, by reason (its kind, as the monitor counts)
         self.last_reason: str | None = None
         self.reset()
@@ -81,8 +90,8 @@ class CapturePointReflex:
             state = tick.state()
             q, v, w = state.q, state.v, state.sole_wrenches
             bad = state_arrays_problem(q, v, w, state.tau, self._nq, self._nv) or quaternion_problem(q)
-            wrenches = np.reshape(w, (2, 6))
             if bad is None:
+                wrenches = np.reshape(w, (2, 6))  # (2, 6) or flat, the shape checked
                 bad = self._bounds.reason(q, v, wrenches, state.tau)
             if bad is not None:
                 self.degraded[bad.split(":")[0]] += 1

@@ -272,14 +272,14 @@ class FallMonitor(MonitorFrontEnd):
                 if t == last:  # a reading published twice: skipped, not bad input
                     self.repeated += 1
                     return t, self.status
-                if not self._behind_clock(t, last):
-                    return t, self.status
-                self._restart_window()  # the clock was set back: this input starts its window
-                self._last_time_s = t
-                return t, None
+                if self._behind_clock(t, last):
+                    self._restart_window()  # the clock was set back: the next input starts the window
+                    self._last_time_s = t
+                return t, self.status
             if t - last > self.config.max_gap_s:
                 # Stale: the window no longer describes one continuous motion; start it again.
                 self._restart_window()
+                self._behind = 0
                 self._last_time_s = t
                 self._degrade(f"stale input: gap of {t - last:.3f} s", t)
                 return t, None

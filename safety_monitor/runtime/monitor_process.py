@@ -32,6 +32,7 @@ import math
 import multiprocessing
 import os
 import select
+import struct
 import time
 from dataclasses import asdict, replace
 from multiprocessing import shared_memory
@@ -55,15 +56,19 @@ _RESULT = Verdict.SIZE
 
 
 _REASON_BYTES = 240  # the worker's last degradation reason, UTF-8, NUL-terminated, after the floats
-# Request bytes, control thread to worker.
-_QUIT, _SAMPLE, _RESET, _RESTART_CLOCK = b"\x00", b"\x01", b"\x02", b"\x03"
+# A request, control thread to worker: its kind and the sample's sequence number (0 for the
+# others), one atomic pipe write each, so that the worker takes each sample for what it was posted
+# as even when the control thread has dropped one in flight and posted the next.
+_MESSAGE = struct.Struct("<Bq")
+_QUIT, _SAMPLE, _RESET, _RESTART_CLOCK = 0, 1, 2, 3
 
 
 def _layout(nq: int, nv: int) -> tuple[int, int]:
-    """(floats per input slot, total floats): two input slots, the result block, the request's
-    sequence number. The reason's bytes follow the floats."""
-    slot = 1 + nq + nv + 12 + (nv - 6)
-    return slot, 2 * slot + _RESULT + 1
+    """(floats per input slot, total floats): two input slots (each: its sample's sequence
+    number, the time, q, v, the sole wrenches, tau) and the result block. The reason's bytes
+    follow the floats."""
+    slot = 2 + nq + nv + 12 + (nv - 6)
+    return slot, 2 * slot + _RESULT
 
 
 def _write_reason(area: np.ndarray, reason: str) -> None:
@@ -113,23 +118,28 @@ def _serve(
         os.write(done_fd, b"r")
         while True:
             try:
-                message = os.read(request_fd, 1)
+                message = os.read(request_fd, _MESSAGE.size)
             except BlockingIOError:  # nothing posted yet (polling only)
                 time.sleep(poll_s)
                 continue
-            if message in (b"", _QUIT):
+            if len(message) != _MESSAGE.size:
+                break  # the pipe closed
+            kind, seq = _MESSAGE.unpack(message)
+            if kind == _QUIT:
                 break
-            if message == _RESET:
+            if kind == _RESET:
                 monitor.reset()
                 continue
-            if message == _RESTART_CLOCK:
+            if kind == _RESTART_CLOCK:
                 monitor.restart_clock()
                 continue
-            seq = int(memory[2 * slot + _RESULT])  # the request's sequence number
-            x = memory[(seq % 2) * slot : (seq % 2 + 1) * slot].copy()
-            a, b = 1 + nq, 1 + nq + nv
-            state = {"q": x[1:a], "v": x[a:b], "sole_wrenches": x[b : b + 12], "tau": x[b + 12 :]}
-            status = monitor.update(state, float(x[0]))
+            here = memory[(seq % 2) * slot : (seq % 2 + 1) * slot]
+            x = here.copy()
+            if not int(x[0]) == int(here[0]) == seq:
+                continue  # overwritten by a later sample (this one was dropped): that one's message follows
+            a, b = 2 + nq, 2 + nq + nv
+            state = {"q": x[2:a], "v": x[a:b], "sole_wrenches": x[b : b + 12], "tau": x[b + 12 :]}
+            status = monitor.update(state, float(x[1]))
             degraded = sum(monitor.degraded.values())
             if degraded != reported:  # written before the verdict, which the done byte publishes
                 _write_reason(reason_area, monitor.last_reason or "")
@@ -200,7 +210,6 @@ class ProcessMonitor(MonitorFrontEnd):
         refused here, before any loop runs."""
         self._memory = np.ndarray((total,), dtype=np.float64, buffer=self._shm.buf)
         self._result = self._memory[2 * self._slot : 2 * self._slot + _RESULT]
-        self._request_seq = self._memory[2 * self._slot + _RESULT :]
         self._reason = np.ndarray((_REASON_BYTES,), dtype=np.uint8, buffer=self._shm.buf, offset=8 * total)
         context = multiprocessing.get_context("spawn")
         request_read, self._request = context.Pipe(duplex=False)
@@ -226,6 +235,8 @@ class ProcessMonitor(MonitorFrontEnd):
         self._request_fd, self._done_fd = self._request.fileno(), self._done.fileno()
         self._dead: str | None = None
         self._dead_pipe = False
+        self._closed = False
+        self._pending: tuple[int, float] | None = None  # (seq, time) of the sample in flight
         self._seq = 0
         self.worker_degraded = 0  # inputs the worker found unusable (their reasons: ``degraded``)
         started = self._wait_byte(start_timeout_s)
@@ -243,7 +254,7 @@ class ProcessMonitor(MonitorFrontEnd):
                 f"the monitor's worker process {ended}: a script that builds a ProcessMonitor must do so under "
                 '`if __name__ == "__main__":` (the worker is spawned and imports the script), and the model '
                 "must load in a fresh interpreter (the worker's traceback is on stderr)",
-                "worker",
+                "worker" if code is not None else "start_timeout_s",
             )
         os.set_blocking(self._done_fd, False)
 
@@ -256,7 +267,7 @@ class ProcessMonitor(MonitorFrontEnd):
         for pipe in ("_request", "_done"):
             if (connection := getattr(self, pipe, None)) is not None:
                 connection.close()
-        for view in ("_memory", "_result", "_request_seq", "_reason"):  # views keep the block exported
+        for view in ("_memory", "_result", "_reason"):  # views keep the block exported
             self.__dict__.pop(view, None)
         with contextlib.suppress(FileNotFoundError):
             self._shm.unlink()
@@ -276,9 +287,18 @@ class ProcessMonitor(MonitorFrontEnd):
         """Clear the latched alarm, the window and the clock, here and in the worker (a new
         episode; the worker takes the reset before the next sample). A verdict in flight is
         dropped."""
+        self._drop_pending()
         self._reset_local()
         if self._dead is None:
             self._send(_RESET)
+
+    def _drop_pending(self) -> None:
+        """Forget the sample in flight and mark its slot, so that a worker that has not read it
+        yet skips it (an old episode's or an old clock's state, whose verdict nobody waits for)."""
+        if self._pending is not None:
+            if not self._closed:  # the block is unmapped once closed
+                self._memory[(self._pending[0] % 2) * self._slot] = -1.0
+            self._pending = None
 
     def _reset_local(self) -> None:
         self.alarm: FallAlarm | None = None
@@ -288,7 +308,7 @@ class ProcessMonitor(MonitorFrontEnd):
         self.verdict_age_s: float | None = None  # sample to collection, of the last verdict [s]
         self.max_verdict_age_s = 0.0
         self.late_ticks = 0  # ticks that found a due verdict not there yet (real-time mode)
-        self._pending: tuple[int, float] | None = None  # (seq, time) of the sample in flight
+        self._pending = None
         self._last_time_s: float | None = None
         self._behind = 0
         self._grid = SampleGrid(self.period_s)
@@ -298,10 +318,10 @@ class ProcessMonitor(MonitorFrontEnd):
         """Grid points no tick came near enough to sample (see :class:`~safety_monitor.runtime.monitor.SampleGrid`)."""
         return self._grid.missed
 
-    def _send(self, request: bytes) -> None:
-        """A request byte to the worker; a closed pipe marks it dead."""
+    def _send(self, kind: int, seq: int = 0) -> None:
+        """A request to the worker; a closed pipe marks it dead."""
         try:
-            os.write(self._request_fd, request)
+            os.write(self._request_fd, _MESSAGE.pack(kind, seq))
         except OSError:
             self._dead = "worker died"
 
@@ -309,7 +329,7 @@ class ProcessMonitor(MonitorFrontEnd):
         """Stop the worker and free the shared memory (idempotent)."""
         if self._process.is_alive():
             with contextlib.suppress(BrokenPipeError, OSError):
-                os.write(self._request_fd, b"\x00")
+                os.write(self._request_fd, _MESSAGE.pack(_QUIT, 0))
             self._process.join(2.0)
             if self._process.is_alive():
                 self._process.terminate()
@@ -320,6 +340,7 @@ class ProcessMonitor(MonitorFrontEnd):
             self._shm.close()
             self._shm.unlink()
         self._dead = self._dead or "closed"
+        self._closed = True
         self.status = MonitorStatus.ALARM if self.alarm is not None else MonitorStatus.DEGRADED
 
     def __enter__(self) -> ProcessMonitor:
@@ -345,7 +366,7 @@ class ProcessMonitor(MonitorFrontEnd):
                 self._dead = "worker died"
                 self._degrade(self._dead, time_s)
             elif late:
-                self._pending = None
+                self._drop_pending()
                 self._degrade(f"worker late: no answer {self.timeout_s:g} s after the sample", time_s)
             else:
                 self.late_ticks += 1
@@ -410,14 +431,15 @@ class ProcessMonitor(MonitorFrontEnd):
         self._seq += 1
         seq, nq, nv = self._seq, self._nq, self._nv
         x = self._memory[(seq % 2) * self._slot : (seq % 2 + 1) * self._slot]
-        a, b = 1 + nq, 1 + nq + nv
-        x[0] = tick.time_s
-        x[1:a] = q
+        a, b = 2 + nq, 2 + nq + nv
+        x[0] = -1.0  # the slot's number last: a worker still copying the one before sees the change
+        x[1] = tick.time_s
+        x[2:a] = q
         x[a:b] = v
         x[b : b + 12] = w.ravel()
         x[b + 12 :] = tau
-        self._request_seq[0] = seq
-        self._send(_SAMPLE)
+        x[0] = seq
+        self._send(_SAMPLE, seq)
         if self._dead is not None:
             self._degrade(self._dead, tick.time_s)
             return
@@ -435,23 +457,25 @@ class ProcessMonitor(MonitorFrontEnd):
         if self._dead is not None:
             self._degrade(self._dead, t)
             return
+        if not math.isfinite(t):
+            self._degrade("bad field time_s: not finite", t)
+            return
         last = self._last_time_s
         if last is not None and not t > last:
-            if not math.isfinite(t):
-                self._degrade("bad field time_s: not finite", t)
-                return
             if t == last:  # a tick stamped twice: skipped, not bad input
                 self.repeated += 1
-                return
-            if not self._behind_clock(t, last):
-                return
-            # The clock was set back: the verdict in flight is due in the old clock; the sampling
-            # and the worker's window start again from this tick.
-            self._pending = None
-            self._grid.restart()
-            self._send(_RESTART_CLOCK)
-        elif self._behind:
+            elif self._behind_clock(t, last):
+                # The clock was set back: the verdict in flight is due in the old clock; the
+                # sampling and the worker's window start again from the next tick.
+                self._drop_pending()
+                self._grid.restart()
+                self._last_time_s = t
+                self._send(_RESTART_CLOCK)
+            return
+        if self._behind:
             self._behind = 0
+        if last is not None and t - last > self.config.max_gap_s:
+            self._grid.restart()  # the worker restarts its window (stale input): no slot is missed
         self._last_time_s = t
         self._collect(t)
         if self.wants_state(t):

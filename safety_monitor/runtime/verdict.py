@@ -69,13 +69,15 @@ class MonitorConfig:
     of two (the reading and the gate; the body's features; the contact point; the capture
     point's margin; the classifier), for a loop whose every tick has a tight budget: the same
     features and verdicts, the alarm raised three control ticks later (3 ms at 1 kHz).
-    clock_resync_inputs: after this many inputs in a row stamped before the last accepted one
-    (each later than the one before), the monitor takes their clock as its own (a clock set back,
-    a restarted driver) and starts its window again; the ones before are DEGRADED
-    ("non-monotonic timestamp"). A single stamp out of order costs one input; one glitched into
-    the future (a gap, which restarts the window) costs this many more, not the time until the
-    real clock catches up with it. An input stamped exactly as the last accepted one (a driver
-    publishing a reading twice) is skipped and counted in ``repeated``, not degraded.
+    clock_resync_inputs: after this many inputs in a row stamped more than ``max_gap_s`` before
+    the last accepted one (each later than the one before), the monitor takes their clock as its
+    own (a clock set back, a restarted driver) and starts its window again; the ones before are
+    DEGRADED ("non-monotonic timestamp"), as are stamps less than ``max_gap_s`` behind (late
+    readings, which the clock passes within ``max_gap_s``). A single stamp out of order costs one
+    input; one glitched into the future (a gap, which restarts the window) costs this many more,
+    not the time until the real clock catches up with it. An input stamped exactly as the one
+    before it (a driver publishing a reading twice) is skipped and counted in ``repeated``, not
+    degraded.
     capture_point_rule: also alarm when the capture point has been within the model's
     capture-point rule threshold of the support polygon's edge for 2 samples in a row (the
     classical baseline, tuned on the same validation split as the classifier's threshold and
@@ -142,8 +144,9 @@ class Verdict:
         """Into ``block`` (SIZE float64s)."""
         a = self.alarm
         kind = 0 if a is None else 2 if a.degraded else 3 if a.reason == CAPTURE_POINT_REASON else 1
-        block[:] = (
-            self.seq,
+        # The sequence number last: a reader that sees it sees the rest (stores become visible
+        # in program order on the machines this runs on).
+        block[1:] = (
             _STATUSES.index(self.status),
             kind,
             a.time_s if a else math.nan,
@@ -152,6 +155,7 @@ class Verdict:
             INTERVALS.index(a.interval) if a else -1,
             self.degraded_count,
         )
+        block[0] = self.seq
 
     @classmethod
     def read(cls, block: np.ndarray) -> Verdict:
@@ -186,10 +190,17 @@ class MonitorFrontEnd:
 
     def _behind_clock(self, time_s: float, last_s: float) -> bool:
         """An input stamped ``time_s``, before the last accepted one (``last_s``): DEGRADED
-        ("non-monotonic timestamp"), or, the ``clock_resync_inputs``-th in a row each later than
-        the one before, True: the caller takes ``time_s`` as its clock and starts its window
-        again (counted as "clock set back")."""
-        self._behind = self._behind + 1 if self._behind and time_s > self._behind_s else 1
+        ("non-monotonic timestamp"); or, more than ``max_gap_s`` behind and the
+        ``clock_resync_inputs``-th such in a row, each later than the one before, True: the caller
+        takes ``time_s`` as its clock and starts its window again (counted as "clock set back"),
+        without sampling this input. Stamps less than ``max_gap_s`` behind (late readings) are
+        only degraded: the real clock passes the last accepted one within ``max_gap_s``. A stamp
+        equal to the last one behind is skipped as repeated, the run going on."""
+        if self._behind and time_s == self._behind_s:
+            self.repeated += 1
+            return False
+        far = last_s - time_s > self.config.max_gap_s
+        self._behind = self._behind + 1 if far and self._behind and time_s > self._behind_s else int(far)
         self._behind_s = time_s
         if self._behind < self.config.clock_resync_inputs:
             self._degrade("non-monotonic timestamp", time_s)

@@ -67,7 +67,7 @@ def test_the_plugins_state_check_names_the_first_bad_field() -> None:
 
 
 def test_a_base_upside_down_on_loaded_soles_is_refused_on_unloaded_soles_it_is_not() -> None:
-    """A base tilted past 120 deg cannot stand on both soles: MuJoCo's (w, x, y, z) quaternion
+    """A base tilted past 150 deg cannot stand on both soles: MuJoCo's (w, x, y, z) quaternion
     read as Pinocchio's (x, y, z, w) gives that state (identity read as 180 deg about x). A robot
     on the floor may lie at any angle, and one sole may strike it while the base is turned (only
     both loaded is refused). The one-comparison path, the reasons and the data set's vectorised
@@ -76,7 +76,7 @@ def test_a_base_upside_down_on_loaded_soles_is_refused_on_unloaded_soles_it_is_n
     bounds = StateBounds(model)
     q0 = standing_configuration(TALOS, model)
     rows: list[tuple[np.ndarray, np.ndarray, bool]] = []
-    for tilt_deg in (0.0, 45.0, 91.0, 119.0, 121.0, 135.0, 180.0):
+    for tilt_deg in (0.0, 45.0, 91.0, 119.0, 149.0, 151.0, 165.0, 180.0):
         for axis in (np.array([1.0, 0.0, 0.0]), np.array([0.6, 0.8, 0.0])):
             half = np.radians(tilt_deg) / 2
             q = q0.copy()
@@ -87,7 +87,7 @@ def test_a_base_upside_down_on_loaded_soles_is_refused_on_unloaded_soles_it_is_n
                 v, tau = np.zeros(model.nv), np.zeros(model.nv - 6)
                 reason = bounds.reason(q, v, wrenches, tau)
                 assert reason == bounds._explain(q, v, wrenches, tau)
-                refused = tilt_deg > 120 and load == (0.5, 0.5)
+                refused = tilt_deg > 150 and load == (0.5, 0.5)
                 assert (reason is not None) == refused, (tilt_deg, load, reason)
                 if refused:
                     assert reason is not None and "upside down" in reason and "w x y z" in reason

@@ -101,6 +101,10 @@ def test_bad_states_are_counted_and_skipped_never_raised() -> None:
     reflex.on_tick(_tick(RobotState(0.0, q, good.v, good.sole_wrenches, booleans)))
     assert reflex.degraded["bad field tau"] == 1
     assert reflex.last_reason == "bad field tau: dtype bool, expected real floating point"
+    transposed = RobotState(0.0, q, good.v, good.sole_wrenches.T, good.tau)
+    reflex.on_tick(_tick(transposed))  # (6, 2): checked, not reshaped into a state
+    assert reflex.degraded["bad field sole_wrenches"] == 1
+    assert reflex.last_reason == "bad field sole_wrenches: shape (6, 2), expected (2, 6)"
     assert reflex.alarm_time_s is None and reflex.margin is None
     # Still: a capture point far outside (the CoM moving at 2 m/s) fires it on the next good tick,
     # once both soles have been loaded.

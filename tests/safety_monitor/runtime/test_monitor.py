@@ -303,18 +303,28 @@ def test_a_repeated_stamp_is_skipped_and_a_clock_set_back_is_taken_after_three_i
     monitor.update(good, 1000.3)  # a glitch into the future: a stale gap, the window restarts
     statuses = [monitor.update(good, 0.3 + 0.025 * k) for k in range(1, 4)]
     assert statuses[:2] == [MonitorStatus.DEGRADED] * 2 and monitor.degraded["non-monotonic timestamp"] == 2
-    assert monitor.degraded["clock set back"] == 1 and monitor.samples == 1  # the third starts the window
+    assert monitor.degraded["clock set back"] == 1 and monitor.samples == 0  # the third is the clock
     assert "999.925 s behind" in (monitor.last_reason or "")
     for k in range(4, 14):
         monitor.update(good, 0.3 + 0.025 * k)
-    assert monitor.status is MonitorStatus.OK and monitor.samples == 11
+    assert monitor.status is MonitorStatus.OK and monitor.samples == 10
     # Stamps behind that go back among themselves are no clock: never taken.
     for t in (0.1, 0.05, 0.1, 0.05, 0.1, 0.05):
         assert monitor.update(good, t) is MonitorStatus.DEGRADED
-    assert monitor.degraded["clock set back"] == 1
+    # Late readings (less than max_gap_s behind) are no clock either: degraded, the window kept.
+    for k in range(5):
+        assert monitor.update(good, 0.6 + 0.001 * k) is MonitorStatus.DEGRADED
+    assert monitor.degraded["clock set back"] == 1 and monitor.samples == 10
+    assert monitor.update(good, 0.65) is MonitorStatus.OK
+    # A clock set back whose every reading comes twice is still taken after three readings.
+    repeated = monitor.repeated
+    for t in (0.2, 0.2, 0.201, 0.201, 0.202):
+        monitor.update(good, t)
+    assert monitor.degraded["clock set back"] == 2 and monitor.repeated == repeated + 2
     eager = FallMonitor(load_predictor(trained), TALOS, MonitorConfig(clock_resync_inputs=1))
     eager.update(good, 1.0)
-    assert eager.update(good, 0.5) is MonitorStatus.WARMING_UP and eager.degraded == {"clock set back": 1}
+    assert eager.update(good, 0.5) is MonitorStatus.DEGRADED and eager.degraded == {"clock set back": 1}
+    assert eager.update(good, 0.525) is MonitorStatus.WARMING_UP and eager.samples == 1
 
 
 def test_a_stream_at_about_the_models_rate_counts_the_grid_points_it_misses(trained: Path, small_dataset: Path) -> None:

@@ -3,6 +3,7 @@ degrades instead of raising, and the tick an alarm arrives on does not depend on
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 
@@ -261,3 +262,32 @@ def test_the_workers_reasons_reach_the_parent_and_a_clock_set_back_is_followed()
         for tick in _standing_ticks(0.0, 200, edit={100: 1e6}):
             strict.on_tick(tick)
         assert strict.alarm is not None and strict.alarm.reason.startswith("degraded: implausible v")
+
+
+def test_a_reset_with_a_sample_in_flight_never_lets_the_old_episode_into_the_new() -> None:
+    """The worker takes each sample for the number it was posted as, and one dropped in flight
+    (a reset before its verdict) is skipped or its verdict ignored: back-to-back a sampling tick
+    late in one episode, ``reset()``, and the next episode from time 0 give the new episode no
+    old clock, reason or alarm, every time (lockstep, the alarm policy: any leak would alarm)."""
+    with ProcessMonitor(SHIPPED, TALOS, MonitorConfig(degraded_policy="alarm"), simulation_lockstep=True) as worker:
+        for _ in range(10):
+            for tick in _standing_ticks(0.0, 300):
+                worker.on_tick(tick)
+            assert worker.alarm is None and worker.status is MonitorStatus.OK, worker.last_reason
+            for tick in _standing_ticks(0.3, 1):
+                worker.on_tick(tick)  # posts the sample due at 0.3 s; its verdict is due 5 ms later
+            assert worker._pending is not None
+            worker.reset()
+        assert not worker.degraded and worker.worker_degraded == 0
+
+
+def test_a_non_finite_tick_time_is_degraded_never_raised_and_never_the_clock() -> None:
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        ticks = _standing_ticks(0.0, 300)
+        for k, tick in enumerate(ticks):
+            if k in (0, 150):
+                for stamp in (math.inf, math.nan):
+                    worker.on_tick(Tick(stamp, tick.q, tick.v, tick.command, tick.state))
+            worker.on_tick(tick)
+        assert worker.degraded == {"bad field time_s": 4} and worker.status is MonitorStatus.OK
+        assert worker.missed_samples == 0 and worker.samples == 12
