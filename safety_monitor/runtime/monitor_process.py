@@ -2,7 +2,8 @@
 
 :class:`ProcessMonitor` is a loop plugin like :class:`~safety_monitor.runtime.monitor.FallMonitor`, whose
 work (features, classifier, lead time) runs in a spawned process. On a sampling tick the control
-thread copies the state into shared memory and sends the worker one byte; from the first tick at
+thread copies the state into shared memory and sends the worker a 9-byte request (its kind and
+the sample's number, one atomic pipe write); from the first tick at
 least ``latency_s`` after the sample on, each tick looks (without waiting) whether the verdict is
 there and takes it when it is: a late worker gives a late verdict, its age reported
 (``verdict_age_s``, ``max_verdict_age_s``, ``late_ticks``), and one later than ``timeout_s`` makes
@@ -34,6 +35,7 @@ import os
 import select
 import struct
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, replace
 from multiprocessing import shared_memory
 from multiprocessing.connection import Connection
@@ -44,6 +46,7 @@ import numpy as np
 
 from controller.plugins import Tick
 from models.plausibility import state_arrays_problem
+from models.state import RobotState
 from robots import load_spec
 from robots.errors import InvalidConfigError, WorkerStartError
 from robots.pinocchio_model import build_pinocchio_model
@@ -53,6 +56,7 @@ from safety_monitor.runtime.predictor_files import load_predictor_and_digest
 from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFrontEnd, MonitorStatus, Verdict
 
 _RESULT = Verdict.SIZE
+_NO_COMMAND = np.zeros(0)  # update()'s ticks carry no controller command
 
 
 _REASON_BYTES = 240  # the worker's last degradation reason, UTF-8, NUL-terminated, after the floats
@@ -92,10 +96,12 @@ def _serve(
     done: Connection,
     poll_s: float,
 ) -> None:
-    """The worker: a FallMonitor fed from shared memory. The pipes carry one byte per sample
-    each way (raw reads and writes: no framing, and each is a memory barrier between the two
-    processes); on the request pipe a byte 0 means quit, 2 reset the monitor (a new episode), 3
-    restart its clock (the control thread's was set back). With ``poll_s`` > 0 the worker looks at
+    """The worker: a FallMonitor fed from shared memory. The request pipe carries one
+    :data:`_MESSAGE` per request (a kind: quit, sample, reset the monitor for a new episode,
+    restart its clock after the control thread's was set back; and the sample's number), the
+    done pipe one byte per verdict (raw reads and writes, each a memory barrier between the two
+    processes). A sample whose slot no longer holds its number (dropped in flight, or overwritten
+    by a later one) is skipped. With ``poll_s`` > 0 the worker looks at
     the request pipe every ``poll_s`` instead of sleeping in a read, so that the control thread's
     write does not have to wake it. The model's files must hash to ``digest``, the bytes the
     parent loaded: else the worker answers "m" and stops (files replaced in between)."""
@@ -446,6 +452,33 @@ class ProcessMonitor(MonitorFrontEnd):
         self._grid.take(tick.time_s)
         self._pending = (seq, tick.time_s)
         self.samples += 1
+
+    def update(self, state: RobotState | Mapping[str, object], time_s: float | None = None) -> MonitorStatus:
+        """Take one state outside a control loop, as :meth:`FallMonitor.update` does: a
+        RobotState, or a dict with q, v, sole_wrenches, tau (and time_s); ``time_s`` [s]
+        overrides its timestamp. The state is posted on the ticks that sample it and the verdict
+        collected from ``latency_s`` after (waiting for it only with ``simulation_lockstep``);
+        bad input is degraded, never raised."""
+        if isinstance(state, RobotState):
+            stamp: object = state.time_s if time_s is None else time_s
+            given = state
+        elif isinstance(state, Mapping):
+            missing = [k for k in ("q", "v", "sole_wrenches", "tau") if k not in state]
+            stamp = time_s if time_s is not None else state.get("time_s")
+            if stamp is None:
+                missing.append("time_s")
+            if missing:
+                return self._degrade(f"missing field: {', '.join(missing)}", math.nan)
+            given = RobotState(math.nan, state["q"], state["v"], state["sole_wrenches"], state["tau"])  # type: ignore[arg-type]
+        else:
+            return self._degrade(
+                f"malformed field: state is a {type(state).__name__}, not a RobotState or a dict", math.nan
+            )
+        if isinstance(stamp, bool) or not isinstance(stamp, int | float | np.integer | np.floating):
+            return self._degrade(f"bad field time_s: {type(stamp).__name__}, not a number", math.nan)
+        t = float(stamp)
+        self._serve_tick(Tick(t, given.q, given.v, _NO_COMMAND, lambda: given))
+        return self.status
 
     def wants_state(self, time_s: float) -> bool:
         """Whether a tick at ``time_s`` will post a state (the loop builds it then)."""

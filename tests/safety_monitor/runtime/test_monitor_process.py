@@ -291,3 +291,39 @@ def test_a_non_finite_tick_time_is_degraded_never_raised_and_never_the_clock() -
             worker.on_tick(tick)
         assert worker.degraded == {"bad field time_s": 4} and worker.status is MonitorStatus.OK
         assert worker.missed_samples == 0 and worker.samples == 12
+
+
+def test_update_outside_a_loop_alarms_as_the_in_thread_monitor() -> None:
+    """``ProcessMonitor.update``, for a loop of the user's own (the README's ``monitor.update``
+    pattern): a recorded fall replayed into it and into FallMonitor gives the same alarm; a
+    malformed input is degraded by name, never raised."""
+    from models.state import RobotState
+
+    class Recorder:
+        name = "recorder"
+
+        def __init__(self) -> None:
+            self.states: list[RobotState] = []
+
+        def on_tick(self, tick: Tick) -> None:
+            s = tick.state()
+            self.states.append(RobotState(tick.time_s, s.q.copy(), s.v.copy(), s.sole_wrenches.copy(), s.tau.copy()))
+
+    recorder = Recorder()
+    result, _ = simulate_push(TALOS, PUSH, duration_s=2.6, plugins=(recorder,))
+    assert result.fell
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        assert worker.update(None) is MonitorStatus.DEGRADED  # type: ignore[arg-type]
+        assert worker.update({"q": recorder.states[0].q}) is MonitorStatus.DEGRADED
+        assert worker.degraded == {"malformed field": 1, "missing field": 1}
+        for k, state in enumerate(recorder.states):
+            thread.update(state)
+            given = state if k % 2 else {"time_s": state.time_s, **{f: getattr(state, f) for f in FIELDS}}
+            worker.update(given)
+        assert thread.alarm is not None and worker.alarm is not None
+        assert worker.alarm.time_s == thread.alarm.time_s and worker.alarm.probability == thread.alarm.probability
+        assert worker.alarm.predicted_lead_time_s == thread.alarm.predicted_lead_time_s
+
+
+FIELDS = ("q", "v", "sole_wrenches", "tau")
