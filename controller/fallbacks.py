@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from controller.backoff import FailureBackoff
+from controller.config_checks import check_field_types, check_non_negative
 from controller.gains import StandingGains, gains_for
 from controller.guarded_qp import FAILURE_BACKOFF_TICKS, GuardedQP
 from controller.plugins import Alarm, Tick
@@ -58,8 +59,10 @@ class RecoverConfig:
     posture_weight: float = 1e-5  # the joints free for the hip and arm strategy (1e-3 standing)
 
     def __post_init__(self) -> None:
-        if self.squat_m < 0:
-            raise InvalidConfigError("squat_m must be non-negative", "squat_m")
+        check_field_types(self)
+        check_non_negative(self, ("squat_m", "cmp_margin_m", "torso_weight", "torso_kp", "torso_kd", "posture_weight"))
+        if not self.dcm_gain > 0:
+            raise InvalidConfigError("dcm_gain must be positive", "dcm_gain")
         if not self.squat_s > 0:
             raise InvalidConfigError("squat_s must be positive", "squat_s")
 
@@ -85,6 +88,7 @@ class RecoverFallback:
     name = "recover"
 
     def __init__(self, spec: RobotSpec, config: RecoverConfig | None = None, solver: str = "osqp") -> None:
+        self.spec = spec  # the robot it is built for (ControlLoop refuses another's)
         self.config = config or RecoverConfig()
         self.controller = StandingQP(spec, self.config.gains(gains_for(spec.name)), solver=solver)
         model = self.controller.model
@@ -128,8 +132,8 @@ class CrouchConfig:
     kd: float = 60.0
 
     def __post_init__(self) -> None:
-        if self.depth_rad < 0 or self.kp < 0 or self.kd < 0:
-            raise InvalidConfigError("depth_rad, kp and kd must be non-negative", "depth_rad")
+        check_field_types(self)
+        check_non_negative(self, ("depth_rad", "kp", "kd"))
         if not self.crouch_s > 0:
             raise InvalidConfigError("crouch_s must be positive", "crouch_s")
 
@@ -154,6 +158,7 @@ class CrouchFallback:
     name = "crouch"
 
     def __init__(self, spec: RobotSpec, config: CrouchConfig | None = None) -> None:
+        self.spec = spec  # the robot it is built for (ControlLoop refuses another's)
         self.config = config or CrouchConfig()
         model = build_pinocchio_model(spec)
         self.model = model

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import logging
+import math
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -27,7 +28,7 @@ from controller.plugins import ActuatorModel, Alarm, Fallback, Plugin, SensorMod
 from controller.posture_pd import PosturePD
 from models.mujoco_adapter import MujocoStateReader
 from models.state import RobotState
-from robots.errors import InvalidConfigError
+from robots.errors import InvalidConfigError, SimulationDivergedError
 from robots.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -121,6 +122,13 @@ class ControlLoop:
         self.actuators = actuators
         self.controller = controller
         self.plugins = list(plugins)
+        built_for = getattr(getattr(fallback, "spec", None), "name", None)
+        if built_for is not None and built_for != scene.spec.name:
+            raise InvalidConfigError(
+                f"the fallback {getattr(fallback, 'name', '?')!r} is built for {built_for!r}, the loop's robot is "
+                f"{scene.spec.name!r}",
+                "fallback",
+            )
         self.fallback = fallback
         self.reader = MujocoStateReader(scene)
         self.data = scene.make_data()
@@ -298,16 +306,28 @@ class ControlLoop:
         stop: Callable[[ControlLoop], bool] | None = None,
         on_plant_step: Callable[[ControlLoop], None] | None = None,
     ) -> None:
-        """Run for ``duration_s`` [s] of simulated time, or until ``stop(loop)`` is true."""
-        if not duration_s > 0:
-            raise InvalidConfigError("duration_s must be positive", "duration_s")
+        """Run for ``duration_s`` [s] of simulated time, or until ``stop(loop)`` is true.
+
+        A plant that blew up (MuJoCo resets a diverged state to the model's initial one, its
+        clock to 0: a NaN force, one of 1e12 N) raises :class:`SimulationDivergedError` instead of
+        running on from the reset, which, with a push scheduled by time, never ended."""
+        number = isinstance(duration_s, int | float | np.floating) and not isinstance(duration_s, bool)
+        if not (number and math.isfinite(duration_s) and duration_s > 0):
+            raise InvalidConfigError("duration_s must be a positive finite number [s]", "duration_s")
         end = self.data.time + duration_s - 1e-9
         with _collector_paused(self.gc_period_ticks):
             ticks = 0
             while self.data.time < end:
+                before_s = float(self.data.time)
                 self.step(disturbance, on_plant_step)
                 ticks += 1
-                if stop is not None and stop(self):
+                if stop is not None and stop(self):  # a caller's own divergence check comes first
                     break
+                if not self.data.time > before_s:
+                    raise SimulationDivergedError(
+                        f"the simulation blew up at {before_s:.3f} s: MuJoCo reset its state (a non-finite "
+                        "or far too large force or command)",
+                        "plant",
+                    )
                 if self.gc_period_ticks and ticks % self.gc_period_ticks == 0:
                     gc.collect(0)  # the young generation only, at a known tick

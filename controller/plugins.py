@@ -90,11 +90,13 @@ class Fallback(Protocol):
     """A behaviour that takes over once an alarm is raised.
 
     ``engage`` is called once, on the first tick after the alarm; ``command`` then gives the
-    torques of every tick from that one on. A fallback may also carry ``alarm_fpr`` (a share of
-    survived pushes) and ``alarm_threshold`` (a probability): the monitor threshold it asks for
-    when the caller sets none, the model's threshold at that false-alarm rate where the model
-    carries a curve, else the probability (the ``step`` fallback, whose false alarm costs a step,
-    asks for an eager one; :func:`controller.fallbacks.asked_threshold`).
+    torques of every tick from that one on. One that carries ``spec`` (the robot it is built
+    for, as this package's do) is refused by a loop of another robot. A fallback may also carry
+    ``alarm_fpr`` (a share of survived pushes) and ``alarm_threshold`` (a probability): the
+    monitor threshold it asks for when the caller sets none, the model's threshold at that
+    false-alarm rate where the model carries a curve, else the probability (the ``step``
+    fallback, whose false alarm costs a step, asks for an eager one;
+    :func:`controller.fallbacks.asked_threshold`).
     """
 
     name: str

@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
+from controller.config_checks import check_field_types, check_non_negative
 from controller.contacts import SoleContact
 from controller.fallbacks import CrouchFallback
 from controller.gains import gains_for
@@ -185,9 +186,27 @@ class StepConfig:
     prompt_step_s: float | None = None
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # NaN, infinities, strings and booleans for numbers: refused by name
+        check_non_negative(
+            self,
+            (
+                "clearance_m",
+                "swing_kp",
+                "swing_kd",
+                "touchdown_grace_s",
+                "settle_s",
+                "wait_s",
+                "wait_motion_m",
+                "overshoot_m",
+                "joint_limit_braking_radps2",
+            ),
+        )
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
             if not getattr(self, name) > 0:
                 raise InvalidConfigError(f"{name} must be positive", name)
+        for name in ("touchdown_fraction", "replan_fraction"):
+            if not 0 < getattr(self, name) <= 1:
+                raise InvalidConfigError(f"{name} must be in (0, 1]", name)
         if not 0 < self.swing_horizontal_fraction <= 1:
             raise InvalidConfigError("swing_horizontal_fraction must be in (0, 1]", "swing_horizontal_fraction")
         if not self.cmp_margin_m >= 0:

@@ -32,6 +32,7 @@ __all__ = [
     "TriggerReport",
     "assert_fired_before_fall",
     "assert_never_fired",
+    "assert_recovered",
     "check_trigger",
     "push_scenario",
 ]
@@ -92,10 +93,44 @@ def assert_fired_before_fall(report: TriggerReport, margin_s: float = 0.2) -> No
         raise AssertionError(f"the {what} does not fall without the fallback: nothing to fire for (push harder)")
     if not report.fired or report.margin_s is None:
         raise AssertionError(f"the fallback never fired on the {what}; it falls at {report.fall_time_s:.3f} s")
+    _assert_commanded(report, what)
     if report.margin_s < margin_s:
         raise AssertionError(
             f"the fallback fired {report.margin_s:.3f} s before the fall on the {what} "
             f"(at {report.fired_at_s:.3f} s, fall at {report.fall_time_s:.3f} s); wanted >= {margin_s:.3f} s"
+        )
+
+
+def _assert_commanded(report: TriggerReport, what: str) -> None:
+    """A fallback the loop handed over to must have commanded, without failing: one that raises
+    or returns garbage leaves the robot on the loop's safe command (a limp fall)."""
+    r = report.with_fallback
+    if r.fallback_errors:
+        raise AssertionError(
+            f"the fallback failed on {r.fallback_errors} tick(s) of the {what} (the loop sent its safe command "
+            f"instead); the first: {r.fallback_error}"
+        )
+    if r.fallback_ticks == 0:
+        raise AssertionError(f"the fallback was engaged on the {what} but never commanded a tick")
+
+
+def assert_recovered(report: TriggerReport) -> None:
+    """The fallback must save the robot: the scenario falls without it, and with it the robot
+    ends standing with no body but its soles on the floor (``ScenarioResult.recovered``)."""
+    s = report.scenario
+    what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
+    if report.fall_time_s is None:
+        raise AssertionError(f"the {what} does not fall without the fallback: nothing to recover from (push harder)")
+    if not report.fired:
+        raise AssertionError(f"the fallback never fired on the {what}")
+    _assert_commanded(report, what)
+    r = report.with_fallback
+    if not r.recovered:
+        floor = ""
+        if r.ground_contact_body is not None and r.ground_contact_time_s is not None:
+            floor = f", {r.ground_contact_body} on the floor at {r.ground_contact_time_s:.3f} s"
+        raise AssertionError(
+            f"the fallback did not save the {what}: it {'fell' if r.fell else 'did not end standing'}{floor}"
         )
 
 

@@ -70,14 +70,28 @@ class Scenario:
 
     def __post_init__(self) -> None:
         check_state(self.state)
+        load_spec(self.robot)  # an unknown robot: UnknownRobotError, field robot (a body: when run)
         if self.fault not in FAULT_TYPES:
             raise InvalidConfigError(f"unknown fault {self.fault!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
-        if not (np.isfinite(self.force_n) and self.force_n >= 0):
+        for name, value in (
+            ("force_n", self.force_n),
+            ("direction_deg", self.direction_deg),
+            ("first_force_n", self.first_force_n),
+            ("duration_s", self.duration_s),
+        ):
+            if value is None and name in ("first_force_n", "duration_s"):
+                continue
+            number = isinstance(value, int | float | np.floating | np.integer) and not isinstance(value, bool)
+            if not (number and np.isfinite(value)):  # type: ignore[arg-type]
+                raise InvalidConfigError(f"{name} must be a finite number, got {value!r}", name)
+        if self.force_n < 0:
             raise InvalidConfigError("force_n must be a finite non-negative number [N]", "force_n")
-        if not np.isfinite(self.direction_deg):
-            raise InvalidConfigError("direction_deg must be finite", "direction_deg")
-        if self.first_force_n is not None and not (np.isfinite(self.first_force_n) and self.first_force_n >= 0):
+        if self.first_force_n is not None and self.first_force_n < 0:
             raise InvalidConfigError("first_force_n must be a finite non-negative number [N]", "first_force_n")
+        if self.duration_s is not None and not self.duration_s > 0:
+            raise InvalidConfigError("duration_s must be positive [s] (None: until the robot settles)", "duration_s")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
+            raise InvalidConfigError(f"seed must be a non-negative integer, got {self.seed!r}", "seed")
 
     def pushes(self, spec: RobotSpec) -> tuple[Push, ...]:
         start = fault_start_s(self.seed)
@@ -95,8 +109,11 @@ def push_scenario(robot: str, fault: str, severity: float, **kwargs: object) -> 
     """A scenario whose (last) push is ``severity`` times the robot's measured push-recovery
     threshold for that fault type: under 1 the standing controller survives it, over 1 it falls
     (see :mod:`safety_monitor.data.calibration`). Intermittent scenarios scale the abrupt threshold."""
-    if not (np.isfinite(severity) and severity >= 0):
+    number = isinstance(severity, int | float | np.floating) and not isinstance(severity, bool)
+    if not (number and np.isfinite(severity) and severity >= 0):
         raise InvalidConfigError("severity must be a finite non-negative number", "severity")
+    if fault not in FAULT_TYPES:
+        raise InvalidConfigError(f"unknown fault {fault!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
     direction = float(kwargs.get("direction_deg", 0.0))  # type: ignore[arg-type]
     body = kwargs.get("body")
     threshold = push_threshold_n(robot, fault, direction, None if body is None else str(body))
@@ -162,6 +179,13 @@ class ScenarioResult:
     simulated_s: float
     wall_s: float
     state: str = "true"
+    # The fallback's own failures: ticks whose engage() or command() raised or gave torques that
+    # were not its robot's finite ones (the loop then sent the safe command), and the first one's
+    # message; the ticks the fallback's command was sent. A fallback can be triggered and never
+    # command (safety_monitor.testing's asserts refuse that).
+    fallback_errors: int = 0
+    fallback_error: str | None = None
+    fallback_ticks: int = 0
     # On the estimate: its RMS errors against the simulator over the run (None on the true state).
     base_orientation_error_rms_rad: float | None = None
     base_velocity_error_rms_mps: float | None = None
@@ -437,6 +461,9 @@ def _run(
         simulated_s=result.simulated_s,
         wall_s=time.perf_counter() - wall0,
         state=scenario.state,
+        fallback_errors=loop.counters.fallback_errors,
+        fallback_error=loop.counters.errors.get(f"fallback {fallback.name}") if fallback is not None else None,
+        fallback_ticks=sum(source.startswith("fallback") for source in loop.record.command_source),
         base_orientation_error_rms_rad=errors.get("base_orientation_rad_rms"),
         base_velocity_error_rms_mps=errors.get("base_velocity_mps_rms"),
         com_position_error_rms_m=errors.get("com_position_m_rms"),

@@ -375,3 +375,59 @@ def test_the_loops_reset_resets_its_plugins_and_counts_what_their_reset_raises()
     loop.run(0.1)
     assert loop.alarm is not None and loop.alarm.source == "latching"
     assert loop.counters.plugin_errors == {"broken": 2} and "reset failed" in loop.counters.errors["plugin broken"]
+
+
+def test_a_plant_that_blows_up_raises_instead_of_running_on_from_mujocos_reset() -> None:
+    """A NaN push makes MuJoCo reset the state and its clock to 0: a loop that ran on from
+    there, with the push scheduled by time, never ended. It raises, naming the time."""
+    from robots.errors import SimulationDivergedError
+
+    loop = _loop()
+    torso = loop.scene.model.body(TALOS.torso_link).id
+
+    def nan_push(time_s: float) -> tuple[int, np.ndarray] | None:
+        return (torso, np.full(3, np.nan)) if 0.1 <= time_s < 0.2 else None
+
+    with pytest.raises(SimulationDivergedError, match=r"blew up at 0\.1\d\d s") as blew:
+        loop.run(0.5, nan_push)
+    assert blew.value.field == "plant"
+    for duration in (float("inf"), float("nan"), -1.0, True):
+        with pytest.raises(InvalidConfigError) as bad:
+            _loop().run(duration)  # type: ignore[arg-type]
+        assert bad.value.field == "duration_s"
+
+
+def test_a_fallback_built_for_another_robot_is_refused_by_the_loop() -> None:
+    from controller.fallbacks import CrouchFallback
+    from robots import G1
+
+    with pytest.raises(InvalidConfigError, match="built for 'g1'") as refused:
+        _loop(fallback=CrouchFallback(G1))
+    assert refused.value.field == "fallback"
+    assert _loop(fallback=CrouchFallback(TALOS)).fallback is not None
+
+
+@pytest.mark.parametrize(
+    ("config", "kwargs", "field"),
+    [
+        ("step", {"swing_s": float("inf")}, "swing_s"),
+        ("step", {"settle_s": float("nan")}, "settle_s"),
+        ("step", {"wait_s": -1.0}, "wait_s"),
+        ("step", {"touchdown_fraction": 5.0}, "touchdown_fraction"),
+        ("step", {"max_steps": 2.5}, "max_steps"),
+        ("step", {"capture_point_reflex": "yes"}, "capture_point_reflex"),
+        ("crouch", {"kp": float("nan")}, "kp"),
+        ("recover", {"dcm_gain": -5.0}, "dcm_gain"),
+        ("recover", {"torso_weight": -1.0}, "torso_weight"),
+    ],
+)
+def test_a_fallback_config_refuses_nan_infinities_and_wrong_types_by_name(
+    config: str, kwargs: dict[str, object], field: str
+) -> None:
+    from controller.fallbacks import CrouchConfig, RecoverConfig
+    from controller.step_fallback import StepConfig
+
+    kind = {"step": StepConfig, "crouch": CrouchConfig, "recover": RecoverConfig}[config]
+    with pytest.raises(InvalidConfigError) as refused:
+        kind(**kwargs)  # type: ignore[arg-type]
+    assert refused.value.field == field

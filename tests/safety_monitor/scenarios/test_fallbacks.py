@@ -19,6 +19,7 @@ from safety_monitor.testing import (
     TriggerReport,
     assert_fired_before_fall,
     assert_never_fired,
+    assert_recovered,
     check_trigger,
     push_scenario,
 )
@@ -92,6 +93,8 @@ def test_recover_fallback_saves_a_push_just_over_the_threshold() -> None:
     report = check_trigger(push_scenario("talos", "abrupt", 1.05, seed=0), "recover", model=model)
     assert report.without.fell and report.fired
     assert report.with_fallback.recovered, report.with_fallback.to_json()
+    assert_recovered(report)  # the helper agrees
+    assert report.with_fallback.fallback_ticks > 100 and report.with_fallback.fallback_errors == 0
 
 
 def test_bad_scenarios_name_the_field() -> None:
@@ -107,6 +110,66 @@ def test_bad_scenarios_name_the_field() -> None:
     # Any azimuth scales to the measured thresholds, interpolated between the 45 deg grid.
     lateral = push_scenario("talos", "abrupt", 1.0, direction_deg=67.5, body="base_link")
     assert lateral.force_n == pytest.approx(threshold_n("talos", "abrupt", 67.5, "base_link"))
+    from robots.errors import SafetyMonitorError
+
+    for kwargs, field in (
+        ({"duration_s": -1.0}, "duration_s"),
+        ({"duration_s": float("nan")}, "duration_s"),
+        ({"seed": -1}, "seed"),
+        ({"seed": 1.5}, "seed"),
+        ({"seed": True}, "seed"),
+        ({"direction_deg": "90"}, "direction_deg"),
+    ):
+        with pytest.raises(InvalidConfigError) as bad:
+            Scenario("talos", "abrupt", 100.0, **kwargs)  # type: ignore[arg-type]
+        assert bad.value.field == field, kwargs
+    with pytest.raises(SafetyMonitorError) as robot:
+        Scenario("atlas", "abrupt", 100.0)
+    assert robot.value.field == "robot"
+    with pytest.raises(InvalidConfigError) as fault:
+        push_scenario("talos", "shove", 1.0)
+    assert fault.value.field == "fault"  # not the body its threshold lookup would blame
+
+
+class Raising:
+    """A broken fallback: engages, then raises on every command."""
+
+    name = "raising"
+
+    def engage(self, tick: Tick, alarm: Alarm) -> None:
+        pass
+
+    def command(self, tick: Tick) -> np.ndarray:
+        raise RuntimeError("my controller crashed")
+
+
+class WrongSize(Raising):
+    name = "wrong-size"
+
+    def command(self, tick: Tick) -> np.ndarray:
+        return np.zeros(3)
+
+
+@pytest.mark.parametrize("broken", [Raising, WrongSize])
+def test_a_fallback_that_never_commands_fails_the_helpers_and_is_counted(broken: type[Raising]) -> None:
+    """The loop hands over and the fallback fails on every tick (the loop sends its safe command
+    instead, a limp fall): triggered in time, but no fallback at all. The result counts its
+    failures and the helpers refuse it, with the first message."""
+    report = check_trigger(push_scenario("talos", "abrupt", 1.5, seed=2), broken())
+    result = report.with_fallback
+    assert result.fallback_triggered and result.fallback_ticks == 0
+    assert result.fallback_errors > 100 and result.fallback_error is not None
+    assert ("my controller crashed" if broken is Raising else "finite torques") in result.fallback_error
+    with pytest.raises(AssertionError, match=r"the fallback failed on \d+ tick"):
+        assert_fired_before_fall(report, margin_s=0.2)
+    with pytest.raises(AssertionError, match="failed on"):
+        assert_recovered(report)
+    assert report.without.fallback_errors == 0 and report.without.fallback_error is None
+
+
+def test_a_crouch_softens_a_fall_and_assert_recovered_says_it_did_not_save_it(unsafe_crouch: TriggerReport) -> None:
+    with pytest.raises(AssertionError, match="did not save"):
+        assert_recovered(unsafe_crouch)  # a protective crouch softens the fall, it does not stop it
 
 
 def test_a_users_own_trigger_without_the_monitor() -> None:
