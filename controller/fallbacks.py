@@ -186,6 +186,8 @@ FALLBACKS = ("recover", "crouch", "step")
 
 def make_fallback(name: str, spec: RobotSpec) -> RecoverFallback | CrouchFallback | StepFallback | None:
     """A shipped fallback by name (``recover``, ``crouch``, ``step``), or None for ``none``."""
+    if not isinstance(spec, RobotSpec):
+        raise InvalidConfigError(f"spec must be a RobotSpec (robots.load_spec), got {type(spec).__name__}", "spec")
     if name == "none":
         return None
     if name == "recover":

@@ -405,6 +405,11 @@ def test_a_fallback_built_for_another_robot_is_refused_by_the_loop() -> None:
         _loop(fallback=CrouchFallback(G1))
     assert refused.value.field == "fallback"
     assert _loop(fallback=CrouchFallback(TALOS)).fallback is not None
+    from controller.fallbacks import make_fallback
+
+    with pytest.raises(InvalidConfigError) as name:
+        make_fallback("crouch", "talos")  # type: ignore[arg-type]
+    assert name.value.field == "spec"
 
 
 @pytest.mark.parametrize(
