@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.errors import InvalidStateError
+from robots.numbers import is_number
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ class SensorReadings:
         if self._plausible(nj):
             return
         stamp = self.time_s
-        if isinstance(stamp, bool) or not isinstance(stamp, float | int | np.floating | np.integer):
+        if not is_number(stamp):
             raise InvalidStateError(f"time_s must be a number, got {type(stamp).__name__}", "time_s")
         if not math.isfinite(stamp):
             raise InvalidStateError("time_s is not finite", "time_s")

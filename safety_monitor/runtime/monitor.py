@@ -30,6 +30,7 @@ from models.features import ALL_FEATURES, FEATURE_SETS
 from models.plausibility import StateBounds, floating_point_field
 from models.state import RobotState
 from robots.errors import InvalidConfigError, SafetyMonitorError
+from robots.numbers import is_number
 from robots.spec import RobotSpec
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor import INTERVALS, FallPredictor
@@ -43,6 +44,7 @@ from safety_monitor.runtime.verdict import (
     MonitorConfig,
     MonitorFrontEnd,
     MonitorStatus,
+    check_monitor_arguments,
 )
 
 __all__ = ["FallAlarm", "FallMonitor", "MonitorConfig", "MonitorStatus", "SampleGrid"]
@@ -102,10 +104,7 @@ class FallMonitor(MonitorFrontEnd):
     """Online fall predictor for one robot. Also a control-loop plugin (``on_tick``)."""
 
     def __init__(self, model: FallPredictor | str | Path, spec: RobotSpec, config: MonitorConfig | None = None) -> None:
-        if not isinstance(spec, RobotSpec):
-            raise InvalidConfigError(f"spec must be a RobotSpec (robots.load_spec), got {type(spec).__name__}", "spec")
-        if config is not None and not isinstance(config, MonitorConfig):
-            raise InvalidConfigError(f"config must be a MonitorConfig, got {type(config).__name__}", "config")
+        check_monitor_arguments(spec, config)
         super().__init__(config)
         self.spec = spec
         if isinstance(model, str | Path):
@@ -258,7 +257,7 @@ class FallMonitor(MonitorFrontEnd):
             pass
         elif time_s is None:
             return float("nan"), self._degrade("missing field: time_s", float("nan"))
-        elif isinstance(time_s, bool) or not isinstance(time_s, int | float | np.integer | np.floating):
+        elif not is_number(time_s):
             # A string "1" would parse: a number in another type is no timestamp.
             return float("nan"), self._degrade(f"bad field time_s: {type(time_s).__name__}, not a number", math.nan)
         t = float(time_s)

@@ -49,11 +49,19 @@ from models.plausibility import state_arrays_problem
 from models.state import RobotState
 from robots import load_spec
 from robots.errors import InvalidConfigError, WorkerStartError
+from robots.numbers import is_number
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
 from safety_monitor.runtime.monitor import FallMonitor, SampleGrid, monitor_threshold
 from safety_monitor.runtime.predictor_files import load_predictor_and_digest
-from safety_monitor.runtime.verdict import FallAlarm, MonitorConfig, MonitorFrontEnd, MonitorStatus, Verdict
+from safety_monitor.runtime.verdict import (
+    FallAlarm,
+    MonitorConfig,
+    MonitorFrontEnd,
+    MonitorStatus,
+    Verdict,
+    check_monitor_arguments,
+)
 
 _RESULT = Verdict.SIZE
 _NO_COMMAND = np.zeros(0)  # update()'s ticks carry no controller command
@@ -176,10 +184,7 @@ class ProcessMonitor(MonitorFrontEnd):
             raise InvalidConfigError(
                 f"model must be a model directory (the worker loads its files), got {type(model).__name__}", "model"
             )
-        if not isinstance(spec, RobotSpec):
-            raise InvalidConfigError(f"spec must be a RobotSpec (robots.load_spec), got {type(spec).__name__}", "spec")
-        if config is not None and not isinstance(config, MonitorConfig):
-            raise InvalidConfigError(f"config must be a MonitorConfig, got {type(config).__name__}", "config")
+        check_monitor_arguments(spec, config)
         super().__init__(config)
         # Another robot's model: refused here, not in the worker; the worker loads the same bytes.
         trained, digest = load_predictor_and_digest(model, robot=spec.name)
@@ -474,7 +479,7 @@ class ProcessMonitor(MonitorFrontEnd):
             return self._degrade(
                 f"malformed field: state is a {type(state).__name__}, not a RobotState or a dict", math.nan
             )
-        if isinstance(stamp, bool) or not isinstance(stamp, int | float | np.integer | np.floating):
+        if not is_number(stamp):
             return self._degrade(f"bad field time_s: {type(stamp).__name__}, not a number", math.nan)
         t = float(stamp)
         self._serve_tick(Tick(t, given.q, given.v, _NO_COMMAND, lambda: given))

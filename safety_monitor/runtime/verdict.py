@@ -18,6 +18,7 @@ import numpy as np
 from controller.plugins import Tick
 from models.plausibility import PlausibilityConfig
 from robots.errors import InvalidConfigError
+from robots.spec import RobotSpec
 from safety_monitor.runtime.predictor import INTERVALS
 
 
@@ -166,6 +167,15 @@ class Verdict:
             reason = {1: FAULT_REASON, 3: CAPTURE_POINT_REASON}.get(kind, "degraded: worker")
             alarm = FallAlarm(float(block[3]), float(block[4]), float(block[5]), INTERVALS[int(block[6])], reason)
         return cls(int(block[0]), _STATUSES[int(block[1])], alarm, int(block[7]))
+
+
+def check_monitor_arguments(spec: object, config: object) -> None:
+    """A monitor's robot spec and configuration, refused by name when of the wrong type (a
+    robot's name for its spec, a dict for its config)."""
+    if not isinstance(spec, RobotSpec):
+        raise InvalidConfigError(f"spec must be a RobotSpec (robots.load_spec), got {type(spec).__name__}", "spec")
+    if config is not None and not isinstance(config, MonitorConfig):
+        raise InvalidConfigError(f"config must be a MonitorConfig, got {type(config).__name__}", "config")
 
 
 class MonitorFrontEnd:

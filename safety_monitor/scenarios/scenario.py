@@ -32,6 +32,7 @@ from controller.plugins import Fallback, Plugin, Tick
 from controller.state_source import EstimatedState
 from robots import load_spec
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 from robots.spec import RobotSpec
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.faults import Push
@@ -81,8 +82,7 @@ class Scenario:
         ):
             if value is None and name in ("first_force_n", "duration_s"):
                 continue
-            number = isinstance(value, int | float | np.floating | np.integer) and not isinstance(value, bool)
-            if not (number and np.isfinite(value)):  # type: ignore[arg-type]
+            if not (is_number(value) and np.isfinite(value)):
                 raise InvalidConfigError(f"{name} must be a finite number, got {value!r}", name)
         if self.force_n < 0:
             raise InvalidConfigError("force_n must be a finite non-negative number [N]", "force_n")

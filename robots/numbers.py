@@ -1,0 +1,14 @@
+"""What counts as a number in an argument or a field: a real int or float, Python's or NumPy's,
+never a bool (True would read as 1). One definition for every check that refuses the rest."""
+
+from __future__ import annotations
+
+from typing import TypeGuard
+
+import numpy as np
+
+
+def is_number(value: object) -> TypeGuard[int | float | np.integer | np.floating]:
+    """Whether ``value`` is a real number (finite or not): int, float, or a NumPy integer or
+    floating scalar, and not a bool."""
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
