@@ -18,6 +18,8 @@ import json
 from collections.abc import Sequence
 from typing import Any
 
+from script_errors import run_main
+
 from models.features import FEATURE_SETS
 from safety_monitor.data.dataset import load_dataset
 from safety_monitor.learning.baselines import rule_alarms
@@ -72,7 +74,7 @@ def race(model: FallPredictor, episodes: Sequence[Episode]) -> dict[str, Any]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--model", required=True)
-    parser.add_argument("--data", action="append", default=[], help="a test set (repeatable)")
+    parser.add_argument("--data", action="append", required=True, help="a test set (repeatable)")
     parser.add_argument("--held-out", help="a training set: its held-out test and intermittent episodes")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
@@ -116,4 +118,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

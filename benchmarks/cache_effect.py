@@ -23,12 +23,14 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from script_errors import positive_int, run_main
 
 from controller.gains import gains_for
 from controller.standing_qp import StandingQP
 from models.feature_extractor import FeatureExtractor
 from robots import load_spec
 from robots.pinocchio_model import standing_configuration
+from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.monitor import FallMonitor
 from safety_monitor.runtime.predictor_files import load_predictor
 
@@ -46,8 +48,8 @@ def _time(stage: Callable[[], object], before: Callable[[], object], count: int)
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", default="safety_monitor/pretrained/talos")
-    parser.add_argument("--count", type=int, default=1000, help="timings per stage and condition")
+    parser.add_argument("--model", default=str(pretrained_dir("talos")))
+    parser.add_argument("--count", type=positive_int, default=1000, help="timings per stage and condition")
     args = parser.parse_args()
     if (robot := load_predictor(args.model).robot) != "talos":  # the stages run on Talos's standing state
         parser.error(f"--model: trained for {robot!r}; this benchmark times Talos's monitor")
@@ -92,4 +94,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

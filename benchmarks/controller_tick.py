@@ -25,6 +25,7 @@ import warnings
 
 import numpy as np
 import qpsolvers
+from script_errors import positive_float, run_main
 
 from controller.gains import gains_for
 from controller.interface import ControlOutput
@@ -80,7 +81,7 @@ def main() -> None:
     warnings.filterwarnings("ignore", module="qpsolvers")  # its dense-to-sparse conversion notice
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--robot", default="talos")
-    parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--seconds", type=positive_float, default=3.0)
     args = parser.parse_args()
     spec = load_spec(args.robot)
     scene = build_scene(spec)
@@ -204,4 +205,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

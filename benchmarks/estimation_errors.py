@@ -19,6 +19,7 @@ import argparse
 import json
 
 import numpy as np
+from script_errors import positive_int, run_main
 
 from controller.state_source import EstimatedState, EstimationErrors
 from robots import load_spec
@@ -39,9 +40,9 @@ def _collect(errors: EstimationErrors, start_s: float, end_s: float, into: dict[
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--robot", default="talos")
-    parser.add_argument("--count", type=int, default=10, help="safe pushes and falls each")
+    parser.add_argument("--count", type=positive_int, default=10, help="safe pushes and falls each")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
@@ -105,4 +106,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -17,6 +17,7 @@ import os
 import time
 
 import numpy as np
+from script_errors import positive_float, positive_int, run_main
 
 
 def _workload(a: np.ndarray, loops: int) -> float:
@@ -52,8 +53,8 @@ def _report(name: str, times: np.ndarray) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--count", type=int, default=4000)
-    parser.add_argument("--work-us", type=float, default=170.0, help="the workload's length to aim at [us]")
+    parser.add_argument("--count", type=positive_int, default=4000)
+    parser.add_argument("--work-us", type=positive_float, default=170.0, help="the workload's length to aim at [us]")
     args = parser.parse_args()
     gc.disable()
     loops = 2000
@@ -71,4 +72,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 import torch
+from script_errors import positive_int, run_main
 
 from safety_monitor.learning.cnn import Cnn1d
 from safety_monitor.pretrained import pretrained_dir
@@ -62,7 +63,7 @@ def _compare(name, params, config, window, rng, samples) -> None:  # type: ignor
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", default=str(pretrained_dir("talos")))
-    parser.add_argument("--samples", type=int, default=5000)
+    parser.add_argument("--samples", type=positive_int, default=5000)
     args = parser.parse_args()
     torch.set_num_threads(1)
     model = load_predictor(args.model)
@@ -83,4 +84,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

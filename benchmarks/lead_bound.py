@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 from alarm_race import cnn_alarms  # the classifier's first alarms, as Table I
+from script_errors import run_main
 
 from models.features import FEATURE_SETS
 from safety_monitor.data.dataset import Dataset, load_dataset
@@ -141,4 +142,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

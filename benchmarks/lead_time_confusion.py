@@ -18,6 +18,7 @@ import argparse
 import itertools
 
 import numpy as np
+from script_errors import run_main
 
 from models.features import FEATURE_SETS
 from safety_monitor.data.dataset import load_dataset
@@ -67,4 +68,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 from checkout_run import run_in_checkout
+from script_errors import positive_float, positive_int, run_main
 
 HERE = Path(__file__).resolve().parents[1]
 
@@ -67,10 +68,10 @@ def _run(checkout: Path, solver: str, rate: float, seconds: float, repeats: int)
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--before", required=True, type=Path, help="the older checkout")
-    parser.add_argument("--rounds", type=int, default=6)
+    parser.add_argument("--rounds", type=positive_int, default=6)
     parser.add_argument("--solver", default="daqp", help="the standing QP's solver: osqp or daqp")
-    parser.add_argument("--rate", type=float, default=500.0, help="controller rate [Hz]")
-    parser.add_argument("--seconds", type=float, default=3.0, help="simulated time per run [s]")
+    parser.add_argument("--rate", type=positive_float, default=500.0, help="controller rate [Hz]")
+    parser.add_argument("--seconds", type=positive_float, default=3.0, help="simulated time per run [s]")
     args = parser.parse_args()
     checkouts = {"before": args.before.resolve(), "this": HERE}
     runs: dict[str, list[dict[str, float]]] = {"before": [], "this": []}
@@ -101,4 +102,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -11,6 +11,7 @@ import time
 
 import mujoco
 import numpy as np
+from script_errors import positive_int, run_main
 
 from controller.standing import settle
 from models.mujoco_adapter import MujocoStateReader
@@ -26,7 +27,7 @@ def _percentiles(samples_s: list[float]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--robot", default="talos")
-    parser.add_argument("--samples", type=int, default=5000)
+    parser.add_argument("--samples", type=positive_int, default=5000)
     args = parser.parse_args()
     spec = load_spec(args.robot)
     scene, data, _, _ = settle(spec, 1.0)
@@ -55,4 +56,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

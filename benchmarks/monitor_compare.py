@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from checkout_run import run_in_checkout
+from script_errors import positive_int, run_main
 
 from safety_monitor.pretrained import pretrained_dir
 
@@ -37,11 +38,11 @@ def main() -> None:
     parser.add_argument("--before", required=True, type=Path, help="the older checkout")
     parser.add_argument(
         "--before-model",
-        default="models/talos",
-        help="its model, relative to it (models/talos before the restructuring)",
+        default="safety_monitor/pretrained/talos",
+        help="its model, relative to it (models/talos in a checkout from before the restructuring)",
     )
     parser.add_argument("--model", default=str(pretrained_dir("talos")), help="this checkout's model")
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--rounds", type=positive_int, default=3)
     parser.add_argument("--spread", action="store_true", help="this checkout's monitor with spread_sample")
     header = (
         f"{'line':<44} {'before p50':>10} {'this p50':>9} {'ratio':>6} {'before p99':>11} {'this p99':>9} {'ratio':>6}"
@@ -64,4 +65,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -29,6 +29,7 @@ from collections.abc import Callable
 
 import numpy as np
 from monitor_tick import TimedMonitor, _run
+from script_errors import positive_float, positive_int, run_main
 
 from controller.plugins import Tick
 from robots import load_spec
@@ -82,9 +83,9 @@ Monitor = FallMonitor | ProcessMonitor | IdlePlugin | WithReflex
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", default=str(pretrained_dir("talos")))
-    parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--seconds", type=float, default=4.0)
-    parser.add_argument("--rate", type=float, default=500.0, help="controller and plugin rate [Hz]")
+    parser.add_argument("--rounds", type=positive_int, default=5)
+    parser.add_argument("--seconds", type=positive_float, default=4.0)
+    parser.add_argument("--rate", type=positive_float, default=500.0, help="controller and plugin rate [Hz]")
     parser.add_argument("--solver", default="daqp", help="the controller's QP solver: osqp or daqp")
     parser.add_argument("--severity", type=float, default=0.5, help="abrupt push at 1 s over the threshold")
     args = parser.parse_args()
@@ -148,4 +149,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

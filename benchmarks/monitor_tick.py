@@ -26,6 +26,7 @@ from dataclasses import replace
 from typing import Any, Protocol
 
 import numpy as np
+from script_errors import positive_float, run_main
 
 from controller.gains import gains_for
 from controller.loop import ControlLoop
@@ -37,6 +38,7 @@ from robots.scene import build_scene
 from robots.spec import RobotSpec
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.simulate import make_push
+from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.monitor_process import ProcessMonitor
 from safety_monitor.runtime.predictor_files import load_predictor
@@ -111,9 +113,9 @@ def _run(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", default="safety_monitor/pretrained/talos")
-    parser.add_argument("--seconds", type=float, default=4.0)
-    parser.add_argument("--rate", type=float, default=1000.0, help="controller and plugin rate [Hz]")
+    parser.add_argument("--model", default=str(pretrained_dir("talos")))
+    parser.add_argument("--seconds", type=positive_float, default=4.0)
+    parser.add_argument("--rate", type=positive_float, default=1000.0, help="controller and plugin rate [Hz]")
     parser.add_argument(
         "--monitor", choices=("thread", "process"), default="thread", help="FallMonitor or ProcessMonitor"
     )
@@ -224,4 +226,4 @@ class _NoGate:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

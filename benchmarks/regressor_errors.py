@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from script_errors import positive_int, run_main
 
 from models.features import FEATURE_SETS
 from safety_monitor.data.dataset import load_dataset
@@ -39,7 +40,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--model", required=True)
     parser.add_argument("--data", required=True)
-    parser.add_argument("--worst", type=int, default=8, help="list this many worst windows")
+    parser.add_argument("--worst", type=positive_int, default=8, help="list this many worst windows")
     args = parser.parse_args()
     model = load_predictor(args.model)
     names = FEATURE_SETS[model.feature_set].lead_time
@@ -79,4 +80,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

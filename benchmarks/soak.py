@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from script_errors import positive_float, run_main
 
 from controller.gains import gains_for
 from controller.loop import ControlLoop
@@ -76,9 +77,9 @@ def false_alarms(alarms: list[float], fell_at: float | None) -> int:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="talos")
-    parser.add_argument("--minutes", type=float, default=60.0, help="simulated time [min]")
+    parser.add_argument("--minutes", type=positive_float, default=60.0, help="simulated time [min]")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--report-minutes", type=float, default=5.0)
+    parser.add_argument("--report-minutes", type=positive_float, default=5.0)
     parser.add_argument("--push-min", type=float, default=0.2, help="smallest push, x the threshold at its azimuth")
     parser.add_argument("--push-max", type=float, default=0.5, help="largest push, x the threshold at its azimuth")
     parser.add_argument("--json", default=None, help="write the final figures here")
@@ -207,4 +208,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

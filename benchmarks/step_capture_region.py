@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from script_errors import positive_float, run_main
 
 from controller.step_fallback import STEP_CONFIGS, STEP_LIMITS, StepConfig
 from models.capture_point import natural_frequency
@@ -77,9 +78,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", help="JSON Lines files written by `safety-monitor fallbacks --runs`")
     parser.add_argument("--fallback", default="step")
-    parser.add_argument("--band-m", type=float, default=0.05, help="width of a band of d [m]")
+    parser.add_argument("--band-m", type=positive_float, default=0.05, help="width of a band of d [m]")
     args = parser.parse_args()
 
+    missing = [p for p in args.runs if not Path(p).is_file()]
+    if missing:
+        parser.error(f"no such file: {missing[0]}")
     files = [[json.loads(line) for line in Path(p).read_text().splitlines()] for p in args.runs]
     robots = {row["robot"] for rows in files for row in rows}
     if len(robots) != 1:
@@ -152,4 +156,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -17,6 +17,7 @@ import itertools
 from dataclasses import replace
 
 import numpy as np
+from script_errors import positive_int, run_main
 
 from controller.step_fallback import STEP_CONFIGS, Phase, StepConfig, StepFallback
 from robots import load_spec
@@ -52,7 +53,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--severity", type=float, default=1.3)
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--rounds", type=positive_int, default=3)
     parser.add_argument("--swing-s", type=float, nargs="+", default=None, help="swing times [s] to compare")
     parser.add_argument("--solver", nargs="+", default=["daqp"], help="the step QP's solvers to compare")
     parser.add_argument("--joint-limits", nargs="+", choices=("on", "off"), default=None, help="with/without")
@@ -107,4 +108,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -16,6 +16,7 @@ import argparse
 import time
 
 import numpy as np
+from script_errors import positive_float, run_main
 
 from controller.gains import gains_for
 from controller.interface import ControlOutput
@@ -31,7 +32,7 @@ from safety_monitor.data.simulate import make_push
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="talos")
-    parser.add_argument("--seconds", type=float, default=8.0)
+    parser.add_argument("--seconds", type=positive_float, default=8.0)
     parser.add_argument("--gc-period", type=int, default=5000, help="ControlLoop.gc_period_ticks (0: collector on)")
     args = parser.parse_args()
     spec = load_spec(args.robot)
@@ -79,4 +80,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

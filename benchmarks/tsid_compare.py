@@ -34,6 +34,7 @@ import time
 
 import numpy as np
 import pinocchio as pin
+from script_errors import positive_float, positive_int, run_main
 
 from controller.gains import gains_for
 from controller.interface import ControlOutput
@@ -201,11 +202,15 @@ def _threshold(spec: RobotSpec, make: object, guess_n: float, tolerance: float) 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=8.0)
-    parser.add_argument("--runs", type=int, default=2, help="alternated runs of each")
+    parser.add_argument("--seconds", type=positive_float, default=8.0)
+    parser.add_argument("--runs", type=positive_int, default=2, help="alternated runs of each")
     parser.add_argument("--threshold", action="store_true", help="also bisect each one's forward abrupt threshold")
-    parser.add_argument("--tolerance", type=float, default=0.04, help="the bisection's relative bracket")
+    parser.add_argument("--tolerance", type=positive_float, default=0.04, help="the bisection's relative bracket")
     args = parser.parse_args()
+    try:  # before any run: it is the comparison's other half
+        import tsid  # noqa: F401
+    except ImportError:
+        parser.error("this comparison needs TSID: pip install tsid")
     spec = load_spec("talos")
     makers = {
         "ours (StandingQP, OSQP)": lambda: StandingQP(spec, gains_for("talos")),
@@ -245,4 +250,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

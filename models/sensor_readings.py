@@ -85,7 +85,8 @@ class SensorReadings:
             self.sole_wrenches,
         )
         shapes = ((4,), (3,), (3,), (nj,), (nj,), (nj,), (2, 6))
-        total = float(self.time_s) if isinstance(self.time_s, (float, int)) else math.nan
+        stamp = self.time_s  # a bool is no time (True would read as 1 s): the field checks refuse it
+        total = float(stamp) if isinstance(stamp, float | int) and not isinstance(stamp, bool) else math.nan
         for array, shape in zip(arrays, shapes, strict=True):
             if not (isinstance(array, np.ndarray) and array.dtype.kind == "f" and array.shape == shape):
                 return False

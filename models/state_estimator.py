@@ -38,6 +38,7 @@ from filterpy.kalman import KalmanFilter
 from models.sensor_readings import SensorReadings
 from models.state import RobotState
 from robots.errors import InvalidConfigError, InvalidStateError
+from robots.numbers import is_number
 from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg
 from robots.spec import RobotSpec
 
@@ -63,6 +64,12 @@ class StateEstimatorConfig:
     level_start_s: how long after the first update the IMU's roll and pitch error is learnt
         from the loaded soles, the floor taken as level [s] (0: off; a robot started on a slope
         sets 0, or it would take the slope for the IMU's error).
+    level_max_rad: the largest IMU error levelling may remove [rad]: the loaded soles' normals
+        further than this from vertical through the IMU's orientation are no mounting tilt but
+        an orientation in another convention (w x y z for x y z w) or frame, and are refused.
+    clock_resync_readings: readings in a row stamped before the last fused one, each later than
+        the one before, after which the stamps are taken as the new clock (a clock set back);
+        fewer are refused as out of order.
     """
 
     accelerometer_noise_mps2: float = 0.5
@@ -74,17 +81,27 @@ class StateEstimatorConfig:
     odometry_gate: float = 16.3
     weight_by_load: bool = True
     level_start_s: float = 0.1
+    level_max_rad: float = 0.35
+    clock_resync_readings: int = 3
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
             if name == "weight_by_load":
+                if not isinstance(value, bool | np.bool_):
+                    raise InvalidConfigError(f"{name} must be True or False, got {value!r}", name)
                 continue
+            if not is_number(value):
+                raise InvalidConfigError(f"{name} must be a number, got {value!r}", name)
+            if name == "clock_resync_readings" and not (isinstance(value, int | np.integer) and value >= 1):
+                raise InvalidConfigError(f"{name} must be a whole number >= 1, got {value!r}", name)
             if name == "level_start_s":
                 if not (math.isfinite(value) and value >= 0):
                     raise InvalidConfigError(f"{name} must be >= 0", name)
                 continue
             if not (math.isfinite(value) and value > 0):
                 raise InvalidConfigError(f"{name} must be positive", name)
+        if not self.level_max_rad < math.pi / 2:
+            raise InvalidConfigError("level_max_rad must be under pi/2 (a quarter turn)", "level_max_rad")
         if self.contact_off_fraction > self.contact_on_fraction:
             raise InvalidConfigError("contact_off_fraction must not exceed contact_on_fraction", "contact_off_fraction")
 
@@ -107,6 +124,10 @@ class StateEstimator:
     """Estimates :class:`RobotState` from :class:`SensorReadings` of robot ``spec``."""
 
     def __init__(self, spec: RobotSpec, config: StateEstimatorConfig | None = None) -> None:
+        if not isinstance(spec, RobotSpec):
+            raise InvalidConfigError(f"spec must be a RobotSpec (robots.load_spec), got {spec!r:.60}", "spec")
+        if config is not None and not isinstance(config, StateEstimatorConfig):
+            raise InvalidConfigError(f"config must be a StateEstimatorConfig, got {type(config).__name__}", "config")
         self.spec = spec
         self.config = config or StateEstimatorConfig()
         self.model = build_pinocchio_model(spec)
@@ -139,18 +160,34 @@ class StateEstimator:
         self._level = np.eye(3)  # world-side correction of the IMU's orientation (levelling)
         self._normal_sum = np.zeros(3)
         self._start_s = 0.0
+        self._level_refusal: str | None = None  # why levelling refused the IMU's orientation
+        self._behind: list[float] = []  # stamps in a row before the clock (see clock_resync_readings)
+        self.clock_resyncs = 0  # times the stamps were taken as a new clock
 
     # -- set-up --------------------------------------------------------------------------------------
 
     def reset(self, base_position: np.ndarray | None = None) -> None:
         """Start over. ``base_position`` [m] (world): the base's position at the first update;
         None puts the loaded soles' mean on the floor (z = 0) under the world origin (x, y = 0)."""
-        self._base_position = None if base_position is None else np.asarray(base_position, dtype=float).copy()
+        if base_position is None:
+            self._base_position = None
+        else:
+            try:
+                position = np.array(base_position, dtype=float)
+            except (TypeError, ValueError):
+                position = np.full(1, np.nan)
+            if position.shape != (3,) or not np.isfinite(position).all():
+                raise InvalidConfigError(
+                    f"base_position must be 3 finite numbers [m], got {base_position!r}", "base_position"
+                )
+            self._base_position = position
         self._time_s = None
         self.contacts = [False, False]
         self.last_state = None
         self._level = np.eye(3)
         self._normal_sum = np.zeros(3)
+        self._level_refusal = None
+        self._behind = []
 
     # -- the estimate --------------------------------------------------------------------------------
 
@@ -167,18 +204,52 @@ class StateEstimator:
         (``last_refusal`` says why) and the last estimate is returned as it was, with its own
         time, so that one bad packet never stops a control loop (a monitor fed the estimate's
         own stamps skips the repeated one; one fed the loop's clock, as a ``ControlLoop``
-        plugin is, takes the held estimate for that tick). Before any estimate there is none to
-        hold: the first reading's refusal raises :class:`~robots.errors.InvalidStateError` naming
-        the field.
+        plugin is, takes the held estimate for that tick). Refused the same way: a stamp before
+        the last fused one (``time_s``; see ``clock_resync_readings`` for a clock set back) and,
+        while levelling, an orientation that puts the loaded soles past ``level_max_rad`` from
+        vertical (``imu_orientation``: another quaternion order or frame), which holds every
+        later reading until :meth:`reset`. Before any estimate there is none to hold: the first
+        reading's refusal raises :class:`~robots.errors.InvalidStateError` naming the field.
         """
         try:
             readings.validate(self.nj)
+            if self._level_refusal is not None:
+                raise InvalidStateError(self._level_refusal, "imu_orientation")
+            self._check_clock(readings.time_s)
         except InvalidStateError as exc:
-            if self.last_state is None:
-                raise
-            self.refused[exc.field or "readings"] += 1
-            self.last_refusal = str(exc)
-            return self.last_state
+            return self._refuse(exc)
+        try:
+            return self._fuse(readings)
+        except InvalidStateError as exc:  # levelling refused the orientation: nothing was fused
+            return self._refuse(exc)
+
+    def _refuse(self, exc: InvalidStateError) -> RobotState:
+        """Hold the last estimate, counting why; before any estimate there is none to hold."""
+        if self.last_state is None:
+            raise exc
+        self.refused[exc.field or "readings"] += 1
+        self.last_refusal = str(exc)
+        return self.last_state
+
+    def _check_clock(self, time_s: float) -> None:
+        """Refuse a stamp before the last fused one (out of order, or a glitch), unless it is the
+        ``clock_resync_readings``-th in a row so, each later than the one before: a clock set
+        back, taken as the new clock (the filter is not predicted over the jump)."""
+        if self._time_s is None or time_s >= self._time_s:
+            self._behind.clear()
+            return
+        if self._behind and time_s <= self._behind[-1]:
+            self._behind.clear()
+        self._behind.append(time_s)
+        if len(self._behind) < self.config.clock_resync_readings:
+            raise InvalidStateError(
+                f"time_s {time_s:.6f} s is before the last fused reading's {self._time_s:.6f} s", "time_s"
+            )
+        self._behind.clear()
+        self._time_s = time_s
+        self.clock_resyncs += 1
+
+    def _fuse(self, readings: SensorReadings) -> RobotState:
         measured = pin.Quaternion(np.asarray(readings.imu_orientation, dtype=float)).normalized().matrix()
         imu_rotation = self._level @ measured
         base_rotation = imu_rotation @ self._imu_in_base.T
@@ -239,9 +310,17 @@ class StateEstimator:
         computed through the corrected orientation; ``self._level.T`` takes them back to the IMU's
         own, whose mean m is E e_z for the IMU's world-side error E (the soles flat, the floor
         level). The correction is E's inverse, E the shortest rotation from e_z to m."""
-        for frame in self._sole_ids:
-            self._normal_sum += self._level.T @ self.data.oMf[frame].rotation[:, 2]
-        m = self._normal_sum / np.linalg.norm(self._normal_sum)
+        normals = self._normal_sum + sum(self._level.T @ self.data.oMf[f].rotation[:, 2] for f in self._sole_ids)
+        m = normals / np.linalg.norm(normals)
+        tilt = math.acos(min(1.0, max(-1.0, float(m[2]))))
+        if tilt > self.config.level_max_rad:  # no mounting tilt: a wrong convention or frame
+            self._level_refusal = (
+                f"imu_orientation puts the loaded soles {math.degrees(tilt):.0f} deg from vertical while levelling "
+                f"(level_max_rad {self.config.level_max_rad:g}): an orientation in another convention or frame? "
+                "SensorReadings takes x y z w, MuJoCo's and Eigen's coefficient order is w x y z"
+            )
+            raise InvalidStateError(self._level_refusal, "imu_orientation")
+        self._normal_sum = normals
         skew = pin.skew(np.array([-m[1], m[0], 0.0]))  # [e_z x m]x
         error = np.eye(3) + skew + skew @ skew / (1.0 + m[2])
         self._level = error.T

@@ -388,7 +388,9 @@ def _generate(args: argparse.Namespace) -> int:
         print(f"{kind:<14} {int(row['trajectories']):>12} {row['fall_fraction']:>7.1%}")
     print(
         f"{summary.episodes} trajectories in {summary.out}; {summary.shards_simulated} shards simulated, "
-        f"{summary.shards_skipped} already there; wall time {summary.wall_s:.0f} s"
+        f"{summary.shards_skipped} already there"
+        + (f" ({summary.shards_replaced} corrupt or modified, simulated again)" if summary.shards_replaced else "")
+        + f"; wall time {summary.wall_s:.0f} s"
     )
     return 0
 
@@ -462,6 +464,11 @@ def _train(args: argparse.Namespace) -> int:
         test_count=args.test_count,
         threshold_on_training=args.threshold_on_training,
     )
+    for name, test in tests:  # before training, not after it
+        if test.info["robot"] != data.info["robot"]:
+            raise SafetyMonitorError(
+                f"test set {name} is of {test.info['robot']!r}, the training set of {data.info['robot']!r}", "test"
+            )
     calibration = [(name, load_dataset(c)) for name, c in _set_names(args.calibrate)]
     _refuse_test_sets(calibration, tests, "calibrate")
     model, _ = train(
@@ -563,7 +570,7 @@ def _curve(args: argparse.Namespace) -> int:
         for name in REPORT_FILES:
             if (source / name).is_file():
                 write_atomic_bytes(out / name, (source / name).read_bytes())
-    save_predictor(model, out)
+    save_predictor(model, out, keep_report=True)
     print(_curve_words(model).strip())
     return 0
 

@@ -174,6 +174,12 @@ def load_dataset(root: str | Path) -> Dataset:
         raise DatasetError(f"{info_path} is not valid JSON: {exc}", "info") from exc
     if not isinstance(info, dict):
         raise DatasetError(f"{info_path} must hold a JSON object", "info")
+    if not isinstance(info.get("format_version"), str):
+        raise DatasetError(
+            f"{info_path}: format_version must be a string such as {READABLE_VERSIONS[-1]!r}, "
+            f"got {info.get('format_version')!r}",
+            "format_version",
+        )
     if info.get("format_version") not in READABLE_VERSIONS:
         raise DatasetError(
             f"{root}: format {info.get('format_version')!r}, expected {' or '.join(READABLE_VERSIONS)}: regenerate "
@@ -192,6 +198,10 @@ def load_dataset(root: str | Path) -> Dataset:
     checksums = info.get("shard_sha256") or {}  # sets of format 2.0 and early 2.1 have none
     if not isinstance(checksums, dict):
         raise DatasetError(f"{info_path}: shard_sha256 must map shard names to digests", "shard_sha256")
+    if checksums and set(checksums) != set(shards):  # one shard listed without its digest goes unchecked
+        odd = sorted(set(checksums) ^ set(shards))[0]
+        raise DatasetError(f"{info_path}: shards and shard_sha256 disagree about {odd}", "shard_sha256")
+    _check_info_fields(info, features, str(info_path))
     for shard in shards:
         path = root / "data" / shard
         if not path.is_file():
@@ -214,8 +224,53 @@ def load_dataset(root: str | Path) -> Dataset:
     numbers = [e.get("episode_index") for e in episodes]
     if len(set(numbers)) != len(numbers):
         raise DatasetError(f"{root}: an episode index appears in two shards", "episode_index")
+    _check_episode_counts(info, episodes, str(info_path))
     try:
         check_dataset(info, episodes, table, str(root))
     except DatasetCheckError as exc:
         raise DatasetError(str(exc), exc.field) from exc
     return Dataset(root, info, episodes, table)
+
+
+def _check_info_fields(info: dict[str, object], features: dict[str, object], where: str) -> None:
+    """The fields of info.json that loading reads, each of the type it must be."""
+    for name, spec in features.items():
+        shape = spec.get("shape") if isinstance(spec, dict) else None
+        if not (isinstance(shape, list) and len(shape) == 1 and isinstance(shape[0], int) and shape[0] > 0):
+            raise DatasetError(f"{where}: features.{name}.shape must be [size], got {shape!r}", "features")
+    for name, allowed in (("state", ("true", "estimated")), ("domain", ("nominal", "hardware-like"))):
+        value = info.get(name, "true" if name == "state" else None)  # 2.0 sets have no state
+        if value not in allowed:
+            raise DatasetError(f"{where}: {name} must be one of {', '.join(allowed)}, got {value!r}", name)
+
+
+def _check_episode_counts(info: dict[str, object], episodes: list[dict[str, object]], where: str) -> None:
+    """What info.json says the set holds against what its shards hold: a shard dropped from the
+    list, or counts edited, would otherwise pass as a smaller or other set."""
+    stated = info.get("episodes")
+    if stated != len(episodes):
+        raise DatasetError(f"{where}: episodes says {stated!r}, the shards hold {len(episodes)}", "episodes")
+    counts = info.get("counts")
+    found: dict[str, int] = {}
+    for e in episodes:
+        found[str(e.get("fault_type"))] = found.get(str(e.get("fault_type")), 0) + 1
+    if not isinstance(counts, dict) or {k: v for k, v in counts.items() if v} != found:
+        raise DatasetError(f"{where}: counts says {counts!r}, the shards hold {found}", "counts")
+
+
+def named_sets(sets: object, field: str) -> list[tuple[str, Dataset]]:
+    """``sets`` as a list of (name, Dataset) pairs, the form every evaluation and calibration
+    takes (the name labels the set's row in a report); anything else refused naming ``field``."""
+    if isinstance(sets, Dataset) or (isinstance(sets, tuple) and len(sets) == 2 and isinstance(sets[1], Dataset)):
+        raise DatasetError(f"{field}: give a list of (name, Dataset) pairs, e.g. [('test', dataset)]", field)
+    if isinstance(sets, str | bytes) or not hasattr(sets, "__iter__"):
+        raise DatasetError(f"{field}: give a list of (name, Dataset) pairs, got {type(sets).__name__}", field)
+    pairs: list[tuple[str, Dataset]] = []
+    for item in sets:
+        if not (isinstance(item, tuple | list) and len(item) == 2 and isinstance(item[0], str)):
+            raise DatasetError(f"{field}: each entry must be a (name, Dataset) pair, got {item!r:.80}", field)
+        if not isinstance(item[1], Dataset):
+            what = type(item[1]).__name__
+            raise DatasetError(f"{field}: {item[0]!r} is a {what}, not a Dataset (load_dataset)", field)
+        pairs.append((item[0], item[1]))
+    return pairs

@@ -20,7 +20,9 @@ import numpy as np
 
 from robots import load_spec
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 from robots.pinocchio_model import build_pinocchio_model
+from robots.scene import build_scene
 from safety_monitor.atomic_write import write_atomic_bytes
 from safety_monitor.data.dataset import (
     DatasetError,
@@ -40,6 +42,7 @@ from safety_monitor.data.protocol import (
     draw_episode,
     sector_name,
 )
+from safety_monitor.data.runner import body_id
 from safety_monitor.data.schema import FORMAT_VERSION
 from safety_monitor.data.states import check_state, default_state
 from safety_monitor.progress import progress_bar
@@ -82,20 +85,23 @@ class GenerationRequest:
         load_spec(self.robot)  # names the field when the robot is unknown
         if self.domain in DOMAINS:
             object.__setattr__(self, "state", check_state(self.state or default_state(self.domain)))
-        if not self.counts:
-            raise InvalidConfigError("count names no fault type", "count")
+        if not isinstance(self.counts, dict) or not self.counts:
+            raise InvalidConfigError("count must map fault types to episode counts, and name at least one", "count")
+        counts: dict[str, int] = {}
         for name, count in self.counts.items():
             if name not in FAULT_TYPES:
                 raise InvalidConfigError(f"unknown fault type {name!r}", "count")
-            if count <= 0:
-                raise InvalidConfigError(f"count of {name} must be positive, got {count}", "count")
+            counts[name] = _whole_number(count, f"count of {name}", "count", 1)
+        object.__setattr__(self, "counts", counts)  # NumPy integers as ints: the request is JSON
         if self.domain not in DOMAINS:
             raise InvalidConfigError(f"unknown domain {self.domain!r}; use {', '.join(DOMAINS)}", "domain")
-        if self.shard_size <= 0:
-            raise InvalidConfigError("shard_size must be positive", "shard_size")
-        if self.seed < 0:
-            raise InvalidConfigError("seed must be non-negative", "seed")
-        self.protocol()  # validates the overrides (negative forces, ...)
+        object.__setattr__(self, "shard_size", _whole_number(self.shard_size, "shard_size", "shard_size", 1))
+        object.__setattr__(self, "seed", _whole_number(self.seed, "seed", "seed", 0))
+        if not isinstance(self.protocol_overrides, dict):
+            raise InvalidConfigError("protocol_overrides must map FaultProtocol fields to values", "protocol_overrides")
+        protocol = self.protocol()  # validates the overrides (negative forces, NaN times, ...)
+        for body in {protocol.body, *protocol.links} - {None}:
+            body_id(build_scene(load_spec(self.robot)), str(body))  # the runner's check, before any simulation
 
     def protocol(self) -> FaultProtocol:
         return calibrated_protocol(load_spec(self.robot), self.directions, **self.protocol_overrides)
@@ -109,7 +115,13 @@ class GenerationRequest:
         return [draw_episode(protocol, kind, i, seeds[i], self.domain, state) for i, kind in enumerate(kinds)]
 
     def to_json(self) -> dict[str, object]:
+        """What ``meta/request.json`` holds: the request and the versions that make it (a resume
+        by another version of the library could simulate its shards differently)."""
+        from safety_monitor import __version__
+
         return {
+            "format_version": FORMAT_VERSION,
+            "library_version": __version__,
             "robot": self.robot,
             "counts": self.counts,
             "seed": self.seed,
@@ -119,6 +131,15 @@ class GenerationRequest:
             "shard_size": self.shard_size,
             "protocol": self.protocol().to_json(),
         }
+
+
+def _whole_number(value: object, what: str, name: str, least: int) -> int:
+    """``value`` as an int (Python's or NumPy's, not a bool or a float) of at least ``least``."""
+    if not is_number(value) or isinstance(value, float | np.floating):
+        raise InvalidConfigError(f"{what} must be a whole number, got {value!r}", name)
+    if value < least:
+        raise InvalidConfigError(f"{what} must be at least {least}, got {value}", name)
+    return int(value)
 
 
 @dataclass(frozen=True)
@@ -186,6 +207,7 @@ class GenerationSummary:
     shards_skipped: int
     wall_s: float
     by_fault_type: dict[str, dict[str, float]]
+    shards_replaced: int = 0  # found on disk but corrupt or modified, simulated again
 
 
 def generate(
@@ -213,35 +235,47 @@ def generate(
     data.mkdir(parents=True, exist_ok=True)
     request_path = meta / "request.json"
     payload = json.dumps(request.to_json(), indent=2, sort_keys=True)
+    episodes = request.episodes()  # every draw checked before the folder is claimed
     if request_path.is_file() and request_path.read_text() != payload:
-        raise InvalidConfigError(f"{out} holds a dataset of another request; choose another --out", "out")
+        _refuse_other_request(out, request_path, request.to_json())
     write_atomic_bytes(request_path, payload.encode())
 
-    episodes = request.episodes()
     protocol = request.protocol()
-    jobs, skipped, done_meta = [], 0, {}
+    jobs, skipped, replaced, done_meta = [], 0, 0, {}
     spec = load_spec(request.robot)
     model = build_pinocchio_model(spec)
     features = features_info(model.nq, model.nv, request.state == "estimated")
+    digests = _recorded_digests(meta)
     for index, first in enumerate(range(0, len(episodes), request.shard_size)):
         path = data / shard_name(index)
         chunk = tuple(episodes[first : first + request.shard_size])
         if path.is_file():
+            recorded = digests.get(path.name)
             try:
+                if recorded is not None and file_sha256(path) != recorded:
+                    raise DatasetError(f"{path.name} does not match its recorded digest", path.name)
                 _, shard_episodes = read_shard(path, features)
                 done_meta[index] = shard_episodes
+                digests[path.name] = recorded or file_sha256(path)
                 skipped += 1
                 continue
             except DatasetError:
-                path.unlink()  # a bad shard is simulated again
+                path.unlink()  # a bad or modified shard is simulated again (the same bytes: same seeds)
+                digests.pop(path.name, None)
+                replaced += 1
         jobs.append(ShardJob(request.robot, index, str(path), protocol, chunk))
     for stale in data.glob(".shard-*.tmp-*"):
         stale.unlink()  # left by an interrupted run
+    progress_path = meta / PROGRESS_FILE
+    write_atomic_bytes(progress_path, _digests_json(digests))
 
     runner = _local(jobs, workers) if executor == "local" else _ray(jobs, workers, address)
     with progress_bar(len(jobs) + skipped, f"generate {request.robot}", "shard", progress, skipped) as bar:
         for result in runner:
             done_meta[result.index] = result.episodes
+            name = shard_name(result.index)
+            digests[name] = file_sha256(data / name)
+            write_atomic_bytes(progress_path, _digests_json(digests))  # a resume checks the shard against it
             bar.update()
 
     all_meta = [e for i in sorted(done_meta) for e in done_meta[i]]
@@ -270,7 +304,7 @@ def generate(
         "episodes": len(all_meta),
         "shards": [shard_name(i) for i in sorted(done_meta)],
         # Checked on load: a flipped bit in a shard can still parse as finite, plausible numbers.
-        "shard_sha256": {shard_name(i): file_sha256(data / shard_name(i)) for i in sorted(done_meta)},
+        "shard_sha256": {shard_name(i): digests[shard_name(i)] for i in sorted(done_meta)},
         "features": features,
         "protocol": protocol.to_json(),
         "summary": by_type,
@@ -280,12 +314,61 @@ def generate(
     lines = "".join(json.dumps(e) + "\n" for e in all_meta)
     write_atomic_bytes(meta / "episodes.jsonl", lines.encode())
     write_atomic_bytes(meta / "info.json", json.dumps(info, indent=2).encode())
-    return GenerationSummary(str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type)
+    progress_path.unlink()  # info.json's shard_sha256 holds the digests now
+    return GenerationSummary(
+        str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type, replaced
+    )
 
 
-_META_FILES = ("request.json", "info.json", "episodes.jsonl")
+# The digests of the shards written so far, while a generation runs (info.json's shard_sha256 once
+# it has finished): a resume simulates again a shard that no longer matches its digest.
+PROGRESS_FILE = "shards.json"
+
+
+def _digests_json(digests: dict[str, str]) -> bytes:
+    return json.dumps(dict(sorted(digests.items())), indent=2).encode()
+
+
+def _recorded_digests(meta: Path) -> dict[str, str]:
+    """The shard digests recorded by the run that this one resumes: a finished set's info.json,
+    else the progress file; a record that cannot be read checks nothing (each shard is still read
+    and validated whole)."""
+    for name, key in (("info.json", "shard_sha256"), (PROGRESS_FILE, None)):
+        try:
+            record = json.loads((meta / name).read_text())
+        except (OSError, ValueError):
+            continue
+        digests = record.get(key) if key is not None and isinstance(record, dict) else record
+        if isinstance(digests, dict):
+            return {str(k): str(v) for k, v in digests.items()}
+    return {}
+
+
+def _refuse_other_request(out: Path, request_path: Path, wanted: dict[str, object]) -> None:
+    """Refuse to finish a data set begun by another request, saying which field differs (a
+    version first: the shards made by another version may not be the ones this one makes)."""
+    try:
+        found = json.loads(request_path.read_text())
+    except (OSError, ValueError):
+        found = None
+    if not isinstance(found, dict):
+        raise InvalidConfigError(f"{request_path} cannot be read: choose another --out", "out")
+    for key in ("format_version", "library_version"):
+        if found.get(key) != wanted[key]:
+            raise InvalidConfigError(
+                f"{out} was begun by {key.replace('_', ' ')} {found.get(key, 'before 0.1.0')}, this is "
+                f"{wanted[key]}: finish it with that version or generate it again into another --out",
+                "out",
+            )
+    differ = sorted(k for k in set(found) | set(wanted) if found.get(k) != wanted.get(k))
+    raise InvalidConfigError(
+        f"{out} holds a dataset of another request (its {', '.join(differ)} differ); choose another --out", "out"
+    )
+
+
+_META_FILES = ("request.json", "info.json", "episodes.jsonl", PROGRESS_FILE)
 _SHARD = re.compile(r"shard-\d{5}\.parquet")
-_TEMPORARY = re.compile(r"\.(shard-\d{5}\.parquet|request\.json|info\.json|episodes\.jsonl)\.tmp-\d+")
+_TEMPORARY = re.compile(r"\.(shard-\d{5}\.parquet|request\.json|info\.json|episodes\.jsonl|shards\.json)\.tmp-\d+")
 
 
 def check_out_folder(out: Path) -> None:

@@ -17,11 +17,14 @@ every direction and for every link.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
+from dataclasses import fields as dataclass_fields
 
 import numpy as np
 
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 from robots.spec import RobotSpec
 from safety_monitor.data.calibration import MEASURED_THRESHOLDS_N, interpolate_azimuth, link_grid, threshold_n
 from safety_monitor.data.faults import ABRUPT_DURATION_S, INCIPIENT_HOLD_S, Push
@@ -41,10 +44,18 @@ SAFE_RANGE = 0.8
 WARMUP_RANGE = 0.4
 
 
-def _check_range(name: str, value: tuple[float, float]) -> None:
-    low, high = value
+def _pair(name: str, value: object, unit: str) -> tuple[float, float]:
+    """``value`` as a (low, high) pair of finite numbers with 0 <= low <= high."""
+    if not isinstance(value, tuple | list) or len(value) != 2 or not all(is_number(x) for x in value):
+        raise InvalidConfigError(f"{name} must be a (low, high) pair of numbers [{unit}], got {value!r}", name)
+    low, high = (float(x) for x in value)
     if not (np.isfinite(low) and np.isfinite(high) and 0 <= low <= high):
-        raise InvalidConfigError(f"{name} must be 0 <= low <= high [N], got {value}", name)
+        raise InvalidConfigError(f"{name} must be 0 <= low <= high [{unit}], both finite, got {value}", name)
+    return low, high
+
+
+def _check_range(name: str, value: tuple[float, float]) -> None:
+    _pair(name, value, "N")
 
 
 @dataclass(frozen=True)
@@ -102,17 +113,29 @@ class FaultProtocol:
             "warmup_range_n",
         ):
             _check_range(name, getattr(self, name))
-        if not self.incipient_slope_nps > 0:
-            raise InvalidConfigError("incipient_slope_nps must be positive", "incipient_slope_nps")
-        low, high = self.fault_delay_s
-        if not 0 <= low <= high:
-            raise InvalidConfigError("fault_delay_s must be 0 <= low <= high", "fault_delay_s")
-        if not self.sample_rate_hz > 0:
-            raise InvalidConfigError("sample_rate_hz must be positive", "sample_rate_hz")
-        if self.settle_s < 0 or self.after_fall_s < 0 or self.intermittent_gap_s < 0 or self.undecided_s < 0:
-            raise InvalidConfigError(
-                "settle_s, after_fall_s, undecided_s and intermittent_gap_s must be >= 0", "settle_s"
-            )
+        _pair("fault_delay_s", self.fault_delay_s, "s")
+        # Each number finite (NaN fails every comparison) and on the right side of its bound.
+        for name, least, strict in (
+            ("incipient_slope_nps", 0.0, True),
+            ("abrupt_duration_s", 0.0, True),
+            ("sample_rate_hz", 0.0, True),
+            ("incipient_hold_s", 0.0, False),
+            ("warmup_time_s", 0.0, False),
+            ("intermittent_gap_s", 0.0, False),
+            ("settle_s", 0.0, False),
+            ("after_fall_s", 0.0, False),
+            ("undecided_s", 0.0, False),
+            ("direction_deg", -math.inf, False),
+        ):
+            value = getattr(self, name)
+            if not is_number(value) or not math.isfinite(value) or value < least or (strict and value == least):
+                bound = "" if least == -math.inf else f" {'>' if strict else '>='} {least:g}"
+                raise InvalidConfigError(f"{name} must be a finite number{bound}, got {value!r}", name)
+        if not self.sample_rate_hz <= 1000:
+            rate = self.sample_rate_hz
+            raise InvalidConfigError(f"sample_rate_hz must be at most 1000 Hz, got {rate}", "sample_rate_hz")
+        if self.body is not None and not isinstance(self.body, str):
+            raise InvalidConfigError(f"body must be a link's name, got {self.body!r}", "body")
 
     def to_json(self) -> dict[str, object]:
         return asdict(self)
@@ -154,6 +177,13 @@ def calibrated_protocol(spec: RobotSpec, directions: str = "omni", **overrides: 
             kind: {link: link_grid(spec.name, kind, link) for link in spec.pushed_links}
             for kind in ("abrupt", "incipient")
         }
+    known = {f.name for f in dataclass_fields(FaultProtocol)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise InvalidConfigError(
+            f"protocol override {unknown[0]!r} is no FaultProtocol field; use one of {', '.join(sorted(known))}",
+            "protocol_overrides",
+        )
     fields.update(overrides)
     return FaultProtocol(**fields)  # type: ignore[arg-type]
 

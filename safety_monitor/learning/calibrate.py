@@ -22,7 +22,7 @@ import numpy as np
 
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError
-from safety_monitor.data.dataset import Dataset
+from safety_monitor.data.dataset import Dataset, named_sets
 from safety_monitor.learning.train import (
     calibration_safe_episodes,
     calibration_threshold,
@@ -44,10 +44,11 @@ def recalibrate(
     safe trajectories, the threshold it needs). Each set must be of the model's robot and
     sample rate, not its training set, and hold a safe trajectory; one whose safe trajectory
     reaches probability 1 is refused (no threshold keeps it quiet)."""
-    if not calibration:
+    pairs = named_sets(calibration, "calibration")
+    if not pairs:
         raise InvalidConfigError("give at least one calibration set", "calibration")
     entries: list[dict[str, object]] = []
-    for name, data in calibration:
+    for name, data in pairs:
         safe = calibration_safe_episodes(
             data,
             name,

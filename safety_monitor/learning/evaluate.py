@@ -15,7 +15,8 @@ import numpy as np
 
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError
-from safety_monitor.data.dataset import Dataset, DatasetError
+from robots.numbers import is_number
+from safety_monitor.data.dataset import Dataset, DatasetError, named_sets
 from safety_monitor.data.protocol import sector_name
 from safety_monitor.learning.baselines import RULES, describe, rule_alarms
 from safety_monitor.learning.metrics import first_alarms, outcomes, summarise
@@ -38,7 +39,12 @@ class EvaluationSet:
 
 def sets_from(dataset: Dataset, model: FallPredictor, name: str) -> list[EvaluationSet]:
     """The training dataset gives its held-out test split and its intermittent episodes; any other
-    dataset is used whole."""
+    dataset is used whole. Another robot's set, or one sampled at another rate, is refused."""
+    if not isinstance(dataset, Dataset):
+        raise InvalidConfigError(f"{name}: expected a Dataset (load_dataset), got {type(dataset).__name__}", "data")
+    robot = dataset.info.get("robot")
+    if robot != model.robot:
+        raise DatasetError(f"{name} is a data set of {robot!r}, the model is {model.robot!r}'s", "robot")
     fps = dataset.info.get("fps")
     if fps != model.sample_rate_hz:
         raise DatasetError(
@@ -229,8 +235,11 @@ def _group_order(name: str) -> tuple[int, float | str]:
 def evaluate(model: FallPredictor, datasets: Sequence[tuple[str, Dataset]]) -> dict[str, dict[str, Any]]:
     """Each named set's report under its name; two sets of one name are refused (the second
     would replace the first's row)."""
+    threshold = model.threshold  # set in memory (evaluate at another threshold): NaN or 1.5 would score garbage
+    if not (is_number(threshold) and 0.0 < threshold < 1.0):
+        raise InvalidConfigError(f"the model's threshold must be a number in (0, 1), got {threshold!r}", "threshold")
     out: dict[str, dict[str, Any]] = {}
-    for name, dataset in datasets:
+    for name, dataset in named_sets(datasets, "data"):
         for s in sets_from(dataset, model, name):
             if s.name in out:
                 raise InvalidConfigError(f"two evaluation sets are named {s.name!r}: give them different names", "data")

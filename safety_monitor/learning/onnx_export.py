@@ -166,33 +166,60 @@ def _scaler(minimum: np.ndarray, span: np.ndarray) -> dict[str, list[float]]:
 
 def export_onnx(model_dir: str | Path, out: str | Path) -> list[Path]:
     """Write the three ONNX graphs and ``predictor.json`` of the predictor in ``model_dir`` into
-    the directory ``out``; returns the written paths. Every file is written whole to a temporary
-    name and renamed, after all four were built: a failed export leaves nothing half-written."""
+    the directory ``out``; returns the written paths. ``out`` is missing, empty or an earlier
+    export (only these four files): anything else there is refused, never overwritten. All
+    four are written whole to temporary names first, then renamed: a failed export leaves the
+    folder as it was (the renames, one file each, are the only window)."""
     model = load_predictor(model_dir)
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InvalidConfigError(f"{out} is a file; --onnx takes a directory", "onnx")
     payloads = {
         f"{name}.onnx": cnn_graph(getattr(model, name), getattr(model, _config_name(name)), name).SerializeToString()
         for name in NETWORKS
     }
     payloads["predictor.json"] = (json.dumps(export_description(model), indent=2) + "\n").encode()
-    out.mkdir(parents=True, exist_ok=True)
+    _check_out(out, set(payloads))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidConfigError(f"cannot make the export folder {out}: {exc.strerror or exc}", "onnx") from None
     umask = os.umask(0)
     os.umask(umask)
-    written = []
-    for file, payload in payloads.items():
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{file}.")
-        try:
+    temporaries: dict[str, str] = {}
+    replaced: list[str] = []
+    try:
+        for file, payload in payloads.items():
+            fd, temporaries[file] = tempfile.mkstemp(dir=out, prefix=f".{file}.")
             with os.fdopen(fd, "wb") as handle:
                 handle.write(payload)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; these are for others to read
+            os.chmod(temporaries[file], 0o666 & ~umask)  # mkstemp makes it private; these are for others to read
+        for file, tmp in temporaries.items():
             os.replace(tmp, out / file)
-        except BaseException:
+            replaced.append(file)
+    except OSError as exc:
+        done = f"{', '.join(replaced)} replaced, the rest not: export again" if replaced else "nothing replaced"
+        raise InvalidConfigError(f"export to {out} failed ({exc.strerror or exc}); {done}", "onnx") from None
+    finally:
+        for tmp in temporaries.values():
             Path(tmp).unlink(missing_ok=True)
-            raise
-        written.append(out / file)
-    return written
+    return [out / file for file in payloads]
+
+
+def _check_out(out: Path, files: set[str]) -> None:
+    """Refuse an export folder that is a file, or that holds anything but an earlier export."""
+    if out.exists() and not out.is_dir():
+        raise InvalidConfigError(f"{out} is a file; --onnx takes a directory", "onnx")
+    if not out.is_dir():
+        return
+    for path in sorted(out.iterdir()):
+        if any(path.name.startswith(f".{file}.") for file in files) and path.is_file():
+            path.unlink()  # a temporary of an interrupted export
+            continue
+        if path.name not in files or not path.is_file():
+            raise InvalidConfigError(
+                f"{out} holds {path.name!r}, which no export of this library has: export into a new or empty folder "
+                "(or an earlier export, whose four files are replaced)",
+                "onnx",
+            )
 
 
 def _config_name(network: str) -> str:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import platform
 import time
 from collections.abc import Callable, Sequence
@@ -23,7 +24,8 @@ from tqdm import tqdm
 from models.dcm_frame import DcmFrame, check_frame, frame_of
 from models.features import FEATURE_SETS, feature_set
 from robots.errors import InvalidConfigError
-from safety_monitor.data.dataset import Dataset
+from robots.numbers import is_number
+from safety_monitor.data.dataset import Dataset, named_sets
 from safety_monitor.learning.baselines import RULES, tune_rule
 from safety_monitor.learning.cnn import Cnn1d, CnnConfig
 from safety_monitor.learning.metrics import (
@@ -87,10 +89,15 @@ class TrainConfig:
     # models.dcm_frame). Measured on Talos's and G1's omnidirectional sets (docs/experiments.md):
     # the lead-time components gain in accuracy and error; the classifier's lead is robot-dependent.
     classifier_frame: str = "midsole"
-    lead_time_frame: str = "dcm"
+    # None: "dcm" for the omni feature sets, "midsole" for the sagittal ones (dcm needs the frontal plane).
+    lead_time_frame: str = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         feature_set(self.feature_set)  # names the field when unknown
+        if self.lead_time_frame is None:
+            default = "midsole" if self.feature_set.startswith("sagittal") else "dcm"
+            object.__setattr__(self, "lead_time_frame", default)
+        self._check_numbers()
         check_frame(self.classifier_frame, "classifier_frame")
         check_frame(self.lead_time_frame, "lead_time_frame")
         names = feature_set(self.feature_set)
@@ -104,27 +111,48 @@ class TrainConfig:
                 raise InvalidConfigError(
                     f"{field} dcm needs the frontal plane: not the {self.feature_set} features ({exc})", field
                 ) from exc
-        for name in (
-            "classifier_epochs",
-            "lead_time_epochs",
-            "regressor_epochs",
-            "batch_size",
-            "filters",
-            "hidden",
-            "lead_members",
-        ):
-            if getattr(self, name) <= 0:
-                raise InvalidConfigError(f"{name} must be positive", name)
         if self.regressor_loss not in ("mse", "huber", "l1"):
             raise InvalidConfigError("regressor_loss must be mse, huber or l1", "regressor_loss")
         if self.lead_class_weights not in ("none", "sqrt", "inverse"):
             raise InvalidConfigError("lead_class_weights must be none, sqrt or inverse", "lead_class_weights")
-        if not self.regressor_range_s >= 1.0:
-            raise InvalidConfigError("regressor_range_s must be at least 1 s", "regressor_range_s")
-        if not self.lead_classifier_noise >= 0:
-            raise InvalidConfigError("lead_classifier_noise must be >= 0", "lead_classifier_noise")
-        if not self.learning_rate > 0:
-            raise InvalidConfigError("learning_rate must be positive", "learning_rate")
+
+    def _check_numbers(self) -> None:
+        """Every count a whole number, every rate a finite one in its range, every switch a bool:
+        each by name, before any epoch (torch and NumPy would fail deep inside, or not at all)."""
+        for name, least in (
+            ("seed", 0),
+            ("test_count", 0),
+            ("classifier_epochs", 1),
+            ("lead_time_epochs", 1),
+            ("regressor_epochs", 1),
+            ("batch_size", 1),
+            ("filters", 1),
+            ("hidden", 1),
+            ("lead_filters", 1),
+            ("lead_hidden", 1),
+            ("lead_members", 1),
+            ("threads", 1),
+        ):
+            value = getattr(self, name)
+            if not is_number(value) or isinstance(value, float | np.floating):
+                raise InvalidConfigError(f"{name} must be a whole number, got {value!r}", name)
+            if value < least:
+                raise InvalidConfigError(f"{name} must be at least {least}, got {value}", name)
+        for name, low, high, what in (
+            ("val_fraction", 0.0, 1.0, "in (0, 1)"),
+            ("learning_rate", 0.0, math.inf, "positive"),
+            ("regressor_range_s", 1.0, math.inf, "at least 1 s"),
+            ("lead_classifier_noise", 0.0, math.inf, ">= 0"),
+            ("checkpoint_max_fpr", 0.0, 1.0, "in [0, 1]"),
+        ):
+            value = getattr(self, name)
+            closed_low = name in ("regressor_range_s", "lead_classifier_noise", "checkpoint_max_fpr")
+            ok = is_number(value) and math.isfinite(value) and (low <= value if closed_low else low < value)
+            if not (ok and (value <= high if name == "checkpoint_max_fpr" else value < high)):
+                raise InvalidConfigError(f"{name} must be a finite number {what}, got {value!r}", name)
+        for name in ("tune_interval_offsets", "subtract_initial", "threshold_on_training"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise InvalidConfigError(f"{name} must be True or False, got {getattr(self, name)!r}", name)
 
 
 def fingerprint(dataset: Dataset) -> str:
@@ -407,10 +435,15 @@ def train(
             with bar.external_write_mode():  # the message above the bar, not through it
                 log(message)
 
+    if not isinstance(dataset, Dataset):
+        raise InvalidConfigError(f"expected a Dataset (load_dataset), got {type(dataset).__name__}", "data")
+    if not isinstance(config, TrainConfig):
+        raise InvalidConfigError(f"config must be a TrainConfig, got {type(config).__name__}", "config")
     dataset_fingerprint = fingerprint(dataset)
     features = feature_set(config.feature_set)
     calibration_safe = [
-        check_calibration_set(cal, dataset, name, dataset_fingerprint, features.name) for name, cal in calibration
+        check_calibration_set(cal, dataset, name, dataset_fingerprint, features.name)
+        for name, cal in named_sets(calibration, "calibration")
     ]
     started = time.perf_counter()
     torch.manual_seed(config.seed)
@@ -431,6 +464,13 @@ def train(
                 f"the {part} split is empty ({len(train_e)} train, {len(val_e)} validation, {len(test_e)} test): "
                 "give more episodes, a smaller test_count or a larger val_fraction",
                 field,
+            )
+    for outcome, fell in (("falling", True), ("safe", False)):
+        if not any(e.fell == fell for e in train_e):  # the classifier needs both; the lead-time networks, falls
+            raise InvalidConfigError(
+                f"the training split holds no {outcome} abrupt or incipient episode (of {len(train_e)}): "
+                "train on a data set with falls and safe pushes (safety-monitor generate draws both)",
+                "data",
             )
 
     # --- critical fault classifier -------------------------------------------------------------

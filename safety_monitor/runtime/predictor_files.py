@@ -68,7 +68,11 @@ def check_model_directory(directory: str | Path, field: str = "out") -> None:
             )
 
 
-def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
+def save_predictor(model: FallPredictor, directory: str | Path, keep_report: bool = False) -> Path:
+    """Write ``model`` into ``directory`` (model.json and weights.npz, each atomically). A report
+    found there (report.md, report.json, figure.png) describes the model saved before, so it is
+    removed first, unless ``keep_report``: the caller saves the same model again (its false-alarm
+    curve added) and the report still describes it."""
     from safety_monitor import __version__
 
     try:  # a model with NaN weights or a threshold of 1 is refused before anything is written
@@ -78,6 +82,9 @@ def save_predictor(model: FallPredictor, directory: str | Path) -> Path:
     check_model_directory(directory, "directory")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
+    if not keep_report:
+        for name in REPORT_FILES:
+            (directory / name).unlink(missing_ok=True)
     arrays = {f"{net}/{name}": value for net in _NETS for name, value in getattr(model, net).items()}
     with atomic_path(directory / "weights.npz") as tmp:
         with tmp.open("wb") as file:  # a file object: np.savez adds no ".npz" to the name

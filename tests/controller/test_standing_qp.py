@@ -32,7 +32,8 @@ class ZmpWatch:
         self.coms.append(balance.com)
 
 
-@pytest.mark.parametrize(("spec", "duration_s"), [(TALOS, 30.0), (G1, 10.0)], ids=["talos", "g1"])
+# 10 s each: the 30 s stand is on the estimate (tests/controller/test_state_source.py), the harder case.
+@pytest.mark.parametrize(("spec", "duration_s"), [(TALOS, 10.0), (G1, 10.0)], ids=["talos", "g1"])
 def test_stands_undisturbed(spec: RobotSpec, duration_s: float) -> None:
     watch = ZmpWatch(spec)
     no_push = Push("abrupt", start_s=duration_s + 1.0, force_n=0.0)

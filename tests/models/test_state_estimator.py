@@ -195,3 +195,87 @@ def test_levelling_removes_the_imus_tilt_from_the_flat_soles_then_stops_learning
     with pytest.raises(InvalidConfigError) as err:
         StateEstimatorConfig(level_start_s=-1.0)
     assert err.value.field == "level_start_s"
+
+
+def _standing_readings() -> tuple[np.ndarray, np.ndarray]:
+    q0 = standing_configuration(TALOS, build_pinocchio_model(TALOS))
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 0.5 * robot_mass_kg(TALOS) * 9.81
+    return q0, wrenches
+
+
+def test_a_stamp_before_the_last_is_refused_and_a_clock_set_back_is_followed() -> None:
+    """A stamp out of order (or one glitched back) is refused and held like a bad packet: fused,
+    the filter would move its clock back and predict over the jump again. Three in a row, each
+    later than the one before, are a clock set back: taken as the new clock."""
+    q0, wrenches = _standing_readings()
+    held, plain = StateEstimator(TALOS), StateEstimator(TALOS)
+    for k in range(5):
+        held.update(_at_rest(0.002 * k, q0[7:], wrenches))
+        plain.update(_at_rest(0.002 * k, q0[7:], wrenches))
+    last = held.last_state
+    assert held.update(_at_rest(0.003, q0[7:], wrenches)) is last
+    assert held.refused == {"time_s": 1} and "before the last fused" in (held.last_refusal or "")
+    good = _at_rest(0.010, q0[7:], wrenches)
+    np.testing.assert_array_equal(held.update(good).q, plain.update(good).q)  # as if it had not come
+    for k, t in enumerate((0.001, 0.002, 0.003)):  # the clock set back to ~0
+        state = held.update(_at_rest(t, q0[7:], wrenches))
+        assert (state is held.last_state) and (state.time_s == (0.010 if k < 2 else t))
+    assert held.clock_resyncs == 1 and held.refused["time_s"] == 3
+    assert held.update(_at_rest(0.005, q0[7:], wrenches)).time_s == 0.005
+
+
+def test_an_orientation_in_the_other_quaternion_order_is_refused_while_levelling() -> None:
+    """w x y z handed in as x y z w turns an upright IMU half a turn: levelling, which removes a
+    mounting tilt of a few mrad, would have learnt a 180 deg correction and put the base under
+    the floor. The soles' normals say the orientation is impossible for a standing robot."""
+    q0, wrenches = _standing_readings()
+    upright = _at_rest(0.0, q0[7:], wrenches)
+    wxyz = dataclasses.replace(upright, imu_orientation=np.roll(upright.imu_orientation, 1))
+    with pytest.raises(InvalidStateError, match="x y z w") as refused:
+        StateEstimator(TALOS).update(wxyz)
+    assert refused.value.field == "imu_orientation"
+    # Unloaded at first, the mistake is caught when the soles load, and held from then on.
+    estimator = StateEstimator(TALOS)
+    first = estimator.update(dataclasses.replace(wxyz, sole_wrenches=np.zeros((2, 6))))
+    for k in range(1, 4):
+        assert estimator.update(dataclasses.replace(wxyz, time_s=0.002 * k)) is first
+    assert estimator.refused == {"imu_orientation": 3}
+    # A tilt within what levelling is for (0.1 rad) is learnt, not refused.
+    tilted = pin.Quaternion(pin.utils.rpyToMatrix(0.1, 0.0, 0.0)).coeffs()
+    StateEstimator(TALOS).update(dataclasses.replace(upright, imu_orientation=np.array(tilted)))
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"accelerometer_noise_mps2": "0.5"}, "accelerometer_noise_mps2"),
+        ({"level_start_s": None}, "level_start_s"),
+        ({"odometry_gate": True}, "odometry_gate"),
+        ({"weight_by_load": "no"}, "weight_by_load"),
+        ({"level_max_rad": 2.0}, "level_max_rad"),
+        ({"clock_resync_readings": 0}, "clock_resync_readings"),
+    ],
+)
+def test_the_estimator_config_refuses_wrong_types_by_name(change: dict[str, object], field: str) -> None:
+    with pytest.raises(InvalidConfigError) as refused:
+        StateEstimatorConfig(**change)  # type: ignore[arg-type]
+    assert refused.value.field == field
+
+
+def test_the_estimator_refuses_a_bad_spec_and_base_position() -> None:
+    with pytest.raises(InvalidConfigError) as refused:
+        StateEstimator("talos")  # type: ignore[arg-type]
+    assert refused.value.field == "spec"
+    estimator = StateEstimator(TALOS)
+    for bad in (np.array([np.nan, 0.0, 1.0]), np.array([0.0, 0.0]), "origin"):
+        with pytest.raises(InvalidConfigError) as refused:
+            estimator.reset(bad)  # type: ignore[arg-type]
+        assert refused.value.field == "base_position"
+
+
+def test_a_bool_is_no_time() -> None:
+    q0, wrenches = _standing_readings()
+    with pytest.raises(InvalidStateError) as refused:
+        StateEstimator(TALOS).update(_at_rest(True, q0[7:], wrenches))  # type: ignore[arg-type]
+    assert refused.value.field == "time_s"

@@ -117,6 +117,37 @@ def test_a_shard_listed_twice_is_refused(clean: Path, tmp_path: Path) -> None:
     _refused(root, "shards", "listed twice")
 
 
+@pytest.mark.parametrize(
+    ("edit", "field", "text"),
+    [
+        (lambda info: info.update(episodes=info["episodes"] + 1), "episodes", "the shards hold"),
+        (lambda info: info["counts"].update(abrupt=info["counts"]["abrupt"] + 1), "counts", "the shards hold"),
+        (lambda info: info.update(state="bogus"), "state", "got 'bogus'"),
+        (lambda info: info.update(domain="bogus"), "domain", "got 'bogus'"),
+        (lambda info: info["shard_sha256"].pop("shard-00000.parquet"), "shard_sha256", "shard-00000.parquet"),
+        (lambda info: info["features"]["q"].pop("shape"), "features", "features.q.shape"),
+        (lambda info: info["features"]["q"].update(shape="39"), "features", "features.q.shape"),
+        (lambda info: info.update(format_version=2.1), "format_version", "must be a string"),
+    ],
+)
+def test_an_info_that_disagrees_with_its_shards_is_refused(clean: Path, tmp_path: Path, edit, field, text) -> None:  # type: ignore[no-untyped-def]
+    root = _copy(clean, tmp_path)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    edit(info)
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    _refused(root, field, text)
+
+
+def test_a_shard_dropped_from_the_list_is_refused(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    assert len(info["shards"]) > 1
+    dropped = info["shards"].pop()
+    info["shard_sha256"].pop(dropped)  # edited with care: only the episode count tells
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    _refused(root, "episodes", "the shards hold")
+
+
 def test_a_sample_rate_that_is_not_the_recorded_one_is_refused(clean: Path, tmp_path: Path) -> None:
     root = _copy(clean, tmp_path)
     info = json.loads((root / "meta" / "info.json").read_text())

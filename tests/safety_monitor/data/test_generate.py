@@ -163,9 +163,48 @@ def test_corrupt_shard_is_reported_by_name(reference: Path, tmp_path: Path) -> N
 def test_another_request_into_the_same_folder_is_refused(reference: Path, tmp_path: Path) -> None:
     out = tmp_path / "other"
     shutil.copytree(reference, out)
-    with pytest.raises(InvalidConfigError) as err:
+    with pytest.raises(InvalidConfigError, match="seed differ") as err:
         generate(_request(out, seed=12), workers=1, progress=False)
     assert err.value.field == "out"
+
+
+def test_a_set_begun_by_another_library_version_is_not_finished_by_this_one(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "older"
+    shutil.copytree(reference, out)
+    (out / "meta" / "info.json").unlink()
+    (out / "data" / "shard-00001.parquet").unlink()
+    request = json.loads((out / "meta" / "request.json").read_text())
+    request["library_version"] = "0.0.9"
+    (out / "meta" / "request.json").write_text(json.dumps(request, indent=2, sort_keys=True))
+    with pytest.raises(InvalidConfigError, match=r"library version 0\.0\.9") as err:
+        generate(_request(out), workers=1, progress=False)
+    assert err.value.field == "out"
+    assert not (out / "data" / "shard-00001.parquet").exists()
+
+
+def test_a_shard_modified_after_generation_is_simulated_again_on_a_rerun(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "modified"
+    shutil.copytree(reference, out)
+    # A valid shard in the wrong place: it reads as a whole, plausible shard; only its digest tells.
+    shutil.copyfile(out / "data" / "shard-00000.parquet", out / "data" / "shard-00001.parquet")
+    with pytest.raises(DatasetError, match="shard_sha256"):
+        load_dataset(out)
+    summary = generate(_request(out), workers=1, progress=False)
+    assert (summary.shards_replaced, summary.shards_simulated, summary.shards_skipped) == (1, 1, 1)
+    assert _files(out) == _files(reference)
+
+
+def test_an_interrupted_run_records_its_shards_digests(reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "interrupted"
+    shutil.copytree(reference, out)
+    info = json.loads((out / "meta" / "info.json").read_text())
+    (out / "meta" / "info.json").unlink()  # as if interrupted: the progress record holds the digests
+    (out / "meta" / "shards.json").write_text(json.dumps(info["shard_sha256"]))
+    shutil.copyfile(out / "data" / "shard-00000.parquet", out / "data" / "shard-00001.parquet")
+    summary = generate(_request(out), workers=1, progress=False)
+    assert summary.shards_replaced == 1
+    assert _files(out) == _files(reference)
+    assert not (out / "meta" / "shards.json").exists()
 
 
 @pytest.mark.parametrize(
@@ -176,6 +215,21 @@ def test_another_request_into_the_same_folder_is_refused(reference: Path, tmp_pa
         ({"robot": "asimo"}, "robot"),
         ({"protocol_overrides": {"abrupt_range_n": (-5.0, 10.0)}}, "abrupt_range_n"),
         ({"domain": "moon"}, "domain"),
+        ({"counts": {"abrupt": 2.5}}, "count"),
+        ({"counts": {"abrupt": "2"}}, "count"),
+        ({"counts": {"abrupt": True}}, "count"),
+        ({"seed": 1.5}, "seed"),
+        ({"seed": "1"}, "seed"),
+        ({"shard_size": 2.5}, "shard_size"),
+        ({"protocol_overrides": {**FAST, "no_such_field": 1}}, "protocol_overrides"),
+        ({"protocol_overrides": {**FAST, "abrupt_range_n": "0,5"}}, "abrupt_range_n"),
+        ({"protocol_overrides": {**FAST, "fault_delay_s": (0.0, float("inf"))}}, "fault_delay_s"),
+        ({"protocol_overrides": {**FAST, "settle_s": float("inf")}}, "settle_s"),
+        ({"protocol_overrides": {**FAST, "sample_rate_hz": float("inf")}}, "sample_rate_hz"),
+        ({"protocol_overrides": {**FAST, "warmup_time_s": -1.0}}, "warmup_time_s"),
+        ({"protocol_overrides": {**FAST, "abrupt_duration_s": 0.0}}, "abrupt_duration_s"),
+        ({"protocol_overrides": {**FAST, "direction_deg": float("nan")}}, "direction_deg"),
+        ({"protocol_overrides": {**FAST, "body": "no_such_link"}}, "body"),
     ],
 )
 def test_bad_requests_fail_before_any_simulation(tmp_path: Path, kwargs: dict[str, object], field: str) -> None:
@@ -184,6 +238,12 @@ def test_bad_requests_fail_before_any_simulation(tmp_path: Path, kwargs: dict[st
         _request(out, **kwargs)
     assert err.value.field == field
     assert not out.exists()
+
+
+def test_numpy_integers_are_whole_numbers_in_a_request(tmp_path: Path) -> None:
+    request = _request(tmp_path / "np", seed=np.int64(3), counts={"abrupt": np.int64(2)}, shard_size=np.int32(2))
+    assert json.dumps(request.to_json())  # the request is written as JSON
+    assert request.seed == 3 and type(request.seed) is int and request.counts == {"abrupt": 2}
 
 
 def test_count_parsing() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -126,3 +127,38 @@ def test_the_cli_exports_the_shipped_model(tmp_path: Path, capsys: pytest.Captur
     # G1's shipped model carries its false-alarm curve: step's threshold is there for a C++ stack too.
     description = json.loads((tmp_path / "g1" / "predictor.json").read_text())
     assert description["networks"]["classifier"]["false_alarm_curve"]["fpr"][0] == 0.01
+
+
+def test_export_never_overwrites_a_folder_that_is_no_export_and_replaces_all_four_or_none(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from robots.errors import InvalidConfigError
+
+    data_set = tmp_path / "a-data-set"
+    (data_set / "meta").mkdir(parents=True)
+    with pytest.raises(InvalidConfigError, match="'meta'") as refused:
+        export_onnx(pretrained_dir("talos"), data_set)
+    assert refused.value.field == "onnx" and sorted(p.name for p in data_set.iterdir()) == ["meta"]
+    (tmp_path / "a-file").write_text("")
+    with pytest.raises(InvalidConfigError) as refused:
+        export_onnx(pretrained_dir("talos"), tmp_path / "a-file" / "sub")
+    assert refused.value.field == "onnx"
+    export = tmp_path / "export"
+    export_onnx(pretrained_dir("g1"), export)
+    before = {p.name: p.read_bytes() for p in export.iterdir()}
+    real_replace = os.replace
+    calls: list[object] = []
+
+    def failing_replace(src: object, dst: object) -> None:  # the first rename fails (EIO, ENOSPC)
+        calls.append(dst)
+        if len(calls) == 1:
+            raise OSError(28, "No space left on device")
+        real_replace(src, dst)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(os, "replace", failing_replace)
+    with pytest.raises(InvalidConfigError, match="nothing replaced"):
+        export_onnx(pretrained_dir("talos"), export)
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert {p.name: p.read_bytes() for p in export.iterdir()} == before  # G1's export whole, no temporaries
+    export_onnx(pretrained_dir("talos"), export)  # an earlier export is replaced
+    assert json.loads((export / "predictor.json").read_text())["robot"] == "talos"

@@ -12,6 +12,7 @@ import pytest
 import torch
 
 from models.features import CLASSIFIER_FEATURES, FEATURE_SETS, OMNI_CLASSIFIER_FEATURES
+from robots.errors import SafetyMonitorError
 from safety_monitor.cli import main
 from safety_monitor.data.dataset import load_dataset
 from safety_monitor.learning.cnn import Cnn1d, CnnConfig
@@ -513,3 +514,91 @@ def test_an_empty_validation_split_is_refused_by_its_name(small_dataset: Path) -
     with pytest.raises(InvalidConfigError) as refused:
         train(load_dataset(small_dataset), dataclasses.replace(SMALL, val_fraction=0.01), log=None)
     assert refused.value.field == "val_fraction" and "validation split is empty" in str(refused.value)
+
+
+def test_the_library_evaluate_refuses_another_robots_set_and_unnamed_sets(trained: Path, small_dataset: Path) -> None:
+    """evaluate() itself refuses, not only the CLI: a G1 set scored by a Talos model gave a report."""
+    import dataclasses
+
+    from safety_monitor.data.dataset import DatasetError
+    from safety_monitor.learning.evaluate import evaluate
+
+    model, dataset = load_predictor(trained), load_dataset(small_dataset)
+    as_g1 = dataclasses.replace(dataset, info={**dataset.info, "robot": "g1"})
+    with pytest.raises(DatasetError, match="'g1'") as refused:
+        evaluate(model, [("g1-set", as_g1)])
+    assert refused.value.field == "robot"
+    for wrong in (dataset, ("test", dataset), [dataset], [("test", str(small_dataset))]):
+        with pytest.raises(DatasetError, match=r"\(name, Dataset\)|not a Dataset") as refused:
+            evaluate(model, wrong)  # type: ignore[arg-type]
+        assert refused.value.field == "data"
+    with pytest.raises(SafetyMonitorError) as refused:
+        evaluate(dataclasses.replace(model, threshold=float("nan")), [("test", dataset)])
+    assert "threshold" in str(refused.value.field)
+
+
+def test_saving_over_a_model_removes_the_report_of_the_model_before(trained: Path, tmp_path: Path) -> None:
+    target = tmp_path / "m"
+    shutil.copytree(trained, target)
+    (target / "report.md").write_text("# the model before\n")
+    (target / "report.json").write_text("{}")
+    save_predictor(load_predictor(trained), target)
+    assert not (target / "report.md").exists() and not (target / "report.json").exists()
+    (target / "report.md").write_text("# this model\n")
+    save_predictor(load_predictor(target), target, keep_report=True)  # the same model, saved again
+    assert (target / "report.md").read_text() == "# this model\n"
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"threads": 0}, "threads"),
+        ({"seed": -1}, "seed"),
+        ({"classifier_epochs": 1.5}, "classifier_epochs"),
+        ({"classifier_epochs": "2"}, "classifier_epochs"),
+        ({"test_count": 2.5}, "test_count"),
+        ({"test_count": -1}, "test_count"),
+        ({"val_fraction": 1.5}, "val_fraction"),
+        ({"val_fraction": float("nan")}, "val_fraction"),
+        ({"lead_filters": 0}, "lead_filters"),
+        ({"learning_rate": float("inf")}, "learning_rate"),
+        ({"checkpoint_max_fpr": -1.0}, "checkpoint_max_fpr"),
+        ({"batch_size": True}, "batch_size"),
+        ({"subtract_initial": "no"}, "subtract_initial"),
+    ],
+)
+def test_a_train_config_refuses_bad_values_by_name(change: dict[str, object], field: str) -> None:
+    from robots.errors import InvalidConfigError
+    from safety_monitor.learning.train import TrainConfig
+
+    with pytest.raises(InvalidConfigError) as refused:
+        TrainConfig(**change)  # type: ignore[arg-type]
+    assert refused.value.field == field, str(refused.value)
+
+
+def test_the_lead_time_frame_defaults_to_what_the_feature_set_allows() -> None:
+    from safety_monitor.learning.train import TrainConfig
+
+    assert TrainConfig(feature_set="sagittal").lead_time_frame == "midsole"
+    assert TrainConfig().lead_time_frame == "dcm"
+
+
+def test_a_training_set_without_falls_is_refused_for_what_it_lacks(small_dataset: Path) -> None:
+    import dataclasses
+
+    import pyarrow as pa
+
+    from robots.errors import InvalidConfigError
+    from tests.safety_monitor.conftest import SMALL
+
+    dataset = load_dataset(small_dataset)
+    safe = {int(e["episode_index"]) for e in dataset.episodes if not e["fell"]}
+    rows = np.isin(dataset.table.column("episode_index").to_numpy(), sorted(safe))
+    only_safe = dataclasses.replace(
+        dataset,
+        episodes=[e for e in dataset.episodes if int(e["episode_index"]) in safe],
+        table=dataset.table.filter(pa.array(rows)),
+    )
+    with pytest.raises(InvalidConfigError, match="no falling") as refused:
+        train(only_safe, dataclasses.replace(SMALL, test_count=2), log=None)
+    assert refused.value.field == "data"
