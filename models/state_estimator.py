@@ -310,14 +310,16 @@ class StateEstimator:
         computed through the corrected orientation; ``self._level.T`` takes them back to the IMU's
         own, whose mean m is E e_z for the IMU's world-side error E (the soles flat, the floor
         level). The correction is E's inverse, E the shortest rotation from e_z to m."""
-        normals = self._normal_sum + sum(self._level.T @ self.data.oMf[f].rotation[:, 2] for f in self._sole_ids)
+        normals = self._normal_sum.copy()
+        for frame in self._sole_ids:  # added one by one, in this order: the same bits as ever
+            normals += self._level.T @ self.data.oMf[frame].rotation[:, 2]
         m = normals / np.linalg.norm(normals)
         tilt = math.acos(min(1.0, max(-1.0, float(m[2]))))
         if tilt > self.config.level_max_rad:  # no mounting tilt: a wrong convention or frame
             self._level_refusal = (
                 f"imu_orientation puts the loaded soles {math.degrees(tilt):.0f} deg from vertical while levelling "
                 f"(level_max_rad {self.config.level_max_rad:g}): an orientation in another convention or frame? "
-                "SensorReadings takes x y z w, MuJoCo's and Eigen's coefficient order is w x y z"
+                "SensorReadings takes x y z w (MuJoCo's order is w x y z)"
             )
             raise InvalidStateError(self._level_refusal, "imu_orientation")
         self._normal_sum = normals

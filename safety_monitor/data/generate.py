@@ -355,9 +355,10 @@ def _refuse_other_request(out: Path, request_path: Path, wanted: dict[str, objec
         raise InvalidConfigError(f"{request_path} cannot be read: choose another --out", "out")
     for key in ("format_version", "library_version"):
         if found.get(key) != wanted[key]:
+            begun = f"{key.replace('_', ' ')} {found[key]}" if key in found else f"a version that recorded no {key}"
             raise InvalidConfigError(
-                f"{out} was begun by {key.replace('_', ' ')} {found.get(key, 'before 0.1.0')}, this is "
-                f"{wanted[key]}: finish it with that version or generate it again into another --out",
+                f"{out} was begun by {begun}, this is {key.replace('_', ' ')} {wanted[key]}: finish it with that "
+                "version or generate it again into another --out",
                 "out",
             )
     differ = sorted(k for k in set(found) | set(wanted) if found.get(k) != wanted.get(k))

@@ -251,6 +251,18 @@ def _f(value: Any, digits: int = 2) -> str:
     return "n/a" if value is None else f"{value:.{digits}f}"
 
 
+def _fpr_cell(summary: dict[str, Any]) -> str:
+    """The FPR and its 95 % upper bound; "n/a" for a group with no safe trajectory (no rate)."""
+    if summary.get("safe") == 0:
+        return "n/a"
+    return f"{_f(summary['fpr'], 3)} ({_f(summary['fpr_upper_95'], 3)})"
+
+
+def _rate(summary: dict[str, Any], key: str, of: str) -> str:
+    """A rate, "n/a" where its denominator (the safe or unsafe trajectories) is 0."""
+    return "n/a" if summary.get(of) == 0 else _f(summary[key], 3)
+
+
 def _row(*cells: object) -> str:
     return "| " + " | ".join(str(c) for c in cells) + " |"
 
@@ -280,8 +292,8 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
                 _f(r["mean_lead_time_s"]),
                 _f(r["min_lead_time_s"]),
                 _f(r["mean_response_time_s"]),
-                f"{_f(r['fpr'], 3)} ({_f(r.get('fpr_upper_95'), 3)})",
-                _f(r["fnr"], 3),
+                _fpr_cell(r),
+                _rate(r, "fnr", "unsafe"),
                 _f(r["fpr_whole_trajectory"], 3),
             )
         )
@@ -371,12 +383,12 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
                         name,
                         group,
                         f"{g['safe']} / {g['unsafe']}",
-                        f"{_f(g['fpr'], 3)} ({_f(g['fpr_upper_95'], 3)})",
-                        _f(g["fnr"], 3),
+                        _fpr_cell(g),
+                        _rate(g, "fnr", "unsafe"),
                         f"{_f(g['mean_lead_time_s'])} / {_f(g['min_lead_time_s'])}",
                         f"{_f(acc.get('[0,1]'))} / {_f(acc.get('(1,2]'))}",
                         _f(reg.get("max_abs_error_s"), 3),
-                        f"{_f(cp['fpr'], 3)} / {_f(cp['fnr'], 3)} / {_f(cp['mean_lead_time_s'])}",
+                        f"{_rate(cp, 'fpr', 'safe')} / {_rate(cp, 'fnr', 'unsafe')} / {_f(cp['mean_lead_time_s'])}",
                     )
                 )
     return "\n".join(out) + "\n"

@@ -33,10 +33,12 @@ from controller.state_source import EstimatedState
 from robots import load_spec
 from robots.errors import InvalidConfigError
 from robots.numbers import is_number
+from robots.scene import build_scene
 from robots.spec import RobotSpec
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.faults import Push
 from safety_monitor.data.protocol import FAULT_TYPES
+from safety_monitor.data.runner import body_id
 from safety_monitor.data.states import check_state
 from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
@@ -71,7 +73,11 @@ class Scenario:
 
     def __post_init__(self) -> None:
         check_state(self.state)
-        load_spec(self.robot)  # an unknown robot: UnknownRobotError, field robot (a body: when run)
+        spec = load_spec(self.robot)  # an unknown robot: UnknownRobotError, field robot
+        if self.body is not None:
+            if not isinstance(self.body, str):
+                raise InvalidConfigError(f"body must be a link's name, got {self.body!r}", "body")
+            body_id(build_scene(spec), self.body)  # the runner's check, now rather than when run
         if self.fault not in FAULT_TYPES:
             raise InvalidConfigError(f"unknown fault {self.fault!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
         for name, value in (

@@ -119,6 +119,8 @@ def test_bad_scenarios_name_the_field() -> None:
         ({"seed": 1.5}, "seed"),
         ({"seed": True}, "seed"),
         ({"direction_deg": "90"}, "direction_deg"),
+        ({"body": "no_such_link"}, "body"),  # when built, not when run
+        ({"body": 3}, "body"),
     ):
         with pytest.raises(InvalidConfigError) as bad:
             Scenario("talos", "abrupt", 100.0, **kwargs)  # type: ignore[arg-type]
