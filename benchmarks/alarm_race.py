@@ -74,10 +74,12 @@ def race(model: FallPredictor, episodes: Sequence[Episode]) -> dict[str, Any]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--model", required=True)
-    parser.add_argument("--data", action="append", required=True, help="a test set (repeatable)")
+    parser.add_argument("--data", action="append", default=[], help="a test set (repeatable)")
     parser.add_argument("--held-out", help="a training set: its held-out test and intermittent episodes")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
+    if not args.data and not args.held_out:
+        parser.error("give a test set (--data) or a training set (--held-out)")
     model = load_predictor(args.model)
     names = FEATURE_SETS[model.feature_set].classifier
     sets: dict[str, list[Episode]] = {}

@@ -24,7 +24,7 @@ from models.support_polygon import hull_vertices, polygon_edges, signed_distance
 from models.whole_body import WholeBodyConfig
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
-from robots.spec import RobotSpec
+from robots.spec import RobotSpec, check_spec
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -66,6 +66,9 @@ class FeatureExtractor:
     def __init__(
         self, spec: RobotSpec, config: WholeBodyConfig | None = None, capture_point_margin: bool = True
     ) -> None:
+        check_spec(spec)
+        if config is not None and not isinstance(config, WholeBodyConfig):
+            raise InvalidConfigError(f"config must be a WholeBodyConfig, got {type(config).__name__}", "config")
         self.config = config or WholeBodyConfig()
         self.capture_point_margin = capture_point_margin
         self.model = build_pinocchio_model(spec)

@@ -13,6 +13,7 @@ import numpy as np
 
 from models.linalg import cross3
 from models.state import RobotState
+from robots.errors import InvalidStateError
 from robots.scene import Scene
 
 
@@ -24,6 +25,7 @@ class MujocoStateReader:
         model = scene.model
         self._nq = 7 + len(scene.joint_names)
         self._nv = 6 + len(scene.joint_names)
+        self._model_nq = int(model.nq)
         self._root_qpos = int(model.jnt_qposadr[model.body_jntadr[scene.base_body_id]])
         self._root_dof = int(model.jnt_dofadr[model.body_jntadr[scene.base_body_id]])
         self._force6 = np.zeros(6)
@@ -47,6 +49,12 @@ class MujocoStateReader:
 
     def configuration(self, data: mujoco.MjData) -> np.ndarray:
         """q in Pinocchio's convention."""
+        if data.qpos.shape[0] != self._model_nq:  # another scene's data (another robot's)
+            raise InvalidStateError(
+                f"data has {data.qpos.shape[0]} qpos, this {self.scene.spec.name} scene {self._model_nq}: "
+                "MjData of another model",
+                "data",
+            )
         return data.qpos[self._q_index]
 
     def velocity(self, data: mujoco.MjData) -> np.ndarray:
@@ -63,9 +71,11 @@ class MujocoStateReader:
         When the sole box is the only colliding geom of its body (true of our scenes), the wrench is
         the body's external contact wrench ``cfrc_ext`` (one ``mj_rnePostConstraint``, ~2 us);
         otherwise the contacts on the sole geom are summed one by one. Both use the contact
-        forces of the last step, with the positions they were computed at.
+        forces of the last step, with the positions they were computed at. ``cfrc_ext`` also
+        holds the force applied to the body (``xfrc_applied``: a push on a foot, the viewer's
+        drag): while one acts on a foot the contacts are summed, so it never reads as contact.
         """
-        if not self._sole_owns_body:
+        if not self._sole_owns_body or data.xfrc_applied[self._sole_bodies].any():
             return self.sole_wrenches_from_contacts(data)
         mujoco.mj_rnePostConstraint(self.scene.model, data)
         wrenches = np.empty((2, 6))
@@ -122,6 +132,16 @@ class MujocoStateReader:
 
     def write_configuration(self, data: mujoco.MjData, q: np.ndarray, v: np.ndarray | None = None) -> None:
         """Set MjData's qpos (and qvel) from Pinocchio-convention q (and v)."""
+        for name, value, size in (("q", q, self._nq), ("v", v, self._nv)):
+            if value is None and name == "v":
+                continue
+            array = np.asarray(value)
+            if array.shape != (size,) or array.dtype.kind not in "fi" or not np.isfinite(array).all():
+                raise InvalidStateError(
+                    f"{name} must be {size} finite numbers for {self.scene.spec.name}, got shape {array.shape}", name
+                )
+        if data.qpos.shape[0] != self._model_nq:
+            raise InvalidStateError(f"data is MjData of another model than this {self.scene.spec.name} scene", "data")
         a = self._root_qpos
         data.qpos[a : a + 3] = q[:3]
         data.qpos[a + 3] = q[6]

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.errors import InvalidStateError
+from robots.numbers import is_number
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,8 @@ class RobotState:
         """Raise :class:`InvalidStateError` naming the first field of wrong size or non-finite."""
         if self._plausible(nq, nv):
             return
+        if not is_number(self.time_s):
+            raise InvalidStateError(f"time_s must be a number, got {self.time_s!r:.40}", "time_s")
         if not np.isfinite(self.time_s):
             raise InvalidStateError("time_s is not finite", "time_s")
         for name, value, shape in (
@@ -46,6 +49,8 @@ class RobotState:
             ("sole_wrenches", self.sole_wrenches, (2, 6)),
             ("tau", self.tau, (nv - 6,)),
         ):
+            if not isinstance(value, np.ndarray) or value.dtype.kind != "f":  # Pinocchio takes float64 arrays only
+                raise InvalidStateError(f"{name} must be a floating-point numpy array", name)
             if np.shape(value) != shape:
                 raise InvalidStateError(f"{name} has shape {np.shape(value)}, expected {shape}", name)
             if not np.isfinite(value).all():
@@ -73,5 +78,7 @@ class RobotState:
             return False
         qw = q[3:7].tolist()
         norm_sq = qw[0] * qw[0] + qw[1] * qw[1] + qw[2] * qw[2] + qw[3] * qw[3]
+        if not (q.dtype.kind == v.dtype.kind == w.dtype.kind == tau.dtype.kind == "f" and is_number(self.time_s)):
+            return False
         total = float(q.sum()) + float(v.sum()) + float(w.sum()) + float(tau.sum()) + float(self.time_s)
         return math.isfinite(total) and abs(norm_sq - 1.0) < 1e-3

@@ -43,6 +43,10 @@ from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg
 from robots.spec import RobotSpec
 
 GRAVITY_MPS2 = 9.81
+# Levelling updates in a row whose soles say the orientation is impossible, after which every
+# reading is refused until reset (one is a glitch; the first reading, with no estimate to hold,
+# raises each time instead).
+LEVEL_STRIKES = 3
 
 
 @dataclass(frozen=True)
@@ -161,6 +165,7 @@ class StateEstimator:
         self._normal_sum = np.zeros(3)
         self._start_s = 0.0
         self._level_refusal: str | None = None  # why levelling refused the IMU's orientation
+        self._level_strikes = 0  # levelling updates in a row that refused it
         self._behind: list[float] = []  # stamps in a row before the clock (see clock_resync_readings)
         self.clock_resyncs = 0  # times the stamps were taken as a new clock
 
@@ -187,6 +192,7 @@ class StateEstimator:
         self._level = np.eye(3)
         self._normal_sum = np.zeros(3)
         self._level_refusal = None
+        self._level_strikes = 0
         self._behind = []
 
     # -- the estimate --------------------------------------------------------------------------------
@@ -207,8 +213,8 @@ class StateEstimator:
         plugin is, takes the held estimate for that tick). Refused the same way: a stamp before
         the last fused one (``time_s``; see ``clock_resync_readings`` for a clock set back) and,
         while levelling, an orientation that puts the loaded soles past ``level_max_rad`` from
-        vertical (``imu_orientation``: another quaternion order or frame), which holds every
-        later reading until :meth:`reset`. Before any estimate there is none to hold: the first
+        vertical (``imu_orientation``: another quaternion order or frame); three such in a row
+        hold every later reading until :meth:`reset`. Before any estimate there is none to hold: the first
         reading's refusal raises :class:`~robots.errors.InvalidStateError` naming the field.
         """
         try:
@@ -246,6 +252,7 @@ class StateEstimator:
                 f"time_s {time_s:.6f} s is before the last fused reading's {self._time_s:.6f} s", "time_s"
             )
         self._behind.clear()
+        self._start_s += time_s - self._time_s  # the levelling window does not start again
         self._time_s = time_s
         self.clock_resyncs += 1
 
@@ -316,12 +323,16 @@ class StateEstimator:
         m = normals / np.linalg.norm(normals)
         tilt = math.acos(min(1.0, max(-1.0, float(m[2]))))
         if tilt > self.config.level_max_rad:  # no mounting tilt: a wrong convention or frame
-            self._level_refusal = (
+            reason = (
                 f"imu_orientation puts the loaded soles {math.degrees(tilt):.0f} deg from vertical while levelling "
                 f"(level_max_rad {self.config.level_max_rad:g}): an orientation in another convention or frame? "
                 "SensorReadings takes x y z w (MuJoCo's order is w x y z)"
             )
-            raise InvalidStateError(self._level_refusal, "imu_orientation")
+            self._level_strikes += 1
+            if self._level_strikes >= LEVEL_STRIKES and self.last_state is not None:
+                self._level_refusal = reason  # not one glitch: every reading from now on, until reset
+            raise InvalidStateError(reason, "imu_orientation")
+        self._level_strikes = 0
         self._normal_sum = normals
         skew = pin.skew(np.array([-m[1], m[0], 0.0]))  # [e_z x m]x
         error = np.eye(3) + skew + skew @ skew / (1.0 + m[2])

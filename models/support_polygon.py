@@ -69,7 +69,10 @@ def _closest_on_edges(edges: list[Edge], px: float, py: float) -> tuple[float, f
 
 def signed_distance_to_edges(edges: list[Edge], px: float, py: float) -> float:
     """Distance from (px, py) to the edge of the polygon of ``edges`` [m]: positive inside,
-    negative out; -inf for no edges (a point or segment has no inside)."""
+    negative out; -inf for no edges (a point or segment has no inside); NaN for a point that is
+    not finite (a NaN compares false with every edge: it read as +inf, infinitely safe)."""
+    if not (math.isfinite(px) and math.isfinite(py)):
+        return math.nan
     if not edges:
         return float("-inf")
     _, _, best, inside = _closest_on_edges(edges, px, py)

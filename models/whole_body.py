@@ -7,6 +7,7 @@ the support polygon, the instantaneous capture point and the margins of ZMP and 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,8 +19,9 @@ from models.linalg import cross3, heading_rad
 from models.state import RobotState
 from models.support_polygon import SupportPolygon
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
-from robots.spec import RobotSpec
+from robots.spec import RobotSpec, check_spec
 
 
 @dataclass(frozen=True)
@@ -35,20 +37,26 @@ class WholeBodyConfig:
     corner_contact_tolerance_m: float = 0.004
 
     def __post_init__(self) -> None:
-        if self.contact_force_n <= 0:
-            raise InvalidConfigError("contact_force_n must be positive", "contact_force_n")
-        if self.corner_contact_tolerance_m <= 0:
-            raise InvalidConfigError("corner_contact_tolerance_m must be positive", "corner_contact_tolerance_m")
+        for name in ("contact_force_n", "corner_contact_tolerance_m"):
+            value = getattr(self, name)  # NaN loaded no sole ever: the ZMP stayed the CoM's projection
+            if not (is_number(value) and math.isfinite(value) and value > 0):
+                raise InvalidConfigError(f"{name} must be a finite positive number, got {value!r}", name)
 
 
 @dataclass(frozen=True)
 class BalanceState:
     """Balance quantities of one state. Positions in the world frame [m] unless named otherwise.
 
-    The mid-sole frame has its origin halfway between the two sole frames, on the ground, its
-    x axis along the floating base's heading and z up: the paper's "world frame between the
-    toes". The heading is the base's, not the soles' mean: when a falling robot's feet spin
-    apart (seen: one foot yawed by +112 deg, the other by -68 deg) the soles' mean heading flips
+    The mid-sole frame has its origin halfway between the two sole frames, its x axis along the
+    floating base's heading and z up: the paper's "world frame between the toes". Its height,
+    the mean of the two soles', is the "ground" of the ZMP's plane, the capture point's
+    pendulum and the ``com_z_m`` feature: the floor while both soles are on it, half a lifted
+    sole's height above it otherwise (a swing, a fall that lifts a foot). There the ZMP is off
+    the floor's centre of pressure by that height times the horizontal over the normal force
+    (a trial measured 6-9 mm in G1's swing, 9-40 mm while Talos tipped before a fall); the
+    networks were trained on the same definition. The heading is the base's, not the soles'
+    mean: when a falling robot's feet spin apart (seen: one foot yawed by +112 deg, the other
+    by -68 deg) the soles' mean heading flips
     by pi from one sample to the next, while the pelvis turns smoothly; standing, the two agree
     to the hip yaw. See :func:`heading_rad`.
     """
@@ -64,7 +72,7 @@ class BalanceState:
     sole_normal_forces_n: np.ndarray  # (2,)
     sole_cops: np.ndarray  # (2, 3) per-sole CoP, NaN for an unloaded sole
     sole_flat: np.ndarray  # (2,) bool: loaded with all four corners on the ground
-    zmp: np.ndarray  # (3,) on the ground; the CoM projection when nothing is loaded
+    zmp: np.ndarray  # (3,) on the mid-sole frame's plane (see above); the CoM projection when nothing is loaded
     contact_point: np.ndarray  # (3,) ZMP while the loaded soles are flat, else the rotation edge
     support_polygon: SupportPolygon
     in_contact: bool
@@ -86,7 +94,9 @@ class WholeBodyModel:
     """Pinocchio model of one robot, updated from robot states."""
 
     def __init__(self, spec: RobotSpec, config: WholeBodyConfig | None = None) -> None:
-        self.spec = spec
+        if config is not None and not isinstance(config, WholeBodyConfig):
+            raise InvalidConfigError(f"config must be a WholeBodyConfig, got {type(config).__name__}", "config")
+        self.spec = check_spec(spec)
         self.config = config or WholeBodyConfig()
         self.model = build_pinocchio_model(spec)
         self.data = self.model.createData()

@@ -20,7 +20,7 @@ def load_spec(name: str) -> RobotSpec:
     """The spec of a robot by name (``talos`` or ``g1``)."""
     try:
         return ROBOTS[name]
-    except KeyError:
+    except (KeyError, TypeError):  # TypeError: an unhashable name (a list)
         raise UnknownRobotError(f"unknown robot {name!r}; known robots: {', '.join(sorted(ROBOTS))}", "robot") from None
 
 

@@ -9,7 +9,7 @@ import pinocchio as pin
 
 from robots.data_path import robot_file
 from robots.errors import InvalidConfigError
-from robots.spec import RobotSpec
+from robots.spec import RobotSpec, check_spec
 
 
 @lru_cache(maxsize=8)
@@ -33,7 +33,7 @@ def _cached_model(spec: RobotSpec) -> pin.Model:
 
 def build_pinocchio_model(spec: RobotSpec) -> pin.Model:
     """A free-flyer Pinocchio model of the robot, sole frames included (a fresh copy)."""
-    return pin.Model(_cached_model(spec))
+    return pin.Model(_cached_model(check_spec(spec)))
 
 
 def robot_mass_kg(spec: RobotSpec) -> float:
@@ -53,6 +53,7 @@ def standing_configuration(spec: RobotSpec, model: pin.Model | None = None) -> n
     ``spec.posture``; the base is lowered or raised so that the mean sole height is zero and
     levelled so that the soles are flat.
     """
+    check_spec(spec)
     model = model or build_pinocchio_model(spec)
     q = pin.neutral(model)
     if spec.srdf is not None:

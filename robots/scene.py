@@ -21,7 +21,7 @@ import pinocchio as pin
 from robots.data_path import resolve_package_uri, robot_file
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
-from robots.spec import RobotSpec
+from robots.spec import RobotSpec, check_spec
 
 # Robot geoms have contype ROBOT and conaffinity FLOOR; the floor the reverse. MuJoCo collides two
 # geoms when (contype1 & conaffinity2) or (contype2 & conaffinity1): robot-floor only.
@@ -236,7 +236,7 @@ def _add_checker_floor(spec: mujoco.MjSpec, floor: mujoco.MjsGeom) -> None:
 @lru_cache(maxsize=8)
 def build_scene(spec: RobotSpec) -> Scene:
     """Compile the MuJoCo scene of ``spec`` (cached per spec: MjModel is read-only here)."""
-    return _compile(spec, visual=False)
+    return _compile(check_spec(spec), visual=False)
 
 
 @lru_cache(maxsize=2)  # 35-85 MB each (the meshes): one per robot

@@ -137,3 +137,14 @@ class RobotSpec:
         """The links the protocol pushes, the torso first (the torso alone when ``push_links`` is
         empty)."""
         return (self.torso_link, *(link for link in self.push_links if link != self.torso_link))
+
+
+def check_spec(spec: object, field: str = "spec") -> RobotSpec:
+    """``spec`` if it is a :class:`RobotSpec`; else an error naming ``field`` (a robot's name
+    where its spec belongs read as "'str' object has no attribute 'urdf'")."""
+    from robots.errors import InvalidConfigError
+
+    if not isinstance(spec, RobotSpec):
+        hint = f": load_spec({spec!r}) gives the spec" if isinstance(spec, str) else ""
+        raise InvalidConfigError(f"{field} must be a RobotSpec, got {type(spec).__name__}{hint}", field)
+    return spec

@@ -314,7 +314,7 @@ def generate(
     lines = "".join(json.dumps(e) + "\n" for e in all_meta)
     write_atomic_bytes(meta / "episodes.jsonl", lines.encode())
     write_atomic_bytes(meta / "info.json", json.dumps(info, indent=2).encode())
-    progress_path.unlink()  # info.json's shard_sha256 holds the digests now
+    progress_path.unlink(missing_ok=True)  # info.json's shard_sha256 holds the digests now
     return GenerationSummary(
         str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type, replaced
     )
@@ -330,10 +330,11 @@ def _digests_json(digests: dict[str, str]) -> bytes:
 
 
 def _recorded_digests(meta: Path) -> dict[str, str]:
-    """The shard digests recorded by the run that this one resumes: a finished set's info.json,
-    else the progress file; a record that cannot be read checks nothing (each shard is still read
-    and validated whole)."""
-    for name, key in (("info.json", "shard_sha256"), (PROGRESS_FILE, None)):
+    """The shard digests recorded by the run that this one resumes: the progress file where there
+    is one (the newest record: a run seeds it from the shards it kept), else a finished set's
+    info.json; a record that cannot be read checks nothing (each shard is still read and
+    validated whole)."""
+    for name, key in ((PROGRESS_FILE, None), ("info.json", "shard_sha256")):
         try:
             record = json.loads((meta / name).read_text())
         except (OSError, ValueError):

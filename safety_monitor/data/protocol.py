@@ -91,6 +91,11 @@ class FaultProtocol:
     link_thresholds_n: dict[str, dict[str, list[tuple[float, float]]]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        for name, value in vars(self).items():  # NumPy scalars as Python floats: the protocol is JSON
+            if isinstance(value, np.generic) and is_number(value):
+                object.__setattr__(self, name, float(value))
+            elif isinstance(value, tuple | list) and any(isinstance(x, np.generic) for x in value):
+                object.__setattr__(self, name, tuple(float(x) if is_number(x) else x for x in value))
         if self.directions not in DIRECTIONS:
             raise InvalidConfigError(
                 f"unknown directions {self.directions!r}; use one of {', '.join(DIRECTIONS)}", "directions"

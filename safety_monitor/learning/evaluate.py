@@ -294,7 +294,7 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
                 _f(r["mean_response_time_s"]),
                 _fpr_cell(r),
                 _rate(r, "fnr", "unsafe"),
-                _f(r["fpr_whole_trajectory"], 3),
+                _rate(r, "fpr_whole_trajectory", "safe"),
             )
         )
     out += [
@@ -358,8 +358,8 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
                     label,
                     _f(b["mean_lead_time_s"]),
                     _f(b["mean_response_time_s"]),
-                    _f(b["fpr"], 3),
-                    _f(b["fnr"], 3),
+                    _rate(b, "fpr", "safe"),
+                    _rate(b, "fnr", "unsafe"),
                 )
             )
     for field, title in (("by_sector", "azimuth sector of the (last) fault [deg]"), ("by_link", "pushed link")):

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -210,9 +211,10 @@ def _check_out(out: Path, files: set[str]) -> None:
         raise InvalidConfigError(f"{out} is a file; --onnx takes a directory", "onnx")
     if not out.is_dir():
         return
+    stale = []
     for path in sorted(out.iterdir()):
-        if any(path.name.startswith(f".{file}.") for file in files) and path.is_file():
-            path.unlink()  # a temporary of an interrupted export
+        if path.is_file() and any(re.fullmatch(rf"\.{re.escape(file)}\.[a-z0-9_]{{8}}", path.name) for file in files):
+            stale.append(path)  # mkstemp's name for a temporary of an interrupted export
             continue
         if path.name not in files or not path.is_file():
             raise InvalidConfigError(
@@ -220,6 +222,8 @@ def _check_out(out: Path, files: set[str]) -> None:
                 "(or an earlier export, whose four files are replaced)",
                 "onnx",
             )
+    for path in stale:  # only once the folder is accepted
+        path.unlink(missing_ok=True)
 
 
 def _config_name(network: str) -> str:

@@ -89,7 +89,8 @@ class TrainConfig:
     # models.dcm_frame). Measured on Talos's and G1's omnidirectional sets (docs/experiments.md):
     # the lead-time components gain in accuracy and error; the classifier's lead is robot-dependent.
     classifier_frame: str = "midsole"
-    # None: "dcm" for the omni feature sets, "midsole" for the sagittal ones (dcm needs the frontal plane).
+    # None: "dcm" for the omni feature sets, "midsole" for the sagittal ones (dcm needs the frontal plane),
+    # resolved when built: dataclasses.replace(config, feature_set=...) keeps it; pass lead_time_frame=None too.
     lead_time_frame: str = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:

@@ -70,9 +70,10 @@ def check_model_directory(directory: str | Path, field: str = "out") -> None:
 
 def save_predictor(model: FallPredictor, directory: str | Path, keep_report: bool = False) -> Path:
     """Write ``model`` into ``directory`` (model.json and weights.npz, each atomically). A report
-    found there (report.md, report.json, figure.png) describes the model saved before, so it is
-    removed first, unless ``keep_report``: the caller saves the same model again (its false-alarm
-    curve added) and the report still describes it."""
+    found there (report.md, report.json, figure.png) describes the model saved before: once the
+    new one is written it is removed if the model differs (other weights or metadata), unless
+    ``keep_report``: the caller saves the same model with something added (its false-alarm
+    curve) and the report still describes it. A save that fails leaves the report."""
     from safety_monitor import __version__
 
     try:  # a model with NaN weights or a threshold of 1 is refused before anything is written
@@ -82,9 +83,7 @@ def save_predictor(model: FallPredictor, directory: str | Path, keep_report: boo
     check_model_directory(directory, "directory")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    if not keep_report:
-        for name in REPORT_FILES:
-            (directory / name).unlink(missing_ok=True)
+    before = _saved_model(directory)
     arrays = {f"{net}/{name}": value for net in _NETS for name, value in getattr(model, net).items()}
     with atomic_path(directory / "weights.npz") as tmp:
         with tmp.open("wb") as file:  # a file object: np.savez adds no ".npz" to the name
@@ -125,7 +124,39 @@ def save_predictor(model: FallPredictor, directory: str | Path, keep_report: boo
     }
     meta["meta_sha256"] = meta_digest(meta)
     write_atomic_bytes(directory / "model.json", json.dumps(meta, indent=1).encode())
+    if not keep_report and not _same_model(before, meta, arrays):
+        for name in REPORT_FILES:
+            (directory / name).unlink(missing_ok=True)
     return directory
+
+
+_NOT_COMPARED = ("meta_sha256", "weights_sha256", "library_version")  # the npz's bytes carry a time stamp
+
+
+def _saved_model(directory: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]] | None:
+    """The model.json and weights already in ``directory``; None where they cannot be read."""
+    try:
+        meta = json.loads((directory / "model.json").read_text())
+        with np.load(directory / "weights.npz", allow_pickle=False) as weights:
+            arrays = {name: weights[name] for name in weights.files}
+    except (OSError, ValueError, KeyError):
+        return None
+    return (meta, arrays) if isinstance(meta, dict) else None
+
+
+def _compared(meta: dict[str, Any]) -> str:
+    return json.dumps({k: v for k, v in meta.items() if k not in _NOT_COMPARED}, sort_keys=True)
+
+
+def _same_model(
+    before: tuple[dict[str, Any], dict[str, np.ndarray]] | None, meta: dict[str, Any], arrays: dict[str, np.ndarray]
+) -> bool:
+    if before is None:
+        return False
+    old_meta, old_arrays = before
+    if _compared(old_meta) != _compared(meta):
+        return False
+    return old_arrays.keys() == arrays.keys() and all(np.array_equal(old_arrays[k], arrays[k]) for k in arrays)
 
 
 def meta_digest(meta: dict[str, Any]) -> str:

@@ -235,12 +235,25 @@ def test_an_orientation_in_the_other_quaternion_order_is_refused_while_levelling
     with pytest.raises(InvalidStateError, match="x y z w") as refused:
         StateEstimator(TALOS).update(wxyz)
     assert refused.value.field == "imu_orientation"
-    # Unloaded at first, the mistake is caught when the soles load, and held from then on.
+    # Unloaded at first, the mistake is caught when the soles load; three in a row, and it is
+    # held from then on, even once the levelling window has passed.
     estimator = StateEstimator(TALOS)
     first = estimator.update(dataclasses.replace(wxyz, sole_wrenches=np.zeros((2, 6))))
     for k in range(1, 4):
         assert estimator.update(dataclasses.replace(wxyz, time_s=0.002 * k)) is first
-    assert estimator.refused == {"imu_orientation": 3}
+    assert estimator.update(dataclasses.replace(upright, time_s=0.5)) is first
+    assert estimator.refused == {"imu_orientation": 4}
+    # One glitched orientation while levelling is refused, and the next good one fused.
+    glitched = StateEstimator(TALOS)
+    glitched.update(upright)
+    assert glitched.update(dataclasses.replace(wxyz, time_s=0.002)) is glitched.last_state
+    assert glitched.update(dataclasses.replace(upright, time_s=0.004)).time_s == 0.004
+    # A first reading that is wrong raises each time, and a good one after it starts the estimate.
+    fresh = StateEstimator(TALOS)
+    for _ in range(4):
+        with pytest.raises(InvalidStateError):
+            fresh.update(wxyz)
+    assert fresh.update(dataclasses.replace(upright, time_s=0.002)).time_s == 0.002
     # A tilt within what levelling is for (0.1 rad) is learnt, not refused.
     tilted = pin.Quaternion(pin.utils.rpyToMatrix(0.1, 0.0, 0.0)).coeffs()
     StateEstimator(TALOS).update(dataclasses.replace(upright, imu_orientation=np.array(tilted)))

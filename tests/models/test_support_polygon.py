@@ -72,3 +72,11 @@ def test_the_nearest_point_of_a_box_is_the_clamp() -> None:
     edges = polygon_edges([(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.0, 1.0)])
     for px, py in ((3.0, 0.5), (3.0, 2.0), (-1.0, -1.0), (1.0, -0.5), (0.5, 0.5)):
         assert nearest_point_in_polygon(edges, px, py) == pytest.approx((min(max(px, 0), 2), min(max(py, 0), 1)))
+
+
+def test_a_point_that_is_not_finite_has_no_distance() -> None:
+    """A NaN compares false with every edge: it read as +inf, infinitely safe (a capture-point
+    margin of +inf from one NaN velocity)."""
+    polygon = SupportPolygon.from_points(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]]))
+    for point in ([np.nan, np.nan], [np.nan, 5.0], [np.inf, 0.5]):
+        assert np.isnan(polygon.signed_distance(np.array(point)))

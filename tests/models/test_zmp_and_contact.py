@@ -92,6 +92,10 @@ def test_unloaded_robot_is_not_in_contact() -> None:
         ("sole_wrenches", lambda s, n: dataclasses.replace(s, sole_wrenches=np.full((2, 6), np.inf))),
         ("tau", lambda s, n: dataclasses.replace(s, tau=np.zeros(5))),
         ("time_s", lambda s, n: dataclasses.replace(s, time_s=float("nan"))),
+        ("time_s", lambda s, n: dataclasses.replace(s, time_s=None)),
+        ("time_s", lambda s, n: dataclasses.replace(s, time_s="0.1")),
+        ("q", lambda s, n: dataclasses.replace(s, q=s.q.tolist())),  # Pinocchio refused it, unnamed
+        ("q", lambda s, n: dataclasses.replace(s, q=s.q.astype(complex))),
     ],
 )
 def test_bad_state_names_the_field(field: str, change) -> None:  # type: ignore[no-untyped-def]
@@ -107,3 +111,37 @@ def test_sole_wrench_fast_path_equals_the_contact_sum(spec: RobotSpec) -> None:
     _, data, reader, _ = settle(spec, duration_s=1.0)
     assert reader._sole_owns_body  # our scenes: the sole box is the foot's only colliding geom
     np.testing.assert_allclose(reader.sole_wrenches(data), reader.sole_wrenches_from_contacts(data), atol=1e-9)
+
+
+def test_a_push_on_a_foot_is_no_contact_force(spec: RobotSpec) -> None:
+    """MuJoCo's cfrc_ext holds the force applied to a body besides its contacts: read as it was,
+    a 50 N push on a foot (or the viewer's drag) came out as 50 N of sole wrench."""
+    import mujoco
+
+    scene, data, reader, _ = settle(spec, duration_s=0.5)
+    foot = reader._sole_bodies[0]
+    data.xfrc_applied[foot, :3] = [50.0, 0.0, 0.0]
+    mujoco.mj_step(scene.model, data)
+    np.testing.assert_allclose(reader.sole_wrenches(data), reader.sole_wrenches_from_contacts(data), atol=1e-9)
+
+
+def test_a_reader_refuses_another_robots_data_and_bad_configurations() -> None:
+    from robots import G1
+    from robots.scene import build_scene
+
+    talos, g1 = build_scene(TALOS), build_scene(G1)
+    from models.mujoco_adapter import MujocoStateReader
+
+    for reader, data in ((MujocoStateReader(g1), talos.make_data()), (MujocoStateReader(talos), g1.make_data())):
+        with pytest.raises(InvalidStateError) as refused:
+            reader.read(data)
+        assert refused.value.field == "data"
+    reader, data = MujocoStateReader(talos), talos.make_data()
+    q = standing_configuration(TALOS)
+    for name, bad_q, bad_v in (("q", q[:-1], None), ("q", np.where(np.arange(len(q)) == 9, np.nan, q), None)):
+        with pytest.raises(InvalidStateError) as refused:
+            reader.write_configuration(data, bad_q, bad_v)
+        assert refused.value.field == name
+    with pytest.raises(InvalidStateError) as refused:
+        reader.write_configuration(data, q, np.zeros(3))
+    assert refused.value.field == "v"

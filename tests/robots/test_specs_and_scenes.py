@@ -83,3 +83,23 @@ def test_standing_configuration_puts_soles_flat_on_the_ground(spec: RobotSpec) -
         placement = data.oMf[model.getFrameId(sole.frame)]
         assert abs(placement.translation[2]) < 1e-3
         assert placement.rotation[:, 2] @ np.array([0, 0, 1]) > np.cos(0.01)
+
+
+def test_a_name_where_a_spec_belongs_is_refused_by_name() -> None:
+    from models.feature_extractor import FeatureExtractor
+    from models.whole_body import WholeBodyConfig, WholeBodyModel
+    from robots.errors import InvalidConfigError
+
+    for make in (WholeBodyModel, FeatureExtractor, build_scene, build_pinocchio_model, standing_configuration):
+        with pytest.raises(InvalidConfigError, match="load_spec") as refused:
+            make("g1")  # type: ignore[arg-type]
+        assert refused.value.field == "spec"
+    with pytest.raises(UnknownRobotError):
+        load_spec(["talos"])  # type: ignore[arg-type]
+    for bad in (
+        {"contact_force_n": float("nan")},
+        {"corner_contact_tolerance_m": float("inf")},
+        {"contact_force_n": "10"},
+    ):
+        with pytest.raises(InvalidConfigError):
+            WholeBodyConfig(**bad)  # type: ignore[arg-type]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -146,19 +146,24 @@ def test_export_never_overwrites_a_folder_that_is_no_export_and_replaces_all_fou
     export = tmp_path / "export"
     export_onnx(pretrained_dir("g1"), export)
     before = {p.name: p.read_bytes() for p in export.iterdir()}
-    real_replace = os.replace
+    (export / ".predictor.json.swp").write_text("an editor's")  # not ours: refused, and kept
+    with pytest.raises(InvalidConfigError, match="swp"):
+        export_onnx(pretrained_dir("talos"), export)
+    (export / ".predictor.json.swp").unlink()
+    (export / ".regressor.onnx.ab_c1234").write_text("")  # an interrupted export's temporary: removed
+    real_mkstemp = tempfile.mkstemp
     calls: list[object] = []
 
-    def failing_replace(src: object, dst: object) -> None:  # the first rename fails (EIO, ENOSPC)
-        calls.append(dst)
-        if len(calls) == 1:
+    def failing_mkstemp(*args: object, **kwargs: object) -> tuple[int, str]:  # the disk fills on the third file
+        calls.append(kwargs.get("prefix"))
+        if len(calls) == 3:
             raise OSError(28, "No space left on device")
-        real_replace(src, dst)  # type: ignore[arg-type]
+        return real_mkstemp(*args, **kwargs)  # type: ignore[call-overload,no-any-return]
 
-    monkeypatch.setattr(os, "replace", failing_replace)
+    monkeypatch.setattr(tempfile, "mkstemp", failing_mkstemp)
     with pytest.raises(InvalidConfigError, match="nothing replaced"):
         export_onnx(pretrained_dir("talos"), export)
-    monkeypatch.setattr(os, "replace", real_replace)
+    monkeypatch.setattr(tempfile, "mkstemp", real_mkstemp)
     assert {p.name: p.read_bytes() for p in export.iterdir()} == before  # G1's export whole, no temporaries
     export_onnx(pretrained_dir("talos"), export)  # an earlier export is replaced
     assert json.loads((export / "predictor.json").read_text())["robot"] == "talos"

@@ -538,15 +538,19 @@ def test_the_library_evaluate_refuses_another_robots_set_and_unnamed_sets(traine
 
 
 def test_saving_over_a_model_removes_the_report_of_the_model_before(trained: Path, tmp_path: Path) -> None:
+    import dataclasses
+
     target = tmp_path / "m"
     shutil.copytree(trained, target)
-    (target / "report.md").write_text("# the model before\n")
-    (target / "report.json").write_text("{}")
-    save_predictor(load_predictor(trained), target)
-    assert not (target / "report.md").exists() and not (target / "report.json").exists()
     (target / "report.md").write_text("# this model\n")
-    save_predictor(load_predictor(target), target, keep_report=True)  # the same model, saved again
+    save_predictor(load_predictor(target), target)  # the same model saved back: its report stays
     assert (target / "report.md").read_text() == "# this model\n"
+    other = load_predictor(trained)
+    save_predictor(dataclasses.replace(other, threshold=other.threshold + 0.001), target)
+    assert not (target / "report.md").exists()  # another model's now
+    (target / "report.md").write_text("# this model, its curve added\n")
+    save_predictor(dataclasses.replace(other, threshold=other.threshold + 0.002), target, keep_report=True)
+    assert (target / "report.md").exists()
 
 
 @pytest.mark.parametrize(
