@@ -100,7 +100,12 @@ class FeatureExtractor:
     def extract(
         self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray, out: np.ndarray
     ) -> np.ndarray:
-        """Fill ``out`` (``size``,) with the features of (q, v, sole wrenches (2, 6), tau); returns it."""
+        """Fill ``out`` (``size``,) with the features of (q, v, sole wrenches (2, 6), tau); returns it.
+
+        The monitor's per-sample path checks nothing: give it what :meth:`RobotState.validate`
+        passes (float arrays of this robot's sizes, finite, a unit x y z w quaternion), as the
+        monitors and the data recorder do first; anything else gives an error from inside or a
+        wrong number."""
         return self.margin(self.contact(self.body(q, v, tau, out), sole_wrenches, out), out)
 
     def support_margin(self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray) -> float:
