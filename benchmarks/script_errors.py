@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from robots.errors import SafetyMonitorError
+from safety_monitor.arguments import int_at_least
 
 
 def run_main(main: Callable[[], object]) -> None:
@@ -22,15 +23,7 @@ def run_main(main: Callable[[], object]) -> None:
         sys.exit(2)
 
 
-def positive_int(text: str) -> int:
-    """An argparse type: a whole number of at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
+positive_int = int_at_least(1)  # an argparse type: a whole number of at least 1
 
 
 def positive_float(text: str) -> float:

@@ -47,6 +47,7 @@ from script_errors import positive_float, run_main
 from controller.step_fallback import STEP_CONFIGS, STEP_LIMITS, StepConfig
 from models.capture_point import natural_frequency
 from robots import load_spec
+from robots.errors import SafetyMonitorError
 from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg, standing_configuration
 from safety_monitor.data.faults import ABRUPT_DURATION_S
 
@@ -74,6 +75,23 @@ def shuffle_bounds(
     return gain / grow, gain / (grow - 1.0)
 
 
+def _read_runs(path: Path) -> list[dict[str, object]]:
+    """The runs of one ``fallbacks --runs`` file: a line that is no JSON object with a robot is
+    refused by its number."""
+    rows = []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise SafetyMonitorError(f"{path}:{number} is no JSON ({exc.msg})", "runs") from None
+        if not (isinstance(row, dict) and isinstance(row.get("robot"), str)):
+            raise SafetyMonitorError(f"{path}:{number} is not a run of `safety-monitor fallbacks --runs`", "runs")
+        rows.append(row)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", help="JSON Lines files written by `safety-monitor fallbacks --runs`")
@@ -81,10 +99,10 @@ def main() -> None:
     parser.add_argument("--band-m", type=positive_float, default=0.05, help="width of a band of d [m]")
     args = parser.parse_args()
 
-    missing = [p for p in args.runs if not Path(p).is_file()]
-    if missing:
-        parser.error(f"no such file: {missing[0]}")
-    files = [[json.loads(line) for line in Path(p).read_text().splitlines()] for p in args.runs]
+    for path in map(Path, args.runs):
+        if not path.is_file():
+            parser.error(f"{path} is {'a folder' if path.is_dir() else 'no such file'}: give the JSON Lines file")
+    files = [_read_runs(Path(p)) for p in args.runs]
     robots = {row["robot"] for rows in files for row in rows}
     if len(robots) != 1:
         raise SystemExit(f"the files hold runs of {sorted(robots)}: give one robot's studies")

@@ -1,4 +1,5 @@
-"""Field checks shared by the fallbacks' configurations: each field of the type it declares.
+"""Field checks shared by the controller's configurations and parts: each field of the type it
+declares (the fallbacks' configurations, the standing gains), a task's weight and gains, a frame id.
 
 A range check written ``x < 0`` lets NaN through and one on a string raises a bare ``TypeError``:
 :func:`check_field_types` first refuses, naming the field, a float that is not a finite real
@@ -11,7 +12,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 
 
 def check_field_types(config: object) -> None:
@@ -28,15 +32,41 @@ def check_field_types(config: object) -> None:
             if not isinstance(value, bool):
                 raise InvalidConfigError(f"{f.name} must be True or False, got {value!r}", f.name)
         elif kind == "int":
-            if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
                 raise InvalidConfigError(f"{f.name} must be an integer, got {value!r}", f.name)
-        elif kind == "float":
-            number = isinstance(value, int | float) and not isinstance(value, bool)
-            if not (number and math.isfinite(value)):
-                raise InvalidConfigError(f"{f.name} must be a finite number, got {value!r}", f.name)
+        elif kind == "float" and not (is_number(value) and math.isfinite(value)):
+            raise InvalidConfigError(f"{f.name} must be a finite number, got {value!r}", f.name)
 
 
 def check_non_negative(config: object, names: tuple[str, ...]) -> None:
     for name in names:
         if getattr(config, name) < 0:
             raise InvalidConfigError(f"{name} must be non-negative", name)
+
+
+def check_weight(name: str, weight: object) -> float:
+    """A task's weight: a finite non-negative number, refused naming the task otherwise."""
+    if not (is_number(weight) and math.isfinite(weight) and weight >= 0):
+        raise InvalidConfigError(
+            f"task {name!r}: weight must be a finite non-negative number, got {weight!r}", "weight"
+        )
+    return float(weight)
+
+
+def check_gains(name: str, **gains: object) -> None:
+    """A task's PD gains: finite non-negative numbers, each refused by its name."""
+    for field, value in gains.items():
+        if not (is_number(value) and math.isfinite(value) and value >= 0):
+            raise InvalidConfigError(
+                f"task {name!r}: {field} must be a finite non-negative number, got {value!r}", field
+            )
+
+
+def check_frame_id(name: str, frame_id: object) -> int:
+    """A frame id (an integer; ``model.getFrameId(name)`` gives it) of task or contact ``name``; its
+    range is checked by the formulation that takes the part, against its model."""
+    if isinstance(frame_id, bool) or not isinstance(frame_id, int | np.integer):
+        raise InvalidConfigError(
+            f"{name!r}: frame_id must be a frame's index (model.getFrameId(name)), got {frame_id!r}", "frame_id"
+        )
+    return int(frame_id)

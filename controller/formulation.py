@@ -88,7 +88,7 @@ class Formulation:
         self._tasks: list[Task] = list(tasks)
         self._contacts: list[SoleContact] = list(contacts)
         self.revision = 0
-        self._check_names(self._contacts, self._tasks)
+        self._check_parts(self._contacts, self._tasks)
         self._build()
 
     # -- the contact set ------------------------------------------------------------------
@@ -112,9 +112,10 @@ class Formulation:
 
     def add_contact(self, contact: SoleContact) -> None:
         """Append ``contact`` after the active ones (its columns and rows come last of their kind)."""
+        self._check_parts([contact], ())
         if any(c.name == contact.name for c in self._contacts):
             raise InvalidConfigError(f"contact {contact.name!r} is already active", "contact")
-        self._check_names([*self._contacts, contact], self._tasks)
+        self._check_parts([*self._contacts, contact], self._tasks)
         self._contacts.append(contact)
         self._build()
 
@@ -127,9 +128,10 @@ class Formulation:
     def add_task(self, task: Task) -> None:
         """Append ``task`` after the active ones (e.g. a stepping controller's swing-foot task);
         rebuilds the arrays as a contact change does."""
+        self._check_parts((), [task])
         if any(t.name == task.name for t in self._tasks):
             raise InvalidConfigError(f"task {task.name!r} is already active", "task")
-        self._check_names(self._contacts, [*self._tasks, task])
+        self._check_parts(self._contacts, [*self._tasks, task])
         self._tasks.append(task)
         self._build()
 
@@ -142,7 +144,36 @@ class Formulation:
                 return task
         raise InvalidConfigError(f"no active task {name!r}", "task")
 
-    def _check_names(self, contacts: Sequence[SoleContact], tasks: Sequence[Task]) -> None:
+    def set_weight(self, name: str, weight: float) -> None:
+        """Change task ``name``'s weight: the task's and the Hessian's together (a solver
+        workspace sees the new Hessian on its next solve; the problem's structure is unchanged)."""
+        for task in self._tasks:
+            if task.name == name:
+                task._set_weight(weight)
+                self.H[np.diag_indices(self.n)] = self._hessian_diagonal()
+                return
+        raise InvalidConfigError(f"no active task {name!r}", "task")
+
+    def _check_parts(self, contacts: Sequence[SoleContact], tasks: Sequence[Task]) -> None:
+        """Each part a Task or SoleContact with a unique name, and every frame it names one of the model's."""
+        for kind, parts, cls in (("contact", contacts, SoleContact), ("task", tasks, Task)):
+            for part in parts:
+                if not isinstance(part, cls):
+                    raise InvalidConfigError(f"a {kind} must be a {cls.__name__}, got {type(part).__name__}", kind)
+                frame_id = getattr(part, "frame_id", None)
+                if frame_id is not None and not 0 <= frame_id < self.model.nframes:
+                    raise InvalidConfigError(
+                        f"{kind} {part.name!r}: frame_id {frame_id} is not one of the model's {self.model.nframes} "
+                        "frames (model.getFrameId gives nframes for a name it lacks)",
+                        "frame_id",
+                    )
+                q_ref = getattr(part, "q_ref", None)  # a posture task's reference configuration
+                if q_ref is not None and np.shape(q_ref) != (self.model.nq,):
+                    raise InvalidConfigError(
+                        f"{kind} {part.name!r}: q_ref must be a configuration of the model's nq {self.model.nq}, "
+                        f"got shape {np.shape(q_ref)}",
+                        "q_ref",
+                    )
         names = [c.name for c in self.constraints] + [c.name for c in contacts] + [t.name for t in tasks]
         if len(set(names)) != len(names):
             raise InvalidConfigError(f"names of constraints, contacts and tasks must be unique: {names}", "name")
@@ -187,13 +218,18 @@ class Formulation:
         self._task_rows = [(t, self.blocks[t.name]) for t in self.tasks]
         for contact in contacts:
             contact.setup(self.blocks[_wrench(contact.name)], layout)
-        diagonal = np.full(n, REGULARISATION)
         for task in self.tasks:
             task.setup(self.blocks[task.name], layout)
-            for weight in task.weights(layout):
-                diagonal[weight.columns] = weight.value
-        self.H = np.diag(diagonal)
+        self.H = np.diag(self._hessian_diagonal())
         self.revision += 1
+
+    def _hessian_diagonal(self) -> np.ndarray:
+        """(n,) the tasks' weights on their columns, REGULARISATION on the rest."""
+        diagonal = np.full(self.n, REGULARISATION)
+        for task in self.tasks:
+            for weight in task.weights(self.layout):
+                diagonal[weight.columns] = weight.value
+        return diagonal
 
     def sparsity(self) -> tuple[np.ndarray, np.ndarray]:
         """Structural non-zeros of H (n, n) and A (m, n), from the kinematic tree alone."""

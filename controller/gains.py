@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from controller.config_checks import check_field_types, check_non_negative
 from robots.errors import InvalidConfigError
 
 
@@ -73,11 +74,30 @@ class StandingGains:
     joint_limit_braking_radps2: float = 50.0
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # NaN, infinities and strings refused by name (NaN gains failed every solve)
         for name in ("rate_hz", "dcm_gain", "com_weight", "friction"):
             if not getattr(self, name) > 0:
                 raise InvalidConfigError(f"{name} must be positive", name)
-        if self.cmp_margin_m < 0:
-            raise InvalidConfigError("cmp_margin_m must be non-negative", "cmp_margin_m")
+        # Negative damping made the robot fall; a negative f_min let the soles pull on the ground.
+        check_non_negative(
+            self,
+            (
+                "com_height_kp",
+                "com_height_kd",
+                "torso_kp",
+                "torso_kd",
+                "posture_kp",
+                "posture_kd",
+                "foot_kd",
+                "torso_weight",
+                "posture_weight",
+                "force_weight",
+                "min_normal_force_n",
+                "zmp_margin_m",
+                "cmp_margin_m",
+                "joint_limit_weight",
+            ),
+        )
         if not self.joint_limit_braking_radps2 > 0:
             raise InvalidConfigError("joint_limit_braking_radps2 must be positive", "joint_limit_braking_radps2")
         if not 0 < self.cop_margin <= 1:

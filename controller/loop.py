@@ -29,6 +29,7 @@ from controller.posture_pd import PosturePD
 from models.mujoco_adapter import MujocoStateReader
 from models.state import RobotState
 from robots.errors import InvalidConfigError, SimulationDivergedError
+from robots.numbers import is_number
 from robots.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -46,6 +47,10 @@ class LoopCounters:
     solver_skipped: int = 0  # ticks given the safe command without a solve, after a failure streak
     plugin_errors: dict[str, int] = field(default_factory=dict)
     fallback_errors: int = 0
+    # Ticks whose command, after the controller and the plugins, was not nj finite torques (a
+    # controller that says solved with NaN, a plugin that wrote into the command or replaced it):
+    # the safe command was sent instead.
+    bad_commands: int = 0
     errors: dict[str, str] = field(default_factory=dict)
 
 
@@ -112,12 +117,19 @@ class ControlLoop:
     ) -> None:
         if sensors is not None and state_source is not None:
             raise InvalidConfigError("give sensors (a noisy true state) or a state source, not both", "state_source")
+        _check_arguments(
+            scene,
+            controller,
+            plugins,
+            safe_damping_nms,
+            failure_backoff_ticks,
+            backoff_below_com_fraction,
+            gc_period_ticks,
+        )
         self.scene = scene
         self.sensors = sensors
         self.state_source = state_source
         self.last_state: RobotState | None = None
-        if gc_period_ticks < 0:
-            raise InvalidConfigError("gc_period_ticks must be >= 0 (0: the collector left alone)", "gc_period_ticks")
         self.gc_period_ticks = gc_period_ticks
         self.actuators = actuators
         self.controller = controller
@@ -150,11 +162,14 @@ class ControlLoop:
         self._command = np.zeros(controller.nj)
         self._fallback_active = False
         self._pushed = False
+        self._was_reset = False
 
     def reset(self, q0: np.ndarray) -> None:
         """Put the robot at configuration q0 (Pinocchio convention), at rest, and the controller's
         references there; a new episode for the plugins too: each that has a ``reset()`` (a fall
-        monitor's latched alarm, a reflex's) is reset, what it raises counted as a tick's would be."""
+        monitor's latched alarm, a reflex's) is reset, what it raises counted as a tick's would be.
+        ``record`` and ``counters`` run on across episodes (``record.clear()``; a new
+        :class:`LoopCounters` to start counting again)."""
         mujoco.mj_resetData(self.scene.model, self.data)
         self._pushed = False
         self.reader.write_configuration(self.data, q0, np.zeros(self.controller.nv))
@@ -167,6 +182,7 @@ class ControlLoop:
         self.fallback_engaged_time_s = None
         self._fallback_active = False
         self.backoff.reset(self._com_height_m())
+        self._was_reset = True
         for plugin in self.plugins:
             reset = getattr(plugin, "reset", None)
             if callable(reset):
@@ -181,8 +197,12 @@ class ControlLoop:
         return float(self.data.subtree_com[self.scene.base_body_id][2])
 
     def safe_command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Gravity compensation plus joint damping."""
-        return self._safe.torques(q, v)
+        """Gravity compensation plus joint damping; on a state that gives no finite torques (a
+        NaN reading), the last tick's command held (zero torques before any)."""
+        tau = self._safe.torques(q, v)
+        if np.isfinite(tau).all():
+            return tau
+        return self._command.copy() if np.isfinite(self._command).all() else np.zeros(self.controller.nj)
 
     def _report(self, source: str, exc: BaseException) -> None:
         if source not in self.counters.errors:
@@ -233,15 +253,33 @@ class ControlLoop:
         state_fn = (lambda: estimate) if estimate is not None else (lambda: self._measured_state(q, v))
         tick = Tick(float(data.time), q, v, command, state_fn)
         for plugin in self.plugins:
+            before = (tick.command, tick.overridden_by, len(tick.alarms))
             try:
                 plugin.on_tick(tick)
             except Exception as exc:
+                # What a plugin that raised did to the tick is undone: its override, its alarms.
+                tick.command, tick.overridden_by = before[0], before[1]
+                del tick.alarms[before[2] :]
                 name = getattr(plugin, "name", type(plugin).__name__)
                 self.counters.plugin_errors[name] = self.counters.plugin_errors.get(name, 0) + 1
                 self._report(f"plugin {name}", exc)
         if tick.overridden_by is not None:
             source = tick.overridden_by
         command = tick.command
+        # The command about to be sent (the fallback's is checked below): a controller that said
+        # solved with NaN torques, a plugin that wrote into it in place or replaced it without
+        # override_command, would reach the motors (MuJoCo zeroes NaN controls: a limp robot).
+        # command @ command: NaN or inf for any NaN or inf (and absurd magnitudes), 1 us against 4 for isfinite().all()
+        if not (isinstance(command, np.ndarray) and command.shape == (self.controller.nj,)) or not math.isfinite(
+            command @ command
+        ):
+            self.counters.bad_commands += 1
+            self._report(
+                "command",
+                ValueError(f"the command ({source}, after the plugins) is not {self.controller.nj} finite torques"),
+            )
+            command = self.safe_command(q, v)
+            source = "safe"
         if self._fallback_active and self.fallback is not None:
             try:
                 command = np.asarray(self.fallback.command(tick), dtype=float)
@@ -311,9 +349,12 @@ class ControlLoop:
         A plant that blew up (MuJoCo resets a diverged state to the model's initial one, its
         clock to 0: a NaN force, one of 1e12 N) raises :class:`SimulationDivergedError` instead of
         running on from the reset, which, with a push scheduled by time, never ended."""
-        number = isinstance(duration_s, int | float | np.floating) and not isinstance(duration_s, bool)
-        if not (number and math.isfinite(duration_s) and duration_s > 0):
+        if not (is_number(duration_s) and math.isfinite(duration_s) and duration_s > 0):
             raise InvalidConfigError("duration_s must be a positive finite number [s]", "duration_s")
+        if not self._was_reset:
+            raise InvalidConfigError(
+                "reset(q0) the loop before running it (it sets the robot and the references)", "reset"
+            )
         end = self.data.time + duration_s - 1e-9
         with _collector_paused(self.gc_period_ticks):
             ticks = 0
@@ -331,3 +372,52 @@ class ControlLoop:
                     )
                 if self.gc_period_ticks and ticks % self.gc_period_ticks == 0:
                     gc.collect(0)  # the young generation only, at a known tick
+
+
+def _check_arguments(
+    scene: object,
+    controller: object,
+    plugins: object,
+    safe_damping_nms: object,
+    failure_backoff_ticks: object,
+    backoff_below_com_fraction: object,
+    gc_period_ticks: object,
+) -> None:
+    """The loop's arguments, refused by name: a scene, a controller of the scene's robot (its nv
+    and its number of joints), plugins each with ``on_tick``, and the numbers in their ranges."""
+    if not isinstance(scene, Scene):
+        raise InvalidConfigError(f"scene must be a Scene (build_scene), got {type(scene).__name__}", "scene")
+    for attribute in ("compute", "reset", "nv", "nj", "rate_hz", "model"):
+        if not hasattr(controller, attribute):
+            raise InvalidConfigError(
+                f"controller must have the Controller interface (StandingQP), got {type(controller).__name__} "
+                f"without {attribute}",
+                "controller",
+            )
+    nv, nj = scene.model.nv, len(scene.actuator_ids)
+    if (controller.nv, controller.nj) != (nv, nj):  # type: ignore[attr-defined]
+        built_for = getattr(getattr(controller, "spec", None), "name", "another robot")
+        raise InvalidConfigError(
+            f"the controller is built for {built_for} (nv {controller.nv}, {controller.nj} joints), the scene is "  # type: ignore[attr-defined]
+            f"{scene.spec.name}'s (nv {nv}, {nj} joints)",
+            "controller",
+        )
+    if not isinstance(plugins, Sequence) or isinstance(plugins, str):
+        raise InvalidConfigError(f"plugins must be a sequence of plugins, got {type(plugins).__name__}", "plugins")
+    for plugin in plugins:
+        if not callable(getattr(plugin, "on_tick", None)):
+            raise InvalidConfigError(f"a plugin must have on_tick(tick), got {type(plugin).__name__}", "plugins")
+    if not (is_number(safe_damping_nms) and math.isfinite(safe_damping_nms) and safe_damping_nms >= 0):
+        raise InvalidConfigError("safe_damping_nms must be a finite non-negative number [N m s]", "safe_damping_nms")
+    fraction = backoff_below_com_fraction  # over 1: backs off even upright (a test's lever)
+    if not (is_number(fraction) and math.isfinite(fraction) and fraction >= 0):
+        raise InvalidConfigError(
+            "backoff_below_com_fraction must be a finite non-negative fraction of the standing CoM height",
+            "backoff_below_com_fraction",
+        )
+    for name, value, least in (
+        ("failure_backoff_ticks", failure_backoff_ticks, 1),
+        ("gc_period_ticks", gc_period_ticks, 0),
+    ):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
+            raise InvalidConfigError(f"{name} must be an integer of at least {least}, got {value!r}", name)

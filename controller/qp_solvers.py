@@ -25,6 +25,10 @@ class QPResult:
 
 
 class QPBackend(Protocol):
+    """A solver of the standing QP's problems. One that keeps state between solves (OSQP's warm
+    start) has ``cold_start()`` too: :meth:`controller.standing_qp.StandingQP.reset` calls it,
+    so that an episode does not depend on the one before."""
+
     name: str
 
     def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult: ...
@@ -45,6 +49,11 @@ class OsqpBackend:
     sparsity of the whole-body dynamics (a leg's joints never couple with the other leg's).
     ``scaling`` is OSQP's number of Ruiz equilibration passes; they re-run on every matrix update,
     and on the standing QP they cost more than they save (measured: tick p50 681 -> 481 us).
+
+    A solve that ends on a non-finite iterate (a non-finite input, one glitched state: every later
+    solve warm-started from it failed, 0 of 200) starts the next one cold, as
+    :meth:`cold_start` does, which a controller's reset calls; a solve that fails with a finite
+    iterate (its iteration limit) warm-starts the next as a success does.
     """
 
     name = "osqp"
@@ -71,6 +80,7 @@ class OsqpBackend:
         p_pattern = sp.csc_matrix((np.ones(len(self._p_rows)), (self._p_rows, self._p_cols)), shape=(n, n))
         a_pattern_csc = sp.csc_matrix((np.ones(len(self._a_rows)), (self._a_rows, self._a_cols)), shape=(m, n))
         self._px: np.ndarray | None = None
+        self._rho = 0.1  # OSQP's default, set explicitly to be restored by cold_start
         self._solver = osqp.OSQP()
         self._solver.setup(
             P=p_pattern,
@@ -78,6 +88,7 @@ class OsqpBackend:
             A=a_pattern_csc,
             l=-np.ones(m),
             u=np.ones(m),
+            rho=self._rho,
             eps_abs=eps,
             eps_rel=eps,
             max_iter=max_iter,
@@ -99,9 +110,17 @@ class OsqpBackend:
             self._solver.update(Px=px, q=g, Ax=A[self._a_rows, self._a_cols], l=l, u=u)
         result = self._solver.solve(raise_error=False)
         status = str(result.info.status)
-        solved = status in ("solved", "solved inaccurate") and result.x is not None
-        x = np.array(result.x) if solved and np.isfinite(result.x).all() else None
-        return QPResult(x, status, int(result.info.iter))
+        finite = result.x is not None and bool(np.isfinite(result.x).all())
+        if not finite:  # a NaN iterate would seed every later solve
+            self.cold_start()
+        solved = status in ("solved", "solved inaccurate") and finite
+        return QPResult(np.array(result.x) if solved else None, status, int(result.info.iter))
+
+    def cold_start(self) -> None:
+        """Start the next solve as the first one after setup: zero primal and dual iterates, not
+        the last solution, and the initial step size rho, not the one adapted since."""
+        self._solver.update_settings(rho=self._rho)
+        self._solver.warm_start(x=np.zeros(self.n), y=np.zeros(self.m))
 
 
 class DaqpBackend:
@@ -153,8 +172,10 @@ class DaqpBackend:
         except Exception as exc:  # a backend's own error is a failed solve, never a crash
             return QPResult(None, f"error: {exc}", 0)
         iterations = int(info.get("iterations", 0))
-        if flag != 1 or not np.isfinite(x).all():
+        if flag != 1:
             return QPResult(None, f"daqp exit flag {flag}", iterations)
+        if not np.isfinite(x).all():  # flag 1 is DAQP's "solved": a non-finite input gave it NaN
+            return QPResult(None, "non-finite solution", iterations)
         return QPResult(np.array(x), "solved", iterations)
 
 
@@ -198,7 +219,7 @@ def make_backend(
     h_pattern: np.ndarray | None = None,
     a_pattern: np.ndarray | None = None,
 ) -> QPBackend:
-    """``osqp`` (kept workspace), ``daqp`` (dense active set, warm-started) or the name of any
+    """``osqp`` (kept workspace, warm-started), ``daqp`` (dense active set, cold) or the name of any
     qpsolvers backend (``qpsolvers:osqp`` for qpsolvers' one-shot OSQP)."""
     if solver == "osqp":
         return OsqpBackend(n, m, h_pattern, a_pattern)

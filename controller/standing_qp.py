@@ -20,6 +20,7 @@ from controller.interface import ControlOutput
 from controller.qp_solvers import QPBackend, make_backend
 from controller.tasks import ComTask, JointPositionLimits, OrientationTask, PostureTask, Task, WrenchRegularisation
 from models.support_polygon import Edge, hull_vertices, polygon_edges
+from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec, SoleSpec
 
@@ -51,6 +52,17 @@ class StandingQP:
     """
 
     def __init__(self, spec: RobotSpec, gains: StandingGains, solver: str = "osqp") -> None:
+        if not isinstance(spec, RobotSpec):
+            raise InvalidConfigError(f"spec must be a RobotSpec (load_spec), got {type(spec).__name__}", "spec")
+        if not isinstance(gains, StandingGains):
+            raise InvalidConfigError(f"gains must be StandingGains (gains_for), got {type(gains).__name__}", "gains")
+        for sole in spec.soles:  # a margin past half a sole inverts the support box (the robot fell)
+            if not 2 * gains.zmp_margin_m < min(sole.length_m, sole.width_m):
+                raise InvalidConfigError(
+                    f"zmp_margin_m {gains.zmp_margin_m:g} m leaves nothing of {spec.name}'s sole {sole.frame} "
+                    f"({sole.length_m:g} x {sole.width_m:g} m)",
+                    "zmp_margin_m",
+                )
         self.spec = spec
         self.gains = gains
         self.model = build_pinocchio_model(spec)
@@ -76,25 +88,47 @@ class StandingQP:
             tasks=tasks,
             data=self.data,
         )
-        self.solver = solver
         # One solver workspace per set of contacts and tasks, kept: a stepping controller that
         # returns to a configuration (double support, left or right stance) reuses its workspace.
-        self._backends: dict[tuple[tuple[str, ...], tuple[str, ...]], QPBackend] = {}
-        self._build_backend()
+        # Keyed by the parts themselves (held with it), not their names: a task replaced by
+        # another of the same name has another sparsity pattern and gets its own workspace.
+        self._backends: dict[tuple[int, ...], tuple[QPBackend, tuple[object, ...]]] = {}
+        self.solver = solver  # builds the first workspace
         self.q_ref = np.zeros(model.nq)
         # The support polygon's edges (the active soles' hull, each sole shrunk by the ZMP margin),
         # set with the support box by reset and set_support.
         self.support_edges: list[Edge] = []
 
     # -- the problem and its solver ---------------------------------------------------------
+    @property
+    def solver(self) -> str:
+        """The QP backend's name; setting it drops every kept workspace and sets the current one up."""
+        return self._solver
+
+    @solver.setter
+    def solver(self, name: str) -> None:
+        if not isinstance(name, str):
+            raise InvalidConfigError(f"solver must be a solver's name (osqp, daqp, ...), got {name!r}", "solver")
+        previous = getattr(self, "_solver", None)
+        self._solver = name
+        self._backends.clear()
+        try:
+            self._build_backend()
+        except InvalidConfigError:
+            if previous is not None:  # an unknown name leaves the controller as it was
+                self._solver = previous
+                self._build_backend()
+            raise
+
     def _build_backend(self) -> None:
         f = self.formulation
-        key = (tuple(c.name for c in f.contacts), tuple(t.name for t in f.tasks))
-        backend = self._backends.get(key)
-        if backend is None:
-            backend = make_backend(self.solver, f.n, f.m, f.equality, *f.sparsity())
-            self._backends[key] = backend
-        self.backend: QPBackend = backend
+        parts = (*f.contacts, *f.tasks)
+        key = tuple(id(part) for part in parts)
+        kept = self._backends.get(key)
+        if kept is None:
+            kept = (make_backend(self._solver, f.n, f.m, f.equality, *f.sparsity()), parts)
+            self._backends[key] = kept
+        self.backend: QPBackend = kept[0]
         self._backend_revision = f.revision
 
     def prepare(self) -> None:
@@ -122,8 +156,17 @@ class StandingQP:
         return self.formulation.sparsity()
 
     def remove_contact(self, name: str) -> SoleContact:
-        """Stop holding sole ``name`` (a sole frame name); returns the contact for :meth:`add_contact`."""
+        """Stop holding sole ``name`` (a sole frame name); returns the contact for :meth:`add_contact`.
+        The last sole is kept: the standing QP's support polygon and CoM task need one."""
+        contacts = self.formulation.contacts
+        if len(contacts) == 1 and contacts[0].name == name:
+            raise InvalidConfigError(f"{name!r} is the last sole in contact: the standing QP needs one", "contact")
         return self.formulation.remove_contact(name)
+
+    def set_weight(self, task: str, weight: float) -> None:
+        """Change task ``task``'s weight, in the task and in the Hessian (see
+        :meth:`~controller.formulation.Formulation.set_weight`)."""
+        self.formulation.set_weight(task, weight)
 
     def add_contact(self, contact: SoleContact) -> None:
         self.formulation.add_contact(contact)
@@ -140,7 +183,10 @@ class StandingQP:
 
     @com_ref.setter
     def com_ref(self, value: np.ndarray) -> None:
-        self.com_task.com_ref = np.asarray(value, dtype=float)
+        com_ref = np.array(value, dtype=float)
+        if com_ref.shape != (3,) or not np.isfinite(com_ref).all():
+            raise InvalidConfigError(f"com_ref must be 3 finite numbers (x, y, z) [m], got {value!r}", "com_ref")
+        self.com_task.com_ref = com_ref
 
     @property
     def support_box(self) -> np.ndarray:
@@ -154,7 +200,11 @@ class StandingQP:
         """Take the references from q_ref: the posture, the CoM height, the torso orientation and
         the support box of the active contacts (the CoM reference over their centre)."""
         model, data = self.model, self.data
-        self.q_ref = np.array(q_ref, dtype=float)
+        self.q_ref = self._configuration(q_ref, "q_ref")
+        for backend, _ in self._backends.values():  # an episode does not depend on the one before
+            cold_start = getattr(backend, "cold_start", None)
+            if cold_start is not None:
+                cold_start()
         pin.framesForwardKinematics(model, data, self.q_ref)
         com = pin.centerOfMass(model, data, self.q_ref)
         self._support_from_placements()
@@ -166,10 +216,22 @@ class StandingQP:
         """The CoM task's support box and capture-point reference (their centre) from the active
         contacts' soles at configuration ``q``; the CoM height reference is kept (a stepping
         controller calls this when a contact is made or broken)."""
-        pin.framesForwardKinematics(self.model, self.data, q)
+        pin.framesForwardKinematics(self.model, self.data, self._configuration(q, "q"))
         height = float(self.com_task.com_ref[2])
         self._support_from_placements()
         self.com_task.com_ref[2] = height
+
+    def _configuration(self, q: np.ndarray, field: str) -> np.ndarray:
+        """``q`` as a float array of this robot's nq finite numbers, refused by ``field`` otherwise."""
+        try:
+            array = np.array(q, dtype=float)
+        except (TypeError, ValueError):
+            array = np.empty(0)
+        if array.shape != (self.model.nq,) or not np.isfinite(array).all():
+            raise InvalidConfigError(
+                f"{field} must be {self.model.nq} finite numbers, a configuration of {self.spec.name}", field
+            )
+        return array
 
     def _support_from_placements(self) -> None:
         data = self.data
@@ -197,7 +259,10 @@ class StandingQP:
 
     # -- one tick ------------------------------------------------------------------------------
     def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
-        """Torques for state (q, v); on solver failure ``solved`` is False and ``tau`` is NaN."""
+        """Torques for state (q, v); on solver failure ``solved`` is False and ``tau`` is NaN.
+
+        The per-tick path checks nothing: (q, v) of this robot's sizes, as the control loop reads
+        them; a non-finite state fails the solve (the next one starts cold)."""
         t0 = time.perf_counter()
         f = self.formulation
         if self._backend_revision != f.revision:  # the contact set changed since the last tick

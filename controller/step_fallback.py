@@ -199,6 +199,7 @@ class StepConfig:
                 "wait_motion_m",
                 "overshoot_m",
                 "joint_limit_braking_radps2",
+                "capture_margin_m",
             ),
         )
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):

@@ -134,7 +134,14 @@ def plan_step(
 ) -> StepPlan:
     """The better of the two steps (or the step of foot ``only``); ``xi`` the capture point (x, y)
     [m] now, ``omega`` the pendulum's natural frequency [1/s], ``duration_s`` the swing time [s],
-    ``heading_rad`` the robot's heading [rad] (see :func:`plan_for`)."""
+    ``heading_rad`` the robot's heading [rad] (see :func:`plan_for`). A non-finite capture point
+    (a NaN state) or a non-positive frequency or swing time is refused: a NaN landing was planned."""
+    xi = np.asarray(xi, dtype=float)
+    if xi.shape != (2,) or not np.isfinite(xi).all():
+        raise InvalidConfigError(f"xi must be the capture point's finite (x, y) [m], got {xi!r}", "xi")
+    for name, value in (("omega", omega), ("duration_s", duration_s)):
+        if not (math.isfinite(value) and value > 0):
+            raise InvalidConfigError(f"{name} must be a finite positive number, got {value!r}", name)
     a, b = feet
     plans = [
         plan_for(a, b, xi, omega, duration_s, limits, overshoot_m, heading_rad),

@@ -75,7 +75,9 @@ class MujocoStateReader:
         holds the force applied to the body (``xfrc_applied``: a push on a foot, the viewer's
         drag): while one acts on a foot the contacts are summed, so it never reads as contact.
         """
-        if not self._sole_owns_body or data.xfrc_applied[self._sole_bodies].any():
+        xfrc, (left, right) = data.xfrc_applied, self._sole_bodies
+        # Row by row through lists: 1.3 us a tick against 4 for the fancy index's .any()
+        if not self._sole_owns_body or any(xfrc[left].tolist()) or any(xfrc[right].tolist()):
             return self.sole_wrenches_from_contacts(data)
         mujoco.mj_rnePostConstraint(self.scene.model, data)
         wrenches = np.empty((2, 6))

@@ -16,6 +16,12 @@ import numpy as np
 from robots.errors import InvalidStateError
 from robots.numbers import is_number
 
+_FLOAT_CHARS = "df"  # NumPy's type characters of float64 and float32
+
+
+def _kind(value: object) -> str:
+    return f"dtype {value.dtype}" if isinstance(value, np.ndarray) else type(value).__name__
+
 
 @dataclass(frozen=True)
 class RobotState:
@@ -49,8 +55,8 @@ class RobotState:
             ("sole_wrenches", self.sole_wrenches, (2, 6)),
             ("tau", self.tau, (nv - 6,)),
         ):
-            if not isinstance(value, np.ndarray) or value.dtype.kind != "f":  # Pinocchio takes float64 arrays only
-                raise InvalidStateError(f"{name} must be a floating-point numpy array", name)
+            if not isinstance(value, np.ndarray) or value.dtype.char not in _FLOAT_CHARS:  # what Pinocchio takes
+                raise InvalidStateError(f"{name} must be a float64 (or float32) numpy array, got {_kind(value)}", name)
             if np.shape(value) != shape:
                 raise InvalidStateError(f"{name} has shape {np.shape(value)}, expected {shape}", name)
             if not np.isfinite(value).all():
@@ -76,9 +82,14 @@ class RobotState:
             and tau.shape == (nv - 6,)
         ):
             return False
+        # float64 or float32 ("d", "f"; Pinocchio refuses float16 and long double), before any
+        # arithmetic on the values (a string array raised a bare TypeError from the quaternion's).
+        floats = _FLOAT_CHARS
+        if not (q.dtype.char in floats and v.dtype.char in floats and w.dtype.char in floats) or not (
+            tau.dtype.char in floats and is_number(self.time_s)
+        ):
+            return False
         qw = q[3:7].tolist()
         norm_sq = qw[0] * qw[0] + qw[1] * qw[1] + qw[2] * qw[2] + qw[3] * qw[3]
-        if not (q.dtype.kind == v.dtype.kind == w.dtype.kind == tau.dtype.kind == "f" and is_number(self.time_s)):
-            return False
         total = float(q.sum()) + float(v.sum()) + float(w.sum()) + float(tau.sum()) + float(self.time_s)
         return math.isfinite(total) and abs(norm_sq - 1.0) < 1e-3

@@ -281,6 +281,7 @@ class StateEstimator:
         v = np.concatenate((base_rotation.T @ velocity_world, omega_base, readings.joint_velocities_radps))
         state = RobotState(readings.time_s, q, v, readings.sole_wrenches, readings.joint_torques_nm)
         self.last_state = state
+        self._level_strikes = 0  # in a row: any reading fused (levelling or not) ends a run of refusals
         return state
 
     def com(self) -> tuple[np.ndarray, np.ndarray]:
@@ -328,11 +329,11 @@ class StateEstimator:
                 f"(level_max_rad {self.config.level_max_rad:g}): an orientation in another convention or frame? "
                 "SensorReadings takes x y z w (MuJoCo's order is w x y z)"
             )
-            self._level_strikes += 1
-            if self._level_strikes >= LEVEL_STRIKES and self.last_state is not None:
-                self._level_refusal = reason  # not one glitch: every reading from now on, until reset
+            if self.last_state is not None:  # a first reading refused never counts toward the latch
+                self._level_strikes += 1
+                if self._level_strikes >= LEVEL_STRIKES:
+                    self._level_refusal = reason  # not one glitch: every reading from now on, until reset
             raise InvalidStateError(reason, "imu_orientation")
-        self._level_strikes = 0
         self._normal_sum = normals
         skew = pin.skew(np.array([-m[1], m[0], 0.0]))  # [e_z x m]x
         error = np.eye(3) + skew + skew @ skew / (1.0 + m[2])

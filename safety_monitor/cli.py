@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
+import math
 import os
 import sys
 from dataclasses import asdict
@@ -20,6 +22,7 @@ from controller.fallbacks import FALLBACKS
 from models.dcm_frame import FRAMES
 from models.features import FEATURE_SETS
 from robots import ROBOTS, SafetyMonitorError, load_spec
+from safety_monitor.arguments import int_at_least
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.scenarios.fallback_study import TRIGGERS
 
@@ -80,9 +83,10 @@ def _model_arg(robot: str, value: str | None, state: str = "true") -> str | None
 
 def _max_severity(value: float) -> float:
     """--max-severity: the would-fall pushes run from 1.05x the threshold up to it."""
-    if not value >= 1.05:
+    if not (value >= 1.05 and math.isfinite(value)):
         raise SafetyMonitorError(
-            f"--max-severity must be at least 1.05 (would-fall pushes start there), got {value:g}", "max_severity"
+            f"--max-severity must be a finite number of at least 1.05 (would-fall pushes start there), got {value:g}",
+            "max_severity",
         )
     return value
 
@@ -336,7 +340,7 @@ def _thresholds(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         state=args.state,
     )
-    first = next(rows, None)  # bad options are refused here, before the table's header is printed
+    first = next(rows, None)  # (bad options were refused by threshold_map, before any simulation)
     if not args.json and not args.python:
         print(f"{'fault':<10} {'link':<18} {'azimuth':>7} {'stood [N]':>10} {'fell [N]':>9} {'runs':>5}")
     for t in () if first is None else itertools.chain((first,), rows):  # each row as it is measured
@@ -446,6 +450,7 @@ def _train(args: argparse.Namespace) -> int:
         from safety_monitor.runtime.predictor_files import load_predictor
 
         init = load_predictor(args.fine_tune, str(data.info["robot"]))
+    lead_time_frame = args.lead_time_frame or (init.lead_time_frame if init else None)
     config = TrainConfig(
         seed=args.seed,
         classifier_epochs=args.epochs,
@@ -459,11 +464,11 @@ def _train(args: argparse.Namespace) -> int:
         subtract_initial=args.subtract_initial,
         feature_set=args.features or (init.feature_set if init else "omni"),
         classifier_frame=args.classifier_frame or (init.classifier_frame if init else "midsole"),
-        lead_time_frame=args.lead_time_frame
-        or (init.lead_time_frame if init else "midsole" if args.features == "sagittal" else "dcm"),
         test_count=args.test_count,
         threshold_on_training=args.threshold_on_training,
     )
+    if lead_time_frame is not None:  # else the feature set's default, TrainConfig's
+        config = dataclasses.replace(config, lead_time_frame=lead_time_frame)
     for name, test in tests:  # before training, not after it
         if test.info["robot"] != data.info["robot"]:
             raise SafetyMonitorError(
@@ -565,12 +570,14 @@ def _curve(args: argparse.Namespace) -> int:
     source, out = Path(args.model), Path(args.out)
     check_model_directory(out, "out")
     model = add_false_alarm_curve(load_predictor(source), load_dataset(args.data))
-    if out.resolve() != source.resolve():  # the report travels with the model it describes
-        out.mkdir(parents=True, exist_ok=True)
+    same = out.resolve() == source.resolve()
+    # Another folder: the model it held goes with its report, and the source's report, the one
+    # that describes this model, comes with it (a file the source lacks is not left behind).
+    save_predictor(model, out, keep_report=same)
+    if not same:
         for name in REPORT_FILES:
             if (source / name).is_file():
                 write_atomic_bytes(out / name, (source / name).read_bytes())
-    save_predictor(model, out, keep_report=True)
     print(_curve_words(model).strip())
     return 0
 
@@ -627,15 +634,8 @@ def _check_output(path: str | None, field: str, suffix: str | None = None) -> No
         raise SafetyMonitorError(f"--{field} {path} is not writable: {exc.strerror}", field) from None
 
 
-def _positive_int(text: str) -> int:
-    """argparse type of counts such as --workers: 0 or less is refused, never read as "all"."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {value}")
-    return value
+_positive_int = int_at_least(1)  # counts such as --workers
+_seed = int_at_least(0)
 
 
 def _step_thresholds() -> str:
@@ -680,7 +680,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--direction", type=float, default=0.0, help="push azimuth [deg], 0 = forward")
     p.add_argument("--body", default=None, help="pushed body (default: the torso)")
-    p.add_argument("--seed", type=int, default=0, help="seeds the push onset (uniform in 1-2 s)")
+    p.add_argument("--seed", type=_seed, default=0, help="seeds the push onset (uniform in 1-2 s)")
     p.add_argument(
         "--model",
         default=None,
@@ -733,7 +733,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a column per fallback (repeatable; default: recover, step)",
     )
     _add_state_argument(p)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--workers", type=_positive_int, default=2)
     p.add_argument("--plot", default="demo.png", help="PNG to write")
     p.set_defaults(func=_demo)
@@ -748,7 +748,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--fault", action="append", default=None, choices=FAULT_TYPES, help="repeatable; default: abrupt, incipient"
     )
-    p.add_argument("--count", type=int, default=10, help="would-fall and safe pushes per fault type")
+    p.add_argument("--count", type=_positive_int, default=10, help="would-fall and safe pushes per fault type")
     p.add_argument(
         "--trigger",
         choices=TRIGGERS,
@@ -770,7 +770,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_state_argument(p)
     p.add_argument("--max-severity", type=float, default=1.6, help="would-fall pushes: 1.05 to this x the threshold")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--workers", type=_positive_int, default=2)
     p.add_argument("--json", action="store_true")
     p.add_argument(
@@ -786,7 +786,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default="talos", help=robots)
     p.add_argument("--count", required=True, help="e.g. abrupt=900,incipient=900,intermittent=100")
     p.add_argument("--out", required=True, help="dataset folder (a rerun resumes it)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--workers", type=_positive_int, default=None, help="parallel simulations (default: all cores)")
     p.add_argument("--executor", choices=("local", "ray"), default="local")
     p.add_argument("--address", default=None, help="Ray cluster address to join (with --executor ray)")
@@ -817,7 +817,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="deployment-domain dataset whose safe trajectories must raise no alarm: raises the threshold (repeatable)",
     )
     p.add_argument("--out", required=True, help="model directory to write")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs")
     p.add_argument("--lead-time-epochs", type=int, default=60)
     p.add_argument("--regressor-epochs", type=int, default=120)

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from controller.plugins import Fallback, Plugin, Tick
 from models.state import RobotState
+from robots.errors import InvalidConfigError
 from robots.spec import RobotSpec
 from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.predictor import FallPredictor
@@ -76,6 +77,8 @@ def check_trigger(
 ) -> TriggerReport:
     """Run ``scenario`` without and with ``fallback``. The trigger: the fall monitor of ``model``
     (default: the robot's shipped model), or, with ``model="none"``, only your ``plugins``."""
+    if fallback is None:  # two runs without one: every assert on the report would test nothing
+        raise InvalidConfigError("give the fallback to check (a Fallback or a shipped one's name)", "fallback")
     if model is None:
         model = pretrained_dir(scenario.robot)
     monitor_model = None if isinstance(model, str) and model == "none" else model

@@ -46,3 +46,14 @@ def test_a_bad_option_ends_a_script_with_one_line(args: list[str], text: str) ->
     done = subprocess.run([sys.executable, *args], cwd=BENCHMARKS, capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
     assert text in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_runs_file_with_a_bad_line_is_refused_by_its_line(tmp_path: Path) -> None:
+    """step_capture_region read a malformed line as a JSONDecodeError traceback, a folder as no file."""
+    runs = tmp_path / "runs.jsonl"
+    runs.write_text('{"robot": "talos"}\nnot json\n')
+    for path, text in ((runs, "runs.jsonl:2 is no JSON"), (tmp_path, "is a folder")):
+        done = subprocess.run(
+            [sys.executable, "step_capture_region.py", str(path)], cwd=BENCHMARKS, capture_output=True, text=True
+        )
+        assert done.returncode == 2 and text in done.stderr and "Traceback" not in done.stderr

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from controller.config_checks import check_gains
 from controller.kinematic_tree import KinematicTree
 from controller.layout import RowBlock, VariableLayout
 from controller.tasks.task import ResidualTask
@@ -55,6 +56,7 @@ class ComTask(ResidualTask):
         name: str = "com",
     ) -> None:
         super().__init__(name, weight)
+        check_gains(name, dcm_gain=dcm_gain, height_kp=height_kp, height_kd=height_kd, cmp_margin_m=cmp_margin_m)
         if not dcm_gain > 0:
             raise InvalidConfigError("dcm_gain must be positive", "dcm_gain")
         self.dcm_gain = dcm_gain

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from controller.config_checks import check_frame_id, check_gains
 from controller.kinematic_tree import KinematicTree
 from controller.layout import RowBlock, VariableLayout
 from controller.tasks.task import ResidualTask
 from controller.whole_body_terms import WholeBodyTerms
-from robots.errors import InvalidConfigError
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -38,9 +38,8 @@ class FrameTask(ResidualTask):
 
     def __init__(self, frame_id: int, weight: float, kp: float, kd: float, name: str) -> None:
         super().__init__(name, weight)
-        if not (kp >= 0 and kd >= 0):
-            raise InvalidConfigError(f"task {name!r}: kp and kd must be non-negative", "kp")
-        self.frame_id = frame_id
+        check_gains(name, kp=kp, kd=kd)
+        self.frame_id = check_frame_id(name, frame_id)
         self.kp = kp
         self.kd = kd
         self.position_ref = np.zeros(3)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from controller.config_checks import check_frame_id, check_gains
 from controller.kinematic_tree import KinematicTree
 from controller.layout import RowBlock, VariableLayout
 from controller.tasks.task import ResidualTask
@@ -29,7 +30,8 @@ class OrientationTask(ResidualTask):
 
     def __init__(self, frame_id: int, weight: float, kp: float, kd: float, name: str = "torso") -> None:
         super().__init__(name, weight)
-        self.frame_id = frame_id
+        check_gains(name, kp=kp, kd=kd)
+        self.frame_id = check_frame_id(name, frame_id)
         self.kp = kp
         self.kd = kd
         self.rotation_ref = np.eye(3)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller.config_checks import check_gains
 from controller.layout import RowBlock, VariableLayout, Weight
 from controller.tasks.task import Task
 from controller.whole_body_terms import WholeBodyTerms
@@ -24,6 +25,7 @@ class PostureTask(Task):
 
     def __init__(self, weight: float, kp: float, kd: float, nq: int, name: str = "posture") -> None:
         super().__init__(name, weight)
+        check_gains(name, kp=kp, kd=kd)
         self.kp = kp
         self.kd = kd
         self.q_ref = np.zeros(nq)

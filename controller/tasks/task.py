@@ -10,6 +10,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from controller.config_checks import check_weight
 from controller.kinematic_tree import KinematicTree
 from controller.layout import RowBlock, VariableLayout, Weight
 from controller.whole_body_terms import WholeBodyTerms
@@ -31,10 +32,28 @@ class Task(ABC):
     equality: bool = True
 
     def __init__(self, name: str, weight: float) -> None:
-        if not weight >= 0:
-            raise InvalidConfigError(f"task {name!r}: weight must be non-negative", "weight")
+        if not isinstance(name, str) or not name:
+            raise InvalidConfigError(f"a task's name must be a non-empty string, got {name!r}", "name")
         self.name = name
-        self.weight = float(weight)
+        self._weight = check_weight(name, weight)
+
+    @property
+    def weight(self) -> float:
+        """The cost weight. The Hessian is built from it: change it on a formulation that holds
+        the task with :meth:`~controller.formulation.Formulation.set_weight`, which rewrites both."""
+        return self._weight
+
+    @weight.setter
+    def weight(self, value: float) -> None:
+        raise InvalidConfigError(
+            f"task {self.name!r}: its weight is in the QP's Hessian; change it with Formulation.set_weight "
+            "(StandingQP.set_weight), which rewrites both",
+            "weight",
+        )
+
+    def _set_weight(self, value: float) -> None:
+        """For :meth:`Formulation.set_weight` only, which rewrites the Hessian too."""
+        self._weight = check_weight(self.name, value)
 
     @abstractmethod
     def weights(self, layout: VariableLayout) -> list[Weight]:

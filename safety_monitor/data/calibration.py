@@ -15,6 +15,7 @@ from itertools import pairwise
 
 from robots import load_spec
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 
 # robot -> (fault, link, azimuth_deg) -> (largest force that stood, smallest that fell) [N]
 MEASURED_THRESHOLDS_N: dict[str, dict[tuple[str, str, float], tuple[float, float]]] = {
@@ -155,11 +156,19 @@ MEASURED_THRESHOLDS_N: dict[str, dict[tuple[str, str, float], tuple[float, float
 }
 
 
-def link_grid(robot: str, fault: str, link: str) -> list[tuple[float, float]]:
-    """[(azimuth_deg in [0, 360), threshold_n)] of ``fault`` on ``link``, in azimuth order."""
-    table = MEASURED_THRESHOLDS_N.get(robot)
+def _table(robot: str) -> dict[tuple[str, str, float], tuple[float, float]]:
+    table = MEASURED_THRESHOLDS_N.get(robot) if isinstance(robot, str) else None
     if table is None:
         raise InvalidConfigError(f"no measured thresholds for robot {robot!r}", "robot")
+    return table
+
+
+def link_grid(robot: str, fault: str, link: str) -> list[tuple[float, float]]:
+    """[(azimuth_deg in [0, 360), threshold_n)] of ``fault`` on ``link``, in azimuth order."""
+    table = _table(robot)
+    faults = sorted({f for f, _, _ in table})
+    if fault not in faults:  # an intermittent episode's pushes are abrupt ones
+        raise InvalidConfigError(f"no measured thresholds of fault {fault!r}; measured: {', '.join(faults)}", "fault")
     grid = sorted(
         (az % 360.0, 0.5 * (stood + fell))
         for (f, body, az), (stood, fell) in table.items()
@@ -173,8 +182,8 @@ def link_grid(robot: str, fault: str, link: str) -> list[tuple[float, float]]:
 def interpolate_azimuth(grid: list[tuple[float, float]], direction_deg: float) -> float:
     """The value at ``direction_deg`` of ``grid`` [(azimuth_deg, value)] in azimuth order, linear
     between its points and periodic over 360 deg."""
-    if not math.isfinite(direction_deg):
-        raise InvalidConfigError("direction_deg must be finite", "direction_deg")
+    if not (is_number(direction_deg) and math.isfinite(direction_deg)):
+        raise InvalidConfigError(f"direction_deg must be a finite number [deg], got {direction_deg!r}", "direction_deg")
     azimuth = direction_deg % 360.0
     points = [*grid, (grid[0][0] + 360.0, grid[0][1])]
     if azimuth < points[0][0]:
@@ -188,10 +197,14 @@ def interpolate_azimuth(grid: list[tuple[float, float]], direction_deg: float) -
 def threshold_n(robot: str, fault: str, direction_deg: float = 0.0, body: str | None = None) -> float:
     """The push-recovery threshold [N] of ``fault`` on ``body`` (default: the torso) at azimuth
     ``direction_deg``: the midpoint of the measured bracket, interpolated between azimuths."""
+    if body is not None and not (isinstance(body, str) and body):  # "" read as the torso before
+        raise InvalidConfigError(f"body must be a link's name or None (the torso), got {body!r}", "body")
     return interpolate_azimuth(link_grid(robot, fault, body or load_spec(robot).torso_link), direction_deg)
 
 
 def thresholds_by_link(robot: str, fault: str) -> dict[str, list[tuple[float, float]]]:
     """link -> [(azimuth_deg, threshold_n)] of ``fault``, in azimuth order (for plots and tables)."""
-    links = sorted({body for (f, body, _) in MEASURED_THRESHOLDS_N.get(robot, {}) if f == fault})
+    links = sorted({body for (f, body, _) in _table(robot) if f == fault})
+    if not links:
+        raise InvalidConfigError(f"no measured thresholds of fault {fault!r} for robot {robot!r}", "fault")
     return {link: link_grid(robot, fault, link) for link in links}

@@ -273,5 +273,7 @@ def named_sets(sets: object, field: str) -> list[tuple[str, Dataset]]:
         if not isinstance(item[1], Dataset):
             what = type(item[1]).__name__
             raise DatasetError(f"{field}: {item[0]!r} is a {what}, not a Dataset (load_dataset)", field)
+        if any(name == item[0] for name, _ in pairs):  # the second would replace the first's row
+            raise DatasetError(f"{field}: two sets named {item[0]!r}; give each its own name", field)
         pairs.append((item[0], item[1]))
     return pairs

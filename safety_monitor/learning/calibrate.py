@@ -44,6 +44,8 @@ def recalibrate(
     safe trajectories, the threshold it needs). Each set must be of the model's robot and
     sample rate, not its training set, and hold a safe trajectory; one whose safe trajectory
     reaches probability 1 is refused (no threshold keeps it quiet)."""
+    if not isinstance(model, FallPredictor):
+        raise InvalidConfigError(f"model must be a FallPredictor (load_predictor), got {type(model).__name__}", "model")
     pairs = named_sets(calibration, "calibration")
     if not pairs:
         raise InvalidConfigError("give at least one calibration set", "calibration")

@@ -16,6 +16,20 @@ import numpy as np
 
 from safety_monitor.learning.windows import Episode
 
+# How far over the binding safe score a threshold is put. The scores are float32 and a window's
+# depends on the batch it is scored in (BLAS blocks matrices by size): one safe window scored
+# 0.27784291504 alone and in the calibration's batch, 0.27784289 in a batch of 2 and
+# 0.27784292700 in one of 64, over a threshold one float step over the first. That step (before)
+# held only for the batching it was computed with; the monitor scores one window at a time.
+SCORE_MARGIN = 1e-6
+
+
+def just_over(score: float) -> float:
+    """The threshold that ``score``, and any rescoring of its window, stays under: ``score`` +
+    SCORE_MARGIN, or one float step over it where that would reach 1 (a threshold is in (0, 1))."""
+    over = score + SCORE_MARGIN
+    return over if over < 1.0 else float(np.nextafter(score, np.inf))
+
 
 @dataclass(frozen=True)
 class Outcome:
@@ -175,7 +189,7 @@ def lowest_threshold_with_zero_fpr(
         top = worst
     else:
         top = float(safe_scores.max()) if len(safe_scores) else -np.inf
-    return float(np.nextafter(top, np.inf)) if np.isfinite(top) else float(np.min(scores))
+    return just_over(top) if np.isfinite(top) else float(np.min(scores))
 
 
 def thresholds_by_false_alarm_rate(
@@ -184,7 +198,7 @@ def thresholds_by_false_alarm_rate(
     """For each rate, the lowest threshold under which at most that share of the safe ``episodes``
     alarms (a score at or over the threshold in any of its windows, ``owner`` naming each
     window's episode), and the number of safe episodes. A rate that allows k of n alarms puts
-    the threshold one float step over the (k+1)-th highest safe peak."""
+    the threshold just over (:func:`just_over`) the (k+1)-th highest safe peak."""
     safe = np.flatnonzero([not e.fell for e in episodes])
     if not len(safe):
         raise ValueError("no safe episode to count false alarms on")
@@ -196,5 +210,5 @@ def thresholds_by_false_alarm_rate(
     for rate in rates:
         allowed = math.floor(rate * n + 1e-9)  # alarmed trajectories the rate allows
         top = ordered[allowed] if allowed < n else ordered[-1]
-        thresholds.append(float(np.nextafter(top, np.inf)) if np.isfinite(top) else float(np.min(scores)))
+        thresholds.append(just_over(float(top)) if np.isfinite(top) else float(np.min(scores)))
     return thresholds, n

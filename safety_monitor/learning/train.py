@@ -154,6 +154,10 @@ class TrainConfig:
         for name in ("tune_interval_offsets", "subtract_initial", "threshold_on_training"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise InvalidConfigError(f"{name} must be True or False, got {getattr(self, name)!r}", name)
+        for f in dataclasses.fields(self):  # NumPy scalars as Python's: the config goes into model.json
+            value = getattr(self, f.name)
+            if isinstance(value, np.generic):
+                object.__setattr__(self, f.name, value.item())
 
 
 def fingerprint(dataset: Dataset) -> str:

@@ -19,7 +19,7 @@ import numpy as np
 
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError, SafetyMonitorError
-from safety_monitor.atomic_write import atomic_path, is_temporary_name, write_atomic_bytes
+from safety_monitor.atomic_write import is_temporary_name, write_atomic_bytes
 from safety_monitor.runtime.cnn_config import CnnConfig
 from safety_monitor.runtime.predictor import FallPredictor, FalseAlarmCurve
 from safety_monitor.runtime.predictor_checks import PredictorCheckError, check_predictor
@@ -85,10 +85,12 @@ def save_predictor(model: FallPredictor, directory: str | Path, keep_report: boo
     directory.mkdir(parents=True, exist_ok=True)
     before = _saved_model(directory)
     arrays = {f"{net}/{name}": value for net in _NETS for name, value in getattr(model, net).items()}
-    with atomic_path(directory / "weights.npz") as tmp:
-        with tmp.open("wb") as file:  # a file object: np.savez adds no ".npz" to the name
-            np.savez(file, **arrays)
-        weights_sha256 = hashlib.sha256(tmp.read_bytes()).hexdigest()
+    # Both files made in memory first: a record that is no JSON (a NumPy integer in training)
+    # fails here, before the weights of a model already in the folder are replaced.
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    weights = buffer.getvalue()
+    weights_sha256 = hashlib.sha256(weights).hexdigest()
     meta = {
         "format": MODEL_FORMAT,
         "library_version": __version__,
@@ -122,8 +124,13 @@ def save_predictor(model: FallPredictor, directory: str | Path, keep_report: boo
         "training": model.training,
         "metrics": model.metrics,
     }
-    meta["meta_sha256"] = meta_digest(meta)
-    write_atomic_bytes(directory / "model.json", json.dumps(meta, indent=1).encode())
+    try:
+        meta["meta_sha256"] = meta_digest(meta)
+        text = json.dumps(meta, indent=1).encode()
+    except (TypeError, ValueError) as exc:
+        raise PredictorFileError(f"not saved: model.json cannot hold the model's record ({exc})", "training") from exc
+    write_atomic_bytes(directory / "weights.npz", weights)
+    write_atomic_bytes(directory / "model.json", text)
     if not keep_report and not _same_model(before, meta, arrays):
         for name in REPORT_FILES:
             (directory / name).unlink(missing_ok=True)
@@ -139,7 +146,7 @@ def _saved_model(directory: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]
         meta = json.loads((directory / "model.json").read_text())
         with np.load(directory / "weights.npz", allow_pickle=False) as weights:
             arrays = {name: weights[name] for name in weights.files}
-    except (OSError, ValueError, KeyError):
+    except Exception:
         return None
     return (meta, arrays) if isinstance(meta, dict) else None
 

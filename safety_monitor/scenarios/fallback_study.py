@@ -18,13 +18,15 @@ no fallback, then with each fallback, and counts:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from controller.fallbacks import fallback_asks_threshold, fallback_wants_reflex
+from controller.fallbacks import FALLBACKS, fallback_asks_threshold, fallback_wants_reflex
 from robots import RobotSpec, load_spec
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
@@ -55,19 +57,34 @@ class FallbackStudy:
     state: str = "true"  # what the controller, monitor and fallback see: "true" or "estimated"
 
     def __post_init__(self) -> None:
+        """Every field checked by name when the study is built: an unknown fallback or another
+        robot's model was found only after every run without a fallback had been simulated."""
+        spec = load_spec(self.robot)  # an unknown robot, named with the known ones
         check_state(self.state)
         if self.directions not in ("sagittal", "omni"):
             raise InvalidConfigError("directions must be sagittal or omni", "directions")
-        if self.count < 1:
-            raise InvalidConfigError("count must be at least 1", "count")
+        for name, least in (("count", 1), ("seed", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
+                raise InvalidConfigError(f"{name} must be an integer of at least {least}, got {value!r}", name)
         if self.trigger not in TRIGGERS:
             raise InvalidConfigError(f"trigger must be one of {', '.join(TRIGGERS)}", "trigger")
-        for fault in self.faults:
-            if fault not in FAULT_TYPES:
-                raise InvalidConfigError(f"unknown fault {fault!r}; use {', '.join(FAULT_TYPES)}", "faults")
-        for name, (low, high) in (("unsafe_severity", self.unsafe_severity), ("safe_severity", self.safe_severity)):
-            if not 0 <= low <= high:
-                raise InvalidConfigError(f"{name} must be 0 <= low <= high", name)
+        for name, allowed in (("faults", FAULT_TYPES), ("fallbacks", FALLBACKS)):
+            names = getattr(self, name)
+            if isinstance(names, str) or not isinstance(names, tuple | list) or not names:  # "step": s, t, e, p
+                raise InvalidConfigError(f"{name} must be a non-empty tuple of names, got {names!r}", name)
+            for item in names:
+                if item not in allowed:
+                    raise InvalidConfigError(f"unknown {name[:-1]} {item!r}; use {', '.join(allowed)}", name)
+        for name, bounds in (("unsafe_severity", self.unsafe_severity), ("safe_severity", self.safe_severity)):
+            pair = isinstance(bounds, tuple | list) and len(bounds) == 2 and all(is_number(b) for b in bounds)
+            if not (pair and all(math.isfinite(b) for b in bounds) and 0 <= bounds[0] <= bounds[1]):
+                raise InvalidConfigError(f"{name} must be (low, high), finite numbers with 0 <= low <= high", name)
+        if self.threshold is not None and not (is_number(self.threshold) and 0 < self.threshold < 1):
+            raise InvalidConfigError(f"threshold must be in (0, 1) or None, got {self.threshold!r}", "threshold")
+        from safety_monitor.runtime.predictor_files import load_predictor
+
+        load_predictor(self.model, spec.name)  # a missing or corrupt model, another robot's: refused now
 
     def scenarios(self) -> list[tuple[bool, Scenario]]:
         """(would fall by design, scenario) pairs, deterministic in ``seed``."""

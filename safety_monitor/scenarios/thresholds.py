@@ -8,14 +8,19 @@ these brackets calibrate the fault ranges of the dataset (:mod:`safety_monitor.d
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 from robots import load_spec
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 from robots.pinocchio_model import robot_mass_kg
-from robots.spec import RobotSpec
+from robots.scene import build_scene
+from robots.spec import RobotSpec, check_spec
+from safety_monitor.data.runner import body_id
 from safety_monitor.data.simulate import make_push, simulate_push
+from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
 
 PUSH_START_S = 1.0
@@ -64,12 +69,15 @@ def find_threshold(
     """Step the force from ``initial_n`` by a factor 1.3 until one push stands and one falls,
     then bisect until the two are within ``tolerance`` (relative) of each other; the controller
     runs on ``state`` ("true" or "estimated")."""
-    if not 0 < tolerance < 1:
-        raise InvalidConfigError("tolerance must be in (0, 1)", "tolerance")
-    if initial_n is not None and not initial_n > 0:
-        raise InvalidConfigError("initial_n must be positive [N]", "initial_n")
+    check_spec(spec)
+    _check_tolerance(tolerance)
+    if initial_n is not None and not (is_number(initial_n) and math.isfinite(initial_n) and initial_n > 0):
+        raise InvalidConfigError(f"initial_n must be a finite positive force [N], got {initial_n!r}", "initial_n")
+    if not (is_number(direction_deg) and math.isfinite(direction_deg)):
+        raise InvalidConfigError(f"direction_deg must be a finite number [deg], got {direction_deg!r}", "direction_deg")
     runs = 0
-    guess = initial_n or (4.0 if fault == "abrupt" else 0.6) * robot_mass_kg(spec)
+    direction_deg = float(direction_deg)
+    guess = float(initial_n) if initial_n is not None else (4.0 if fault == "abrupt" else 0.6) * robot_mass_kg(spec)
 
     def fell(force: float) -> bool:
         nonlocal runs
@@ -106,9 +114,14 @@ def push_recovery_thresholds(spec: RobotSpec, tolerance: float = 0.02) -> list[T
     ]
 
 
+def _check_tolerance(tolerance: object) -> None:
+    if not (is_number(tolerance) and 0 < tolerance < 1):
+        raise InvalidConfigError(f"tolerance must be a number in (0, 1), got {tolerance!r}", "tolerance")
+
+
 def azimuth_grid(count: int) -> tuple[float, ...]:
     """``count`` azimuths [deg] evenly spaced from 0 (8: every 45 deg)."""
-    if count < 1:
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
         raise InvalidConfigError("the azimuth count must be at least 1", "azimuths")
     return tuple(360.0 * k / count for k in range(count))
 
@@ -149,16 +162,32 @@ def threshold_map(
 ) -> Iterator[Threshold]:
     """Thresholds of every (fault, link) at every azimuth of the grid, one sweep per (fault,
     link) spread over ``workers`` single-threaded processes; yields in (fault, link, azimuth)
-    order. ``links``: default the spec's pushed links; ``progress``: a bar of sweeps on stderr."""
-    from safety_monitor.workers import worker_pool
+    order. ``links``: default the spec's pushed links; ``progress``: a bar of sweeps on stderr.
 
+    Every argument is checked when called, before any simulation (a generator's body runs at the
+    first row: a misspelt second link was found after the first link's sweeps)."""
+    check_spec(spec)
+    for name, names in (("links", links), ("faults", faults)):
+        if isinstance(names, str):  # "abrupt" read letter by letter
+            raise InvalidConfigError(f"{name} must be a sequence of names, not the string {names!r}", name)
     chosen = tuple(links) if links else spec.pushed_links
     for fault in faults:
         if fault not in ("abrupt", "incipient"):
             raise InvalidConfigError(f"unknown fault {fault!r}; use abrupt or incipient", "fault")
-    if workers <= 0:
-        raise InvalidConfigError("workers must be positive", "workers")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers <= 0:
+        raise InvalidConfigError("workers must be a positive integer", "workers")
+    _check_tolerance(tolerance)
+    check_state(state)
+    scene = build_scene(spec)
+    for link in chosen:
+        body_id(scene, link)  # an unknown link, the robot's bodies listed
     jobs = [_SweepJob(spec.name, f, link, azimuth_grid(azimuths), tolerance, state) for f in faults for link in chosen]
+    return _sweeps(spec, jobs, workers, progress)
+
+
+def _sweeps(spec: RobotSpec, jobs: list[_SweepJob], workers: int, progress: bool) -> Iterator[Threshold]:
+    from safety_monitor.workers import worker_pool
+
     with progress_bar(len(jobs), f"thresholds {spec.name}", "sweep", progress) as bar:
         if workers == 1:
             for job in jobs:
@@ -177,6 +206,9 @@ def calibration_literal(robot: str, thresholds: Sequence[Threshold], command: st
     lines = [f"    # {command}", f"    {robot!r}: {{"]
     for t in thresholds:
         body = t.body or load_spec(robot).torso_link
-        lines.append(f"        ({t.fault!r}, {body!r}, {t.direction_deg:.1f}): ({t.survived_n:.1f}, {t.fell_n:.1f}),")
+        # Stood rounded down and fell up, to 0.1 N: the bracket written holds what was measured
+        # (rounded to the nearest, a stood could pass a force never tried, or the two meet).
+        stood, fell = math.floor(t.survived_n * 10) / 10, math.ceil(t.fell_n * 10) / 10
+        lines.append(f"        ({t.fault!r}, {body!r}, {t.direction_deg:.1f}): ({stood:.1f}, {fell:.1f}),")
     lines.append("    },")
     return "\n".join(lines)

@@ -214,7 +214,7 @@ def test_a_stamp_before_the_last_is_refused_and_a_clock_set_back_is_followed() -
         held.update(_at_rest(0.002 * k, q0[7:], wrenches))
         plain.update(_at_rest(0.002 * k, q0[7:], wrenches))
     last = held.last_state
-    assert held.update(_at_rest(0.003, q0[7:], wrenches)) is last
+    assert held.update(_at_rest(0.003, q0[7:], wrenches)) is last and last is not None and last.time_s == 0.008
     assert held.refused == {"time_s": 1} and "before the last fused" in (held.last_refusal or "")
     good = _at_rest(0.010, q0[7:], wrenches)
     np.testing.assert_array_equal(held.update(good).q, plain.update(good).q)  # as if it had not come
@@ -246,8 +246,21 @@ def test_an_orientation_in_the_other_quaternion_order_is_refused_while_levelling
     # One glitched orientation while levelling is refused, and the next good one fused.
     glitched = StateEstimator(TALOS)
     glitched.update(upright)
-    assert glitched.update(dataclasses.replace(wxyz, time_s=0.002)) is glitched.last_state
+    assert glitched.update(dataclasses.replace(wxyz, time_s=0.002)).time_s == 0.0  # held
+    assert glitched.refused == {"imu_orientation": 1}
     assert glitched.update(dataclasses.replace(upright, time_s=0.004)).time_s == 0.004
+    # In a row means in a row: refused first readings do not count toward the latch, and a
+    # reading fused without levelling (one sole unloaded) ends a run. Before, two refused
+    # first readings and one glitch froze the estimate at t = 0 for good.
+    counted = StateEstimator(TALOS)
+    for _ in range(2):
+        with pytest.raises(InvalidStateError):
+            counted.update(wxyz)
+    counted.update(dataclasses.replace(upright, sole_wrenches=np.zeros((2, 6))))
+    for k, bad in enumerate((True, False, True, True, False)):
+        counted.update(dataclasses.replace(wxyz if bad else upright, time_s=0.002 * (k + 1)))
+    assert counted.update(dataclasses.replace(upright, time_s=5.0)).time_s == 5.0
+    assert counted.refused == {"imu_orientation": 3}
     # A first reading that is wrong raises each time, and a good one after it starts the estimate.
     fresh = StateEstimator(TALOS)
     for _ in range(4):

@@ -96,6 +96,9 @@ def test_unloaded_robot_is_not_in_contact() -> None:
         ("time_s", lambda s, n: dataclasses.replace(s, time_s="0.1")),
         ("q", lambda s, n: dataclasses.replace(s, q=s.q.tolist())),  # Pinocchio refused it, unnamed
         ("q", lambda s, n: dataclasses.replace(s, q=s.q.astype(complex))),
+        ("q", lambda s, n: dataclasses.replace(s, q=s.q.astype(str))),  # a bare TypeError from the quaternion's norm
+        ("q", lambda s, n: dataclasses.replace(s, q=s.q.astype(np.float16))),  # passed; Pinocchio refused it, unnamed
+        ("v", lambda s, n: dataclasses.replace(s, v=s.v.astype(np.longdouble))),
     ],
 )
 def test_bad_state_names_the_field(field: str, change) -> None:  # type: ignore[no-untyped-def]

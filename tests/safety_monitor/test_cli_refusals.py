@@ -70,6 +70,28 @@ def test_workers_zero_is_refused_not_read_as_all_cores(
     assert list(tmp_path.iterdir()) == []  # refused before anything was written
 
 
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["fallbacks", "--seed", "-1"], "--seed"),  # NumPy's ValueError traceback before
+        (["simulate", "--seed", "-1"], "--seed"),
+        (["fallbacks", "--count", "0"], "--count"),
+    ],
+)
+def test_a_negative_seed_and_a_zero_count_are_refused_by_argparse(
+    args: list[str], option: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exited:
+        main(args)
+    assert exited.value.code == 2 and option in capsys.readouterr().err
+
+
+def test_an_infinite_max_severity_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    """It was an OverflowError from NumPy's uniform draw."""
+    assert main(["fallbacks", "--max-severity", "inf", "--count", "1"]) == 2
+    assert "max-severity" in capsys.readouterr().err
+
+
 def test_a_repeated_count_key_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["generate", "--count", "abrupt=2,abrupt=3", "--out", str(tmp_path / "d")]) == 2
     assert "twice" in capsys.readouterr().err

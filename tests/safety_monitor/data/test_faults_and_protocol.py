@@ -139,3 +139,47 @@ def test_an_omni_protocol_without_a_links_thresholds_is_refused() -> None:
     with pytest.raises(InvalidConfigError) as err:
         calibrated_protocol(TALOS, "diagonal")
     assert err.value.field == "directions"
+
+
+@pytest.mark.parametrize(
+    ("call", "field"),
+    [
+        (lambda: threshold_n("talos", "intermittent"), "fault"),  # blamed the torso's body before
+        (lambda: threshold_n("talos", "bogus"), "fault"),
+        (lambda: threshold_n("talos", "abrupt", "90"), "direction_deg"),  # a bare TypeError
+        (lambda: threshold_n("talos", "abrupt", None), "direction_deg"),
+        (lambda: threshold_n("talos", "abrupt", True), "direction_deg"),  # read as 1 deg
+        (lambda: threshold_n("talos", "abrupt", 0.0, ""), "body"),  # read as the torso
+        (lambda: threshold_n("atlas", "abrupt"), "robot"),
+    ],
+)
+def test_a_threshold_lookup_names_what_is_wrong(call, field: str) -> None:  # type: ignore[no-untyped-def]
+    from robots.errors import SafetyMonitorError
+
+    with pytest.raises(SafetyMonitorError) as refused:
+        call()
+    assert refused.value.field == field
+
+
+def test_the_threshold_sweep_refuses_before_simulating_and_writes_brackets_that_hold() -> None:
+    """A misspelt second link was found after the first link's sweeps; a string of faults or
+    links was read letter by letter; the literal rounded both ends to the nearest 0.1 N."""
+    from safety_monitor.scenarios.thresholds import Threshold, azimuth_grid, calibration_literal, threshold_map
+
+    for kwargs, field in (
+        ({"links": ("torso_2_link", "nosuch")}, "body"),
+        ({"links": "torso_2_link"}, "links"),
+        ({"faults": "abrupt"}, "faults"),
+        ({"tolerance": "0.02"}, "tolerance"),
+        ({"workers": 0}, "workers"),
+    ):
+        with pytest.raises(InvalidConfigError) as refused:
+            threshold_map(TALOS, **kwargs)  # type: ignore[arg-type]  # refused on the call, not the first row
+        assert refused.value.field == field, kwargs
+    with pytest.raises(InvalidConfigError) as refused:
+        threshold_map("talos")  # type: ignore[arg-type]
+    assert refused.value.field == "spec"
+    with pytest.raises(InvalidConfigError):
+        azimuth_grid(2.5)  # type: ignore[arg-type]
+    literal = calibration_literal("g1", [Threshold("g1", "incipient", 90.0, 16.06, 16.07, 9)], "cmd")
+    assert "(16.0, 16.1)" in literal  # to the nearest: (16.1, 16.1), a bracket of nothing

@@ -12,10 +12,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controller.fallbacks import asked_threshold, fallback_alarm_threshold
+from models.features import FEATURE_SETS
 from robots import G1, TALOS
 from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import load_dataset
-from safety_monitor.learning.metrics import thresholds_by_false_alarm_rate
+from safety_monitor.learning.metrics import SCORE_MARGIN, thresholds_by_false_alarm_rate
 from safety_monitor.learning.train import false_alarm_curve, train
 from safety_monitor.learning.windows import Episode, make_windows
 from safety_monitor.pretrained import pretrained_dir
@@ -55,7 +56,7 @@ def test_each_rate_gets_the_lowest_threshold_that_alarms_on_at_most_that_share(
     assert n == len(safe_peaks)
     allowed = math.floor(rate * n + 1e-9)
     assert int((safe_peaks >= threshold).sum()) <= allowed
-    assert int((safe_peaks >= np.nextafter(threshold, -np.inf)).sum()) > allowed
+    assert int((safe_peaks >= threshold - 2 * SCORE_MARGIN).sum()) > allowed
 
 
 def test_a_trained_model_carries_its_curve_and_it_holds_on_validation(small_dataset: Path, tmp_path: Path) -> None:
@@ -75,8 +76,8 @@ def test_a_trained_model_carries_its_curve_and_it_holds_on_validation(small_data
         assert 0 < threshold <= model.threshold
         allowed = math.floor(rate * len(safe) + 1e-9)
         assert (peaks >= threshold).sum() <= allowed
-        if threshold < model.threshold:  # the lowest such threshold: one float step lower alarms more
-            assert (peaks >= np.nextafter(threshold, -np.inf)).sum() > allowed
+        if threshold < model.threshold:  # the lowest such threshold, but for the margin: lower alarms more
+            assert (peaks >= threshold - 2 * SCORE_MARGIN).sum() > allowed
     frame, subtract = model.classifier_dcm_frame, model.subtract_initial
     assert false_alarm_curve(model.classifier, model.classifier_scaler, val, frame, subtract, model.threshold) == curve
     # A model threshold under the whole-trajectory one caps the curve, and says so.
@@ -164,6 +165,12 @@ def test_a_model_made_before_curves_gets_the_one_train_would_have_stored(
         for name, value in getattr(model, net).items():
             np.testing.assert_array_equal(getattr(new, net)[name], value)
     assert new.training["false_alarm_curve_added"] is True
+    # Into a folder holding another model: that model's report goes with it (old has none).
+    other = tmp_path / "other"
+    save_predictor(model, other)
+    (other / "report.md").write_text("# the model that was here\n")
+    assert main(["curve", "--model", str(old), "--data", str(small_dataset), "--out", str(other)]) == 0
+    assert not (other / "report.md").exists()
     # A record the rebuilt split does not reproduce: refused, nothing written.
     for field, value in (("validation_threshold", model.training["validation_threshold"] + 1e-9),):
         broken = dataclasses.replace(model, false_alarm_curve=None, training={**model.training, field: value})
@@ -260,3 +267,30 @@ def test_the_cli_takes_a_rate_where_it_takes_a_threshold(
     assert main(["evaluate", "--model", str(curveless), "--data", str(small_dataset), "--alarm-fpr", "0.3"]) == 2
     err = capsys.readouterr().err
     assert "alarm-fpr" in err.replace("_", "-") and "no false-alarm curve" in err
+
+
+def test_a_zero_fpr_threshold_holds_however_the_windows_are_batched(trained: Path, small_dataset: Path) -> None:
+    """A float32 window's score moves with the batch it is scored in (by ~1e-8 on the shipped
+    Talos model's calibration set): one float step over the safe peak held only for the batching
+    it was computed with; the threshold is SCORE_MARGIN over it, and every safe window scored
+    alone or in batches of other sizes stays under it."""
+    from safety_monitor.learning.metrics import just_over, lowest_threshold_with_zero_fpr
+    from safety_monitor.learning.windows import episodes_from
+
+    model = load_predictor(trained)
+    episodes = episodes_from(load_dataset(small_dataset), FEATURE_SETS[model.feature_set].classifier)
+    w = make_windows(
+        episodes, from_fault=False, subtract_initial=model.subtract_initial, frame=model.classifier_dcm_frame
+    )
+    x = model.classifier_scaler.transform(w.x)
+    p = fault_probability(model.classifier, x)
+    threshold = lowest_threshold_with_zero_fpr(p, w.end_time_s, w.episode, episodes)
+    safe = np.array([not episodes[k].fell for k in w.episode])
+    peak = float(p[safe].max())
+    assert threshold == just_over(peak) == peak + SCORE_MARGIN
+    for size in (1, 2, 7, 64):
+        rescored = np.concatenate(
+            [fault_probability(model.classifier, x[i : i + size]) for i in range(0, len(x), size)]
+        )
+        assert np.abs(rescored - p).max() < SCORE_MARGIN / 10
+        assert (rescored[safe] < threshold).all(), size

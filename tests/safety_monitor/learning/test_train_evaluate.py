@@ -16,8 +16,8 @@ from robots.errors import SafetyMonitorError
 from safety_monitor.cli import main
 from safety_monitor.data.dataset import load_dataset
 from safety_monitor.learning.cnn import Cnn1d, CnnConfig
-from safety_monitor.learning.metrics import first_alarms, outcomes, summarise
-from safety_monitor.learning.train import train, tune_interval_offsets
+from safety_monitor.learning.metrics import first_alarms, just_over, outcomes, summarise
+from safety_monitor.learning.train import TrainConfig, train, tune_interval_offsets
 from safety_monitor.learning.windows import WINDOW, episodes_from, make_windows, split_episodes
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor_files import PredictorFileError, load_predictor, save_predictor
@@ -293,12 +293,12 @@ def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
     (record,) = model.training["calibration"]  # type: ignore[misc]
     assert record["name"] == "cal" and record["safe_trajectories"] >= 1
     assert model.threshold == max(plain.threshold, record["threshold"])
-    # The calibration threshold is tight: one float step above the highest safe probability over
-    # whole trajectories (warm-up included).
+    # The calibration threshold is tight: just over (the scores' margin) the highest safe
+    # probability over whole trajectories (warm-up included).
     safe = [e for e in episodes_from(calibration, OMNI_CLASSIFIER_FEATURES) if not e.fell]
     w = make_windows(safe, from_fault=False)
     p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
-    assert record["threshold"] == np.nextafter(p.max(), np.inf)
+    assert record["threshold"] == just_over(float(p.max()))
     assert set(model.training["after_calibration"]) == {"val_fpr", "val_fnr", "val_lead_time_s"}  # type: ignore[arg-type]
     # Not its own training data, not another robot's or another rate's, not one without safe runs.
     for bad, words in (
@@ -497,7 +497,7 @@ def test_a_threshold_on_training_keeps_every_known_safe_trajectory_quiet(small_d
         safe = [k for k, e in enumerate(split[part]) if not e.fell]
         assert safe and all(alarms[k] is None for k in safe), part
         peaks.append(max(float(p[w.episode == k].max()) for k in safe))
-    assert model.threshold == max(0.5, float(np.nextafter(max(peaks), np.inf)))
+    assert model.threshold == max(0.5, just_over(max(peaks)))
     # Epoch by epoch the threshold is never below the validation-only one (same seed, same networks).
     for a, b in zip(model.training["history"], plain.training["history"], strict=True):  # type: ignore[arg-type]
         assert a["threshold"] >= b["threshold"]
@@ -553,6 +553,35 @@ def test_saving_over_a_model_removes_the_report_of_the_model_before(trained: Pat
     assert (target / "report.md").exists()
 
 
+def test_a_model_is_saved_over_a_damaged_one_and_a_bad_record_writes_nothing(trained: Path, tmp_path: Path) -> None:
+    """A truncated or empty weights.npz raised BadZipFile / EOFError from the report check, and
+    a NumPy integer in the training record failed model.json after the weights were replaced."""
+    import dataclasses
+
+    model = load_predictor(trained)
+    for damage in (lambda b: b[: len(b) // 2], lambda b: b"", lambda b: b"\x93NUMPY\x01\x00"):
+        target = tmp_path / f"m{len(list(tmp_path.iterdir()))}"
+        shutil.copytree(trained, target)
+        weights = target / "weights.npz"
+        weights.write_bytes(damage(weights.read_bytes()))
+        save_predictor(model, target)
+        assert load_predictor(target).threshold == model.threshold
+    before = {p.name: p.read_bytes() for p in target.iterdir() if p.is_file()}
+    record = {**model.training, "seed": np.int64(3)}
+    with pytest.raises(PredictorFileError) as refused:
+        save_predictor(dataclasses.replace(model, threshold=model.threshold + 0.001, training=record), target)
+    assert refused.value.field == "training"
+    assert {p.name: p.read_bytes() for p in target.iterdir() if p.is_file()} == before
+
+
+def test_a_train_config_takes_numpy_numbers_as_python_ones() -> None:
+    config = TrainConfig(
+        seed=np.int64(1), batch_size=np.int64(64), learning_rate=np.float32(1e-3), subtract_initial=np.bool_(False)
+    )
+    assert type(config.seed) is int and type(config.batch_size) is int
+    assert type(config.learning_rate) is float and config.subtract_initial is False
+
+
 @pytest.mark.parametrize(
     ("change", "field"),
     [
@@ -573,7 +602,6 @@ def test_saving_over_a_model_removes_the_report_of_the_model_before(trained: Pat
 )
 def test_a_train_config_refuses_bad_values_by_name(change: dict[str, object], field: str) -> None:
     from robots.errors import InvalidConfigError
-    from safety_monitor.learning.train import TrainConfig
 
     with pytest.raises(InvalidConfigError) as refused:
         TrainConfig(**change)  # type: ignore[arg-type]
@@ -581,7 +609,6 @@ def test_a_train_config_refuses_bad_values_by_name(change: dict[str, object], fi
 
 
 def test_the_lead_time_frame_defaults_to_what_the_feature_set_allows() -> None:
-    from safety_monitor.learning.train import TrainConfig
 
     assert TrainConfig(feature_set="sagittal").lead_time_frame == "midsole"
     assert TrainConfig().lead_time_frame == "dcm"

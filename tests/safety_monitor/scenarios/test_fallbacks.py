@@ -346,12 +346,44 @@ def test_stepping_on_a_survivable_lateral_push_never_floors_the_robot() -> None:
     from safety_monitor.scenarios.fallback_study import FallbackStudy
     from safety_monitor.scenarios.scenario import run_scenario
 
-    study = FallbackStudy("talos", "", fallbacks=("step",), faults=("abrupt",), count=2, directions="omni")
+    study = FallbackStudy(
+        "talos", str(pretrained_dir("talos")), fallbacks=("step",), faults=("abrupt",), count=2, directions="omni"
+    )
     scenario = next(s for _, s in study.scenarios() if 290 < s.direction_deg < 295)
     assert scenario.force_n > threshold_n("talos", "abrupt", scenario.direction_deg)  # drawn as would-fall
     assert not run_scenario(scenario).fell  # the robot survives the push alone
     for time_s in (2.10, 2.20, 2.30, 2.40, 2.44):
         assert not run_scenario(scenario, fallback="step", plugins=(_EngageAt(time_s),)).fell, time_s
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"fallbacks": ("jump",)}, "fallbacks"),  # found after every run without a fallback, before
+        ({"fallbacks": "step"}, "fallbacks"),  # read as s, t, e, p
+        ({"faults": "abrupt"}, "faults"),
+        ({"robot": "atlas"}, "robot"),
+        ({"count": True}, "count"),
+        ({"count": 2.5}, "count"),
+        ({"seed": -1}, "seed"),
+        ({"seed": 1.5}, "seed"),
+        ({"unsafe_severity": (1.05, 1.6, 2.0)}, "unsafe_severity"),
+        ({"unsafe_severity": "1.05,1.6"}, "unsafe_severity"),
+        ({"safe_severity": (0.3, float("inf"))}, "safe_severity"),
+        ({"threshold": float("nan")}, "threshold"),
+        ({"threshold": 2.0}, "threshold"),
+        ({"model": "/no/such/model"}, "model"),
+        ({"robot": "g1"}, "robot"),  # the Talos model on G1
+    ],
+)
+def test_a_fallback_study_refuses_its_fields_when_built(change: dict[str, object], field: str) -> None:
+    from robots.errors import SafetyMonitorError
+    from safety_monitor.scenarios.fallback_study import FallbackStudy
+
+    arguments: dict[str, object] = {"robot": "talos", "model": str(pretrained_dir("talos")), **change}
+    with pytest.raises(SafetyMonitorError) as refused:
+        FallbackStudy(**arguments)  # type: ignore[arg-type]
+    assert refused.value.field == field or field in str(refused.value), (refused.value.field, str(refused.value))
 
 
 def test_the_joint_limit_watch_reads_the_urdf_ranges_and_the_worst_excess() -> None:

@@ -1,0 +1,305 @@
+"""What a user extending the controller meets: tasks added, replaced and reweighted, gains and
+arguments checked by name, a glitched state that costs one tick, and a loop that never sends a
+bad command (from a new user's trial of controller/)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from controller.gains import StandingGains, gains_for
+from controller.interface import ControlOutput
+from controller.loop import ControlLoop
+from controller.plugins import Tick
+from controller.qp_solvers import DaqpBackend, OsqpBackend
+from controller.standing_qp import StandingQP
+from controller.tasks import FrameTask, PostureTask
+from robots import G1, TALOS
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import standing_configuration
+from robots.scene import build_scene
+from tests.controller.qp_helpers import make_qp
+
+
+def _loop(controller: StandingQP | None = None, **kwargs) -> ControlLoop:  # type: ignore[no-untyped-def]
+    controller = controller or StandingQP(TALOS, gains_for("talos"))
+    loop = ControlLoop(build_scene(TALOS), controller, **kwargs)
+    loop.reset(standing_configuration(TALOS, controller.model))
+    return loop
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_one_glitched_state_costs_one_tick(solver: str) -> None:
+    qp = StandingQP(TALOS, gains_for("talos"), solver=solver)
+    q0 = standing_configuration(TALOS, qp.model)
+    qp.reset(q0)
+    v = np.zeros(qp.nv)
+    assert qp.compute(q0, v).solved
+    glitch = v.copy()
+    glitch[3] = np.nan
+    assert not qp.compute(q0, glitch).solved
+    # OSQP warm-started from the NaN iterate failed every later solve (0 of 200) before.
+    assert all(qp.compute(q0, v).solved for _ in range(20))
+
+
+def test_an_episode_on_a_reused_loop_repeats_the_first() -> None:
+    """OSQP's warm start and adapted step size were carried into the next episode (5.9e-5 rad
+    apart within a second of a push); reset starts every workspace as a fresh one."""
+    loop = _loop()
+    torso = loop.scene.model.body(TALOS.torso_link).id
+    push = np.array([150.0, 0.0, 0.0])
+
+    def disturbance(t: float) -> tuple[int, np.ndarray] | None:
+        return (torso, push) if 0.1 <= t < 0.2 else None
+
+    q0 = standing_configuration(TALOS, loop.controller.model)
+    runs = []
+    for _ in range(2):
+        loop.reset(q0)
+        loop.run(0.5, disturbance)
+        runs.append(loop.data.qpos.copy())
+    fresh = _loop()
+    fresh.run(0.5, disturbance)
+    np.testing.assert_array_equal(runs[1], runs[0])
+    np.testing.assert_array_equal(fresh.data.qpos, runs[0])
+
+
+def _hand_task(qp: StandingQP, side: str) -> FrameTask:
+    frame = qp.model.getFrameId(f"arm_{side}_7_link")
+    task = FrameTask(frame, 1.0, 10.0, 5.0, name="hand")
+    task.position_ref = qp.data.oMf[frame].translation + np.array([0.05, 0.0, 0.0])
+    task.rotation_ref = qp.data.oMf[frame].rotation.copy()
+    return task
+
+
+def test_a_task_replaced_under_its_name_gets_its_own_workspace() -> None:
+    """The workspaces were keyed by names: a right-arm "hand" task after a left-arm one was
+    solved on the left arm's sparsity (its rows missed by 22)."""
+    qp = make_qp(TALOS)
+    q, v = qp.q_ref, np.zeros(qp.nv)
+    f = qp.formulation
+    f.add_task(_hand_task(qp, "left"))
+    assert qp.compute(q, v).solved
+    left = qp.backend
+    f.remove_task("hand")
+    f.add_task(_hand_task(qp, "right"))
+    assert qp.compute(q, v).solved
+    assert qp.backend is not left
+    x = DaqpBackend(f.equality).solve(f.H, f.g, f.A, f.l, f.u).x
+    rows = f.rows("hand")
+    osqp_x = qp.backend.solve(f.H, f.g, f.A, f.l, f.u).x
+    assert x is not None and osqp_x is not None
+    assert np.abs(rows.A @ osqp_x - rows.l).max() < 1e-3  # the task's equality rows hold
+
+
+def test_a_weight_is_changed_in_the_task_and_the_hessian_together() -> None:
+    qp = make_qp(TALOS)
+    with pytest.raises(InvalidConfigError) as refused:
+        qp.posture_task.weight = 0.1  # the gradient would have read it, the Hessian not
+    assert refused.value.field == "weight"
+    qp.set_weight("posture", 0.1)
+    joints = slice(6, qp.nv)
+    assert qp.posture_task.weight == 0.1
+    np.testing.assert_array_equal(np.diag(qp.formulation.H)[joints], 0.1)
+    assert qp.compute(qp.q_ref, np.zeros(qp.nv)).solved
+    for bad in (float("nan"), -1.0, "1"):
+        with pytest.raises(InvalidConfigError) as refused:
+            qp.set_weight("posture", bad)  # type: ignore[arg-type]
+        assert refused.value.field == "weight"
+    assert qp.posture_task.weight == 0.1
+
+
+def test_a_frame_the_robot_lacks_is_refused_when_the_task_is_added() -> None:
+    qp = make_qp(TALOS)
+    missing = qp.model.getFrameId("left_hand")  # Pinocchio: nframes for a name it lacks
+    assert missing == qp.model.nframes
+    with pytest.raises(InvalidConfigError) as refused:
+        qp.formulation.add_task(FrameTask(missing, 1.0, 10.0, 5.0, name="hand"))
+    assert refused.value.field == "frame_id"
+    for bad in ("arm_left_7_link", 2.0, True):
+        with pytest.raises(InvalidConfigError) as refused:
+            FrameTask(bad, 1.0, 10.0, 5.0, name="hand")  # type: ignore[arg-type]
+        assert refused.value.field == "frame_id"
+    assert [t.name for t in qp.formulation.tasks] == ["com", "torso", "posture", "wrench"]
+
+
+def test_parts_that_are_not_parts_are_refused_when_added() -> None:
+    qp = make_qp(TALOS)
+    f = qp.formulation
+    with pytest.raises(InvalidConfigError) as refused:
+        f.add_contact(TALOS.soles[0].frame)  # type: ignore[arg-type]
+    assert refused.value.field == "contact"
+    with pytest.raises(InvalidConfigError) as refused:
+        f.add_task(PostureTask(1e-3, 30.0, 10.0, nq=5, name="posture2"))  # broadcast error at the tick before
+    assert refused.value.field == "q_ref"
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("torso_kp", float("nan")),  # every solve failed, the robot collapsed on the safe command
+        ("com_height_kp", float("nan")),
+        ("posture_kd", float("inf")),
+        ("com_weight", float("inf")),
+        ("friction", float("inf")),
+        ("torso_kd", -20.0),  # the robot fell
+        ("com_height_kd", -20.0),
+        ("min_normal_force_n", -50.0),  # the soles could pull on the ground
+        ("posture_weight", -1.0),
+        ("torsion_limit", "no"),  # read as True
+        ("dcm_gain", "3"),  # a bare TypeError
+        ("foot_kd", None),
+    ],
+)
+def test_standing_gains_refuse_by_name(field: str, value: object) -> None:
+    with pytest.raises(InvalidConfigError) as refused:
+        StandingGains(**{field: value})  # type: ignore[arg-type]
+    assert refused.value.field == field
+
+
+def test_a_zmp_margin_past_half_a_sole_is_refused_for_the_robot() -> None:
+    """0.2 m inverted the support box and the robot fell."""
+    with pytest.raises(InvalidConfigError) as refused:
+        StandingQP(TALOS, dataclasses.replace(gains_for("talos"), zmp_margin_m=0.2))
+    assert refused.value.field == "zmp_margin_m"
+    assert StandingGains(zmp_margin_m=np.float64(0.01)).zmp_margin_m == 0.01  # NumPy numbers are numbers
+
+
+def test_the_standing_qp_refuses_its_arguments_by_name() -> None:
+    for kwargs, field in (
+        ({"spec": "talos"}, "spec"),
+        ({"gains": None}, "gains"),
+        ({"gains": "talos"}, "gains"),
+        ({"solver": None}, "solver"),
+        ({"solver": "no-such-solver"}, "solver"),
+    ):
+        arguments = {"spec": TALOS, "gains": gains_for("talos"), **kwargs}
+        with pytest.raises(InvalidConfigError) as refused:
+            StandingQP(**arguments)  # type: ignore[arg-type]
+        assert refused.value.field == field, kwargs
+    qp = make_qp(TALOS)
+    for value in (np.zeros(2), [0.0, 0.0, np.nan]):
+        with pytest.raises(InvalidConfigError) as refused:
+            qp.com_ref = value
+        assert refused.value.field == "com_ref"
+    with pytest.raises(InvalidConfigError) as refused:
+        qp.reset(qp.q_ref[:-1])
+    assert refused.value.field == "q_ref"
+    qp.remove_contact(TALOS.soles[0].frame)
+    with pytest.raises(InvalidConfigError) as refused:
+        qp.remove_contact(TALOS.soles[1].frame)  # then set_support divided by nothing
+    assert refused.value.field == "contact"
+
+
+def test_the_solver_set_on_a_built_controller_applies_to_every_workspace() -> None:
+    qp = make_qp(TALOS)
+    sole = qp.remove_contact(TALOS.soles[0].frame)
+    qp.prepare()
+    qp.add_contact(sole)
+    qp.solver = "daqp"
+    assert isinstance(qp.backend, DaqpBackend)
+    qp.remove_contact(TALOS.soles[0].frame)
+    qp.prepare()
+    assert isinstance(qp.backend, DaqpBackend)  # not the kept OSQP workspace of that contact set
+    with pytest.raises(InvalidConfigError):
+        qp.solver = "no-such-solver"
+    assert qp.solver == "daqp" and isinstance(qp.backend, DaqpBackend)
+    qp.solver = "osqp"
+    assert isinstance(qp.backend, OsqpBackend)
+
+
+class NanSolved:
+    """A controller that says solved and returns NaN torques."""
+
+    def __init__(self, inner: StandingQP) -> None:
+        self.inner = inner
+        self.rate_hz, self.model, self.nv, self.nj = inner.rate_hz, inner.model, inner.nv, inner.nj
+
+    def reset(self, q_ref: np.ndarray) -> None:
+        self.inner.reset(q_ref)
+
+    def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+        return self.inner.compute(q, v)._replace(tau=np.full(self.nj, np.nan))
+
+
+class Replacer:
+    """Replaces the command without override_command, with the wrong shape."""
+
+    name = "replacer"
+
+    def on_tick(self, tick: Tick) -> None:
+        tick.command = np.zeros(3)
+
+
+class HalfDone:
+    """Overrides the command with zero torques, then raises."""
+
+    name = "half"
+
+    def on_tick(self, tick: Tick) -> None:
+        tick.override_command(self.name, np.zeros_like(tick.command))
+        tick.raise_alarm(self.name, "half done")
+        raise RuntimeError("after the override")
+
+
+def test_a_bad_command_is_never_sent() -> None:
+    """NaN torques said solved (MuJoCo zeroed them: a limp robot, no failure counted) and a
+    replaced command of the wrong shape (a crash in the loop) give the safe command, counted."""
+    loop = _loop(NanSolved(StandingQP(TALOS, gains_for("talos"))))
+    loop.run(0.1)
+    assert loop.counters.bad_commands == 50
+    assert set(loop.record.command_source) == {"safe"}
+    assert np.isfinite(loop.data.ctrl).all() and np.abs(loop.data.ctrl).max() > 1.0  # gravity held
+    loop = _loop(plugins=(Replacer(),))
+    loop.run(0.1)
+    assert loop.counters.bad_commands == 50 and "command" in loop.counters.errors
+
+
+def test_a_plugin_that_raises_has_its_effects_on_the_tick_undone() -> None:
+    """Its zero torques were applied on every tick before (the robot fell, source "half")."""
+    loop = _loop(plugins=(HalfDone(),))
+    loop.run(0.2)
+    assert loop.counters.plugin_errors == {"half": 100}
+    assert set(loop.record.command_source) == {"controller"}
+    assert loop.alarm is None
+    assert loop.record.com_height_m[-1] > 0.85
+
+
+def test_the_safe_command_of_a_nan_state_holds_the_last_command() -> None:
+    loop = _loop()
+    loop.run(0.02)
+    q = loop.reader.configuration(loop.data)
+    v = np.full(loop.controller.nv, np.nan)
+    np.testing.assert_array_equal(loop.safe_command(q, v), loop._command)
+
+
+def test_the_loop_refuses_its_arguments_by_name() -> None:
+    scene = build_scene(TALOS)
+    qp = StandingQP(TALOS, gains_for("talos"))
+    with pytest.raises(InvalidConfigError) as refused:
+        ControlLoop(scene, StandingQP(G1, gains_for("g1")))  # refused on reset before, naming v
+    assert refused.value.field == "controller" and "g1" in str(refused.value)
+    for kwargs, field in (
+        ({"plugins": Replacer()}, "plugins"),
+        ({"plugins": (None,)}, "plugins"),
+        ({"safe_damping_nms": float("nan")}, "safe_damping_nms"),
+        ({"safe_damping_nms": -1.0}, "safe_damping_nms"),
+        ({"backoff_below_com_fraction": -0.5}, "backoff_below_com_fraction"),
+        ({"backoff_below_com_fraction": float("nan")}, "backoff_below_com_fraction"),
+        ({"failure_backoff_ticks": 2.5}, "failure_backoff_ticks"),
+        ({"failure_backoff_ticks": "50"}, "failure_backoff_ticks"),
+        ({"gc_period_ticks": "x"}, "gc_period_ticks"),
+    ):
+        with pytest.raises(InvalidConfigError) as refused:
+            ControlLoop(scene, qp, **kwargs)  # type: ignore[arg-type]
+        assert refused.value.field == field, kwargs
+    for scene_arg, controller_arg, field in ((TALOS, qp, "scene"), (scene, None, "controller")):
+        with pytest.raises(InvalidConfigError) as refused:
+            ControlLoop(scene_arg, controller_arg)  # type: ignore[arg-type]
+        assert refused.value.field == field
+    loop = ControlLoop(scene, qp)
+    with pytest.raises(InvalidConfigError) as refused:
+        loop.run(0.1)  # ran with zero references before
+    assert refused.value.field == "reset"
