@@ -293,12 +293,14 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
             continue
         for name in ("none", *fallbacks):
             f = entry[name]
+            mean, peak = f["impact_torso_speed_mean_mps"], f["impact_torso_speed_max_mps"]
+            impact = "(no impact)" if mean is None else f"{num(mean, '.2f')} / {num(peak, '.2f')}"
             lines.append(
                 f"| {group} | {entry['would_fall']} | {entry['alarmed_before_fall']} | "
                 f"{entry['false_triggers']} / {entry['safe']} | {name} | "
                 f"{f['recovered']} ({num(f['recovery_rate'], '.2f')}) | "
                 f"{f['engaged_on_safe']} | {f['safe_pushes_fallen']} | "
-                f"{num(f['impact_torso_speed_mean_mps'], '.2f')} / {num(f['impact_torso_speed_max_mps'], '.2f')} | "
+                f"{impact} | "
                 f"{num(f['joint_limit_excess_standing_max_rad'], '.3f')} |"
             )
     return "\n".join(lines)

@@ -24,7 +24,9 @@ def _panel(ax: object, title: str, plain: ScenarioResult, with_fallbacks: Sequen
     for push in plain.pushes:
         ax.axvspan(push.start_s, push.end_s, color="tab:orange", alpha=0.25, lw=0)  # type: ignore[attr-defined]
     ax.axhline(fall_height, color="0.4", ls=":", lw=1)  # type: ignore[attr-defined]
-    ax.plot(plain.trace["time_s"], plain.trace["com_height_m"], color="tab:blue", lw=1.5, label="no fallback")  # type: ignore[attr-defined]
+    # The panel's own run is labelled by its fallback (simulate --fallback plots one run with one).
+    own = "no fallback" if plain.fallback == "none" else f"fallback {plain.fallback}"
+    ax.plot(plain.trace["time_s"], plain.trace["com_height_m"], color="tab:blue", lw=1.5, label=own)  # type: ignore[attr-defined]
     for run in with_fallbacks:
         ax.plot(  # type: ignore[attr-defined]
             run.trace["time_s"],

@@ -257,3 +257,24 @@ def test_simulate_steps_on_the_reflex_by_default_and_on_the_monitor_with_reflex_
     assert results["off"]["alarm_source"] == "fall-monitor" and results["off"]["fell"]
     assert main(argv) == 0
     assert "by capture-point-reflex, engaged at" in capsys.readouterr().out
+
+
+def test_the_fallback_table_says_no_impact_as_the_readme_does() -> None:
+    """The printed table had "- / -" where the README's tables say "(no impact)"."""
+    from safety_monitor.cli import fallback_table
+
+    def runs(mean: float | None) -> dict[str, object]:
+        return {
+            "recovered": 1,
+            "recovery_rate": 1.0,
+            "engaged_on_safe": 0,
+            "safe_pushes_fallen": 0,
+            "impact_torso_speed_mean_mps": mean,
+            "impact_torso_speed_max_mps": None if mean is None else 2 * mean,
+            "joint_limit_excess_standing_max_rad": None,
+        }
+
+    entry = {"would_fall": 1, "alarmed_before_fall": 1, "false_triggers": 0, "safe": 1}
+    table = fallback_table({"abrupt": {**entry, "none": runs(3.0), "step": runs(None)}}, ("step",))
+    none_row, step_row = table.splitlines()[2:]
+    assert "| 3.00 / 6.00 |" in none_row and "| (no impact) |" in step_row
