@@ -29,7 +29,7 @@ def check_field_types(config: object) -> None:
         if value is None and optional:
             continue
         if kind == "bool":
-            if not isinstance(value, bool):
+            if not isinstance(value, bool | np.bool_):
                 raise InvalidConfigError(f"{f.name} must be True or False, got {value!r}", f.name)
         elif kind == "int":
             if isinstance(value, bool) or not isinstance(value, int | np.integer):

@@ -45,6 +45,7 @@ from controller.constraints.constraint import Constraint
 from controller.contacts.sole_contact import SoleContact
 from controller.kinematic_tree import KinematicTree
 from controller.layout import RowBlock, VariableLayout
+from controller.tasks.posture_task import PostureTask
 from controller.tasks.task import Task
 from controller.whole_body_terms import WholeBodyTerms
 from robots.errors import InvalidConfigError
@@ -160,14 +161,15 @@ class Formulation:
             for part in parts:
                 if not isinstance(part, cls):
                     raise InvalidConfigError(f"a {kind} must be a {cls.__name__}, got {type(part).__name__}", kind)
-                frame_id = getattr(part, "frame_id", None)
-                if frame_id is not None and not 0 <= frame_id < self.model.nframes:
+                frame_id = getattr(part, "frame_id", None)  # a user's part may hold frames otherwise
+                frame = isinstance(frame_id, int | np.integer) and not isinstance(frame_id, bool)
+                if frame and not 0 <= frame_id < self.model.nframes:  # type: ignore[operator]
                     raise InvalidConfigError(
                         f"{kind} {part.name!r}: frame_id {frame_id} is not one of the model's {self.model.nframes} "
                         "frames (model.getFrameId gives nframes for a name it lacks)",
                         "frame_id",
                     )
-                q_ref = getattr(part, "q_ref", None)  # a posture task's reference configuration
+                q_ref = part.q_ref if isinstance(part, PostureTask) else None  # a whole configuration
                 if q_ref is not None and np.shape(q_ref) != (self.model.nq,):
                     raise InvalidConfigError(
                         f"{kind} {part.name!r}: q_ref must be a configuration of the model's nq {self.model.nq}, "

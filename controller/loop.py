@@ -193,6 +193,12 @@ class ControlLoop:
                     self.counters.plugin_errors[name] = self.counters.plugin_errors.get(name, 0) + 1
                     self._report(f"plugin {name}", exc)
 
+    def _check_reset(self) -> None:
+        if not self._was_reset:  # it ran with zero references before
+            raise InvalidConfigError(
+                "reset(q0) the loop before running it (it sets the robot and the references)", "reset"
+            )
+
     def _com_height_m(self) -> float:
         return float(self.data.subtree_com[self.scene.base_body_id][2])
 
@@ -240,7 +246,7 @@ class ControlLoop:
             try:
                 output = self.controller.compute(q, v)
                 solved = output.solved
-                command = output.tau
+                command = output.tau if isinstance(output.tau, np.ndarray) else _as_torques(output.tau)
             except Exception as exc:  # a controller bug must not crash the loop either
                 self._report("controller", exc)
                 solved = False
@@ -269,10 +275,11 @@ class ControlLoop:
         # The command about to be sent (the fallback's is checked below): a controller that said
         # solved with NaN torques, a plugin that wrote into it in place or replaced it without
         # override_command, would reach the motors (MuJoCo zeroes NaN controls: a limp robot).
-        # command @ command: NaN or inf for any NaN or inf (and absurd magnitudes), 1 us against 4 for isfinite().all()
-        if not (isinstance(command, np.ndarray) and command.shape == (self.controller.nj,)) or not math.isfinite(
-            command @ command
-        ):
+        if not isinstance(command, np.ndarray):  # a plugin that put a list there
+            command = _as_torques(command)
+        # The sum through a list: NaN or inf for any NaN or inf, no overflow warning, 0.9 us a tick
+        # against 4 for np.isfinite().all().
+        if command.shape != (self.controller.nj,) or not math.isfinite(sum(command.tolist())):
             self.counters.bad_commands += 1
             self._report(
                 "command",
@@ -317,6 +324,7 @@ class ControlLoop:
     ) -> None:
         """One controller period: a controller tick, then ``steps_per_tick`` plant steps;
         ``on_plant_step(loop)`` is called after each plant step (recorders sample there)."""
+        self._check_reset()
         self._control_tick()
         model, data = self.scene.model, self.data
         command = self._command if self.actuators is None else self.actuators.apply(self._command)
@@ -351,10 +359,7 @@ class ControlLoop:
         running on from the reset, which, with a push scheduled by time, never ended."""
         if not (is_number(duration_s) and math.isfinite(duration_s) and duration_s > 0):
             raise InvalidConfigError("duration_s must be a positive finite number [s]", "duration_s")
-        if not self._was_reset:
-            raise InvalidConfigError(
-                "reset(q0) the loop before running it (it sets the robot and the references)", "reset"
-            )
+        self._check_reset()
         end = self.data.time + duration_s - 1e-9
         with _collector_paused(self.gc_period_ticks):
             ticks = 0
@@ -372,6 +377,14 @@ class ControlLoop:
                     )
                 if self.gc_period_ticks and ticks % self.gc_period_ticks == 0:
                     gc.collect(0)  # the young generation only, at a known tick
+
+
+def _as_torques(command: object) -> np.ndarray:
+    """A command that is no array as one (an empty one where it is no sequence of numbers)."""
+    try:
+        return np.asarray(command, dtype=float)
+    except (TypeError, ValueError):
+        return np.empty(0)
 
 
 def _check_arguments(

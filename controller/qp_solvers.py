@@ -80,6 +80,7 @@ class OsqpBackend:
         p_pattern = sp.csc_matrix((np.ones(len(self._p_rows)), (self._p_rows, self._p_cols)), shape=(n, n))
         a_pattern_csc = sp.csc_matrix((np.ones(len(self._a_rows)), (self._a_rows, self._a_cols)), shape=(m, n))
         self._px: np.ndarray | None = None
+        self._cold = False
         self._rho = 0.1  # OSQP's default, set explicitly to be restored by cold_start
         self._solver = osqp.OSQP()
         self._solver.setup(
@@ -108,6 +109,10 @@ class OsqpBackend:
         else:
             self._px = px
             self._solver.update(Px=px, q=g, Ax=A[self._a_rows, self._a_cols], l=l, u=u)
+        if self._cold:  # after this tick's matrices: OSQP's z = A x of the last tick's A (NaN) would stay
+            self._cold = False
+            self._solver.update_settings(rho=self._rho)
+            self._solver.warm_start(x=np.zeros(self.n), y=np.zeros(self.m))
         result = self._solver.solve(raise_error=False)
         status = str(result.info.status)
         finite = result.x is not None and bool(np.isfinite(result.x).all())
@@ -118,9 +123,10 @@ class OsqpBackend:
 
     def cold_start(self) -> None:
         """Start the next solve as the first one after setup: zero primal and dual iterates, not
-        the last solution, and the initial step size rho, not the one adapted since."""
-        self._solver.update_settings(rho=self._rho)
-        self._solver.warm_start(x=np.zeros(self.n), y=np.zeros(self.m))
+        the last solution, and the initial step size rho, not the one adapted since (set once the
+        next solve's matrices are in: a NaN left in A by a glitched state would otherwise make the
+        restarted iterate NaN again)."""
+        self._cold = True
 
 
 class DaqpBackend:

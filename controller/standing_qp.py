@@ -7,6 +7,7 @@ capture-point feedback, torso orientation, joint posture, wrench regularisation)
 
 from __future__ import annotations
 
+import hashlib
 import time
 
 import numpy as np
@@ -25,6 +26,8 @@ from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec, SoleSpec
 
 __all__ = ["ControlOutput", "StandingQP", "sole_contact"]
+
+_RECENT_PART_SETS = 16  # part sets found by identity before their pattern is worked out again
 
 
 def sole_contact(model: pin.Model, sole: SoleSpec, gains: StandingGains) -> SoleContact:
@@ -88,11 +91,14 @@ class StandingQP:
             tasks=tasks,
             data=self.data,
         )
-        # One solver workspace per set of contacts and tasks, kept: a stepping controller that
-        # returns to a configuration (double support, left or right stance) reuses its workspace.
-        # Keyed by the parts themselves (held with it), not their names: a task replaced by
-        # another of the same name has another sparsity pattern and gets its own workspace.
-        self._backends: dict[tuple[int, ...], tuple[QPBackend, tuple[object, ...]]] = {}
+        # One solver workspace per problem structure, kept: a stepping controller that returns to
+        # a configuration (double support, left or right stance) reuses its workspace. Keyed by
+        # the parts' names and the sparsity pattern (a task replaced by another of the same name
+        # on another frame has another pattern: solved on the old one, its rows were missed), and
+        # found first by the parts themselves (a recent set's ids, the parts held so ids are not
+        # reused; bounded): a switch back to parts seen needs no pattern worked out.
+        self._backends: dict[tuple[object, ...], QPBackend] = {}
+        self._recent: dict[tuple[int, ...], tuple[QPBackend, tuple[object, ...]]] = {}
         self.solver = solver  # builds the first workspace
         self.q_ref = np.zeros(model.nq)
         # The support polygon's edges (the active soles' hull, each sole shrunk by the ZMP margin),
@@ -112,6 +118,7 @@ class StandingQP:
         previous = getattr(self, "_solver", None)
         self._solver = name
         self._backends.clear()
+        self._recent.clear()
         try:
             self._build_backend()
         except InvalidConfigError:
@@ -122,13 +129,26 @@ class StandingQP:
 
     def _build_backend(self) -> None:
         f = self.formulation
-        parts = (*f.contacts, *f.tasks)
-        key = tuple(id(part) for part in parts)
-        kept = self._backends.get(key)
-        if kept is None:
-            kept = (make_backend(self._solver, f.n, f.m, f.equality, *f.sparsity()), parts)
-            self._backends[key] = kept
-        self.backend: QPBackend = kept[0]
+        parts: tuple[SoleContact | Task, ...] = (*f.contacts, *f.tasks)
+        ids = tuple(id(part) for part in parts)
+        recent = self._recent.get(ids)
+        if recent is None:
+            h_pattern, a_pattern = f.sparsity()
+            key = (
+                tuple(part.name for part in parts),
+                f.n,
+                f.m,
+                hashlib.sha256(np.packbits(a_pattern).tobytes() + np.packbits(f.equality).tobytes()).digest(),
+            )
+            backend = self._backends.get(key)
+            if backend is None:
+                backend = make_backend(self._solver, f.n, f.m, f.equality, h_pattern, a_pattern)
+                self._backends[key] = backend
+            if len(self._recent) >= _RECENT_PART_SETS:  # fresh parts made per switch: no growth
+                del self._recent[next(iter(self._recent))]
+            recent = (backend, parts)
+            self._recent[ids] = recent
+        self.backend: QPBackend = recent[0]
         self._backend_revision = f.revision
 
     def prepare(self) -> None:
@@ -201,7 +221,7 @@ class StandingQP:
         the support box of the active contacts (the CoM reference over their centre)."""
         model, data = self.model, self.data
         self.q_ref = self._configuration(q_ref, "q_ref")
-        for backend, _ in self._backends.values():  # an episode does not depend on the one before
+        for backend in self._backends.values():  # an episode does not depend on the one before
             cold_start = getattr(backend, "cold_start", None)
             if cold_start is not None:
                 cold_start()

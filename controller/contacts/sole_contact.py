@@ -72,7 +72,7 @@ class SoleContact:
                 raise InvalidConfigError(
                     f"contact {name!r}: {field} must be a finite non-negative number, got {value!r}", field
                 )
-        if not isinstance(torsion_limit, bool):
+        if not isinstance(torsion_limit, bool | np.bool_):
             raise InvalidConfigError(f"contact {name!r}: torsion_limit must be True or False", "torsion_limit")
         self.name = name
         self.frame_id = check_frame_id(name, frame_id)
@@ -80,7 +80,7 @@ class SoleContact:
         self.min_normal_force_n = min_normal_force_n
         hx, hy = cop_margin * length_m / 2, cop_margin * width_m / 2
         mu = friction
-        self.torsion_limit = torsion_limit
+        self.torsion_limit = bool(torsion_limit)
         self.n_wrench_rows = 11 if torsion_limit else 9
         radius = 2.0 / 3.0 * min(hx, hy)
         self.torsion_rows = np.array([[0, 0, -mu * radius, 0, 0, 1], [0, 0, -mu * radius, 0, 0, -1]], dtype=float)

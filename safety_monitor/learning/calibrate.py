@@ -23,6 +23,7 @@ import numpy as np
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError
 from safety_monitor.data.dataset import Dataset, named_sets
+from safety_monitor.learning.metrics import SCORE_MARGIN
 from safety_monitor.learning.train import (
     calibration_safe_episodes,
     calibration_threshold,
@@ -118,7 +119,9 @@ def add_false_alarm_curve(model: FallPredictor, training_set: Dataset) -> FallPr
         return fault_probability(model.classifier, model.classifier_scaler.transform(w.x)), w, part
 
     rebuilt = checkpoint_threshold([scored(val_e), *([scored(train_e)] if config.get("threshold_on_training") else [])])
-    if rebuilt != wanted:
+    # A model made before SCORE_MARGIN recorded one float step over the binding safe score, the
+    # rebuild puts the threshold SCORE_MARGIN over it: the two agree to within the margin.
+    if not (rebuilt == wanted or 0.0 < rebuilt - wanted <= SCORE_MARGIN):
         raise InvalidConfigError(
             f"the rebuilt validation split gives threshold {rebuilt!r}, the record {wanted!r}: "
             "the weights or the split differ from the training's",

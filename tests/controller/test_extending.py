@@ -11,11 +11,12 @@ import pytest
 
 from controller.gains import StandingGains, gains_for
 from controller.interface import ControlOutput
+from controller.layout import VariableLayout, Weight
 from controller.loop import ControlLoop
 from controller.plugins import Tick
 from controller.qp_solvers import DaqpBackend, OsqpBackend
 from controller.standing_qp import StandingQP
-from controller.tasks import FrameTask, PostureTask
+from controller.tasks import FrameTask, PostureTask, Task
 from robots import G1, TALOS
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import standing_configuration
@@ -42,6 +43,15 @@ def test_one_glitched_state_costs_one_tick(solver: str) -> None:
     assert not qp.compute(q0, glitch).solved
     # OSQP warm-started from the NaN iterate failed every later solve (0 of 200) before.
     assert all(qp.compute(q0, v).solved for _ in range(20))
+    # A NaN joint angle reaches the constraint matrix: the restart waits for the next tick's A
+    # (restarted at once, z = A x was NaN again and the next solve failed too).
+    bad_q = q0.copy()
+    bad_q[10] = np.nan
+    assert not qp.compute(bad_q, v).solved
+    assert qp.compute(q0, v).solved
+    assert not qp.compute(bad_q, v).solved
+    qp.reset(q0)
+    assert qp.compute(q0, v).solved  # the next episode's first solve
 
 
 def test_an_episode_on_a_reused_loop_repeats_the_first() -> None:
@@ -134,6 +144,21 @@ def test_parts_that_are_not_parts_are_refused_when_added() -> None:
     with pytest.raises(InvalidConfigError) as refused:
         f.add_task(PostureTask(1e-3, 30.0, 10.0, nq=5, name="posture2"))  # broadcast error at the tick before
     assert refused.value.field == "q_ref"
+
+    class HoldsReference(Task):  # a user's task with a reference of its own named q_ref: no posture
+        def __init__(self) -> None:
+            super().__init__("mine", 1.0)
+            self.q_ref = np.zeros(7)
+            self.frame_id = [1, 2]  # frames of its own, not one frame id
+
+        def weights(self, layout: VariableLayout) -> list[Weight]:
+            return []
+
+        def update(self, terms: object, rows: object, gradient: np.ndarray, layout: VariableLayout) -> None:
+            return None
+
+    f.add_task(HoldsReference())
+    assert qp.compute(qp.q_ref, np.zeros(qp.nv)).solved
 
 
 @pytest.mark.parametrize(
@@ -302,4 +327,38 @@ def test_the_loop_refuses_its_arguments_by_name() -> None:
     loop = ControlLoop(scene, qp)
     with pytest.raises(InvalidConfigError) as refused:
         loop.run(0.1)  # ran with zero references before
+    assert refused.value.field == "reset"
+
+
+def test_fresh_parts_of_one_structure_share_a_workspace() -> None:
+    """A task made anew per switch (same name, same frame) got a new OSQP workspace each time
+    when workspaces were keyed by the parts' identity: 31 kept after 30 switches, each first
+    tick a setup. Keyed by structure, the two structures keep two."""
+    qp = make_qp(TALOS)
+    q, v = qp.q_ref, np.zeros(qp.nv)
+    for _ in range(20):
+        qp.formulation.add_task(_hand_task(qp, "left"))
+        assert qp.compute(q, v).solved
+        qp.formulation.remove_task("hand")
+        assert qp.compute(q, v).solved
+    assert len(qp._backends) == 2 and len(qp._recent) <= 16
+
+
+def test_a_controller_giving_a_list_and_numpy_switches_are_taken() -> None:
+    class ListTorques(NanSolved):
+        def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+            return self.inner.compute(q, v)._replace(tau=self.inner.compute(q, v).tau.tolist())
+
+    loop = _loop(ListTorques(StandingQP(TALOS, gains_for("talos"))))
+    loop.run(0.05)
+    assert loop.counters.bad_commands == 0 and set(loop.record.command_source) == {"controller"}
+    assert StandingGains(torsion_limit=np.bool_(True)).torsion_limit
+    qp = StandingQP(TALOS, StandingGains(torsion_limit=np.bool_(True)))
+    assert all(c.torsion_limit is True for c in qp.formulation.contacts)
+
+
+def test_step_before_reset_is_refused_too() -> None:
+    loop = ControlLoop(build_scene(TALOS), StandingQP(TALOS, gains_for("talos")))
+    with pytest.raises(InvalidConfigError) as refused:
+        loop.step()
     assert refused.value.field == "reset"

@@ -165,6 +165,15 @@ def test_a_model_made_before_curves_gets_the_one_train_would_have_stored(
         for name, value in getattr(model, net).items():
             np.testing.assert_array_equal(getattr(new, net)[name], value)
     assert new.training["false_alarm_curve_added"] is True
+    # A model made before the score margin recorded one float step over the safe peak; its
+    # rebuild, SCORE_MARGIN over it, agrees within the margin (it was refused for every model).
+    wanted = model.training["validation_threshold"]
+    if wanted > 0.5:  # not the floor
+        legacy = float(np.nextafter(wanted - SCORE_MARGIN, np.inf))
+        before = dataclasses.replace(
+            model, false_alarm_curve=None, training={**model.training, "validation_threshold": legacy}
+        )
+        assert add_false_alarm_curve(before, load_dataset(small_dataset)).false_alarm_curve is not None
     # Into a folder holding another model: that model's report goes with it (old has none).
     other = tmp_path / "other"
     save_predictor(model, other)
