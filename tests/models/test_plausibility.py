@@ -101,3 +101,21 @@ def test_a_base_upside_down_on_loaded_soles_is_refused_on_unloaded_soles_it_is_n
     standing = np.zeros((2, 6))
     standing[:, 2] = 0.5 * bounds.weight_n
     assert "upside down" in (bounds.reason(wxyz, np.zeros(model.nv), standing, np.zeros(model.nv - 6)) or "")
+
+
+def test_the_base_speed_and_rate_bounds_are_each_their_own() -> None:
+    """25 m/s of base speed is refused, 50 rad/s of base rate passes (falls reach 43 rad/s):
+    the two bounds swapped, a real fall went DEGRADED and garbage speeds passed."""
+    from models.whole_body import WholeBodyModel
+
+    model = WholeBodyModel(TALOS).model
+    bounds = StateBounds(model)
+    q = standing_configuration(TALOS, model)
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = bounds.weight_n / 2
+    v = np.zeros(model.nv)
+    v[0] = 25.0
+    assert "implausible v: v[0]" in (bounds.reason(q, v, wrenches, np.zeros(model.nv - 6)) or "")
+    v = np.zeros(model.nv)
+    v[3] = 50.0
+    assert bounds.reason(q, v, wrenches, np.zeros(model.nv - 6)) is None

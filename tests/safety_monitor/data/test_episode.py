@@ -59,3 +59,15 @@ def test_a_robot_still_moving_sideways_is_going_down_though_its_com_height_holds
     assert going_down(loop)
     loop.data.qvel[1] = 0.5 * MOVING_MPS
     assert not going_down(loop)
+
+
+def test_a_sinking_robot_is_going_down_and_a_rising_one_is_not() -> None:
+    """The sinking rule of going_down (0.17 m/s down); the sideways-speed rule is tested above."""
+    from safety_monitor.data.runner import going_down
+
+    loop = _standing_loop()
+    loop.record.time_s[:] = [0.0, 0.03]
+    loop.record.com_height_m[:] = [0.88, 0.875]
+    assert going_down(loop)
+    loop.record.com_height_m[:] = [0.86, 0.88]
+    assert not going_down(loop)

@@ -443,3 +443,15 @@ def test_killing_the_main_process_stops_its_workers(tmp_path: Path) -> None:
     process.kill()
     process.wait(timeout=10)
     _wait_for(lambda: not any(_alive(w) for w in workers), 10.0)
+
+
+def test_an_episodes_fault_time_is_its_first_faults_onset(small_dataset: Path) -> None:
+    """An intermittent episode's windows are labelled, and its lead and response times measured,
+    from the first of its two faults (the last one's onset left the windows between them safe)."""
+    episodes = load_dataset(small_dataset).episodes
+    intermittent = [e for e in episodes if e["fault_type"] == "intermittent"]
+    assert intermittent, "the small set has intermittent episodes"
+    for episode in episodes:
+        times = episode["fault_times_s"]
+        assert isinstance(times, list) and episode["fault_time_s"] == min(times) == times[0]
+    assert all(len(e["fault_times_s"]) == 2 for e in intermittent)  # type: ignore[arg-type]

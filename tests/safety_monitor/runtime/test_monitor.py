@@ -499,3 +499,70 @@ def test_a_state_of_no_state_type_or_a_failing_state_source_is_degraded_by_what_
     monitor.on_tick(tick)
     assert monitor.status is MonitorStatus.DEGRADED and not tick.alarms
     assert monitor.last_reason == "state unavailable: RuntimeError: sensor thread died"
+
+
+def test_a_probability_equal_to_the_threshold_alarms_as_offline(trained: Path, small_dataset: Path) -> None:
+    """Offline, a window alarms at a score >= the threshold (metrics.first_alarms); the monitor
+    must too, or the two disagree at the very threshold calibration puts one step over a score."""
+    model = load_predictor(trained)
+    dataset = load_dataset(small_dataset)
+    quiet = FallMonitor(model, TALOS, MonitorConfig(threshold=float(np.nextafter(1.0, 0.0))))
+    samples: list[tuple[float, float]] = []
+    for e in episodes_from(dataset, FEATURE_SETS[model.feature_set].classifier):
+        episode = dataset.episode(e.index)
+        quiet.reset()
+        for k in range(len(episode["time_s"])):
+            inferences = quiet.inferences
+            quiet.update(
+                {name: episode[name][k] for name in ("q", "v", "sole_wrenches", "tau")}
+                | {"time_s": float(episode["time_s"][k])}
+            )
+            if quiet.inferences > inferences and 0.0 < quiet.last_probability < 1.0:
+                samples.append((float(episode["time_s"][k]), quiet.last_probability))
+        if samples:
+            time_s, probability = max(samples, key=lambda s: s[1])
+            monitor = FallMonitor(model, TALOS, MonitorConfig(threshold=probability))
+            alarm = _replay(monitor, episode)
+            assert alarm is not None and alarm <= time_s
+            return
+    pytest.skip("no probability strictly inside (0, 1) in the small set")
+
+
+class _Stub:
+    def __init__(self, output: list[float]) -> None:
+        self.output = np.array(output, dtype=np.float32)
+
+    def one(self, x: np.ndarray) -> np.ndarray:
+        return self.output
+
+
+def test_a_negative_regressor_output_is_a_lead_of_zero(trained: Path, small_dataset: Path) -> None:
+    """A fallback told the fall is 0.3 s past would get a negative lead: clamped to [0, 1] s."""
+    model = load_predictor(trained)
+    dataset = load_dataset(small_dataset)
+    monitor = FallMonitor(model, TALOS, MonitorConfig(threshold=1e-9))  # the first window alarms
+    monitor._regressor = _Stub([-0.3])  # type: ignore[assignment]
+    monitor._lead_classifier = _Stub([1e3, -1e3, -1e3])  # type: ignore[assignment]  # interval [0, 1]
+    assert _replay(monitor, dataset.episode(0)) is not None and monitor.alarm is not None
+    assert monitor.alarm.predicted_lead_time_s == 0.0 and monitor.alarm.interval == "[0,1]"
+
+
+def test_the_capture_point_rule_alarms_at_a_margin_equal_to_its_threshold(
+    trained_omni_cp: Path, small_dataset: Path
+) -> None:
+    """The rule's threshold set to the highest two-sample minimum of the recorded scores: offline
+    (first_alarms, >=) it alarms on exactly that pair, and the monitor must too (with > it never
+    alarms there, and online and offline disagree at the tuned threshold)."""
+    model, dataset, episodes, _, _ = _alarming_model(trained_omni_cp, small_dataset)
+    model.threshold = float(np.nextafter(1.0, 0.0))  # the classifier out of the way
+    scores = [-e.extras["capture_point_margin_m"] for e in episodes]
+    pair_minima = [np.minimum(s[:-1], s[1:]) for s in scores]
+    k = int(np.argmax([m.max() for m in pair_minima]))
+    threshold = float(pair_minima[k].max())
+    model.baseline_thresholds["capture_point"] = threshold
+    (offline,) = first_alarms(scores[k], episodes[k].time_s, np.zeros(len(scores[k]), int), 1, threshold, debounce=2)
+    assert offline is not None
+    online = _replay(
+        FallMonitor(model, TALOS, MonitorConfig(capture_point_rule=True)), dataset.episode(episodes[k].index)
+    )
+    assert online == offline

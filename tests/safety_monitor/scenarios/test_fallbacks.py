@@ -429,3 +429,22 @@ def test_stepping_engaged_at_the_onset_of_a_safe_push_never_floors_the_robot(dir
         result = run_scenario(scenario, fallback="step", plugins=(OnsetTrigger(onset),))
         assert result.fallback_time_s is not None, severity  # it engaged
         assert not result.fell and result.recovered, (direction_deg, severity)
+
+
+def test_a_run_that_touches_the_floor_with_more_than_its_soles_is_not_recovered(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Recovered means no impact too: a robot that puts a hand or a knee down and gets up again
+    stood at the end, and counted as saved it would inflate a study's recovery rate."""
+    from safety_monitor.scenarios import scenario as scenario_module
+    from safety_monitor.scenarios.scenario import run_scenario
+
+    def touched(self, loop) -> None:  # type: ignore[no-untyped-def]
+        if self.time_s is None:
+            self.time_s, self.body, self.torso_speed_mps = 1.0, "arm_left_7_link", 0.5
+
+    push = push_scenario("talos", "abrupt", 0.6, seed=4, duration_s=3.0)
+    assert run_scenario(push).recovered  # stands, no contact: recovered
+    monkeypatch.setattr(scenario_module.GroundContactWatch, "__call__", touched)
+    result = run_scenario(push)
+    assert result.fell is False and result.recovered is False
