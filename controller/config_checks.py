@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import is_integer, is_number
 
 
 def check_field_types(config: object) -> None:
@@ -32,7 +32,7 @@ def check_field_types(config: object) -> None:
             if not isinstance(value, bool | np.bool_):
                 raise InvalidConfigError(f"{f.name} must be True or False, got {value!r}", f.name)
         elif kind == "int":
-            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+            if not is_integer(value):
                 raise InvalidConfigError(f"{f.name} must be an integer, got {value!r}", f.name)
         elif kind == "float" and not (is_number(value) and math.isfinite(value)):
             raise InvalidConfigError(f"{f.name} must be a finite number, got {value!r}", f.name)
@@ -46,26 +46,22 @@ def check_non_negative(config: object, names: tuple[str, ...]) -> None:
 
 def check_weight(name: str, weight: object) -> float:
     """A task's weight: a finite non-negative number, refused naming the task otherwise."""
-    if not (is_number(weight) and math.isfinite(weight) and weight >= 0):
-        raise InvalidConfigError(
-            f"task {name!r}: weight must be a finite non-negative number, got {weight!r}", "weight"
-        )
-    return float(weight)
+    check_gains(f"task {name!r}", weight=weight)
+    return float(weight)  # type: ignore[arg-type]
 
 
-def check_gains(name: str, **gains: object) -> None:
-    """A task's PD gains: finite non-negative numbers, each refused by its name."""
+def check_gains(owner: str, **gains: object) -> None:
+    """The gains, weights or forces of ``owner`` (a part, "task 'com'"): finite non-negative
+    numbers, each refused by its name."""
     for field, value in gains.items():
         if not (is_number(value) and math.isfinite(value) and value >= 0):
-            raise InvalidConfigError(
-                f"task {name!r}: {field} must be a finite non-negative number, got {value!r}", field
-            )
+            raise InvalidConfigError(f"{owner}: {field} must be a finite non-negative number, got {value!r}", field)
 
 
 def check_frame_id(name: str, frame_id: object) -> int:
     """A frame id (an integer; ``model.getFrameId(name)`` gives it) of task or contact ``name``; its
     range is checked by the formulation that takes the part, against its model."""
-    if isinstance(frame_id, bool) or not isinstance(frame_id, int | np.integer):
+    if not is_integer(frame_id):
         raise InvalidConfigError(
             f"{name!r}: frame_id must be a frame's index (model.getFrameId(name)), got {frame_id!r}", "frame_id"
         )

@@ -29,7 +29,7 @@ from controller.posture_pd import PosturePD
 from models.mujoco_adapter import MujocoStateReader
 from models.state import RobotState
 from robots.errors import InvalidConfigError, SimulationDivergedError
-from robots.numbers import is_number
+from robots.numbers import is_integer, is_number
 from robots.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -277,9 +277,7 @@ class ControlLoop:
         # override_command, would reach the motors (MuJoCo zeroes NaN controls: a limp robot).
         if not isinstance(command, np.ndarray):  # a plugin that put a list there
             command = _as_torques(command)
-        # The sum through a list: NaN or inf for any NaN or inf, no overflow warning, 0.9 us a tick
-        # against 4 for np.isfinite().all().
-        if command.shape != (self.controller.nj,) or not math.isfinite(sum(command.tolist())):
+        if not _are_torques(command, self.controller.nj):
             self.counters.bad_commands += 1
             self._report(
                 "command",
@@ -290,7 +288,7 @@ class ControlLoop:
         if self._fallback_active and self.fallback is not None:
             try:
                 command = np.asarray(self.fallback.command(tick), dtype=float)
-                if command.shape != (self.controller.nj,) or not np.isfinite(command).all():
+                if not _are_torques(command, self.controller.nj):
                     raise ValueError(f"fallback command must be {self.controller.nj} finite torques")
                 source = f"fallback {self.fallback.name}"
             except Exception as exc:
@@ -359,7 +357,6 @@ class ControlLoop:
         running on from the reset, which, with a push scheduled by time, never ended."""
         if not (is_number(duration_s) and math.isfinite(duration_s) and duration_s > 0):
             raise InvalidConfigError("duration_s must be a positive finite number [s]", "duration_s")
-        self._check_reset()
         end = self.data.time + duration_s - 1e-9
         with _collector_paused(self.gc_period_ticks):
             ticks = 0
@@ -377,6 +374,12 @@ class ControlLoop:
                     )
                 if self.gc_period_ticks and ticks % self.gc_period_ticks == 0:
                     gc.collect(0)  # the young generation only, at a known tick
+
+
+def _are_torques(command: np.ndarray, nj: int) -> bool:
+    """``nj`` finite torques: the sum through a list is NaN or inf for any NaN or inf, without
+    NumPy's overflow warning, 0.9 us a tick against 4 for np.isfinite().all()."""
+    return command.shape == (nj,) and math.isfinite(sum(command.tolist()))
 
 
 def _as_torques(command: object) -> np.ndarray:
@@ -432,5 +435,5 @@ def _check_arguments(
         ("failure_backoff_ticks", failure_backoff_ticks, 1),
         ("gc_period_ticks", gc_period_ticks, 0),
     ):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
+        if not is_integer(value) or value < least:
             raise InvalidConfigError(f"{name} must be an integer of at least {least}, got {value!r}", name)

@@ -12,3 +12,8 @@ def is_number(value: object) -> TypeGuard[int | float | np.integer | np.floating
     """Whether ``value`` is a real number (finite or not): int, float, or a NumPy integer or
     floating scalar, and not a bool."""
     return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+
+
+def is_integer(value: object) -> TypeGuard[int | np.integer]:
+    """Whether ``value`` is a whole number: an int or a NumPy integer scalar, not a bool."""
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
-from controller.config_checks import check_frame_id
+from controller.config_checks import check_frame_id, check_gains
 from controller.kinematic_tree import KinematicTree
 from controller.layout import RowBlock, VariableLayout
 from controller.whole_body_terms import WholeBodyTerms
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
 
 _LOCAL = pin.ReferenceFrame.LOCAL
 
@@ -66,12 +63,8 @@ class SoleContact:
             raise InvalidConfigError(f"contact {name!r}: friction must be positive", "friction")
         if not 0 < cop_margin <= 1:
             raise InvalidConfigError(f"contact {name!r}: cop_margin must be in (0, 1]", "cop_margin")
-        for field, value in (("min_normal_force_n", min_normal_force_n), ("kd", kd)):
-            # A negative f_min lets the sole pull on the ground; NaN fails every solve.
-            if not (is_number(value) and math.isfinite(value) and value >= 0):
-                raise InvalidConfigError(
-                    f"contact {name!r}: {field} must be a finite non-negative number, got {value!r}", field
-                )
+        # A negative f_min lets the sole pull on the ground; NaN fails every solve.
+        check_gains(f"contact {name!r}", min_normal_force_n=min_normal_force_n, kd=kd)
         if not isinstance(torsion_limit, bool | np.bool_):
             raise InvalidConfigError(f"contact {name!r}: torsion_limit must be True or False", "torsion_limit")
         self.name = name

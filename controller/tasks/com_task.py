@@ -56,7 +56,9 @@ class ComTask(ResidualTask):
         name: str = "com",
     ) -> None:
         super().__init__(name, weight)
-        check_gains(name, dcm_gain=dcm_gain, height_kp=height_kp, height_kd=height_kd, cmp_margin_m=cmp_margin_m)
+        check_gains(
+            f"task {name!r}", dcm_gain=dcm_gain, height_kp=height_kp, height_kd=height_kd, cmp_margin_m=cmp_margin_m
+        )
         if not dcm_gain > 0:
             raise InvalidConfigError("dcm_gain must be positive", "dcm_gain")
         self.dcm_gain = dcm_gain

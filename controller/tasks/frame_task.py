@@ -38,7 +38,7 @@ class FrameTask(ResidualTask):
 
     def __init__(self, frame_id: int, weight: float, kp: float, kd: float, name: str) -> None:
         super().__init__(name, weight)
-        check_gains(name, kp=kp, kd=kd)
+        check_gains(f"task {name!r}", kp=kp, kd=kd)
         self.frame_id = check_frame_id(name, frame_id)
         self.kp = kp
         self.kd = kd

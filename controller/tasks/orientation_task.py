@@ -30,7 +30,7 @@ class OrientationTask(ResidualTask):
 
     def __init__(self, frame_id: int, weight: float, kp: float, kd: float, name: str = "torso") -> None:
         super().__init__(name, weight)
-        check_gains(name, kp=kp, kd=kd)
+        check_gains(f"task {name!r}", kp=kp, kd=kd)
         self.frame_id = check_frame_id(name, frame_id)
         self.kp = kp
         self.kd = kd

@@ -25,7 +25,7 @@ class PostureTask(Task):
 
     def __init__(self, weight: float, kp: float, kd: float, nq: int, name: str = "posture") -> None:
         super().__init__(name, weight)
-        check_gains(name, kp=kp, kd=kd)
+        check_gains(f"task {name!r}", kp=kp, kd=kd)
         self.kp = kp
         self.kd = kd
         self.q_ref = np.zeros(nq)

@@ -26,7 +26,7 @@ import numpy as np
 from controller.fallbacks import FALLBACKS, fallback_asks_threshold, fallback_wants_reflex
 from robots import RobotSpec, load_spec
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import is_integer, is_number
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
@@ -65,7 +65,7 @@ class FallbackStudy:
             raise InvalidConfigError("directions must be sagittal or omni", "directions")
         for name, least in (("count", 1), ("seed", 0)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
+            if not is_integer(value) or value < least:
                 raise InvalidConfigError(f"{name} must be an integer of at least {least}, got {value!r}", name)
         if self.trigger not in TRIGGERS:
             raise InvalidConfigError(f"trigger must be one of {', '.join(TRIGGERS)}", "trigger")

@@ -12,11 +12,9 @@ import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from robots import load_spec
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import is_integer, is_number
 from robots.pinocchio_model import robot_mass_kg
 from robots.scene import build_scene
 from robots.spec import RobotSpec, check_spec
@@ -123,7 +121,7 @@ def _check_tolerance(tolerance: object) -> None:
 
 def azimuth_grid(count: int) -> tuple[float, ...]:
     """``count`` azimuths [deg] evenly spaced from 0 (8: every 45 deg)."""
-    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
+    if not is_integer(count) or count < 1:
         raise InvalidConfigError("the azimuth count must be at least 1", "azimuths")
     return tuple(360.0 * k / count for k in range(count))
 
@@ -176,7 +174,7 @@ def threshold_map(
     for fault in faults:
         if fault not in ("abrupt", "incipient"):
             raise InvalidConfigError(f"unknown fault {fault!r}; use abrupt or incipient", "fault")
-    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers <= 0:
+    if not is_integer(workers) or workers <= 0:
         raise InvalidConfigError("workers must be a positive integer", "workers")
     _check_tolerance(tolerance)
     check_state(state)
