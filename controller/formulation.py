@@ -49,6 +49,7 @@ from controller.tasks.posture_task import PostureTask
 from controller.tasks.task import Task
 from controller.whole_body_terms import WholeBodyTerms
 from robots.errors import InvalidConfigError
+from robots.numbers import is_integer
 
 REGULARISATION = 1e-8  # Hessian diagonal of the variables no task weighs (keeps it definite for dense solvers)
 
@@ -162,7 +163,7 @@ class Formulation:
                 if not isinstance(part, cls):
                     raise InvalidConfigError(f"a {kind} must be a {cls.__name__}, got {type(part).__name__}", kind)
                 frame_id = getattr(part, "frame_id", None)  # a user's part may hold frames otherwise
-                frame = isinstance(frame_id, int | np.integer) and not isinstance(frame_id, bool)
+                frame = is_integer(frame_id)
                 if frame and not 0 <= frame_id < self.model.nframes:  # type: ignore[operator]
                     raise InvalidConfigError(
                         f"{kind} {part.name!r}: frame_id {frame_id} is not one of the model's {self.model.nframes} "

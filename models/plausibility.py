@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 
 _GRAVITY_MPS2 = 9.81
 # x^2 + y^2 of the base quaternion past which its z axis points more than 150 deg from the
@@ -58,7 +59,7 @@ class PlausibilityConfig:
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
             value = getattr(self, name)
-            number = isinstance(value, int | float) and not isinstance(value, bool)  # True is no margin
+            number = is_number(value)  # True is no margin
             if not (number and math.isfinite(value) and value > 0):
                 raise InvalidConfigError(f"{name} must be a positive finite number, got {value!r}", name)
 

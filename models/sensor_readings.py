@@ -86,7 +86,7 @@ class SensorReadings:
         )
         shapes = ((4,), (3,), (3,), (nj,), (nj,), (nj,), (2, 6))
         stamp = self.time_s  # a bool is no time (True would read as 1 s): the field checks refuse it
-        total = float(stamp) if isinstance(stamp, float | int) and not isinstance(stamp, bool) else math.nan
+        total = float(stamp) if is_number(stamp) else math.nan
         for array, shape in zip(arrays, shapes, strict=True):
             if not (isinstance(array, np.ndarray) and array.dtype.kind == "f" and array.shape == shape):
                 return False

@@ -27,6 +27,7 @@ import numpy as np
 from models.mujoco_adapter import MujocoStateReader
 from models.sensor_readings import SensorReadings
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 from robots.scene import Scene
 
 
@@ -67,7 +68,7 @@ class SensorNoise:
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if not (is_number(value) and math.isfinite(value) and value >= 0):
                 raise InvalidConfigError(f"{name} must be a finite number >= 0", name)
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from robots import load_spec
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import is_integer, is_number
 from robots.pinocchio_model import build_pinocchio_model
 from robots.scene import build_scene
 from safety_monitor.atomic_write import write_atomic_bytes
@@ -225,8 +225,9 @@ def generate(
         raise InvalidConfigError("address is a Ray cluster's: give executor ray with it", "address")
     if workers is None:
         workers = os.cpu_count() or 1
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers <= 0:
+    if not is_integer(workers) or workers <= 0:
         raise InvalidConfigError(f"workers must be a positive integer, got {workers!r}", "workers")
+    workers = int(workers)
     started = time.perf_counter()
     out = Path(request.out)
     check_out_folder(out)

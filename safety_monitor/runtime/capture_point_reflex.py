@@ -40,6 +40,7 @@ from controller.plugins import Tick
 from models.feature_extractor import FeatureExtractor
 from models.plausibility import PlausibilityConfig, StateBounds, quaternion_problem, state_arrays_problem
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 from robots.spec import RobotSpec
 
 REFLEX_REASON = "capture point outside the support polygon"
@@ -64,7 +65,7 @@ class CapturePointReflex:
         if plausibility is not None and not isinstance(plausibility, PlausibilityConfig):
             raise InvalidConfigError("plausibility must be a PlausibilityConfig", "plausibility")
         for name, value in (("margin_m", margin_m), ("period_s", period_s)):
-            number = isinstance(value, int | float) and not isinstance(value, bool)
+            number = is_number(value)
             if not (number and math.isfinite(value) and value >= 0):
                 raise InvalidConfigError(f"{name} must be finite and >= 0", name)
         self.margin_m, self.period_s = float(margin_m), float(period_s)

@@ -18,6 +18,7 @@ import numpy as np
 from controller.plugins import Tick
 from models.plausibility import PlausibilityConfig
 from robots.errors import InvalidConfigError
+from robots.numbers import is_integer, is_number
 from robots.spec import RobotSpec
 from safety_monitor.runtime.predictor import INTERVALS
 
@@ -107,7 +108,7 @@ class MonitorConfig:
             raise InvalidConfigError("plausibility must be a PlausibilityConfig", "plausibility")
         for name in ("threshold", "alarm_fpr", "max_gap_s"):
             value = getattr(self, name)
-            number = isinstance(value, int | float) and not isinstance(value, bool)
+            number = is_number(value)
             if not (number or (value is None and name != "max_gap_s")):
                 raise InvalidConfigError(f"{name} must be a number, got {type(value).__name__}", name)
         if self.threshold is not None and not 0.0 < self.threshold < 1.0:
@@ -124,8 +125,12 @@ class MonitorConfig:
             if not isinstance(getattr(self, name), bool):
                 raise InvalidConfigError(f"{name} must be True or False", name)
         resync = self.clock_resync_inputs
-        if isinstance(resync, bool) or not isinstance(resync, int) or resync < 1:
+        if not is_integer(resync) or resync < 1:
             raise InvalidConfigError("clock_resync_inputs must be an integer >= 1", "clock_resync_inputs")
+        for name in ("threshold", "alarm_fpr", "max_gap_s"):  # NumPy scalars taken, Python's kept
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "clock_resync_inputs", int(resync))
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from controller.plugins import Fallback, Plugin, Tick
 from controller.state_source import EstimatedState
 from robots import load_spec
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import is_integer, is_number
 from robots.scene import build_scene
 from robots.spec import RobotSpec
 from safety_monitor.data.calibration import threshold_n
@@ -96,7 +96,7 @@ class Scenario:
             raise InvalidConfigError("first_force_n must be a finite non-negative number [N]", "first_force_n")
         if self.duration_s is not None and not self.duration_s > 0:
             raise InvalidConfigError("duration_s must be positive [s] (None: until the robot settles)", "duration_s")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
+        if not is_integer(self.seed) or self.seed < 0:
             raise InvalidConfigError(f"seed must be a non-negative integer, got {self.seed!r}", "seed")
 
     def pushes(self, spec: RobotSpec) -> tuple[Push, ...]:
@@ -115,7 +115,7 @@ def push_scenario(robot: str, fault: str, severity: float, **kwargs: object) -> 
     """A scenario whose (last) push is ``severity`` times the robot's measured push-recovery
     threshold for that fault type: under 1 the standing controller survives it, over 1 it falls
     (see :mod:`safety_monitor.data.calibration`). Intermittent scenarios scale the abrupt threshold."""
-    number = isinstance(severity, int | float | np.floating) and not isinstance(severity, bool)
+    number = is_number(severity)
     if not (number and np.isfinite(severity) and severity >= 0):
         raise InvalidConfigError("severity must be a finite non-negative number", "severity")
     if fault not in FAULT_TYPES:
