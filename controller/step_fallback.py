@@ -105,11 +105,11 @@ class StepConfig:
     threshold); capture_point_reflex: whether it asks to be engaged also by the
     capture-point reflex (:class:`safety_monitor.runtime.capture_point_reflex.CapturePointReflex`:
     the capture point out of the loaded soles' polygon, looked at every control tick), whichever of
-    it and the monitor alarms first. On by default: the monitor's 40 Hz windows need 45-200 ms after
+    it and the monitor alarms first. On by default: the monitor's 40 Hz windows need 46-200 ms after
     an abrupt push's onset, in which G1's capture point doubles its distance; abrupt would-fall
-    pushes up to 2x (study, every azimuth) recovered G1 49 against 43 of 58 (seed 1), 53 against 51
-    (count 60), 101 against 99 of 115 (count 120), Talos 58 of 58 either way; the step engaged on
-    1.5-2x as many safe pushes and floored none (README, Fallbacks); capture_margin_m: after a step,
+    pushes up to 2x (study, every azimuth) recovered G1 49 against 45 of 58 (seed 1), 53 against 49
+    (count 60), 101 against 95 of 115 (count 120), Talos 58 of 58 either way; the step engaged on
+    1.2-1.55x as many safe pushes and floored none (README, Fallbacks); capture_margin_m: after a step,
     the capture point must be this far inside the support box [m], and the trailing foot loaded, or
     the trailing foot steps too; torsion_limit: each sole's yaw torque bounded by what friction over
     it holds (:class:`controller.gains.StandingGains`): without it the QP asked a single stance sole

@@ -666,8 +666,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("stand", help="stand a robot under the QP, push it a little, print balance figures")
     p.add_argument("--robot", default="talos", help=robots)
-    p.add_argument("--duration", type=float, default=4.0, help="simulated time [s]")
-    p.add_argument("--push", type=float, default=100.0, help="0.075 s forward torso push [N]")
+    p.add_argument("--duration", type=float, default=4.0, help="simulated time [s] (default: 4)")
+    p.add_argument("--push", type=float, default=100.0, help="0.075 s forward torso push [N] (default: 100)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_stand)
 
@@ -735,9 +735,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="a column per fallback (repeatable; default: recover, step)",
     )
     _add_state_argument(p)
-    p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--workers", type=_positive_int, default=2)
-    p.add_argument("--plot", default="demo.png", help="PNG to write")
+    p.add_argument("--seed", type=_seed, default=0, help="seeds the pushes' onsets (default: 0)")
+    p.add_argument("--workers", type=_positive_int, default=2, help="parallel simulations (default: 2)")
+    p.add_argument("--plot", default="demo.png", help="PNG to write (default: demo.png)")
     p.set_defaults(func=_demo)
 
     p = sub.add_parser("fallbacks", help="measure recovery rate, impact severity and false triggers of fallbacks")
@@ -768,12 +768,14 @@ def build_parser() -> argparse.ArgumentParser:
         f"{_step_thresholds()})",
     )
     p.add_argument(
-        "--directions", choices=("sagittal", "omni"), default="sagittal", help="forward pushes, or any azimuth"
+        "--directions", choices=("sagittal", "omni"), default="sagittal", help="forward pushes (default), any azimuth"
     )
     _add_state_argument(p)
-    p.add_argument("--max-severity", type=float, default=1.6, help="would-fall pushes: 1.05 to this x the threshold")
-    p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--workers", type=_positive_int, default=2)
+    p.add_argument(
+        "--max-severity", type=float, default=1.6, help="would-fall pushes: 1.05 to this x threshold (default 1.6)"
+    )
+    p.add_argument("--seed", type=_seed, default=0, help="seeds the draw of pushes (default: 0)")
+    p.add_argument("--workers", type=_positive_int, default=2, help="parallel simulations (default: 2)")
     p.add_argument("--json", action="store_true")
     p.add_argument(
         "--runs",
@@ -820,9 +822,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, help="model directory to write")
     p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs")
-    p.add_argument("--lead-time-epochs", type=int, default=60)
-    p.add_argument("--regressor-epochs", type=int, default=120)
+    p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs (default: 8)")
+    p.add_argument("--lead-time-epochs", type=int, default=60, help="lead-time classifier epochs (default: 60)")
+    p.add_argument("--regressor-epochs", type=int, default=120, help="lead-time regressor epochs (default: 120)")
     p.add_argument("--filters", type=int, default=8, help="critical fault classifier filters")
     p.add_argument("--hidden", type=int, default=32, help="critical fault classifier hidden units")
     p.add_argument("--lead-filters", type=int, default=16, help="lead-time classifier and regressor filters")

@@ -2,8 +2,8 @@
 
 Layout::
 
-    DIR/meta/info.json        format version, robot, domain, fps, features (dtype, shape, unit
-                              names), protocol, seed, counts, shards, library version
+    DIR/meta/info.json        format version, robot, domain, fps, features (dtype and shape; the
+                              units are in the names), protocol, seed, counts, shards, library version
     DIR/meta/episodes.jsonl   one JSON object per episode (fault type, forces, times, fell, ...)
     DIR/meta/request.json     the generation request and the versions that made it
     DIR/data/shard-00000.parquet  rows of several episodes; columns of safety_monitor.data.schema;

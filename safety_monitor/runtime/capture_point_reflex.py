@@ -9,7 +9,7 @@ raises one alarm, latched until :meth:`reset`, on the first tick with the captur
 than ``margin_m`` outside. It is armed by the first tick with both soles loaded (standing: the
 first ticks of a simulation land on one sole before the other, the capture point outside the
 first one's polygon). Beside the fall monitor (whose 40 Hz windows and calibrated threshold
-need 45-200 ms after an abrupt push to alarm) it engages a stepping fallback within a tick or
+need 46-200 ms after an abrupt push to alarm) it engages a stepping fallback within a tick or
 two of the capture point leaving the soles. It alarms on pushes the robot would survive too
 (the capture point out and back): worth it only for a fallback that costs no fall when engaged
 needlessly, as ``step`` (measured: ``safety-monitor fallbacks --trigger monitor+reflex``, the

@@ -21,8 +21,9 @@ microseconds (``benchmarks/monitor_modes.py`` compares the two). The verdict is 
 ``worker_poll_s=0`` restores the sleeping read. In lockstep the worker always sleeps in the read:
 the control thread waits for it there anyway.
 
-A worker that dies, answers late or cannot start makes the status DEGRADED with a counted reason,
-never an exception in the loop; ``MonitorConfig.degraded_policy="alarm"`` turns that into an alarm.
+A worker that dies or answers late makes the status DEGRADED with a counted reason, never an
+exception in the loop (one that cannot start raises :class:`WorkerStartError` from the
+constructor, before any loop runs); ``MonitorConfig.degraded_policy="alarm"`` turns that into an alarm.
 Call :meth:`close` (or use it as a context manager) to stop the worker and free the memory.
 """
 

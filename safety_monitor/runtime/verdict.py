@@ -80,8 +80,9 @@ class MonitorConfig:
     not the time until the real clock catches up with it. An input stamped exactly as the one
     before it (a driver publishing a reading twice) is skipped and counted in ``repeated``, not
     degraded.
-    capture_point_rule: also alarm when the capture point has been within the model's
-    capture-point rule threshold of the support polygon's edge for 2 samples in a row (the
+    capture_point_rule: also alarm when the capture point's margin to the support polygon's
+    edge has been at most minus the model's capture-point rule threshold for 2 samples in a row
+    (a positive threshold: that far outside the polygon) (the
     classical baseline, tuned on the same validation split as the classifier's threshold and
     stored with the model); the alarm's reason says which fired, the lead-time networks read the
     same window. Off by default: measured on Talos it alarms first on 255 of 281 falls with FPR 0

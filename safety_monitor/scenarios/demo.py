@@ -4,7 +4,7 @@ Each push runs once with the monitor alone and, when the monitor alarmed, once m
 fallback taking over on the alarm (a push that never alarmed would run identically: runs are
 deterministic; a fallback that asks for its own, eager threshold, ``step``, runs on every push).
 The table gives the alarm, predicted vs true lead time and the outcome without and with each
-fallback; the plot shows every run's CoM height, with the first fallback.
+fallback; the plot shows every run's CoM height, with each fallback that engaged.
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ def run_demo(
     from controller.fallbacks import fallback_asks_threshold
 
     spec = load_spec(robot)
+    fallbacks = tuple(dict.fromkeys(fallbacks))  # a name given twice: its column once, its runs once
     links = spec.pushed_links
     scenarios = [
         push_scenario(

@@ -76,6 +76,8 @@ class FallbackStudy:
             for item in names:
                 if item not in allowed:
                     raise InvalidConfigError(f"unknown {name[:-1]} {item!r}; use {', '.join(allowed)}", name)
+            if len(set(names)) != len(names):  # a second column of the same runs
+                raise InvalidConfigError(f"{name} names one twice: {', '.join(names)}", name)
         for name, bounds in (("unsafe_severity", self.unsafe_severity), ("safe_severity", self.safe_severity)):
             pair = isinstance(bounds, tuple | list) and len(bounds) == 2 and all(is_number(b) for b in bounds)
             if not (pair and all(math.isfinite(b) for b in bounds) and 0 <= bounds[0] <= bounds[1]):

@@ -362,6 +362,8 @@ def test_stepping_on_a_survivable_lateral_push_never_floors_the_robot() -> None:
         ({"fallbacks": ("jump",)}, "fallbacks"),  # found after every run without a fallback, before
         ({"fallbacks": "step"}, "fallbacks"),  # read as s, t, e, p
         ({"faults": "abrupt"}, "faults"),
+        ({"fallbacks": ("recover", "crouch", "recover")}, "fallbacks"),  # a second column of the same runs
+        ({"faults": ("abrupt", "abrupt")}, "faults"),
         ({"robot": "atlas"}, "robot"),
         ({"count": True}, "count"),
         ({"count": 2.5}, "count"),
