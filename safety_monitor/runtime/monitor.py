@@ -336,6 +336,13 @@ class FallMonitor(MonitorFrontEnd):
             stamp = state.get("time_s")
         return self._take(state, stamp, defer, spread=False)
 
+    def take_sample(self, state: RobotState | Mapping[str, object], time_s: float) -> MonitorStatus:
+        """:meth:`update` with ``state`` sampled whatever this monitor's grid says: for a caller
+        that keeps the sampling grid itself (:class:`ProcessMonitor`'s worker, fed only the
+        samples its control thread chose)."""
+        self._grid.restart()
+        return self.update(state, time_s)
+
     def _take(
         self, state: RobotState | Mapping[str, object], stamp: object, defer: bool, spread: bool
     ) -> MonitorStatus:

@@ -7,8 +7,12 @@ the sample's number, one atomic pipe write); from the first tick at
 least ``latency_s`` after the sample on, each tick looks (without waiting) whether the verdict is
 there and takes it when it is: a late worker gives a late verdict, its age reported
 (``verdict_age_s``, ``max_verdict_age_s``, ``late_ticks``), and one later than ``timeout_s`` makes
-the status DEGRADED; the control thread is never held. No new sample is posted while one is
-pending. ``simulation_lockstep=True`` instead waits on the due tick for the verdict (up to
+the status DEGRADED; the control thread is never held. Samples keep being posted on their grid
+while verdicts are pending, into a ring of slots that holds ``timeout_s`` of them: a worker that
+catches up classifies the same windows as the in-thread monitor, none with a hole. The control
+thread judges the input stream (timestamps, gaps, sizes, finiteness) as the in-thread monitor
+does and tells the worker when its window must start again; the worker checks the rest
+(plausibility, features). ``simulation_lockstep=True`` instead waits on the due tick for the verdict (up to
 ``timeout_s``), so that the tick an alarm reaches the loop does not depend on scheduling and the
 same seed gives the same trajectory: for simulations only, never for a robot. The alarm keeps the
 sample's time, as the in-process monitor's does.
@@ -36,6 +40,7 @@ import os
 import select
 import struct
 import time
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import asdict, replace
 from multiprocessing import shared_memory
@@ -76,12 +81,15 @@ _MESSAGE = struct.Struct("<Bq")
 _QUIT, _SAMPLE, _RESET, _RESTART_CLOCK = 0, 1, 2, 3
 
 
-def _layout(nq: int, nv: int) -> tuple[int, int]:
-    """(floats per input slot, total floats): two input slots (each: its sample's sequence
+MAX_TIMEOUT_S = 60.0  # the ring holds timeout_s of samples: 2400 slots at 40 Hz, about 2.4 MB for Talos
+
+
+def _layout(nq: int, nv: int, slots: int) -> tuple[int, int]:
+    """(floats per input slot, total floats): ``slots`` input slots (each: its sample's sequence
     number, the time, q, v, the sole wrenches, tau) and the result block. The reason's bytes
     follow the floats."""
     slot = 2 + nq + nv + 12 + (nv - 6)
-    return slot, 2 * slot + _RESULT
+    return slot, slots * slot + _RESULT
 
 
 def _write_reason(area: np.ndarray, reason: str) -> None:
@@ -104,6 +112,7 @@ def _serve(
     request: Connection,
     done: Connection,
     poll_s: float,
+    slots: int,
 ) -> None:
     """The worker: a FallMonitor fed from shared memory. The request pipe carries one
     :data:`_MESSAGE` per request (a kind: quit, sample, reset the monitor for a new episode,
@@ -113,7 +122,9 @@ def _serve(
     by a later one) is skipped. With ``poll_s`` > 0 the worker looks at
     the request pipe every ``poll_s`` instead of sleeping in a read, so that the control thread's
     write does not have to wake it. The model's files must hash to ``digest``, the bytes the
-    parent loaded: else the worker answers "m" and stops (files replaced in between)."""
+    parent loaded: else the worker answers "m" and stops (files replaced in between). The
+    worker's monitor sees only the samples, in order, and never judges the gaps between them:
+    the control thread sees every input and says when the window must start again."""
     shm = shared_memory.SharedMemory(name=shm_name)
     request_fd, done_fd = request.fileno(), done.fileno()
     if poll_s > 0:
@@ -123,11 +134,12 @@ def _serve(
         if seen != digest:
             os.write(done_fd, b"m")
             return
-        monitor = FallMonitor(predictor, load_spec(robot), MonitorConfig(**config))  # type: ignore[arg-type]
+        sampled = replace(MonitorConfig(**config), max_gap_s=math.inf)  # type: ignore[arg-type]
+        monitor = FallMonitor(predictor, load_spec(robot), sampled)
         nq, nv = monitor.nq, monitor.nv
-        slot, total = _layout(nq, nv)
+        slot, total = _layout(nq, nv, slots)
         memory = np.ndarray((total,), dtype=np.float64, buffer=shm.buf)
-        result = memory[2 * slot : 2 * slot + _RESULT]
+        result = memory[slots * slot : slots * slot + _RESULT]
         reason_area = np.ndarray((_REASON_BYTES,), dtype=np.uint8, buffer=shm.buf, offset=8 * total)
         reported = 0  # degradations whose reason the control thread has been given
         os.write(done_fd, b"r")
@@ -148,13 +160,13 @@ def _serve(
             if kind == _RESTART_CLOCK:
                 monitor.restart_clock()
                 continue
-            here = memory[(seq % 2) * slot : (seq % 2 + 1) * slot]
+            here = memory[(seq % slots) * slot : (seq % slots + 1) * slot]
             x = here.copy()
             if not int(x[0]) == int(here[0]) == seq:
-                continue  # overwritten by a later sample (this one was dropped): that one's message follows
+                continue  # dropped in flight (a reset, a timeout) or overwritten since: skipped
             a, b = 2 + nq, 2 + nq + nv
             state = {"q": x[2:a], "v": x[a:b], "sole_wrenches": x[b : b + 12], "tau": x[b + 12 :]}
-            status = monitor.update(state, float(x[1]))
+            status = monitor.take_sample(state, float(x[1]))
             degraded = sum(monitor.degraded.values())
             if degraded != reported:  # written before the verdict, which the done byte publishes
                 _write_reason(reason_area, monitor.last_reason or "")
@@ -186,6 +198,16 @@ class ProcessMonitor(MonitorFrontEnd):
                 f"model must be a model directory (the worker loads its files), got {type(model).__name__}", "model"
             )
         check_monitor_arguments(spec, config)
+        if not isinstance(simulation_lockstep, bool):  # "no" would be true: blocking waits on a robot
+            raise InvalidConfigError("simulation_lockstep must be True or False", "simulation_lockstep")
+        for name, value in (
+            ("latency_s", latency_s),
+            ("timeout_s", timeout_s),
+            ("start_timeout_s", start_timeout_s),
+            ("worker_poll_s", worker_poll_s),
+        ):
+            if not (is_number(value) and math.isfinite(value)):
+                raise InvalidConfigError(f"{name} must be a finite number of seconds, got {value!r}", name)
         super().__init__(config)
         # Another robot's model: refused here, not in the worker; the worker loads the same bytes.
         trained, digest = load_predictor_and_digest(model, robot=spec.name)
@@ -198,18 +220,24 @@ class ProcessMonitor(MonitorFrontEnd):
         self.period_s = 1.0 / trained.sample_rate_hz
         if not 0 < latency_s < self.period_s:
             raise InvalidConfigError(f"latency_s must be in (0, {self.period_s:g}) s", "latency_s")
-        if not timeout_s > 0:
-            raise InvalidConfigError("timeout_s must be positive", "timeout_s")
+        if not latency_s < timeout_s <= MAX_TIMEOUT_S:  # under the latency every verdict would be late
+            raise InvalidConfigError(
+                f"timeout_s must be in (latency_s = {latency_s:g}, {MAX_TIMEOUT_S:g}] s", "timeout_s"
+            )
+        if not start_timeout_s > 0:
+            raise InvalidConfigError("start_timeout_s must be positive", "start_timeout_s")
         if not 0 <= worker_poll_s < latency_s:
             raise InvalidConfigError(f"worker_poll_s must be in [0, latency_s = {latency_s:g}) s", "worker_poll_s")
-        self.latency_s, self.timeout_s = latency_s, timeout_s
+        self.latency_s, self.timeout_s = float(latency_s), float(timeout_s)
         self.simulation_lockstep = simulation_lockstep
         pin_model = build_pinocchio_model(spec)
         self._nq, self._nv = int(pin_model.nq), int(pin_model.nv)
-        self._slot, total = _layout(self._nq, self._nv)
+        # Slots for every sample that can be in flight before the oldest times out, and two more.
+        self._slots = math.ceil(self.timeout_s / self.period_s) + 2
+        self._slot, total = _layout(self._nq, self._nv, self._slots)
         self._shm = shared_memory.SharedMemory(create=True, size=8 * total + _REASON_BYTES)
         try:
-            self._start(model, digest, spec, total, start_timeout_s, worker_poll_s)
+            self._start(model, digest, spec, total, float(start_timeout_s), float(worker_poll_s))
         except BaseException:
             self._release()
             raise
@@ -221,7 +249,8 @@ class ProcessMonitor(MonitorFrontEnd):
         """Spawn the worker and wait for it to load the model; a worker that does not start is
         refused here, before any loop runs."""
         self._memory = np.ndarray((total,), dtype=np.float64, buffer=self._shm.buf)
-        self._result = self._memory[2 * self._slot : 2 * self._slot + _RESULT]
+        ring = self._slots * self._slot
+        self._result = self._memory[ring : ring + _RESULT]
         self._reason = np.ndarray((_REASON_BYTES,), dtype=np.uint8, buffer=self._shm.buf, offset=8 * total)
         context = multiprocessing.get_context("spawn")
         request_read, self._request = context.Pipe(duplex=False)
@@ -237,6 +266,7 @@ class ProcessMonitor(MonitorFrontEnd):
                 request_read,
                 done_write,
                 0.0 if self.simulation_lockstep else worker_poll_s,
+                self._slots,
             ),
             daemon=True,
             name="fall-monitor",
@@ -248,7 +278,7 @@ class ProcessMonitor(MonitorFrontEnd):
         self._dead: str | None = None
         self._dead_pipe = False
         self._closed = False
-        self._pending: tuple[int, float] | None = None  # (seq, time) of the sample in flight
+        self._in_flight: deque[tuple[int, float]] = deque()  # (seq, time) of the samples posted, unanswered
         self._seq = 0
         self.worker_degraded = 0  # inputs the worker found unusable (their reasons: ``degraded``)
         started = self._wait_byte(start_timeout_s)
@@ -291,36 +321,41 @@ class ProcessMonitor(MonitorFrontEnd):
         try:
             readable, _, _ = select.select([self._done_fd], [], [], timeout_s)
             return os.read(self._done_fd, 1) if readable else b""
-        except (BlockingIOError, OSError):
+        except (BlockingIOError, OSError, ValueError):
             return b""
 
     # --- lifecycle ------------------------------------------------------------------------------
     def reset(self) -> None:
         """Clear the latched alarm, the window and the clock, here and in the worker (a new
-        episode; the worker takes the reset before the next sample). A verdict in flight is
+        episode; the worker takes the reset before the next sample). The verdicts in flight are
         dropped."""
-        self._drop_pending()
+        self._drop_in_flight()
         self._reset_local()
         if self._dead is None:
             self._send(_RESET)
 
-    def _drop_pending(self) -> None:
-        """Forget the sample in flight and mark its slot, so that a worker that has not read it
-        yet skips it (an old episode's or an old clock's state, whose verdict nobody waits for)."""
-        if self._pending is not None:
-            if not self._closed:  # the block is unmapped once closed
-                self._memory[(self._pending[0] % 2) * self._slot] = -1.0
-            self._pending = None
+    def _drop_in_flight(self) -> None:
+        """Forget the samples in flight and mark their slots, so that a worker that has not read
+        them yet skips them (an old episode's or an old clock's states, or ones timed out, whose
+        verdicts nobody waits for)."""
+        if not self._closed:  # the block is unmapped once closed
+            for seq, _ in self._in_flight:
+                self._memory[(seq % self._slots) * self._slot] = -1.0
+        self._in_flight.clear()
 
     def _reset_local(self) -> None:
         self.alarm: FallAlarm | None = None
         self.status = MonitorStatus.DEGRADED if self._dead else MonitorStatus.WARMING_UP
+        self.last_reason = None
         self.samples = 0
         self.inferences = 0  # verdicts collected
-        self.verdict_age_s: float | None = None  # sample to collection, of the last verdict [s]
+        self.verdict_age_s: float | None = None  # sample to collection, the oldest the last verdict answered [s]
         self.max_verdict_age_s = 0.0
         self.late_ticks = 0  # ticks that found a due verdict not there yet (real-time mode)
-        self._pending = None
+        self._in_flight.clear()
+        # What a good input settles a DEGRADED status back to: the last verdict's status (the
+        # worker's window), DEGRADED until a verdict comes after a timed-out one.
+        self._settled = MonitorStatus.WARMING_UP
         self._last_time_s: float | None = None
         self._behind = 0
         self._grid = SampleGrid(self.period_s)
@@ -336,6 +371,13 @@ class ProcessMonitor(MonitorFrontEnd):
             os.write(self._request_fd, _MESSAGE.pack(kind, seq))
         except OSError:
             self._dead = "worker died"
+
+    def _restart_window(self) -> None:
+        """The sampling grid and the worker's window start again from the next sample (a stale
+        gap, a clock set back, samples timed out: the window would have a hole)."""
+        self._grid.restart()
+        self._settled = MonitorStatus.WARMING_UP
+        self._send(_RESTART_CLOCK)
 
     def close(self) -> None:
         """Stop the worker and free the shared memory (idempotent)."""
@@ -365,28 +407,33 @@ class ProcessMonitor(MonitorFrontEnd):
 
     # --- the per-tick path ------------------------------------------------------------------------
     def _collect(self, time_s: float) -> None:
-        """Read the verdict of the pending sample once it is due: if it is there (real time), or
-        waiting for it (simulation lockstep)."""
-        pending = self._pending
-        if pending is None or time_s + 1e-9 < pending[1] + self.latency_s:
+        """Read the verdict of the oldest sample in flight once it is due: if it is there (real
+        time), or waiting for it (simulation lockstep). A verdict answers its sample and every
+        one before it (the worker takes them in order; its alarm stays latched)."""
+        if not self._in_flight:
             return
-        answered = self._answered(pending[0], self.timeout_s if self.simulation_lockstep else 0.0)
-        if not answered:
-            late = time_s - pending[1] > self.timeout_s or self.simulation_lockstep
+        oldest_seq, oldest_s = self._in_flight[0]
+        if time_s + 1e-9 < oldest_s + self.latency_s:
+            return
+        verdict = self._answered(oldest_seq, self.timeout_s if self.simulation_lockstep else 0.0)
+        if verdict is None:
+            late = time_s - oldest_s > self.timeout_s or self.simulation_lockstep
             if self._dead_pipe or not self._process.is_alive():
-                self._pending = None
+                self._in_flight.clear()
                 self._dead = "worker died"
                 self._degrade(self._dead, time_s)
             elif late:
-                self._drop_pending()
+                self._drop_in_flight()
+                self._restart_window()  # the dropped samples would be a hole in the worker's window
+                self._settled = MonitorStatus.DEGRADED  # until a verdict comes again
                 self._degrade(f"worker late: no answer {self.timeout_s:g} s after the sample", time_s)
             else:
                 self.late_ticks += 1
             return
-        self._pending = None
-        self.verdict_age_s = time_s - pending[1]
+        while self._in_flight and self._in_flight[0][0] <= verdict.seq:
+            self._in_flight.popleft()
+        self.verdict_age_s = time_s - oldest_s  # how long the oldest sample it answers waited
         self.max_verdict_age_s = max(self.max_verdict_age_s, self.verdict_age_s)
-        verdict = Verdict.read(self._result)
         self.inferences += 1
         self.status = verdict.status
         alarm = verdict.alarm
@@ -402,31 +449,38 @@ class ProcessMonitor(MonitorFrontEnd):
             self.alarm = alarm
         if self.alarm is not None:
             self.status = MonitorStatus.ALARM
+        self._settled = self.status
 
-    def _answered(self, seq: int, wait_s: float) -> bool:
-        """Whether the worker has answered sample ``seq``, waiting up to ``wait_s`` if not yet
-        (0: only look). The bytes on the done pipe are drained first: reading them is also the
-        memory barrier after which the result block is the worker's."""
+    def _answered(self, seq: int, wait_s: float) -> Verdict | None:
+        """The worker's verdict on sample ``seq`` or a later one, waiting up to ``wait_s`` if none
+        is there yet (0: only look); None if none is. The bytes on the done pipe are drained
+        first: reading them is also the memory barrier after which the result block is the
+        worker's. The block is read between two looks at its number: a verdict being written
+        meanwhile (the worker no longer waits for this thread) is not taken half-written."""
         deadline = time.perf_counter() + wait_s
+        result = self._result
         while True:
             try:
                 if os.read(self._done_fd, 64) == b"":
                     self._dead_pipe = True  # the pipe is closed: the worker is gone
-                    return False
+                    return None
             except BlockingIOError:
                 pass
             except OSError:
                 self._dead_pipe = True
-                return False
-            if int(self._result[0]) == seq:
-                return True
+                return None
+            first = result[0]
+            if first >= seq:
+                block = result.copy()
+                if result[0] == first == block[0]:
+                    return Verdict.read(block)
             remaining = deadline - time.perf_counter()
             if remaining <= 0:
-                return False
+                return None
             try:
-                select.select([self._done_fd], [], [], remaining)
+                select.select([self._done_fd], [], [], min(remaining, 0.001))
             except OSError:
-                return False
+                return None
 
     def _post(self, tick: Tick) -> None:
         try:
@@ -436,27 +490,38 @@ class ProcessMonitor(MonitorFrontEnd):
             return
         q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
         # Sizes and dtypes here (copied into the float64 block, booleans would arrive as 0/1
-        # states); the worker checks the rest as FallMonitor does.
+        # states); finiteness on the copy; the worker checks the rest as FallMonitor does.
         if (bad := state_arrays_problem(q, v, w, tau, self._nq, self._nv, finite=False)) is not None:
             self._degrade(bad, tick.time_s)
             return
-        self._seq += 1
-        seq, nq, nv = self._seq, self._nq, self._nv
-        x = self._memory[(seq % 2) * self._slot : (seq % 2 + 1) * self._slot]
+        seq, nq, nv = self._seq + 1, self._nq, self._nv
+        start = (seq % self._slots) * self._slot
+        x = self._memory[start : start + self._slot]
         a, b = 2 + nq, 2 + nq + nv
         x[0] = -1.0  # the slot's number last: a worker still copying the one before sees the change
         x[1] = tick.time_s
         x[2:a] = q
         x[a:b] = v
-        x[b : b + 12] = w.ravel()
+        x[b : b + 12] = np.ravel(w)  # (2, 6), (12,), or a list of either
         x[b + 12 :] = tau
+        if not np.isfinite(x[2:]).all():
+            # Refused here, as the in-thread monitor refuses it: the grid slot stays open for the
+            # next tick's state (in the worker, the whole slot's sample would be lost).
+            field = next(
+                f
+                for f, lo, hi in (("q", 2, a), ("v", a, b), ("sole_wrenches", b, b + 12), ("tau", b + 12, None))
+                if not np.isfinite(x[lo:hi]).all()
+            )
+            self._degrade(f"bad field {field}: a NaN or infinite value", tick.time_s)
+            return
+        self._seq = seq
         x[0] = seq
         self._send(_SAMPLE, seq)
         if self._dead is not None:
             self._degrade(self._dead, tick.time_s)
             return
         self._grid.take(tick.time_s)
-        self._pending = (seq, tick.time_s)
+        self._in_flight.append((seq, tick.time_s))
         self.samples += 1
 
     def update(self, state: RobotState | Mapping[str, object], time_s: float | None = None) -> MonitorStatus:
@@ -488,10 +553,16 @@ class ProcessMonitor(MonitorFrontEnd):
 
     def wants_state(self, time_s: float) -> bool:
         """Whether a tick at ``time_s`` will post a state (the loop builds it then)."""
-        return self.alarm is None and self._pending is None and self._dead is None and self._grid.due(time_s)
+        return (
+            self.alarm is None
+            and self._dead is None
+            and len(self._in_flight) < self._slots - 1
+            and self._grid.due(time_s)
+        )
 
     def _serve_tick(self, tick: Tick) -> None:
-        """Plugin work: post the state on sampling ticks, collect verdicts when they are due."""
+        """Plugin work: judge the tick's time, collect verdicts when they are due, post the state
+        on sampling ticks."""
         t = tick.time_s
         if self._dead is not None:
             self._degrade(self._dead, t)
@@ -504,17 +575,21 @@ class ProcessMonitor(MonitorFrontEnd):
             if t == last:  # a tick stamped twice: skipped, not bad input
                 self.repeated += 1
             elif self._behind_clock(t, last):
-                # The clock was set back: the verdict in flight is due in the old clock; the
+                # The clock was set back: the verdicts in flight are due in the old clock; the
                 # sampling and the worker's window start again from the next tick.
-                self._drop_pending()
-                self._grid.restart()
+                self._drop_in_flight()
+                self._restart_window()
                 self._last_time_s = t
-                self._send(_RESTART_CLOCK)
             return
         if self._behind:
             self._behind = 0
+        if self.status is MonitorStatus.DEGRADED:  # a good input after a bad one, as in the thread
+            self.status = MonitorStatus.ALARM if self.alarm is not None else self._settled
         if last is not None and t - last > self.config.max_gap_s:
-            self._grid.restart()  # the worker restarts its window (stale input): no slot is missed
+            # Stale: the window no longer describes one continuous motion (the verdicts on the
+            # samples before the gap still come).
+            self._restart_window()
+            self._degrade(f"stale input: gap of {t - last:.3f} s", t)
         self._last_time_s = t
         self._collect(t)
         if self.wants_state(t):

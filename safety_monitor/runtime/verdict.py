@@ -151,8 +151,10 @@ class Verdict:
         """Into ``block`` (SIZE float64s)."""
         a = self.alarm
         kind = 0 if a is None else 2 if a.degraded else 3 if a.reason == CAPTURE_POINT_REASON else 1
-        # The sequence number last: a reader that sees it sees the rest (stores become visible
-        # in program order on the machines this runs on).
+        # The sequence number -1 first and the new one last: a reader that sees the same number
+        # before and after copying the block has a whole verdict (stores become visible in
+        # program order on the machines this runs on).
+        block[0] = -1.0
         block[1:] = (
             _STATUSES.index(self.status),
             kind,

@@ -12,6 +12,7 @@ import pytest
 
 from controller.fallbacks import CrouchFallback
 from controller.plugins import Tick
+from models.state import RobotState
 from robots import G1, TALOS
 from robots.errors import InvalidConfigError
 from safety_monitor.data.calibration import threshold_n
@@ -42,8 +43,8 @@ def test_same_alarm_as_the_in_thread_monitor_one_latency_later() -> None:
 @pytest.mark.parametrize("poll_s", [0.0005, 0.0])
 def test_real_time_verdicts_are_the_in_thread_monitors_polled_or_woken(poll_s: float) -> None:
     """Real time, the worker polling for samples (the default) or sleeping in a read: the alarm is
-    the in-thread monitor's on the states the worker was sent (a late verdict skips a grid slot,
-    so those are the loop's own samples only when none was late), every verdict within the timeout."""
+    the in-thread monitor's, on the same samples (posted on the grid whether or not a verdict was
+    late), every verdict within the timeout."""
     in_thread = FallMonitor(SHIPPED, TALOS)
     simulate_push(TALOS, PUSH, plugins=(in_thread,))
     with ProcessMonitor(SHIPPED, TALOS, worker_poll_s=poll_s) as worker:
@@ -64,8 +65,7 @@ def test_real_time_verdicts_are_the_in_thread_monitors_polled_or_woken(poll_s: f
     for time_s, state in posted:
         replay.update(state, time_s)
     assert replay.alarm == worker.alarm  # the same samples, the same windows, the same numbers
-    if worker.late_ticks == 0:
-        assert worker.alarm == in_thread.alarm
+    assert worker.alarm == in_thread.alarm
 
 
 @pytest.mark.parametrize("poll_s", [-0.001, 0.005, 0.01])
@@ -107,17 +107,18 @@ class StallWorker:
 
 def test_a_stalled_worker_gives_late_verdicts_never_a_held_tick() -> None:
     """Real time (the default): the control thread only looks for the verdict; a worker stopped
-    for 0.15 s (under the 0.25 s timeout) gives verdicts that old, then catches up. No sample is
-    posted while one is pending, so the worker sees a gap of more than ``max_gap_s`` between two
-    samples and starts its window again: counted here with the worker's own reason."""
+    for 0.15 s (under the 0.25 s timeout) gives verdicts that old, then catches up. Samples keep
+    being posted on their grid meanwhile, so the worker's windows have no hole and nothing is
+    degraded (before: no sample was posted while one was pending, the worker saw a gap of more
+    than ``max_gap_s`` between two samples, restarted its window and reported stale input)."""
     with ProcessMonitor(SHIPPED, TALOS) as worker:
         stall = StallWorker(worker, 0.8, 0.95)
         safe = make_push(TALOS, "abrupt", 0.3 * threshold_n("talos", "abrupt"), 1.2)
         result, _ = simulate_push(TALOS, safe, duration_s=2.0, plugins=(stall,))
         assert result.plugin_errors == 0
         assert worker.late_ticks > 10 and worker.max_verdict_age_s > 0.1
-        assert worker.degraded == {"stale input": 1} and worker.worker_degraded == 1
-        assert (worker.last_reason or "").startswith("stale input: gap of 0.1")
+        assert not worker.degraded and worker.worker_degraded == 0 and worker.missed_samples == 0
+        assert worker.samples == 80 and worker.inferences < worker.samples  # one verdict answered several
         assert worker.status is MonitorStatus.OK and worker.alarm is None
         # Caught up: the last verdict far younger than the stall's.
         assert worker.verdict_age_s is not None and worker.verdict_age_s < worker.max_verdict_age_s / 2
@@ -276,7 +277,7 @@ def test_a_reset_with_a_sample_in_flight_never_lets_the_old_episode_into_the_new
             assert worker.alarm is None and worker.status is MonitorStatus.OK, worker.last_reason
             for tick in _standing_ticks(0.3, 1):
                 worker.on_tick(tick)  # posts the sample due at 0.3 s; its verdict is due 5 ms later
-            assert worker._pending is not None
+            assert worker._in_flight
             worker.reset()
         assert not worker.degraded and worker.worker_degraded == 0
 
@@ -293,11 +294,30 @@ def test_a_non_finite_tick_time_is_degraded_never_raised_and_never_the_clock() -
         assert worker.missed_samples == 0 and worker.samples == 12
 
 
-def test_update_outside_a_loop_alarms_as_the_in_thread_monitor() -> None:
+def test_update_outside_a_loop_alarms_as_the_in_thread_monitor(recorded_fall: list[RobotState]) -> None:
     """``ProcessMonitor.update``, for a loop of the user's own (the README's ``monitor.update``
     pattern): a recorded fall replayed into it and into FallMonitor gives the same alarm; a
     malformed input is degraded by name, never raised."""
-    from models.state import RobotState
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        assert worker.update(None) is MonitorStatus.DEGRADED  # type: ignore[arg-type]
+        assert worker.update({"q": recorded_fall[0].q}) is MonitorStatus.DEGRADED
+        assert worker.degraded == {"malformed field": 1, "missing field": 1}
+        for k, state in enumerate(recorded_fall):
+            thread.update(state)
+            given = state if k % 2 else {"time_s": state.time_s, **{f: getattr(state, f) for f in FIELDS}}
+            worker.update(given)
+        assert thread.alarm is not None and worker.alarm is not None
+        assert worker.alarm.time_s == thread.alarm.time_s and worker.alarm.probability == thread.alarm.probability
+        assert worker.alarm.predicted_lead_time_s == thread.alarm.predicted_lead_time_s
+
+
+FIELDS = ("q", "v", "sole_wrenches", "tau")
+
+
+@pytest.fixture(scope="module")
+def recorded_fall() -> list[RobotState]:
+    """Every control tick's state (500 Hz) of a falling push (1.5x the abrupt threshold), 2.6 s."""
 
     class Recorder:
         name = "recorder"
@@ -312,18 +332,132 @@ def test_update_outside_a_loop_alarms_as_the_in_thread_monitor() -> None:
     recorder = Recorder()
     result, _ = simulate_push(TALOS, PUSH, duration_s=2.6, plugins=(recorder,))
     assert result.fell
-    thread = FallMonitor(SHIPPED, TALOS)
+    return recorder.states
+
+
+def _replay(monitor: FallMonitor | ProcessMonitor, inputs: list[tuple[float, object]]) -> list[MonitorStatus]:
+    return [monitor.update(state, time_s) for time_s, state in inputs]  # type: ignore[arg-type]
+
+
+def _both(
+    inputs: list[tuple[float, object]], config: MonitorConfig | None = None
+) -> tuple[FallMonitor, ProcessMonitor, list[MonitorStatus], list[MonitorStatus]]:
+    thread = FallMonitor(SHIPPED, TALOS, config)
+    in_thread = _replay(thread, inputs)
+    with ProcessMonitor(SHIPPED, TALOS, config, simulation_lockstep=True) as worker:
+        in_worker = _replay(worker, inputs)
+    return thread, worker, in_thread, in_worker
+
+
+def test_max_gap_is_judged_between_inputs_not_between_samples(recorded_fall: list[RobotState]) -> None:
+    """A ``max_gap_s`` under the sample period (0.02 s at 40 Hz) is a valid setting for a 500 Hz
+    stream: the gaps between inputs are 2 ms. The worker sees only the samples, 25 ms apart, and
+    used to judge those: every sample stale, the window never full, the fall never alarmed."""
+    inputs = [(s.time_s, s) for s in recorded_fall]
+    thread, worker, _, _ = _both(inputs, MonitorConfig(max_gap_s=0.02))
+    assert thread.alarm is not None and worker.alarm == thread.alarm
+    assert not worker.degraded and not thread.degraded
+
+
+def test_a_pause_under_max_gap_keeps_the_window_and_a_gap_over_it_restarts_it_as_in_thread(
+    recorded_fall: list[RobotState],
+) -> None:
+    """An 80 ms pause in the stream (under the 0.1 s ``max_gap_s``) keeps the window in both
+    monitors; a 150 ms one restarts it in both, counted once as stale input in both."""
+    for pause in (80, 150):  # [ms]; the loop ticks every 2 ms
+        inputs = [(s.time_s, s) for k, s in enumerate(recorded_fall) if not 700 <= k < 700 + pause // 2]
+        thread, worker, _, _ = _both(inputs)
+        assert thread.alarm is not None and worker.alarm == thread.alarm, pause
+        assert worker.degraded == thread.degraded == ({"stale input": 1} if pause > 100 else {}), pause
+        assert worker.missed_samples == thread.missed_samples, pause
+
+
+def test_a_non_finite_state_is_refused_before_it_takes_a_sample_slot(recorded_fall: list[RobotState]) -> None:
+    """NaNs in q for 5 ticks, then in v for 30 (10 and 60 ms, across a sampling tick each): refused tick by tick
+    as the in-thread monitor refuses them, the next good tick sampled in both (before: the
+    control thread posted the bad state, the worker refused it, and the whole 25 ms slot was
+    lost), so the same alarm, the same counts and the same DEGRADED ticks."""
+    inputs: list[tuple[float, object]] = []
+    for k, s in enumerate(recorded_fall):
+        q, v = s.q.copy(), s.v.copy()
+        if 600 <= k < 605:
+            q[10] = math.nan
+        if 640 <= k < 670:
+            v[3] = math.nan
+        inputs.append((s.time_s, {"q": q, "v": v, "sole_wrenches": s.sole_wrenches, "tau": s.tau}))
+    thread, worker, statuses_thread, statuses_worker = _both(inputs)
+    assert thread.alarm is not None and worker.alarm == thread.alarm
+    assert worker.degraded == thread.degraded and sum(thread.degraded.values()) >= 20
+    assert worker.missed_samples == thread.missed_samples
+    degraded = MonitorStatus.DEGRADED
+    assert [x is degraded for x in statuses_worker] == [x is degraded for x in statuses_thread]
+
+
+def test_a_good_input_after_a_bad_stamp_settles_the_status_as_in_thread(recorded_fall: list[RobotState]) -> None:
+    """One stamp out of order: DEGRADED on that input only, in both monitors (the worker's status
+    used to stay DEGRADED until its next verdict, up to a sample period later)."""
+    inputs = [(s.time_s, s) for s in recorded_fall[:400]]
+    inputs.insert(300, (inputs[298][0], recorded_fall[298]))
+    _, _, statuses_thread, statuses_worker = _both(inputs)
+    assert statuses_worker.count(MonitorStatus.DEGRADED) == statuses_thread.count(MonitorStatus.DEGRADED) == 1
+    assert statuses_worker[-1] is statuses_thread[-1] is MonitorStatus.OK
+
+
+def test_lists_of_floats_are_taken_as_in_thread(recorded_fall: list[RobotState]) -> None:
+    """Lists count as float arrays (``floating_point_field``): a dict of lists is the same input
+    to both monitors (the control thread used to raise an AttributeError on a list of wrenches)."""
+    inputs = [
+        (s.time_s, {"q": list(s.q), "v": list(s.v), "sole_wrenches": s.sole_wrenches.tolist(), "tau": list(s.tau)})
+        for s in recorded_fall
+    ]
+    thread, worker, _, _ = _both(inputs)
+    assert thread.alarm is not None and worker.alarm == thread.alarm and not worker.degraded
+
+
+def test_a_worker_stalled_before_the_alarm_gives_the_in_thread_alarm_late() -> None:
+    """Real time: the worker stopped for 0.15 s as the fall begins; the samples posted meanwhile
+    wait in their slots, and the alarm is the in-thread monitor's (same sample, same numbers),
+    only read later. Before, the samples not posted left a hole that restarted the worker's
+    window: a later alarm, or with ``degraded_policy="alarm"`` a false one."""
+    in_thread = FallMonitor(SHIPPED, TALOS)
+    simulate_push(TALOS, PUSH, duration_s=2.6, plugins=(in_thread,))
+    assert in_thread.alarm is not None
+    with ProcessMonitor(SHIPPED, TALOS, MonitorConfig(degraded_policy="alarm")) as worker:
+        stall = StallWorker(worker, PUSH.start_s, PUSH.start_s + 0.15)
+        simulate_push(TALOS, PUSH, duration_s=2.6, plugins=(stall,))
+        assert worker.max_verdict_age_s > 0.1 and not worker.degraded
+        assert worker.alarm == in_thread.alarm
+
+
+def test_reset_clears_the_last_reason() -> None:
     with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
-        assert worker.update(None) is MonitorStatus.DEGRADED  # type: ignore[arg-type]
-        assert worker.update({"q": recorder.states[0].q}) is MonitorStatus.DEGRADED
-        assert worker.degraded == {"malformed field": 1, "missing field": 1}
-        for k, state in enumerate(recorder.states):
-            thread.update(state)
-            given = state if k % 2 else {"time_s": state.time_s, **{f: getattr(state, f) for f in FIELDS}}
-            worker.update(given)
-        assert thread.alarm is not None and worker.alarm is not None
-        assert worker.alarm.time_s == thread.alarm.time_s and worker.alarm.probability == thread.alarm.probability
-        assert worker.alarm.predicted_lead_time_s == thread.alarm.predicted_lead_time_s
+        worker.update(None)  # type: ignore[arg-type]
+        assert worker.last_reason is not None
+        worker.reset()
+        assert worker.last_reason is None
 
 
-FIELDS = ("q", "v", "sole_wrenches", "tau")
+@pytest.mark.parametrize(
+    ("arguments", "field"),
+    [
+        ({"simulation_lockstep": "no"}, "simulation_lockstep"),  # truthy: blocking waits on a robot
+        ({"simulation_lockstep": 1}, "simulation_lockstep"),
+        ({"start_timeout_s": math.nan}, "start_timeout_s"),
+        ({"start_timeout_s": -1.0}, "start_timeout_s"),
+        ({"latency_s": "0.005"}, "latency_s"),
+        ({"timeout_s": "1"}, "timeout_s"),
+        ({"timeout_s": 0.001}, "timeout_s"),  # under the latency: every verdict late
+        ({"timeout_s": 61.0}, "timeout_s"),
+        ({"worker_poll_s": math.inf}, "worker_poll_s"),
+    ],
+)
+def test_the_process_monitors_own_arguments_are_refused_by_name_before_a_worker_starts(
+    arguments: dict[str, object], field: str
+) -> None:
+    import multiprocessing
+
+    before = len(multiprocessing.active_children())
+    with pytest.raises(InvalidConfigError) as err:
+        ProcessMonitor(SHIPPED, TALOS, **arguments)  # type: ignore[arg-type]
+    assert err.value.field == field
+    assert len(multiprocessing.active_children()) == before
