@@ -423,6 +423,15 @@ def _check_arguments(
     for plugin in plugins:
         if not callable(getattr(plugin, "on_tick", None)):
             raise InvalidConfigError(f"a plugin must have on_tick(tick), got {type(plugin).__name__}", "plugins")
+        # A plugin that says which robot it is for (the fall monitors, the reflex: a ``spec``)
+        # would read this robot's states as another's and watch nothing, degraded every tick.
+        built_for = getattr(getattr(plugin, "spec", None), "name", None)
+        if isinstance(built_for, str) and built_for != scene.spec.name:
+            raise InvalidConfigError(
+                f"the plugin {getattr(plugin, 'name', type(plugin).__name__)!r} is built for {built_for!r}, the "
+                f"loop's robot is {scene.spec.name!r}",
+                "plugins",
+            )
     if not (is_number(safe_damping_nms) and math.isfinite(safe_damping_nms) and safe_damping_nms >= 0):
         raise InvalidConfigError("safe_damping_nms must be a finite non-negative number [N m s]", "safe_damping_nms")
     fraction = backoff_below_com_fraction  # over 1: backs off even upright (a test's lever)

@@ -270,7 +270,7 @@ def _fallbacks(args: argparse.Namespace) -> int:
         lines = "".join(json.dumps(row) + "\n" for row in study_rows(study, runs))
         write_atomic_bytes(Path(args.runs), lines.encode())
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps({"study": asdict(study), **summary}))  # what was run, then its figures
         return 0
     print(fallback_table(summary, study.fallbacks))
     return 0
@@ -543,8 +543,9 @@ def _calibrate(args: argparse.Namespace) -> int:
     saved = save_predictor(calibrated, out)
     command = _command_line()
     made = f"Calibrated by `{command}` from" if command else "Calibrated from"
-    sets = ", ".join(f"{e['name']} ({e['safe_trajectories']} safe: {float(e['threshold']):.4f})" for e in entries)  # type: ignore[arg-type]
-    summary = f"threshold {model.threshold:.4f} -> {calibrated.threshold:.4f} after {sets}"
+    # Six places: a threshold raised by 5e-5 printed as unchanged with four.
+    sets = ", ".join(f"{e['name']} ({e['safe_trajectories']} safe: {float(e['threshold']):.6f})" for e in entries)  # type: ignore[arg-type]
+    summary = f"threshold {model.threshold:.6f} -> {calibrated.threshold:.6f} after {sets}"
     markdown = (
         tables(report)
         if tests
@@ -667,7 +668,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("stand", help="stand a robot under the QP, push it a little, print balance figures")
     p.add_argument("--robot", default="talos", help=robots)
     p.add_argument("--duration", type=float, default=4.0, help="simulated time [s] (default: 4)")
-    p.add_argument("--push", type=float, default=100.0, help="0.075 s forward torso push [N] (default: 100)")
+    p.add_argument(
+        "--push", type=float, default=None, help="0.075 s forward torso push [N] (default: 0.3x the abrupt threshold)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_stand)
 
@@ -916,7 +919,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_thresholds)
 
     p = sub.add_parser("export", help="write the three networks as ONNX files, scalers and thresholds as JSON")
-    p.add_argument("--robot", help=f"{robots} (default talos; with --model, the robot it must be for)")
+    p.add_argument("--robot", help=f"{robots}: whose shipped model (default talos); with --model, its robot checked")
     p.add_argument("--model", help="predictor directory (default: the robot's shipped one)")
     p.add_argument("--onnx", required=True, metavar="DIR", help="output directory")
     p.set_defaults(func=_export)

@@ -418,7 +418,9 @@ def _fall_fractions(
     for e in episodes:
         if e["fault_type"] != "intermittent":
             groups.setdefault(key(e), []).append(bool(e["fell"]))
-    return {k: {"trajectories": len(v), "fall_fraction": float(np.mean(v))} for k, v in sorted(groups.items())}
+    # Sectors in azimuth order ("45" before "90", not after "315"), links by name.
+    order = sorted(groups, key=lambda k: (0, float(k), "") if k.replace(".", "", 1).isdigit() else (1, 0.0, k))
+    return {k: {"trajectories": len(groups[k]), "fall_fraction": float(np.mean(groups[k]))} for k in order}
 
 
 def summary_json(summary: GenerationSummary) -> dict[str, object]:

@@ -69,6 +69,7 @@ class CapturePointReflex:
             if not (number and math.isfinite(value) and value >= 0):
                 raise InvalidConfigError(f"{name} must be finite and >= 0", name)
         self.margin_m, self.period_s = float(margin_m), float(period_s)
+        self.spec = spec  # the loop refuses it on another robot's scene
         self._extractor = FeatureExtractor(spec)
         self._nq, self._nv = int(self._extractor.model.nq), int(self._extractor.model.nv)
         self._bounds = StateBounds(self._extractor.model, plausibility)

@@ -209,6 +209,7 @@ class ProcessMonitor(MonitorFrontEnd):
             if not (is_number(value) and math.isfinite(value)):
                 raise InvalidConfigError(f"{name} must be a finite number of seconds, got {value!r}", name)
         super().__init__(config)
+        self.spec = spec  # the loop refuses it on another robot's scene
         # Another robot's model: refused here, not in the worker; the worker loads the same bytes.
         trained, digest = load_predictor_and_digest(model, robot=spec.name)
         # A rate asked of a model without a curve: likewise. The worker's monitor alarms at this.

@@ -212,6 +212,8 @@ def summarise_study(runs: list[StudyRun]) -> dict[str, object]:
                 "fell": sum(1 for r in results if r.fell),
                 "safe_pushes_fallen": sum(1 for r in kept if r.fell or not r.recovered),
                 "engaged_on_safe": sum(1 for r in kept if r.fallback_time_s is not None),
+                # The probabilities its runs' monitors alarmed at (none for onset-engaged runs).
+                "alarm_thresholds": sorted({r.alarm_threshold for r in results if r.alarm_threshold is not None}),
                 **_speeds([by_key[(s, fallback)] for s in would_fall]),
                 # Of the runs that end standing (a fall's impact bends joints past anything).
                 "joint_limit_excess_standing_max_rad": max(

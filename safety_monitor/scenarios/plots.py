@@ -1,9 +1,11 @@
 """Plots of scenario runs: CoM height over time, fault windows shaded, the alarm, the fall height.
 
 Each panel shows one push: the run without a fallback (solid) and, when given, the same push with
-each fallback that engaged (dashed, a colour per fallback). The alarm is a vertical line, the
-predicted fall time (alarm + predicted lead time) a triangle on the fall-height line, the true fall
-a cross.
+each fallback that engaged (dashed, a colour per fallback). The monitor's alarm is a vertical
+line, the predicted fall time (alarm + predicted lead time) a triangle on the fall-height line, the
+true fall a cross; a fallback's engagement a dotted line in its colour, labelled by the plugin
+whose alarm engaged it when that was not the monitor (``step``'s capture-point reflex often
+comes first).
 """
 
 from __future__ import annotations
@@ -47,6 +49,16 @@ def _panel(ax: object, title: str, plain: ScenarioResult, with_fallbacks: Sequen
                 ms=7,
                 ls="none",
                 label="predicted fall",
+            )
+    for run in (plain, *with_fallbacks):
+        if run.fallback_time_s is not None:
+            by = "" if run.alarm_source in (None, "fall-monitor") else f" by {run.alarm_source}"
+            ax.axvline(  # type: ignore[attr-defined]
+                run.fallback_time_s,
+                color=_FALLBACK_COLOURS.get(run.fallback, "tab:gray"),
+                lw=1.2,
+                ls=":",
+                label=f"{run.fallback} engaged{by}",
             )
     if plain.fall_time_s is not None:
         ax.plot(plain.fall_time_s, fall_height, marker="x", color="k", ms=8, mew=2, ls="none", label="fall")  # type: ignore[attr-defined]

@@ -94,6 +94,11 @@ class Scenario:
             raise InvalidConfigError("force_n must be a finite non-negative number [N]", "force_n")
         if self.first_force_n is not None and self.first_force_n < 0:
             raise InvalidConfigError("first_force_n must be a finite non-negative number [N]", "first_force_n")
+        if self.first_force_n is not None and self.fault != "intermittent":  # it would be ignored
+            raise InvalidConfigError(
+                f"first_force_n is the first push of an intermittent fault; the {self.fault} fault has one push",
+                "first_force_n",
+            )
         if self.duration_s is not None and not self.duration_s > 0:
             raise InvalidConfigError("duration_s must be positive [s] (None: until the robot settles)", "duration_s")
         if not is_integer(self.seed) or self.seed < 0:

@@ -52,10 +52,19 @@ class StandSummary:
     solver_failures: int
 
 
+STAND_PUSH_FRACTION = 0.3  # of the robot's forward abrupt threshold: a push any robot stands
+
+
 def stand(
-    spec: RobotSpec, duration_s: float = 4.0, push_force_n: float = 100.0, push_time_s: float = 1.5
+    spec: RobotSpec, duration_s: float = 4.0, push_force_n: float | None = None, push_time_s: float = 1.5
 ) -> StandSummary:
-    """Stand for ``duration_s`` [s] with a 0.075 s forward torso push of ``push_force_n`` [N]."""
+    """Stand for ``duration_s`` [s] with a 0.075 s forward torso push of ``push_force_n`` [N]
+    (default: 0.3x the robot's measured forward abrupt threshold, 89 N for Talos, 32 N for G1; a
+    fixed 100 N was 0.34x Talos's but 0.95x G1's, which took G1's ZMP to its soles' edge)."""
+    if push_force_n is None:
+        from safety_monitor.data.calibration import threshold_n
+
+        push_force_n = round(STAND_PUSH_FRACTION * threshold_n(spec.name, "abrupt"), 1)
     if not duration_s > 0:
         raise InvalidConfigError("duration_s must be positive", "duration_s")
     if not 0 <= push_time_s < duration_s:

@@ -436,3 +436,21 @@ def test_a_fallback_config_refuses_nan_infinities_and_wrong_types_by_name(
     with pytest.raises(InvalidConfigError) as refused:
         kind(**kwargs)  # type: ignore[arg-type]
     assert refused.value.field == field
+
+
+def test_a_monitor_or_reflex_built_for_another_robot_is_refused_by_the_loop() -> None:
+    """A plugin with a robot spec is that robot's: G1's monitor or reflex in a Talos loop would
+    read every Talos state as a malformed G1 one (degraded every tick, never an alarm: a loop
+    that looks monitored and is not). Refused when the loop is built, naming the plugins; the
+    same plugins built for Talos are taken, and so is a plugin without a spec."""
+    from robots import G1
+    from safety_monitor.pretrained import pretrained_dir
+    from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
+    from safety_monitor.runtime.monitor import FallMonitor
+
+    for plugin in (FallMonitor(pretrained_dir("g1"), G1), CapturePointReflex(G1)):
+        with pytest.raises(InvalidConfigError, match="built for 'g1'") as refused:
+            _loop(plugins=[plugin])
+        assert refused.value.field == "plugins"
+    talos = [FallMonitor(pretrained_dir("talos"), TALOS), CapturePointReflex(TALOS), Thrower()]
+    assert len(_loop(plugins=talos).plugins) == 3

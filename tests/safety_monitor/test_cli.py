@@ -16,7 +16,18 @@ def test_stand_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["stand", "--robot", "g1", "--duration", "2", "--push", "20", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["robot"] == "g1" and out["fell"] is False and out["solver_failures"] == 0
-    assert out["mass_kg"] > 30
+    assert out["mass_kg"] > 30 and out["push_force_n"] == 20
+
+
+def test_stands_default_push_is_a_share_of_the_robots_threshold(capsys: pytest.CaptureFixture[str]) -> None:
+    """0.3x G1's forward abrupt threshold, not a fixed 100 N (0.95x G1's: its ZMP reached the
+    soles' edge, min margin 0.000 m): a push the robot stands with margin to spare."""
+    from safety_monitor.data.calibration import threshold_n
+
+    assert main(["stand", "--robot", "g1", "--duration", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["push_force_n"] == pytest.approx(0.3 * threshold_n("g1", "abrupt"), abs=0.05)
+    assert out["fell"] is False and out["zmp_margin_min_m"] > 0.02
 
 
 def test_unknown_robot_is_a_clean_error(capsys: pytest.CaptureFixture[str]) -> None:
@@ -186,9 +197,14 @@ def test_fallbacks_writes_one_record_per_run_that_adds_up_to_its_summary(
     runs = tmp_path / "runs.jsonl"
     argv = ["fallbacks", "--count", "1", "--fault", "abrupt", "--fallback", "step", "--directions", "omni"]
     assert main([*argv, "--trigger", "onset", "--workers", "1", "--json", "--quiet", "--runs", str(runs)]) == 0
-    summary = json.loads(capsys.readouterr().out)["abrupt"]
+    printed = json.loads(capsys.readouterr().out)
+    summary = printed["abrupt"]
     rows = [json.loads(line) for line in runs.read_text().splitlines()]
     calibrated = load_predictor(pretrained_dir("talos")).threshold
+    # What was run is in the object: the robot, the model, the trigger; each column's thresholds.
+    assert printed["study"]["robot"] == "talos" and printed["study"]["trigger"] == "onset"
+    assert printed["study"]["model"] == str(pretrained_dir("talos")) and printed["study"]["count"] == 1
+    assert summary["none"]["alarm_thresholds"] == [calibrated] and summary["step"]["alarm_thresholds"] == []
     assert len(rows) == 4 and [r["fallback"] for r in rows] == ["none", "step"] * 2  # 2 pushes, each twice
     assert not list(tmp_path.glob(".*tmp*"))  # written whole, no temporary left
     for none, step in (rows[0:2], rows[2:4]):

@@ -455,3 +455,23 @@ def test_an_episodes_fault_time_is_its_first_faults_onset(small_dataset: Path) -
         times = episode["fault_times_s"]
         assert isinstance(times, list) and episode["fault_time_s"] == min(times) == times[0]
     assert all(len(e["fault_times_s"]) == 2 for e in intermittent)  # type: ignore[arg-type]
+
+
+def test_the_fall_fractions_by_sector_are_in_azimuth_order_and_leave_intermittent_out() -> None:
+    """info.json's summary_by_sector: "45" and "90" after "0", not after "315" (string order);
+    an intermittent episode, whose fall depends on two pushes, in no sector's fraction."""
+    from safety_monitor.data.generate import _fall_fractions
+    from safety_monitor.data.protocol import sector_name
+
+    episodes: list[dict[str, object]] = [
+        {"fault_type": "abrupt", "direction_deg": d, "fell": d >= 180, "body": "torso_2_link"}
+        for d in (0.0, 45.0, 90.0, 180.0, 315.0, 100.0)
+    ]
+    episodes.append({"fault_type": "intermittent", "direction_deg": 0.0, "fell": True, "body": "torso_2_link"})
+    by_sector = _fall_fractions(episodes, lambda e: sector_name(float(e["direction_deg"])))  # type: ignore[arg-type]
+    assert list(by_sector) == ["0", "45", "90", "180", "315"]
+    assert by_sector["0"] == {"trajectories": 1, "fall_fraction": 0.0}
+    assert by_sector["90"]["trajectories"] == 2 and by_sector["180"]["fall_fraction"] == 1.0
+    assert _fall_fractions(episodes, lambda e: str(e["body"])) == {
+        "torso_2_link": {"trajectories": 6, "fall_fraction": 2 / 6}
+    }

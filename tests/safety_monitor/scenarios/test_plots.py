@@ -25,8 +25,40 @@ def test_a_panels_own_run_is_labelled_by_its_fallback(fallback: str, label: str)
         alarm_time_s=None,
         predicted_lead_time_s=None,
         fall_time_s=None,
+        fallback_time_s=None,
+        alarm_source=None,
     )
     figure, ax = plt.subplots()
     _panel(ax, "title", run, ())  # type: ignore[arg-type]
     assert ax.get_legend_handles_labels()[1] == [label]
+    plt.close(figure)
+
+
+def test_a_fallback_engaged_by_the_reflex_is_drawn_and_named() -> None:
+    """`simulate --fallback step --plot` drew the monitor's alarm (1.726 s on a G1 push) but not the
+    step's engagement by the capture-point reflex (1.688 s): the plot showed a step that began
+    before any alarm."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from safety_monitor.scenarios.plots import _panel
+
+    run = SimpleNamespace(
+        robot="g1",
+        pushes=(),
+        trace={"time_s": [0.0, 2.0], "com_height_m": [0.67, 0.66]},
+        fallback="step",
+        alarm_time_s=1.726,
+        predicted_lead_time_s=None,
+        fall_time_s=None,
+        fallback_time_s=1.688,
+        alarm_source="capture-point-reflex",
+    )
+    figure, ax = plt.subplots()
+    _panel(ax, "title", run, ())  # type: ignore[arg-type]
+    labels = ax.get_legend_handles_labels()[1]
+    assert labels == ["fallback step", "alarm", "step engaged by capture-point-reflex"]
+    assert [line.get_xdata()[0] for line in ax.get_lines()[2:4]] == [1.726, 1.688]
     plt.close(figure)
