@@ -40,6 +40,7 @@ import os
 import select
 import struct
 import time
+import weakref
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import asdict, replace
@@ -179,6 +180,28 @@ def _serve(
         shm.close()
 
 
+def _stop_worker(
+    process: multiprocessing.process.BaseProcess,
+    request: Connection,
+    done: Connection,
+    shm: shared_memory.SharedMemory,
+) -> None:
+    """Stop the worker (asked, then terminated), close the pipes, free the shared memory: a
+    monitor's close, or its finalizer when it was dropped unclosed (no reference to the monitor)."""
+    if process.is_alive():
+        with contextlib.suppress(BrokenPipeError, OSError):
+            os.write(request.fileno(), _MESSAGE.pack(_QUIT, 0))
+        process.join(2.0)
+        if process.is_alive():
+            process.terminate()
+            process.join(2.0)
+    request.close()
+    done.close()
+    with contextlib.suppress(FileNotFoundError):
+        shm.close()
+        shm.unlink()
+
+
 class ProcessMonitor(MonitorFrontEnd):
     """FallMonitor in a worker process, as a control-loop plugin (see the module doc)."""
 
@@ -300,6 +323,7 @@ class ProcessMonitor(MonitorFrontEnd):
                 "worker" if code is not None else "start_timeout_s",
             )
         os.set_blocking(self._done_fd, False)
+        self._shutdown = weakref.finalize(self, _stop_worker, self._process, self._request, self._done, self._shm)
 
     def _release(self) -> None:
         """A constructor that failed: the worker stopped, the pipes and the shared memory freed."""
@@ -381,19 +405,9 @@ class ProcessMonitor(MonitorFrontEnd):
         self._send(_RESTART_CLOCK)
 
     def close(self) -> None:
-        """Stop the worker and free the shared memory (idempotent)."""
-        if self._process.is_alive():
-            with contextlib.suppress(BrokenPipeError, OSError):
-                os.write(self._request_fd, _MESSAGE.pack(_QUIT, 0))
-            self._process.join(2.0)
-            if self._process.is_alive():
-                self._process.terminate()
-                self._process.join(2.0)
-        self._request.close()
-        self._done.close()
-        with contextlib.suppress(FileNotFoundError):
-            self._shm.close()
-            self._shm.unlink()
+        """Stop the worker and free the shared memory (idempotent). A monitor dropped unclosed
+        does this when it is garbage-collected (at the latest when the interpreter exits)."""
+        self._shutdown()  # a weakref.finalize: runs once
         self._dead = self._dead or "closed"
         self._closed = True
         self.status = MonitorStatus.ALARM if self.alarm is not None else MonitorStatus.DEGRADED

@@ -57,7 +57,9 @@ class FallAlarm:
 @dataclass(frozen=True)
 class MonitorConfig:
     """degraded_policy: ``hold`` keeps the last verdict on bad input, ``alarm`` raises one.
-    max_gap_s: a gap longer than this between inputs restarts the window (stale data).
+    max_gap_s: a gap longer than this between inputs restarts the window (stale data);
+    ``math.inf`` turns the check off, and with it the resync of a clock set back (which takes
+    stamps more than ``max_gap_s`` behind the last one).
     threshold: the alarm's probability threshold; None keeps the model's (the lowest with
     validation FPR 0, raised by any calibration set). A lower one alarms earlier and falsely more
     often: worth it only for a fallback that does no harm on a push the robot would have survived.

@@ -461,3 +461,19 @@ def test_the_process_monitors_own_arguments_are_refused_by_name_before_a_worker_
         ProcessMonitor(SHIPPED, TALOS, **arguments)  # type: ignore[arg-type]
     assert err.value.field == field
     assert len(multiprocessing.active_children()) == before
+
+
+def test_a_monitor_dropped_unclosed_stops_its_worker_and_frees_its_memory() -> None:
+    """A ProcessMonitor nobody closed (a script that forgot, an exception before close) used to
+    leave its worker process and its shared memory until the interpreter exited."""
+    import gc
+    from multiprocessing import shared_memory
+
+    monitor = ProcessMonitor(SHIPPED, TALOS)
+    process, name = monitor._process, monitor._shm.name
+    assert process.is_alive()
+    del monitor
+    gc.collect()
+    assert not process.is_alive()
+    with pytest.raises(FileNotFoundError):
+        shared_memory.SharedMemory(name=name)  # unlinked
