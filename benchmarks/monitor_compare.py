@@ -1,6 +1,7 @@
 """The in-thread monitor's cost per tick, this checkout against another one, side by side in one run.
 
 Run: python benchmarks/monitor_compare.py --before /path/to/older/checkout [--rounds 3] [--spread]
+[--process] [--rate 1000]
 
 Each round runs ``benchmarks/monitor_tick.py`` (the older checkout's own script, model and code,
 then this one's) in fresh processes, alternating, so that both see the same host load; the table
@@ -44,14 +45,18 @@ def main() -> None:
     parser.add_argument("--model", default=str(pretrained_dir("talos")), help="this checkout's model")
     parser.add_argument("--rounds", type=positive_int, default=3)
     parser.add_argument("--spread", action="store_true", help="this checkout's monitor with spread_sample")
+    parser.add_argument("--process", action="store_true", help="both checkouts' ProcessMonitor (--monitor process)")
+    parser.add_argument("--rate", type=positive_int, default=None, help="the controller's rate [Hz] in both")
     header = (
         f"{'line':<44} {'before p50':>10} {'this p50':>9} {'ratio':>6} {'before p99':>11} {'this p99':>9} {'ratio':>6}"
     )
     args = parser.parse_args()
     runs: dict[str, list[dict[str, tuple[float, float]]]] = {"before": [], "this": []}
+    both = ["--monitor", "process"] if args.process else []
+    both += [] if args.rate is None else ["--rate", str(args.rate)]
     for _ in range(args.rounds):
-        runs["before"].append(_run(args.before.resolve(), args.before_model, []))
-        runs["this"].append(_run(HERE, args.model, ["--spread"] if args.spread else []))
+        runs["before"].append(_run(args.before.resolve(), args.before_model, both))
+        runs["this"].append(_run(HERE, args.model, both + (["--spread"] if args.spread else [])))
     print(f"monitor_tick.py, median over {args.rounds} alternating rounds [us]: before ({args.before}) vs this one")
     print(header)
     for name in runs["this"][0]:

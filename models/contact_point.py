@@ -3,8 +3,9 @@
 While every loaded sole is flat on the ground it is the ZMP; once a loaded sole tilts (rolls
 onto an edge or a corner) it is the normal-force-weighted mean over the loaded soles of each
 one's pivot: its CoP while it is flat, else the centroid of its corners on the ground. A corner is
-on the ground when it lies within ``tolerance_m`` of the lowest corner of the loaded soles (the
-ground height need not be known), a loaded sole always touching with at least its own lowest.
+on the ground when it lies within ``tolerance_m`` of its own sole's lowest corner (the ground
+height need not be known, and a sole flat on a step is flat), so a loaded sole always touches
+with at least its lowest corner.
 
 One function for :class:`models.whole_body.WholeBodyModel` (NumPy arrays) and
 :class:`models.feature_extractor.FeatureExtractor` (plain floats, in the monitor's tick): it
@@ -45,14 +46,13 @@ def contact_point(
     """
     if not (loaded[0] or loaded[1]):
         return ContactPoint((zmp[0], zmp[1], zmp[2]), (None, None))
-    lowest = min(min(p[2] for p in corners[k]) for k in range(2) if loaded[k])
     all_flat = True
     on_ground: list[tuple[bool, ...] | None] = [None, None]
     pivots: list[tuple[float, float, float, float]] = []  # (normal force, x, y, z)
     for k in range(2):
         if not loaded[k]:
             continue
-        floor = max(lowest, min(p[2] for p in corners[k]))
+        floor = min(p[2] for p in corners[k])
         touching = tuple(p[2] - floor < tolerance_m for p in corners[k])
         on_ground[k] = touching
         flat = all(touching)

@@ -19,6 +19,7 @@ import numpy as np
 
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError, SafetyMonitorError
+from robots.numbers import is_number
 from safety_monitor.atomic_write import is_temporary_name, write_atomic_bytes
 from safety_monitor.runtime.cnn_config import CnnConfig
 from safety_monitor.runtime.predictor import FallPredictor, FalseAlarmCurve
@@ -382,7 +383,7 @@ def _horizon(field: _Fields, path: Path) -> float:
 
 
 def _offsets(value: object, path: Path) -> tuple[float, float, float]:
-    if not (isinstance(value, list) and len(value) == 3 and all(isinstance(v, int | float) for v in value)):
+    if not (isinstance(value, list) and len(value) == 3 and all(is_number(v) for v in value)):  # true is no offset
         raise PredictorFileError(f"{path}: lead_time.interval_offsets must be three numbers", "interval_offsets")
     a, b, c = (float(v) for v in value)
     return (a, b, c)

@@ -119,3 +119,68 @@ def test_the_base_speed_and_rate_bounds_are_each_their_own() -> None:
     v = np.zeros(model.nv)
     v[3] = 50.0
     assert bounds.reason(q, v, wrenches, np.zeros(model.nv - 6)) is None
+
+
+def _standing(bounds: StateBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    model = build_pinocchio_model(TALOS)
+    q = standing_configuration(TALOS, model)
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 0.5 * bounds.weight_n
+    return q, np.zeros(model.nv), wrenches, np.zeros(model.nv - 6)
+
+
+def test_one_sole_pulling_past_its_bound_is_refused_whatever_the_other_carries() -> None:
+    """The bound is on the smaller normal force: one sole pulling 3.4 robot weights while the
+    other carries the robot's weight is no real contact (the larger force is a plausible one)."""
+    bounds = StateBounds(build_pinocchio_model(TALOS))
+    q, v, wrenches, tau = _standing(bounds)
+    assert bounds.reason(q, v, wrenches, tau) is None
+    wrenches[0, 2], wrenches[1, 2] = -3.4 * bounds.weight_n, bounds.weight_n
+    assert "pulls past" in (bounds.reason(q, v, wrenches, tau) or "")
+
+
+def test_the_whole_set_check_refuses_each_bound_at_its_row() -> None:
+    """first_violation, the data-set check, on a batch of standing states with one bound broken
+    per row: a joint far below its range (only above was tested), a torque past its bound, two
+    soles whose normal forces sum past the total bound; the row found is the broken one and its
+    reason the per-state one."""
+    bounds = StateBounds(build_pinocchio_model(TALOS))
+    q, v, wrenches, tau = _standing(bounds)
+    n = 6
+    qs, vs, ws, taus = np.tile(q, (n, 1)), np.tile(v, (n, 1)), np.tile(wrenches, (n, 1, 1)), np.tile(tau, (n, 1))
+    assert bounds.first_violation(qs, vs, ws, taus) is None
+    for row, (edit, kind) in enumerate(
+        [
+            (lambda: qs.__setitem__((1, 12), bounds._q_lower[12] - 1.0), "implausible q"),
+            (lambda: taus.__setitem__((2, 3), 1.5 * bounds._tau_bound[3]), "implausible tau"),
+            (lambda: ws.__setitem__((3, slice(None), 2), 0.6 * bounds._total_n), "sum to"),
+        ],
+        start=1,
+    ):
+        qs[:], taus[:], ws[:] = q, tau, wrenches
+        edit()
+        found = bounds.first_violation(qs, vs, ws, taus)
+        assert found is not None and found[0] == row and kind in found[1], (row, found)
+
+
+def test_the_config_refuses_a_zero_or_infinite_bound() -> None:
+    from models.plausibility import PlausibilityConfig
+    from robots.errors import InvalidConfigError
+
+    for value in (0.0, float("inf"), -1.0):
+        try:
+            PlausibilityConfig(joint_margin_rad=value)
+        except InvalidConfigError as err:
+            assert err.field == "joint_margin_rad"
+        else:
+            raise AssertionError(f"joint_margin_rad={value} taken")
+
+
+def test_a_quaternion_off_unit_norm_by_half_a_percent_is_refused() -> None:
+    from models.plausibility import quaternion_problem
+
+    q = np.zeros(7)
+    q[6] = 1.0
+    assert quaternion_problem(q) is None
+    q[6] = 1.005
+    assert "norm 1.0050" in (quaternion_problem(q) or "")

@@ -78,5 +78,24 @@ def test_a_point_that_is_not_finite_has_no_distance() -> None:
     """A NaN compares false with every edge: it read as +inf, infinitely safe (a capture-point
     margin of +inf from one NaN velocity)."""
     polygon = SupportPolygon.from_points(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]]))
-    for point in ([np.nan, np.nan], [np.nan, 5.0], [np.inf, 0.5]):
+    for point in ([np.nan, np.nan], [np.nan, 5.0], [np.inf, 0.5], [0.5, np.nan], [0.5, -np.inf]):
         assert np.isnan(polygon.signed_distance(np.array(point)))
+
+
+def test_a_segment_or_a_point_has_no_inside_and_no_corners_are_no_support() -> None:
+    """One sole on its edge gives a segment: a point on its line beyond it is outside by its
+    distance to the nearer end (not inside); no contact corners at all are no support (-inf),
+    never an infinitely safe margin."""
+    segment = SupportPolygon.from_points(np.array([[0.0, 0.0], [1.0, 0.0]]))
+    assert segment.signed_distance(np.array([2.0, 0.0])) == pytest.approx(-1.0)
+    assert segment.signed_distance(np.array([0.5, 0.0])) == pytest.approx(0.0)
+    assert SupportPolygon(np.zeros((0, 2))).signed_distance(np.array([0.0, 0.0])) == -np.inf
+    assert convex_hull(np.array([[1.0, 1.0]] * 3)).shape == (1, 2)  # repeated points are one
+
+
+def test_area_and_centroid_of_a_triangle_and_of_degenerate_polygons() -> None:
+    triangle = SupportPolygon.from_points(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]))
+    assert triangle.area_m2 == pytest.approx(0.5)
+    assert triangle.centroid == pytest.approx([1 / 3, 1 / 3])
+    segment = SupportPolygon.from_points(np.array([[0.0, 0.0], [1.0, 0.0]]))
+    assert segment.area_m2 == 0.0 and segment.centroid == pytest.approx([0.5, 0.0])

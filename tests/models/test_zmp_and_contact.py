@@ -148,3 +148,33 @@ def test_a_reader_refuses_another_robots_data_and_bad_configurations() -> None:
     with pytest.raises(InvalidStateError) as refused:
         reader.write_configuration(data, q, np.zeros(3))
     assert refused.value.field == "v"
+
+
+def test_a_net_pull_on_the_soles_puts_the_zmp_under_the_com_not_at_a_division_by_it() -> None:
+    """One sole loaded (50 N), the other pulling (-200 N, within the gate's bounds: G1's soles
+    read down to -2 m g): the net normal force is negative, so no ZMP exists; it is the CoM's
+    projection, never the wrenches divided by a negative or zero force."""
+    body = WholeBodyModel(TALOS)
+    q = standing_configuration(TALOS, body.model)
+    wrenches = np.zeros((2, 6))
+    wrenches[0, 2], wrenches[1, 2] = 50.0, -200.0
+    wrenches[0, 4] = 5.0  # a moment that would move a ZMP divided by the net force
+    balance = body.update(_state(body, q, wrenches))
+    assert balance.in_contact
+    np.testing.assert_allclose(balance.zmp[:2], balance.com[:2])
+
+
+def test_each_loaded_sole_is_flat_on_its_own_lowest_corner() -> None:
+    """A sole flat on a 3 cm step beside one flat on the floor: both flat (each measured from
+    its own lowest corner), so the contact point is the ZMP."""
+    from models.contact_point import contact_point
+
+    def corners(z: float, y: float) -> list[tuple[float, float, float]]:
+        return [(x, y + dy, z) for x in (-0.1, 0.1) for dy in (-0.05, 0.05)]
+
+    cops = [(0.0, 0.1, 0.0), (0.0, -0.1, 0.03)]
+    found = contact_point(
+        [True, True], [400.0, 400.0], [corners(0.0, 0.1), corners(0.03, -0.1)], cops, (0.01, 0.0, 0.0), 0.005
+    )
+    assert found.on_ground == ((True,) * 4, (True,) * 4)
+    assert found.point == (0.01, 0.0, 0.0)

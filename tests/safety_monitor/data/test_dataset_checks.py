@@ -240,3 +240,98 @@ def scratch(clean: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("scratch") / "set"
     shutil.copytree(clean, out)
     return out
+
+
+# --- the checks one by one, on the clean set's parts (each rule killed by the mutant that drops it)
+
+
+def _parts(clean: Path) -> tuple[dict[str, object], list[dict[str, object]], pa.Table]:
+    import copy
+
+    dataset = load_dataset(clean)
+    return copy.deepcopy(dataset.info), copy.deepcopy(dataset.episodes), dataset.table
+
+
+def _check_refuses(info: dict[str, object], episodes: list[dict[str, object]], table: pa.Table, field: str) -> str:
+    from safety_monitor.data.dataset_checks import DatasetCheckError, check_dataset
+
+    with pytest.raises(DatasetCheckError) as refused:
+        check_dataset(info, episodes, table, "set")
+    assert refused.value.field == field, str(refused.value)
+    return str(refused.value)
+
+
+def _fallen(episodes: list[dict[str, object]]) -> dict[str, object]:
+    return next(e for e in episodes if e["fell"])
+
+
+def test_a_fall_labelled_safe_is_refused(clean: Path) -> None:
+    """The other way round from the flip above: a set that teaches the classifier a fall is safe."""
+    info, episodes, table = _parts(clean)
+    fallen = _fallen(episodes)
+    fallen["fell"], fallen["fall_time_s"] = False, None
+    assert "labelled 'did not fall'" in _check_refuses(info, episodes, table, "fell")
+
+
+@pytest.mark.parametrize("change", [+0.5, None, "3.0"])
+def test_a_fall_time_after_the_recorded_fall_or_not_a_number_is_refused(clean: Path, change: object) -> None:
+    """0.5 s late (only early ones were tested), or no time at all for a fall (a TypeError before
+    the check named the field)."""
+    info, episodes, table = _parts(clean)
+    fallen = _fallen(episodes)
+    fallen["fall_time_s"] = float(fallen["fall_time_s"]) + change if isinstance(change, float) else change  # type: ignore[arg-type]
+    _check_refuses(info, episodes, table, "fall_time_s")
+
+
+def test_an_episode_without_rows_is_refused_by_name(clean: Path) -> None:
+    info, episodes, table = _parts(clean)
+    episodes.append({**episodes[0], "episode_index": 99})
+    assert "episode 99 has no rows" in _check_refuses(info, episodes, table, "episode_index")
+
+
+@pytest.mark.parametrize("fps", [0, True, -40.0, 2000.0, "40", 20.0, 80.0])
+def test_a_sample_rate_that_is_no_rate_or_not_the_recorded_one_is_refused(clean: Path, fps: object) -> None:
+    """0 divided by zero; true read as 1 Hz; 20 and 80 Hz on a 40 Hz set (samples twice or half as
+    far apart as said: the spacing is checked both ways)."""
+    info, episodes, table = _parts(clean)
+    info["fps"] = fps
+    _check_refuses(info, episodes, table, "fps")
+
+
+def test_a_v_of_another_width_is_refused(clean: Path) -> None:
+    info, episodes, table = _parts(clean)
+    col = table.column("v").combine_chunks()
+    values = col.flatten().to_numpy().reshape(len(col), col.type.list_size)[:, :-1].copy()
+    narrow = pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), values.shape[1])
+    table = table.set_column(table.column_names.index("v"), "v", narrow)
+    _check_refuses(info, episodes, table, "q")
+
+
+@pytest.mark.parametrize("shards", [[1], "shard-00000.parquet", None])
+def test_a_shard_list_of_no_names_is_refused(shards: object) -> None:
+    from safety_monitor.data.dataset_checks import DatasetCheckError, check_shard_list
+
+    with pytest.raises(DatasetCheckError) as refused:
+        check_shard_list(shards, "set")
+    assert refused.value.field == "shards"
+
+
+def test_labels_are_checked_against_the_simulators_com_on_an_estimated_set(clean: Path) -> None:
+    """An estimated set records the estimate in ``com`` and the truth in ``true_com``: the labels
+    come from the simulator, so a drifting estimate must not refuse a true label, and a true CoM
+    that contradicts the label must."""
+    info, episodes, table = _parts(clean)
+    com = table.column("com").combine_chunks()
+    values = com.flatten().to_numpy().reshape(len(com), 3).copy()
+    true_com = pa.FixedSizeListArray.from_arrays(pa.array(values.ravel().copy()), 3)  # pa.array may share memory
+    values[:, 2] = 2.0  # the estimate's CoM far above every fall level
+    table = table.set_column(
+        table.column_names.index("com"), "com", pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), 3)
+    )
+    table = table.append_column("true_com", true_com)
+    from safety_monitor.data.dataset_checks import check_dataset
+
+    check_dataset(info, episodes, table, "set")  # labels agree with true_com
+    fallen = _fallen(episodes)
+    fallen["fell"], fallen["fall_time_s"] = False, None
+    _check_refuses(info, episodes, table, "fell")
