@@ -24,9 +24,11 @@ from safety_monitor.runtime.predictor_files import PredictorFileError, load_pred
 
 
 def test_numpy_runtime_equals_torch() -> None:
+    """Kernel 3 (8 conv steps in a window of 10) and kernel 2 (9: an odd count, whose last step
+    the max-pool drops)."""
     torch.manual_seed(1)
-    for outputs in (1, 3):
-        net = Cnn1d(CnnConfig(features=len(CLASSIFIER_FEATURES), outputs=outputs)).eval()
+    for outputs, kernel in ((1, 3), (3, 3), (1, 2)):
+        net = Cnn1d(CnnConfig(features=len(CLASSIFIER_FEATURES), outputs=outputs, kernel=kernel)).eval()
         x = np.random.default_rng(0).random((50, WINDOW, len(CLASSIFIER_FEATURES)), dtype=np.float32)
         expected = net(torch.from_numpy(x)).detach().numpy()
         runtime = NumpyCnn(net.parameters_numpy(), WINDOW)

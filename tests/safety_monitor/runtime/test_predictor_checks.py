@@ -97,6 +97,10 @@ JSON_CASES = [
     (_set("lead_time.horizon_s", float("inf")), "lead_time.horizon_s"),
     (_set("lead_time.interval_offsets", [0.0, float("nan"), 0.0]), "lead_time.interval_offsets"),
     (_set("lead_time.interval_offsets", [0.0, 1.0]), "interval_offsets"),
+    (_set("lead_time.interval_offsets", [0.0, True, 0.0]), "interval_offsets"),  # true read as 1
+    (_set("classifier.threshold", True), "classifier.threshold"),
+    (_set("sample_rate_hz", True), "sample_rate_hz"),
+    (_set("lead_time.features", ["com_x_m"] * 43), "features"),  # not the library's lead-time features
     (_set("baselines.logistic_threshold", 7.0), "baselines.logistic_threshold"),
     (_set("baselines.com_height", None), "baselines.com_height"),
     (_set("classifier.scaler.min", [0.0] * 3), "classifier.scaler.min"),
@@ -404,3 +408,15 @@ def test_a_scaler_bound_edited_in_range_is_refused_by_the_checksum(tmp_path: Pat
     with pytest.raises(PredictorFileError) as refused:
         load_predictor(directory)
     assert refused.value.field == "meta_sha256"
+
+
+def test_a_predictor_is_not_saved_onto_a_file(tmp_path: Path) -> None:
+    """A path that names a file: refused naming the directory (a bare FileExistsError before)."""
+    from safety_monitor.runtime.predictor_files import save_predictor
+
+    target = tmp_path / "model"
+    target.write_text("not a directory")
+    with pytest.raises(PredictorFileError) as refused:
+        save_predictor(load_predictor(SHIPPED), target)
+    assert refused.value.field == "directory"
+    assert target.read_text() == "not a directory"
