@@ -180,6 +180,15 @@ def _serve(
         shm.close()
 
 
+def _non_finite_field(slot: np.ndarray, a: int, b: int) -> str | None:
+    """The first field of a filled input slot holding a NaN or an infinity (q from 2 to ``a``, v
+    to ``b``, the wrenches' 12, tau), None if none does."""
+    for field, low, high in (("q", 2, a), ("v", a, b), ("sole_wrenches", b, b + 12), ("tau", b + 12, len(slot))):
+        if not np.isfinite(slot[low:high]).all():
+            return field
+    return None
+
+
 def _stop_worker(
     process: multiprocessing.process.BaseProcess,
     request: Connection,
@@ -517,16 +526,13 @@ class ProcessMonitor(MonitorFrontEnd):
         x[1] = tick.time_s
         x[2:a] = q
         x[a:b] = v
-        x[b : b + 12] = np.ravel(w)  # (2, 6), (12,), or a list of either
+        x[b : b + 12] = w.ravel() if isinstance(w, np.ndarray) else np.ravel(w)  # (2, 6), (12,), lists
         x[b + 12 :] = tau
-        if not np.isfinite(x[2:]).all():
+        # A NaN or an infinity anywhere makes the sum so (one reduction, no temporary array); a
+        # sum that overflowed on finite values is left to the worker's plausibility gate.
+        if not math.isfinite(x[2:].sum()) and (field := _non_finite_field(x, a, b)) is not None:
             # Refused here, as the in-thread monitor refuses it: the grid slot stays open for the
             # next tick's state (in the worker, the whole slot's sample would be lost).
-            field = next(
-                f
-                for f, lo, hi in (("q", 2, a), ("v", a, b), ("sole_wrenches", b, b + 12), ("tau", b + 12, None))
-                if not np.isfinite(x[lo:hi]).all()
-            )
             self._degrade(f"bad field {field}: a NaN or infinite value", tick.time_s)
             return
         self._seq = seq
@@ -570,9 +576,9 @@ class ProcessMonitor(MonitorFrontEnd):
         """Whether a tick at ``time_s`` will post a state (the loop builds it then)."""
         return (
             self.alarm is None
+            and self._grid.due(time_s)
             and self._dead is None
             and len(self._in_flight) < self._slots - 1
-            and self._grid.due(time_s)
         )
 
     def _serve_tick(self, tick: Tick) -> None:
