@@ -31,6 +31,7 @@ from models.state import RobotState
 from robots.errors import InvalidConfigError, SimulationDivergedError
 from robots.numbers import is_integer, is_number
 from robots.scene import Scene
+from robots.spec import RobotSpec
 
 log = logging.getLogger(__name__)
 
@@ -425,8 +426,9 @@ def _check_arguments(
             raise InvalidConfigError(f"a plugin must have on_tick(tick), got {type(plugin).__name__}", "plugins")
         # A plugin that says which robot it is for (the fall monitors, the reflex: a ``spec``)
         # would read this robot's states as another's and watch nothing, degraded every tick.
-        built_for = getattr(getattr(plugin, "spec", None), "name", None)
-        if isinstance(built_for, str) and built_for != scene.spec.name:
+        spec = getattr(plugin, "spec", None)
+        if isinstance(spec, RobotSpec) and spec.name != scene.spec.name:
+            built_for = spec.name
             raise InvalidConfigError(
                 f"the plugin {getattr(plugin, 'name', type(plugin).__name__)!r} is built for {built_for!r}, the "
                 f"loop's robot is {scene.spec.name!r}",

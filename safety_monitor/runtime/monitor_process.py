@@ -9,7 +9,9 @@ there and takes it when it is: a late worker gives a late verdict, its age repor
 (``verdict_age_s``, ``max_verdict_age_s``, ``late_ticks``), and one later than ``timeout_s`` makes
 the status DEGRADED; the control thread is never held. Samples keep being posted on their grid
 while verdicts are pending, into a ring of slots that holds ``timeout_s`` of them: a worker that
-catches up classifies the same windows as the in-thread monitor, none with a hole. The control
+catches up classifies the same windows as the in-thread monitor, none with a hole (but for a
+state the worker refuses, implausible though finite: its grid slot is lost, where the in-thread
+monitor samples the next tick). The control
 thread judges the input stream (timestamps, gaps, sizes, finiteness) as the in-thread monitor
 does and tells the worker when its window must start again; the worker checks the rest
 (plausibility, features). ``simulation_lockstep=True`` instead waits on the due tick for the verdict (up to
@@ -74,7 +76,10 @@ _RESULT = Verdict.SIZE
 _NO_COMMAND = np.zeros(0)  # update()'s ticks carry no controller command
 
 
-_REASON_BYTES = 240  # the worker's last degradation reason, UTF-8, NUL-terminated, after the floats
+_REASON_BYTES = 240  # one degradation's reason, UTF-8, NUL-terminated
+# The worker's reasons, after the floats: degradation number n (counted from 1) in slot n % this,
+# so a verdict that answers several samples brings each one's reason.
+_REASONS = 16
 # A request, control thread to worker: its kind and the sample's sequence number (0 for the
 # others), one atomic pipe write each, so that the worker takes each sample for what it was posted
 # as even when the control thread has dropped one in flight and posted the next.
@@ -141,7 +146,7 @@ def _serve(
         slot, total = _layout(nq, nv, slots)
         memory = np.ndarray((total,), dtype=np.float64, buffer=shm.buf)
         result = memory[slots * slot : slots * slot + _RESULT]
-        reason_area = np.ndarray((_REASON_BYTES,), dtype=np.uint8, buffer=shm.buf, offset=8 * total)
+        reasons = np.ndarray((_REASONS, _REASON_BYTES), dtype=np.uint8, buffer=shm.buf, offset=8 * total)
         reported = 0  # degradations whose reason the control thread has been given
         os.write(done_fd, b"r")
         while True:
@@ -169,9 +174,9 @@ def _serve(
             state = {"q": x[2:a], "v": x[a:b], "sole_wrenches": x[b : b + 12], "tau": x[b + 12 :]}
             status = monitor.take_sample(state, float(x[1]))
             degraded = sum(monitor.degraded.values())
-            if degraded != reported:  # written before the verdict, which the done byte publishes
-                _write_reason(reason_area, monitor.last_reason or "")
-                reported = degraded
+            for number in range(reported + 1, degraded + 1):  # before the verdict, which publishes them
+                _write_reason(reasons[number % _REASONS], monitor.last_reason or "")
+            reported = degraded
             Verdict(seq, status, monitor.alarm, degraded).write(result)
             os.write(done_fd, b"d")
     except (EOFError, OSError, KeyboardInterrupt):
@@ -198,12 +203,15 @@ def _stop_worker(
     """Stop the worker (asked, then terminated), close the pipes, free the shared memory: a
     monitor's close, or its finalizer when it was dropped unclosed (no reference to the monitor)."""
     if process.is_alive():
-        with contextlib.suppress(BrokenPipeError, OSError):
+        with contextlib.suppress(OSError):  # closed, or full (a hung worker): it is stopped below
             os.write(request.fileno(), _MESSAGE.pack(_QUIT, 0))
-        process.join(2.0)
+        process.join(1.0)
         if process.is_alive():
             process.terminate()
-            process.join(2.0)
+            process.join(0.5)
+        if process.is_alive():  # a stopped process keeps SIGTERM pending
+            process.kill()
+            process.join(0.5)
     request.close()
     done.close()
     with contextlib.suppress(FileNotFoundError):
@@ -268,7 +276,7 @@ class ProcessMonitor(MonitorFrontEnd):
         # Slots for every sample that can be in flight before the oldest times out, and two more.
         self._slots = math.ceil(self.timeout_s / self.period_s) + 2
         self._slot, total = _layout(self._nq, self._nv, self._slots)
-        self._shm = shared_memory.SharedMemory(create=True, size=8 * total + _REASON_BYTES)
+        self._shm = shared_memory.SharedMemory(create=True, size=8 * total + _REASONS * _REASON_BYTES)
         try:
             self._start(model, digest, spec, total, float(start_timeout_s), float(worker_poll_s))
         except BaseException:
@@ -284,7 +292,7 @@ class ProcessMonitor(MonitorFrontEnd):
         self._memory = np.ndarray((total,), dtype=np.float64, buffer=self._shm.buf)
         ring = self._slots * self._slot
         self._result = self._memory[ring : ring + _RESULT]
-        self._reason = np.ndarray((_REASON_BYTES,), dtype=np.uint8, buffer=self._shm.buf, offset=8 * total)
+        self._reasons = np.ndarray((_REASONS, _REASON_BYTES), dtype=np.uint8, buffer=self._shm.buf, offset=8 * total)
         context = multiprocessing.get_context("spawn")
         request_read, self._request = context.Pipe(duplex=False)
         self._done, done_write = context.Pipe(duplex=False)
@@ -332,6 +340,7 @@ class ProcessMonitor(MonitorFrontEnd):
                 "worker" if code is not None else "start_timeout_s",
             )
         os.set_blocking(self._done_fd, False)
+        os.set_blocking(self._request_fd, False)  # a hung worker's full pipe must not hold the loop
         self._shutdown = weakref.finalize(self, _stop_worker, self._process, self._request, self._done, self._shm)
 
     def _release(self) -> None:
@@ -343,7 +352,7 @@ class ProcessMonitor(MonitorFrontEnd):
         for pipe in ("_request", "_done"):
             if (connection := getattr(self, pipe, None)) is not None:
                 connection.close()
-        for view in ("_memory", "_result", "_reason"):  # views keep the block exported
+        for view in ("_memory", "_result", "_reasons"):  # views keep the block exported
             self.__dict__.pop(view, None)
         with contextlib.suppress(FileNotFoundError):
             self._shm.unlink()
@@ -372,7 +381,7 @@ class ProcessMonitor(MonitorFrontEnd):
         """Forget the samples in flight and mark their slots, so that a worker that has not read
         them yet skips them (an old episode's or an old clock's states, or ones timed out, whose
         verdicts nobody waits for)."""
-        if not self._closed:  # the block is unmapped once closed
+        if self._shutdown.alive:  # the block is unmapped once closed or finalized
             for seq, _ in self._in_flight:
                 self._memory[(seq % self._slots) * self._slot] = -1.0
         self._in_flight.clear()
@@ -387,6 +396,7 @@ class ProcessMonitor(MonitorFrontEnd):
         self.max_verdict_age_s = 0.0
         self.late_ticks = 0  # ticks that found a due verdict not there yet (real-time mode)
         self._in_flight.clear()
+        self._restart_seq = self._seq  # the last sample posted before the window last restarted
         # What a good input settles a DEGRADED status back to: the last verdict's status (the
         # worker's window), DEGRADED until a verdict comes after a timed-out one.
         self._settled = MonitorStatus.WARMING_UP
@@ -400,9 +410,15 @@ class ProcessMonitor(MonitorFrontEnd):
         return self._grid.missed
 
     def _send(self, kind: int, seq: int = 0) -> None:
-        """A request to the worker; a closed pipe marks it dead."""
+        """A request to the worker, never waiting: a closed pipe marks it dead, a full one (a
+        worker alive but reading nothing for minutes: thousands of requests) marks it hung."""
+        if not self._shutdown.alive:  # closed, or finalized at the interpreter's exit
+            self._dead = self._dead or "closed"
+            return
         try:
             os.write(self._request_fd, _MESSAGE.pack(kind, seq))
+        except BlockingIOError:
+            self._dead = "worker not reading: its request pipe is full"
         except OSError:
             self._dead = "worker died"
 
@@ -411,6 +427,7 @@ class ProcessMonitor(MonitorFrontEnd):
         gap, a clock set back, samples timed out: the window would have a hole)."""
         self._grid.restart()
         self._settled = MonitorStatus.WARMING_UP
+        self._restart_seq = self._seq  # verdicts on samples up to this one describe the old window
         self._send(_RESTART_CLOCK)
 
     def close(self) -> None:
@@ -459,21 +476,29 @@ class ProcessMonitor(MonitorFrontEnd):
         self.verdict_age_s = time_s - oldest_s  # how long the oldest sample it answers waited
         self.max_verdict_age_s = max(self.max_verdict_age_s, self.verdict_age_s)
         self.inferences += 1
-        self.status = verdict.status
         alarm = verdict.alarm
-        if (new := verdict.degraded_count - self.worker_degraded) > 0:
-            # The worker's reason for what it refused, counted here as the in-thread monitor would.
-            reason = _read_reason(self._reason)
-            self.degraded[reason.split(":")[0]] += new
-            self.last_reason = reason
-            if alarm is not None and alarm.degraded:
-                alarm = replace(alarm, reason=f"degraded: {reason}")
-        self.worker_degraded = verdict.degraded_count
+        count = verdict.degraded_count
+        if count > self.worker_degraded:
+            # The worker's reasons for what it refused, each counted here as the in-thread monitor
+            # would count it (the last _REASONS of them; older ones, overwritten, by count only).
+            readable = range(max(self.worker_degraded + 1, count - _REASONS + 1), count + 1)
+            reasons = [_read_reason(self._reasons[n % _REASONS]) for n in readable]
+            for reason in reasons:
+                self.degraded[reason.split(":")[0]] += 1
+            if (lost := readable.start - self.worker_degraded - 1) > 0:
+                self.degraded["worker degraded (reason overwritten)"] += lost
+            self.last_reason = reasons[-1]
+            if alarm is not None and alarm.degraded and self.alarm is None:
+                alarm = replace(alarm, reason=f"degraded: {reasons[0]}")  # the first raised it
+        self.worker_degraded = count
         if alarm is not None and self.alarm is None:
             self.alarm = alarm
         if self.alarm is not None:
             self.status = MonitorStatus.ALARM
-        self._settled = self.status
+        elif verdict.status is MonitorStatus.DEGRADED:
+            self.status = MonitorStatus.DEGRADED  # this tick only, as in the thread: the next settles it
+        elif verdict.seq > self._restart_seq:  # a verdict on a window that has not been restarted since
+            self.status = self._settled = verdict.status
 
     def _answered(self, seq: int, wait_s: float) -> Verdict | None:
         """The worker's verdict on sample ``seq`` or a later one, waiting up to ``wait_s`` if none
@@ -515,7 +540,11 @@ class ProcessMonitor(MonitorFrontEnd):
         q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
         # Sizes and dtypes here (copied into the float64 block, booleans would arrive as 0/1
         # states); finiteness on the copy; the worker checks the rest as FallMonitor does.
-        if (bad := state_arrays_problem(q, v, w, tau, self._nq, self._nv, finite=False)) is not None:
+        try:
+            bad = state_arrays_problem(q, v, w, tau, self._nq, self._nv, finite=False)
+        except (TypeError, ValueError) as exc:  # ragged lists: NumPy finds no shape
+            bad = f"malformed field: {exc}"
+        if bad is not None:
             self._degrade(bad, tick.time_s)
             return
         seq, nq, nv = self._seq + 1, self._nq, self._nv
@@ -585,6 +614,8 @@ class ProcessMonitor(MonitorFrontEnd):
         """Plugin work: judge the tick's time, collect verdicts when they are due, post the state
         on sampling ticks."""
         t = tick.time_s
+        if self._dead is None and not self._shutdown.alive:  # finalized at exit, never closed
+            self._dead, self._closed = "closed", True
         if self._dead is not None:
             self._degrade(self._dead, t)
             return
@@ -611,6 +642,8 @@ class ProcessMonitor(MonitorFrontEnd):
             # samples before the gap still come).
             self._restart_window()
             self._degrade(f"stale input: gap of {t - last:.3f} s", t)
+            if self.alarm is None:
+                self.status = MonitorStatus.WARMING_UP  # this input starts the new window, as in the thread
         self._last_time_s = t
         self._collect(t)
         if self.wants_state(t):

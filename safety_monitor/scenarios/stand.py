@@ -8,7 +8,7 @@ import numpy as np
 
 from controller.plugins import Tick
 from models.whole_body import BalanceState, WholeBodyModel
-from robots.errors import InvalidConfigError
+from robots.errors import InvalidConfigError, SafetyMonitorError
 from robots.spec import RobotSpec
 from safety_monitor.data.simulate import make_push, simulate_push
 
@@ -60,11 +60,8 @@ def stand(
 ) -> StandSummary:
     """Stand for ``duration_s`` [s] with a 0.075 s forward torso push of ``push_force_n`` [N]
     (default: 0.3x the robot's measured forward abrupt threshold, 89 N for Talos, 32 N for G1; a
-    fixed 100 N was 0.34x Talos's but 0.95x G1's, which took G1's ZMP to its soles' edge)."""
-    if push_force_n is None:
-        from safety_monitor.data.calibration import threshold_n
-
-        push_force_n = round(STAND_PUSH_FRACTION * threshold_n(spec.name, "abrupt"), 1)
+    fixed 100 N was 0.34x Talos's but 0.95x G1's, which took G1's ZMP to its soles' edge; 100 N
+    for a robot whose thresholds are not measured)."""
     if not duration_s > 0:
         raise InvalidConfigError("duration_s must be positive", "duration_s")
     if not 0 <= push_time_s < duration_s:
@@ -72,6 +69,13 @@ def stand(
             f"the push at {push_time_s:g} s must fall inside the run: give a duration over {push_time_s:g} s",
             "duration_s" if push_time_s >= 0 else "push_time_s",
         )
+    if push_force_n is None:
+        from safety_monitor.data.calibration import threshold_n
+
+        try:
+            push_force_n = round(STAND_PUSH_FRACTION * threshold_n(spec.name, "abrupt"), 1)
+        except SafetyMonitorError:  # a robot of the user's own, its thresholds never measured
+            push_force_n = 100.0
     recorder = BalanceRecorder(spec)
     push = make_push(spec, "abrupt", push_force_n, push_time_s)
     result, _ = simulate_push(spec, push, duration_s=duration_s, plugins=(recorder,))

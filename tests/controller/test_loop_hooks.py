@@ -454,3 +454,20 @@ def test_a_monitor_or_reflex_built_for_another_robot_is_refused_by_the_loop() ->
         assert refused.value.field == "plugins"
     talos = [FallMonitor(pretrained_dir("talos"), TALOS), CapturePointReflex(TALOS), Thrower()]
     assert len(_loop(plugins=talos).plugins) == 3
+
+
+def test_a_plugin_whose_spec_is_no_robot_spec_is_taken() -> None:
+    """A ``spec`` that is not a RobotSpec (a plugin loaded from a file keeps its ModuleSpec) says
+    nothing about the robot."""
+    import importlib.machinery
+
+    class FilePlugin:
+        name = "user-logger"
+
+        def __init__(self) -> None:
+            self.spec = importlib.machinery.ModuleSpec("my_logger", None)
+
+        def on_tick(self, tick: Tick) -> None:
+            pass
+
+    assert len(_loop(plugins=[FilePlugin()]).plugins) == 1

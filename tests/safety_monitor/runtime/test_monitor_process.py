@@ -477,3 +477,103 @@ def test_a_monitor_dropped_unclosed_stops_its_worker_and_frees_its_memory() -> N
     assert not process.is_alive()
     with pytest.raises(FileNotFoundError):
         shared_memory.SharedMemory(name=name)  # unlinked
+
+
+def _standing_input(k: int, edits: dict[int, tuple[str, int, float]]) -> dict[str, object]:
+    state = _standing_ticks(0.0, 1)[0].state()
+    fields = {"q": state.q, "v": state.v.copy(), "sole_wrenches": state.sole_wrenches, "tau": state.tau.copy()}
+    if k in edits:
+        name, index, value = edits[k]
+        fields[name][index] = value  # type: ignore[index]
+    return fields
+
+
+def test_a_verdict_that_answers_several_samples_brings_each_ones_reason() -> None:
+    """Real time, the worker stopped while two samples are refused for different reasons; one
+    verdict then answers both: each counted under its own reason, as in the thread (both were
+    counted under the one reason written last)."""
+    import time
+
+    edits = {100: ("v", 0, 1e6), 125: ("tau", 0, 1e9)}
+    thread = FallMonitor(SHIPPED, TALOS)
+    for k in range(300):
+        thread.update(_standing_input(k, edits), k * 0.001)
+    with ProcessMonitor(SHIPPED, TALOS) as worker:
+        for k in range(300):
+            if k == 95:
+                os.kill(worker._process.pid, signal.SIGSTOP)  # type: ignore[arg-type]
+            if k == 160:
+                os.kill(worker._process.pid, signal.SIGCONT)  # type: ignore[arg-type]
+                time.sleep(0.2)
+            worker.update(_standing_input(k, edits), k * 0.001)
+            if k < 95:
+                time.sleep(0.001)
+        time.sleep(0.1)
+        worker.update(_standing_input(300, edits), 0.3)
+        assert worker.degraded == thread.degraded == {"implausible v": 1, "implausible tau": 1}
+
+
+def test_a_sample_the_worker_refuses_is_degraded_for_one_tick_as_in_thread() -> None:
+    """Lockstep, a base speed of 10^6 m/s on a sampling tick: DEGRADED on one tick in both (the
+    worker's, one latency later), then back (it stayed DEGRADED until the next verdict)."""
+    edits = {400: ("v", 0, 1e6)}
+    thread = FallMonitor(SHIPPED, TALOS)
+    in_thread = [thread.update(_standing_input(k, edits), k * 0.001) for k in range(600)]
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        in_worker = [worker.update(_standing_input(k, edits), k * 0.001) for k in range(600)]
+    degraded = MonitorStatus.DEGRADED
+    assert [k for k, s in enumerate(in_thread) if s is degraded] == [400]
+    assert [k for k, s in enumerate(in_worker) if s is degraded] == [405]
+    assert worker.degraded == thread.degraded == {"implausible v": 1}
+
+
+def test_ragged_lists_are_degraded_never_raised() -> None:
+    state = _standing_ticks(0.0, 1)[0].state()
+    ragged = {"q": [[0.0, 1.0], [2.0]], "v": state.v, "sole_wrenches": state.sole_wrenches, "tau": state.tau}
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        assert worker.update(ragged, 0.0) is thread.update(ragged, 0.0) is MonitorStatus.DEGRADED
+        assert worker.degraded == thread.degraded == {"malformed field": 1}
+
+
+def test_a_hung_worker_whose_request_pipe_fills_never_holds_the_control_thread() -> None:
+    """A worker alive but reading nothing (stopped): the requests fill its pipe (64 KiB, about 7000
+    of them: minutes of samples and restarts). The control thread's writes never wait: the worker
+    is marked hung, the monitor degrades, and close() stops it (a stopped process keeps SIGTERM
+    pending: it is killed). Before, the 7000th write blocked the loop for good."""
+    previous = signal.signal(signal.SIGALRM, lambda *_: pytest.fail("the control thread was held"))
+    signal.alarm(20)
+    try:
+        worker = ProcessMonitor(SHIPPED, TALOS)
+        process = worker._process
+        os.kill(process.pid, signal.SIGSTOP)  # type: ignore[arg-type]
+        for _ in range(20000):
+            worker._send(1, 0)
+            if worker._dead is not None:
+                break
+        assert worker._dead == "worker not reading: its request pipe is full"
+        for tick in _standing_ticks(0.0, 5):
+            worker.on_tick(tick)
+        assert worker.status is MonitorStatus.DEGRADED and worker.degraded["worker not reading"] == 5
+        worker.close()
+        assert not process.is_alive()
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def test_a_monitor_finalized_at_exit_but_still_used_degrades_and_touches_no_memory() -> None:
+    """The finalizer runs at the interpreter's exit even for a monitor still referenced (a loop in
+    a daemon thread): it unmaps the block, so a later reset or tick must not write to it (a
+    segfault) nor to the closed pipe's reused descriptor. Simulated by calling the finalizer."""
+    worker = ProcessMonitor(SHIPPED, TALOS)
+    ticks = _standing_ticks(0.0, 60)
+    for tick in ticks[:26]:
+        worker.on_tick(tick)
+    assert worker._in_flight
+    worker._shutdown()
+    worker.reset()
+    for tick in ticks[26:]:
+        worker.on_tick(tick)
+    assert worker.status is MonitorStatus.DEGRADED and worker.degraded["closed"] == len(ticks) - 26
+    worker.close()  # and close still works
