@@ -31,6 +31,11 @@ A worker that dies or answers late makes the status DEGRADED with a counted reas
 exception in the loop (one that cannot start raises :class:`WorkerStartError` from the
 constructor, before any loop runs); ``MonitorConfig.degraded_policy="alarm"`` turns that into an alarm.
 Call :meth:`close` (or use it as a context manager) to stop the worker and free the memory.
+
+The slots and the verdict block are shared without locks: each is written with its sequence
+number last (set to -1 first) and read between two looks at that number. This relies on stores
+becoming visible in program order, as on x86-64; on a weaker memory model (aarch64) a slot or a
+verdict could be read torn, and the reads would need fences.
 """
 
 from __future__ import annotations
@@ -73,6 +78,7 @@ from safety_monitor.runtime.verdict import (
 )
 
 _RESULT = Verdict.SIZE
+_DEGRADED = MonitorStatus.DEGRADED
 _NO_COMMAND = np.zeros(0)  # update()'s ticks carry no controller command
 
 
@@ -199,9 +205,11 @@ def _stop_worker(
     request: Connection,
     done: Connection,
     shm: shared_memory.SharedMemory,
+    open_flag: list[bool],
 ) -> None:
     """Stop the worker (asked, then terminated), close the pipes, free the shared memory: a
     monitor's close, or its finalizer when it was dropped unclosed (no reference to the monitor)."""
+    open_flag[0] = False
     if process.is_alive():
         with contextlib.suppress(OSError):  # closed, or full (a hung worker): it is stopped below
             os.write(request.fileno(), _MESSAGE.pack(_QUIT, 0))
@@ -341,7 +349,12 @@ class ProcessMonitor(MonitorFrontEnd):
             )
         os.set_blocking(self._done_fd, False)
         os.set_blocking(self._request_fd, False)  # a hung worker's full pipe must not hold the loop
-        self._shutdown = weakref.finalize(self, _stop_worker, self._process, self._request, self._done, self._shm)
+        # The finalizer holds no reference to the monitor; it clears ``_open`` (a list: a tick's
+        # check is an index, not the finalizer's registry lookup).
+        self._open = [True]
+        self._shutdown = weakref.finalize(
+            self, _stop_worker, self._process, self._request, self._done, self._shm, self._open
+        )
 
     def _release(self) -> None:
         """A constructor that failed: the worker stopped, the pipes and the shared memory freed."""
@@ -381,7 +394,7 @@ class ProcessMonitor(MonitorFrontEnd):
         """Forget the samples in flight and mark their slots, so that a worker that has not read
         them yet skips them (an old episode's or an old clock's states, or ones timed out, whose
         verdicts nobody waits for)."""
-        if self._shutdown.alive:  # the block is unmapped once closed or finalized
+        if self._open[0]:  # the block is unmapped once closed or finalized
             for seq, _ in self._in_flight:
                 self._memory[(seq % self._slots) * self._slot] = -1.0
         self._in_flight.clear()
@@ -412,7 +425,7 @@ class ProcessMonitor(MonitorFrontEnd):
     def _send(self, kind: int, seq: int = 0) -> None:
         """A request to the worker, never waiting: a closed pipe marks it dead, a full one (a
         worker alive but reading nothing for minutes: thousands of requests) marks it hung."""
-        if not self._shutdown.alive:  # closed, or finalized at the interpreter's exit
+        if not self._open[0]:  # closed, or finalized at the interpreter's exit
             self._dead = self._dead or "closed"
             return
         try:
@@ -455,6 +468,9 @@ class ProcessMonitor(MonitorFrontEnd):
             return
         oldest_seq, oldest_s = self._in_flight[0]
         if time_s + 1e-9 < oldest_s + self.latency_s:
+            return
+        if not self._open[0]:  # finalized at the interpreter's exit, never closed: the block is gone
+            self._finalized(time_s)
             return
         verdict = self._answered(oldest_seq, self.timeout_s if self.simulation_lockstep else 0.0)
         if verdict is None:
@@ -531,7 +547,16 @@ class ProcessMonitor(MonitorFrontEnd):
             except OSError:
                 return None
 
+    def _finalized(self, time_s: float) -> None:
+        """The finalizer ran (at the interpreter's exit) on a monitor still in use: closed."""
+        self._in_flight.clear()
+        self._dead, self._closed = "closed", True
+        self._degrade(self._dead, time_s)
+
     def _post(self, tick: Tick) -> None:
+        if not self._open[0]:
+            self._finalized(tick.time_s)
+            return
         try:
             state = tick.state()
         except Exception as exc:  # the loop's state source failed: no sample this tick, never a raise
@@ -603,9 +628,10 @@ class ProcessMonitor(MonitorFrontEnd):
 
     def wants_state(self, time_s: float) -> bool:
         """Whether a tick at ``time_s`` will post a state (the loop builds it then)."""
+        next_s = self._grid.next_s  # SampleGrid.due, inlined: this runs every tick
         return (
             self.alarm is None
-            and self._grid.due(time_s)
+            and (next_s is None or time_s + 1e-9 >= next_s)
             and self._dead is None
             and len(self._in_flight) < self._slots - 1
         )
@@ -614,8 +640,6 @@ class ProcessMonitor(MonitorFrontEnd):
         """Plugin work: judge the tick's time, collect verdicts when they are due, post the state
         on sampling ticks."""
         t = tick.time_s
-        if self._dead is None and not self._shutdown.alive:  # finalized at exit, never closed
-            self._dead, self._closed = "closed", True
         if self._dead is not None:
             self._degrade(self._dead, t)
             return
@@ -635,7 +659,7 @@ class ProcessMonitor(MonitorFrontEnd):
             return
         if self._behind:
             self._behind = 0
-        if self.status is MonitorStatus.DEGRADED:  # a good input after a bad one, as in the thread
+        if self.status is _DEGRADED:  # a good input after a bad one, as in the thread
             self.status = MonitorStatus.ALARM if self.alarm is not None else self._settled
         if last is not None and t - last > self.config.max_gap_s:
             # Stale: the window no longer describes one continuous motion (the verdicts on the
