@@ -55,6 +55,17 @@ class StandSummary:
 STAND_PUSH_FRACTION = 0.3  # of the robot's forward abrupt threshold: a push any robot stands
 
 
+def stand_push_n(spec: RobotSpec) -> float:
+    """``stand``'s default push [N]: 0.3x the robot's measured forward abrupt threshold, 100 N for
+    a spec whose thresholds are not measured (a robot of one's own)."""
+    from safety_monitor.data.calibration import threshold_n
+
+    try:
+        return round(STAND_PUSH_FRACTION * threshold_n(spec.name, "abrupt"), 1)
+    except SafetyMonitorError:
+        return 100.0
+
+
 def stand(
     spec: RobotSpec, duration_s: float = 4.0, push_force_n: float | None = None, push_time_s: float = 1.5
 ) -> StandSummary:
@@ -70,12 +81,7 @@ def stand(
             "duration_s" if push_time_s >= 0 else "push_time_s",
         )
     if push_force_n is None:
-        from safety_monitor.data.calibration import threshold_n
-
-        try:
-            push_force_n = round(STAND_PUSH_FRACTION * threshold_n(spec.name, "abrupt"), 1)
-        except SafetyMonitorError:  # a robot of the user's own, its thresholds never measured
-            push_force_n = 100.0
+        push_force_n = stand_push_n(spec)
     recorder = BalanceRecorder(spec)
     push = make_push(spec, "abrupt", push_force_n, push_time_s)
     result, _ = simulate_push(spec, push, duration_s=duration_s, plugins=(recorder,))

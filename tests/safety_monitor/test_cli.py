@@ -296,12 +296,12 @@ def test_the_fallback_table_says_no_impact_as_the_readme_does() -> None:
     assert "| 3.00 / 6.00 |" in none_row and "| (no impact) |" in step_row
 
 
-def test_stand_pushes_a_robot_of_ones_own_with_100_n() -> None:
+def test_stands_default_push_for_a_robot_of_ones_own_is_100_n() -> None:
     """A spec of the user's own has no measured thresholds: 100 N, not an UnknownRobotError."""
     import dataclasses
 
-    from robots import G1
-    from safety_monitor.scenarios.stand import stand
+    from robots import G1, TALOS
+    from safety_monitor.scenarios.stand import stand_push_n
 
-    summary = stand(dataclasses.replace(G1, name="g1-custom"), duration_s=1.6, push_force_n=None, push_time_s=1.5)
-    assert summary.push_force_n == 100.0 and summary.robot == "g1-custom"
+    assert stand_push_n(dataclasses.replace(G1, name="g1-custom")) == 100.0
+    assert stand_push_n(G1) == 31.6 and stand_push_n(TALOS) == 88.8
