@@ -428,9 +428,8 @@ def _check_arguments(
         # would read this robot's states as another's and watch nothing, degraded every tick.
         spec = getattr(plugin, "spec", None)
         if isinstance(spec, RobotSpec) and spec.name != scene.spec.name:
-            built_for = spec.name
             raise InvalidConfigError(
-                f"the plugin {getattr(plugin, 'name', type(plugin).__name__)!r} is built for {built_for!r}, the "
+                f"the plugin {getattr(plugin, 'name', type(plugin).__name__)!r} is built for {spec.name!r}, the "
                 f"loop's robot is {scene.spec.name!r}",
                 "plugins",
             )

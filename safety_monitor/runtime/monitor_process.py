@@ -191,15 +191,6 @@ def _serve(
         shm.close()
 
 
-def _non_finite_field(slot: np.ndarray, a: int, b: int) -> str | None:
-    """The first field of a filled input slot holding a NaN or an infinity (q from 2 to ``a``, v
-    to ``b``, the wrenches' 12, tau), None if none does."""
-    for field, low, high in (("q", 2, a), ("v", a, b), ("sole_wrenches", b, b + 12), ("tau", b + 12, len(slot))):
-        if not np.isfinite(slot[low:high]).all():
-            return field
-    return None
-
-
 def _stop_worker(
     process: multiprocessing.process.BaseProcess,
     request: Connection,
@@ -326,7 +317,6 @@ class ProcessMonitor(MonitorFrontEnd):
         self._request_fd, self._done_fd = self._request.fileno(), self._done.fileno()
         self._dead: str | None = None
         self._dead_pipe = False
-        self._closed = False
         self._in_flight: deque[tuple[int, float]] = deque()  # (seq, time) of the samples posted, unanswered
         self._seq = 0
         self.worker_degraded = 0  # inputs the worker found unusable (their reasons: ``degraded``)
@@ -377,7 +367,7 @@ class ProcessMonitor(MonitorFrontEnd):
         try:
             readable, _, _ = select.select([self._done_fd], [], [], timeout_s)
             return os.read(self._done_fd, 1) if readable else b""
-        except (BlockingIOError, OSError, ValueError):
+        except (BlockingIOError, OSError):
             return b""
 
     # --- lifecycle ------------------------------------------------------------------------------
@@ -448,7 +438,6 @@ class ProcessMonitor(MonitorFrontEnd):
         does this when it is garbage-collected (at the latest when the interpreter exits)."""
         self._shutdown()  # a weakref.finalize: runs once
         self._dead = self._dead or "closed"
-        self._closed = True
         self.status = MonitorStatus.ALARM if self.alarm is not None else MonitorStatus.DEGRADED
 
     def __enter__(self) -> ProcessMonitor:
@@ -550,7 +539,7 @@ class ProcessMonitor(MonitorFrontEnd):
     def _finalized(self, time_s: float) -> None:
         """The finalizer ran (at the interpreter's exit) on a monitor still in use: closed."""
         self._in_flight.clear()
-        self._dead, self._closed = "closed", True
+        self._dead = "closed"
         self._degrade(self._dead, time_s)
 
     def _post(self, tick: Tick) -> None:
@@ -584,10 +573,10 @@ class ProcessMonitor(MonitorFrontEnd):
         x[b + 12 :] = tau
         # A NaN or an infinity anywhere makes the sum so (one reduction, no temporary array); a
         # sum that overflowed on finite values is left to the worker's plausibility gate.
-        if not math.isfinite(x[2:].sum()) and (field := _non_finite_field(x, a, b)) is not None:
+        if not math.isfinite(x[2:].sum()) and (bad := state_arrays_problem(q, v, w, tau, nq, nv)) is not None:
             # Refused here, as the in-thread monitor refuses it: the grid slot stays open for the
             # next tick's state (in the worker, the whole slot's sample would be lost).
-            self._degrade(f"bad field {field}: a NaN or infinite value", tick.time_s)
+            self._degrade(bad, tick.time_s)
             return
         self._seq = seq
         x[0] = seq
