@@ -47,6 +47,9 @@ class StandingGains:
         made without them); the stepping controller turns them on.
     joint_limit_weight: the cost weight of going past those bounds.
     joint_limit_braking_radps2: the deceleration those bounds brake a joint with [rad/s^2].
+    sole_hold_weight, sole_hold_kp, sole_hold_kd: the task that holds a released sole's foot
+        where it was (:meth:`~controller.standing_qp.StandingQP.release_sole`): weight and PD
+        [1/s^2], [1/s] (the stepping controller's swing-foot values).
     """
 
     rate_hz: float = 500.0
@@ -72,6 +75,9 @@ class StandingGains:
     joint_limits: bool = False
     joint_limit_weight: float = 100.0
     joint_limit_braking_radps2: float = 50.0
+    sole_hold_weight: float = 10.0
+    sole_hold_kp: float = 400.0
+    sole_hold_kd: float = 40.0
 
     def __post_init__(self) -> None:
         check_field_types(self)  # NaN, infinities and strings refused by name (NaN gains failed every solve)
@@ -96,6 +102,9 @@ class StandingGains:
                 "zmp_margin_m",
                 "cmp_margin_m",
                 "joint_limit_weight",
+                "sole_hold_weight",
+                "sole_hold_kp",
+                "sole_hold_kd",
             ),
         )
         if not self.joint_limit_braking_radps2 > 0:

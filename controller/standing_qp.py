@@ -20,6 +20,7 @@ from controller.gains import StandingGains
 from controller.interface import ControlOutput
 from controller.qp_solvers import QPBackend, make_backend
 from controller.tasks import ComTask, JointPositionLimits, OrientationTask, PostureTask, Task, WrenchRegularisation
+from controller.tasks.frame_task import FrameTask
 from models.support_polygon import Edge, hull_vertices, polygon_edges
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
@@ -101,6 +102,14 @@ class StandingQP:
         self._recent: dict[tuple[int, ...], tuple[QPBackend, tuple[object, ...]]] = {}
         self.solver = solver  # builds the first workspace
         self.q_ref = np.zeros(model.nq)
+        # The soles in the spec's order, and the task that holds each while it is released.
+        self._sole_contacts = {c.name: c for c in self.formulation.contacts}
+        self._hold_tasks = {
+            name: FrameTask(c.frame_id, g.sole_hold_weight, g.sole_hold_kp, g.sole_hold_kd, name=f"hold {name}")
+            for name, c in self._sole_contacts.items()
+        }
+        self.released: list[str] = []  # the soles released, in the order they were
+        self._clearance_data = model.createData()  # sole_clearance_m's kinematics, apart from the QP's
         # The support polygon's edges (the active soles' hull, each sole shrunk by the ZMP margin),
         # set with the support box by reset and set_support.
         self.support_edges: list[Edge] = []
@@ -183,6 +192,87 @@ class StandingQP:
             raise InvalidConfigError(f"{name!r} is the last sole in contact: the standing QP needs one", "contact")
         return self.formulation.remove_contact(name)
 
+    def release_sole(self, name: str, q: np.ndarray) -> None:
+        """Take sole ``name`` out of the contacts and put its foot back down where it was: a frame
+        task (:attr:`StandingGains.sole_hold_weight` and gains) to the sole's ground point below
+        its position at configuration ``q``, level, at its heading. For a sole the robot has
+        lifted: held as a contact, the QP puts on it a force the ground does not give, and the
+        torques meant to bear it swing the leg (seen: a Talos foot flung 0.86 m up in 0.3 s after
+        an arm push unloaded it). The support (the CoM reference, the ZMP's box) stays the two
+        soles': a standing robot rocked onto one foot is brought back onto both. The last sole is
+        kept."""
+        if name not in self._sole_contacts:
+            raise InvalidConfigError(f"no sole {name!r}; soles: {', '.join(self._sole_contacts)}", "sole")
+        if name in self.released:
+            raise InvalidConfigError(f"sole {name!r} is already released", "sole")
+        q = self._configuration(q, "q")
+        self.remove_contact(name)  # refuses the last sole in contact
+        pin.framesForwardKinematics(self.model, self.data, q)
+        placement = self.data.oMf[self._sole_contacts[name].frame_id]
+        yaw = float(np.arctan2(placement.rotation[1, 0], placement.rotation[0, 0]))
+        task = self._hold_tasks[name]
+        task.position_ref = np.array([*placement.translation[:2], float(self.com_task.ground_z_m)])
+        c, s = np.cos(yaw), np.sin(yaw)
+        task.rotation_ref = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        task.velocity_ref = np.zeros(3)
+        task.acceleration_ref = np.zeros(3)
+        self.formulation.add_task(task)
+        self.released.append(name)
+
+    def restore_sole(self, name: str, q: np.ndarray) -> None:
+        """Hold released sole ``name`` as a contact again (the contacts in the spec's order) and
+        take the support from both soles at configuration ``q``."""
+        if name not in self.released:
+            raise InvalidConfigError(f"sole {name!r} is not released", "sole")
+        q = self._configuration(q, "q")
+        self._restore(name)
+        self.set_support(q)
+
+    def _restore(self, name: str) -> None:
+        f = self.formulation
+        f.remove_task(self._hold_tasks[name].name)
+        self.released.remove(name)
+        self._contacts_in_spec_order()
+
+    def _contacts_in_spec_order(self) -> None:
+        """The soles not released as contacts, in the spec's order: the workspace of before a
+        release, not one of another column order."""
+        f = self.formulation
+        for contact in f.contacts:
+            f.remove_contact(contact.name)
+        for sole, contact in self._sole_contacts.items():
+            if sole not in self.released:
+                f.add_contact(contact)
+
+    def sole_clearance_m(self, name: str, q: np.ndarray) -> float:
+        """How far [m] the lowest corner of sole ``name`` is above the lowest corner of the other
+        soles at configuration ``q``: 0 for soles flat on one floor, and read off the soles
+        alone (a drift of the estimated base height does not move it)."""
+        if name not in self._sole_contacts:
+            raise InvalidConfigError(f"no sole {name!r}; soles: {', '.join(self._sole_contacts)}", "sole")
+        model, data = self.model, self._clearance_data
+        pin.forwardKinematics(model, data, self._configuration(q, "q"))
+        lowest = {}
+        for sole, contact in self._sole_contacts.items():
+            placement = pin.updateFramePlacement(model, data, contact.frame_id)
+            corners = [placement.rotation[2, :2] @ (x, y) for x, y in self.soles[sole].corners_local(0.0)]
+            lowest[sole] = float(placement.translation[2]) + min(corners)
+        return lowest[name] - min(z for sole, z in lowest.items() if sole != name)
+
+    def warm_up_releases(self) -> None:
+        """Set up the solver workspace of each single-support configuration now (one sole
+        released), so that the tick that releases a sole does not pay for it."""
+        if self.released:
+            raise InvalidConfigError("warm up with every sole in contact", "sole")
+        f = self.formulation
+        for name, task in self._hold_tasks.items():
+            f.remove_contact(name)
+            f.add_task(task)
+            self.prepare()
+            f.remove_task(task.name)
+            self._contacts_in_spec_order()
+        self.prepare()
+
     def set_weight(self, task: str, weight: float) -> None:
         """Change task ``task``'s weight, in the task and in the Hessian (see
         :meth:`~controller.formulation.Formulation.set_weight`)."""
@@ -218,9 +308,12 @@ class StandingQP:
 
     def reset(self, q_ref: np.ndarray) -> None:
         """Take the references from q_ref: the posture, the CoM height, the torso orientation and
-        the support box of the active contacts (the CoM reference over their centre)."""
+        the support box of the active contacts (the CoM reference over their centre); released
+        soles are restored first."""
         model, data = self.model, self.data
         self.q_ref = self._configuration(q_ref, "q_ref")
+        for name in list(self.released):  # a new episode stands on both soles
+            self._restore(name)
         for backend in self._backends.values():  # an episode does not depend on the one before
             cold_start = getattr(backend, "cold_start", None)
             if cold_start is not None:

@@ -167,6 +167,7 @@ def simulate_episode(robot: str, protocol: FaultProtocol, episode: EpisodeSpec) 
         pushes,
         default_body=protocol.body,
         rules=RunRules(protocol.settle_s, protocol.after_fall_s, protocol.undecided_s),
+        sole_release=protocol.sole_release,
         scene=scene,
         sensors=sensors,
         actuators=actuators,

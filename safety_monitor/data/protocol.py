@@ -89,6 +89,9 @@ class FaultProtocol:
     # draws only: omni ranges are multiples of these thresholds (FAULT_RANGE, SAFE_RANGE, ...).
     links: tuple[str, ...] = ()
     link_thresholds_n: dict[str, dict[str, list[tuple[float, float]]]] = field(default_factory=dict)
+    # The standing controller releases a sole the robot lifts (controller.sole_release); the data
+    # sets made before 2026-12-24 were made without (their request.json has no such field).
+    sole_release: bool = True
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():  # NumPy scalars as Python floats: the protocol is JSON
@@ -139,6 +142,8 @@ class FaultProtocol:
         if not self.sample_rate_hz <= 1000:
             rate = self.sample_rate_hz
             raise InvalidConfigError(f"sample_rate_hz must be at most 1000 Hz, got {rate}", "sample_rate_hz")
+        if not isinstance(self.sole_release, bool):
+            raise InvalidConfigError(f"sole_release must be True or False, got {self.sole_release!r}", "sole_release")
         if self.body is not None and not isinstance(self.body, str):
             raise InvalidConfigError(f"body must be a link's name, got {self.body!r}", "body")
 

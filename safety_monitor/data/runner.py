@@ -21,6 +21,7 @@ import numpy as np
 from controller.gains import gains_for
 from controller.loop import ControlLoop
 from controller.plugins import ActuatorModel, Fallback, Plugin, SensorModel, StateSource
+from controller.sole_release import SoleRelease
 from controller.standing_qp import StandingQP
 from robots.errors import InvalidConfigError, SimulationDivergedError
 from robots.pinocchio_model import standing_configuration
@@ -171,6 +172,7 @@ def run_pushes(
     plugins: Sequence[Plugin] = (),
     fallback: Fallback | None = None,
     solver: str = "osqp",
+    sole_release: bool = True,
     on_start: Callable[[ControlLoop, PushSchedule], None] | None = None,
     on_plant_step: Callable[[ControlLoop], None] | None = None,
 ) -> PushRun:
@@ -180,6 +182,9 @@ def run_pushes(
     ``duration_s``: run exactly this long instead (stopping after a fall all the same, never
     extended). ``scene``: a prepared scene (e.g. randomised), default the robot's own.
     ``sensors`` or ``state_source``: what the controller and plugins see (see ControlLoop).
+    ``sole_release``: a :class:`~controller.sole_release.SoleRelease` before ``plugins`` (a sole
+    the robot lifts leaves the QP's contacts; the data sets are made with it, a data set's
+    protocol says so).
     ``on_start(loop, schedule)`` runs once after the reset (``schedule.force``: the force being
     applied, for recorders), ``on_plant_step(loop)`` after every plant step.
     """
@@ -189,11 +194,13 @@ def run_pushes(
         raise InvalidConfigError(f"duration must be finite and positive [s], got {duration_s}", "duration")
     rules = rules or RunRules()
     scene = build_scene(spec) if scene is None else scene
+    if not isinstance(sole_release, bool):
+        raise InvalidConfigError(f"sole_release must be True or False, got {sole_release!r}", "sole_release")
     controller = StandingQP(spec, gains_for(spec.name), solver=solver)
     loop = ControlLoop(
         scene,
         controller,
-        plugins=plugins,
+        plugins=(SoleRelease(controller), *plugins) if sole_release else plugins,
         fallback=fallback,
         sensors=sensors,
         actuators=actuators,

@@ -76,13 +76,16 @@ def simulate_push(
     on_plant_step: Callable[[ControlLoop], None] | None = None,
     state: str = "true",
     seed: int = 0,
+    sole_release: bool = True,
 ) -> tuple[PushResult, ControlLoop]:
     """Stand ``spec`` under the QP, apply ``push`` (one, or several in time order) to its own
     ``body``, else to ``body`` (default: the torso), by the runner's rules
     (:class:`~safety_monitor.data.runner.RunRules`), or for exactly ``duration_s``.
     ``on_plant_step(loop)`` runs after every plant step. ``state``: what the controller and the
     plugins see, the simulator's state ("true") or the estimator's ("estimated", from sensors
-    whose noise ``seed`` draws; ``loop.state_source.errors`` then holds its errors)."""
+    whose noise ``seed`` draws; ``loop.state_source.errors`` then holds its errors).
+    ``sole_release``: the standing QP releases a sole the robot lifts (see
+    :func:`~safety_monitor.data.runner.run_pushes`)."""
     pushes = push if isinstance(push, tuple) else (push,)
     check_state(state)
     scene = build_scene(spec)
@@ -95,6 +98,7 @@ def simulate_push(
         fallback=fallback,
         solver=solver,
         on_plant_step=on_plant_step,
+        sole_release=sole_release,
         scene=scene,
         state_source=estimated_state(scene, seed) if state == "estimated" else None,
     )

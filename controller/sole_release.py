@@ -1,0 +1,114 @@
+"""A plugin that takes a lifted sole out of the standing QP's contacts and puts it back on landing.
+
+The standing QP holds both soles as contacts. A push that rocks the robot onto one foot unloads the
+other, and the QP, which does not measure, goes on putting weight on it: the torques meant to bear
+that force, with no ground under the sole to bear it, swing the leg up (a Talos foot flung 0.86 m
+in 0.3 s, docs/experiments.md "The standing controller's phantom sole"). :class:`SoleRelease`
+reads the measured sole loads each tick and releases a sole that has carried less than
+``unloaded_fraction`` of the robot's weight for ``release_s`` while the other bears weight, once
+its lowest corner is ``lifted_m`` off the ground
+(:meth:`~controller.standing_qp.StandingQP.release_sole`: the foot is put back down where it
+was), and restores it once it carries ``loaded_fraction`` again or is back within ``landed_m`` of
+the ground. A sole unloaded but still on the ground stays a contact: the ground is there to give
+the force the QP asks of it, and a G1 rocked onto one foot by a survivable push fell when the
+QP stopped using the other (3 of 40 episodes, docs/experiments.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from controller.config_checks import check_field_types
+from controller.plugins import Tick
+from controller.standing_qp import StandingQP
+from models.capture_point import GRAVITY_MPS2
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import robot_mass_kg
+
+
+@dataclass(frozen=True)
+class SoleReleaseConfig:
+    """When a sole is released and restored.
+
+    unloaded_fraction: a sole carrying less than this fraction of the robot's weight is unloaded;
+    release_s: unloaded this long, the other sole bearing weight, it is released [s];
+    lifted_m: released only once its lowest corner is this high over the other sole's [m];
+    loaded_fraction: a released sole carrying more than this fraction is restored (above
+        ``unloaded_fraction``: a sole at the edge does not switch every tick);
+    landed_m: a released sole whose lowest corner is back within this height of the other sole's
+        is restored [m] (under ``lifted_m``, for the same reason).
+    """
+
+    unloaded_fraction: float = 0.02
+    release_s: float = 0.01
+    lifted_m: float = 0.005
+    loaded_fraction: float = 0.1
+    landed_m: float = 0.002
+
+    def __post_init__(self) -> None:
+        check_field_types(self)
+        if not 0 < self.unloaded_fraction < self.loaded_fraction < 1:
+            raise InvalidConfigError(
+                f"need 0 < unloaded_fraction < loaded_fraction < 1, got {self.unloaded_fraction:g} and "
+                f"{self.loaded_fraction:g}",
+                "unloaded_fraction",
+            )
+        if not (math.isfinite(self.landed_m) and 0 <= self.landed_m < self.lifted_m):
+            raise InvalidConfigError(
+                f"need 0 <= landed_m < lifted_m, both finite [m], got {self.landed_m:g} and {self.lifted_m:g}",
+                "landed_m",
+            )
+        if not (math.isfinite(self.release_s) and self.release_s >= 0):
+            raise InvalidConfigError(f"release_s must be finite, not negative [s], got {self.release_s}", "release_s")
+
+
+class SoleRelease:
+    """Loop plugin: releases and restores ``controller``'s soles from the measured loads.
+
+    ``releases`` and ``restores`` count the switches since construction. Give it the loop's own
+    controller; it sets that controller's single-support workspaces up when built.
+    """
+
+    name = "sole release"
+
+    def __init__(self, controller: StandingQP, config: SoleReleaseConfig | None = None) -> None:
+        if not isinstance(controller, StandingQP):
+            raise InvalidConfigError(f"controller must be a StandingQP, got {type(controller).__name__}", "controller")
+        if config is not None and not isinstance(config, SoleReleaseConfig):
+            raise InvalidConfigError(f"config must be a SoleReleaseConfig, got {type(config).__name__}", "config")
+        self.controller = controller
+        self.spec = controller.spec
+        self.config = config or SoleReleaseConfig()
+        weight_n = robot_mass_kg(controller.spec) * GRAVITY_MPS2
+        self._unloaded_n = self.config.unloaded_fraction * weight_n
+        self._loaded_n = self.config.loaded_fraction * weight_n
+        self._order = [sole.frame for sole in controller.spec.soles]  # the measured wrenches' order
+        self._since: dict[str, float] = {}  # since when each sole in contact has been unloaded [s]
+        self.releases = 0
+        self.restores = 0
+        controller.warm_up_releases()
+
+    def reset(self) -> None:
+        """A new episode (the loop's reset has restored the soles through the controller's)."""
+        self._since.clear()
+
+    def on_tick(self, tick: Tick) -> None:
+        loads = tick.state().sole_wrenches[:, 2].tolist()
+        controller, c = self.controller, self.config
+        for k, name in enumerate(self._order):
+            load, other = loads[k], loads[1 - k]
+            if name in controller.released:
+                if load > self._loaded_n or controller.sole_clearance_m(name, tick.q) < c.landed_m:
+                    controller.restore_sole(name, tick.q)
+                    self.restores += 1
+                continue
+            if load < self._unloaded_n and other >= self._loaded_n and not controller.released:
+                since = self._since.setdefault(name, tick.time_s)
+                # The kinematics only for a sole unloaded long enough: not on an ordinary tick.
+                if tick.time_s - since >= c.release_s - 1e-9 and controller.sole_clearance_m(name, tick.q) > c.lifted_m:
+                    controller.release_sole(name, tick.q)
+                    self._since.pop(name)
+                    self.releases += 1
+            else:
+                self._since.pop(name, None)

@@ -1,0 +1,240 @@
+"""A sole the robot lifts leaves the standing QP's contacts and comes back when it bears weight
+again: held as a contact, the QP put on it a force the ground did not give and flung the leg up
+(a Talos foot 0.94 m up before the fall on the push below, 0.16 m with the release)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controller.gains import gains_for
+from controller.loop import ControlLoop
+from controller.plugins import Tick
+from controller.sole_release import SoleRelease, SoleReleaseConfig
+from controller.standing_qp import StandingQP
+from models.state import RobotState
+from robots import TALOS
+from robots.errors import InvalidConfigError
+from robots.pinocchio_model import robot_mass_kg, standing_configuration
+from safety_monitor.data.faults import Push
+from safety_monitor.data.simulate import incipient_slope_nps, simulate_push
+
+LEFT, RIGHT = (sole.frame for sole in TALOS.soles)
+
+
+@pytest.fixture(scope="module")
+def qp() -> StandingQP:
+    return StandingQP(TALOS, gains_for("talos"))
+
+
+def _stand(qp: StandingQP) -> np.ndarray:
+    q0 = standing_configuration(TALOS, qp.model)
+    qp.reset(q0)
+    return q0
+
+
+def test_a_released_sole_is_put_back_down_and_restored(qp: StandingQP) -> None:
+    q0 = _stand(qp)
+    v = np.zeros(qp.nv)
+    box, com_ref = qp.support_box.copy(), qp.com_ref.copy()
+    lifted = q0.copy()
+    lifted[2] += 0.03  # the whole robot 3 cm up: the left sole 3 cm over the ground
+    qp.release_sole(LEFT, lifted)
+    assert [c.name for c in qp.formulation.contacts] == [RIGHT]
+    assert qp.released == [LEFT]
+    # The hold task aims at the sole's ground point below where it was, level.
+    hold = next(t for t in qp.formulation.tasks if t.name == f"hold {LEFT}")
+    pin.framesForwardKinematics(qp.model, qp.data, q0)
+    at_q0 = qp.data.oMf[qp.model.getFrameId(LEFT)]
+    np.testing.assert_allclose(hold.position_ref[:2], at_q0.translation[:2], atol=1e-9)
+    assert hold.position_ref[2] == pytest.approx(qp.com_task.ground_z_m)
+    np.testing.assert_allclose(hold.rotation_ref[2], [0.0, 0.0, 1.0], atol=1e-12)
+    # The support stays both soles': a robot rocked onto one foot is brought back onto both.
+    np.testing.assert_array_equal(qp.support_box, box)
+    np.testing.assert_array_equal(qp.com_ref, com_ref)
+    assert qp.compute(q0, v).solved
+    qp.restore_sole(LEFT, q0)
+    assert [c.name for c in qp.formulation.contacts] == [LEFT, RIGHT]  # the spec's order again
+    assert qp.released == []
+    assert all(not t.name.startswith("hold") for t in qp.formulation.tasks)
+    assert qp.compute(q0, v).solved
+    qp.release_sole(RIGHT, q0)
+    qp.reset(q0)  # a new episode stands on both soles
+    assert [c.name for c in qp.formulation.contacts] == [LEFT, RIGHT]
+    assert qp.released == []
+
+
+def test_release_refusals_name_the_sole(qp: StandingQP) -> None:
+    q0 = _stand(qp)
+    with pytest.raises(InvalidConfigError, match="no sole 'foot'") as info:
+        qp.release_sole("foot", q0)
+    assert info.value.field == "sole"
+    with pytest.raises(InvalidConfigError, match="is not released"):
+        qp.restore_sole(LEFT, q0)
+    qp.release_sole(LEFT, q0)
+    with pytest.raises(InvalidConfigError, match="already released"):
+        qp.release_sole(LEFT, q0)
+    with pytest.raises(InvalidConfigError, match="last sole") as info:
+        qp.release_sole(RIGHT, q0)
+    assert info.value.field == "contact"
+    assert qp.released == [LEFT]  # the refusal changed nothing
+    with pytest.raises(InvalidConfigError, match="warm up with every sole"):
+        qp.warm_up_releases()
+    bad = q0.copy()
+    bad[7] = np.nan
+    with pytest.raises(InvalidConfigError, match="q must be"):
+        qp.restore_sole(LEFT, bad)
+    assert qp.released == [LEFT]
+    qp.reset(q0)
+
+
+@pytest.mark.parametrize(
+    ("fields", "field"),
+    [
+        ({"unloaded_fraction": 0.0}, "unloaded_fraction"),
+        ({"unloaded_fraction": 0.2, "loaded_fraction": 0.1}, "unloaded_fraction"),
+        ({"loaded_fraction": 1.0}, "unloaded_fraction"),
+        ({"release_s": -0.01}, "release_s"),
+        ({"release_s": float("nan")}, "release_s"),
+        ({"release_s": "0.01"}, "release_s"),
+        ({"landed_m": 0.005}, "landed_m"),
+        ({"landed_m": -0.001}, "landed_m"),
+        ({"lifted_m": float("inf")}, "lifted_m"),
+    ],
+)
+def test_config_refusals(fields: dict[str, object], field: str) -> None:
+    with pytest.raises(InvalidConfigError) as info:
+        SoleReleaseConfig(**fields)  # type: ignore[arg-type]
+    assert info.value.field == field
+
+
+def test_plugin_refuses_what_is_no_standing_qp() -> None:
+    with pytest.raises(InvalidConfigError, match="StandingQP") as info:
+        SoleRelease(object())  # type: ignore[arg-type]
+    assert info.value.field == "controller"
+
+
+def _tick(time_s: float, q: np.ndarray, nv: int, left_n: float, right_n: float) -> Tick:
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = (left_n, right_n)
+    state = RobotState(time_s, q, np.zeros(nv), wrenches, np.zeros(nv - 6))
+    return Tick(time_s, q, np.zeros(nv), np.zeros(nv - 6), lambda: state)
+
+
+def _rolled(q0: np.ndarray, angle_rad: float) -> np.ndarray:
+    """q0 turned about the base's x axis: the left sole (at +y) lifted off the right one's plane."""
+    q = q0.copy()
+    q[3:7] = (np.sin(angle_rad / 2), 0.0, 0.0, np.cos(angle_rad / 2))  # x, y, z, w
+    return q
+
+
+def test_clearance_is_the_lowest_corner_over_the_other_sole(qp: StandingQP) -> None:
+    q0 = _stand(qp)
+    flat = qp.sole_clearance_m(LEFT, q0)
+    assert flat == pytest.approx(0.0, abs=5e-4)  # the standing configuration's soles: 0.3 mm apart
+    lifted = q0.copy()
+    lifted[2] += 0.05  # the whole robot up: both soles alike
+    assert qp.sole_clearance_m(LEFT, lifted) == pytest.approx(flat, abs=1e-12)
+    rolled = _rolled(q0, np.radians(3.0))
+    # Both soles turn with the base: each one's lowest corner on its -y edge, the left one's
+    # (its inner edge) over the right's (its outer edge) by sin(3 deg) times their distance.
+    pin.framesForwardKinematics(qp.model, qp.data, q0)
+    y_left, y_right = (qp.data.oMf[qp.model.getFrameId(f)].translation[1] for f in (LEFT, RIGHT))
+    expected = np.sin(np.radians(3.0)) * (y_left - y_right)
+    assert qp.sole_clearance_m(LEFT, rolled) == pytest.approx(expected, abs=5e-4)
+    assert qp.sole_clearance_m(RIGHT, rolled) < 0
+    with pytest.raises(InvalidConfigError, match="no sole"):
+        qp.sole_clearance_m("foot", q0)
+
+
+def test_plugin_releases_a_lifted_unloaded_sole_and_restores_it() -> None:
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    plugin = SoleRelease(qp)  # 2 % of Talos's weight: 17.7 N; 10 %: 88.6 N; lifted 5 mm, landed 2 mm
+    weight = robot_mass_kg(TALOS) * 9.81
+    assert 0.019 * weight < 17.8 < 0.021 * weight
+    nv = qp.nv
+    up = _rolled(q0, np.radians(3.0))  # the left sole's lowest corner 8.9 mm up
+    assert 0.008 < qp.sole_clearance_m(LEFT, up) < 0.01
+    plugin.on_tick(_tick(1.000, up, nv, 10.0, 800.0))
+    plugin.on_tick(_tick(1.008, up, nv, 10.0, 800.0))
+    assert qp.released == []  # unloaded for 8 ms of 10
+    plugin.on_tick(_tick(1.010, up, nv, 10.0, 800.0))
+    assert qp.released == [LEFT]
+    assert (plugin.releases, plugin.restores) == (1, 0)
+    plugin.on_tick(_tick(1.100, up, nv, 80.0, 800.0))
+    assert qp.released == [LEFT]  # under 10 % and still up: released (no switching at the edge)
+    plugin.on_tick(_tick(1.102, up, nv, 120.0, 800.0))
+    assert qp.released == []  # loaded again
+    assert (plugin.releases, plugin.restores) == (1, 1)
+    for k in range(6):
+        plugin.on_tick(_tick(1.2 + 0.002 * k, up, nv, 0.0, 800.0))
+    assert qp.released == [LEFT]
+    down = _rolled(q0, np.radians(0.5))
+    assert 0.001 < qp.sole_clearance_m(LEFT, down) < 0.002
+    plugin.on_tick(_tick(1.3, down, nv, 0.0, 800.0))
+    assert qp.released == []  # back within 2 mm of the ground, unloaded still: a contact again
+    assert (plugin.releases, plugin.restores) == (2, 2)
+    # An unloaded sole on the ground stays a contact: the ground gives what the QP asks of it.
+    for k in range(50):
+        plugin.on_tick(_tick(2.0 + 0.002 * k, q0, nv, 0.0, 800.0))
+    assert qp.released == []
+    # One whose load comes back within release_s is never released.
+    plugin.on_tick(_tick(2.998, q0, nv, 400.0, 400.0))
+    plugin.on_tick(_tick(3.000, up, nv, 5.0, 800.0))
+    plugin.on_tick(_tick(3.006, up, nv, 30.0, 800.0))
+    plugin.on_tick(_tick(3.012, up, nv, 5.0, 800.0))
+    plugin.on_tick(_tick(3.020, up, nv, 5.0, 800.0))
+    assert qp.released == []  # 8 ms since it unloaded again
+    # Both soles unloaded (in the air, lying down): nothing is released.
+    for k in range(10):
+        plugin.on_tick(_tick(4.0 + 0.002 * k, up, nv, 1.0, 1.0))
+    assert qp.released == []
+    plugin.on_tick(_tick(5.000, up, nv, 0.0, 800.0))
+    plugin.reset()  # the timer goes with the episode
+    plugin.on_tick(_tick(5.010, up, nv, 0.0, 800.0))
+    assert qp.released == []
+    plugin.on_tick(_tick(5.020, up, nv, 0.0, 800.0))
+    assert qp.released == [LEFT]
+
+
+def _sole_peak_before_fall(sole_release: bool) -> tuple[float, bool, ControlLoop]:
+    """The highest sole before the fall under an arm push that rocks Talos onto its left foot
+    (an episode of talos-omni-test: a warm-up, then 733 N on the right upper arm at 115 deg)."""
+    slope = incipient_slope_nps(TALOS)
+    pushes = (
+        Push("abrupt", 0.5, 63.99, 268.54, slope_nps=slope, body=TALOS.torso_link),
+        Push("abrupt", 2.956, 733.15, 115.12, slope_nps=slope, body="arm_right_3_link"),
+    )
+    heights: list[tuple[float, float]] = []
+
+    def watch(loop: ControlLoop) -> None:
+        data = loop.data
+        heights.append((float(data.time), max(float(data.site_xpos[s][2]) for s in loop.scene.sole_site_ids)))
+
+    result, loop = simulate_push(TALOS, pushes, on_plant_step=watch, sole_release=sole_release)
+    end = result.fall_time_s if result.fall_time_s is not None else np.inf
+    return max(z for t, z in heights if t <= end), result.fell, loop
+
+
+def test_a_lifted_sole_is_not_flung_up() -> None:
+    peak_without, fell_without, _ = _sole_peak_before_fall(False)
+    peak_with, fell_with, loop = _sole_peak_before_fall(True)
+    assert fell_without and fell_with  # the push floors Talos either way
+    assert peak_without > 0.5  # 0.94 m measured
+    assert peak_with < 0.3  # 0.16 m measured
+    release = next(p for p in loop.plugins if isinstance(p, SoleRelease))
+    assert release.releases >= 1
+
+
+def test_a_push_that_unloads_no_sole_runs_as_without() -> None:
+    """The plugin only reads until a sole unloads: the same trajectory, bit for bit."""
+    push = Push("abrupt", 1.0, 150.0, 90.0, slope_nps=incipient_slope_nps(TALOS))
+    runs = [simulate_push(TALOS, push, duration_s=2.5, sole_release=flag) for flag in (True, False)]
+    (with_result, with_loop), (_, without_loop) = runs
+    assert not with_result.fell
+    release = next(p for p in with_loop.plugins if isinstance(p, SoleRelease))
+    assert release.releases == 0
+    np.testing.assert_array_equal(with_loop.data.qpos, without_loop.data.qpos)
+    np.testing.assert_array_equal(with_loop.data.qvel, without_loop.data.qvel)
