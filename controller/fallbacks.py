@@ -30,6 +30,7 @@ from controller.gains import StandingGains, gains_for
 from controller.guarded_qp import FAILURE_BACKOFF_TICKS, GuardedQP
 from controller.plugins import Alarm, Tick
 from controller.posture_pd import PosturePD
+from controller.sole_release import SoleRelease
 from controller.standing_qp import StandingQP
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model, standing_configuration
@@ -98,6 +99,9 @@ class RecoverFallback:
         self.controller.reset(self._q_ref)
         self._height_ref_m = float(self.controller.com_ref[2])
         self.engaged_s: float | None = None
+        # Its QP holds both soles as the standing one does: a sole the robot lifts is released
+        # the same way (controller.sole_release).
+        self.sole_release = SoleRelease(self.controller)
 
     @property
     def backoff(self) -> FailureBackoff:
@@ -108,13 +112,15 @@ class RecoverFallback:
         return self.guard.failures
 
     def engage(self, tick: Tick, alarm: Alarm) -> None:
-        self.controller.reset(self._q_ref)
+        self.controller.reset(self._q_ref)  # both soles in contact again
+        self.sole_release.reset()
         self._height_ref_m = float(self.controller.com_ref[2])
         self.guard.reset(self._q_ref)
         self.engaged_s = tick.time_s
 
     def command(self, tick: Tick) -> np.ndarray:
         start = tick.time_s if self.engaged_s is None else self.engaged_s
+        self.sole_release.on_tick(tick)
         c = self.config
         self.controller.com_ref[2] = self._height_ref_m - c.squat_m * _smoothstep((tick.time_s - start) / c.squat_s)
         return self.guard.command(tick.q, tick.v)

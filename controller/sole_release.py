@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from controller.config_checks import check_field_types
 from controller.plugins import Tick
 from controller.standing_qp import StandingQP
@@ -66,8 +68,9 @@ class SoleReleaseConfig:
 class SoleRelease:
     """Loop plugin: releases and restores ``controller``'s soles from the measured loads.
 
-    ``releases`` and ``restores`` count the switches since construction. Give it the loop's own
-    controller; it sets that controller's single-support workspaces up when built.
+    ``releases`` and ``restores`` count the switches since construction; ``skipped`` the ticks
+    whose configuration was not finite when a switch was due (judged again on the next). Give it
+    the loop's own controller; it sets that controller's single-support workspaces up when built.
     """
 
     name = "sole release"
@@ -87,6 +90,7 @@ class SoleRelease:
         self._since: dict[str, float] = {}  # since when each sole in contact has been unloaded [s]
         self.releases = 0
         self.restores = 0
+        self.skipped = 0
         controller.warm_up_releases()
 
     def reset(self) -> None:
@@ -99,6 +103,8 @@ class SoleRelease:
         for k, name in enumerate(self._order):
             load, other = loads[k], loads[1 - k]
             if name in controller.released:
+                if not self._finite(tick.q):
+                    return
                 if load > self._loaded_n or controller.sole_clearance_m(name, tick.q) < c.landed_m:
                     controller.restore_sole(name, tick.q)
                     self.restores += 1
@@ -106,9 +112,21 @@ class SoleRelease:
             if load < self._unloaded_n and other >= self._loaded_n and not controller.released:
                 since = self._since.setdefault(name, tick.time_s)
                 # The kinematics only for a sole unloaded long enough: not on an ordinary tick.
-                if tick.time_s - since >= c.release_s - 1e-9 and controller.sole_clearance_m(name, tick.q) > c.lifted_m:
+                if (
+                    tick.time_s - since >= c.release_s - 1e-9
+                    and self._finite(tick.q)
+                    and controller.sole_clearance_m(name, tick.q) > c.lifted_m
+                ):
                     controller.release_sole(name, tick.q)
                     self._since.pop(name)
                     self.releases += 1
             else:
                 self._since.pop(name, None)
+
+    def _finite(self, q: np.ndarray) -> bool:
+        """Whether ``q`` can be given the kinematics (a NaN reading is skipped, not raised: the
+        plugin runs inside the loop and the recover fallback)."""
+        if np.isfinite(q).all():
+            return True
+        self.skipped += 1
+        return False

@@ -238,3 +238,38 @@ def test_a_push_that_unloads_no_sole_runs_as_without() -> None:
     assert release.releases == 0
     np.testing.assert_array_equal(with_loop.data.qpos, without_loop.data.qpos)
     np.testing.assert_array_equal(with_loop.data.qvel, without_loop.data.qvel)
+
+
+def test_a_nan_reading_is_skipped_not_raised() -> None:
+    """The plugin runs in the loop and inside the recover fallback's command: a NaN reading when
+    a switch is due is counted and judged again on the next tick."""
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    plugin = SoleRelease(qp)
+    up = _rolled(q0, np.radians(3.0))
+    bad = up.copy()
+    bad[10] = np.nan
+    plugin.on_tick(_tick(1.000, up, qp.nv, 0.0, 800.0))
+    plugin.on_tick(_tick(1.010, bad, qp.nv, 0.0, 800.0))
+    assert (qp.released, plugin.skipped) == ([], 1)
+    plugin.on_tick(_tick(1.012, up, qp.nv, 0.0, 800.0))
+    assert qp.released == [LEFT]
+    plugin.on_tick(_tick(1.014, bad, qp.nv, 500.0, 500.0))
+    assert (qp.released, plugin.skipped) == ([LEFT], 2)
+    plugin.on_tick(_tick(1.016, q0, qp.nv, 500.0, 500.0))
+    assert qp.released == []
+
+
+def test_the_recover_fallback_releases_its_own_soles() -> None:
+    from controller.fallbacks import RecoverFallback
+    from controller.plugins import Alarm
+
+    fallback = RecoverFallback(TALOS)
+    q0 = standing_configuration(TALOS, fallback.controller.model)
+    up = _rolled(q0, np.radians(3.0))
+    fallback.engage(_tick(1.0, up, fallback.controller.nv, 400.0, 400.0), Alarm(1.0, "test", "test"))
+    for k in range(6):
+        fallback.command(_tick(1.0 + 0.002 * k, up, fallback.controller.nv, 0.0, 800.0))
+    assert fallback.controller.released == [LEFT]
+    fallback.engage(_tick(2.0, q0, fallback.controller.nv, 400.0, 400.0), Alarm(2.0, "test", "test"))
+    assert fallback.controller.released == []  # a second engagement stands on both soles
