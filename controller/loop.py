@@ -257,8 +257,18 @@ class ControlLoop:
             self.counters.solver_failures += 1
             command = self.safe_command(q, v)
             source = "safe"
-        state_fn = (lambda: estimate) if estimate is not None else (lambda: self._measured_state(q, v))
-        tick = Tick(float(data.time), q, v, command, state_fn)
+        if estimate is not None:
+            tick = Tick(float(data.time), q, v, command, lambda: estimate)
+        else:
+            reader = self.reader
+            tick = Tick(
+                float(data.time),
+                q,
+                v,
+                command,
+                lambda: self._measured_state(q, v),
+                lambda: reader.sole_normal_forces(data),
+            )
         for plugin in self.plugins:
             before = (tick.command, tick.overridden_by, len(tick.alarms))
             try:

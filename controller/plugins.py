@@ -34,7 +34,9 @@ class Tick:
 
     ``q``, ``v``: the measured state (Pinocchio convention); ``command``: the joint torques the
     controller computed [N m]; ``state()``: the full :class:`RobotState`, sole wrenches included,
-    built only when a plugin asks for it.
+    built only when a plugin asks for it; ``sole_normal_forces()``: the soles' normal forces [N]
+    (left, right), the state's if it is built or ``loads_fn`` is not given, else read alone (a
+    plugin that needs the loads every tick need not build the state every tick).
     """
 
     def __init__(
@@ -44,6 +46,7 @@ class Tick:
         v: np.ndarray,
         command: np.ndarray,
         state_fn: Callable[[], RobotState],
+        loads_fn: Callable[[], np.ndarray] | None = None,
     ) -> None:
         self.time_s = time_s
         self.q = q
@@ -53,12 +56,18 @@ class Tick:
         self.alarms: list[Alarm] = []
         self.overridden_by: str | None = None
         self._state_fn = state_fn
+        self._loads_fn = loads_fn
         self._state: RobotState | None = None
 
     def state(self) -> RobotState:
         if self._state is None:
             self._state = self._state_fn()
         return self._state
+
+    def sole_normal_forces(self) -> np.ndarray:
+        if self._state is not None or self._loads_fn is None:
+            return np.asarray(self.state().sole_wrenches[:, 2])
+        return self._loads_fn()
 
     def annotate(self, key: str, value: object) -> None:
         self.annotations[key] = value

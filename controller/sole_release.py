@@ -39,7 +39,10 @@ class SoleReleaseConfig:
     loaded_fraction: a released sole carrying more than this fraction is restored (above
         ``unloaded_fraction``: a sole at the edge does not switch every tick);
     landed_m: a released sole whose lowest corner is back within this height of the other sole's
-        is restored [m] (under ``lifted_m``, for the same reason).
+        is restored [m] (under ``lifted_m``, for the same reason);
+    recheck_s: how often, at most, a sole's height is worked out while a switch waits on it [s]:
+        0, every tick (the data sets were made so); the kinematics cost 20-50 us a tick, and a
+        G1 sole stayed unloaded on the ground for a second after a survivable push.
     """
 
     unloaded_fraction: float = 0.02
@@ -47,6 +50,7 @@ class SoleReleaseConfig:
     lifted_m: float = 0.005
     loaded_fraction: float = 0.1
     landed_m: float = 0.002
+    recheck_s: float = 0.0
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -61,6 +65,8 @@ class SoleReleaseConfig:
                 f"need 0 <= landed_m < lifted_m, both finite [m], got {self.landed_m:g} and {self.lifted_m:g}",
                 "landed_m",
             )
+        if not (math.isfinite(self.recheck_s) and self.recheck_s >= 0):
+            raise InvalidConfigError(f"recheck_s must be finite, not negative [s], got {self.recheck_s}", "recheck_s")
         if not (math.isfinite(self.release_s) and self.release_s >= 0):
             raise InvalidConfigError(f"release_s must be finite, not negative [s], got {self.release_s}", "release_s")
 
@@ -88,6 +94,7 @@ class SoleRelease:
         self._loaded_n = self.config.loaded_fraction * weight_n
         self._order = [sole.frame for sole in controller.spec.soles]  # the measured wrenches' order
         self._since: dict[str, float] = {}  # since when each sole in contact has been unloaded [s]
+        self._next_height_s: dict[str, float] = {}  # when each sole's height is next worked out [s]
         self.releases = 0
         self.restores = 0
         self.skipped = 0
@@ -96,32 +103,45 @@ class SoleRelease:
     def reset(self) -> None:
         """A new episode (the loop's reset has restored the soles through the controller's)."""
         self._since.clear()
+        self._next_height_s.clear()
 
     def on_tick(self, tick: Tick) -> None:
-        loads = tick.state().sole_wrenches[:, 2].tolist()
+        loads = tick.sole_normal_forces().tolist()
         controller, c = self.controller, self.config
         for k, name in enumerate(self._order):
             load, other = loads[k], loads[1 - k]
             if name in controller.released:
-                if not self._finite(tick.q):
-                    return
-                if load > self._loaded_n or controller.sole_clearance_m(name, tick.q) < c.landed_m:
+                if load > self._loaded_n or (
+                    self._height_due(name, tick) and controller.sole_clearance_m(name, tick.q) < c.landed_m
+                ):
+                    if not self._finite(tick.q):
+                        return
                     controller.restore_sole(name, tick.q)
+                    self._next_height_s.pop(name, None)
                     self.restores += 1
                 continue
             if load < self._unloaded_n and other >= self._loaded_n and not controller.released:
                 since = self._since.setdefault(name, tick.time_s)
-                # The kinematics only for a sole unloaded long enough: not on an ordinary tick.
+                # The kinematics only for a sole unloaded long enough, every recheck_s at most.
                 if (
                     tick.time_s - since >= c.release_s - 1e-9
-                    and self._finite(tick.q)
+                    and self._height_due(name, tick)
                     and controller.sole_clearance_m(name, tick.q) > c.lifted_m
                 ):
                     controller.release_sole(name, tick.q)
                     self._since.pop(name)
+                    self._next_height_s.pop(name, None)
                     self.releases += 1
             else:
                 self._since.pop(name, None)
+                self._next_height_s.pop(name, None)
+
+    def _height_due(self, name: str, tick: Tick) -> bool:
+        """Whether sole ``name``'s height is to be worked out on this tick (and tick.q can be)."""
+        if tick.time_s < self._next_height_s.get(name, -math.inf) - 1e-9 or not self._finite(tick.q):
+            return False
+        self._next_height_s[name] = tick.time_s + self.config.recheck_s
+        return True
 
     def _finite(self, q: np.ndarray) -> bool:
         """Whether ``q`` can be given the kinematics (a NaN reading is skipped, not raised: the

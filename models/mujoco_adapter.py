@@ -90,6 +90,20 @@ class MujocoStateReader:
             wrenches[k, 3:] = rotation.T @ torque
         return wrenches
 
+    def sole_normal_forces(self, data: mujoco.MjData) -> np.ndarray:
+        """(2,) the normal force on each sole [N]: the z column of :meth:`sole_wrenches`, without
+        the torques and the other force axes (a tick's sole loads for the standing QP's sole
+        release, 3 us against 12-23 for the wrenches)."""
+        xfrc, (left, right) = data.xfrc_applied, self._sole_bodies
+        if not self._sole_owns_body or any(xfrc[left].tolist()) or any(xfrc[right].tolist()):
+            return self.sole_wrenches_from_contacts(data)[:, 2].copy()
+        mujoco.mj_rnePostConstraint(self.scene.model, data)
+        forces = np.empty(2)
+        for k, (body, site) in enumerate(zip(self._sole_bodies, self.scene.sole_site_ids, strict=True)):
+            # The sole frame's z axis (its rotation's third column) dotted with the world force.
+            forces[k] = data.site_xmat[site][2::3] @ data.cfrc_ext[body][3:]
+        return forces
+
     def sole_wrenches_from_contacts(self, data: mujoco.MjData) -> np.ndarray:
         """(2, 6) sole wrenches summed contact by contact (the reference implementation)."""
         model = self.scene.model

@@ -273,3 +273,28 @@ def test_the_recover_fallback_releases_its_own_soles() -> None:
     assert fallback.controller.released == [LEFT]
     fallback.engage(_tick(2.0, q0, fallback.controller.nv, 400.0, 400.0), Alarm(2.0, "test", "test"))
     assert fallback.controller.released == []  # a second engagement stands on both soles
+
+
+def test_recheck_s_spaces_the_kinematics_out() -> None:
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    heights: list[float] = []
+    clearance = qp.sole_clearance_m
+
+    def counted(name: str, q: np.ndarray) -> float:
+        heights.append(q[0])
+        return clearance(name, q)
+
+    qp.sole_clearance_m = counted  # type: ignore[method-assign]
+    every_tick = SoleRelease(qp)
+    for k in range(20):  # unloaded on the ground for 40 ms: worked out on every tick from 10 ms on
+        every_tick.on_tick(_tick(1.0 + 0.002 * k, q0, qp.nv, 0.0, 800.0))
+    assert len(heights) == 15
+    heights.clear()
+    spaced = SoleRelease(qp, SoleReleaseConfig(recheck_s=0.005))
+    for k in range(20):
+        spaced.on_tick(_tick(2.0 + 0.002 * k, q0, qp.nv, 0.0, 800.0))
+    assert len(heights) == 5  # at 10, 16, 22, 28 and 34 ms
+    up = _rolled(q0, np.radians(3.0))
+    spaced.on_tick(_tick(2.040, up, qp.nv, 0.0, 800.0))
+    assert qp.released == [LEFT]  # the check due at 40 ms finds it lifted

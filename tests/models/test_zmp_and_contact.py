@@ -116,6 +116,22 @@ def test_sole_wrench_fast_path_equals_the_contact_sum(spec: RobotSpec) -> None:
     np.testing.assert_allclose(reader.sole_wrenches(data), reader.sole_wrenches_from_contacts(data), atol=1e-9)
 
 
+def test_sole_normal_forces_are_the_wrenches_normal_column(spec: RobotSpec) -> None:
+    """The loads read alone (the sole release's every tick) are the wrenches' fz, a foot pushed or not."""
+    import mujoco
+
+    scene, data, reader, _ = settle(spec, duration_s=0.5)
+    data.xfrc_applied[scene.base_body_id, :3] = [0.0, 120.0, 0.0]  # rock it toward one sole
+    for _ in range(100):
+        mujoco.mj_step(scene.model, data)
+    loads = reader.sole_normal_forces(data)
+    assert loads.shape == (2,) and abs(loads[0] - loads[1]) > 5  # a sideways push: the soles loaded unequally
+    np.testing.assert_allclose(loads, reader.sole_wrenches(data)[:, 2], rtol=1e-12, atol=1e-9)
+    data.xfrc_applied[reader._sole_bodies[1], :3] = [50.0, 0.0, 0.0]  # the summed-contacts path
+    mujoco.mj_step(scene.model, data)
+    np.testing.assert_allclose(reader.sole_normal_forces(data), reader.sole_wrenches(data)[:, 2], atol=1e-9)
+
+
 def test_a_push_on_a_foot_is_no_contact_force(spec: RobotSpec) -> None:
     """MuJoCo's cfrc_ext holds the force applied to a body besides its contacts: read as it was,
     a 50 N push on a foot (or the viewer's drag) came out as 50 N of sole wrench."""
