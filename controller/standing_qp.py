@@ -194,24 +194,29 @@ class StandingQP:
 
     def release_sole(self, name: str, q: np.ndarray) -> None:
         """Take sole ``name`` out of the contacts and put its foot back down where it was: a frame
-        task (:attr:`StandingGains.sole_hold_weight` and gains) to the sole's ground point below
-        its position at configuration ``q``, level, at its heading. For a sole the robot has
+        task (:attr:`StandingGains.sole_hold_weight` and gains) to the point below its position
+        at configuration ``q`` at the height of the other sole's lowest corner, level, at its
+        heading. For a sole the robot has
         lifted: held as a contact, the QP puts on it a force the ground does not give, and the
         torques meant to bear it swing the leg (seen: a Talos foot flung 0.86 m up in 0.3 s after
         an arm push unloaded it). The support (the CoM reference, the ZMP's box) stays the two
         soles': a standing robot rocked onto one foot is brought back onto both. The last sole is
         kept."""
-        if name not in self._sole_contacts:
-            raise InvalidConfigError(f"no sole {name!r}; soles: {', '.join(self._sole_contacts)}", "sole")
         if name in self.released:
             raise InvalidConfigError(f"sole {name!r} is already released", "sole")
-        q = self._configuration(q, "q")
+        lowest = self._lowest_corners_z(name, q)  # checks the name and q
+        # The ground is where the other sole stands in q, as sole_clearance_m reads it (not the
+        # support's height at the last reset: an estimated base drifts, and the foot held over
+        # the ground by the drift would never land).
+        ground_z = min(z for sole, z in lowest.items() if sole != name)
+        task = self._hold_tasks[name]
+        if any(t.name == task.name for t in self.formulation.tasks):
+            raise InvalidConfigError(f"a task named {task.name!r} is already in the formulation", "task")
         self.remove_contact(name)  # refuses the last sole in contact
-        pin.framesForwardKinematics(self.model, self.data, q)
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
         placement = self.data.oMf[self._sole_contacts[name].frame_id]
         yaw = float(np.arctan2(placement.rotation[1, 0], placement.rotation[0, 0]))
-        task = self._hold_tasks[name]
-        task.position_ref = np.array([*placement.translation[:2], float(self.com_task.ground_z_m)])
+        task.position_ref = np.array([*placement.translation[:2], ground_z])
         c, s = np.cos(yaw), np.sin(yaw)
         task.rotation_ref = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         task.velocity_ref = np.zeros(3)
@@ -248,6 +253,11 @@ class StandingQP:
         """How far [m] the lowest corner of sole ``name`` is above the lowest corner of the other
         soles at configuration ``q``: 0 for soles flat on one floor, and read off the soles
         alone (a drift of the estimated base height does not move it)."""
+        lowest = self._lowest_corners_z(name, q)
+        return lowest[name] - min(z for sole, z in lowest.items() if sole != name)
+
+    def _lowest_corners_z(self, name: str, q: np.ndarray) -> dict[str, float]:
+        """Each sole's lowest corner's height [m] at configuration ``q`` (``name`` checked)."""
         if name not in self._sole_contacts:
             raise InvalidConfigError(f"no sole {name!r}; soles: {', '.join(self._sole_contacts)}", "sole")
         model, data = self.model, self._clearance_data
@@ -257,12 +267,12 @@ class StandingQP:
             placement = pin.updateFramePlacement(model, data, contact.frame_id)
             corners = [placement.rotation[2, :2] @ (x, y) for x, y in self.soles[sole].corners_local(0.0)]
             lowest[sole] = float(placement.translation[2]) + min(corners)
-        return lowest[name] - min(z for sole, z in lowest.items() if sole != name)
+        return lowest
 
     def warm_up_releases(self) -> None:
         """Set up the solver workspace of each single-support configuration now (one sole
         released), so that the tick that releases a sole does not pay for it."""
-        if self.released:
+        if self.released or len(self.formulation.contacts) != len(self._sole_contacts):
             raise InvalidConfigError("warm up with every sole in contact", "sole")
         f = self.formulation
         for name, task in self._hold_tasks.items():

@@ -48,7 +48,12 @@ def test_a_released_sole_is_put_back_down_and_restored(qp: StandingQP) -> None:
     pin.framesForwardKinematics(qp.model, qp.data, q0)
     at_q0 = qp.data.oMf[qp.model.getFrameId(LEFT)]
     np.testing.assert_allclose(hold.position_ref[:2], at_q0.translation[:2], atol=1e-9)
-    assert hold.position_ref[2] == pytest.approx(qp.com_task.ground_z_m)
+    # At the other sole's height where it was released (the robot 3 cm up: 3 cm up), not the
+    # support's at the last reset (an estimated base's drift would hold the foot off the ground).
+    pin.framesForwardKinematics(qp.model, qp.data, lifted)
+    right_z = qp.data.oMf[qp.model.getFrameId(RIGHT)].translation[2]
+    assert hold.position_ref[2] == pytest.approx(right_z, abs=5e-4)
+    assert hold.position_ref[2] == pytest.approx(qp.com_task.ground_z_m + 0.03, abs=5e-4)
     np.testing.assert_allclose(hold.rotation_ref[2], [0.0, 0.0, 1.0], atol=1e-12)
     # The support stays both soles': a robot rocked onto one foot is brought back onto both.
     np.testing.assert_array_equal(qp.support_box, box)
