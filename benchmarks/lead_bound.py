@@ -41,7 +41,8 @@ from safety_monitor.runtime.predictor_files import load_predictor
 
 def decided_times_s(dataset: Dataset) -> dict[int, tuple[str, float]]:
     """Per episode index: the deciding fault's kind and the earliest time its fall is knowable."""
-    protocol = FaultProtocol(**dataset.info["protocol"])  # type: ignore[arg-type]
+    # A set made before the sole release records none: it was made without.
+    protocol = FaultProtocol(**{"sole_release": False, **dataset.info["protocol"]})  # type: ignore[arg-type]
     out: dict[int, tuple[str, float]] = {}
     for meta in dataset.episodes:
         kinds, starts, forces = _last(meta, "fault_kinds"), _last(meta, "fault_times_s"), _last(meta, "fault_forces_n")

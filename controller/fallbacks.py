@@ -114,6 +114,9 @@ class RecoverFallback:
     def engage(self, tick: Tick, alarm: Alarm) -> None:
         self.controller.reset(self._q_ref)  # both soles in contact again
         self.sole_release.reset()
+        # A sole the loop's QP had released, still up: released at once, not planned on for
+        # release_s first.
+        self.sole_release.release_lifted(tick)
         self._height_ref_m = float(self.controller.com_ref[2])
         self.guard.reset(self._q_ref)
         self.engaged_s = tick.time_s

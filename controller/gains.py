@@ -49,7 +49,7 @@ class StandingGains:
     joint_limit_braking_radps2: the deceleration those bounds brake a joint with [rad/s^2].
     sole_hold_weight, sole_hold_kp, sole_hold_kd: the task that holds a released sole's foot
         where it was (:meth:`~controller.standing_qp.StandingQP.release_sole`): weight and PD
-        [1/s^2], [1/s] (the stepping controller's swing-foot values).
+        [1/s^2], [1/s] (the stepping controller's default swing-foot values, its Talos ones).
     """
 
     rate_hz: float = 500.0

@@ -75,7 +75,8 @@ class SoleRelease:
     """Loop plugin: releases and restores ``controller``'s soles from the measured loads.
 
     ``releases`` and ``restores`` count the switches since construction; ``skipped`` the ticks
-    whose configuration was not finite when a switch was due (judged again on the next). Give it
+    whose configuration was not finite when it was needed (a sole's height; judged again on the
+    next tick). Give it
     the loop's own controller; it sets that controller's single-support workspaces up when built.
     """
 
@@ -135,6 +136,23 @@ class SoleRelease:
             else:
                 self._since.pop(name, None)
                 self._next_height_s.pop(name, None)
+
+    def release_lifted(self, tick: Tick) -> None:
+        """Release at once, without waiting ``release_s``, a sole that is unloaded and lifted on
+        this tick (the other bearing weight): for a controller that takes over from another
+        whose QP had already released it (the recover fallback's, on engaging)."""
+        loads = tick.sole_normal_forces().tolist()
+        controller, c = self.controller, self.config
+        for k, name in enumerate(self._order):
+            if (
+                not controller.released
+                and loads[k] < self._unloaded_n
+                and loads[1 - k] >= self._loaded_n
+                and self._finite(tick.q)
+                and controller.sole_clearance_m(name, tick.q) > c.lifted_m
+            ):
+                controller.release_sole(name, tick.q)
+                self.releases += 1
 
     def _height_due(self, name: str, tick: Tick) -> bool:
         """Whether sole ``name``'s height is to be worked out on this tick (and tick.q can be)."""

@@ -382,6 +382,7 @@ def _generate(args: argparse.Namespace) -> int:
         shard_size=args.shard_size,
         directions=args.directions,
         state=args.state,
+        protocol_overrides={"sole_release": False} if args.no_sole_release else {},
     )
     summary = generate(
         request, workers=args.workers, executor=args.executor, address=args.address, progress=not args.quiet
@@ -808,6 +809,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="omni: every azimuth and pushed link; sagittal: forward on the torso (the paper's Table I)",
     )
     p.add_argument("--shard-size", type=int, default=20, help="episodes per Parquet shard")
+    p.add_argument(
+        "--no-sole-release",
+        action="store_true",
+        help="the standing QP without its sole release (how the data sets made before 2026-12-24 were made)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(
         interrupt_hint="; the finished shards are kept: run the same command again to resume", func=_generate

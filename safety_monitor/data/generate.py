@@ -237,7 +237,11 @@ def generate(
     request_path = meta / "request.json"
     payload = json.dumps(request.to_json(), indent=2, sort_keys=True)
     episodes = request.episodes()  # every draw checked before the folder is claimed
-    if request_path.is_file() and request_path.read_text() != payload:
+    if (
+        request_path.is_file()
+        and request_path.read_text() != payload
+        and not _same_but_unrecorded_release(request_path, request.to_json())
+    ):
         _refuse_other_request(out, request_path, request.to_json())
     write_atomic_bytes(request_path, payload.encode())
 
@@ -346,6 +350,22 @@ def _recorded_digests(meta: Path) -> dict[str, str]:
     return {}
 
 
+def _same_but_unrecorded_release(request_path: Path, wanted: dict[str, object]) -> bool:
+    """Whether the request on disk is ``wanted`` but for a ``protocol.sole_release`` it does not
+    record, ``wanted`` asking for none: a set begun before the sole release, resumed without it."""
+    try:
+        found = json.loads(request_path.read_text())
+    except (OSError, ValueError):
+        return False
+    protocol = wanted.get("protocol")
+    if not isinstance(found, dict) or not isinstance(found.get("protocol"), dict) or not isinstance(protocol, dict):
+        return False
+    if "sole_release" in found["protocol"] or protocol.get("sole_release") is not False:
+        return False
+    as_json = json.loads(json.dumps(wanted))  # tuples as lists, as the file has them
+    return {**found, "protocol": {**found["protocol"], "sole_release": False}} == as_json
+
+
 def _refuse_other_request(out: Path, request_path: Path, wanted: dict[str, object]) -> None:
     """Refuse to finish a data set begun by another request, saying which field differs (a
     version first: the shards made by another version may not be the ones this one makes)."""
@@ -355,6 +375,7 @@ def _refuse_other_request(out: Path, request_path: Path, wanted: dict[str, objec
         found = None
     if not isinstance(found, dict):
         raise InvalidConfigError(f"{request_path} cannot be read: choose another --out", "out")
+    wanted = json.loads(json.dumps(wanted))  # tuples as lists, as the file has them
     for key in ("format_version", "library_version"):
         if found.get(key) != wanted[key]:
             begun = f"{key.replace('_', ' ')} {found[key]}" if key in found else f"a version that recorded no {key}"
@@ -364,6 +385,20 @@ def _refuse_other_request(out: Path, request_path: Path, wanted: dict[str, objec
                 "out",
             )
     differ = sorted(k for k in set(found) | set(wanted) if found.get(k) != wanted.get(k))
+    found_protocol, wanted_protocol = found.get("protocol"), wanted.get("protocol")
+    if isinstance(found_protocol, dict) and isinstance(wanted_protocol, dict):
+        differ = [k for k in differ if k != "protocol"] + [
+            f"protocol.{k}"
+            for k in sorted(set(found_protocol) | set(wanted_protocol))
+            if found_protocol.get(k) != wanted_protocol.get(k)
+        ]
+        if "sole_release" not in found_protocol and wanted_protocol.get("sole_release"):
+            raise InvalidConfigError(
+                f"{out} was begun before the standing controller's sole release (its request records no "
+                f"protocol.sole_release; {', '.join(differ)} differ): finish it with generate --no-sole-release "
+                "(protocol_overrides={'sole_release': False}) or generate it again into another --out",
+                "out",
+            )
     raise InvalidConfigError(
         f"{out} holds a dataset of another request (its {', '.join(differ)} differ); choose another --out", "out"
     )

@@ -142,6 +142,8 @@ class FaultProtocol:
         if not self.sample_rate_hz <= 1000:
             rate = self.sample_rate_hz
             raise InvalidConfigError(f"sample_rate_hz must be at most 1000 Hz, got {rate}", "sample_rate_hz")
+        if isinstance(self.sole_release, np.bool_):
+            object.__setattr__(self, "sole_release", bool(self.sole_release))
         if not isinstance(self.sole_release, bool):
             raise InvalidConfigError(f"sole_release must be True or False, got {self.sole_release!r}", "sole_release")
         if self.body is not None and not isinstance(self.body, str):

@@ -173,7 +173,9 @@ def test_plugin_releases_a_lifted_unloaded_sole_and_restores_it() -> None:
     plugin.on_tick(_tick(1.102, up, nv, 120.0, 800.0))
     assert qp.released == []  # loaded again
     assert (plugin.releases, plugin.restores) == (1, 1)
-    for k in range(6):
+    plugin.on_tick(_tick(1.2, up, nv, 0.0, 800.0))
+    assert qp.released == []  # unloaded again: it waits its 10 ms again
+    for k in range(1, 6):
         plugin.on_tick(_tick(1.2 + 0.002 * k, up, nv, 0.0, 800.0))
     assert qp.released == [LEFT]
     down = _rolled(q0, np.radians(0.5))
@@ -185,6 +187,7 @@ def test_plugin_releases_a_lifted_unloaded_sole_and_restores_it() -> None:
     for k in range(50):
         plugin.on_tick(_tick(2.0 + 0.002 * k, q0, nv, 0.0, 800.0))
     assert qp.released == []
+    assert (plugin.releases, plugin.restores) == (2, 2)  # not released and restored tick after tick
     # One whose load comes back within release_s is never released.
     plugin.on_tick(_tick(2.998, q0, nv, 400.0, 400.0))
     plugin.on_tick(_tick(3.000, up, nv, 5.0, 800.0))
@@ -192,9 +195,11 @@ def test_plugin_releases_a_lifted_unloaded_sole_and_restores_it() -> None:
     plugin.on_tick(_tick(3.012, up, nv, 5.0, 800.0))
     plugin.on_tick(_tick(3.020, up, nv, 5.0, 800.0))
     assert qp.released == []  # 8 ms since it unloaded again
-    # Both soles unloaded (in the air, lying down): nothing is released.
+    # Both soles unloaded (in the air, lying down), or the other carrying under 10 % of the
+    # weight: nothing is released.
     for k in range(10):
         plugin.on_tick(_tick(4.0 + 0.002 * k, up, nv, 1.0, 1.0))
+        plugin.on_tick(_tick(4.0 + 0.002 * k + 0.001, up, nv, 1.0, 50.0))
     assert qp.released == []
     plugin.on_tick(_tick(5.000, up, nv, 0.0, 800.0))
     plugin.reset()  # the timer goes with the episode
@@ -303,3 +308,118 @@ def test_recheck_s_spaces_the_kinematics_out() -> None:
     up = _rolled(q0, np.radians(3.0))
     spaced.on_tick(_tick(2.040, up, qp.nv, 0.0, 800.0))
     assert qp.released == [LEFT]  # the check due at 40 ms finds it lifted
+
+
+def test_the_data_path_carries_the_flag(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The protocol's flag reaches run_pushes; bad flags are refused by name."""
+    from safety_monitor.data import episode as episode_module
+    from safety_monitor.data.protocol import calibrated_protocol, draw_episode
+    from safety_monitor.data.runner import run_pushes
+
+    protocol = calibrated_protocol(TALOS, sole_release=np.True_)
+    assert protocol.sole_release is True  # a NumPy bool taken as Python's (the protocol is JSON)
+    assert protocol.to_json()["sole_release"] is True
+    for bad in ("yes", 1, None):
+        with pytest.raises(InvalidConfigError) as info:
+            calibrated_protocol(TALOS, sole_release=bad)
+        assert info.value.field == "sole_release"
+    with pytest.raises(InvalidConfigError) as info:
+        run_pushes(TALOS, [Push("abrupt", 1.0, 10.0)], sole_release="no")  # type: ignore[arg-type]
+    assert info.value.field == "sole_release"
+
+    seen: list[bool] = []
+
+    class StopError(Exception):
+        pass
+
+    def fake_run_pushes(*args: object, sole_release: bool, **kwargs: object) -> None:
+        seen.append(sole_release)
+        raise StopError
+
+    monkeypatch.setattr(episode_module, "run_pushes", fake_run_pushes)
+    for flag in (True, False):
+        without = calibrated_protocol(TALOS, sole_release=flag)
+        with pytest.raises(StopError):
+            episode_module.simulate_episode("talos", without, draw_episode(without, "abrupt", 0, 5, "nominal", "true"))
+    assert seen == [True, False]
+
+
+def _turned(q0: np.ndarray, yaw_rad: float, roll_rad: float) -> np.ndarray:
+    """q0 with the base turned by yaw then rolled (about its own x axis)."""
+    q = q0.copy()
+    rotation = pin.utils.rpyToMatrix(roll_rad, 0.0, yaw_rad)
+    q[3:7] = pin.Quaternion(rotation).coeffs()  # x, y, z, w
+    return q
+
+
+def test_the_right_sole_and_a_yawed_tilted_foot() -> None:
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    plugin = SoleRelease(qp)
+    nv = qp.nv
+    down_left = _turned(q0, np.radians(30.0), np.radians(-3.0))  # the right sole up, the base yawed
+    assert qp.sole_clearance_m(RIGHT, down_left) > 0.008
+    for k in range(6):
+        plugin.on_tick(_tick(1.0 + 0.002 * k, down_left, nv, 800.0, 0.0))
+    assert qp.released == [RIGHT]
+    hold = next(t for t in qp.formulation.tasks if t.name == f"hold {RIGHT}")
+    pin.framesForwardKinematics(qp.model, qp.data, q0)
+    standing = qp.data.oMf[qp.model.getFrameId(RIGHT)].rotation
+    yaw = np.radians(30.0) + np.arctan2(standing[1, 0], standing[0, 0])
+    expected = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
+    np.testing.assert_allclose(hold.rotation_ref, expected, atol=1e-9)  # level, at the sole's heading
+    # With the right sole released, the left one unloaded and up: no release of the last sole
+    # (it raised), and the right one, loaded again, restored.
+    up_left = _turned(q0, 0.0, np.radians(3.0))
+    plugin.on_tick(_tick(1.1, up_left, nv, 0.0, 800.0))
+    assert qp.released == []
+    assert [c.name for c in qp.formulation.contacts] == [LEFT, RIGHT]
+
+
+def test_a_foot_on_its_edge_is_not_lifted() -> None:
+    """The lowest corner decides: a foot turned 20 deg on its ankle has its frame 6.5 mm up and a
+    corner 16 mm under the other sole; it is on the ground (released, a G1 fell)."""
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    plugin = SoleRelease(qp)
+    edge = q0.copy()
+    edge[12] += np.radians(20.0)  # leg_left_6_joint, the left ankle's roll
+    pin.framesForwardKinematics(qp.model, qp.data, q0)
+    origin_before = qp.data.oMf[qp.model.getFrameId(LEFT)].translation[2]
+    pin.framesForwardKinematics(qp.model, qp.data, edge)
+    assert qp.data.oMf[qp.model.getFrameId(LEFT)].translation[2] - origin_before > 0.005
+    assert qp.sole_clearance_m(LEFT, edge) < -0.01
+    for k in range(10):
+        plugin.on_tick(_tick(1.0 + 0.002 * k, edge, qp.nv, 0.0, 800.0))
+    assert qp.released == []
+
+
+def test_the_support_after_a_restore_and_a_reset() -> None:
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    box = qp.support_box.copy()
+    qp.release_sole(LEFT, _rolled(q0, np.radians(3.0)))
+    moved = q0.copy()
+    moved[0] += 0.05  # the robot 5 cm forward when the sole lands: the support goes with it
+    qp.restore_sole(LEFT, moved)
+    np.testing.assert_allclose(qp.support_box, box + np.array([0.05, 0.0]), atol=1e-9)
+    qp.release_sole(LEFT, _rolled(q0, np.radians(3.0)))
+    qp.reset(q0)  # both soles again before the support is taken: both soles' box
+    np.testing.assert_allclose(qp.support_box, box, atol=1e-12)
+
+
+def test_the_recover_fallback_starts_from_the_loops_release() -> None:
+    from controller.fallbacks import RecoverFallback
+    from controller.plugins import Alarm
+
+    fallback = RecoverFallback(TALOS)
+    q0 = standing_configuration(TALOS, fallback.controller.model)
+    up = _rolled(q0, np.radians(3.0))
+    nv = fallback.controller.nv
+    fallback.command(_tick(0.99, q0, nv, 0.0, 800.0))  # a timer started before engaging
+    fallback.engage(_tick(1.0, q0, nv, 400.0, 400.0), Alarm(1.0, "test", "test"))
+    fallback.command(_tick(1.002, up, nv, 0.0, 800.0))
+    assert fallback.controller.released == []  # the timer went with the engagement
+    # Engaged with a sole already up and unloaded (the loop's QP had released it): at once.
+    fallback.engage(_tick(2.0, up, nv, 0.0, 800.0), Alarm(2.0, "test", "test"))
+    assert fallback.controller.released == [LEFT]

@@ -182,6 +182,34 @@ def test_a_set_begun_by_another_library_version_is_not_finished_by_this_one(refe
     assert not (out / "data" / "shard-00001.parquet").exists()
 
 
+def test_the_request_records_the_sole_release_and_an_older_set_is_finished_without(
+    reference: Path, tmp_path: Path
+) -> None:
+    """A set begun before the standing controller's sole release (its request records none) is
+    refused naming it and the option, and finished without it when asked."""
+    request = json.loads((reference / "meta" / "request.json").read_text())
+    assert request["protocol"]["sole_release"] is True
+    out = tmp_path / "before-release"
+    shutil.copytree(reference, out)
+    (out / "meta" / "info.json").unlink()
+    (out / "data" / "shard-00001.parquet").unlink()
+    del request["protocol"]["sole_release"]
+    (out / "meta" / "request.json").write_text(json.dumps(request, indent=2, sort_keys=True))
+    refusal = r"before the standing controller's sole release.*--no-sole-release"
+    with pytest.raises(InvalidConfigError, match=refusal) as err:
+        generate(_request(out), workers=1, progress=False)
+    assert err.value.field == "out"
+    assert "protocol.sole_release" in str(err.value)
+    assert not (out / "data" / "shard-00001.parquet").exists()
+    # Asked without it, it is finished.
+    summary = generate(_request(out, protocol_overrides={**FAST, "sole_release": False}), workers=1, progress=False)
+    assert summary.shards_simulated == 1
+    assert json.loads((out / "meta" / "request.json").read_text())["protocol"]["sole_release"] is False
+    # A seed of another request is still named by its field.
+    with pytest.raises(InvalidConfigError, match=r"seed differ"):
+        generate(_request(out, seed=12, protocol_overrides={**FAST, "sole_release": False}), workers=1, progress=False)
+
+
 def test_a_shard_modified_after_generation_is_simulated_again_on_a_rerun(reference: Path, tmp_path: Path) -> None:
     out = tmp_path / "modified"
     shutil.copytree(reference, out)
