@@ -374,6 +374,11 @@ def test_the_right_sole_and_a_yawed_tilted_foot() -> None:
     plugin.on_tick(_tick(1.1, up_left, nv, 0.0, 800.0))
     assert qp.released == []
     assert [c.name for c in qp.formulation.contacts] == [LEFT, RIGHT]
+    # The same with no wait at all: the left sole is judged before the right one is restored.
+    eager = SoleRelease(qp, SoleReleaseConfig(release_s=0.0))
+    qp.release_sole(RIGHT, down_left)
+    eager.on_tick(_tick(1.2, up_left, nv, 0.0, 800.0))
+    assert qp.released == []
 
 
 def test_a_foot_on_its_edge_is_not_lifted() -> None:
