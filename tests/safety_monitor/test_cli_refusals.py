@@ -185,3 +185,24 @@ def test_two_sets_that_report_under_one_name_are_refused(
     shutil.copytree(small_dataset, copy)
     assert main(["evaluate", "--model", str(trained), "--data", str(small_dataset), "--data", str(copy)]) == 2
     assert "two evaluation sets are named 'abrupt+incipient (test)'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("flag", "expected"), [([], True), (["--no-sole-release"], False)])
+def test_generate_asks_for_the_sole_release_unless_told(
+    flag: list[str], expected: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from safety_monitor.data import generate as generate_module
+
+    seen = []
+
+    class StopError(Exception):
+        pass
+
+    def fake(request, **kwargs):  # type: ignore[no-untyped-def]
+        seen.append(request.protocol().sole_release)
+        raise StopError
+
+    monkeypatch.setattr(generate_module, "generate", fake)
+    with pytest.raises(StopError):
+        main(["generate", "--count", "abrupt=1", "--out", str(tmp_path / "d"), *flag])
+    assert seen == [expected]
