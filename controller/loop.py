@@ -26,6 +26,7 @@ from controller.backoff import FailureBackoff
 from controller.interface import Controller
 from controller.plugins import ActuatorModel, Alarm, Fallback, Plugin, SensorModel, StateSource, Tick
 from controller.posture_pd import PosturePD
+from controller.sole_release import SoleRelease
 from models.mujoco_adapter import MujocoStateReader
 from models.state import RobotState
 from robots.errors import InvalidConfigError, SimulationDivergedError
@@ -443,6 +444,15 @@ def _check_arguments(
                 f"loop's robot is {scene.spec.name!r}",
                 "plugins",
             )
+    # A sole release switches its own controller's contacts: another's (another loop's robot
+    # switched by this one's loads, this one's never), or two on one controller, is a wiring slip.
+    releases = [p for p in plugins if isinstance(p, SoleRelease)]
+    if any(p.controller is not controller for p in releases):
+        raise InvalidConfigError("a SoleRelease plugin is built on another controller than the loop's", "plugins")
+    if len(releases) > 1:
+        raise InvalidConfigError(
+            f"{len(releases)} SoleRelease plugins on the loop's controller: give it one", "plugins"
+        )
     if not (is_number(safe_damping_nms) and math.isfinite(safe_damping_nms) and safe_damping_nms >= 0):
         raise InvalidConfigError("safe_damping_nms must be a finite non-negative number [N m s]", "safe_damping_nms")
     fraction = backoff_below_com_fraction  # over 1: backs off even upright (a test's lever)

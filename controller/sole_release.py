@@ -54,16 +54,23 @@ class SoleReleaseConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)
-        if not 0 < self.unloaded_fraction < self.loaded_fraction < 1:
+        for name in ("unloaded_fraction", "loaded_fraction", "lifted_m", "landed_m", "release_s", "recheck_s"):
+            object.__setattr__(self, name, float(getattr(self, name)))  # NumPy floats as Python's
+        if not 0 < self.unloaded_fraction < 1:
             raise InvalidConfigError(
-                f"need 0 < unloaded_fraction < loaded_fraction < 1, got {self.unloaded_fraction:g} and "
-                f"{self.loaded_fraction:g}",
-                "unloaded_fraction",
+                f"unloaded_fraction must be in (0, 1), got {self.unloaded_fraction:g}", "unloaded_fraction"
             )
+        if not self.unloaded_fraction < self.loaded_fraction < 1:
+            raise InvalidConfigError(
+                f"loaded_fraction must be in (unloaded_fraction {self.unloaded_fraction:g}, 1), got "
+                f"{self.loaded_fraction:g}",
+                "loaded_fraction",
+            )
+        if not (math.isfinite(self.lifted_m) and self.lifted_m > 0):
+            raise InvalidConfigError(f"lifted_m must be finite and positive [m], got {self.lifted_m:g}", "lifted_m")
         if not (math.isfinite(self.landed_m) and 0 <= self.landed_m < self.lifted_m):
             raise InvalidConfigError(
-                f"need 0 <= landed_m < lifted_m, both finite [m], got {self.landed_m:g} and {self.lifted_m:g}",
-                "landed_m",
+                f"landed_m must be in [0, lifted_m {self.lifted_m:g}) [m], got {self.landed_m:g}", "landed_m"
             )
         if not (math.isfinite(self.recheck_s) and self.recheck_s >= 0):
             raise InvalidConfigError(f"recheck_s must be finite, not negative [s], got {self.recheck_s}", "recheck_s")
@@ -74,10 +81,13 @@ class SoleReleaseConfig:
 class SoleRelease:
     """Loop plugin: releases and restores ``controller``'s soles from the measured loads.
 
-    ``releases`` and ``restores`` count the switches since construction; ``skipped`` the ticks
-    whose configuration was not finite when it was needed (a sole's height; judged again on the
-    next tick). Give it
-    the loop's own controller; it sets that controller's single-support workspaces up when built.
+    ``releases`` and ``restores`` count this plugin's switches since construction (a reset of
+    the controller restores its soles uncounted: ``controller.released`` says which are
+    released); ``skipped`` the ticks whose configuration was not finite when it was needed (a
+    sole's height; judged again on the next tick). Give it the loop's own controller, one per
+    controller (the loop refuses another controller's and a second one); it sets that
+    controller's single-support workspaces up when built (setting ``controller.solver`` later
+    drops them: the first tick after a release then sets its workspace up).
     """
 
     name = "sole release"

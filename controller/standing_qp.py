@@ -271,7 +271,8 @@ class StandingQP:
 
     def warm_up_releases(self) -> None:
         """Set up the solver workspace of each single-support configuration now (one sole
-        released), so that the tick that releases a sole does not pay for it."""
+        released), so that the tick that releases a sole does not pay for its setup (it still
+        starts that workspace: about 1 ms on Talos with OSQP against 2.5-2.9 without)."""
         if self.released or len(self.formulation.contacts) != len(self._sole_contacts):
             raise InvalidConfigError("warm up with every sole in contact", "sole")
         f = self.formulation

@@ -194,6 +194,8 @@ def run_pushes(
         raise InvalidConfigError(f"duration must be finite and positive [s], got {duration_s}", "duration")
     rules = rules or RunRules()
     scene = build_scene(spec) if scene is None else scene
+    if isinstance(sole_release, np.bool_):
+        sole_release = bool(sole_release)
     if not isinstance(sole_release, bool):
         raise InvalidConfigError(f"sole_release must be True or False, got {sole_release!r}", "sole_release")
     controller = StandingQP(spec, gains_for(spec.name), solver=solver)

@@ -98,8 +98,9 @@ def test_release_refusals_name_the_sole(qp: StandingQP) -> None:
     ("fields", "field"),
     [
         ({"unloaded_fraction": 0.0}, "unloaded_fraction"),
-        ({"unloaded_fraction": 0.2, "loaded_fraction": 0.1}, "unloaded_fraction"),
-        ({"loaded_fraction": 1.0}, "unloaded_fraction"),
+        ({"unloaded_fraction": 0.2, "loaded_fraction": 0.1}, "loaded_fraction"),
+        ({"loaded_fraction": 1.0}, "loaded_fraction"),
+        ({"lifted_m": -0.005}, "lifted_m"),
         ({"release_s": -0.01}, "release_s"),
         ({"release_s": float("nan")}, "release_s"),
         ({"release_s": "0.01"}, "release_s"),
@@ -112,6 +113,26 @@ def test_config_refusals(fields: dict[str, object], field: str) -> None:
     with pytest.raises(InvalidConfigError) as info:
         SoleReleaseConfig(**fields)  # type: ignore[arg-type]
     assert info.value.field == field
+
+
+def test_config_takes_numpy_numbers_as_python_floats() -> None:
+    config = SoleReleaseConfig(lifted_m=np.float32(0.006), release_s=np.float64(0.02))  # type: ignore[arg-type]
+    assert type(config.lifted_m) is float and config.lifted_m == pytest.approx(0.006)
+    assert type(config.release_s) is float
+
+
+def test_the_loop_refuses_another_controllers_release_and_a_second_one() -> None:
+    from robots.scene import build_scene
+
+    mine, other = StandingQP(TALOS, gains_for("talos")), StandingQP(TALOS, gains_for("talos"))
+    scene = build_scene(TALOS)
+    with pytest.raises(InvalidConfigError, match="another controller") as info:
+        ControlLoop(scene, mine, plugins=[SoleRelease(other)])
+    assert info.value.field == "plugins"
+    with pytest.raises(InvalidConfigError, match="2 SoleRelease plugins") as info:
+        ControlLoop(scene, mine, plugins=[SoleRelease(mine), SoleRelease(mine)])
+    assert info.value.field == "plugins"
+    ControlLoop(scene, mine, plugins=[SoleRelease(mine)])
 
 
 def test_plugin_refuses_what_is_no_standing_qp() -> None:
@@ -326,6 +347,8 @@ def test_the_data_path_carries_the_flag(monkeypatch: pytest.MonkeyPatch) -> None
     with pytest.raises(InvalidConfigError) as info:
         run_pushes(TALOS, [Push("abrupt", 1.0, 10.0)], sole_release="no")  # type: ignore[arg-type]
     assert info.value.field == "sole_release"
+    run = run_pushes(TALOS, [Push("abrupt", 0.05, 10.0)], duration_s=0.05, sole_release=np.True_)  # type: ignore[arg-type]
+    assert any(isinstance(p, SoleRelease) for p in run.loop.plugins)
 
     seen: list[bool] = []
 
