@@ -83,8 +83,9 @@ class SoleRelease:
 
     ``releases`` and ``restores`` count this plugin's switches since construction (a reset of
     the controller restores its soles uncounted: ``controller.released`` says which are
-    released); ``skipped`` the ticks whose configuration was not finite when it was needed (a
-    sole's height; judged again on the next tick). Give it the loop's own controller, one per
+    released); ``skipped`` the ticks whose loads could not be read (``last_error`` says why)
+    or whose configuration was not finite when it was needed (a sole's height; judged again on
+    the next tick). Give it the loop's own controller, one per
     controller (the loop refuses another controller's and a second one); it sets that
     controller's single-support workspaces up when built (setting ``controller.solver`` later
     drops them: the first tick after a release then sets its workspace up).
@@ -109,6 +110,7 @@ class SoleRelease:
         self.releases = 0
         self.restores = 0
         self.skipped = 0
+        self.last_error: str | None = None
         controller.warm_up_releases()
 
     def reset(self) -> None:
@@ -117,7 +119,9 @@ class SoleRelease:
         self._next_height_s.clear()
 
     def on_tick(self, tick: Tick) -> None:
-        loads = tick.sole_normal_forces().tolist()
+        loads = self._loads(tick)
+        if loads is None:
+            return
         controller, c = self.controller, self.config
         for k, name in enumerate(self._order):
             load, other = loads[k], loads[1 - k]
@@ -151,7 +155,9 @@ class SoleRelease:
         """Release at once, without waiting ``release_s``, a sole that is unloaded and lifted on
         this tick (the other bearing weight): for a controller that takes over from another
         whose QP had already released it (the recover fallback's, on engaging)."""
-        loads = tick.sole_normal_forces().tolist()
+        loads = self._loads(tick)
+        if loads is None:
+            return
         controller, c = self.controller, self.config
         for k, name in enumerate(self._order):
             if (
@@ -170,6 +176,22 @@ class SoleRelease:
             return False
         self._next_height_s[name] = tick.time_s + self.config.recheck_s
         return True
+
+    def _loads(self, tick: Tick) -> list[float] | None:
+        """The tick's two sole loads [N], or None (counted in ``skipped``, the reason kept in
+        ``last_error``) when they cannot be read: inside the recover fallback's command a raise
+        would cost the tick its command."""
+        try:
+            loads = np.asarray(tick.sole_normal_forces(), dtype=float)
+        except Exception as exc:
+            self.skipped += 1
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            return None
+        if loads.shape != (2,):
+            self.skipped += 1
+            self.last_error = f"sole loads of shape {loads.shape}, not (2,)"
+            return None
+        return loads.tolist()
 
     def _finite(self, q: np.ndarray) -> bool:
         """Whether ``q`` can be given the kinematics (a NaN reading is skipped, not raised: the

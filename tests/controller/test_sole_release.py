@@ -451,3 +451,14 @@ def test_the_recover_fallback_starts_from_the_loops_release() -> None:
     # Engaged with a sole already up and unloaded (the loop's QP had released it): at once.
     fallback.engage(_tick(2.0, up, nv, 0.0, 800.0), Alarm(2.0, "test", "test"))
     assert fallback.controller.released == [LEFT]
+
+
+def test_loads_that_cannot_be_read_are_skipped_and_said() -> None:
+    """Inside the recover fallback's command a raise would cost the tick its command."""
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    plugin = SoleRelease(qp)
+    plugin.on_tick(Tick(1.0, q0, np.zeros(qp.nv), np.zeros(qp.nj), lambda: None))  # type: ignore[arg-type,return-value]
+    assert plugin.skipped == 1 and "AttributeError" in str(plugin.last_error)
+    plugin.on_tick(Tick(1.0, q0, np.zeros(qp.nv), np.zeros(qp.nj), lambda: None, lambda: np.zeros(3)))  # type: ignore[arg-type,return-value]
+    assert plugin.skipped == 2 and "(3,)" in str(plugin.last_error)
