@@ -109,7 +109,7 @@ def test_a_rate_picks_the_curves_threshold_and_a_model_without_one_the_fixed_thr
 
 
 def test_step_asks_each_shipped_model_for_its_robots_rate() -> None:
-    """Both shipped models carry a curve (Talos's added by `safety-monitor curve`): step's threshold
+    """Both shipped models carry a curve (since 2026-12-24 both from training): step's threshold
     on each is the curve's at its robot's rate, not the fixed one of a model without a curve."""
     from controller.step_fallback import STEP_CONFIGS
 
@@ -119,7 +119,7 @@ def test_step_asks_each_shipped_model_for_its_robots_rate() -> None:
     assert rate is not None
     assert fallback_alarm_threshold("step", G1, g1) == g1.threshold_at_fpr(rate) < g1.threshold
     talos = load_predictor(pretrained_dir("talos"))
-    assert talos.false_alarm_curve is not None and talos.training["false_alarm_curve_added"] is True
+    assert talos.false_alarm_curve is not None
     talos_rate = STEP_CONFIGS["talos"].alarm_fpr
     assert talos_rate is not None
     assert fallback_alarm_threshold("step", TALOS, talos) == talos.threshold_at_fpr(talos_rate) < talos.threshold
