@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.config_checks import check_field_types
+from controller.config_checks import check_field_types, check_non_negative
 from controller.plugins import Tick
 from controller.standing_qp import StandingQP
 from models.capture_point import GRAVITY_MPS2
@@ -66,16 +66,14 @@ class SoleReleaseConfig:
                 f"{self.loaded_fraction:g}",
                 "loaded_fraction",
             )
-        if not (math.isfinite(self.lifted_m) and self.lifted_m > 0):
-            raise InvalidConfigError(f"lifted_m must be finite and positive [m], got {self.lifted_m:g}", "lifted_m")
-        if not (math.isfinite(self.landed_m) and 0 <= self.landed_m < self.lifted_m):
+        # Finite already (check_field_types).
+        if not self.lifted_m > 0:
+            raise InvalidConfigError(f"lifted_m must be positive [m], got {self.lifted_m:g}", "lifted_m")
+        if not 0 <= self.landed_m < self.lifted_m:
             raise InvalidConfigError(
                 f"landed_m must be in [0, lifted_m {self.lifted_m:g}) [m], got {self.landed_m:g}", "landed_m"
             )
-        if not (math.isfinite(self.recheck_s) and self.recheck_s >= 0):
-            raise InvalidConfigError(f"recheck_s must be finite, not negative [s], got {self.recheck_s}", "recheck_s")
-        if not (math.isfinite(self.release_s) and self.release_s >= 0):
-            raise InvalidConfigError(f"release_s must be finite, not negative [s], got {self.release_s}", "release_s")
+        check_non_negative(self, ("recheck_s", "release_s"))
 
 
 class SoleRelease:
@@ -124,7 +122,7 @@ class SoleRelease:
             return
         controller, c = self.controller, self.config
         for k, name in enumerate(self._order):
-            load, other = loads[k], loads[1 - k]
+            load = loads[k]
             if name in controller.released:
                 if load > self._loaded_n or (
                     self._height_due(name, tick) and controller.sole_clearance_m(name, tick.q) < c.landed_m
@@ -135,7 +133,7 @@ class SoleRelease:
                     self._next_height_s.pop(name, None)
                     self.restores += 1
                 continue
-            if load < self._unloaded_n and other >= self._loaded_n and not controller.released:
+            if self._unloaded_beside_loaded(k, loads):
                 since = self._since.setdefault(name, tick.time_s)
                 # The kinematics only for a sole unloaded long enough, every recheck_s at most.
                 if (
@@ -161,14 +159,17 @@ class SoleRelease:
         controller, c = self.controller, self.config
         for k, name in enumerate(self._order):
             if (
-                not controller.released
-                and loads[k] < self._unloaded_n
-                and loads[1 - k] >= self._loaded_n
+                self._unloaded_beside_loaded(k, loads)
                 and self._finite(tick.q)
                 and controller.sole_clearance_m(name, tick.q) > c.lifted_m
             ):
                 controller.release_sole(name, tick.q)
                 self.releases += 1
+
+    def _unloaded_beside_loaded(self, k: int, loads: list[float]) -> bool:
+        """Whether sole ``k`` may be released on its loads: unloaded, the other bearing weight,
+        no sole released yet (the last one is kept)."""
+        return not self.controller.released and loads[k] < self._unloaded_n and loads[1 - k] >= self._loaded_n
 
     def _height_due(self, name: str, tick: Tick) -> bool:
         """Whether sole ``name``'s height is to be worked out on this tick (and tick.q can be)."""

@@ -213,8 +213,7 @@ class StandingQP:
         if any(t.name == task.name for t in self.formulation.tasks):
             raise InvalidConfigError(f"a task named {task.name!r} is already in the formulation", "task")
         self.remove_contact(name)  # refuses the last sole in contact
-        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
-        placement = self.data.oMf[self._sole_contacts[name].frame_id]
+        placement = self._clearance_data.oMf[self._sole_contacts[name].frame_id]  # at q, just worked out
         yaw = float(np.arctan2(placement.rotation[1, 0], placement.rotation[0, 0]))
         task.position_ref = np.array([*placement.translation[:2], ground_z])
         c, s = np.cos(yaw), np.sin(yaw)
