@@ -464,6 +464,10 @@ def _train(args: argparse.Namespace) -> int:
         lead_filters=args.lead_filters,
         lead_hidden=args.lead_hidden,
         lead_members=args.lead_members,
+        regressor_filters=args.regressor_filters,
+        regressor_hidden=args.regressor_hidden,
+        regressor_members=args.regressor_members,
+        regressor_schedule=args.regressor_schedule,
         subtract_initial=args.subtract_initial,
         feature_set=args.features or (init.feature_set if init else "omni"),
         classifier_frame=args.classifier_frame or (init.classifier_frame if init else "midsole"),
@@ -833,12 +837,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs (default: 8)")
     p.add_argument("--lead-time-epochs", type=int, default=60, help="lead-time classifier epochs (default: 60)")
-    p.add_argument("--regressor-epochs", type=int, default=120, help="lead-time regressor epochs (default: 120)")
+    p.add_argument("--regressor-epochs", type=int, default=400, help="lead-time regressor epochs (default: 400)")
     p.add_argument("--filters", type=int, default=8, help="critical fault classifier filters")
     p.add_argument("--hidden", type=int, default=32, help="critical fault classifier hidden units")
-    p.add_argument("--lead-filters", type=int, default=16, help="lead-time classifier and regressor filters")
-    p.add_argument("--lead-hidden", type=int, default=64, help="their hidden layer width")
-    p.add_argument("--lead-members", type=int, default=3, help="CNNs averaged in each of them (an ensemble)")
+    p.add_argument("--lead-filters", type=int, default=16, help="lead-time classifier filters")
+    p.add_argument("--lead-hidden", type=int, default=64, help="its hidden layer width")
+    p.add_argument("--lead-members", type=int, default=3, help="CNNs averaged in it (an ensemble)")
+    p.add_argument("--regressor-filters", type=int, default=48, help="lead-time regressor filters")
+    p.add_argument("--regressor-hidden", type=int, default=192, help="its hidden layer width")
+    p.add_argument("--regressor-members", type=int, default=3, help="CNNs averaged in it (an ensemble)")
+    p.add_argument(
+        "--regressor-schedule",
+        choices=("constant", "cosine"),  # learning.train.SCHEDULES (not imported: it brings torch)
+        default="cosine",
+        help="its learning rate kept or annealed to 0 over its epochs (default: cosine)",
+    )
     p.add_argument("--subtract-initial", action="store_true", help="subtract each episode's first sample")
     p.add_argument(
         "--features",

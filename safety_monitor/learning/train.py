@@ -41,6 +41,8 @@ from safety_monitor.runtime.numpy_cnn import NumpyCnn, fault_probability, merge_
 from safety_monitor.runtime.predictor import FALSE_ALARM_LEVELS, FallPredictor, FalseAlarmCurve, lead_time_class
 from safety_monitor.runtime.scaler import MinMaxScaler
 
+SCHEDULES = ("constant", "cosine")  # the regressor's learning rate over its epochs
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -49,22 +51,32 @@ class TrainConfig:
     val_fraction: float = 0.2
     classifier_epochs: int = 8
     lead_time_epochs: int = 60
-    regressor_epochs: int = 120
+    regressor_epochs: int = 400
     batch_size: int = 256
     learning_rate: float = 1e-3
     filters: int = 8
     hidden: int = 32
-    # Lead-time classifier and regressor members: twice the paper's width; with unweighted classes and
+    # Lead-time classifier members: twice the paper's width; with unweighted classes and
     # the interval offsets tuned on validation this met >= 0.95 on [0,1] and (1,2] (8 filters /
     # 32 units with sqrt weights: 0.88-0.93 on (1,2]).
     lead_filters: int = 16
     lead_hidden: int = 64
     lead_class_weights: str = "none"  # none, sqrt or inverse class frequency
-    # Lead-time classifier and regressor: each an ensemble of this many CNNs from their own
-    # initial weights and batch orders, outputs averaged (saved as one CNN, see merge_members).
-    # Across seeds one regressor's max error on hardware-like data ranged 0.07-0.12 s.
+    # Lead-time classifier: an ensemble of this many CNNs from their own initial weights and batch
+    # orders, outputs averaged (saved as one CNN, see merge_members).
     lead_members: int = 3
     regressor_range_s: float = 1.0  # lead times the regressor is trained on: [0, this]
+    # The regressor: its own architecture, members and learning-rate schedule ("constant" or
+    # "cosine": annealed to 0 over its epochs). Measured on Talos's sets made with the sole release
+    # (docs/experiments.md, 2026-12-24): three 16-filter / 64-unit members at 120 constant-rate
+    # epochs had a max error of 0.10-0.17 s, as large on their own training windows (underfit);
+    # three 48 / 192 members at 400 cosine epochs a mean of 0.008-0.010 s against 0.014-0.015 s,
+    # 15 of 32 (set, sector) cells over 0.05 s against 29. It runs once per alarm (merged:
+    # 144 / 576, about 85 us against 23 us), never on the ticks before it.
+    regressor_filters: int = 48
+    regressor_hidden: int = 192
+    regressor_members: int = 3
+    regressor_schedule: str = "cosine"
     tune_interval_offsets: bool = True  # per-interval logit offsets chosen on validation windows
     regressor_loss: str = "mse"  # mse (the paper's), huber (0.1 s) or l1
     # Std of Gaussian noise on the lead-time classifier's scaled inputs in training (0: none).
@@ -114,6 +126,8 @@ class TrainConfig:
                 ) from exc
         if self.regressor_loss not in ("mse", "huber", "l1"):
             raise InvalidConfigError("regressor_loss must be mse, huber or l1", "regressor_loss")
+        if self.regressor_schedule not in SCHEDULES:
+            raise InvalidConfigError("regressor_schedule must be constant or cosine", "regressor_schedule")
         if self.lead_class_weights not in ("none", "sqrt", "inverse"):
             raise InvalidConfigError("lead_class_weights must be none, sqrt or inverse", "lead_class_weights")
 
@@ -132,6 +146,9 @@ class TrainConfig:
             ("lead_filters", 1),
             ("lead_hidden", 1),
             ("lead_members", 1),
+            ("regressor_filters", 1),
+            ("regressor_hidden", 1),
+            ("regressor_members", 1),
             ("threads", 1),
         ):
             value = getattr(self, name)
@@ -205,10 +222,13 @@ def _fit(
     on_epoch: object = None,
     noise: float = 0.0,
     bar: tqdm | None = None,
+    schedule: str = "constant",
 ) -> None:
     """Adam on mini-batches; ``noise``: std of Gaussian noise added to each batch's (scaled)
-    inputs, drawn from ``rng``; ``bar`` advances by one per epoch."""
+    inputs, drawn from ``rng``; ``bar`` advances by one per epoch; ``schedule``: the learning
+    rate kept (constant) or annealed from it to 0 along a half cosine over the epochs (cosine)."""
     optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
+    annealing = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, epochs) if schedule == "cosine" else None
     xt, yt = torch.from_numpy(x), torch.from_numpy(y)
     for epoch in range(epochs):
         net.train()
@@ -220,6 +240,8 @@ def _fit(
             loss = loss_fn(net(inputs), yt[batch])
             loss.backward()
             optimiser.step()
+        if annealing is not None:
+            annealing.step()
         if callable(on_epoch):
             on_epoch(epoch)
         if bar is not None:
@@ -237,22 +259,26 @@ def _ensemble(
     noise: float = 0.0,
     init: tuple[dict[str, np.ndarray], CnnConfig] | None = None,
     bar: tqdm | None = None,
+    members: int = 1,
+    schedule: str = "constant",
 ) -> tuple[dict[str, np.ndarray], CnnConfig]:
-    """``config.lead_members`` CNNs of architecture ``member``, each from its own initial weights
-    and batch order, merged into one CNN that averages them (see merge_members); returns its
-    parameters and architecture. ``init``: fine-tune these (parameters, architecture) instead,
-    as one network."""
+    """``members`` CNNs of architecture ``member``, each from its own initial weights and batch
+    order, merged into one CNN that averages them (see merge_members); returns its parameters
+    and architecture (one member: that CNN as trained). ``init``: fine-tune these (parameters,
+    architecture) instead, as one network."""
     if init is not None:
         net = Cnn1d.from_numpy(init[1], init[0])
-        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise, bar=bar)
+        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise, bar=bar, schedule=schedule)
         return net.parameters_numpy(), init[1]
-    members = []
-    for _ in range(config.lead_members):
+    trained = []
+    for _ in range(members):
         net = Cnn1d(member)
-        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise, bar=bar)
-        members.append(net.parameters_numpy())
-    k = config.lead_members
-    return merge_members(members), dataclasses.replace(member, filters=k * member.filters, hidden=k * member.hidden)
+        _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise, bar=bar, schedule=schedule)
+        trained.append(net.parameters_numpy())
+    if members == 1:
+        return trained[0], member
+    merged = dataclasses.replace(member, filters=members * member.filters, hidden=members * member.hidden)
+    return merge_members(trained), merged
 
 
 def trajectory_rates(
@@ -431,8 +457,8 @@ def train(
         ):
             if mine != theirs:
                 raise InvalidConfigError(f"the model to fine-tune has {name} {theirs!r}, this training {mine!r}", name)
-    members = 1 if init is not None else config.lead_members
-    epochs = 2 * config.classifier_epochs + members * (config.lead_time_epochs + config.regressor_epochs)
+    members = (1, 1) if init is not None else (config.lead_members, config.regressor_members)
+    epochs = 2 * config.classifier_epochs + members[0] * config.lead_time_epochs + members[1] * config.regressor_epochs
     bar = progress_bar(epochs, "train", "epoch", progress)
 
     def say(message: str) -> None:
@@ -625,11 +651,13 @@ def train(
         noise=config.lead_classifier_noise,
         init=None if init is None else (init.lead_time_classifier, init.lead_time_config),
         bar=bar,
+        members=config.lead_members,
     )
-    # regressor_range_s > 1 lets the regressor learn beyond [0, 1] s (measured: no better at 1.5 s).
+    # regressor_range_s > 1 lets the regressor learn beyond [0, 1] s (measured: no better at 1.5 s; on
+    # 2026-12-24's Talos sets worse, max 0.21-0.42 s against 0.11-0.17 s at 1 s).
     near = lead_w.lead_time_s <= config.regressor_range_s
     regressor_params, regressor_config = _ensemble(
-        CnnConfig(len(features.lead_time), WINDOW, config.lead_filters, 3, config.lead_hidden, 1),
+        CnnConfig(len(features.lead_time), WINDOW, config.regressor_filters, 3, config.regressor_hidden, 1),
         x_lead[near],
         lead_w.lead_time_s[near].astype(np.float32)[:, None],
         {"mse": nn.MSELoss(), "huber": nn.HuberLoss(delta=0.1), "l1": nn.L1Loss()}[config.regressor_loss],
@@ -638,6 +666,8 @@ def train(
         rng,
         init=None if init is None else (init.regressor, init.regressor_config),
         bar=bar,
+        members=config.regressor_members,
+        schedule=config.regressor_schedule,
     )
     say(
         f"lead-time components trained on {len(x_lead)} windows ({int(near.sum())} within 1 s); horizon {horizon:.2f} s"

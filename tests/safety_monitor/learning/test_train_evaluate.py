@@ -596,6 +596,10 @@ def test_a_train_config_takes_numpy_numbers_as_python_ones() -> None:
         ({"val_fraction": 1.5}, "val_fraction"),
         ({"val_fraction": float("nan")}, "val_fraction"),
         ({"lead_filters": 0}, "lead_filters"),
+        ({"regressor_filters": 0}, "regressor_filters"),
+        ({"regressor_hidden": 2.0}, "regressor_hidden"),
+        ({"regressor_members": 0}, "regressor_members"),
+        ({"regressor_schedule": "linear"}, "regressor_schedule"),
         ({"learning_rate": float("inf")}, "learning_rate"),
         ({"checkpoint_max_fpr": -1.0}, "checkpoint_max_fpr"),
         ({"batch_size": True}, "batch_size"),
@@ -635,3 +639,64 @@ def test_a_training_set_without_falls_is_refused_for_what_it_lacks(small_dataset
     with pytest.raises(InvalidConfigError, match="no falling") as refused:
         train(only_safe, dataclasses.replace(SMALL, test_count=2), log=None)
     assert refused.value.field == "data"
+
+
+def test_the_regressor_has_its_own_architecture_and_members(small_dataset: Path, trained: Path) -> None:
+    """The regressor is built as configured, apart from the lead-time classifier: one member is
+    saved as trained, several merged into one network as wide as all of them."""
+    import dataclasses
+
+    from tests.safety_monitor.conftest import SMALL
+
+    shipped_shape = load_predictor(trained)
+    assert (shipped_shape.regressor_config.filters, shipped_shape.regressor_config.hidden) == (
+        SMALL.regressor_filters,
+        SMALL.regressor_hidden,
+    )
+    config = dataclasses.replace(SMALL, regressor_filters=5, regressor_hidden=7, regressor_members=2)
+    model, _ = train(load_dataset(small_dataset), config, log=None)
+    assert (model.regressor_config.filters, model.regressor_config.hidden) == (10, 14)
+    assert model.regressor["conv.weight"].shape[0] == 10
+    lead = model.lead_time_config
+    assert (lead.filters, lead.hidden) == (
+        SMALL.lead_members * SMALL.lead_filters,
+        SMALL.lead_members * SMALL.lead_hidden,
+    )
+
+
+def test_the_cosine_schedule_anneals_the_learning_rate_to_nothing() -> None:
+    """Cosine: the first epoch at the configured rate (the same steps as constant), the last at
+    almost none (the weights barely move), where constant keeps moving them."""
+    from safety_monitor.learning.train import _fit
+
+    rng = np.random.default_rng(0)
+    x = rng.random((64, WINDOW, 3), dtype=np.float32)
+    y = rng.random((64, 1), dtype=np.float32)
+    config = TrainConfig(batch_size=16, learning_rate=1e-2, threads=1)
+    moved: dict[str, list[float]] = {}
+    first: dict[str, dict[str, torch.Tensor]] = {}
+    for schedule in ("constant", "cosine"):
+        torch.manual_seed(0)
+        net = Cnn1d(CnnConfig(features=3, filters=4, hidden=8, outputs=1))
+        before = [p.detach().clone() for p in net.parameters()]
+        steps: list[float] = []
+
+        def on_epoch(
+            epoch: int,
+            net: Cnn1d = net,
+            steps: list[float] = steps,
+            schedule: str = schedule,
+            before: list[torch.Tensor] = before,
+        ) -> None:
+            now = [p.detach().clone() for p in net.parameters()]
+            steps.append(float(sum((a - b).abs().sum() for a, b in zip(now, before, strict=True))))
+            before[:] = now
+            if epoch == 0:
+                first[schedule] = {k: v.clone() for k, v in net.state_dict().items()}
+
+        _fit(net, x, y, torch.nn.MSELoss(), 20, config, np.random.default_rng(1), on_epoch=on_epoch, schedule=schedule)
+        moved[schedule] = steps
+    for name, value in first["constant"].items():
+        assert torch.equal(value, first["cosine"][name]), name
+    assert moved["cosine"][-1] < 0.05 * moved["cosine"][0]
+    assert moved["constant"][-1] > 0.2 * moved["constant"][0]
