@@ -256,10 +256,11 @@ def _ensemble(
     epochs: int,
     config: TrainConfig,
     rng: np.random.Generator,
+    *,
+    members: int,
     noise: float = 0.0,
     init: tuple[dict[str, np.ndarray], CnnConfig] | None = None,
     bar: tqdm | None = None,
-    members: int = 1,
     schedule: str = "constant",
 ) -> tuple[dict[str, np.ndarray], CnnConfig]:
     """``members`` CNNs of architecture ``member``, each from its own initial weights and batch

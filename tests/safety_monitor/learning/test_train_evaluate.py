@@ -641,27 +641,60 @@ def test_a_training_set_without_falls_is_refused_for_what_it_lacks(small_dataset
     assert refused.value.field == "data"
 
 
-def test_the_regressor_has_its_own_architecture_and_members(small_dataset: Path, trained: Path) -> None:
-    """The regressor is built as configured, apart from the lead-time classifier: one member is
-    saved as trained, several merged into one network as wide as all of them."""
+def test_the_regressor_has_its_own_architecture_members_and_schedule(
+    small_dataset: Path, trained: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The regressor is built and trained as configured, apart from the lead-time classifier: its
+    members merged into one network as wide as all of them (one member saved as trained), its own
+    epochs and learning-rate schedule, the lead-time classifier's kept constant."""
     import dataclasses
 
+    import safety_monitor.learning.train as train_module
     from tests.safety_monitor.conftest import SMALL
 
-    shipped_shape = load_predictor(trained)
-    assert (shipped_shape.regressor_config.filters, shipped_shape.regressor_config.hidden) == (
-        SMALL.regressor_filters,
-        SMALL.regressor_hidden,
-    )
-    config = dataclasses.replace(SMALL, regressor_filters=5, regressor_hidden=7, regressor_members=2)
-    model, _ = train(load_dataset(small_dataset), config, log=None)
-    assert (model.regressor_config.filters, model.regressor_config.hidden) == (10, 14)
-    assert model.regressor["conv.weight"].shape[0] == 10
-    lead = model.lead_time_config
-    assert (lead.filters, lead.hidden) == (
-        SMALL.lead_members * SMALL.lead_filters,
-        SMALL.lead_members * SMALL.lead_hidden,
-    )
+    shipped = load_predictor(trained).regressor_config
+    k = SMALL.regressor_members
+    assert (shipped.filters, shipped.hidden) == (k * SMALL.regressor_filters, k * SMALL.regressor_hidden)
+    calls: list[tuple[int, int, str]] = []
+    fit = train_module._fit
+
+    def recording_fit(
+        net: Cnn1d, x: np.ndarray, y: np.ndarray, loss_fn: Any, epochs: int, *args: Any, **kw: Any
+    ) -> None:
+        outputs = net.fc2.out_features if isinstance(net, Cnn1d) else 0  # the logistic baseline: a Linear
+        calls.append((outputs, epochs, kw.get("schedule", "constant")))
+        fit(net, x, y, loss_fn, epochs, *args, **kw)
+
+    monkeypatch.setattr(train_module, "_fit", recording_fit)
+    for members, width in ((2, (10, 14)), (1, (5, 7))):
+        calls.clear()
+        config = dataclasses.replace(
+            SMALL,
+            regressor_filters=5,
+            regressor_hidden=7,
+            regressor_members=members,
+            regressor_epochs=2,
+            lead_members=2,
+        )
+        model, _ = train(load_dataset(small_dataset), config, log=None)
+        assert (model.regressor_config.filters, model.regressor_config.hidden) == width
+        assert model.regressor["conv.weight"].shape[0] == width[0]
+        lead = model.lead_time_config
+        assert (lead.filters, lead.hidden) == (2 * SMALL.lead_filters, 2 * SMALL.lead_hidden)
+        # Outputs and epochs tell the networks apart: 3 intervals; 1 lead time (2 epochs) or fault logit (3)
+        assert [c for c in calls if c[0] == 3] == [(3, SMALL.lead_time_epochs, "constant")] * 2
+        assert [c for c in calls if c[0] == 1 and c[1] == 2] == [(1, 2, "cosine")] * members
+
+
+def test_the_cli_offers_the_schedules_that_training_knows() -> None:
+    import argparse
+
+    from safety_monitor.cli import build_parser
+    from safety_monitor.learning.train import SCHEDULES
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    action = next(a for a in sub.choices["train"]._actions if a.dest == "regressor_schedule")
+    assert tuple(action.choices) == SCHEDULES and action.default == TrainConfig().regressor_schedule  # type: ignore[arg-type]
 
 
 def test_the_cosine_schedule_anneals_the_learning_rate_to_nothing() -> None:
