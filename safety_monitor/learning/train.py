@@ -127,7 +127,7 @@ class TrainConfig:
         if self.regressor_loss not in ("mse", "huber", "l1"):
             raise InvalidConfigError("regressor_loss must be mse, huber or l1", "regressor_loss")
         if self.regressor_schedule not in SCHEDULES:
-            raise InvalidConfigError("regressor_schedule must be constant or cosine", "regressor_schedule")
+            raise InvalidConfigError(f"regressor_schedule must be {' or '.join(SCHEDULES)}", "regressor_schedule")
         if self.lead_class_weights not in ("none", "sqrt", "inverse"):
             raise InvalidConfigError("lead_class_weights must be none, sqrt or inverse", "lead_class_weights")
 
@@ -265,7 +265,7 @@ def _ensemble(
 ) -> tuple[dict[str, np.ndarray], CnnConfig]:
     """``members`` CNNs of architecture ``member``, each from its own initial weights and batch
     order, merged into one CNN that averages them (see merge_members); returns its parameters
-    and architecture (one member: that CNN as trained). ``init``: fine-tune these (parameters,
+    and architecture. ``init``: fine-tune these (parameters,
     architecture) instead, as one network."""
     if init is not None:
         net = Cnn1d.from_numpy(init[1], init[0])
@@ -276,10 +276,8 @@ def _ensemble(
         net = Cnn1d(member)
         _fit(net, x, y, loss_fn, epochs, config, rng, noise=noise, bar=bar, schedule=schedule)
         trained.append(net.parameters_numpy())
-    if members == 1:
-        return trained[0], member
     merged = dataclasses.replace(member, filters=members * member.filters, hidden=members * member.hidden)
-    return merge_members(trained), merged
+    return merge_members(trained), merged  # one member: that CNN as trained
 
 
 def trajectory_rates(
