@@ -11,7 +11,7 @@ import os
 import sys
 from dataclasses import asdict
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 # Headless Linux: MuJoCo's offscreen renderer (``--video``) needs a software GL context, chosen when
 # mujoco is first imported.
@@ -436,6 +436,31 @@ def _host_words(host: object) -> str:
     return f" on {host.get('cpu')} ({host.get('torch_cpu_capability')} kernels, torch {host.get('torch')})"
 
 
+# train's architecture flags, their TrainConfig defaults (not imported: training brings torch; a
+# test pins them to TrainConfig's) and help.
+ARCHITECTURE_FLAGS = (
+    ("--filters", 8, "critical fault classifier filters"),
+    ("--hidden", 32, "critical fault classifier hidden units"),
+    ("--lead-filters", 16, "lead-time classifier filters"),
+    ("--lead-hidden", 64, "its hidden layer width"),
+    ("--lead-members", 3, "CNNs averaged in it (an ensemble)"),
+    ("--regressor-filters", 48, "lead-time regressor filters"),
+    ("--regressor-hidden", 192, "its hidden layer width"),
+    ("--regressor-members", 3, "CNNs averaged in it (an ensemble)"),
+)
+
+
+def _architecture(args: argparse.Namespace) -> dict[str, Any]:
+    """The architecture flags given, as TrainConfig fields; refused with --fine-tune, which
+    trains the starting model's architecture (the model file would describe one it lacks)."""
+    given = {flag: getattr(args, flag[2:].replace("-", "_")) for flag, _, _ in ARCHITECTURE_FLAGS}
+    given = {flag: value for flag, value in given.items() if value is not None}
+    if given and args.fine_tune:
+        flag = next(iter(given))
+        raise SafetyMonitorError(f"{flag}: a fine-tune keeps the architecture of {args.fine_tune}", flag[2:])
+    return {flag[2:].replace("-", "_"): value for flag, value in given.items()}
+
+
 def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -446,6 +471,7 @@ def _train(args: argparse.Namespace) -> int:
     from safety_monitor.runtime.predictor_files import check_model_directory, save_predictor
 
     check_model_directory(args.out, "out")  # before the training, not after it
+    architecture = _architecture(args)
     data = load_dataset(args.data)
     tests = [(name, load_dataset(t)) for name, t in _set_names(args.test)]
     init = None
@@ -459,14 +485,7 @@ def _train(args: argparse.Namespace) -> int:
         classifier_epochs=args.epochs,
         lead_time_epochs=args.lead_time_epochs,
         regressor_epochs=args.regressor_epochs,
-        filters=args.filters,
-        hidden=args.hidden,
-        lead_filters=args.lead_filters,
-        lead_hidden=args.lead_hidden,
-        lead_members=args.lead_members,
-        regressor_filters=args.regressor_filters,
-        regressor_hidden=args.regressor_hidden,
-        regressor_members=args.regressor_members,
+        **architecture,
         regressor_schedule=args.regressor_schedule,
         subtract_initial=args.subtract_initial,
         feature_set=args.features or (init.feature_set if init else "omni"),
@@ -838,14 +857,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs (default: 8)")
     p.add_argument("--lead-time-epochs", type=int, default=60, help="lead-time classifier epochs (default: 60)")
     p.add_argument("--regressor-epochs", type=int, default=400, help="lead-time regressor epochs (default: 400)")
-    p.add_argument("--filters", type=int, default=8, help="critical fault classifier filters")
-    p.add_argument("--hidden", type=int, default=32, help="critical fault classifier hidden units")
-    p.add_argument("--lead-filters", type=int, default=16, help="lead-time classifier filters")
-    p.add_argument("--lead-hidden", type=int, default=64, help="its hidden layer width")
-    p.add_argument("--lead-members", type=int, default=3, help="CNNs averaged in it (an ensemble)")
-    p.add_argument("--regressor-filters", type=int, default=48, help="lead-time regressor filters")
-    p.add_argument("--regressor-hidden", type=int, default=192, help="its hidden layer width")
-    p.add_argument("--regressor-members", type=int, default=3, help="CNNs averaged in it (an ensemble)")
+    # Architecture: None is TrainConfig's default (a fine-tune keeps the model's and refuses these).
+    for flag, usual, words in ARCHITECTURE_FLAGS:
+        p.add_argument(flag, type=int, default=None, help=f"{words} (default {usual}; not with --fine-tune)")
     p.add_argument(
         "--regressor-schedule",
         choices=("constant", "cosine"),  # learning.train.SCHEDULES (not imported: it brings torch)

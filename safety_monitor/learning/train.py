@@ -280,6 +280,22 @@ def _ensemble(
     return merge_members(trained), merged  # one member: that CNN as trained
 
 
+def with_architecture_of(model: FallPredictor, config: TrainConfig) -> TrainConfig:
+    """``config`` with ``model``'s architecture: each component one network (an ensemble is
+    saved merged into one) of the width it was saved with."""
+    return dataclasses.replace(
+        config,
+        filters=model.classifier_config.filters,
+        hidden=model.classifier_config.hidden,
+        lead_filters=model.lead_time_config.filters,
+        lead_hidden=model.lead_time_config.hidden,
+        lead_members=1,
+        regressor_filters=model.regressor_config.filters,
+        regressor_hidden=model.regressor_config.hidden,
+        regressor_members=1,
+    )
+
+
 def trajectory_rates(
     probabilities: np.ndarray, windows: Windows, episodes: Sequence[Episode], threshold: float
 ) -> tuple[float, float, float]:
@@ -456,8 +472,13 @@ def train(
         ):
             if mine != theirs:
                 raise InvalidConfigError(f"the model to fine-tune has {name} {theirs!r}, this training {mine!r}", name)
-    members = (1, 1) if init is not None else (config.lead_members, config.regressor_members)
-    epochs = 2 * config.classifier_epochs + members[0] * config.lead_time_epochs + members[1] * config.regressor_epochs
+        # The starting model's architecture is what trains, and what training.config records.
+        config = with_architecture_of(init, config)
+    epochs = (
+        2 * config.classifier_epochs
+        + config.lead_members * config.lead_time_epochs
+        + config.regressor_members * config.regressor_epochs
+    )
     bar = progress_bar(epochs, "train", "epoch", progress)
 
     def say(message: str) -> None:

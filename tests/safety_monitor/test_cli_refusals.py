@@ -206,3 +206,16 @@ def test_generate_asks_for_the_sole_release_unless_told(
     with pytest.raises(StopError):
         main(["generate", "--count", "abrupt=1", "--out", str(tmp_path / "d"), *flag])
     assert seen == [expected]
+
+
+@pytest.mark.parametrize("flag", ["--lead-filters", "--regressor-members", "--hidden"])
+def test_a_fine_tune_refuses_an_architecture(
+    flag: str, trained: Path, small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A fine-tune trains the starting model's architecture: asking for another is refused by
+    flag before any work, not recorded in a model file that lacks it."""
+    out = tmp_path / "tuned"
+    command = ["train", "--data", str(small_dataset), "--fine-tune", str(trained), "--out", str(out)]
+    assert main([*command, flag, "7"]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and "fine-tune" in err and not out.exists()

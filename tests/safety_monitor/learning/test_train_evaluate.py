@@ -407,6 +407,17 @@ def test_fine_tuning_starts_from_the_models_weights(small_dataset: Path, trained
             np.testing.assert_allclose(getattr(tuned, name)[key], value, atol=1e-6, err_msg=f"{name} {key}")
     np.testing.assert_array_equal(tuned.classifier_scaler.minimum, base.classifier_scaler.minimum)
     np.testing.assert_array_equal(tuned.lead_time_scaler.span, base.lead_time_scaler.span)
+    # The model file records the architecture that trained (the starting model's, each component
+    # one network), not the config's, which asked for other widths.
+    wide = dataclasses.replace(frozen, filters=11, lead_filters=13, regressor_hidden=17, regressor_members=5)
+    recorded = train(dataset, wide, log=None, init=base)[0].training["config"]
+    for cnn, filters, hidden in (
+        (base.classifier_config, "filters", "hidden"),
+        (base.lead_time_config, "lead_filters", "lead_hidden"),
+        (base.regressor_config, "regressor_filters", "regressor_hidden"),
+    ):
+        assert (recorded[filters], recorded[hidden]) == (cnn.filters, cnn.hidden)
+    assert recorded["lead_members"] == recorded["regressor_members"] == 1
     for change, field in (
         ({"feature_set": "sagittal", "lead_time_frame": "midsole"}, "feature_set"),
         ({"subtract_initial": True}, "subtract_initial"),
@@ -695,6 +706,14 @@ def test_the_cli_offers_the_schedules_that_training_knows() -> None:
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     action = next(a for a in sub.choices["train"]._actions if a.dest == "regressor_schedule")
     assert tuple(action.choices) == SCHEDULES and action.default == TrainConfig().regressor_schedule  # type: ignore[arg-type]
+
+
+def test_the_clis_architecture_defaults_are_trainings() -> None:
+    from safety_monitor.cli import ARCHITECTURE_FLAGS
+
+    defaults = TrainConfig()
+    for flag, usual, _ in ARCHITECTURE_FLAGS:
+        assert getattr(defaults, flag[2:].replace("-", "_")) == usual, flag
 
 
 def test_the_cosine_schedule_anneals_the_learning_rate_to_nothing() -> None:
