@@ -14,7 +14,9 @@ the contact point, the capture point's margin), the fifth runs the classifier.
 
 Then the stages of the sampling and inference ticks, each timed alone on the states the run
 sampled (replayed through a fresh FallMonitor): reading the state (types, shapes, finiteness),
-the plausibility gate, the features (Pinocchio), the window bookkeeping, the classifier.
+the plausibility gate, the features (Pinocchio), the window bookkeeping, the classifier, and the
+tick that alarms (the classifier, then the lead-time classifier and the regressor; once per fall).
+A push that falls (``--severity 1.5``) times the run's own alarm tick too.
 """
 
 from __future__ import annotations
@@ -77,6 +79,7 @@ class TimedMonitor:
         inferences = m.inferences
         staged = getattr(m, "stage_due", 0)  # a spread sample's stage due (FallMonitor only)
         sampling = m.wants_state(tick.time_s)
+        quiet = m.alarm is None
         t0 = time.perf_counter()
         if sampling:
             self.sampled.append(tick.state())  # what the loop builds for the monitor on its sampling ticks
@@ -88,7 +91,9 @@ class TimedMonitor:
             self.monitor_cpu_us.append((time.thread_time() - c1) * 1e6)
         self.state_us.append((t1 - t0) * 1e6)
         self.monitor_us.append((t2 - t1) * 1e6)
-        if sampling:
+        if quiet and m.alarm is not None:
+            kind = "alarm"  # the inference that alarmed: the lead-time classifier and regressor ran too
+        elif sampling:
             kind = "sampling"
         elif m.inferences != inferences:
             kind = "inference"
@@ -165,7 +170,7 @@ def main() -> None:
         f"abrupt push of {args.severity:g}x the threshold at 1 s; {verdict}"
     )
     print(f"  monitor alone, every tick ({len(own)})       {pcts(own)}")
-    for name in ("sampling", "body features", "contact point", "margin", "inference", "other"):
+    for name in ("sampling", "body features", "contact point", "margin", "inference", "alarm", "other"):
         sel = kind == name
         print(f"  monitor alone, {name} ticks ({sel.sum()}){' ' * max(1, 14 - len(name))}{pcts(own[sel])}")
     both = own + state
@@ -179,7 +184,7 @@ def main() -> None:
         print(ages)
     print("  stages, each alone on the sampled states (FallMonitor):")
     for name, times in _stages(args.model, spec, timed.sampled).items():
-        print(f"    {name:<34} {pcts(np.array(times))}")
+        print(f"    {name:<36} {pcts(np.array(times))}")
 
 
 def _stages(model: str, spec: RobotSpec, states: list[Any]) -> dict[str, list[float]]:
@@ -193,7 +198,12 @@ def _stages(model: str, spec: RobotSpec, states: list[Any]) -> dict[str, list[fl
         "whole sampling tick (update)": [],
         "window bookkeeping (the rest)": [],
         "classifier (inference tick)": [],
+        "alarm tick (+ lead time, regressor)": [],
     }
+    # The same windows through a monitor that alarms on each: its inference tick runs the
+    # lead-time classifier and the regressor as well (the alarm tick, once per fall).
+    eager = FallMonitor(model, spec)
+    eager.threshold = 0.0
     for k, state in enumerate(states * 3):
         t0 = time.perf_counter()
         monitor.bounds, bounds = _NoGate(), monitor.bounds  # type: ignore[assignment]
@@ -209,6 +219,13 @@ def _stages(model: str, spec: RobotSpec, states: list[Any]) -> dict[str, list[fl
         monitor.advance(0.025 * (k + 1) + 0.001)
         t5 = time.perf_counter()
         monitor.alarm = None  # keep sampling past an alarm
+        eager.update(state, 0.025 * (k + 1), defer=True)
+        t6 = time.perf_counter()
+        eager.advance(0.025 * (k + 1) + 0.001)
+        t7 = time.perf_counter()
+        if eager.alarm is not None:  # the window was full
+            stages["alarm tick (+ lead time, regressor)"].append((t7 - t6) * 1e6)
+        eager.alarm = None
         stages["read the state (types, shapes, finite)"].append((t1 - t0) * 1e6)
         stages["plausibility gate"].append((t2 - t1) * 1e6)
         stages["features (Pinocchio + arithmetic)"].append((t3 - t2) * 1e6)
