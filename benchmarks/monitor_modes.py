@@ -38,6 +38,7 @@ from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.monitor_process import ProcessMonitor
 from safety_monitor.runtime.predictor_files import load_predictor
+from safety_monitor.runtime.verdict import FallAlarm
 
 
 class IdlePlugin:
@@ -63,11 +64,15 @@ class WithReflex:
 
     def __init__(self, monitor: FallMonitor, reflex: CapturePointReflex) -> None:
         self.monitor, self.reflex = monitor, reflex
-        self.alarm = None
 
     @property
     def inferences(self) -> int:
         return self.monitor.inferences
+
+    @property
+    def alarm(self) -> FallAlarm | None:
+        """The monitor's alarm (the reflex's is its own: TimedMonitor tells the monitor's apart)."""
+        return self.monitor.alarm
 
     def wants_state(self, time_s: float) -> bool:
         return self.monitor.wants_state(time_s)
@@ -129,7 +134,7 @@ def main() -> None:
             kind = np.array([k for k, _, _ in ticks[name]])
             us = np.array([t for _, t, _ in ticks[name]])
             cpu = np.array([c for _, _, c in ticks[name]])
-            work = us[(kind == "sampling") | (kind == "inference")]
+            work = us[(kind == "sampling") | (kind == "inference") | (kind == "alarm")]
             line += (
                 f"   every tick p50 {np.percentile(us, 50):5.1f} p99 {np.percentile(us, 99):6.1f} max {us.max():6.1f}"
                 f", over 1 ms {int((us > 1000).sum())} of {len(us)}"

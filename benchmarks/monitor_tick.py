@@ -16,7 +16,9 @@ Then the stages of the sampling and inference ticks, each timed alone on the sta
 sampled (replayed through a fresh FallMonitor): reading the state (types, shapes, finiteness),
 the plausibility gate, the features (Pinocchio), the window bookkeeping, the classifier, and the
 tick that alarms (the classifier, then the lead-time classifier and the regressor; once per fall).
-A push that falls (``--severity 1.5``) times the run's own alarm tick too.
+A push that falls (``--severity 1.5``) times the run's own alarm tick too: in the thread the
+classifier and the lead-time components, with ``--monitor process`` the read of the alarming
+verdict (the worker ran them).
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
 from safety_monitor.runtime.monitor_process import ProcessMonitor
 from safety_monitor.runtime.predictor_files import load_predictor
+from safety_monitor.runtime.verdict import FallAlarm
 
 
 class MonitorPlugin(Protocol):
@@ -51,6 +54,9 @@ class MonitorPlugin(Protocol):
 
     @property
     def inferences(self) -> int: ...
+
+    @property
+    def alarm(self) -> FallAlarm | None: ...
 
     def wants_state(self, time_s: float) -> bool: ...
 
@@ -92,7 +98,7 @@ class TimedMonitor:
         self.state_us.append((t1 - t0) * 1e6)
         self.monitor_us.append((t2 - t1) * 1e6)
         if quiet and m.alarm is not None:
-            kind = "alarm"  # the inference that alarmed: the lead-time classifier and regressor ran too
+            kind = "alarm"  # the inference that alarmed (in the thread: the lead-time components ran too)
         elif sampling:
             kind = "sampling"
         elif m.inferences != inferences:

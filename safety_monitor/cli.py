@@ -859,7 +859,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--regressor-epochs", type=int, default=400, help="lead-time regressor epochs (default: 400)")
     # Architecture: None is TrainConfig's default (a fine-tune keeps the model's and refuses these).
     for flag, usual, words in ARCHITECTURE_FLAGS:
-        p.add_argument(flag, type=int, default=None, help=f"{words} (default {usual}; not with --fine-tune)")
+        p.add_argument(flag, type=int, default=None, help=f"{words}; default {usual}, not with --fine-tune")
     p.add_argument(
         "--regressor-schedule",
         choices=("constant", "cosine"),  # learning.train.SCHEDULES (not imported: it brings torch)
@@ -896,7 +896,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--fine-tune",
         metavar="MODEL",
-        help="start from this model's weights, scalers and feature set",
+        help="start from this model's weights, scalers, feature set, frames and architecture",
     )
     p.set_defaults(func=_train)
 

@@ -210,12 +210,23 @@ def test_generate_asks_for_the_sole_release_unless_told(
 
 @pytest.mark.parametrize("flag", ["--lead-filters", "--regressor-members", "--hidden"])
 def test_a_fine_tune_refuses_an_architecture(
-    flag: str, trained: Path, small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    flag: str,
+    trained: Path,
+    small_dataset: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """A fine-tune trains the starting model's architecture: asking for another is refused by
     flag before any work, not recorded in a model file that lacks it."""
+    import safety_monitor.data.dataset as dataset_module
+
+    def no_work(*_: object) -> None:
+        raise AssertionError("a data set was read before the refusal")
+
     out = tmp_path / "tuned"
     command = ["train", "--data", str(small_dataset), "--fine-tune", str(trained), "--out", str(out)]
+    monkeypatch.setattr(dataset_module, "load_dataset", no_work)
     assert main([*command, flag, "7"]) == 2
     err = capsys.readouterr().err
     assert flag in err and "fine-tune" in err and not out.exists()
