@@ -441,6 +441,7 @@ def _host_words(host: object) -> str:
 ARCHITECTURE_FLAGS = (
     ("--filters", 8, "critical fault classifier filters"),
     ("--hidden", 32, "critical fault classifier hidden units"),
+    ("--classifier-members", 1, "CNNs averaged in it (an ensemble)"),
     ("--lead-filters", 16, "lead-time classifier filters"),
     ("--lead-hidden", 64, "its hidden layer width"),
     ("--lead-members", 3, "CNNs averaged in it (an ensemble)"),

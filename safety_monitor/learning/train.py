@@ -56,6 +56,10 @@ class TrainConfig:
     learning_rate: float = 1e-3
     filters: int = 8
     hidden: int = 32
+    # Critical fault classifier members: this many CNNs of filters / hidden, each from its own
+    # initial weights and batch order, merged each epoch into one that averages their logits (see
+    # merge_members); each epoch's checkpoint judges the merged one. 1: one network, as the paper.
+    classifier_members: int = 1
     # Lead-time classifier members: twice the paper's width; with unweighted classes and
     # the interval offsets tuned on validation this met >= 0.95 on [0,1] and (1,2] (8 filters /
     # 32 units with sqrt weights: 0.88-0.93 on (1,2]).
@@ -146,6 +150,7 @@ class TrainConfig:
             ("lead_filters", 1),
             ("lead_hidden", 1),
             ("lead_members", 1),
+            ("classifier_members", 1),
             ("regressor_filters", 1),
             ("regressor_hidden", 1),
             ("regressor_members", 1),
@@ -287,6 +292,7 @@ def with_architecture_of(model: FallPredictor, config: TrainConfig) -> TrainConf
         config,
         filters=model.classifier_config.filters,
         hidden=model.classifier_config.hidden,
+        classifier_members=1,
         lead_filters=model.lead_time_config.filters,
         lead_hidden=model.lead_time_config.hidden,
         lead_members=1,
@@ -475,7 +481,7 @@ def train(
         # The starting model's architecture is what trains, and what training.config records.
         config = with_architecture_of(init, config)
     epochs = (
-        2 * config.classifier_epochs
+        (config.classifier_members + 1) * config.classifier_epochs  # and the logistic baseline's
         + config.lead_members * config.lead_time_epochs
         + config.regressor_members * config.regressor_epochs
     )
@@ -531,11 +537,13 @@ def train(
     val_w = make_windows(val_e, from_fault=True, subtract_initial=config.subtract_initial, frame=clf_frame)
     scaler = MinMaxScaler.fit(train_w.x) if init is None else init.classifier_scaler
     x_train, x_val = scaler.transform(train_w.x), scaler.transform(val_w.x)
+    k = config.classifier_members
     if init is None:
-        cnn_config = CnnConfig(len(features.classifier), WINDOW, config.filters, 3, config.hidden, 1)
-        net = Cnn1d(cnn_config)
+        member_config = CnnConfig(len(features.classifier), WINDOW, config.filters, 3, config.hidden, 1)
+        cnn_config = dataclasses.replace(member_config, filters=k * config.filters, hidden=k * config.hidden)
+        net = Cnn1d(member_config)
     else:
-        cnn_config = init.classifier_config
+        member_config = cnn_config = init.classifier_config
         net = Cnn1d.from_numpy(cnn_config, init.classifier)
     best: dict[str, object] = {
         "val_fpr": np.inf,
@@ -548,11 +556,10 @@ def train(
     }
     history: list[dict[str, float]] = []
 
-    def checkpoint(epoch: int) -> None:
+    def checkpoint(epoch: int, params: dict[str, np.ndarray]) -> None:
         # The paper picks a checkpoint by trajectory-level FPR at a fixed threshold and moves the
         # threshold afterwards; here each epoch gets its own threshold (the lowest with validation
         # FPR 0, at least 0.5) and the paper's criteria compare epochs at those thresholds.
-        params = net.parameters_numpy()
         p_val, p_train = fault_probability(params, x_val), fault_probability(params, x_train)
         fixed_fpr, _, _ = trajectory_rates(p_val, val_w, val_e, 0.5)
         parts = [(p_val, val_w, val_e), *([(p_train, train_w, train_e)] if config.threshold_on_training else [])]
@@ -599,17 +606,35 @@ def train(
         )
 
     y_train = train_w.label.astype(np.float32)[:, None]
-    _fit(
-        net,
-        x_train,
-        y_train,
-        nn.BCEWithLogitsLoss(),
-        config.classifier_epochs,
-        config,
-        rng,
-        checkpoint,
-        bar=bar,
-    )
+    epochs = config.classifier_epochs
+    if k == 1:
+        _fit(
+            net,
+            x_train,
+            y_train,
+            nn.BCEWithLogitsLoss(),
+            epochs,
+            config,
+            rng,
+            bar=bar,
+            on_epoch=lambda epoch: checkpoint(epoch, net.parameters_numpy()),
+        )
+    else:  # every member trained, then each epoch's members merged and judged as one
+        by_epoch: list[list[dict[str, np.ndarray]]] = [[] for _ in range(epochs)]
+        for member in [net, *(Cnn1d(member_config) for _ in range(k - 1))]:
+            _fit(
+                member,
+                x_train,
+                y_train,
+                nn.BCEWithLogitsLoss(),
+                epochs,
+                config,
+                rng,
+                bar=bar,
+                on_epoch=lambda epoch, m=member: by_epoch[epoch].append(m.parameters_numpy()),
+            )
+        for epoch, members in enumerate(by_epoch):
+            checkpoint(epoch, merge_members(members))
     classifier = best["params"]
     assert isinstance(classifier, dict)
     threshold = float(best["threshold"])  # type: ignore[arg-type]

@@ -752,3 +752,39 @@ def test_the_cosine_schedule_anneals_the_learning_rate_to_nothing() -> None:
         assert torch.equal(value, first["cosine"][name]), name
     assert moved["cosine"][-1] < 0.05 * moved["cosine"][0]
     assert moved["constant"][-1] > 0.2 * moved["constant"][0]
+
+
+def test_classifier_members_are_merged_and_judged_as_one(small_dataset: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """classifier_members CNNs train for the classifier's epochs each; every epoch's checkpoint
+    judges their merged network (the logit averaged), so the kept classifier is as wide as all of
+    them and its threshold is the merged one's."""
+    import dataclasses
+
+    import safety_monitor.learning.train as train_module
+    from safety_monitor.runtime.numpy_cnn import NumpyCnn
+    from tests.safety_monitor.conftest import SMALL
+
+    fits: list[int] = []
+    fit, merge = train_module._fit, train_module.merge_members
+    merged: list[int] = []
+
+    def recording_fit(net: Any, x: np.ndarray, y: np.ndarray, loss_fn: Any, epochs: int, *a: Any, **kw: Any) -> None:
+        if isinstance(net, Cnn1d) and net.fc2.out_features == 1 and epochs == SMALL.classifier_epochs:
+            fits.append(net.conv.out_channels)
+        fit(net, x, y, loss_fn, epochs, *a, **kw)
+
+    def recording_merge(members: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        merged.append(len(members))
+        return merge(members)
+
+    monkeypatch.setattr(train_module, "_fit", recording_fit)
+    monkeypatch.setattr(train_module, "merge_members", recording_merge)
+    config = dataclasses.replace(SMALL, classifier_members=2, lead_members=1, regressor_members=1, regressor_epochs=2)
+    model, _ = train(load_dataset(small_dataset), config, log=None)
+    assert fits == [SMALL.filters] * 2  # two members of the configured width
+    assert merged.count(2) >= SMALL.classifier_epochs  # each epoch's two members, merged
+    assert (model.classifier_config.filters, model.classifier_config.hidden) == (2 * SMALL.filters, 2 * SMALL.hidden)
+    assert model.training["config"]["classifier_members"] == 2  # type: ignore[index]
+    # The kept threshold is the merged network's own: the validation rule holds for it.
+    x = np.zeros((1, model.window, model.classifier_config.features), dtype=np.float32)
+    assert np.isfinite(NumpyCnn(model.classifier, model.window)(x)).all()
