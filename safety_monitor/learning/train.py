@@ -607,9 +607,16 @@ def train(
 
     y_train = train_w.label.astype(np.float32)[:, None]
     epochs = config.classifier_epochs
-    if k == 1:
+    by_epoch: list[list[dict[str, np.ndarray]]] = [[] for _ in range(epochs)]
+
+    def judge(epoch: int, member: Cnn1d) -> None:
+        by_epoch[epoch].append(member.parameters_numpy())
+        if len(by_epoch[epoch]) == k:  # the last member's epoch: the members merged, judged as one
+            checkpoint(epoch, merge_members(by_epoch[epoch]))
+
+    for member in [net, *(Cnn1d(member_config) for _ in range(k - 1))]:
         _fit(
-            net,
+            member,
             x_train,
             y_train,
             nn.BCEWithLogitsLoss(),
@@ -617,24 +624,8 @@ def train(
             config,
             rng,
             bar=bar,
-            on_epoch=lambda epoch: checkpoint(epoch, net.parameters_numpy()),
+            on_epoch=lambda epoch, m=member: judge(epoch, m),
         )
-    else:  # every member trained, then each epoch's members merged and judged as one
-        by_epoch: list[list[dict[str, np.ndarray]]] = [[] for _ in range(epochs)]
-        for member in [net, *(Cnn1d(member_config) for _ in range(k - 1))]:
-            _fit(
-                member,
-                x_train,
-                y_train,
-                nn.BCEWithLogitsLoss(),
-                epochs,
-                config,
-                rng,
-                bar=bar,
-                on_epoch=lambda epoch, m=member: by_epoch[epoch].append(m.parameters_numpy()),
-            )
-        for epoch, members in enumerate(by_epoch):
-            checkpoint(epoch, merge_members(members))
     classifier = best["params"]
     assert isinstance(classifier, dict)
     threshold = float(best["threshold"])  # type: ignore[arg-type]
