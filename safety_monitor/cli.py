@@ -454,12 +454,12 @@ ARCHITECTURE_FLAGS = (
 def _architecture(args: argparse.Namespace) -> dict[str, Any]:
     """The architecture flags given, as TrainConfig fields; refused with --fine-tune, which
     trains the starting model's architecture (the model file would describe one it lacks)."""
-    given = {flag: getattr(args, flag[2:].replace("-", "_")) for flag, _, _ in ARCHITECTURE_FLAGS}
-    given = {flag: value for flag, value in given.items() if value is not None}
+    fields = {flag: flag[2:].replace("-", "_") for flag, _, _ in ARCHITECTURE_FLAGS}  # argparse's dest
+    given = {flag: getattr(args, field) for flag, field in fields.items() if getattr(args, field) is not None}
     if given and args.fine_tune:
         flag = next(iter(given))
         raise SafetyMonitorError(f"{flag}: a fine-tune keeps the architecture of {args.fine_tune}", flag[2:])
-    return {flag[2:].replace("-", "_"): value for flag, value in given.items()}
+    return {fields[flag]: value for flag, value in given.items()}
 
 
 def _train(args: argparse.Namespace) -> int:

@@ -606,8 +606,7 @@ def train(
         )
 
     y_train = train_w.label.astype(np.float32)[:, None]
-    epochs = config.classifier_epochs
-    by_epoch: list[list[dict[str, np.ndarray]]] = [[] for _ in range(epochs)]
+    by_epoch: list[list[dict[str, np.ndarray]]] = [[] for _ in range(config.classifier_epochs)]
 
     def judge(epoch: int, member: Cnn1d) -> None:
         by_epoch[epoch].append(member.parameters_numpy())
@@ -620,7 +619,7 @@ def train(
             x_train,
             y_train,
             nn.BCEWithLogitsLoss(),
-            epochs,
+            config.classifier_epochs,
             config,
             rng,
             bar=bar,
