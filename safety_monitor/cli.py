@@ -451,14 +451,24 @@ ARCHITECTURE_FLAGS = (
 )
 
 
+CLASSIFIER_FLAGS = ("--filters", "--hidden", "--classifier-members")  # what --classifier-from keeps
+
+
 def _architecture(args: argparse.Namespace) -> dict[str, Any]:
     """The architecture flags given, as TrainConfig fields; refused with --fine-tune, which
-    trains the starting model's architecture (the model file would describe one it lacks)."""
+    trains the starting model's architecture (the model file would describe one it lacks), and
+    the classifier's with --classifier-from, which keeps that model's classifier."""
     fields = {flag: flag[2:].replace("-", "_") for flag, _, _ in ARCHITECTURE_FLAGS}  # argparse's dest
     given = {flag: getattr(args, field) for flag, field in fields.items() if getattr(args, field) is not None}
+    if args.fine_tune and args.classifier_from:
+        raise SafetyMonitorError("--classifier-from: give it or --fine-tune, not both", "classifier-from")
     if given and args.fine_tune:
         flag = next(iter(given))
         raise SafetyMonitorError(f"{flag}: a fine-tune keeps the architecture of {args.fine_tune}", flag[2:])
+    kept = [flag for flag in CLASSIFIER_FLAGS if flag in given]
+    if args.classifier_from and (kept or args.threshold_on_training):
+        flag = kept[0] if kept else "--threshold-on-training"
+        raise SafetyMonitorError(f"{flag}: --classifier-from keeps the classifier of {args.classifier_from}", flag[2:])
     return {fields[flag]: value for flag, value in given.items()}
 
 
@@ -475,12 +485,16 @@ def _train(args: argparse.Namespace) -> int:
     architecture = _architecture(args)
     data = load_dataset(args.data)
     tests = [(name, load_dataset(t)) for name, t in _set_names(args.test)]
-    init = None
-    if args.fine_tune:
+    init = kept = None
+    if args.fine_tune or args.classifier_from:
         from safety_monitor.runtime.predictor_files import load_predictor
 
-        init = load_predictor(args.fine_tune, str(data.info["robot"]))
+        if args.fine_tune:
+            init = load_predictor(args.fine_tune, str(data.info["robot"]))
+        else:
+            kept = load_predictor(args.classifier_from, str(data.info["robot"]))
     lead_time_frame = args.lead_time_frame or (init.lead_time_frame if init else None)
+    start = init or kept  # the model whose features and classifier frame are the defaults
     config = TrainConfig(
         seed=args.seed,
         classifier_epochs=args.epochs,
@@ -489,8 +503,8 @@ def _train(args: argparse.Namespace) -> int:
         **architecture,
         regressor_schedule=args.regressor_schedule,
         subtract_initial=args.subtract_initial,
-        feature_set=args.features or (init.feature_set if init else "omni"),
-        classifier_frame=args.classifier_frame or (init.classifier_frame if init else "midsole"),
+        feature_set=args.features or (start.feature_set if start else "omni"),
+        classifier_frame=args.classifier_frame or (start.classifier_frame if start else "midsole"),
         test_count=args.test_count,
         threshold_on_training=args.threshold_on_training,
     )
@@ -510,6 +524,7 @@ def _train(args: argparse.Namespace) -> int:
         calibration=calibration,
         init=init,
         progress=not args.quiet,
+        classifier_from=kept,
     )
     report = evaluate(model, [(Path(args.data).name, data), *tests])
     model.metrics = report
@@ -855,12 +870,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, help="model directory to write")
     p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--epochs", type=int, default=8, help="critical fault classifier epochs (default: 8)")
+    p.add_argument(
+        "--epochs",
+        type=int,
+        default=8,
+        help="critical fault classifier epochs, and the logistic baseline's (default: 8; with --classifier-from: "
+        "the baseline's only)",
+    )
     p.add_argument("--lead-time-epochs", type=int, default=60, help="lead-time classifier epochs (default: 60)")
     p.add_argument("--regressor-epochs", type=int, default=400, help="lead-time regressor epochs (default: 400)")
     # Architecture: None is TrainConfig's default (a fine-tune keeps the model's and refuses these).
     for flag, usual, words in ARCHITECTURE_FLAGS:
-        p.add_argument(flag, type=int, default=None, help=f"{words}; default {usual}, not with --fine-tune")
+        beside = " or --classifier-from" if flag in CLASSIFIER_FLAGS else ""
+        p.add_argument(flag, type=int, default=None, help=f"{words}; default {usual}, not with --fine-tune{beside}")
     p.add_argument(
         "--regressor-schedule",
         choices=("constant", "cosine"),  # learning.train.SCHEDULES (not imported: it brings torch)
@@ -872,8 +894,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--features",
         choices=tuple(FEATURE_SETS),
         default=None,
-        help="omni (default; with --fine-tune: the model's): frontal plane too; omni-cp: and the capture point's "
-        "margin to the support polygon; sagittal: the paper's features",
+        help="omni (default; with --fine-tune or --classifier-from: the model's): frontal plane too; omni-cp: and "
+        "the capture point's margin to the support polygon; sagittal: the paper's features",
     )
     for component, default in (("classifier", "midsole"), ("lead-time", "dcm")):
         p.add_argument(
@@ -881,7 +903,9 @@ def build_parser() -> argparse.ArgumentParser:
             choices=FRAMES,
             default=None,
             help=f"the {component} networks' windows as recorded (midsole) or turned into the DCM's frame (dcm); "
-            f"default {default} (sagittal features: midsole; with --fine-tune: the model's)",
+            f"default {default} (sagittal features: midsole; with --fine-tune"
+            + (" or --classifier-from" if component == "classifier" else "")
+            + ": the model's)",
         )
     p.add_argument(
         "--test-count",
@@ -898,6 +922,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--fine-tune",
         metavar="MODEL",
         help="start from this model's weights, scalers, feature set, frames and architecture",
+    )
+    p.add_argument(
+        "--classifier-from",
+        metavar="MODEL",
+        help="keep this model's critical fault classifier, scaler and threshold (only ever raised: by the training "
+        "set's safe trajectories, then --calibrate) and train the lead-time components and baselines; its "
+        "feature set and classifier frame are the defaults",
     )
     p.set_defaults(func=_train)
 

@@ -438,108 +438,98 @@ def false_alarm_curve(
     )
 
 
-def train(
-    dataset: Dataset,
-    config: TrainConfig | None = None,
-    log: object = print,
-    calibration: Sequence[tuple[str, Dataset]] = (),
-    init: FallPredictor | None = None,
-    progress: bool = True,
-) -> tuple[FallPredictor, dict[str, list[Episode]]]:
-    """Train on ``dataset`` (abrupt + incipient episodes); returns the model and the episode split
-    (``train``, ``val``, ``test``, ``intermittent``).
+Part = tuple[np.ndarray, Windows, Sequence[Episode]]  # scaled windows, the windows, their episodes
 
-    ``calibration``: named data sets of the deployment domain (say, safe pushes recorded on the
-    robot, which cost no fall). The classifier's threshold, chosen on validation for FPR 0, is
-    raised until none of their safe trajectories alarms. They are never trained on.
 
-    ``init``: fine-tune this model instead of training from scratch (the follow-up paper's repair
-    of a sagittal model with a little omnidirectional data): its feature set, scalers and
-    architectures are kept, its weights are the starting point, each component trains for the
-    configured epochs (an ensemble is fine-tuned as the one network it was merged into).
+def check_starting_model(
+    model: FallPredictor, config: TrainConfig, dataset: Dataset, what: str, lead_time: bool = True
+) -> None:
+    """Refuse a ``model`` to start from (``what`` it is, for the message) whose feature set,
+    robot, frames, window or sample rate differ from ``config``'s and ``dataset``'s; its
+    lead-time frame only if ``lead_time`` (its lead-time components are used)."""
+    if model.feature_set != config.feature_set:
+        raise InvalidConfigError(
+            f"{what} uses {model.feature_set!r} features, the config {config.feature_set!r}", "feature_set"
+        )
+    if model.robot != dataset.info["robot"]:
+        raise InvalidConfigError(f"{what} is for {model.robot!r}", "robot")
+    for name, mine, theirs in (
+        ("subtract_initial", config.subtract_initial, model.subtract_initial),
+        ("classifier_frame", config.classifier_frame, model.classifier_frame),
+        *((("lead_time_frame", config.lead_time_frame, model.lead_time_frame),) if lead_time else ()),
+        ("window", WINDOW, model.window),
+        ("sample_rate_hz", float(dataset.info["fps"]), model.sample_rate_hz),  # type: ignore[arg-type]
+    ):
+        if mine != theirs:
+            raise InvalidConfigError(f"{what} has {name} {theirs!r}, this training {mine!r}", name)
 
-    ``progress``: a bar of epochs (all components together) on stderr, a terminal's only.
-    """
-    config = config or TrainConfig()
-    if init is not None:
-        if init.feature_set != config.feature_set:
-            raise InvalidConfigError(
-                f"the model to fine-tune uses {init.feature_set!r} features, the config {config.feature_set!r}",
-                "feature_set",
-            )
-        if init.robot != dataset.info["robot"]:
-            raise InvalidConfigError(f"the model to fine-tune is for {init.robot!r}", "robot")
-        for name, mine, theirs in (
-            ("subtract_initial", config.subtract_initial, init.subtract_initial),
-            ("classifier_frame", config.classifier_frame, init.classifier_frame),
-            ("lead_time_frame", config.lead_time_frame, init.lead_time_frame),
-            ("window", WINDOW, init.window),
-            ("sample_rate_hz", float(dataset.info["fps"]), init.sample_rate_hz),  # type: ignore[arg-type]
-        ):
-            if mine != theirs:
-                raise InvalidConfigError(f"the model to fine-tune has {name} {theirs!r}, this training {mine!r}", name)
-        # The starting model's architecture is what trains, and what training.config records.
-        config = with_architecture_of(init, config)
-    epochs = (
-        (config.classifier_members + 1) * config.classifier_epochs  # and the logistic baseline's
-        + config.lead_members * config.lead_time_epochs
-        + config.regressor_members * config.regressor_epochs
+
+def with_classifier_of(model: FallPredictor, config: TrainConfig) -> TrainConfig:
+    """``config`` with ``model``'s critical fault classifier: the one network it was saved as,
+    its threshold kept over the training set's safe trajectories too (see train)."""
+    return dataclasses.replace(
+        config,
+        filters=model.classifier_config.filters,
+        hidden=model.classifier_config.hidden,
+        classifier_members=1,
+        threshold_on_training=True,
     )
-    bar = progress_bar(epochs, "train", "epoch", progress)
 
-    def say(message: str) -> None:
-        if callable(log):
-            with bar.external_write_mode():  # the message above the bar, not through it
-                log(message)
 
-    if not isinstance(dataset, Dataset):
-        raise InvalidConfigError(f"expected a Dataset (load_dataset), got {type(dataset).__name__}", "data")
-    if not isinstance(config, TrainConfig):
-        raise InvalidConfigError(f"config must be a TrainConfig, got {type(config).__name__}", "config")
-    dataset_fingerprint = fingerprint(dataset)
-    features = feature_set(config.feature_set)
-    calibration_safe = [
-        check_calibration_set(cal, dataset, name, dataset_fingerprint, features.name)
-        for name, cal in named_sets(calibration, "calibration")
-    ]
-    started = time.perf_counter()
-    torch.manual_seed(config.seed)
-    torch.set_num_threads(config.threads)
-    rng = np.random.default_rng(config.seed)
-    robot = str(dataset.info["robot"])
-    fps = float(dataset.info["fps"])  # type: ignore[arg-type]
+def classifier_record(model: FallPredictor) -> dict[str, object]:
+    """What a model whose classifier is kept records of where it came from: the data set it was
+    trained on, its threshold and how that was chosen."""
+    keys = ("config", "kept_epoch", "validation_threshold", "calibration", "classifier_from")
+    return {
+        "dataset_fingerprint": model.dataset_fingerprint,
+        "threshold": model.threshold,
+        **{f"training_{key}": model.training.get(key) for key in keys},
+    }
 
-    all_classifier = episodes_from(dataset, features.classifier)
-    all_lead = episodes_from(dataset, features.lead_time)
-    intermittent = [k for k, e in enumerate(all_classifier) if e.fault_type == "intermittent"]
-    positions = {e.index: k for k, e in enumerate(all_classifier)}
-    train_e, val_e, test_e = split_simulated(all_classifier, config.test_count, config.val_fraction, config.seed)
-    say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
-    for part, kept, field in (("training", train_e, "test_count"), ("validation", val_e, "val_fraction")):
-        if not kept:  # each (fault type, outcome) stratum is split apart: small sets can leave one empty
-            raise InvalidConfigError(
-                f"the {part} split is empty ({len(train_e)} train, {len(val_e)} validation, {len(test_e)} test): "
-                "give more episodes, a smaller test_count or a larger val_fraction",
-                field,
-            )
-    for outcome, fell in (("falling", True), ("safe", False)):
-        if not any(e.fell == fell for e in train_e):  # the classifier needs both; the lead-time networks, falls
-            raise InvalidConfigError(
-                f"the training split holds no {outcome} abrupt or incipient episode (of {len(train_e)}): "
-                "train on a data set with falls and safe pushes (safety-monitor generate draws both)",
-                "data",
-            )
 
-    # --- critical fault classifier -------------------------------------------------------------
-    clf_frame = frame_of(config.classifier_frame, features.classifier)
-    lead_frame = frame_of(config.lead_time_frame, features.lead_time)
-    train_w = make_windows(train_e, from_fault=True, subtract_initial=config.subtract_initial, frame=clf_frame)
-    val_w = make_windows(val_e, from_fault=True, subtract_initial=config.subtract_initial, frame=clf_frame)
-    scaler = MinMaxScaler.fit(train_w.x) if init is None else init.classifier_scaler
-    x_train, x_val = scaler.transform(train_w.x), scaler.transform(val_w.x)
+def _kept_threshold(
+    model: FallPredictor, seen: Sequence[Episode], frame: DcmFrame | None, say: Callable[[str], None]
+) -> float:
+    """A kept classifier's threshold: ``model``'s, raised until none of the safe trajectories of
+    this training's training and validation splits (``seen``) alarms over its whole length. A
+    calibration where the classifier was trained on other pushes; on the same pushes made again
+    (a set regenerated from its seeds) only as strong as ``threshold_on_training``."""
+    safe = [e for e in seen if not e.fell]
+    if not safe:
+        return model.threshold
+    needed = calibration_threshold(model.classifier, model.classifier_scaler, safe, frame, model.subtract_initial)
+    if not needed < 1.0:
+        raise InvalidConfigError(
+            "a safe trajectory of the training set reaches probability 1 under the kept classifier: "
+            "no threshold keeps it quiet",
+            "classifier_from",
+        )
+    threshold = max(model.threshold, needed)
+    say(
+        f"classifier: kept, threshold {model.threshold:.6f}; {len(safe)} safe training and validation "
+        f"trajectories need {needed:.6f}: {threshold:.6f}"
+    )
+    return threshold
+
+
+def _train_classifier(
+    config: TrainConfig,
+    n_features: int,
+    training: Part,
+    validation: Part,
+    init: FallPredictor | None,
+    rng: np.random.Generator,
+    bar: tqdm,
+    say: Callable[[str], None],
+) -> tuple[dict[str, np.ndarray], CnnConfig, float, int, list[dict[str, float]]]:
+    """The critical fault classifier trained on ``training`` (scaled windows, windows, episodes),
+    each epoch judged on ``validation`` (see the checkpoint rule below): its parameters,
+    architecture, threshold, the epoch kept and each epoch's record."""
+    x_train, train_w, train_e = training
+    x_val, val_w, val_e = validation
     k = config.classifier_members
     if init is None:
-        member_config = CnnConfig(len(features.classifier), WINDOW, config.filters, 3, config.hidden, 1)
+        member_config = CnnConfig(n_features, WINDOW, config.filters, 3, config.hidden, 1)
         cnn_config = dataclasses.replace(member_config, filters=k * config.filters, hidden=k * config.hidden)
         net = Cnn1d(member_config)
     else:
@@ -630,6 +620,124 @@ def train(
     threshold = float(best["threshold"])  # type: ignore[arg-type]
     sets = "validation and training" if config.threshold_on_training else "validation"
     say(f"classifier: epoch {best['epoch']} kept, threshold {threshold:.6f} (lowest with {sets} FPR 0)")
+    return classifier, cnn_config, threshold, int(best["epoch"]), history  # type: ignore[call-overload]
+
+
+def train(
+    dataset: Dataset,
+    config: TrainConfig | None = None,
+    log: object = print,
+    calibration: Sequence[tuple[str, Dataset]] = (),
+    init: FallPredictor | None = None,
+    progress: bool = True,
+    classifier_from: FallPredictor | None = None,
+) -> tuple[FallPredictor, dict[str, list[Episode]]]:
+    """Train on ``dataset`` (abrupt + incipient episodes); returns the model and the episode split
+    (``train``, ``val``, ``test``, ``intermittent``).
+
+    ``calibration``: named data sets of the deployment domain (say, safe pushes recorded on the
+    robot, which cost no fall). The classifier's threshold, chosen on validation for FPR 0, is
+    raised until none of their safe trajectories alarms. They are never trained on.
+
+    ``init``: fine-tune this model instead of training from scratch (the follow-up paper's repair
+    of a sagittal model with a little omnidirectional data): its feature set, scalers and
+    architectures are kept, its weights are the starting point, each component trains for the
+    configured epochs (an ensemble is fine-tuned as the one network it was merged into).
+
+    ``classifier_from``: keep this model's critical fault classifier, its scaler and threshold
+    (an alarm already validated, say on the robot) and train the lead-time components and the
+    baselines on ``dataset``: a controller changed since, for instance. Its feature set, frame
+    and sample rate must be this training's. The threshold is only raised: until none of the
+    training and validation splits' safe trajectories alarms, then by ``calibration``; the
+    held-out split stays a test of the alarm as well.
+
+    ``progress``: a bar of epochs (all components together) on stderr, a terminal's only.
+    """
+    config = config or TrainConfig()
+    if init is not None and classifier_from is not None:
+        raise InvalidConfigError(
+            "fine-tune a model (init) or keep a model's classifier (classifier_from), not both", "classifier_from"
+        )
+    if init is not None:
+        check_starting_model(init, config, dataset, "the model to fine-tune")
+        # The starting model's architecture is what trains, and what training.config records.
+        config = with_architecture_of(init, config)
+    if classifier_from is not None:
+        if not isinstance(classifier_from, FallPredictor):
+            raise InvalidConfigError(
+                f"classifier_from must be a FallPredictor (load_predictor), got {type(classifier_from).__name__}",
+                "classifier_from",
+            )
+        check_starting_model(classifier_from, config, dataset, "the model whose classifier is kept", lead_time=False)
+        config = with_classifier_of(classifier_from, config)
+    trained_members = config.classifier_members if classifier_from is None else 0
+    epochs = (
+        (trained_members + 1) * config.classifier_epochs  # and the logistic baseline's
+        + config.lead_members * config.lead_time_epochs
+        + config.regressor_members * config.regressor_epochs
+    )
+    bar = progress_bar(epochs, "train", "epoch", progress)
+
+    def say(message: str) -> None:
+        if callable(log):
+            with bar.external_write_mode():  # the message above the bar, not through it
+                log(message)
+
+    if not isinstance(dataset, Dataset):
+        raise InvalidConfigError(f"expected a Dataset (load_dataset), got {type(dataset).__name__}", "data")
+    if not isinstance(config, TrainConfig):
+        raise InvalidConfigError(f"config must be a TrainConfig, got {type(config).__name__}", "config")
+    dataset_fingerprint = fingerprint(dataset)
+    features = feature_set(config.feature_set)
+    calibration_safe = [
+        check_calibration_set(cal, dataset, name, dataset_fingerprint, features.name)
+        for name, cal in named_sets(calibration, "calibration")
+    ]
+    started = time.perf_counter()
+    torch.manual_seed(config.seed)
+    torch.set_num_threads(config.threads)
+    rng = np.random.default_rng(config.seed)
+    robot = str(dataset.info["robot"])
+    fps = float(dataset.info["fps"])  # type: ignore[arg-type]
+
+    all_classifier = episodes_from(dataset, features.classifier)
+    all_lead = episodes_from(dataset, features.lead_time)
+    intermittent = [k for k, e in enumerate(all_classifier) if e.fault_type == "intermittent"]
+    positions = {e.index: k for k, e in enumerate(all_classifier)}
+    train_e, val_e, test_e = split_simulated(all_classifier, config.test_count, config.val_fraction, config.seed)
+    say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
+    for part, kept, field in (("training", train_e, "test_count"), ("validation", val_e, "val_fraction")):
+        if not kept:  # each (fault type, outcome) stratum is split apart: small sets can leave one empty
+            raise InvalidConfigError(
+                f"the {part} split is empty ({len(train_e)} train, {len(val_e)} validation, {len(test_e)} test): "
+                "give more episodes, a smaller test_count or a larger val_fraction",
+                field,
+            )
+    for outcome, fell in (("falling", True), ("safe", False)):
+        if not any(e.fell == fell for e in train_e):  # the classifier needs both; the lead-time networks, falls
+            raise InvalidConfigError(
+                f"the training split holds no {outcome} abrupt or incipient episode (of {len(train_e)}): "
+                "train on a data set with falls and safe pushes (safety-monitor generate draws both)",
+                "data",
+            )
+
+    # --- critical fault classifier -------------------------------------------------------------
+    clf_frame = frame_of(config.classifier_frame, features.classifier)
+    lead_frame = frame_of(config.lead_time_frame, features.lead_time)
+    train_w = make_windows(train_e, from_fault=True, subtract_initial=config.subtract_initial, frame=clf_frame)
+    val_w = make_windows(val_e, from_fault=True, subtract_initial=config.subtract_initial, frame=clf_frame)
+    if classifier_from is not None:
+        scaler = classifier_from.classifier_scaler
+    else:
+        scaler = MinMaxScaler.fit(train_w.x) if init is None else init.classifier_scaler
+    x_train, x_val = scaler.transform(train_w.x), scaler.transform(val_w.x)
+    if classifier_from is None:
+        classifier, cnn_config, threshold, kept_epoch, history = _train_classifier(
+            config, len(features.classifier), (x_train, train_w, train_e), (x_val, val_w, val_e), init, rng, bar, say
+        )
+    else:
+        classifier, cnn_config = classifier_from.classifier, classifier_from.classifier_config
+        threshold, kept_epoch, history = _kept_threshold(classifier_from, (*train_e, *val_e), clf_frame, say), None, []
     validation_threshold = threshold
     calibrated: list[dict[str, object]] = []
     after_calibration: dict[str, float] = {}
@@ -720,6 +828,7 @@ def train(
     # --- baselines -----------------------------------------------------------------------------
     logistic = nn.Linear(WINDOW * len(features.classifier), 1)
     logistic_net = nn.Sequential(nn.Flatten(), logistic)
+    y_train = train_w.label.astype(np.float32)[:, None]
     _fit(logistic_net, x_train, y_train, nn.BCEWithLogitsLoss(), config.classifier_epochs, config, rng, bar=bar)
     bar.close()
     logistic_params = {
@@ -761,13 +870,14 @@ def train(
             "val_episodes": len(val_e),
             "test_episodes": len(test_e),
             "classifier_windows": len(x_train),
-            "kept_epoch": best["epoch"],
+            "kept_epoch": kept_epoch,
             "validation_threshold": validation_threshold,
             "calibration": calibrated,
             "after_calibration": after_calibration,
             "history": history,
             "test_episode_indices": sorted(e.index for e in test_e),
             "fine_tuned_from": None if init is None else init.dataset_fingerprint,
+            "classifier_from": None if classifier_from is None else classifier_record(classifier_from),
             "host": training_host(),
         },
     )

@@ -230,3 +230,36 @@ def test_a_fine_tune_refuses_an_architecture(
     assert main([*command, flag, "7"]) == 2
     err = capsys.readouterr().err
     assert flag in err and "fine-tune" in err and not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "flag"),
+    [
+        (["--filters", "7"], "--filters"),
+        (["--classifier-members", "2"], "--classifier-members"),
+        (["--threshold-on-training"], "--threshold-on-training"),
+        (["--fine-tune", "elsewhere"], "--classifier-from"),
+    ],
+)
+def test_keeping_a_classifier_refuses_what_would_train_another(
+    extra: list[str],
+    flag: str,
+    trained: Path,
+    small_dataset: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """``--classifier-from`` keeps that model's classifier and threshold: a classifier width,
+    member count or threshold rule, or a fine-tune beside it, is refused by flag before any work."""
+    import safety_monitor.data.dataset as dataset_module
+
+    def no_work(*_: object) -> None:
+        raise AssertionError("a data set was read before the refusal")
+
+    out = tmp_path / "kept"
+    command = ["train", "--data", str(small_dataset), "--classifier-from", str(trained), "--out", str(out)]
+    monkeypatch.setattr(dataset_module, "load_dataset", no_work)
+    assert main([*command, *extra]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and not out.exists()

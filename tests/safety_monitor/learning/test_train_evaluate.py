@@ -788,3 +788,58 @@ def test_classifier_members_are_merged_and_judged_as_one(small_dataset: Path, mo
     # The kept threshold is the merged network's own: the validation rule holds for it.
     x = np.zeros((1, model.window, model.classifier_config.features), dtype=np.float32)
     assert np.isfinite(NumpyCnn(model.classifier, model.window)(x)).all()
+
+
+def test_a_kept_classifier_is_the_models_and_its_threshold_only_rises(small_dataset: Path, trained: Path) -> None:
+    """``classifier_from`` keeps the model's classifier and scaler bit for bit and trains the
+    lead-time components anew; its threshold is the model's, raised until no safe trajectory of
+    the training and validation splits alarms over its whole length, never lowered."""
+    import dataclasses
+
+    from robots.errors import InvalidConfigError
+    from safety_monitor.learning.train import calibration_threshold
+    from safety_monitor.runtime.numpy_cnn import fault_probability
+    from tests.safety_monitor.conftest import SMALL
+
+    base = load_predictor(trained)
+    dataset = load_dataset(small_dataset)
+    quick = dataclasses.replace(SMALL, classifier_epochs=1, lead_time_epochs=1, regressor_epochs=1)
+    config = dataclasses.replace(quick, filters=3, hidden=5, classifier_members=2)  # overridden: the model's
+    low, high = dataclasses.replace(base, threshold=0.5), dataclasses.replace(base, threshold=0.999999)
+    kept, split = train(dataset, config, log=None, classifier_from=low)
+    for key, value in base.classifier.items():
+        np.testing.assert_array_equal(kept.classifier[key], value, err_msg=key)
+    assert kept.classifier_config == base.classifier_config
+    np.testing.assert_array_equal(kept.classifier_scaler.span, base.classifier_scaler.span)
+    assert any(not np.array_equal(kept.regressor[k], base.regressor[k]) for k in base.regressor)  # trained anew
+    seen = [e for e in (*split["train"], *split["val"]) if not e.fell]
+    needed = calibration_threshold(base.classifier, base.classifier_scaler, seen, None, False)
+    assert needed > 0.5 and kept.threshold == needed  # raised to what the safe trajectories need
+    w = make_windows(seen, from_fault=False)
+    p = fault_probability(kept.classifier, kept.classifier_scaler.transform(w.x))
+    assert all(a is None for a in first_alarms(p, w.end_time_s, w.episode, len(seen), kept.threshold))
+    assert train(dataset, config, log=None, classifier_from=high)[0].threshold == 0.999999  # never lowered
+    record, used = kept.training["classifier_from"], kept.training["config"]
+    assert isinstance(record, dict) and isinstance(used, dict)
+    assert record["dataset_fingerprint"] == base.dataset_fingerprint and record["threshold"] == 0.5
+    assert (used["filters"], used["hidden"], used["classifier_members"]) == (
+        base.classifier_config.filters,
+        base.classifier_config.hidden,
+        1,
+    )
+    assert kept.training["kept_epoch"] is None and kept.training["history"] == []
+    assert kept.false_alarm_curve is not None and max(kept.false_alarm_curve.threshold) <= kept.threshold
+    # Its lead-time frame may change (those components are new); what the classifier reads may not.
+    other = train(dataset, dataclasses.replace(quick, lead_time_frame="midsole"), log=None, classifier_from=base)[0]
+    assert other.lead_time_frame == "midsole" and other.classifier_frame == base.classifier_frame
+    for change, field in (
+        ({"feature_set": "sagittal", "lead_time_frame": "midsole"}, "feature_set"),
+        ({"subtract_initial": True}, "subtract_initial"),
+        ({"classifier_frame": "dcm"}, "classifier_frame"),
+    ):
+        with pytest.raises(InvalidConfigError) as err:
+            train(dataset, dataclasses.replace(SMALL, **change), log=None, classifier_from=base)  # type: ignore[arg-type]
+        assert err.value.field == field
+    with pytest.raises(InvalidConfigError) as err:
+        train(dataset, SMALL, log=None, init=base, classifier_from=base)
+    assert err.value.field == "classifier_from"
