@@ -424,6 +424,18 @@ def _refuse_test_sets(calibration: list[tuple[str, Dataset]], tests: list[tuple[
             raise InvalidConfigError(f"calibration set {name} is also a test set", field)
 
 
+def _refuse_kept_classifiers_sets(kept: FallPredictor, tests: list[tuple[str, Dataset]]) -> None:
+    """A test set that the kept classifier was trained or calibrated on tests nothing about its alarm."""
+    from safety_monitor.learning.train import fingerprint
+
+    calibrated = kept.training.get("calibration")
+    entries = calibrated if isinstance(calibrated, list) else []
+    seen = {kept.dataset_fingerprint, *(c.get("fingerprint") for c in entries if isinstance(c, dict))}
+    for name, test in tests:
+        if fingerprint(test) in seen:
+            raise SafetyMonitorError(f"test set {name} is one the kept classifier was trained or calibrated on", "test")
+
+
 def _command_line() -> str | None:
     """The command as typed, when it came through the ``safety-monitor`` entry point."""
     return " ".join(["safety-monitor", *sys.argv[1:]]) if sys.argv[0].endswith("safety-monitor") else None
@@ -502,7 +514,7 @@ def _train(args: argparse.Namespace) -> int:
         regressor_epochs=args.regressor_epochs,
         **architecture,
         regressor_schedule=args.regressor_schedule,
-        subtract_initial=args.subtract_initial,
+        subtract_initial=args.subtract_initial or bool(start and start.subtract_initial),
         feature_set=args.features or (start.feature_set if start else "omni"),
         classifier_frame=args.classifier_frame or (start.classifier_frame if start else "midsole"),
         test_count=args.test_count,
@@ -517,6 +529,8 @@ def _train(args: argparse.Namespace) -> int:
             )
     calibration = [(name, load_dataset(c)) for name, c in _set_names(args.calibrate)]
     _refuse_test_sets(calibration, tests, "calibrate")
+    if kept is not None:
+        _refuse_kept_classifiers_sets(kept, tests)
     model, _ = train(
         data,
         config,
@@ -536,11 +550,23 @@ def _train(args: argparse.Namespace) -> int:
         report,
         markdown,
         f"# {model.robot} fall predictor\n\nMade by `{command}`; training {model.training['wall_s']:.0f} s"
-        f"{_host_words(model.training.get('host'))}.\n{_curve_words(model)}",
+        f"{_host_words(model.training.get('host'))}.\n{_kept_words(args.classifier_from, kept, model)}"
+        f"{_curve_words(model)}",
     )
     figure(model, data, out / "figure.png")
     print(markdown)
     return 0
+
+
+def _kept_words(source: str | None, kept: FallPredictor | None, model: FallPredictor) -> str:
+    """Where a kept classifier came from, for the report's header ('' for one trained here)."""
+    if kept is None:
+        return ""
+    return (
+        f"\nThe critical fault classifier is {source}'s (trained on data set {kept.dataset_fingerprint[:12]}...), "
+        f"its threshold {kept.threshold:.6f} raised to {model.threshold:.6f}; the lead-time components and "
+        "baselines trained here.\n"
+    )
 
 
 def _curve_words(model: FallPredictor) -> str:
@@ -926,9 +952,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--classifier-from",
         metavar="MODEL",
-        help="keep this model's critical fault classifier, scaler and threshold (only ever raised: by the training "
-        "set's safe trajectories, then --calibrate) and train the lead-time components and baselines; its "
-        "feature set and classifier frame are the defaults",
+        help="keep this model's critical fault classifier, scaler and threshold (only ever raised: by the safe "
+        "trajectories of the training and validation splits, then --calibrate) and train the lead-time components "
+        "and baselines; its feature set, classifier frame and --subtract-initial are the defaults",
     )
     p.set_defaults(func=_train)
 

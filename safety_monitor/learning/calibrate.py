@@ -93,6 +93,12 @@ def add_false_alarm_curve(model: FallPredictor, training_set: Dataset) -> FallPr
     before use: the test split must hold the recorded episodes and the validation split must give
     the recorded validation threshold, to the bit (another split, or weights changed since,
     would not). Everything else is left as it is; ``training["false_alarm_curve_added"]`` says so."""
+    if model.training.get("classifier_from") is not None:
+        raise InvalidConfigError(
+            "this model's classifier was kept from another model (training.classifier_from): give that model "
+            "its curve, then train with it again",
+            "training",
+        )
     if fingerprint(training_set) != model.dataset_fingerprint:
         raise InvalidConfigError(
             f"this data set is not the one the model was trained on (fingerprint {model.dataset_fingerprint[:12]}...)",

@@ -465,26 +465,60 @@ def check_starting_model(
 
 
 def with_classifier_of(model: FallPredictor, config: TrainConfig) -> TrainConfig:
-    """``config`` with ``model``'s critical fault classifier: the one network it was saved as,
-    its threshold kept over the training set's safe trajectories too (see train)."""
+    """``config`` with the width of ``model``'s critical fault classifier, the one network it was
+    saved as; how it was trained is in the record of :func:`classifier_record`."""
+    if config.threshold_on_training:
+        raise InvalidConfigError(
+            "a kept classifier keeps its threshold (raised by the training set's safe trajectories anyway)",
+            "threshold_on_training",
+        )
     return dataclasses.replace(
         config,
         filters=model.classifier_config.filters,
         hidden=model.classifier_config.hidden,
         classifier_members=1,
-        threshold_on_training=True,
     )
 
 
 def classifier_record(model: FallPredictor) -> dict[str, object]:
     """What a model whose classifier is kept records of where it came from: the data set it was
-    trained on, its threshold and how that was chosen."""
-    keys = ("config", "kept_epoch", "validation_threshold", "calibration", "classifier_from")
+    trained on and its held-out episodes, its threshold and how that was chosen."""
+    keys = (
+        "config",
+        "kept_epoch",
+        "validation_threshold",
+        "calibration",
+        "test_episode_indices",
+        "fine_tuned_from",
+        "classifier_from",
+    )
     return {
         "dataset_fingerprint": model.dataset_fingerprint,
         "threshold": model.threshold,
         **{f"training_{key}": model.training.get(key) for key in keys},
     }
+
+
+def check_kept_sets(
+    model: FallPredictor, dataset_fingerprint: str, test: Sequence[Episode], calibration: Sequence[tuple[str, str]]
+) -> None:
+    """Refuse what would test or calibrate a kept classifier on what it was trained on: a
+    held-out split of ``model``'s own training set other than the one it held out (its seed,
+    test count and validation fraction give that one back), or that set among the
+    ``calibration`` sets (name, fingerprint)."""
+    if dataset_fingerprint == model.dataset_fingerprint:
+        recorded = model.training.get("test_episode_indices")
+        if not isinstance(recorded, list) or sorted(e.index for e in test) != sorted(recorded):
+            raise InvalidConfigError(
+                "the kept classifier was trained on this data set and this split holds out other episodes "
+                "(ones it was trained on): train with its seed, test count and validation fraction",
+                "seed",
+            )
+    for name, print_ in calibration:
+        if print_ == model.dataset_fingerprint:
+            raise InvalidConfigError(
+                f"calibration set {name} is the data set the kept classifier was trained on", "calibration"
+            )
 
 
 def _kept_threshold(
@@ -647,9 +681,10 @@ def train(
     ``classifier_from``: keep this model's critical fault classifier, its scaler and threshold
     (an alarm already validated, say on the robot) and train the lead-time components and the
     baselines on ``dataset``: a controller changed since, for instance. Its feature set, frame
-    and sample rate must be this training's. The threshold is only raised: until none of the
-    training and validation splits' safe trajectories alarms, then by ``calibration``; the
-    held-out split stays a test of the alarm as well.
+    robot, window, sample rate and ``subtract_initial`` must be this training's. The threshold is
+    only raised: until none of the training and validation splits' safe trajectories alarms (the
+    record's ``validation_threshold``), then by ``calibration``; the held-out split stays a test
+    of the alarm as well (on the model's own training set, only the split it held out).
 
     ``progress``: a bar of epochs (all components together) on stderr, a terminal's only.
     """
@@ -706,6 +741,10 @@ def train(
     positions = {e.index: k for k, e in enumerate(all_classifier)}
     train_e, val_e, test_e = split_simulated(all_classifier, config.test_count, config.val_fraction, config.seed)
     say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
+    if classifier_from is not None:
+        check_kept_sets(
+            classifier_from, dataset_fingerprint, test_e, [(name, fingerprint(cal)) for name, cal in calibration]
+        )
     for part, kept, field in (("training", train_e, "test_count"), ("validation", val_e, "val_fraction")):
         if not kept:  # each (fault type, outcome) stratum is split apart: small sets can leave one empty
             raise InvalidConfigError(

@@ -236,6 +236,7 @@ def test_a_fine_tune_refuses_an_architecture(
     ("extra", "flag"),
     [
         (["--filters", "7"], "--filters"),
+        (["--hidden", "7"], "--hidden"),
         (["--classifier-members", "2"], "--classifier-members"),
         (["--threshold-on-training"], "--threshold-on-training"),
         (["--fine-tune", "elsewhere"], "--classifier-from"),
@@ -263,3 +264,18 @@ def test_keeping_a_classifier_refuses_what_would_train_another(
     assert main([*command, *extra]) == 2
     err = capsys.readouterr().err
     assert flag in err and not out.exists()
+
+
+def test_a_kept_classifier_is_not_tested_on_what_it_was_trained_or_calibrated_on(
+    trained: Path, small_dataset: Path
+) -> None:
+    """Beside --classifier-from, a test set that the kept classifier was trained on (or
+    calibrated on) would report its alarm on data it has seen: refused by name."""
+    from robots.errors import SafetyMonitorError
+    from safety_monitor.cli import _refuse_kept_classifiers_sets
+    from safety_monitor.data.dataset import load_dataset
+    from safety_monitor.runtime.predictor_files import load_predictor
+
+    with pytest.raises(SafetyMonitorError) as err:
+        _refuse_kept_classifiers_sets(load_predictor(trained), [("mine", load_dataset(small_dataset))])
+    assert err.value.field == "test" and "mine" in str(err.value)

@@ -797,11 +797,17 @@ def test_a_kept_classifier_is_the_models_and_its_threshold_only_rises(small_data
     import dataclasses
 
     from robots.errors import InvalidConfigError
-    from safety_monitor.learning.train import calibration_threshold
+    from safety_monitor.learning.calibrate import add_false_alarm_curve
+    from safety_monitor.learning.train import calibration_threshold, check_kept_sets
     from safety_monitor.runtime.numpy_cnn import fault_probability
+    from safety_monitor.runtime.scaler import MinMaxScaler
     from tests.safety_monitor.conftest import SMALL
 
-    base = load_predictor(trained)
+    trained_model = load_predictor(trained)
+    # A scaler that training on this set would not give: kept, not fitted again.
+    scaler = trained_model.classifier_scaler
+    wider = MinMaxScaler(scaler.minimum - 0.1 * scaler.span, scaler.maximum + 0.1 * scaler.span)
+    base = dataclasses.replace(trained_model, classifier_scaler=wider)
     dataset = load_dataset(small_dataset)
     quick = dataclasses.replace(SMALL, classifier_epochs=1, lead_time_epochs=1, regressor_epochs=1)
     config = dataclasses.replace(quick, filters=3, hidden=5, classifier_members=2)  # overridden: the model's
@@ -810,11 +816,13 @@ def test_a_kept_classifier_is_the_models_and_its_threshold_only_rises(small_data
     for key, value in base.classifier.items():
         np.testing.assert_array_equal(kept.classifier[key], value, err_msg=key)
     assert kept.classifier_config == base.classifier_config
-    np.testing.assert_array_equal(kept.classifier_scaler.span, base.classifier_scaler.span)
+    np.testing.assert_array_equal(kept.classifier_scaler.minimum, wider.minimum)
+    np.testing.assert_array_equal(kept.classifier_scaler.maximum, wider.maximum)
     assert any(not np.array_equal(kept.regressor[k], base.regressor[k]) for k in base.regressor)  # trained anew
     seen = [e for e in (*split["train"], *split["val"]) if not e.fell]
-    needed = calibration_threshold(base.classifier, base.classifier_scaler, seen, None, False)
+    needed = calibration_threshold(base.classifier, wider, seen, None, False)
     assert needed > 0.5 and kept.threshold == needed  # raised to what the safe trajectories need
+    assert kept.training["validation_threshold"] == needed
     w = make_windows(seen, from_fault=False)
     p = fault_probability(kept.classifier, kept.classifier_scaler.transform(w.x))
     assert all(a is None for a in first_alarms(p, w.end_time_s, w.episode, len(seen), kept.threshold))
@@ -843,3 +851,13 @@ def test_a_kept_classifier_is_the_models_and_its_threshold_only_rises(small_data
     with pytest.raises(InvalidConfigError) as err:
         train(dataset, SMALL, log=None, init=base, classifier_from=base)
     assert err.value.field == "classifier_from"
+    # Its own training set held out otherwise would test it on episodes it trained on.
+    for change, field in (({"seed": 1}, "seed"), ({"threshold_on_training": True}, "threshold_on_training")):
+        with pytest.raises(InvalidConfigError) as err:
+            train(dataset, dataclasses.replace(quick, **change), log=None, classifier_from=base)  # type: ignore[arg-type]
+        assert err.value.field == field
+    with pytest.raises(InvalidConfigError) as err:
+        check_kept_sets(base, "another set", [], [("cal", base.dataset_fingerprint)])
+    assert err.value.field == "calibration"
+    with pytest.raises(InvalidConfigError, match="kept from another model"):
+        add_false_alarm_curve(kept, dataset)
