@@ -491,20 +491,15 @@ def _train(args: argparse.Namespace) -> int:
     from safety_monitor.learning.evaluate import evaluate, tables
     from safety_monitor.learning.report import figure, write_report
     from safety_monitor.learning.train import TrainConfig, train
-    from safety_monitor.runtime.predictor_files import check_model_directory, save_predictor
+    from safety_monitor.runtime.predictor_files import check_model_directory, load_predictor, save_predictor
 
     check_model_directory(args.out, "out")  # before the training, not after it
     architecture = _architecture(args)
     data = load_dataset(args.data)
     tests = [(name, load_dataset(t)) for name, t in _set_names(args.test)]
-    init = kept = None
-    if args.fine_tune or args.classifier_from:
-        from safety_monitor.runtime.predictor_files import load_predictor
-
-        if args.fine_tune:
-            init = load_predictor(args.fine_tune, str(data.info["robot"]))
-        else:
-            kept = load_predictor(args.classifier_from, str(data.info["robot"]))
+    robot = str(data.info["robot"])
+    init = load_predictor(args.fine_tune, robot) if args.fine_tune else None
+    kept = load_predictor(args.classifier_from, robot) if args.classifier_from else None
     lead_time_frame = args.lead_time_frame or (init.lead_time_frame if init else None)
     start = init or kept  # the model whose features and classifier frame are the defaults
     config = TrainConfig(

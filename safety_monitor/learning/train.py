@@ -728,6 +728,7 @@ def train(
         check_calibration_set(cal, dataset, name, dataset_fingerprint, features.name)
         for name, cal in named_sets(calibration, "calibration")
     ]
+    calibration_prints = [fingerprint(cal) for _, cal in calibration]  # hashing reads every shard: once
     started = time.perf_counter()
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
@@ -742,9 +743,8 @@ def train(
     train_e, val_e, test_e = split_simulated(all_classifier, config.test_count, config.val_fraction, config.seed)
     say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
     if classifier_from is not None:
-        check_kept_sets(
-            classifier_from, dataset_fingerprint, test_e, [(name, fingerprint(cal)) for name, cal in calibration]
-        )
+        names = [name for name, _ in calibration]
+        check_kept_sets(classifier_from, dataset_fingerprint, test_e, list(zip(names, calibration_prints, strict=True)))
     for part, kept, field in (("training", train_e, "test_count"), ("validation", val_e, "val_fraction")):
         if not kept:  # each (fault type, outcome) stratum is split apart: small sets can leave one empty
             raise InvalidConfigError(
@@ -780,16 +780,14 @@ def train(
     validation_threshold = threshold
     calibrated: list[dict[str, object]] = []
     after_calibration: dict[str, float] = {}
-    for (name, cal), safe in zip(calibration, calibration_safe, strict=True):
+    for (name, _), safe, print_ in zip(calibration, calibration_safe, calibration_prints, strict=True):
         needed = calibration_threshold(classifier, scaler, safe, clf_frame, config.subtract_initial)
         if not needed < 1.0:
             raise InvalidConfigError(
                 f"calibration set {name}: a safe trajectory reaches probability 1; no threshold keeps it quiet",
                 "calibration",
             )
-        calibrated.append(
-            {"name": name, "fingerprint": fingerprint(cal), "safe_trajectories": len(safe), "threshold": needed}
-        )
+        calibrated.append({"name": name, "fingerprint": print_, "safe_trajectories": len(safe), "threshold": needed})
         threshold = max(threshold, needed)
     if calibrated:
         val_fpr, val_fnr, val_lead = trajectory_rates(fault_probability(classifier, x_val), val_w, val_e, threshold)

@@ -219,17 +219,24 @@ def test_a_fine_tune_refuses_an_architecture(
 ) -> None:
     """A fine-tune trains the starting model's architecture: asking for another is refused by
     flag before any work, not recorded in a model file that lacks it."""
+    out = tmp_path / "tuned"
+    command = ["train", "--data", str(small_dataset), "--fine-tune", str(trained), "--out", str(out), flag, "7"]
+    err = _refused_before_any_data_is_read(command, capsys, monkeypatch)
+    assert flag in err and "fine-tune" in err and not out.exists()
+
+
+def _refused_before_any_data_is_read(
+    command: list[str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> str:
+    """``main(command)``'s stderr, after checking it exits 2 without reading a data set."""
     import safety_monitor.data.dataset as dataset_module
 
     def no_work(*_: object) -> None:
         raise AssertionError("a data set was read before the refusal")
 
-    out = tmp_path / "tuned"
-    command = ["train", "--data", str(small_dataset), "--fine-tune", str(trained), "--out", str(out)]
     monkeypatch.setattr(dataset_module, "load_dataset", no_work)
-    assert main([*command, flag, "7"]) == 2
-    err = capsys.readouterr().err
-    assert flag in err and "fine-tune" in err and not out.exists()
+    assert main(command) == 2
+    return capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
@@ -253,16 +260,9 @@ def test_keeping_a_classifier_refuses_what_would_train_another(
 ) -> None:
     """``--classifier-from`` keeps that model's classifier and threshold: a classifier width,
     member count or threshold rule, or a fine-tune beside it, is refused by flag before any work."""
-    import safety_monitor.data.dataset as dataset_module
-
-    def no_work(*_: object) -> None:
-        raise AssertionError("a data set was read before the refusal")
-
     out = tmp_path / "kept"
-    command = ["train", "--data", str(small_dataset), "--classifier-from", str(trained), "--out", str(out)]
-    monkeypatch.setattr(dataset_module, "load_dataset", no_work)
-    assert main([*command, *extra]) == 2
-    err = capsys.readouterr().err
+    command = ["train", "--data", str(small_dataset), "--classifier-from", str(trained), "--out", str(out), *extra]
+    err = _refused_before_any_data_is_read(command, capsys, monkeypatch)
     assert flag in err and not out.exists()
 
 
