@@ -6,9 +6,11 @@
 The model's regressor on every window of the set's falls between the fault onset and the fall
 with at most 1 s to go (the windows its max error is taken over, as in ``safety-monitor
 evaluate``), its absolute error [s] broken down by the time left to the fall, the time since
-the onset, the fault type and the pushed link: mean, p99, max and the share of windows off by
-more than 0.05 s (the omnidirectional issue's target for the max); then the worst windows. No
-timing: any machine gives the same figures.
+the onset, the fault type, the pushed link and whether the critical fault classifier puts the
+window at or over its threshold (the windows the pipeline answers; the monitor runs the
+regressor on no other): mean, p99, max and the share of windows off by more than 0.05 s (the
+omnidirectional issue's target for the max); then the worst windows. No timing: any machine
+gives the same figures.
 """
 
 from __future__ import annotations
@@ -18,9 +20,8 @@ import argparse
 import numpy as np
 from script_errors import positive_int, run_main
 
-from models.features import FEATURE_SETS
 from safety_monitor.data.dataset import load_dataset
-from safety_monitor.learning.windows import episodes_from, make_windows
+from safety_monitor.learning.evaluate import fall_windows
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor_files import load_predictor
 
@@ -43,9 +44,8 @@ def main() -> None:
     parser.add_argument("--worst", type=positive_int, default=8, help="list this many worst windows")
     args = parser.parse_args()
     model = load_predictor(args.model)
-    names = FEATURE_SETS[model.feature_set].lead_time
-    falls = [e for e in episodes_from(load_dataset(args.data), names) if e.fell]
-    w = make_windows(falls, from_fault=True, subtract_initial=model.subtract_initial, frame=model.lead_time_dcm_frame)
+    falls, w, probability = fall_windows(model, load_dataset(args.data))
+    flagged = probability >= model.threshold
     near = w.lead_time_s <= 1.0
     x = model.lead_time_scaler.transform(w.x[near])
     predicted = NumpyCnn(model.regressor, model.window)(x)[:, 0]
@@ -63,8 +63,10 @@ def main() -> None:
     for low in np.arange(0.0, 1.0, 0.2):
         mask = (lead >= low - 1e-9) & (lead < low + 0.2 - 1e-9) if low < 0.8 else lead >= low - 1e-9
         print(_row(f"{low:.1f}-{low + 0.2:.1f} s to the fall", error[mask]))
-    for low, high in ((0.0, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, np.inf)):
+    for low, high in ((0.0, 0.05), (0.05, 0.1), (0.1, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, np.inf)):
         print(_row(f"{low:g}-{high:g} s after the onset", error[(since >= low) & (since < high)]))
+    print(_row(f"classifier at or over its threshold {model.threshold:.4f}", error[flagged[near]]))
+    print(_row("classifier under it", error[~flagged[near]]))
     for kind in sorted({e.fault_type for e in falls}):
         print(_row(kind, error[np.array([falls[k].fault_type == kind for k in owner])]))
     for body in sorted({e.body for e in falls}):

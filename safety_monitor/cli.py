@@ -508,6 +508,7 @@ def _train(args: argparse.Namespace) -> int:
         lead_time_epochs=args.lead_time_epochs,
         regressor_epochs=args.regressor_epochs,
         **architecture,
+        lead_schedule=args.lead_schedule,
         regressor_schedule=args.regressor_schedule,
         subtract_initial=args.subtract_initial or bool(start and start.subtract_initial),
         feature_set=args.features or (start.feature_set if start else "omni"),
@@ -904,6 +905,12 @@ def build_parser() -> argparse.ArgumentParser:
     for flag, usual, words in ARCHITECTURE_FLAGS:
         beside = " or --classifier-from" if flag in CLASSIFIER_FLAGS else ""
         p.add_argument(flag, type=int, default=None, help=f"{words}; default {usual}, not with --fine-tune{beside}")
+    p.add_argument(
+        "--lead-schedule",
+        choices=("constant", "cosine"),  # learning.train.SCHEDULES (not imported: it brings torch)
+        default="constant",
+        help="the lead-time classifier's learning rate kept or annealed to 0 over its epochs (default: constant)",
+    )
     p.add_argument(
         "--regressor-schedule",
         choices=("constant", "cosine"),  # learning.train.SCHEDULES (not imported: it brings torch)

@@ -21,7 +21,7 @@ from safety_monitor.data.protocol import sector_name
 from safety_monitor.learning.baselines import RULES, describe, rule_alarms
 from safety_monitor.learning.metrics import first_alarms, outcomes, summarise
 from safety_monitor.learning.train import fingerprint, logistic_probability
-from safety_monitor.learning.windows import Episode, episodes_from, make_windows
+from safety_monitor.learning.windows import Episode, Windows, episodes_from, make_windows
 from safety_monitor.runtime.numpy_cnn import NumpyCnn, fault_probability
 from safety_monitor.runtime.predictor import INTERVALS, FallPredictor, lead_time_class
 
@@ -132,11 +132,26 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
             regressed = NumpyCnn(model.regressor, model.window)(xl[near])[:, 0]
             regressor_error[near] = np.abs(regressed - lw.lead_time_s[near])
             regressor_report = _regressor_summary(regressor_error[near])
-        # The whole pipeline at each alarm: predicted vs true lead time, at the real and trimmed fall.
+        # The same on the windows the pipeline answers: those the classifier puts at or over the
+        # threshold (the monitor runs the lead-time components on no other window).
         unsafe_positions = [k for k, e in enumerate(lead) if e.fell]
+        flagged = _flagged_lead_windows(probability, windows, lw, unsafe_positions) >= model.threshold
+        lead_report["over_threshold"] = {
+            "accuracy": {
+                name: float(np.mean(classes[flagged & (truth == c)] == c)) if np.any(flagged & (truth == c)) else None
+                for c, name in enumerate(INTERVALS)
+            },
+            "windows": {name: int(np.sum(flagged & (truth == c))) for c, name in enumerate(INTERVALS)},
+        }
+        if regressor_report:
+            regressor_report["over_threshold"] = (
+                _regressor_summary(regressor_error[near & flagged]) if np.any(near & flagged) else {}
+            )
+        # The whole pipeline at each alarm: predicted vs true lead time, at the real and trimmed fall.
         window_owner = np.array(unsafe_positions)[lw.episode]  # each lead window's position in clf
         owner_of = {k: n for n, k in enumerate(unsafe_positions)}
         predicted_at_alarm, true_at_alarm, paper_true, trimmed = [], [], [], []
+        interval_right: list[bool] = []
         for k in unsafe_positions:
             alarm = alarms[k]
             e = lead[k]
@@ -148,6 +163,7 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
                 continue
             p = float(predicted[rows[0]])
             t = e.fall_time_s - alarm
+            interval_right.append(bool(classes[rows[0]] == truth[rows[0]]))
             predicted_at_alarm.append(p)
             true_at_alarm.append(t)
             paper_true.append(t if t <= 1.0 else (1.0 if t <= 2.0 else 2.0))
@@ -167,6 +183,7 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
                         default=float("nan"),
                     )
                 ),
+                "interval_accuracy_at_alarm": float(np.mean(interval_right)),
                 "trimmed_fall_fraction": TRIMMED_FALL_FRACTION,
                 "trimmed_alarms_before_trimmed_fall": int(sum(t >= 0 for _, t in trimmed)),
                 "trimmed_mean_predicted_lead_time_s": float(np.mean([p for p, _ in trimmed])) if trimmed else None,
@@ -213,6 +230,46 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
     baselines["logistic_regression"] = entry
     report["baselines"] = baselines
     return report
+
+
+def _flagged_lead_windows(
+    probability: np.ndarray, windows: Windows, lead_windows: Windows, unsafe_positions: Sequence[int]
+) -> np.ndarray:
+    """The classifier's probability for each lead-time window: the classifier's windows of the
+    unsafe episodes are the lead-time windows, row for row (both from the onset, the same
+    episodes in the same order)."""
+    rows = np.isin(windows.episode, unsafe_positions)
+    if not (
+        int(rows.sum()) == len(lead_windows.end_time_s)
+        and np.array_equal(windows.end_time_s[rows], lead_windows.end_time_s)
+    ):
+        raise DatasetError(
+            "the classifier's and the lead-time components' windows of the unsafe episodes differ", "features"
+        )
+    return np.asarray(probability[rows])
+
+
+def fall_windows(model: FallPredictor, dataset: Dataset) -> tuple[list[Episode], Windows, np.ndarray]:
+    """The set's falls (with the lead-time features), their lead-time windows from the onset (in
+    the model's lead-time frame, unscaled) and the critical fault classifier's probability on each
+    window: what the lead-time components are scored on, and which of those windows the pipeline
+    answers (probability at or over the threshold)."""
+    features = FEATURE_SETS[model.feature_set]
+    clf = episodes_from(dataset, features.classifier)
+    lead = episodes_from(dataset, features.lead_time)
+    falls = [k for k, e in enumerate(clf) if e.fell]
+    windows = make_windows(
+        [clf[k] for k in falls],
+        from_fault=True,
+        subtract_initial=model.subtract_initial,
+        frame=model.classifier_dcm_frame,
+    )
+    probability = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x))
+    lead_falls = [lead[k] for k in falls]
+    lw = make_windows(
+        lead_falls, from_fault=True, subtract_initial=model.subtract_initial, frame=model.lead_time_dcm_frame
+    )
+    return lead_falls, lw, _flagged_lead_windows(probability, windows, lw, range(len(falls)))
 
 
 def _regressor_summary(error: np.ndarray) -> dict[str, Any]:
@@ -348,6 +405,36 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
             continue
         errors = " / ".join(_f(reg.get(k), 3) for k in ("max_abs_error_s", "mean_abs_error_s", "median_abs_error_s"))
         out.append(_row(name, _f(acc.get("[0,1]")), _f(acc.get("(1,2]")), _f(acc.get("(2,H]")), errors))
+    out += [
+        "",
+        "Lead-time components on the windows the pipeline answers (the classifier at or over its threshold), "
+        "and at each fall's alarm",
+        "",
+    ]
+    out += _header(
+        "data set",
+        "windows [0,1] / (1,2]",
+        "accuracy [0,1] / (1,2]",
+        "regressor max / mean abs error [s]",
+        "interval right at the alarm",
+        "lead-time max abs error at the alarm, within 1 s [s]",
+    )
+    for name, r in report.items():
+        over = r["lead_time_classifier"].get("over_threshold", {})
+        if not over:
+            continue
+        acc, count, reg = over["accuracy"], over["windows"], r["regressor"].get("over_threshold", {})
+        p = r["pipeline"]
+        out.append(
+            _row(
+                name,
+                f"{count['[0,1]']} / {count['(1,2]']}",
+                f"{_f(acc.get('[0,1]'))} / {_f(acc.get('(1,2]'))}",
+                f"{_f(reg.get('max_abs_error_s'), 3)} / {_f(reg.get('mean_abs_error_s'), 3)}",
+                _f(p.get("interval_accuracy_at_alarm")),
+                _f(p.get("max_abs_error_within_1s_s"), 3),
+            )
+        )
     out += ["", "Baselines, same trajectories and metrics (thresholds tuned on validation for FPR 0)", ""]
     out += _header("data set", "predictor", "mean lead time [s]", "mean response time [s]", "FPR", "FNR")
     for name, r in report.items():

@@ -41,7 +41,7 @@ from safety_monitor.runtime.numpy_cnn import NumpyCnn, fault_probability, merge_
 from safety_monitor.runtime.predictor import FALSE_ALARM_LEVELS, FallPredictor, FalseAlarmCurve, lead_time_class
 from safety_monitor.runtime.scaler import MinMaxScaler
 
-SCHEDULES = ("constant", "cosine")  # the regressor's learning rate over its epochs
+SCHEDULES = ("constant", "cosine")  # the lead-time networks' learning rate over their epochs
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,12 @@ class TrainConfig:
     # Lead-time classifier: an ensemble of this many CNNs from their own initial weights and batch
     # orders, outputs averaged (saved as one CNN, see merge_members).
     lead_members: int = 3
+    # Its learning rate over its epochs, as the regressor's: "constant" (the default, every model
+    # shipped until 2026-12-24) or "cosine". Measured on G1 (docs/experiments.md, 2026-12-24,
+    # twenty-first session): three 16 / 64 members at 30 constant epochs fitted their own training
+    # windows no better than the test sets' (0.93 / 0.93); three 48 / 192 at 60 cosine epochs 0.95 /
+    # 0.94 there and 0.94-0.95 / 0.94-0.96 on the test sets.
+    lead_schedule: str = "constant"
     regressor_range_s: float = 1.0  # lead times the regressor is trained on: [0, this]
     # The regressor: its own architecture, members and learning-rate schedule ("constant" or
     # "cosine": annealed to 0 over its epochs). Measured on Talos's sets made with the sole release
@@ -130,8 +136,9 @@ class TrainConfig:
                 ) from exc
         if self.regressor_loss not in ("mse", "huber", "l1"):
             raise InvalidConfigError("regressor_loss must be mse, huber or l1", "regressor_loss")
-        if self.regressor_schedule not in SCHEDULES:
-            raise InvalidConfigError(f"regressor_schedule must be {' or '.join(SCHEDULES)}", "regressor_schedule")
+        for field in ("lead_schedule", "regressor_schedule"):
+            if getattr(self, field) not in SCHEDULES:
+                raise InvalidConfigError(f"{field} must be {' or '.join(SCHEDULES)}", field)
         if self.lead_class_weights not in ("none", "sqrt", "inverse"):
             raise InvalidConfigError("lead_class_weights must be none, sqrt or inverse", "lead_class_weights")
 
@@ -832,6 +839,7 @@ def train(
         init=None if init is None else (init.lead_time_classifier, init.lead_time_config),
         bar=bar,
         members=config.lead_members,
+        schedule=config.lead_schedule,
     )
     # regressor_range_s > 1 lets the regressor learn beyond [0, 1] s (measured: no better at 1.5 s; on
     # 2026-12-24's Talos sets worse, max 0.21-0.42 s against 0.11-0.17 s at 1 s).

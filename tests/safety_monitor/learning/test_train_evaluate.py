@@ -240,6 +240,53 @@ def test_evaluate_json_has_the_documented_fields(
     assert set(test["by_sector"]) <= {str(a) for a in range(0, 360, 45)}
 
 
+def test_the_lead_time_figures_over_the_threshold_are_those_of_the_windows_it_flags(
+    trained: Path, small_dataset: Path
+) -> None:
+    """The lead-time components scored on the windows the classifier flags: at a threshold under
+    every probability they are the figures of all windows; a higher threshold only drops windows;
+    the alarm's interval is scored once per alarmed fall."""
+    import dataclasses
+
+    from safety_monitor.learning.evaluate import evaluate, sets_from
+    from safety_monitor.runtime.numpy_cnn import fault_probability
+    from safety_monitor.runtime.predictor import lead_time_class
+
+    model, dataset = load_predictor(trained), load_dataset(small_dataset)
+    every = evaluate(dataclasses.replace(model, threshold=1e-300), [("d", dataset)])
+    shipped = evaluate(model, [("d", dataset)])
+    strict = evaluate(dataclasses.replace(model, threshold=just_over(model.threshold)), [("d", dataset)])
+    scored = [name for name, test in every.items() if test["unsafe"]]  # a set with no fall has no lead times
+    assert scored
+    for name in scored:
+        lead, regressor = every[name]["lead_time_classifier"], every[name]["regressor"]
+        assert lead["over_threshold"] == {"accuracy": lead["accuracy"], "windows": lead["windows"]}, name
+        assert regressor["over_threshold"] == {k: v for k, v in regressor.items() if k != "over_threshold"}, name
+        for looser, tighter in ((every, shipped), (shipped, strict)):
+            wide, narrow = looser[name]["lead_time_classifier"], tighter[name]["lead_time_classifier"]
+            assert narrow["accuracy"] == wide["accuracy"], "the all-window figures do not depend on the threshold"
+            for interval, count in narrow["over_threshold"]["windows"].items():
+                assert count <= wide["over_threshold"]["windows"][interval], (name, interval)
+        # Counted apart: the classifier's own windows of the falls, their probabilities and lead times.
+        (falls,) = [s for s in sets_from(dataset, model, "d") if s.name == name]
+        windows = make_windows(
+            [e for e in falls.classifier_episodes if e.fell],
+            from_fault=True,
+            subtract_initial=model.subtract_initial,
+            frame=model.classifier_dcm_frame,
+        )
+        flagged = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x)) >= model.threshold
+        truth = lead_time_class(windows.lead_time_s[flagged])
+        counts = shipped[name]["lead_time_classifier"]["over_threshold"]["windows"]
+        assert list(counts.values()) == [int(np.sum(truth == c)) for c in range(3)], name
+        assert 0 < sum(counts.values()) < sum(lead["windows"].values()), "the shipped threshold flags some, not all"
+        pipeline = shipped[name]["pipeline"]
+        if pipeline:
+            assert 0.0 <= pipeline["interval_accuracy_at_alarm"] <= 1.0
+            right = pipeline["interval_accuracy_at_alarm"] * pipeline["trajectories"]
+            assert right == pytest.approx(round(right)), "a share of the alarmed falls"
+
+
 def test_evaluate_refuses_another_robots_data(
     trained: Path,
     small_dataset: Path,
@@ -611,6 +658,7 @@ def test_a_train_config_takes_numpy_numbers_as_python_ones() -> None:
         ({"regressor_hidden": 2.0}, "regressor_hidden"),
         ({"regressor_members": 0}, "regressor_members"),
         ({"regressor_schedule": "linear"}, "regressor_schedule"),
+        ({"lead_schedule": "step"}, "lead_schedule"),
         ({"learning_rate": float("inf")}, "learning_rate"),
         ({"checkpoint_max_fpr": -1.0}, "checkpoint_max_fpr"),
         ({"batch_size": True}, "batch_size"),
@@ -657,7 +705,8 @@ def test_the_regressor_has_its_own_architecture_members_and_schedule(
 ) -> None:
     """The regressor is built and trained as configured, apart from the lead-time classifier: its
     members merged into one network as wide as all of them (one member saved as trained), its own
-    epochs and learning-rate schedule, the lead-time classifier's kept constant."""
+    epochs and learning-rate schedule; the lead-time classifier's schedule its own (constant by
+    default)."""
     import dataclasses
 
     import safety_monitor.learning.train as train_module
@@ -677,7 +726,7 @@ def test_the_regressor_has_its_own_architecture_members_and_schedule(
         fit(net, x, y, loss_fn, epochs, *args, **kw)
 
     monkeypatch.setattr(train_module, "_fit", recording_fit)
-    for members, width in ((2, (10, 14)), (1, (5, 7))):
+    for members, width, lead_schedule in ((2, (10, 14), "constant"), (1, (5, 7), "cosine")):
         calls.clear()
         config = dataclasses.replace(
             SMALL,
@@ -686,6 +735,7 @@ def test_the_regressor_has_its_own_architecture_members_and_schedule(
             regressor_members=members,
             regressor_epochs=2,
             lead_members=2,
+            lead_schedule=lead_schedule,
         )
         model, _ = train(load_dataset(small_dataset), config, log=None)
         assert (model.regressor_config.filters, model.regressor_config.hidden) == width
@@ -693,7 +743,7 @@ def test_the_regressor_has_its_own_architecture_members_and_schedule(
         lead = model.lead_time_config
         assert (lead.filters, lead.hidden) == (2 * SMALL.lead_filters, 2 * SMALL.lead_hidden)
         # Outputs and epochs tell the networks apart: 3 intervals; 1 lead time (2 epochs) or fault logit (3)
-        assert [c for c in calls if c[0] == 3] == [(3, SMALL.lead_time_epochs, "constant")] * 2
+        assert [c for c in calls if c[0] == 3] == [(3, SMALL.lead_time_epochs, lead_schedule)] * 2
         assert [c for c in calls if c[0] == 1 and c[1] == 2] == [(1, 2, "cosine")] * members
 
 
@@ -704,8 +754,9 @@ def test_the_cli_offers_the_schedules_that_training_knows() -> None:
     from safety_monitor.learning.train import SCHEDULES
 
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
-    action = next(a for a in sub.choices["train"]._actions if a.dest == "regressor_schedule")
-    assert tuple(action.choices) == SCHEDULES and action.default == TrainConfig().regressor_schedule  # type: ignore[arg-type]
+    for field in ("lead_schedule", "regressor_schedule"):
+        action = next(a for a in sub.choices["train"]._actions if a.dest == field)
+        assert tuple(action.choices) == SCHEDULES and action.default == getattr(TrainConfig(), field)  # type: ignore[arg-type]
 
 
 def test_the_clis_architecture_defaults_are_trainings() -> None:
