@@ -43,7 +43,7 @@ def main() -> None:
     args = parser.parse_args()
     model = load_predictor(args.model)
     for path in args.data:
-        falls, w, probability = fall_windows(model, load_dataset(path))
+        falls, w, probability = fall_windows(model, load_dataset(path), path)
         classes, _ = predict_lead_time(model, model.lead_time_scaler.transform(w.x))
         lead = w.lead_time_s
         truth = lead_time_class(lead)

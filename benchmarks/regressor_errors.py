@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("--worst", type=positive_int, default=8, help="list this many worst windows")
     args = parser.parse_args()
     model = load_predictor(args.model)
-    falls, w, probability = fall_windows(model, load_dataset(args.data))
+    falls, w, probability = fall_windows(model, load_dataset(args.data), args.data)
     flagged = probability >= model.threshold
     near = w.lead_time_s <= 1.0
     x = model.lead_time_scaler.transform(w.x[near])

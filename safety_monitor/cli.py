@@ -915,7 +915,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--regressor-schedule",
         choices=("constant", "cosine"),  # learning.train.SCHEDULES (not imported: it brings torch)
         default="cosine",
-        help="its learning rate kept or annealed to 0 over its epochs (default: cosine)",
+        help="the regressor's learning rate kept or annealed to 0 over its epochs (default: cosine)",
     )
     p.add_argument("--subtract-initial", action="store_true", help="subtract each episode's first sample")
     p.add_argument(

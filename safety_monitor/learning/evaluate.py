@@ -37,9 +37,8 @@ class EvaluationSet:
     lead_episodes: list[Episode]
 
 
-def sets_from(dataset: Dataset, model: FallPredictor, name: str) -> list[EvaluationSet]:
-    """The training dataset gives its held-out test split and its intermittent episodes; any other
-    dataset is used whole. Another robot's set, or one sampled at another rate, is refused."""
+def _check_set(dataset: Dataset, model: FallPredictor, name: str) -> None:
+    """Refuse what is no data set, another robot's set, or one sampled at another rate."""
     if not isinstance(dataset, Dataset):
         raise InvalidConfigError(f"{name}: expected a Dataset (load_dataset), got {type(dataset).__name__}", "data")
     robot = dataset.info.get("robot")
@@ -52,6 +51,12 @@ def sets_from(dataset: Dataset, model: FallPredictor, name: str) -> list[Evaluat
             "generated at the model's rate",
             "fps",
         )
+
+
+def sets_from(dataset: Dataset, model: FallPredictor, name: str) -> list[EvaluationSet]:
+    """The training dataset gives its held-out test split and its intermittent episodes; any other
+    dataset is used whole. Another robot's set, or one sampled at another rate, is refused."""
+    _check_set(dataset, model, name)
     features = FEATURE_SETS[model.feature_set]
     clf = episodes_from(dataset, features.classifier)
     lead = episodes_from(dataset, features.lead_time)
@@ -239,9 +244,11 @@ def _flagged_lead_windows(
     unsafe episodes are the lead-time windows, row for row (both from the onset, the same
     episodes in the same order)."""
     rows = np.isin(windows.episode, unsafe_positions)
+    position = {k: n for n, k in enumerate(unsafe_positions)}  # an episode's place among the unsafe ones
     if not (
         int(rows.sum()) == len(lead_windows.end_time_s)
         and np.array_equal(windows.end_time_s[rows], lead_windows.end_time_s)
+        and [position[int(k)] for k in windows.episode[rows]] == lead_windows.episode.tolist()
     ):
         raise DatasetError(
             "the classifier's and the lead-time components' windows of the unsafe episodes differ", "features"
@@ -249,15 +256,21 @@ def _flagged_lead_windows(
     return np.asarray(probability[rows])
 
 
-def fall_windows(model: FallPredictor, dataset: Dataset) -> tuple[list[Episode], Windows, np.ndarray]:
-    """The set's falls (with the lead-time features), their lead-time windows from the onset (in
-    the model's lead-time frame, unscaled) and the critical fault classifier's probability on each
-    window: what the lead-time components are scored on, and which of those windows the pipeline
-    answers (probability at or over the threshold)."""
+def fall_windows(
+    model: FallPredictor, dataset: Dataset, name: str = "data"
+) -> tuple[list[Episode], Windows, np.ndarray]:
+    """The falls of the whole set (``name`` for messages; with the lead-time features), their
+    lead-time windows from the onset (in the model's lead-time frame, unscaled) and the critical
+    fault classifier's probability on each window: what the lead-time components are scored on,
+    and which of those windows the pipeline answers (probability at or over the threshold).
+    Refused as :func:`sets_from` refuses, and a set with no fall."""
+    _check_set(dataset, model, name)
     features = FEATURE_SETS[model.feature_set]
     clf = episodes_from(dataset, features.classifier)
     lead = episodes_from(dataset, features.lead_time)
     falls = [k for k, e in enumerate(clf) if e.fell]
+    if not falls:
+        raise DatasetError(f"{name} holds no fall: the lead-time components have nothing to score", "data")
     windows = make_windows(
         [clf[k] for k in falls],
         from_fault=True,
@@ -413,8 +426,8 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
     ]
     out += _header(
         "data set",
-        "windows [0,1] / (1,2]",
-        "accuracy [0,1] / (1,2]",
+        "windows [0,1] / (1,2] / (2,H]",
+        "accuracy [0,1] / (1,2] / (2,H]",
         "regressor max / mean abs error [s]",
         "interval right at the alarm",
         "lead-time max abs error at the alarm, within 1 s [s]",
@@ -428,8 +441,8 @@ def tables(report: dict[str, dict[str, Any]]) -> str:
         out.append(
             _row(
                 name,
-                f"{count['[0,1]']} / {count['(1,2]']}",
-                f"{_f(acc.get('[0,1]'))} / {_f(acc.get('(1,2]'))}",
+                " / ".join(str(count[interval]) for interval in INTERVALS),
+                " / ".join(_f(acc.get(interval)) for interval in INTERVALS),
                 f"{_f(reg.get('max_abs_error_s'), 3)} / {_f(reg.get('mean_abs_error_s'), 3)}",
                 _f(p.get("interval_accuracy_at_alarm")),
                 _f(p.get("max_abs_error_within_1s_s"), 3),

@@ -248,7 +248,7 @@ def test_the_lead_time_figures_over_the_threshold_are_those_of_the_windows_it_fl
     the alarm's interval is scored once per alarmed fall."""
     import dataclasses
 
-    from safety_monitor.learning.evaluate import evaluate, sets_from
+    from safety_monitor.learning.evaluate import evaluate, predict_lead_time, sets_from
     from safety_monitor.runtime.numpy_cnn import fault_probability
     from safety_monitor.runtime.predictor import lead_time_class
 
@@ -256,6 +256,7 @@ def test_the_lead_time_figures_over_the_threshold_are_those_of_the_windows_it_fl
     every = evaluate(dataclasses.replace(model, threshold=1e-300), [("d", dataset)])
     shipped = evaluate(model, [("d", dataset)])
     strict = evaluate(dataclasses.replace(model, threshold=just_over(model.threshold)), [("d", dataset)])
+    biased = evaluate(dataclasses.replace(model, interval_offsets=(0.0, 0.0, 1e3)), [("d", dataset)])
     scored = [name for name, test in every.items() if test["unsafe"]]  # a set with no fall has no lead times
     assert scored
     for name in scored:
@@ -276,15 +277,69 @@ def test_the_lead_time_figures_over_the_threshold_are_those_of_the_windows_it_fl
             frame=model.classifier_dcm_frame,
         )
         flagged = fault_probability(model.classifier, model.classifier_scaler.transform(windows.x)) >= model.threshold
-        truth = lead_time_class(windows.lead_time_s[flagged])
-        counts = shipped[name]["lead_time_classifier"]["over_threshold"]["windows"]
-        assert list(counts.values()) == [int(np.sum(truth == c)) for c in range(3)], name
-        assert 0 < sum(counts.values()) < sum(lead["windows"].values()), "the shipped threshold flags some, not all"
+        truth = lead_time_class(windows.lead_time_s)
+        over = shipped[name]["lead_time_classifier"]["over_threshold"]
+        assert list(over["windows"].values()) == [int(np.sum(flagged & (truth == c))) for c in range(3)], name
+        assert 0 < int(flagged.sum()) < len(flagged), "the shipped threshold flags some windows, not all"
+        # ...and the lead-time components on those windows, scored apart.
+        lead_windows = make_windows(
+            [e for e in falls.lead_episodes if e.fell],
+            from_fault=True,
+            subtract_initial=model.subtract_initial,
+            frame=model.lead_time_dcm_frame,
+        )
+        assert np.array_equal(lead_windows.lead_time_s, windows.lead_time_s)
+        x = model.lead_time_scaler.transform(lead_windows.x)
+        classes, _ = predict_lead_time(model, x)
+        for c, interval in enumerate(("[0,1]", "(1,2]", "(2,H]")):
+            mine = flagged & (truth == c)
+            expected = float(np.mean(classes[mine] == c)) if mine.any() else None
+            assert over["accuracy"][interval] == pytest.approx(expected), (name, interval)
+        near = flagged & (windows.lead_time_s <= 1.0)
+        error = np.abs(NumpyCnn(model.regressor, model.window)(x[near])[:, 0] - windows.lead_time_s[near])
+        regressed = shipped[name]["regressor"]["over_threshold"]
+        assert (regressed["max_abs_error_s"], regressed["mean_abs_error_s"], regressed["windows"]) == (
+            pytest.approx(float(error.max())),
+            pytest.approx(float(error.mean())),
+            int(near.sum()),
+        )
+        # The interval at each fall's alarm: its first flagged window before the fall.
+        first = [
+            np.flatnonzero(flagged & (windows.episode == k) & (windows.lead_time_s >= 0))
+            for k in range(len(falls.lead_episodes))
+        ]
+        right = [classes[rows[0]] == truth[rows[0]] for rows in first if len(rows)]
         pipeline = shipped[name]["pipeline"]
-        if pipeline:
-            assert 0.0 <= pipeline["interval_accuracy_at_alarm"] <= 1.0
-            right = pipeline["interval_accuracy_at_alarm"] * pipeline["trajectories"]
-            assert right == pytest.approx(round(right)), "a share of the alarmed falls"
+        assert pipeline["trajectories"] == len(right)
+        assert pipeline["interval_accuracy_at_alarm"] == pytest.approx(float(np.mean(right))), name
+        # Offsets that class every window (2,H]: right at the alarm exactly where a fall is over 2 s away.
+        at_alarm = np.array([truth[rows[0]] for rows in first if len(rows)])
+        assert np.any(at_alarm < 2), "a fall alarmed within 2 s of it, which the biased classifier gets wrong"
+        assert biased[name]["pipeline"]["interval_accuracy_at_alarm"] == pytest.approx(float(np.mean(at_alarm == 2))), (
+            name
+        )
+
+
+def test_fall_windows_refuses_another_robots_set_and_a_set_with_no_fall(trained: Path, small_dataset: Path) -> None:
+    """The benchmarks' helper refuses as evaluate does, by field, and a set it could score nothing on."""
+    import dataclasses
+
+    from safety_monitor.data.dataset import DatasetError
+    from safety_monitor.learning.evaluate import fall_windows
+
+    model, dataset = load_predictor(trained), load_dataset(small_dataset)
+    falls, windows, probability = fall_windows(model, dataset)
+    assert falls and all(e.fell for e in falls) and len(probability) == len(windows.end_time_s) > 0
+    with pytest.raises(DatasetError, match="'g1'") as refused:
+        fall_windows(model, dataclasses.replace(dataset, info={**dataset.info, "robot": "g1"}), "theirs")
+    assert refused.value.field == "robot"
+    with pytest.raises(DatasetError, match="Hz") as refused:
+        fall_windows(model, dataclasses.replace(dataset, info={**dataset.info, "fps": 50.0}))
+    assert refused.value.field == "fps"
+    safe_only = dataclasses.replace(dataset, episodes=[{**e, "fell": False} for e in dataset.episodes])
+    with pytest.raises(DatasetError, match="no fall") as refused:
+        fall_windows(model, safe_only, "safe-only")
+    assert refused.value.field == "data"
 
 
 def test_evaluate_refuses_another_robots_data(
