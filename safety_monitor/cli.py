@@ -651,9 +651,18 @@ def _evaluate(args: argparse.Namespace) -> int:
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.evaluate import evaluate, tables
     from safety_monitor.runtime.monitor import monitor_threshold
-    from safety_monitor.runtime.predictor_files import load_predictor
+    from safety_monitor.runtime.predictor_files import check_model_directory, load_predictor
     from safety_monitor.runtime.verdict import MonitorConfig
 
+    if args.rewrite_report and (args.threshold is not None or args.alarm_fpr is not None):
+        flag = "--threshold" if args.threshold is not None else "--alarm-fpr"
+        raise SafetyMonitorError(
+            f"--rewrite-report: the report describes the model at its own threshold; {flag} would put "
+            "another's tables in it",
+            "rewrite-report",
+        )
+    if args.rewrite_report:
+        check_model_directory(args.model, "model")  # writable, before the evaluation
     model = load_predictor(args.model)
     if args.threshold is not None or args.alarm_fpr is not None:
         import dataclasses
@@ -670,6 +679,13 @@ def _evaluate(args: argparse.Namespace) -> int:
             )
         datasets.append((name, dataset))
     report = evaluate(model, datasets)
+    if args.rewrite_report:
+        from safety_monitor.learning.report import rewrite_report
+
+        command = _command_line() or "safety-monitor evaluate " + " ".join(
+            ["--model", args.model, *(f"--data {d}" for d in args.data), "--rewrite-report"]
+        )
+        rewrite_report(Path(args.model), model, report, tables(report), command)
     if args.json:
         print(json.dumps(report))
     else:
@@ -991,6 +1007,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", required=True)
     p.add_argument("--data", action="append", required=True, help="dataset (repeatable)")
     p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--rewrite-report",
+        action="store_true",
+        help="write these tables into the model's directory as its report (report.md, report.json, the metrics "
+        "in model.json; its header and figure kept, the weights unchanged); not with --threshold or --alarm-fpr",
+    )
     p.set_defaults(func=_evaluate)
 
     p = sub.add_parser("thresholds", help="find the push-recovery thresholds by bisection")

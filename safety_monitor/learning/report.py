@@ -95,3 +95,29 @@ def figure(model: FallPredictor, dataset: Dataset, path: Path, count: int = 5) -
 def write_report(directory: Path, report: dict[str, dict[str, Any]], markdown: str, header: str) -> None:
     (directory / "report.json").write_text(json.dumps(report, indent=1))
     (directory / "report.md").write_text(header + "\n" + markdown)
+
+
+REMADE = "Tables made again by"  # the line a rewritten report's header gains (one, the latest)
+
+
+def rewrite_report(
+    directory: Path, model: FallPredictor, report: dict[str, dict[str, Any]], markdown: str, command: str
+) -> None:
+    """Replace the report of the model saved in ``directory`` (``model``, loaded from there at its
+    own threshold) by ``report`` and its ``markdown`` tables: report.md, report.json and the
+    metrics in model.json (the weights and the rest of the record unchanged). The report's header
+    (how the model was made) is kept, with one line naming ``command``; the figure is kept."""
+    from safety_monitor.runtime.predictor_files import save_predictor
+
+    old = directory / "report.md"
+    kept = old.read_text() if old.exists() else f"# {model.robot} fall predictor\n"
+    for end in ("Table I - ", "Not evaluated"):  # the tables start there (train, calibrate)
+        if end in kept:
+            kept = kept[: kept.index(end)]
+    lines = [line for line in kept.rstrip().splitlines() if not line.startswith(REMADE)]
+    while lines and not lines[-1].strip():
+        lines.pop()
+    model.metrics = report
+    save_predictor(model, directory, keep_report=True)
+    header = "\n".join(lines) + f"\n\n{REMADE} `{command}` (the model unchanged).\n"
+    write_report(directory, report, markdown, header)

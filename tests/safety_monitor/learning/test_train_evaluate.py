@@ -320,6 +320,50 @@ def test_the_lead_time_figures_over_the_threshold_are_those_of_the_windows_it_fl
         )
 
 
+def test_evaluate_rewrites_a_models_report_and_keeps_the_model(
+    trained: Path, small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--rewrite-report puts the printed tables into the model's report (report.md, report.json,
+    model.json's metrics): the header kept with one line naming the command however often it
+    runs, the weights and figure byte for byte, the model loading as before."""
+    model_dir = tmp_path / "m"
+    shutil.copytree(trained, model_dir)
+    header = "# talos fall predictor\n\nMade by `safety-monitor train ...`; training 1 s."
+    (model_dir / "report.md").write_text(header + "\n\nTable I - the tables of another day\n")
+    (model_dir / "figure.png").write_bytes(b"a figure")
+    before = {name: (model_dir / name).read_bytes() for name in ("weights.npz", "figure.png")}
+    threshold = load_predictor(model_dir).threshold
+    command = ["evaluate", "--model", str(model_dir), "--data", str(small_dataset), "--rewrite-report"]
+    for _ in range(2):
+        assert main(command) == 0
+        printed = capsys.readouterr().out
+    text = (model_dir / "report.md").read_text()
+    assert text.startswith(header + "\n\nTables made again by `safety-monitor evaluate")
+    assert text.count("Tables made again by") == 1 and "another day" not in text
+    assert text.endswith(printed.rstrip("\n") + "\n")  # the tables as printed
+    report = json.loads((model_dir / "report.json").read_text())
+    assert "over_threshold" in report["abrupt+incipient (test)"]["lead_time_classifier"]
+    reloaded = load_predictor(model_dir)
+    assert reloaded.metrics == report and reloaded.threshold == threshold
+    assert {name: (model_dir / name).read_bytes() for name in before} == before
+
+
+def test_rewriting_a_report_at_another_threshold_is_refused_before_any_data_is_read(
+    trained: Path, small_dataset: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import safety_monitor.data.dataset as dataset_module
+
+    def no_work(*_: object) -> None:
+        raise AssertionError("a data set was read before the refusal")
+
+    monkeypatch.setattr(dataset_module, "load_dataset", no_work)
+    for extra in (["--threshold", "0.5"], ["--alarm-fpr", "0.1"]):
+        command = ["evaluate", "--model", str(trained), "--data", str(small_dataset), "--rewrite-report", *extra]
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert "rewrite-report" in err and extra[0] in err
+
+
 def test_fall_windows_refuses_another_robots_set_and_a_set_with_no_fall(trained: Path, small_dataset: Path) -> None:
     """The benchmarks' helper refuses as evaluate does, by field, and a set it could score nothing on."""
     import dataclasses
