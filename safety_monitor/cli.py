@@ -436,6 +436,29 @@ def _refuse_kept_classifiers_sets(kept: FallPredictor, tests: list[tuple[str, Da
             raise SafetyMonitorError(f"test set {name} is one the kept classifier was trained or calibrated on", "test")
 
 
+def _refuse_what_calibrated_it(model: FallPredictor, datasets: list[tuple[str, Dataset]]) -> None:
+    """A model's own report shows no set its threshold was raised by (a false-alarm rate of 0 by
+    construction), nor one a classifier it kept was trained or calibrated on."""
+    from safety_monitor.learning.train import fingerprint
+
+    def calibration_prints(entries: object) -> set[object]:
+        return {c.get("fingerprint") for c in entries if isinstance(c, dict)} if isinstance(entries, list) else set()
+
+    seen = calibration_prints(model.training.get("calibration"))
+    record = model.training.get("classifier_from")
+    while isinstance(record, dict):  # a kept classifier, and the one it kept in turn
+        seen |= {record.get("dataset_fingerprint"), *calibration_prints(record.get("training_calibration"))}
+        record = record.get("training_classifier_from")
+    seen.discard(model.dataset_fingerprint)  # its own training set gives the split it (and a kept one) held out
+    for name, dataset in datasets:
+        if fingerprint(dataset) in seen:
+            raise SafetyMonitorError(
+                f"--rewrite-report: {name} calibrated the model's threshold (or trained or calibrated the "
+                "classifier it kept); its false-alarm rate in the report would be 0 by construction",
+                "data",
+            )
+
+
 def _command_line() -> str | None:
     """The command as typed, when it came through the ``safety-monitor`` entry point."""
     return " ".join(["safety-monitor", *sys.argv[1:]]) if sys.argv[0].endswith("safety-monitor") else None
@@ -662,7 +685,9 @@ def _evaluate(args: argparse.Namespace) -> int:
             "rewrite-report",
         )
     if args.rewrite_report:
-        check_model_directory(args.model, "model")  # writable, before the evaluation
+        check_model_directory(args.model, "model")
+        if not os.access(args.model, os.W_OK | os.X_OK):
+            raise SafetyMonitorError(f"--rewrite-report: {args.model} is not writable", "model")
     model = load_predictor(args.model)
     if args.threshold is not None or args.alarm_fpr is not None:
         import dataclasses
@@ -678,14 +703,20 @@ def _evaluate(args: argparse.Namespace) -> int:
                 f"dataset {d} is of {dataset.info['robot']!r}, the model of {model.robot!r}", "robot"
             )
         datasets.append((name, dataset))
+    if args.rewrite_report:
+        _refuse_what_calibrated_it(model, datasets)
     report = evaluate(model, datasets)
     if args.rewrite_report:
+        import shlex
+
         from safety_monitor.learning.report import rewrite_report
 
-        command = _command_line() or "safety-monitor evaluate " + " ".join(
-            ["--model", args.model, *(f"--data {d}" for d in args.data), "--rewrite-report"]
+        data = [word for d in args.data for word in ("--data", d)]
+        command = _command_line() or shlex.join(
+            ["safety-monitor", "evaluate", "--model", args.model, *data, "--rewrite-report"]
         )
-        rewrite_report(Path(args.model), model, report, tables(report), command)
+        header = f"# {model.robot} fall predictor\n{_curve_words(model)}"
+        rewrite_report(Path(args.model), report, tables(report), command, header)
     if args.json:
         print(json.dumps(report))
     else:

@@ -12,6 +12,7 @@ import numpy as np
 
 from models.features import FEATURE_SETS
 from robots import load_spec
+from safety_monitor.atomic_write import write_atomic_bytes
 from safety_monitor.data.dataset import Dataset
 from safety_monitor.learning.evaluate import predict_lead_time
 from safety_monitor.learning.metrics import first_alarms
@@ -97,27 +98,30 @@ def write_report(directory: Path, report: dict[str, dict[str, Any]], markdown: s
     (directory / "report.md").write_text(header + "\n" + markdown)
 
 
-REMADE = "Tables made again by"  # the line a rewritten report's header gains (one, the latest)
+REMADE = "Tables made again"  # the line a rewritten report's header gains (one, the latest)
 
 
 def rewrite_report(
-    directory: Path, model: FallPredictor, report: dict[str, dict[str, Any]], markdown: str, command: str
+    directory: Path, report: dict[str, dict[str, Any]], markdown: str, command: str, header_if_none: str
 ) -> None:
-    """Replace the report of the model saved in ``directory`` (``model``, loaded from there at its
-    own threshold) by ``report`` and its ``markdown`` tables: report.md, report.json and the
-    metrics in model.json (the weights and the rest of the record unchanged). The report's header
-    (how the model was made) is kept, with one line naming ``command``; the figure is kept."""
-    from safety_monitor.runtime.predictor_files import save_predictor
+    """Replace the report of the model saved in ``directory`` by ``report`` and its ``markdown``
+    tables: report.md, report.json and the ``metrics`` of model.json, whose every other byte of
+    content (format, record, the weights' digest) stays as it is; weights.npz and figure.png are
+    not touched. The report's header (how the model was made; ``header_if_none`` where there is no
+    report.md) is kept, with one line naming ``command``. Every file is made in memory first and
+    written atomically, model.json last."""
+    from safety_monitor.runtime.predictor_files import with_metrics
 
     old = directory / "report.md"
-    kept = old.read_text() if old.exists() else f"# {model.robot} fall predictor\n"
+    kept = old.read_text() if old.exists() else header_if_none
     for end in ("Table I - ", "Not evaluated"):  # the tables start there (train, calibrate)
         if end in kept:
             kept = kept[: kept.index(end)]
     lines = [line for line in kept.rstrip().splitlines() if not line.startswith(REMADE)]
     while lines and not lines[-1].strip():
         lines.pop()
-    model.metrics = report
-    save_predictor(model, directory, keep_report=True)
-    header = "\n".join(lines) + f"\n\n{REMADE} `{command}` (the model unchanged).\n"
-    write_report(directory, report, markdown, header)
+    header = "\n".join(lines) + f"\n\n{REMADE} by `{command}` (the model unchanged).\n"
+    model_json = with_metrics(directory, report)
+    write_atomic_bytes(directory / "report.json", json.dumps(report, indent=1).encode())
+    write_atomic_bytes(directory / "report.md", (header + "\n" + markdown).encode())
+    write_atomic_bytes(directory / "model.json", model_json)

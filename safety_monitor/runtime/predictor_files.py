@@ -175,6 +175,21 @@ def meta_digest(meta: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(content, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
+def with_metrics(directory: str | Path, metrics: dict[str, Any]) -> bytes:
+    """The bytes of ``directory``'s model.json with its ``metrics`` replaced and its digest made
+    again, every other field as it is (its format and record too: a model saved by an older
+    library stays readable by it); the model is loaded, so checked, first. Nothing is written."""
+    load_predictor(directory)
+    path = Path(directory) / "model.json"
+    meta = json.loads(path.read_text())
+    meta["metrics"] = metrics
+    meta["meta_sha256"] = meta_digest(meta)
+    try:
+        return json.dumps(meta, indent=1).encode()
+    except (TypeError, ValueError) as exc:
+        raise PredictorFileError(f"model.json cannot hold these metrics ({exc})", "metrics") from exc
+
+
 def load_predictor(directory: str | Path, robot: str | None = None) -> FallPredictor:
     """Load a model directory; ``robot`` (if given) must be the robot it was trained for.
 

@@ -325,27 +325,86 @@ def test_evaluate_rewrites_a_models_report_and_keeps_the_model(
 ) -> None:
     """--rewrite-report puts the printed tables into the model's report (report.md, report.json,
     model.json's metrics): the header kept with one line naming the command however often it
-    runs, the weights and figure byte for byte, the model loading as before."""
+    runs (an older such line dropped), model.json's other content, the weights and the figure
+    byte for byte."""
+    import shlex
+
     model_dir = tmp_path / "m"
     shutil.copytree(trained, model_dir)
+    stale = load_predictor(model_dir)
+    stale.metrics = {}
+    save_predictor(stale, model_dir)  # metrics the rewrite must replace
+    meta_before = json.loads((model_dir / "model.json").read_text())
     header = "# talos fall predictor\n\nMade by `safety-monitor train ...`; training 1 s."
-    (model_dir / "report.md").write_text(header + "\n\nTable I - the tables of another day\n")
+    older = "Tables made again on a day by `another command`."
+    (model_dir / "report.md").write_text(f"{header}\n\n{older}\n\nTable I - the tables of another day\n")
     (model_dir / "figure.png").write_bytes(b"a figure")
     before = {name: (model_dir / name).read_bytes() for name in ("weights.npz", "figure.png")}
-    threshold = load_predictor(model_dir).threshold
     command = ["evaluate", "--model", str(model_dir), "--data", str(small_dataset), "--rewrite-report"]
     for _ in range(2):
         assert main(command) == 0
         printed = capsys.readouterr().out
     text = (model_dir / "report.md").read_text()
-    assert text.startswith(header + "\n\nTables made again by `safety-monitor evaluate")
-    assert text.count("Tables made again by") == 1 and "another day" not in text
+    named = shlex.join(["safety-monitor", *command])
+    assert text.startswith(f"{header}\n\nTables made again by `{named}` (the model unchanged).\n")
+    assert text.count("Tables made again") == 1 and "another day" not in text
     assert text.endswith(printed.rstrip("\n") + "\n")  # the tables as printed
     report = json.loads((model_dir / "report.json").read_text())
     assert "over_threshold" in report["abrupt+incipient (test)"]["lead_time_classifier"]
-    reloaded = load_predictor(model_dir)
-    assert reloaded.metrics == report and reloaded.threshold == threshold
+    meta = json.loads((model_dir / "model.json").read_text())
+    assert meta["metrics"] == report and meta_before["metrics"] == {}
+    assert {k: v for k, v in meta.items() if k not in ("metrics", "meta_sha256")} == {
+        k: v for k, v in meta_before.items() if k not in ("metrics", "meta_sha256")
+    }
+    assert load_predictor(model_dir).metrics == report  # its digest made again
     assert {name: (model_dir / name).read_bytes() for name in before} == before
+
+
+@pytest.mark.parametrize(
+    "old_report",
+    [
+        None,
+        "# talos fall predictor\n\nCalibrated from x: threshold 0.9 -> 0.95.\n\nNot evaluated at the new threshold.\n",
+    ],
+    ids=["no report", "calibrated, not evaluated"],
+)
+def test_a_report_is_written_where_there_was_none_or_none_with_tables(
+    trained: Path, small_dataset: Path, tmp_path: Path, old_report: str | None, capsys: pytest.CaptureFixture[str]
+) -> None:
+    model_dir = tmp_path / "m"
+    shutil.copytree(trained, model_dir)
+    (model_dir / "report.md").unlink(missing_ok=True)
+    if old_report is not None:
+        (model_dir / "report.md").write_text(old_report)
+    assert main(["evaluate", "--model", str(model_dir), "--data", str(small_dataset), "--rewrite-report"]) == 0
+    capsys.readouterr()
+    text = (model_dir / "report.md").read_text()
+    assert text.startswith("# talos fall predictor\n") and "Not evaluated" not in text
+    assert ("Calibrated from x" in text) == (old_report is not None) and "Table I - " in text
+
+
+@pytest.mark.parametrize("how", ["calibration", "kept classifier"])
+def test_a_report_is_not_rewritten_on_a_set_that_calibrated_the_model(
+    trained: Path, small_dataset: Path, tmp_path: Path, how: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Its false-alarm rate would be 0 by construction: refused by field, nothing written."""
+    import dataclasses
+
+    from safety_monitor.learning.train import fingerprint
+
+    model = load_predictor(trained)
+    seen = fingerprint(load_dataset(small_dataset))
+    if how == "calibration":
+        training = {**model.training, "calibration": [{"name": "cal", "fingerprint": seen}]}
+    else:
+        training = {**model.training, "classifier_from": {"dataset_fingerprint": "0" * len(seen)}}
+        training["classifier_from"]["training_classifier_from"] = {"dataset_fingerprint": seen}
+    other = dataclasses.replace(model, dataset_fingerprint="f" * len(seen), training=training)
+    model_dir = save_predictor(other, tmp_path / "m")
+    before = {p.name: p.read_bytes() for p in model_dir.iterdir()}
+    assert main(["evaluate", "--model", str(model_dir), "--data", str(small_dataset), "--rewrite-report"]) == 2
+    assert "--rewrite-report" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in model_dir.iterdir()} == before
 
 
 def test_rewriting_a_report_at_another_threshold_is_refused_before_any_data_is_read(
