@@ -424,13 +424,16 @@ def _refuse_test_sets(calibration: list[tuple[str, Dataset]], tests: list[tuple[
             raise InvalidConfigError(f"calibration set {name} is also a test set", field)
 
 
+def _calibration_prints(entries: object) -> set[object]:
+    """The data set fingerprints of a training record's ``calibration`` entries."""
+    return {c.get("fingerprint") for c in entries if isinstance(c, dict)} if isinstance(entries, list) else set()
+
+
 def _refuse_kept_classifiers_sets(kept: FallPredictor, tests: list[tuple[str, Dataset]]) -> None:
     """A test set that the kept classifier was trained or calibrated on tests nothing about its alarm."""
     from safety_monitor.learning.train import fingerprint
 
-    calibrated = kept.training.get("calibration")
-    entries = calibrated if isinstance(calibrated, list) else []
-    seen = {kept.dataset_fingerprint, *(c.get("fingerprint") for c in entries if isinstance(c, dict))}
+    seen = {kept.dataset_fingerprint, *_calibration_prints(kept.training.get("calibration"))}
     for name, test in tests:
         if fingerprint(test) in seen:
             raise SafetyMonitorError(f"test set {name} is one the kept classifier was trained or calibrated on", "test")
@@ -441,13 +444,10 @@ def _refuse_what_calibrated_it(model: FallPredictor, datasets: list[tuple[str, D
     construction), nor one a classifier it kept was trained or calibrated on."""
     from safety_monitor.learning.train import fingerprint
 
-    def calibration_prints(entries: object) -> set[object]:
-        return {c.get("fingerprint") for c in entries if isinstance(c, dict)} if isinstance(entries, list) else set()
-
-    seen = calibration_prints(model.training.get("calibration"))
+    seen = _calibration_prints(model.training.get("calibration"))
     record = model.training.get("classifier_from")
     while isinstance(record, dict):  # a kept classifier, and the one it kept in turn
-        seen |= {record.get("dataset_fingerprint"), *calibration_prints(record.get("training_calibration"))}
+        seen |= {record.get("dataset_fingerprint"), *_calibration_prints(record.get("training_calibration"))}
         record = record.get("training_classifier_from")
     seen.discard(model.dataset_fingerprint)  # its own training set gives the split it (and a kept one) held out
     for name, dataset in datasets:
@@ -677,14 +677,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     from safety_monitor.runtime.predictor_files import check_model_directory, load_predictor
     from safety_monitor.runtime.verdict import MonitorConfig
 
-    if args.rewrite_report and (args.threshold is not None or args.alarm_fpr is not None):
-        flag = "--threshold" if args.threshold is not None else "--alarm-fpr"
-        raise SafetyMonitorError(
-            f"--rewrite-report: the report describes the model at its own threshold; {flag} would put "
-            "another's tables in it",
-            "rewrite-report",
-        )
     if args.rewrite_report:
+        if args.threshold is not None or args.alarm_fpr is not None:
+            flag = "--threshold" if args.threshold is not None else "--alarm-fpr"
+            raise SafetyMonitorError(
+                f"--rewrite-report: the report describes the model at its own threshold; {flag} would put "
+                "another's tables in it",
+                "rewrite-report",
+            )
         check_model_directory(args.model, "model")
         if not os.access(args.model, os.W_OK | os.X_OK):
             raise SafetyMonitorError(f"--rewrite-report: {args.model} is not writable", "model")

@@ -94,8 +94,9 @@ def figure(model: FallPredictor, dataset: Dataset, path: Path, count: int = 5) -
 
 
 def write_report(directory: Path, report: dict[str, dict[str, Any]], markdown: str, header: str) -> None:
-    (directory / "report.json").write_text(json.dumps(report, indent=1))
-    (directory / "report.md").write_text(header + "\n" + markdown)
+    """report.json and report.md (``header``, then ``markdown``), each written atomically."""
+    write_atomic_bytes(directory / "report.json", json.dumps(report, indent=1).encode())
+    write_atomic_bytes(directory / "report.md", (header + "\n" + markdown).encode())
 
 
 REMADE = "Tables made again"  # the line a rewritten report's header gains (one, the latest)
@@ -122,6 +123,5 @@ def rewrite_report(
         lines.pop()
     header = "\n".join(lines) + f"\n\n{REMADE} by `{command}` (the model unchanged).\n"
     model_json = with_metrics(directory, report)
-    write_atomic_bytes(directory / "report.json", json.dumps(report, indent=1).encode())
-    write_atomic_bytes(directory / "report.md", (header + "\n" + markdown).encode())
+    write_report(directory, report, markdown, header)
     write_atomic_bytes(directory / "model.json", model_json)
