@@ -2,8 +2,10 @@
 
 Run: python benchmarks/controller_tick.py [--robot talos] [--seconds 3]
 
-1. Runs the loop (plant 1 kHz, controller at its configured rate) with a push at half the measured
-   abrupt threshold, and records every QP it solved.
+1. Runs the loop (plant 1 kHz, controller at its configured rate; the standing QP's sole release
+   in it, as every simulation of the library has, unless --no-sole-release) with a push at half
+   the measured abrupt threshold: the controller's tick and the real-time factor; then records
+   every QP of a run without plugins.
 2. Replays the same recorded QPs, side by side, through: OSQP with its workspace kept (default),
    qpsolvers' one-shot OSQP (a new workspace per call), DAQP called directly (ours, and with
    DAQP's own equality reduction, its default) and the dense solvers installed (daqp,
@@ -31,6 +33,7 @@ from controller.gains import gains_for
 from controller.interface import ControlOutput
 from controller.loop import ControlLoop
 from controller.qp_solvers import DaqpBackend, QPBackend, QPResult, make_backend
+from controller.sole_release import SoleRelease
 from controller.standing_qp import StandingQP
 from robots import load_spec
 from robots.pinocchio_model import standing_configuration
@@ -82,6 +85,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--seconds", type=positive_float, default=3.0)
+    parser.add_argument(
+        "--no-sole-release",
+        dest="sole_release",
+        action="store_false",
+        help="the first runs' loop without the standing QP's sole release (every simulation of the library carries it)",
+    )
     args = parser.parse_args()
     spec = load_spec(args.robot)
     scene = build_scene(spec)
@@ -94,7 +103,7 @@ def main() -> None:
     for run in range(2):
         for solver in ("osqp", "daqp"):
             controller = StandingQP(spec, gains_for(spec.name), solver=solver)
-            loop = ControlLoop(scene, controller)
+            loop = ControlLoop(scene, controller, plugins=[SoleRelease(controller)] if args.sole_release else [])
             loop.reset(q0)
             t0 = time.perf_counter()
             loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
@@ -103,7 +112,8 @@ def main() -> None:
             if run == 0 and solver == "osqp":
                 print(
                     f"{spec.name}: plant {1 / scene.model.opt.timestep:.0f} Hz, controller "
-                    f"{controller.gains.rate_hz:.0f} Hz, {args.seconds:.1f} s simulated"
+                    f"{controller.gains.rate_hz:.0f} Hz, {args.seconds:.1f} s simulated; the first runs' loop "
+                    + ("with the sole release" if args.sole_release else "without the sole release")
                 )
             print(
                 f"  run {run + 1} {solver:<5} controller tick (state read + model + QP)   p50 {tick_p50:7.1f} us   "

@@ -4,7 +4,9 @@ tick and the real-time factor of plant + controller + monitor.
 Run: python benchmarks/monitor_modes.py [--rounds 5] [--rate 500] [--solver daqp] [--seconds 4]
 
 Each round runs the same loop as ``benchmarks/monitor_tick.py`` (Talos, plant 1 kHz, a safe
-abrupt push at 1 s, no alarm) once per mode, in this order: no monitor; a plugin that does
+abrupt push at 1 s, no alarm; the standing QP's sole release in the loop unless
+``--no-sole-release``) once per mode, in this order: no monitor; no monitor and no sole release
+(its cost); a plugin that does
 nothing, timed the same way (its slowest ticks are the host's); ``FallMonitor`` in the control
 thread; the same with ``spread_sample``; ``FallMonitor`` with the capture-point reflex beside it
 (the reflex reads the whole state and the support polygon every tick; then every 10 ms); ``ProcessMonitor`` with
@@ -93,10 +95,17 @@ def main() -> None:
     parser.add_argument("--rate", type=positive_float, default=500.0, help="controller and plugin rate [Hz]")
     parser.add_argument("--solver", default="daqp", help="the controller's QP solver: osqp or daqp")
     parser.add_argument("--severity", type=float, default=0.5, help="abrupt push at 1 s over the threshold")
+    parser.add_argument(
+        "--no-sole-release",
+        dest="sole_release",
+        action="store_false",
+        help="run the loop without the standing QP's sole release (every simulation of the library carries it)",
+    )
     args = parser.parse_args()
     spec = load_spec(load_predictor(args.model).robot)  # the loop is the model's robot
     modes: dict[str, Callable[[], Monitor] | None] = {
         "no monitor": None,
+        **({"no monitor, no sole release": None} if args.sole_release else {}),
         "a plugin that does nothing": IdlePlugin,
         "FallMonitor, in the thread": lambda: FallMonitor(args.model, spec),
         "FallMonitor, spread_sample": lambda: FallMonitor(args.model, spec, MonitorConfig(spread_sample=True)),
@@ -115,7 +124,8 @@ def main() -> None:
             monitor = make() if make is not None else None
             timed = TimedMonitor(monitor, cpu_time=True) if monitor is not None else None
             plugins = [timed] if timed is not None else []
-            rtf[name].append(_run(spec, plugins, args.seconds, args.rate, args.severity, args.solver))
+            release = args.sole_release and name != "no monitor, no sole release"
+            rtf[name].append(_run(spec, plugins, args.seconds, args.rate, args.severity, args.solver, release))
             if timed is not None:
                 ticks[name] += list(zip(timed.kind, timed.monitor_us, timed.monitor_cpu_us, strict=True))
             if isinstance(monitor, ProcessMonitor):
@@ -124,7 +134,8 @@ def main() -> None:
     base = np.array(rtf["no monitor"])
     print(
         f"{spec.name}, {args.seconds:g} s at {args.rate:g} Hz ({args.solver}), safe abrupt push of {args.severity:g}x "
-        f"the threshold; {args.rounds} rounds, the modes alternated in each"
+        f"the threshold; {args.rounds} rounds, the modes alternated in each; the loop "
+        + ("with the sole release (but the second mode)" if args.sole_release else "without the sole release")
     )
     print(f"{'mode':<40} {'RTF median':>10} {'RTF range':>13} {'ratio':>6}   monitor in the control thread [us]")
     for name in modes:

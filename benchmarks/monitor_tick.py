@@ -7,7 +7,10 @@ the robot's sensors in a real stack) is built first and timed apart, then the mo
 Ticks are split into sampling ticks (40 Hz: features), inference ticks (the tick after: the
 classifier) and the others (timestamp checks only). ``--monitor process`` runs ProcessMonitor
 instead: its sampling ticks copy the state to the worker, its inference ticks read the verdict.
-``--solver daqp`` runs the controller on DAQP (the real-time factor's other half). ``--spread``
+``--solver daqp`` runs the controller on DAQP (the real-time factor's other half). The loop carries
+the standing QP's sole release (``controller.sole_release.SoleRelease``) as every simulation of
+the library does; ``--no-sole-release`` runs it without (before 2026-12-24 these scripts did,
+and the real-time factors they printed lacked its cost). ``--spread``
 spreads the in-thread monitor's sample over five ticks (``MonitorConfig(spread_sample=True)``):
 the sampling tick reads and checks the state, the next three compute the features (the body's,
 the contact point, the capture point's margin), the fifth runs the classifier.
@@ -35,6 +38,7 @@ from script_errors import positive_float, run_main
 from controller.gains import gains_for
 from controller.loop import ControlLoop
 from controller.plugins import Plugin, Tick
+from controller.sole_release import SoleRelease
 from controller.standing_qp import StandingQP
 from robots import load_spec
 from robots.pinocchio_model import standing_configuration
@@ -109,11 +113,21 @@ class TimedMonitor:
 
 
 def _run(
-    spec: RobotSpec, plugins: Sequence[Plugin], seconds: float, rate_hz: float, severity: float, solver: str
+    spec: RobotSpec,
+    plugins: Sequence[Plugin],
+    seconds: float,
+    rate_hz: float,
+    severity: float,
+    solver: str,
+    sole_release: bool = True,
 ) -> float:
+    """The real-time factor of one run; ``sole_release``: the loop carries the standing QP's
+    :class:`~controller.sole_release.SoleRelease` before ``plugins``, as every simulation of the
+    library does (run_pushes)."""
     scene = build_scene(spec)
     controller = StandingQP(spec, replace(gains_for(spec.name), rate_hz=rate_hz), solver=solver)
-    loop = ControlLoop(scene, controller, plugins=plugins)
+    first: list[Plugin] = [SoleRelease(controller)] if sole_release else []
+    loop = ControlLoop(scene, controller, plugins=[*first, *plugins])
     loop.reset(standing_configuration(spec, controller.model))
     push = make_push(spec, "abrupt", severity * threshold_n(spec.name, "abrupt"), 1.0)
     torso = scene.torso_body_id
@@ -141,6 +155,12 @@ def main() -> None:
         default=0.0005,
         help="ProcessMonitor's worker_poll_s [s] (0: the worker sleeps in a read and each sample wakes it)",
     )
+    parser.add_argument(
+        "--no-sole-release",
+        dest="sole_release",
+        action="store_false",
+        help="run the loop without the standing QP's sole release (every simulation of the library carries it)",
+    )
     args = parser.parse_args()
     spec = load_spec(load_predictor(args.model).robot)  # the loop is the model's robot
     if args.monitor == "thread":
@@ -148,8 +168,8 @@ def main() -> None:
     else:
         monitor = ProcessMonitor(args.model, spec, worker_poll_s=args.worker_poll)
     timed = TimedMonitor(monitor)
-    rtf_without = _run(spec, [], args.seconds, args.rate, args.severity, args.solver)
-    rtf_with = _run(spec, [timed], args.seconds, args.rate, args.severity, args.solver)
+    rtf_without = _run(spec, [], args.seconds, args.rate, args.severity, args.solver, args.sole_release)
+    rtf_with = _run(spec, [timed], args.seconds, args.rate, args.severity, args.solver, args.sole_release)
     ages = ""
     if isinstance(monitor, ProcessMonitor):
         monitor.close()
@@ -171,6 +191,7 @@ def main() -> None:
         f"a worker process (worker_poll_s {args.worker_poll:g})" if args.monitor == "process" else "the control thread"
     )
     verdict += ", sample spread over five ticks" if args.spread else ""
+    verdict += "; the loop with the sole release" if args.sole_release else "; the loop without the sole release"
     print(
         f"{spec.name}, {args.seconds:.1f} s at {args.rate:.0f} Hz, "
         f"abrupt push of {args.severity:g}x the threshold at 1 s; {verdict}"
