@@ -41,6 +41,8 @@ class MujocoStateReader:
         ]
         self._sole_owns_body = all(c == {g} for c, g in zip(colliding, scene.sole_geom_ids, strict=True))
         self._rotation = np.zeros(9)
+        self._sole_pairs = list(zip(self._sole_bodies, scene.sole_site_ids, strict=True))
+        self._bound: mujoco.MjData | None = None  # the MjData whose views _bind kept
         # One gather each for q and v: MuJoCo's (x y z, w x y z, joints) to Pinocchio's
         # (x y z, x y z w, joints); the base's linear velocity is rotated afterwards.
         a, d = self._root_qpos, self._root_dof
@@ -94,15 +96,25 @@ class MujocoStateReader:
         """(2,) the normal force on each sole [N]: the z column of :meth:`sole_wrenches`, without
         the torques and the other force axes (a tick's sole loads for the standing QP's sole
         release, 3 us against 12-23 for the wrenches)."""
-        xfrc, (left, right) = data.xfrc_applied, self._sole_bodies
+        if data is not self._bound:
+            self._bind(data)
+        xfrc, (left, right) = self._xfrc_applied, self._sole_bodies
         if not self._sole_owns_body or any(xfrc[left].tolist()) or any(xfrc[right].tolist()):
             return self.sole_wrenches_from_contacts(data)[:, 2].copy()
         mujoco.mj_rnePostConstraint(self.scene.model, data)
-        forces = np.empty(2)
-        for k, (body, site) in enumerate(zip(self._sole_bodies, self.scene.sole_site_ids, strict=True)):
-            # The sole frame's z axis (its rotation's third column) dotted with the world force.
-            forces[k] = data.site_xmat[site][2::3] @ data.cfrc_ext[body][3:]
-        return forces
+        # The sole frame's z axis (its rotation's third column) dotted with the world force, on
+        # Python floats in NumPy's order: the same sums as ``xmat[2::3] @ force[3:]``, without
+        # the small arrays a tick (9 against 19 us with them, Talos).
+        r, f = self._site_xmat.item, self._cfrc_ext.item
+        return np.array([r(s, 2) * f(b, 3) + r(s, 5) * f(b, 4) + r(s, 8) * f(b, 5) for b, s in self._sole_pairs])
+
+    def _bind(self, data: mujoco.MjData) -> None:
+        """Keep views of ``data``'s arrays that :meth:`sole_normal_forces` reads every tick (each
+        attribute access of MjData makes a new array; the memory under them never moves)."""
+        self._xfrc_applied = data.xfrc_applied
+        self._site_xmat = data.site_xmat
+        self._cfrc_ext = data.cfrc_ext
+        self._bound = data
 
     def sole_wrenches_from_contacts(self, data: mujoco.MjData) -> np.ndarray:
         """(2, 6) sole wrenches summed contact by contact (the reference implementation)."""

@@ -132,6 +132,25 @@ def test_sole_normal_forces_are_the_wrenches_normal_column(spec: RobotSpec) -> N
     np.testing.assert_allclose(reader.sole_normal_forces(data), reader.sole_wrenches(data)[:, 2], atol=1e-9)
 
 
+def test_sole_normal_forces_read_the_data_they_are_given(spec: RobotSpec) -> None:
+    """The loads keep views of the MjData they last read: another MjData of the same scene (a
+    second loop on one reader) must be read, not the first one's memory."""
+    import mujoco
+
+    scene, data, reader, _ = settle(spec, duration_s=0.5)
+    other = mujoco.MjData(scene.model)
+    other.qpos[:] = data.qpos
+    other.qvel[:] = data.qvel
+    other.xfrc_applied[scene.base_body_id, :3] = [0.0, -150.0, 0.0]  # rocked the other way
+    for _ in range(100):
+        mujoco.mj_step(scene.model, other)
+    first = reader.sole_normal_forces(data)
+    second = reader.sole_normal_forces(other)
+    assert abs(second[0] - first[0]) > 5
+    np.testing.assert_allclose(second, reader.sole_wrenches(other)[:, 2], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(reader.sole_normal_forces(data), first, rtol=0, atol=0)
+
+
 def test_a_push_on_a_foot_is_no_contact_force(spec: RobotSpec) -> None:
     """MuJoCo's cfrc_ext holds the force applied to a body besides its contacts: read as it was,
     a 50 N push on a foot (or the viewer's drag) came out as 50 N of sole wrench."""
