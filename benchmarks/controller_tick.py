@@ -4,8 +4,9 @@ Run: python benchmarks/controller_tick.py [--robot talos] [--seconds 3]
 
 1. Runs the loop (plant 1 kHz, controller at its configured rate; the standing QP's sole release
    in it, as every simulation of the library has, unless --no-sole-release) with a push at half
-   the measured abrupt threshold: the controller's tick and the real-time factor; then records
-   every QP of a run without plugins.
+   the measured abrupt threshold: the control tick (state read, controller and plugins: with the
+   sole release, its on_tick too) and the real-time factor; then records every QP of a run
+   without plugins.
 2. Replays the same recorded QPs, side by side, through: OSQP with its workspace kept (default),
    qpsolvers' one-shot OSQP (a new workspace per call), DAQP called directly (ours, and with
    DAQP's own equality reduction, its default) and the dense solvers installed (daqp,
@@ -13,8 +14,8 @@ Run: python benchmarks/controller_tick.py [--robot talos] [--seconds 3]
 3. Prints p50/p99 of each, their ratio to the default, and the real-time factor.
 4. Times a contact change (one sole removed and added back): the formulation is stacked again and
    OSQP set up for the new size on the next tick, once per change.
-5. The host's share of the tail: the same loop again, each tick also timing a twin controller on
-   one fixed state (the same work every tick: the same assembly, the same QP and iterations).
+5. The host's share of the tail: the same loop again (without plugins), each tick also timing a
+   twin controller on one fixed state (the same work every tick: the same assembly, the same QP and iterations).
    Its p99 / p50 is what this host does to a constant workload between plant steps; the
    controller's own tail is what its ratio has beyond that.
 """
@@ -116,7 +117,8 @@ def main() -> None:
                     + ("with the sole release" if args.sole_release else "without the sole release")
                 )
             print(
-                f"  run {run + 1} {solver:<5} controller tick (state read + model + QP)   p50 {tick_p50:7.1f} us   "
+                f"  run {run + 1} {solver:<5} control tick (state read + model + QP + plugins)   "
+                f"p50 {tick_p50:7.1f} us   "
                 f"p99 {tick_p99:7.1f} us   p99/p50 {tick_p99 / tick_p50:4.2f}   real-time factor (plant + controller) "
                 f"{args.seconds / wall:5.2f}x   solver failures {loop.counters.solver_failures}"
             )
@@ -128,16 +130,20 @@ def main() -> None:
             q0,
             np.zeros(len(q0) - 1),
         )
+        # No plugins (a sole release must be built on the loop's own controller, here the twin
+        # wrapper): the fixed state's tick is the controller's alone.
         loop = ControlLoop(scene, twin)
         loop.reset(q0)
         loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
         fixed_p50, fixed_p99 = _us(twin.times[1:])  # the first solve sets the warm start up
         print(
-            f"  {solver:<5} the same tick on one fixed state, in the loop   p50 {fixed_p50:7.1f} us   "
+            f"  {solver:<5} the controller's tick on one fixed state, in the loop (no plugins)   "
+            f"p50 {fixed_p50:7.1f} us   "
             f"p99 {fixed_p99:7.1f} us   p99/p50 {fixed_p99 / fixed_p50:4.2f}   (the host's share of the tail)"
         )
 
-    # Record the QPs of a second, identical run, then replay them through every backend.
+    # Record the QPs of a run of the same push (no plugins: the QPs alone), then replay them
+    # through every backend.
     controller = StandingQP(spec, gains_for(spec.name))
     recorder = RecordingBackend(controller.backend)
     controller.backend = recorder

@@ -12,6 +12,11 @@ protocol (``meta/info.json``) and run:
 - once as it was: the fall time must be the recorded one to the control tick (determinism);
 - then ``--repeats`` times with a kick at ``--before`` seconds before the recorded fall: every
   generalised velocity (qvel) moved by ``size`` times a standard normal draw, for each ``--sizes``.
+  Repeat k draws its directions from seed k, the same for every fall, time and size: a larger
+  kick is a smaller one scaled, so the sizes compare the same directions.
+
+Sets made on the true state only (an estimated-state set's episodes ran on an estimator this
+script does not build: refused).
 
 It prints, per (time before the fall, kick size), the largest change of the fall time over the
 repeats of each fall: p50 / p90 / max over the falls, and how many moved by over 0.05 s (the
@@ -114,7 +119,7 @@ def summary_lines(rows: list[dict[str, object]], befores: list[float], sizes: li
                 changes.append(max(abs(t - float(r["recorded_s"])) for t in times))  # type: ignore[arg-type]
             d = np.array(changes) * 1e3
             figures = f"{np.median(d):.0f} / {np.percentile(d, 90):.0f} / {d.max():.0f}" if len(d) else "-"
-            over = int((d > TARGET_S * 1e3).sum())
+            over = int((d > TARGET_S * 1e3 + 1e-6).sum())  # a change of exactly 0.05 s is not over
             lines.append(f"| {before:g} | {size:g} | {figures} | {over} | {stood} |")
     return lines
 
@@ -123,7 +128,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, required=True, help="a data set (its nominal falls are rerun)")
     parser.add_argument("--falls", type=positive_int, default=40, help="how many falls, drawn with --seed")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="the draw of the falls (the kicks' are fixed, see above)")
     parser.add_argument("--before", type=positive_float, nargs="+", default=[1.0, 0.5], help="[s] before the fall")
     parser.add_argument("--sizes", type=positive_float, nargs="+", default=[1e-6, 1e-4], help="kick sizes [m/s, rad/s]")
     parser.add_argument("--repeats", type=positive_int, default=3, help="kicks of each size and time per fall")
@@ -132,9 +137,13 @@ def main() -> None:
     args = parser.parse_args()
     dataset = load_dataset(args.data)
     protocol = FaultProtocol(**{"sole_release": False, **dataset.info["protocol"]})  # type: ignore[arg-type, dict-item]
-    falls = [m for m in dataset.episodes if m["fell"] and m["domain"] == "nominal"]
+    if dataset.info.get("state", "true") != "true":  # its episodes ran on an estimator this script does not build
+        raise InvalidConfigError(
+            f"{args.data} was made on the estimated state; this script reruns sets made on the true state", "data"
+        )
+    falls = [m for m in dataset.episodes if m["fell"] and m["domain"] == "nominal" and m["state"] == "true"]
     if not falls:
-        raise InvalidConfigError(f"{args.data} has no nominal episode that fell", "data")
+        raise InvalidConfigError(f"{args.data} has no nominal episode on the true state that fell", "data")
     rng = np.random.default_rng(args.seed)
     picked = [falls[i] for i in sorted(rng.choice(len(falls), size=min(args.falls, len(falls)), replace=False))]
     kicks = [Kick(b, s, k) for b in args.before for s in args.sizes for k in range(args.repeats)]

@@ -16,6 +16,8 @@ from models.state import RobotState
 from robots.errors import InvalidStateError
 from robots.scene import Scene
 
+_VIEWS = ("_bound", "_xfrc_applied", "_site_xmat", "_cfrc_ext")  # MujocoStateReader._bind's
+
 
 class MujocoStateReader:
     """Reads :class:`RobotState` from ``MjData`` of a :class:`~robots.scene.Scene`."""
@@ -95,7 +97,7 @@ class MujocoStateReader:
     def sole_normal_forces(self, data: mujoco.MjData) -> np.ndarray:
         """(2,) the normal force on each sole [N]: the z column of :meth:`sole_wrenches`, without
         the torques and the other force axes (a tick's sole loads for the standing QP's sole
-        release, 3 us against 12-23 for the wrenches)."""
+        release, 9.5 us on Talos against 19-22 us as that column's arithmetic on arrays)."""
         if data is not self._bound:
             self._bind(data)
         xfrc, (left, right) = self._xfrc_applied, self._sole_bodies
@@ -107,6 +109,13 @@ class MujocoStateReader:
         # the small arrays a tick (9 against 19 us with them, Talos).
         r, f = self._site_xmat.item, self._cfrc_ext.item
         return np.array([r(s, 2) * f(b, 3) + r(s, 5) * f(b, 4) + r(s, 8) * f(b, 5) for b, s in self._sole_pairs])
+
+    def __getstate__(self) -> dict[str, object]:
+        """A copy or a pickle keeps no views: bound to the copied MjData but reading the views'
+        own copies, it would give stale loads without an error."""
+        state = {k: v for k, v in self.__dict__.items() if k not in _VIEWS}
+        state["_bound"] = None
+        return state
 
     def _bind(self, data: mujoco.MjData) -> None:
         """Keep views of ``data``'s arrays that :meth:`sole_normal_forces` reads every tick (each

@@ -151,6 +151,27 @@ def test_sole_normal_forces_read_the_data_they_are_given(spec: RobotSpec) -> Non
     np.testing.assert_allclose(reader.sole_normal_forces(data), first, rtol=0, atol=0)
 
 
+def test_a_copied_reader_reads_its_copied_data(spec: RobotSpec) -> None:
+    """A reader copied (or pickled) with its MjData after a read: the copy's kept views would be
+    copies of their own, bound to nothing, and it read the old loads while the copied MjData
+    moved on."""
+    import copy
+    import pickle
+
+    import mujoco
+
+    scene, data, reader, _ = settle(spec, duration_s=0.5)
+    reader.sole_normal_forces(data)  # views of data kept
+    for duplicate in (lambda x: copy.deepcopy(x), lambda x: pickle.loads(pickle.dumps(x))):
+        reader_copy, data_copy = duplicate((reader, data))
+        data_copy.xfrc_applied[scene.base_body_id, :3] = [0.0, 150.0, 0.0]
+        for _ in range(100):
+            mujoco.mj_step(scene.model, data_copy)
+        np.testing.assert_allclose(
+            reader_copy.sole_normal_forces(data_copy), reader_copy.sole_wrenches(data_copy)[:, 2], rtol=1e-12, atol=1e-9
+        )
+
+
 def test_a_push_on_a_foot_is_no_contact_force(spec: RobotSpec) -> None:
     """MuJoCo's cfrc_ext holds the force applied to a body besides its contacts: read as it was,
     a 50 N push on a foot (or the viewer's drag) came out as 50 N of sole wrench."""
