@@ -189,6 +189,7 @@ class FallMonitor(MonitorFrontEnd):
         self._corners: SupportCorners | None = None
         self.last_reason: str | None = None
         self._internal_error: str | None = None
+        self._failing = False  # the last sample's features or its window's classification failed
 
     def _parse(self, state: RobotState | Mapping[str, object], time_s: float | None) -> RobotState | str:
         if isinstance(state, RobotState):
@@ -289,6 +290,7 @@ class FallMonitor(MonitorFrontEnd):
 
     def _restart_window(self) -> None:
         self.samples = 0
+        self._failing = False  # the next window is judged on its own
         self._stage = 0  # a spread sample from before is dropped with the window
         self._grid.restart()
 
@@ -314,9 +316,13 @@ class FallMonitor(MonitorFrontEnd):
         return self.status
 
     def _settled(self) -> MonitorStatus:
+        """The status between samples: DEGRADED while the last sample's features or its window's
+        classification failed (OK says a window was classified and safe, not that one was tried)."""
         if self.alarm is not None:
             return MonitorStatus.ALARM
-        return MonitorStatus.OK if self.samples >= self.model.window else MonitorStatus.WARMING_UP
+        if self.samples < self.model.window:
+            return MonitorStatus.WARMING_UP
+        return MonitorStatus.DEGRADED if self._failing else MonitorStatus.OK
 
     def update(
         self, state: RobotState | Mapping[str, object], time_s: float | None = None, defer: bool = False
@@ -442,6 +448,7 @@ class FallMonitor(MonitorFrontEnd):
         if not largest < _FLOAT32_MAX:  # NaN, inf, or a finite input (1e39 rad/s) past float32
             # Kept out of the window, or it would blind the classifier for a whole window while
             # reporting OK.
+            self._failing = True
             self._degrade("bad features: not finite in float32", time_s)
             return
         if self._rule_threshold is not None:
@@ -480,8 +487,10 @@ class FallMonitor(MonitorFrontEnd):
         np.divide(x, self._clf_span, out=x)
         logit = float(self._classifier.one(x)[0])
         if not math.isfinite(logit):
+            self._failing = True
             self._degrade("bad features: classifier output not finite", time_s)
             return
+        self._failing = False
         probability = 1.0 / (1.0 + math.exp(-logit)) if logit > -700 else 0.0
         self.last_probability = probability
         self.inferences += 1
@@ -489,9 +498,18 @@ class FallMonitor(MonitorFrontEnd):
         if probability >= self.threshold or by_rule:
             lead_window = window if self._lead_frame is None else self._lead_frame.rotate(window, self._origin)
             xl = (lead_window - self._lead_min) / self._lead_span
-            interval = int(m.lead_time_interval(self._lead_classifier.one(xl)))
-            # Within [0, 1] s the regressor; else the interval's infimum, as in the paper.
-            lead = min(max(float(self._regressor.one(xl)[0]), 0.0), 1.0) if interval == 0 else float(interval)
+            # Within [0, 1] s the regressor; else the interval's infimum, as in the paper. A NaN or
+            # an overflow out of either network does not make the lead: the fall is called all
+            # the same (the classifier's verdict stands) with the soonest, 0 s, and counted.
+            logits = self._lead_classifier.one(xl)
+            finite = bool(np.isfinite(logits).all())
+            interval = int(m.lead_time_interval(logits)) if finite else 0
+            regressed = float(self._regressor.one(xl)[0]) if interval == 0 else float(interval)
+            lead = min(max(regressed, 0.0), 1.0) if interval == 0 else regressed
+            if not (finite and math.isfinite(regressed)):
+                interval, lead = 0, 0.0
+                self.degraded["lead-time outputs not finite"] += 1
+                self.last_reason = "lead-time outputs not finite: the alarm's lead set to 0 s"
             reason = CAPTURE_POINT_REASON if probability < self.threshold else FAULT_REASON
             self.alarm = FallAlarm(time_s, probability, lead, INTERVALS[interval], reason)
             self.status = MonitorStatus.ALARM

@@ -64,6 +64,10 @@ def check_arrays(arrays: dict[str, np.ndarray], shapes: dict[str, tuple[int, ...
             raise _fail(where, field, f"has shape {value.shape}, the architecture needs {shape}")
         if not np.isfinite(value).all():
             raise _fail(where, field, "holds non-finite values")
+        with np.errstate(over="ignore"):
+            single = value.astype(np.float32)  # what the NumPy CNN runs on
+        if not np.isfinite(single).all():
+            raise _fail(where, field, "holds values past float32's range (the network runs in float32)")
 
 
 def _check_scaler(scaler: MinMaxScaler, features: int, where: str, field: str) -> None:
@@ -81,8 +85,12 @@ def _check_scaler(scaler: MinMaxScaler, features: int, where: str, field: str) -
 
 
 def _check_number(value: object, where: str, field: str, low: float, high: float, *, open_ends: bool) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise _fail(where, field, f"must be a finite number, got {value!r}")
+    try:
+        finite = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+    except OverflowError:  # an integer past float's range (JSON holds any)
+        finite = False
+    if not finite or not isinstance(value, int | float):
+        raise _fail(where, field, f"must be a finite number, got {value!r:.40}")
     inside = low < value < high if open_ends else low <= value <= high
     if not inside:
         ends = f"({low:g}, {high:g})" if open_ends else f"[{low:g}, {high:g}]"

@@ -311,8 +311,8 @@ class _Fields:
         else:
             ok = isinstance(value, kind)
         if not ok:
-            raise PredictorFileError(f"{self.path}: {dotted} must be a {kind.__name__}, got {value!r}", dotted)
-        return float(value) if kind is float else value
+            raise PredictorFileError(f"{self.path}: {dotted} must be a {kind.__name__}, got {value!r:.40}", dotted)
+        return _float(value, self.path, dotted) if kind is float else value
 
     def cnn(self, dotted: str) -> CnnConfig:
         data = self.get(dotted, dict)
@@ -364,6 +364,8 @@ class _Fields:
                 isinstance(v, int | float) and not isinstance(v, bool) for v in values
             ):
                 raise PredictorFileError(f"{self.path}: {dotted}.{part} must be a list of numbers", f"{dotted}.{part}")
+            for v in values:
+                _float(v, self.path, f"{dotted}.{part}")
         return MinMaxScaler.from_json(data)
 
 
@@ -400,5 +402,13 @@ def _horizon(field: _Fields, path: Path) -> float:
 def _offsets(value: object, path: Path) -> tuple[float, float, float]:
     if not (isinstance(value, list) and len(value) == 3 and all(is_number(v) for v in value)):  # true is no offset
         raise PredictorFileError(f"{path}: lead_time.interval_offsets must be three numbers", "interval_offsets")
-    a, b, c = (float(v) for v in value)
+    a, b, c = (_float(v, path, "interval_offsets") for v in value)
     return (a, b, c)
+
+
+def _float(value: int | float, path: Path, field: str) -> float:
+    """``value`` as a float; an integer past float's range (JSON holds any) refused by ``field``."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise PredictorFileError(f"{path}: {field} holds an integer past a float's range", field) from None

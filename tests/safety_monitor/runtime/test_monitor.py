@@ -566,3 +566,62 @@ def test_the_capture_point_rule_alarms_at_a_margin_equal_to_its_threshold(
         FallMonitor(model, TALOS, MonitorConfig(capture_point_rule=True)), dataset.episode(episodes[k].index)
     )
     assert online == offline
+
+
+@pytest.mark.parametrize("spread", [False, True])
+def test_a_window_that_cannot_be_classified_is_not_reported_ok(
+    trained: Path, small_dataset: Path, spread: bool
+) -> None:
+    """A classifier whose output is not finite (weights past float32's range) classed no window,
+    yet the ticks after each failed sample reported OK: between samples the status settled back
+    to OK, with no verdict since (seen: 1000 ticks 'ok', inferences 0)."""
+    monitor = FallMonitor(load_predictor(trained), TALOS, MonitorConfig(spread_sample=spread))
+    good = _good_state(trained, small_dataset)
+    stamps = iter(0.001 * k for k in range(10_000))
+    statuses: list[MonitorStatus] = []
+
+    def tick(state: dict[str, np.ndarray]) -> None:
+        t = next(stamps)
+        statuses.append(monitor.update(state, t) if monitor.sample_due(t) else monitor.advance(t))
+
+    for _ in range(400):  # the window full and classified
+        tick(good)
+    assert monitor.status is MonitorStatus.OK and monitor.inferences > 0
+    monitor._classifier = _Stub([np.inf])  # type: ignore[assignment]
+    done = monitor.inferences
+    statuses.clear()
+    for _ in range(400):
+        tick(good)
+    assert monitor.inferences == done  # nothing classified
+    assert set(statuses) == {MonitorStatus.DEGRADED}, sorted({s.value for s in statuses})
+    assert monitor.degraded["bad features"] > 0
+    monitor._classifier = FallMonitor(load_predictor(trained), TALOS)._classifier  # a working network again
+    for _ in range(100):
+        tick(good)
+    assert monitor.status is MonitorStatus.OK and monitor.inferences > done
+
+
+def test_lead_time_outputs_not_finite_give_the_soonest_lead_and_are_counted(trained: Path, small_dataset: Path) -> None:
+    """A lead-time network's NaN or overflow made the alarm's interval and lead: the fall is still
+    called, its lead is the soonest (0 s, [0,1]) and the failure counted."""
+    model = load_predictor(trained)
+    dataset = load_dataset(small_dataset)
+    cases = [
+        ([np.nan], [1e3, -1e3, -1e3]),  # the regressor's NaN on [0, 1]
+        ([np.inf], [1e3, -1e3, -1e3]),  # an overflow, which clamping would have read as 1 s
+        ([0.5], [np.nan, 1e3, -1e3]),  # the lead-time classifier's NaN
+    ]
+    for regressor, lead_classifier in cases:
+        monitor = FallMonitor(model, TALOS, MonitorConfig(threshold=1e-9))  # the first window alarms
+        monitor._regressor = _Stub(regressor)  # type: ignore[assignment]
+        monitor._lead_classifier = _Stub(lead_classifier)  # type: ignore[assignment]
+        assert _replay(monitor, dataset.episode(0)) is not None and monitor.alarm is not None
+        assert monitor.alarm.predicted_lead_time_s == 0.0 and monitor.alarm.interval == "[0,1]"
+        assert monitor.degraded["lead-time outputs not finite"] == 1
+    # A regressor not used (the interval past 1 s) does not count.
+    monitor = FallMonitor(model, TALOS, MonitorConfig(threshold=1e-9))
+    monitor._regressor = _Stub([np.nan])  # type: ignore[assignment]
+    monitor._lead_classifier = _Stub([-1e3, 1e3, -1e3])  # type: ignore[assignment]
+    assert _replay(monitor, dataset.episode(0)) is not None and monitor.alarm is not None
+    assert monitor.alarm.predicted_lead_time_s == 1.0 and monitor.alarm.interval == "(1,2]"
+    assert monitor.degraded["lead-time outputs not finite"] == 0

@@ -62,6 +62,18 @@ def _set(path: str, value: object) -> Callable[[dict[str, Any]], None]:
     return change
 
 
+def _first(path: str, value: object) -> Callable[[dict[str, Any]], None]:
+    """The list at ``path`` with its first element set to ``value``."""
+
+    def change(meta: dict[str, Any]) -> None:
+        node = meta
+        for part in path.split("."):
+            node = node[part]
+        node[0] = value  # type: ignore[index]
+
+    return change
+
+
 def _drop(path: str) -> Callable[[dict[str, Any]], None]:
     def change(meta: dict[str, Any]) -> None:
         *parents, last = path.split(".")
@@ -112,6 +124,11 @@ JSON_CASES = [
     (_equal_scaler("classifier.scaler"), "classifier.scaler.max"),  # every input scaled by 1: garbage out
     (_set("lead_time.intervals_s", "x"), "lead_time.intervals_s"),
     (_set("lead_time.intervals_s", [[0.0, 2.0], [1.0, 2.0], [2.0, 3.0]]), "lead_time.intervals_s"),
+    # JSON holds integers past a float's range: an OverflowError naming nothing, before.
+    (_set("classifier.threshold", 10**400), "classifier.threshold"),
+    (_set("sample_rate_hz", 10**400), "sample_rate_hz"),
+    (_set("lead_time.interval_offsets", [0.0, 10**400, 0.0]), "interval_offsets"),
+    (_first("classifier.scaler.min", 10**400), "classifier.scaler.min"),
 ]
 
 
@@ -139,6 +156,16 @@ def _nan(key: str) -> Callable[[dict[str, np.ndarray]], None]:
     return change
 
 
+def _past_float32(key: str) -> Callable[[dict[str, np.ndarray]], None]:
+    """A float64 weight finite as stored and infinite in the float32 the network runs in."""
+
+    def change(arrays: dict[str, np.ndarray]) -> None:
+        arrays[key] = arrays[key].astype(np.float64)
+        arrays[key].flat[0] = 1e39
+
+    return change
+
+
 def _as(key: str, dtype: str) -> Callable[[dict[str, np.ndarray]], None]:
     def change(arrays: dict[str, np.ndarray]) -> None:
         arrays[key] = arrays[key].astype(dtype)
@@ -151,6 +178,8 @@ WEIGHT_CASES = [
     (_nan("classifier/fc2.bias"), "classifier/fc2.bias"),
     (_nan("lead_time_classifier/fc1.weight"), "lead_time_classifier/fc1.weight"),
     (_as("regressor/conv.weight", "int32"), "regressor/conv.weight"),
+    (_past_float32("classifier/fc2.bias"), "classifier/fc2.bias"),
+    (_past_float32("regressor/fc2.bias"), "regressor/fc2.bias"),
     (_as("classifier/fc1.bias", "bool"), "classifier/fc1.bias"),
     (lambda a: a.pop("lead_time_classifier/fc2.weight"), "lead_time_classifier/fc2.weight"),
     (lambda a: a.update({"classifier/extra": np.zeros(3, np.float32)}), "classifier/extra"),
