@@ -85,8 +85,14 @@ class CapturePointReflex:
         self._next_s = -math.inf
 
     def on_tick(self, tick: Tick) -> None:
-        if self.alarm_time_s is not None or tick.time_s + 1e-9 < self._next_s:
+        if self.alarm_time_s is not None:
             return
+        if tick.time_s + 1e-9 < self._next_s:
+            if tick.time_s + 1e-9 >= self._next_s - self.period_s:
+                return  # between two looks
+            # Before the last look: the clock was set back. Counted, and looked at from here on
+            # (it waited, blind, for the clock to pass the old time).
+            self.degraded["clock set back"] += 1
         self._next_s = tick.time_s + self.period_s
         try:
             state = tick.state()

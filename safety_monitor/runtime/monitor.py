@@ -261,7 +261,10 @@ class FallMonitor(MonitorFrontEnd):
         elif not is_number(time_s):
             # A string "1" would parse: a number in another type is no timestamp.
             return float("nan"), self._degrade(f"bad field time_s: {type(time_s).__name__}, not a number", math.nan)
-        t = float(time_s)
+        try:
+            t = float(time_s)
+        except OverflowError:  # an integer past a float's range
+            return math.nan, self._degrade("bad field time_s: past a float's range", math.nan)
         if (fatal := self._internal_error) is not None:
             return t, self._degrade(fatal, t)
         if not math.isfinite(t):

@@ -61,7 +61,6 @@ import numpy as np
 from controller.plugins import Tick
 from models.plausibility import state_arrays_problem
 from models.state import RobotState
-from robots import load_spec
 from robots.errors import InvalidConfigError, WorkerStartError
 from robots.numbers import is_number
 from robots.pinocchio_model import build_pinocchio_model
@@ -118,7 +117,7 @@ def _read_reason(area: np.ndarray) -> str:
 def _serve(
     model: str,
     digest: str,
-    robot: str,
+    spec: RobotSpec,
     config: dict[str, object],
     shm_name: str,
     request: Connection,
@@ -142,12 +141,13 @@ def _serve(
     if poll_s > 0:
         os.set_blocking(request_fd, False)
     try:
-        predictor, seen = load_predictor_and_digest(model, robot)
+        predictor, seen = load_predictor_and_digest(model, spec.name)
         if seen != digest:
             os.write(done_fd, b"m")
             return
         sampled = replace(MonitorConfig(**config), max_gap_s=math.inf)  # type: ignore[arg-type]
-        monitor = FallMonitor(predictor, load_spec(robot), sampled)
+        # The caller's spec itself (its soles, its joints), not the registry's of that name.
+        monitor = FallMonitor(predictor, spec, sampled)
         nq, nv = monitor.nq, monitor.nv
         slot, total = _layout(nq, nv, slots)
         memory = np.ndarray((total,), dtype=np.float64, buffer=shm.buf)
@@ -300,7 +300,7 @@ class ProcessMonitor(MonitorFrontEnd):
             args=(
                 str(model),
                 digest,
-                spec.name,
+                spec,
                 asdict(self.config),
                 self._shm.name,
                 request_read,
@@ -611,7 +611,10 @@ class ProcessMonitor(MonitorFrontEnd):
             )
         if not is_number(stamp):
             return self._degrade(f"bad field time_s: {type(stamp).__name__}, not a number", math.nan)
-        t = float(stamp)
+        try:
+            t = float(stamp)
+        except OverflowError:  # an integer past a float's range
+            return self._degrade("bad field time_s: past a float's range", math.nan)
         self._serve_tick(Tick(t, given.q, given.v, _NO_COMMAND, lambda: given))
         return self.status
 

@@ -182,3 +182,35 @@ def test_a_state_no_robot_can_report_is_counted_never_alarmed_on() -> None:
     tick = _tick(fast)
     reflex.on_tick(tick)
     assert reflex.alarm_time_s == pytest.approx(0.012) and tick.alarms
+
+
+@pytest.mark.parametrize("period_s", [0.0, 0.01])
+def test_a_clock_set_back_is_counted_and_looked_at_not_waited_out(period_s: float) -> None:
+    """After ticks at 10 s, ticks from 0 s again: the reflex waited, blind and counting nothing,
+    until the clock passed 10 s."""
+    from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg, standing_configuration
+
+    model = build_pinocchio_model(TALOS)
+    q = standing_configuration(TALOS, model)
+    half = 0.5 * robot_mass_kg(TALOS) * 9.81
+    wrenches = np.array([[0.0, 0.0, half, 0.0, 0.0, 0.0]] * 2)
+    reflex = CapturePointReflex(TALOS, period_s=period_s)
+    looks = []
+    original = reflex._extractor.support_margin
+
+    def counted(*args):  # type: ignore[no-untyped-def]
+        looks.append(1)
+        return original(*args)
+
+    reflex._extractor.support_margin = counted  # type: ignore[method-assign]
+
+    def state(t: float) -> RobotState:
+        return RobotState(t, q, np.zeros(model.nv), wrenches, np.zeros(model.nv - 6))
+
+    for k in range(50):
+        reflex.on_tick(_tick(state(10.0 + 0.002 * k)))
+    before = len(looks)
+    for k in range(50):
+        reflex.on_tick(_tick(state(0.002 * k)))
+    assert reflex.degraded["clock set back"] == 1
+    assert len(looks) - before == pytest.approx(50 if period_s == 0 else 0.1 / period_s, abs=1)

@@ -625,3 +625,12 @@ def test_lead_time_outputs_not_finite_give_the_soonest_lead_and_are_counted(trai
     assert _replay(monitor, dataset.episode(0)) is not None and monitor.alarm is not None
     assert monitor.alarm.predicted_lead_time_s == 1.0 and monitor.alarm.interval == "(1,2]"
     assert monitor.degraded["lead-time outputs not finite"] == 0
+
+
+def test_an_integer_timestamp_past_a_floats_range_is_degraded_never_raised(trained: Path, small_dataset: Path) -> None:
+    """``float(10**400)`` raised OverflowError out of update()."""
+    monitor = FallMonitor(load_predictor(trained), TALOS)
+    good = _good_state(trained, small_dataset)
+    assert monitor.update(good, 0.0) is MonitorStatus.WARMING_UP
+    assert monitor.update(good, 10**400) is MonitorStatus.DEGRADED  # type: ignore[arg-type]
+    assert monitor.degraded["bad field time_s"] == 1

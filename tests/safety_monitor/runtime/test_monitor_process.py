@@ -577,3 +577,30 @@ def test_a_monitor_finalized_at_exit_but_still_used_degrades_and_touches_no_memo
         worker.on_tick(tick)
     assert worker.status is MonitorStatus.DEGRADED and worker.degraded["closed"] == len(ticks) - 26
     worker.close()  # and close still works
+
+
+def test_the_worker_monitors_with_the_callers_spec_not_the_registrys(recorded_fall: list[RobotState]) -> None:
+    """The worker rebuilt the spec from its name: a spec of the caller's own under the same name
+    (other soles) was monitored with the registry's soles, its features silently those of
+    another robot."""
+    from dataclasses import replace
+
+    wider = replace(TALOS, soles=tuple(replace(s, width_m=1.5 * s.width_m) for s in TALOS.soles))
+    inputs = [(state.time_s, state) for state in recorded_fall]
+    registry = FallMonitor(SHIPPED, TALOS)
+    thread = FallMonitor(SHIPPED, wider)
+    _replay(registry, inputs)
+    _replay(thread, inputs)
+    assert thread.alarm is not None and registry.alarm is not None
+    assert thread.alarm != registry.alarm  # the soles matter to the features
+    with ProcessMonitor(SHIPPED, wider, simulation_lockstep=True) as worker:
+        _replay(worker, inputs)
+        assert worker.alarm == thread.alarm
+
+
+def test_an_integer_timestamp_past_a_floats_range_is_degraded_never_raised(recorded_fall: list[RobotState]) -> None:
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        state = recorded_fall[0]
+        given = {"time_s": 10**400, **{f: getattr(state, f) for f in FIELDS}}
+        assert worker.update(given) is MonitorStatus.DEGRADED
+        assert worker.degraded["bad field time_s"] == 1
