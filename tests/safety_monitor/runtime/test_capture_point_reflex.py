@@ -129,9 +129,9 @@ def test_a_margin_or_period_that_is_no_number_is_refused(field: str, value: floa
     assert err.value.field == field
 
 
-def test_with_a_period_it_looks_that_often() -> None:
-    reflex = CapturePointReflex(TALOS, period_s=0.01)
-    looks = []
+def _count_looks(reflex: CapturePointReflex) -> list[int]:
+    """A list that grows by one each time ``reflex`` computes its margin (a look)."""
+    looks: list[int] = []
     original = reflex._extractor.support_margin
 
     def counted(*args):  # type: ignore[no-untyped-def]
@@ -139,6 +139,12 @@ def test_with_a_period_it_looks_that_often() -> None:
         return original(*args)
 
     reflex._extractor.support_margin = counted  # type: ignore[method-assign]
+    return looks
+
+
+def test_with_a_period_it_looks_that_often() -> None:
+    reflex = CapturePointReflex(TALOS, period_s=0.01)
+    looks = _count_looks(reflex)
     run_scenario(push_scenario("talos", "abrupt", 0.0, seed=0, duration_s=2.5), plugins=(reflex,))
     assert reflex.alarm_time_s is None and len(looks) == pytest.approx(2.5 / 0.01, abs=2)
 
@@ -195,14 +201,7 @@ def test_a_clock_set_back_is_counted_and_looked_at_not_waited_out(period_s: floa
     half = 0.5 * robot_mass_kg(TALOS) * 9.81
     wrenches = np.array([[0.0, 0.0, half, 0.0, 0.0, 0.0]] * 2)
     reflex = CapturePointReflex(TALOS, period_s=period_s)
-    looks = []
-    original = reflex._extractor.support_margin
-
-    def counted(*args):  # type: ignore[no-untyped-def]
-        looks.append(1)
-        return original(*args)
-
-    reflex._extractor.support_margin = counted  # type: ignore[method-assign]
+    looks = _count_looks(reflex)
 
     def state(t: float) -> RobotState:
         return RobotState(t, q, np.zeros(model.nv), wrenches, np.zeros(model.nv - 6))
