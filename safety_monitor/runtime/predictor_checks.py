@@ -20,7 +20,10 @@ from safety_monitor.runtime.cnn_config import CnnConfig
 from safety_monitor.runtime.predictor import FallPredictor, FalseAlarmCurve
 from safety_monitor.runtime.scaler import MinMaxScaler
 
-# Sample rates the networks can be run at [Hz]: above 1 kHz is faster than any control loop here.
+# Sample rates the networks can be run at [Hz]: above 1 kHz is faster than any control loop here;
+# under 1 Hz a window of samples spans more time than a standing fall takes (a rate of 1e-300
+# loaded, and its monitor warmed up for ever).
+MIN_SAMPLE_RATE_HZ = 1.0
 MAX_SAMPLE_RATE_HZ = 1000.0
 # The longest lead time seen in training [s]; past a minute it is no standing fall.
 MAX_HORIZON_S = 60.0
@@ -105,9 +108,9 @@ def check_predictor(model: FallPredictor, where: str = "model") -> None:
     for field, frame in (("classifier.frame", model.classifier_frame), ("lead_time.frame", model.lead_time_frame)):
         if frame not in FRAMES:
             raise _fail(where, field, f"{frame!r} is not one of {list(FRAMES)}")
-    _check_number(model.sample_rate_hz, where, "sample_rate_hz", 0.0, MAX_SAMPLE_RATE_HZ, open_ends=False)
-    if model.sample_rate_hz <= 0:
-        raise _fail(where, "sample_rate_hz", "must be positive")
+    _check_number(
+        model.sample_rate_hz, where, "sample_rate_hz", MIN_SAMPLE_RATE_HZ, MAX_SAMPLE_RATE_HZ, open_ends=False
+    )
     if isinstance(model.window, bool) or not isinstance(model.window, int) or model.window < 2:
         raise _fail(where, "window", f"must be a whole number of samples of at least 2, got {model.window!r}")
     # The probability threshold: 0 alarms on everything, 1 (or more) on nothing.

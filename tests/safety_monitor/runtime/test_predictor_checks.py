@@ -127,6 +127,8 @@ JSON_CASES = [
     # JSON holds integers past a float's range: an OverflowError naming nothing, before.
     (_set("classifier.threshold", 10**400), "classifier.threshold"),
     (_set("sample_rate_hz", 10**400), "sample_rate_hz"),
+    (_set("sample_rate_hz", 1e-300), "sample_rate_hz"),  # a monitor that warms up for ever
+    (_set("sample_rate_hz", 0.5), "sample_rate_hz"),
     (_set("lead_time.interval_offsets", [0.0, 10**400, 0.0]), "interval_offsets"),
     (_first("classifier.scaler.min", 10**400), "classifier.scaler.min"),
 ]
