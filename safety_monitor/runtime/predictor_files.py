@@ -231,6 +231,8 @@ def load_predictor_and_digest(directory: str | Path, robot: str | None = None) -
             "(to use an edited file anyway, delete its meta_sha256)",
             "meta_sha256",
         )
+    if meta["format"] == MODEL_FORMAT:  # what this library writes; older formats held other fields
+        _refuse_unknown_fields(meta, meta_path)
     field = _Fields(meta, meta_path)
     modern = meta["format"] != "safety-monitor-model/3"
     model_robot = field.get("robot", str)
@@ -397,6 +399,61 @@ def _horizon(field: _Fields, path: Path) -> float:
             "lead_time.intervals_s",
         )
     return horizon
+
+
+# The fields of a current-format model.json (save_predictor's), by the object that holds them:
+# one not among them is a typo or another tool's (a "classifier.thresold" loaded, and the
+# monitor ran on the saved threshold).
+_KNOWN_FIELDS: dict[str, frozenset[str]] = {
+    "": frozenset(
+        (
+            "format",
+            "library_version",
+            "weights_sha256",
+            "meta_sha256",
+            "robot",
+            "sample_rate_hz",
+            "window",
+            "subtract_initial",
+            "feature_set",
+            "classifier",
+            "lead_time",
+            "baselines",
+            "dataset_fingerprint",
+            "training",
+            "metrics",
+        )
+    ),
+    "classifier": frozenset(("features", "architecture", "scaler", "threshold", "frame", "false_alarm_curve")),
+    "lead_time": frozenset(
+        (
+            "features",
+            "classifier_architecture",
+            "regressor_architecture",
+            "scaler",
+            "intervals_s",
+            "horizon_s",
+            "interval_offsets",
+            "frame",
+        )
+    ),
+}
+
+
+def _refuse_unknown_fields(meta: dict[str, object], path: Path) -> None:
+    """Refuse a field the current format does not have, by its dotted name."""
+    for holder, known in _KNOWN_FIELDS.items():
+        node = meta if not holder else meta.get(holder)
+        if not isinstance(node, dict):
+            continue  # missing or not an object: the field checks name it
+        unknown = sorted(set(node) - known)
+        if unknown:
+            dotted = f"{holder}.{unknown[0]}" if holder else unknown[0]
+            raise PredictorFileError(
+                f"{path}: {dotted} is no field of {MODEL_FORMAT} (a typo? {holder or 'the file'} holds "
+                f"{', '.join(sorted(known))})",
+                dotted,
+            )
 
 
 def _offsets(value: object, path: Path) -> tuple[float, float, float]:

@@ -129,6 +129,10 @@ JSON_CASES = [
     (_set("sample_rate_hz", 10**400), "sample_rate_hz"),
     (_set("sample_rate_hz", 1e-300), "sample_rate_hz"),  # a monitor that warms up for ever
     (_set("sample_rate_hz", 0.5), "sample_rate_hz"),
+    # A field the format does not have: a typo would load and run on the saved value.
+    (_set("classifier.thresold", 0.5), "classifier.thresold"),
+    (_set("lead_time.horizon", 3.0), "lead_time.horizon"),
+    (_set("threshold", 0.5), "threshold"),
     (_set("lead_time.interval_offsets", [0.0, 10**400, 0.0]), "interval_offsets"),
     (_first("classifier.scaler.min", 10**400), "classifier.scaler.min"),
 ]
