@@ -16,7 +16,7 @@ from models.state import RobotState
 from robots.errors import InvalidStateError
 from robots.scene import Scene
 
-_VIEWS = ("_bound", "_xfrc_applied", "_site_xmat", "_cfrc_ext")  # MujocoStateReader._bind's
+_VIEWS = ("_bound", "_xfrc_applied", "_site_xmat", "_site_xpos", "_subtree_com", "_cfrc_ext")  # _bind's
 
 
 class MujocoStateReader:
@@ -79,20 +79,35 @@ class MujocoStateReader:
         holds the force applied to the body (``xfrc_applied``: a push on a foot, the viewer's
         drag): while one acts on a foot the contacts are summed, so it never reads as contact.
         """
-        xfrc, (left, right) = data.xfrc_applied, self._sole_bodies
+        if data is not self._bound:
+            self._bind(data)
+        xfrc, (left, right) = self._xfrc_applied, self._sole_bodies
         # Row by row through lists: 1.3 us a tick against 4 for the fancy index's .any()
         if not self._sole_owns_body or any(xfrc[left].tolist()) or any(xfrc[right].tolist()):
             return self.sole_wrenches_from_contacts(data)
         mujoco.mj_rnePostConstraint(self.scene.model, data)
-        wrenches = np.empty((2, 6))
-        for k, (body, site) in enumerate(zip(self._sole_bodies, self.scene.sole_site_ids, strict=True)):
-            external = data.cfrc_ext[body]  # [torque about the subtree CoM, force], world axes
-            force = external[3:]
-            torque = external[:3] + cross3(data.subtree_com[self._roots[k]] - data.site_xpos[site], force)
-            rotation = data.site_xmat[site].reshape(3, 3)
-            wrenches[k, :3] = rotation.T @ force
-            wrenches[k, 3:] = rotation.T @ torque
-        return wrenches
+        # On Python floats, in the order of the array arithmetic it replaced (``external[:3] +
+        # cross3(c - p, f)``, ``R.T @ f``): the same bits on 10756 plant steps of pushed and falling
+        # Talos and G1 runs, without some twenty small arrays a call.
+        rows = []
+        for root, (body, site) in zip(self._roots, self._sole_pairs, strict=True):
+            t0, t1, t2, f0, f1, f2 = self._cfrc_ext[body].tolist()  # [torque about the subtree CoM, force]
+            c0, c1, c2 = self._subtree_com[root].tolist()
+            p0, p1, p2 = self._site_xpos[site].tolist()
+            d0, d1, d2 = c0 - p0, c1 - p1, c2 - p2
+            m0, m1, m2 = t0 + (d1 * f2 - d2 * f1), t1 + (d2 * f0 - d0 * f2), t2 + (d0 * f1 - d1 * f0)
+            r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._site_xmat[site].tolist()  # rotation, row-major
+            rows.append(
+                (
+                    r0 * f0 + r3 * f1 + r6 * f2,
+                    r1 * f0 + r4 * f1 + r7 * f2,
+                    r2 * f0 + r5 * f1 + r8 * f2,
+                    r0 * m0 + r3 * m1 + r6 * m2,
+                    r1 * m0 + r4 * m1 + r7 * m2,
+                    r2 * m0 + r5 * m1 + r8 * m2,
+                )
+            )
+        return np.array(rows)
 
     def sole_normal_forces(self, data: mujoco.MjData) -> np.ndarray:
         """(2,) the normal force on each sole [N]: the z column of :meth:`sole_wrenches`, without
@@ -122,6 +137,8 @@ class MujocoStateReader:
         attribute access of MjData makes a new array; the memory under them never moves)."""
         self._xfrc_applied = data.xfrc_applied
         self._site_xmat = data.site_xmat
+        self._site_xpos = data.site_xpos
+        self._subtree_com = data.subtree_com
         self._cfrc_ext = data.cfrc_ext
         self._bound = data
 
