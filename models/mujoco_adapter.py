@@ -79,13 +79,8 @@ class MujocoStateReader:
         holds the force applied to the body (``xfrc_applied``: a push on a foot, the viewer's
         drag): while one acts on a foot the contacts are summed, so it never reads as contact.
         """
-        if data is not self._bound:
-            self._bind(data)
-        xfrc, (left, right) = self._xfrc_applied, self._sole_bodies
-        # Row by row through lists: 1.3 us a tick against 4 for the fancy index's .any()
-        if not self._sole_owns_body or any(xfrc[left].tolist()) or any(xfrc[right].tolist()):
+        if not self._external_wrenches(data):
             return self.sole_wrenches_from_contacts(data)
-        mujoco.mj_rnePostConstraint(self.scene.model, data)
         # On Python floats, in the order of the array arithmetic it replaced (``external[:3] +
         # cross3(c - p, f)``, ``R.T @ f``): the same bits on 10756 plant steps of pushed and falling
         # Talos and G1 runs, without some twenty small arrays a call.
@@ -113,12 +108,8 @@ class MujocoStateReader:
         """(2,) the normal force on each sole [N]: the z column of :meth:`sole_wrenches`, without
         the torques and the other force axes (a tick's sole loads for the standing QP's sole
         release, 9.5 us on Talos against 19-22 us as that column's arithmetic on arrays)."""
-        if data is not self._bound:
-            self._bind(data)
-        xfrc, (left, right) = self._xfrc_applied, self._sole_bodies
-        if not self._sole_owns_body or any(xfrc[left].tolist()) or any(xfrc[right].tolist()):
+        if not self._external_wrenches(data):
             return self.sole_wrenches_from_contacts(data)[:, 2].copy()
-        mujoco.mj_rnePostConstraint(self.scene.model, data)
         # The sole frame's z axis (its rotation's third column) dotted with the world force, on
         # Python floats in NumPy's order: the same sums as ``xmat[2::3] @ force[3:]``, without
         # the small arrays a tick (9 against 19 us with them, Talos).
@@ -132,8 +123,21 @@ class MujocoStateReader:
         state["_bound"] = None
         return state
 
+    def _external_wrenches(self, data: mujoco.MjData) -> bool:
+        """Whether the soles' wrenches can be read off ``cfrc_ext`` (each sole box its body's only
+        colliding geom, no force applied to a foot), which is then computed; False: sum the
+        contacts. Binds the views of ``data`` first."""
+        if data is not self._bound:
+            self._bind(data)
+        xfrc, (left, right) = self._xfrc_applied, self._sole_bodies
+        # Row by row through lists: 1.3 us a tick against 4 for the fancy index's .any()
+        if not self._sole_owns_body or any(xfrc[left].tolist()) or any(xfrc[right].tolist()):
+            return False
+        mujoco.mj_rnePostConstraint(self.scene.model, data)
+        return True
+
     def _bind(self, data: mujoco.MjData) -> None:
-        """Keep views of ``data``'s arrays that :meth:`sole_normal_forces` reads every tick (each
+        """Keep views of ``data``'s arrays that the sole wrenches and loads read every tick (each
         attribute access of MjData makes a new array; the memory under them never moves)."""
         self._xfrc_applied = data.xfrc_applied
         self._site_xmat = data.site_xmat

@@ -507,9 +507,13 @@ class FallMonitor(MonitorFrontEnd):
             logits = self._lead_classifier.one(xl)
             finite = bool(np.isfinite(logits).all())
             interval = int(m.lead_time_interval(logits)) if finite else 0
-            regressed = float(self._regressor.one(xl)[0]) if interval == 0 else float(interval)
-            lead = min(max(regressed, 0.0), 1.0) if interval == 0 else regressed
-            if not (finite and math.isfinite(regressed)):
+            if interval == 0:
+                regressed = float(self._regressor.one(xl)[0])
+                finite = finite and math.isfinite(regressed)
+                lead = min(max(regressed, 0.0), 1.0)
+            else:
+                lead = float(interval)
+            if not finite:
                 interval, lead = 0, 0.0
                 self.degraded["lead-time outputs not finite"] += 1
                 self.last_reason = "lead-time outputs not finite: the alarm's lead set to 0 s"
