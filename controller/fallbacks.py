@@ -31,6 +31,7 @@ from controller.guarded_qp import FAILURE_BACKOFF_TICKS, GuardedQP
 from controller.plugins import Alarm, Tick
 from controller.posture_pd import PosturePD
 from controller.sole_release import SoleRelease
+from controller.stance_reference import standing_reference_at
 from controller.standing_qp import StandingQP
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model, standing_configuration
@@ -94,6 +95,7 @@ class RecoverFallback:
         self.controller = StandingQP(spec, self.config.gains(gains_for(spec.name)), solver=solver)
         model = self.controller.model
         self._q_ref = standing_configuration(spec, model)
+        self._sole_frames = [model.getFrameId(sole.frame) for sole in spec.soles]
         self.guard = GuardedQP(self.controller, FAILURE_BACKOFF_TICKS)
         self.guard.reset(self._q_ref)
         self.controller.reset(self._q_ref)
@@ -112,16 +114,23 @@ class RecoverFallback:
         return self.guard.failures
 
     def engage(self, tick: Tick, alarm: Alarm) -> None:
-        self.controller.reset(self._q_ref)  # both soles in contact again
+        require_finite(tick, self.name)
+        # The standing posture where the robot stands (not at the origin), both soles in contact
+        # again, the support box from the soles as they are.
+        controller = self.controller
+        q_ref = standing_reference_at(controller.model, controller.data, self._q_ref, tick.q, self._sole_frames)
+        controller.reset(q_ref)
+        controller.set_support(tick.q)
         self.sole_release.reset()
         # A sole the loop's QP had released, still up: released at once, not planned on for
         # release_s first.
         self.sole_release.release_lifted(tick)
         self._height_ref_m = float(self.controller.com_ref[2])
-        self.guard.reset(self._q_ref)
+        self.guard.reset(q_ref)
         self.engaged_s = tick.time_s
 
     def command(self, tick: Tick) -> np.ndarray:
+        require_finite(tick, self.name)
         start = tick.time_s if self.engaged_s is None else self.engaged_s
         self.sole_release.on_tick(tick)
         c = self.config
@@ -174,20 +183,30 @@ class CrouchFallback:
         q_stand = standing_configuration(spec, model)
         index = {model.names[j]: model.joints[j].idx_q for j in range(2, model.njoints)}
         self._offsets = crouch_offsets(spec, index, q_stand, self.config.depth_rad)
+        # The PD's targets kept in the joints' ranges (a deep crouch from bent knees went past them).
+        self._lower, self._upper = model.lowerPositionLimit[7:].copy(), model.upperPositionLimit[7:].copy()
         self._pd = PosturePD(model, q_stand, self.config.kp, self.config.kd)
         self._start_q = q_stand[7:].copy()
         self.engaged_s: float | None = None
         self.failures = 0
 
     def engage(self, tick: Tick, alarm: Alarm) -> None:
+        require_finite(tick, self.name)
         self.engaged_s = tick.time_s
         self._start_q = np.array(tick.q[7:], dtype=float)
 
     def command(self, tick: Tick) -> np.ndarray:
         start = tick.time_s if self.engaged_s is None else self.engaged_s
         s = _smoothstep((tick.time_s - start) / self.config.crouch_s)
-        self._pd.q_ref = self._start_q + s * self._offsets[7:]
+        self._pd.q_ref = np.clip(self._start_q + s * self._offsets[7:], self._lower, self._upper)
         return self._pd.torques(tick.q, tick.v)
+
+
+def require_finite(tick: Tick, fallback: str) -> None:
+    """Refuse a tick whose q or v is not finite: a fallback that engaged on it, or planned from it,
+    would keep the garbage (the loop sends its safe command for that tick and asks again)."""
+    if not tick.finite():
+        raise ValueError(f"the {fallback} fallback was given a state with NaN or infinite q or v")
 
 
 FALLBACKS = ("recover", "crouch", "step")

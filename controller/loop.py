@@ -128,6 +128,7 @@ class ControlLoop:
             backoff_below_com_fraction,
             gc_period_ticks,
         )
+        _check_hooks(fallback, sensors, actuators, state_source)
         self.scene = scene
         self.sensors = sensors
         self.state_source = state_source
@@ -150,7 +151,12 @@ class ControlLoop:
         self.record = LoopRecord()
         self.alarm: Alarm | None = None
         self.fallback_engaged_time_s: float | None = None
-        steps = 1.0 / (controller.rate_hz * scene.model.opt.timestep)
+        rate_hz = controller.rate_hz
+        if not (is_number(rate_hz) and math.isfinite(rate_hz) and rate_hz > 0):
+            raise InvalidConfigError(
+                f"the controller's rate_hz must be a positive number [Hz], got {rate_hz!r}", "rate_hz"
+            )
+        steps = 1.0 / (rate_hz * scene.model.opt.timestep)
         if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
             raise InvalidConfigError(
                 "controller rate must divide the plant rate "
@@ -171,7 +177,8 @@ class ControlLoop:
         references there; a new episode for the plugins too: each that has a ``reset()`` (a fall
         monitor's latched alarm, a reflex's) is reset, what it raises counted as a tick's would be.
         ``record`` and ``counters`` run on across episodes (``record.clear()``; a new
-        :class:`LoopCounters` to start counting again)."""
+        :class:`LoopCounters` to start counting again). Sensor and actuator models with a
+        ``reset()`` are reset too (:class:`~controller.plugins.SensorModel`)."""
         mujoco.mj_resetData(self.scene.model, self.data)
         self._pushed = False
         self.reader.write_configuration(self.data, q0, np.zeros(self.controller.nv))
@@ -179,6 +186,11 @@ class ControlLoop:
         if self.state_source is not None:
             self.state_source.reset(self.data, q0)
         self.last_state = None
+        for model in (self.sensors, self.actuators):  # a latency buffer of the episode before
+            reset = getattr(model, "reset", None)
+            if callable(reset):
+                reset()
+        self._command = np.zeros(self.controller.nj)  # what a NaN first reading holds
         self.controller.reset(q0)
         self.alarm = None
         self.fallback_engaged_time_s = None
@@ -299,7 +311,8 @@ class ControlLoop:
             source = "safe"
         if self._fallback_active and self.fallback is not None:
             try:
-                command = np.asarray(self.fallback.command(tick), dtype=float)
+                # A copy: the array the fallback keeps is not the one the next tick's plugins get.
+                command = np.array(self.fallback.command(tick), dtype=float)
                 if not _are_torques(command, self.controller.nj):
                     raise ValueError(f"fallback command must be {self.controller.nj} finite torques")
                 source = f"fallback {self.fallback.name}"
@@ -311,11 +324,12 @@ class ControlLoop:
         if tick.alarms and self.alarm is None:
             self.alarm = tick.alarms[0]
         if self.alarm is not None and not self._fallback_active and self.fallback is not None:
-            # Engage now: the fallback commands from the next tick on.
-            self._fallback_active = True
-            self.fallback_engaged_time_s = tick.time_s
+            # Engage now: the fallback commands from the next tick on. One that raised (a NaN
+            # reading) has not engaged: the controller goes on and it is asked again next tick.
             try:
                 self.fallback.engage(tick, self.alarm)
+                self._fallback_active = True
+                self.fallback_engaged_time_s = tick.time_s
             except Exception as exc:
                 self.counters.fallback_errors += 1
                 self._report(f"fallback {self.fallback.name}", exc)
@@ -391,7 +405,8 @@ class ControlLoop:
 def _are_torques(command: np.ndarray, nj: int) -> bool:
     """``nj`` finite torques: the sum through a list is NaN or inf for any NaN or inf, without
     NumPy's overflow warning, 0.9 us a tick against 4 for np.isfinite().all()."""
-    return command.shape == (nj,) and math.isfinite(sum(command.tolist()))
+    # Real numbers only: a complex or object array's sum raises or is no float.
+    return command.shape == (nj,) and command.dtype.kind in "fiub" and math.isfinite(sum(command.tolist()))
 
 
 def _as_torques(command: object) -> np.ndarray:
@@ -400,6 +415,27 @@ def _as_torques(command: object) -> np.ndarray:
         return np.asarray(command, dtype=float)
     except (TypeError, ValueError):
         return np.empty(0)
+
+
+def _check_hooks(fallback: object, sensors: object, actuators: object, state_source: object) -> None:
+    """The fallback, sensor, actuator and state-source arguments, refused by name where they lack
+    the methods the loop calls (a fallback's name, ``"recover"``, in place of the fallback)."""
+    wanted = {
+        "fallback": (fallback, ("engage", "command"), "make_fallback(name, spec)"),
+        "sensors": (sensors, ("measure",), "a SensorModel, measure(time_s, q, v)"),
+        "actuators": (actuators, ("apply",), "an ActuatorModel, apply(tau)"),
+        "state_source": (state_source, ("reset", "read"), "a StateSource, reset(data, q0) and read(data)"),
+    }
+    for argument, (hook, methods, what) in wanted.items():
+        if hook is None:
+            continue
+        missing = [m for m in methods if not callable(getattr(hook, m, None))]
+        if missing:
+            raise InvalidConfigError(
+                f"{argument} must be {what}, got {type(hook).__name__} without {', '.join(missing)}", argument
+            )
+    if fallback is not None and not isinstance(getattr(fallback, "name", None), str):
+        raise InvalidConfigError(f"the fallback must have a name (a str), got {type(fallback).__name__}", "fallback")
 
 
 def _check_arguments(

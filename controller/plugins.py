@@ -69,6 +69,10 @@ class Tick:
             return np.asarray(self.state().sole_wrenches[:, 2])
         return self._loads_fn()
 
+    def finite(self) -> bool:
+        """Whether ``q`` and ``v`` are all finite (a fallback engages on nothing else)."""
+        return bool(np.isfinite(self.q).all() and np.isfinite(self.v).all())
+
     def annotate(self, key: str, value: object) -> None:
         self.annotations[key] = value
 
@@ -98,8 +102,10 @@ class Plugin(Protocol):
 class Fallback(Protocol):
     """A behaviour that takes over once an alarm is raised.
 
-    ``engage`` is called once, on the first tick after the alarm; ``command`` then gives the
-    torques of every tick from that one on. One that carries ``spec`` (the robot it is built
+    ``engage`` is called on the tick that raised the alarm, once its command is chosen;
+    ``command`` then gives the torques of every later tick. An ``engage`` that raises leaves
+    the loop's controller commanding, and is called again the next tick (a fallback engaged on
+    a NaN reading would command from garbage). One that carries ``spec`` (the robot it is built
     for, as this package's do) is refused by a loop of another robot. A fallback may also carry
     ``alarm_fpr`` (a share of survived pushes) and ``alarm_threshold`` (a probability): the
     monitor threshold it asks for when the caller sets none, the model's threshold at that
@@ -116,7 +122,9 @@ class Fallback(Protocol):
 
 
 class SensorModel(Protocol):
-    """What the controller and plugins see of the true state: noise, latency, bias."""
+    """What the controller and plugins see of the true state: noise, latency, bias. One that
+    also has ``reset()`` (no arguments: a new run, its latency buffer emptied) is reset by
+    :meth:`controller.loop.ControlLoop.reset`."""
 
     def measure(self, time_s: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
@@ -132,6 +140,7 @@ class StateSource(Protocol):
 
 
 class ActuatorModel(Protocol):
-    """What the joints receive of the commanded torques: noise, saturation, delay."""
+    """What the joints receive of the commanded torques: noise, saturation, delay; a
+    ``reset()`` is called as a sensor model's is."""
 
     def apply(self, tau: np.ndarray) -> np.ndarray: ...

@@ -24,10 +24,11 @@ import pinocchio as pin
 
 from controller.config_checks import check_field_types, check_non_negative
 from controller.contacts import SoleContact
-from controller.fallbacks import CrouchFallback
+from controller.fallbacks import CrouchFallback, require_finite
 from controller.gains import gains_for
 from controller.guarded_qp import GuardedQP
 from controller.plugins import Alarm, Tick
+from controller.stance_reference import standing_reference_at
 from controller.standing_qp import StandingQP
 from controller.step_plan import Foot, StepLimits, StepPlan, plan_for, plan_step
 from controller.swing_trajectory import SwingTrajectory
@@ -297,6 +298,7 @@ class StepFallback:
         model = self.controller.model
         self._data = model.createData()
         self._q_ref = standing_configuration(spec, model)
+        self._sole_frames = [model.getFrameId(sole.frame) for sole in spec.soles]
         self._weight_n = robot_mass_kg(spec) * GRAVITY_MPS2
         self._touchdown_n = self.config.touchdown_fraction * self._weight_n  # a sole loaded past it bears weight
         self._sides = {sole.frame: (1.0 if sole.side == "left" else -1.0) for sole in spec.soles}
@@ -376,15 +378,18 @@ class StepFallback:
 
     # -- fallback interface ----------------------------------------------------------------------
     def engage(self, tick: Tick, alarm: Alarm) -> None:
+        require_finite(tick, self.name)  # before the formulation is touched
         f = self.controller.formulation
         for name, task in self._swing_tasks.items():  # a second engagement starts from standing
             if task in f.tasks:
                 f.remove_task(task.name)
             if name not in [c.name for c in f.contacts]:
                 f.add_contact(self._contacts[name])
-        self.controller.reset(self._q_ref)
+        # The standing posture where the robot stands, not at the origin facing +x.
+        q_ref = standing_reference_at(self.controller.model, self._data, self._q_ref, tick.q, self._sole_frames)
+        self.controller.reset(q_ref)
         self.controller.set_support(tick.q)
-        self.guard.reset(self._q_ref)
+        self.guard.reset(q_ref)
         self.engaged_s = tick.time_s
         self.steps, self.touchdowns_s = [], []
         self.crouched_s, self._alarm = None, alarm
@@ -537,6 +542,7 @@ class StepFallback:
     def command(self, tick: Tick) -> np.ndarray:
         if self.engaged_s is None or self._alarm is None:
             raise InvalidConfigError("the step fallback commands only once engaged", "engage")
+        require_finite(tick, self.name)  # a NaN reading changes no phase, contact or plan
         crouch = self._crouch
         if crouch is not None and self.phase is not Phase.CROUCH and self._lost(tick.q):
             self.phase = Phase.CROUCH

@@ -72,6 +72,13 @@ class NoisySensors:
         self.nj = nj
         self._buffer: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
 
+    def reset(self) -> None:
+        """A new run (:meth:`controller.loop.ControlLoop.reset` calls it): the latency buffer
+        emptied, whose readings are stamped with the run before's clock (a clock that starts
+        again at 0 never passed them, and the run before's last state was read every tick); the
+        noise draws run on, as a new run's."""
+        self._buffer.clear()
+
     def measure(self, time_s: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c, rng = self.config, self.rng
         q = q.copy()
