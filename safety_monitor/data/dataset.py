@@ -24,7 +24,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from robots import load_spec
 from robots.errors import SafetyMonitorError
+from robots.numbers import is_integer
+from robots.pinocchio_model import build_pinocchio_model
 from safety_monitor.atomic_write import atomic_path
 from safety_monitor.data.dataset_checks import (
     MAX_MAGNITUDE,
@@ -100,7 +103,7 @@ def read_shard(
     metadata = table.schema.metadata or {}
     if EPISODES_KEY not in metadata:
         raise DatasetError(f"shard {name} has no episode metadata", name)
-    episodes = json.loads(metadata[EPISODES_KEY])
+    episodes = _episode_metadata(metadata[EPISODES_KEY], name)
     if features is not None:
         missing = [c for c in features if c not in table.column_names]
         if missing:
@@ -131,15 +134,51 @@ def read_shard(
                     f"value ({MAX_MAGNITUDE:g})",
                     name,
                 )
+    for column in ("episode_index", "time_s"):
+        if column not in table.column_names:
+            raise DatasetError(f"shard {name} has no {column} column", name)
+    for column in table.column_names:
+        if table.column(column).null_count:
+            raise DatasetError(f"shard {name}: column {column} has missing values", name)
     episode = table.column("episode_index").to_numpy()
     time_s = table.column("time_s").to_numpy()
     same = episode[1:] == episode[:-1]
     if np.any(same & (np.diff(time_s) <= 0)):
         raise DatasetError(f"shard {name}: time is not increasing within an episode", name)
-    counted = {int(e) for e in np.unique(episode)}
-    if counted != {int(e["episode_index"]) for e in episodes}:
+    numbers, rows = np.unique(episode, return_counts=True)
+    runs = 1 + int(np.count_nonzero(~same)) if len(episode) else 0
+    if len(numbers) != runs:
+        # An episode's rows in two runs: each run checked apart, the two read as one.
+        raise DatasetError(f"shard {name}: an episode's rows are not together", name)
+    counted = {int(e): int(n) for e, n in zip(numbers, rows, strict=True)}
+    if set(counted) != {int(e["episode_index"]) for e in episodes}:  # type: ignore[call-overload]
         raise DatasetError(f"shard {name}: rows and episode metadata disagree", name)
+    for e in episodes:
+        frames = e.get("frames")  # a truncated episode passed as a shorter, safe one
+        if frames is not None and frames != counted[int(e["episode_index"])]:  # type: ignore[call-overload]
+            raise DatasetError(
+                f"shard {name}: episode {e['episode_index']} has {counted[int(e['episode_index'])]} rows, its "  # type: ignore[call-overload]
+                f"metadata says {frames!r} frames",
+                "frames",
+            )
     return table, episodes
+
+
+def _episode_metadata(raw: bytes, name: str) -> list[dict[str, object]]:
+    """A shard's episode metadata: a JSON list of objects, each with an integer episode_index."""
+    try:
+        episodes = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"shard {name}: its episode metadata is not valid JSON: {exc}", name) from exc
+    if not (isinstance(episodes, list) and all(isinstance(e, dict) for e in episodes)):
+        raise DatasetError(f"shard {name}: its episode metadata must be a list of objects", name)
+    for e in episodes:
+        if not is_integer(e.get("episode_index")):  # "1" and 1 were two episodes, read as one
+            raise DatasetError(
+                f"shard {name}: an episode's episode_index must be an integer, got {e.get('episode_index')!r:.40}",
+                "episode_index",
+            )
+    return episodes
 
 
 @dataclass(frozen=True)
@@ -203,6 +242,7 @@ def load_dataset(root: str | Path) -> Dataset:
         odd = sorted(set(checksums) ^ set(shards))[0]
         raise DatasetError(f"{info_path}: shards and shard_sha256 disagree about {odd}", "shard_sha256")
     _check_info_fields(info, features, str(info_path))
+    features = _library_features(info, features, str(info_path))
     for shard in shards:
         path = root / "data" / shard
         if not path.is_file():
@@ -243,6 +283,27 @@ def _check_info_fields(info: dict[str, object], features: dict[str, object], whe
         value = info.get(name, "true" if name == "state" else None)  # 2.0 sets have no state
         if value not in allowed:
             raise DatasetError(f"{where}: {name} must be one of {', '.join(allowed)}, got {value!r}", name)
+
+
+def _library_features(info: dict[str, object], features: dict[str, object], where: str) -> dict[str, dict[str, object]]:
+    """info.json's columns against this library's for its robot and state: the shards are checked
+    against the library's (an info.json whose features said {} switched every check off)."""
+    robot = info.get("robot")
+    if not isinstance(robot, str):
+        raise DatasetError(f"{where}: robot must be a robot's name, got {robot!r}", "robot")
+    try:
+        model = build_pinocchio_model(load_spec(robot))
+    except SafetyMonitorError as exc:
+        raise DatasetError(f"{where}: robot {robot!r}: {exc}", "robot") from exc
+    expected = features_info(model.nq, model.nv, info.get("state", "true") == "estimated")
+    for name in sorted(set(expected) | set(features)):
+        if features.get(name) != expected.get(name):
+            raise DatasetError(
+                f"{where}: features.{name} is {features.get(name)!r}, this library's {robot} sets have "
+                f"{expected.get(name)!r}",
+                "features",
+            )
+    return expected
 
 
 def _check_episode_counts(info: dict[str, object], episodes: list[dict[str, object]], where: str) -> None:

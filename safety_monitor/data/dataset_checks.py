@@ -11,6 +11,7 @@ radians past its stop, a shard listed twice (read twice), samples at another rat
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pyarrow as pa
@@ -18,6 +19,7 @@ import pyarrow as pa
 from models.plausibility import StateBounds
 from robots import load_spec
 from robots.errors import SafetyMonitorError
+from robots.numbers import is_number
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
 
@@ -111,6 +113,7 @@ def _check_episodes(
             raise DatasetCheckError(f"{where}: episode {number} has no rows", "episode_index")
         a, b = rows[number]
         height, times = com[a:b], time_s[a:b]
+        _check_episode_fields(e, number, float(times[0]), float(times[-1]), period, where)
         fell, fall_time = bool(e.get("fell")), e.get("fall_time_s")
         lowest = float(height.min())
         if fell and not lowest < fall_height_m + FALL_LEVEL_MARGIN_M:
@@ -139,3 +142,41 @@ def _check_episodes(
                     f"{fall_height_m} m at {float(times[high[0]]):.3f} s",
                     "fall_time_s",
                 )
+
+
+FAULT_TYPES = ("abrupt", "incipient", "intermittent")
+
+
+def _check_episode_fields(
+    e: dict[str, object], number: int, start_s: float, end_s: float, period_s: float, where: str
+) -> None:
+    """The metadata fields the windows, labels and tables read, each present, of its type and
+    finite: a NaN fall time dropped a fall's windows (counted as a miss), a NaN onset dropped
+    every window, one before the recording labelled the warm-up push a fault."""
+
+    def refuse(field: str, why: str) -> None:
+        raise DatasetCheckError(f"{where}: episode {number}: {field} {why}, got {e.get(field)!r:.60}", field)
+
+    if not isinstance(e.get("fell"), bool):
+        refuse("fell", "must be true or false")
+    if e.get("fault_type") not in FAULT_TYPES:
+        refuse("fault_type", f"must be one of {', '.join(FAULT_TYPES)}")
+    for field in ("domain", "body"):
+        if not isinstance(e.get(field), str):
+            refuse(field, "must be a string")
+    for field in ("fault_time_s", "recorded_fault_time_s", "direction_deg"):
+        value = e.get(field)
+        if not (is_number(value) and math.isfinite(value)):
+            refuse(field, "must be a finite number")
+    for field in ("fault_time_s", "recorded_fault_time_s"):
+        value = float(e[field])  # type: ignore[arg-type]
+        if not start_s - period_s <= value <= end_s:
+            refuse(field, f"must fall within the episode's samples ({start_s:.3f}-{end_s:.3f} s)")
+    times = e.get("fault_times_s")
+    if times is not None and not (isinstance(times, list) and times and times[0] == e["fault_time_s"]):
+        refuse("fault_times_s", "must be a list that starts with fault_time_s")
+    fall = e.get("fall_time_s")
+    if e["fell"] and not (is_number(fall) and math.isfinite(fall)):
+        refuse("fall_time_s", "must be a finite number for an episode that fell")
+    if not e["fell"] and fall is not None:
+        refuse("fall_time_s", "must be null for an episode that did not fall")

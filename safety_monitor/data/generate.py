@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from controller.gains import gains_for
 from robots import load_spec
 from robots.errors import InvalidConfigError
 from robots.numbers import is_integer, is_number
@@ -32,6 +33,7 @@ from safety_monitor.data.dataset import (
     shard_name,
     write_shard,
 )
+from safety_monitor.data.dataset_checks import PERIOD_TOLERANCE
 from safety_monitor.data.episode import simulate_episode
 from safety_monitor.data.protocol import (
     DOMAINS,
@@ -100,8 +102,12 @@ class GenerationRequest:
         if not isinstance(self.protocol_overrides, dict):
             raise InvalidConfigError("protocol_overrides must map FaultProtocol fields to values", "protocol_overrides")
         protocol = self.protocol()  # validates the overrides (negative forces, NaN times, ...)
+        scene = build_scene(load_spec(self.robot))
         for body in {protocol.body, *protocol.links} - {None}:
-            body_id(build_scene(load_spec(self.robot)), str(body))  # the runner's check, before any simulation
+            body_id(scene, str(body))  # the runner's check, before any simulation
+        # The true state is sampled on plant steps, the estimate on control ticks.
+        step_s = scene.model.opt.timestep if self.state == "true" else 1.0 / gains_for(self.robot).rate_hz
+        check_sample_rate(protocol.sample_rate_hz, float(step_s), str(self.state))
 
     def protocol(self) -> FaultProtocol:
         return calibrated_protocol(load_spec(self.robot), self.directions, **self.protocol_overrides)
@@ -131,6 +137,23 @@ class GenerationRequest:
             "shard_size": self.shard_size,
             "protocol": self.protocol().to_json(),
         }
+
+
+def check_sample_rate(rate_hz: float, step_s: float, state: str) -> None:
+    """Refuse a sample rate whose samples, taken on the first ``step_s`` grid point at or after each
+    sample time, would be more than the loader's tolerance (``PERIOD_TOLERANCE``) off their period:
+    a set that generated for hours and could not be loaded (150 Hz on 1 ms plant steps: 6 and 7 ms
+    apart for 6.7)."""
+    period = 1.0 / rate_hz
+    ratio = period / step_s
+    if abs(ratio - round(ratio)) > 1e-6 and step_s > PERIOD_TOLERANCE * period:
+        rates = [f"{1.0 / (k * step_s):g}" for k in (1, 2, 4, 5, 10, 20, 25) if 1.0 / (k * step_s) <= 1000]
+        raise InvalidConfigError(
+            f"sample_rate_hz {rate_hz:g} does not fit the {state} state's {step_s * 1e3:g} ms steps (its samples "
+            f"would not be evenly spaced); use a rate whose period is a multiple of them, such as {', '.join(rates)} "
+            f"Hz, or at most {PERIOD_TOLERANCE / step_s:g} Hz",
+            "sample_rate_hz",
+        )
 
 
 def _whole_number(value: object, what: str, name: str, least: int) -> int:

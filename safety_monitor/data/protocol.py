@@ -17,6 +17,7 @@ every direction and for every link.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import asdict, dataclass, field
 from dataclasses import fields as dataclass_fields
@@ -108,11 +109,7 @@ class FaultProtocol:
                 raise InvalidConfigError("an omni protocol needs at least one pushed link", "links")
             for kind in ("abrupt", "incipient"):
                 for link in self.links:
-                    grid = self.link_thresholds_n.get(kind, {}).get(link)
-                    if not grid or not all(np.isfinite(t) and t > 0 for _, t in grid):
-                        raise InvalidConfigError(
-                            f"no positive {kind} thresholds for link {link!r}", "link_thresholds_n"
-                        )
+                    _check_grid(kind, link, self.link_thresholds_n.get(kind, {}).get(link))
         for name in (
             "abrupt_range_n",
             "incipient_range_n",
@@ -155,6 +152,30 @@ class FaultProtocol:
     def link_threshold_n(self, kind: str, link: str, direction_deg: float) -> float:
         """omni: the threshold [N] of ``kind`` on ``link`` at azimuth ``direction_deg``."""
         return interpolate_azimuth(self.link_thresholds_n[kind][link], direction_deg)
+
+
+def _check_grid(kind: str, link: str, grid: object) -> None:
+    """One link's thresholds: (azimuth [deg], threshold [N]) pairs, the azimuths finite, in
+    [0, 360) and increasing (the interpolation walks them in order: unsorted, it read 160 N for
+    200 N at 45 deg), the thresholds positive."""
+    where = f"link_thresholds_n: {kind} on {link!r}"
+    if not isinstance(grid, list | tuple) or not grid:
+        raise InvalidConfigError(f"{where}: no thresholds", "link_thresholds_n")
+    for point in grid:
+        if not (isinstance(point, list | tuple) and len(point) == 2 and all(is_number(x) for x in point)):
+            raise InvalidConfigError(
+                f"{where}: each point must be [azimuth_deg, threshold_n], got {point!r:.60}", "link_thresholds_n"
+            )
+        azimuth, threshold = point
+        if not (math.isfinite(azimuth) and 0.0 <= azimuth < 360.0):
+            raise InvalidConfigError(f"{where}: azimuth {azimuth!r} is not in [0, 360) deg", "link_thresholds_n")
+        if not (math.isfinite(threshold) and threshold > 0):
+            raise InvalidConfigError(
+                f"{where}: threshold {threshold!r} is not a positive number [N]", "link_thresholds_n"
+            )
+    azimuths = [float(p[0]) for p in grid]
+    if any(b <= a for a, b in itertools.pairwise(azimuths)):
+        raise InvalidConfigError(f"{where}: the azimuths must increase, got {azimuths}", "link_thresholds_n")
 
 
 def sector_name(direction_deg: float, width_deg: float = 45.0) -> str:

@@ -335,3 +335,159 @@ def test_labels_are_checked_against_the_simulators_com_on_an_estimated_set(clean
     fallen = _fallen(episodes)
     fallen["fell"], fallen["fall_time_s"] = False, None
     _check_refuses(info, episodes, table, "fell")
+
+
+# --- the episode metadata that labels, windows and tables read (a NaN fall time made a fall a miss)
+
+
+def _safe(episodes: list[dict[str, object]]) -> dict[str, object]:
+    return next(e for e in episodes if not e["fell"])
+
+
+@pytest.mark.parametrize(
+    ("which", "field", "value"),
+    [
+        ("fallen", "fall_time_s", float("nan")),  # FNR 0.5 on a two-fall set, silently
+        ("fallen", "fault_time_s", float("nan")),  # every window of the fall dropped
+        ("safe", "fault_time_s", -100.0),  # windows from before the warm-up push labelled as after the fault
+        ("safe", "fault_time_s", "abc"),
+        ("safe", "fault_time_s", KeyError),
+        ("fallen", "recorded_fault_time_s", float("inf")),  # a response time of NaN
+        ("safe", "direction_deg", float("nan")),  # evaluate's sector table: ValueError
+        ("safe", "direction_deg", KeyError),
+        ("safe", "body", 3),
+        ("safe", "fell", "false"),  # read as True
+        ("safe", "fault_type", "push"),
+        ("safe", "fall_time_s", 2.0),  # a fall time on a safe episode
+        ("safe", "fault_times_s", [0.1]),  # not the onset
+    ],
+)
+def test_episode_metadata_that_is_missing_not_finite_or_out_of_the_episode_is_refused(
+    clean: Path, which: str, field: str, value: object
+) -> None:
+    info, episodes, table = _parts(clean)
+    episode = _fallen(episodes) if which == "fallen" else _safe(episodes)
+    if value is KeyError:
+        del episode[field]
+    else:
+        episode[field] = value
+    assert field in _check_refuses(info, episodes, table, field)
+
+
+def _rewrite_metadata(root: Path, raw: bytes) -> None:
+    _rewrite_shard(root, lambda table: table)
+    path = root / "data" / "shard-00000.parquet"
+    table = pq.read_table(path)
+    pq.write_table(table.replace_schema_metadata({EPISODES_KEY: raw}), path)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    info["shard_sha256"][path.name] = file_sha256(path)
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+
+
+@pytest.mark.parametrize(
+    ("raw", "field", "text"),
+    [
+        (b'[{"episode_index": 0', "shard-00000.parquet", "not valid JSON"),  # JSONDecodeError
+        (b'{"episode_index": 0}', "shard-00000.parquet", "a list of objects"),  # TypeError
+        (b"[0, 1]", "shard-00000.parquet", "a list of objects"),
+        (b'[{"fell": false}]', "episode_index", "must be an integer"),  # KeyError
+        (b'[{"episode_index": "0"}, {"episode_index": 1}]', "episode_index", "must be an integer"),
+    ],
+)
+def test_a_shards_episode_metadata_that_is_no_list_of_indexed_objects_is_refused(
+    clean: Path, tmp_path: Path, raw: bytes, field: str, text: str
+) -> None:
+    """Raw exceptions before; "1" and 1 were also two episodes to the duplicate check, one to
+    the reader."""
+    root = _copy(clean, tmp_path)
+    _rewrite_metadata(root, raw)
+    _refused(root, field, text)
+
+
+def test_a_missing_episode_index_in_a_row_is_refused(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+
+    def null_index(table: pa.Table) -> pa.Table:
+        index = table.column("episode_index").to_pylist()
+        index[3] = None
+        column = table.column_names.index("episode_index")
+        return table.set_column(column, "episode_index", pa.array(index, type=pa.int64()))
+
+    _rewrite_shard(root, null_index)
+    _refused(root, "shard-00000.parquet", "missing values")
+
+
+def test_an_episodes_rows_split_in_two_runs_are_refused(clean: Path, tmp_path: Path) -> None:
+    """Each run passed the time check alone; the reader merged them into one episode whose time
+    went backwards."""
+    root = _copy(clean, tmp_path)
+
+    def split(table: pa.Table) -> pa.Table:
+        index = table.column("episode_index").to_numpy()
+        first = np.flatnonzero(index == index[0])
+        rest = np.flatnonzero(index != index[0])
+        half = len(first) // 2
+        return table.take(np.concatenate([first[:half], rest, first[half:]]))
+
+    _rewrite_shard(root, split)
+    _refused(root, "shard-00000.parquet", "not together")
+
+
+def test_a_truncated_episode_is_refused_by_its_frame_count(clean: Path, tmp_path: Path) -> None:
+    """Its last rows cut: a fall's end, or a safe episode's fault, gone, and still a safe episode."""
+    root = _copy(clean, tmp_path)
+
+    def truncate(table: pa.Table) -> pa.Table:
+        index = table.column("episode_index").to_numpy()
+        keep = np.ones(len(index), dtype=bool)
+        keep[np.flatnonzero(index == index[0])[-20:]] = False
+        return table.filter(pa.array(keep))
+
+    _rewrite_shard(root, truncate)
+    _refused(root, "frames", "its metadata says")
+
+
+@pytest.mark.parametrize("edit", ["empty", "drop q", "time_s as a list"])
+def test_features_in_info_json_are_checked_against_the_librarys_columns(clean: Path, tmp_path: Path, edit: str) -> None:
+    """features {} switched off every column check (a missing q then a KeyError in the load)."""
+    root = _copy(clean, tmp_path)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    if edit == "empty":
+        info["features"] = {}
+    elif edit == "drop q":
+        del info["features"]["q"]
+    else:
+        info["features"]["time_s"] = {"dtype": "float64", "shape": [2]}
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    _refused(root, "features", "this library's talos sets have")
+
+
+@pytest.mark.parametrize(
+    ("state", "rate_hz", "fits"),
+    [
+        ("true", 40.0, True),
+        ("true", 150.0, False),
+        ("true", 1000.0, True),
+        ("estimated", 40.0, True),
+        ("estimated", 60.0, False),
+        ("estimated", 1000.0, False),
+        ("estimated", 250.0, True),
+    ],
+)
+def test_a_sample_rate_the_recorder_cannot_keep_is_refused_before_generation(
+    tmp_path: Path, state: str, rate_hz: float, fits: bool
+) -> None:
+    """The loader allows 10 % spacing jitter; samples on 1 ms plant steps (true state) or 2 ms
+    control ticks (estimate) at 150 Hz come 6 and 7 ms apart: a set generated and then refused."""
+    from robots.errors import InvalidConfigError
+
+    def request() -> GenerationRequest:
+        overrides = {"sample_rate_hz": rate_hz}
+        return GenerationRequest("talos", {"abrupt": 1}, tmp_path / "set", state=state, protocol_overrides=overrides)
+
+    if fits:
+        request()
+    else:
+        with pytest.raises(InvalidConfigError) as refused:
+            request()
+        assert refused.value.field == "sample_rate_hz"

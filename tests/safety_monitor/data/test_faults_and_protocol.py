@@ -183,3 +183,35 @@ def test_the_threshold_sweep_refuses_before_simulating_and_writes_brackets_that_
         azimuth_grid(2.5)  # type: ignore[arg-type]
     literal = calibration_literal("g1", [Threshold("g1", "incipient", 90.0, 16.06, 16.07, 9)], "cmd")
     assert "(16.0, 16.1)" in literal  # to the nearest: (16.1, 16.1), a bracket of nothing
+
+
+@pytest.mark.parametrize(
+    "tamper",
+    ["unsorted", "nan azimuth", "azimuth 360", "three numbers", "string threshold", "zero threshold", "no points"],
+)
+def test_a_link_threshold_grid_that_cannot_be_interpolated_is_refused(tamper: str) -> None:
+    """Unsorted azimuths were taken and interpolated wrong (160 N for 200 N at 45 deg); a NaN
+    azimuth was taken; three numbers or a string raised ValueError or TypeError."""
+    nominal = calibrated_protocol(TALOS, "omni").link_thresholds_n
+    grids = {
+        kind: {link: [list(p) for p in grid] for link, grid in by_link.items()} for kind, by_link in nominal.items()
+    }
+    grid = grids["abrupt"][TALOS.torso_link]
+    if tamper == "unsorted":
+        grid[0], grid[1] = grid[1], grid[0]
+    elif tamper == "nan azimuth":
+        grid[1][0] = float("nan")
+    elif tamper == "azimuth 360":
+        grid[-1][0] = 360.0
+    elif tamper == "three numbers":
+        grid[1] = [*grid[1], 1.0]
+    elif tamper == "string threshold":
+        grid[1][1] = "200"
+    elif tamper == "zero threshold":
+        grid[1][1] = 0.0
+    else:
+        grids["abrupt"][TALOS.torso_link] = []
+    calibrated_protocol(TALOS, "omni", link_thresholds_n=nominal)  # the untampered grids are taken
+    with pytest.raises(InvalidConfigError) as err:
+        calibrated_protocol(TALOS, "omni", link_thresholds_n=grids)
+    assert err.value.field == "link_thresholds_n"

@@ -464,7 +464,7 @@ def test_evaluate_refuses_another_robots_data(
     info["robot"] = "g1"
     (other / "meta" / "info.json").write_text(json.dumps(info))
     assert main(["evaluate", "--model", str(trained), "--data", str(other)]) == 2
-    assert "q and v are not g1's" in capsys.readouterr().err
+    assert "features.q is {'dtype': 'float64', 'shape': [39]}, this library's g1 sets have" in capsys.readouterr().err
     real = dataset_module.load_dataset
 
     def as_g1(path: str | Path) -> object:
