@@ -330,6 +330,12 @@ def _thresholds(args: argparse.Namespace) -> int:
         _check_output(args.plot_recorded, "plot-recorded", ".png")
         print(threshold_polar(spec.name, args.plot_recorded))
         return 0
+    if args.json and args.python:
+        raise SafetyMonitorError("--json and --python each print the whole result: give one", "python")
+    for flag, given in (("link", args.link), ("fault", args.fault)):
+        repeated = sorted({x for x in given or () if (given or []).count(x) > 1})
+        if repeated:  # each sweep ran as many times, its rows written as often
+            raise SafetyMonitorError(f"--{flag} {repeated[0]} is given twice", flag)
     links = tuple(args.link) if args.link else None
     thresholds = []
     rows = threshold_map(
@@ -424,38 +430,34 @@ def _refuse_test_sets(calibration: list[tuple[str, Dataset]], tests: list[tuple[
             raise InvalidConfigError(f"calibration set {name} is also a test set", field)
 
 
-def _calibration_prints(entries: object) -> set[object]:
-    """The data set fingerprints of a training record's ``calibration`` entries."""
-    return {c.get("fingerprint") for c in entries if isinstance(c, dict)} if isinstance(entries, list) else set()
-
-
 def _refuse_kept_classifiers_sets(kept: FallPredictor, tests: list[tuple[str, Dataset]]) -> None:
-    """A test set that the kept classifier was trained or calibrated on tests nothing about its alarm."""
-    from safety_monitor.learning.train import fingerprint
+    """A test set that the kept classifier was trained or calibrated on, here or in a model it was
+    kept from, tests nothing about its alarm."""
+    from safety_monitor.learning.train import classifier_lineage, fingerprint
 
-    seen = {kept.dataset_fingerprint, *_calibration_prints(kept.training.get("calibration"))}
+    seen = set().union(*({s.dataset_fingerprint, *s.calibration_fingerprints} for s in classifier_lineage(kept)))
     for name, test in tests:
         if fingerprint(test) in seen:
             raise SafetyMonitorError(f"test set {name} is one the kept classifier was trained or calibrated on", "test")
 
 
-def _refuse_what_calibrated_it(model: FallPredictor, datasets: list[tuple[str, Dataset]]) -> None:
+def _refuse_what_calibrated_it(
+    model: FallPredictor, datasets: list[tuple[str, Dataset]], flag: str, field: str
+) -> None:
     """A model's own report shows no set its threshold was raised by (a false-alarm rate of 0 by
-    construction), nor one a classifier it kept was trained or calibrated on."""
-    from safety_monitor.learning.train import fingerprint
+    construction), nor one a classifier it kept was trained or calibrated on (``flag``, ``field``:
+    the option and field named in the refusal)."""
+    from safety_monitor.learning.train import classifier_lineage, fingerprint
 
-    seen = _calibration_prints(model.training.get("calibration"))
-    record = model.training.get("classifier_from")
-    while isinstance(record, dict):  # a kept classifier, and the one it kept in turn
-        seen |= {record.get("dataset_fingerprint"), *_calibration_prints(record.get("training_calibration"))}
-        record = record.get("training_classifier_from")
+    lineage = classifier_lineage(model)
+    seen = set().union(*(s.calibration_fingerprints for s in lineage), (s.dataset_fingerprint for s in lineage[1:]))
     seen.discard(model.dataset_fingerprint)  # its own training set gives the split it (and a kept one) held out
     for name, dataset in datasets:
         if fingerprint(dataset) in seen:
             raise SafetyMonitorError(
-                f"--rewrite-report: {name} calibrated the model's threshold (or trained or calibrated the "
+                f"{flag}: {name} calibrated the model's threshold (or trained or calibrated the "
                 "classifier it kept); its false-alarm rate in the report would be 0 by construction",
-                "data",
+                field,
             )
 
 
@@ -508,7 +510,6 @@ def _architecture(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.evaluate import evaluate, tables
@@ -518,8 +519,10 @@ def _train(args: argparse.Namespace) -> int:
 
     check_model_directory(args.out, "out")  # before the training, not after it
     architecture = _architecture(args)
+    names = _set_names([args.data, *args.test])  # the training set's row is named beside the tests'
+    data_name = names[0][0]
     data = load_dataset(args.data)
-    tests = [(name, load_dataset(t)) for name, t in _set_names(args.test)]
+    tests = [(name, load_dataset(t)) for name, t in names[1:]]
     robot = str(data.info["robot"])
     init = load_predictor(args.fine_tune, robot) if args.fine_tune else None
     kept = load_predictor(args.classifier_from, robot) if args.classifier_from else None
@@ -541,11 +544,7 @@ def _train(args: argparse.Namespace) -> int:
     )
     if lead_time_frame is not None:  # else the feature set's default, TrainConfig's
         config = dataclasses.replace(config, lead_time_frame=lead_time_frame)
-    for name, test in tests:  # before training, not after it
-        if test.info["robot"] != data.info["robot"]:
-            raise SafetyMonitorError(
-                f"test set {name} is of {test.info['robot']!r}, the training set of {data.info['robot']!r}", "test"
-            )
+    _refuse_test_sets_before_training(data, tests)
     calibration = [(name, load_dataset(c)) for name, c in _set_names(args.calibrate)]
     _refuse_test_sets(calibration, tests, "calibrate")
     if kept is not None:
@@ -559,7 +558,7 @@ def _train(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         classifier_from=kept,
     )
-    report = evaluate(model, [(Path(args.data).name, data), *tests])
+    report = evaluate(model, [(data_name, data), *tests])
     model.metrics = report
     out = save_predictor(model, args.out)
     markdown = tables(report)
@@ -575,6 +574,23 @@ def _train(args: argparse.Namespace) -> int:
     figure(model, data, out / "figure.png")
     print(markdown)
     return 0
+
+
+def _refuse_test_sets_before_training(data: Dataset, tests: list[tuple[str, Dataset]]) -> None:
+    """What ``evaluate`` would refuse after the training, refused before it: a test set of another
+    robot or sample rate, or a copy of the training set (its report row would be a second
+    training-set row)."""
+    from safety_monitor.learning.train import fingerprint
+
+    trained_on = fingerprint(data)
+    for name, test in tests:
+        for key in ("robot", "fps"):
+            if test.info[key] != data.info[key]:
+                raise SafetyMonitorError(
+                    f"test set {name} has {key} {test.info[key]!r}, the training set {data.info[key]!r}", "test"
+                )
+        if fingerprint(test) == trained_on:
+            raise SafetyMonitorError(f"test set {name} is the training set (a copy of it)", "test")
 
 
 def _kept_words(source: str | None, kept: FallPredictor | None, model: FallPredictor) -> str:
@@ -614,13 +630,14 @@ def _calibrate(args: argparse.Namespace) -> int:
     if out.resolve() == source.resolve():
         raise SafetyMonitorError("--out is the model's own directory: write the calibrated model beside it", "out")
     model = load_predictor(source)
-    calibration = [(name, load_dataset(c)) for name, c in _set_names(args.data)]
     tests = [(name, load_dataset(t)) for name, t in _set_names(args.test)]
     for name, test in tests:
         if test.info["robot"] != model.robot:
             raise SafetyMonitorError(
                 f"test set {name} is of {test.info['robot']!r}, the model of {model.robot!r}", "test"
             )
+    _refuse_what_calibrated_it(model, tests, "--test", "test")  # the model's own calibrations, kept ones
+    calibration = [(name, load_dataset(c)) for name, c in _set_names(args.data)]
     _refuse_test_sets(calibration, tests, "data")
     calibrated, entries = recalibrate(model, calibration)
     report = evaluate(calibrated, tests) if tests else {}
@@ -704,7 +721,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             )
         datasets.append((name, dataset))
     if args.rewrite_report:
-        _refuse_what_calibrated_it(model, datasets)
+        _refuse_what_calibrated_it(model, datasets, "--rewrite-report", "data")
     report = evaluate(model, datasets)
     if args.rewrite_report:
         import shlex

@@ -28,6 +28,7 @@ from safety_monitor.learning.train import (
     calibration_safe_episodes,
     calibration_threshold,
     checkpoint_threshold,
+    classifier_lineage,
     false_alarm_curve,
     fingerprint,
     split_simulated,
@@ -51,7 +52,12 @@ def recalibrate(
     if not pairs:
         raise InvalidConfigError("give at least one calibration set", "calibration")
     entries: list[dict[str, object]] = []
+    kept_from = {source.dataset_fingerprint for source in classifier_lineage(model)[1:]}
     for name, data in pairs:
+        if fingerprint(data) in kept_from:  # train refuses it too (check_kept_sets)
+            raise InvalidConfigError(
+                f"calibration set {name} is a data set the kept classifier was trained on", "calibration"
+            )
         safe = calibration_safe_episodes(
             data,
             name,

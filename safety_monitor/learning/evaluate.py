@@ -106,7 +106,7 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
     whole_alarms = first_alarms(whole_p, whole.end_time_s, whole.episode, len(clf), model.threshold)
     safe = [k for k, e in enumerate(clf) if not e.fell]
     early = [k for k, e in enumerate(clf) if e.fell and (a := whole_alarms[k]) is not None and a < e.fault_time_s]
-    report["fpr_whole_trajectory"] = sum(whole_alarms[k] is not None for k in safe) / len(safe) if safe else 0.0
+    report["fpr_whole_trajectory"] = sum(whole_alarms[k] is not None for k in safe) / len(safe) if safe else None
     # How near the safe trajectory that came nearest came to the threshold (a safety case's margin).
     safe_windows = np.isin(whole.episode, safe)
     report["highest_safe_probability"] = float(whole_p[safe_windows].max()) if safe_windows.any() else None
@@ -177,17 +177,14 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
             if len(below):
                 trimmed.append((p, float(e.time_s[below[0]] - alarm)))
         if predicted_at_alarm:
+            within = [abs(p - t) for p, t in zip(predicted_at_alarm, true_at_alarm, strict=True) if t <= 1.0]
             pipeline = {
                 "trajectories": len(predicted_at_alarm),
                 "mean_predicted_lead_time_s": float(np.mean(predicted_at_alarm)),
                 "mean_true_lead_time_s": float(np.mean(true_at_alarm)),
                 "mean_true_lead_time_paper_s": float(np.mean(paper_true)),
-                "max_abs_error_within_1s_s": float(
-                    max(
-                        (abs(p - t) for p, t in zip(predicted_at_alarm, true_at_alarm, strict=True) if t <= 1.0),
-                        default=float("nan"),
-                    )
-                ),
+                # None where every alarm came more than 1 s ahead (NaN reached report.json and model.json).
+                "max_abs_error_within_1s_s": float(max(within)) if within else None,
                 "interval_accuracy_at_alarm": float(np.mean(interval_right)),
                 "trimmed_fall_fraction": TRIMMED_FALL_FRACTION,
                 "trimmed_alarms_before_trimmed_fall": int(sum(t >= 0 for _, t in trimmed)),

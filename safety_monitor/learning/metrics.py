@@ -101,8 +101,8 @@ class Summary:
     trajectories: int
     safe: int
     unsafe: int
-    fpr: float
-    fnr: float
+    fpr: float | None  # None: no safe trajectory to count (an empty sector, link or fault type)
+    fnr: float | None  # None: no unsafe one
     mean_lead_time_s: float | None
     min_lead_time_s: float | None
     mean_response_time_s: float | None
@@ -124,8 +124,8 @@ def summarise(results: Sequence[Outcome]) -> Summary:
         trajectories=len(results),
         safe=len(safe),
         unsafe=len(unsafe),
-        fpr=false_positives / len(safe) if safe else 0.0,
-        fnr=missed / len(unsafe) if unsafe else 0.0,
+        fpr=false_positives / len(safe) if safe else None,
+        fnr=missed / len(unsafe) if unsafe else None,
         mean_lead_time_s=float(np.mean(leads)) if leads else None,
         min_lead_time_s=float(np.min(leads)) if leads else None,
         mean_response_time_s=float(np.mean(responses)) if responses else None,

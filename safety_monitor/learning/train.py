@@ -312,10 +312,12 @@ def with_architecture_of(model: FallPredictor, config: TrainConfig) -> TrainConf
 def trajectory_rates(
     probabilities: np.ndarray, windows: Windows, episodes: Sequence[Episode], threshold: float
 ) -> tuple[float, float, float]:
-    """Trajectory-level FPR, FNR and mean lead time [s] (over the detected falls) at ``threshold``."""
+    """Trajectory-level FPR, FNR and mean lead time [s] (over the detected falls) at ``threshold``;
+    a rate with no trajectory to count is 0 here (:func:`train` refuses a validation split with no
+    safe episode before it judges a threshold on one)."""
     alarms = first_alarms(probabilities, windows.end_time_s, windows.episode, len(episodes), threshold)
     s = summarise(outcomes(episodes, alarms))
-    return s.fpr, s.fnr, s.mean_lead_time_s or 0.0
+    return s.fpr or 0.0, s.fnr or 0.0, s.mean_lead_time_s or 0.0
 
 
 def tune_interval_offsets(
@@ -506,26 +508,70 @@ def classifier_record(model: FallPredictor) -> dict[str, object]:
     }
 
 
+@dataclass(frozen=True)
+class ClassifierSource:
+    """A data set a model's critical fault classifier learned from or had its threshold raised
+    by: its fingerprint, the episodes its split held out, and the sets that calibrated it."""
+
+    dataset_fingerprint: object
+    test_episode_indices: object
+    calibration_fingerprints: frozenset[object]
+
+
+def calibration_fingerprints(entries: object) -> frozenset[object]:
+    """The data set fingerprints of a training record's ``calibration`` entries."""
+    if not isinstance(entries, list):
+        return frozenset()
+    return frozenset(c.get("fingerprint") for c in entries if isinstance(c, dict))
+
+
+def classifier_lineage(model: FallPredictor) -> list[ClassifierSource]:
+    """Where ``model``'s classifier comes from: its own training set (which raised a kept
+    classifier's threshold) and, for a kept classifier, the model it was kept from, and the one
+    that one kept in turn, back to the set the classifier was trained on (A kept by B kept by
+    C: checking B's set alone let C test on episodes A was trained on)."""
+    training = model.training
+    out = [
+        ClassifierSource(
+            model.dataset_fingerprint,
+            training.get("test_episode_indices"),
+            calibration_fingerprints(training.get("calibration")),
+        )
+    ]
+    record = training.get("classifier_from")
+    while isinstance(record, dict):
+        out.append(
+            ClassifierSource(
+                record.get("dataset_fingerprint"),
+                record.get("training_test_episode_indices"),
+                calibration_fingerprints(record.get("training_calibration")),
+            )
+        )
+        record = record.get("training_classifier_from")
+    return out
+
+
 def check_kept_sets(
     model: FallPredictor, dataset_fingerprint: str, test: Sequence[Episode], calibration: Sequence[tuple[str, str]]
 ) -> None:
     """Refuse what would test or calibrate a kept classifier on what it was trained on: a
-    held-out split of ``model``'s own training set other than the one it held out (its seed,
-    test count and validation fraction give that one back), or that set among the
-    ``calibration`` sets (name, fingerprint)."""
-    if dataset_fingerprint == model.dataset_fingerprint:
-        recorded = model.training.get("test_episode_indices")
-        if not isinstance(recorded, list) or sorted(e.index for e in test) != sorted(recorded):
-            raise InvalidConfigError(
-                "the kept classifier was trained on this data set and this split holds out other episodes "
-                "(ones it was trained on): train with its seed, test count and validation fraction",
-                "seed",
-            )
-    for name, print_ in calibration:
-        if print_ == model.dataset_fingerprint:
-            raise InvalidConfigError(
-                f"calibration set {name} is the data set the kept classifier was trained on", "calibration"
-            )
+    held-out split of a training set of its lineage (:func:`classifier_lineage`) other than the
+    one that set held out (its seed, test count and validation fraction give that one back), or
+    such a set among the ``calibration`` sets (name, fingerprint)."""
+    for source in classifier_lineage(model):
+        if dataset_fingerprint == source.dataset_fingerprint:
+            recorded = source.test_episode_indices
+            if not isinstance(recorded, list) or sorted(e.index for e in test) != sorted(recorded):
+                raise InvalidConfigError(
+                    "the kept classifier was trained on this data set and this split holds out other episodes "
+                    "(ones it was trained on): train with its seed, test count and validation fraction",
+                    "seed",
+                )
+        for name, print_ in calibration:
+            if print_ == source.dataset_fingerprint:
+                raise InvalidConfigError(
+                    f"calibration set {name} is the data set the kept classifier was trained on", "calibration"
+                )
 
 
 def _kept_threshold(
@@ -766,6 +812,12 @@ def train(
                 "train on a data set with falls and safe pushes (safety-monitor generate draws both)",
                 "data",
             )
+    if not any(not e.fell for e in val_e):  # the threshold is chosen at FPR 0 on these
+        raise InvalidConfigError(
+            f"the validation split holds no safe episode (of {len(val_e)}): the threshold would be checked on none; "
+            "give more episodes or a larger val_fraction",
+            "val_fraction",
+        )
 
     # --- critical fault classifier -------------------------------------------------------------
     clf_frame = frame_of(config.classifier_frame, features.classifier)

@@ -177,7 +177,10 @@ def _speeds(results: list[ScenarioResult]) -> dict[str, float | int | None]:
 
 
 def _alarmed_before_fall(r: ScenarioResult) -> bool:
-    return r.alarm_time_s is not None and r.fall_time_s is not None and r.alarm_time_s < r.fall_time_s
+    """An alarm between the push's onset and the fall (one before the onset is a false alarm on a
+    standing robot, not a prediction; the offline metrics call it early)."""
+    alarm, fall = r.alarm_time_s, r.fall_time_s
+    return alarm is not None and fall is not None and r.fault_time_s - 1e-9 <= alarm < fall
 
 
 def summarise_study(runs: list[StudyRun]) -> dict[str, object]:

@@ -158,6 +158,16 @@ def test_thresholds_refuses_before_printing_anything(tmp_path: Path, capsys: pyt
     assert main(["thresholds", "--link", "no_such_link", "--quiet"]) == 2
     err = capsys.readouterr()
     assert "no_such_link" in err.err and err.out == ""  # no table header before the refusal
+    # Two outputs asked for (--python was ignored), a sweep asked for twice (run twice, its rows
+    # written twice): refused before any simulation.
+    for flags, field in (
+        (["--json", "--python"], "python"),
+        (["--link", "torso_2_link", "--link", "torso_2_link"], "link"),
+        (["--fault", "abrupt", "--fault", "abrupt"], "fault"),
+    ):
+        assert main(["thresholds", *flags, "--quiet"]) == 2
+        err = capsys.readouterr()
+        assert "error: " in err.err and err.out == "" and (field in err.err), err.err
 
 
 def test_a_reader_that_goes_away_is_no_traceback(trained: Path, small_dataset: Path) -> None:

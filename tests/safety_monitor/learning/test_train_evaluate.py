@@ -478,7 +478,7 @@ def test_evaluate_refuses_another_robots_data(
 
 
 def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
-    small_dataset: Path, tmp_path_factory: pytest.TempPathFactory
+    small_dataset: Path, tmp_path_factory: pytest.TempPathFactory, capsys: pytest.CaptureFixture[str]
 ) -> None:
     import dataclasses
 
@@ -522,11 +522,19 @@ def test_calibration_raises_the_threshold_until_no_safe_trajectory_alarms(
     # The CLI refuses to calibrate on a test set (its FPR would be 0 by construction).
     args = ["train", "--data", str(small_dataset), "--test", str(out), "--calibrate", str(out)]
     assert main([*args, "--out", str(tmp_path_factory.mktemp("refused") / "m")]) == 2
-    _calibrating_afterwards_is_calibrating_in_training(plain, model, dataset, out, small_dataset, tmp_path_factory)
+    _calibrating_afterwards_is_calibrating_in_training(
+        plain, model, dataset, out, small_dataset, tmp_path_factory, capsys
+    )
 
 
 def _calibrating_afterwards_is_calibrating_in_training(
-    plain: Any, model: Any, dataset: Any, out: Path, small_dataset: Path, tmp_path_factory: pytest.TempPathFactory
+    plain: Any,
+    model: Any,
+    dataset: Any,
+    out: Path,
+    small_dataset: Path,
+    tmp_path_factory: pytest.TempPathFactory,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     """``recalibrate`` (and ``safety-monitor calibrate``) on the model trained without the set
     gives the threshold that training with it gave, the networks untouched; it never lowers a
@@ -561,6 +569,12 @@ def _calibrating_afterwards_is_calibrating_in_training(
     evaluated = tmp_path_factory.mktemp("evaluated") / "m"
     assert main([*tested, "--out", str(evaluated)]) == 0
     assert load_predictor(evaluated).metrics  # evaluated at the new threshold
+    # A set that calibrated the model before is no test of it either (its FPR 0 by construction
+    # went into the new model's report).
+    again = ["calibrate", "--model", str(target), "--data", str(small_dataset), "--test", str(out)]
+    capsys.readouterr()
+    assert main([*again, "--out", str(tmp_path_factory.mktemp("again") / "m")]) == 2
+    assert f"--test: {out.name} calibrated the model's threshold" in capsys.readouterr().err
 
 
 def test_an_ensemble_merges_into_one_cnn_that_averages_its_members() -> None:
