@@ -2,7 +2,9 @@
 
 A reader sees the old file or the new one, never part of either; a write that fails (a full
 disk, an exception while the file is produced) leaves the target as it was and no temporary
-behind. The temporary's name, ``.NAME.tmp-PID``, is hidden and tells which process left it
+behind. The temporary is synced to the disk before the rename and the folder after it, so a
+power cut too leaves the old file or the new one (a zeroed request.json stopped a resume). The
+temporary's name, ``.NAME.tmp-PID``, is hidden and tells which process left it
 (:mod:`safety_monitor.data.generate` sweeps a killed run's away on resume).
 """
 
@@ -33,10 +35,26 @@ def atomic_path(path: Path) -> Iterator[Path]:
     tmp = temporary_path(path)
     try:
         yield tmp
+        _sync(tmp)  # its bytes on the disk before the name points at them (a power cut: old or new)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    _sync(path.parent)  # the rename itself
+
+
+def _sync(path: Path) -> None:
+    """fsync a file or a folder (a folder: where the platform lets one be opened; not on Windows)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # a file system without fsync for folders
+    finally:
+        os.close(fd)
 
 
 def write_atomic_bytes(path: Path, payload: bytes) -> None:

@@ -196,7 +196,10 @@ class Dataset:
         return str(self.info.get("state", "true"))
 
     def episode(self, index: int) -> dict[str, np.ndarray]:
-        """One episode's columns as numpy arrays (vectors as 2D arrays)."""
+        """One episode's columns as numpy arrays (vectors as 2D arrays); an index the set does not
+        hold is refused (it gave empty arrays)."""
+        if not any(e.get("episode_index") == index for e in self.episodes):
+            raise DatasetError(f"{self.root} holds no episode {index!r}", "episode_index")
         mask = self.table.column("episode_index").to_numpy() == index
         rows = self.table.filter(pa.array(mask))
         return {name: column_array(rows, name) for name in rows.column_names}
@@ -270,7 +273,30 @@ def load_dataset(root: str | Path) -> Dataset:
         check_dataset(info, episodes, table, str(root))
     except DatasetCheckError as exc:
         raise DatasetError(str(exc), exc.field) from exc
+    _check_episode_list(root / "meta" / "episodes.jsonl", episodes)
     return Dataset(root, info, episodes, table)
+
+
+def _check_episode_list(path: Path, episodes: list[dict[str, object]]) -> None:
+    """meta/episodes.jsonl, which pandas or polars users read without this package, must say
+    what the shards' metadata says (a set whose two records disagree is refused, not half-used);
+    a set without one, as early ones were written, is read from its shards."""
+    if not path.is_file():
+        return
+    try:
+        listed = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"{path} is not JSON Lines: {exc}", "episodes.jsonl") from exc
+    if listed != episodes:
+        k = next(
+            (k for k, (a, b) in enumerate(zip(listed, episodes, strict=False)) if a != b),
+            min(len(listed), len(episodes)),
+        )
+        raise DatasetError(
+            f"{path} disagrees with the shards' episode metadata at its entry {k} ({len(listed)} entries, the "
+            f"shards hold {len(episodes)} episodes)",
+            "episodes.jsonl",
+        )
 
 
 def _check_info_fields(info: dict[str, object], features: dict[str, object], where: str) -> None:

@@ -72,6 +72,13 @@ def check_dataset(info: dict[str, object], episodes: list[dict[str, object]], ta
     if isinstance(fps, bool) or not isinstance(fps, int | float) or not 0 < fps <= 1000:
         raise DatasetCheckError(f"{where}: fps must be a sample rate in (0, 1000] Hz, got {fps!r}", "fps")
     _check_states(spec, table, where)
+    for e in episodes:  # a set is of one domain and one state (the loader and the labels assume it)
+        for key, default in (("domain", None), ("state", "true")):
+            if key in info and e.get(key, default) != info[key]:
+                raise DatasetCheckError(
+                    f"{where}: episode {e.get('episode_index')} has {key} {e.get(key)!r}, info.json {info[key]!r}",
+                    key,
+                )
     _check_episodes(spec.fall_height_m, float(fps), episodes, table, where)
 
 

@@ -491,3 +491,33 @@ def test_a_sample_rate_the_recorder_cannot_keep_is_refused_before_generation(
         with pytest.raises(InvalidConfigError) as refused:
             request()
         assert refused.value.field == "sample_rate_hz"
+
+
+def test_an_episode_list_that_disagrees_with_the_shards_is_refused(clean: Path, tmp_path: Path) -> None:
+    """meta/episodes.jsonl, what a pandas user reads, was never compared with the shards."""
+    root = _copy(clean, tmp_path)
+    path = root / "meta" / "episodes.jsonl"
+    lines = path.read_text().splitlines()
+    first = json.loads(lines[0])
+    first["fell"] = not first["fell"]
+    path.write_text("\n".join([json.dumps(first), *lines[1:]]) + "\n")
+    _refused(root, "episodes.jsonl", "disagrees with the shards' episode metadata at its entry 0")
+    path.write_text("\n".join(lines[1:]) + "\n")  # an episode left out
+    _refused(root, "episodes.jsonl", "disagrees")
+    path.unlink()  # none at all: the shards' metadata is the record
+    assert len(load_dataset(root).episodes) == len(lines)
+
+
+def test_an_episode_of_another_domain_or_state_than_the_sets_is_refused(clean: Path) -> None:
+    for key, value in (("domain", "hardware-like"), ("state", "estimated")):
+        info, episodes, table = _parts(clean)
+        episodes[1][key] = value
+        assert f"has {key} {value!r}" in _check_refuses(info, episodes, table, key)
+
+
+def test_an_episode_the_set_does_not_hold_is_refused(clean: Path) -> None:
+    dataset = load_dataset(clean)
+    assert len(dataset.episode(dataset.episodes[0]["episode_index"])["time_s"]) > 0  # type: ignore[arg-type]
+    with pytest.raises(DatasetError) as refused:
+        dataset.episode(999)  # empty arrays before
+    assert refused.value.field == "episode_index"
