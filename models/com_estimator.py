@@ -7,6 +7,7 @@ is usually much larger than its position counterpart's derivative would suggest)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,6 +15,7 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
 from robots.errors import InvalidConfigError, InvalidStateError
+from robots.numbers import is_number
 
 
 @dataclass(frozen=True)
@@ -34,11 +36,13 @@ class ComEstimatorConfig:
     acceleration_noise_mps2: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("dt_s", "position_noise_m", "acceleration_noise_mps2"):
-            if not getattr(self, name) > 0:
-                raise InvalidConfigError(f"{name} must be positive", name)
-        if self.velocity_noise_mps is not None and not self.velocity_noise_mps > 0:
-            raise InvalidConfigError("velocity_noise_mps must be positive", "velocity_noise_mps")
+        for name in ("dt_s", "position_noise_m", "acceleration_noise_mps2", "velocity_noise_mps"):
+            value = getattr(self, name)
+            if value is None and name == "velocity_noise_mps":
+                continue
+            # A bool read as 1 s, an infinity gave NaN estimates, a string a bare TypeError.
+            if not (is_number(value) and math.isfinite(value) and value > 0):
+                raise InvalidConfigError(f"{name} must be a positive finite number, got {value!r}", name)
 
 
 class ComEstimator:
@@ -67,8 +71,9 @@ class ComEstimator:
     def reset(self, com: np.ndarray, com_velocity: np.ndarray | None = None) -> None:
         """Start from a known CoM position (and velocity)."""
         kf = self._filter
-        velocity = np.zeros(3) if com_velocity is None else np.asarray(com_velocity, dtype=float)
-        kf.x = np.ravel(np.column_stack([np.asarray(com, dtype=float), velocity]))[:, None]
+        position = _three_finite(com, "com")  # a NaN start made every estimate after it NaN
+        velocity = np.zeros(3) if com_velocity is None else _three_finite(com_velocity, "com_velocity")
+        kf.x = np.ravel(np.column_stack([position, velocity]))[:, None]
         kf.P = np.kron(
             np.eye(3), np.diag([self.config.position_noise_m**2, 0.1**2 if com_velocity is None else 0.01**2])
         )
@@ -97,8 +102,24 @@ class ComEstimator:
 
     @property
     def com(self) -> np.ndarray:
+        self._check_started()
         return self._filter.x[0::2, 0].copy()
 
     @property
     def com_velocity(self) -> np.ndarray:
+        self._check_started()
         return self._filter.x[1::2, 0].copy()
+
+    def _check_started(self) -> None:
+        if not self._initialised:  # zeros were returned, a CoM on the floor at the origin
+            raise InvalidConfigError("no estimate yet: call update (or reset) first", "update")
+
+
+def _three_finite(value: object, field: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        array = np.empty(0)
+    if array.shape != (3,) or not np.isfinite(array).all():
+        raise InvalidStateError(f"{field} must be 3 finite values", field)
+    return array

@@ -200,6 +200,9 @@ class MujocoStateReader:
                 )
         if data.qpos.shape[0] != self._model_nq:
             raise InvalidStateError(f"data is MjData of another model than this {self.scene.spec.name} scene", "data")
+        norm = float(np.linalg.norm(np.asarray(q[3:7], dtype=float)))
+        if abs(norm - 1.0) > 1e-3:  # a quaternion scaled by 1.5 wrote the base velocity 2.25 times over
+            raise InvalidStateError(f"q's base quaternion (q[3:7]) has norm {norm:.4g}, not 1", "q")
         a = self._root_qpos
         data.qpos[a : a + 3] = q[:3]
         data.qpos[a + 3] = q[6]

@@ -279,7 +279,12 @@ class StateEstimator:
         velocity_world = self._filter.x[3:6, 0]
         q = np.concatenate((position, base_quaternion, readings.joint_positions_rad))
         v = np.concatenate((base_rotation.T @ velocity_world, omega_base, readings.joint_velocities_radps))
-        state = RobotState(readings.time_s, q, v, readings.sole_wrenches, readings.joint_torques_nm)
+        # Copies in float64: a driver that refills its buffers must not rewrite the state held (a
+        # refused glitch came back inside the "held" estimate), and float16 readings gave a state
+        # the whole-body model refused.
+        wrenches = np.array(readings.sole_wrenches, dtype=np.float64)
+        torques = np.array(readings.joint_torques_nm, dtype=np.float64)
+        state = RobotState(readings.time_s, q, v, wrenches, torques)
         self.last_state = state
         self._level_strikes = 0  # in a row: any reading fused (levelling or not) ends a run of refusals
         return state

@@ -510,7 +510,6 @@ def _architecture(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _train(args: argparse.Namespace) -> int:
-
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.evaluate import evaluate, tables
     from safety_monitor.learning.report import figure, write_report

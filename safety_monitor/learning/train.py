@@ -134,6 +134,11 @@ class TrainConfig:
                 raise InvalidConfigError(
                     f"{field} dcm needs the frontal plane: not the {self.feature_set} features ({exc})", field
                 ) from exc
+        for field in ("classifier_frame", "lead_time_frame"):
+            if self.subtract_initial and getattr(self, field) == "dcm":
+                # The DCM frame's omega comes from com_z_m, about 0 once the first sample is taken
+                # off (clamped: omega 99 1/s for 3.3): the azimuth would be the velocity's alone.
+                raise InvalidConfigError(f"subtract_initial and {field} dcm do not go together", field)
         if self.regressor_loss not in ("mse", "huber", "l1"):
             raise InvalidConfigError("regressor_loss must be mse, huber or l1", "regressor_loss")
         for field in ("lead_schedule", "regressor_schedule"):

@@ -63,3 +63,31 @@ def test_bad_config_and_measurement() -> None:
     assert err.value.field == "position_noise_m"
     with pytest.raises(InvalidStateError):
         ComEstimator().update(np.array([0.0, np.nan, 0.9]))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"dt_s": float("inf")}, "dt_s"),
+        ({"dt_s": True}, "dt_s"),
+        ({"dt_s": "0.001"}, "dt_s"),
+        ({"position_noise_m": float("inf")}, "position_noise_m"),
+        ({"velocity_noise_mps": float("nan")}, "velocity_noise_mps"),
+    ],
+)
+def test_a_config_number_that_is_no_positive_finite_number_is_refused(kwargs: dict[str, object], field: str) -> None:
+    """Infinities gave NaN estimates, True read as 1 s, a string raised a bare TypeError."""
+    with pytest.raises(InvalidConfigError) as refused:
+        ComEstimatorConfig(**kwargs)  # type: ignore[arg-type]
+    assert refused.value.field == field
+
+
+def test_a_nan_start_and_an_estimate_before_any_update_are_refused() -> None:
+    estimator = ComEstimator()
+    with pytest.raises(InvalidConfigError):
+        estimator.com  # noqa: B018 (zeros before: a CoM on the floor at the origin)
+    with pytest.raises(InvalidStateError) as refused:
+        estimator.reset(np.array([np.nan, 0.0, 0.0]))  # every estimate after it was NaN
+    assert refused.value.field == "com"
+    estimator.reset(np.array([0.0, 0.0, 0.9]))
+    np.testing.assert_array_equal(estimator.com, [0.0, 0.0, 0.9])

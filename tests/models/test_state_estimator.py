@@ -305,3 +305,35 @@ def test_a_bool_is_no_time() -> None:
     with pytest.raises(InvalidStateError) as refused:
         StateEstimator(TALOS).update(_at_rest(True, q0[7:], wrenches))  # type: ignore[arg-type]
     assert refused.value.field == "time_s"
+
+
+def test_the_estimate_keeps_no_array_of_the_callers_and_is_float64() -> None:
+    """A driver that refilled its buffers rewrote the held estimate (a refused NaN packet came
+    back inside it); float16 readings gave a state the whole-body model refused."""
+    q0 = standing_configuration(TALOS, build_pinocchio_model(TALOS))
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 0.5 * robot_mass_kg(TALOS) * 9.81
+    estimator = StateEstimator(TALOS)
+    first = _at_rest(0.0, q0[7:], wrenches)
+    held = estimator.update(first)
+    wrenches[0, 2] = np.nan  # the driver's buffer, refilled with a glitch
+    first.joint_torques_nm[0] = 1e9
+    assert estimator.update(dataclasses.replace(first, time_s=0.002)) is held  # refused, the estimate held
+    assert np.isfinite(held.sole_wrenches).all() and held.tau[0] == 0.0
+    loads = np.zeros((2, 6), dtype=np.float16)
+    loads[:, 2] = 0.5 * robot_mass_kg(TALOS) * 9.81
+    narrow = dataclasses.replace(_at_rest(0.004, q0[7:], loads), joint_torques_nm=np.zeros(32, dtype=np.float16))
+    state = estimator.update(narrow)
+    assert state.sole_wrenches.dtype == np.float64 and state.tau.dtype == np.float64
+    state.validate(len(q0), len(q0) - 1)
+
+
+@pytest.mark.parametrize("scale", [1.5, 0.0])
+def test_writing_a_configuration_with_no_unit_quaternion_is_refused(scale: float) -> None:
+    """Scaled by 1.5 it was written, and the base velocity with it 2.25 times over."""
+    scene = build_scene(TALOS)
+    q = standing_configuration(TALOS, build_pinocchio_model(TALOS)).copy()
+    q[3:7] *= scale
+    with pytest.raises(InvalidStateError) as refused:
+        MujocoStateReader(scene).write_configuration(scene.make_data(), q, np.zeros(len(q) - 1))
+    assert refused.value.field == "q"

@@ -835,6 +835,9 @@ def test_a_train_config_takes_numpy_numbers_as_python_ones() -> None:
         ({"checkpoint_max_fpr": -1.0}, "checkpoint_max_fpr"),
         ({"batch_size": True}, "batch_size"),
         ({"subtract_initial": "no"}, "subtract_initial"),
+        # The DCM frame's natural frequency from a CoM height taken to 0: omega 99 1/s for 3.3.
+        ({"subtract_initial": True}, "lead_time_frame"),
+        ({"subtract_initial": True, "lead_time_frame": "midsole", "classifier_frame": "dcm"}, "classifier_frame"),
     ],
 )
 def test_a_train_config_refuses_bad_values_by_name(change: dict[str, object], field: str) -> None:
