@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 from robots.errors import InvalidConfigError
+from robots.numbers import is_integer, is_number
 
 
 class FailureBackoff:
@@ -26,8 +28,16 @@ class FailureBackoff:
     """
 
     def __init__(self, every_ticks: int = 50, fallen_fraction: float = 0.5) -> None:
-        if every_ticks < 1:
-            raise InvalidConfigError("failure_backoff_ticks must be at least 1", "failure_backoff_ticks")
+        if not (is_integer(every_ticks) and every_ticks >= 1):
+            raise InvalidConfigError(
+                "failure_backoff_ticks must be a whole number, at least 1", "failure_backoff_ticks"
+            )
+        if not (is_number(fallen_fraction) and math.isfinite(fallen_fraction) and fallen_fraction >= 0):
+            # NaN: never fallen (as the loop's backoff_below_com_fraction is checked)
+            raise InvalidConfigError(
+                "fallen_fraction must be a finite non-negative fraction of the standing CoM height",
+                "backoff_below_com_fraction",
+            )
         self.every_ticks = every_ticks
         self.fallen_fraction = fallen_fraction
         self.standing_height_m = 0.0

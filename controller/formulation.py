@@ -227,11 +227,13 @@ class Formulation:
         self.revision += 1
 
     def _hessian_diagonal(self) -> np.ndarray:
-        """(n,) the tasks' weights on their columns, REGULARISATION on the rest."""
+        """(n,) the tasks' weights on their columns, REGULARISATION on the rest and as the floor
+        under a weight (a weight of 0 made H singular: OSQP and DAQP both said solved, with torques
+        157 N m apart)."""
         diagonal = np.full(self.n, REGULARISATION)
         for task in self.tasks:
             for weight in task.weights(self.layout):
-                diagonal[weight.columns] = weight.value
+                diagonal[weight.columns] = np.maximum(weight.value, REGULARISATION)
         return diagonal
 
     def sparsity(self) -> tuple[np.ndarray, np.ndarray]:

@@ -6,17 +6,29 @@ joint damping) and the reference that tests the scenes stand.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
+
+from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 
 
 class PosturePD:
     """tau = g_joints(q) + kp (q_ref - q) - kd v, per actuated joint [N m]."""
 
     def __init__(self, model: pin.Model, q_ref: np.ndarray, kp: float, kd: float) -> None:
+        for name, gain in (("kp", kp), ("kd", kd)):
+            if not (is_number(gain) and math.isfinite(gain) and gain >= 0):  # kd NaN: NaN torques
+                raise InvalidConfigError(f"{name} must be a non-negative finite number, got {gain!r}", name)
+        reference = np.asarray(q_ref, dtype=float)
+        if reference.shape != (model.nq,) or not np.isfinite(reference).all():
+            # A shorter one broadcast one angle to every joint.
+            raise InvalidConfigError(f"q_ref must be {model.nq} finite numbers, got shape {reference.shape}", "q_ref")
         self.model = model
         self.data = model.createData()
-        self.q_ref = np.asarray(q_ref, dtype=float)[7:].copy()
+        self.q_ref = reference[7:].copy()
         self.kp = float(kp)
         self.kd = float(kd)
 

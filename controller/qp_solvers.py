@@ -8,6 +8,7 @@ rebuilds everything each call (kept for comparison and for solvers OSQP is not).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -102,6 +103,9 @@ class OsqpBackend:
         )
 
     def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
+        invalid = problem_fault(H, g, A, l, u)
+        if invalid is not None:  # OSQP's update() only prints its own check, then solves the last data
+            return QPResult(None, invalid, 0)
         px = H[self._p_rows, self._p_cols]
         if self._px is not None and np.array_equal(px, self._px):
             # The standing QP's Hessian is constant: not re-sent (OSQP then refactors for A only).
@@ -127,6 +131,18 @@ class OsqpBackend:
         next solve's matrices are in: a NaN left in A by a glitched state would otherwise make the
         restarted iterate NaN again)."""
         self._cold = True
+
+
+def problem_fault(H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> str | None:
+    """Why a QP cannot be solved as given, or None: a NaN or infinity in H, g or A (a sum is
+    finite only if every term is), a NaN bound or a row whose lower bound is over its upper one
+    (infinite bounds are no bounds). Every backend refuses it before solving: OSQP solved the
+    last tick's data instead, DAQP dropped a NaN row and said solved."""
+    if not math.isfinite(float(H.sum()) + float(g.sum()) + float(A.sum())):
+        return "non-finite problem data"
+    if not bool((l <= u).all()):  # false for a NaN on either side too
+        return "NaN or crossed bounds"
+    return None
 
 
 class DaqpBackend:
@@ -161,6 +177,9 @@ class DaqpBackend:
         self._eq_reduction = 0 if reduce_equalities else -1  # DAQP's: 0 automatic, -1 off
 
     def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
+        invalid = problem_fault(H, g, A, l, u)
+        if invalid is not None:  # DAQP drops a NaN row and reports the rest solved
+            return QPResult(None, invalid, 0)
         big = self._UNBOUNDED
         upper = np.minimum(u, big)
         lower = np.maximum(l, -big)
@@ -202,6 +221,9 @@ class QpsolversBackend:
     def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
         import qpsolvers
 
+        invalid = problem_fault(H, g, A, l, u)
+        if invalid is not None:  # a NaN bound read as no bound
+            return QPResult(None, invalid, 0)
         ineq = ~self._eq
         a_in, l_in, u_in = A[ineq], l[ineq], u[ineq]
         upper, lower = np.isfinite(u_in), np.isfinite(l_in)

@@ -319,11 +319,15 @@ class StandingQP:
     def reset(self, q_ref: np.ndarray) -> None:
         """Take the references from q_ref: the posture, the CoM height, the torso orientation and
         the support box of the active contacts (the CoM reference over their centre); released
-        soles are restored first."""
+        soles are restored first, and every sole's contact is put back in the spec's order (one
+        removed and added again by hand, as a step does, came back last: the next episode's
+        rows in another order, its torques 1e-9 N m off a fresh controller's)."""
         model, data = self.model, self.data
         self.q_ref = self._configuration(q_ref, "q_ref")
         for name in list(self.released):  # a new episode stands on both soles
             self._restore(name)
+        if [c.name for c in self.formulation.contacts] != list(self._sole_contacts):
+            self._contacts_in_spec_order()
         for backend in self._backends.values():  # an episode does not depend on the one before
             cold_start = getattr(backend, "cold_start", None)
             if cold_start is not None:

@@ -6,9 +6,11 @@ joint is referred to by name so the two libraries' different joint orders never 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 
 
 @dataclass(frozen=True)
@@ -113,10 +115,20 @@ class RobotSpec:
     def __post_init__(self) -> None:
         if [s.side for s in self.soles] != ["left", "right"]:
             raise InvalidConfigError("soles must be (left, right)", "soles")
-        if self.sole_friction <= 0:
-            raise InvalidConfigError("sole_friction must be positive", "sole_friction")
-        if self.armature_kgm2 < 0 or self.joint_damping_nms < 0:
-            raise InvalidConfigError("armature and damping must be non-negative", "armature_kgm2")
+        # Each number finite and on its side of 0, by its own name (NaN passed "x <= 0"; a NaN
+        # armature made every QP fail and the simulation NaN).
+        for name, strict in (
+            ("sole_friction", True),
+            ("pd_kp", True),
+            ("armature_kgm2", False),
+            ("joint_damping_nms", False),
+            ("pd_kd", False),
+            ("fall_height_m", False),
+        ):
+            value = getattr(self, name)
+            if not (is_number(value) and math.isfinite(value) and (value > 0 if strict else value >= 0)):
+                bound = "positive" if strict else "non-negative"
+                raise InvalidConfigError(f"{name} must be a {bound} finite number, got {value!r}", name)
         if (self.srdf is None) != (self.srdf_posture is None):
             raise InvalidConfigError("srdf and srdf_posture go together", "srdf_posture")
         if len(set(self.push_links)) != len(self.push_links):

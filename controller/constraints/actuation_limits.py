@@ -12,6 +12,7 @@ from controller.contacts.sole_contact import SoleContact
 from controller.kinematic_tree import KinematicTree
 from controller.layout import RowBlock, VariableLayout
 from controller.whole_body_terms import WholeBodyTerms
+from robots.errors import InvalidConfigError
 
 
 class ActuationLimits(Constraint):
@@ -27,6 +28,9 @@ class ActuationLimits(Constraint):
     def __init__(self, tau_max: np.ndarray, name: str = "actuation") -> None:
         self.name = name
         self.tau_max = np.array(tau_max, dtype=float)
+        if self.tau_max.ndim != 1 or not (np.isfinite(self.tau_max).all() and (self.tau_max > 0).all()):
+            # A negative one gave rows with lower over upper bounds (OSQP then solved stale data).
+            raise InvalidConfigError(f"{name}: tau_max must be positive finite torques [N m], one per joint", "tau_max")
         self.tau_max.flags.writeable = False  # _tau_min below must stay its negative
         self._tau_min = -self.tau_max
 

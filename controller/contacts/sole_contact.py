@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -57,10 +59,11 @@ class SoleContact:
         kd: float,
         torsion_limit: bool = False,
     ) -> None:
-        if not (length_m > 0 and width_m > 0):
+        # Finite too: an infinite length or friction put -inf into the cone and CoP rows.
+        if not (0 < length_m < math.inf and 0 < width_m < math.inf):
             raise InvalidConfigError(f"contact {name!r}: sole length_m and width_m must be positive", "length_m")
-        if not friction > 0:
-            raise InvalidConfigError(f"contact {name!r}: friction must be positive", "friction")
+        if not 0 < friction < math.inf:
+            raise InvalidConfigError(f"contact {name!r}: friction must be positive and finite", "friction")
         if not 0 < cop_margin <= 1:
             raise InvalidConfigError(f"contact {name!r}: cop_margin must be in (0, 1]", "cop_margin")
         # A negative f_min lets the sole pull on the ground; NaN fails every solve.

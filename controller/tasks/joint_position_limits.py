@@ -26,6 +26,8 @@ is left unbounded.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -64,10 +66,11 @@ class JointPositionLimits(Task):
         super().__init__(name, weight)
         if model.nq != model.nv + 1:
             raise InvalidConfigError("joint position limits need one-dof joints after the free flyer", "model")
-        if not period_s > 0:
-            raise InvalidConfigError("period_s must be positive", "period_s")
-        if not max_braking_radps2 > 0:
-            raise InvalidConfigError("max_braking_radps2 must be positive", "max_braking_radps2")
+        # Finite too: an infinite period or braking gave NaN bounds.
+        if not 0 < period_s < math.inf:
+            raise InvalidConfigError("period_s must be positive and finite", "period_s")
+        if not 0 < max_braking_radps2 < math.inf:
+            raise InvalidConfigError("max_braking_radps2 must be positive and finite", "max_braking_radps2")
         self.n_slack = model.nv - 6
         self.period_s = float(period_s)
         self.max_braking_radps2 = float(max_braking_radps2)
