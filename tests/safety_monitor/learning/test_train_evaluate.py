@@ -639,7 +639,7 @@ def test_fine_tuning_starts_from_the_models_weights(small_dataset: Path, trained
     assert recorded["lead_members"] == recorded["regressor_members"] == 1
     for change, field in (
         ({"feature_set": "sagittal", "lead_time_frame": "midsole"}, "feature_set"),
-        ({"subtract_initial": True}, "subtract_initial"),
+        ({"subtract_initial": True, "lead_time_frame": "midsole"}, "subtract_initial"),  # (not with dcm)
         ({"lead_time_frame": "midsole"}, "lead_time_frame"),
         ({"classifier_frame": "dcm"}, "classifier_frame"),
     ):
@@ -1068,7 +1068,7 @@ def test_a_kept_classifier_is_the_models_and_its_threshold_only_rises(small_data
     assert other.lead_time_frame == "midsole" and other.classifier_frame == base.classifier_frame
     for change, field in (
         ({"feature_set": "sagittal", "lead_time_frame": "midsole"}, "feature_set"),
-        ({"subtract_initial": True}, "subtract_initial"),
+        ({"subtract_initial": True, "lead_time_frame": "midsole"}, "subtract_initial"),  # (not with dcm)
         ({"classifier_frame": "dcm"}, "classifier_frame"),
     ):
         with pytest.raises(InvalidConfigError) as err:
