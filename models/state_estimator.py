@@ -74,6 +74,15 @@ class StateEstimatorConfig:
     clock_resync_readings: readings in a row stamped before the last fused one, each later than
         the one before, after which the stamps are taken as the new clock (a clock set back);
         fewer are refused as out of order.
+    odometry_resync_s: how long every loaded sole's odometry may be refused by the gate in a row
+        before the prediction is taken as what went wrong [s] (math.inf: never). An
+        accelerometer spike (a glitch, a knock on the IMU) integrates into a velocity error that
+        no later prediction undoes, and the gate then refuses every correction for as long as
+        the robot stands: 3 ticks of 80 m/s^2 on a Talos at rest had it believed moving at
+        0.40-0.47 m/s for 2 s, 0.8 m away by then and 1.7 m once the estimate settled. Past
+        this the velocity is taken from the loaded soles' odometry (weighted by load), its
+        variance reset to the odometry's, the soles anchored anew, and ``odometry_resyncs``
+        counted.
     """
 
     accelerometer_noise_mps2: float = 0.5
@@ -87,6 +96,7 @@ class StateEstimatorConfig:
     level_start_s: float = 0.1
     level_max_rad: float = 0.35
     clock_resync_readings: int = 3
+    odometry_resync_s: float = 0.05
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -101,6 +111,10 @@ class StateEstimatorConfig:
             if name == "level_start_s":
                 if not (math.isfinite(value) and value >= 0):
                     raise InvalidConfigError(f"{name} must be >= 0", name)
+                continue
+            if name == "odometry_resync_s":  # math.inf: never
+                if not value > 0:
+                    raise InvalidConfigError(f"{name} must be positive (math.inf: never)", name)
                 continue
             if not (math.isfinite(value) and value > 0):
                 raise InvalidConfigError(f"{name} must be positive", name)
@@ -154,6 +168,8 @@ class StateEstimator:
         self._anchors = np.zeros((2, 3))
         self._anchored = [False, False]
         self.rejected_odometry = 0  # loaded-sole updates refused by the gate (slip, rocking), counted
+        self.odometry_resyncs = 0  # velocity taken back from the odometry (see odometry_resync_s)
+        self._refused_since_s: float | None = None  # start of a run of ticks refusing every loaded sole
         self.refused = Counter[str]()  # readings not fused, by field (see update)
         self.last_refusal: str | None = None
         self._time_s: float | None = None
@@ -194,6 +210,7 @@ class StateEstimator:
         self._level_refusal = None
         self._level_strikes = 0
         self._behind = []
+        self._refused_since_s = None
 
     # -- the estimate --------------------------------------------------------------------------------
 
@@ -274,7 +291,7 @@ class StateEstimator:
             self._time_s = readings.time_s
             if dt > 0:
                 self._predict(dt, imu_rotation, readings.imu_specific_force_mps2)
-        self._correct(offsets, relative_velocities, readings.sole_wrenches[:, 2])
+        self._correct(readings.time_s, offsets, relative_velocities, readings.sole_wrenches[:, 2])
         position = self._filter.x[0:3, 0]
         velocity_world = self._filter.x[3:6, 0]
         q = np.concatenate((position, base_quaternion, readings.joint_positions_rad))
@@ -394,18 +411,41 @@ class StateEstimator:
         acceleration[2] -= GRAVITY_MPS2
         self._filter.predict(u=acceleration[:, None], B=B, F=F, Q=Q)
 
-    def _correct(self, offsets: np.ndarray, relative_velocities: np.ndarray, normal_forces_n: np.ndarray) -> None:
-        """One Kalman update per loaded sole whose odometry agrees with the prediction."""
-        c, kf = self.config, self._filter
+    def _correct(
+        self, time_s: float, offsets: np.ndarray, relative_velocities: np.ndarray, normal_forces_n: np.ndarray
+    ) -> None:
+        """One Kalman update per loaded sole whose odometry agrees with the prediction; the
+        velocity taken back from the odometry when none has for ``odometry_resync_s``."""
         loaded = [k for k in range(2) if self.contacts[k]]
         for k in range(2):
             if not self.contacts[k]:
                 self._anchored[k] = False  # lifted: anchored anew where it next touches down
         if not loaded:
+            self._refused_since_s = None  # nothing to compare the prediction with
             return
         total = float(np.maximum(normal_forces_n[loaded], 0.0).sum())
+        shares = {
+            k: max(float(normal_forces_n[k]) / total, 0.05) if self.config.weight_by_load and total > 0 else 1.0
+            for k in loaded
+        }
+        if self._fuse_odometry(loaded, shares, offsets, relative_velocities):
+            self._refused_since_s = None
+            return
+        if self._refused_since_s is None:
+            self._refused_since_s = time_s
+        elif time_s - self._refused_since_s >= self.config.odometry_resync_s:
+            self._resync_velocity(loaded, shares, relative_velocities)
+            self._fuse_odometry(loaded, shares, offsets, relative_velocities)
+            self._refused_since_s = None
+
+    def _fuse_odometry(
+        self, loaded: list[int], shares: dict[int, float], offsets: np.ndarray, relative_velocities: np.ndarray
+    ) -> bool:
+        """The gated updates of the loaded soles; whether any was let through."""
+        c, kf = self.config, self._filter
+        fused = False
         for k in loaded:
-            share = max(float(normal_forces_n[k]) / total, 0.05) if c.weight_by_load and total > 0 else 1.0
+            share = shares[k]
             variance_v = c.odometry_velocity_noise_mps**2 / share
             velocity = -relative_velocities[k]
             innovation = velocity - kf.x[3:6, 0]
@@ -421,3 +461,18 @@ class StateEstimator:
             z = np.concatenate((self._anchors[k] - offsets[k], velocity))
             R = np.diag([c.odometry_position_noise_m**2 / share] * 3 + [variance_v] * 3)
             kf.update(z[:, None], R=R)
+            fused = True
+        return fused
+
+    def _resync_velocity(self, loaded: list[int], shares: dict[int, float], relative_velocities: np.ndarray) -> None:
+        """Take the velocity from the loaded soles' odometry, forgetting its correlations (the
+        position and bias blocks of the covariance, a principal submatrix, stay as they were)."""
+        kf = self._filter
+        weights = np.array([shares[k] for k in loaded])
+        velocity = -(weights[:, None] * relative_velocities[loaded]).sum(axis=0) / weights.sum()
+        kf.x[3:6, 0] = velocity
+        kf.P[3:6, :] = 0.0
+        kf.P[:, 3:6] = 0.0
+        kf.P[3:6, 3:6] = np.eye(3) * self.config.odometry_velocity_noise_mps**2
+        self._anchored = [False, False]
+        self.odometry_resyncs += 1

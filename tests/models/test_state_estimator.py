@@ -4,6 +4,7 @@ tests/controller/test_state_source.py)."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import pytest
 from models.mujoco_adapter import MujocoStateReader
 from models.sensor_readings import SensorReadings
 from models.simulated_sensors import SimulatedSensors
+from models.state import RobotState
 from models.state_estimator import StateEstimator, StateEstimatorConfig
 from robots import TALOS
 from robots.errors import InvalidConfigError, InvalidStateError
@@ -137,6 +139,41 @@ def test_a_sole_that_moves_while_loaded_is_left_out_and_counted() -> None:
         state = estimator.update(readings(0.002 * k, True))
     assert estimator.rejected_odometry >= 45
     assert np.linalg.norm(state.v[:3]) < 0.02  # the right sole says: still
+
+
+def _after_an_accelerometer_spike(config: StateEstimatorConfig) -> tuple[StateEstimator, list[RobotState]]:
+    """A Talos at rest, both soles loaded, whose accelerometer reads 80 m/s^2 forward for 3 ticks
+    (6 ms) at 0.2 s; the estimates at 0.3 s and 2.0 s."""
+    estimator = StateEstimator(TALOS, config)
+    q0 = standing_configuration(TALOS)
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 400.0
+    estimator.reset(q0[:3])
+    states = []
+    for k in range(1001):
+        readings = _at_rest(0.002 * k, q0[7:], wrenches)
+        if k in (100, 101, 102):
+            readings = dataclasses.replace(readings, imu_specific_force_mps2=np.array([80.0, 0.0, 9.81]))
+        state = estimator.update(readings)
+        if k in (150, 1000):
+            states.append(state)
+    return estimator, states
+
+
+def test_the_velocity_comes_back_from_the_soles_after_an_accelerometer_spike() -> None:
+    """A spike puts a velocity error in the prediction that nothing later undoes, and the gate then
+    refuses every loaded sole's odometry: without the resync the standing robot is believed to move
+    at 0.47 m/s for seconds (0.8 m away after 2 s)."""
+    estimator, (soon, late) = _after_an_accelerometer_spike(StateEstimatorConfig())
+    q0 = standing_configuration(TALOS)
+    assert estimator.odometry_resyncs == 1
+    assert np.linalg.norm(soon.v[:3]) < 0.01
+    assert np.linalg.norm(late.v[:3]) < 0.005
+    assert np.linalg.norm(late.q[:3] - q0[:3]) < 0.04  # the 0.05 s before the resync: 2.5 cm
+    never, (_, stale) = _after_an_accelerometer_spike(StateEstimatorConfig(odometry_resync_s=math.inf))
+    assert never.odometry_resyncs == 0
+    assert np.linalg.norm(stale.v[:3]) > 0.3
+    assert np.linalg.norm(stale.q[:3] - q0[:3]) > 0.5
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
@@ -281,6 +318,9 @@ def test_an_orientation_in_the_other_quaternion_order_is_refused_while_levelling
         ({"weight_by_load": "no"}, "weight_by_load"),
         ({"level_max_rad": 2.0}, "level_max_rad"),
         ({"clock_resync_readings": 0}, "clock_resync_readings"),
+        ({"odometry_resync_s": 0.0}, "odometry_resync_s"),
+        ({"odometry_resync_s": float("nan")}, "odometry_resync_s"),
+        ({"odometry_resync_s": -0.05}, "odometry_resync_s"),
     ],
 )
 def test_the_estimator_config_refuses_wrong_types_by_name(change: dict[str, object], field: str) -> None:
