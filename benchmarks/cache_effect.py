@@ -9,7 +9,8 @@ capture point's margin, the classifier) on the same sampled states:
 
 - warm: the stage run back to back, as a micro-benchmark would;
 - after one controller tick, after 25 controller ticks (what the loop does between samples);
-- after reading 8 MB of memory (caches refilled with data that is not the monitor's).
+- after reading twice the host's last-level cache of memory (caches refilled with data that is not
+  the monitor's; until 2026-12-24 a fixed 8 MB, which a 32 MB L3 kept the monitor's beside).
 
 The gap between the warm and the cold figures is the share of a sampling tick that no
 rewrite of the stage's arithmetic removes: it is the cost of the stage's code and data coming
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from script_errors import positive_int, run_main
@@ -44,6 +46,18 @@ def _time(stage: Callable[[], object], before: Callable[[], object], count: int)
         times.append(time.perf_counter() - t)
     p50, p99 = np.percentile(np.array(times) * 1e6, [50, 99])
     return float(p50), float(p99)
+
+
+def _last_level_cache_mb() -> float:
+    """The largest CPU cache this host reports (Linux sysfs) [MB]; 32 where it reports none."""
+    sizes = []
+    for entry in Path("/sys/devices/system/cpu/cpu0/cache").glob("index*/size"):
+        text = entry.read_text().strip()
+        if text.endswith("K") and text[:-1].isdigit():
+            sizes.append(int(text[:-1]) / 1024)
+        elif text.endswith("M") and text[:-1].isdigit():
+            sizes.append(float(text[:-1]))
+    return max(sizes, default=32.0)
 
 
 def main() -> None:
@@ -74,14 +88,19 @@ def main() -> None:
         "capture point's margin (hull, distance)": lambda: extractor.margin(corners, out),
         "classifier (NumPy CNN)": lambda: monitor._classifier.one(x_clf),
     }
-    memory = np.ones(2**20)  # 8 MB
+    cache_mb = _last_level_cache_mb()
+    memory = np.ones(int(2 * cache_mb * 2**20) // 8)
+    evict = f"after reading {2 * cache_mb:g} MB"
     conditions: dict[str, Callable[[], object]] = {
         "warm (back to back)": lambda: None,
         "after 1 controller tick": lambda: controller.compute(q, v),
         "after 25 controller ticks": lambda: [controller.compute(q, v) for _ in range(25)],
-        "after reading 8 MB": memory.sum,
+        evict: memory.sum,
     }
-    print(f"talos, the in-thread monitor's stages, {args.count} timings each (p50 / p99 [us])")
+    print(
+        f"talos, the in-thread monitor's stages, {args.count} timings each (p50 / p99 [us]); "
+        f"the host's last-level cache {cache_mb:g} MB"
+    )
     header = "".join(f"{name:>28}" for name in conditions)
     print(f"{'stage':<42}{header}")
     for name, stage in stages.items():

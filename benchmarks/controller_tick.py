@@ -12,8 +12,9 @@ Run: python benchmarks/controller_tick.py [--robot talos] [--seconds 3]
    DAQP's own equality reduction, its default) and the dense solvers installed (daqp,
    proxqp, quadprog).
 3. Prints p50/p99 of each, their ratio to the default, and the real-time factor.
-4. Times a contact change (one sole removed and added back): the formulation is stacked again and
-   OSQP set up for the new size on the next tick, once per change.
+4. Times a contact change (one sole removed): the first time a contact set is met, the
+   formulation is stacked again and the solver set up for it on the next tick; the controller
+   keeps that workspace, so the same change again costs less (both printed).
 5. The host's share of the tail: the same loop again (without plugins), each tick also timing a
    twin controller on one fixed state (the same work every tick: the same assembly, the same QP and iterations).
    Its p99 / p50 is what this host does to a constant workload between plant steps; the
@@ -109,7 +110,7 @@ def main() -> None:
             t0 = time.perf_counter()
             loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
             wall = time.perf_counter() - t0
-            tick_p50, tick_p99 = _us(loop.record.controller_tick_s)
+            tick_p50, tick_p99 = _us(loop.record.controller_tick_s[1:])  # not the solver's cold start
             if run == 0 and solver == "osqp":
                 print(
                     f"{spec.name}: plant {1 / scene.model.opt.timestep:.0f} Hz, controller "
@@ -197,26 +198,30 @@ def main() -> None:
             f"   max violation {max(violations) if violations else nan:.1e}"
         )
 
-    # A contact change: the next tick stacks the smaller problem and sets OSQP up again.
-    controller = StandingQP(spec, gains_for(spec.name))
-    controller.reset(q0)
-    controller.compute(q0, np.zeros(controller.nv))
+    # A contact change: the next tick stacks the smaller problem and sets the solver up for it,
+    # the first time a contact set is met (cold: a fresh controller per sample); the controller
+    # keeps one workspace per contact set, so the same change again reuses it (kept). Until
+    # 2026-12-24 this timed 20 changes on one controller, 19 of them kept, as "rebuild".
     sole = spec.soles[1].frame
-    changes, ticks = [], []
-    for _ in range(20):
+    zero = np.zeros(len(q0) - 1)
+    cold, kept, ticks = [], [], []
+    for _ in range(10):
+        controller = StandingQP(spec, gains_for(spec.name))
+        controller.reset(q0)
+        controller.compute(q0, zero)
+        for times in (cold, kept):  # the sole off and back on, twice: the second time kept
+            t = time.perf_counter()
+            contact = controller.remove_contact(sole)
+            controller.compute(q0, zero)
+            times.append(time.perf_counter() - t)
+            controller.add_contact(contact)
+            controller.compute(q0, zero)
         t = time.perf_counter()
-        contact = controller.remove_contact(sole)
-        controller.compute(q0, np.zeros(controller.nv))
-        controller.add_contact(contact)
-        controller.compute(q0, np.zeros(controller.nv))
-        changes.append((time.perf_counter() - t) / 2)
-        t = time.perf_counter()
-        controller.compute(q0, np.zeros(controller.nv))
+        controller.compute(q0, zero)
         ticks.append(time.perf_counter() - t)
-    change_p50, _ = _us(changes)
-    tick_p50, _ = _us(ticks)
     print(
-        f"  contact change + first tick (rebuild)       p50 {change_p50:7.1f} us   (kept workspace: {tick_p50:7.1f} us)"
+        f"  contact change + first tick, a new contact set  p50 {_us(cold)[0]:7.1f} us   "
+        f"the same change again {_us(kept)[0]:7.1f} us   (a tick with no change: {_us(ticks)[0]:7.1f} us)"
     )
 
 

@@ -1,11 +1,19 @@
 """Per-window inference time of the fall predictor: NumPy runtime vs torch eager, side by side.
 
 Run: python benchmarks/inference.py [--model DIR (default: the shipped Talos predictor)] [--samples 5000]
-One thread for both (torch.set_num_threads(1)); single windows, as the online monitor runs them,
-and a batch of 256 windows, as offline evaluation runs them.
+One thread for both (torch.set_num_threads(1); NumPy's BLAS through the environment, set before
+it loads: until 2026-12-24 it ran the 256-window batch on both cores, 0.3 to 24 ms a call with
+the host's load); single windows, as the online monitor runs them, and a batch of 256 windows, as
+offline evaluation runs them.
 """
 
 from __future__ import annotations
+
+import os
+
+# Before NumPy loads its BLAS (importing safety_monitor loads NumPy): safety_monitor.workers'
+# SINGLE_THREAD_ENV, written out.
+os.environ.update({"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
 
 import argparse
 import time

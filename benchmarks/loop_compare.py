@@ -54,7 +54,7 @@ for _ in range(repeats):
     t0 = time.perf_counter()
     loop.run(seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
     wall = time.perf_counter() - t0
-    tick = np.array(loop.record.controller_tick_s) * 1e6
+    tick = np.array(loop.record.controller_tick_s[1:]) * 1e6  # not the solver's cold start
     print(json.dumps({"rtf": seconds / wall, "p50": float(np.percentile(tick, 50)),
                       "p99": float(np.percentile(tick, 99)), "com_z": float(loop.record.com_height_m[-1])}))
 """

@@ -4,7 +4,9 @@ Run: python benchmarks/monitor_compare.py --before /path/to/older/checkout [--ro
 [--process] [--rate 1000]
 
 Each round runs ``benchmarks/monitor_tick.py`` (the older checkout's own script, model and code,
-then this one's) in fresh processes, alternating, so that both see the same host load; the table
+and this one's; which goes first alternates between rounds) in fresh processes, so that both see
+the same host load, on the same loop (without the standing QP's sole release on both sides when
+the older script does not know ``--no-sole-release``); the table
 gives the median over rounds of each line's p50 and p99 and their ratio (this / before). Make the
 older checkout with ``git worktree add /tmp/before <commit>``.
 """
@@ -54,10 +56,23 @@ def main() -> None:
     runs: dict[str, list[dict[str, tuple[float, float]]]] = {"before": [], "this": []}
     both = ["--monitor", "process"] if args.process else []
     both += [] if args.rate is None else ["--rate", str(args.rate)]
-    for _ in range(args.rounds):
-        runs["before"].append(_run(args.before.resolve(), args.before_model, both))
-        runs["this"].append(_run(HERE, args.model, both + (["--spread"] if args.spread else [])))
-    print(f"monitor_tick.py, median over {args.rounds} alternating rounds [us]: before ({args.before}) vs this one")
+    # The same loop on both sides: the older script's loop has no sole release unless it knows
+    # the flag (2026-12-24 on), so this one runs without it then (until that day, only this side's
+    # loop carried the plugin).
+    older_script = (args.before / "benchmarks" / "monitor_tick.py").read_text()
+    same_loop = [] if "--no-sole-release" in older_script else ["--no-sole-release"]
+    extra = {
+        "before": (args.before.resolve(), args.before_model, both),
+        "this": (HERE, args.model, both + same_loop + (["--spread"] if args.spread else [])),
+    }
+    for k in range(args.rounds):
+        for name in ("before", "this") if k % 2 == 0 else ("this", "before"):  # no side always goes first
+            runs[name].append(_run(*extra[name]))
+    loop = "without the sole release" if same_loop else "with the sole release"
+    print(
+        f"monitor_tick.py, median over {args.rounds} alternating rounds [us], both loops {loop}: "
+        f"before ({args.before}) vs this one"
+    )
     print(header)
     for name in runs["this"][0]:
         t = np.median([r[name] for r in runs["this"]], axis=0)

@@ -14,8 +14,9 @@ its worker polling for samples (``worker_poll_s`` 0.5 ms, the default); ``Proces
 its worker sleeping in a read (``worker_poll_s=0``: each sample's write wakes it). Each monitor is made
 fresh for its run. Printed per mode: the real-time factor's median and range over the rounds
 and its median ratio to the no-monitor run of the same round; the monitor's own time in the
-control thread per tick (every tick, sampling ticks, the ticks that collect a verdict or run
-the classifier), pooled over the rounds, and the ticks over 1 ms with the thread's CPU time in
+control thread per tick (every tick; the ticks that do monitor work: sampling, collecting a
+verdict or running the classifier and, spread, its three feature stages, left out of that
+figure until 2026-12-24), pooled over the rounds, and the ticks over 1 ms with the thread's CPU time in
 them (``time.thread_time``: far less than the wall time means the thread was waiting or
 preempted, not working); for the worker, the ticks that found a due verdict
 not there yet and the oldest verdict. The verdict is due ``latency_s`` (5 ms) of simulated
@@ -145,7 +146,7 @@ def main() -> None:
             kind = np.array([k for k, _, _ in ticks[name]])
             us = np.array([t for _, t, _ in ticks[name]])
             cpu = np.array([c for _, _, c in ticks[name]])
-            work = us[(kind == "sampling") | (kind == "inference") | (kind == "alarm")]
+            work = us[kind != "other"]  # every tick that does monitor work (spread: its five)
             line += (
                 f"   every tick p50 {np.percentile(us, 50):5.1f} p99 {np.percentile(us, 99):6.1f} max {us.max():6.1f}"
                 f", over 1 ms {int((us > 1000).sum())} of {len(us)}"
@@ -154,7 +155,7 @@ def main() -> None:
                 line += f" (the thread's CPU time in them at most {cpu[us > 1000].max():.0f} us)"
             if len(work):
                 p50, p99 = np.percentile(work, [50, 99])
-                line += f"; sampling and verdict ticks p50 {p50:5.1f} p99 {p99:6.1f}"
+                line += f"; work ticks (sampling, verdict; spread: its stages) p50 {p50:5.1f} p99 {p99:6.1f}"
         if late[name]:
             n = sum(k for k, _ in late[name])
             line += f"; late ticks {n}, oldest verdict {max(a for _, a in late[name]) * 1e3:.0f} ms (simulated)"

@@ -228,9 +228,12 @@ def _stages(model: str, spec: RobotSpec, states: list[Any]) -> dict[str, list[fl
         "alarm tick (+ lead time, regressor)": [],
     }
     # The same windows through a monitor that alarms on each: its inference tick runs the
-    # lead-time classifier and the regressor as well (the alarm tick, once per fall).
+    # lead-time classifier and, its answer turned to [0, 1] s (a safe window's is over 1 s, and
+    # the regressor runs only under it), the regressor as well: the alarm tick, once per fall.
     eager = FallMonitor(model, spec)
     eager.threshold = 0.0
+    eager._lead_classifier = _LeadUnderOneSecond(eager._lead_classifier)  # type: ignore[assignment]
+    eager._regressor = regressor = _Counted(eager._regressor)  # type: ignore[assignment]
     for k, state in enumerate(states * 3):
         t0 = time.perf_counter()
         monitor.bounds, bounds = _NoGate(), monitor.bounds  # type: ignore[assignment]
@@ -259,7 +262,33 @@ def _stages(model: str, spec: RobotSpec, states: list[Any]) -> dict[str, list[fl
         stages["whole sampling tick (update)"].append((t4 - t3) * 1e6)
         stages["window bookkeeping (the rest)"].append(((t4 - t3) - (t3 - t0)) * 1e6)
         stages["classifier (inference tick)"].append((t5 - t4) * 1e6)
+    alarms = len(stages["alarm tick (+ lead time, regressor)"])
+    if regressor.calls != alarms:
+        raise RuntimeError(f"the regressor ran on {regressor.calls} of {alarms} alarm ticks")
     return stages
+
+
+class _LeadUnderOneSecond:
+    """The monitor's lead-time classifier, run as it is, its answer turned to [0, 1] s."""
+
+    def __init__(self, net: Any) -> None:
+        self.net = net
+
+    def one(self, x: np.ndarray) -> np.ndarray:
+        logits = np.array(self.net.one(x), dtype=float)
+        logits[0] = logits.max() + 1e6  # over any interval offset of the model's
+        return logits
+
+
+class _Counted:
+    """The monitor's regressor, its runs counted."""
+
+    def __init__(self, net: Any) -> None:
+        self.net, self.calls = net, 0
+
+    def one(self, x: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        return np.asarray(self.net.one(x))
 
 
 class _NoGate:

@@ -236,7 +236,7 @@ def main() -> None:
 
             controller.compute = timed  # type: ignore[method-assign]
             loop, wall = _run(spec, controller, force, args.seconds)
-            tick = np.array(loop.record.controller_tick_s) * 1e6
+            tick = np.array(loop.record.controller_tick_s[1:]) * 1e6  # not the solver's cold start
             print(
                 f"| {name} | {run + 1} | {np.percentile(tick, 50):.0f} | {np.percentile(tick, 99):.0f} | "
                 f"{np.median(solves) * 1e6:.0f} | {args.seconds / wall:.2f} | {loop.counters.solver_failures} |"
