@@ -171,6 +171,10 @@ def _simulate(args: argparse.Namespace) -> int:
         ("recovered", str(result.recovered)),
         ("state", result.state),
     ]
+    if result.undecided:
+        rows.insert(
+            4, ("outcome", "undecided: the run ended at --duration with the robot still going down (lengthen it)")
+        )
     if result.base_velocity_error_rms_mps is not None and result.com_velocity_error_rms_mps is not None:
         rows.append(
             (

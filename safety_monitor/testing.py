@@ -92,6 +92,7 @@ def assert_fired_before_fall(report: TriggerReport, margin_s: float = 0.2) -> No
     ``margin_s`` [s] before that fall."""
     s = report.scenario
     what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
+    _assert_decided(report, what, with_fallback=False)
     if report.fall_time_s is None:
         raise AssertionError(f"the {what} does not fall without the fallback: nothing to fire for (push harder)")
     if not report.fired or report.margin_s is None:
@@ -117,11 +118,26 @@ def _assert_commanded(report: TriggerReport, what: str) -> None:
         raise AssertionError(f"the fallback was engaged on the {what} but never commanded a tick")
 
 
+def _assert_decided(report: TriggerReport, what: str, with_fallback: bool = True) -> None:
+    """The runs have an outcome: none ended at the scenario's duration_s while the robot was still
+    going down (a falling robot is not a saved one, nor a survived push)."""
+    runs = [("without the fallback", report.without)]
+    if with_fallback:
+        runs.append(("with the fallback", report.with_fallback))
+    for name, run in runs:
+        if run.undecided:
+            raise AssertionError(
+                f"the run {name} of the {what} ended at duration_s {report.scenario.duration_s} s with the robot "
+                "still going down: no outcome (lengthen duration_s, or leave it None)"
+            )
+
+
 def assert_recovered(report: TriggerReport) -> None:
     """The fallback must save the robot: the scenario falls without it, and with it the robot
     ends standing with no body but its soles on the floor (``ScenarioResult.recovered``)."""
     s = report.scenario
     what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
+    _assert_decided(report, what)
     if report.fall_time_s is None:
         raise AssertionError(f"the {what} does not fall without the fallback: nothing to recover from (push harder)")
     if not report.fired:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from robots import load_spec
+from robots.errors import InvalidConfigError
 from safety_monitor.scenarios.parallel import ScenarioJob, run_jobs
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario
 
@@ -51,8 +52,15 @@ def run_demo(
     workers: int = 2,
     state: str = "true",
 ) -> list[DemoRow]:
-    from controller.fallbacks import fallback_asks_threshold
+    from controller.fallbacks import FALLBACKS, fallback_asks_threshold
 
+    # Refused before any run: a bare "step" was split into s, t, e, p, and an unknown name failed
+    # only once the plain runs were done.
+    if isinstance(fallbacks, str) or not isinstance(fallbacks, tuple | list) or not fallbacks:
+        raise InvalidConfigError(f"fallbacks must be a non-empty tuple of names, got {fallbacks!r}", "fallbacks")
+    for name in fallbacks:
+        if name not in FALLBACKS:
+            raise InvalidConfigError(f"unknown fallback {name!r}; use one of {', '.join(FALLBACKS)}", "fallbacks")
     spec = load_spec(robot)
     fallbacks = tuple(dict.fromkeys(fallbacks))  # a name given twice: its column once, its runs once
     links = spec.pushed_links

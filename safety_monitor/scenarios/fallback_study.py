@@ -89,20 +89,28 @@ class FallbackStudy:
         load_predictor(self.model, spec.name)  # a missing or corrupt model, another robot's: refused now
 
     def scenarios(self) -> list[tuple[bool, Scenario]]:
-        """(would fall by design, scenario) pairs, deterministic in ``seed``."""
+        """(would fall by design, scenario) pairs, deterministic in ``seed``, in ``faults``' order.
+
+        The draws are made for every fault type in FAULT_TYPES' order and the asked ones kept, so
+        a fault's pushes are the same whatever other faults the study has (drawn in the asked
+        order, ``--fault incipient`` alone had other pushes than beside ``--fault abrupt``)."""
         rng = np.random.default_rng(self.seed)
-        out = []
-        for fault in self.faults:
+        drawn: dict[str, list[tuple[bool, float, int, float]]] = {}
+        for fault in FAULT_TYPES:
+            if not set(self.faults) - set(drawn):
+                break  # the faults after the last asked one would be drawn for nothing
+            drawn[fault] = []
             for unsafe, (low, high) in ((True, self.unsafe_severity), (False, self.safe_severity)):
                 for _ in range(self.count):
                     severity = float(rng.uniform(low, high))
                     seed = int(rng.integers(0, 2**31 - 1))
                     azimuth = float(rng.uniform(0.0, 360.0)) if self.directions == "omni" else 0.0
-                    scenario = push_scenario(
-                        self.robot, fault, severity, seed=seed, direction_deg=azimuth, state=self.state
-                    )
-                    out.append((unsafe, scenario))
-        return out
+                    drawn[fault].append((unsafe, severity, seed, azimuth))
+        return [
+            (unsafe, push_scenario(self.robot, fault, severity, seed=seed, direction_deg=azimuth, state=self.state))
+            for fault in self.faults
+            for unsafe, severity, seed, azimuth in drawn[fault]
+        ]
 
 
 @dataclass(frozen=True)

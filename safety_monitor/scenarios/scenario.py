@@ -38,7 +38,7 @@ from robots.spec import RobotSpec
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.faults import Push
 from safety_monitor.data.protocol import FAULT_TYPES
-from safety_monitor.data.runner import body_id
+from safety_monitor.data.runner import body_id, going_down
 from safety_monitor.data.states import check_state
 from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
@@ -148,7 +148,7 @@ class ScenarioResult:
     body: str
     seed: int
     fell: bool
-    recovered: bool
+    recovered: bool  # ends standing, nothing but its soles on the floor, not undecided
     fault_time_s: float
     fault_end_s: float
     fall_time_s: float | None
@@ -197,6 +197,10 @@ class ScenarioResult:
     fallback_errors: int = 0
     fallback_error: str | None = None
     fallback_ticks: int = 0
+    # The run ended at its duration_s with the robot still going down (low, sinking or moving):
+    # no outcome, so neither fell nor recovered; a longer duration_s decides it. A run without
+    # duration_s is extended while the robot goes down, as the data sets' runs are.
+    undecided: bool = False
     # On the estimate: its RMS errors against the simulator over the run (None on the true state).
     base_orientation_error_rms_rad: float | None = None
     base_velocity_error_rms_mps: float | None = None
@@ -430,6 +434,8 @@ def _run(
     heights = loop.record.com_height_m
     fall = result.fall_time_s
     lead_start = alarm.time_s if alarm is not None else trigger.time_s if trigger is not None else None
+    undecided = duration is not None and not result.fell and going_down(loop)
+    standing = contact.time_s is None and heights[-1] >= STANDING_HEIGHT_FRACTION * heights[0]
     return ScenarioResult(
         robot=spec.name,
         fault=scenario.fault,
@@ -438,7 +444,7 @@ def _run(
         body=scenario.body or spec.torso_link,
         seed=scenario.seed,
         fell=result.fell,
-        recovered=not result.fell and contact.time_s is None and heights[-1] >= STANDING_HEIGHT_FRACTION * heights[0],
+        recovered=not result.fell and not undecided and standing,
         fault_time_s=pushes[0].start_s,
         fault_end_s=pushes[-1].end_s,
         fall_time_s=fall,
@@ -475,6 +481,7 @@ def _run(
         fallback_errors=loop.counters.fallback_errors,
         fallback_error=loop.counters.errors.get(f"fallback {fallback.name}") if fallback is not None else None,
         fallback_ticks=sum(source.startswith("fallback") for source in loop.record.command_source),
+        undecided=undecided,
         base_orientation_error_rms_rad=errors.get("base_orientation_rad_rms"),
         base_velocity_error_rms_mps=errors.get("base_velocity_mps_rms"),
         com_position_error_rms_m=errors.get("com_position_m_rms"),

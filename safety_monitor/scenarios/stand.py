@@ -75,15 +75,17 @@ def stand(
     for a robot whose thresholds are not measured)."""
     if not duration_s > 0:
         raise InvalidConfigError("duration_s must be positive", "duration_s")
-    if not 0 <= push_time_s < duration_s:
-        raise InvalidConfigError(
-            f"the push at {push_time_s:g} s must fall inside the run: give a duration over {push_time_s:g} s",
-            "duration_s" if push_time_s >= 0 else "push_time_s",
-        )
     if push_force_n is None:
         push_force_n = stand_push_n(spec)
+    push = make_push(spec, "abrupt", push_force_n, push_time_s) if push_time_s >= 0 else None
+    if push is None or not push.end_s < duration_s:
+        # A run that ends inside the push reported the whole push's force for 20 ms of it.
+        ends = "" if push is None else f", which ends at {push.end_s:g} s: give a duration over that"
+        raise InvalidConfigError(
+            f"the push at {push_time_s:g} s must fall inside the run{ends}",
+            "duration_s" if push is not None else "push_time_s",
+        )
     recorder = BalanceRecorder(spec)
-    push = make_push(spec, "abrupt", push_force_n, push_time_s)
     result, _ = simulate_push(spec, push, duration_s=duration_s, plugins=(recorder,))
     samples = recorder.samples
     before = [s for s in samples if s.time_s < push_time_s] or samples[:1]
@@ -91,7 +93,7 @@ def stand(
     return StandSummary(
         robot=spec.name,
         mass_kg=recorder.body.mass_kg,
-        duration_s=duration_s,
+        duration_s=result.simulated_s,  # the runner ends a run after_fall_s after a fall
         push_force_n=push_force_n,
         push_time_s=push_time_s,
         fell=result.fell,

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from robots.errors import InvalidConfigError
+from safety_monitor.atomic_write import atomic_path
 from safety_monitor.data.calibration import thresholds_by_link
 
 
@@ -32,8 +33,9 @@ def threshold_polar(robot: str, path: str | Path) -> Path:
     axes[1].legend(loc="upper left", bbox_to_anchor=(1.05, 1.0), fontsize=8)
     fig.tight_layout()
     out = Path(path)
-    tmp = out.with_name(f".{out.name}.tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    tmp.replace(out)
+    try:  # a failed write leaves no temporary and no open figure behind
+        with atomic_path(out) as tmp:
+            fig.savefig(tmp, dpi=90, format="png")
+    finally:
+        plt.close(fig)
     return out

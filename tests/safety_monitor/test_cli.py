@@ -305,3 +305,16 @@ def test_stands_default_push_for_a_robot_of_ones_own_is_100_n() -> None:
 
     assert stand_push_n(dataclasses.replace(G1, name="g1-custom")) == 100.0
     assert stand_push_n(G1) == 31.6 and stand_push_n(TALOS) == 88.8
+
+
+def test_stand_refuses_a_run_that_ends_inside_its_push_and_reports_the_time_it_ran(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """``stand --duration 1.52 --push 2000`` stopped 20 ms into the 0.075 s push and printed the
+    whole push's force and fell false; a run the runner ends after a fall reported the duration
+    asked for, not the time simulated."""
+    assert main(["stand", "--duration", "1.52", "--push", "2000", "--json"]) == 2
+    assert "ends at 1.575 s" in capsys.readouterr().err
+    assert main(["stand", "--duration", "4", "--push", "2000", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["fell"] is True and out["duration_s"] < 3.0

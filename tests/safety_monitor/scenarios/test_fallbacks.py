@@ -13,6 +13,7 @@ from robots import TALOS, RobotSpec
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import build_pinocchio_model
 from safety_monitor.data.calibration import threshold_n
+from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult
 from safety_monitor.testing import (
@@ -450,3 +451,32 @@ def test_a_run_that_touches_the_floor_with_more_than_its_soles_is_not_recovered(
     monkeypatch.setattr(scenario_module.GroundContactWatch, "__call__", touched)
     result = run_scenario(push)
     assert result.fell is False and result.recovered is False
+
+
+def test_a_faults_pushes_in_a_study_do_not_depend_on_the_other_faults_asked() -> None:
+    """Drawn in the asked order, ``--fault incipient`` alone had other pushes than beside
+    ``--fault abrupt``; the draws follow FAULT_TYPES' order, so the studies run so far (abrupt
+    alone, or abrupt and incipient in that order) keep theirs."""
+    from safety_monitor.scenarios.fallback_study import FallbackStudy
+
+    def pushes(faults: tuple[str, ...], fault: str) -> list[tuple[bool, float, int, float]]:
+        study = FallbackStudy("talos", str(pretrained_dir("talos")), faults=faults, count=3, directions="omni")
+        return [(u, s.force_n, s.seed, s.direction_deg) for u, s in study.scenarios() if s.fault == fault]
+
+    both = pushes(("abrupt", "incipient"), "incipient")
+    assert len(both) == 6
+    assert pushes(("incipient",), "incipient") == both == pushes(("incipient", "abrupt"), "incipient")
+    assert pushes(("abrupt",), "abrupt") == pushes(("abrupt", "incipient"), "abrupt")
+    assert pushes(("intermittent",), "intermittent") == pushes(FAULT_TYPES, "intermittent")
+    study = FallbackStudy("talos", str(pretrained_dir("talos")), faults=("incipient", "abrupt"), count=1)
+    assert [s.fault for _, s in study.scenarios()] == ["incipient", "incipient", "abrupt", "abrupt"]
+
+
+def test_the_demo_refuses_its_fallbacks_before_any_run() -> None:
+    """``run_demo(model, fallbacks="step")`` ran the 8 plain pushes, then failed on fallback 's'."""
+    from safety_monitor.scenarios.demo import run_demo
+
+    for bad in ("step", ("recover", "bogus"), ()):
+        with pytest.raises(InvalidConfigError) as refused:
+            run_demo(str(pretrained_dir("talos")), fallbacks=bad)  # type: ignore[arg-type]
+        assert refused.value.field == "fallbacks"

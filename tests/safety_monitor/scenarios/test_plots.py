@@ -1,7 +1,8 @@
-"""The run plot's legend says which run is which."""
+"""The run plot's legend says which run is which; the threshold plot is written whole or not at all."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -62,3 +63,29 @@ def test_a_fallback_engaged_by_the_reflex_is_drawn_and_named() -> None:
     assert labels == ["fallback step", "alarm", "step engaged by capture-point-reflex"]
     assert [line.get_xdata()[0] for line in ax.get_lines()[2:4]] == [1.726, 1.688]
     plt.close(figure)
+
+
+def test_a_threshold_plot_that_fails_to_write_leaves_no_file_and_no_open_figure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A full disk while saving left ``.NAME.tmp.png`` in the folder and the figure open."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.figure
+    import matplotlib.pyplot as plt
+
+    from safety_monitor.scenarios.threshold_plot import threshold_polar
+
+    def full_disk(self: object, fname: object, *args: object, **kwargs: object) -> None:
+        Path(str(fname)).write_bytes(b"\x89PNG partial")
+        raise OSError(28, "No space left on device")
+
+    plt.close("all")
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", full_disk)
+    with pytest.raises(OSError, match="No space"):
+        threshold_polar("talos", tmp_path / "thresholds.png")
+    assert list(tmp_path.iterdir()) == [] and plt.get_fignums() == []
+    monkeypatch.undo()
+    threshold_polar("talos", tmp_path / "thresholds.png")
+    assert (tmp_path / "thresholds.png").read_bytes()[:4] == b"\x89PNG" and plt.get_fignums() == []

@@ -1,11 +1,15 @@
-"""A scenario's fields, refused by name when they would be ignored."""
+"""A scenario's fields, refused by name when they would be ignored; a run cut short has no outcome."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
+from robots import load_spec
 from robots.errors import InvalidConfigError
-from safety_monitor.scenarios.scenario import Scenario
+from safety_monitor.scenarios.scenario import Scenario, push_scenario, run_scenario
+from safety_monitor.testing import TriggerReport, assert_fired_before_fall, assert_recovered
 
 
 def test_a_first_push_is_refused_for_a_fault_with_one_push() -> None:
@@ -14,3 +18,29 @@ def test_a_first_push_is_refused_for_a_fault_with_one_push() -> None:
     with pytest.raises(InvalidConfigError) as err:
         Scenario("talos", "abrupt", 300.0, first_force_n=100.0)
     assert err.value.field == "first_force_n"
+
+
+def test_a_run_cut_short_while_the_robot_goes_down_has_no_outcome() -> None:
+    """A 1.8x push stopped 0.3 s after it ends, the robot still toppling (CoM over 75 % of its
+    height, moving): it was reported fell False, recovered True, and ``assert_recovered`` passed
+    a fallback that did not save the robot. The same push run to its end falls."""
+    spec = load_spec("talos")
+    scenario = push_scenario("talos", "abrupt", 1.8, seed=3)
+    end_s = scenario.pushes(spec)[-1].end_s
+    short = run_scenario(replace(scenario, duration_s=round(end_s + 0.3, 3)), model=None)
+    assert short.undecided and not short.fell and not short.recovered
+    assert short.to_json()["undecided"] is True
+    full = run_scenario(scenario, model=None)
+    assert full.fell and not full.undecided and not full.recovered
+    report = TriggerReport(replace(scenario, duration_s=round(end_s + 0.3, 3)), short, short)
+    with pytest.raises(AssertionError, match="still going down: no outcome"):
+        assert_recovered(report)
+    with pytest.raises(AssertionError, match="still going down: no outcome"):
+        assert_fired_before_fall(report)
+
+
+def test_a_run_that_ends_standing_still_at_its_duration_is_decided() -> None:
+    spec = load_spec("talos")
+    scenario = push_scenario("talos", "abrupt", 0.5, seed=3)
+    result = run_scenario(replace(scenario, duration_s=scenario.pushes(spec)[-1].end_s + 2.5), model=None)
+    assert not result.undecided and result.recovered and not result.fell
