@@ -4,9 +4,10 @@
 and adds :class:`SensorNoise`. The IMU is the scene's (``robots.scene``: MuJoCo orientation,
 gyro and accelerometer sensors on a site at ``spec.imu_frame``). MuJoCo computes sensors at the
 start of a step, so after ``mj_step`` they hold the state one plant step (1 ms) old: an IMU on a
-1 kHz bus. Encoders read ``qpos`` and ``qvel``; the sole wrenches are the contact wrenches
-(:class:`~models.mujoco_adapter.MujocoStateReader`), as an ankle F/T sensor moved to the sole
-and compensated for the foot's weight would give them; torques are the applied ones.
+1 kHz bus. Encoders read ``qpos`` and ``qvel`` (the state after the step); the sole wrenches are
+the contact wrenches (:class:`~models.mujoco_adapter.MujocoStateReader`), as an ankle F/T sensor
+moved to the sole and compensated for the foot's weight would give them, from the step's own
+contact solve at the pose before it: one plant step old, as the IMU; torques are the applied ones.
 
 Noise: white noise on everything; the gyro's and accelerometer's biases start at a random value
 and random-walk; the IMU's orientation output (its own attitude filter's) carries a constant

@@ -38,7 +38,7 @@ def build_pinocchio_model(spec: RobotSpec) -> pin.Model:
 
 def robot_mass_kg(spec: RobotSpec) -> float:
     """Total mass of the robot [kg]."""
-    return float(sum(inertia.mass for inertia in _cached_model(spec).inertias))
+    return float(sum(inertia.mass for inertia in _cached_model(check_spec(spec)).inertias))
 
 
 def actuated_joint_names(model: pin.Model) -> tuple[str, ...]:

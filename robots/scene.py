@@ -248,7 +248,7 @@ def build_visual_scene(spec: RobotSpec) -> Scene:
     layout, inertias and collision geoms are those of :func:`build_scene` and a physics qpos shows
     as is. The floor gets a checker texture. Nothing here should be simulated with: geom ids differ.
     """
-    return _compile(spec, visual=True)
+    return _compile(check_spec(spec), visual=True)
 
 
 IMU_SITE = "imu"
@@ -320,8 +320,16 @@ def _compile(spec: RobotSpec, visual: bool) -> Scene:
         frame = pin_model.frames[pin_model.getFrameId(sole.frame)]
         if sole.parent_link not in bodies or not pin_model.existFrame(sole.parent_link):
             raise InvalidConfigError(f"scene has no body {sole.parent_link!r}", "soles")
-        # Both placements are relative to the same parent joint.
+        # Both placements are relative to the same parent joint: a sole frame of the URDF's that
+        # hangs on another joint than parent_link's put the MuJoCo sole 3 cm off Pinocchio's once
+        # that joint moved (Talos's left sole given leg_left_5_link, the ankle rolled 0.3 rad).
         parent = pin_model.frames[pin_model.getFrameId(sole.parent_link)]
+        if frame.parentJoint != parent.parentJoint:
+            raise InvalidConfigError(
+                f"sole frame {sole.frame!r} moves with joint {pin_model.names[frame.parentJoint]!r}, its parent_link "
+                f"{sole.parent_link!r} with {pin_model.names[parent.parentJoint]!r}: give the link the frame is on",
+                "soles",
+            )
         # Sole placement in its parent link (the URDF link frame is MuJoCo's body frame).
         local = parent.placement.inverse() * frame.placement
         rotation = local.rotation

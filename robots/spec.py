@@ -33,8 +33,17 @@ class SoleSpec:
     def __post_init__(self) -> None:
         if self.side not in ("left", "right"):
             raise InvalidConfigError(f"sole side must be 'left' or 'right', got {self.side!r}", "side")
-        if not (self.length_m > 0 and self.width_m > 0):
-            raise InvalidConfigError("sole length_m and width_m must be positive", "length_m")
+        for name in ("length_m", "width_m"):  # inf built a scene with an infinite sole box
+            value = getattr(self, name)
+            if not (is_number(value) and math.isfinite(value) and value > 0):
+                raise InvalidConfigError(f"sole {name} must be a positive finite number [m], got {value!r}", name)
+        offset = self.offset_m
+        if offset is not None and not (
+            isinstance(offset, tuple | list)
+            and len(offset) == 3
+            and all(is_number(x) and math.isfinite(x) for x in offset)
+        ):
+            raise InvalidConfigError(f"sole offset_m must be 3 finite numbers [m] or None, got {offset!r}", "offset_m")
 
     def corners_local(self, shrink_m: float = 0.0) -> tuple[tuple[float, float], ...]:
         """The four corners (x, y) in the sole frame [m], counter-clockwise; ``shrink_m`` [m]
@@ -113,8 +122,23 @@ class RobotSpec:
     imu_frame: str | None = None
 
     def __post_init__(self) -> None:
-        if [s.side for s in self.soles] != ["left", "right"]:
+        if len(self.soles) != 2 or [s.side for s in self.soles] != ["left", "right"]:
             raise InvalidConfigError("soles must be (left, right)", "soles")
+        if self.soles[0].frame == self.soles[1].frame:
+            raise InvalidConfigError(f"the two soles share the frame {self.soles[0].frame!r}", "soles")
+        if len(self.legs) != 2:
+            raise InvalidConfigError(f"legs must be (left, right), got {len(self.legs)}", "legs")
+        for pair in self.posture:  # a NaN angle made the standing configuration NaN
+            if not (
+                isinstance(pair, tuple | list)
+                and len(pair) == 2
+                and isinstance(pair[0], str)
+                and is_number(pair[1])
+                and math.isfinite(pair[1])
+            ):
+                raise InvalidConfigError(
+                    f"posture must be (joint name, finite angle [rad]) pairs, got {pair!r}", "posture"
+                )
         # Each number finite and on its side of 0, by its own name (NaN passed "x <= 0"; a NaN
         # armature made every QP fail and the simulation NaN).
         for name, strict in (

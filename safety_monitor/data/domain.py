@@ -12,12 +12,16 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 from collections import deque
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from models.simulated_sensors import HARDWARE_LIKE_SENSORS, SensorNoise
+from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 from robots.scene import Scene
 
 
@@ -39,6 +43,38 @@ class HardwareLikeConfig:
     # above are the true state's (state "true").
     sensors: SensorNoise = HARDWARE_LIKE_SENSORS
 
+    def __post_init__(self) -> None:
+        """Every field by name: a mass scale of 1.5 gave 7 Talos links a negative mass, a
+        friction range from -0.5 a negative sole friction, a NaN scale an OverflowError."""
+        for name in ("mass_scale", "com_offset_scale"):
+            value = getattr(self, name)
+            if not (is_number(value) and 0 <= value < 1):
+                raise InvalidConfigError(f"{name} must be a number in [0, 1), got {value!r}", name)
+        pair = self.friction_range
+        if not (
+            isinstance(pair, tuple | list)
+            and len(pair) == 2
+            and all(is_number(x) and math.isfinite(x) for x in pair)
+            and 0 < pair[0] <= pair[1]
+        ):
+            raise InvalidConfigError(
+                f"friction_range must be (low, high) with 0 < low <= high, got {pair!r}", "friction_range"
+            )
+        for name in (
+            "torque_noise_nm",
+            "torque_noise_fraction",
+            "joint_position_noise_rad",
+            "joint_velocity_noise_radps",
+            "base_position_noise_m",
+            "base_velocity_noise_mps",
+            "latency_s",
+        ):
+            value = getattr(self, name)
+            if not (is_number(value) and math.isfinite(value) and value >= 0):
+                raise InvalidConfigError(f"{name} must be a finite number >= 0, got {value!r}", name)
+        if not isinstance(self.sensors, SensorNoise):
+            raise InvalidConfigError(f"sensors must be a SensorNoise, got {type(self.sensors).__name__}", "sensors")
+
 
 def randomised_scene(
     scene: Scene, config: HardwareLikeConfig, rng: np.random.Generator
@@ -55,6 +91,11 @@ def randomised_scene(
     friction = float(rng.uniform(*config.friction_range))
     for geom in (*scene.sole_geom_ids, scene.floor_geom_id):
         model.geom_friction[geom, 0] = friction
+    # The constants MuJoCo derives from the masses at compile time, computed again: without it
+    # subtree_com divided by the nominal subtree masses (the CoM read (scaled mass / nominal) x
+    # too high, +-2 cm at Talos's fall height: each plant had its own fall rule), and the
+    # contacts' regularisation kept the nominal inverse weights.
+    mujoco.mj_setConst(model, mujoco.MjData(model))
     total = float(model.body_mass.sum())
     nominal = float(scene.model.body_mass.sum())
     return dataclasses.replace(scene, model=model), {

@@ -89,8 +89,11 @@ def test_a_name_where_a_spec_belongs_is_refused_by_name() -> None:
     from models.feature_extractor import FeatureExtractor
     from models.whole_body import WholeBodyConfig, WholeBodyModel
     from robots.errors import InvalidConfigError
+    from robots.pinocchio_model import robot_mass_kg
+    from robots.scene import build_visual_scene
 
-    for make in (WholeBodyModel, FeatureExtractor, build_scene, build_pinocchio_model, standing_configuration):
+    makers = (WholeBodyModel, FeatureExtractor, build_scene, build_visual_scene, build_pinocchio_model)
+    for make in (*makers, standing_configuration, robot_mass_kg):
         with pytest.raises(InvalidConfigError, match="load_spec") as refused:
             make("g1")  # type: ignore[arg-type]
         assert refused.value.field == "spec"
@@ -103,3 +106,50 @@ def test_a_name_where_a_spec_belongs_is_refused_by_name() -> None:
     ):
         with pytest.raises(InvalidConfigError):
             WholeBodyConfig(**bad)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("sole_change", "field"),
+    [
+        ({"length_m": float("inf")}, "length_m"),
+        ({"width_m": True}, "width_m"),
+        ({"length_m": "0.2"}, "length_m"),
+        ({"offset_m": (float("nan"), 0.0, 0.0)}, "offset_m"),
+        ({"offset_m": (0.0, 0.0)}, "offset_m"),
+    ],
+)
+def test_a_sole_refuses_nonsense_by_name(sole_change: dict[str, object], field: str) -> None:
+    """An infinite sole length built a scene with an infinite sole box; a string raised a TypeError."""
+    from robots.errors import InvalidConfigError
+
+    with pytest.raises(InvalidConfigError) as refused:
+        dataclasses.replace(TALOS.soles[0], **sole_change)  # type: ignore[arg-type]
+    assert refused.value.field == field
+
+
+def test_a_spec_refuses_a_nan_posture_one_frame_for_both_soles_and_one_leg() -> None:
+    """A NaN posture angle made the standing configuration NaN; both soles on one frame and a
+    single leg were taken."""
+    from robots.errors import InvalidConfigError
+
+    left, _ = TALOS.soles
+    for change, field in (
+        ({"posture": (("leg_left_4_joint", float("nan")),)}, "posture"),
+        ({"posture": (("leg_left_4_joint", "abc"),)}, "posture"),
+        ({"soles": (left, dataclasses.replace(left, side="right"))}, "soles"),
+        ({"legs": TALOS.legs[:1]}, "legs"),
+    ):
+        with pytest.raises(InvalidConfigError) as refused:
+            dataclasses.replace(TALOS, **change)  # type: ignore[arg-type]
+        assert refused.value.field == field, change
+
+
+def test_a_sole_on_another_joint_than_its_parent_link_is_refused() -> None:
+    """Talos's left sole frame hangs on the ankle roll joint; given the link before it as its
+    parent, the MuJoCo sole sat 3 cm off Pinocchio's once the ankle rolled."""
+    from robots.errors import InvalidConfigError
+
+    soles = (dataclasses.replace(TALOS.soles[0], parent_link="leg_left_5_link"), TALOS.soles[1])
+    with pytest.raises(InvalidConfigError, match="leg_left_6_joint") as refused:
+        build_scene(dataclasses.replace(TALOS, name="talos-moved-sole", soles=soles))
+    assert refused.value.field == "soles"
