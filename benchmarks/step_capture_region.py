@@ -36,18 +36,17 @@ the files' lateral pushes lie beyond them.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 from script_errors import positive_float, run_main
+from study_runs import read_runs
 
 from controller.step_fallback import STEP_CONFIGS, STEP_LIMITS, StepConfig
 from models.capture_point import natural_frequency
 from robots import load_spec
-from robots.errors import SafetyMonitorError
 from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg, standing_configuration
 from safety_monitor.data.faults import ABRUPT_DURATION_S
 
@@ -75,23 +74,6 @@ def shuffle_bounds(
     return gain / grow, gain / (grow - 1.0)
 
 
-def _read_runs(path: Path) -> list[dict[str, object]]:
-    """The runs of one ``fallbacks --runs`` file: a line that is no JSON object with a robot is
-    refused by its number."""
-    rows = []
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise SafetyMonitorError(f"{path}:{number} is no JSON ({exc.msg})", "runs") from None
-        if not (isinstance(row, dict) and isinstance(row.get("robot"), str)):
-            raise SafetyMonitorError(f"{path}:{number} is not a run of `safety-monitor fallbacks --runs`", "runs")
-        rows.append(row)
-    return rows
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", help="JSON Lines files written by `safety-monitor fallbacks --runs`")
@@ -102,7 +84,7 @@ def main() -> None:
     for path in map(Path, args.runs):
         if not path.is_file():
             parser.error(f"{path} is {'a folder' if path.is_dir() else 'no such file'}: give the JSON Lines file")
-    files = [_read_runs(Path(p)) for p in args.runs]
+    files = [read_runs(Path(p)) for p in args.runs]
     robots = {row["robot"] for rows in files for row in rows}
     if len(robots) != 1:
         raise SystemExit(f"the files hold runs of {sorted(robots)}: give one robot's studies")

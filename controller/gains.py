@@ -40,7 +40,8 @@ class StandingGains:
     polygon_zmp: put the CoM task's desired ZMP at the support polygon's nearest point (the
         loaded soles' hull, each sole shrunk by ``zmp_margin_m``) rather than clamping it to the
         polygon's bounding box; the CMP margin is then not used. Off for standing (the recorded
-        data were made with the box); the stepping controller turns it on.
+        data were made with the box) and for stepping (``StepConfig.polygon_zmp``, whose CMP
+        margin lets the upper body help).
     joint_limits: bound each joint's acceleration so that braking at
         ``joint_limit_braking_radps2`` still stops it inside its position range (soft bounds,
         :class:`controller.tasks.JointPositionLimits`). Off for standing (the recorded data were

@@ -255,6 +255,11 @@ class StandingQP:
         lowest = self._lowest_corners_z(name, q)
         return lowest[name] - min(z for sole, z in lowest.items() if sole != name)
 
+    def lowest_corner_z(self, name: str, q: np.ndarray) -> float:
+        """Height [m] of sole ``name``'s lowest corner at configuration ``q``: the floor under a
+        loaded sole, flat or rocking on an edge (its frame's origin rises as it tilts)."""
+        return self._lowest_corners_z(name, q)[name]
+
     def _lowest_corners_z(self, name: str, q: np.ndarray) -> dict[str, float]:
         """Each sole's lowest corner's height [m] at configuration ``q`` (``name`` checked)."""
         if name not in self._sole_contacts:

@@ -4,13 +4,19 @@ On the alarm it plans a step (:mod:`controller.step_plan`: the swing foot and it
 from the capture point), removes the swing sole's contact from the whole-body QP, adds a
 swing-foot task (:class:`controller.tasks.frame_task.FrameTask`) that follows a minimum-jerk
 path with clearance (:mod:`controller.swing_trajectory`) and gives the CoM task the stance sole
-alone as its support. Touchdown is the swing sole's measured normal force over a fraction of the
-robot's weight (or the swing's end plus a grace time): the contact is put back where the sole
-landed, the swing task removed, and the robot stands on the new support polygon. When the
-capture point is still outside it after ``settle_s``, the other foot steps (up to ``max_steps``).
+alone as its support; the swing aims just under the support's ground (the floor under the
+stance sole when the swing sole starts off the floor). Touchdown
+is the swing sole's measured normal force over a fraction of the robot's weight (past the
+swing's first half), or its lowest corner within 4 mm of the stance sole's at the swing's end,
+or the swing's end plus a grace time if the sole is then within 1 cm of the floor (one grace
+more at most otherwise): the contact is put back where the sole landed, the swing task removed,
+and the robot stands on the new support polygon. When the capture point is still outside it
+after ``settle_s``, the other foot steps (up to ``max_steps``). A sole that is lifted and
+unloaded when the fallback engages steps at once.
 
 Everything runs on one :class:`~controller.standing_qp.StandingQP`, whose contacts and tasks are
-switched by name; the OSQP workspace is rebuilt on each switch (a few per fall), never per tick.
+switched by name; the solver's workspace (DAQP's, the default) is set up once per contact set
+and kept, never per tick.
 """
 
 from __future__ import annotations
@@ -55,6 +61,13 @@ STEP_LIMITS = {
 # but see the knife edge in docs/experiments.md), and an alarm at 0.3 comes 0.40 s after the onset
 # (median, Talos omni test set) against 0.96 s at the calibrated FPR-0 threshold: the step needs
 # the time. 23 % of safe test pushes then step.
+# A swing sole whose lowest corner is this close over the stance sole's has landed [m]; one still
+# higher at the touchdown grace's end is in the air [m].
+LANDED_CLEARANCE_M = 0.004
+GRACE_CLEARANCE_M = 0.01
+# A sole unloaded and this high over the other on engagement is lifted: it steps at once [m] (the
+# standing QP's sole release lifts at 5 mm too).
+LIFTED_CLEARANCE_M = 0.005
 STEP_ALARM_THRESHOLD = 0.3
 # A probability is a point on one model's scale, so G1 asks for its own: its model (omni-cp, 2900
 # episodes) alarms at 0.9 on 11 % of g1-omni-test's safe pushes with 0.98 s of mean lead, where
@@ -89,8 +102,10 @@ class StepConfig:
     0.025 (with ``cmp_margin_m`` 0.3, on 56 abrupt runs: 44 against 37 at 0.8): the earlier end
     costs more steps than it saves the ankles; swing_weight, swing_kp, swing_kd: the swing-foot
     task's weight and PD [1/s^2], [1/s]; touchdown_fraction: touchdown when the swing sole carries
-    this fraction of the weight; touchdown_grace_s: touchdown at the latest this long after the
-    swing's end [s]; settle_s: double support before judging whether another step is needed [s];
+    this fraction of the weight, and a sole under it is unloaded (under 0.5: at half, both soles
+    of a balanced stance are unloaded); touchdown_grace_s: touchdown at the latest this long after
+    the swing's end, the sole within 1 cm of the floor (two graces if it is higher) [s];
+    settle_s: double support before judging whether another step is needed [s];
     max_steps: steps per engagement; dcm_gain: the CoM task's capture-point gain while stepping;
     wait_s: on engagement, the longest wait in double support for the capture point to leave the
     support polygon, or to move ``wait_motion_m`` [m] from where it was (an alarm raised during a
@@ -206,11 +221,23 @@ class StepConfig:
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
             if not getattr(self, name) > 0:
                 raise InvalidConfigError(f"{name} must be positive", name)
-        for name in ("touchdown_fraction", "replan_fraction"):
-            if not 0 < getattr(self, name) <= 1:
-                raise InvalidConfigError(f"{name} must be in (0, 1]", name)
+        # The same fraction says "touched down" for the swing sole and "unloaded" for the other:
+        # at half the weight or more both soles of a balanced double support are unloaded, and
+        # the robot stepped after every landing until max_steps.
+        if not 0 < self.touchdown_fraction < 0.5:
+            raise InvalidConfigError("touchdown_fraction must be in (0, 0.5)", "touchdown_fraction")
+        if not 0 < self.replan_fraction <= 1:
+            raise InvalidConfigError("replan_fraction must be in (0, 1]", "replan_fraction")
         if not 0 < self.swing_horizontal_fraction <= 1:
             raise InvalidConfigError("swing_horizontal_fraction must be in (0, 1]", "swing_horizontal_fraction")
+        if self.replan_fraction > self.swing_horizontal_fraction:
+            # A landing replanned after the sole's horizontal motion has ended jumps its reference
+            # with no velocity to follow it (0.14 m in one tick).
+            raise InvalidConfigError(
+                "replan_fraction must not exceed swing_horizontal_fraction (no replan once the sole stops moving "
+                "sideways)",
+                "replan_fraction",
+            )
         if not self.cmp_margin_m >= 0:
             raise InvalidConfigError("cmp_margin_m must be non-negative", "cmp_margin_m")
         if self.max_steps < 1:
@@ -322,6 +349,7 @@ class StepFallback:
         # The second stage's controller, built only when it can engage (a Pinocchio model of its own).
         self._crouch = CrouchFallback(spec) if self.config.crouch_tilt_deg is not None else None
         self.crouched_s: float | None = None  # when the crouch took over, if it did
+        self.unknown_load_ticks = 0  # ticks whose sole forces were not finite: no phase change on them
         self._alarm: Alarm | None = None
         self._warm_up()
         self.controller.reset(self._q_ref)
@@ -397,6 +425,25 @@ class StepFallback:
         self._phase_s = tick.time_s
         self._unloaded_s = {}
         self._xi_engaged = self._capture_point(tick.q, tick.v)[0]
+        # A sole already off the floor and unloaded (the loop's QP had released it, or the push
+        # lifted it) is no contact to stand on: it steps at once, from where it is. Made a
+        # contact again, the QP asked it for the weight the ground did not give.
+        lifted = self._lifted_now(tick)
+        if lifted is not None:
+            self._start_step(tick, only=lifted)
+
+    def _lifted_now(self, tick: Tick) -> str | None:
+        """A sole unloaded (under ``touchdown_fraction`` of the weight) while the other bears it,
+        its lowest corner over LIFTED_CLEARANCE_M above the other's, on this tick; else None
+        (and None on non-finite loads: nothing is known of them)."""
+        loads = tick.state().sole_wrenches[:, 2]
+        if not np.isfinite(loads).all():
+            return None
+        for k, name in enumerate(self._order):
+            unloaded = float(loads[k]) < self._touchdown_n <= float(loads[1 - k])
+            if unloaded and self.controller.sole_clearance_m(name, tick.q) > LIFTED_CLEARANCE_M:
+                return name
+        return None
 
     def _start_step(self, tick: Tick, only: str | None) -> None:
         c = self.config
@@ -408,7 +455,15 @@ class StepFallback:
             feet, xi, omega, c.swing_s, self.limits, only=only, overshoot_m=c.overshoot_m, heading_rad=heading
         )
         swing_foot = next(f for f in feet if f.name == plan.swing)
+        # The swing ends just under the ground: the soles' mean height (the CoM task's), unless
+        # the swing sole starts off the floor, whose height that mean would count (a swing aimed
+        # 4 cm over the floor, its contact put back in the air at the grace's end): then the floor
+        # under the stance sole. (The stance sole's lowest corner for every step floored a safe
+        # lateral push that the mean saves, G1 at 269 deg and 0.90x: a step 2 ms later, then
+        # another chain of steps.)
         ground = float(self.controller.com_task.ground_z_m)
+        if self.controller.sole_clearance_m(plan.swing, tick.q) > LIFTED_CLEARANCE_M:
+            ground = self.controller.lowest_corner_z(plan.stance, tick.q)
         start = np.array([*swing_foot.center, ground])
         placement = self._data.oMf[self._contacts[plan.swing].frame_id]
         start[2] = float(placement.translation[2])
@@ -440,6 +495,9 @@ class StepFallback:
         stance = next(f for f in feet if f.name == plan.stance)
         heading = heading_rad(self._data.oMi[1].rotation)
         updated = plan_for(swing, stance, xi, omega, remaining_s, self.limits, self.config.overshoot_m, heading)
+        # The sole keeps the orientation it lifted off to (its task's reference): the plan says so,
+        # not the heading of this replan.
+        updated = replace(updated, yaw_rad=plan.yaw_rad)
         self.steps[-1] = updated
         end = np.array([*updated.landing, trajectory.end[2]])
         return replace(trajectory, end=end)
@@ -468,9 +526,17 @@ class StepFallback:
             task = self._swing_tasks[plan.swing]
             task.position_ref, task.velocity_ref, task.acceleration_ref = trajectory.at(elapsed)
             load = float(tick.state().sole_wrenches[self._order.index(plan.swing), 2])
-            low = elapsed >= c.swing_s and self._sole_height_m(tick.q, plan.swing) < 0.004
+            # Its lowest corner over the stance sole's: the frame's height over the soles' mean
+            # counted a tilted stance sole's rise as the swing sole's descent.
+            clearance = self.controller.sole_clearance_m(plan.swing, tick.q)
+            low = elapsed >= c.swing_s and clearance < LANDED_CLEARANCE_M
             landed = elapsed > 0.5 * c.swing_s and (load > self._touchdown_n or low)
-            if landed or elapsed > c.swing_s + c.touchdown_grace_s:
+            late = elapsed > c.swing_s + c.touchdown_grace_s
+            # At the grace's end a sole still in the air is not made a contact (the QP asked 417 N
+            # of a sole measuring 0): its swing holds the landing under the floor until it meets
+            # it, for one grace more at most.
+            hovering = clearance > GRACE_CLEARANCE_M and elapsed <= c.swing_s + 2 * c.touchdown_grace_s
+            if landed or (late and not hovering):
                 self._touch_down(tick)
         elif self.phase is Phase.WAITING:
             xi, _ = self._capture_point(tick.q, tick.v)
@@ -532,13 +598,6 @@ class StepFallback:
         box = self.controller.com_task.support_box
         return bool(np.all(xi >= box[0] + margin_m) and np.all(xi <= box[1] - margin_m))
 
-    def _sole_height_m(self, q: np.ndarray, sole: str) -> float:
-        """Height [m] of ``sole`` above the support's ground at configuration q."""
-        model = self.controller.model
-        pin.forwardKinematics(model, self._data, q)
-        placement = pin.updateFramePlacement(model, self._data, self._contacts[sole].frame_id)
-        return float(placement.translation[2]) - float(self.controller.com_task.ground_z_m)
-
     def command(self, tick: Tick) -> np.ndarray:
         if self.engaged_s is None or self._alarm is None:
             raise InvalidConfigError("the step fallback commands only once engaged", "engage")
@@ -550,7 +609,12 @@ class StepFallback:
             crouch.engage(tick, self._alarm)
         if crouch is not None and self.phase is Phase.CROUCH:
             return crouch.command(tick)
-        self._update_phase(tick)
+        if np.isfinite(tick.state().sole_wrenches[:, 2]).all():
+            self._update_phase(tick)
+        else:
+            # A NaN sole force read as unloaded stepped a standing robot; no phase, contact or
+            # plan changes on a tick whose loads are unknown, the last references held.
+            self.unknown_load_ticks += 1
         return self.guard.command(tick.q, tick.v)
 
     def _lost(self, q: np.ndarray) -> bool:

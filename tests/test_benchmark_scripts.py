@@ -10,7 +10,9 @@ from pathlib import Path
 import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-SCRIPTS = sorted(p.name for p in BENCHMARKS.glob("*.py") if p.name not in ("checkout_run.py", "script_errors.py"))
+SCRIPTS = sorted(
+    p.name for p in BENCHMARKS.glob("*.py") if p.name not in ("checkout_run.py", "script_errors.py", "study_runs.py")
+)
 
 _HELP_ALL = """
 import contextlib, io, runpy, sys
@@ -57,3 +59,33 @@ def test_a_runs_file_with_a_bad_line_is_refused_by_its_line(tmp_path: Path) -> N
             [sys.executable, "step_capture_region.py", str(path)], cwd=BENCHMARKS, capture_output=True, text=True
         )
         assert done.returncode == 2 and text in done.stderr and "Traceback" not in done.stderr
+
+
+def test_two_studies_of_one_draw_are_compared_push_by_push(tmp_path: Path) -> None:
+    """compare_runs pairs the runs by push: an outcome that changed is listed, the counts are the
+    files' own, and files of different draws are refused by name."""
+    import json
+
+    def run(seed: int, would_fall: bool, recovered: bool, fall_s: float | None) -> dict[str, object]:
+        return {
+            "robot": "g1", "fault": "abrupt", "force_n": 200.0 + seed, "direction_deg": 90.0, "body": "torso_link",
+            "seed": seed, "severity": 1.5 if would_fall else 0.5, "fallback": "step", "would_fall": would_fall,
+            "recovered": recovered, "fell": not recovered, "fall_s": fall_s, "impact_torso_speed_mps": None,
+            "engaged_s": 1.5, "joint_limit_excess_rad": 0.0,
+        }  # fmt: skip
+
+    before, after, other = (tmp_path / f"{n}.jsonl" for n in ("before", "after", "other"))
+    before.write_text("\n".join(json.dumps(r) for r in (run(1, True, True, None), run(2, True, False, 2.5))))
+    after.write_text("\n".join(json.dumps(r) for r in (run(1, True, False, 2.9), run(2, True, False, 2.5))))
+    other.write_text(json.dumps(run(3, True, True, None)))
+    done = subprocess.run(
+        [sys.executable, "compare_runs.py", str(before), str(after)], cwd=BENCHMARKS, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert "before step: recovered 1 of 2" in done.stdout and "after  step: recovered 0 of 2" in done.stdout
+    assert "the same outcome in 1 of 2 runs, 1 of them with the same figures" in done.stdout
+    assert "201.0 N at 90.0 deg (1.50x, would fall, seed 1): recovered -> fell" in done.stdout
+    done = subprocess.run(
+        [sys.executable, "compare_runs.py", str(before), str(other)], cwd=BENCHMARKS, capture_output=True, text=True
+    )
+    assert done.returncode == 2 and "error (runs): the files are not of the same draw" in done.stderr

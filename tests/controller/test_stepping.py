@@ -392,3 +392,119 @@ def test_a_capture_point_outside_after_touchdown_steps_at_once_with_prompt_step(
     assert first_swing_s(0.03, 0.0) is None  # inside: it settles and stands
     with pytest.raises(InvalidConfigError, match="prompt_step_s"):
         replace(STEP_CONFIGS["talos"], prompt_step_s=settle + 0.01)
+
+
+def _step_tick(step: object, time_s: float, q: np.ndarray, v: np.ndarray, loads: tuple[float, float]) -> object:
+    """A tick of ``step``'s robot at (q, v) whose soles (left, right) carry ``loads`` [N]."""
+    from controller.plugins import Tick
+    from models.state import RobotState
+
+    nj = step.controller.nj  # type: ignore[attr-defined]
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = loads
+    state = RobotState(time_s, q, v, wrenches, np.zeros(nj))
+    return Tick(time_s, q, v, np.zeros(nj), lambda: state)
+
+
+def _left_sole_lifted(step: object) -> np.ndarray:
+    """The standing posture with the left knee bent: its sole 9 cm off the floor."""
+    model = step.controller.model  # type: ignore[attr-defined]
+    q = step.controller.q_ref.copy()  # type: ignore[attr-defined]
+    for joint, delta in (("leg_left_4_joint", 0.5), ("leg_left_3_joint", -0.25), ("leg_left_5_joint", -0.25)):
+        q[model.joints[model.getJointId(joint)].idx_q] += delta
+    return q
+
+
+def test_a_sole_lifted_on_engagement_steps_at_once_and_aims_at_the_floor() -> None:
+    """Engaged with the left sole 9 cm up and unloaded (the loop's QP had released it), the step
+    made it a contact again (the QP asked it for 417 N while it measured 0) and, once it stepped,
+    aimed its swing at the soles' mean height, 4 cm over the floor; at the grace's end it became
+    a contact in the air. Now it steps at once, aims just under the floor, and is no contact
+    while it hangs in the air."""
+    from controller.plugins import Alarm
+    from controller.step_fallback import GRACE_CLEARANCE_M, Phase, StepFallback
+
+    step = StepFallback(TALOS)
+    weight = step._weight_n
+    q = _left_sole_lifted(step)
+    v = np.zeros(step.controller.nv)
+    v[1] = 1.0  # the capture point moving left
+    floor = step.controller.lowest_corner_z("right_sole_link", q)
+    assert step.controller.sole_clearance_m("left_sole_link", q) > 0.08
+    step.engage(_step_tick(step, 1.0, q, v, (0.0, weight)), Alarm(1.0, "test", "critical fault", {}))
+    assert step.phase is Phase.SWING and step.steps[-1].swing == "left_sole_link"
+    assert [c.name for c in step.controller.formulation.contacts] == ["right_sole_link"]
+    _, trajectory, _ = step._swing
+    assert -0.01 < float(trajectory.end[2]) - floor < 0.0  # under the floor, by its 5 mm
+    c = step.config
+    t = 1.0
+    while t < 1.0 + c.swing_s + 2 * c.touchdown_grace_s - 0.004:  # the sole never comes down
+        t += 0.002
+        step.command(_step_tick(step, t, q, v, (0.0, weight)))
+        assert step.phase is Phase.SWING, t
+    for _ in range(4):
+        t += 0.002
+        step.command(_step_tick(step, t, q, v, (0.0, weight)))
+    assert step.phase is Phase.LANDED  # two graces at most
+    assert step.controller.sole_clearance_m("left_sole_link", q) > GRACE_CLEARANCE_M
+
+
+def test_an_unknown_sole_force_changes_no_phase() -> None:
+    """A NaN left sole force read as unloaded: standing after a step, the robot stepped under it
+    after settle_s; held, it stands, counted."""
+    from controller.plugins import Alarm
+    from controller.step_fallback import Phase, StepFallback
+
+    step = StepFallback(TALOS)
+    weight = step._weight_n
+    q, v = step.controller.q_ref.copy(), np.zeros(step.controller.nv)
+    step.engage(_step_tick(step, 1.0, q, v, (weight / 2, weight / 2)), Alarm(1.0, "test", "critical fault", {}))
+    step.phase = Phase.STANDING
+    step.steps = [plan_step((LEFT, RIGHT), np.array([0.15, 0.0]), 3.3, 0.2, LIMITS)]
+    for k in range(1, 121):
+        step.command(_step_tick(step, 1.0 + 0.002 * k, q, v, (float("nan"), weight)))
+    assert step.phase is Phase.STANDING and step.unknown_load_ticks == 120
+
+
+def test_a_replanned_step_records_the_orientation_its_sole_is_commanded_to() -> None:
+    """The replans followed the base's heading in the plan while the swing task kept the
+    lift-off yaw: ``steps[-1]`` described a landing the controller was not commanding."""
+    from controller.plugins import Alarm
+    from controller.step_fallback import Phase, StepFallback
+
+    step = StepFallback(TALOS)
+    weight = step._weight_n
+    q, v = step.controller.q_ref.copy(), np.zeros(step.controller.nv)
+    v[0] = 1.0
+    step.engage(_step_tick(step, 1.0, q, v, (weight / 2, weight / 2)), Alarm(1.0, "test", "critical fault", {}))
+    t = 1.0
+    while step.phase is not Phase.SWING:
+        t += 0.002
+        step.command(_step_tick(step, t, q, v, (weight / 2, weight / 2)))
+    turned = q.copy()
+    turned[3:7] = pin.Quaternion(pin.utils.rpyToMatrix(0.0, 0.0, 0.35)).coeffs()  # the base yawed 20 deg
+    for _ in range(5):
+        t += 0.002
+        step.command(_step_tick(step, t, turned, v, (0.0, weight)))
+    task = step._swing_tasks[step.steps[-1].swing]
+    yaw = float(np.arctan2(task.rotation_ref[1, 0], task.rotation_ref[0, 0]))
+    assert step.steps[-1].yaw_rad == pytest.approx(yaw, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"touchdown_fraction": 0.5}, "touchdown_fraction"),
+        ({"touchdown_fraction": 0.6}, "touchdown_fraction"),
+        ({"replan_fraction": 0.6, "swing_horizontal_fraction": 0.5}, "replan_fraction"),
+    ],
+)
+def test_step_configs_that_defeat_their_purpose_are_refused(change: dict[str, float], field: str) -> None:
+    """At touchdown_fraction 0.5 both soles of a balanced stance read unloaded (the robot stepped
+    after every landing to max_steps); a replan after the sole's horizontal motion ended jumped
+    its reference with no velocity."""
+    from controller.step_fallback import StepConfig
+
+    with pytest.raises(InvalidConfigError) as refused:
+        StepConfig(**change)  # type: ignore[arg-type]
+    assert refused.value.field == field
