@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.errors import InvalidConfigError
+from robots.numbers import is_number
 
 
 @dataclass(frozen=True)
@@ -37,9 +38,11 @@ class StepLimits:
     max_width_m: float
 
     def __post_init__(self) -> None:
-        if not (self.max_forward_m > 0 and self.max_backward_m > 0):
-            raise InvalidConfigError("max_forward_m and max_backward_m must be positive", "max_forward_m")
-        if not 0 < self.min_width_m < self.max_width_m:
+        for name in ("max_forward_m", "max_backward_m", "min_width_m", "max_width_m"):
+            value = getattr(self, name)  # an infinite reach planned landings no leg reaches
+            if not (is_number(value) and math.isfinite(value) and value > 0):
+                raise InvalidConfigError(f"{name} must be a positive finite number [m], got {value!r}", name)
+        if not self.min_width_m < self.max_width_m:
             raise InvalidConfigError("need 0 < min_width_m < max_width_m", "min_width_m")
 
 

@@ -64,7 +64,13 @@ def standing_configuration(spec: RobotSpec, model: pin.Model | None = None) -> n
     for joint, angle in spec.posture:
         if not model.existJointName(joint):
             raise InvalidConfigError(f"posture names unknown joint {joint!r}", "posture")
-        q[model.joints[model.getJointId(joint)].idx_q] = angle
+        index = model.joints[model.getJointId(joint)].idx_q
+        low, high = float(model.lowerPositionLimit[index]), float(model.upperPositionLimit[index])
+        if not low <= angle <= high:  # 50 rad was taken
+            raise InvalidConfigError(
+                f"posture puts {joint} at {angle:g} rad, outside its URDF range [{low:g}, {high:g}]", "posture"
+            )
+        q[index] = angle
     q[3:7] = (0.0, 0.0, 0.0, 1.0)
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)

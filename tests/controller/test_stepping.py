@@ -508,3 +508,11 @@ def test_step_configs_that_defeat_their_purpose_are_refused(change: dict[str, fl
     with pytest.raises(InvalidConfigError) as refused:
         StepConfig(**change)  # type: ignore[arg-type]
     assert refused.value.field == field
+
+
+def test_step_limits_refuse_an_infinite_or_nan_reach_by_name() -> None:
+    for field, value in (("max_width_m", float("inf")), ("max_forward_m", float("nan")), ("min_width_m", -0.1)):
+        arguments = {"max_forward_m": 0.45, "max_backward_m": 0.35, "min_width_m": 0.17, "max_width_m": 0.50}
+        with pytest.raises(InvalidConfigError) as refused:
+            StepLimits(**{**arguments, field: value})
+        assert refused.value.field == field

@@ -153,3 +153,13 @@ def test_a_sole_on_another_joint_than_its_parent_link_is_refused() -> None:
     with pytest.raises(InvalidConfigError, match="leg_left_6_joint") as refused:
         build_scene(dataclasses.replace(TALOS, name="talos-moved-sole", soles=soles))
     assert refused.value.field == "soles"
+
+
+def test_a_posture_angle_outside_its_joints_range_is_refused() -> None:
+    from robots import G1
+    from robots.errors import InvalidConfigError
+
+    spec = dataclasses.replace(G1, name="g1-wound-knee", posture=(("left_knee_joint", 50.0),))
+    with pytest.raises(InvalidConfigError, match="left_knee_joint at 50 rad, outside its URDF range") as refused:
+        standing_configuration(spec)
+    assert refused.value.field == "posture"
