@@ -269,7 +269,11 @@ class StateEstimator:
                 f"time_s {time_s:.6f} s is before the last fused reading's {self._time_s:.6f} s", "time_s"
             )
         self._behind.clear()
-        self._start_s += time_s - self._time_s  # the levelling window does not start again
+        # Neither the levelling window nor a run of refused odometry starts again (set back by
+        # 10 s during such a run, the resync waited the 10 s out: the base 0.65 m away).
+        self._start_s += time_s - self._time_s
+        if self._refused_since_s is not None:
+            self._refused_since_s += time_s - self._time_s
         self._time_s = time_s
         self.clock_resyncs += 1
 

@@ -157,10 +157,13 @@ def assert_never_fired(report: TriggerReport) -> None:
     """The fallback must not take over (a safe push, or a nominal stand)."""
     if report.fired:
         s = report.scenario
+        if report.without.undecided:
+            without = "whose outcome without it is undecided (the run ended while the robot went down)"
+        else:
+            without = f"which the robot {'survives' if report.fall_time_s is None else 'does not survive'} without it"
         raise AssertionError(
             f"the fallback fired at {report.fired_at_s:.3f} s on the {s.fault} push of {s.force_n:.0f} N on "
-            f"{s.robot}, which the robot {'survives' if report.fall_time_s is None else 'does not survive'} "
-            "without it"
+            f"{s.robot}, {without}"
         )
 
 

@@ -148,9 +148,15 @@ def com_horizontal_speed_mps(loop: ControlLoop) -> float:
 def going_down(loop: ControlLoop) -> bool:
     """Whether the CoM is low (under DOWN_FRACTION of its start), sinking (over SINKING_MPS) or
     still moving in the ground plane (over MOVING_MPS)."""
+    heights = loop.record.com_height_m
+    return heights[-1] < DOWN_FRACTION * heights[0] or still_moving(loop)
+
+
+def still_moving(loop: ControlLoop) -> bool:
+    """Whether the CoM is sinking (over SINKING_MPS over the last 20 ms) or moving in the ground
+    plane (over MOVING_MPS): :func:`going_down` without its height rule, which a robot standing
+    still but low (crouched, or squatting to recover) meets however long it waits."""
     heights, times = loop.record.com_height_m, loop.record.time_s
-    if heights[-1] < DOWN_FRACTION * heights[0]:
-        return True
     back = next((k for k in range(len(times) - 1, -1, -1) if times[-1] - times[k] >= 0.02), 0)
     span = times[-1] - times[back]
     if span > 0 and (heights[back] - heights[-1]) / span > SINKING_MPS:

@@ -39,6 +39,7 @@ class PushResult:
     solver_failures: int
     plugin_errors: int
     simulated_s: float
+    extended: bool = False  # run on past its settling time because the robot was going down
 
 
 def incipient_slope_nps(spec: RobotSpec) -> float:
@@ -118,5 +119,6 @@ def simulate_push(
         solver_failures=loop.counters.solver_failures,
         plugin_errors=sum(loop.counters.plugin_errors.values()),
         simulated_s=float(loop.data.time),
+        extended=run.extended,
     )
     return result, loop

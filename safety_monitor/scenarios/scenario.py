@@ -38,7 +38,7 @@ from robots.spec import RobotSpec
 from safety_monitor.data.calibration import threshold_n
 from safety_monitor.data.faults import Push
 from safety_monitor.data.protocol import FAULT_TYPES
-from safety_monitor.data.runner import body_id, going_down
+from safety_monitor.data.runner import body_id, still_moving
 from safety_monitor.data.states import check_state
 from safety_monitor.runtime.capture_point_reflex import CapturePointReflex
 from safety_monitor.runtime.monitor import FallMonitor, MonitorConfig
@@ -197,9 +197,9 @@ class ScenarioResult:
     fallback_errors: int = 0
     fallback_error: str | None = None
     fallback_ticks: int = 0
-    # The run ended at its duration_s with the robot still going down (low, sinking or moving):
-    # no outcome, so neither fell nor recovered; a longer duration_s decides it. A run without
-    # duration_s is extended while the robot goes down, as the data sets' runs are.
+    # The run ended at its duration_s, or at the end of the runner's one extension, with the
+    # robot still sinking or moving: no outcome, so neither fell nor recovered (a longer
+    # duration_s decides it). Standing still, even low, is decided.
     undecided: bool = False
     # On the estimate: its RMS errors against the simulator over the run (None on the true state).
     base_orientation_error_rms_rad: float | None = None
@@ -434,7 +434,9 @@ def _run(
     heights = loop.record.com_height_m
     fall = result.fall_time_s
     lead_start = alarm.time_s if alarm is not None else trigger.time_s if trigger is not None else None
-    undecided = duration is not None and not result.fell and going_down(loop)
+    # Cut at duration_s, or run on past its settling time (the runner extends a run once), and
+    # still sinking or moving: no outcome. A robot standing still but low is decided.
+    undecided = (duration is not None or result.extended) and not result.fell and still_moving(loop)
     standing = contact.time_s is None and heights[-1] >= STANDING_HEIGHT_FRACTION * heights[0]
     return ScenarioResult(
         robot=spec.name,

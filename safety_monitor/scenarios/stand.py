@@ -93,7 +93,9 @@ def stand(
     return StandSummary(
         robot=spec.name,
         mass_kg=recorder.body.mass_kg,
-        duration_s=result.simulated_s,  # the runner ends a run after_fall_s after a fall
+        # The runner ends a run after_fall_s after a fall (the summed 1 ms steps of a full run
+        # are the duration asked for, to rounding: that is printed then).
+        duration_s=result.simulated_s if result.fell else duration_s,
         push_force_n=push_force_n,
         push_time_s=push_time_s,
         fell=result.fell,

@@ -141,9 +141,12 @@ def test_a_sole_that_moves_while_loaded_is_left_out_and_counted() -> None:
     assert np.linalg.norm(state.v[:3]) < 0.02  # the right sole says: still
 
 
-def _after_an_accelerometer_spike(config: StateEstimatorConfig) -> tuple[StateEstimator, list[RobotState]]:
+def _after_an_accelerometer_spike(
+    config: StateEstimatorConfig, clock_back_s: float = 0.0
+) -> tuple[StateEstimator, list[RobotState]]:
     """A Talos at rest, both soles loaded, whose accelerometer reads 80 m/s^2 forward for 3 ticks
-    (6 ms) at 0.2 s; the estimates at 0.3 s and 2.0 s."""
+    (6 ms) at 0.2 s, its clock set back ``clock_back_s`` at 0.22 s; the estimates at 0.3 s and
+    2.0 s of the run."""
     estimator = StateEstimator(TALOS, config)
     q0 = standing_configuration(TALOS)
     wrenches = np.zeros((2, 6))
@@ -151,7 +154,7 @@ def _after_an_accelerometer_spike(config: StateEstimatorConfig) -> tuple[StateEs
     estimator.reset(q0[:3])
     states = []
     for k in range(1001):
-        readings = _at_rest(0.002 * k, q0[7:], wrenches)
+        readings = _at_rest(0.002 * k - (clock_back_s if k >= 110 else 0.0), q0[7:], wrenches)
         if k in (100, 101, 102):
             readings = dataclasses.replace(readings, imu_specific_force_mps2=np.array([80.0, 0.0, 9.81]))
         state = estimator.update(readings)
@@ -170,6 +173,11 @@ def test_the_velocity_comes_back_from_the_soles_after_an_accelerometer_spike() -
     assert np.linalg.norm(soon.v[:3]) < 0.01
     assert np.linalg.norm(late.v[:3]) < 0.005
     assert np.linalg.norm(late.q[:3] - q0[:3]) < 0.04  # the 0.05 s before the resync: 2.5 cm
+    # The clock set back during the refusals (three readings in a row make it the new clock):
+    # the resync counts the run of refusals in the new clock, not 10 s more.
+    reset, (_, settled) = _after_an_accelerometer_spike(StateEstimatorConfig(), clock_back_s=10.0)
+    assert reset.clock_resyncs == 1 and reset.odometry_resyncs == 1
+    assert np.linalg.norm(settled.q[:3] - q0[:3]) < 0.04
     never, (_, stale) = _after_an_accelerometer_spike(StateEstimatorConfig(odometry_resync_s=math.inf))
     assert never.odometry_resyncs == 0
     assert np.linalg.norm(stale.v[:3]) > 0.3

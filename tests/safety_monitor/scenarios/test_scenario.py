@@ -44,3 +44,32 @@ def test_a_run_that_ends_standing_still_at_its_duration_is_decided() -> None:
     scenario = push_scenario("talos", "abrupt", 0.5, seed=3)
     result = run_scenario(replace(scenario, duration_s=scenario.pushes(spec)[-1].end_s + 2.5), model=None)
     assert not result.undecided and result.recovered and not result.fell
+
+
+def test_a_robot_standing_still_but_low_is_decided() -> None:
+    """The runner extends a run whose CoM is under 95 % of its start (going down), but a run of
+    fixed duration that ends crouched or squatting and still would be undecided however long it
+    ran: its outcome reads the motion alone (still_moving)."""
+    from types import SimpleNamespace
+
+    import mujoco
+
+    from models.mujoco_adapter import MujocoStateReader
+    from robots.pinocchio_model import standing_configuration
+    from robots.scene import build_scene
+    from safety_monitor.data.runner import going_down, still_moving
+
+    spec = load_spec("talos")
+    scene = build_scene(spec)
+    data = scene.make_data()
+    MujocoStateReader(scene).write_configuration(data, standing_configuration(spec))
+    mujoco.mj_forward(scene.model, data)
+    times = [0.001 * k for k in range(100)]
+    for heights, down, moving in (
+        ([0.88] * 50 + [0.82] * 50, True, False),  # low and still
+        ([0.88] * 100, False, False),
+        ([0.88] * 80 + [0.88 - 0.0003 * k for k in range(1, 21)], True, True),  # sinking at 0.3 m/s
+    ):
+        loop = SimpleNamespace(scene=scene, data=data, record=SimpleNamespace(com_height_m=heights, time_s=times))
+        assert going_down(loop) is down
+        assert still_moving(loop) is moving
