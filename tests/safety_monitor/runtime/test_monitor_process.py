@@ -60,7 +60,10 @@ def test_real_time_verdicts_are_the_in_thread_monitors_polled_or_woken(poll_s: f
         worker._post = recording  # type: ignore[method-assign]
         simulate_push(TALOS, PUSH, plugins=(worker,))
         assert worker.alarm is not None and not worker.degraded
-        assert worker.inferences == worker.samples == len(posted) and worker.max_verdict_age_s < worker.timeout_s
+        # One verdict answers every sample the worker has read by then: on a loaded host (a CI
+        # run beside two simulations) it read 58 samples in 54 verdicts. All are posted.
+        assert worker.samples == len(posted) and 0 < worker.inferences <= worker.samples
+        assert worker.max_verdict_age_s < worker.timeout_s
     replay = FallMonitor(SHIPPED, TALOS)
     for time_s, state in posted:
         replay.update(state, time_s)
