@@ -526,10 +526,12 @@ class StepFallback:
             task = self._swing_tasks[plan.swing]
             task.position_ref, task.velocity_ref, task.acceleration_ref = trajectory.at(elapsed)
             load = float(tick.state().sole_wrenches[self._order.index(plan.swing), 2])
-            # Its lowest corner over the stance sole's: the frame's height over the soles' mean
-            # counted a tilted stance sole's rise as the swing sole's descent.
-            clearance = self.controller.sole_clearance_m(plan.swing, tick.q)
-            low = elapsed >= c.swing_s and clearance < LANDED_CLEARANCE_M
+            # Its lowest corner over the stance sole's (the frame's height over the soles' mean
+            # counted a tilted stance sole's rise as the swing sole's descent), read only once the
+            # swing's time is up: it costs a forward kinematics pass.
+            ended = elapsed >= c.swing_s
+            clearance = self.controller.sole_clearance_m(plan.swing, tick.q) if ended else math.inf
+            low = ended and clearance < LANDED_CLEARANCE_M
             landed = elapsed > 0.5 * c.swing_s and (load > self._touchdown_n or low)
             late = elapsed > c.swing_s + c.touchdown_grace_s
             # At the grace's end a sole still in the air is not made a contact (the QP asked 417 N
