@@ -1,5 +1,7 @@
 """A whole-body QP commanding a fallback, guarded: a fallen robot's failed solves back off, and a
-failed solve gives gravity compensation plus joint damping (counted in ``failures``)."""
+failed solve gives gravity compensation plus joint damping (counted in ``failures``). A solve that
+raises (a singular matrix, a solver's own error) is a failed one: counted, backed off and
+answered with the safe command, as the loop answers its own controller's."""
 
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ class GuardedQP:
         self._safe = PosturePD(model, np.zeros(model.nq), 0.0, SAFE_DAMPING_NMS)
         self.backoff = FailureBackoff(backoff_ticks)
         self.failures = 0
+        self.last_error: str | None = None  # the last raising solve's exception, for the report
 
     def com_height_m(self, q: np.ndarray) -> float:
         """The CoM's height [m] at configuration q."""
@@ -41,9 +44,14 @@ class GuardedQP:
         """The QP's torques for (q, v), or the safe command when it fails or backs off."""
         if self.backoff.skip(lambda: self.com_height_m(q)):
             return self._safe.torques(q, v)
-        out = self.controller.compute(q, v)
-        self.backoff.record(out.solved)
-        if not out.solved:
+        try:
+            out = self.controller.compute(q, v)
+            solved, tau = out.solved, out.tau
+        except Exception as exc:  # a fallback's solve must not take the fallback down with it
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            solved, tau = False, None
+        self.backoff.record(solved)
+        if not solved or tau is None:
             self.failures += 1
             return self._safe.torques(q, v)
-        return out.tau
+        return tau

@@ -122,6 +122,9 @@ class OsqpBackend:
         finite = result.x is not None and bool(np.isfinite(result.x).all())
         if not finite:  # a NaN iterate would seed every later solve
             self.cold_start()
+        # "solved inaccurate" is OSQP's optimality test met at ten times eps at the iteration
+        # limit (its documented status values): 1e-3 absolute plus 1e-3 of the rows' size (half a
+        # newton on a 500 N contact force), well inside a torque command's own error.
         solved = status in ("solved", "solved inaccurate") and finite
         return QPResult(np.array(result.x) if solved else None, status, int(result.info.iter))
 

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robots.errors import InvalidStateError
+
 
 def hull_vertices(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
     """Convex hull of 2D points given as float pairs, counter-clockwise, without repeated end point.
@@ -35,8 +37,14 @@ def hull_vertices(points: list[tuple[float, float]]) -> list[tuple[float, float]
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Convex hull of 2D points (n, 2), counter-clockwise, without repeated end point (see
-    :func:`hull_vertices`)."""
-    pts = list(map(tuple, np.asarray(points, dtype=float).reshape(-1, 2).tolist()))
+    :func:`hull_vertices`). A point that is not finite is refused (:class:`~robots.errors.InvalidStateError`
+    naming ``points``): the sort would drop a NaN corner and hand back a hull without it."""
+    array = np.asarray(points, dtype=float)
+    if array.size % 2:
+        raise InvalidStateError(f"points must be (x, y) pairs, got shape {array.shape}", "points")
+    if not np.isfinite(array).all():
+        raise InvalidStateError("points: a corner is not finite (NaN or infinite)", "points")
+    pts = list(map(tuple, array.reshape(-1, 2).tolist()))
     return np.array(hull_vertices(pts), dtype=float).reshape(-1, 2)
 
 

@@ -108,3 +108,37 @@ def test_recover_fallback_backs_off_only_once_the_com_is_down() -> None:
         fallback.command(_tick(lying, nv, 120 + k))
     assert backend.calls == 120 + 2  # streak 120 -> 220: solves at streaks 150 and 200 only
     assert fallback.backoff.streak == 220
+
+
+class RaisingBackend:
+    name = "raising"
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def solve(self, H, g, A, l, u) -> QPResult:  # type: ignore[no-untyped-def]
+        self.calls += 1
+        raise np.linalg.LinAlgError("singular matrix")
+
+
+def test_a_raising_solve_is_a_failed_one_counted_and_backed_off() -> None:
+    import pinocchio as pin
+
+    fallback = RecoverFallback(TALOS)
+    controller = fallback.controller
+    nv = controller.nv
+    q_stand = controller.q_ref.copy()
+    com_m = float(pin.centerOfMass(controller.model, controller.model.createData(), q_stand)[2])
+    fallback.engage(_tick(q_stand, nv, 0), Alarm(0.0, "test", "test"))
+    backend = RaisingBackend()
+    controller.backend = backend
+    expected = fallback.guard._safe.torques(q_stand, np.zeros(nv))
+    tau = fallback.command(_tick(q_stand, nv, 1))  # the safe command, not an exception into the loop
+    np.testing.assert_array_equal(tau, expected)
+    assert fallback.failures == 1 and fallback.guard.last_error == "LinAlgError: singular matrix"
+    lying = q_stand.copy()
+    lying[2] -= 0.51 * com_m
+    for k in range(99):
+        assert np.isfinite(fallback.command(_tick(lying, nv, 2 + k))).all()
+    # The raising solves made the streak: 50 in a row, then one solve in 50 (at streak 50 only).
+    assert fallback.backoff.streak == 100 and backend.calls == 51 and fallback.failures == 51

@@ -11,6 +11,7 @@ from models.support_polygon import (
     polygon_edges,
     signed_distance_to_edges,
 )
+from robots.errors import InvalidStateError
 
 
 def test_hull_drops_interior_points_and_is_counter_clockwise() -> None:
@@ -99,3 +100,20 @@ def test_area_and_centroid_of_a_triangle_and_of_degenerate_polygons() -> None:
     assert triangle.centroid == pytest.approx([1 / 3, 1 / 3])
     segment = SupportPolygon.from_points(np.array([[0.0, 0.0], [1.0, 0.0]]))
     assert segment.area_m2 == 0.0 and segment.centroid == pytest.approx([0.5, 0.0])
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_corner_that_is_not_finite_is_refused_not_dropped(bad: float) -> None:
+    # A NaN sorted with the others was dropped: the hull of the four finite corners came back.
+    points = np.array([[0.0, 0.0], [1.0, 0.0], [bad, 1.0], [0.0, 1.0], [1.0, 1.0]])
+    with pytest.raises(InvalidStateError) as err:
+        convex_hull(points)
+    assert err.value.field == "points"
+    with pytest.raises(InvalidStateError):
+        SupportPolygon.from_points(points)
+
+
+def test_points_that_are_not_pairs_are_refused() -> None:
+    with pytest.raises(InvalidStateError, match="pairs") as err:
+        convex_hull(np.zeros(5))
+    assert err.value.field == "points"
