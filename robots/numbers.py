@@ -3,6 +3,7 @@ never a bool (True would read as 1). One definition for every check that refuses
 
 from __future__ import annotations
 
+import math
 from typing import TypeGuard
 
 import numpy as np
@@ -17,3 +18,15 @@ def is_number(value: object) -> TypeGuard[int | float | np.integer | np.floating
 def is_integer(value: object) -> TypeGuard[int | np.integer]:
     """Whether ``value`` is a whole number: an int or a NumPy integer scalar, not a bool."""
     return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+
+def finite_float(value: object) -> float | None:
+    """``value`` as a finite float, or None when it is no number (:func:`is_number`), not finite,
+    or an integer past a float's range (``math.isfinite(10**400)`` raises ``OverflowError``)."""
+    if not is_number(value):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None

@@ -40,7 +40,7 @@ from controller.plugins import Tick
 from models.feature_extractor import FeatureExtractor
 from models.plausibility import PlausibilityConfig, StateBounds, quaternion_problem, state_arrays_problem
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 from robots.spec import RobotSpec
 
 REFLEX_REASON = "capture point outside the support polygon"
@@ -64,11 +64,13 @@ class CapturePointReflex:
         gate's bounds (the fall monitor's ``MonitorConfig.plausibility``; the defaults by default)."""
         if plausibility is not None and not isinstance(plausibility, PlausibilityConfig):
             raise InvalidConfigError("plausibility must be a PlausibilityConfig", "plausibility")
+        checked = []
         for name, value in (("margin_m", margin_m), ("period_s", period_s)):
-            number = is_number(value)
-            if not (number and math.isfinite(value) and value >= 0):
-                raise InvalidConfigError(f"{name} must be finite and >= 0", name)
-        self.margin_m, self.period_s = float(margin_m), float(period_s)
+            number = finite_float(value)
+            if number is None or number < 0:
+                raise InvalidConfigError(f"{name} must be finite and >= 0, got {value!r:.40}", name)
+            checked.append(number)
+        self.margin_m, self.period_s = checked
         self.spec = spec  # the loop refuses it on another robot's scene
         self._extractor = FeatureExtractor(spec)
         self._nq, self._nv = int(self._extractor.model.nq), int(self._extractor.model.nv)
@@ -83,17 +85,23 @@ class CapturePointReflex:
         self.margin: float | None = None
         self.armed = False  # both soles loaded once
         self._next_s = -math.inf
+        self.last_reason = None
 
     def on_tick(self, tick: Tick) -> None:
         if self.alarm_time_s is not None:
             return
-        if tick.time_s + 1e-9 < self._next_s:
-            if tick.time_s + 1e-9 >= self._next_s - self.period_s:
+        time_s = finite_float(tick.time_s)
+        if time_s is None:  # NaN, infinite, no number: no look, no alarm stamped with it
+            self.degraded["bad field time_s"] += 1
+            self.last_reason = f"bad field time_s: {tick.time_s!r:.40}, not a finite number"
+            return
+        if time_s + 1e-9 < self._next_s:
+            if time_s + 1e-9 >= self._next_s - self.period_s:
                 return  # between two looks
             # Before the last look: the clock was set back. Counted, and looked at from here on
             # (it waited, blind, for the clock to pass the old time).
             self.degraded["clock set back"] += 1
-        self._next_s = tick.time_s + self.period_s
+        self._next_s = time_s + self.period_s
         try:
             state = tick.state()
             q, v, w = state.q, state.v, state.sole_wrenches
@@ -113,5 +121,5 @@ class CapturePointReflex:
         if not self.armed:
             self.armed = bool((wrenches[:, 2] > self._extractor.config.contact_force_n).all())
         if self.armed and margin < -self.margin_m:
-            self.alarm_time_s = tick.time_s
+            self.alarm_time_s = time_s
             tick.raise_alarm(self.name, REFLEX_REASON, capture_point_margin_m=margin)

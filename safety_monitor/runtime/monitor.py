@@ -318,6 +318,12 @@ class FallMonitor(MonitorFrontEnd):
             self.status = self._settled()
         return self.status
 
+    def status_between_samples(self) -> MonitorStatus:
+        """The status this monitor reports from now until its next sample: DEGRADED while an
+        internal error latches (every input is refused until :meth:`reset`) or while the last
+        sample's features or classification failed; else ALARM, WARMING_UP or OK."""
+        return MonitorStatus.DEGRADED if self._internal_error is not None else self._settled()
+
     def _settled(self) -> MonitorStatus:
         """The status between samples: DEGRADED while the last sample's features or its window's
         classification failed (OK says a window was classified and safe, not that one was tried)."""

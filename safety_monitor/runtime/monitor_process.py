@@ -62,7 +62,7 @@ from controller.plugins import Tick
 from models.plausibility import state_arrays_problem
 from models.state import RobotState
 from robots.errors import InvalidConfigError, WorkerStartError
-from robots.numbers import is_number
+from robots.numbers import finite_float, is_number
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
 from safety_monitor.runtime.monitor import FallMonitor, SampleGrid, monitor_threshold
@@ -183,7 +183,7 @@ def _serve(
             for number in range(reported + 1, degraded + 1):  # before the verdict, which publishes them
                 _write_reason(reasons[number % _REASONS], monitor.last_reason or "")
             reported = degraded
-            Verdict(seq, status, monitor.alarm, degraded).write(result)
+            Verdict(seq, status, monitor.alarm, degraded, monitor.status_between_samples()).write(result)
             os.write(done_fd, b"d")
     except (EOFError, OSError, KeyboardInterrupt):
         pass
@@ -245,8 +245,8 @@ class ProcessMonitor(MonitorFrontEnd):
             ("start_timeout_s", start_timeout_s),
             ("worker_poll_s", worker_poll_s),
         ):
-            if not (is_number(value) and math.isfinite(value)):
-                raise InvalidConfigError(f"{name} must be a finite number of seconds, got {value!r}", name)
+            if finite_float(value) is None:  # 10**400 too: math.isfinite would raise OverflowError
+                raise InvalidConfigError(f"{name} must be a finite number of seconds, got {value!r:.40}", name)
         super().__init__(config)
         self.spec = spec  # the loop refuses it on another robot's scene
         # Another robot's model: refused here, not in the worker; the worker loads the same bytes.
@@ -498,12 +498,17 @@ class ProcessMonitor(MonitorFrontEnd):
         self.worker_degraded = count
         if alarm is not None and self.alarm is None:
             self.alarm = alarm
+        current = verdict.seq > self._restart_seq  # a verdict on a window not restarted since
+        if current:
+            # What the good inputs until the next verdict settle to: DEGRADED while the worker's
+            # last sample failed or its monitor latched an internal error, as in the thread.
+            self._settled = verdict.between_samples
         if self.alarm is not None:
             self.status = MonitorStatus.ALARM
         elif verdict.status is MonitorStatus.DEGRADED:
-            self.status = MonitorStatus.DEGRADED  # this tick only, as in the thread: the next settles it
-        elif verdict.seq > self._restart_seq:  # a verdict on a window that has not been restarted since
-            self.status = self._settled = verdict.status
+            self.status = MonitorStatus.DEGRADED
+        elif current:
+            self.status = self._settled
 
     def _answered(self, seq: int, wait_s: float) -> Verdict | None:
         """The worker's verdict on sample ``seq`` or a later one, waiting up to ``wait_s`` if none
@@ -643,9 +648,13 @@ class ProcessMonitor(MonitorFrontEnd):
             if t == last:  # a tick stamped twice: skipped, not bad input
                 self.repeated += 1
             elif self._behind_clock(t, last):
-                # The clock was set back: the verdicts in flight are due in the old clock; the
-                # sampling and the worker's window start again from the next tick.
-                self._drop_in_flight()
+                # The clock was set back: the samples in flight were taken before it and are
+                # still classified (the worker reads them before the restart, as the thread
+                # classifies a pending window), their verdicts due one latency after this tick
+                # in the new clock; the sampling and the worker's window start again from the
+                # next tick. Dropping them raced the worker: whether it had read the last one
+                # decided whether an alarm on it came, even in lockstep.
+                self._in_flight = deque((seq, t) for seq, _ in self._in_flight)
                 self._restart_window()
                 self._last_time_s = t
             return

@@ -138,16 +138,25 @@ class MonitorConfig:
 
 @dataclass(frozen=True)
 class Verdict:
-    """A monitor's answer to sample ``seq``: its status, its latched alarm (if any) and how
-    many inputs it has found unusable so far. Crosses processes as :data:`Verdict.SIZE` floats."""
+    """A monitor's answer to sample ``seq``: its status, its latched alarm (if any), how many
+    inputs it has found unusable so far, and the status it reports between samples until the
+    next (``settled``: DEGRADED while the sample's features failed or an internal error latches,
+    as :meth:`FallMonitor.status_between_samples` says). Crosses processes as
+    :data:`Verdict.SIZE` floats."""
 
     seq: int
     status: MonitorStatus
     alarm: FallAlarm | None
     degraded_count: int
+    settled: MonitorStatus | None = None  # None: the same as status
 
-    SIZE = 8  # seq, status, alarm kind (0 none, 1 fault, 2 degraded, 3 capture point), time, probability, lead,
-    # interval, degraded
+    SIZE = 9  # seq, status, alarm kind (0 none, 1 fault, 2 degraded, 3 capture point), time, probability, lead,
+    # interval, degraded, settled
+
+    @property
+    def between_samples(self) -> MonitorStatus:
+        """The status until the next verdict (``settled``, or ``status`` when not given)."""
+        return self.status if self.settled is None else self.settled
 
     def write(self, block: np.ndarray) -> None:
         """Into ``block`` (SIZE float64s)."""
@@ -165,6 +174,7 @@ class Verdict:
             a.predicted_lead_time_s if a else math.nan,
             INTERVALS.index(a.interval) if a else -1,
             self.degraded_count,
+            _STATUSES.index(self.between_samples),
         )
         block[0] = self.seq
 
@@ -176,7 +186,18 @@ class Verdict:
         if kind:
             reason = {1: FAULT_REASON, 3: CAPTURE_POINT_REASON}.get(kind, "degraded: worker")
             alarm = FallAlarm(float(block[3]), float(block[4]), float(block[5]), INTERVALS[int(block[6])], reason)
-        return cls(int(block[0]), _STATUSES[int(block[1])], alarm, int(block[7]))
+        return cls(int(block[0]), _STATUSES[int(block[1])], alarm, int(block[7]), _STATUSES[int(block[8])])
+
+
+def _stamp_problem(stamp: object) -> str | None:
+    """Why a tick's timestamp cannot be read as a float (None when it can, finite or not)."""
+    if not is_number(stamp):
+        return f"bad field time_s: {type(stamp).__name__}, not a number"
+    try:
+        float(stamp)
+    except OverflowError:
+        return "bad field time_s: past a float's range"
+    return None
 
 
 def check_monitor_arguments(spec: object, config: object) -> None:
@@ -243,7 +264,12 @@ class MonitorFrontEnd:
     def on_tick(self, tick: Tick) -> None:
         """Plugin hook: serve the tick, annotate it with the status, raise a new alarm."""
         had_alarm = self.alarm is not None
-        self._serve_tick(tick)
+        stamp = tick.time_s
+        if type(stamp) is not float and (reason := _stamp_problem(stamp)) is not None:
+            # No number, or an integer past a float's range: every later check would raise.
+            self._degrade(reason, math.nan)
+        else:
+            self._serve_tick(tick)
         tick.annotate("fall_monitor_status", self.status.value)
         if self.alarm is not None and not had_alarm:
             a = self.alarm

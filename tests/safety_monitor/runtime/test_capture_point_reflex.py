@@ -122,7 +122,7 @@ def test_bad_states_are_counted_and_skipped_never_raised() -> None:
 
 
 @pytest.mark.parametrize("field", ["margin_m", "period_s"])
-@pytest.mark.parametrize("value", [-0.01, float("nan"), float("inf"), True])
+@pytest.mark.parametrize("value", [-0.01, float("nan"), float("inf"), True, 10**400])
 def test_a_margin_or_period_that_is_no_number_is_refused(field: str, value: float) -> None:
     with pytest.raises(InvalidConfigError) as err:
         CapturePointReflex(TALOS, **{field: value})
@@ -213,3 +213,40 @@ def test_a_clock_set_back_is_counted_and_looked_at_not_waited_out(period_s: floa
         reflex.on_tick(_tick(state(0.002 * k)))
     assert reflex.degraded["clock set back"] == 1
     assert len(looks) - before == pytest.approx(50 if period_s == 0 else 0.1 / period_s, abs=1)
+
+
+@pytest.mark.parametrize("stamp", [float("nan"), float("inf"), None, "0.5", 10**400])
+def test_a_tick_stamped_with_no_finite_time_is_counted_never_alarmed_on_or_raised(stamp: object) -> None:
+    """A capture point far outside (the CoM at 2 m/s, both soles loaded) on a tick whose time is
+    NaN, infinite or no number: the reflex latched an alarm stamped NaN (or raised on a
+    string); now it counts the tick and alarms on the next one with a time."""
+    from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg, standing_configuration
+
+    model = build_pinocchio_model(TALOS)
+    q = standing_configuration(TALOS, model)
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 0.5 * robot_mass_kg(TALOS) * 9.81
+    fast = np.zeros(model.nv)
+    fast[0] = 2.0
+    state = RobotState(0.1, q, fast, wrenches, np.zeros(model.nv - 6))
+    reflex = CapturePointReflex(TALOS)
+    glitched = Tick(stamp, q, fast, np.zeros(model.nv - 6), lambda: state)  # type: ignore[arg-type]
+    reflex.on_tick(glitched)
+    assert reflex.alarm_time_s is None and not glitched.alarms and reflex.degraded == {"bad field time_s": 1}
+    tick = _tick(state)
+    reflex.on_tick(tick)  # the next tick: no "clock set back" after an infinite stamp
+    assert reflex.alarm_time_s == 0.1 and tick.alarms and reflex.degraded == {"bad field time_s": 1}
+
+
+def test_reset_clears_the_last_reason() -> None:
+    from robots.pinocchio_model import build_pinocchio_model, standing_configuration
+
+    model = build_pinocchio_model(TALOS)
+    q = standing_configuration(TALOS, model)
+    v = np.zeros(model.nv)
+    v[0] = 25.0  # implausible
+    reflex = CapturePointReflex(TALOS)
+    reflex.on_tick(_tick(RobotState(0.0, q, v, np.zeros((2, 6)), np.zeros(model.nv - 6))))
+    assert reflex.last_reason is not None
+    reflex.reset()
+    assert reflex.last_reason is None

@@ -362,6 +362,28 @@ def test_max_gap_is_judged_between_inputs_not_between_samples(recorded_fall: lis
     assert not worker.degraded and not thread.degraded
 
 
+def test_a_clock_set_back_right_after_the_alarms_sample_keeps_the_alarm(recorded_fall: list[RobotState]) -> None:
+    """The clock set back by 0.5 s on the input after the one the in-thread monitor alarms on:
+    both alarm on that sample. The worker is stopped from that sample until the resync, so that
+    it reads the sample after the control thread has taken the new clock: the sample was dropped
+    in flight then (lockstep or not, the alarm came or not as the worker's scheduling went)."""
+    thread = FallMonitor(SHIPPED, TALOS)
+    alarm_input = next(k for k, s in enumerate(recorded_fall) if thread.update(s) is MonitorStatus.ALARM)
+    expected = thread.alarm
+    inputs = [(s.time_s - (0.5 if k > alarm_input else 0.0), s) for k, s in enumerate(recorded_fall)]
+    thread = FallMonitor(SHIPPED, TALOS)
+    _replay(thread, inputs)
+    assert thread.alarm == expected and thread.degraded["clock set back"] == 1
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for k, (time_s, state) in enumerate(inputs):
+            if k == alarm_input:
+                os.kill(worker._process.pid, signal.SIGSTOP)  # type: ignore[arg-type]
+            worker.update(state, time_s)
+            if worker.degraded["clock set back"] and k < alarm_input + 10:
+                os.kill(worker._process.pid, signal.SIGCONT)  # type: ignore[arg-type]
+        assert worker.alarm == expected and worker.degraded == thread.degraded
+
+
 def test_a_pause_under_max_gap_keeps_the_window_and_a_gap_over_it_restarts_it_as_in_thread(
     recorded_fall: list[RobotState],
 ) -> None:
@@ -452,6 +474,7 @@ def test_reset_clears_the_last_reason() -> None:
         ({"timeout_s": 0.001}, "timeout_s"),  # under the latency: every verdict late
         ({"timeout_s": 61.0}, "timeout_s"),
         ({"worker_poll_s": math.inf}, "worker_poll_s"),
+        ({"latency_s": 10**400}, "latency_s"),  # math.isfinite raised OverflowError, no field named
     ],
 )
 def test_the_process_monitors_own_arguments_are_refused_by_name_before_a_worker_starts(
@@ -528,6 +551,58 @@ def test_a_sample_the_worker_refuses_is_degraded_for_one_tick_as_in_thread() -> 
     assert [k for k, s in enumerate(in_thread) if s is degraded] == [400]
     assert [k for k, s in enumerate(in_worker) if s is degraded] == [405]
     assert worker.degraded == thread.degraded == {"implausible v": 1}
+
+
+def test_a_sample_whose_features_fail_keeps_the_status_degraded_until_the_next_sample_as_in_thread() -> None:
+    """A base speed of 10^39 m/s that the plausibility gate lets through (bound 10^300) but
+    float32 cannot hold: in the thread DEGRADED until the next sample (25 ticks); the worker's
+    verdict brought DEGRADED for its own tick only, and OK on the 24 after."""
+    from models.plausibility import PlausibilityConfig
+
+    config = MonitorConfig(plausibility=PlausibilityConfig(base_speed_mps=1e300))
+    edits = {400: ("v", 0, 1e39)}
+    thread = FallMonitor(SHIPPED, TALOS, config)
+    in_thread = [thread.update(_standing_input(k, edits), k * 0.001) for k in range(450)]
+    with ProcessMonitor(SHIPPED, TALOS, config, simulation_lockstep=True) as worker:
+        in_worker = [worker.update(_standing_input(k, edits), k * 0.001) for k in range(450)]
+    degraded = MonitorStatus.DEGRADED
+    assert [k for k, s in enumerate(in_thread) if s is degraded] == list(range(400, 425))
+    assert [k for k, s in enumerate(in_worker) if s is degraded] == list(range(405, 430))  # one latency later
+    assert worker.degraded == thread.degraded == {"bad features": 1}
+
+
+def test_an_internal_error_keeps_the_status_between_samples_degraded() -> None:
+    """What a worker's verdict carries as the status between samples: DEGRADED once the
+    monitor's pipeline has raised (latched until reset), not the window's OK."""
+    monitor = FallMonitor(SHIPPED, TALOS)
+    for k in range(300):
+        monitor.update(_standing_input(k, {}), k * 0.001)
+    assert monitor.status_between_samples() is MonitorStatus.OK
+
+    def broken(*args: object) -> None:
+        raise RuntimeError("a bug in the pipeline")
+
+    monitor.features.extract = broken  # type: ignore[method-assign]
+    monitor.update(_standing_input(300, {}), 0.3)
+    assert monitor.status_between_samples() is MonitorStatus.DEGRADED
+    monitor.reset()
+    assert monitor.status_between_samples() is MonitorStatus.WARMING_UP
+
+
+@pytest.mark.parametrize("stamp", [None, "0.5", 10**400])
+def test_a_tick_stamped_with_no_number_is_degraded_never_raised_in_either_monitor(stamp: object) -> None:
+    """on_tick with a time that is None, a string or an integer past a float's range: both
+    monitors raised into the loop (update() already degraded them)."""
+    ticks = _standing_ticks(0.0, 10)
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for monitor in (thread, worker):
+            for tick in ticks:
+                monitor.on_tick(tick)
+            glitch = Tick(stamp, ticks[0].q, ticks[0].v, ticks[0].command, ticks[0].state)  # type: ignore[arg-type]
+            monitor.on_tick(glitch)
+            assert monitor.degraded == {"bad field time_s": 1} and monitor.status is MonitorStatus.DEGRADED
+            assert glitch.annotations["fall_monitor_status"] == "degraded"
 
 
 def test_ragged_lists_are_degraded_never_raised() -> None:

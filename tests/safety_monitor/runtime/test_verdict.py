@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -29,11 +30,16 @@ from safety_monitor.runtime.verdict import (
     ],
 )
 @pytest.mark.parametrize("status", list(MonitorStatus))
-def test_a_verdict_survives_its_float_block(status: MonitorStatus, alarm: FallAlarm | None) -> None:
+@pytest.mark.parametrize("settled", [None, *MonitorStatus])
+def test_a_verdict_survives_its_float_block(
+    status: MonitorStatus, alarm: FallAlarm | None, settled: MonitorStatus | None
+) -> None:
     block = np.full(Verdict.SIZE, np.nan)
-    sent = Verdict(417, status, alarm, 3)
+    sent = Verdict(417, status, alarm, 3, settled)
     sent.write(block)
-    assert Verdict.read(block) == sent
+    back = Verdict.read(block)
+    assert back.between_samples is (status if settled is None else settled)
+    assert back == replace(sent, settled=back.between_samples)
 
 
 def test_a_degraded_alarm_crosses_as_degraded() -> None:
