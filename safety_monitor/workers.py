@@ -89,7 +89,7 @@ def kill_workers(pool: ProcessPoolExecutor) -> None:
     for process in processes:
         with contextlib.suppress(Exception):
             process.join(timeout=2.0)
-    if main:
+    if main and previous is not None:  # None: a handler not set from Python, which cannot be put back
         signal.signal(signal.SIGINT, previous)
 
 

@@ -5,7 +5,8 @@ Layout::
     DIR/meta/info.json        format version, robot, domain, fps, features (dtype and shape; the
                               units are in the names), protocol, seed, counts, shards, library version
     DIR/meta/episodes.jsonl   one JSON object per episode (fault type, forces, times, fell, ...)
-    DIR/meta/request.json     the generation request and the versions that made it
+    DIR/meta/request.json     the generation request and the versions that made it (the code's too)
+    DIR/meta/generate.lock    locked by the generate run writing the set (empty of meaning after)
     DIR/data/shard-00000.parquet  rows of several episodes; columns of safety_monitor.data.schema;
                               its episodes' metadata also sits in the file's key-value metadata
 

@@ -29,6 +29,8 @@ MAX_MAGNITUDE = 1e7
 # Samples of one episode are 1/fps apart to within this fraction (measured: 0.024-0.026 s at
 # 40 Hz, the control tick's 1-2 ms jitter).
 PERIOD_TOLERANCE = 0.1
+# ... and their mean step is the period to within this fraction (measured: 0.025 s to 0.1 %).
+MEAN_PERIOD_TOLERANCE = 0.01
 # A fall's recorded time and the first sample under the fall level agree to within one sample
 # period plus this [s] (measured: at most 0.029 s at 40 Hz).
 FALL_TIME_SLACK_S = 0.01
@@ -71,6 +73,10 @@ def check_dataset(info: dict[str, object], episodes: list[dict[str, object]], ta
     fps = info.get("fps")
     if isinstance(fps, bool) or not isinstance(fps, int | float) or not 0 < fps <= 1000:
         raise DatasetCheckError(f"{where}: fps must be a sample rate in (0, 1000] Hz, got {fps!r}", "fps")
+    protocol = info.get("protocol")
+    rate = protocol.get("sample_rate_hz") if isinstance(protocol, dict) else None
+    if rate is not None and rate != fps:  # a model trained on it samples at fps
+        raise DatasetCheckError(f"{where}: fps {fps!r} is not the protocol's sample_rate_hz {rate!r}", "fps")
     _check_states(spec, table, where)
     for e in episodes:  # a set is of one domain and one state (the loader and the labels assume it)
         for key, default in (("domain", None), ("state", "true")):
@@ -112,6 +118,15 @@ def _check_episodes(
         raise DatasetCheckError(
             f"{where}: samples {steps[k]:.4f} s apart, info.json says {fps:g} Hz ({period:.4f} s)", "fps"
         )
+    # The tolerance is the ticks' jitter about the grid; the grid itself is the period (the mean
+    # step to 1 %: an fps 7 % off passed the per-sample check; the mean, not the median, as 40 Hz
+    # samples of 500 Hz ticks alternate 24 and 26 ms).
+    if steps.size and abs(float(np.mean(steps)) - period) > MEAN_PERIOD_TOLERANCE * period:
+        raise DatasetCheckError(
+            f"{where}: samples {float(np.mean(steps)):.4f} s apart on average, info.json says {fps:g} Hz "
+            f"({period:.4f} s)",
+            "fps",
+        )
     starts = np.concatenate([[0], np.nonzero(~same)[0] + 1, [len(index)]])
     rows = {int(index[a]): (int(a), int(b)) for a, b in itertools.pairwise(starts)}
     for e in episodes:
@@ -139,10 +154,13 @@ def _check_episodes(
             slack = period + FALL_TIME_SLACK_S
             high = np.nonzero(height < fall_height_m + FALL_LEVEL_MARGIN_M)[0]
             low = np.nonzero(height < fall_height_m - FALL_LEVEL_MARGIN_M)[0]
+            # Too late: after the first sample under the band, or (a CoM that stays inside the
+            # band: no such sample) after the last sample in it, where it could have crossed.
+            latest = float(times[low[0]]) if low.size else float(times[high[-1]])
             if (
                 not isinstance(fall_time, int | float)
                 or float(times[high[0]]) > fall_time + slack
-                or (low.size and float(times[low[0]]) < fall_time - slack)
+                or latest < fall_time - slack
             ):
                 raise DatasetCheckError(
                     f"{where}: episode {number} fell at {fall_time!r} s by its label, its CoM first under "

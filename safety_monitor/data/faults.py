@@ -42,14 +42,21 @@ class Push:
             raise InvalidConfigError(f"unknown fault type {self.kind!r}; use abrupt or incipient", "fault")
         if not (np.isfinite(self.force_n) and self.force_n >= 0):
             raise InvalidConfigError("force must be a finite non-negative number [N]", "force")
+        # Each time and rate finite, by its own name: a NaN slope made a push of 0 N that never
+        # acted, an infinite duration or start one the runner refused under another field's name.
+        for name in ("start_s", "duration_s", "slope_nps", "hold_s", "edge_s", "direction_deg"):
+            if not np.isfinite(getattr(self, name)):
+                raise InvalidConfigError(f"{name} must be finite, got {getattr(self, name)!r}", name)
         if not self.start_s >= 0:
             raise InvalidConfigError("start_s must be non-negative", "start_s")
+        if not self.duration_s > 0:
+            raise InvalidConfigError("duration_s must be positive", "duration_s")
+        if not self.slope_nps > 0:
+            raise InvalidConfigError("slope_nps must be positive", "slope_nps")
+        if not self.hold_s >= 0:
+            raise InvalidConfigError("hold_s must be non-negative", "hold_s")
         if not 0 <= self.edge_s <= self.duration_s / 2:
             raise InvalidConfigError("edge_s must be in [0, duration_s / 2]", "edge_s")
-        if not np.isfinite(self.direction_deg):
-            raise InvalidConfigError("direction_deg must be finite", "direction_deg")
-        if self.duration_s <= 0 or self.slope_nps <= 0 or self.hold_s < 0:
-            raise InvalidConfigError("push duration, slope and hold must be positive", "duration_s")
 
     @property
     def ramp_s(self) -> float:

@@ -8,11 +8,12 @@ same folder is refused.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -44,6 +45,7 @@ from safety_monitor.data.protocol import (
     draw_episode,
     sector_name,
 )
+from safety_monitor.data.provenance import dependency_versions, simulation_sha256
 from safety_monitor.data.runner import body_id
 from safety_monitor.data.schema import FORMAT_VERSION
 from safety_monitor.data.states import check_state, default_state
@@ -101,6 +103,11 @@ class GenerationRequest:
         object.__setattr__(self, "seed", _whole_number(self.seed, "seed", "seed", 0))
         if not isinstance(self.protocol_overrides, dict):
             raise InvalidConfigError("protocol_overrides must map FaultProtocol fields to values", "protocol_overrides")
+        for name in ("robot", "directions"):  # the request's own fields: an override contradicts them
+            if name in self.protocol_overrides:
+                raise InvalidConfigError(
+                    f"protocol_overrides cannot set {name}: give the request's {name} instead", "protocol_overrides"
+                )
         protocol = self.protocol()  # validates the overrides (negative forces, NaN times, ...)
         scene = build_scene(load_spec(self.robot))
         for body in {protocol.body, *protocol.links} - {None}:
@@ -121,13 +128,16 @@ class GenerationRequest:
         return [draw_episode(protocol, kind, i, seeds[i], self.domain, state) for i, kind in enumerate(kinds)]
 
     def to_json(self) -> dict[str, object]:
-        """What ``meta/request.json`` holds: the request and the versions that make it (a resume
-        by another version of the library could simulate its shards differently)."""
+        """What ``meta/request.json`` holds: the request and what makes it (a resume by other
+        simulation code or other libraries could simulate its shards differently:
+        :mod:`safety_monitor.data.provenance`)."""
         from safety_monitor import __version__
 
         return {
             "format_version": FORMAT_VERSION,
             "library_version": __version__,
+            "simulation_sha256": simulation_sha256(),
+            "dependencies": dependency_versions(),
             "robot": self.robot,
             "counts": self.counts,
             "seed": self.seed,
@@ -189,7 +199,7 @@ def run_shard(job: ShardJob) -> ShardDone:
     return ShardDone(job.index, time.perf_counter() - start, [t.meta for t in trajectories])
 
 
-def _local(jobs: list[ShardJob], workers: int) -> Iterator[ShardDone]:
+def _local(jobs: list[ShardJob], workers: int) -> Generator[ShardDone]:
     from concurrent.futures import as_completed
 
     if not jobs:
@@ -200,7 +210,7 @@ def _local(jobs: list[ShardJob], workers: int) -> Iterator[ShardDone]:
             yield future.result()
 
 
-def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Iterator[ShardDone]:
+def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Generator[ShardDone]:
     try:
         import ray
     except ImportError as exc:
@@ -257,95 +267,140 @@ def generate(
     meta, data = out / "meta", out / "data"
     meta.mkdir(parents=True, exist_ok=True)
     data.mkdir(parents=True, exist_ok=True)
-    request_path = meta / "request.json"
-    payload = json.dumps(request.to_json(), indent=2, sort_keys=True)
-    episodes = request.episodes()  # every draw checked before the folder is claimed
-    if (
-        request_path.is_file()
-        and request_path.read_text() != payload
-        and not _same_but_unrecorded_release(request_path, request.to_json())
-    ):
-        _refuse_other_request(out, request_path, request.to_json())
-    write_atomic_bytes(request_path, payload.encode())
+    with _exclusive_lock(meta / LOCK_FILE, out):
+        request_path = meta / "request.json"
+        payload = json.dumps(request.to_json(), indent=2, sort_keys=True)
+        episodes = request.episodes()  # every draw checked before the folder is claimed
+        if (
+            request_path.is_file()
+            and request_path.read_text() != payload
+            and not _same_but_unrecorded_release(request_path, request.to_json())
+        ):
+            _refuse_other_request(out, request_path, request.to_json())
+        write_atomic_bytes(request_path, payload.encode())
 
-    protocol = request.protocol()
-    jobs, skipped, replaced, done_meta = [], 0, 0, {}
-    spec = load_spec(request.robot)
-    model = build_pinocchio_model(spec)
-    features = features_info(model.nq, model.nv, request.state == "estimated")
-    digests = _recorded_digests(meta)
-    for index, first in enumerate(range(0, len(episodes), request.shard_size)):
-        path = data / shard_name(index)
-        chunk = tuple(episodes[first : first + request.shard_size])
-        if path.is_file():
-            recorded = digests.get(path.name)
-            try:
-                if recorded is not None and file_sha256(path) != recorded:
-                    raise DatasetError(f"{path.name} does not match its recorded digest", path.name)
-                _, shard_episodes = read_shard(path, features)
-                done_meta[index] = shard_episodes
-                digests[path.name] = recorded or file_sha256(path)
-                skipped += 1
-                continue
-            except DatasetError:
-                path.unlink()  # a bad or modified shard is simulated again (the same bytes: same seeds)
-                digests.pop(path.name, None)
-                replaced += 1
-        jobs.append(ShardJob(request.robot, index, str(path), protocol, chunk))
-    for stale in data.glob(".shard-*.tmp-*"):
-        stale.unlink()  # left by an interrupted run
-    progress_path = meta / PROGRESS_FILE
-    write_atomic_bytes(progress_path, _digests_json(digests))
+        protocol = request.protocol()
+        jobs, skipped, replaced, done_meta = [], 0, 0, {}
+        spec = load_spec(request.robot)
+        model = build_pinocchio_model(spec)
+        features = features_info(model.nq, model.nv, request.state == "estimated")
+        digests = _recorded_digests(meta)
+        for index, first in enumerate(range(0, len(episodes), request.shard_size)):
+            path = data / shard_name(index)
+            chunk = tuple(episodes[first : first + request.shard_size])
+            if path.is_file():
+                recorded = digests.get(path.name)
+                try:
+                    if recorded is not None and file_sha256(path) != recorded:
+                        raise DatasetError(f"{path.name} does not match its recorded digest", path.name)
+                    _, shard_episodes = read_shard(path, features)
+                    done_meta[index] = shard_episodes
+                    digests[path.name] = recorded or file_sha256(path)
+                    skipped += 1
+                    continue
+                except DatasetError:
+                    path.unlink()  # a bad or modified shard is simulated again (the same bytes: same seeds)
+                    digests.pop(path.name, None)
+                    replaced += 1
+            jobs.append(ShardJob(request.robot, index, str(path), protocol, chunk))
+        for stale in data.glob(".shard-*.tmp-*"):
+            stale.unlink()  # left by an interrupted run
+        progress_path = meta / PROGRESS_FILE
+        write_atomic_bytes(progress_path, _digests_json(digests))
 
-    runner = _local(jobs, workers) if executor == "local" else _ray(jobs, workers, address)
-    with progress_bar(len(jobs) + skipped, f"generate {request.robot}", "shard", progress, skipped) as bar:
-        for result in runner:
-            done_meta[result.index] = result.episodes
-            name = shard_name(result.index)
-            digests[name] = file_sha256(data / name)
-            write_atomic_bytes(progress_path, _digests_json(digests))  # a resume checks the shard against it
-            bar.update()
+        runner = _local(jobs, workers) if executor == "local" else _ray(jobs, workers, address)
+        # Closed on an error here too (a shard's digest that cannot be recorded): the workers are
+        # stopped, not left simulating every remaining shard for nobody.
+        with (
+            contextlib.closing(runner),
+            progress_bar(len(jobs) + skipped, f"generate {request.robot}", "shard", progress, skipped) as bar,
+        ):
+            for result in runner:
+                done_meta[result.index] = result.episodes
+                name = shard_name(result.index)
+                digests[name] = file_sha256(data / name)
+                write_atomic_bytes(progress_path, _digests_json(digests))  # a resume checks the shard against it
+                bar.update()
 
-    all_meta = [e for i in sorted(done_meta) for e in done_meta[i]]
-    by_type: dict[str, dict[str, float]] = {}
-    for kind in FAULT_TYPES:
-        chosen = [e for e in all_meta if e["fault_type"] == kind]
-        if chosen:
-            by_type[kind] = {
-                "trajectories": len(chosen),
-                "fall_fraction": float(np.mean([bool(e["fell"]) for e in chosen])),
-            }
-    by_sector = _fall_fractions(all_meta, lambda e: sector_name(float(e["direction_deg"])))  # type: ignore[arg-type]
-    by_link = _fall_fractions(all_meta, lambda e: str(e["body"]))
-    from safety_monitor import __version__
+        all_meta = [e for i in sorted(done_meta) for e in done_meta[i]]
+        by_type: dict[str, dict[str, float]] = {}
+        for kind in FAULT_TYPES:
+            chosen = [e for e in all_meta if e["fault_type"] == kind]
+            if chosen:
+                by_type[kind] = {
+                    "trajectories": len(chosen),
+                    "fall_fraction": float(np.mean([bool(e["fell"]) for e in chosen])),
+                }
+        by_sector = _fall_fractions(all_meta, lambda e: sector_name(float(e["direction_deg"])))  # type: ignore[arg-type]
+        by_link = _fall_fractions(all_meta, lambda e: str(e["body"]))
+        from safety_monitor import __version__
 
-    info = {
-        "format_version": FORMAT_VERSION,
-        "library_version": __version__,
-        "robot": request.robot,
-        "domain": request.domain,
-        "state": request.state,
-        "directions": request.directions,
-        "fps": protocol.sample_rate_hz,
-        "seed": request.seed,
-        "counts": request.counts,
-        "episodes": len(all_meta),
-        "shards": [shard_name(i) for i in sorted(done_meta)],
-        # Checked on load: a flipped bit in a shard can still parse as finite, plausible numbers.
-        "shard_sha256": {shard_name(i): digests[shard_name(i)] for i in sorted(done_meta)},
-        "features": features,
-        "protocol": protocol.to_json(),
-        "summary": by_type,
-        "summary_by_sector": by_sector,
-        "summary_by_link": by_link,
-    }
-    lines = "".join(json.dumps(e) + "\n" for e in all_meta)
-    write_atomic_bytes(meta / "episodes.jsonl", lines.encode())
-    write_atomic_bytes(meta / "info.json", json.dumps(info, indent=2).encode())
-    progress_path.unlink(missing_ok=True)  # info.json's shard_sha256 holds the digests now
-    return GenerationSummary(
-        str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type, replaced
-    )
+        info = {
+            "format_version": FORMAT_VERSION,
+            "library_version": __version__,
+            "simulation_sha256": simulation_sha256(),
+            "dependencies": dependency_versions(),
+            "robot": request.robot,
+            "domain": request.domain,
+            "state": request.state,
+            "directions": request.directions,
+            "fps": protocol.sample_rate_hz,
+            "seed": request.seed,
+            "counts": request.counts,
+            "episodes": len(all_meta),
+            "shards": [shard_name(i) for i in sorted(done_meta)],
+            # Checked on load: a flipped bit in a shard can still parse as finite, plausible numbers.
+            "shard_sha256": {shard_name(i): digests[shard_name(i)] for i in sorted(done_meta)},
+            "features": features,
+            "protocol": protocol.to_json(),
+            "summary": by_type,
+            "summary_by_sector": by_sector,
+            "summary_by_link": by_link,
+        }
+        lines = "".join(json.dumps(e) + "\n" for e in all_meta)
+        write_atomic_bytes(meta / "episodes.jsonl", lines.encode())
+        write_atomic_bytes(meta / "info.json", json.dumps(info, indent=2).encode())
+        progress_path.unlink(missing_ok=True)  # info.json's shard_sha256 holds the digests now
+        return GenerationSummary(
+            str(out), len(all_meta), len(jobs), skipped, time.perf_counter() - started, by_type, replaced
+        )
+
+
+# Held (an exclusive flock) by the run that writes into the folder, for the whole run: a second
+# generate into the same --out is refused, not interleaved with the first (two seeds' shards under
+# one request, or one run's sweep deleting the other's shard being written).
+LOCK_FILE = "generate.lock"
+
+
+@contextlib.contextmanager
+def _exclusive_lock(path: Path, out: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``path`` for the block, or refuse ``out`` if another process holds
+    it (POSIX ``flock``: released by the kernel when the holder exits, however it exits; where
+    there is no ``fcntl`` (Windows) nothing is locked)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on Linux or macOS
+        yield
+        return
+    with open(path, "a+") as handle:
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise InvalidConfigError(
+                f"{out} is being written by another generate ({holder}): wait for it to finish, or choose "
+                "another --out",
+                "out",
+            ) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()}")
+        handle.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
 
 
 # The digests of the shards written so far, while a generation runs (info.json's shard_sha256 once
@@ -407,6 +462,28 @@ def _refuse_other_request(out: Path, request_path: Path, wanted: dict[str, objec
                 "version or generate it again into another --out",
                 "out",
             )
+    if found.get("simulation_sha256") != wanted["simulation_sha256"]:
+        begun = str(found["simulation_sha256"])[:12] if found.get("simulation_sha256") else "not recorded"
+        this = str(wanted["simulation_sha256"])[:12]
+        raise InvalidConfigError(
+            f"{out} was begun by other simulation code (its sources' sha256 {begun}, this checkout's {this}): "
+            "its shards would mix two simulators; finish it with that checkout or generate it again into another --out",
+            "out",
+        )
+    found_versions, wanted_versions = found.get("dependencies"), wanted["dependencies"]
+    if found_versions != wanted_versions:
+        assert isinstance(wanted_versions, dict)
+        recorded = found_versions if isinstance(found_versions, dict) else {}
+        differ = [
+            f"{name} {recorded.get(name, 'not recorded')} -> {version}"
+            for name, version in wanted_versions.items()
+            if recorded.get(name) != version
+        ] or ["the set of libraries recorded"]
+        raise InvalidConfigError(
+            f"{out} was begun on other libraries ({', '.join(differ)}): finish it with those or generate it "
+            "again into another --out",
+            "out",
+        )
     differ = sorted(k for k in set(found) | set(wanted) if found.get(k) != wanted.get(k))
     found_protocol, wanted_protocol = found.get("protocol"), wanted.get("protocol")
     if isinstance(found_protocol, dict) and isinstance(wanted_protocol, dict):
@@ -427,9 +504,9 @@ def _refuse_other_request(out: Path, request_path: Path, wanted: dict[str, objec
     )
 
 
-_META_FILES = ("request.json", "info.json", "episodes.jsonl", PROGRESS_FILE)
-_SHARD = re.compile(r"shard-\d{5}\.parquet")
-_TEMPORARY = re.compile(r"\.(shard-\d{5}\.parquet|request\.json|info\.json|episodes\.jsonl|shards\.json)\.tmp-\d+")
+_META_FILES = ("request.json", "info.json", "episodes.jsonl", PROGRESS_FILE, LOCK_FILE)
+_SHARD = re.compile(r"shard-\d{5,}\.parquet")  # five digits, more past shard 99999 (dataset.shard_name)
+_TEMPORARY = re.compile(r"\.(shard-\d{5,}\.parquet|request\.json|info\.json|episodes\.jsonl|shards\.json)\.tmp-\d+")
 
 
 def check_out_folder(out: Path) -> None:

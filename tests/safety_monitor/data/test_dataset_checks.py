@@ -152,6 +152,7 @@ def test_a_sample_rate_that_is_not_the_recorded_one_is_refused(clean: Path, tmp_
     root = _copy(clean, tmp_path)
     info = json.loads((root / "meta" / "info.json").read_text())
     info["fps"] = 50.0
+    info["protocol"]["sample_rate_hz"] = 50.0  # so that the spacing, not the protocol's rate, refuses it
     (root / "meta" / "info.json").write_text(json.dumps(info))
     _refused(root, "fps", "info.json says 50 Hz")
 
@@ -521,3 +522,40 @@ def test_an_episode_the_set_does_not_hold_is_refused(clean: Path) -> None:
     with pytest.raises(DatasetError) as refused:
         dataset.episode(999)  # empty arrays before
     assert refused.value.field == "episode_index"
+
+
+@pytest.mark.parametrize("protocol_too", [False, True])
+@pytest.mark.parametrize("fps", [43.0, 37.0])
+def test_a_sample_rate_a_few_percent_off_is_refused(clean: Path, fps: float, protocol_too: bool) -> None:
+    """43 or 37 Hz on a 40 Hz set passed the per-sample 10 % tolerance (meant for the ticks'
+    jitter), and a model trained on it sampled at that rate: refused against the protocol's rate,
+    and, with that edited too, by the mean spacing."""
+    info, episodes, table = _parts(clean)
+    info["fps"] = fps
+    if protocol_too:
+        info["protocol"] = {**info["protocol"], "sample_rate_hz": fps}  # type: ignore[dict-item]
+    text = _check_refuses(info, episodes, table, "fps")
+    assert ("on average" in text) if protocol_too else ("not the protocol's sample_rate_hz" in text)
+
+
+def test_a_fall_time_after_the_recording_is_refused_when_the_com_stays_in_the_fall_band(clean: Path) -> None:
+    """A fall whose recorded CoM never goes 5 cm under the fall level (2 of 11 falls of a small
+    set) had no upper bound on its fall time: 5 s after its last sample loaded, its windows
+    labelled 5-6 s to go."""
+    from robots import load_spec
+    from safety_monitor.data.dataset_checks import FALL_LEVEL_MARGIN_M, check_dataset
+
+    info, episodes, table = _parts(clean)
+    fallen = _fallen(episodes)
+    level = load_spec(str(info["robot"])).fall_height_m
+    index = table.column("episode_index").to_numpy()
+    com = table.column("com").combine_chunks()
+    values = com.flatten().to_numpy().reshape(len(com), 3).copy()
+    rows = index == fallen["episode_index"]
+    values[rows, 2] = np.maximum(values[rows, 2], level - FALL_LEVEL_MARGIN_M + 0.002)  # inside the band
+    table = table.set_column(
+        table.column_names.index("com"), "com", pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), 3)
+    )
+    check_dataset(info, episodes, table, "set")  # the true label still agrees
+    fallen["fall_time_s"] = float(table.column("time_s").to_numpy()[rows][-1]) + 5.0
+    assert "fell at" in _check_refuses(info, episodes, table, "fall_time_s")

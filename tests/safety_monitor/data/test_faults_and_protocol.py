@@ -37,7 +37,19 @@ def test_soft_edges_rise_smoothly() -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
-    [({"kind": "shove"}, "fault"), ({"force_n": -1.0}, "force"), ({"force_n": float("nan")}, "force")],
+    [
+        ({"kind": "shove"}, "fault"),
+        ({"force_n": -1.0}, "force"),
+        ({"force_n": float("nan")}, "force"),
+        # A NaN slope made an incipient push of 0 N that never acted; infinite times were refused
+        # later, by the runner, under duration_s.
+        ({"kind": "incipient", "slope_nps": float("nan")}, "slope_nps"),
+        ({"kind": "incipient", "hold_s": float("nan")}, "hold_s"),
+        ({"kind": "incipient", "slope_nps": -1.0}, "slope_nps"),
+        ({"duration_s": float("inf")}, "duration_s"),
+        ({"start_s": float("inf")}, "start_s"),
+        ({"edge_s": float("nan")}, "edge_s"),
+    ],
 )
 def test_bad_push_names_the_field(kwargs: dict[str, object], field: str) -> None:
     args: dict[str, object] = {"kind": "abrupt", "start_s": 0.0, "force_n": 10.0} | kwargs

@@ -182,6 +182,108 @@ def test_a_set_begun_by_another_library_version_is_not_finished_by_this_one(refe
     assert not (out / "data" / "shard-00001.parquet").exists()
 
 
+@pytest.mark.parametrize(
+    ("edit", "refusal"),
+    [
+        ({"simulation_sha256": "0" * 64}, r"begun by other simulation code \(its sources' sha256 000000000000"),
+        ({"simulation_sha256": None}, r"other simulation code \(its sources' sha256 not recorded"),
+        ({"dependencies": {"mujoco": "3.0.0"}}, r"begun on other libraries \(mujoco 3\.0\.0 -> "),
+    ],
+)
+def test_a_set_begun_by_other_simulation_code_or_libraries_is_not_finished(
+    reference: Path, tmp_path: Path, edit: dict[str, object], refusal: str
+) -> None:
+    """The library version stayed 0.1.0 through every change of the physics: a set begun by one
+    checkout was finished by another, its shards from two simulators. The request records the
+    simulation sources' digest and the libraries' versions, and a resume needs the same."""
+    out = tmp_path / "other-code"
+    shutil.copytree(reference, out)
+    (out / "meta" / "info.json").unlink()
+    (out / "data" / "shard-00001.parquet").unlink()
+    request = json.loads((out / "meta" / "request.json").read_text())
+    assert len(request["simulation_sha256"]) == 64 and "mujoco" in request["dependencies"]
+    for key, value in edit.items():
+        if isinstance(value, dict):
+            request[key] = {**request[key], **value}
+        elif value is None:
+            del request[key]
+        else:
+            request[key] = value
+    (out / "meta" / "request.json").write_text(json.dumps(request, indent=2, sort_keys=True))
+    with pytest.raises(InvalidConfigError, match=refusal) as err:
+        generate(_request(out), workers=1, progress=False)
+    assert err.value.field == "out"
+    assert not (out / "data" / "shard-00001.parquet").exists()
+
+
+def test_a_second_generate_into_a_folder_being_written_is_refused(reference: Path, tmp_path: Path) -> None:
+    """Two runs on one --out interleaved (two seeds' shards under one request; one run's sweep
+    deleted the other's shard being written). The run holds an exclusive lock on the folder."""
+    import fcntl
+
+    out = tmp_path / "busy"
+    shutil.copytree(reference, out)
+    before = {p.name: p.read_bytes() for p in (out / "data").iterdir()}
+    with open(out / "meta" / "generate.lock", "a+") as held:
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running generate holds it
+        held.truncate(0)
+        held.write("pid 4242")
+        held.flush()
+        with pytest.raises(InvalidConfigError, match=r"being written by another generate \(pid 4242\)") as err:
+            generate(_request(out, seed=12), workers=1, progress=False)
+        assert err.value.field == "out"
+    assert {p.name: p.read_bytes() for p in (out / "data").iterdir()} == before
+    summary = generate(_request(out), workers=1, progress=False)  # released: the same request resumes it
+    assert summary.shards_skipped == 2 and summary.shards_simulated == 0
+
+
+def test_an_error_in_the_main_process_stops_the_workers(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The second shard's digest cannot be recorded (a full disk): generate raises, and the
+    worker no longer simulates every remaining shard for nobody (all six were written)."""
+    from safety_monitor.data import generate as generation
+
+    recorded: list[Path] = []
+    real = generation.file_sha256
+
+    def failing(path: Path) -> str:
+        recorded.append(path)
+        if len(recorded) == 2:
+            raise OSError(28, "No space left on device")
+        return real(path)
+
+    monkeypatch.setattr(generation, "file_sha256", failing)
+    out = tmp_path / "failing"
+    with pytest.raises(OSError, match="No space left"):
+        generate(_request(out, counts={"abrupt": 6}, shard_size=1), workers=1, progress=False)
+    import multiprocessing
+
+    assert not multiprocessing.active_children()  # the pool's processes killed, not left running
+    time.sleep(2.0)  # a pool left running would write the next shards meanwhile
+    written = sorted(p.name for p in (out / "data").glob("shard-*.parquet"))
+    assert len(written) <= 3, written  # the two recorded, at most the one being written then
+
+
+def test_a_set_past_shard_99999_is_still_its_own_folder(tmp_path: Path) -> None:
+    from safety_monitor.data.dataset import shard_name
+    from safety_monitor.data.generate import check_out_folder
+
+    (tmp_path / "data").mkdir()
+    (tmp_path / "meta").mkdir()
+    (tmp_path / "meta" / "request.json").write_text("{}")
+    (tmp_path / "data" / shard_name(100000)).write_bytes(b"")  # six digits
+    (tmp_path / "data" / f".{shard_name(123456)}.tmp-77").write_bytes(b"")
+    check_out_folder(tmp_path)  # refused as a foreign file before
+
+
+def test_the_simulation_digest_covers_the_simulation_packages_sources() -> None:
+    from safety_monitor.data import provenance
+
+    digest = provenance.simulation_sha256()
+    assert len(digest) == 64
+    for package in provenance.SIMULATION_PACKAGES:
+        assert (provenance._ROOT / package / "__init__.py").is_file()  # the packages are where it reads
+
+
 def test_the_request_records_the_sole_release_and_an_older_set_is_finished_without(
     reference: Path, tmp_path: Path
 ) -> None:
@@ -250,6 +352,10 @@ def test_an_interrupted_run_records_its_shards_digests(reference: Path, tmp_path
         ({"seed": "1"}, "seed"),
         ({"shard_size": 2.5}, "shard_size"),
         ({"protocol_overrides": {**FAST, "no_such_field": 1}}, "protocol_overrides"),
+        # The request's own fields: another robot's protocol claimed the folder before a worker
+        # refused it; directions raised a TypeError naming nothing.
+        ({"protocol_overrides": {**FAST, "robot": "g1"}}, "protocol_overrides"),
+        ({"protocol_overrides": {**FAST, "directions": "sagittal"}}, "protocol_overrides"),
         ({"protocol_overrides": {**FAST, "abrupt_range_n": "0,5"}}, "abrupt_range_n"),
         ({"protocol_overrides": {**FAST, "fault_delay_s": (0.0, float("inf"))}}, "fault_delay_s"),
         ({"protocol_overrides": {**FAST, "settle_s": float("inf")}}, "settle_s"),
