@@ -35,15 +35,15 @@ def atomic_path(path: Path) -> Iterator[Path]:
     tmp = temporary_path(path)
     try:
         yield tmp
-        _sync(tmp)  # its bytes on the disk before the name points at them (a power cut: old or new)
+        fsync_path(tmp)  # its bytes on the disk before the name points at them (a power cut: old or new)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    _sync(path.parent)  # the rename itself
+    fsync_path(path.parent)  # the rename itself
 
 
-def _sync(path: Path) -> None:
+def fsync_path(path: Path) -> None:
     """fsync a file or a folder (a folder: where the platform lets one be opened; not on Windows)."""
     try:
         fd = os.open(path, os.O_RDONLY)

@@ -434,23 +434,25 @@ def _refuse_test_sets(calibration: list[tuple[str, Dataset]], tests: list[tuple[
             raise InvalidConfigError(f"calibration set {name} is also a test set", field)
 
 
-def _refuse_kept_classifiers_sets(kept: FallPredictor, tests: list[tuple[str, Dataset]]) -> None:
-    """A test set that the kept classifier was trained or calibrated on, here or in a model it was
-    kept from, tests nothing about its alarm."""
+def _refuse_kept_classifiers_sets(
+    kept: FallPredictor, tests: list[tuple[str, Dataset]], what: str = "the kept classifier"
+) -> None:
+    """A test set that the kept classifier (``what``: or the model to fine-tune) was trained or
+    calibrated on, here or in a model it was kept or fine-tuned from, tests nothing about its alarm."""
     from safety_monitor.learning.train import classifier_lineage, fingerprint
 
     seen = set().union(*({s.dataset_fingerprint, *s.calibration_fingerprints} for s in classifier_lineage(kept)))
     for name, test in tests:
         if fingerprint(test) in seen:
-            raise SafetyMonitorError(f"test set {name} is one the kept classifier was trained or calibrated on", "test")
+            raise SafetyMonitorError(f"test set {name} is one {what} was trained or calibrated on", "test")
 
 
 def _refuse_what_calibrated_it(
     model: FallPredictor, datasets: list[tuple[str, Dataset]], flag: str, field: str
 ) -> None:
     """A model's own report shows no set its threshold was raised by (a false-alarm rate of 0 by
-    construction), nor one a classifier it kept was trained or calibrated on (``flag``, ``field``:
-    the option and field named in the refusal)."""
+    construction), nor one a classifier it kept, or a model it was fine-tuned from, was trained or
+    calibrated on (``flag``, ``field``: the option and field named in the refusal)."""
     from safety_monitor.learning.train import classifier_lineage, fingerprint
 
     lineage = classifier_lineage(model)
@@ -460,7 +462,8 @@ def _refuse_what_calibrated_it(
         if fingerprint(dataset) in seen:
             raise SafetyMonitorError(
                 f"{flag}: {name} calibrated the model's threshold (or trained or calibrated the "
-                "classifier it kept); its false-alarm rate in the report would be 0 by construction",
+                "classifier it kept or the model it was fine-tuned from); its false-alarm rate in the report "
+                "would be 0 by construction",
                 field,
             )
 
@@ -552,6 +555,8 @@ def _train(args: argparse.Namespace) -> int:
     _refuse_test_sets(calibration, tests, "calibrate")
     if kept is not None:
         _refuse_kept_classifiers_sets(kept, tests)
+    if init is not None:  # its starting weights were trained on its sets (--classifier-from's rule)
+        _refuse_kept_classifiers_sets(init, tests, f"the model to fine-tune ({args.fine_tune}, or its lineage)")
     model, _ = train(
         data,
         config,
@@ -665,13 +670,13 @@ def _calibrate(args: argparse.Namespace) -> int:
 def _curve(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from safety_monitor.atomic_write import write_atomic_bytes
     from safety_monitor.data.dataset import load_dataset
     from safety_monitor.learning.calibrate import add_false_alarm_curve
     from safety_monitor.runtime.predictor_files import (
         REPORT_FILES,
         check_model_directory,
         load_predictor,
+        replace_files,
         save_predictor,
     )
 
@@ -682,10 +687,8 @@ def _curve(args: argparse.Namespace) -> int:
     # Another folder: the model it held goes with its report, and the source's report, the one
     # that describes this model, comes with it (a file the source lacks is not left behind).
     save_predictor(model, out, keep_report=same)
-    if not same:
-        for name in REPORT_FILES:
-            if (source / name).is_file():
-                write_atomic_bytes(out / name, (source / name).read_bytes())
+    if not same:  # all of them or none: a report.md beside another model's report.json describes neither
+        replace_files(out, {name: (source / name).read_bytes() for name in REPORT_FILES if (source / name).is_file()})
     print(_curve_words(model).strip())
     return 0
 
@@ -1016,7 +1019,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--fine-tune",
         metavar="MODEL",
-        help="start from this model's weights, scalers, feature set, frames and architecture",
+        help="start from this model's weights, scalers, feature set, frames and architecture; a set it (or a "
+        "model it came from) was trained or calibrated on is refused as --test, as with --classifier-from",
     )
     p.add_argument(
         "--classifier-from",

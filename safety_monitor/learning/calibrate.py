@@ -52,12 +52,11 @@ def recalibrate(
     if not pairs:
         raise InvalidConfigError("give at least one calibration set", "calibration")
     entries: list[dict[str, object]] = []
-    kept_from = {source.dataset_fingerprint for source in classifier_lineage(model)[1:]}
+    came_from = {source.dataset_fingerprint: source.via for source in classifier_lineage(model)[1:]}
     for name, data in pairs:
-        if fingerprint(data) in kept_from:  # train refuses it too (check_kept_sets)
-            raise InvalidConfigError(
-                f"calibration set {name} is a data set the kept classifier was trained on", "calibration"
-            )
+        via = came_from.get(fingerprint(data))
+        if via is not None:  # train refuses it too (check_kept_sets)
+            raise InvalidConfigError(f"calibration set {name} is a data set {via} was trained on", "calibration")
         safe = calibration_safe_episodes(
             data,
             name,

@@ -174,8 +174,9 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
             paper_true.append(t if t <= 1.0 else (1.0 if t <= 2.0 else 2.0))
             after = e.time_s >= e.fault_time_s
             below = np.flatnonzero(after & (e.com_height_m < TRIMMED_FALL_FRACTION * e.com_height_m[0]))
-            if len(below):
-                trimmed.append((p, float(e.time_s[below[0]] - alarm)))
+            # An alarm after the (trimmed) fall is no alarm: it counts toward neither trimmed mean.
+            if len(below) and (trimmed_lead := float(e.time_s[below[0]] - alarm)) >= 0:
+                trimmed.append((p, trimmed_lead))
         if predicted_at_alarm:
             within = [abs(p - t) for p, t in zip(predicted_at_alarm, true_at_alarm, strict=True) if t <= 1.0]
             pipeline = {
@@ -187,7 +188,7 @@ def evaluate_set(model: FallPredictor, s: EvaluationSet) -> dict[str, Any]:
                 "max_abs_error_within_1s_s": float(max(within)) if within else None,
                 "interval_accuracy_at_alarm": float(np.mean(interval_right)),
                 "trimmed_fall_fraction": TRIMMED_FALL_FRACTION,
-                "trimmed_alarms_before_trimmed_fall": int(sum(t >= 0 for _, t in trimmed)),
+                "trimmed_alarms_before_trimmed_fall": len(trimmed),
                 "trimmed_mean_predicted_lead_time_s": float(np.mean([p for p, _ in trimmed])) if trimmed else None,
                 "trimmed_mean_true_lead_time_s": float(np.mean([t for _, t in trimmed])) if trimmed else None,
             }

@@ -8,7 +8,9 @@ Transpose -> Conv -> Relu -> MaxPool(2) -> Flatten -> Gemm -> Relu -> Gemm, the 
 
 ``predictor.json`` beside them holds what the networks do not: the feature names in input
 order, each scaler's minimum and span (``x_scaled = (x - minimum) / span``, after subtracting the
-window's first sample when ``subtract_initial``), the alarm threshold on the classifier's
+run's first sample from every sample when ``subtract_initial``, not each window's first: offline
+the episode's, in the monitor the first since it started, was reset or restarted after a gap),
+the alarm threshold on the classifier's
 sigmoid, the lead-time intervals and the offsets added to their logits before the argmax, and
 the sample rate, and each network's ``frame``: "midsole" (the window as recorded) or "dcm" (the
 horizontal pairs turned into the DCM's frame before scaling, :mod:`models.dcm_frame`: the pairs and

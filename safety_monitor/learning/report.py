@@ -4,6 +4,7 @@ vs true lead time)."""
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 from typing import Any
@@ -12,13 +13,13 @@ import numpy as np
 
 from models.features import FEATURE_SETS
 from robots import load_spec
-from safety_monitor.atomic_write import write_atomic_bytes
 from safety_monitor.data.dataset import Dataset
 from safety_monitor.learning.evaluate import predict_lead_time
 from safety_monitor.learning.metrics import first_alarms
 from safety_monitor.learning.windows import episodes_from, make_windows
 from safety_monitor.runtime.numpy_cnn import fault_probability
 from safety_monitor.runtime.predictor import FallPredictor
+from safety_monitor.runtime.predictor_files import replace_files, with_metrics
 
 
 def _s(value: float | None) -> str:
@@ -26,7 +27,8 @@ def _s(value: float | None) -> str:
 
 
 def figure(model: FallPredictor, dataset: Dataset, path: Path, count: int = 5) -> Path:
-    """CoM height vs time of ``count`` unsafe test trajectories with the alarm and lead times."""
+    """CoM height vs time of ``count`` unsafe test trajectories with the alarm and lead times; of
+    the training set's falls where the model held none out (``test_count`` 0), titled so."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -80,7 +82,8 @@ def figure(model: FallPredictor, dataset: Dataset, path: Path, count: int = 5) -
     ax.axhline(fall_height, color="black", linewidth=0.8, linestyle="--", label=f"fall: CoM < {fall_height:.2f} m")
     ax.set_xlabel("time since fault onset [s]")
     ax.set_ylabel("CoM height [m]")
-    ax.set_title(f"{model.robot}: unsafe test trajectories, alarms (stars) at threshold {model.threshold:.3f}")
+    which = "test trajectories" if test else "training trajectories (none held out)"
+    ax.set_title(f"{model.robot}: unsafe {which}, alarms (stars) at threshold {model.threshold:.3f}")
     ax.legend(fontsize=8, loc="lower left")
     text = "\n".join(
         f"traj {n}: {kind}, LT true {_s(t)} s, predicted {_s(p)} s, RT {_s(r)} s" for n, kind, t, p, r in rows
@@ -88,15 +91,22 @@ def figure(model: FallPredictor, dataset: Dataset, path: Path, count: int = 5) -
     notes.axis("off")
     notes.text(0.0, 1.0, text, transform=notes.transAxes, fontsize=8, ha="left", va="top", family="monospace")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    png = io.BytesIO()  # made whole before the file is replaced: a failed write leaves the one there
+    try:
+        fig.savefig(png, dpi=110, format="png")
+    finally:
+        plt.close(fig)
+    replace_files(path.parent, {path.name: png.getvalue()}, field="figure")
     return path
 
 
 def write_report(directory: Path, report: dict[str, dict[str, Any]], markdown: str, header: str) -> None:
-    """report.json and report.md (``header``, then ``markdown``), each written atomically."""
-    write_atomic_bytes(directory / "report.json", json.dumps(report, indent=1).encode())
-    write_atomic_bytes(directory / "report.md", (header + "\n" + markdown).encode())
+    """report.json and report.md (``header``, then ``markdown``), both or neither (replace_files)."""
+    replace_files(directory, _report_files(report, markdown, header), field="report")
+
+
+def _report_files(report: dict[str, dict[str, Any]], markdown: str, header: str) -> dict[str, bytes]:
+    return {"report.json": json.dumps(report, indent=1).encode(), "report.md": (header + "\n" + markdown).encode()}
 
 
 REMADE = "Tables made again"  # the line a rewritten report's header gains (one, the latest)
@@ -110,8 +120,7 @@ def rewrite_report(
     content (format, record, the weights' digest) stays as it is; weights.npz and figure.png are
     not touched. The report's header (how the model was made; ``header_if_none`` where there is no
     report.md) is kept, with one line naming ``command``. Every file is made in memory first and
-    written atomically, model.json last."""
-    from safety_monitor.runtime.predictor_files import with_metrics
+    written with the others or not at all, model.json last (:func:`replace_files`)."""
 
     old = directory / "report.md"
     kept = old.read_text() if old.exists() else header_if_none
@@ -123,5 +132,4 @@ def rewrite_report(
         lines.pop()
     header = "\n".join(lines) + f"\n\n{REMADE} by `{command}` (the model unchanged).\n"
     model_json = with_metrics(directory, report)
-    write_report(directory, report, markdown, header)
-    write_atomic_bytes(directory / "model.json", model_json)
+    replace_files(directory, {**_report_files(report, markdown, header), "model.json": model_json}, field="report")

@@ -495,8 +495,10 @@ def with_classifier_of(model: FallPredictor, config: TrainConfig) -> TrainConfig
 
 
 def classifier_record(model: FallPredictor) -> dict[str, object]:
-    """What a model whose classifier is kept records of where it came from: the data set it was
-    trained on and its held-out episodes, its threshold and how that was chosen."""
+    """What a model made from another records of it (``training.classifier_from`` for a kept
+    classifier, ``training.fine_tuned_from`` for a fine-tune's starting weights): the data set it
+    was trained on and its held-out episodes, its threshold and how that was chosen, and the
+    same record of the model it came from in turn."""
     keys = (
         "config",
         "kept_epoch",
@@ -513,14 +515,21 @@ def classifier_record(model: FallPredictor) -> dict[str, object]:
     }
 
 
+# How a model's classifier came from a source in its lineage, as refusals name it.
+KEPT, FINE_TUNED = "the kept classifier", "the model it was fine-tuned from"
+
+
 @dataclass(frozen=True)
 class ClassifierSource:
     """A data set a model's critical fault classifier learned from or had its threshold raised
-    by: its fingerprint, the episodes its split held out, and the sets that calibrated it."""
+    by: its fingerprint, the episodes its split held out, and the sets that calibrated it.
+    ``via``: None for the model's own training set, else how the classifier came from the model
+    trained on it (:data:`KEPT`, :data:`FINE_TUNED`: the first step from the model, for messages)."""
 
     dataset_fingerprint: object
     test_episode_indices: object
     calibration_fingerprints: frozenset[object]
+    via: str | None = None
 
 
 def calibration_fingerprints(entries: object) -> frozenset[object]:
@@ -532,9 +541,11 @@ def calibration_fingerprints(entries: object) -> frozenset[object]:
 
 def classifier_lineage(model: FallPredictor) -> list[ClassifierSource]:
     """Where ``model``'s classifier comes from: its own training set (which raised a kept
-    classifier's threshold) and, for a kept classifier, the model it was kept from, and the one
-    that one kept in turn, back to the set the classifier was trained on (A kept by B kept by
-    C: checking B's set alone let C test on episodes A was trained on)."""
+    classifier's threshold) and every model it was kept or fine-tuned from, and the ones those
+    came from in turn, back to the set the classifier was first trained on (A kept by B kept by
+    C: checking B's set alone let C test on episodes A was trained on; a fine-tune starts from
+    weights its parent trained on its own set). An older fine-tune's record, the parent's
+    fingerprint alone, gives that set with no held-out episodes: all of it seen."""
     training = model.training
     out = [
         ClassifierSource(
@@ -543,24 +554,34 @@ def classifier_lineage(model: FallPredictor) -> list[ClassifierSource]:
             calibration_fingerprints(training.get("calibration")),
         )
     ]
-    record = training.get("classifier_from")
-    while isinstance(record, dict):
-        out.append(
-            ClassifierSource(
-                record.get("dataset_fingerprint"),
-                record.get("training_test_episode_indices"),
-                calibration_fingerprints(record.get("training_calibration")),
+    pending = [(training.get("classifier_from"), KEPT), (training.get("fine_tuned_from"), FINE_TUNED)]
+    while pending:
+        record, via = pending.pop(0)
+        if isinstance(record, str):
+            out.append(ClassifierSource(record, None, frozenset(), via))
+        elif isinstance(record, dict):
+            out.append(
+                ClassifierSource(
+                    record.get("dataset_fingerprint"),
+                    record.get("training_test_episode_indices"),
+                    calibration_fingerprints(record.get("training_calibration")),
+                    via,
+                )
             )
-        )
-        record = record.get("training_classifier_from")
+            pending += [(record.get("training_classifier_from"), via), (record.get("training_fine_tuned_from"), via)]
     return out
 
 
 def check_kept_sets(
-    model: FallPredictor, dataset_fingerprint: str, test: Sequence[Episode], calibration: Sequence[tuple[str, str]]
+    model: FallPredictor,
+    dataset_fingerprint: str,
+    test: Sequence[Episode],
+    calibration: Sequence[tuple[str, str]],
+    what: str = KEPT,
 ) -> None:
-    """Refuse what would test or calibrate a kept classifier on what it was trained on: a
-    held-out split of a training set of its lineage (:func:`classifier_lineage`) other than the
+    """Refuse what would test or calibrate a classifier started from ``model`` (``what`` it is,
+    for the message: its kept classifier, or the model to fine-tune) on what it was trained on:
+    a held-out split of a training set of its lineage (:func:`classifier_lineage`) other than the
     one that set held out (its seed, test count and validation fraction give that one back), or
     such a set among the ``calibration`` sets (name, fingerprint)."""
     for source in classifier_lineage(model):
@@ -568,15 +589,13 @@ def check_kept_sets(
             recorded = source.test_episode_indices
             if not isinstance(recorded, list) or sorted(e.index for e in test) != sorted(recorded):
                 raise InvalidConfigError(
-                    "the kept classifier was trained on this data set and this split holds out other episodes "
+                    f"{what} was trained on this data set and this split holds out other episodes "
                     "(ones it was trained on): train with its seed, test count and validation fraction",
                     "seed",
                 )
         for name, print_ in calibration:
             if print_ == source.dataset_fingerprint:
-                raise InvalidConfigError(
-                    f"calibration set {name} is the data set the kept classifier was trained on", "calibration"
-                )
+                raise InvalidConfigError(f"calibration set {name} is the data set {what} was trained on", "calibration")
 
 
 def _kept_threshold(
@@ -734,7 +753,10 @@ def train(
     ``init``: fine-tune this model instead of training from scratch (the follow-up paper's repair
     of a sagittal model with a little omnidirectional data): its feature set, scalers and
     architectures are kept, its weights are the starting point, each component trains for the
-    configured epochs (an ensemble is fine-tuned as the one network it was merged into).
+    configured epochs (an ensemble is fine-tuned as the one network it was merged into). As for
+    ``classifier_from``, a training set of its lineage is split as that set was (the held-out
+    split tests no episode the starting weights were trained on) and is no calibration set; the
+    record (``training.fine_tuned_from``) lets later checks follow the lineage.
 
     ``classifier_from``: keep this model's critical fault classifier, its scaler and threshold
     (an alarm already validated, say on the robot) and train the lead-time components and the
@@ -800,9 +822,11 @@ def train(
     positions = {e.index: k for k, e in enumerate(all_classifier)}
     train_e, val_e, test_e = split_simulated(all_classifier, config.test_count, config.val_fraction, config.seed)
     say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
+    named_prints = [(name, print_) for (name, _), print_ in zip(calibration, calibration_prints, strict=True)]
     if classifier_from is not None:
-        names = [name for name, _ in calibration]
-        check_kept_sets(classifier_from, dataset_fingerprint, test_e, list(zip(names, calibration_prints, strict=True)))
+        check_kept_sets(classifier_from, dataset_fingerprint, test_e, named_prints)
+    if init is not None:  # its weights saw its own training set, and what its lineage saw
+        check_kept_sets(init, dataset_fingerprint, test_e, named_prints, "the model to fine-tune (or one it came from)")
     for part, kept, field in (("training", train_e, "test_count"), ("validation", val_e, "val_fraction")):
         if not kept:  # each (fault type, outcome) stratum is split apart: small sets can leave one empty
             raise InvalidConfigError(
@@ -978,7 +1002,7 @@ def train(
             "after_calibration": after_calibration,
             "history": history,
             "test_episode_indices": sorted(e.index for e in test_e),
-            "fine_tuned_from": None if init is None else init.dataset_fingerprint,
+            "fine_tuned_from": None if init is None else classifier_record(init),
             "classifier_from": None if classifier_from is None else classifier_record(classifier_from),
             "host": training_host(),
         },

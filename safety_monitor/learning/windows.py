@@ -144,8 +144,9 @@ def make_windows(
 def split_episodes(
     episodes: Sequence[Episode], test_count: int, val_fraction: float, seed: int
 ) -> tuple[list[Episode], list[Episode], list[Episode]]:
-    """Train, validation and test episodes, stratified by (fault type, outcome): ``test_count``
-    episodes for test spread over the strata in proportion, then ``val_fraction`` of the rest."""
+    """Train, validation and test episodes, stratified by (fault type, outcome): exactly
+    ``test_count`` episodes for test spread over the strata in proportion (:func:`held_out_counts`),
+    then ``val_fraction`` of the rest."""
     if not 0 <= test_count < len(episodes):
         raise InvalidConfigError(f"test_count must be in [0, {len(episodes)})", "test_count")
     if not 0 < val_fraction < 1:
@@ -157,12 +158,30 @@ def split_episodes(
     train: list[Episode] = []
     val: list[Episode] = []
     test: list[Episode] = []
-    for key in sorted(strata):
+    keys = sorted(strata)
+    counts = held_out_counts([len(strata[key]) for key in keys], test_count)
+    for key, n_test in zip(keys, counts, strict=True):
         members = [strata[key][i] for i in rng.permutation(len(strata[key]))]
-        n_test = round(test_count * len(members) / len(episodes))
         rest = members[n_test:]
         n_val = round(val_fraction * len(rest))
         test.extend(members[:n_test])
         val.extend(rest[:n_val])
         train.extend(rest[n_val:])
     return train, val, test
+
+
+def held_out_counts(sizes: Sequence[int], test_count: int) -> list[int]:
+    """How many of each stratum (of these ``sizes``) are held out, ``test_count`` in all: each
+    stratum's share rounded, as every model was split before, where those add up to it (so the
+    shipped models' recorded splits stay theirs); else by largest remainder: each share's floor,
+    and one more for the strata whose shares lost most to it (ties to the first stratum).
+    Rounding alone held out 0 episodes for 1, or 4 for 3, on a small set."""
+    total = sum(sizes)
+    rounded = [round(test_count * n / total) for n in sizes]
+    if sum(rounded) == test_count:
+        return rounded
+    # In integers: test_count * n / total is floor + remainder / total, exactly.
+    floors, remainders = zip(*(divmod(test_count * n, total) for n in sizes), strict=True)
+    short = test_count - sum(floors)
+    first = sorted(range(len(sizes)), key=lambda k: -remainders[k])[:short]
+    return [f + (k in first) for k, f in enumerate(floors)]

@@ -29,6 +29,12 @@ MAX_SAMPLE_RATE_HZ = 1000.0
 MAX_HORIZON_S = 60.0
 
 
+# The baseline rules a model stores a threshold for (safety_monitor.learning.baselines.RULES, which
+# this wing may not import; a test pins the two): evaluate scores every one, the monitor's
+# capture-point rule reads its own.
+BASELINE_RULES = ("com_height", "capture_point", "zmp_margin")
+
+
 class PredictorCheckError(SafetyMonitorError):
     """A predictor (or model directory) whose contents a monitor must not run on."""
 
@@ -117,6 +123,8 @@ def check_predictor(model: FallPredictor, where: str = "model") -> None:
     _check_number(model.threshold, where, "classifier.threshold", 0.0, 1.0, open_ends=True)
     _check_number(model.logistic_threshold, where, "baselines.logistic_threshold", 0.0, 1.0, open_ends=True)
     for name, value in model.baseline_thresholds.items():
+        if name not in BASELINE_RULES:  # a typo: the rule it meant would have no threshold
+            raise _fail(where, f"baselines.{name}", f"is no baseline rule (those are {', '.join(BASELINE_RULES)})")
         _check_number(value, where, f"baselines.{name}", -math.inf, math.inf, open_ends=True)
     _check_number(model.horizon_s, where, "lead_time.horizon_s", 0.0, MAX_HORIZON_S, open_ends=True)
     if len(model.interval_offsets) != 3:

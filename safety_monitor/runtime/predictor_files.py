@@ -7,11 +7,14 @@ version. Loading checks the format, the robot and the feature schema, and refuse
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
 import math
+import os
 import zipfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,10 +23,10 @@ import numpy as np
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError, SafetyMonitorError
 from robots.numbers import is_number
-from safety_monitor.atomic_write import is_temporary_name, write_atomic_bytes
+from safety_monitor.atomic_write import fsync_path, is_temporary_name, temporary_path
 from safety_monitor.runtime.cnn_config import CnnConfig
 from safety_monitor.runtime.predictor import FallPredictor, FalseAlarmCurve
-from safety_monitor.runtime.predictor_checks import PredictorCheckError, check_predictor
+from safety_monitor.runtime.predictor_checks import BASELINE_RULES, PredictorCheckError, check_predictor
 from safety_monitor.runtime.scaler import MinMaxScaler
 
 # 5: the classifier's false-alarm curve (thresholds by rate, for a fallback that asks for a rate);
@@ -69,21 +72,67 @@ def check_model_directory(directory: str | Path, field: str = "out") -> None:
             )
 
 
+def replace_files(
+    directory: Path, files: dict[str, bytes], remove: Sequence[str] = (), field: str = "directory"
+) -> None:
+    """Put ``files`` (name: content, renamed in in this order) into ``directory`` and take the
+    files named in ``remove`` away, all of it or none of it: every content is written and synced
+    under a temporary name first (a full disk fails there, every file as it was), then the old
+    files are moved aside and the new ones renamed in; a rename that fails moves the old ones
+    back. Give model.json last: its weights_sha256 must describe the weights.npz beside it. An
+    OSError is raised as a :class:`PredictorFileError` naming ``field``."""
+    temporaries = {name: temporary_path(directory / name) for name in files}
+    aside: dict[Path, Path] = {}  # an old file's place: where it waits until the new ones are in
+    try:
+        for name, payload in files.items():
+            temporaries[name].write_bytes(payload)
+            fsync_path(temporaries[name])  # on the disk before a name points at it (a power cut: old or new)
+        for name in (*remove, *files):
+            target = directory / name
+            if target.exists():
+                aside[target] = temporary_path(directory / f"{name}.old")
+                os.replace(target, aside[target])
+        for name in files:
+            os.replace(temporaries[name], directory / name)
+    except OSError as exc:
+        for tmp in temporaries.values():
+            tmp.unlink(missing_ok=True)
+        lost = []
+        for target, old in aside.items():
+            try:
+                os.replace(old, target)
+            except OSError:
+                lost.append(f"{target.name} (left as {old.name})")
+        kept = f"could not put back {', '.join(lost)}" if lost else "the files there before are left as they were"
+        raise PredictorFileError(f"{directory}: not written ({exc.strerror or exc}); {kept}", field) from exc
+    for old in aside.values():
+        with contextlib.suppress(OSError):  # a hidden temporary left behind is harmless (check_model_directory)
+            old.unlink(missing_ok=True)
+    fsync_path(directory)  # the renames themselves
+
+
 def save_predictor(model: FallPredictor, directory: str | Path, keep_report: bool = False) -> Path:
-    """Write ``model`` into ``directory`` (model.json and weights.npz, each atomically). A report
-    found there (report.md, report.json, figure.png) describes the model saved before: once the
-    new one is written it is removed if the model differs (other weights or metadata), unless
-    ``keep_report``: the caller saves the same model with something added (its false-alarm
-    curve) and the report still describes it. A save that fails leaves the report."""
+    """Write ``model`` into ``directory`` (model.json and weights.npz, as a pair: see
+    :func:`replace_files`). A report found there (report.md, report.json, figure.png) describes
+    the model saved before: it is removed with the new model's writing if the model differs
+    (other weights or metadata), unless ``keep_report``: the caller saves the same model with
+    something added (its false-alarm curve) and the report still describes it. A save that fails
+    leaves the model before and its report, and raises :class:`PredictorFileError`."""
     from safety_monitor import __version__
 
     try:  # a model with NaN weights or a threshold of 1 is refused before anything is written
         check_predictor(model, str(directory))
     except PredictorCheckError as exc:
         raise PredictorFileError(f"not saved: {exc}", exc.field) from exc
+    _check_baseline_names(model.baseline_thresholds, f"not saved: {directory}")
     check_model_directory(directory, "directory")
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PredictorFileError(
+            f"{directory}: cannot make the model directory ({exc.strerror or exc})", "directory"
+        ) from exc
     before = _saved_model(directory)
     arrays = {f"{net}/{name}": value for net in _NETS for name, value in getattr(model, net).items()}
     # Both files made in memory first: a record that is no JSON (a NumPy integer in training)
@@ -130,11 +179,9 @@ def save_predictor(model: FallPredictor, directory: str | Path, keep_report: boo
         text = json.dumps(meta, indent=1).encode()
     except (TypeError, ValueError) as exc:
         raise PredictorFileError(f"not saved: model.json cannot hold the model's record ({exc})", "training") from exc
-    write_atomic_bytes(directory / "weights.npz", weights)
-    write_atomic_bytes(directory / "model.json", text)
-    if not keep_report and not _same_model(before, meta, arrays):
-        for name in REPORT_FILES:
-            (directory / name).unlink(missing_ok=True)
+    # Weights and model.json as a pair: either one alone is no model (the digest would not match).
+    stale = () if keep_report or _same_model(before, meta, arrays) else REPORT_FILES
+    replace_files(directory, {"weights.npz": weights, "model.json": text}, remove=stale)
     return directory
 
 
@@ -260,6 +307,7 @@ def load_predictor_and_digest(directory: str | Path, robot: str | None = None) -
             f"{meta_path}: baselines.logistic_threshold is missing", "baselines.logistic_threshold"
         )
     logistic_threshold = baselines.pop("logistic_threshold")
+    _check_baseline_names(baselines, meta_path)
     model = FallPredictor(
         robot=model_robot,
         sample_rate_hz=field.get("sample_rate_hz", float),
@@ -425,6 +473,7 @@ _KNOWN_FIELDS: dict[str, frozenset[str]] = {
         )
     ),
     "classifier": frozenset(("features", "architecture", "scaler", "threshold", "frame", "false_alarm_curve")),
+    "baselines": frozenset(("logistic_threshold", *BASELINE_RULES)),
     "lead_time": frozenset(
         (
             "features",
@@ -454,6 +503,20 @@ def _refuse_unknown_fields(meta: dict[str, object], path: Path) -> None:
                 f"{', '.join(sorted(known))})",
                 dotted,
             )
+
+
+def _check_baseline_names(names: Iterable[str], where: object) -> None:
+    """A threshold for every baseline rule and for nothing else (``where``: for the message): a
+    renamed one (``capture_pont``) loaded, and evaluate failed on the rule it then lacked."""
+    unknown, missing = sorted(set(names) - set(BASELINE_RULES)), sorted(set(BASELINE_RULES) - set(names))
+    if unknown:
+        raise PredictorFileError(
+            f"{where}: baselines.{unknown[0]} is no baseline rule (baselines holds logistic_threshold, "
+            f"{', '.join(BASELINE_RULES)})",
+            f"baselines.{unknown[0]}",
+        )
+    if missing:
+        raise PredictorFileError(f"{where}: baselines.{missing[0]} is missing", f"baselines.{missing[0]}")
 
 
 def _offsets(value: object, path: Path) -> tuple[float, float, float]:

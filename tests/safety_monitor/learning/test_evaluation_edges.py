@@ -138,3 +138,52 @@ def test_a_copy_of_the_training_set_as_a_test_set_is_refused_before_training(
     assert main(["train", "--data", str(small_dataset), "--test", str(copy), "--out", str(tmp_path / "m")]) == 2
     assert "test set copy is the training set" in capsys.readouterr().err
     assert not (tmp_path / "m").exists()
+
+
+def test_the_trimmed_fall_means_count_only_alarms_before_the_trimmed_fall(trained: Path, small_dataset: Path) -> None:
+    """An alarm after the trimmed fall is no alarm there: Table II's trimmed means averaged its
+    negative lead in (2 alarmed before it, means over 3)."""
+    import numpy as np
+
+    from safety_monitor.learning.evaluate import TRIMMED_FALL_FRACTION
+    from safety_monitor.learning.metrics import first_alarms
+    from safety_monitor.learning.windows import Episode, make_windows
+    from safety_monitor.runtime.numpy_cnn import fault_probability
+
+    model = load_predictor(trained)
+    model = dataclasses.replace(model, threshold=min(model.threshold, 0.6))  # alarms on more falls
+    dataset = load_dataset(small_dataset)
+    features = FEATURE_SETS[model.feature_set]
+    clf, lead = episodes_from(dataset, features.classifier), episodes_from(dataset, features.lead_time)
+    w = make_windows(clf, from_fault=True, frame=model.classifier_dcm_frame)
+    p = fault_probability(model.classifier, model.classifier_scaler.transform(w.x))
+    alarm_s = first_alarms(p, w.end_time_s, w.episode, len(clf), model.threshold)
+    alarms = {
+        k: a
+        for k, (e, a) in enumerate(zip(clf, alarm_s, strict=True))
+        if e.fell and a is not None and e.fall_time_s is not None and a <= e.fall_time_s
+    }
+    late = [k for k, a in alarms.items() if a - clf[k].fault_time_s > 0.1][::2]
+    assert late and len(late) < len(alarms)
+    # The CoM under the trimmed height from one sample before the alarm (late) or 0.3 s after it.
+    drop_s = {k: a + (-0.025 if k in late else 0.3) for k, a in alarms.items()}
+
+    def moved(e: Episode, k: int) -> Episode:
+        if k not in drop_s:
+            return e
+        height = np.where(e.time_s >= drop_s[k] - 1e-9, 0.5, 1.0) * e.com_height_m[0]
+        return dataclasses.replace(e, com_height_m=height)
+
+    clf, lead = ([moved(e, k) for k, e in enumerate(episodes)] for episodes in (clf, lead))
+    pipeline = evaluate_set(model, EvaluationSet("trimmed", clf, lead))["pipeline"]
+    leads = []
+    for k, a in alarms.items():
+        e = lead[k]
+        below = (e.time_s >= e.fault_time_s) & (e.com_height_m < TRIMMED_FALL_FRACTION * e.com_height_m[0])
+        leads.append(float(e.time_s[np.flatnonzero(below)[0]] - a))
+    assert min(leads) < 0  # alarms after the trimmed fall are there to be left out
+    before = [t for t in leads if t >= 0]
+    assert pipeline["trajectories"] == len(alarms)
+    assert pipeline["trimmed_alarms_before_trimmed_fall"] == len(before) == len(alarms) - len(late)
+    assert pipeline["trimmed_mean_true_lead_time_s"] == pytest.approx(np.mean(before))
+    assert pipeline["trimmed_mean_true_lead_time_s"] > 0.25

@@ -167,3 +167,12 @@ def test_export_never_overwrites_a_folder_that_is_no_export_and_replaces_all_fou
     assert {p.name: p.read_bytes() for p in export.iterdir()} == before  # G1's export whole, no temporaries
     export_onnx(pretrained_dir("talos"), export)  # an earlier export is replaced
     assert json.loads((export / "predictor.json").read_text())["robot"] == "talos"
+
+
+def test_the_export_says_subtract_initial_takes_off_the_runs_first_sample() -> None:
+    """As the offline windows and the monitor do; it said the window's first sample."""
+    import safety_monitor.learning.onnx_export as onnx_export
+
+    doc = " ".join((onnx_export.__doc__ or "").split())
+    assert "run's first sample" in doc and "not each window's first" in doc
+    assert "after subtracting the window's first sample" not in doc
