@@ -81,16 +81,12 @@ class ComEstimator:
 
     def update(self, com_measured: np.ndarray, com_velocity_measured: np.ndarray | None = None) -> None:
         """Predict one period ahead, then correct with the measurement(s)."""
-        com_measured = np.asarray(com_measured, dtype=float)
-        if com_measured.shape != (3,) or not np.all(np.isfinite(com_measured)):
-            raise InvalidStateError("com_measured must be 3 finite values", "com_measured")
+        com_measured = _three_finite(com_measured, "com_measured")
         use_velocity = self.config.velocity_noise_mps is not None
         if use_velocity:
             if com_velocity_measured is None:
                 raise InvalidStateError("this estimator also needs com_velocity_measured", "com_velocity_measured")
-            vel = np.asarray(com_velocity_measured, dtype=float)
-            if vel.shape != (3,) or not np.all(np.isfinite(vel)):
-                raise InvalidStateError("com_velocity_measured must be 3 finite values", "com_velocity_measured")
+            vel = _three_finite(com_velocity_measured, "com_velocity_measured")
             z = np.concatenate([com_measured, vel])
         else:
             z = com_measured
@@ -116,10 +112,15 @@ class ComEstimator:
 
 
 def _three_finite(value: object, field: str) -> np.ndarray:
+    """``value`` as 3 finite floats [m or m/s], or :class:`InvalidStateError` naming ``field``:
+    booleans, strings and complex numbers are refused, not converted (True read as 1 m)."""
     try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        array = np.empty(0)
+        given = np.asarray(value)
+    except (TypeError, ValueError):  # ragged
+        given = np.empty(0)
+    if given.dtype.kind != "f":  # Python floats' lists are float64; ints, bools, str, complex are not
+        raise InvalidStateError(f"{field} must be 3 finite floats, got dtype {given.dtype}", field)
+    array = given.astype(float)
     if array.shape != (3,) or not np.isfinite(array).all():
         raise InvalidStateError(f"{field} must be 3 finite values", field)
     return array

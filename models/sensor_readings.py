@@ -16,7 +16,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.errors import InvalidStateError
-from robots.numbers import is_number
+from robots.numbers import finite_float
+
+# Past these no IMU reads a robot (a high-g one's range, and 3 to 6 times what MuJoCo's falls give:
+# 349 m/s^2 and 32 rad/s at the most over eight falls of both robots): a garbled packet. One of
+# 10^4 m/s^2 integrated into a metre of base height that no later update took back.
+MAX_SPECIFIC_FORCE_MPS2 = 2000.0
+MAX_ANGULAR_VELOCITY_RADPS = 100.0
+# Single or double precision only: long double arrays gave a float128 state the models refuse.
+_FLOATS = (np.dtype(np.float64), np.dtype(np.float32))
 
 
 @dataclass(frozen=True)
@@ -48,10 +56,8 @@ class SensorReadings:
         if self._plausible(nj):
             return
         stamp = self.time_s
-        if not is_number(stamp):
-            raise InvalidStateError(f"time_s must be a number, got {type(stamp).__name__}", "time_s")
-        if not math.isfinite(stamp):
-            raise InvalidStateError("time_s is not finite", "time_s")
+        if finite_float(stamp) is None:  # no number, not finite, or an integer past a float's range
+            raise InvalidStateError(f"time_s must be a finite number, got {stamp!r:.40}", "time_s")
         for name, shape in (
             ("imu_orientation", (4,)),
             ("imu_angular_velocity_radps", (3,)),
@@ -62,8 +68,8 @@ class SensorReadings:
             ("sole_wrenches", (2, 6)),
         ):
             value = getattr(self, name)
-            if not isinstance(value, np.ndarray) or value.dtype.kind != "f":
-                raise InvalidStateError(f"{name} must be a floating-point numpy array", name)
+            if not isinstance(value, np.ndarray) or value.dtype not in _FLOATS:
+                raise InvalidStateError(f"{name} must be a float64 or float32 numpy array", name)
             if value.shape != shape:
                 raise InvalidStateError(f"{name} has shape {value.shape}, expected {shape}", name)
             if not np.isfinite(value).all():
@@ -71,6 +77,13 @@ class SensorReadings:
         norm = float(np.linalg.norm(self.imu_orientation))
         if abs(norm - 1.0) > 1e-3:
             raise InvalidStateError(f"imu_orientation has norm {norm:.4f}, not 1", "imu_orientation")
+        for name, bound, unit in (
+            ("imu_specific_force_mps2", MAX_SPECIFIC_FORCE_MPS2, "m/s^2"),
+            ("imu_angular_velocity_radps", MAX_ANGULAR_VELOCITY_RADPS, "rad/s"),
+        ):
+            largest = float(np.abs(getattr(self, name)).max())
+            if largest > bound:
+                raise InvalidStateError(f"{name} reads {largest:.4g} {unit}, past any IMU's range ({bound:g})", name)
 
     def _plausible(self, nj: int) -> bool:
         """The fast path of :meth:`validate` (every tick): float arrays of the right shapes, a
@@ -85,11 +98,18 @@ class SensorReadings:
             self.sole_wrenches,
         )
         shapes = ((4,), (3,), (3,), (nj,), (nj,), (nj,), (2, 6))
-        stamp = self.time_s  # a bool is no time (True would read as 1 s): the field checks refuse it
-        total = float(stamp) if is_number(stamp) else math.nan
+        stamp = finite_float(self.time_s)  # a bool is no time (True would read as 1 s): the field checks refuse it
+        total = math.nan if stamp is None else stamp
         for array, shape in zip(arrays, shapes, strict=True):
-            if not (isinstance(array, np.ndarray) and array.dtype.kind == "f" and array.shape == shape):
+            if not (isinstance(array, np.ndarray) and array.dtype in _FLOATS and array.shape == shape):
                 return False
             total += float(array.sum())
         x, y, z, w = self.imu_orientation.tolist()
-        return math.isfinite(total) and abs(x * x + y * y + z * z + w * w - 1.0) < 2e-3
+        fx, fy, fz = self.imu_specific_force_mps2.tolist()
+        gx, gy, gz = self.imu_angular_velocity_radps.tolist()
+        return (
+            math.isfinite(total)
+            and abs(x * x + y * y + z * z + w * w - 1.0) < 2e-3
+            and max(abs(fx), abs(fy), abs(fz)) <= MAX_SPECIFIC_FORCE_MPS2
+            and max(abs(gx), abs(gy), abs(gz)) <= MAX_ANGULAR_VELOCITY_RADPS
+        )

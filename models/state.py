@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.errors import InvalidStateError
-from robots.numbers import is_number
+from robots.numbers import finite_float, is_number
 
 _FLOAT_CHARS = "df"  # NumPy's type characters of float64 and float32
 
@@ -47,8 +47,8 @@ class RobotState:
             return
         if not is_number(self.time_s):
             raise InvalidStateError(f"time_s must be a number, got {self.time_s!r:.40}", "time_s")
-        if not np.isfinite(self.time_s):
-            raise InvalidStateError("time_s is not finite", "time_s")
+        if finite_float(self.time_s) is None:  # 10**400 too: np.isfinite raised OverflowError
+            raise InvalidStateError(f"time_s is not finite, got {self.time_s!r:.40}", "time_s")
         for name, value, shape in (
             ("q", self.q, (nq,)),
             ("v", self.v, (nv,)),
@@ -86,10 +86,10 @@ class RobotState:
         # arithmetic on the values (a string array raised a bare TypeError from the quaternion's).
         floats = _FLOAT_CHARS
         if not (q.dtype.char in floats and v.dtype.char in floats and w.dtype.char in floats) or not (
-            tau.dtype.char in floats and is_number(self.time_s)
+            tau.dtype.char in floats and (stamp := finite_float(self.time_s)) is not None
         ):
             return False
         qw = q[3:7].tolist()
         norm_sq = qw[0] * qw[0] + qw[1] * qw[1] + qw[2] * qw[2] + qw[3] * qw[3]
-        total = float(q.sum()) + float(v.sum()) + float(w.sum()) + float(tau.sum()) + float(self.time_s)
+        total = float(q.sum()) + float(v.sum()) + float(w.sum()) + float(tau.sum()) + stamp
         return math.isfinite(total) and abs(norm_sq - 1.0) < 1e-3

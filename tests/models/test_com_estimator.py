@@ -91,3 +91,17 @@ def test_a_nan_start_and_an_estimate_before_any_update_are_refused() -> None:
     assert refused.value.field == "com"
     estimator.reset(np.array([0.0, 0.0, 0.9]))
     np.testing.assert_array_equal(estimator.com, [0.0, 0.0, 0.9])
+
+
+@pytest.mark.parametrize(
+    "measured",
+    [[True, False, True], ["0.1", "0.0", "0.9"], np.array([0.1, 0.0, 0.9]) + 0j, "abc", [[0.1], [0.0, 0.9]]],
+    ids=["booleans", "strings", "complex", "text", "ragged"],
+)
+def test_a_measurement_that_is_not_three_floats_is_refused_by_name(measured: object) -> None:
+    """Booleans were read as a CoM of 1 m, strings and complex numbers converted (the text raised a
+    bare ValueError)."""
+    for call in (lambda e: e.update(measured), lambda e: e.reset(measured)):
+        with pytest.raises(InvalidStateError) as err:
+            call(ComEstimator())
+        assert err.value.field in ("com_measured", "com")

@@ -385,3 +385,90 @@ def test_writing_a_configuration_with_no_unit_quaternion_is_refused(scale: float
     with pytest.raises(InvalidStateError) as refused:
         MujocoStateReader(scene).write_configuration(scene.make_data(), q, np.zeros(len(q) - 1))
     assert refused.value.field == "q"
+
+
+@pytest.mark.parametrize("lever_arm", [True, False])
+def test_an_imu_off_the_base_origin_has_its_turning_terms_taken_out(lever_arm: bool) -> None:
+    """G1 in the air (3 m up), spinning at 4.6 rad/s, 0.3 s of MuJoCo's sensors: its IMU sits 9.5
+    cm from the pelvis origin, and the accelerometer's centripetal and tangential terms went
+    into the base origin's velocity (0.23 m/s off after 0.3 s). Taken out, the estimate follows
+    the simulator's to about a centimetre per second."""
+    from robots import G1
+
+    spec = G1
+    scene = build_scene(spec)
+    data = scene.make_data()
+    reader = MujocoStateReader(scene)
+    q = standing_configuration(spec)
+    q[2] += 3.0
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.0, 0.0, 1.0)).coeffs()
+    v = np.zeros(build_pinocchio_model(spec).nv)
+    v[3:6] = [1.0, 2.0, 4.0]
+    reader.write_configuration(data, q, v)
+    sensors = SimulatedSensors(scene)
+    estimator = StateEstimator(spec, StateEstimatorConfig(imu_lever_arm=lever_arm))
+    estimator.reset(q[:3])
+    for _ in range(300):
+        mujoco.mj_step(scene.model, data)
+        state = estimator.update(sensors.read(data))
+    true_q, true_v = reader.configuration(data), reader.velocity(data)
+    estimated = pin.Quaternion(state.q[3:7]).matrix() @ state.v[:3]
+    true = pin.Quaternion(true_q[3:7]).matrix() @ true_v[:3]
+    error = float(np.linalg.norm(estimated - true))
+    if lever_arm:
+        assert error < 0.03, error
+    else:
+        assert error > 0.15, error  # what the filter made of it before
+
+
+@pytest.mark.parametrize(
+    ("field", "index", "value", "refused_as"),
+    [
+        ("imu_specific_force_mps2", 2, 1e4, "imu_specific_force_mps2"),  # 1 m of base height 2 s later
+        ("imu_angular_velocity_radps", 0, 1e300, "imu_angular_velocity_radps"),  # the base at 6e294 m next
+        ("time_s", None, 10**400, "time_s"),  # OverflowError, no field named
+    ],
+    ids=["accelerometer", "gyro", "stamp"],
+)
+def test_a_reading_no_imu_or_clock_can_give_is_refused_and_held(
+    field: str, index: int | None, value: float, refused_as: str
+) -> None:
+    """A garbled packet that is finite: past any IMU's range (MuJoCo's falls read at most 349
+    m/s^2 and 32 rad/s) or a stamp past a float's range. Refused and counted; the estimate held
+    and the next good reading fused as if it had not come."""
+    q0 = standing_configuration(TALOS, build_pinocchio_model(TALOS))
+    wrenches = np.zeros((2, 6))
+    wrenches[:, 2] = 0.5 * robot_mass_kg(TALOS) * 9.81
+    held, plain = StateEstimator(TALOS), StateEstimator(TALOS)
+    for k in range(5):
+        reading = _at_rest(0.002 * k, q0[7:], wrenches)
+        held.update(reading)
+        plain.update(reading)
+    bad = _at_rest(0.010, q0[7:], wrenches)
+    if index is None:
+        bad = dataclasses.replace(bad, time_s=value)
+    else:
+        getattr(bad, field)[index] = value
+    last = held.last_state
+    assert held.update(bad) is last and held.refused == {refused_as: 1}
+    good = _at_rest(0.012, q0[7:], wrenches)
+    np.testing.assert_array_equal(held.update(good).q, plain.update(good).q)
+
+
+def test_readings_in_long_double_are_refused_by_name() -> None:
+    """Accepted, they gave a float128 state that the whole-body model then refused."""
+    estimator = StateEstimator(TALOS)
+    reading = _at_rest(0.0, np.zeros(estimator.nj), np.zeros((2, 6)))
+    long_double = dataclasses.replace(reading, joint_positions_rad=reading.joint_positions_rad.astype(np.longdouble))
+    with pytest.raises(InvalidStateError, match="float64 or float32") as err:
+        estimator.update(long_double)
+    assert err.value.field == "joint_positions_rad"
+
+
+def test_a_state_stamped_past_a_floats_range_is_refused_by_name() -> None:
+    model = build_pinocchio_model(TALOS)
+    q0 = standing_configuration(TALOS, model)
+    state = RobotState(10**400, q0, np.zeros(model.nv), np.zeros((2, 6)), np.zeros(model.nv - 6))  # type: ignore[arg-type]
+    with pytest.raises(InvalidStateError) as err:
+        state.validate(model.nq, model.nv)
+    assert err.value.field == "time_s"
