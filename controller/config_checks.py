@@ -10,12 +10,11 @@ the configurations' own range checks then compare numbers only.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
 from robots.errors import InvalidConfigError
-from robots.numbers import is_integer, is_number
+from robots.numbers import finite_float, is_integer
 
 
 def check_field_types(config: object) -> None:
@@ -34,8 +33,8 @@ def check_field_types(config: object) -> None:
         elif kind == "int":
             if not is_integer(value):
                 raise InvalidConfigError(f"{f.name} must be an integer, got {value!r}", f.name)
-        elif kind == "float" and not (is_number(value) and math.isfinite(value)):
-            raise InvalidConfigError(f"{f.name} must be a finite number, got {value!r}", f.name)
+        elif kind == "float" and finite_float(value) is None:  # 10**400 too: math.isfinite raised
+            raise InvalidConfigError(f"{f.name} must be a finite number, got {value!r:.40}", f.name)
 
 
 def check_non_negative(config: object, names: tuple[str, ...]) -> None:
@@ -54,8 +53,25 @@ def check_gains(owner: str, **gains: object) -> None:
     """The gains, weights or forces of ``owner`` (a part, "task 'com'"): finite non-negative
     numbers, each refused by its name."""
     for field, value in gains.items():
-        if not (is_number(value) and math.isfinite(value) and value >= 0):
-            raise InvalidConfigError(f"{owner}: {field} must be a finite non-negative number, got {value!r}", field)
+        number = finite_float(value)
+        if number is None or number < 0:
+            raise InvalidConfigError(f"{owner}: {field} must be a finite non-negative number, got {value!r:.40}", field)
+
+
+def check_positive(owner: str, **values: object) -> None:
+    """Numbers of ``owner`` that must be finite and positive (a sole's size, a friction
+    coefficient, a period), each refused by its name: booleans, strings and 10**400 too."""
+    for field, value in values.items():
+        number = finite_float(value)
+        if number is None or not number > 0:
+            raise InvalidConfigError(f"{owner}: {field} must be a finite positive number, got {value!r:.40}", field)
+
+
+def check_name(kind: str, name: object) -> str:
+    """A part's name: a non-empty string (None read as a name and collided nowhere)."""
+    if not isinstance(name, str) or not name:
+        raise InvalidConfigError(f"a {kind}'s name must be a non-empty string, got {name!r:.40}", "name")
+    return name
 
 
 def check_frame_id(name: str, frame_id: object) -> int:

@@ -90,6 +90,8 @@ class Formulation:
         self._tasks: list[Task] = list(tasks)
         self._contacts: list[SoleContact] = list(contacts)
         self.revision = 0
+        for constraint in self.constraints:
+            constraint.check_model(self.nv)
         self._check_parts(self._contacts, self._tasks)
         self._build()
 
@@ -230,11 +232,13 @@ class Formulation:
         """(n,) the tasks' weights on their columns, REGULARISATION on the rest and as the floor
         under a weight (a weight of 0 made H singular: OSQP and DAQP both said solved, with torques
         157 N m apart)."""
-        diagonal = np.full(self.n, REGULARISATION)
+        diagonal = np.zeros(self.n)
         for task in self.tasks:
             for weight in task.weights(self.layout):
-                diagonal[weight.columns] = np.maximum(weight.value, REGULARISATION)
-        return diagonal
+                # Added up: two tasks on the same columns (a second posture task) weigh both; the
+                # last one's weight alone was kept, and set_weight on the first changed nothing.
+                diagonal[weight.columns] += weight.value
+        return np.maximum(diagonal, REGULARISATION)
 
     def sparsity(self) -> tuple[np.ndarray, np.ndarray]:
         """Structural non-zeros of H (n, n) and A (m, n), from the kinematic tree alone."""
@@ -257,6 +261,7 @@ class Formulation:
         """
         terms, layout, contacts = self.terms, self.layout, self._contacts
         terms.update(q, v)
+        self.g[:] = 0.0  # the tasks add their gradients into it
         for contact, motion_rows in self._contact_rows:
             contact.update(terms, motion_rows, layout)
         for constraint, rows in self._constraint_rows:

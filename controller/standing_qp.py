@@ -68,7 +68,7 @@ class StandingQP:
                     "zmp_margin_m",
                 )
         self.spec = spec
-        self.gains = gains
+        self._gains = gains
         self.model = build_pinocchio_model(spec)
         self.data = self.model.createData()
         model, g = self.model, gains
@@ -113,6 +113,14 @@ class StandingQP:
         # The support polygon's edges (the active soles' hull, each sole shrunk by the ZMP margin),
         # set with the support box by reset and set_support.
         self.support_edges: list[Edge] = []
+
+    @property
+    def gains(self) -> StandingGains:
+        """The gains the controller was built with, read-only: the tasks, contacts and the
+        joint-limit period took theirs at construction, so a new set assigned here was half
+        applied (the rate and the ZMP margin read live, the rest not; a margin the constructor
+        refuses got through). Build another controller for other gains."""
+        return self._gains
 
     # -- the problem and its solver ---------------------------------------------------------
     @property
@@ -294,7 +302,25 @@ class StandingQP:
         self.formulation.set_weight(task, weight)
 
     def add_contact(self, contact: SoleContact) -> None:
+        """Hold sole ``contact.name`` (one of the spec's soles, removed by :meth:`remove_contact`)
+        with ``contact``, which from now on is that sole's contact (a reset or a restore keeps it;
+        they put the spec's own back before, and dropped a contact that was no sole). The standing
+        QP's support and CoM task read its contacts as soles: another contact is refused."""
+        if not isinstance(contact, SoleContact):
+            raise InvalidConfigError(f"a contact must be a SoleContact, got {type(contact).__name__}", "contact")
+        name = contact.name
+        if name not in self._sole_contacts:
+            raise InvalidConfigError(
+                f"contact {name!r} is none of the soles ({', '.join(self._sole_contacts)}): the standing QP's "
+                "support reads its contacts as its soles",
+                "contact",
+            )
+        if name in self.released:
+            raise InvalidConfigError(f"sole {name!r} is released: restore_sole puts it back", "contact")
+        if contact.frame_id != self._sole_contacts[name].frame_id:
+            raise InvalidConfigError(f"contact {name!r} is not on the sole's frame", "frame_id")
         self.formulation.add_contact(contact)
+        self._sole_contacts[name] = contact
 
     # -- references ----------------------------------------------------------------------------
     @property
@@ -328,7 +354,18 @@ class StandingQP:
         removed and added again by hand, as a step does, came back last: the next episode's
         rows in another order, its torques 1e-9 N m off a fresh controller's)."""
         model, data = self.model, self.data
-        self.q_ref = self._configuration(q_ref, "q_ref")
+        q_ref = self._configuration(q_ref, "q_ref")
+        joints = q_ref[7:]
+        low, high = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
+        outside = np.flatnonzero((joints < low - 1e-9) | (joints > high + 1e-9))
+        if outside.size:  # a posture reference past a range: the posture task pulls the joint into its stop
+            k = int(outside[0])
+            name = model.names[int(np.searchsorted(model.idx_qs, k + 7, side="right")) - 1]
+            raise InvalidConfigError(
+                f"q_ref: joint {name} at {joints[k]:.4g} rad is outside its range [{low[k]:.4g}, {high[k]:.4g}]",
+                "q_ref",
+            )
+        self.q_ref = q_ref
         for name in list(self.released):  # a new episode stands on both soles
             self._restore(name)
         if [c.name for c in self.formulation.contacts] != list(self._sole_contacts):
@@ -363,6 +400,9 @@ class StandingQP:
             raise InvalidConfigError(
                 f"{field} must be {self.model.nq} finite numbers, a configuration of {self.spec.name}", field
             )
+        norm = float(np.linalg.norm(array[3:7]))
+        if abs(norm - 1.0) > 1e-3:  # a base rotation of another size scaled every reference taken from it
+            raise InvalidConfigError(f"{field}: the base quaternion (x y z w) has norm {norm:.4f}, not 1", field)
         return array
 
     def _support_from_placements(self) -> None:

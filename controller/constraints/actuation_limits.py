@@ -7,6 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from controller.config_checks import check_name
 from controller.constraints.constraint import Constraint
 from controller.contacts.sole_contact import SoleContact
 from controller.kinematic_tree import KinematicTree
@@ -26,8 +27,11 @@ class ActuationLimits(Constraint):
     equality = False
 
     def __init__(self, tau_max: np.ndarray, name: str = "actuation") -> None:
-        self.name = name
-        self.tau_max = np.array(tau_max, dtype=float)
+        self.name = check_name("constraint", name)
+        given = np.asarray(tau_max)
+        if given.dtype.kind not in "fi" or given.dtype == np.bool_:  # True read as 1 N m
+            raise InvalidConfigError(f"{name}: tau_max must be torques [N m], got dtype {given.dtype}", "tau_max")
+        self.tau_max = np.array(given, dtype=float)
         if self.tau_max.ndim != 1 or not (np.isfinite(self.tau_max).all() and (self.tau_max > 0).all()):
             # A negative one gave rows with lower over upper bounds (OSQP then solved stale data).
             raise InvalidConfigError(f"{name}: tau_max must be positive finite torques [N m], one per joint", "tau_max")
@@ -36,6 +40,13 @@ class ActuationLimits(Constraint):
 
     def n_rows(self, nv: int) -> int:
         return nv - 6
+
+    def check_model(self, nv: int) -> None:
+        # One torque broadcast to every joint was taken; five for 32 joints failed a tick later.
+        if self.tau_max.shape != (nv - 6,):
+            raise InvalidConfigError(
+                f"{self.name}: tau_max holds {self.tau_max.size} torques, the model {nv - 6} joints", "tau_max"
+            )
 
     def structure(self, tree: KinematicTree, layout: VariableLayout, contacts: Sequence[SoleContact]) -> np.ndarray:
         mask = np.zeros((layout.nv - 6, layout.n), dtype=bool)

@@ -33,6 +33,10 @@ class Constraint(ABC):
     def n_rows(self, nv: int) -> int:
         """Number of rows for a model with ``nv`` velocity dofs."""
 
+    def check_model(self, nv: int) -> None:  # noqa: B027 - most constraints fit any model
+        """Refuse (:class:`~robots.errors.InvalidConfigError`) a model of ``nv`` velocity dofs
+        that this constraint's own data does not fit; the formulation calls it when built."""
+
     @abstractmethod
     def structure(self, tree: KinematicTree, layout: VariableLayout, contacts: Sequence[SoleContact]) -> np.ndarray:
         """(n_rows, n) bool: the structural non-zeros of the rows."""

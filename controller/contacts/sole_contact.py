@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
-from controller.config_checks import check_frame_id, check_gains
+from controller.config_checks import check_frame_id, check_gains, check_name, check_positive
 from controller.kinematic_tree import KinematicTree
 from controller.layout import RowBlock, VariableLayout
 from controller.whole_body_terms import WholeBodyTerms
@@ -59,11 +57,12 @@ class SoleContact:
         kd: float,
         torsion_limit: bool = False,
     ) -> None:
-        # Finite too: an infinite length or friction put -inf into the cone and CoP rows.
-        if not (0 < length_m < math.inf and 0 < width_m < math.inf):
-            raise InvalidConfigError(f"contact {name!r}: sole length_m and width_m must be positive", "length_m")
-        if not 0 < friction < math.inf:
-            raise InvalidConfigError(f"contact {name!r}: friction must be positive and finite", "friction")
+        check_name("contact", name)
+        # Finite too: an infinite length or friction put -inf into the cone and CoP rows; a
+        # boolean is no length (True read as 1 m), a string raised a bare TypeError.
+        check_positive(
+            f"contact {name!r}", length_m=length_m, width_m=width_m, friction=friction, cop_margin=cop_margin
+        )
         if not 0 < cop_margin <= 1:
             raise InvalidConfigError(f"contact {name!r}: cop_margin must be in (0, 1]", "cop_margin")
         # A negative f_min lets the sole pull on the ground; NaN fails every solve.

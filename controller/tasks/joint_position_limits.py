@@ -26,11 +26,10 @@ is left unbounded.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
+from controller.config_checks import check_positive
 from controller.kinematic_tree import KinematicTree
 from controller.layout import RowBlock, VariableLayout, Weight
 from controller.tasks.task import Task
@@ -67,10 +66,7 @@ class JointPositionLimits(Task):
         if model.nq != model.nv + 1:
             raise InvalidConfigError("joint position limits need one-dof joints after the free flyer", "model")
         # Finite too: an infinite period or braking gave NaN bounds.
-        if not 0 < period_s < math.inf:
-            raise InvalidConfigError("period_s must be positive and finite", "period_s")
-        if not 0 < max_braking_radps2 < math.inf:
-            raise InvalidConfigError("max_braking_radps2 must be positive and finite", "max_braking_radps2")
+        check_positive(f"task {name!r}", period_s=period_s, max_braking_radps2=max_braking_radps2)
         self.n_slack = model.nv - 6
         self.period_s = float(period_s)
         self.max_braking_radps2 = float(max_braking_radps2)

@@ -38,4 +38,4 @@ class PostureTask(Task):
         return self.kp * (self.q_ref[7:] - q[7:]) - self.kd * v[6:]
 
     def update(self, terms: WholeBodyTerms, rows: RowBlock, gradient: np.ndarray, layout: VariableLayout) -> None:
-        gradient[6 : layout.nv] = -self.weight * self.desired_acceleration(terms.q, terms.v)
+        gradient[6 : layout.nv] -= self.weight * self.desired_acceleration(terms.q, terms.v)

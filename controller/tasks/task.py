@@ -69,7 +69,8 @@ class Task(ABC):
 
     @abstractmethod
     def update(self, terms: WholeBodyTerms, rows: RowBlock, gradient: np.ndarray, layout: VariableLayout) -> None:
-        """Fill the task's rows and gradient entries for the state of ``terms``."""
+        """Fill the task's rows and add its gradient entries into ``gradient`` (zeroed each tick
+        before the tasks: two tasks on the same columns add up) for the state of ``terms``."""
 
 
 class ResidualTask(Task):

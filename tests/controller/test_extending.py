@@ -121,6 +121,32 @@ def test_a_weight_is_changed_in_the_task_and_the_hessian_together() -> None:
     assert qp.posture_task.weight == 0.1
 
 
+def test_two_tasks_on_the_same_columns_add_up() -> None:
+    """A second posture task (the README's "extending it" path): the Hessian kept the last task's
+    weight and the gradient the last task's pull, so the first task's weight changed nothing.
+    Now the two costs add: the QP is the one of a single posture task of their summed weight
+    pulling to the weighted mean of their references."""
+    qp, single = (StandingQP(TALOS, gains_for("talos"), solver="daqp") for _ in range(2))
+    q0 = standing_configuration(TALOS, qp.model)
+    qp.reset(q0)
+    single.reset(q0)
+    posture = qp.posture_task
+    second = PostureTask(3e-3, posture.kp, posture.kd, qp.model.nq, name="posture2")
+    second.q_ref = q0.copy()
+    qp.formulation.add_task(second)
+    joints = slice(6, qp.nv)
+    first = posture.weight
+    np.testing.assert_allclose(np.diag(qp.formulation.H)[joints], first + 3e-3)
+    single.set_weight("posture", first + 3e-3)
+    q = q0.copy()
+    q[7:] += 0.05
+    v = np.zeros(qp.nv)
+    np.testing.assert_allclose(qp.compute(q, v).tau, single.compute(q, v).tau, atol=1e-6)
+    before = qp.compute(q, v).tau
+    qp.set_weight("posture", 1.0)  # the first task's weight now moves the torques
+    assert np.abs(qp.compute(q, v).tau - before).max() > 1.0
+
+
 def test_a_frame_the_robot_lacks_is_refused_when_the_task_is_added() -> None:
     qp = make_qp(TALOS)
     missing = qp.model.getFrameId("left_hand")  # Pinocchio: nframes for a name it lacks
@@ -176,6 +202,8 @@ def test_parts_that_are_not_parts_are_refused_when_added() -> None:
         ("torsion_limit", "no"),  # read as True
         ("dcm_gain", "3"),  # a bare TypeError
         ("foot_kd", None),
+        pytest.param("rate_hz", 10**400, id="rate_hz-huge"),  # OverflowError, no field named
+        pytest.param("com_weight", 10**400, id="com_weight-huge"),
     ],
 )
 def test_standing_gains_refuse_by_name(field: str, value: object) -> None:
@@ -362,3 +390,82 @@ def test_step_before_reset_is_refused_too() -> None:
     with pytest.raises(InvalidConfigError) as refused:
         loop.step()
     assert refused.value.field == "reset"
+
+
+def test_a_sole_contact_replaced_by_the_user_is_kept_and_a_contact_that_is_no_sole_refused() -> None:
+    """restore_sole and reset put the spec's own contacts back: a sole re-added with another
+    friction (mu 0.2 on a slippery floor) came back at 0.5, and a contact that is no sole was
+    dropped (the support then raised a KeyError on it)."""
+    from controller.contacts.sole_contact import SoleContact
+    from controller.standing_qp import sole_contact
+
+    qp = make_qp(TALOS)
+    left, right = (sole.frame for sole in TALOS.soles)
+    slippery = sole_contact(qp.model, TALOS.soles[1], dataclasses.replace(gains_for("talos"), friction=0.2))
+    qp.remove_contact(right)
+    qp.add_contact(slippery)
+    qp.release_sole(left, qp.q_ref)
+    qp.restore_sole(left, qp.q_ref)
+    qp.reset(qp.q_ref)
+    assert qp.formulation.contact(right) is slippery
+    hand = SoleContact("left hand", qp.model.getFrameId("gripper_left_base_link"), 0.1, 0.1, 0.5, 0.9, 5.0, 10.0)
+    with pytest.raises(InvalidConfigError, match="none of the soles") as refused:
+        qp.add_contact(hand)
+    assert refused.value.field == "contact"
+    qp.release_sole(left, qp.q_ref)
+    with pytest.raises(InvalidConfigError, match="restore_sole"):
+        qp.add_contact(sole_contact(qp.model, TALOS.soles[0], gains_for("talos")))
+
+
+def test_a_configuration_with_a_scaled_quaternion_or_a_joint_past_its_range_is_refused() -> None:
+    """A base quaternion of norm 1.5 gave a torso reference that is no rotation (det 6.6) and
+    torques 160 N m off the same physical state's; a knee reference of 50 rad was taken."""
+    qp = make_qp(TALOS)
+    scaled = qp.q_ref.copy()
+    scaled[3:7] *= 1.5
+    knee = qp.q_ref.copy()
+    knee[7 + 3] = 50.0
+    for call, q, text in (
+        (qp.reset, scaled, "norm 1.5"),
+        (lambda q: qp.set_support(q), scaled, "norm 1.5"),
+        (qp.reset, knee, "leg_left_4_joint at 50 rad is outside its range"),
+    ):
+        with pytest.raises(InvalidConfigError, match=text):
+            call(q)
+
+
+def test_parts_with_numbers_that_are_not_numbers_are_refused_by_name() -> None:
+    from controller.constraints.actuation_limits import ActuationLimits
+    from controller.constraints.floating_base_dynamics import FloatingBaseDynamics
+    from controller.contacts.sole_contact import SoleContact
+    from controller.formulation import Formulation
+    from controller.tasks.joint_position_limits import JointPositionLimits
+
+    qp = make_qp(TALOS)
+    frame = qp.model.getFrameId(TALOS.soles[0].frame)
+    good = {"length_m": 0.2, "width_m": 0.1, "friction": 0.5, "cop_margin": 0.9}
+    for field, value in (("friction", True), ("length_m", True), ("length_m", "0.2"), ("width_m", 10**400)):
+        with pytest.raises(InvalidConfigError) as refused:
+            SoleContact("sole", frame, **{**good, field: value}, min_normal_force_n=5.0, kd=10.0)  # type: ignore[arg-type]
+        assert refused.value.field == field
+    with pytest.raises(InvalidConfigError) as refused:
+        SoleContact(None, frame, **good, min_normal_force_n=5.0, kd=10.0)  # type: ignore[arg-type]
+    assert refused.value.field == "name"
+    with pytest.raises(InvalidConfigError) as refused:
+        JointPositionLimits(qp.model, period_s=True)  # type: ignore[arg-type]
+    assert refused.value.field == "period_s"
+    with pytest.raises(InvalidConfigError) as refused:
+        ActuationLimits(np.ones(qp.nj, dtype=bool))
+    assert refused.value.field == "tau_max"
+    for torques in (np.array([1000.0]), np.full(5, 1000.0)):  # one broadcast to every joint; five failed later
+        with pytest.raises(InvalidConfigError, match="the model 32 joints") as refused:
+            Formulation(qp.model, (FloatingBaseDynamics(), ActuationLimits(torques)), qp.formulation.contacts, [])
+        assert refused.value.field == "tau_max"
+
+
+def test_the_gains_are_read_only() -> None:
+    """Assigned, a new set took effect in part: the rate and the ZMP margin read live, the tasks
+    and the joint-limit period kept theirs (and a margin the constructor refuses got in)."""
+    qp = make_qp(TALOS)
+    with pytest.raises(AttributeError):
+        qp.gains = dataclasses.replace(qp.gains, rate_hz=1000.0)  # type: ignore[misc]

@@ -122,7 +122,9 @@ def test_bad_states_are_counted_and_skipped_never_raised() -> None:
 
 
 @pytest.mark.parametrize("field", ["margin_m", "period_s"])
-@pytest.mark.parametrize("value", [-0.01, float("nan"), float("inf"), True, 10**400])
+@pytest.mark.parametrize(
+    "value", [-0.01, float("nan"), float("inf"), True, 10**400], ids=["negative", "nan", "inf", "bool", "huge"]
+)
 def test_a_margin_or_period_that_is_no_number_is_refused(field: str, value: float) -> None:
     with pytest.raises(InvalidConfigError) as err:
         CapturePointReflex(TALOS, **{field: value})
@@ -215,7 +217,9 @@ def test_a_clock_set_back_is_counted_and_looked_at_not_waited_out(period_s: floa
     assert len(looks) - before == pytest.approx(50 if period_s == 0 else 0.1 / period_s, abs=1)
 
 
-@pytest.mark.parametrize("stamp", [float("nan"), float("inf"), None, "0.5", 10**400])
+@pytest.mark.parametrize(
+    "stamp", [float("nan"), float("inf"), None, "0.5", 10**400], ids=["nan", "inf", "none", "text", "huge"]
+)
 def test_a_tick_stamped_with_no_finite_time_is_counted_never_alarmed_on_or_raised(stamp: object) -> None:
     """A capture point far outside (the CoM at 2 m/s, both soles loaded) on a tick whose time is
     NaN, infinite or no number: the reflex latched an alarm stamped NaN (or raised on a

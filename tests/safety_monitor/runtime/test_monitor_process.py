@@ -474,7 +474,7 @@ def test_reset_clears_the_last_reason() -> None:
         ({"timeout_s": 0.001}, "timeout_s"),  # under the latency: every verdict late
         ({"timeout_s": 61.0}, "timeout_s"),
         ({"worker_poll_s": math.inf}, "worker_poll_s"),
-        ({"latency_s": 10**400}, "latency_s"),  # math.isfinite raised OverflowError, no field named
+        pytest.param({"latency_s": 10**400}, "latency_s", id="latency-huge"),  # an OverflowError before
     ],
 )
 def test_the_process_monitors_own_arguments_are_refused_by_name_before_a_worker_starts(
@@ -589,7 +589,7 @@ def test_an_internal_error_keeps_the_status_between_samples_degraded() -> None:
     assert monitor.status_between_samples() is MonitorStatus.WARMING_UP
 
 
-@pytest.mark.parametrize("stamp", [None, "0.5", 10**400])
+@pytest.mark.parametrize("stamp", [None, "0.5", 10**400], ids=["none", "text", "huge"])
 def test_a_tick_stamped_with_no_number_is_degraded_never_raised_in_either_monitor(stamp: object) -> None:
     """on_tick with a time that is None, a string or an integer past a float's range: both
     monitors raised into the loop (update() already degraded them)."""
