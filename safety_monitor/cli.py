@@ -717,7 +717,12 @@ def _evaluate(args: argparse.Namespace) -> int:
 
         # The monitor's rules: a threshold in (0, 1), or a rate off the model's curve, not both.
         asked = monitor_threshold(model, MonitorConfig(threshold=args.threshold, alarm_fpr=args.alarm_fpr))
+        how = f"--threshold {args.threshold:g}" if args.threshold is not None else f"--alarm-fpr {args.alarm_fpr:g}"
+        # Said with the tables (and in each set's JSON): they were made at another threshold.
+        asked_line = f"Evaluated at the alarm threshold {asked:.4f} ({how}; the model's own {model.threshold:.4f})"
         model = dataclasses.replace(model, threshold=asked)  # the classifier's alarm threshold
+    else:
+        asked_line = None
     datasets = []
     for name, d in _set_names(args.data):
         dataset = load_dataset(d)
@@ -741,9 +746,11 @@ def _evaluate(args: argparse.Namespace) -> int:
         header = f"# {model.robot} fall predictor\n{_curve_words(model)}"
         rewrite_report(Path(args.model), report, tables(report), command, header)
     if args.json:
+        if asked_line is not None:
+            report = {name: {**metrics, "alarm_threshold": model.threshold} for name, metrics in report.items()}
         print(json.dumps(report))
     else:
-        print(tables(report))
+        print(tables(report) if asked_line is None else f"{asked_line}\n\n{tables(report)}")
     return 0
 
 

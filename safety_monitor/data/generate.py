@@ -265,8 +265,13 @@ def generate(
     out = Path(request.out)
     check_out_folder(out)
     meta, data = out / "meta", out / "data"
-    meta.mkdir(parents=True, exist_ok=True)
-    data.mkdir(parents=True, exist_ok=True)
+    try:
+        meta.mkdir(parents=True, exist_ok=True)
+        data.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a parent that is a file, no permission: a traceback before
+        raise InvalidConfigError(
+            f"--out {out}: cannot make the data set's folders ({exc.strerror or exc})", "out"
+        ) from exc
     with _exclusive_lock(meta / LOCK_FILE, out):
         request_path = meta / "request.json"
         payload = json.dumps(request.to_json(), indent=2, sort_keys=True)

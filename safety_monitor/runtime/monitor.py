@@ -30,7 +30,7 @@ from models.features import ALL_FEATURES, FEATURE_SETS
 from models.plausibility import StateBounds, floating_point_field
 from models.state import RobotState
 from robots.errors import InvalidConfigError, SafetyMonitorError
-from robots.numbers import is_number
+from robots.numbers import finite_float, is_number
 from robots.spec import RobotSpec
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor import INTERVALS, FallPredictor
@@ -83,6 +83,20 @@ class SampleGrid:
         self.next_s = None
 
 
+def stale_state_reason(state: object, time_s: float, max_gap_s: float) -> str | None:
+    """Why a state handed in at ``time_s`` [s] is stale: its own ``time_s`` more than
+    ``max_gap_s`` [s] behind (a source that holds its last estimate, as the state estimator does
+    while it refuses readings); None when it is not or has no finite stamp of its own."""
+    own = state.time_s if isinstance(state, RobotState) else state.get("time_s") if isinstance(state, Mapping) else None
+    stamp = own if type(own) is float else finite_float(own)
+    if stamp is None:
+        return None
+    age = time_s - stamp
+    if not age > max_gap_s:  # NaN too: not stale (the clock's own checks refuse a NaN stamp)
+        return None
+    return f"stale state: {age:.3f} s older than its tick (a source holding its last estimate?)"
+
+
 def monitor_threshold(model: FallPredictor, config: MonitorConfig) -> float:
     """The alarm threshold ``config`` asks of ``model``: its own, a given one, or the one at a
     false-alarm rate off the model's curve (a model without one refused, naming ``alarm_fpr``)."""
@@ -90,7 +104,10 @@ def monitor_threshold(model: FallPredictor, config: MonitorConfig) -> float:
         return config.threshold
     if config.alarm_fpr is None:
         return model.threshold
-    threshold = model.threshold_at_fpr(config.alarm_fpr)
+    try:
+        threshold = model.threshold_at_fpr(config.alarm_fpr)
+    except InvalidConfigError as exc:  # past the model's curve
+        raise InvalidConfigError(f"alarm_fpr: {exc}", "alarm_fpr") from None
     if threshold is None:
         raise InvalidConfigError(
             "alarm_fpr: the model carries no false-alarm curve (one made before curves gets it from "
@@ -377,6 +394,13 @@ class FallMonitor(MonitorFrontEnd):
             if self.status is MonitorStatus.DEGRADED:
                 self.status = self._settled()
             return self.status
+        if (stale := self._stale_state(state, t)) is not None:
+            # A state older than its tick by more than a gap: a source holding its last estimate
+            # (a dead IMU: the estimator refuses every reading and hands back the last one). Read
+            # as new it kept the window OK while the robot fell; DEGRADED until a fresh one.
+            self._restart_window()
+            self._failing = True
+            return self._degrade(stale, t)
         parsed = self._parse(state, t)
         if isinstance(parsed, str):
             return self._degrade(parsed, t)
@@ -392,6 +416,11 @@ class FallMonitor(MonitorFrontEnd):
 
         failed = self._guarded(sample, t)
         return self.status if failed is None else failed
+
+    def _stale_state(self, state: RobotState | Mapping[str, object], time_s: float) -> str | None:
+        """Why ``state``, taken at ``time_s``, is stale: its own stamp more than ``max_gap_s``
+        behind (None when it is not, or carries no stamp of its own)."""
+        return stale_state_reason(state, time_s, self.config.max_gap_s)
 
     def _guarded(self, work: Callable[[], object], time_s: float) -> MonitorStatus | None:
         """Run ``work``; an exception never reaches the caller's loop: it is degraded, counted

@@ -65,7 +65,7 @@ from robots.errors import InvalidConfigError, WorkerStartError
 from robots.numbers import finite_float, is_number
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
-from safety_monitor.runtime.monitor import FallMonitor, SampleGrid, monitor_threshold
+from safety_monitor.runtime.monitor import FallMonitor, SampleGrid, monitor_threshold, stale_state_reason
 from safety_monitor.runtime.predictor_files import load_predictor_and_digest
 from safety_monitor.runtime.verdict import (
     FallAlarm,
@@ -555,6 +555,13 @@ class ProcessMonitor(MonitorFrontEnd):
             state = tick.state()
         except Exception as exc:  # the loop's state source failed: no sample this tick, never a raise
             self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", tick.time_s)
+            return
+        if (stale := stale_state_reason(state, tick.time_s, self.config.max_gap_s)) is not None:
+            # The in-thread monitor's rule: a held estimate is no new sample; the window starts
+            # again once a fresh one comes, DEGRADED until then.
+            self._restart_window()
+            self._settled = MonitorStatus.DEGRADED
+            self._degrade(stale, tick.time_s)
             return
         q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
         # Sizes and dtypes here (copied into the float64 block, booleans would arrive as 0/1

@@ -84,13 +84,18 @@ class FallPredictor:
 
     def threshold_at_fpr(self, fpr: float) -> float | None:
         """The curve's threshold at the highest of its rates that is at most ``fpr`` (a rate under
-        the curve's first: the model's own threshold); None when the model has no curve. Never
-        above the model's threshold (one lowered in memory, say by ``dataclasses.replace``, wins)."""
+        the curve's first: the model's own threshold; one past its last is refused); None when
+        the model has no curve. Never above the model's threshold (one lowered in memory, say by
+        ``dataclasses.replace``, wins)."""
         if not 0.0 < fpr < 1.0:
             raise InvalidConfigError(f"a false-alarm rate is in (0, 1), got {fpr!r}", "fpr")
         curve = self.false_alarm_curve
         if curve is None:
             return None
+        if curve.fpr and fpr > curve.fpr[-1] + 1e-12:  # 0.9 got 0.50's threshold, and said nothing
+            raise InvalidConfigError(
+                f"a false-alarm rate of {fpr:g} is past the model's curve, which ends at {curve.fpr[-1]:g}", "fpr"
+            )
         allowed = [t for f, t in zip(curve.fpr, curve.threshold, strict=True) if f <= fpr + 1e-12]
         return min([self.threshold, *allowed])
 

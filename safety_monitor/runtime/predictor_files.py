@@ -61,6 +61,15 @@ def check_model_directory(directory: str | Path, field: str = "out") -> None:
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise PredictorFileError(f"{directory} is a file, not a model directory", field)
+    # The folder a new one would be made in: a file there, or a folder not writable, failed
+    # only at the save, after the whole training.
+    ancestor = directory.absolute()
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise PredictorFileError(f"{directory}: {ancestor} is a file, no folder can be made in it", field)
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise PredictorFileError(f"{directory}: {ancestor} is not writable", field)
     if directory.is_dir():
         foreign = sorted(
             p.name for p in directory.iterdir() if p.name not in MODEL_DIRECTORY_FILES and not is_temporary_name(p.name)

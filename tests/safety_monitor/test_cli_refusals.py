@@ -142,12 +142,16 @@ def test_a_model_is_not_written_over_a_file_or_into_a_foreign_folder(
         "calibrate": ["--model", str(trained), "--data", str(small_dataset)],
         "curve": ["--model", str(trained), "--data", str(small_dataset)],
     }[command]
-    for out, message in ((a_file, "is a file"), (small_dataset, "holds other things than a model")):
-        before = sorted(p.name for p in Path(out).parent.iterdir())
+    for out, message in (
+        (a_file, "is a file"),
+        (small_dataset, "holds other things than a model"),
+        (a_file / "model", "is a file, no folder can be made in it"),  # refused only after the training
+    ):
+        before = sorted(p.name for p in tmp_path.iterdir())
         assert main([command, *given, "--out", str(out)]) == 2
         err = capsys.readouterr().err
         assert message in err and "out" in err
-        assert sorted(p.name for p in Path(out).parent.iterdir()) == before
+        assert sorted(p.name for p in tmp_path.iterdir()) == before
     assert a_file.read_text() == "mine"
 
 
@@ -289,3 +293,12 @@ def test_a_kept_classifier_is_not_tested_on_what_it_was_trained_or_calibrated_on
     with pytest.raises(SafetyMonitorError) as err:
         _refuse_kept_classifiers_sets(load_predictor(trained), [("mine", load_dataset(small_dataset))])
     assert err.value.field == "test" and "mine" in str(err.value)
+
+
+def test_generate_under_a_file_is_refused_by_name(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A NotADirectoryError traceback before."""
+    a_file = tmp_path / "afile"
+    a_file.write_text("mine")
+    assert main(["generate", "--robot", "talos", "--count", "abrupt=1", "--out", str(a_file / "x"), "--quiet"]) == 2
+    assert "cannot make the data set's folders" in capsys.readouterr().err
+    assert a_file.read_text() == "mine"

@@ -682,3 +682,34 @@ def test_an_integer_timestamp_past_a_floats_range_is_degraded_never_raised(recor
         given = {"time_s": 10**400, **{f: getattr(state, f) for f in FIELDS}}
         assert worker.update(given) is MonitorStatus.DEGRADED
         assert worker.degraded["bad field time_s"] == 1
+
+
+def test_a_held_state_older_than_its_tick_is_stale_in_both_monitors() -> None:
+    """The state estimator holds its last estimate while it refuses readings (a dead IMU): the
+    loop's ticks went on with a state of 1.5 s, and both monitors sampled it as new, OK to the
+    fall. Past max_gap_s (0.1 s) behind its tick it is "stale state": DEGRADED between samples
+    too, until a fresh state starts the window again."""
+    ticks = _standing_ticks(0.0, 2000)
+    held = ticks[1500].state()  # the last estimate fused
+    frozen = [
+        tick if k < 1500 else Tick(tick.time_s, held.q, held.v, tick.command, lambda: held)
+        for k, tick in enumerate(ticks[:1900])
+    ]
+    fresh = _standing_ticks(1.9, 400)
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for monitor in (thread, worker):
+            statuses = []
+            for tick in frozen:
+                monitor.on_tick(tick)
+                statuses.append(monitor.status)
+            assert statuses[1599] is MonitorStatus.OK  # under 0.1 s behind: the tick takes it
+            assert all(s is MonitorStatus.DEGRADED for s in statuses[1610:]), type(monitor).__name__
+            assert monitor.degraded["stale state"] > 0 and monitor.alarm is None
+            for tick in fresh:
+                monitor.on_tick(tick)
+            assert monitor.status is MonitorStatus.OK  # a fresh window classified again
+    strict = FallMonitor(SHIPPED, TALOS, MonitorConfig(degraded_policy="alarm"))
+    for tick in frozen:
+        strict.on_tick(tick)
+    assert strict.alarm is not None and strict.alarm.reason.startswith("degraded: stale state")
