@@ -312,7 +312,7 @@ def test_a_rate_past_the_curve_is_refused_not_read_as_its_last() -> None:
     model = load_predictor(pretrained_dir("talos"))
     assert model.false_alarm_curve is not None and model.false_alarm_curve.fpr[-1] == 0.5
     assert model.threshold_at_fpr(0.5) is not None
-    with pytest.raises(InvalidConfigError, match="past the model's curve, which ends at 0.5") as refused:
+    with pytest.raises(InvalidConfigError, match=r"past the model's curve, which ends at 0\.5") as refused:
         model.threshold_at_fpr(0.9)
     assert refused.value.field == "fpr"
     with pytest.raises(InvalidConfigError) as refused:
@@ -327,7 +327,8 @@ def test_evaluate_at_another_threshold_says_which(capsys: pytest.CaptureFixture[
 
     model = str(pretrained_dir("talos"))
     assert main(["evaluate", "--model", model, "--data", str(small_dataset), "--threshold", "0.5"]) == 0
-    assert "Evaluated at the alarm threshold 0.5000 (--threshold 0.5; the model's own 0.9549)" in capsys.readouterr().out
+    said = "Evaluated at the alarm threshold 0.5000 (--threshold 0.5; the model's own 0.9549)"
+    assert said in capsys.readouterr().out
     assert main(["evaluate", "--model", model, "--data", str(small_dataset), "--threshold", "0.5", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert all(metrics["alarm_threshold"] == 0.5 for metrics in report.values())
