@@ -401,8 +401,13 @@ class StandingQP:
                 f"{field} must be {self.model.nq} finite numbers, a configuration of {self.spec.name}", field
             )
         norm = float(np.linalg.norm(array[3:7]))
-        if abs(norm - 1.0) > 1e-3:  # a base rotation of another size scaled every reference taken from it
+        if field == "q_ref" and abs(norm - 1.0) > 1e-3:
+            # A reference's base rotation of another size scaled every reference taken from it.
             raise InvalidConfigError(f"{field}: the base quaternion (x y z w) has norm {norm:.4f}, not 1", field)
+        if norm > 0 and abs(norm - 1.0) > 1e-9:
+            # A measured q (the plugins' and fallbacks' per-tick calls): normalised, never refused
+            # (a unit one is left to the bit: the simulations' trajectories stay theirs).
+            array[3:7] /= norm
         return array
 
     def _support_from_placements(self) -> None:

@@ -170,6 +170,7 @@ class StateEstimator:
             # The base's origin seen from the IMU, in the IMU's axes [m] (imu_lever_arm).
             self._imu_to_base = placement.rotation.T @ -placement.translation
         self._lever = self.config.imu_lever_arm and bool(np.any(self._imu_to_base))
+        self._imu_to_base_xyz = tuple(self._imu_to_base.tolist())
         self._last_gyro: np.ndarray | None = None  # the last fused reading's, for alpha
         weight = robot_mass_kg(spec) * GRAVITY_MPS2
         self._force_on_n = self.config.contact_on_fraction * weight
@@ -430,9 +431,22 @@ class StateEstimator:
         f = readings.imu_specific_force_mps2
         if not self._lever:
             return f
-        r, omega = self._imu_to_base, readings.imu_angular_velocity_radps
-        alpha = np.zeros(3) if self._last_gyro is None else (omega - self._last_gyro) / dt
-        return f + np.cross(alpha, r) + np.cross(omega, np.cross(omega, r))
+        rx, ry, rz = self._imu_to_base_xyz
+        wx, wy, wz = readings.imu_angular_velocity_radps.tolist()
+        if self._last_gyro is None:
+            ax = ay = az = 0.0
+        else:
+            px, py, pz = self._last_gyro.tolist()
+            ax, ay, az = (wx - px) / dt, (wy - py) / dt, (wz - pz) / dt
+        # alpha x r + omega (omega . r) - r |omega|^2, on floats (np.cross costs 15 us a call).
+        wr, ww = wx * rx + wy * ry + wz * rz, wx * wx + wy * wy + wz * wz
+        return f + np.array(
+            (
+                ay * rz - az * ry + wx * wr - rx * ww,
+                az * rx - ax * rz + wy * wr - ry * ww,
+                ax * ry - ay * rx + wz * wr - rz * ww,
+            )
+        )
 
     def _predict(self, dt: float, imu_rotation: np.ndarray, specific_force: np.ndarray) -> None:
         F, B, Q = self._transition(dt)

@@ -89,8 +89,8 @@ def kill_workers(pool: ProcessPoolExecutor) -> None:
     for process in processes:
         with contextlib.suppress(Exception):
             process.join(timeout=2.0)
-    if main and previous is not None:  # None: a handler not set from Python, which cannot be put back
-        signal.signal(signal.SIGINT, previous)
+    if main:  # None: a handler not set from Python; Python's own then, not SIG_IGN left behind
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
 
 
 @contextlib.contextmanager

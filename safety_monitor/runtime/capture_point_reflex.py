@@ -42,8 +42,12 @@ from models.plausibility import PlausibilityConfig, StateBounds, quaternion_prob
 from robots.errors import InvalidConfigError
 from robots.numbers import finite_float
 from robots.spec import RobotSpec
+from safety_monitor.runtime.monitor import HeldStateWatch
 
 REFLEX_REASON = "capture point outside the support polygon"
+# The same state object handed in for longer than this [s] is a held one (HeldStateWatch; the
+# monitor's max_gap_s default).
+STALE_AFTER_S = 0.1
 
 
 class CapturePointReflex:
@@ -86,11 +90,14 @@ class CapturePointReflex:
         self.armed = False  # both soles loaded once
         self._next_s = -math.inf
         self.last_reason = None
+        self._source_watch = HeldStateWatch(STALE_AFTER_S)
 
     def on_tick(self, tick: Tick) -> None:
         if self.alarm_time_s is not None:
             return
-        time_s = finite_float(tick.time_s)
+        stamp = tick.time_s
+        # The loop's own float first (finite_float costs 0.3 us a tick, this 0.05).
+        time_s = stamp if type(stamp) is float and math.isfinite(stamp) else finite_float(stamp)
         if time_s is None:  # NaN, infinite, no number: no look, no alarm stamped with it
             self.degraded["bad field time_s"] += 1
             self.last_reason = f"bad field time_s: {tick.time_s!r:.40}, not a finite number"
@@ -104,6 +111,11 @@ class CapturePointReflex:
         self._next_s = time_s + self.period_s
         try:
             state = tick.state()
+            if (stale := self._source_watch.look(state, time_s)) is not None:
+                # A source holding its last state (a dead IMU): no look at it, counted.
+                self.degraded[stale.split(":")[0]] += 1
+                self.last_reason = stale
+                return
             q, v, w = state.q, state.v, state.sole_wrenches
             bad = state_arrays_problem(q, v, w, state.tau, self._nq, self._nv) or quaternion_problem(q)
             if bad is None:

@@ -30,7 +30,7 @@ from models.features import ALL_FEATURES, FEATURE_SETS
 from models.plausibility import StateBounds, floating_point_field
 from models.state import RobotState
 from robots.errors import InvalidConfigError, SafetyMonitorError
-from robots.numbers import finite_float, is_number
+from robots.numbers import is_number
 from robots.spec import RobotSpec
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor import INTERVALS, FallPredictor
@@ -47,7 +47,7 @@ from safety_monitor.runtime.verdict import (
     check_monitor_arguments,
 )
 
-__all__ = ["FallAlarm", "FallMonitor", "MonitorConfig", "MonitorStatus", "SampleGrid"]
+__all__ = ["FallAlarm", "FallMonitor", "HeldStateWatch", "MonitorConfig", "MonitorStatus", "SampleGrid"]
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _MARGIN = ALL_FEATURES.index("capture_point_margin_m")  # in the extractor's vector
@@ -83,18 +83,32 @@ class SampleGrid:
         self.next_s = None
 
 
-def stale_state_reason(state: object, time_s: float, max_gap_s: float) -> str | None:
-    """Why a state handed in at ``time_s`` [s] is stale: its own ``time_s`` more than
-    ``max_gap_s`` [s] behind (a source that holds its last estimate, as the state estimator does
-    while it refuses readings); None when it is not or has no finite stamp of its own."""
-    own = state.time_s if isinstance(state, RobotState) else state.get("time_s") if isinstance(state, Mapping) else None
-    stamp = own if type(own) is float else finite_float(own)
-    if stamp is None:
-        return None
-    age = time_s - stamp
-    if not age > max_gap_s:  # NaN too: not stale (the clock's own checks refuse a NaN stamp)
-        return None
-    return f"stale state: {age:.3f} s older than its tick (a source holding its last estimate?)"
+class HeldStateWatch:
+    """Whether a state source is holding its last state: the very same object handed in again
+    for more than ``max_gap_s`` [s] of the input's clock. The state estimator hands back its last
+    estimate itself while it refuses readings (a dead IMU: every gyro reading NaN), and a
+    monitor sampling it as new said OK to the fall. Identity, not the stamps: a state of another
+    clock, or a dummy stamp with the time given apart, is no held state."""
+
+    def __init__(self, max_gap_s: float) -> None:
+        self.max_gap_s = max_gap_s
+        self.reset()
+
+    def reset(self) -> None:
+        self._last: object = None
+        self._since_s = math.nan
+        self.held = False  # the last look found the state held (cleared by a new one)
+
+    def look(self, state: object, time_s: float) -> str | None:
+        """The reason ``state`` at ``time_s`` is stale, or None (a new object, or held briefly)."""
+        if state is not self._last:
+            self._last, self._since_s, self.held = state, time_s, False
+            return None
+        age = time_s - self._since_s
+        if not age > self.max_gap_s:
+            return None
+        self.held = True
+        return f"stale state: the same state handed in for {age:.3f} s (a source holding its last estimate)"
 
 
 def monitor_threshold(model: FallPredictor, config: MonitorConfig) -> float:
@@ -207,6 +221,7 @@ class FallMonitor(MonitorFrontEnd):
         self.last_reason: str | None = None
         self._internal_error: str | None = None
         self._failing = False  # the last sample's features or its window's classification failed
+        self._source_watch = HeldStateWatch(self.config.max_gap_s)
 
     def _parse(self, state: RobotState | Mapping[str, object], time_s: float | None) -> RobotState | str:
         if isinstance(state, RobotState):
@@ -346,6 +361,8 @@ class FallMonitor(MonitorFrontEnd):
         classification failed (OK says a window was classified and safe, not that one was tried)."""
         if self.alarm is not None:
             return MonitorStatus.ALARM
+        if self._source_watch.held:  # the source holds its last state (HeldStateWatch)
+            return MonitorStatus.DEGRADED
         if self.samples < self.model.window:
             return MonitorStatus.WARMING_UP
         return MonitorStatus.DEGRADED if self._failing else MonitorStatus.OK
@@ -394,12 +411,14 @@ class FallMonitor(MonitorFrontEnd):
             if self.status is MonitorStatus.DEGRADED:
                 self.status = self._settled()
             return self.status
-        if (stale := self._stale_state(state, t)) is not None:
-            # A state older than its tick by more than a gap: a source holding its last estimate
-            # (a dead IMU: the estimator refuses every reading and hands back the last one). Read
-            # as new it kept the window OK while the robot fell; DEGRADED until a fresh one.
-            self._restart_window()
-            self._failing = True
+        held_before = self._source_watch.held
+        if (stale := self._source_watch.look(state, t)) is not None:
+            # A source holding its last state (HeldStateWatch): no sample, the grid slot taken
+            # (looked at again at the sampling rate), the window started again once; DEGRADED,
+            # between samples too, until a new state comes.
+            self._grid.take(t)
+            if not held_before:
+                self._restart_window()
             return self._degrade(stale, t)
         parsed = self._parse(state, t)
         if isinstance(parsed, str):
@@ -416,11 +435,6 @@ class FallMonitor(MonitorFrontEnd):
 
         failed = self._guarded(sample, t)
         return self.status if failed is None else failed
-
-    def _stale_state(self, state: RobotState | Mapping[str, object], time_s: float) -> str | None:
-        """Why ``state``, taken at ``time_s``, is stale: its own stamp more than ``max_gap_s``
-        behind (None when it is not, or carries no stamp of its own)."""
-        return stale_state_reason(state, time_s, self.config.max_gap_s)
 
     def _guarded(self, work: Callable[[], object], time_s: float) -> MonitorStatus | None:
         """Run ``work``; an exception never reaches the caller's loop: it is degraded, counted

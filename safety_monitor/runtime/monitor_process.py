@@ -65,7 +65,7 @@ from robots.errors import InvalidConfigError, WorkerStartError
 from robots.numbers import finite_float, is_number
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
-from safety_monitor.runtime.monitor import FallMonitor, SampleGrid, monitor_threshold, stale_state_reason
+from safety_monitor.runtime.monitor import FallMonitor, HeldStateWatch, SampleGrid, monitor_threshold
 from safety_monitor.runtime.predictor_files import load_predictor_and_digest
 from safety_monitor.runtime.verdict import (
     FallAlarm,
@@ -406,6 +406,7 @@ class ProcessMonitor(MonitorFrontEnd):
         self._last_time_s: float | None = None
         self._behind = 0
         self._grid = SampleGrid(self.period_s)
+        self._source_watch = HeldStateWatch(self.config.max_gap_s)
 
     @property
     def missed_samples(self) -> int:
@@ -556,13 +557,19 @@ class ProcessMonitor(MonitorFrontEnd):
         except Exception as exc:  # the loop's state source failed: no sample this tick, never a raise
             self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", tick.time_s)
             return
-        if (stale := stale_state_reason(state, tick.time_s, self.config.max_gap_s)) is not None:
-            # The in-thread monitor's rule: a held estimate is no new sample; the window starts
-            # again once a fresh one comes, DEGRADED until then.
-            self._restart_window()
+        held_before = self._source_watch.held
+        if (stale := self._source_watch.look(state, tick.time_s)) is not None:
+            # The in-thread monitor's rule (HeldStateWatch): no sample, the grid slot taken, the
+            # worker's window started again once (one request, not one a tick), DEGRADED until a
+            # new state comes.
+            self._grid.take(tick.time_s)
+            if not held_before:
+                self._restart_window()
             self._settled = MonitorStatus.DEGRADED
             self._degrade(stale, tick.time_s)
             return
+        if held_before:  # a new state after held ones: its window starts now, as in the thread
+            self._settled = MonitorStatus.WARMING_UP
         q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
         # Sizes and dtypes here (copied into the float64 block, booleans would arrive as 0/1
         # states); finiteness on the copy; the worker checks the rest as FallMonitor does.

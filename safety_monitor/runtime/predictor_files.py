@@ -92,6 +92,7 @@ def replace_files(
     OSError is raised as a :class:`PredictorFileError` naming ``field``."""
     temporaries = {name: temporary_path(directory / name) for name in files}
     aside: dict[Path, Path] = {}  # an old file's place: where it waits until the new ones are in
+    placed: list[Path] = []  # the new files renamed in so far
     try:
         for name, payload in files.items():
             temporaries[name].write_bytes(payload)
@@ -103,9 +104,13 @@ def replace_files(
                 os.replace(target, aside[target])
         for name in files:
             os.replace(temporaries[name], directory / name)
+            placed.append(directory / name)
     except OSError as exc:
         for tmp in temporaries.values():
             tmp.unlink(missing_ok=True)
+        for target in placed:  # a new file with no old one to put back: taken out again
+            if target not in aside:
+                target.unlink(missing_ok=True)
         lost = []
         for target, old in aside.items():
             try:

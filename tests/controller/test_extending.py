@@ -418,20 +418,21 @@ def test_a_sole_contact_replaced_by_the_user_is_kept_and_a_contact_that_is_no_so
 
 
 def test_a_configuration_with_a_scaled_quaternion_or_a_joint_past_its_range_is_refused() -> None:
-    """A base quaternion of norm 1.5 gave a torso reference that is no rotation (det 6.6) and
-    torques 160 N m off the same physical state's; a knee reference of 50 rad was taken."""
+    """A reference's base quaternion of norm 1.5 gave a torso reference that is no rotation (det
+    6.6) and torques 160 N m off the same physical state's; a knee reference of 50 rad was taken."""
     qp = make_qp(TALOS)
     scaled = qp.q_ref.copy()
     scaled[3:7] *= 1.5
     knee = qp.q_ref.copy()
     knee[7 + 3] = 50.0
-    for call, q, text in (
-        (qp.reset, scaled, "norm 1.5"),
-        (lambda q: qp.set_support(q), scaled, "norm 1.5"),
-        (qp.reset, knee, "leg_left_4_joint at 50 rad is outside its range"),
-    ):
+    for q, text in ((scaled, "norm 1.5"), (knee, "leg_left_4_joint at 50 rad is outside its range")):
         with pytest.raises(InvalidConfigError, match=text):
-            call(q)
+            qp.reset(q)
+    # A measured configuration (set_support, the soles' clearance: per-tick calls of the plugins
+    # and fallbacks) is normalised rather than refused: the support of the unit quaternion's.
+    box = qp.support_box.copy()
+    qp.set_support(scaled)
+    np.testing.assert_allclose(qp.support_box, box, atol=1e-12)
 
 
 def test_parts_with_numbers_that_are_not_numbers_are_refused_by_name() -> None:

@@ -95,7 +95,9 @@ def test_a_rate_picks_the_curves_threshold_and_a_model_without_one_the_fixed_thr
     model = dataclasses.replace(model, threshold=0.95, false_alarm_curve=curve)
     assert model.threshold_at_fpr(0.1) == 0.7
     assert model.threshold_at_fpr(0.15) == 0.7  # between levels: the stricter one, at most the rate asked
-    assert model.threshold_at_fpr(0.5) == 0.4
+    assert model.threshold_at_fpr(0.2) == 0.4
+    with pytest.raises(InvalidConfigError, match="past the model's curve"):
+        model.threshold_at_fpr(0.5)  # past the curve's last rate: refused (it read as the last)
     assert model.threshold_at_fpr(0.01) == 0.95  # under the curve: the model's own
     for wrong in (0.0, 1.0, -0.1, float("nan")):
         with pytest.raises(InvalidConfigError) as refused:

@@ -154,3 +154,24 @@ def test_the_runtimes_baseline_rules_are_learnings_and_every_shipped_model_has_t
     assert tuple(RULES) == BASELINE_RULES
     for robot in ("talos", "talos-sagittal", "g1"):
         assert set(load_predictor(pretrained_dir(robot)).baseline_thresholds) == set(RULES)
+
+
+def test_a_save_into_a_new_folder_that_fails_leaves_no_half_model(
+    trained: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The rollback put back the old files and removed the temporaries, but a new file renamed in
+    with no old one to put back (weights.npz, into an empty folder) stayed: half a model."""
+    model = load_predictor(trained)
+    directory = tmp_path / "new"
+    replace = os.replace
+
+    def refuse_model_json(src: object, dst: object) -> None:
+        if Path(str(dst)).name == "model.json":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        replace(src, dst)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(os, "replace", refuse_model_json)
+    with pytest.raises(PredictorFileError):
+        save_predictor(model, directory)
+    monkeypatch.undo()
+    assert list(directory.iterdir()) == []

@@ -685,10 +685,11 @@ def test_an_integer_timestamp_past_a_floats_range_is_degraded_never_raised(recor
 
 
 def test_a_held_state_older_than_its_tick_is_stale_in_both_monitors() -> None:
-    """The state estimator holds its last estimate while it refuses readings (a dead IMU): the
-    loop's ticks went on with a state of 1.5 s, and both monitors sampled it as new, OK to the
-    fall. Past max_gap_s (0.1 s) behind its tick it is "stale state": DEGRADED between samples
-    too, until a fresh state starts the window again."""
+    """The state estimator hands back its last estimate itself while it refuses readings (a dead
+    IMU): the loop's ticks went on with that one state object, and both monitors sampled it as
+    new, OK to the fall. Handed in for more than max_gap_s (0.1 s) it is "stale state": DEGRADED
+    between samples too, until a new state starts the window again. A state of another clock is
+    none (below)."""
     ticks = _standing_ticks(0.0, 2000)
     held = ticks[1500].state()  # the last estimate fused
     frozen = [
@@ -704,8 +705,9 @@ def test_a_held_state_older_than_its_tick_is_stale_in_both_monitors() -> None:
                 monitor.on_tick(tick)
                 statuses.append(monitor.status)
             assert statuses[1599] is MonitorStatus.OK  # under 0.1 s behind: the tick takes it
-            assert all(s is MonitorStatus.DEGRADED for s in statuses[1610:]), type(monitor).__name__
-            assert monitor.degraded["stale state"] > 0 and monitor.alarm is None
+            assert all(s is MonitorStatus.DEGRADED for s in statuses[1625:]), type(monitor).__name__
+            # Counted once a sample (12 or 13 from 1.6 to 1.9 s), not once a tick (300 ticks).
+            assert 10 <= monitor.degraded["stale state"] <= 14 and monitor.alarm is None
             for tick in fresh:
                 monitor.on_tick(tick)
             assert monitor.status is MonitorStatus.OK  # a fresh window classified again
@@ -713,3 +715,17 @@ def test_a_held_state_older_than_its_tick_is_stale_in_both_monitors() -> None:
     for tick in frozen:
         strict.on_tick(tick)
     assert strict.alarm is not None and strict.alarm.reason.startswith("degraded: stale state")
+
+
+def test_a_state_stamped_in_another_clock_is_not_stale() -> None:
+    """update(state, time_s) overrides the state's own stamp: states built with a dummy stamp
+    (0.0) or another clock's are new states each time, classified as ever."""
+    from models.state import RobotState
+
+    monitor = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for m in (monitor, worker):
+            for k in range(600):
+                s = _standing_ticks(0.0, 1)[0].state()
+                m.update(RobotState(0.0, s.q, s.v, s.sole_wrenches, s.tau), time_s=1000.0 + 0.001 * k)
+            assert m.status is MonitorStatus.OK and not m.degraded, m.degraded
