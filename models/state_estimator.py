@@ -438,13 +438,15 @@ class StateEstimator:
         else:
             px, py, pz = self._last_gyro.tolist()
             ax, ay, az = (wx - px) / dt, (wy - py) / dt, (wz - pz) / dt
-        # alpha x r + omega (omega . r) - r |omega|^2, on floats (np.cross costs 15 us a call).
-        wr, ww = wx * rx + wy * ry + wz * rz, wx * wx + wy * wy + wz * wz
-        return f + np.array(
+        # (f + alpha x r) + omega x (omega x r), each product as np.cross forms it (the same bits)
+        # on floats: np.cross costs 15 us a call.
+        ux, uy, uz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx
+        fx, fy, fz = f.tolist()
+        return np.array(
             (
-                ay * rz - az * ry + wx * wr - rx * ww,
-                az * rx - ax * rz + wy * wr - ry * ww,
-                ax * ry - ay * rx + wz * wr - rz * ww,
+                (fx + (ay * rz - az * ry)) + (wy * uz - wz * uy),
+                (fy + (az * rx - ax * rz)) + (wz * ux - wx * uz),
+                (fz + (ax * ry - ay * rx)) + (wx * uy - wy * ux),
             )
         )
 
