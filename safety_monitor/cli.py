@@ -331,6 +331,26 @@ def _thresholds(args: argparse.Namespace) -> int:
     if args.plot_recorded:
         from safety_monitor.scenarios.threshold_plot import threshold_polar
 
+        # No simulation runs: an option of one was taken and ignored.
+        given = [
+            flag
+            for flag, value, default in (
+                ("--tolerance", args.tolerance, 0.02),
+                ("--azimuths", args.azimuths, 8),
+                ("--link", args.link, None),
+                ("--fault", args.fault, None),
+                ("--state", args.state, "true"),
+                ("--workers", args.workers, 1),
+                ("--json", args.json, False),
+                ("--python", args.python, False),
+            )
+            if value != default
+        ]
+        if given:
+            raise SafetyMonitorError(
+                f"--plot-recorded plots the recorded thresholds and simulates nothing: {given[0]} has no use with it",
+                "plot-recorded",
+            )
         _check_output(args.plot_recorded, "plot-recorded", ".png")
         print(threshold_polar(spec.name, args.plot_recorded))
         return 0

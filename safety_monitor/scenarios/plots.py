@@ -91,12 +91,14 @@ def plot_runs(
     for ax in list(axes.flat)[: len(panels)]:
         for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
             seen.setdefault(label, h)
-    fig.legend(list(seen.values()), list(seen.keys()), loc="lower center", ncol=len(seen), fontsize=8)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    ncol = min(len(seen), 2 * columns)  # rows of entries, not one row wider than the figure
+    fig.legend(list(seen.values()), list(seen.keys()), loc="lower center", ncol=ncol, fontsize=8)
+    legend_rows = math.ceil(len(seen) / max(ncol, 1))
+    fig.tight_layout(rect=(0, min(0.4, (0.2 + 0.17 * legend_rows) / (3.0 * rows)), 1, 1))  # room for it [in]
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part.png")
     try:
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")  # a one-panel figure clipped its legend
         tmp.replace(path)
     finally:
         plt.close(fig)

@@ -302,3 +302,14 @@ def test_generate_under_a_file_is_refused_by_name(tmp_path: Path, capsys: pytest
     assert main(["generate", "--robot", "talos", "--count", "abrupt=1", "--out", str(a_file / "x"), "--quiet"]) == 2
     assert "cannot make the data set's folders" in capsys.readouterr().err
     assert a_file.read_text() == "mine"
+
+
+def test_plot_recorded_refuses_the_simulation_options_it_would_ignore(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--tolerance 5 and --link foo were refused without --plot-recorded and silently ignored with it."""
+    plot = tmp_path / "thresholds.png"
+    for extra in (["--tolerance", "5"], ["--link", "foo"], ["--state", "estimated"], ["--json"]):
+        assert main(["thresholds", "--robot", "talos", "--plot-recorded", str(plot), *extra]) == 2
+        assert "has no use with it" in capsys.readouterr().err
+    assert not plot.exists()
