@@ -33,6 +33,9 @@ class RobotState:
     v: velocity, size nv [m/s, rad/s].
     sole_wrenches: shape (2, 6), left then right sole [N, N m].
     tau: joint torques [N m], size nv - 6 (zeros where unmeasured).
+    held: the source's last state handed back again, no new information (the state estimator
+        sets it on the estimate it returns while it refuses readings: a dead IMU); a monitor
+        handed held states for longer than a gap reports them stale.
     """
 
     time_s: float
@@ -40,6 +43,7 @@ class RobotState:
     v: np.ndarray
     sole_wrenches: np.ndarray
     tau: np.ndarray
+    held: bool = False
 
     def validate(self, nq: int, nv: int) -> None:
         """Raise :class:`InvalidStateError` naming the first field of wrong size or non-finite."""

@@ -26,6 +26,7 @@ velocity on top (``com()``) come from Pinocchio on the estimate.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 from dataclasses import dataclass
@@ -263,12 +264,14 @@ class StateEstimator:
             return self._refuse(exc)
 
     def _refuse(self, exc: InvalidStateError) -> RobotState:
-        """Hold the last estimate, counting why; before any estimate there is none to hold."""
+        """Hold the last estimate, counting why; before any estimate there is none to hold. The
+        estimate comes back marked ``held`` (its arrays, its time): a monitor fed it for longer
+        than a gap reports it stale, where it took it as new (a dead IMU: OK to the fall)."""
         if self.last_state is None:
             raise exc
         self.refused[exc.field or "readings"] += 1
         self.last_refusal = str(exc)
-        return self.last_state
+        return dataclasses.replace(self.last_state, held=True)
 
     def _check_clock(self, time_s: float) -> None:
         """Refuse a stamp before the last fused one (out of order, or a glitch), unless it is the

@@ -84,31 +84,37 @@ class SampleGrid:
 
 
 class HeldStateWatch:
-    """Whether a state source is holding its last state: the very same object handed in again
-    for more than ``max_gap_s`` [s] of the input's clock. The state estimator hands back its last
-    estimate itself while it refuses readings (a dead IMU: every gyro reading NaN), and a
-    monitor sampling it as new said OK to the fall. Identity, not the stamps: a state of another
-    clock, or a dummy stamp with the time given apart, is no held state."""
+    """Whether a state source is holding its last state: states marked ``held``
+    (:attr:`models.state.RobotState.held`, or a dict's ``"held": True``) handed in for more than
+    ``max_gap_s`` [s] of the input's clock. The state estimator hands back its last estimate so
+    marked while it refuses readings (a dead IMU: every gyro reading NaN), and a monitor that
+    sampled it as new said OK to the fall. The mark, not the stamps or the object: a state of
+    another clock, a dummy stamp with the time given apart, or a caller's one state object
+    refilled in place each tick is no held state."""
 
     def __init__(self, max_gap_s: float) -> None:
         self.max_gap_s = max_gap_s
         self.reset()
 
     def reset(self) -> None:
-        self._last: object = None
-        self._since_s = math.nan
+        self._since_s = math.nan  # when the held states began
         self.held = False  # the last look found the state held (cleared by a new one)
 
     def look(self, state: object, time_s: float) -> str | None:
-        """The reason ``state`` at ``time_s`` is stale, or None (a new object, or held briefly)."""
-        if state is not self._last:
-            self._last, self._since_s, self.held = state, time_s, False
+        """The reason ``state`` at ``time_s`` is stale, or None (not held, or held briefly)."""
+        marked = (
+            state.held if isinstance(state, RobotState) else isinstance(state, Mapping) and state.get("held") is True
+        )
+        if marked is not True:
+            self._since_s, self.held = math.nan, False
             return None
+        if math.isnan(self._since_s):
+            self._since_s = time_s
         age = time_s - self._since_s
         if not age > self.max_gap_s:
             return None
         self.held = True
-        return f"stale state: the same state handed in for {age:.3f} s (a source holding its last estimate)"
+        return f"stale state: the source has held its last state for {age:.3f} s"
 
 
 def monitor_threshold(model: FallPredictor, config: MonitorConfig) -> float:

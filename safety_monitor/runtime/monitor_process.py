@@ -623,7 +623,14 @@ class ProcessMonitor(MonitorFrontEnd):
                 missing.append("time_s")
             if missing:
                 return self._degrade(f"missing field: {', '.join(missing)}", math.nan)
-            given = RobotState(math.nan, state["q"], state["v"], state["sole_wrenches"], state["tau"])  # type: ignore[arg-type]
+            given = RobotState(
+                math.nan,
+                state["q"],  # type: ignore[arg-type]
+                state["v"],  # type: ignore[arg-type]
+                state["sole_wrenches"],  # type: ignore[arg-type]
+                state["tau"],  # type: ignore[arg-type]
+                state.get("held") is True,
+            )
         else:
             return self._degrade(
                 f"malformed field: state is a {type(state).__name__}, not a RobotState or a dict", math.nan

@@ -41,6 +41,18 @@ def _at_rest(
     )
 
 
+def _held_copy_of(state: RobotState, last: RobotState | None) -> bool:
+    """Whether ``state`` is the estimate ``last`` handed back again: its arrays and time, marked
+    held (so that a monitor fed it past a gap reports it stale)."""
+    return (
+        last is not None
+        and state.held
+        and not last.held
+        and state.time_s == last.time_s
+        and all(getattr(state, f) is getattr(last, f) for f in ("q", "v", "sole_wrenches", "tau"))
+    )
+
+
 def test_without_contacts_it_integrates_the_accelerometer() -> None:
     """In the air no sole is loaded: the estimate falls with g, as the robot does."""
     scene = build_scene(TALOS)
@@ -103,8 +115,8 @@ def test_a_bad_reading_after_the_first_holds_the_estimate_and_is_counted() -> No
     last = held.last_state
     bad_gyro = _at_rest(0.010, q0[7:], wrenches)
     bad_gyro.imu_angular_velocity_radps[1] = np.nan
-    assert held.update(bad_gyro) is last
-    assert held.update(dataclasses.replace(bad_gyro, time_s=np.float32(0.011))) is last  # its NaN, not its type
+    assert _held_copy_of(held.update(bad_gyro), last)
+    assert _held_copy_of(held.update(dataclasses.replace(bad_gyro, time_s=np.float32(0.011))), last)  # its NaN
     assert held.refused == {"imu_angular_velocity_radps": 2}
     assert "NaN" in (held.last_refusal or "")
     good = _at_rest(0.012, q0[7:], wrenches)
@@ -259,13 +271,13 @@ def test_a_stamp_before_the_last_is_refused_and_a_clock_set_back_is_followed() -
         held.update(_at_rest(0.002 * k, q0[7:], wrenches))
         plain.update(_at_rest(0.002 * k, q0[7:], wrenches))
     last = held.last_state
-    assert held.update(_at_rest(0.003, q0[7:], wrenches)) is last and last is not None and last.time_s == 0.008
+    assert _held_copy_of(held.update(_at_rest(0.003, q0[7:], wrenches)), last) and last.time_s == 0.008
     assert held.refused == {"time_s": 1} and "before the last fused" in (held.last_refusal or "")
     good = _at_rest(0.010, q0[7:], wrenches)
     np.testing.assert_array_equal(held.update(good).q, plain.update(good).q)  # as if it had not come
     for k, t in enumerate((0.001, 0.002, 0.003)):  # the clock set back to ~0
         state = held.update(_at_rest(t, q0[7:], wrenches))
-        assert (state is held.last_state) and (state.time_s == (0.010 if k < 2 else t))
+        assert (state.q is held.last_state.q) and (state.time_s == (0.010 if k < 2 else t))
     assert held.clock_resyncs == 1 and held.refused["time_s"] == 3
     assert held.update(_at_rest(0.005, q0[7:], wrenches)).time_s == 0.005
 
@@ -285,8 +297,8 @@ def test_an_orientation_in_the_other_quaternion_order_is_refused_while_levelling
     estimator = StateEstimator(TALOS)
     first = estimator.update(dataclasses.replace(wxyz, sole_wrenches=np.zeros((2, 6))))
     for k in range(1, 4):
-        assert estimator.update(dataclasses.replace(wxyz, time_s=0.002 * k)) is first
-    assert estimator.update(dataclasses.replace(upright, time_s=0.5)) is first
+        assert _held_copy_of(estimator.update(dataclasses.replace(wxyz, time_s=0.002 * k)), first)
+    assert _held_copy_of(estimator.update(dataclasses.replace(upright, time_s=0.5)), first)
     assert estimator.refused == {"imu_orientation": 4}
     # One glitched orientation while levelling is refused, and the next good one fused.
     glitched = StateEstimator(TALOS)
@@ -366,7 +378,7 @@ def test_the_estimate_keeps_no_array_of_the_callers_and_is_float64() -> None:
     held = estimator.update(first)
     wrenches[0, 2] = np.nan  # the driver's buffer, refilled with a glitch
     first.joint_torques_nm[0] = 1e9
-    assert estimator.update(dataclasses.replace(first, time_s=0.002)) is held  # refused, the estimate held
+    assert _held_copy_of(estimator.update(dataclasses.replace(first, time_s=0.002)), held)  # refused, held
     assert np.isfinite(held.sole_wrenches).all() and held.tau[0] == 0.0
     loads = np.zeros((2, 6), dtype=np.float16)
     loads[:, 2] = 0.5 * robot_mass_kg(TALOS) * 9.81
@@ -450,7 +462,7 @@ def test_a_reading_no_imu_or_clock_can_give_is_refused_and_held(
     else:
         getattr(bad, field)[index] = value
     last = held.last_state
-    assert held.update(bad) is last and held.refused == {refused_as: 1}
+    assert _held_copy_of(held.update(bad), last) and held.refused == {refused_as: 1}
     good = _at_rest(0.012, q0[7:], wrenches)
     np.testing.assert_array_equal(held.update(good).q, plain.update(good).q)
 

@@ -257,16 +257,16 @@ def test_reset_clears_the_last_reason() -> None:
 
 
 def test_a_state_source_holding_its_last_state_is_counted_not_looked_at() -> None:
-    """A dead IMU: the estimator hands back its last estimate, the same object, tick after tick.
-    The reflex looked at it as new (never alarming, never saying so); past 0.1 s it is counted
-    as a stale state."""
+    """A dead IMU: the estimator hands back its last estimate, marked held, tick after tick. The
+    reflex looked at it as new (never alarming, never saying so); past 0.1 s it is counted as a
+    stale state."""
     from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg, standing_configuration
 
     model = build_pinocchio_model(TALOS)
     q = standing_configuration(TALOS, model)
     wrenches = np.zeros((2, 6))
     wrenches[:, 2] = 0.5 * robot_mass_kg(TALOS) * 9.81
-    held = RobotState(0.0, q, np.zeros(model.nv), wrenches, np.zeros(model.nv - 6))
+    held = RobotState(0.0, q, np.zeros(model.nv), wrenches, np.zeros(model.nv - 6), held=True)
     reflex = CapturePointReflex(TALOS)
     for k in range(300):
         reflex.on_tick(Tick(0.002 * k, q, held.v, np.zeros(model.nv - 6), lambda: held))

@@ -685,13 +685,14 @@ def test_an_integer_timestamp_past_a_floats_range_is_degraded_never_raised(recor
 
 
 def test_a_held_state_older_than_its_tick_is_stale_in_both_monitors() -> None:
-    """The state estimator hands back its last estimate itself while it refuses readings (a dead
-    IMU): the loop's ticks went on with that one state object, and both monitors sampled it as
-    new, OK to the fall. Handed in for more than max_gap_s (0.1 s) it is "stale state": DEGRADED
-    between samples too, until a new state starts the window again. A state of another clock is
-    none (below)."""
+    """The state estimator hands back its last estimate, marked held, while it refuses readings
+    (a dead IMU): both monitors sampled it as new, OK to the fall. Held for more than max_gap_s
+    (0.1 s) it is "stale state": DEGRADED between samples too, until a new state starts the
+    window again. A state of another clock, or one object refilled in place, is none (below)."""
+    import dataclasses
+
     ticks = _standing_ticks(0.0, 2000)
-    held = ticks[1500].state()  # the last estimate fused
+    held = dataclasses.replace(ticks[1500].state(), held=True)  # the last estimate fused, handed back
     frozen = [
         tick if k < 1500 else Tick(tick.time_s, held.q, held.v, tick.command, lambda: held)
         for k, tick in enumerate(ticks[:1900])
@@ -717,15 +718,18 @@ def test_a_held_state_older_than_its_tick_is_stale_in_both_monitors() -> None:
     assert strict.alarm is not None and strict.alarm.reason.startswith("degraded: stale state")
 
 
-def test_a_state_stamped_in_another_clock_is_not_stale() -> None:
-    """update(state, time_s) overrides the state's own stamp: states built with a dummy stamp
-    (0.0) or another clock's are new states each time, classified as ever."""
+def test_a_state_stamped_in_another_clock_or_refilled_in_place_is_not_stale() -> None:
+    """update(state, time_s) overrides the state's own stamp: a state with a dummy stamp (0.0),
+    one object refilled in place each tick (a driver's buffer), is new each time, classified as
+    ever (a first version, by stamps or by identity, refused them)."""
     from models.state import RobotState
 
     monitor = FallMonitor(SHIPPED, TALOS)
     with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
         for m in (monitor, worker):
+            s = _standing_ticks(0.0, 1)[0].state()
+            reused = RobotState(0.0, s.q.copy(), s.v.copy(), s.sole_wrenches.copy(), s.tau.copy())
             for k in range(600):
-                s = _standing_ticks(0.0, 1)[0].state()
-                m.update(RobotState(0.0, s.q, s.v, s.sole_wrenches, s.tau), time_s=1000.0 + 0.001 * k)
+                reused.v[:] = s.v  # refilled in place
+                m.update(reused, time_s=1000.0 + 0.001 * k)
             assert m.status is MonitorStatus.OK and not m.degraded, m.degraded
