@@ -17,8 +17,10 @@ recovery).
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -135,6 +137,24 @@ def push_threshold_n(robot: str, fault: str, direction_deg: float, body: str | N
     """The measured threshold [N] a scenario's (last) push is scaled to: intermittent scenarios
     scale the abrupt one."""
     return threshold_n(robot, "abrupt" if fault == "intermittent" else fault, direction_deg, body)
+
+
+SETTLED_WINDOW_S = 0.25
+SETTLED_M = 0.0025
+
+
+def creeping(track: Sequence[tuple[float, float, float]]) -> bool:
+    """Whether a run's CoM (``track``: time [s], x, y [m] in the ground plane) moved over
+    ``SETTLED_M`` in its last ``SETTLED_WINDOW_S`` (0.01 m/s): not settled. The still-moving
+    rule (0.05 m/s, which data generation's extension shares) let a slow fall through: a 300 N
+    Talos push cut at 2.5 or 3.0 s, its CoM creeping forward at 0.02-0.04 m/s, read "recovered";
+    it falls at 4.65 s."""
+    if not track or track[-1][0] - track[0][0] < SETTLED_WINDOW_S:
+        return False
+    times = [t for t, _, _ in track]
+    k = max(bisect.bisect_right(times, times[-1] - SETTLED_WINDOW_S + 1e-9) - 1, 0)
+    (_, x0, y0), (_, x1, y1) = track[k], track[-1]
+    return math.hypot(x1 - x0, y1 - y0) > SETTLED_M
 
 
 @dataclass
@@ -396,8 +416,12 @@ def _run(
     limits: list[JointLimitWatch] = []
     frames: list[tuple[float, np.ndarray]] = []
     frame_period_s = 1.0 / video_fps
+    track: list[tuple[float, float, float]] = []  # (time, CoM x, y) of a run cut at duration_s
 
     def on_plant_step(loop: ControlLoop) -> None:
+        if duration is not None:
+            com = loop.data.subtree_com[loop.scene.base_body_id]
+            track.append((float(loop.data.time), float(com[0]), float(com[1])))
         if not watch:
             standing = float(loop.data.subtree_com[loop.scene.base_body_id][2])
             watch.append(GroundContactWatch(loop, IMPACT_HEIGHT_FRACTION * standing))
@@ -437,6 +461,8 @@ def _run(
     # Cut at duration_s, or run on past its settling time (the runner extends a run once), and
     # still sinking or moving: no outcome. A robot standing still but low is decided.
     undecided = (duration is not None or result.extended) and not result.fell and still_moving(loop)
+    if duration is not None and not result.fell and not undecided:
+        undecided = creeping(track)  # cut by the caller, not by the runner's rules: not settled yet
     standing = contact.time_s is None and heights[-1] >= STANDING_HEIGHT_FRACTION * heights[0]
     return ScenarioResult(
         robot=spec.name,

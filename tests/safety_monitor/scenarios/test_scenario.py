@@ -73,3 +73,15 @@ def test_a_robot_standing_still_but_low_is_decided() -> None:
         loop = SimpleNamespace(scene=scene, data=data, record=SimpleNamespace(com_height_m=heights, time_s=times))
         assert going_down(loop) is down
         assert still_moving(loop) is moving
+
+
+def test_a_run_cut_while_the_com_creeps_is_undecided_not_recovered() -> None:
+    """A 300 N Talos push that falls at 4.65 s: cut at 3.0 s its CoM was creeping forward at
+    about 0.02 m/s, under the still-moving rule's 0.05, and the run read "recovered". A safe push
+    cut as late still recovers."""
+    from safety_monitor.scenarios.scenario import Scenario, run_scenario
+
+    creeping = run_scenario(Scenario("talos", "abrupt", 300.0, duration_s=3.0))
+    assert not creeping.fell and creeping.undecided and not creeping.recovered
+    safe = run_scenario(Scenario("talos", "abrupt", 150.0, duration_s=4.0))
+    assert safe.recovered and not safe.undecided
