@@ -173,7 +173,11 @@ def _simulate(args: argparse.Namespace) -> int:
     ]
     if result.undecided:
         rows.insert(
-            4, ("outcome", "undecided: the run ended at --duration with the robot still going down (lengthen it)")
+            4,
+            (
+                "outcome",
+                "undecided: the run ended at --duration with the robot still moving or going down (lengthen it)",
+            ),
         )
     if result.base_velocity_error_rms_mps is not None and result.com_velocity_error_rms_mps is not None:
         rows.append(

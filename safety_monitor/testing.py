@@ -128,7 +128,7 @@ def _assert_decided(report: TriggerReport, what: str, with_fallback: bool = True
         if run.undecided:
             raise AssertionError(
                 f"the run {name} of the {what} ended at duration_s {report.scenario.duration_s} s with the robot "
-                "still going down: no outcome (lengthen duration_s, or leave it None)"
+                "still moving or going down: no outcome (lengthen duration_s, or leave it None)"
             )
 
 
@@ -158,7 +158,7 @@ def assert_never_fired(report: TriggerReport) -> None:
     if report.fired:
         s = report.scenario
         if report.without.undecided:
-            without = "whose outcome without it is undecided (the run ended while the robot went down)"
+            without = "whose outcome without it is undecided (the run ended while the robot moved or went down)"
         else:
             without = f"which the robot {'survives' if report.fall_time_s is None else 'does not survive'} without it"
         raise AssertionError(

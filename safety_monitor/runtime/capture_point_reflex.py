@@ -45,8 +45,8 @@ from robots.spec import RobotSpec
 from safety_monitor.runtime.monitor import HeldStateWatch
 
 REFLEX_REASON = "capture point outside the support polygon"
-# The same state object handed in for longer than this [s] is a held one (HeldStateWatch; the
-# monitor's max_gap_s default).
+# States marked held for longer than this [s] are stale (HeldStateWatch; the monitor's max_gap_s
+# default).
 STALE_AFTER_S = 0.1
 
 

@@ -102,14 +102,24 @@ class HeldStateWatch:
 
     def look(self, state: object, time_s: float) -> str | None:
         """The reason ``state`` at ``time_s`` is stale, or None (not held, or held briefly)."""
-        marked = (
-            state.held if isinstance(state, RobotState) else isinstance(state, Mapping) and state.get("held") is True
-        )
-        if marked is not True:
+        try:  # NumPy's True too; anything that is no truth value is no mark
+            mark = (
+                state.held
+                if isinstance(state, RobotState)
+                else state.get("held")
+                if isinstance(state, Mapping)
+                else False
+            )
+            marked = bool(mark)
+        except Exception:
+            marked = False
+        if not marked:
             self._since_s, self.held = math.nan, False
             return None
-        if math.isnan(self._since_s):
-            self._since_s = time_s
+        if math.isnan(self._since_s) or time_s < self._since_s:
+            # The first held state, or the clock set back (its age went negative: a dead IMU read
+            # as fresh again): timed from here, still stale if it was.
+            self._since_s = time_s - (self.max_gap_s + 1e-9 if self.held else 0.0)
         age = time_s - self._since_s
         if not age > self.max_gap_s:
             return None

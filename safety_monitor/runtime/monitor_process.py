@@ -629,7 +629,7 @@ class ProcessMonitor(MonitorFrontEnd):
                 state["v"],  # type: ignore[arg-type]
                 state["sole_wrenches"],  # type: ignore[arg-type]
                 state["tau"],  # type: ignore[arg-type]
-                state.get("held") is True,
+                bool(state.get("held", False)),
             )
         else:
             return self._degrade(

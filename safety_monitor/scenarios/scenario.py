@@ -20,6 +20,7 @@ from __future__ import annotations
 import bisect
 import math
 import time
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -416,12 +417,16 @@ def _run(
     limits: list[JointLimitWatch] = []
     frames: list[tuple[float, np.ndarray]] = []
     frame_period_s = 1.0 / video_fps
-    track: list[tuple[float, float, float]] = []  # (time, CoM x, y) of a run cut at duration_s
+    # (time, CoM x, y) of a run cut at duration_s: the last SETTLED_WINDOW_S and a little more.
+    track: deque[tuple[float, float, float]] = deque()
 
     def on_plant_step(loop: ControlLoop) -> None:
         if duration is not None:
             com = loop.data.subtree_com[loop.scene.base_body_id]
-            track.append((float(loop.data.time), float(com[0]), float(com[1])))
+            now = float(loop.data.time)
+            track.append((now, float(com[0]), float(com[1])))
+            while len(track) > 2 and now - track[1][0] >= SETTLED_WINDOW_S:
+                track.popleft()
         if not watch:
             standing = float(loop.data.subtree_com[loop.scene.base_body_id][2])
             watch.append(GroundContactWatch(loop, IMPACT_HEIGHT_FRACTION * standing))

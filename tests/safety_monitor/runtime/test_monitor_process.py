@@ -733,3 +733,19 @@ def test_a_state_stamped_in_another_clock_or_refilled_in_place_is_not_stale() ->
                 reused.v[:] = s.v  # refilled in place
                 m.update(reused, time_s=1000.0 + 0.001 * k)
             assert m.status is MonitorStatus.OK and not m.degraded, m.degraded
+
+
+def test_held_states_stay_stale_across_a_clock_set_back_and_numpy_marks_count() -> None:
+    """The watch timed held states from the first one; a clock set back made their age negative
+    and a dead IMU read as fresh again (OK, 60 samples on the held state). NumPy's True marks."""
+    import dataclasses
+
+    from safety_monitor.runtime.monitor import HeldStateWatch
+
+    watch = HeldStateWatch(0.1)
+    base = _standing_ticks(0.0, 1)[0].state()
+    held = dataclasses.replace(base, held=np.True_)  # type: ignore[arg-type]
+    assert watch.look(held, 100.0) is None and watch.look(held, 100.2) is not None
+    assert watch.look(held, 0.002) is not None and watch.look(held, 50.0) is not None  # set back: still stale
+    assert watch.look(base, 50.1) is None and not watch.held  # a new state clears it
+    assert watch.look({"held": np.True_}, 51.0) is None and watch.look({"held": np.True_}, 51.2) is not None

@@ -65,7 +65,8 @@ def test_a_users_fallback_fires_in_time_once() -> None:
 
 
 def test_a_safe_push_never_fires_and_the_helpers_say_why() -> None:
-    report = check_trigger(push_scenario("talos", "abrupt", 0.6, seed=4, duration_s=3.0), "crouch")
+    # 3.5 s: cut at 3.0 s the CoM still settles (4.4 mm in its last 0.25 s), and the run is undecided.
+    report = check_trigger(push_scenario("talos", "abrupt", 0.6, seed=4, duration_s=3.5), "crouch")
     assert_never_fired(report)
     assert report.without.fell is False and report.with_fallback.recovered is True
     with pytest.raises(AssertionError, match="does not fall without the fallback"):
@@ -446,7 +447,7 @@ def test_a_run_that_touches_the_floor_with_more_than_its_soles_is_not_recovered(
         if self.time_s is None:
             self.time_s, self.body, self.torso_speed_mps = 1.0, "arm_left_7_link", 0.5
 
-    push = push_scenario("talos", "abrupt", 0.6, seed=4, duration_s=3.0)
+    push = push_scenario("talos", "abrupt", 0.6, seed=4, duration_s=3.5)  # settled by then
     assert run_scenario(push).recovered  # stands, no contact: recovered
     monkeypatch.setattr(scenario_module.GroundContactWatch, "__call__", touched)
     result = run_scenario(push)

@@ -33,9 +33,9 @@ def test_a_run_cut_short_while_the_robot_goes_down_has_no_outcome() -> None:
     full = run_scenario(scenario, model=None)
     assert full.fell and not full.undecided and not full.recovered
     report = TriggerReport(replace(scenario, duration_s=round(end_s + 0.3, 3)), short, short)
-    with pytest.raises(AssertionError, match="still going down: no outcome"):
+    with pytest.raises(AssertionError, match="still moving or going down: no outcome"):
         assert_recovered(report)
-    with pytest.raises(AssertionError, match="still going down: no outcome"):
+    with pytest.raises(AssertionError, match="still moving or going down: no outcome"):
         assert_fired_before_fall(report)
 
 
