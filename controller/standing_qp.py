@@ -236,7 +236,7 @@ class StandingQP:
         take the support from both soles at configuration ``q``."""
         if name not in self.released:
             raise InvalidConfigError(f"sole {name!r} is not released", "sole")
-        q = self._configuration(q, "q")
+        q = self._measured(q)
         self._restore(name)
         self.set_support(q)
 
@@ -273,7 +273,7 @@ class StandingQP:
         if name not in self._sole_contacts:
             raise InvalidConfigError(f"no sole {name!r}; soles: {', '.join(self._sole_contacts)}", "sole")
         model, data = self.model, self._clearance_data
-        pin.forwardKinematics(model, data, self._configuration(q, "q"))
+        pin.forwardKinematics(model, data, self._measured(q))
         lowest = {}
         for sole, contact in self._sole_contacts.items():
             placement = pin.updateFramePlacement(model, data, contact.frame_id)
@@ -355,6 +355,9 @@ class StandingQP:
         rows in another order, its torques 1e-9 N m off a fresh controller's)."""
         model, data = self.model, self.data
         q_ref = self._configuration(q_ref, "q_ref")
+        norm = float(np.linalg.norm(q_ref[3:7]))
+        if abs(norm - 1.0) > 1e-3:  # a reference's base rotation of another size scaled every reference
+            raise InvalidConfigError(f"q_ref: the base quaternion (x y z w) has norm {norm:.4f}, not 1", "q_ref")
         joints = q_ref[7:]
         low, high = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
         outside = np.flatnonzero((joints < low - 1e-9) | (joints > high + 1e-9))
@@ -385,7 +388,7 @@ class StandingQP:
         """The CoM task's support box and capture-point reference (their centre) from the active
         contacts' soles at configuration ``q``; the CoM height reference is kept (a stepping
         controller calls this when a contact is made or broken)."""
-        pin.framesForwardKinematics(self.model, self.data, self._configuration(q, "q"))
+        pin.framesForwardKinematics(self.model, self.data, self._measured(q))
         height = float(self.com_task.com_ref[2])
         self._support_from_placements()
         self.com_task.com_ref[2] = height
@@ -400,13 +403,15 @@ class StandingQP:
             raise InvalidConfigError(
                 f"{field} must be {self.model.nq} finite numbers, a configuration of {self.spec.name}", field
             )
+        return array
+
+    def _measured(self, q: np.ndarray) -> np.ndarray:
+        """A measured configuration (the plugins' and fallbacks' per-tick calls), checked as
+        :meth:`_configuration` does, its base quaternion normalised rather than refused (a unit
+        one left to the bit: the simulations' trajectories stay theirs)."""
+        array = self._configuration(q, "q")
         norm = float(np.linalg.norm(array[3:7]))
-        if field == "q_ref" and abs(norm - 1.0) > 1e-3:
-            # A reference's base rotation of another size scaled every reference taken from it.
-            raise InvalidConfigError(f"{field}: the base quaternion (x y z w) has norm {norm:.4f}, not 1", field)
         if norm > 0 and abs(norm - 1.0) > 1e-9:
-            # A measured q (the plugins' and fallbacks' per-tick calls): normalised, never refused
-            # (a unit one is left to the bit: the simulations' trajectories stay theirs).
             array[3:7] /= norm
         return array
 

@@ -172,7 +172,7 @@ class StateEstimator:
             self._imu_to_base = placement.rotation.T @ -placement.translation
         self._lever = self.config.imu_lever_arm and bool(np.any(self._imu_to_base))
         self._imu_to_base_xyz = tuple(self._imu_to_base.tolist())
-        self._last_gyro: np.ndarray | None = None  # the last fused reading's, for alpha
+        self._last_gyro: list[float] | None = None  # the last fused reading's, for alpha
         weight = robot_mass_kg(spec) * GRAVITY_MPS2
         self._force_on_n = self.config.contact_on_fraction * weight
         self._force_off_n = self.config.contact_off_fraction * weight
@@ -315,7 +315,7 @@ class StateEstimator:
             if dt > 0:
                 self._predict(dt, imu_rotation, self._specific_force_at_base(readings, dt))
         if self._lever:
-            self._last_gyro = np.array(readings.imu_angular_velocity_radps, dtype=float)
+            self._last_gyro = readings.imu_angular_velocity_radps.tolist()
         self._correct(readings.time_s, offsets, relative_velocities, readings.sole_wrenches[:, 2])
         position = self._filter.x[0:3, 0]
         velocity_world = self._filter.x[3:6, 0]
@@ -439,7 +439,7 @@ class StateEstimator:
         if self._last_gyro is None:
             ax = ay = az = 0.0
         else:
-            px, py, pz = self._last_gyro.tolist()
+            px, py, pz = self._last_gyro
             ax, ay, az = (wx - px) / dt, (wy - py) / dt, (wz - pz) / dt
         # (f + alpha x r) + omega x (omega x r), each product as np.cross forms it (the same bits)
         # on floats: np.cross costs 15 us a call.

@@ -99,22 +99,24 @@ class HeldStateWatch:
     def reset(self) -> None:
         self._since_s = math.nan  # when the held states began
         self.held = False  # the last look found the state held (cleared by a new one)
+        self.began = False  # the last look started a run of stale looks (the window starts again)
+        self.ended = False  # the last look ended one (a new state after held ones)
 
     def look(self, state: object, time_s: float) -> str | None:
         """The reason ``state`` at ``time_s`` is stale, or None (not held, or held briefly)."""
+        was_held = self.held
+        self.began = self.ended = False
+        mark: object = False
+        if isinstance(state, RobotState):
+            mark = state.held
+        elif isinstance(state, Mapping):
+            mark = state.get("held", False)
         try:  # NumPy's True too; anything that is no truth value is no mark
-            mark = (
-                state.held
-                if isinstance(state, RobotState)
-                else state.get("held")
-                if isinstance(state, Mapping)
-                else False
-            )
             marked = bool(mark)
         except Exception:
             marked = False
         if not marked:
-            self._since_s, self.held = math.nan, False
+            self._since_s, self.held, self.ended = math.nan, False, was_held
             return None
         if math.isnan(self._since_s) or time_s < self._since_s:
             # The first held state, or the clock set back (its age went negative: a dead IMU read
@@ -123,7 +125,7 @@ class HeldStateWatch:
         age = time_s - self._since_s
         if not age > self.max_gap_s:
             return None
-        self.held = True
+        self.held, self.began = True, not was_held
         return f"stale state: the source has held its last state for {age:.3f} s"
 
 
@@ -427,13 +429,12 @@ class FallMonitor(MonitorFrontEnd):
             if self.status is MonitorStatus.DEGRADED:
                 self.status = self._settled()
             return self.status
-        held_before = self._source_watch.held
         if (stale := self._source_watch.look(state, t)) is not None:
             # A source holding its last state (HeldStateWatch): no sample, the grid slot taken
             # (looked at again at the sampling rate), the window started again once; DEGRADED,
             # between samples too, until a new state comes.
             self._grid.take(t)
-            if not held_before:
+            if self._source_watch.began:
                 self._restart_window()
             return self._degrade(stale, t)
         parsed = self._parse(state, t)

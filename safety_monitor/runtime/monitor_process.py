@@ -557,18 +557,18 @@ class ProcessMonitor(MonitorFrontEnd):
         except Exception as exc:  # the loop's state source failed: no sample this tick, never a raise
             self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", tick.time_s)
             return
-        held_before = self._source_watch.held
-        if (stale := self._source_watch.look(state, tick.time_s)) is not None:
+        watch = self._source_watch
+        if (stale := watch.look(state, tick.time_s)) is not None:
             # The in-thread monitor's rule (HeldStateWatch): no sample, the grid slot taken, the
             # worker's window started again once (one request, not one a tick), DEGRADED until a
             # new state comes.
             self._grid.take(tick.time_s)
-            if not held_before:
+            if watch.began:
                 self._restart_window()
             self._settled = MonitorStatus.DEGRADED
             self._degrade(stale, tick.time_s)
             return
-        if held_before:  # a new state after held ones: its window starts now, as in the thread
+        if watch.ended:  # a new state after held ones: its window starts now, as in the thread
             self._settled = MonitorStatus.WARMING_UP
         q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
         # Sizes and dtypes here (copied into the float64 block, booleans would arrive as 0/1

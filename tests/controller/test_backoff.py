@@ -71,13 +71,18 @@ def test_the_period_is_validated() -> None:
 
 
 class CountingFailure:
+    """A backend whose every solve fails (``raises``: with an exception, as a singular matrix)."""
+
     name = "failing"
 
-    def __init__(self) -> None:
+    def __init__(self, raises: bool = False) -> None:
         self.calls = 0
+        self.raises = raises
 
     def solve(self, H, g, A, l, u) -> QPResult:  # type: ignore[no-untyped-def]
         self.calls += 1
+        if self.raises:
+            raise np.linalg.LinAlgError("singular matrix")
         return QPResult(None, "primal infeasible", 0)
 
 
@@ -110,17 +115,6 @@ def test_recover_fallback_backs_off_only_once_the_com_is_down() -> None:
     assert fallback.backoff.streak == 220
 
 
-class RaisingBackend:
-    name = "raising"
-
-    def __init__(self) -> None:
-        self.calls = 0
-
-    def solve(self, H, g, A, l, u) -> QPResult:  # type: ignore[no-untyped-def]
-        self.calls += 1
-        raise np.linalg.LinAlgError("singular matrix")
-
-
 def test_a_raising_solve_is_a_failed_one_counted_and_backed_off() -> None:
     import pinocchio as pin
 
@@ -130,7 +124,7 @@ def test_a_raising_solve_is_a_failed_one_counted_and_backed_off() -> None:
     q_stand = controller.q_ref.copy()
     com_m = float(pin.centerOfMass(controller.model, controller.model.createData(), q_stand)[2])
     fallback.engage(_tick(q_stand, nv, 0), Alarm(0.0, "test", "test"))
-    backend = RaisingBackend()
+    backend = CountingFailure(raises=True)
     controller.backend = backend
     expected = fallback.guard._safe.torques(q_stand, np.zeros(nv))
     tau = fallback.command(_tick(q_stand, nv, 1))  # the safe command, not an exception into the loop
