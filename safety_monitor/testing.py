@@ -17,16 +17,22 @@ your own alarm-raising plugins), because a fallback that works leaves no fall to
 
 from __future__ import annotations
 
+import copy
+import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 from controller.plugins import Fallback, Plugin, Tick
 from models.state import RobotState
 from robots.errors import InvalidConfigError
+from robots.numbers import is_integer, is_number
 from robots.spec import RobotSpec
 from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.predictor import FallPredictor
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, push_scenario, run_scenario
+
+_T = TypeVar("_T")
 
 __all__ = [
     "Scenario",
@@ -76,23 +82,42 @@ def check_trigger(
     plugins: tuple[Plugin, ...] = (),
 ) -> TriggerReport:
     """Run ``scenario`` without and with ``fallback``. The trigger: the fall monitor of ``model``
-    (default: the robot's shipped model), or, with ``model="none"``, only your ``plugins``."""
-    if fallback is None:  # two runs without one: every assert on the report would test nothing
+    (default: the robot's shipped model), or, with ``model="none"``, only your ``plugins``. The run
+    without the fallback gets a copy of ``plugins`` (``copy.deepcopy``, made before either run),
+    the run with it the objects you pass, so both start alike (a one-shot trigger with no
+    ``reset()``, shared, fired in the first run only) and yours tell of the run with your fallback."""
+    if fallback is None or (isinstance(fallback, str) and fallback == "none"):
+        # Two runs without one: every assert on the report would test nothing.
         raise InvalidConfigError("give the fallback to check (a Fallback or a shipped one's name)", "fallback")
     if model is None:
         model = pretrained_dir(scenario.robot)
     monitor_model = None if isinstance(model, str) and model == "none" else model
-    without = run_scenario(scenario, model=monitor_model, plugins=plugins)
+    without = run_scenario(scenario, model=monitor_model, plugins=_fresh(plugins, "plugins"))
     with_fallback = run_scenario(scenario, model=monitor_model, fallback=fallback, plugins=plugins)
     return TriggerReport(scenario, without, with_fallback)
+
+
+def _fresh(value: _T, field: str) -> _T:
+    """A deep copy of a caller's object for one run; refused, naming ``field``, if it has none."""
+    try:
+        return copy.deepcopy(value)
+    except Exception as exc:
+        raise InvalidConfigError(
+            f"{field}: check_trigger runs the scenario twice, the first on a copy of these, and they cannot be "
+            f"copied ({type(exc).__name__}: {exc})",
+            field,
+        ) from exc
 
 
 def assert_fired_before_fall(report: TriggerReport, margin_s: float = 0.2) -> None:
     """The scenario must fall without the fallback, and the fallback must take over at least
     ``margin_s`` [s] before that fall."""
+    if not (is_number(margin_s) and math.isfinite(margin_s) and margin_s >= 0):
+        raise InvalidConfigError(f"margin_s must be a finite number of seconds >= 0, got {margin_s!r}", "margin_s")
     s = report.scenario
     what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
     _assert_decided(report, what, with_fallback=False)
+    _assert_plugins_ran(report, what)
     if report.fall_time_s is None:
         raise AssertionError(f"the {what} does not fall without the fallback: nothing to fire for (push harder)")
     if not report.fired or report.margin_s is None:
@@ -118,6 +143,17 @@ def _assert_commanded(report: TriggerReport, what: str) -> None:
         raise AssertionError(f"the fallback was engaged on the {what} but never commanded a tick")
 
 
+def _assert_plugins_ran(report: TriggerReport, what: str) -> None:
+    """No plugin (your trigger, the monitor, the reflex) raised in either run: the loop counts
+    and skips a raising plugin, so a run with one did not test the trigger you meant."""
+    for name, run in (("without the fallback", report.without), ("with the fallback", report.with_fallback)):
+        if run.plugin_errors:
+            raise AssertionError(
+                f"a plugin raised on {run.plugin_errors} tick(s) of the run {name} of the {what} (the loop "
+                "counted and skipped it): the trigger did not run as written"
+            )
+
+
 def _assert_decided(report: TriggerReport, what: str, with_fallback: bool = True) -> None:
     """The runs have an outcome: none ended at the scenario's duration_s while the robot was still
     going down (a falling robot is not a saved one, nor a survived push)."""
@@ -138,6 +174,7 @@ def assert_recovered(report: TriggerReport) -> None:
     s = report.scenario
     what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
     _assert_decided(report, what)
+    _assert_plugins_ran(report, what)
     if report.fall_time_s is None:
         raise AssertionError(f"the {what} does not fall without the fallback: nothing to recover from (push harder)")
     if not report.fired:
@@ -154,17 +191,25 @@ def assert_recovered(report: TriggerReport) -> None:
 
 
 def assert_never_fired(report: TriggerReport) -> None:
-    """The fallback must not take over (a safe push, or a nominal stand)."""
+    """The fallback must not take over (a safe push, or a nominal stand). Both runs must have an
+    outcome (one cut while the robot still moves could have fired later), no plugin may have
+    raised, and the fallback's ``engage()`` must not have failed (an alarm it could not take)."""
+    s = report.scenario
+    what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
+    _assert_decided(report, what)
+    _assert_plugins_ran(report, what)
+    r = report.with_fallback
+    if r.fallback_errors and not r.fallback_triggered:
+        raise AssertionError(
+            f"the fallback was called on the {what} and failed on {r.fallback_errors} tick(s) (so it never took "
+            f"over); the first: {r.fallback_error}"
+        )
     if report.fired:
-        s = report.scenario
         if report.without.undecided:
             without = "whose outcome without it is undecided (the run ended while the robot moved or went down)"
         else:
             without = f"which the robot {'survives' if report.fall_time_s is None else 'does not survive'} without it"
-        raise AssertionError(
-            f"the fallback fired at {report.fired_at_s:.3f} s on the {s.fault} push of {s.force_n:.0f} N on "
-            f"{s.robot}, {without}"
-        )
+        raise AssertionError(f"the fallback fired at {report.fired_at_s:.3f} s on the {what}, {without}")
 
 
 class _StateSampler:
@@ -186,6 +231,15 @@ def standing_states(spec: RobotSpec, count: int = 20, period_s: float = 0.025) -
     0.5 s: good input for a monitor, to corrupt in tests of its input handling."""
     from safety_monitor.data.simulate import make_push, simulate_push
 
+    if not (is_number(period_s) and math.isfinite(period_s) and 0 < period_s <= 1.5):
+        raise InvalidConfigError(f"period_s must be a number of seconds in (0, 1.5], got {period_s!r}", "period_s")
+    if not (is_integer(count) and count >= 1):
+        raise InvalidConfigError(f"count must be a positive integer, got {count!r}", "count")
+
     sampler = _StateSampler(period_s)
     simulate_push(spec, make_push(spec, "abrupt", 20.0, 0.5), duration_s=1.5, plugins=(sampler,))
-    return sampler.states[-count:]
+    if len(sampler.states) < count:
+        raise InvalidConfigError(
+            f"count {count} is more than the {len(sampler.states)} states of 1.5 s at period_s {period_s} s", "count"
+        )
+    return sampler.states[-int(count) :]
