@@ -27,6 +27,8 @@ from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
 from robots.spec import RobotSpec, check_spec
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# The fields of a RobotSpec the features read: two specs equal in these give the same features.
+SPEC_FIELDS_READ = ("urdf", "soles", "torso_link", "legs")
 
 
 class SupportCorners(NamedTuple):

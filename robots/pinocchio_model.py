@@ -26,9 +26,28 @@ def _cached_model(spec: RobotSpec) -> pin.Model:
         parent_frame = model.frames[parent]
         placement = parent_frame.placement * pin.SE3(np.eye(3), np.array(sole.offset_m))
         model.addFrame(pin.Frame(sole.frame, parent_frame.parentJoint, parent, placement, pin.FrameType.OP_FRAME))
+    _check_names(spec, model)
     # Reflected rotor inertia: the same value is given to MuJoCo's joints.
     model.armature[6:] = spec.armature_kgm2
     return model
+
+
+def _check_names(spec: RobotSpec, model: pin.Model) -> None:
+    """The spec's links and joints are the URDF's, each refused by its field: a typo gave an
+    IndexError in the features, or a scene error that named the URDF."""
+    links = [(spec.torso_link, "torso_link")] + [(link, "push_links") for link in spec.push_links]
+    for link, field in links:
+        if not model.existBodyName(link):
+            raise InvalidConfigError(f"{field}: the URDF has no link {link!r}", field)
+    for leg in spec.legs:
+        for joint in (leg.hip_pitch, leg.knee_pitch, leg.ankle_pitch, leg.hip_roll, leg.ankle_roll):
+            if not model.existJointName(joint) or model.joints[model.getJointId(joint)].nv != 1:
+                raise InvalidConfigError(f"legs: the URDF has no one-dof joint {joint!r}", "legs")
+    left, right = (model.frames[model.getFrameId(sole.frame)].parentJoint for sole in spec.soles)
+    if left == right:  # both soles on one foot: a support polygon of one sole, read as two
+        raise InvalidConfigError(
+            f"the two sole frames move with the same joint {model.names[left]!r}: one sole per foot", "soles"
+        )
 
 
 def build_pinocchio_model(spec: RobotSpec) -> pin.Model:

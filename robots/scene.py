@@ -304,10 +304,19 @@ def _compile(spec: RobotSpec, visual: bool) -> Scene:
     floor.contype, floor.conaffinity = _FLOOR_BIT, _ROBOT_BIT
     floor.friction = (spec.sole_friction, 0.005, 0.0001)
 
-    foot_links = {s.parent_link for s in spec.soles}
+    pin_model = build_pinocchio_model(spec)
+    # The sole box replaces the collision geometry of every link that moves with a sole: a
+    # parent_link given as the sole's own fixed link (Talos's left_sole_link) left the ankle's box
+    # 4.6 cm into the floor, and the robot stood on it, not on its sole.
+    sole_joints = {pin_model.frames[pin_model.getFrameId(s.frame)].parentJoint for s in spec.soles}
+    foot_links = {
+        link
+        for link in {col.link for col in collisions}
+        if pin_model.existBodyName(link) and pin_model.frames[pin_model.getBodyId(link)].parentJoint in sole_joints
+    } | {s.parent_link for s in spec.soles}
     for index, col in enumerate(collisions):
         if col.link in foot_links or col.link not in bodies:
-            continue  # the sole box replaces the foot's own collision geometry
+            continue
         _add_collision(mj, bodies[col.link], col, index)
     if visual:
         _add_checker_floor(mj, floor)
@@ -315,7 +324,6 @@ def _compile(spec: RobotSpec, visual: bool) -> Scene:
             if vis.link in bodies:
                 _add_visual(mj, bodies[vis.link], vis, index)
 
-    pin_model = build_pinocchio_model(spec)
     for sole in spec.soles:
         frame = pin_model.frames[pin_model.getFrameId(sole.frame)]
         if sole.parent_link not in bodies or not pin_model.existFrame(sole.parent_link):

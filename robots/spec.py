@@ -33,6 +33,10 @@ class SoleSpec:
     def __post_init__(self) -> None:
         if self.side not in ("left", "right"):
             raise InvalidConfigError(f"sole side must be 'left' or 'right', got {self.side!r}", "side")
+        for name in ("frame", "parent_link"):
+            value = getattr(self, name)
+            if not (isinstance(value, str) and value):
+                raise InvalidConfigError(f"sole {name} must be a non-empty string, got {value!r}", name)
         for name in ("length_m", "width_m"):  # inf built a scene with an infinite sole box
             value = getattr(self, name)
             if not (is_number(value) and math.isfinite(value) and value > 0):
@@ -61,6 +65,12 @@ class LegJoints:
     ankle_pitch: str
     hip_roll: str
     ankle_roll: str
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            value = getattr(self, name)
+            if not (isinstance(value, str) and value):
+                raise InvalidConfigError(f"leg joint {name} must be a joint's name, got {value!r}", "legs")
 
 
 @dataclass(frozen=True)
@@ -122,6 +132,25 @@ class RobotSpec:
     imu_frame: str | None = None
 
     def __post_init__(self) -> None:
+        for name in ("name", "urdf", "torso_link"):
+            value = getattr(self, name)
+            if not (isinstance(value, str) and value):
+                raise InvalidConfigError(f"{name} must be a non-empty string, got {value!r}", name)
+        for name in ("srdf", "srdf_posture", "imu_frame"):
+            value = getattr(self, name)
+            if not (value is None or (isinstance(value, str) and value)):
+                raise InvalidConfigError(f"{name} must be a non-empty string or None, got {value!r}", name)
+        # Sequences kept as tuples: the spec is hashable (Pinocchio models are cached on it) and
+        # immutable once checked.
+        for name, kind in (("soles", SoleSpec), ("legs", LegJoints), ("push_links", str)):
+            value = getattr(self, name)
+            if not (isinstance(value, tuple | list) and all(isinstance(x, kind) for x in value)):
+                raise InvalidConfigError(f"{name} must be a tuple of {kind.__name__}, got {value!r:.80}", name)
+            object.__setattr__(self, name, tuple(value))
+        if not isinstance(self.posture, tuple | list):
+            raise InvalidConfigError(
+                f"posture must be a tuple of (joint name, angle) pairs, got {self.posture!r:.80}", "posture"
+            )
         if len(self.soles) != 2 or [s.side for s in self.soles] != ["left", "right"]:
             raise InvalidConfigError("soles must be (left, right)", "soles")
         if self.soles[0].frame == self.soles[1].frame:
@@ -139,6 +168,7 @@ class RobotSpec:
                 raise InvalidConfigError(
                     f"posture must be (joint name, finite angle [rad]) pairs, got {pair!r}", "posture"
                 )
+        object.__setattr__(self, "posture", tuple((str(j), float(a)) for j, a in self.posture))
         # Each number finite and on its side of 0, by its own name (NaN passed "x <= 0"; a NaN
         # armature made every QP fail and the simulation NaN).
         for name, strict in (

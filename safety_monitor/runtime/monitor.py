@@ -45,6 +45,7 @@ from safety_monitor.runtime.verdict import (
     MonitorFrontEnd,
     MonitorStatus,
     check_monitor_arguments,
+    check_spec_for_model,
 )
 
 __all__ = ["FallAlarm", "FallMonitor", "HeldStateWatch", "MonitorConfig", "MonitorStatus", "SampleGrid"]
@@ -167,6 +168,7 @@ class FallMonitor(MonitorFrontEnd):
             raise InvalidConfigError(
                 f"model must be a model directory or a FallPredictor, got {type(model).__name__}", "model"
             )
+        check_spec_for_model(spec, self.model.robot)
         # The capture point's margin only for a model that reads it or the capture-point rule (its
         # hull costs 7-18 us a sample).
         rule = self.config.capture_point_rule

@@ -74,6 +74,7 @@ from safety_monitor.runtime.verdict import (
     MonitorStatus,
     Verdict,
     check_monitor_arguments,
+    check_spec_for_model,
 )
 
 _RESULT = Verdict.SIZE
@@ -251,6 +252,7 @@ class ProcessMonitor(MonitorFrontEnd):
         self.spec = spec  # the loop refuses it on another robot's scene
         # Another robot's model: refused here, not in the worker; the worker loads the same bytes.
         trained, digest = load_predictor_and_digest(model, robot=spec.name)
+        check_spec_for_model(spec, trained.robot)
         # A rate asked of a model without a curve: likewise. The worker's monitor alarms at this.
         self.threshold = monitor_threshold(trained, self.config)
         if self.config.capture_point_rule and "capture_point" not in trained.baseline_thresholds:

@@ -16,8 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.plugins import Tick
+from models.feature_extractor import SPEC_FIELDS_READ
 from models.plausibility import PlausibilityConfig
-from robots.errors import InvalidConfigError
+from robots import load_spec
+from robots.errors import InvalidConfigError, UnknownRobotError
 from robots.numbers import is_integer, is_number
 from robots.spec import RobotSpec
 from safety_monitor.runtime.predictor import INTERVALS
@@ -207,6 +209,25 @@ def check_monitor_arguments(spec: object, config: object) -> None:
         raise InvalidConfigError(f"spec must be a RobotSpec (robots.load_spec), got {type(spec).__name__}", "spec")
     if config is not None and not isinstance(config, MonitorConfig):
         raise InvalidConfigError(f"config must be a MonitorConfig, got {type(config).__name__}", "config")
+
+
+def check_spec_for_model(spec: RobotSpec, robot: str) -> None:
+    """``spec`` reads the features as the spec of ``robot`` (the model's) did when its data were
+    made: a caller's spec under the model's name with other soles, legs, torso or URDF was taken,
+    and the model read the features of another robot (33 of 43 off, by up to 9.4, for Talos's
+    legs swapped and 0.40 m soles). Refused, naming the first field that differs."""
+    try:
+        trained = load_spec(robot)
+    except UnknownRobotError:  # a robot of the caller's own, no longer registered: nothing to hold it to
+        return
+    for name in SPEC_FIELDS_READ:
+        if getattr(spec, name) != getattr(trained, name):
+            raise InvalidConfigError(
+                f"spec.{name} is not that of the {robot!r} spec the model was trained on (robots.load_spec"
+                f"({robot!r})): the features would be another robot's; train a model for this spec, "
+                "registered under a name of its own",
+                name,
+            )
 
 
 class MonitorFrontEnd:

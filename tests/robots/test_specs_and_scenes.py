@@ -163,3 +163,73 @@ def test_a_posture_angle_outside_its_joints_range_is_refused() -> None:
     with pytest.raises(InvalidConfigError, match="left_knee_joint at 50 rad, outside its URDF range") as refused:
         standing_configuration(spec)
     assert refused.value.field == "posture"
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"soles": (("left",) * 5, ("right",) * 5)}, "soles"),
+        ({"legs": (("x",) * 5, ("y",) * 5)}, "legs"),
+        ({"urdf": None}, "urdf"),
+        ({"torso_link": ""}, "torso_link"),
+        ({"push_links": ("base_link", 3)}, "push_links"),
+        ({"imu_frame": 7}, "imu_frame"),
+        ({"posture": {"leg_left_4_joint": 0.1}}, "posture"),
+    ],
+)
+def test_a_spec_of_the_wrong_types_is_refused_by_name(change: dict[str, object], field: str) -> None:
+    """Plain tuples for the soles raised an AttributeError, a list posture an unhashable-type
+    TypeError from the model cache, plain tuples for the legs were taken."""
+    from robots.errors import InvalidConfigError
+
+    with pytest.raises(InvalidConfigError) as refused:
+        dataclasses.replace(TALOS, name="talos-typed", **change)  # type: ignore[arg-type]
+    assert refused.value.field == field
+
+
+def test_lists_in_a_spec_are_kept_as_tuples() -> None:
+    spec = dataclasses.replace(
+        TALOS, name="talos-lists", push_links=list(TALOS.push_links), posture=[list(p) for p in TALOS.posture]
+    )
+    assert spec.push_links == TALOS.push_links and spec.posture == TALOS.posture
+    hash(spec)  # the Pinocchio model cache takes it
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"torso_link": "torso_link"}, "torso_link"),  # a typo: Talos's is torso_2_link
+        ({"push_links": ("base_link", "arm_left_3")}, "push_links"),
+        ({"legs": (dataclasses.replace(TALOS.legs[0], knee_pitch="leg_left_4"), TALOS.legs[1])}, "legs"),
+        # Both soles on the left foot: one sole read as two, the support polygon a single foot's.
+        ({"soles": (TALOS.soles[0], dataclasses.replace(TALOS.soles[0], side="right", frame="leg_left_6_link"))},
+         "soles"),
+    ],
+)  # fmt: skip
+def test_names_that_are_not_the_urdfs_are_refused_by_their_field(change: dict[str, object], field: str) -> None:
+    """A knee typo gave an IndexError in the features, a torso typo a scene error naming the URDF,
+    both soles on one foot a scene."""
+    from robots.errors import InvalidConfigError
+
+    spec = dataclasses.replace(TALOS, name="talos-typo", **change)  # type: ignore[arg-type]
+    for build in (build_pinocchio_model, build_scene):
+        with pytest.raises(InvalidConfigError) as refused:
+            build(spec)
+        assert refused.value.field == field
+
+
+def test_a_sole_given_its_own_fixed_link_as_parent_stands_on_its_sole() -> None:
+    """parent_link as the sole frame's own fixed URDF link (Talos's left_sole_link, on the ankle
+    joint as the sole is): the ankle's collision box was kept, 4.6 cm into the floor, and the
+    robot stood on it instead of on its soles."""
+    from models.mujoco_adapter import MujocoStateReader
+
+    soles = tuple(dataclasses.replace(s, parent_link=s.frame) for s in TALOS.soles)
+    spec = dataclasses.replace(TALOS, name="talos-sole-links", soles=soles)  # type: ignore[arg-type]
+    scene = build_scene(spec)
+    model, data = scene.model, scene.make_data()
+    MujocoStateReader(scene).write_configuration(data, standing_configuration(spec), np.zeros(model.nv))
+    for _ in range(300):
+        mujoco.mj_step(model, data)
+    touching = {int(g) for c in data.contact[: data.ncon] for g in c.geom} - {scene.floor_geom_id}
+    assert data.ncon > 0 and touching == set(scene.sole_geom_ids)

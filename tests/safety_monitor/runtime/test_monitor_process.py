@@ -657,21 +657,28 @@ def test_a_monitor_finalized_at_exit_but_still_used_degrades_and_touches_no_memo
     worker.close()  # and close still works
 
 
-def test_the_worker_monitors_with_the_callers_spec_not_the_registrys(recorded_fall: list[RobotState]) -> None:
-    """The worker rebuilt the spec from its name: a spec of the caller's own under the same name
-    (other soles) was monitored with the registry's soles, its features silently those of
-    another robot."""
+def test_a_spec_under_the_models_name_that_reads_other_features_is_refused_by_both_monitors(
+    recorded_fall: list[RobotState],
+) -> None:
+    """A caller's spec named talos with 1.5x wider soles was monitored with the shipped Talos
+    model (the worker once even with the registry's soles): the model read features of another
+    robot. Both monitors refuse it, naming the field; a spec that differs only where the features
+    do not read (the posture holder's gains) is taken, and the worker monitors as the thread does."""
     from dataclasses import replace
 
     wider = replace(TALOS, soles=tuple(replace(s, width_m=1.5 * s.width_m) for s in TALOS.soles))
+    swapped = replace(TALOS, legs=(TALOS.legs[1], TALOS.legs[0]))
+    for spec, field in ((wider, "soles"), (swapped, "legs")):
+        for build in (FallMonitor, lambda m, s: ProcessMonitor(m, s, simulation_lockstep=True)):
+            with pytest.raises(InvalidConfigError, match="train a model for this spec") as err:
+                build(SHIPPED, spec)
+            assert err.value.field == field
+    stiffer = replace(TALOS, pd_kp=2 * TALOS.pd_kp)
     inputs = [(state.time_s, state) for state in recorded_fall]
-    registry = FallMonitor(SHIPPED, TALOS)
-    thread = FallMonitor(SHIPPED, wider)
-    _replay(registry, inputs)
+    thread = FallMonitor(SHIPPED, stiffer)
     _replay(thread, inputs)
-    assert thread.alarm is not None and registry.alarm is not None
-    assert thread.alarm != registry.alarm  # the soles matter to the features
-    with ProcessMonitor(SHIPPED, wider, simulation_lockstep=True) as worker:
+    assert thread.alarm is not None
+    with ProcessMonitor(SHIPPED, stiffer, simulation_lockstep=True) as worker:
         _replay(worker, inputs)
         assert worker.alarm == thread.alarm
 
