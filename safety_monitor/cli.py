@@ -202,6 +202,13 @@ def _simulate(args: argparse.Namespace) -> int:
                 f"{seconds(result.predicted_lead_time_s)} / {seconds(result.true_lead_time_s)}",
             ),
             (
+                "monitor per tick p50 / p99 [us]",
+                f"{result.monitor_update_us_p50:.0f} / {result.monitor_update_us_p99:.0f}",
+            ),
+        ]
+    if result.fallback != "none":  # with --model none too: the reflex or a plugin triggers it
+        rows.append(
+            (
                 "fallback",
                 f"{result.fallback} (triggered: {result.fallback_triggered}"
                 + (
@@ -209,12 +216,8 @@ def _simulate(args: argparse.Namespace) -> int:
                     if result.fallback_triggered
                     else ")"
                 ),
-            ),
-            (
-                "monitor per tick p50 / p99 [us]",
-                f"{result.monitor_update_us_p50:.0f} / {result.monitor_update_us_p99:.0f}",
-            ),
-        ]
+            )
+        )
     if result.impact_torso_speed_mps is not None:
         rows.append(
             (

@@ -240,7 +240,9 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
     azimuth and link, force [N], azimuth [deg], pushed link, seed), the fallback and what engaged
     it, and the outcome (``would_fall``: the run without a fallback fell). Times [s] from the run's
     start, None where nothing happened (``onset_s``: the first push's, ``last_onset_s``: the last
-    push's, which ``engaged_after_onset_s`` counts from); ``threshold``: the probability the run's monitor
+    push's; ``engaged_push``: the push the engagement answered, the last begun by then, 1 or 2,
+    0 before every onset, and ``engaged_after_onset_s`` counts from its onset, from the first
+    push's for 0); ``threshold``: the probability the run's monitor
     alarmed at (``ScenarioResult.alarm_threshold``; None where no monitor ran, as on ``trigger`` onset runs)."""
     spec = load_spec(study.robot)
     baseline = {id(r.scenario): r.result.fell for r in runs if r.fallback == "none"}
@@ -254,7 +256,15 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
         else:
             trigger = trigger_of(study, run.fallback, spec)
         engaged = r.fallback_time_s
-        last_onset = s.pushes(spec)[-1].start_s  # an intermittent run's second push
+        onsets = [push.start_s for push in s.pushes(spec)]
+        last_onset = onsets[-1]  # an intermittent run's second push
+        # The push the engagement answered: the last one begun by then (an intermittent run engaged
+        # after its first push counted from its second, about -2 s), 0 before every onset.
+        answered: int | None = None
+        since: float | None = None
+        if engaged is not None:
+            answered = sum(1 for onset in onsets if onset <= engaged + 1e-9)
+            since = engaged - onsets[max(answered, 1) - 1]
         rows.append(
             {
                 "robot": s.robot,
@@ -275,7 +285,8 @@ def study_rows(study: FallbackStudy, runs: list[StudyRun]) -> list[dict[str, obj
                 "alarm_s": r.alarm_time_s,
                 "engaged_s": engaged,
                 "engaged_by": r.alarm_source if engaged is not None else None,
-                "engaged_after_onset_s": None if engaged is None else engaged - last_onset,
+                "engaged_push": answered,
+                "engaged_after_onset_s": since,
                 "fall_s": r.fall_time_s,
                 "ground_contact_body": r.ground_contact_body,
                 "impact_torso_speed_mps": r.impact_torso_speed_mps,

@@ -106,6 +106,13 @@ class Scenario:
             raise InvalidConfigError("duration_s must be positive [s] (None: until the robot settles)", "duration_s")
         if not is_integer(self.seed) or self.seed < 0:
             raise InvalidConfigError(f"seed must be a non-negative integer, got {self.seed!r}", "seed")
+        if self.duration_s is not None and not self.duration_s > (end_s := self.pushes(spec)[-1].end_s):
+            # Refused now, not when a study that holds it runs: a run that ends before the push
+            # has no outcome.
+            raise InvalidConfigError(
+                f"duration_s must outlast the last push, which ends at {end_s:.3f} s; got {self.duration_s} s",
+                "duration_s",
+            )
 
     def pushes(self, spec: RobotSpec) -> tuple[Push, ...]:
         start = fault_start_s(self.seed)
@@ -128,7 +135,10 @@ def push_scenario(robot: str, fault: str, severity: float, **kwargs: object) -> 
         raise InvalidConfigError("severity must be a finite non-negative number", "severity")
     if fault not in FAULT_TYPES:
         raise InvalidConfigError(f"unknown fault {fault!r}; use one of {', '.join(FAULT_TYPES)}", "fault")
-    direction = float(kwargs.get("direction_deg", 0.0))  # type: ignore[arg-type]
+    direction = kwargs.get("direction_deg", 0.0)
+    if not (is_number(direction) and np.isfinite(direction)):
+        raise InvalidConfigError(f"direction_deg must be a finite number [deg], got {direction!r}", "direction_deg")
+    direction = float(direction)
     body = kwargs.get("body")
     threshold = push_threshold_n(robot, fault, direction, None if body is None else str(body))
     return Scenario(robot, fault, severity * threshold, **kwargs)  # type: ignore[arg-type]
@@ -343,8 +353,12 @@ def run_scenario(
         raise InvalidConfigError("a process monitor loads its model from a directory: give its path", "model")
     if video is not None and Path(video).suffix.lower() != ".mp4":
         raise InvalidConfigError(f"video must be an .mp4 file, got {Path(video).name!r}", "video")
-    if not video_fps > 0:
-        raise InvalidConfigError("video_fps must be positive", "video_fps")
+    if not (is_number(video_fps) and np.isfinite(video_fps) and video_fps > 0):
+        raise InvalidConfigError(f"video_fps must be a positive finite number, got {video_fps!r}", "video_fps")
+    if monitor_config is not None and not isinstance(monitor_config, MonitorConfig):
+        raise InvalidConfigError(
+            f"monitor_config must be a MonitorConfig, got {type(monitor_config).__name__}", "monitor_config"
+        )
     spec = load_spec(scenario.robot)
     wall0 = time.perf_counter()
     if isinstance(fallback, str):
@@ -409,9 +423,9 @@ def _run(
         # A run that ends before the push has no outcome ("recovered" from nothing); an infinite
         # one never returns when the robot stands.
         raise InvalidConfigError(
-            f"duration must be finite and outlast the last push, which ends at {pushes[-1].end_s:.3f} s; "
+            f"duration_s must be finite and outlast the last push, which ends at {pushes[-1].end_s:.3f} s; "
             f"got {duration} s",
-            "duration",
+            "duration_s",
         )
     watch: list[GroundContactWatch] = []
     limits: list[JointLimitWatch] = []
@@ -462,7 +476,10 @@ def _run(
     trigger = loop.alarm  # what the loop acted on: the monitor's, or a user plugin's
     heights = loop.record.com_height_m
     fall = result.fall_time_s
-    lead_start = alarm.time_s if alarm is not None else trigger.time_s if trigger is not None else None
+    # The monitor's alarm where a monitor runs (a reflex that engaged while it stayed silent is
+    # alarm_source and fallback_time_s, not the monitor's alarm); with none, the loop's.
+    acted = trigger if monitor is None else None
+    lead_start = alarm.time_s if alarm is not None else acted.time_s if acted is not None else None
     # Cut at duration_s, or run on past its settling time (the runner extends a run once), and
     # still sinking or moving: no outcome. A robot standing still but low is decided.
     undecided = (duration is not None or result.extended) and not result.fell and still_moving(loop)
@@ -489,7 +506,7 @@ def _run(
         true_lead_time_s=fall - lead_start if fall is not None and lead_start is not None else None,
         response_time_s=lead_start - pushes[0].start_s if lead_start is not None else None,
         alarm_source=trigger.source if trigger is not None else None,
-        alarm_reason=alarm.reason if alarm is not None else trigger.reason if trigger is not None else None,
+        alarm_reason=alarm.reason if alarm is not None else acted.reason if acted is not None else None,
         fallback=fallback.name if fallback is not None else "none",
         fallback_triggered=loop.fallback_engaged_time_s is not None,
         fallback_time_s=loop.fallback_engaged_time_s,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,6 +10,7 @@ import numpy as np
 from controller.plugins import Tick
 from models.whole_body import BalanceState, WholeBodyModel
 from robots.errors import InvalidConfigError, SafetyMonitorError
+from robots.numbers import is_number
 from robots.spec import RobotSpec
 from safety_monitor.data.simulate import make_push, simulate_push
 
@@ -73,10 +75,17 @@ def stand(
     (default: 0.3x the robot's measured forward abrupt threshold, 89 N for Talos, 32 N for G1; a
     fixed 100 N was 0.34x Talos's but 0.95x G1's, which took G1's ZMP to its soles' edge; 100 N
     for a robot whose thresholds are not measured)."""
+    for name, value in (("duration_s", duration_s), ("push_force_n", push_force_n), ("push_time_s", push_time_s)):
+        if value is None and name == "push_force_n":
+            continue
+        if not (is_number(value) and math.isfinite(value)):
+            raise InvalidConfigError(f"{name} must be a finite number, got {value!r}", name)
     if not duration_s > 0:
         raise InvalidConfigError("duration_s must be positive", "duration_s")
     if push_force_n is None:
         push_force_n = stand_push_n(spec)
+    elif push_force_n < 0:
+        raise InvalidConfigError(f"push_force_n must be a non-negative force [N], got {push_force_n!r}", "push_force_n")
     push = make_push(spec, "abrupt", push_force_n, push_time_s) if push_time_s >= 0 else None
     if push is None or not push.end_s < duration_s:
         # A run that ends inside the push reported the whole push's force for 20 ms of it.

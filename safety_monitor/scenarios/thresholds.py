@@ -75,6 +75,9 @@ def find_threshold(
         raise InvalidConfigError(f"initial_n must be a finite positive force [N], got {initial_n!r}", "initial_n")
     if not (is_number(direction_deg) and math.isfinite(direction_deg)):
         raise InvalidConfigError(f"direction_deg must be a finite number [deg], got {direction_deg!r}", "direction_deg")
+    if not (is_number(max_force_n) and math.isfinite(max_force_n) and max_force_n > 0):
+        # NaN: "high > nan" never held, and a push that never falls was bisected up for ever.
+        raise InvalidConfigError(f"max_force_n must be a finite positive force [N], got {max_force_n!r}", "max_force_n")
     runs = 0
     direction_deg = float(direction_deg)
     guess = float(initial_n) if initial_n is not None else (4.0 if fault == "abrupt" else 0.6) * robot_mass_kg(spec)

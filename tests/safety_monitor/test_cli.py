@@ -273,6 +273,10 @@ def test_simulate_steps_on_the_reflex_by_default_and_on_the_monitor_with_reflex_
     assert results["off"]["alarm_source"] == "fall-monitor" and results["off"]["fell"]
     assert main(argv) == 0
     assert "by capture-point-reflex, engaged at" in capsys.readouterr().out
+    # With no monitor the reflex alone engages it, and the table still says so (it had no row).
+    assert main([*argv, "--model", "none", "--reflex", "on"]) == 0
+    printed = capsys.readouterr().out
+    assert "by capture-point-reflex, engaged at" in printed and "monitor alarm" not in printed
 
 
 def test_the_fallback_table_says_no_impact_as_the_readme_does() -> None:

@@ -85,3 +85,67 @@ def test_a_run_cut_while_the_com_creeps_is_undecided_not_recovered() -> None:
     assert not creeping.fell and creeping.undecided and not creeping.recovered
     safe = run_scenario(Scenario("talos", "abrupt", 150.0, duration_s=4.0))
     assert safe.recovered and not safe.undecided
+
+
+def test_a_reflex_that_engages_while_the_monitor_is_silent_is_not_reported_as_its_alarm() -> None:
+    """The monitor at a threshold it never reaches, the capture-point reflex engaging recover: the
+    reflex's time and reason were reported as the monitor's alarm (alarm_time_s, response and
+    true lead), which the README and reference say are the monitor's."""
+    from safety_monitor.pretrained import pretrained_dir
+    from safety_monitor.runtime.monitor import MonitorConfig
+
+    config = MonitorConfig(threshold=0.999999999)
+    r = run_scenario(
+        Scenario("talos", "abrupt", 320.0), model=pretrained_dir("talos"), fallback="recover", reflex=True,
+        monitor_config=config,
+    )  # fmt: skip
+    assert r.fallback_triggered and r.alarm_source == "capture-point-reflex" and r.fallback_time_s is not None
+    assert r.alarm_time_s is None and r.alarm_probability is None and r.alarm_reason is None
+    assert r.response_time_s is None and r.true_lead_time_s is None
+
+
+def test_scenario_inputs_of_the_wrong_kind_are_refused_by_their_field() -> None:
+    from safety_monitor.scenarios.stand import stand
+    from safety_monitor.scenarios.thresholds import find_threshold
+
+    spec = load_spec("g1")
+    calls = [
+        (lambda: Scenario("g1", "abrupt", 100.0, duration_s=1.2), "duration_s"),  # the push ends at 1.712 s
+        (lambda: push_scenario("g1", "abrupt", 1.0, direction_deg="x"), "direction_deg"),
+        (lambda: run_scenario(Scenario("g1", "abrupt", 50.0), model=None, video_fps="30"), "video_fps"),  # type: ignore[arg-type]
+        (lambda: run_scenario(Scenario("g1", "abrupt", 50.0), monitor_config={"threshold": 0.5}), "monitor_config"),  # type: ignore[arg-type]
+        (lambda: stand(spec, duration_s="4"), "duration_s"),  # type: ignore[arg-type]
+        (lambda: stand(spec, push_force_n="10"), "push_force_n"),  # type: ignore[arg-type]
+        (lambda: stand(spec, push_force_n=-5.0), "push_force_n"),
+        # NaN: "high > nan" never held, and a push that never fell was bisected up for ever.
+        (lambda: find_threshold(spec, "abrupt", max_force_n=float("nan")), "max_force_n"),
+        (lambda: find_threshold(spec, "abrupt", max_force_n=0.0), "max_force_n"),
+    ]  # fmt: skip
+    for call, field in calls:
+        with pytest.raises(InvalidConfigError) as refused:
+            call()
+        assert refused.value.field == field
+
+
+def test_a_study_record_counts_the_engagement_from_the_push_it_answered() -> None:
+    """An intermittent run engaged 0.09 s after its first push was recorded 2 s before "the onset"
+    (counted from the second push, whichever the fallback answered)."""
+    from safety_monitor.pretrained import pretrained_dir
+    from safety_monitor.scenarios.fallback_study import FallbackStudy, StudyRun, study_rows
+    from tests.safety_monitor.scenario_results import scenario_result
+
+    study = FallbackStudy("g1", str(pretrained_dir("g1")), fallbacks=("step",), faults=("intermittent",), count=1)
+    scenario = Scenario("g1", "intermittent", 100.0, first_force_n=60.0)
+    first, second = (push.start_s for push in scenario.pushes(load_spec("g1")))
+    plain = scenario_result(fell=True, recovered=False, fall_time_s=second + 1.0)
+    for engaged, push, since in (
+        (first + 0.09, 1, 0.09),
+        (second + 0.05, 2, 0.05),
+        (first - 0.2, 0, -0.2),  # before every onset: a false trigger, counted from the first push
+    ):
+        step = scenario_result(fallback="step", fallback_triggered=True, fallback_time_s=engaged, fallback_ticks=5)
+        rows = study_rows(study, [StudyRun(scenario, "none", plain), StudyRun(scenario, "step", step)])
+        assert rows[0]["engaged_push"] is None and rows[0]["engaged_after_onset_s"] is None
+        assert rows[1]["engaged_push"] == push
+        assert rows[1]["engaged_after_onset_s"] == pytest.approx(since)
+        assert rows[1]["last_onset_s"] == second and rows[1]["onset_s"] == plain.fault_time_s
