@@ -97,16 +97,17 @@ def main() -> None:
         "after 25 controller ticks": lambda: [controller.compute(q, v) for _ in range(25)],
         evict: memory.sum,
     }
+    fewer = max(args.count // 5, 50)  # 25 controller ticks before each timing: a fifth as many
     print(
-        f"talos, the in-thread monitor's stages, {args.count} timings each (p50 / p99 [us]); "
-        f"the host's last-level cache {cache_mb:g} MB"
+        f"talos, the in-thread monitor's stages, {args.count} timings each ({fewer} after 25 controller "
+        f"ticks) (p50 / p99 [us]); the host's last-level cache {cache_mb:g} MB"
     )
     header = "".join(f"{name:>28}" for name in conditions)
     print(f"{'stage':<42}{header}")
     for name, stage in stages.items():
         cells = []
         for condition_name, before in conditions.items():
-            count = args.count if "25" not in condition_name else max(args.count // 5, 50)
+            count = args.count if "25" not in condition_name else fewer
             p50, p99 = _time(stage, before, count)
             cells.append(f"{p50:>12.1f} / {p99:>7.1f}{'':>6}")
         print(f"{name:<42}{''.join(cells)}")

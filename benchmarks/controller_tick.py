@@ -30,6 +30,7 @@ import warnings
 import numpy as np
 import qpsolvers
 from script_errors import positive_float, run_main
+from steady import WARMUP_NOTE, steady
 
 from controller.gains import gains_for
 from controller.interface import ControlOutput
@@ -110,12 +111,12 @@ def main() -> None:
             t0 = time.perf_counter()
             loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
             wall = time.perf_counter() - t0
-            tick_p50, tick_p99 = _us(loop.record.controller_tick_s[1:])  # not the solver's cold start
+            tick_p50, tick_p99 = _us(steady(loop.record.controller_tick_s))
             if run == 0 and solver == "osqp":
                 print(
                     f"{spec.name}: plant {1 / scene.model.opt.timestep:.0f} Hz, controller "
-                    f"{controller.gains.rate_hz:.0f} Hz, {args.seconds:.1f} s simulated; the first runs' loop "
-                    + ("with the sole release" if args.sole_release else "without the sole release")
+                    f"{controller.gains.rate_hz:.0f} Hz, {args.seconds:.1f} s simulated, {WARMUP_NOTE}; the first "
+                    "runs' loop " + ("with the sole release" if args.sole_release else "without the sole release")
                 )
             print(
                 f"  run {run + 1} {solver:<5} control tick (state read + model + QP + plugins)   "
@@ -136,7 +137,7 @@ def main() -> None:
         loop = ControlLoop(scene, twin)
         loop.reset(q0)
         loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
-        fixed_p50, fixed_p99 = _us(twin.times[1:])  # the first solve sets the warm start up
+        fixed_p50, fixed_p99 = _us(steady(twin.times))
         print(
             f"  {solver:<5} the controller's tick on one fixed state, in the loop (no plugins)   "
             f"p50 {fixed_p50:7.1f} us   "

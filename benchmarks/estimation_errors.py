@@ -19,7 +19,7 @@ import argparse
 import json
 
 import numpy as np
-from script_errors import positive_int, run_main
+from script_errors import non_negative_int, positive_int, run_main
 
 from controller.state_source import EstimatedState, EstimationErrors
 from robots import load_spec
@@ -43,7 +43,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--count", type=positive_int, default=10, help="safe pushes and falls each")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=non_negative_int, default=0)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     spec = load_spec(args.robot)

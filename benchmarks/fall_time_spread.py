@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from script_errors import positive_float, positive_int, run_main
+from script_errors import non_negative_int, positive_float, positive_int, run_main
 
 from controller.loop import ControlLoop
 from robots import load_spec
@@ -128,7 +128,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, required=True, help="a data set (its nominal falls are rerun)")
     parser.add_argument("--falls", type=positive_int, default=40, help="how many falls, drawn with --seed")
-    parser.add_argument("--seed", type=int, default=0, help="the draw of the falls (the kicks' are fixed, see above)")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="the draw of the falls (the kicks' are fixed, see above)"
+    )
     parser.add_argument("--before", type=positive_float, nargs="+", default=[1.0, 0.5], help="[s] before the fall")
     parser.add_argument("--sizes", type=positive_float, nargs="+", default=[1e-6, 1e-4], help="kick sizes [m/s, rad/s]")
     parser.add_argument("--repeats", type=positive_int, default=3, help="kicks of each size and time per fall")

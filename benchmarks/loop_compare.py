@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 from checkout_run import run_in_checkout
-from script_errors import positive_float, positive_int, run_main
+from script_errors import checkout, positive_float, positive_int, run_main
 
 HERE = Path(__file__).resolve().parents[1]
 
@@ -54,7 +54,7 @@ for _ in range(repeats):
     t0 = time.perf_counter()
     loop.run(seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
     wall = time.perf_counter() - t0
-    tick = np.array(loop.record.controller_tick_s[1:]) * 1e6  # not the solver's cold start
+    tick = np.array(loop.record.controller_tick_s[10:]) * 1e6  # not the start (benchmarks/steady.py, absent before)
     print(json.dumps({"rtf": seconds / wall, "p50": float(np.percentile(tick, 50)),
                       "p99": float(np.percentile(tick, 99)), "com_z": float(loop.record.com_height_m[-1])}))
 """
@@ -67,7 +67,7 @@ def _run(checkout: Path, solver: str, rate: float, seconds: float, repeats: int)
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--before", required=True, type=Path, help="the older checkout")
+    parser.add_argument("--before", required=True, type=checkout, help="the older checkout")
     parser.add_argument("--rounds", type=positive_int, default=6)
     parser.add_argument("--solver", default="daqp", help="the standing QP's solver: osqp or daqp")
     parser.add_argument("--rate", type=positive_float, default=500.0, help="controller rate [Hz]")

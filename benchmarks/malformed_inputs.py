@@ -18,7 +18,7 @@ import time
 from collections import Counter
 
 import numpy as np
-from script_errors import positive_int, run_main
+from script_errors import non_negative_int, positive_int, run_main
 
 from robots import TALOS
 from safety_monitor.pretrained import pretrained_dir
@@ -73,7 +73,7 @@ def corrupt(rng: np.random.Generator, good: dict[str, object], kind: str) -> dic
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=positive_int, default=100_000)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=non_negative_int, default=0)
     args = parser.parse_args()
     states = standing_states(TALOS)
     monitor = FallMonitor(pretrained_dir("talos"), TALOS)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from checkout_run import run_in_checkout
-from script_errors import positive_int, run_main
+from script_errors import checkout, positive_int, run_main
 
 from safety_monitor.pretrained import pretrained_dir
 
@@ -38,7 +38,7 @@ def _run(checkout: Path, model: str, extra: list[str]) -> dict[str, tuple[float,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--before", required=True, type=Path, help="the older checkout")
+    parser.add_argument("--before", required=True, type=checkout, help="the older checkout")
     parser.add_argument(
         "--before-model",
         default="safety_monitor/pretrained/talos",
@@ -53,6 +53,8 @@ def main() -> None:
         f"{'line':<44} {'before p50':>10} {'this p50':>9} {'ratio':>6} {'before p99':>11} {'this p99':>9} {'ratio':>6}"
     )
     args = parser.parse_args()
+    if args.spread and args.process:
+        parser.error("--spread is the in-thread monitor's: ProcessMonitor's worker samples whole")
     runs: dict[str, list[dict[str, tuple[float, float]]]] = {"before": [], "this": []}
     both = ["--monitor", "process"] if args.process else []
     both += [] if args.rate is None else ["--rate", str(args.rate)]

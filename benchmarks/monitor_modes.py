@@ -5,7 +5,8 @@ Run: python benchmarks/monitor_modes.py [--rounds 5] [--rate 500] [--solver daqp
 
 Each round runs the same loop as ``benchmarks/monitor_tick.py`` (Talos, plant 1 kHz, a safe
 abrupt push at 1 s, no alarm; the standing QP's sole release in the loop unless
-``--no-sole-release``) once per mode, in this order: no monitor; no monitor and no sole release
+``--no-sole-release``) once per mode, the order turned by one mode each round (no mode always
+first or always after the same one): no monitor; no monitor and no sole release
 (its cost); a plugin that does
 nothing, timed the same way (its slowest ticks are the host's); ``FallMonitor`` in the control
 thread; the same with ``spread_sample``; ``FallMonitor`` with the capture-point reflex beside it
@@ -13,7 +14,8 @@ thread; the same with ``spread_sample``; ``FallMonitor`` with the capture-point 
 its worker polling for samples (``worker_poll_s`` 0.5 ms, the default); ``ProcessMonitor`` with
 its worker sleeping in a read (``worker_poll_s=0``: each sample's write wakes it). Each monitor is made
 fresh for its run. Printed per mode: the real-time factor's median and range over the rounds
-and its median ratio to the no-monitor run of the same round; the monitor's own time in the
+and its median ratios to the no-monitor run and to the do-nothing plugin's run of the same round
+(the second leaves out the timing wrapper's own 1-2 us a tick); the monitor's own time in the
 control thread per tick (every tick; the ticks that do monitor work: sampling, collecting a
 verdict or running the classifier and, spread, its three feature stages, left out of that
 figure until 2026-12-24), pooled over the rounds, and the ticks over 1 ms with the thread's CPU time in
@@ -120,8 +122,10 @@ def main() -> None:
     rtf: dict[str, list[float]] = {name: [] for name in modes}
     ticks: dict[str, list[tuple[str, float, float]]] = {name: [] for name in modes}
     late: dict[str, list[tuple[int, float]]] = {name: [] for name in modes}
-    for _ in range(args.rounds):
-        for name, make in modes.items():
+    names = list(modes)
+    for k in range(args.rounds):
+        for name in names[k % len(names) :] + names[: k % len(names)]:
+            make = modes[name]
             monitor = make() if make is not None else None
             timed = TimedMonitor(monitor, cpu_time=True) if monitor is not None else None
             plugins = [timed] if timed is not None else []
@@ -133,15 +137,22 @@ def main() -> None:
                 monitor.close()
                 late[name].append((monitor.late_ticks, monitor.max_verdict_age_s))
     base = np.array(rtf["no monitor"])
+    idle = np.array(rtf["a plugin that does nothing"])
     print(
         f"{spec.name}, {args.seconds:g} s at {args.rate:g} Hz ({args.solver}), safe abrupt push of {args.severity:g}x "
-        f"the threshold; {args.rounds} rounds, the modes alternated in each; the loop "
+        f"the threshold; {args.rounds} rounds, the modes' order turned each round; the loop "
         + ("with the sole release (but the second mode)" if args.sole_release else "without the sole release")
     )
-    print(f"{'mode':<40} {'RTF median':>10} {'RTF range':>13} {'ratio':>6}   monitor in the control thread [us]")
+    print(
+        f"{'mode':<40} {'RTF median':>10} {'RTF range':>13} {'ratio':>6} {'/ idle':>6}   "
+        "monitor in the control thread [us]"
+    )
     for name in modes:
         r = np.array(rtf[name])
-        line = f"{name:<40} {np.median(r):>9.2f}x {r.min():>5.2f}-{r.max():>5.2f}x {np.median(r / base):>6.2f}"
+        line = (
+            f"{name:<40} {np.median(r):>9.2f}x {r.min():>5.2f}-{r.max():>5.2f}x {np.median(r / base):>6.2f} "
+            f"{np.median(r / idle):>6.2f}"
+        )
         if ticks[name]:
             kind = np.array([k for k, _, _ in ticks[name]])
             us = np.array([t for _, t, _ in ticks[name]])

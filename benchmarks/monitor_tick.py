@@ -152,8 +152,9 @@ def main() -> None:
     parser.add_argument(
         "--worker-poll",
         type=float,
-        default=0.0005,
-        help="ProcessMonitor's worker_poll_s [s] (0: the worker sleeps in a read and each sample wakes it)",
+        default=None,
+        help="ProcessMonitor's worker_poll_s [s], default 0.0005 (0: the worker sleeps in a read and each sample "
+        "wakes it); --monitor process only",
     )
     parser.add_argument(
         "--no-sole-release",
@@ -162,13 +163,22 @@ def main() -> None:
         help="run the loop without the standing QP's sole release (every simulation of the library carries it)",
     )
     args = parser.parse_args()
+    # Options of the other monitor were taken and ignored (a process run labelled spread).
+    if args.spread and args.monitor == "process":
+        parser.error("--spread is the in-thread monitor's (--monitor thread): ProcessMonitor's worker samples whole")
+    if args.worker_poll is not None and args.monitor == "thread":
+        parser.error("--worker-poll is ProcessMonitor's (--monitor process)")
+    if args.worker_poll is None:
+        args.worker_poll = 0.0005
     spec = load_spec(load_predictor(args.model).robot)  # the loop is the model's robot
+    # The baseline first, with no monitor built: a ProcessMonitor's worker, alive and polling,
+    # took 4 % of a core from the baseline run and made the monitor look cheaper.
+    rtf_without = _run(spec, [], args.seconds, args.rate, args.severity, args.solver, args.sole_release)
     if args.monitor == "thread":
         monitor: FallMonitor | ProcessMonitor = FallMonitor(args.model, spec, MonitorConfig(spread_sample=args.spread))
     else:
         monitor = ProcessMonitor(args.model, spec, worker_poll_s=args.worker_poll)
     timed = TimedMonitor(monitor)
-    rtf_without = _run(spec, [], args.seconds, args.rate, args.severity, args.solver, args.sole_release)
     rtf_with = _run(spec, [timed], args.seconds, args.rate, args.severity, args.solver, args.sole_release)
     ages = ""
     if isinstance(monitor, ProcessMonitor):

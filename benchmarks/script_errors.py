@@ -24,6 +24,16 @@ def run_main(main: Callable[[], object]) -> None:
 
 
 positive_int = int_at_least(1)  # an argparse type: a whole number of at least 1
+non_negative_int = int_at_least(0)  # a seed: NumPy refused -1 with a traceback
+
+
+def checkout(text: str) -> Path:
+    """An argparse type: the folder of an older checkout of this project (``git worktree add``),
+    one with its own ``robots/`` and ``benchmarks/`` (a missing one ended in a FileNotFoundError)."""
+    path = Path(text)
+    if not ((path / "robots").is_dir() and (path / "benchmarks").is_dir()):
+        raise argparse.ArgumentTypeError(f"{text} is not a checkout of this project (no robots/ and benchmarks/ there)")
+    return path
 
 
 def positive_float(text: str) -> float:

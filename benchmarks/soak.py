@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from script_errors import positive_float, run_main
+from script_errors import non_negative_int, positive_float, run_main
 
 from controller.gains import gains_for
 from controller.loop import ControlLoop
@@ -78,7 +78,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--minutes", type=positive_float, default=60.0, help="simulated time [min]")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=non_negative_int, default=0)
     parser.add_argument("--report-minutes", type=positive_float, default=5.0)
     parser.add_argument("--push-min", type=float, default=0.2, help="smallest push, x the threshold at its azimuth")
     parser.add_argument("--push-max", type=float, default=0.5, help="largest push, x the threshold at its azimuth")

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 from script_errors import positive_float, positive_int, run_main
+from steady import WARMUP_NOTE, steady
 
 from controller.sole_release import SoleRelease
 from robots import load_spec
@@ -42,7 +43,7 @@ def _run(robot: str, seconds: float, sole_release: bool) -> tuple[np.ndarray, np
         SoleRelease.on_tick = original  # type: ignore[method-assign]
     if result.fell:
         raise SystemExit(f"{robot} fell under the benchmark's push: no comparison")
-    return np.array(loop.record.controller_tick_s) * 1e6, np.array(own) * 1e6
+    return steady(loop.record.controller_tick_s) * 1e6, steady(own) * 1e6  # after the start's transient
 
 
 def main() -> None:
@@ -62,7 +63,10 @@ def main() -> None:
                 own_p99.append(float(np.percentile(own, 99)))
     without = np.median(np.array(rows[False]), axis=0)
     with_release = np.median(np.array(rows[True]), axis=0)
-    print(f"{args.robot}, {args.seconds:g} s under a safe push, {args.rounds} alternated rounds, medians [us]")
+    print(
+        f"{args.robot}, {args.seconds:g} s under a safe push, {args.rounds} alternated rounds, medians [us]; "
+        f"{WARMUP_NOTE}"
+    )
     print("| control tick | p50 | p99 |\n| --- | --- | --- |")
     print(f"| without the sole release | {without[0]:.1f} | {without[1]:.1f} |")
     print(f"| with it | {with_release[0]:.1f} | {with_release[1]:.1f} |")

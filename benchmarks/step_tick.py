@@ -18,6 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 from script_errors import positive_int, run_main
+from steady import WARMUP_NOTE, steady
 
 from controller.step_fallback import STEP_CONFIGS, Phase, StepConfig, StepFallback
 from robots import load_spec
@@ -79,7 +80,7 @@ def main() -> None:
             for t, h in zip(plain.record.controller_tick_s, plain.record.com_height_m, strict=True)
             if h > 0.8 * plain.record.com_height_m[0]
         ]
-        standing += up  # the standing QP's ticks while upright
+        standing += list(steady(up))  # the standing QP's ticks while upright, after the start
         for label, (config, solver) in variants.items():
             single, double, switch = ticks_by[label]
             step = StepFallback(spec, config, solver=solver)
@@ -93,7 +94,7 @@ def main() -> None:
             for t, phase, switched in zip(ticks, log.phases, log.switched, strict=True):
                 (switch if switched else single if phase is Phase.SWING else double).append(t)
     print(f"{args.robot}, {args.severity}x forward push, {args.rounds} rounds; control tick p50 / p99 [us]")
-    print(f"  standing QP (upright)              {_us(standing)}   ({len(standing)} ticks)")
+    print(f"  standing QP (upright)              {_us(standing)}   ({len(standing)} ticks, {WARMUP_NOTE})")
     for label, (single, double, switch) in ticks_by.items():
         print(f"  step {label}")
         print(f"    single support                   {_us(single)}   ({len(single)} ticks)")

@@ -35,6 +35,7 @@ import time
 import numpy as np
 import pinocchio as pin
 from script_errors import positive_float, positive_int, run_main
+from steady import WARMUP_NOTE, steady
 
 from controller.gains import gains_for
 from controller.interface import ControlOutput
@@ -218,7 +219,9 @@ def main() -> None:
         "TSID (eiquadprog)": lambda: TsidStanding(spec),
     }
     force = 0.5 * threshold_n("talos", "abrupt")
-    print(f"talos, {args.seconds:g} s, plant 1 kHz, controller 500 Hz, abrupt push of {force:.0f} N at 1 s")
+    print(
+        f"talos, {args.seconds:g} s, plant 1 kHz, controller 500 Hz, abrupt push of {force:.0f} N at 1 s; {WARMUP_NOTE}"
+    )
     print(
         "| controller | run | tick p50 [us] | tick p99 [us] | QP solve p50 [us] | real-time factor | solver failures |"
     )
@@ -236,7 +239,7 @@ def main() -> None:
 
             controller.compute = timed  # type: ignore[method-assign]
             loop, wall = _run(spec, controller, force, args.seconds)
-            tick = np.array(loop.record.controller_tick_s[1:]) * 1e6  # not the solver's cold start
+            tick = steady(loop.record.controller_tick_s) * 1e6  # not the start's transient
             print(
                 f"| {name} | {run + 1} | {np.percentile(tick, 50):.0f} | {np.percentile(tick, 99):.0f} | "
                 f"{np.median(solves) * 1e6:.0f} | {args.seconds / wall:.2f} | {loop.counters.solver_failures} |"

@@ -11,7 +11,9 @@ import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 SCRIPTS = sorted(
-    p.name for p in BENCHMARKS.glob("*.py") if p.name not in ("checkout_run.py", "script_errors.py", "study_runs.py")
+    p.name
+    for p in BENCHMARKS.glob("*.py")
+    if p.name not in ("checkout_run.py", "script_errors.py", "steady.py", "study_runs.py")
 )
 
 _HELP_ALL = """
@@ -42,6 +44,14 @@ def test_every_benchmark_script_starts_and_prints_its_usage() -> None:
     [
         (["host_noise.py", "--count", "0"], "must be at least 1"),
         (["estimation_errors.py", "--robot", "nao", "--count", "1"], "error (robot): unknown robot 'nao'"),
+        # A negative seed ended in NumPy's traceback; a missing older checkout in a FileNotFoundError.
+        (["soak.py", "--minutes", "0.01", "--seed", "-1"], "--seed: must be at least 0"),
+        (["monitor_compare.py", "--before", "/nonexistent"], "is not a checkout of this project"),
+        (["loop_compare.py", "--before", "/nonexistent"], "is not a checkout of this project"),
+        # The other monitor's options were taken and ignored (a process run labelled spread).
+        (["monitor_tick.py", "--monitor", "process", "--spread"], "--spread is the in-thread monitor's"),
+        (["monitor_tick.py", "--worker-poll", "0.001"], "--worker-poll is ProcessMonitor's"),
+        (["monitor_compare.py", "--before", "..", "--process", "--spread"], "--spread is the in-thread monitor's"),
     ],
 )
 def test_a_bad_option_ends_a_script_with_one_line(args: list[str], text: str) -> None:
@@ -52,9 +62,19 @@ def test_a_bad_option_ends_a_script_with_one_line(args: list[str], text: str) ->
 
 def test_a_runs_file_with_a_bad_line_is_refused_by_its_line(tmp_path: Path) -> None:
     """step_capture_region read a malformed line as a JSONDecodeError traceback, a folder as no file."""
+    import json
+
     runs = tmp_path / "runs.jsonl"
-    runs.write_text('{"robot": "talos"}\nnot json\n')
-    for path, text in ((runs, "runs.jsonl:2 is no JSON"), (tmp_path, "is a folder")):
+    record = {"robot": "talos", "fault": "abrupt", "force_n": 300.0, "direction_deg": 90.0, "body": "torso_2_link"}
+    record |= {"seed": 1, "fallback": "step", "would_fall": True, "fell": False, "recovered": True}
+    runs.write_text(f"{json.dumps(record)}\nnot json\n")
+    partial = tmp_path / "partial.jsonl"
+    partial.write_text('{"robot": "talos", "fault": "abrupt"}\n')  # a KeyError traceback on direction_deg
+    for path, text in (
+        (runs, "runs.jsonl:2 is no JSON"),
+        (tmp_path, "is a folder"),
+        (partial, "partial.jsonl:1 lacks force_n, direction_deg"),
+    ):
         done = subprocess.run(
             [sys.executable, "step_capture_region.py", str(path)], cwd=BENCHMARKS, capture_output=True, text=True
         )
