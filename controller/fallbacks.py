@@ -80,6 +80,10 @@ class RecoverConfig:
         )
 
 
+# The CoM height a recover's squat must leave over the soles [m].
+MIN_SQUAT_HEIGHT_M = 0.2
+
+
 class RecoverFallback:
     """Push recovery: hip strategy + squat under a second standing QP (see the module doc).
 
@@ -100,6 +104,13 @@ class RecoverFallback:
         self.guard.reset(self._q_ref)
         self.controller.reset(self._q_ref)
         self._height_ref_m = float(self.controller.com_ref[2])
+        if self.config.squat_m > self._height_ref_m - MIN_SQUAT_HEIGHT_M:
+            # squat_m 2.0 drove Talos's CoM reference to -1.1 m, into the floor.
+            raise InvalidConfigError(
+                f"squat_m {self.config.squat_m} m leaves under {MIN_SQUAT_HEIGHT_M} m of the standing CoM height "
+                f"{self._height_ref_m:.3f} m",
+                "squat_m",
+            )
         self.engaged_s: float | None = None
         # Its QP holds both soles as the standing one does: a sole the robot lifts is released
         # the same way (controller.sole_release).

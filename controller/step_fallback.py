@@ -68,6 +68,8 @@ GRACE_CLEARANCE_M = 0.01
 # A sole unloaded and this high over the other on engagement is lifted: it steps at once [m] (the
 # standing QP's sole release lifts at 5 mm too).
 LIFTED_CLEARANCE_M = 0.005
+# The longest swing a StepConfig takes [s]: a step is a fraction of a second (Talos 0.2, G1 0.17).
+MAX_SWING_S = 2.0
 STEP_ALARM_THRESHOLD = 0.3
 # A probability is a point on one model's scale, so G1 asks for its own: its model (omni-cp, 2900
 # episodes) alarms at 0.9 on 11 % of g1-omni-test's safe pushes with 0.98 s of mean lead, where
@@ -221,6 +223,8 @@ class StepConfig:
         for name in ("swing_s", "swing_weight", "touchdown_fraction", "dcm_gain"):
             if not getattr(self, name) > 0:
                 raise InvalidConfigError(f"{name} must be positive", name)
+        if self.swing_s > MAX_SWING_S:  # 300 s overflowed the planner's exp(omega T) on every tick
+            raise InvalidConfigError(f"swing_s must be at most {MAX_SWING_S} s, got {self.swing_s}", "swing_s")
         # The same fraction says "touched down" for the swing sole and "unloaded" for the other:
         # at half the weight or more both soles of a balanced double support are unloaded, and
         # the robot stepped after every landing until max_steps.
@@ -447,8 +451,7 @@ class StepFallback:
 
     def _start_step(self, tick: Tick, only: str | None) -> None:
         c = self.config
-        normal = tick.state().sole_wrenches[:, 2]
-        feet = self._feet(tick.q, normal)
+        feet = self._feet(tick.q, self._loads(tick))
         xi, omega = self._capture_point(tick.q, tick.v)
         heading = heading_rad(self._data.oMi[1].rotation)  # the base's, after _feet's kinematics
         plan = plan_step(
@@ -488,8 +491,7 @@ class StepFallback:
 
     def _replan(self, tick: Tick, plan: StepPlan, trajectory: SwingTrajectory, remaining_s: float) -> SwingTrajectory:
         """The landing point again from the capture point now, ``remaining_s`` before touchdown."""
-        normal = tick.state().sole_wrenches[:, 2]
-        feet = self._feet(tick.q, normal)
+        feet = self._feet(tick.q, self._loads(tick))
         xi, omega = self._capture_point(tick.q, tick.v)
         swing = next(f for f in feet if f.name == plan.swing)
         stance = next(f for f in feet if f.name == plan.stance)
@@ -514,7 +516,15 @@ class StepFallback:
         self.phase = Phase.LANDED
         self._phase_s = tick.time_s
 
-    def _update_phase(self, tick: Tick) -> None:
+    def _loads(self, tick: Tick) -> np.ndarray:
+        """The soles' normal forces [N], left then right; an unknown (non-finite) one as 0 (the
+        planner's tie-break reads them)."""
+        normal = tick.state().sole_wrenches[:, 2]
+        return np.where(np.isfinite(normal), normal, 0.0)
+
+    def _update_phase(self, tick: Tick, loads_known: bool = True) -> None:
+        """The phase's next decision; with ``loads_known`` False (a non-finite sole force) none
+        that reads the loads: no touchdown by load, no unloaded trailing or lifted sole."""
         c = self.config
         if self.phase is Phase.SWING and self._swing is not None:
             plan, trajectory, start = self._swing
@@ -525,7 +535,7 @@ class StepFallback:
                 plan = self.steps[-1]
             task = self._swing_tasks[plan.swing]
             task.position_ref, task.velocity_ref, task.acceleration_ref = trajectory.at(elapsed)
-            load = float(tick.state().sole_wrenches[self._order.index(plan.swing), 2])
+            load = float(tick.state().sole_wrenches[self._order.index(plan.swing), 2]) if loads_known else 0.0
             # Its lowest corner over the stance sole's (the frame's height over the soles' mean
             # counted a tilted stance sole's rise as the swing sole's descent), read only once the
             # swing's time is up: it costs a forward kinematics pass.
@@ -553,7 +563,7 @@ class StepFallback:
             last = self.steps[-1].swing
             trailing = next(name for name in self._order if name != last)
             load = float(tick.state().sole_wrenches[self._order.index(trailing), 2])
-            unloaded = load < self._touchdown_n
+            unloaded = loads_known and load < self._touchdown_n
             if len(self.steps) < c.max_steps and (unloaded or not self._captured(tick, c.capture_margin_m)):
                 last = self.steps[-1].swing
                 other = next(name for name in self._order if name != last)
@@ -563,7 +573,7 @@ class StepFallback:
         elif self.phase is Phase.STANDING and len(self.steps) < c.max_steps:
             if not self._captured(tick):
                 self._start_step(tick, None)  # pushed out again (an incipient push keeps pushing)
-            elif (lifted := self._lifted(tick)) is not None:
+            elif loads_known and (lifted := self._lifted(tick)) is not None:
                 self._start_step(tick, only=lifted)
 
     def _settled(self, tick: Tick) -> bool:
@@ -611,12 +621,14 @@ class StepFallback:
             crouch.engage(tick, self._alarm)
         if crouch is not None and self.phase is Phase.CROUCH:
             return crouch.command(tick)
-        if np.isfinite(tick.state().sole_wrenches[:, 2]).all():
-            self._update_phase(tick)
-        else:
-            # A NaN sole force read as unloaded stepped a standing robot; no phase, contact or
-            # plan changes on a tick whose loads are unknown, the last references held.
+        known = bool(np.isfinite(tick.state().sole_wrenches[:, 2]).all())
+        if not known:
             self.unknown_load_ticks += 1
+        # A NaN sole force read as unloaded stepped a standing robot: on a tick whose loads are
+        # unknown no decision reads them, but the swing goes on and touches down by its height or
+        # its time, and the capture point still steps (skipping the whole tick left a robot on one
+        # leg with its swing frozen in the air while one load cell failed).
+        self._update_phase(tick, known)
         return self.guard.command(tick.q, tick.v)
 
     def _lost(self, q: np.ndarray) -> bool:

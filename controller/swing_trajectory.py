@@ -12,6 +12,7 @@ ankle 0.10 rad past its roll range). After the swing the reference keeps descend
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,10 +33,19 @@ class SwingTrajectory:
     horizontal_fraction: float = 1.0
 
     def __post_init__(self) -> None:
-        if not self.duration_s > 0:
-            raise InvalidConfigError("swing duration_s must be positive", "duration_s")
-        if not self.clearance_m >= 0:
-            raise InvalidConfigError("swing clearance_m must be non-negative", "clearance_m")
+        for name in ("start", "end"):
+            point = np.asarray(getattr(self, name), dtype=float)
+            if point.shape != (3,) or not np.isfinite(point).all():
+                raise InvalidConfigError(
+                    f"swing {name} must be 3 finite numbers [m], got {getattr(self, name)!r}", name
+                )
+        # NaN and infinity failed none of the comparisons below (a NaN or infinite reference).
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise InvalidConfigError("swing duration_s must be a positive finite number [s]", "duration_s")
+        if not (math.isfinite(self.clearance_m) and self.clearance_m >= 0):
+            raise InvalidConfigError("swing clearance_m must be a non-negative finite number [m]", "clearance_m")
+        if not (math.isfinite(self.descent_mps) and self.descent_mps >= 0):  # negative: rising after the swing
+            raise InvalidConfigError("swing descent_mps must be a non-negative finite number [m/s]", "descent_mps")
         if not 0 < self.horizontal_fraction <= 1:
             raise InvalidConfigError("swing horizontal_fraction must be in (0, 1]", "horizontal_fraction")
 

@@ -278,3 +278,13 @@ def test_a_deep_crouch_keeps_its_targets_in_the_joints_ranges() -> None:
     assert (reference <= model.upperPositionLimit[7:] + 1e-12).all()
     knee = model.joints[model.getJointId(TALOS.legs[0].knee_pitch)].idx_q - 7
     assert reference[knee] == pytest.approx(model.upperPositionLimit[7 + knee])  # 2 rad past standing: at the limit
+
+
+def test_a_squat_deeper_than_the_standing_com_height_is_refused() -> None:
+    """RecoverConfig(squat_m=2.0) was taken: the CoM height reference went to -1.1 m."""
+    from controller.fallbacks import RecoverConfig, RecoverFallback
+
+    with pytest.raises(InvalidConfigError, match=r"squat_m 2\.0 m leaves under 0\.2 m") as error:
+        RecoverFallback(TALOS, RecoverConfig(squat_m=2.0))
+    assert error.value.field == "squat_m"
+    RecoverFallback(TALOS, RecoverConfig(squat_m=0.1))  # a squat that leaves the robot its legs

@@ -466,6 +466,46 @@ def test_an_unknown_sole_force_changes_no_phase() -> None:
     assert step.phase is Phase.STANDING and step.unknown_load_ticks == 120
 
 
+def test_a_failed_load_cell_neither_freezes_a_swing_nor_stops_a_step() -> None:
+    """A NaN sole force skipped the whole phase update: a swing under way stayed in SWING for good,
+    its reference frozen in the air (one load cell failed for 2 s), and a capture point 0.45 m
+    out never stepped. Now only the decisions that read the loads wait: the swing touches down
+    by its height, and the capture point steps."""
+    from controller.plugins import Alarm
+    from controller.step_fallback import Phase, StepFallback
+
+    step = StepFallback(TALOS)
+    weight = step._weight_n
+    q, v = step.controller.q_ref.copy(), np.zeros(step.controller.nv)
+    v[1] = 1.0  # the capture point runs left: a step at once
+    step.engage(_step_tick(step, 1.0, q, v, (weight / 2, weight / 2)), Alarm(1.0, "test", "critical fault", {}))
+    t = 1.002
+    step.command(_step_tick(step, t, q, v, (weight / 2, weight / 2)))
+    assert step.phase is Phase.SWING
+    swing = step._order.index(step.steps[-1].swing)
+    task = step._swing_tasks[step.steps[-1].swing]
+    references = []
+    for _ in range(300):
+        t += 0.002
+        loads = [weight, weight]
+        loads[swing] = float("nan")
+        step.command(_step_tick(step, t, q, v, (loads[0], loads[1])))
+        if step.phase is Phase.SWING:
+            references.append(task.position_ref.copy())
+    assert step.phase is not Phase.SWING and step.touchdowns_s and step.unknown_load_ticks == 300
+    assert len(references) > 10 and np.linalg.norm(references[-1] - references[0]) > 0.01  # it moved on
+    waiting = StepFallback(TALOS)
+    still = np.zeros(waiting.controller.nv)
+    waiting.engage(
+        _step_tick(waiting, 1.0, q, still, (weight / 2, weight / 2)), Alarm(1.0, "test", "critical fault", {})
+    )
+    moving = still.copy()
+    moving[1] = 1.5
+    for k in range(50):
+        waiting.command(_step_tick(waiting, 1.002 + 0.002 * k, q, moving, (float("nan"), weight)))
+    assert len(waiting.steps) == 1 and waiting.phase is Phase.SWING
+
+
 def test_a_replanned_step_records_the_orientation_its_sole_is_commanded_to() -> None:
     """The replans followed the base's heading in the plan while the swing task kept the
     lift-off yaw: ``steps[-1]`` described a landing the controller was not commanding."""
@@ -516,3 +556,32 @@ def test_step_limits_refuse_an_infinite_or_nan_reach_by_name() -> None:
         with pytest.raises(InvalidConfigError) as refused:
             StepLimits(**{**arguments, field: value})
         assert refused.value.field == field
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"clearance_m": float("inf")}, "clearance_m"),  # a NaN and infinite reference
+        ({"descent_mps": float("nan")}, "descent_mps"),
+        ({"descent_mps": -1.0}, "descent_mps"),  # the reference rose after the swing
+        ({"start": np.array([np.nan, 0.0, 0.0])}, "start"),
+        ({"end": np.zeros(2)}, "end"),
+        ({"duration_s": float("inf")}, "duration_s"),
+    ],
+)
+def test_a_swing_of_non_finite_or_wrong_sized_inputs_is_refused(change: dict[str, object], field: str) -> None:
+    given: dict[str, object] = {"start": np.zeros(3), "end": np.array([0.2, 0.0, 0.0]), "duration_s": 0.2}
+    given["clearance_m"] = 0.05
+    with pytest.raises(InvalidConfigError) as error:
+        SwingTrajectory(**(given | change))  # type: ignore[arg-type]
+    assert error.value.field == field
+
+
+def test_a_swing_of_minutes_is_refused() -> None:
+    """StepConfig(swing_s=300) was taken, and the planner's exp(omega T) overflowed on every tick
+    (the loop sent its safe command; the error named no field)."""
+    from controller.step_fallback import StepConfig
+
+    with pytest.raises(InvalidConfigError) as error:
+        StepConfig(swing_s=300.0)
+    assert error.value.field == "swing_s"
