@@ -464,6 +464,9 @@ class StepFallback:
         # under the stance sole. (The stance sole's lowest corner for every step floored a safe
         # lateral push that the mean saves, G1 at 269 deg and 0.90x: a step 2 ms later, then
         # another chain of steps.)
+        # The mean as the soles stand now: the CoM task's was set at the last touchdown, which a
+        # sole still in the air at its grace's end counts (the next swing aimed 4 cm over the floor).
+        self.controller.set_support(tick.q)
         ground = float(self.controller.com_task.ground_z_m)
         if self.controller.sole_clearance_m(plan.swing, tick.q) > LIFTED_CLEARANCE_M:
             ground = self.controller.lowest_corner_z(plan.stance, tick.q)

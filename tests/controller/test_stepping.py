@@ -449,6 +449,34 @@ def test_a_sole_lifted_on_engagement_steps_at_once_and_aims_at_the_floor() -> No
     assert step.controller.sole_clearance_m("left_sole_link", q) > GRACE_CLEARANCE_M
 
 
+def test_the_step_after_a_touchdown_in_the_air_aims_at_the_floor() -> None:
+    """A touchdown made at the grace's end with the sole still 9 cm up set the CoM task's ground
+    (the soles' mean height) with that sole in it; the next step, once both soles stood flat,
+    aimed its swing at that stale height, 4 cm over the floor. The ground is read at lift-off."""
+    from controller.plugins import Alarm
+    from controller.step_fallback import Phase, StepFallback
+
+    step = StepFallback(TALOS)
+    weight = step._weight_n
+    up, flat = _left_sole_lifted(step), step.controller.q_ref.copy()
+    floor = step.controller.lowest_corner_z("right_sole_link", flat)
+    v = np.zeros(step.controller.nv)
+    v[1] = 1.0
+    step.engage(_step_tick(step, 1.0, up, v, (0.0, weight)), Alarm(1.0, "test", "critical fault", {}))
+    t = 1.0
+    while step.phase is Phase.SWING:  # the left sole stays up: a touchdown after two graces
+        t += 0.002
+        step.command(_step_tick(step, t, up, v, (0.0, weight)))
+    assert step.controller.com_task.ground_z_m > floor + 0.03  # the sole in the air counted
+    v[1] = -1.0  # both soles down and loaded, the capture point out to the right: the right foot steps
+    while step.phase is Phase.LANDED:
+        t += 0.002
+        step.command(_step_tick(step, t, flat, v, (weight / 2, weight / 2)))
+    assert step.phase is Phase.SWING and step.steps[-1].swing == "right_sole_link"
+    _, trajectory, _ = step._swing
+    assert -0.01 < float(trajectory.end[2]) - floor < 0.0  # under the floor, by its 5 mm
+
+
 def test_an_unknown_sole_force_changes_no_phase() -> None:
     """A NaN left sole force read as unloaded: standing after a step, the robot stepped under it
     after settle_s; held, it stands, counted."""
