@@ -347,6 +347,7 @@ class StepFallback:
         self.touchdowns_s: list[float] = []
         self.phase = Phase.STANDING
         self._swing: tuple[StepPlan, SwingTrajectory, float] | None = None
+        self._aired_touchdown = False  # the last touchdown made with its sole in the air
         self._xi_engaged: np.ndarray | None = None
         self._phase_s = 0.0
         self._unloaded_s: dict[str, float] = {}  # since when each sole has been unloaded [s]
@@ -428,6 +429,7 @@ class StepFallback:
         self.phase = Phase.WAITING
         self._phase_s = tick.time_s
         self._unloaded_s = {}
+        self._aired_touchdown = False
         self._xi_engaged = self._capture_point(tick.q, tick.v)[0]
         # A sole already off the floor and unloaded (the loop's QP had released it, or the push
         # lifted it) is no contact to stand on: it steps at once, from where it is. Made a
@@ -464,9 +466,13 @@ class StepFallback:
         # under the stance sole. (The stance sole's lowest corner for every step floored a safe
         # lateral push that the mean saves, G1 at 269 deg and 0.90x: a step 2 ms later, then
         # another chain of steps.)
-        # The mean as the soles stand now: the CoM task's was set at the last touchdown, which a
-        # sole still in the air at its grace's end counts (the next swing aimed 4 cm over the floor).
-        self.controller.set_support(tick.q)
+        if self._aired_touchdown:
+            # The mean as the soles stand now: the CoM task's was set at a touchdown made with the
+            # sole still in the air at its grace's end, and counted it (the next swing aimed 4 cm
+            # over the floor). After any other touchdown the mean is kept: read at every lift-off
+            # instead, it moved by a few mm on tilted soles and lost 3 of 58 lateral pushes.
+            self.controller.set_support(tick.q)
+            self._aired_touchdown = False
         ground = float(self.controller.com_task.ground_z_m)
         if self.controller.sole_clearance_m(plan.swing, tick.q) > LIFTED_CLEARANCE_M:
             ground = self.controller.lowest_corner_z(plan.stance, tick.q)
@@ -507,8 +513,11 @@ class StepFallback:
         end = np.array([*updated.landing, trajectory.end[2]])
         return replace(trajectory, end=end)
 
-    def _touch_down(self, tick: Tick) -> None:
+    def _touch_down(self, tick: Tick, aired: bool = False) -> None:
+        """The swing sole a contact again; ``aired``: it is still over GRACE_CLEARANCE_M up (the
+        grace's end), so the support's ground counts it until the next lift-off reads it anew."""
         assert self._swing is not None
+        self._aired_touchdown = aired
         plan = self._swing[0]
         f = self.controller.formulation
         f.remove_task(self._swing_tasks[plan.swing].name)
@@ -552,7 +561,7 @@ class StepFallback:
             # it, for one grace more at most.
             hovering = clearance > GRACE_CLEARANCE_M and elapsed <= c.swing_s + 2 * c.touchdown_grace_s
             if landed or (late and not hovering):
-                self._touch_down(tick)
+                self._touch_down(tick, aired=ended and clearance > GRACE_CLEARANCE_M)
         elif self.phase is Phase.WAITING:
             xi, _ = self._capture_point(tick.q, tick.v)
             moved = self._xi_engaged is not None and float(np.linalg.norm(xi - self._xi_engaged)) > c.wait_motion_m
