@@ -128,6 +128,7 @@ class CapturePointReflex:
             margin = self._extractor.support_margin(q, v, wrenches)
         except Exception as exc:  # never into the loop
             self.degraded[f"error: {type(exc).__name__}"] += 1
+            self.last_reason = f"error: {type(exc).__name__}: {exc}"
             return
         self.margin = margin
         if not self.armed:

@@ -371,7 +371,9 @@ def run_scenario(
         asks = fallback is not None and bool(getattr(fallback, "capture_point_reflex", False))
         reflex = model is not None and asks and not own_reflex
     if reflex and not own_reflex:
-        plugins = (*plugins, CapturePointReflex(spec))
+        # The monitor's gate bounds for the reflex too (it took the defaults whatever the monitor's).
+        gate = monitor_config.plausibility if monitor_config is not None else None
+        plugins = (*plugins, CapturePointReflex(spec, plausibility=gate))
     if fallback is not None and model is None and not plugins:
         raise InvalidConfigError("a fallback needs a trigger: give a model or alarm-raising plugins", "fallback")
     # Another robot's model: a clear error now. A process monitor loads its own from the path.

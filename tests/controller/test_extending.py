@@ -101,7 +101,10 @@ def test_a_task_replaced_under_its_name_gets_its_own_workspace() -> None:
     rows = f.rows("hand")
     osqp_x = qp.backend.solve(f.H, f.g, f.A, f.l, f.u).x
     assert x is not None and osqp_x is not None
-    assert np.abs(rows.A @ osqp_x - rows.l).max() < 1e-3  # the task's equality rows hold
+    # The task's equality rows hold in the workspace's solution and in DAQP's, an independent
+    # solver given the same stacked problem (whose rows the old workspace missed).
+    assert np.abs(rows.A @ osqp_x - rows.l).max() < 1e-3
+    assert np.abs(rows.A @ x - rows.l).max() < 1e-6
 
 
 def test_a_weight_is_changed_in_the_task_and_the_hessian_together() -> None:

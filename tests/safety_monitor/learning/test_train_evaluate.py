@@ -615,7 +615,8 @@ def test_fine_tuning_starts_from_the_models_weights(small_dataset: Path, trained
 
     base = load_predictor(trained)
     dataset = load_dataset(small_dataset)
-    # No epoch at all: the fine-tuned weights are the starting model's, bit for bit.
+    # One epoch at a rate of 1e-12: the fine-tuned weights are the starting model's to 1e-6 (a
+    # fine-tuning that started from fresh weights would be off by their whole size).
     frozen = dataclasses.replace(
         SMALL, classifier_epochs=1, lead_time_epochs=1, regressor_epochs=1, learning_rate=1e-12
     )

@@ -106,6 +106,12 @@ def test_bad_states_are_counted_and_skipped_never_raised() -> None:
     assert reflex.degraded["bad field sole_wrenches"] == 1
     assert reflex.last_reason == "bad field sole_wrenches: shape (6, 2), expected (2, 6)"
     assert reflex.alarm_time_s is None and reflex.margin is None
+
+    def dead() -> RobotState:
+        raise RuntimeError("the sensor thread died")
+
+    reflex.on_tick(Tick(0.0, q, good.v, np.zeros(model.nv - 6), dead))  # the loop's state source raised
+    assert reflex.degraded["error: RuntimeError"] == 1 and "sensor thread died" in str(reflex.last_reason)
     # Still: a capture point far outside (the CoM moving at 2 m/s) fires it on the next good tick,
     # once both soles have been loaded.
     fast = good.v.copy()
@@ -268,8 +274,19 @@ def test_a_state_source_holding_its_last_state_is_counted_not_looked_at() -> Non
     wrenches[:, 2] = 0.5 * robot_mass_kg(TALOS) * 9.81
     held = RobotState(0.0, q, np.zeros(model.nv), wrenches, np.zeros(model.nv - 6), held=True)
     reflex = CapturePointReflex(TALOS)
+    looks = _count_looks(reflex)
     for k in range(300):
         reflex.on_tick(Tick(0.002 * k, q, held.v, np.zeros(model.nv - 6), lambda: held))
     assert reflex.degraded["stale state"] == 300 - 51  # from 0.102 s on (0.1 s not past)
+    assert len(looks) == 51  # the stale ones not looked at
     reflex.reset()
     assert reflex.last_reason is None
+    # Nor alarmed on: held for 0.15 s, then (still held) with the CoM at 2 m/s, the capture point
+    # far out, which a look would alarm on.
+    fast = held.v.copy()
+    fast[0] = 2.0
+    gone = RobotState(0.0, q, fast, wrenches, held.tau, held=True)
+    for k in range(300):
+        state = held if k < 75 else gone
+        reflex.on_tick(Tick(0.002 * k, q, state.v, np.zeros(model.nv - 6), lambda state=state: state))
+    assert reflex.alarm_time_s is None and reflex.degraded["stale state"] == 2 * (300 - 51)

@@ -342,6 +342,24 @@ def test_a_stream_at_about_the_models_rate_counts_the_grid_points_it_misses(trai
     for k in range(4000):
         steady.update(good, 0.001 * k)
     assert steady.missed_samples == 0 and steady.samples == 160
+    # A gap under max_gap_s (0.1 s) that skips two grid points counts two, not one per late input.
+    gapped = FallMonitor(load_predictor(trained), TALOS)
+    gapped.update(good, 0.0)
+    gapped.update(good, 0.095)
+    assert gapped.missed_samples == 2 and gapped.samples == 2
+
+
+def test_a_tick_with_no_state_at_a_sample_due_is_degraded(trained: Path, small_dataset: Path) -> None:
+    """``advance`` at a time a sample is due (the caller had no state for it) is DEGRADED, counted
+    as a missing field; between samples it only keeps the clock."""
+    good = _good_state(trained, small_dataset)
+    monitor = FallMonitor(load_predictor(trained), TALOS)
+    for k in range(12):
+        monitor.update(good, 0.025 * k)
+    assert monitor.status is MonitorStatus.OK
+    assert monitor.advance(0.285) is MonitorStatus.OK  # between samples
+    assert monitor.advance(0.3) is MonitorStatus.DEGRADED
+    assert monitor.degraded["missing field"] == 1 and "state due at this time" in str(monitor.last_reason)
 
 
 def test_a_model_for_another_robot_or_a_wrong_argument_is_refused_when_built(trained: Path) -> None:
@@ -545,6 +563,12 @@ def test_a_negative_regressor_output_is_a_lead_of_zero(trained: Path, small_data
     monitor._lead_classifier = _Stub([1e3, -1e3, -1e3])  # type: ignore[assignment]  # interval [0, 1]
     assert _replay(monitor, dataset.episode(0)) is not None and monitor.alarm is not None
     assert monitor.alarm.predicted_lead_time_s == 0.0 and monitor.alarm.interval == "[0,1]"
+    # And over the interval's top: 1 s, not the 1.7 s the regressor said.
+    over = FallMonitor(model, TALOS, MonitorConfig(threshold=1e-9))
+    over._regressor = _Stub([1.7])  # type: ignore[assignment]
+    over._lead_classifier = _Stub([1e3, -1e3, -1e3])  # type: ignore[assignment]
+    assert _replay(over, dataset.episode(0)) is not None and over.alarm is not None
+    assert over.alarm.predicted_lead_time_s == 1.0 and over.alarm.interval == "[0,1]"
 
 
 def test_the_capture_point_rule_alarms_at_a_margin_equal_to_its_threshold(

@@ -668,7 +668,9 @@ def test_a_spec_under_the_models_name_that_reads_other_features_is_refused_by_bo
 
     wider = replace(TALOS, soles=tuple(replace(s, width_m=1.5 * s.width_m) for s in TALOS.soles))
     swapped = replace(TALOS, legs=(TALOS.legs[1], TALOS.legs[0]))
-    for spec, field in ((wider, "soles"), (swapped, "legs")):
+    torso = replace(TALOS, torso_link="torso_1_link")
+    urdf = replace(TALOS, urdf="talos_data/robots/talos_full_v2.urdf")
+    for spec, field in ((wider, "soles"), (swapped, "legs"), (torso, "torso_link"), (urdf, "urdf")):
         for build in (FallMonitor, lambda m, s: ProcessMonitor(m, s, simulation_lockstep=True)):
             with pytest.raises(InvalidConfigError, match="train a model for this spec") as err:
                 build(SHIPPED, spec)
@@ -716,9 +718,14 @@ def test_a_held_state_older_than_its_tick_is_stale_in_both_monitors() -> None:
             assert all(s is MonitorStatus.DEGRADED for s in statuses[1625:]), type(monitor).__name__
             # Counted once a sample (12 or 13 from 1.6 to 1.9 s), not once a tick (300 ticks).
             assert 10 <= monitor.degraded["stale state"] <= 14 and monitor.alarm is None
+            after = []
             for tick in fresh:
                 monitor.on_tick(tick)
-            assert monitor.status is MonitorStatus.OK  # a fresh window classified again
+                after.append(monitor.status)
+            # The window starts again: warming up for its 10 fresh samples (0.25 s), then a fresh
+            # window classified (one that kept the samples from before the hold read OK at once).
+            assert MonitorStatus.WARMING_UP in after[:10], type(monitor).__name__
+            assert MonitorStatus.OK not in after[:200] and after[-1] is MonitorStatus.OK, type(monitor).__name__
     strict = FallMonitor(SHIPPED, TALOS, MonitorConfig(degraded_policy="alarm"))
     for tick in frozen:
         strict.on_tick(tick)
