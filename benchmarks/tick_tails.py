@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 from script_errors import positive_float, run_main
+from steady import WARMUP_TICKS, steady
 
 from controller.gains import gains_for
 from controller.interface import ControlOutput
@@ -54,15 +55,15 @@ def main() -> None:
     start = time.perf_counter()
     loop.run(args.seconds, lambda t: (torso, push.force(t)) if push.start_s <= t < push.end_s else None)
     wall = time.perf_counter() - start
-    # The first tick is the solver's cold start (OSQP: about 170 iterations), left out of the
-    # figures and printed on its own.
-    tick = np.array(loop.record.controller_tick_s[1:]) * 1e6
-    iterations = np.array([o.iterations for o in outputs[1:]])
-    solve = np.array([o.solve_time_s for o in outputs[1:]]) * 1e6
-    total = np.array([o.total_time_s for o in outputs[1:]]) * 1e6
+    # The first ticks are the start (tick 0 the solver's cold start, OSQP about 170 iterations),
+    # left out of the figures as in every benchmark (steady.py); the first printed on its own.
+    tick = steady(loop.record.controller_tick_s) * 1e6
+    iterations = steady([o.iterations for o in outputs]).astype(int)
+    solve = steady([o.solve_time_s for o in outputs]) * 1e6
+    total = steady([o.total_time_s for o in outputs]) * 1e6
     p50, p99 = np.percentile(tick, [50, 99])
     print(
-        f"{spec.name}: {len(tick)} ticks after the first, tick p50 {p50:.0f} us, p99 {p99:.0f} us "
+        f"{spec.name}: {len(tick)} ticks after the first {WARMUP_TICKS}, tick p50 {p50:.0f} us, p99 {p99:.0f} us "
         f"(x{p99 / p50:.2f}), max {tick.max():.0f} us, real-time factor {args.seconds / wall:.2f}; the first "
         f"(cold start) {loop.record.controller_tick_s[0] * 1e6:.0f} us, {outputs[0].iterations} iterations"
     )

@@ -571,11 +571,12 @@ class StepFallback:
                 # The capture point stayed in: no step is needed. Standing still steps if a push
                 # moves it out later.
                 self.phase = Phase.STANDING
-        elif self.phase is Phase.LANDED and self._settled(tick):
+        elif self.phase is Phase.LANDED and loads_known and self._settled(tick):
+            # (Unknown loads: the next step, or standing, waits; it depends on the trailing sole's.)
             last = self.steps[-1].swing
             trailing = next(name for name in self._order if name != last)
             load = float(tick.state().sole_wrenches[self._order.index(trailing), 2])
-            unloaded = loads_known and load < self._touchdown_n
+            unloaded = load < self._touchdown_n
             if len(self.steps) < c.max_steps and (unloaded or not self._captured(tick, c.capture_margin_m)):
                 last = self.steps[-1].swing
                 other = next(name for name in self._order if name != last)

@@ -27,8 +27,6 @@ from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
 from robots.spec import RobotSpec, check_spec
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-# The fields of a RobotSpec the features read: two specs equal in these give the same features.
-SPEC_FIELDS_READ = ("urdf", "soles", "torso_link", "legs")
 
 
 class SupportCorners(NamedTuple):
@@ -54,6 +52,19 @@ class SoleGeometry(NamedTuple):
     s: float
     com_z: float
     vcom: tuple[float, float, float]
+
+
+def spec_features_read(spec: RobotSpec) -> dict[str, object]:
+    """What of ``spec`` the features read, by its field: two specs equal in these give the same
+    features. A sole is its frame's name, size and placement on its joint (how ``parent_link``
+    and ``offset_m`` put it there does not matter)."""
+    model = build_pinocchio_model(check_spec(spec))
+    soles = []
+    for sole in spec.soles:
+        frame = model.frames[model.getFrameId(sole.frame)]
+        placement = np.round(frame.placement.homogeneous, 12).tobytes()
+        soles.append((sole.side, sole.frame, sole.length_m, sole.width_m, model.names[frame.parentJoint], placement))
+    return {"urdf": spec.urdf, "soles": tuple(soles), "torso_link": spec.torso_link, "legs": spec.legs}
 
 
 class FeatureExtractor:

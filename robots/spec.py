@@ -48,6 +48,8 @@ class SoleSpec:
             and all(is_number(x) and math.isfinite(x) for x in offset)
         ):
             raise InvalidConfigError(f"sole offset_m must be 3 finite numbers [m] or None, got {offset!r}", "offset_m")
+        if offset is not None:  # hashable, as the spec holding it must be
+            object.__setattr__(self, "offset_m", tuple(float(x) for x in offset))
 
     def corners_local(self, shrink_m: float = 0.0) -> tuple[tuple[float, float], ...]:
         """The four corners (x, y) in the sole frame [m], counter-clockwise; ``shrink_m`` [m]

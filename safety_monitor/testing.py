@@ -82,17 +82,21 @@ def check_trigger(
     plugins: tuple[Plugin, ...] = (),
 ) -> TriggerReport:
     """Run ``scenario`` without and with ``fallback``. The trigger: the fall monitor of ``model``
-    (default: the robot's shipped model), or, with ``model="none"``, only your ``plugins``. The run
-    without the fallback gets a copy of ``plugins`` (``copy.deepcopy``, made before either run),
-    the run with it the objects you pass, so both start alike (a one-shot trigger with no
-    ``reset()``, shared, fired in the first run only) and yours tell of the run with your fallback."""
+    (default: the robot's shipped model), or, with ``model="none"``, only your ``plugins``. Both
+    runs start alike: the loop resets a plugin that has ``reset()`` before each run, and the run
+    without the fallback gets a copy (``copy.deepcopy``, made before either run) of each that has
+    none (a one-shot trigger with no ``reset()``, shared, fired in the first run only); the run
+    with it takes the objects you pass, so yours tell of the run with your fallback."""
     if fallback is None or (isinstance(fallback, str) and fallback == "none"):
         # Two runs without one: every assert on the report would test nothing.
         raise InvalidConfigError("give the fallback to check (a Fallback or a shipped one's name)", "fallback")
     if model is None:
         model = pretrained_dir(scenario.robot)
     monitor_model = None if isinstance(model, str) and model == "none" else model
-    without = run_scenario(scenario, model=monitor_model, plugins=_fresh(plugins, "plugins"))
+    # Only those without reset(): a plugin holding a process, a pipe or a lock is reset by the loop,
+    # and a failed copy of one closed the original's pipe.
+    first = tuple(p if callable(getattr(p, "reset", None)) else _fresh(p, "plugins") for p in plugins)
+    without = run_scenario(scenario, model=monitor_model, plugins=first)
     with_fallback = run_scenario(scenario, model=monitor_model, fallback=fallback, plugins=plugins)
     return TriggerReport(scenario, without, with_fallback)
 
@@ -103,8 +107,8 @@ def _fresh(value: _T, field: str) -> _T:
         return copy.deepcopy(value)
     except Exception as exc:
         raise InvalidConfigError(
-            f"{field}: check_trigger runs the scenario twice, the first on a copy of these, and they cannot be "
-            f"copied ({type(exc).__name__}: {exc})",
+            f"{field}: check_trigger runs the scenario twice, the first on a copy of a plugin without reset(), "
+            f"and {type(value).__name__} cannot be copied ({type(exc).__name__}: {exc}): give it a reset()",
             field,
         ) from exc
 

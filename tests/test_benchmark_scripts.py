@@ -52,6 +52,8 @@ def test_every_benchmark_script_starts_and_prints_its_usage() -> None:
         (["monitor_tick.py", "--monitor", "process", "--spread"], "--spread is the in-thread monitor's"),
         (["monitor_tick.py", "--worker-poll", "0.001"], "--worker-poll is ProcessMonitor's"),
         (["monitor_compare.py", "--before", "..", "--process", "--spread"], "--spread is the in-thread monitor's"),
+        # Fewer ticks than the warm-up left: an empty array's percentile was a traceback.
+        (["controller_tick.py", "--seconds", "0.01"], "too short a run"),
     ],
 )
 def test_a_bad_option_ends_a_script_with_one_line(args: list[str], text: str) -> None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.plugins import Tick
-from models.feature_extractor import SPEC_FIELDS_READ
+from models.feature_extractor import spec_features_read
 from models.plausibility import PlausibilityConfig
 from robots import load_spec
 from robots.errors import InvalidConfigError, UnknownRobotError
@@ -220,8 +220,11 @@ def check_spec_for_model(spec: RobotSpec, robot: str) -> None:
         trained = load_spec(robot)
     except UnknownRobotError:  # a robot of the caller's own, no longer registered: nothing to hold it to
         return
-    for name in SPEC_FIELDS_READ:
-        if getattr(spec, name) != getattr(trained, name):
+    if spec == trained:
+        return
+    read, trained_read = spec_features_read(spec), spec_features_read(trained)
+    for name, value in read.items():
+        if value != trained_read[name]:
             raise InvalidConfigError(
                 f"spec.{name} is not that of the {robot!r} spec the model was trained on (robots.load_spec"
                 f"({robot!r})): the features would be another robot's; train a model for this spec, "

@@ -477,6 +477,38 @@ def test_the_step_after_a_touchdown_in_the_air_aims_at_the_floor() -> None:
     assert -0.01 < float(trajectory.end[2]) - floor < 0.0  # under the floor, by its 5 mm
 
 
+def test_the_step_after_a_touchdown_on_the_floor_keeps_its_ground() -> None:
+    """After a touchdown by load the next swing aims at the soles' mean height of that touchdown,
+    not at the mean at its own lift-off (read at every lift-off, the aim moved by the few mm a
+    tilted sole's frame rises, and G1's count-60 study saved 50 of 58 against 53)."""
+    from controller.plugins import Alarm
+    from controller.step_fallback import Phase, StepFallback
+
+    step = StepFallback(TALOS)
+    weight = step._weight_n
+    flat = step.controller.q_ref.copy()
+    v = np.zeros(step.controller.nv)
+    v[1] = 1.0
+    step.engage(_step_tick(step, 1.0, flat, v, (weight / 2, weight / 2)), Alarm(1.0, "test", "critical fault", {}))
+    t = 1.002
+    step.command(_step_tick(step, t, flat, v, (weight / 2, weight / 2)))
+    assert step.phase is Phase.SWING and step.steps[-1].swing == "left_sole_link"
+    while step.phase is Phase.SWING:  # the left sole loaded from 60 % of the swing on: a touchdown by load
+        t += 0.002
+        landed = t - 1.002 > 0.6 * step.config.swing_s
+        step.command(_step_tick(step, t, flat, v, (weight / 2 if landed else 0.0, weight)))
+    ground = step.controller.com_task.ground_z_m
+    raised = flat.copy()
+    raised[2] += 0.003  # both soles' frames 3 mm up at the next lift-off
+    v[1] = -1.0
+    while step.phase is Phase.LANDED:
+        t += 0.002
+        step.command(_step_tick(step, t, raised, v, (weight / 2, weight / 2)))
+    assert step.phase is Phase.SWING and step.steps[-1].swing == "right_sole_link"
+    _, trajectory, _ = step._swing
+    assert float(trajectory.end[2]) == pytest.approx(ground - 0.005, abs=1e-9)
+
+
 def test_an_unknown_sole_force_changes_no_phase() -> None:
     """A NaN left sole force read as unloaded: standing after a step, the robot stepped under it
     after settle_s; held, it stands, counted."""
@@ -532,6 +564,37 @@ def test_a_failed_load_cell_neither_freezes_a_swing_nor_stops_a_step() -> None:
     for k in range(50):
         waiting.command(_step_tick(waiting, 1.002 + 0.002 * k, q, moving, (float("nan"), weight)))
     assert len(waiting.steps) == 1 and waiting.phase is Phase.SWING
+
+
+def test_a_landing_waits_out_a_tick_of_unknown_loads() -> None:
+    """Settled after a touchdown, the trailing sole unloaded: it steps. A NaN load on the settle
+    tick read the trailing sole as loaded and stood the robot (the unloaded sole caught settle_s
+    later, 77 ticks); now that decision waits for known loads and is the same one tick later."""
+    from controller.plugins import Alarm
+    from controller.step_fallback import Phase, StepFallback
+
+    seconds = []
+    for unknown_first in (False, True):
+        step = StepFallback(TALOS)
+        weight = step._weight_n
+        q, v = step.controller.q_ref.copy(), np.zeros(step.controller.nv)
+        step.engage(_step_tick(step, 1.0, q, v, (weight / 2, weight / 2)), Alarm(1.0, "test", "critical fault", {}))
+        plan = plan_step((LEFT, RIGHT), np.array([0.0, -0.15]), 3.3, 0.2, LIMITS)
+        step.steps, step.phase, step._phase_s = [plan], Phase.LANDED, 1.0
+        trailing = step._order.index(next(n for n in step._order if n != plan.swing))
+        loads = [weight, weight]
+        loads[trailing] = 0.0
+        t = 1.0 + step.config.settle_s + 0.001
+        if unknown_first:
+            unknown = list(loads)
+            unknown[trailing] = float("nan")
+            step.command(_step_tick(step, t, q, v, (unknown[0], unknown[1])))
+            assert step.phase is Phase.LANDED and len(step.steps) == 1
+            t += 0.002
+        step.command(_step_tick(step, t, q, v, (loads[0], loads[1])))
+        assert len(step.steps) == 2, unknown_first
+        seconds.append(t)
+    assert seconds[1] == pytest.approx(seconds[0] + 0.002)
 
 
 def test_a_replanned_step_records_the_orientation_its_sole_is_commanded_to() -> None:

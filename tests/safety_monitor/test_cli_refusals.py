@@ -31,9 +31,9 @@ def test_the_runner_raises_naming_the_time_of_the_last_good_state() -> None:
 @pytest.mark.parametrize(
     ("argv", "message", "field"),
     [
-        (["--duration", "0.5"], "outlast the last push", "duration"),
-        (["--duration", "inf"], "finite", "duration"),
-        (["--duration", "nan"], "finite", "duration"),
+        (["--duration", "0.5"], "outlast the last push", "duration_s"),
+        (["--duration", "inf"], "finite", "duration_s"),
+        (["--duration", "nan"], "finite", "duration_s"),
         (["--plot", "/nonexistent/run.png"], "does not exist", "--plot"),
         (["--plot", "run.jpg"], "must end in .png", "--plot"),
         (["--video", "/proc/run.mp4"], "not writable", "--video"),

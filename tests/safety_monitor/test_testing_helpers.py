@@ -4,6 +4,7 @@ no number, "none" as the fallback, a one-shot trigger shared by the two runs."""
 
 from __future__ import annotations
 
+import threading
 from dataclasses import replace
 
 import pytest
@@ -95,7 +96,7 @@ class Uncopyable(AlarmOnce):
 def test_both_runs_of_check_trigger_start_from_the_plugins_as_given() -> None:
     """A one-shot trigger shared by the two runs fired in the first and stayed quiet in the second,
     and assert_never_fired passed a trigger that fires; the run without the fallback now runs on
-    a copy, the run with it on the caller's object."""
+    a copy of a plugin without reset(), the run with it on the caller's object."""
     scenario = push_scenario("g1", "abrupt", severity=0.5, seed=2)
     once = AlarmOnce()
     report = check_trigger(scenario, "recover", model="none", plugins=(once,))
@@ -107,6 +108,22 @@ def test_both_runs_of_check_trigger_start_from_the_plugins_as_given() -> None:
     with pytest.raises(InvalidConfigError, match="cannot be copied") as err:
         check_trigger(scenario, "recover", model="none", plugins=(Uncopyable(),))
     assert err.value.field == "plugins"
+    # One with reset() is not copied (the loop resets it before each run): a plugin holding a lock,
+    # a pipe or a worker process was refused, and a failed copy closed the original's pipe.
+    resettable = Resettable()
+    report = check_trigger(scenario, "recover", model="none", plugins=(resettable,))
+    assert report.without.alarm_time_s is not None and report.fired and resettable.resets == 2
+
+
+class Resettable(AlarmOnce):
+    def __init__(self) -> None:
+        super().__init__()
+        self.lock = threading.Lock()  # no copy of it
+        self.resets = 0
+
+    def reset(self) -> None:
+        self.done = False
+        self.resets += 1
 
 
 @pytest.mark.parametrize(("change", "field"), [({"count": 0}, "count"), ({"count": -2}, "count"),

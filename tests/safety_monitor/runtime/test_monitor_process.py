@@ -675,6 +675,10 @@ def test_a_spec_under_the_models_name_that_reads_other_features_is_refused_by_bo
             with pytest.raises(InvalidConfigError, match="train a model for this spec") as err:
                 build(SHIPPED, spec)
             assert err.value.field == field
+    # A sole put on its own fixed link (the same frame, the same features) and a list offset: taken.
+    own_links = replace(TALOS, soles=tuple(replace(s, parent_link=s.frame) for s in TALOS.soles))
+    FallMonitor(SHIPPED, own_links)
+    hash(replace(TALOS.soles[0], offset_m=[0.0, 0.0, 0.0]))  # kept as a tuple: hashable
     stiffer = replace(TALOS, pd_kp=2 * TALOS.pd_kp)
     inputs = [(state.time_s, state) for state in recorded_fall]
     thread = FallMonitor(SHIPPED, stiffer)
