@@ -53,15 +53,24 @@ class LoopCounters:
     # controller that says solved with NaN, a plugin that wrote into the command or replaced it):
     # the safe command was sent instead.
     bad_commands: int = 0
+    # Ticks whose state could not be read (the state source or sensor model raised): the last
+    # command held, no solve, no plugin; and ticks whose actuator model raised or gave no finite
+    # torques: the command sent as it was.
+    state_errors: int = 0
+    actuator_errors: int = 0
     errors: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
 class LoopRecord:
     """Per-controller-tick log of a run: about 100 bytes a tick, so a loop that runs for hours
-    clears it now and then (:meth:`clear`; ``benchmarks/soak.py`` does every minute)."""
+    clears it now and then (:meth:`clear`; ``benchmarks/soak.py`` does every minute).
+    ``command_source``: ``controller``, ``safe``, ``held`` (no state that tick), ``fallback NAME``
+    or the overriding plugin's name."""
 
     time_s: list[float] = field(default_factory=list)
+    # MuJoCo's subtree CoM after the last plant step, which describes the pose at that step's
+    # start: 1 ms before time_s (3 mm of a fall at 3 m/s; the fall rule reads it, as the data did).
     com_height_m: list[float] = field(default_factory=list)
     controller_tick_s: list[float] = field(default_factory=list)
     command_source: list[str] = field(default_factory=list)
@@ -144,6 +153,12 @@ class ControlLoop:
                 f"{scene.spec.name!r}",
                 "fallback",
             )
+        source_scene = getattr(getattr(state_source, "sensors", None), "scene", None)
+        source_for = getattr(getattr(source_scene, "spec", None), "name", None)
+        if source_for is not None and source_for != scene.spec.name:  # it read the plant through another's addresses
+            raise InvalidConfigError(
+                f"the state source is built for {source_for!r}, the loop's robot is {scene.spec.name!r}", "state_source"
+            )
         self.fallback = fallback
         self.reader = MujocoStateReader(scene)
         self.data = scene.make_data()
@@ -178,7 +193,11 @@ class ControlLoop:
         monitor's latched alarm, a reflex's) is reset, what it raises counted as a tick's would be.
         ``record`` and ``counters`` run on across episodes (``record.clear()``; a new
         :class:`LoopCounters` to start counting again). Sensor and actuator models with a
-        ``reset()`` are reset too (:class:`~controller.plugins.SensorModel`)."""
+        ``reset()`` are reset too (:class:`~controller.plugins.SensorModel`). A ``q0`` the
+        controller refuses leaves the loop unrun until a reset succeeds (it ran on, half reset,
+        with the last episode's alarm and fallback)."""
+        self._was_reset = False
+        self.controller.reset(q0)  # checks q0 before the plant and the hooks are touched
         mujoco.mj_resetData(self.scene.model, self.data)
         self._pushed = False
         self.reader.write_configuration(self.data, q0, np.zeros(self.controller.nv))
@@ -191,7 +210,6 @@ class ControlLoop:
             if callable(reset):
                 reset()
         self._command = np.zeros(self.controller.nj)  # what a NaN first reading holds
-        self.controller.reset(q0)
         self.alarm = None
         self.fallback_engaged_time_s = None
         self._fallback_active = False
@@ -219,8 +237,12 @@ class ControlLoop:
     def safe_command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gravity compensation plus joint damping; on a state that gives no finite torques (a
         NaN reading), the last tick's command held (zero torques before any)."""
-        tau = self._safe.torques(q, v)
-        if np.isfinite(tau).all():
+        try:
+            tau = self._safe.torques(q, v)
+        except Exception as exc:  # a state of the wrong size: the held command, never a raise
+            self._report("safe command", exc)
+            tau = np.full(self.controller.nj, np.nan)
+        if tau.shape == (self.controller.nj,) and np.isfinite(tau).all():
             return tau
         return self._command.copy() if np.isfinite(self._command).all() else np.zeros(self.controller.nj)
 
@@ -238,15 +260,21 @@ class ControlLoop:
         data = self.data
         t0 = time.perf_counter()
         estimate: RobotState | None = None
-        if self.state_source is not None:
-            estimate = self.state_source.read(data)
-            self.last_state = estimate
-            q, v = estimate.q, estimate.v
-        else:
-            q = self.reader.configuration(data)
-            v = self.reader.velocity(data)
-            if self.sensors is not None:
-                q, v = self.sensors.measure(float(data.time), q, v)
+        try:
+            if self.state_source is not None:
+                estimate = self.state_source.read(data)
+                self.last_state = estimate
+                q, v = estimate.q, estimate.v
+            else:
+                q = self.reader.configuration(data)
+                v = self.reader.velocity(data)
+                if self.sensors is not None:
+                    q, v = self.sensors.measure(float(data.time), q, v)
+        except Exception as exc:  # a late packet, a driver error: no state this tick, never a raise
+            self.counters.state_errors += 1
+            self._report("state source" if self.state_source is not None else "sensors", exc)
+            self._held_tick(t0)
+            return
         source = "controller"
         if self._fallback_active:
             # The fallback commands: neither a QP nor a safe command is computed to be thrown away
@@ -334,10 +362,18 @@ class ControlLoop:
                 self.counters.fallback_errors += 1
                 self._report(f"fallback {self.fallback.name}", exc)
         self._command = command
+        self._log_tick(tick.time_s, t0, source)
+
+    def _held_tick(self, t0: float) -> None:
+        """A tick with no state: the last command held (the fallback's too), nothing solved or
+        asked of the plugins."""
+        self._log_tick(float(self.data.time), t0, "held")
+
+    def _log_tick(self, time_s: float, t0: float, source: str) -> None:
         self.counters.ticks += 1
         record = self.record
-        record.time_s.append(tick.time_s)
-        record.com_height_m.append(float(data.subtree_com[self.scene.base_body_id][2]))
+        record.time_s.append(time_s)
+        record.com_height_m.append(float(self.data.subtree_com[self.scene.base_body_id][2]))
         record.controller_tick_s.append(time.perf_counter() - t0)
         record.command_source.append(source)
 
@@ -351,7 +387,7 @@ class ControlLoop:
         self._check_reset()
         self._control_tick()
         model, data = self.scene.model, self.data
-        command = self._command if self.actuators is None else self.actuators.apply(self._command)
+        command = self._command if self.actuators is None else self._actuated(self._command)
         data.ctrl[self.scene.actuator_ids] = command
         if disturbance is None and not self._pushed and on_plant_step is None:
             mujoco.mj_step(model, data, nstep=self.steps_per_tick)
@@ -369,6 +405,21 @@ class ControlLoop:
             if on_plant_step is not None:
                 on_plant_step(self)
 
+    def _actuated(self, command: np.ndarray) -> np.ndarray:
+        """The actuator model's torques for ``command``; one that raises or gives no finite
+        torques is counted and the command goes out as it was (it raised out of run())."""
+        assert self.actuators is not None
+        try:
+            applied = self.actuators.apply(command)
+            torques = applied if isinstance(applied, np.ndarray) else _as_torques(applied)
+            if not _are_torques(torques, self.controller.nj):
+                raise ValueError(f"actuators.apply must give {self.controller.nj} finite torques")
+            return torques
+        except Exception as exc:
+            self.counters.actuator_errors += 1
+            self._report("actuators", exc)
+            return command
+
     def run(
         self,
         duration_s: float,
@@ -383,10 +434,14 @@ class ControlLoop:
         running on from the reset, which, with a push scheduled by time, never ended."""
         if not (is_number(duration_s) and math.isfinite(duration_s) and duration_s > 0):
             raise InvalidConfigError("duration_s must be a positive finite number [s]", "duration_s")
-        end = self.data.time + duration_s - 1e-9
+        # Counted in ticks, not against the plant's clock: its sum of 1 ms steps drifts past the
+        # 1e-9 s margin in a long run (29 of a 4 h soak's 60 s chunks ran a tick more). A duration
+        # between two ticks runs to the next.
+        tick_s = self.steps_per_tick * float(self.scene.model.opt.timestep)
+        count = math.ceil((duration_s - 1e-9) / tick_s)
         with _collector_paused(self.gc_period_ticks):
             ticks = 0
-            while self.data.time < end:
+            while ticks < count:
                 before_s = float(self.data.time)
                 self.step(disturbance, on_plant_step)
                 ticks += 1

@@ -5,7 +5,10 @@ runs :class:`~models.state_estimator.StateEstimator` on them and hands the estim
 controller and the plugins. It also measures the estimate against the simulator's truth, each
 tick (:class:`EstimationErrors`): the truth's CoM is computed on the same nominal Pinocchio model,
 so the CoM errors are the estimator's alone (a randomised plant's model error is not in them),
-and the errors are against the truth at the tick, a sensor latency included.
+and the errors are against the truth at the tick, a sensor latency included. That includes the
+IMU's own 1 ms: MuJoCo evaluates its sensors at the start of a step, so the orientation and gyro
+read with the tick's joints describe the pose one plant step before it (with ideal sensors,
+almost all of the orientation error, RMS 0.7 mrad under a 700 N push, is that step).
 """
 
 from __future__ import annotations

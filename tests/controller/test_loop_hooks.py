@@ -471,3 +471,76 @@ def test_a_plugin_whose_spec_is_no_robot_spec_is_taken() -> None:
             pass
 
     assert len(_loop(plugins=[FilePlugin()]).plugins) == 1
+
+
+class LatePacket:
+    """A sensor model whose read at 50 ms raises, or gives a configuration one short."""
+
+    def __init__(self, short: bool = False) -> None:
+        self.short = short
+
+    def measure(self, time_s: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if abs(time_s - 0.05) < 1e-9:
+            if self.short:
+                return q[:-1], v[:-1]
+            raise TimeoutError("IMU packet late")
+        return q, v
+
+
+class RejectingDriver:
+    def apply(self, tau: np.ndarray) -> np.ndarray:
+        raise OverflowError("driver rejected the frame")
+
+
+def test_a_hook_that_raises_is_counted_and_the_loop_runs_on() -> None:
+    """A sensor model that raised, or gave a short state (the controller's error was caught, then
+    the safe command raised), and an actuator model that raised all ended run() with the robot
+    given no command. Now the tick holds the last command, or sends the command as it was."""
+    late = _loop(sensors=LatePacket())
+    late.run(0.1)
+    assert late.counters.ticks == 50 and late.counters.state_errors == 1
+    assert late.record.command_source[25] == "held" and "IMU packet late" in late.counters.errors["sensors"]
+    short = _loop(sensors=LatePacket(short=True))
+    short.run(0.1)
+    assert short.counters.ticks == 50 and short.record.command_source[25] == "safe"
+    assert "controller" in short.counters.errors and "safe command" in short.counters.errors
+    driver = _loop(actuators=RejectingDriver())
+    driver.run(0.1)
+    assert driver.counters.actuator_errors == 50 and "driver rejected" in driver.counters.errors["actuators"]
+    assert driver.data.qpos[2] > 0.9 * standing_configuration(TALOS)[2]  # the commands went out as they were
+
+
+def test_a_state_source_built_for_another_robot_is_refused() -> None:
+    from controller.state_source import EstimatedState
+    from robots import G1
+
+    with pytest.raises(InvalidConfigError) as refused:
+        ControlLoop(
+            build_scene(TALOS), StandingQP(TALOS, gains_for("talos")), state_source=EstimatedState(build_scene(G1))
+        )
+    assert refused.value.field == "state_source"
+
+
+def test_a_refused_reset_leaves_the_loop_unrun_not_half_reset() -> None:
+    """A q0 past a joint's range was refused after the plant and the hooks were reset, and the
+    loop ran on with the last episode's alarm and fallback."""
+    loop = _loop()
+    loop.run(0.02)
+    bad = standing_configuration(TALOS).copy()
+    bad[7] = 10.0
+    with pytest.raises(InvalidConfigError):
+        loop.reset(bad)
+    assert loop.data.time > 0.0  # the plant untouched
+    with pytest.raises(InvalidConfigError, match="reset"):
+        loop.run(0.02)
+
+
+def test_a_run_far_into_the_clock_gives_the_ticks_asked() -> None:
+    """The end was tested against the plant's summed 1 ms steps, which drift past the 1e-9 s
+    margin far into a run: from 300000 s on, run(1.0) gave 501 ticks."""
+    loop = _loop()
+    loop.data.time = 300000.0
+    loop.run(1.0)
+    assert loop.counters.ticks == 500
+    loop.run(0.003)  # between two ticks: to the next
+    assert loop.counters.ticks == 502
