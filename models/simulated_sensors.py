@@ -104,6 +104,12 @@ class SimulatedSensors:
     """Reads noisy :class:`SensorReadings` from a scene's ``MjData``; call :meth:`reset` per run."""
 
     def __init__(self, scene: Scene, noise: SensorNoise = IDEAL_SENSORS, rng: np.random.Generator | None = None):
+        if not isinstance(noise, SensorNoise):
+            raise InvalidConfigError(f"noise must be a SensorNoise, got {type(noise).__name__}", "noise")
+        if rng is not None and not isinstance(rng, np.random.Generator):  # a seed given as the rng
+            raise InvalidConfigError(
+                f"rng must be a numpy Generator (np.random.default_rng(seed)), got {type(rng).__name__}", "rng"
+            )
         if rng is None and dataclasses.replace(noise, latency_s=0.0) != IDEAL_SENSORS:
             raise InvalidConfigError("noisy sensors need an rng (a seed)", "rng")
         self.scene = scene

@@ -39,6 +39,7 @@ from safety_monitor.data.episode import simulate_episode
 from safety_monitor.data.protocol import (
     DOMAINS,
     FAULT_TYPES,
+    HARDWARE_EDGE_S,
     EpisodeSpec,
     FaultProtocol,
     calibrated_protocol,
@@ -109,6 +110,13 @@ class GenerationRequest:
                     f"protocol_overrides cannot set {name}: give the request's {name} instead", "protocol_overrides"
                 )
         protocol = self.protocol()  # validates the overrides (negative forces, NaN times, ...)
+        if self.domain == "hardware-like" and protocol.abrupt_duration_s < 2 * HARDWARE_EDGE_S:
+            # Its rise and fall would not fit: refused in the draw, after out/ was made.
+            raise InvalidConfigError(
+                f"abrupt_duration_s must be at least {2 * HARDWARE_EDGE_S} s in the hardware-like domain (its pushes "
+                f"rise and fall over {HARDWARE_EDGE_S} s each), got {protocol.abrupt_duration_s}",
+                "abrupt_duration_s",
+            )
         scene = build_scene(load_spec(self.robot))
         for body in {protocol.body, *protocol.links} - {None}:
             body_id(scene, str(body))  # the runner's check, before any simulation

@@ -35,6 +35,8 @@ from safety_monitor.data.states import check_state
 
 FAULT_TYPES = ("abrupt", "incipient", "intermittent")
 DOMAINS = ("nominal", "hardware-like")
+# The rise and fall of a hardware-like abrupt push [s] (a pole, not a hammer).
+HARDWARE_EDGE_S = 0.025
 
 
 DIRECTIONS = ("sagittal", "omni")
@@ -296,7 +298,7 @@ def draw_episode(
         raise InvalidConfigError(f"unknown domain {domain!r}; use one of {', '.join(DOMAINS)}", "domain")
     rng = np.random.default_rng(seed)
     # A pole push rises and falls over 25 ms instead of a step.
-    edge_s = 0.025 if domain == "hardware-like" else 0.0
+    edge_s = HARDWARE_EDGE_S if domain == "hardware-like" else 0.0
     if protocol.directions == "sagittal":
         warmup_force = float(rng.uniform(*protocol.warmup_range_n))
         warmup = protocol_push(protocol, "abrupt", protocol.warmup_time_s, warmup_force, edge_s)

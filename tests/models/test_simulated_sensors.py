@@ -129,6 +129,11 @@ def test_noisy_sensors_need_a_seed_and_noise_must_be_sane() -> None:
     with pytest.raises(InvalidConfigError) as err:
         SensorNoise(latency_s=float("nan"))
     assert err.value.field == "latency_s"
+    # A seed where the generator belongs, a dict for the noise: an AttributeError or a TypeError.
+    for kwargs, field in (({"rng": 7}, "rng"), ({"noise": {"gyro_noise_radps": 0.1}}, "noise")):
+        with pytest.raises(InvalidConfigError) as err:
+            SimulatedSensors(build_scene(TALOS), **kwargs)  # type: ignore[arg-type]
+        assert err.value.field == field
 
 
 def _readings(nj: int, **changes: object) -> SensorReadings:

@@ -609,3 +609,12 @@ def test_the_fall_fractions_by_sector_are_in_azimuth_order_and_leave_intermitten
     assert _fall_fractions(episodes, lambda e: str(e["body"])) == {
         "torso_2_link": {"trajectories": 6, "fall_fraction": 2 / 6}
     }
+
+
+def test_a_hardware_like_push_too_short_for_its_edges_is_refused_before_anything_is_written(tmp_path: Path) -> None:
+    """A 40 ms abrupt push in the hardware-like domain (its pushes rise and fall over 25 ms each)
+    was taken, then refused in the draw naming edge_s, a field no one can set, after out/ was made."""
+    out = tmp_path / "set"
+    with pytest.raises(InvalidConfigError) as refused:
+        _request(out, domain="hardware-like", protocol_overrides={**FAST, "abrupt_duration_s": 0.04})
+    assert refused.value.field == "abrupt_duration_s" and not out.exists()
