@@ -237,11 +237,15 @@ class ControlLoop:
     def safe_command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gravity compensation plus joint damping; on a state that gives no finite torques (a
         NaN reading), the last tick's command held (zero torques before any)."""
-        try:
-            tau = self._safe.torques(q, v)
-        except Exception as exc:  # a state of the wrong size: the held command, never a raise
-            self._report("safe command", exc)
-            tau = np.full(self.controller.nj, np.nan)
+        tau = np.full(self.controller.nj, np.nan)
+        model = self._safe.model
+        if np.shape(q) == (model.nq,) and np.shape(v) == (model.nv,):
+            try:
+                tau = self._safe.torques(q, v)
+            except Exception as exc:  # never a raise: the held command
+                self._report("safe command", exc)
+        else:  # a state of the wrong size (a v of 7 broadcast one velocity over every joint)
+            self._report("safe command", ValueError(f"a state of q {np.shape(q)}, v {np.shape(v)}"))
         if tau.shape == (self.controller.nj,) and np.isfinite(tau).all():
             return tau
         return self._command.copy() if np.isfinite(self._command).all() else np.zeros(self.controller.nj)
@@ -272,7 +276,8 @@ class ControlLoop:
                     q, v = self.sensors.measure(float(data.time), q, v)
         except Exception as exc:  # a late packet, a driver error: no state this tick, never a raise
             self.counters.state_errors += 1
-            self._report("state source" if self.state_source is not None else "sensors", exc)
+            origin = "state source" if self.state_source is not None else "sensors" if self.sensors else "state read"
+            self._report(origin, exc)
             self._held_tick(t0)
             return
         source = "controller"
@@ -365,9 +370,10 @@ class ControlLoop:
         self._log_tick(tick.time_s, t0, source)
 
     def _held_tick(self, t0: float) -> None:
-        """A tick with no state: the last command held (the fallback's too), nothing solved or
-        asked of the plugins."""
-        self._log_tick(float(self.data.time), t0, "held")
+        """A tick with no state: the last command held (the fallback's too, a fallback tick still),
+        nothing solved or asked of the plugins."""
+        fallback = self.fallback.name if self._fallback_active and self.fallback is not None else None
+        self._log_tick(float(self.data.time), t0, "held" if fallback is None else f"fallback {fallback} (held)")
 
     def _log_tick(self, time_s: float, t0: float, source: str) -> None:
         self.counters.ticks += 1

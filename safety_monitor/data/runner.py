@@ -23,7 +23,7 @@ from controller.loop import ControlLoop
 from controller.plugins import ActuatorModel, Fallback, Plugin, SensorModel, StateSource
 from controller.sole_release import SoleRelease
 from controller.standing_qp import StandingQP
-from robots.errors import InvalidConfigError, SimulationDivergedError
+from robots.errors import InvalidConfigError, InvalidStateError, SimulationDivergedError
 from robots.pinocchio_model import standing_configuration
 from robots.scene import Scene, build_scene
 from robots.spec import RobotSpec
@@ -236,4 +236,17 @@ def run_pushes(
     extended = duration_s is None and not fall and going_down(loop)
     if extended and rules.undecided_s > 0:
         loop.run(rules.undecided_s, schedule, stop, on_plant_step)
+    counters = loop.counters
+    if counters.state_errors or counters.actuator_errors:
+        # The loop holds the command through a state that could not be read, or sends it past an
+        # actuator model that raised: a robot going limp on them would be a push's fall here (a
+        # data set's label, a scenario's outcome), so the run is refused with the first error.
+        first = {
+            k: v for k, v in counters.errors.items() if k in ("state source", "sensors", "state read", "actuators")
+        }
+        raise InvalidStateError(
+            f"the run's state or actuation failed on {counters.state_errors} and {counters.actuator_errors} ticks "
+            f"({first}): its outcome is not the push's",
+            "state_source" if counters.state_errors else "actuators",
+        )
     return PushRun(loop, schedule, names, bool(fall), fall[0] if fall else None, extended)

@@ -544,3 +544,50 @@ def test_a_run_far_into_the_clock_gives_the_ticks_asked() -> None:
     assert loop.counters.ticks == 500
     loop.run(0.003)  # between two ticks: to the next
     assert loop.counters.ticks == 502
+
+
+def test_the_runner_refuses_a_run_whose_state_could_not_be_read() -> None:
+    """The loop holds the command through a state source that raises; a run of the library's
+    runner that went limp on it read as the push's fall (fell True, solver_failures 0, a data
+    set's label). The runner refuses it, with the first error."""
+    from controller.state_source import EstimatedState
+    from robots.errors import InvalidStateError
+    from safety_monitor.data.runner import run_pushes
+    from safety_monitor.data.simulate import make_push
+
+    class Broken(EstimatedState):
+        def read(self, data):  # type: ignore[no-untyped-def]
+            raise KeyError("estimator bug")
+
+    scene = build_scene(TALOS)
+    with pytest.raises(InvalidStateError, match="estimator bug") as refused:
+        run_pushes(
+            TALOS, (make_push(TALOS, "abrupt", 10.0, 0.2),), duration_s=0.3, scene=scene, state_source=Broken(scene)
+        )
+    assert refused.value.field == "state_source"
+
+
+def test_a_held_tick_under_a_fallback_is_a_fallback_tick_and_a_short_velocity_no_torques() -> None:
+    from controller.fallbacks import CrouchFallback
+
+    class AlarmAt:
+        name = "alarm-at"
+
+        def on_tick(self, tick: Tick) -> None:
+            if abs(tick.time_s - 0.02) < 1e-9:
+                tick.raise_alarm(self.name, "test")
+
+    class LateAt:
+        def measure(self, time_s: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            if abs(time_s - 0.05) < 1e-9:
+                raise TimeoutError("IMU packet late")
+            return q, v
+
+    loop = _loop(plugins=(AlarmAt(),), fallback=CrouchFallback(TALOS), sensors=LateAt())
+    loop.run(0.1)
+    assert loop.record.command_source[25] == "fallback crouch (held)" and loop.counters.state_errors == 1
+    held = loop._command.copy()
+    q = standing_configuration(TALOS)
+    torques = loop.safe_command(q, np.ones(7))  # v[6:] of one velocity broadcast over 32 joints
+    np.testing.assert_array_equal(torques, held)
+    assert "safe command" in loop.counters.errors
