@@ -88,7 +88,17 @@ def recalibrate(
     before = training.get("calibration", [])
     training["calibration"] = [*(before if isinstance(before, list) else []), *entries]
     training["threshold_before_recalibration"] = model.threshold
-    return dataclasses.replace(model, threshold=threshold, training=training, metrics={}), entries
+    curve = model.false_alarm_curve
+    if curve is not None and threshold > model.threshold:
+        # A rate's threshold was capped at the old one (its validation value was higher): held at
+        # the old one, it alarmed on more safe runs than the rate allows (and on the very ones
+        # calibration found). Now capped at the new one; the value itself is not in the file.
+        raised = tuple(threshold if t >= model.threshold else t for t in curve.threshold)
+        curve = dataclasses.replace(curve, threshold=raised)
+    return (
+        dataclasses.replace(model, threshold=threshold, training=training, metrics={}, false_alarm_curve=curve),
+        entries,
+    )
 
 
 def add_false_alarm_curve(model: FallPredictor, training_set: Dataset) -> FallPredictor:

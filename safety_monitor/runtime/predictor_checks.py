@@ -66,9 +66,10 @@ def check_arrays(arrays: dict[str, np.ndarray], shapes: dict[str, tuple[int, ...
         raise _fail(where, f"{prefix}/{missing[0]}", "is missing")
     for name, shape in shapes.items():
         value, field = arrays[name], f"{prefix}/{name}"
-        if not isinstance(value, np.ndarray) or value.dtype.kind != "f":
+        if not isinstance(value, np.ndarray) or value.dtype.kind != "f" or value.dtype.itemsize < 4:
+            # float16 too: this library writes float32, and half precision was rounded silently.
             kind = value.dtype if isinstance(value, np.ndarray) else type(value).__name__
-            raise _fail(where, field, f"has dtype {kind}, expected floating point")
+            raise _fail(where, field, f"has dtype {kind}, expected floating point of 32 bits or more")
         if value.shape != shape:
             raise _fail(where, field, f"has shape {value.shape}, the architecture needs {shape}")
         if not np.isfinite(value).all():
@@ -88,6 +89,12 @@ def _check_scaler(scaler: MinMaxScaler, features: int, where: str, field: str) -
             raise _fail(where, f"{field}.{part}", "holds non-finite values")
     if (np.asarray(scaler.maximum) < np.asarray(scaler.minimum)).any():
         raise _fail(where, f"{field}.max", "is below its min")
+    with np.errstate(over="ignore"):
+        span = np.asarray(scaler.span)  # what the inputs are divided by, in float32
+    if not np.isfinite(span).all() or (span < np.finfo(np.float32).tiny).any():
+        # Finite bounds whose float32 span overflows (every input scaled to 0) or is subnormal
+        # (every probability NaN): probabilities silently wrong.
+        raise _fail(where, f"{field}.max", "gives a span past float32's range or under its smallest normal")
     if features > 1 and (np.asarray(scaler.maximum) == np.asarray(scaler.minimum)).all():
         # Every input constant over the training windows: no network learns from that; a damaged file.
         raise _fail(where, f"{field}.max", "equals its min for every feature")

@@ -286,7 +286,8 @@ def load_predictor_and_digest(directory: str | Path, robot: str | None = None) -
             f"{meta_path}: format {meta.get('format')!r}, expected {MODEL_FORMAT!r}: {_REGENERATE}", "format"
         )
     recorded = meta.get("meta_sha256")
-    if recorded is not None and recorded != meta_digest(meta):
+    # Present, it must match: a null turned the check off as a deleted field does, without a word.
+    if "meta_sha256" in meta and recorded != meta_digest(meta):
         raise PredictorFileError(
             f"{meta_path} does not match its meta_sha256: modified or corrupted after saving "
             "(to use an edited file anyway, delete its meta_sha256)",
@@ -309,6 +310,12 @@ def load_predictor_and_digest(directory: str | Path, robot: str | None = None) -
             f"model {directory} lists other {features.name} features than this library: {_REGENERATE}", "features"
         )
     expected = meta.get("weights_sha256")
+    if meta["format"] == MODEL_FORMAT and not (isinstance(expected, str) and len(expected) == 64):
+        # This library always writes it (editing model.json leaves it as it was): a null or a
+        # missing one loaded altered weights unchecked.
+        raise PredictorFileError(
+            f"{meta_path}: weights_sha256 must be the weights' sha256, got {expected!r:.70}", "weights_sha256"
+        )
     if expected is not None and hashlib.sha256(weights_bytes).hexdigest() != expected:
         raise PredictorFileError(
             f"{weights_path} does not match weights_sha256 in {meta_path}: modified or corrupted after saving",

@@ -552,6 +552,15 @@ def _calibrating_afterwards_is_calibrating_in_training(
     assert again.metrics == {} and again.training["threshold_before_recalibration"] == plain.threshold
     high = dataclasses.replace(plain, threshold=float(np.nextafter(1.0, 0.0)))
     assert recalibrate(high, [("cal", calibration)])[0].threshold == high.threshold  # raised, never lowered
+    # A curve's rate capped at the threshold is capped at the raised one (held at the old one, it
+    # alarmed on more safe runs than the rate allows); a rate under it keeps its threshold.
+    from safety_monitor.runtime.predictor import FalseAlarmCurve
+
+    low = dataclasses.replace(plain, threshold=1e-3, false_alarm_curve=FalseAlarmCurve((0.01, 0.02), (1e-3, 5e-4), 10))
+    raised, _ = recalibrate(low, [("cal", calibration)])
+    assert raised.threshold > 1e-3 and raised.false_alarm_curve is not None
+    assert raised.false_alarm_curve.threshold == (raised.threshold, 5e-4)
+    assert raised.threshold_at_fpr(0.01) == raised.threshold
     with pytest.raises(InvalidConfigError, match="training data set"):
         recalibrate(plain, [("train", dataset)])
     source = save_predictor(plain, tmp_path_factory.mktemp("plain") / "m")

@@ -47,8 +47,11 @@ def _edit_weights(directory: Path, change: Callable[[dict[str, np.ndarray]], Non
     change(arrays)
     np.savez(directory / "weights.npz", **arrays)
     # As whoever wrote the file would: the checksum made anew, so the content checks are reached.
-    digest = hashlib.sha256((directory / "weights.npz").read_bytes()).hexdigest()
-    _edit_json(directory, _set("weights_sha256", digest))
+    _edit_json(directory, _set("weights_sha256", _digest(directory)))
+
+
+def _digest(directory: Path) -> str:
+    return hashlib.sha256((directory / "weights.npz").read_bytes()).hexdigest()
 
 
 def _set(path: str, value: object) -> Callable[[dict[str, Any]], None]:
@@ -70,6 +73,18 @@ def _first(path: str, value: object) -> Callable[[dict[str, Any]], None]:
         for part in path.split("."):
             node = node[part]
         node[0] = value  # type: ignore[index]
+
+    return change
+
+
+def _both_first(scaler: str, low: float, high: float) -> Callable[[dict[str, Any]], None]:
+    """The scaler at ``scaler`` with its first feature's min and max set to ``low``, ``high``."""
+
+    def change(meta: dict[str, Any]) -> None:
+        node = meta
+        for part in scaler.split("."):
+            node = node[part]
+        node["min"][0], node["max"][0] = low, high
 
     return change
 
@@ -135,6 +150,15 @@ JSON_CASES = [
     (_set("threshold", 0.5), "threshold"),
     (_set("lead_time.interval_offsets", [0.0, 10**400, 0.0]), "interval_offsets"),
     (_first("classifier.scaler.min", 10**400), "classifier.scaler.min"),
+    # Bounds finite as float32 whose span is not: -3e38 to 3e38 overflows (every input scaled to
+    # 0), 0 to 1e-44 is subnormal (every probability NaN); both loaded.
+    (_both_first("classifier.scaler", -3e38, 3e38), "classifier.scaler.max"),
+    (_both_first("lead_time.scaler", 0.0, 1e-44), "lead_time.scaler.max"),
+    # The checksums switched off: a null meta_sha256 as if deleted, weights_sha256 null or absent
+    # in the format this library writes (altered weights loaded unchecked).
+    (_set("meta_sha256", None), "meta_sha256"),
+    (_set("weights_sha256", None), "weights_sha256"),
+    (_drop("weights_sha256"), "weights_sha256"),
 ]
 
 
@@ -187,6 +211,7 @@ WEIGHT_CASES = [
     (_past_float32("classifier/fc2.bias"), "classifier/fc2.bias"),
     (_past_float32("regressor/fc2.bias"), "regressor/fc2.bias"),
     (_as("classifier/fc1.bias", "bool"), "classifier/fc1.bias"),
+    (_as("classifier/fc2.bias", "float16"), "classifier/fc2.bias"),  # half precision, rounded silently
     (lambda a: a.pop("lead_time_classifier/fc2.weight"), "lead_time_classifier/fc2.weight"),
     (lambda a: a.update({"classifier/extra": np.zeros(3, np.float32)}), "classifier/extra"),
     (lambda a: a.update({"backdoor": np.zeros(3, np.float32)}), "backdoor"),
@@ -218,13 +243,14 @@ def test_a_weights_file_changed_after_saving_is_refused_by_its_checksum(tmp_path
 
 def test_a_truncated_or_foreign_weights_file_is_refused(tmp_path: Path) -> None:
     directory = _copy(tmp_path)
-    _edit_json(directory, _drop("weights_sha256"))  # the parser's own refusal, behind the checksum
     payload = (directory / "weights.npz").read_bytes()
     (directory / "weights.npz").write_bytes(payload[: len(payload) // 2])
+    _edit_json(directory, _set("weights_sha256", _digest(directory)))  # the parser's own refusal, behind the checksum
     with pytest.raises(PredictorFileError, match="not a readable") as refused:
         load_predictor(directory)
     assert refused.value.field == "weights"
     (directory / "weights.npz").write_text("not a zip")
+    _edit_json(directory, _set("weights_sha256", _digest(directory)))
     with pytest.raises(PredictorFileError, match="not a readable") as refused:
         load_predictor(directory)
     assert refused.value.field == "weights"
