@@ -61,6 +61,17 @@ class LoopCounters:
     errors: dict[str, str] = field(default_factory=dict)
 
 
+# The sources, in counters.errors, of the ticks counted in state_errors (a state source, a sensor
+# model, the loop's own read) and actuator_errors.
+STATE_SOURCE_ERROR, SENSORS_ERROR, STATE_READ_ERROR, ACTUATORS_ERROR = (
+    "state source",
+    "sensors",
+    "state read",
+    "actuators",
+)
+HOOK_ERRORS = (STATE_SOURCE_ERROR, SENSORS_ERROR, STATE_READ_ERROR, ACTUATORS_ERROR)
+
+
 @dataclass
 class LoopRecord:
     """Per-controller-tick log of a run: about 100 bytes a tick, so a loop that runs for hours
@@ -276,7 +287,10 @@ class ControlLoop:
                     q, v = self.sensors.measure(float(data.time), q, v)
         except Exception as exc:  # a late packet, a driver error: no state this tick, never a raise
             self.counters.state_errors += 1
-            origin = "state source" if self.state_source is not None else "sensors" if self.sensors else "state read"
+            if self.state_source is not None:
+                origin = STATE_SOURCE_ERROR
+            else:
+                origin = SENSORS_ERROR if self.sensors is not None else STATE_READ_ERROR
             self._report(origin, exc)
             self._held_tick(t0)
             return
@@ -423,7 +437,7 @@ class ControlLoop:
             return torques
         except Exception as exc:
             self.counters.actuator_errors += 1
-            self._report("actuators", exc)
+            self._report(ACTUATORS_ERROR, exc)
             return command
 
     def run(

@@ -39,10 +39,9 @@ def _check_names(spec: RobotSpec, model: pin.Model) -> None:
     for link, field in links:
         if not model.existBodyName(link):
             raise InvalidConfigError(f"{field}: the URDF has no link {link!r}", field)
-    for leg in spec.legs:
-        for joint in (leg.hip_pitch, leg.knee_pitch, leg.ankle_pitch, leg.hip_roll, leg.ankle_roll):
-            if not model.existJointName(joint) or model.joints[model.getJointId(joint)].nv != 1:
-                raise InvalidConfigError(f"legs: the URDF has no one-dof joint {joint!r}", "legs")
+    for joint in (*spec.sagittal_joints, *spec.frontal_joints):
+        if not model.existJointName(joint) or model.joints[model.getJointId(joint)].nv != 1:
+            raise InvalidConfigError(f"legs: the URDF has no one-dof joint {joint!r}", "legs")
     left, right = (model.frames[model.getFrameId(sole.frame)].parentJoint for sole in spec.soles)
     if left == right:  # both soles on one foot: a support polygon of one sole, read as two
         raise InvalidConfigError(

@@ -313,7 +313,7 @@ def _compile(spec: RobotSpec, visual: bool) -> Scene:
         link
         for link in {col.link for col in collisions}
         if pin_model.existBodyName(link) and pin_model.frames[pin_model.getBodyId(link)].parentJoint in sole_joints
-    } | {s.parent_link for s in spec.soles}
+    }
     for index, col in enumerate(collisions):
         if col.link in foot_links or col.link not in bodies:
             continue

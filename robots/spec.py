@@ -13,6 +13,18 @@ from robots.errors import InvalidConfigError
 from robots.numbers import is_number
 
 
+def _check_names(
+    owner: object, names: tuple[str, ...], what: str = "", field: str | None = None, optional: bool = False
+) -> None:
+    """Each of ``owner``'s fields ``names`` a non-empty string (or None where ``optional``),
+    refused by ``field`` (default: its own name)."""
+    for name in names:
+        value = getattr(owner, name)
+        if not ((optional and value is None) or (isinstance(value, str) and value)):
+            kind = "a non-empty string or None" if optional else "a non-empty string"
+            raise InvalidConfigError(f"{what}{name} must be {kind}, got {value!r}", field or name)
+
+
 @dataclass(frozen=True)
 class SoleSpec:
     """A flat rectangular sole.
@@ -33,10 +45,7 @@ class SoleSpec:
     def __post_init__(self) -> None:
         if self.side not in ("left", "right"):
             raise InvalidConfigError(f"sole side must be 'left' or 'right', got {self.side!r}", "side")
-        for name in ("frame", "parent_link"):
-            value = getattr(self, name)
-            if not (isinstance(value, str) and value):
-                raise InvalidConfigError(f"sole {name} must be a non-empty string, got {value!r}", name)
+        _check_names(self, ("frame", "parent_link"), "sole ")
         for name in ("length_m", "width_m"):  # inf built a scene with an infinite sole box
             value = getattr(self, name)
             if not (is_number(value) and math.isfinite(value) and value > 0):
@@ -69,10 +78,7 @@ class LegJoints:
     ankle_roll: str
 
     def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            value = getattr(self, name)
-            if not (isinstance(value, str) and value):
-                raise InvalidConfigError(f"leg joint {name} must be a joint's name, got {value!r}", "legs")
+        _check_names(self, tuple(self.__dataclass_fields__), "leg joint ", field="legs")
 
 
 @dataclass(frozen=True)
@@ -134,14 +140,8 @@ class RobotSpec:
     imu_frame: str | None = None
 
     def __post_init__(self) -> None:
-        for name in ("name", "urdf", "torso_link"):
-            value = getattr(self, name)
-            if not (isinstance(value, str) and value):
-                raise InvalidConfigError(f"{name} must be a non-empty string, got {value!r}", name)
-        for name in ("srdf", "srdf_posture", "imu_frame"):
-            value = getattr(self, name)
-            if not (value is None or (isinstance(value, str) and value)):
-                raise InvalidConfigError(f"{name} must be a non-empty string or None, got {value!r}", name)
+        _check_names(self, ("name", "urdf", "torso_link"))
+        _check_names(self, ("srdf", "srdf_posture", "imu_frame"), optional=True)
         # Sequences kept as tuples: the spec is hashable (Pinocchio models are cached on it) and
         # immutable once checked.
         for name, kind in (("soles", SoleSpec), ("legs", LegJoints), ("push_links", str)):

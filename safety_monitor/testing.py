@@ -118,8 +118,7 @@ def assert_fired_before_fall(report: TriggerReport, margin_s: float = 0.2) -> No
     ``margin_s`` [s] before that fall."""
     if not (is_number(margin_s) and math.isfinite(margin_s) and margin_s >= 0):
         raise InvalidConfigError(f"margin_s must be a finite number of seconds >= 0, got {margin_s!r}", "margin_s")
-    s = report.scenario
-    what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
+    what = _pushed(report)
     _assert_decided(report, what, with_fallback=False)
     _assert_plugins_ran(report, what)
     if report.fall_time_s is None:
@@ -132,6 +131,12 @@ def assert_fired_before_fall(report: TriggerReport, margin_s: float = 0.2) -> No
             f"the fallback fired {report.margin_s:.3f} s before the fall on the {what} "
             f"(at {report.fired_at_s:.3f} s, fall at {report.fall_time_s:.3f} s); wanted >= {margin_s:.3f} s"
         )
+
+
+def _pushed(report: TriggerReport) -> str:
+    """The report's push in words, for the asserts' messages."""
+    s = report.scenario
+    return f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
 
 
 def _assert_commanded(report: TriggerReport, what: str) -> None:
@@ -175,8 +180,7 @@ def _assert_decided(report: TriggerReport, what: str, with_fallback: bool = True
 def assert_recovered(report: TriggerReport) -> None:
     """The fallback must save the robot: the scenario falls without it, and with it the robot
     ends standing with no body but its soles on the floor (``ScenarioResult.recovered``)."""
-    s = report.scenario
-    what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
+    what = _pushed(report)
     _assert_decided(report, what)
     _assert_plugins_ran(report, what)
     if report.fall_time_s is None:
@@ -198,8 +202,7 @@ def assert_never_fired(report: TriggerReport) -> None:
     """The fallback must not take over (a safe push, or a nominal stand). Both runs must have an
     outcome (one cut while the robot still moves could have fired later), no plugin may have
     raised, and the fallback's ``engage()`` must not have failed (an alarm it could not take)."""
-    s = report.scenario
-    what = f"{s.fault} push of {s.force_n:.0f} N on {s.robot}"
+    what = _pushed(report)
     _assert_decided(report, what)
     _assert_plugins_ran(report, what)
     r = report.with_fallback

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from controller.gains import gains_for
-from controller.loop import ControlLoop
+from controller.loop import HOOK_ERRORS, ControlLoop
 from controller.plugins import ActuatorModel, Fallback, Plugin, SensorModel, StateSource
 from controller.sole_release import SoleRelease
 from controller.standing_qp import StandingQP
@@ -241,9 +241,7 @@ def run_pushes(
         # The loop holds the command through a state that could not be read, or sends it past an
         # actuator model that raised: a robot going limp on them would be a push's fall here (a
         # data set's label, a scenario's outcome), so the run is refused with the first error.
-        first = {
-            k: v for k, v in counters.errors.items() if k in ("state source", "sensors", "state read", "actuators")
-        }
+        first = {k: v for k, v in counters.errors.items() if k in HOOK_ERRORS}
         raise InvalidStateError(
             f"the run's state or actuation failed on {counters.state_errors} and {counters.actuator_errors} ticks "
             f"({first}): its outcome is not the push's",
