@@ -108,12 +108,22 @@ def read_shard(
     if features is not None:
         missing = [c for c in features if c not in table.column_names]
         if missing:
-            raise DatasetError(f"shard {name} lacks columns {missing}", name)
+            raise DatasetError(f"shard {name} lacks columns {missing}", missing[0])
+        extra = [c for c in table.column_names if c not in features]
+        if extra:  # the schema is the library's: an undeclared column is no part of the set
+            raise DatasetError(f"shard {name} has columns info.json does not declare: {extra}", extra[0])
         for column, spec in features.items():
             col = table.column(column)
             size = int(spec["shape"][0])  # type: ignore[index]
-            if size > 1 and not (pa.types.is_fixed_size_list(col.type) and col.type.list_size == size):
-                raise DatasetError(f"shard {name}: column {column} is {col.type}, expected {size} float64", name)
+            listed = pa.types.is_fixed_size_list(col.type)
+            if (size > 1 and not (listed and col.type.list_size == size)) or (size == 1 and listed):
+                # A scalar stored as a list of k loaded as a (rows, k) column (an object-dtype
+                # feature matrix for a feature).
+                raise DatasetError(
+                    f"shard {name}: column {column} is {col.type}, expected "
+                    + (f"{size} {spec.get('dtype')}" if size > 1 else f"a scalar {spec.get('dtype')}"),
+                    column,
+                )
             value_type = col.type.value_type if pa.types.is_fixed_size_list(col.type) else col.type
             expected = _ARROW_TYPES.get(str(spec.get("dtype")))
             if expected is None or value_type != expected:
@@ -129,11 +139,11 @@ def read_shard(
             array = values.to_numpy(zero_copy_only=False)
             if array.size and not float(np.abs(array).max()) <= MAX_MAGNITUDE:  # false for NaN too
                 if not np.isfinite(array).all():
-                    raise DatasetError(f"shard {name}: column {column} has non-finite values", name)
+                    raise DatasetError(f"shard {name}: column {column} has non-finite values", column)
                 raise DatasetError(
                     f"shard {name}: column {column} holds {float(np.abs(array).max()):.3g}, past any physical "
                     f"value ({MAX_MAGNITUDE:g})",
-                    name,
+                    column,
                 )
     for column in ("episode_index", "time_s"):
         if column not in table.column_names:
@@ -151,6 +161,17 @@ def read_shard(
     if len(numbers) != runs:
         # An episode's rows in two runs: each run checked apart, the two read as one.
         raise DatasetError(f"shard {name}: an episode's rows are not together", name)
+    if "frame_index" in table.column_names:  # 0..n-1 within each episode, as written
+        frames = table.column("frame_index").to_numpy()
+        starts = np.concatenate([[0], np.nonzero(~same)[0] + 1])
+        expected = np.arange(len(frames)) - np.repeat(starts, np.diff(np.append(starts, len(frames))))
+        if len(frames) and not np.array_equal(frames, expected):
+            row = int(np.argmax(frames != expected))
+            raise DatasetError(
+                f"shard {name}: frame_index {int(frames[row])} at row {row}, expected {int(expected[row])} "
+                "(0, 1, ... within each episode)",
+                "frame_index",
+            )
     counted = {int(e): int(n) for e, n in zip(numbers, rows, strict=True)}
     if set(counted) != {int(e["episode_index"]) for e in episodes}:  # type: ignore[call-overload]
         raise DatasetError(f"shard {name}: rows and episode metadata disagree", name)

@@ -22,6 +22,7 @@ from robots.errors import SafetyMonitorError
 from robots.numbers import is_number
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
+from safety_monitor.data.protocol import FAULT_TYPES, episode_seeds
 
 # Any recorded scalar past this is no physical quantity of a standing robot (m, rad, N, N m, s);
 # read_shard checks it with the finite values, in the same pass.
@@ -64,8 +65,11 @@ def check_shard_list(shards: object, where: str) -> list[str]:
     return list(shards)
 
 
-def check_dataset(info: dict[str, object], episodes: list[dict[str, object]], table: pa.Table, where: str) -> None:
-    """Raise :class:`DatasetCheckError` on the first thing no model may be trained on."""
+def check_dataset(
+    info: dict[str, object], episodes: list[dict[str, object]], table: pa.Table, where: str, whole: bool = True
+) -> None:
+    """Raise :class:`DatasetCheckError` on the first thing no model may be trained on; ``whole``:
+    ``episodes`` are the set's, all of them (not one shard's), checked against its seed and counts."""
     robot = info.get("robot")
     if not isinstance(robot, str):
         raise DatasetCheckError(f"{where}: info.json has no robot", "robot")
@@ -77,6 +81,8 @@ def check_dataset(info: dict[str, object], episodes: list[dict[str, object]], ta
     rate = protocol.get("sample_rate_hz") if isinstance(protocol, dict) else None
     if rate is not None and rate != fps:  # a model trained on it samples at fps
         raise DatasetCheckError(f"{where}: fps {fps!r} is not the protocol's sample_rate_hz {rate!r}", "fps")
+    if whole:
+        _check_identity(info, episodes, where)
     _check_states(spec, table, where)
     for e in episodes:  # a set is of one domain and one state (the loader and the labels assume it)
         for key, default in (("domain", None), ("state", "true")):
@@ -86,6 +92,47 @@ def check_dataset(info: dict[str, object], episodes: list[dict[str, object]], ta
                     key,
                 )
     _check_episodes(spec.fall_height_m, float(fps), episodes, table, where)
+
+
+def _check_identity(info: dict[str, object], episodes: list[dict[str, object]], where: str) -> None:
+    """One robot and one direction protocol throughout, and the episodes the set's seed and
+    counts draw, in their order: an episode copied from another set (another seed's shard kept by
+    a resume) or an info.json edited no longer reproduces what it holds."""
+    protocol = info.get("protocol")
+    for key in ("robot", "directions"):
+        stated = protocol.get(key) if isinstance(protocol, dict) else None
+        if stated != info.get(key):
+            raise DatasetCheckError(f"{where}: protocol.{key} {stated!r} is not info.json's {info.get(key)!r}", key)
+        for e in episodes:
+            if e.get(key) != info.get(key):
+                raise DatasetCheckError(
+                    f"{where}: episode {e.get('episode_index')} has {key} {e.get(key)!r}, info.json {info.get(key)!r}",
+                    key,
+                )
+    seed, counts = info.get("seed"), info.get("counts")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise DatasetCheckError(f"{where}: seed must be a non-negative integer, got {seed!r}", "seed")
+    if not isinstance(counts, dict):
+        raise DatasetCheckError(f"{where}: counts must map fault types to numbers, got {counts!r:.60}", "counts")
+    kinds = [k for k in FAULT_TYPES for _ in range(int(counts.get(k) or 0))]
+    seeds = episode_seeds(seed, len(episodes))
+    for i, e in enumerate(episodes):
+        number = e.get("episode_index")
+        if number != i:
+            raise DatasetCheckError(
+                f"{where}: episode {number!r} stands at place {i}: the episodes are numbered 0, 1, ... in order",
+                "episode_index",
+            )
+        if i < len(kinds) and e.get("fault_type") != kinds[i]:
+            raise DatasetCheckError(
+                f"{where}: episode {i} has fault_type {e.get('fault_type')!r}, the counts {counts} put {kinds[i]!r} there",
+                "fault_type",
+            )
+        if e.get("seed") != seeds[i]:
+            raise DatasetCheckError(
+                f"{where}: episode {i} has seed {e.get('seed')!r}, the set's seed {seed} draws {seeds[i]} for it",
+                "seed",
+            )
 
 
 def _check_states(spec: RobotSpec, table: pa.Table, where: str) -> None:
@@ -167,9 +214,6 @@ def _check_episodes(
                     f"{fall_height_m} m at {float(times[high[0]]):.3f} s",
                     "fall_time_s",
                 )
-
-
-FAULT_TYPES = ("abrupt", "incipient", "intermittent")
 
 
 def _check_episode_fields(

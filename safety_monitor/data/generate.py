@@ -34,7 +34,7 @@ from safety_monitor.data.dataset import (
     shard_name,
     write_shard,
 )
-from safety_monitor.data.dataset_checks import PERIOD_TOLERANCE
+from safety_monitor.data.dataset_checks import PERIOD_TOLERANCE, DatasetCheckError, check_dataset
 from safety_monitor.data.episode import simulate_episode
 from safety_monitor.data.protocol import (
     DOMAINS,
@@ -44,6 +44,7 @@ from safety_monitor.data.protocol import (
     FaultProtocol,
     calibrated_protocol,
     draw_episode,
+    episode_seeds,
     sector_name,
 )
 from safety_monitor.data.provenance import dependency_versions, simulation_sha256
@@ -129,7 +130,7 @@ class GenerationRequest:
 
     def episodes(self) -> list[EpisodeSpec]:
         total = sum(self.counts.values())
-        seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(self.seed).spawn(total)]
+        seeds = episode_seeds(self.seed, total)
         protocol = self.protocol()
         kinds = [k for k in FAULT_TYPES for _ in range(self.counts.get(k, 0))]
         state = str(self.state)
@@ -199,6 +200,31 @@ class ShardDone:
     episodes: list[dict[str, object]]
 
 
+def _check_kept_shard(name: str, episodes: list[dict[str, object]], chunk: tuple[EpisodeSpec, ...]) -> None:
+    """A shard a resume keeps must hold the episodes its place in the request draws (one copied
+    from another seed's set, or over another shard, was kept and the set mixed)."""
+    found = [
+        (e.get("episode_index"), e.get("seed"), e.get("fault_type"), e.get("domain"), e.get("state")) for e in episodes
+    ]
+    drawn = [(e.index, e.seed, e.fault_type, e.domain, e.state) for e in chunk]
+    if found != drawn:
+        raise DatasetError(f"{name} does not hold the episodes this request draws for it", name)
+
+
+def _shard_info(request: GenerationRequest, protocol: FaultProtocol) -> dict[str, object]:
+    """What :func:`check_dataset` reads of info.json, for one shard of ``request``."""
+    return {
+        "robot": request.robot,
+        "fps": protocol.sample_rate_hz,
+        "protocol": protocol.to_json(),
+        "domain": request.domain,
+        "state": request.state,
+        "directions": request.directions,
+        "seed": request.seed,
+        "counts": request.counts,
+    }
+
+
 def run_shard(job: ShardJob) -> ShardDone:
     """Simulate one shard's episodes and write the shard (the unit of work of every executor)."""
     start = time.perf_counter()
@@ -218,6 +244,10 @@ def _local(jobs: list[ShardJob], workers: int) -> Generator[ShardDone]:
             yield future.result()
 
 
+# How long a stopped Ray run waits for its cancelled tasks to end [s].
+RAY_CANCEL_WAIT_S = 30.0
+
+
 def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Generator[ShardDone]:
     try:
         import ray
@@ -229,6 +259,7 @@ def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Generator[S
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    pending: list[object] = []
     try:
         remote = ray.remote(num_cpus=1, runtime_env={"env_vars": SINGLE_THREAD_ENV})(run_shard)
         pending = [remote.remote(job) for job in jobs]
@@ -236,6 +267,12 @@ def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Generator[S
             done, pending = ray.wait(pending, num_returns=1)
             yield ray.get(done[0])
     finally:
+        # Stopped on an error or Ctrl-C in a Ray that the caller started too: its tasks wrote shards
+        # into the folder after generate had raised and released the lock.
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        if pending:
+            ray.wait(pending, num_returns=len(pending), timeout=RAY_CANCEL_WAIT_S)
         if started:
             ray.shutdown()
 
@@ -306,7 +343,13 @@ def generate(
                 try:
                     if recorded is not None and file_sha256(path) != recorded:
                         raise DatasetError(f"{path.name} does not match its recorded digest", path.name)
-                    _, shard_episodes = read_shard(path, features)
+                    table, shard_episodes = read_shard(path, features)
+                    _check_kept_shard(path.name, shard_episodes, chunk)
+                    if recorded is None:  # no digest vouches for it: the loader's checks now, not after the run
+                        try:
+                            check_dataset(_shard_info(request, protocol), shard_episodes, table, path.name, whole=False)
+                        except DatasetCheckError as exc:
+                            raise DatasetError(str(exc), exc.field) from exc
                     done_meta[index] = shard_episodes
                     digests[path.name] = recorded or file_sha256(path)
                     skipped += 1

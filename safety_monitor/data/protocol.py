@@ -287,6 +287,12 @@ def _draw_push(
     return protocol_push(protocol, kind, start_s, force, edge_s, azimuth, link)
 
 
+def episode_seeds(seed: int, total: int) -> list[int]:
+    """The seeds of a data set's ``total`` episodes, drawn from its ``seed`` (the loader checks
+    each episode's against them)."""
+    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(total)]
+
+
 def draw_episode(
     protocol: FaultProtocol, fault_type: str, index: int, seed: int, domain: str, state: str = "true"
 ) -> EpisodeSpec:

@@ -89,7 +89,7 @@ def test_the_clean_set_loads_and_has_both_labels(clean: Path) -> None:
 def test_an_absurd_finite_value_is_refused(clean: Path, tmp_path: Path) -> None:
     root = _copy(clean, tmp_path)
     _rewrite_shard(root, _set_vector("v", 5, 10, 1e300))
-    _refused(root, "shard-00000.parquet", "past any physical value")
+    _refused(root, "v", "shard-00000.parquet: column v holds 1e+300, past any physical value")
 
 
 def test_a_joint_far_past_its_limit_is_refused(clean: Path, tmp_path: Path) -> None:
@@ -253,11 +253,13 @@ def _parts(clean: Path) -> tuple[dict[str, object], list[dict[str, object]], pa.
     return copy.deepcopy(dataset.info), copy.deepcopy(dataset.episodes), dataset.table
 
 
-def _check_refuses(info: dict[str, object], episodes: list[dict[str, object]], table: pa.Table, field: str) -> str:
+def _check_refuses(
+    info: dict[str, object], episodes: list[dict[str, object]], table: pa.Table, field: str, whole: bool = True
+) -> str:
     from safety_monitor.data.dataset_checks import DatasetCheckError, check_dataset
 
     with pytest.raises(DatasetCheckError) as refused:
-        check_dataset(info, episodes, table, "set")
+        check_dataset(info, episodes, table, "set", whole)
     assert refused.value.field == field, str(refused.value)
     return str(refused.value)
 
@@ -287,7 +289,7 @@ def test_a_fall_time_after_the_recorded_fall_or_not_a_number_is_refused(clean: P
 def test_an_episode_without_rows_is_refused_by_name(clean: Path) -> None:
     info, episodes, table = _parts(clean)
     episodes.append({**episodes[0], "episode_index": 99})
-    assert "episode 99 has no rows" in _check_refuses(info, episodes, table, "episode_index")
+    assert "episode 99 has no rows" in _check_refuses(info, episodes, table, "episode_index", whole=False)
 
 
 @pytest.mark.parametrize("fps", [0, True, -40.0, 2000.0, "40", 20.0, 80.0])
@@ -559,3 +561,109 @@ def test_a_fall_time_after_the_recording_is_refused_when_the_com_stays_in_the_fa
     check_dataset(info, episodes, table, "set")  # the true label still agrees
     fallen["fall_time_s"] = float(table.column("time_s").to_numpy()[rows][-1]) + 5.0
     assert "fell at" in _check_refuses(info, episodes, table, "fall_time_s")
+
+
+def _add_column(name: str, array: Callable[[pa.Table], pa.Array]) -> Callable[[pa.Table], pa.Table]:
+    return lambda table: table.append_column(name, array(table))
+
+
+def _as_list(name: str, size: int) -> Callable[[pa.Table], pa.Table]:
+    def change(table: pa.Table) -> pa.Table:
+        values = np.repeat(table.column(name).to_numpy()[:, None], size, axis=1)
+        array = pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), size)
+        return table.set_column(table.column_names.index(name), name, array)
+
+    return change
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "text"),
+    [
+        (_add_column("bogus", lambda t: pa.array(np.zeros(len(t)))), "bogus", "does not declare: ['bogus']"),
+        (_as_list("com_height_m", 3), "com_height_m", "expected a scalar float64"),  # loaded as (rows, 3)
+        (_as_list("com_x_m", 1), "com_x_m", "expected a scalar float64"),  # an object-dtype feature matrix
+        (
+            lambda t: t.set_column(1, "frame_index", pa.array(np.zeros(len(t), dtype=np.int64))),
+            "frame_index",
+            "frame_index 0 at row 1, expected 1",
+        ),
+    ],
+)
+def test_columns_off_the_schema_are_refused(
+    clean: Path, tmp_path: Path, change: Callable[[pa.Table], pa.Table], field: str, text: str
+) -> None:
+    root = _copy(clean, tmp_path)
+    _rewrite_shard(root, change)
+    _refused(root, field, text)
+
+
+def _edit_episodes(root: Path, edit: Callable[[dict[str, object]], None]) -> None:
+    """Every record of the episodes edited alike (the shards' and episodes.jsonl), checksums anew."""
+    for shard in (0, 1):
+
+        def each(episodes: list[dict[str, object]]) -> list[dict[str, object]]:
+            for e in episodes:
+                edit(e)
+            return episodes
+
+        _rewrite_shard(root, lambda t: t, each, shard)
+    path = root / "meta" / "episodes.jsonl"
+    rows = [json.loads(line) for line in path.read_text().splitlines()]
+    for e in rows:
+        edit(e)
+    path.write_text("".join(json.dumps(e) + "\n" for e in rows))
+
+
+def _edit_info(root: Path, edit: Callable[[dict[str, object]], None]) -> None:
+    path = root / "meta" / "info.json"
+    info = json.loads(path.read_text())
+    edit(info)
+    path.write_text(json.dumps(info))
+
+
+@pytest.mark.parametrize(
+    ("episodes", "info", "field", "text"),
+    [
+        (lambda e: e.update(robot="g1"), None, "robot", "has robot 'g1', info.json 'talos'"),
+        (lambda e: e.update(directions="sagittal"), None, "directions", "has directions 'sagittal'"),
+        (lambda e: e.update(seed=int(e["seed"]) + 1), None, "seed", "the set's seed 3 draws"),  # type: ignore[call-overload]
+        (None, lambda i: i.update(seed=4), "seed", "the set's seed 4 draws"),  # no longer reproduces them
+        (None, lambda i: i["protocol"].update(robot="g1"), "robot", "protocol.robot 'g1'"),
+        (None, lambda i: i.update(directions="sagittal"), "directions", "protocol.directions 'omni'"),
+    ],
+)
+def test_episodes_and_info_that_contradict_each_other_are_refused(
+    clean: Path,
+    tmp_path: Path,
+    episodes: Callable[[dict[str, object]], None] | None,
+    info: Callable[[dict[str, object]], None] | None,
+    field: str,
+    text: str,
+) -> None:
+    root = _copy(clean, tmp_path)
+    if episodes is not None:
+        _edit_episodes(root, episodes)
+    if info is not None:
+        _edit_info(root, info)
+    _refused(root, field, text)
+
+
+def test_episodes_numbered_other_than_in_order_are_refused(clean: Path, tmp_path: Path) -> None:
+    root = _copy(clean, tmp_path)
+
+    def renumber(table: pa.Table) -> pa.Table:
+        index = table.column("episode_index").to_numpy().copy()
+        index[index == 3] = 7
+        return table.set_column(0, "episode_index", pa.array(index))
+
+    def seven(e: dict[str, object]) -> None:
+        if e["episode_index"] == 3:
+            e["episode_index"] = 7
+
+    _rewrite_shard(root, renumber, lambda episodes: [seven(e) or e for e in episodes], 1)  # type: ignore[func-returns-value]
+    path = root / "meta" / "episodes.jsonl"
+    rows = [json.loads(line) for line in path.read_text().splitlines()]
+    for e in rows:
+        seven(e)
+    path.write_text("".join(json.dumps(e) + "\n" for e in rows))
+    _refused(root, "episode_index", "episode 7 stands at place 3")

@@ -237,9 +237,8 @@ def test_a_second_generate_into_a_folder_being_written_is_refused(reference: Pat
     assert summary.shards_skipped == 2 and summary.shards_simulated == 0
 
 
-def test_an_error_in_the_main_process_stops_the_workers(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The second shard's digest cannot be recorded (a full disk): generate raises, and the
-    worker no longer simulates every remaining shard for nobody (all six were written)."""
+def _digest_fails_at(call: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """generate's ``call``-th shard digest raises as on a full disk."""
     from safety_monitor.data import generate as generation
 
     recorded: list[Path] = []
@@ -247,11 +246,17 @@ def test_an_error_in_the_main_process_stops_the_workers(tmp_path: Path, monkeypa
 
     def failing(path: Path) -> str:
         recorded.append(path)
-        if len(recorded) == 2:
+        if len(recorded) == call:
             raise OSError(28, "No space left on device")
         return real(path)
 
     monkeypatch.setattr(generation, "file_sha256", failing)
+
+
+def test_an_error_in_the_main_process_stops_the_workers(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The second shard's digest cannot be recorded (a full disk): generate raises, and the
+    worker no longer simulates every remaining shard for nobody (all six were written)."""
+    _digest_fails_at(2, monkeypatch)
     out = tmp_path / "failing"
     with pytest.raises(OSError, match="No space left"):
         generate(_request(out, counts={"abrupt": 6}, shard_size=1), workers=1, progress=False)
@@ -618,3 +623,42 @@ def test_a_hardware_like_push_too_short_for_its_edges_is_refused_before_anything
     with pytest.raises(InvalidConfigError) as refused:
         _request(out, domain="hardware-like", protocol_overrides={**FAST, "abrupt_duration_s": 0.04})
     assert refused.value.field == "abrupt_duration_s" and not out.exists()
+
+
+def test_a_resume_keeps_no_shard_of_another_seed_or_place(reference: Path, tmp_path: Path) -> None:
+    """With no digest recorded (shards.json gone), a shard from another seed's set, or one copied
+    over its neighbour, was kept as it was: the set mixed seeds, or would not load."""
+    other = tmp_path / "other"
+    generate(_request(other, seed=12), workers=1, progress=False)
+    for name, source in (
+        ("shard-00001.parquet", other / "data" / "shard-00001.parquet"),
+        ("shard-00001.parquet", reference / "data" / "shard-00000.parquet"),
+    ):
+        out = tmp_path / f"mixed-{source.parent.parent.name}"
+        shutil.copytree(reference, out)
+        (out / "meta" / "info.json").unlink()
+        for progress in (out / "meta").glob("shards.json"):
+            progress.unlink()
+        shutil.copyfile(source, out / "data" / name)
+        summary = generate(_request(out), workers=1, progress=False)
+        assert (summary.shards_replaced, summary.shards_skipped) == (1, 1)
+        _assert_same(reference, out)
+
+
+def test_a_ray_run_that_fails_cancels_its_tasks_in_a_ray_started_by_the_caller(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Only a Ray that generate started was shut down: in the caller's, the queued tasks went on
+    writing shards after generate had raised and released the folder's lock."""
+    ray = pytest.importorskip("ray")
+    _digest_fails_at(1, monkeypatch)
+    out = tmp_path / "ray-failing"
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        with pytest.raises(OSError, match="No space left"):
+            generate(_request(out, counts={"abrupt": 4}, shard_size=1), workers=1, executor="ray", progress=False)
+        written = sorted(p.name for p in (out / "data").glob("shard-*.parquet"))
+        time.sleep(3.0)  # a task left running writes the next shard meanwhile
+        assert sorted(p.name for p in (out / "data").glob("shard-*.parquet")) == written
+    finally:
+        ray.shutdown()
