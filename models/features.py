@@ -103,7 +103,7 @@ FEATURE_SETS: dict[str, FeatureSet] = {
 
 def feature_set(name: str) -> FeatureSet:
     """The feature set called ``name``; a clear error naming the field otherwise."""
-    if name not in FEATURE_SETS:
+    if not isinstance(name, str) or name not in FEATURE_SETS:  # a list raised a bare TypeError
         raise InvalidConfigError(f"unknown feature set {name!r}; use one of {', '.join(FEATURE_SETS)}", "feature_set")
     return FEATURE_SETS[name]
 

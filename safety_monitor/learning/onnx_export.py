@@ -19,6 +19,7 @@ the DCM's inputs are listed by name). onnx and onnxruntime are the ``onnx`` extr
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -181,6 +182,7 @@ def export_onnx(model_dir: str | Path, out: str | Path) -> list[Path]:
     }
     payloads["predictor.json"] = (json.dumps(export_description(model), indent=2) + "\n").encode()
     _check_out(out, set(payloads))
+    made = not out.exists()  # removed again if the export fails: the folder as it was
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -204,6 +206,9 @@ def export_onnx(model_dir: str | Path, out: str | Path) -> list[Path]:
     finally:
         for tmp in temporaries.values():
             Path(tmp).unlink(missing_ok=True)
+        if made and not replaced:
+            with contextlib.suppress(OSError):
+                out.rmdir()  # only if empty: an export that got as far as a rename keeps what it wrote
     return [out / file for file in payloads]
 
 

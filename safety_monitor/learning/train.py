@@ -583,8 +583,16 @@ def check_kept_sets(
     for the message: its kept classifier, or the model to fine-tune) on what it was trained on:
     a held-out split of a training set of its lineage (:func:`classifier_lineage`) other than the
     one that set held out (its seed, test count and validation fraction give that one back), or
-    such a set among the ``calibration`` sets (name, fingerprint)."""
+    such a set among the ``calibration`` sets (name, fingerprint); nor train on a set that
+    calibrated a classifier of the lineage (its held-out split then tests a threshold it raised)."""
     for source in classifier_lineage(model):
+        if dataset_fingerprint in source.calibration_fingerprints:
+            # Its held-out split's safe trajectories raised the threshold: an FPR of 0 by construction.
+            raise InvalidConfigError(
+                f"{what} had its threshold raised on this data set (a calibration set of its lineage): train on "
+                "another, whose held-out split tests the alarm",
+                "data",
+            )
         if dataset_fingerprint == source.dataset_fingerprint:
             recorded = source.test_episode_indices
             if not isinstance(recorded, list) or sorted(e.index for e in test) != sorted(recorded):
@@ -730,6 +738,12 @@ def _train_classifier(
     assert isinstance(classifier, dict)
     threshold = float(best["threshold"])  # type: ignore[arg-type]
     sets = "validation and training" if config.threshold_on_training else "validation"
+    if not threshold < 1.0:  # it would never alarm, and saving refuses it after all the training
+        raise InvalidConfigError(
+            f"every epoch's classifier puts a safe {sets} trajectory at probability 1: no threshold keeps it quiet "
+            f"(best epoch {best['epoch']}, threshold {threshold!r}); train longer, or on more safe pushes",
+            "data",
+        )
     say(f"classifier: epoch {best['epoch']} kept, threshold {threshold:.6f} (lowest with {sets} FPR 0)")
     return classifier, cnn_config, threshold, int(best["epoch"]), history  # type: ignore[call-overload]
 
@@ -768,7 +782,17 @@ def train(
 
     ``progress``: a bar of epochs (all components together) on stderr, a terminal's only.
     """
-    config = config or TrainConfig()
+    config = TrainConfig() if config is None else config
+    if not isinstance(dataset, Dataset):
+        raise InvalidConfigError(f"expected a Dataset (load_dataset), got {type(dataset).__name__}", "data")
+    if not isinstance(config, TrainConfig):  # {} trained on the defaults
+        raise InvalidConfigError(f"config must be a TrainConfig, got {type(config).__name__}", "config")
+    for name, value in (("init", init), ("classifier_from", classifier_from)):
+        if value is not None and not isinstance(value, FallPredictor):
+            raise InvalidConfigError(
+                f"{name} must be a FallPredictor (load_predictor), got {type(value).__name__}", name
+            )
+    pairs = named_sets(calibration, "calibration")  # a one-shot iterable is read once
     if init is not None and classifier_from is not None:
         raise InvalidConfigError(
             "fine-tune a model (init) or keep a model's classifier (classifier_from), not both", "classifier_from"
@@ -778,11 +802,6 @@ def train(
         # The starting model's architecture is what trains, and what training.config records.
         config = with_architecture_of(init, config)
     if classifier_from is not None:
-        if not isinstance(classifier_from, FallPredictor):
-            raise InvalidConfigError(
-                f"classifier_from must be a FallPredictor (load_predictor), got {type(classifier_from).__name__}",
-                "classifier_from",
-            )
         check_starting_model(classifier_from, config, dataset, "the model whose classifier is kept", lead_time=False)
         config = with_classifier_of(classifier_from, config)
     trained_members = config.classifier_members if classifier_from is None else 0
@@ -798,17 +817,12 @@ def train(
             with bar.external_write_mode():  # the message above the bar, not through it
                 log(message)
 
-    if not isinstance(dataset, Dataset):
-        raise InvalidConfigError(f"expected a Dataset (load_dataset), got {type(dataset).__name__}", "data")
-    if not isinstance(config, TrainConfig):
-        raise InvalidConfigError(f"config must be a TrainConfig, got {type(config).__name__}", "config")
     dataset_fingerprint = fingerprint(dataset)
     features = feature_set(config.feature_set)
     calibration_safe = [
-        check_calibration_set(cal, dataset, name, dataset_fingerprint, features.name)
-        for name, cal in named_sets(calibration, "calibration")
+        check_calibration_set(cal, dataset, name, dataset_fingerprint, features.name) for name, cal in pairs
     ]
-    calibration_prints = [fingerprint(cal) for _, cal in calibration]  # hashing reads every shard: once
+    calibration_prints = [fingerprint(cal) for _, cal in pairs]  # hashing reads every shard: once
     started = time.perf_counter()
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
@@ -822,7 +836,7 @@ def train(
     positions = {e.index: k for k, e in enumerate(all_classifier)}
     train_e, val_e, test_e = split_simulated(all_classifier, config.test_count, config.val_fraction, config.seed)
     say(f"split: {len(train_e)} train, {len(val_e)} validation, {len(test_e)} test, {len(intermittent)} intermittent")
-    named_prints = [(name, print_) for (name, _), print_ in zip(calibration, calibration_prints, strict=True)]
+    named_prints = [(name, print_) for (name, _), print_ in zip(pairs, calibration_prints, strict=True)]
     if classifier_from is not None:
         check_kept_sets(classifier_from, dataset_fingerprint, test_e, named_prints)
     if init is not None:  # its weights saw its own training set, and what its lineage saw
@@ -868,7 +882,7 @@ def train(
     validation_threshold = threshold
     calibrated: list[dict[str, object]] = []
     after_calibration: dict[str, float] = {}
-    for (name, _), safe, print_ in zip(calibration, calibration_safe, calibration_prints, strict=True):
+    for (name, _), safe, print_ in zip(pairs, calibration_safe, calibration_prints, strict=True):
         needed = calibration_threshold(classifier, scaler, safe, clf_frame, config.subtract_initial)
         if not needed < 1.0:
             raise InvalidConfigError(
@@ -881,7 +895,7 @@ def train(
         val_fpr, val_fnr, val_lead = trajectory_rates(fault_probability(classifier, x_val), val_w, val_e, threshold)
         after_calibration = {"val_fpr": val_fpr, "val_fnr": val_fnr, "val_lead_time_s": val_lead}
         say(
-            f"classifier: threshold {threshold:.6f} after calibration on {', '.join(n for n, _ in calibration)} "
+            f"classifier: threshold {threshold:.6f} after calibration on {', '.join(n for n, _ in pairs)} "
             f"(validation FNR {val_fnr:.3f}, lead {val_lead:.2f} s)"
         )
 
@@ -963,6 +977,11 @@ def train(
     }
     logistic_val = logistic_probability(logistic_params, x_val)
     logistic_threshold = max(lowest_threshold_with_zero_fpr(logistic_val, val_w.end_time_s, val_w.episode, val_e), 0.5)
+    if not logistic_threshold < 1.0:
+        raise InvalidConfigError(
+            "the logistic baseline puts a safe validation trajectory at probability 1: no threshold keeps it quiet",
+            "data",
+        )
     baseline_thresholds = {name: tune_rule(name, val_e) for name in RULES}
 
     model = FallPredictor(

@@ -115,3 +115,16 @@ def test_a_fine_tune_records_its_parent_and_splits_the_parents_set_as_the_parent
     assert (
         isinstance(record, dict) and record["training_test_episode_indices"] == tuned.training["test_episode_indices"]
     )
+
+
+def test_no_classifier_of_the_lineage_is_kept_on_a_set_that_calibrated_it(trained: Path) -> None:
+    """Training on the set that raised a kept classifier's threshold was accepted: its held-out
+    split's safe trajectories had set that threshold (an FPR of 0 by construction)."""
+    parent = load_predictor(trained)
+    training = {**parent.training, "calibration": [{"name": "cal", "fingerprint": "c" * 64}]}
+    calibrated = dataclasses.replace(parent, training=training)
+    for what in ("its kept classifier", "the model to fine-tune"):
+        with pytest.raises(InvalidConfigError, match="threshold raised on this data set") as refused:
+            check_kept_sets(calibrated, "c" * 64, [], [], what)
+        assert refused.value.field == "data"
+    check_kept_sets(calibrated, "d" * 64, [], [])  # another set: fine

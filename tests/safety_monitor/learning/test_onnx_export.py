@@ -167,6 +167,11 @@ def test_export_never_overwrites_a_folder_that_is_no_export_and_replaces_all_fou
     assert {p.name: p.read_bytes() for p in export.iterdir()} == before  # G1's export whole, no temporaries
     export_onnx(pretrained_dir("talos"), export)  # an earlier export is replaced
     assert json.loads((export / "predictor.json").read_text())["robot"] == "talos"
+    calls.clear()
+    monkeypatch.setattr(tempfile, "mkstemp", failing_mkstemp)
+    with pytest.raises(InvalidConfigError, match="nothing replaced"):
+        export_onnx(pretrained_dir("talos"), tmp_path / "new")
+    assert not (tmp_path / "new").exists()  # the folder it made removed again: as it was
 
 
 def test_the_export_says_subtract_initial_takes_off_the_runs_first_sample() -> None:

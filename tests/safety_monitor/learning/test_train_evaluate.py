@@ -21,6 +21,7 @@ from safety_monitor.learning.train import TrainConfig, train, tune_interval_offs
 from safety_monitor.learning.windows import WINDOW, episodes_from, make_windows, split_episodes
 from safety_monitor.runtime.numpy_cnn import NumpyCnn
 from safety_monitor.runtime.predictor_files import PredictorFileError, load_predictor, save_predictor
+from tests.safety_monitor.conftest import SMALL
 
 
 def test_numpy_runtime_equals_torch() -> None:
@@ -1097,3 +1098,61 @@ def test_a_kept_classifier_is_the_models_and_its_threshold_only_rises(small_data
     assert err.value.field == "calibration"
     with pytest.raises(InvalidConfigError, match="kept from another model"):
         add_false_alarm_curve(kept, dataset)
+
+
+def test_train_refuses_what_is_not_a_data_set_model_or_config_before_it_reads_them(
+    small_dataset: Path, trained: Path
+) -> None:
+    """A path for the data set or the model, or a dict for the config, raised AttributeErrors
+    naming no field ({} even trained on the defaults)."""
+    from robots.errors import InvalidConfigError
+    from safety_monitor.runtime.predictor_files import load_predictor
+
+    model, dataset = load_predictor(trained), load_dataset(small_dataset)
+    for kwargs, field in (
+        ({"dataset": str(small_dataset), "init": model}, "data"),
+        ({"dataset": str(small_dataset), "classifier_from": model}, "data"),
+        ({"dataset": dataset, "init": str(trained)}, "init"),
+        ({"dataset": dataset, "classifier_from": str(trained)}, "classifier_from"),
+        ({"dataset": dataset, "config": {}}, "config"),
+        ({"dataset": dataset, "config": {"seed": 1}}, "config"),
+    ):
+        with pytest.raises(InvalidConfigError) as refused:
+            train(log=None, progress=False, **kwargs)  # type: ignore[arg-type]
+        assert refused.value.field == field, kwargs
+    with pytest.raises(InvalidConfigError) as refused:
+        TrainConfig(feature_set=["omni"])  # type: ignore[arg-type]
+    assert refused.value.field == "feature_set"
+
+
+def test_calibration_sets_may_come_from_a_generator(small_dataset: Path, tmp_path: Path) -> None:
+    """A one-shot iterable was read up by its check and found empty after the classifier's
+    epochs: a bare ValueError from a zip."""
+    import pyarrow.parquet as pq
+
+    from safety_monitor.data.dataset import file_sha256
+
+    other = tmp_path / "other"  # the same episodes under another fingerprint
+    shutil.copytree(small_dataset, other)
+    info = json.loads((other / "meta" / "info.json").read_text())
+    for shard in info["shards"]:
+        pq.write_table(pq.read_table(other / "data" / shard), other / "data" / shard, compression="gzip")
+        info["shard_sha256"][shard] = file_sha256(other / "data" / shard)
+    (other / "meta" / "info.json").write_text(json.dumps(info))
+    sets = (pair for pair in [("other", load_dataset(other))])
+    model, _ = train(load_dataset(small_dataset), SMALL, log=None, progress=False, calibration=sets)
+    assert [c["name"] for c in model.training["calibration"]] == ["other"]  # type: ignore[union-attr,index]
+
+
+def test_a_threshold_no_safe_trajectory_stays_under_is_refused_before_the_lead_time_networks(
+    small_dataset: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A safe validation window at probability 1 gave every epoch a threshold over 1: the model
+    trained on, could never alarm, and saving refused it after all the training and evaluation."""
+    import safety_monitor.learning.train as train_module
+    from robots.errors import InvalidConfigError
+
+    monkeypatch.setattr(train_module, "checkpoint_threshold", lambda parts: float(np.nextafter(1.0, 2.0)))
+    with pytest.raises(InvalidConfigError, match="probability 1") as refused:
+        train(load_dataset(small_dataset), SMALL, log=None, progress=False)
+    assert refused.value.field == "data"
