@@ -84,6 +84,45 @@ class SampleGrid:
         self.next_s = None
 
 
+def held_mark(state: object) -> bool:
+    """Whether ``state`` is marked held (:attr:`models.state.RobotState.held`, a dict's
+    ``"held"``): NumPy's True too; anything that is no truth value (an array) is no mark."""
+    mark: object = False
+    if isinstance(state, RobotState):
+        mark = state.held
+    elif isinstance(state, Mapping):
+        mark = state.get("held", False)
+    try:
+        return bool(mark)
+    except Exception:
+        return False
+
+
+class RefusedStateWatch:
+    """Due states refused in a row (unreadable, fields missing or malformed, implausible): a run
+    of them longer than ``max_gap_s`` [s] leaves a hole in the window as a gap in the clock does,
+    and the window starts again at the next usable state. Both monitors keep one, so that they
+    restart their windows on the same inputs whether or not the refused ones advanced the clock."""
+
+    def __init__(self, max_gap_s: float) -> None:
+        self.max_gap_s = max_gap_s
+        self._since_s = math.nan  # the first refused state of the run
+
+    def refused(self, time_s: float) -> None:
+        if math.isnan(self._since_s) and math.isfinite(time_s):
+            self._since_s = time_s
+
+    def clear(self) -> None:
+        self._since_s = math.nan
+
+    def usable(self, time_s: float) -> str | None:
+        """A usable state at ``time_s`` ends the run: the reason to start the window again, or None."""
+        since, self._since_s = self._since_s, math.nan
+        if time_s - since > self.max_gap_s:  # False for NaN: no run
+            return f"stale input: no usable state for {time_s - since:.3f} s"
+        return None
+
+
 class HeldStateWatch:
     """Whether a state source is holding its last state: states marked ``held``
     (:attr:`models.state.RobotState.held`, or a dict's ``"held": True``) handed in for more than
@@ -107,16 +146,7 @@ class HeldStateWatch:
         """The reason ``state`` at ``time_s`` is stale, or None (not held, or held briefly)."""
         was_held = self.held
         self.began = self.ended = False
-        mark: object = False
-        if isinstance(state, RobotState):
-            mark = state.held
-        elif isinstance(state, Mapping):
-            mark = state.get("held", False)
-        try:  # NumPy's True too; anything that is no truth value is no mark
-            marked = bool(mark)
-        except Exception:
-            marked = False
-        if not marked:
+        if not held_mark(state):
             self._since_s, self.held, self.ended = math.nan, False, was_held
             return None
         if math.isnan(self._since_s) or time_s < self._since_s:
@@ -242,6 +272,8 @@ class FallMonitor(MonitorFrontEnd):
         self._internal_error: str | None = None
         self._failing = False  # the last sample's features or its window's classification failed
         self._source_watch = HeldStateWatch(self.config.max_gap_s)
+        self._refused = RefusedStateWatch(self.config.max_gap_s)
+        self._restarted_at_s = math.nan  # a stale gap's restart: its tick has no state due yet
 
     def _parse(self, state: RobotState | Mapping[str, object], time_s: float | None) -> RobotState | str:
         if isinstance(state, RobotState):
@@ -334,6 +366,7 @@ class FallMonitor(MonitorFrontEnd):
             if t - last > self.config.max_gap_s:
                 # Stale: the window no longer describes one continuous motion; start it again.
                 self._restart_window()
+                self._restarted_at_s = t
                 self._behind = 0
                 self._last_time_s = t
                 self._degrade(f"stale input: gap of {t - last:.3f} s", t)
@@ -344,6 +377,7 @@ class FallMonitor(MonitorFrontEnd):
         return t, None
 
     def _restart_window(self) -> None:
+        self._refused.clear()  # a hole before the restart is no hole in the new window
         self.samples = 0
         self._failing = False  # the next window is judged on its own
         self._stage = 0  # a spread sample from before is dropped with the window
@@ -364,7 +398,9 @@ class FallMonitor(MonitorFrontEnd):
             return stop
         if (self._stage or self._pending_s is not None) and (failed := self._guarded(self._next_work, t)) is not None:
             return failed
-        if self.alarm is None and self.sample_due(t):
+        if self.alarm is None and self.sample_due(t) and t != self._restarted_at_s:
+            # (A gap's restart on this tick opened the grid: the loop decided on no state before it.)
+            self._refused.refused(t)
             return self._degrade("missing field: state due at this time", t)
         if self.status is MonitorStatus.DEGRADED:
             self.status = self._settled()
@@ -441,7 +477,11 @@ class FallMonitor(MonitorFrontEnd):
             return self._degrade(stale, t)
         parsed = self._parse(state, t)
         if isinstance(parsed, str):
+            self._refused.refused(t)
             return self._degrade(parsed, t)
+        if (hole := self._refused.usable(t)) is not None:
+            self._restart_window()  # this state is the first of the new window
+            self._degrade(hole, t)
         self._grid.take(t)
         if spread:
             self._hold(parsed)
@@ -602,6 +642,7 @@ class FallMonitor(MonitorFrontEnd):
             try:
                 state = tick.state()
             except Exception as exc:  # the loop's state source failed: no input this tick, never a raise
+                self._refused.refused(tick.time_s)
                 self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", tick.time_s)
                 return
             self._take(state, tick.time_s, defer=True, spread=self.config.spread_sample)

@@ -65,7 +65,14 @@ from robots.errors import InvalidConfigError, WorkerStartError
 from robots.numbers import finite_float, is_number
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
-from safety_monitor.runtime.monitor import FallMonitor, HeldStateWatch, SampleGrid, monitor_threshold
+from safety_monitor.runtime.monitor import (
+    FallMonitor,
+    HeldStateWatch,
+    RefusedStateWatch,
+    SampleGrid,
+    held_mark,
+    monitor_threshold,
+)
 from safety_monitor.runtime.predictor_files import load_predictor_and_digest
 from safety_monitor.runtime.verdict import (
     FallAlarm,
@@ -409,6 +416,7 @@ class ProcessMonitor(MonitorFrontEnd):
         self._behind = 0
         self._grid = SampleGrid(self.period_s)
         self._source_watch = HeldStateWatch(self.config.max_gap_s)
+        self._refused = RefusedStateWatch(self.config.max_gap_s)
 
     @property
     def missed_samples(self) -> int:
@@ -432,6 +440,7 @@ class ProcessMonitor(MonitorFrontEnd):
         """The sampling grid and the worker's window start again from the next sample (a stale
         gap, a clock set back, samples timed out: the window would have a hole)."""
         self._grid.restart()
+        self._refused.clear()  # a hole before the restart is no hole in the new window
         self._settled = MonitorStatus.WARMING_UP
         self._restart_seq = self._seq  # verdicts on samples up to this one describe the old window
         self._send(_RESTART_CLOCK)
@@ -555,10 +564,16 @@ class ProcessMonitor(MonitorFrontEnd):
             self._finalized(tick.time_s)
             return
         try:
-            state = tick.state()
+            given: object = tick.state()
         except Exception as exc:  # the loop's state source failed: no sample this tick, never a raise
-            self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", tick.time_s)
+            self._refuse(f"state unavailable: {type(exc).__name__}: {exc}", tick.time_s)
             return
+        if isinstance(given, Mapping):  # as the in-thread monitor takes one
+            given = _given_state(given)
+        if not isinstance(given, RobotState):  # a source off its contract: degraded, never an AttributeError
+            self._refuse(given if isinstance(given, str) else _not_a_state(given), tick.time_s)
+            return
+        state = given
         watch = self._source_watch
         if (stale := watch.look(state, tick.time_s)) is not None:
             # The in-thread monitor's rule (HeldStateWatch): no sample, the grid slot taken, the
@@ -572,6 +587,8 @@ class ProcessMonitor(MonitorFrontEnd):
             return
         if watch.ended:  # a new state after held ones: its window starts now, as in the thread
             self._settled = MonitorStatus.WARMING_UP
+            if self.alarm is None:
+                self.status = MonitorStatus.WARMING_UP  # on this tick already, as the thread says
         q, v, w, tau = state.q, state.v, state.sole_wrenches, state.tau
         # Sizes and dtypes here (copied into the float64 block, booleans would arrive as 0/1
         # states); finiteness on the copy; the worker checks the rest as FallMonitor does.
@@ -580,7 +597,7 @@ class ProcessMonitor(MonitorFrontEnd):
         except (TypeError, ValueError) as exc:  # ragged lists: NumPy finds no shape
             bad = f"malformed field: {exc}"
         if bad is not None:
-            self._degrade(bad, tick.time_s)
+            self._refuse(bad, tick.time_s)
             return
         seq, nq, nv = self._seq + 1, self._nq, self._nv
         start = (seq % self._slots) * self._slot
@@ -597,8 +614,13 @@ class ProcessMonitor(MonitorFrontEnd):
         if not math.isfinite(x[2:].sum()) and (bad := state_arrays_problem(q, v, w, tau, nq, nv)) is not None:
             # Refused here, as the in-thread monitor refuses it: the grid slot stays open for the
             # next tick's state (in the worker, the whole slot's sample would be lost).
-            self._degrade(bad, tick.time_s)
+            self._refuse(bad, tick.time_s)
             return
+        if (hole := self._refused.usable(tick.time_s)) is not None:
+            self._restart_window()  # before the sample: the worker's new window starts with it
+            self._degrade(hole, tick.time_s)
+            if self.alarm is None:
+                self.status = MonitorStatus.WARMING_UP
         self._seq = seq
         x[0] = seq
         self._send(_SAMPLE, seq)
@@ -617,26 +639,16 @@ class ProcessMonitor(MonitorFrontEnd):
         bad input is degraded, never raised."""
         if isinstance(state, RobotState):
             stamp: object = state.time_s if time_s is None else time_s
-            given = state
+            given: RobotState | str = state
         elif isinstance(state, Mapping):
-            missing = [k for k in ("q", "v", "sole_wrenches", "tau") if k not in state]
             stamp = time_s if time_s is not None else state.get("time_s")
-            if stamp is None:
-                missing.append("time_s")
-            if missing:
-                return self._degrade(f"missing field: {', '.join(missing)}", math.nan)
-            given = RobotState(
-                math.nan,
-                state["q"],  # type: ignore[arg-type]
-                state["v"],  # type: ignore[arg-type]
-                state["sole_wrenches"],  # type: ignore[arg-type]
-                state["tau"],  # type: ignore[arg-type]
-                bool(state.get("held", False)),
-            )
+            given = _given_state(state, stamp is None)
         else:
-            return self._degrade(
-                f"malformed field: state is a {type(state).__name__}, not a RobotState or a dict", math.nan
-            )
+            given = _not_a_state(state)
+        if isinstance(given, str):
+            return self._degrade(given, math.nan)
+        if stamp is None:  # a RobotState stamped None, as the thread counts it
+            return self._degrade("missing field: time_s", math.nan)
         if not is_number(stamp):
             return self._degrade(f"bad field time_s: {type(stamp).__name__}, not a number", math.nan)
         try:
@@ -645,6 +657,11 @@ class ProcessMonitor(MonitorFrontEnd):
             return self._degrade("bad field time_s: past a float's range", math.nan)
         self._serve_tick(Tick(t, given.q, given.v, _NO_COMMAND, lambda: given))
         return self.status
+
+    def _refuse(self, reason: str, time_s: float) -> None:
+        """A due state refused: degraded, and counted toward a hole in the window (RefusedStateWatch)."""
+        self._refused.refused(time_s)
+        self._degrade(reason, time_s)
 
     def wants_state(self, time_s: float) -> bool:
         """Whether a tick at ``time_s`` will post a state (the loop builds it then)."""
@@ -696,3 +713,25 @@ class ProcessMonitor(MonitorFrontEnd):
         self._collect(t)
         if self.wants_state(t):
             self._post(tick)
+
+
+def _not_a_state(state: object) -> str:
+    return f"malformed field: state is a {type(state).__name__}, not a RobotState or a dict"
+
+
+def _given_state(state: Mapping[str, object], stamp_missing: bool = False) -> RobotState | str:
+    """A dict state as a RobotState (its time left out: the tick's or the caller's stamps it),
+    or the reason it is none."""
+    missing = [k for k in ("q", "v", "sole_wrenches", "tau") if k not in state]
+    if stamp_missing:
+        missing.append("time_s")
+    if missing:
+        return f"missing field: {', '.join(missing)}"
+    return RobotState(
+        math.nan,
+        state["q"],  # type: ignore[arg-type]
+        state["v"],  # type: ignore[arg-type]
+        state["sole_wrenches"],  # type: ignore[arg-type]
+        state["tau"],  # type: ignore[arg-type]
+        held_mark(state),
+    )

@@ -20,7 +20,7 @@ from models.feature_extractor import spec_features_read
 from models.plausibility import PlausibilityConfig
 from robots import load_spec
 from robots.errors import InvalidConfigError, UnknownRobotError
-from robots.numbers import is_integer, is_number
+from robots.numbers import finite_float, is_integer, is_number
 from robots.spec import RobotSpec
 from safety_monitor.runtime.predictor import INTERVALS
 
@@ -116,6 +116,8 @@ class MonitorConfig:
             number = is_number(value)
             if not (number or (value is None and name != "max_gap_s")):
                 raise InvalidConfigError(f"{name} must be a number, got {type(value).__name__}", name)
+            if is_integer(value) and finite_float(value) is None:  # 10**400: an OverflowError at float() below
+                raise InvalidConfigError(f"{name} is past a float's range", name)
         if self.threshold is not None and not 0.0 < self.threshold < 1.0:
             raise InvalidConfigError("threshold must be in (0, 1)", "threshold")
         if self.alarm_fpr is not None and not 0.0 < self.alarm_fpr < 1.0:

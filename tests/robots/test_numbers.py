@@ -57,6 +57,10 @@ def test_the_monitor_config_keeps_python_types() -> None:
     with pytest.raises(InvalidConfigError) as err:
         MonitorConfig(clock_resync_inputs=True)
     assert err.value.field == "clock_resync_inputs"
+    for field in ("threshold", "alarm_fpr", "max_gap_s"):  # an OverflowError from float(10**400)
+        with pytest.raises(InvalidConfigError, match="past a float's range") as err:
+            MonitorConfig(**{field: 10**400})  # type: ignore[arg-type]
+        assert err.value.field == field
 
 
 def test_a_scenario_takes_a_numpy_seed_and_refuses_a_bool() -> None:

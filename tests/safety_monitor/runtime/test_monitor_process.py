@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -767,3 +768,105 @@ def test_held_states_stay_stale_across_a_clock_set_back_and_numpy_marks_count() 
     assert watch.look(held, 0.002) is not None and watch.look(held, 50.0) is not None  # set back: still stale
     assert watch.look(base, 50.1) is None and not watch.held  # a new state clears it
     assert watch.look({"held": np.True_}, 51.0) is None and watch.look({"held": np.True_}, 51.2) is not None
+
+
+def _statuses(monitor: FallMonitor | ProcessMonitor, ticks: list[Tick]) -> list[tuple[int, str]]:
+    """(tick, status) where the annotated status changes."""
+    changes: list[tuple[int, str]] = []
+    for k, tick in enumerate(ticks):
+        monitor.on_tick(tick)
+        status = str(tick.annotations["fall_monitor_status"])
+        if not changes or changes[-1][1] != status:
+            changes.append((k, status))
+    return changes
+
+
+def _unreadable(tick: Tick) -> Tick:
+    def fails() -> RobotState:
+        raise RuntimeError("estimator down")
+
+    return Tick(tick.time_s, tick.q, tick.v, tick.command, fails)
+
+
+def _without_tau(tick: Tick) -> Tick:
+    state = tick.state()
+    given = {"q": state.q, "v": state.v, "sole_wrenches": state.sole_wrenches}
+    return Tick(tick.time_s, tick.q, tick.v, tick.command, lambda: given)  # type: ignore[arg-type,return-value]
+
+
+@pytest.mark.parametrize(("edit", "reason"), [(_unreadable, "state unavailable"), (_without_tau, "missing field")])
+def test_unusable_states_for_longer_than_max_gap_restart_the_window_in_both_monitors(
+    edit: Callable[[Tick], Tick], reason: str
+) -> None:
+    """150 ms of states that could not be read, or that lacked tau: the in-thread monitor started
+    its window again after the one, the process monitor after the other, and the other classified
+    windows with a 150 ms hole as OK at once."""
+    ticks = _standing_ticks(0.0, 700)
+    ticks = [edit(t) if 300 <= k < 450 else t for k, t in enumerate(ticks)]
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for monitor in (thread, worker):
+            changes = _statuses(monitor, ticks)
+            name = type(monitor).__name__
+            assert [s for _, s in changes] == ["warming_up", "ok", "degraded", "warming_up", "ok"], (name, changes)
+            assert changes[3][0] == 450 and changes[4][0] > 650, (name, changes)  # ten fresh samples first
+            assert dict(monitor.degraded) == {reason: 150, "stale input": 1}, name
+
+
+def test_a_short_run_of_unusable_states_keeps_the_window() -> None:
+    ticks = _standing_ticks(0.0, 700)
+    ticks = [_unreadable(t) if 300 <= k < 350 else t for k, t in enumerate(ticks)]  # 50 ms, under max_gap_s
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for monitor in (thread, worker):
+            assert [s for _, s in _statuses(monitor, ticks)] == ["warming_up", "ok", "degraded", "ok"]
+            assert "stale input" not in monitor.degraded
+
+
+def test_the_tick_after_held_states_warms_up_in_both_monitors() -> None:
+    """The process monitor said DEGRADED one tick longer than the thread after a held run."""
+    import dataclasses
+
+    def held(tick: Tick) -> Tick:
+        state = dataclasses.replace(tick.state(), held=True)
+        return Tick(tick.time_s, tick.q, tick.v, tick.command, lambda: state)
+
+    ticks = [held(t) if 300 <= k < 500 else t for k, t in enumerate(_standing_ticks(0.0, 560))]
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for monitor in (thread, worker):
+            changes = _statuses(monitor, ticks)
+            assert changes[-1] == (501, "warming_up"), (type(monitor).__name__, changes)
+
+
+def test_states_off_the_contract_are_degraded_by_the_process_monitor_as_in_thread() -> None:
+    """A dict whose held is an array, a tick whose state is None or a dict: the process monitor
+    raised a ValueError or an AttributeError into the loop; the thread degrades or takes them."""
+    tick = _standing_ticks(0.0, 1)[0]
+    state = tick.state()
+    given = {"q": state.q, "v": state.v, "sole_wrenches": state.sole_wrenches, "tau": state.tau}
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for monitor in (thread, worker):
+            name = type(monitor).__name__
+            assert monitor.update({**given, "held": np.ones(3)}, 0.0) is MonitorStatus.WARMING_UP, name
+            monitor.on_tick(Tick(0.025, tick.q, tick.v, tick.command, lambda: None))  # type: ignore[arg-type,return-value]
+            assert monitor.status is MonitorStatus.DEGRADED and "NoneType" in str(monitor.last_reason), name
+            monitor.on_tick(Tick(0.05, tick.q, tick.v, tick.command, lambda: given))  # type: ignore[arg-type,return-value]
+            assert monitor.status is MonitorStatus.WARMING_UP, name
+            monitor.update(RobotState(None, state.q, state.v, state.sole_wrenches, state.tau))  # type: ignore[arg-type]
+            assert monitor.degraded["missing field"] == 1, name  # the process counted "bad field time_s"
+
+
+def test_a_gap_that_ends_between_samples_is_no_missing_state() -> None:
+    """max_gap_s under the sampling period: a gap that restarted the grid on a tick the loop had
+    already judged needs no state made the in-thread monitor count a "missing field"."""
+    config = MonitorConfig(max_gap_s=0.01)
+    ticks = _standing_ticks(0.0, 400)
+    ticks = ticks[:277] + ticks[290:]  # a 14 ms gap, ending between grid points
+    thread = FallMonitor(SHIPPED, TALOS, config)
+    with ProcessMonitor(SHIPPED, TALOS, config, simulation_lockstep=True) as worker:
+        for monitor in (thread, worker):
+            for tick in ticks:
+                monitor.on_tick(tick)
+            assert dict(monitor.degraded) == {"stale input": 1}, type(monitor).__name__

@@ -113,6 +113,7 @@ def test_malformed_states_never_raise_never_alarm_and_the_next_good_one_is_ok(
         t = _warm(monitor, standing)
     good = _as_dict(standing[12])
     count = data.draw(st.integers(1, 8))
+    first = t
     for _ in range(count):
         field, value = data.draw(malformed(good))
         before = sum(monitor.degraded.values())
@@ -122,7 +123,12 @@ def test_malformed_states_never_raise_never_alarm_and_the_next_good_one_is_ok(
         assert sum(monitor.degraded.values()) == before + 1  # and is counted once
         assert monitor.alarm is None
         t += 0.025
-    assert monitor.update(good, t) is MonitorStatus.OK
+    stale = monitor.degraded["stale input"]
+    if t - first > monitor.config.max_gap_s:  # a hole in the window: it starts again (RefusedStateWatch)
+        assert monitor.update(good, t) is MonitorStatus.WARMING_UP
+        assert monitor.degraded["stale input"] == stale + 1 and monitor.samples == 1
+    else:
+        assert monitor.update(good, t) is MonitorStatus.OK
     assert monitor.alarm is None
     _NEXT_S[id(monitor)] = t + 0.025
 
