@@ -91,12 +91,12 @@ def _max_severity(value: float) -> float:
     return value
 
 
-def _required_model(robot: str, value: str | None, state: str = "true") -> str:
-    """--model for a command that needs one: an unknown robot, ``none`` or a robot without a
-    shipped model refused, each for what it is."""
+def _required_model(robot: str, value: str | None, state: str = "true", needs: str = "runs the monitor") -> str:
+    """--model for a command that needs one (``needs``: what for, in the refusal of none): an
+    unknown robot, ``none`` or a robot without a shipped model refused, each for what it is."""
     load_spec(robot)  # an unknown robot: named with the known ones
     if value == "none":
-        raise SafetyMonitorError("this command runs the monitor: give a model directory, not none", "model")
+        raise SafetyMonitorError(f"this command {needs}: give a model directory, not none", "model")
     model = _model_arg(robot, value, state)
     if model is None:
         raise SafetyMonitorError(f"no shipped model for {robot!r}: give --model DIR", "model")
@@ -117,6 +117,12 @@ def _simulate(args: argparse.Namespace) -> int:
         ):
             if given:
                 raise SafetyMonitorError(f"{option} sets the monitor, and there is none (--model none)", "model")
+        if args.fallback != "none" and args.reflex != "on":  # auto adds the reflex beside a monitor only
+            raise SafetyMonitorError(
+                f"--fallback {args.fallback} needs a trigger, and --model none runs no monitor: give a model, or "
+                "--reflex on (the capture-point reflex alone)",
+                "fallback",
+            )
     scenario = Scenario(
         args.robot,
         args.fault,
@@ -321,7 +327,7 @@ def _export(args: argparse.Namespace) -> int:
     from safety_monitor.learning.onnx_export import export_onnx
 
     robot = args.robot or "talos"
-    model = _required_model(robot, args.model)
+    model = _required_model(robot, args.model, needs="exports a model")
     if args.model is not None and args.robot is not None:
         from safety_monitor.runtime.predictor_files import load_predictor
 
@@ -523,6 +529,7 @@ ARCHITECTURE_FLAGS = (
 
 
 CLASSIFIER_FLAGS = ("--filters", "--hidden", "--classifier-members")  # what --classifier-from keeps
+VAL_FRACTION = 0.2  # TrainConfig's (pinned by the same test)
 
 
 def _architecture(args: argparse.Namespace) -> dict[str, Any]:
@@ -551,6 +558,10 @@ def _train(args: argparse.Namespace) -> int:
     from safety_monitor.runtime.predictor_files import check_model_directory, load_predictor, save_predictor
 
     check_model_directory(args.out, "out")  # before the training, not after it
+    for flag, start_dir in (("--fine-tune", args.fine_tune), ("--classifier-from", args.classifier_from)):
+        if start_dir is not None and Path(args.out).resolve() == Path(start_dir).resolve():
+            # Saved over the model it started from: gone, with nothing to compare the new one to.
+            raise SafetyMonitorError(f"--out is the {flag} model's own directory: write the new model beside it", "out")
     architecture = _architecture(args)
     names = _set_names([args.data, *args.test])  # the training set's row is named beside the tests'
     data_name = names[0][0]
@@ -573,6 +584,7 @@ def _train(args: argparse.Namespace) -> int:
         feature_set=args.features or (start.feature_set if start else "omni"),
         classifier_frame=args.classifier_frame or (start.classifier_frame if start else "midsole"),
         test_count=args.test_count,
+        val_fraction=args.val_fraction,
         threshold_on_training=args.threshold_on_training,
     )
     if lead_time_frame is not None:  # else the feature set's default, TrainConfig's
@@ -863,7 +875,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("auto", "on", "off"),
         default="auto",
         help="the capture-point reflex (the capture point out of the support polygon, every control tick) as a "
-        "second trigger of the fallback: auto, where the fallback asks for it (step); on; off (the monitor alone)",
+        "second trigger of the fallback: auto, beside the monitor where the fallback asks for it (step); on (with "
+        "--model none: the only trigger); off (the monitor alone)",
     )
     p.add_argument(
         "--threshold",
@@ -1043,7 +1056,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--test-count",
         type=int,
         default=200,
-        help="abrupt + incipient episodes held out for test, about (each fault type and outcome its share, rounded)",
+        help="abrupt + incipient episodes held out for test, exactly (each fault type and outcome its share, rounded)",
+    )
+    p.add_argument(
+        "--val-fraction",
+        type=float,
+        default=VAL_FRACTION,
+        help=f"the share of the rest that validates (checkpoints and the threshold; default {VAL_FRACTION})",
     )
     p.add_argument(
         "--threshold-on-training",
@@ -1130,11 +1149,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# The library's fields that a command-line option of another name sets (an error naming
+# classifier_epochs told a user of --epochs nothing).
+OPTION_OF_FIELD = {
+    "classifier_epochs": "--epochs",
+    "force_n": "--force",
+    "first_force_n": "--first-force",
+    "duration_s": "--duration",
+    "direction_deg": "--direction",
+    "shard_size": "--shard-size",
+    "alarm_fpr": "--alarm-fpr",
+    "val_fraction": "--val-fraction",
+}
+
+
 def error_message(exc: SafetyMonitorError) -> str:
     """The error's text, with the field it names appended where the text does not say it (an
-    option's or a file's field: ``--alarm-fpr`` and ``alarm_fpr`` are the same)."""
+    option's or a file's field: ``--alarm-fpr`` and ``alarm_fpr`` are the same), and the option
+    that sets a field of another name."""
     message, field = str(exc), getattr(exc, "field", None)
-    if field and field.replace("_", "-") not in message.replace("_", "-"):
+    option = OPTION_OF_FIELD.get(field or "")
+    if option is not None and option not in message:
+        message += f" (option {option})"
+    elif field and field.replace("_", "-") not in message.replace("_", "-"):
         message += f" (field: {field})"
     return message
 

@@ -124,7 +124,8 @@ def check_physics(data: mujoco.MjData, schedule: PushSchedule | None = None, tim
 
 
 def _diverged(time_s: float, what: str, schedule: PushSchedule | None) -> None:
-    force = float(np.linalg.norm(schedule.force)) if schedule is not None else 0.0
+    # hypot: the norm of a 1e300 N push overflowed ("a push of inf N", and a NumPy warning).
+    force = math.hypot(*(float(f) for f in schedule.force)) if schedule is not None else 0.0
     pushing = f" under a push of {force:.3g} N" if force > 0 else ""
     raise SimulationDivergedError(
         f"the simulation blew up at {time_s:.3f} s{pushing}: {what}; no outcome can be read from it. "

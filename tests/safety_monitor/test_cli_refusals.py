@@ -39,6 +39,8 @@ def test_the_runner_raises_naming_the_time_of_the_last_good_state() -> None:
         (["--video", "/proc/run.mp4"], "not writable", "--video"),
         (["--plot", "/tmp"], "is a folder", "--plot"),
         (["--reflex", "on"], "give a fallback", "reflex"),  # the reflex is a fallback's trigger
+        # auto adds the reflex beside a monitor only: the library's "alarm-raising plugins" before
+        (["--fallback", "step"], "--reflex on", "fallback"),
     ],
 )
 def test_simulate_refuses_before_running(
@@ -56,6 +58,41 @@ def test_an_error_names_its_field_where_its_text_does_not() -> None:
     assert error_message(SafetyMonitorError("must be positive", "rate_hz")) == "must be positive (field: rate_hz)"
     assert error_message(SafetyMonitorError("--alarm-fpr: no curve", "alarm_fpr")) == "--alarm-fpr: no curve"
     assert error_message(SafetyMonitorError("no field here")) == "no field here"
+    # A field that an option of another name sets: the option (classifier_epochs told nothing).
+    assert error_message(SafetyMonitorError("classifier_epochs must be at least 1", "classifier_epochs")) == (
+        "classifier_epochs must be at least 1 (option --epochs)"
+    )
+
+
+@pytest.mark.parametrize(
+    ("argv", "option"),
+    [
+        (["simulate", "--fault", "abrupt", "--force", "nan", "--model", "none"], "(option --force)"),
+        (["simulate", "--fault", "abrupt", "--force", "100", "--duration", "-1", "--model", "none"], "--duration"),
+    ],
+)
+def test_an_error_on_an_option_names_the_option(
+    argv: list[str], option: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    assert option in capsys.readouterr().err
+
+
+def test_a_push_too_strong_to_integrate_is_named_with_its_force(capsys: pytest.CaptureFixture[str]) -> None:
+    """The norm of a 1e300 N push overflowed: "a push of inf N", after a NumPy warning."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["simulate", "--fault", "abrupt", "--force", "1e300", "--duration", "2", "--model", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "under a push of 1e+300 N" in err and "inf" not in err
+
+
+def test_export_refuses_none_for_what_it_is(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["export", "--model", "none", "--onnx", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "exports a model" in err and "runs the monitor" not in err
 
 
 @pytest.mark.parametrize("command", ["generate", "fallbacks", "demo"])
@@ -278,6 +315,25 @@ def test_keeping_a_classifier_refuses_what_would_train_another(
     command = ["train", "--data", str(small_dataset), "--classifier-from", str(trained), "--out", str(out), *extra]
     err = _refused_before_any_data_is_read(command, capsys, monkeypatch)
     assert flag in err and not out.exists()
+
+
+def test_train_never_writes_over_the_model_it_starts_from(
+    trained: Path,
+    small_dataset: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """--out the starting model's own directory replaced it (rc 0): calibrate refused as much."""
+    import shutil
+
+    start = tmp_path / "start"
+    shutil.copytree(trained, start)
+    before = (start / "weights.npz").read_bytes()
+    for flag in ("--fine-tune", "--classifier-from"):
+        command = ["train", "--data", str(small_dataset), flag, str(start), "--out", str(start / ".." / "start")]
+        err = _refused_before_any_data_is_read(command, capsys, monkeypatch)
+        assert f"the {flag} model's own directory" in err and (start / "weights.npz").read_bytes() == before
 
 
 def test_a_kept_classifier_is_not_tested_on_what_it_was_trained_or_calibrated_on(

@@ -946,11 +946,12 @@ def test_the_cli_offers_the_schedules_that_training_knows() -> None:
 
 
 def test_the_clis_architecture_defaults_are_trainings() -> None:
-    from safety_monitor.cli import ARCHITECTURE_FLAGS
+    from safety_monitor.cli import ARCHITECTURE_FLAGS, VAL_FRACTION
 
     defaults = TrainConfig()
     for flag, usual, _ in ARCHITECTURE_FLAGS:
         assert getattr(defaults, flag[2:].replace("-", "_")) == usual, flag
+    assert defaults.val_fraction == VAL_FRACTION
 
 
 def test_the_cosine_schedule_anneals_the_learning_rate_to_nothing() -> None:
