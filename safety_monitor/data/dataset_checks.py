@@ -125,7 +125,8 @@ def _check_identity(info: dict[str, object], episodes: list[dict[str, object]], 
             )
         if i < len(kinds) and e.get("fault_type") != kinds[i]:
             raise DatasetCheckError(
-                f"{where}: episode {i} has fault_type {e.get('fault_type')!r}, the counts {counts} put {kinds[i]!r} there",
+                f"{where}: episode {i} has fault_type {e.get('fault_type')!r}, the counts {counts} put "
+                f"{kinds[i]!r} there",
                 "fault_type",
             )
         if e.get("seed") != seeds[i]:
