@@ -136,15 +136,25 @@ class OsqpBackend:
         self._cold = True
 
 
+# OSQP's infinity: a finite bound at or past it fails OSQP's data check (a lower bound of 4e31,
+# an equality at -4e31), which its update() only prints before it solves the last tick's data.
+SOLVER_INFINITY = 1e30
+
+
 def problem_fault(H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> str | None:
     """Why a QP cannot be solved as given, or None: a NaN or infinity in H, g or A (a sum is
     finite only if every term is), a NaN bound or a row whose lower bound is over its upper one
-    (infinite bounds are no bounds). Every backend refuses it before solving: OSQP solved the
-    last tick's data instead, DAQP dropped a NaN row and said solved."""
+    (infinite bounds are no bounds), a finite bound past :data:`SOLVER_INFINITY` (a state of
+    1e16 rad/s). Every backend refuses it before solving: OSQP solved the last tick's data
+    instead, and reported solved; DAQP dropped a NaN row and said solved."""
     if not math.isfinite(float(H.sum()) + float(g.sum()) + float(A.sum())):
         return "non-finite problem data"
     if not bool((l <= u).all()):  # false for a NaN on either side too
         return "NaN or crossed bounds"
+    for bound in (l, u):
+        size = np.abs(bound)
+        if bool(((size >= SOLVER_INFINITY) & (size < math.inf)).any()):
+            return f"a bound past the solvers' infinity ({SOLVER_INFINITY:g})"
     return None
 
 
@@ -239,7 +249,26 @@ class QpsolversBackend:
             return QPResult(None, f"error: {exc}", 0)
         x = solution.x
         ok = bool(solution.found) and x is not None and np.isfinite(x).all()
+        if ok and (violation := bound_violation(A, l, u, x)) > 0:
+            # qpsolvers' DAQP (its equality reduction) called x0 = 1 and x0 = 2 found, off one by 1.
+            return QPResult(None, f"solution off its rows by {violation:.3g}", 0)
         return QPResult(np.array(x) if ok else None, "solved" if ok else "failed", 0)
+
+
+# How far a qpsolvers backend's solution may sit outside its rows, relative to the bound's size
+# (1 + |bound|): its OSQP's own tolerance left dynamics rows 1e-2 N off on rows of hundreds.
+ROW_TOLERANCE = 1e-2
+
+
+def bound_violation(A: np.ndarray, l: np.ndarray, u: np.ndarray, x: np.ndarray) -> float:
+    """How far ``A x`` lies outside ``[l, u]`` past :data:`ROW_TOLERANCE`, the worst row's excess
+    (0 inside)."""
+    ax = A @ x
+    with np.errstate(invalid="ignore"):  # inf - inf on rows bounded on one side only
+        over = np.maximum(l - ax, ax - u)
+        scale = 1.0 + np.minimum(np.abs(np.where(np.isfinite(l), l, u)), np.abs(np.where(np.isfinite(u), u, l)))
+    excess = np.nan_to_num(over - ROW_TOLERANCE * scale, nan=0.0, neginf=0.0)
+    return float(max(excess.max(initial=0.0), 0.0))
 
 
 def make_backend(

@@ -444,7 +444,8 @@ class StandingQP:
         """Torques for state (q, v); on solver failure ``solved`` is False and ``tau`` is NaN.
 
         The per-tick path checks nothing: (q, v) of this robot's sizes, as the control loop reads
-        them; a non-finite state fails the solve (the next one starts cold)."""
+        them; a non-finite state fails the solve before any solver sees it (the next one starts
+        warm from the last good solution; only a NaN iterate inside OSQP makes it start cold)."""
         t0 = time.perf_counter()
         f = self.formulation
         if self._backend_revision != f.revision:  # the contact set changed since the last tick

@@ -72,9 +72,13 @@ class StateEstimatorConfig:
     level_max_rad: the largest IMU error levelling may remove [rad]: the loaded soles' normals
         further than this from vertical through the IMU's orientation are no mounting tilt but
         an orientation in another convention (w x y z for x y z w) or frame, and are refused.
-    clock_resync_readings: readings in a row stamped before the last fused one, each later than
-        the one before, after which the stamps are taken as the new clock (a clock set back);
-        fewer are refused as out of order.
+    clock_resync_readings: readings in a row stamped before the last fused one, or more than
+        ``max_step_s`` after it, each later than the one before, after which the stamps are taken
+        as the new clock (a clock set back or moved on; the filter is not predicted over the
+        jump); fewer are refused as out of order, or as a glitch.
+    max_step_s: the longest time from the last fused reading that the filter is predicted over
+        [s] (math.inf: any): one packet stamped in nanoseconds read as seconds had it predict
+        over 1.7e9 s, its covariance past 1e71, and every later update raise until reset.
     odometry_resync_s: how long every loaded sole's odometry may be refused by the gate in a row
         before the prediction is taken as what went wrong [s] (math.inf: never). An
         accelerometer spike (a glitch, a knock on the IMU) integrates into a velocity error that
@@ -104,6 +108,7 @@ class StateEstimatorConfig:
     level_start_s: float = 0.1
     level_max_rad: float = 0.35
     clock_resync_readings: int = 3
+    max_step_s: float = 1.0
     odometry_resync_s: float = 0.05
     imu_lever_arm: bool = True
 
@@ -121,7 +126,7 @@ class StateEstimatorConfig:
                 if not (math.isfinite(value) and value >= 0):
                     raise InvalidConfigError(f"{name} must be >= 0", name)
                 continue
-            if name == "odometry_resync_s":  # math.inf: never
+            if name in ("odometry_resync_s", "max_step_s"):  # math.inf: never, any
                 if not value > 0:
                     raise InvalidConfigError(f"{name} must be positive (math.inf: never)", name)
                 continue
@@ -131,6 +136,11 @@ class StateEstimatorConfig:
             raise InvalidConfigError("level_max_rad must be under pi/2 (a quarter turn)", "level_max_rad")
         if self.contact_off_fraction > self.contact_on_fraction:
             raise InvalidConfigError("contact_off_fraction must not exceed contact_on_fraction", "contact_off_fraction")
+        if not self.contact_on_fraction < 0.5:  # each sole carries about half standing: never loaded
+            raise InvalidConfigError(
+                "contact_on_fraction must be under 0.5 (a sole's share of the weight in double support)",
+                "contact_on_fraction",
+            )
 
 
 def _quat_xyzw(rotation: np.ndarray) -> np.ndarray:
@@ -228,6 +238,12 @@ class StateEstimator:
         self._behind = []
         self._refused_since_s = None
         self._last_gyro = None
+        # The counters are the episode's: a per-episode tally built on them added up across resets.
+        self.refused = Counter[str]()
+        self.last_refusal = None
+        self.rejected_odometry = 0
+        self.odometry_resyncs = 0
+        self.clock_resyncs = 0
 
     # -- the estimate --------------------------------------------------------------------------------
 
@@ -251,6 +267,10 @@ class StateEstimator:
         hold every later reading until :meth:`reset`. Before any estimate there is none to hold: the first
         reading's refusal raises :class:`~robots.errors.InvalidStateError` naming the field.
         """
+        if not isinstance(readings, SensorReadings):  # an AttributeError naming nothing
+            return self._refuse(
+                InvalidStateError(f"readings must be SensorReadings, got {type(readings).__name__}", "readings")
+            )
         try:
             readings.validate(self.nj)
             if self._level_refusal is not None:
@@ -274,16 +294,23 @@ class StateEstimator:
         return dataclasses.replace(self.last_state, held=True)
 
     def _check_clock(self, time_s: float) -> None:
-        """Refuse a stamp before the last fused one (out of order, or a glitch), unless it is the
-        ``clock_resync_readings``-th in a row so, each later than the one before: a clock set
-        back, taken as the new clock (the filter is not predicted over the jump)."""
-        if self._time_s is None or time_s >= self._time_s:
+        """Refuse a stamp before the last fused one (out of order, or a glitch) or more than
+        ``max_step_s`` after it, unless it is the ``clock_resync_readings``-th in a row so, each
+        later than the one before: a clock set back or moved on, taken as the new clock (the
+        filter is not predicted over the jump)."""
+        if self._time_s is None or 0.0 <= time_s - self._time_s <= self.config.max_step_s:
             self._behind.clear()
             return
         if self._behind and time_s <= self._behind[-1]:
             self._behind.clear()
         self._behind.append(time_s)
         if len(self._behind) < self.config.clock_resync_readings:
+            if time_s > self._time_s:
+                raise InvalidStateError(
+                    f"time_s {time_s:.6f} s is {time_s - self._time_s:.3g} s after the last fused reading's, over "
+                    f"max_step_s {self.config.max_step_s:g} s",
+                    "time_s",
+                )
             raise InvalidStateError(
                 f"time_s {time_s:.6f} s is before the last fused reading's {self._time_s:.6f} s", "time_s"
             )

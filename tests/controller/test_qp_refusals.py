@@ -37,12 +37,16 @@ def test_a_backend_solves_a_box_and_refuses_crossed_or_nan_bounds_and_nan_data(s
     assert first.x is not None
     np.testing.assert_allclose(first.x, [0.5, 1.0], atol=1e-3)
     H, g, A, lower, upper = _box([0.0, 0.0], [0.5, 2.0])
-    for case in ("crossed", "nan bound", "nan A", "inf g"):
+    for case in ("crossed", "nan bound", "nan A", "inf g", "past infinity", "equal past infinity"):
         l, u, a, q = lower.copy(), upper.copy(), A.copy(), g.copy()
         if case == "crossed":
             l[1] = 3.0
         elif case == "nan bound":
             u[0] = np.nan
+        elif case == "past infinity":  # a state of 1e16 rad/s: OSQP solved the last data, "solved"
+            l[0], u[0] = 4e31, np.inf
+        elif case == "equal past infinity":
+            l[0] = u[0] = -4e31
         elif case == "nan A":
             a[1, 1] = np.nan
         else:
@@ -114,3 +118,16 @@ def test_a_robot_spec_number_that_is_nan_or_on_the_wrong_side_is_refused_by_its_
             dataclasses.replace(TALOS, **{field: value})
         assert refused.value.field == field
     assert isinstance(dataclasses.replace(TALOS, **{field: getattr(TALOS, field)}), RobotSpec)
+
+
+@pytest.mark.parametrize("solver", ["qpsolvers:daqp", "qpsolvers:osqp"])
+def test_a_qpsolvers_solution_off_its_rows_is_no_solution(solver: str) -> None:
+    """qpsolvers' DAQP (its equality reduction) reported x0 = 1 and x0 = 2 found: x0 = 1, off
+    the second row by 1."""
+    backend = make_backend(solver, 2, 2, np.ones(2, dtype=bool))
+    rows = np.array([[1.0, 0.0], [1.0, 0.0]])
+    result = backend.solve(np.eye(2), np.zeros(2), rows, np.array([1.0, 2.0]), np.array([1.0, 2.0]))
+    assert result.x is None
+    met = backend.solve(np.eye(2), np.zeros(2), rows, np.array([1.0, 1.0]), np.array([1.0, 1.0]))
+    assert met.x is not None
+    np.testing.assert_allclose(met.x, [1.0, 0.0], atol=1e-3)

@@ -316,7 +316,7 @@ def test_an_orientation_in_the_other_quaternion_order_is_refused_while_levelling
     counted.update(dataclasses.replace(upright, sole_wrenches=np.zeros((2, 6))))
     for k, bad in enumerate((True, False, True, True, False)):
         counted.update(dataclasses.replace(wxyz if bad else upright, time_s=0.002 * (k + 1)))
-    assert counted.update(dataclasses.replace(upright, time_s=5.0)).time_s == 5.0
+    assert counted.update(dataclasses.replace(upright, time_s=0.5)).time_s == 0.5
     assert counted.refused == {"imu_orientation": 3}
     # A first reading that is wrong raises each time, and a good one after it starts the estimate.
     fresh = StateEstimator(TALOS)
@@ -484,3 +484,41 @@ def test_a_state_stamped_past_a_floats_range_is_refused_by_name() -> None:
     with pytest.raises(InvalidStateError) as err:
         state.validate(model.nq, model.nv)
     assert err.value.field == "time_s"
+
+
+def test_a_reading_stamped_far_ahead_is_refused_and_a_clock_moved_on_is_taken_unpredicted() -> None:
+    """One packet stamped in nanoseconds read as seconds (1.7e9 s ahead): the filter predicted
+    over it, its covariance went past 1e71, and every later update raised a LinAlgError until
+    reset. Refused as a glitch now; three in a row are a clock moved on, not predicted over."""
+    q0, wrenches = _standing_readings()
+    estimator = StateEstimator(TALOS)
+    for k in range(100):
+        last = estimator.update(_at_rest(0.002 * k, q0[7:], wrenches))
+    glitch = estimator.update(_at_rest(0.2 + 1.7e9, q0[7:], wrenches))
+    assert _held_copy_of(glitch, last) and estimator.refused == {"time_s": 1}
+    assert "over max_step_s" in str(estimator.last_refusal)
+    for k in range(100, 200):
+        state = estimator.update(_at_rest(0.002 * k, q0[7:], wrenches))
+        assert not state.held and state.time_s == 0.002 * k
+    assert np.abs(state.v[:3]).max() < 0.01
+    for k in range(3):  # a clock moved on by 10 s
+        state = estimator.update(_at_rest(10.4 + 0.002 * k, q0[7:], wrenches))
+    assert estimator.clock_resyncs == 1 and not state.held and np.abs(state.v[:3]).max() < 0.01
+
+
+def test_what_is_no_reading_is_refused_by_name_and_reset_starts_the_counts_over() -> None:
+    q0, wrenches = _standing_readings()
+    estimator = StateEstimator(TALOS)
+    with pytest.raises(InvalidStateError) as refused:
+        estimator.update(None)  # type: ignore[arg-type]
+    assert refused.value.field == "readings"
+    first = estimator.update(_at_rest(0.0, q0[7:], wrenches))
+    assert _held_copy_of(estimator.update({"time_s": 0.002}), first)  # type: ignore[arg-type]
+    estimator.update(_at_rest(-1.0, q0[7:], wrenches))
+    assert estimator.refused == {"readings": 1, "time_s": 1}
+    estimator.reset()
+    assert not estimator.refused and estimator.last_refusal is None
+    assert (estimator.rejected_odometry, estimator.odometry_resyncs, estimator.clock_resyncs) == (0, 0, 0)
+    with pytest.raises(InvalidConfigError) as bad:  # no sole is ever loaded standing
+        StateEstimatorConfig(contact_on_fraction=0.6, contact_off_fraction=0.5)
+    assert bad.value.field == "contact_on_fraction"
