@@ -104,6 +104,8 @@ class OsqpBackend:
 
     def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> QPResult:
         invalid = problem_fault(H, g, A, l, u)
+        if invalid is None and past_solver_infinity(l, u):
+            invalid = f"a bound past the solver's infinity ({SOLVER_INFINITY:g})"
         if invalid is not None:  # OSQP's update() only prints its own check, then solves the last data
             return QPResult(None, invalid, 0)
         px = H[self._p_rows, self._p_cols]
@@ -144,18 +146,21 @@ SOLVER_INFINITY = 1e30
 def problem_fault(H: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> str | None:
     """Why a QP cannot be solved as given, or None: a NaN or infinity in H, g or A (a sum is
     finite only if every term is), a NaN bound or a row whose lower bound is over its upper one
-    (infinite bounds are no bounds), a finite bound past :data:`SOLVER_INFINITY` (a state of
-    1e16 rad/s). Every backend refuses it before solving: OSQP solved the last tick's data
-    instead, and reported solved; DAQP dropped a NaN row and said solved."""
+    (infinite bounds are no bounds). Every backend refuses it before solving: OSQP solved the
+    last tick's data instead, DAQP dropped a NaN row and said solved."""
     if not math.isfinite(float(H.sum()) + float(g.sum()) + float(A.sum())):
         return "non-finite problem data"
     if not bool((l <= u).all()):  # false for a NaN on either side too
         return "NaN or crossed bounds"
-    for bound in (l, u):
-        size = np.abs(bound)
-        if bool(((size >= SOLVER_INFINITY) & (size < math.inf)).any()):
-            return f"a bound past the solvers' infinity ({SOLVER_INFINITY:g})"
     return None
+
+
+def past_solver_infinity(l: np.ndarray, u: np.ndarray) -> bool:
+    """Whether a finite bound is at or past :data:`SOLVER_INFINITY` (a state of 1e16 rad/s puts
+    the dynamics rows' there). OSQP's update() refuses such data, only printing so, and solves the
+    last tick's problem, reported solved; DAQP and qpsolvers fail these by themselves."""
+    size = np.abs(np.concatenate((l, u)))  # one pass: the infinities are no bounds
+    return bool(np.count_nonzero(size >= SOLVER_INFINITY) != np.count_nonzero(size == math.inf))
 
 
 class DaqpBackend:
@@ -249,26 +254,26 @@ class QpsolversBackend:
             return QPResult(None, f"error: {exc}", 0)
         x = solution.x
         ok = bool(solution.found) and x is not None and np.isfinite(x).all()
-        if ok and (violation := bound_violation(A, l, u, x)) > 0:
+        if ok and x is not None and (violation := bound_violation(A, l, u, x)) > 0:
             # qpsolvers' DAQP (its equality reduction) called x0 = 1 and x0 = 2 found, off one by 1.
             return QPResult(None, f"solution off its rows by {violation:.3g}", 0)
         return QPResult(np.array(x) if ok else None, "solved" if ok else "failed", 0)
 
 
-# How far a qpsolvers backend's solution may sit outside its rows, relative to the bound's size
-# (1 + |bound|): its OSQP's own tolerance left dynamics rows 1e-2 N off on rows of hundreds.
+# How far a qpsolvers backend's solution may sit outside its rows, as a share of the problem's
+# size (1 + the largest of |A x| and the finite bounds, OSQP's own measure): its OSQP's tolerance
+# left rows bounded at 0 up to 0.02 off during a push, on rows of hundreds of newtons.
 ROW_TOLERANCE = 1e-2
 
 
 def bound_violation(A: np.ndarray, l: np.ndarray, u: np.ndarray, x: np.ndarray) -> float:
-    """How far ``A x`` lies outside ``[l, u]`` past :data:`ROW_TOLERANCE`, the worst row's excess
-    (0 inside)."""
+    """How far ``A x`` lies outside ``[l, u]`` past :data:`ROW_TOLERANCE` of the problem's size,
+    the worst row's excess (0 inside)."""
     ax = A @ x
-    with np.errstate(invalid="ignore"):  # inf - inf on rows bounded on one side only
-        over = np.maximum(l - ax, ax - u)
-        scale = 1.0 + np.minimum(np.abs(np.where(np.isfinite(l), l, u)), np.abs(np.where(np.isfinite(u), u, l)))
-    excess = np.nan_to_num(over - ROW_TOLERANCE * scale, nan=0.0, neginf=0.0)
-    return float(max(excess.max(initial=0.0), 0.0))
+    bounds = np.concatenate((l, u))
+    size = max(float(np.abs(ax).max(initial=0.0)), float(np.abs(bounds[np.isfinite(bounds)]).max(initial=0.0)))
+    worst = float(np.maximum(l - ax, ax - u).max(initial=0.0))  # -inf on rows bounded on one side
+    return max(worst - ROW_TOLERANCE * (1.0 + size), 0.0)
 
 
 def make_backend(

@@ -1169,8 +1169,9 @@ def error_message(exc: SafetyMonitorError) -> str:
     that sets a field of another name."""
     message, field = str(exc), getattr(exc, "field", None)
     option = OPTION_OF_FIELD.get(field or "")
-    if option is not None and option not in message:
-        message += f" (option {option})"
+    if option is not None:
+        if option not in message:
+            message += f" (option {option})"
     elif field and field.replace("_", "-") not in message.replace("_", "-"):
         message += f" (field: {field})"
     return message

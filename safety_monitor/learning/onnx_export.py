@@ -182,7 +182,7 @@ def export_onnx(model_dir: str | Path, out: str | Path) -> list[Path]:
     }
     payloads["predictor.json"] = (json.dumps(export_description(model), indent=2) + "\n").encode()
     _check_out(out, set(payloads))
-    made = not out.exists()  # removed again if the export fails: the folder as it was
+    made = [folder for folder in (out, *out.parents) if not folder.exists()]  # removed again on failure
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -206,9 +206,10 @@ def export_onnx(model_dir: str | Path, out: str | Path) -> list[Path]:
     finally:
         for tmp in temporaries.values():
             Path(tmp).unlink(missing_ok=True)
-        if made and not replaced:
+        if made and not replaced:  # the folders it made, innermost first, each only if empty
             with contextlib.suppress(OSError):
-                out.rmdir()  # only if empty: an export that got as far as a rename keeps what it wrote
+                for folder in made:
+                    folder.rmdir()
     return [out / file for file in payloads]
 
 

@@ -181,11 +181,23 @@ def monitor_threshold(model: FallPredictor, config: MonitorConfig) -> float:
 
 
 class FallMonitor(MonitorFrontEnd):
-    """Online fall predictor for one robot. Also a control-loop plugin (``on_tick``)."""
+    """Online fall predictor for one robot. Also a control-loop plugin (``on_tick``).
 
-    def __init__(self, model: FallPredictor | str | Path, spec: RobotSpec, config: MonitorConfig | None = None) -> None:
+    ``refused_gap_s``: how long due states may be refused in a row before the window starts
+    again [s] (RefusedStateWatch; default the config's ``max_gap_s``: ProcessMonitor's worker,
+    whose clock judges no gaps, is given its caller's)."""
+
+    def __init__(
+        self,
+        model: FallPredictor | str | Path,
+        spec: RobotSpec,
+        config: MonitorConfig | None = None,
+        *,
+        refused_gap_s: float | None = None,
+    ) -> None:
         check_monitor_arguments(spec, config)
         super().__init__(config)
+        self._refused_gap_s = self.config.max_gap_s if refused_gap_s is None else float(refused_gap_s)
         self.spec = spec
         if isinstance(model, str | Path):
             self.model = load_predictor(model, robot=spec.name)  # checked on load, another robot's refused
@@ -272,7 +284,7 @@ class FallMonitor(MonitorFrontEnd):
         self._internal_error: str | None = None
         self._failing = False  # the last sample's features or its window's classification failed
         self._source_watch = HeldStateWatch(self.config.max_gap_s)
-        self._refused = RefusedStateWatch(self.config.max_gap_s)
+        self._refused = RefusedStateWatch(self._refused_gap_s)
         self._restarted_at_s = math.nan  # a stale gap's restart: its tick has no state due yet
 
     def _parse(self, state: RobotState | Mapping[str, object], time_s: float | None) -> RobotState | str:
@@ -642,8 +654,12 @@ class FallMonitor(MonitorFrontEnd):
             try:
                 state = tick.state()
             except Exception as exc:  # the loop's state source failed: no input this tick, never a raise
-                self._refused.refused(tick.time_s)
-                self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", tick.time_s)
+                # The tick's time judged first, as ProcessMonitor judges it: the hole in the window
+                # is then measured from the first refused state in both (RefusedStateWatch).
+                t, stop = self._clock(tick.time_s)
+                if stop is None:
+                    self._refused.refused(t)
+                    self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", t)
                 return
             self._take(state, tick.time_s, defer=True, spread=self.config.spread_sample)
         else:

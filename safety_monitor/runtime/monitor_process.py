@@ -153,9 +153,12 @@ def _serve(
         if seen != digest:
             os.write(done_fd, b"m")
             return
-        sampled = replace(MonitorConfig(**config), max_gap_s=math.inf)  # type: ignore[arg-type]
-        # The caller's spec itself (its soles, its joints), not the registry's of that name.
-        monitor = FallMonitor(predictor, spec, sampled)
+        given = MonitorConfig(**config)  # type: ignore[arg-type]
+        sampled = replace(given, max_gap_s=math.inf)
+        # The caller's spec itself (its soles, its joints), not the registry's of that name; the
+        # states it refuses (implausible ones: the control thread checks no bounds) restart its
+        # window after the caller's max_gap_s, as the thread's do.
+        monitor = FallMonitor(predictor, spec, sampled, refused_gap_s=given.max_gap_s)
         nq, nv = monitor.nq, monitor.nv
         slot, total = _layout(nq, nv, slots)
         memory = np.ndarray((total,), dtype=np.float64, buffer=shm.buf)

@@ -120,14 +120,25 @@ def test_a_robot_spec_number_that_is_nan_or_on_the_wrong_side_is_refused_by_its_
     assert isinstance(dataclasses.replace(TALOS, **{field: getattr(TALOS, field)}), RobotSpec)
 
 
-@pytest.mark.parametrize("solver", ["qpsolvers:daqp", "qpsolvers:osqp"])
-def test_a_qpsolvers_solution_off_its_rows_is_no_solution(solver: str) -> None:
+def test_a_qpsolvers_solution_off_its_rows_is_no_solution() -> None:
     """qpsolvers' DAQP (its equality reduction) reported x0 = 1 and x0 = 2 found: x0 = 1, off
     the second row by 1."""
-    backend = make_backend(solver, 2, 2, np.ones(2, dtype=bool))
+    backend = make_backend("qpsolvers:daqp", 2, 2, np.ones(2, dtype=bool))
     rows = np.array([[1.0, 0.0], [1.0, 0.0]])
     result = backend.solve(np.eye(2), np.zeros(2), rows, np.array([1.0, 2.0]), np.array([1.0, 2.0]))
     assert result.x is None
     met = backend.solve(np.eye(2), np.zeros(2), rows, np.array([1.0, 1.0]), np.array([1.0, 1.0]))
     assert met.x is not None
     np.testing.assert_allclose(met.x, [1.0, 0.0], atol=1e-3)
+
+
+@pytest.mark.filterwarnings("ignore:Converted matrix", "ignore:The default value of raise_error")
+def test_qpsolvers_osqp_answers_a_push_without_a_failed_solve() -> None:
+    """A residual check scaled per row (0.01 N on a row bounded at 0) threw away OSQP's answers
+    that its own tolerance leaves 0.02 off such rows: 3 failed solves, the safe command sent."""
+    from robots import load_spec
+    from safety_monitor.data.simulate import make_push, simulate_push
+
+    spec = load_spec("talos")
+    result, loop = simulate_push(spec, make_push(spec, "abrupt", 241.0, 0.3), duration_s=1.5, solver="qpsolvers:osqp")
+    assert not result.fell and loop.counters.solver_failures == 0

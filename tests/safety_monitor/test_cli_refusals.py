@@ -62,6 +62,9 @@ def test_an_error_names_its_field_where_its_text_does_not() -> None:
     assert error_message(SafetyMonitorError("classifier_epochs must be at least 1", "classifier_epochs")) == (
         "classifier_epochs must be at least 1 (option --epochs)"
     )
+    assert error_message(SafetyMonitorError("--epochs must be positive", "classifier_epochs")) == (
+        "--epochs must be positive"
+    )
 
 
 @pytest.mark.parametrize(

@@ -170,8 +170,8 @@ def test_export_never_overwrites_a_folder_that_is_no_export_and_replaces_all_fou
     calls.clear()
     monkeypatch.setattr(tempfile, "mkstemp", failing_mkstemp)
     with pytest.raises(InvalidConfigError, match="nothing replaced"):
-        export_onnx(pretrained_dir("talos"), tmp_path / "new")
-    assert not (tmp_path / "new").exists()  # the folder it made removed again: as it was
+        export_onnx(pretrained_dir("talos"), tmp_path / "new" / "deeper")
+    assert not (tmp_path / "new").exists()  # the folders it made removed again: as they were
 
 
 def test_the_export_says_subtract_initial_takes_off_the_runs_first_sample() -> None:

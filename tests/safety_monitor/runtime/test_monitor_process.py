@@ -813,6 +813,39 @@ def test_unusable_states_for_longer_than_max_gap_restart_the_window_in_both_moni
             assert dict(monitor.degraded) == {reason: 150, "stale input": 1}, name
 
 
+@pytest.mark.parametrize("count", [99, 100, 101])
+def test_both_monitors_measure_a_run_of_unreadable_states_alike_at_max_gap(count: int) -> None:
+    """The thread measured the hole from the last good tick (its clock stood still while the
+    source failed), the process monitor from the first failed one: one tick apart at the edge."""
+    ticks = [_unreadable(t) if 300 <= k < 300 + count else t for k, t in enumerate(_standing_ticks(0.0, 700))]
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        seen = [[s for _, s in _statuses(monitor, ticks)] for monitor in (thread, worker)]
+        assert seen[0] == seen[1] and thread.degraded == worker.degraded, count
+
+
+def test_implausible_states_for_longer_than_max_gap_restart_the_workers_window_too() -> None:
+    """The worker checks the bounds, and its monitor judged no gaps (max_gap_s inf): 150 ms of
+    implausible states restarted the thread's window and left the worker's as it was."""
+
+    def implausible(tick: Tick) -> Tick:
+        state = tick.state()
+        v = state.v.copy()
+        v[6] = 1e4  # a joint at 10^4 rad/s
+        wild = RobotState(tick.time_s, state.q, v, state.sole_wrenches, state.tau)
+        return Tick(tick.time_s, tick.q, v, tick.command, lambda: wild)
+
+    ticks = [implausible(t) if 300 <= k < 450 else t for k, t in enumerate(_standing_ticks(0.0, 700))]
+    thread = FallMonitor(SHIPPED, TALOS)
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for monitor in (thread, worker):
+            changes = _statuses(monitor, ticks)
+            name = type(monitor).__name__
+            assert monitor.degraded["stale input"] == 1, (name, dict(monitor.degraded))
+            assert changes[-2][1] == "warming_up" and changes[-2][0] in (450, 455), (name, changes)
+            assert changes[-1][1] == "ok" and changes[-1][0] > 650, (name, changes)
+
+
 def test_a_short_run_of_unusable_states_keeps_the_window() -> None:
     ticks = _standing_ticks(0.0, 700)
     ticks = [_unreadable(t) if 300 <= k < 350 else t for k, t in enumerate(ticks)]  # 50 ms, under max_gap_s
