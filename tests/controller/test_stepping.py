@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from controller.standing_qp import StandingQP
-from controller.step_plan import Foot, StepLimits, plan_step, predicted_capture_point
+from controller.step_plan import Foot, StepLimits, _miss_m, plan_step, predicted_capture_point
 from controller.swing_trajectory import SwingTrajectory
 from controller.tasks.frame_task import FrameTask
 from robots import TALOS
@@ -676,3 +676,31 @@ def test_a_swing_of_minutes_is_refused() -> None:
     with pytest.raises(InvalidConfigError) as error:
         StepConfig(swing_s=300.0)
     assert error.value.field == "swing_s"
+
+
+def test_a_real_tie_is_decided_by_the_side_and_a_rounded_miss() -> None:
+    """Both feet's plans hold the capture point (miss 0 each, checked): the side decides, against
+    the load; and misses equal to the millimetre are a tie too (0.0344 and 0.0341 m: the
+    sub-millimetre difference chose the foot off the capture point's side)."""
+    for xi_y, swing in ((0.005, "left"), (-0.005, "right")):
+        xi = np.array([0.12, xi_y])
+        misses = [plan_step((LEFT, RIGHT), xi, 3.3, 0.3, LIMITS, only=foot).miss_m for foot in ("left", "right")]
+        assert misses == [0.0, 0.0]
+        assert plan_step((LEFT, RIGHT), xi, 3.3, 0.3, LIMITS).swing == swing  # left is the heavier
+    ahead = Foot("left", np.array([0.01, 0.085]), 0.0, 0.20, 0.13, 1.0, 450.0)
+    xi = np.array([0.28, 0.0175])
+    left, right = (plan_step((ahead, RIGHT), xi, 3.3, 0.3, LIMITS, only=foot).miss_m for foot in ("left", "right"))
+    assert left > right and round(left, 3) == round(right, 3)
+    assert plan_step((ahead, RIGHT), xi, 3.3, 0.3, LIMITS).swing == "left"
+
+
+def test_the_landing_overshoots_by_its_distance_and_the_miss_reads_the_soles_length_along_x() -> None:
+    """The overshoot is overshoot_m metres past the predicted capture point (not scaled by how far
+    the capture point moves); a point 0.09 m ahead of a 0.20 x 0.13 m sole's centre is on it."""
+    plan = plan_step((LEFT, RIGHT), np.array([0.1, -0.15]), 3.3, 0.2, LIMITS, overshoot_m=0.06)  # within reach
+    assert plan.miss_m == 0.0 and float(np.linalg.norm(plan.landing - plan.capture_point_td)) == pytest.approx(0.06)
+    assert _miss_m(np.array([0.09, 0.0]), np.zeros(2), 0.0, LEFT) == 0.0
+    assert _miss_m(np.array([0.0, 0.09]), np.zeros(2), 0.0, LEFT) == pytest.approx(0.09 - 0.065)
+    with pytest.raises(InvalidConfigError) as refused:  # no width to step to
+        StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.2, max_width_m=0.2)
+    assert refused.value.field == "min_width_m"

@@ -51,3 +51,25 @@ def test_the_tolerance_decides_which_corners_touch(tolerance_m: float) -> None:
     flat = tolerance_m > 0.002
     assert all(result.on_ground[0] or ()) is flat
     assert (result.point == ZMP) is flat
+
+
+def test_a_sole_rolled_onto_its_side_pivots_on_that_edge_and_nothing_loaded_keeps_the_zmps_height() -> None:
+    """Left sole rolled onto its inner (-y) edge, its outer corners 2 cm up, alone loaded: the
+    pivot is that edge's midpoint, y from the touching corners only (a toe edge tests x alone);
+    with no sole loaded the stand-in is the ZMP, its height too (a floor on a step)."""
+    rolled = [[(x, y, 0.02 if y > 0.1 else 0.0) for x, y, _ in FLAT[0]], FLAT[1]]
+    result = contact_point((True, False), (800.0, 0.0), rolled, (COPS[0], None), ZMP, 0.004)
+    assert result.on_ground[0] == (False, True, True, False)
+    np.testing.assert_allclose(result.point, (0.0, 0.05, 0.0), atol=1e-15)
+    raised = (0.025, 0.0, 0.12)
+    assert contact_point((False, False), (0.0, 0.0), FLAT, (None, None), raised, 0.004).point == raised
+
+
+def test_a_pivot_at_minus_zero_stays_minus_zero_as_numpy_sums_it() -> None:
+    """The sums start from their first term, not 0.0, so the pure-float path and NumPy's agree to
+    the bit, sign of zero included."""
+    import math
+
+    edge = [[(-0.0, y, 0.0 if x > 0 else 0.05) for x, y, _ in FLAT[0]], FLAT[1]]  # toes at x = -0.0
+    result = contact_point((True, False), (800.0, 0.0), edge, (COPS[0], None), ZMP, 0.004)
+    assert math.copysign(1.0, result.point[0]) == -1.0

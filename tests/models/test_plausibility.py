@@ -184,3 +184,54 @@ def test_a_quaternion_off_unit_norm_by_half_a_percent_is_refused() -> None:
     assert quaternion_problem(q) is None
     q[6] = 1.005
     assert "norm 1.0050" in (quaternion_problem(q) or "")
+
+
+def _turned(q0: np.ndarray, tilt_deg: float) -> np.ndarray:
+    q = q0.copy()
+    half = np.radians(tilt_deg) / 2
+    q[3:7] = (np.sin(half), 0.0, 0.0, np.cos(half))
+    return q
+
+
+def test_a_base_turned_over_with_one_sole_loaded_passes_every_path_and_the_quarter_weight_rule_is_pinned() -> None:
+    """A fall that ends on one sole with the base past 150 deg (137 deg was seen in the data) is
+    real: the rule is on the smaller of the two loads (the larger, as the data set's vectorised
+    check could be written, refused it: a real fall DEGRADED, never alarmed), and both soles
+    over a quarter of the weight each is where it starts."""
+    model = build_pinocchio_model(TALOS)
+    bounds = StateBounds(model)
+    q0 = standing_configuration(TALOS, model)
+    v, tau = np.zeros(model.nv), np.zeros(model.nv - 6)
+    rows = []
+    for tilt_deg, load in ((151.0, (3.0, 0.1)), (180.0, (0.05, 0.6)), (165.0, (0.24, 0.24))):
+        q = _turned(q0, tilt_deg)
+        wrenches = np.zeros((2, 6))
+        wrenches[:, 2] = np.array(load) * bounds.weight_n
+        assert bounds.reason(q, v, wrenches, tau) is None, (tilt_deg, load)
+        rows.append((q, wrenches))
+    n = len(rows)
+    q_all, w_all = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+    assert bounds.first_violation(q_all, np.zeros((n, model.nv)), w_all, np.zeros((n, model.nv - 6))) is None
+    both = np.zeros((2, 6))
+    both[:, 2] = 0.26 * bounds.weight_n
+    assert "upside down" in (bounds.reason(_turned(q0, 165.0), v, both, tau) or "")
+
+
+def test_the_pull_bound_and_an_unspecified_effort_limit() -> None:
+    """A sole may pull to 2.5 m g (sole_pull_weight), no further; a joint whose URDF gives no
+    effort (0) has no torque bound, not one of 0 N m (every state with torque on it refused)."""
+    model = build_pinocchio_model(TALOS)
+    bounds = StateBounds(model)
+    q, v, wrenches, tau = _standing(bounds)
+    wrenches[0, 2] = -2.4 * bounds.weight_n
+    assert bounds.reason(q, v, wrenches, tau) is None
+    wrenches[0, 2] = -2.6 * bounds.weight_n
+    assert "pulls past" in (bounds.reason(q, v, wrenches, tau) or "")
+    unspecified = model.copy()
+    effort = unspecified.effortLimit.copy()
+    effort[6] = 0.0
+    unspecified.effortLimit = effort
+    lax = StateBounds(unspecified)
+    q, v, wrenches, tau = _standing(lax)
+    tau[0] = 50.0
+    assert lax.reason(q, v, wrenches, tau) is None

@@ -101,3 +101,20 @@ def test_a_figure_of_a_model_that_held_none_out_does_not_call_training_falls_tes
     assert (tmp_path / "none.png").stat().st_size > 0 and (tmp_path / "held.png").stat().st_size > 0
     assert "test" not in titles[0] and "training trajectories" in titles[0]
     assert "unsafe test trajectories" in titles[1]
+
+
+def test_the_largest_remainders_get_the_extra_episodes_and_the_validation_share_rounds() -> None:
+    """Shares 1.5 / 0.9 / 0.6 of 3 round to 4: by largest remainder the strata of 0.9 and 0.6
+    each give one more than their floor (the reversed order gave 2, 0, 1); 15 % of 10 remaining
+    episodes is 2 validation ones (truncated, 1); a test split of every episode is refused (no
+    training set left)."""
+    from robots.errors import InvalidConfigError
+    from safety_monitor.learning.windows import held_out_counts
+
+    assert held_out_counts([5, 3, 2], 3) == [1, 1, 1]
+    episodes = _episodes({("abrupt", False): 10})
+    train, val, test = split_episodes(episodes, 0, 0.15, seed=0)
+    assert (len(train), len(val), len(test)) == (8, 2, 0)
+    with pytest.raises(InvalidConfigError) as refused:
+        split_episodes(episodes, len(episodes), 0.2, seed=0)
+    assert refused.value.field == "test_count"
