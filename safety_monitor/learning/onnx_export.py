@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from models.capture_point import GRAVITY_MPS2
+from models.capture_point import GRAVITY_MPS2, MIN_HEIGHT_M
 from models.dcm_frame import DcmFrame
 from models.features import FEATURE_SETS
 from robots.errors import InvalidConfigError
@@ -159,7 +159,7 @@ def _frame(frame: str, names: tuple[str, ...]) -> dict[str, Any]:
         ],
         "dcm_inputs": [names[k] for k in dcm.dcm_columns],
         "meaning": "each (x, s*y) pair minus the run's first sample (0), turned by -theta, theta the azimuth of "
-        f"(com_xy - com_xy(0)) + (com_vel_xy - com_vel_xy(0)) / sqrt({GRAVITY_MPS2} / com_z) "
+        f"(com_xy - com_xy(0)) + (com_vel_xy - com_vel_xy(0)) / sqrt({GRAVITY_MPS2} / max(com_z, {MIN_HEIGHT_M})) "
         "at the window's last sample",
     }
 

@@ -181,3 +181,20 @@ def test_the_export_says_subtract_initial_takes_off_the_runs_first_sample() -> N
     doc = " ".join((onnx_export.__doc__ or "").split())
     assert "run's first sample" in doc and "not each window's first" in doc
     assert "after subtracting the window's first sample" not in doc
+
+
+def test_the_exported_frame_says_how_the_com_height_is_bounded() -> None:
+    """A window less its first sample has com_z near 0: the frame divides by max(com_z, 1 mm), as
+    models.dcm_frame does; the description left the bound out (a runtime of one's own divided by 0)."""
+    from models.capture_point import MIN_HEIGHT_M
+    from safety_monitor.learning.onnx_export import export_description
+    from safety_monitor.runtime.predictor_files import load_predictor
+
+    def meanings(node: object) -> list[str]:
+        if isinstance(node, dict):
+            own = [str(node["meaning"])] if node.get("name") == "dcm" else []
+            return own + [m for value in node.values() for m in meanings(value)]
+        return [m for value in node for m in meanings(value)] if isinstance(node, list) else []
+
+    found = meanings(export_description(load_predictor(pretrained_dir("talos"))))
+    assert found and all(f"max(com_z, {MIN_HEIGHT_M})" in meaning for meaning in found)
