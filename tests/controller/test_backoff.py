@@ -136,3 +136,18 @@ def test_a_raising_solve_is_a_failed_one_counted_and_backed_off() -> None:
         assert np.isfinite(fallback.command(_tick(lying, nv, 2 + k))).all()
     # The raising solves made the streak: 50 in a row, then one solve in 50 (at streak 50 only).
     assert fallback.backoff.streak == 100 and backend.calls == 51 and fallback.failures == 51
+
+
+def test_the_smallest_settings_are_taken_and_a_reset_forgets_the_streak() -> None:
+    """every_ticks 1 and fallen_fraction 0 (never fallen) are valid; the next episode inherited a
+    streak when reset kept it, and skipped its solves."""
+    assert FailureBackoff(every_ticks=1).every_ticks == 1
+    never = FailureBackoff(fallen_fraction=0.0)
+    never.reset(0.9)
+    assert not never.fallen(0.0)
+    backoff = FailureBackoff(every_ticks=5)
+    backoff.reset(0.9)
+    for _ in range(7):
+        backoff.record(False)
+    backoff.reset(1.0)
+    assert backoff.streak == 0 and backoff.skip(Heights(0.1)) is False

@@ -14,6 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from robots import load_spec
 from safety_monitor.data.dataset import EPISODES_KEY, DatasetError, file_sha256, load_dataset
 from safety_monitor.data.generate import GenerationRequest, generate
 from safety_monitor.learning.evaluate import evaluate
@@ -667,3 +668,31 @@ def test_episodes_numbered_other_than_in_order_are_refused(clean: Path, tmp_path
         seven(e)
     path.write_text("".join(json.dumps(e) + "\n" for e in rows))
     _refused(root, "episode_index", "episode 7 stands at place 3")
+
+
+def test_the_last_episodes_fault_type_and_a_negative_seed_are_checked(clean: Path) -> None:
+    info, episodes, table = _parts(clean)
+    episodes[-1]["fault_type"] = "abrupt"  # the counts put an incipient one last
+    assert "fault_type" in _check_refuses(info, episodes, table, "fault_type")
+    info, episodes, table = _parts(clean)
+    info["seed"] = -1
+    _check_refuses(info, episodes, table, "seed")
+
+
+@pytest.mark.parametrize("late", [False, True])
+def test_a_fall_time_just_past_its_slack_is_refused(clean: Path, late: bool) -> None:
+    """One sample period and 10 ms of slack (35 ms at 40 Hz) each side: 40 ms off is refused (the
+    tests shifted by 0.5 s, and twice the slack passed them)."""
+    from safety_monitor.data.dataset_checks import FALL_LEVEL_MARGIN_M, column_array
+
+    info, episodes, table = _parts(clean)
+    fallen = _fallen(episodes)
+    rows = column_array(table, "episode_index") == fallen["episode_index"]
+    height, times = column_array(table, "com")[rows, 2], column_array(table, "time_s")[rows]
+    level = load_spec("talos").fall_height_m
+    if late:
+        below = np.nonzero(height < level - FALL_LEVEL_MARGIN_M)[0]
+        fallen["fall_time_s"] = float(times[below[0]]) + 0.04
+    else:
+        fallen["fall_time_s"] = float(times[np.nonzero(height < level + FALL_LEVEL_MARGIN_M)[0][0]]) - 0.04
+    _check_refuses(info, episodes, table, "fall_time_s")

@@ -903,3 +903,42 @@ def test_a_gap_that_ends_between_samples_is_no_missing_state() -> None:
             for tick in ticks:
                 monitor.on_tick(tick)
             assert dict(monitor.degraded) == {"stale input": 1}, type(monitor).__name__
+
+
+def _fed(monitor: FallMonitor, stamps: list[float]) -> None:
+    state = _standing_ticks(0.0, 1)[0].state()
+    for t in stamps:
+        monitor.update(state, t)
+
+
+def test_a_run_of_stamps_behind_the_clock_ends_at_a_good_input_or_a_gap() -> None:
+    """One stamp behind, a good one (or a gap), one behind again: two runs of one, not a run of
+    two (which, with clock_resync_inputs 2, took one glitch for a clock set back)."""
+    config = MonitorConfig(clock_resync_inputs=2)
+    for stamps in ([10.0, 9.0, 10.025, 9.5], [10.0, 9.0, 10.5, 9.6]):  # a good input; a gap past max_gap_s
+        monitor = FallMonitor(SHIPPED, TALOS, config)
+        _fed(monitor, stamps)
+        assert monitor.degraded["non-monotonic timestamp"] == 2 and "clock set back" not in monitor.degraded, stamps
+
+
+def test_a_gap_of_exactly_max_gap_keeps_the_window_and_a_late_sample_moves_the_grid_on() -> None:
+    from safety_monitor.runtime.monitor import SampleGrid
+
+    monitor = FallMonitor(SHIPPED, TALOS, MonitorConfig(max_gap_s=0.125))
+    _fed(monitor, [0.5, 0.625])
+    assert "stale input" not in monitor.degraded and monitor.samples == 2
+    grid = SampleGrid(0.25)
+    grid.take(0.0)
+    grid.take(0.5)  # exactly one period late: that slot missed, not a second sample at 0.5
+    assert grid.missed == 1 and grid.next_s == 0.75 and not grid.due(0.5)
+
+
+def test_nan_features_are_kept_out_of_the_window() -> None:
+    """The float32 guard read `largest >= float32 max`, false for NaN: NaN features went into the
+    window (a blinded classifier reporting OK). Only a finite 1e39 was tested."""
+    monitor = FallMonitor(SHIPPED, TALOS)
+    state = _standing_ticks(0.0, 1)[0].state()
+    real = monitor.features.extract
+    monitor.features.extract = lambda *a, **k: np.full(real(*a, **k).shape, np.nan)  # type: ignore[method-assign]
+    monitor.update(state, 0.0)
+    assert monitor.degraded["bad features"] == 1 and monitor.samples == 0

@@ -68,3 +68,20 @@ def test_a_switch_that_is_not_a_bool_is_refused_by_name(field: str) -> None:
     with pytest.raises(InvalidConfigError) as caught:
         MonitorConfig(**{field: "yes"})  # type: ignore[arg-type]
     assert caught.value.field == field
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"threshold": 0.0}, "threshold"),  # every window alarms
+        ({"threshold": 1.0}, "threshold"),
+        ({"alarm_fpr": 1.0}, "alarm_fpr"),
+        ({"alarm_fpr": 0.0}, "alarm_fpr"),
+        ({"threshold": 0.5, "alarm_fpr": 0.1}, "alarm_fpr"),  # one silently ignored
+        ({"max_gap_s": 0.0}, "max_gap_s"),  # every input a gap: stale for good
+    ],
+)
+def test_monitor_configs_at_their_edges_are_refused_by_name(kwargs: dict[str, float], field: str) -> None:
+    with pytest.raises(InvalidConfigError) as refused:
+        MonitorConfig(**kwargs)  # type: ignore[arg-type]
+    assert refused.value.field == field
