@@ -696,3 +696,25 @@ def test_a_fall_time_just_past_its_slack_is_refused(clean: Path, late: bool) -> 
     else:
         fallen["fall_time_s"] = float(times[np.nonzero(height < level + FALL_LEVEL_MARGIN_M)[0][0]]) - 0.04
     _check_refuses(info, episodes, table, "fall_time_s")
+
+
+def test_a_rate_of_1000_hz_is_a_rate_and_the_onset_may_sit_up_to_a_period_before_the_samples(clean: Path) -> None:
+    """fps 1000 is inside (0, 1000] (refused here for its samples' spacing, not as no rate); an
+    onset half a period before the first sample is one the recording's grid missed (taken),
+    half a period after the last is past the recording (refused)."""
+    from safety_monitor.data.dataset_checks import check_dataset, column_array
+
+    info, episodes, table = _parts(clean)
+    info["fps"] = 1000
+    info["protocol"]["sample_rate_hz"] = 1000  # type: ignore[index]
+    assert "apart" in _check_refuses(info, episodes, table, "fps")
+    info, episodes, table = _parts(clean)
+    e = _safe(episodes)
+    times = column_array(table, "time_s")[column_array(table, "episode_index") == e["episode_index"]]
+    period = 1.0 / float(info["fps"])  # type: ignore[arg-type]
+    early = float(times[0]) - period / 2
+    e.update(fault_time_s=early, recorded_fault_time_s=early, fault_times_s=[early])
+    check_dataset(info, episodes, table, "set")
+    late = float(times[-1]) + period / 2
+    e.update(fault_time_s=late, recorded_fault_time_s=late, fault_times_s=[late])
+    _check_refuses(info, episodes, table, "fault_time_s")

@@ -942,3 +942,9 @@ def test_nan_features_are_kept_out_of_the_window() -> None:
     monitor.features.extract = lambda *a, **k: np.full(real(*a, **k).shape, np.nan)  # type: ignore[method-assign]
     monitor.update(state, 0.0)
     assert monitor.degraded["bad features"] == 1 and monitor.samples == 0
+
+
+def test_a_stamp_exactly_max_gap_behind_is_out_of_order_not_a_clock_set_back() -> None:
+    monitor = FallMonitor(SHIPPED, TALOS, MonitorConfig(max_gap_s=0.125, clock_resync_inputs=1))
+    _fed(monitor, [1.0, 0.875])
+    assert monitor.degraded["non-monotonic timestamp"] == 1 and "clock set back" not in monitor.degraded
