@@ -211,15 +211,15 @@ def _check_kept_shard(name: str, episodes: list[dict[str, object]], chunk: tuple
         raise DatasetError(f"{name} does not hold the episodes this request draws for it", name)
 
 
-def _shard_info(request: GenerationRequest, protocol: FaultProtocol) -> dict[str, object]:
-    """What :func:`check_dataset` reads of info.json, for one shard of ``request``."""
+def _identity(request: GenerationRequest, protocol: FaultProtocol) -> dict[str, object]:
+    """The fields of info.json that say what ``request`` draws, in their order there (with the
+    protocol, what :func:`check_dataset` reads of it for a shard kept by a resume)."""
     return {
         "robot": request.robot,
-        "fps": protocol.sample_rate_hz,
-        "protocol": protocol.to_json(),
         "domain": request.domain,
         "state": request.state,
         "directions": request.directions,
+        "fps": protocol.sample_rate_hz,
         "seed": request.seed,
         "counts": request.counts,
     }
@@ -347,7 +347,13 @@ def generate(
                     _check_kept_shard(path.name, shard_episodes, chunk)
                     if recorded is None:  # no digest vouches for it: the loader's checks now, not after the run
                         try:
-                            check_dataset(_shard_info(request, protocol), shard_episodes, table, path.name, whole=False)
+                            check_dataset(
+                                {**_identity(request, protocol), "protocol": protocol.to_json()},
+                                shard_episodes,
+                                table,
+                                path.name,
+                                whole=False,
+                            )
                         except DatasetCheckError as exc:
                             raise DatasetError(str(exc), exc.field) from exc
                     done_meta[index] = shard_episodes
@@ -396,13 +402,7 @@ def generate(
             "library_version": __version__,
             "simulation_sha256": simulation_sha256(),
             "dependencies": dependency_versions(),
-            "robot": request.robot,
-            "domain": request.domain,
-            "state": request.state,
-            "directions": request.directions,
-            "fps": protocol.sample_rate_hz,
-            "seed": request.seed,
-            "counts": request.counts,
+            **_identity(request, protocol),
             "episodes": len(all_meta),
             "shards": [shard_name(i) for i in sorted(done_meta)],
             # Checked on load: a flipped bit in a shard can still parse as finite, plausible numbers.

@@ -388,6 +388,11 @@ class FallMonitor(MonitorFrontEnd):
         self._last_time_s = t
         return t, None
 
+    def _refuse(self, reason: str, time_s: float) -> MonitorStatus:
+        """A due state refused: degraded, and counted toward a hole in the window (RefusedStateWatch)."""
+        self._refused.refused(time_s)
+        return self._degrade(reason, time_s)
+
     def _restart_window(self) -> None:
         self._refused.clear()  # a hole before the restart is no hole in the new window
         self.samples = 0
@@ -412,8 +417,7 @@ class FallMonitor(MonitorFrontEnd):
             return failed
         if self.alarm is None and self.sample_due(t) and t != self._restarted_at_s:
             # (A gap's restart on this tick opened the grid: the loop decided on no state before it.)
-            self._refused.refused(t)
-            return self._degrade("missing field: state due at this time", t)
+            return self._refuse("missing field: state due at this time", t)
         if self.status is MonitorStatus.DEGRADED:
             self.status = self._settled()
         return self.status
@@ -489,8 +493,7 @@ class FallMonitor(MonitorFrontEnd):
             return self._degrade(stale, t)
         parsed = self._parse(state, t)
         if isinstance(parsed, str):
-            self._refused.refused(t)
-            return self._degrade(parsed, t)
+            return self._refuse(parsed, t)
         if (hole := self._refused.usable(t)) is not None:
             self._restart_window()  # this state is the first of the new window
             self._degrade(hole, t)
@@ -658,8 +661,7 @@ class FallMonitor(MonitorFrontEnd):
                 # is then measured from the first refused state in both (RefusedStateWatch).
                 t, stop = self._clock(tick.time_s)
                 if stop is None:
-                    self._refused.refused(t)
-                    self._degrade(f"state unavailable: {type(exc).__name__}: {exc}", t)
+                    self._refuse(f"state unavailable: {type(exc).__name__}: {exc}", t)
                 return
             self._take(state, tick.time_s, defer=True, spread=self.config.spread_sample)
         else:
