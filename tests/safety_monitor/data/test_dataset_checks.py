@@ -718,3 +718,91 @@ def test_a_rate_of_1000_hz_is_a_rate_and_the_onset_may_sit_up_to_a_period_before
     late = float(times[-1]) + period / 2
     e.update(fault_time_s=late, recorded_fault_time_s=late, fault_times_s=[late])
     _check_refuses(info, episodes, table, "fault_time_s")
+
+
+def _with_column(table: pa.Table, name: str, values: np.ndarray) -> pa.Table:
+    if values.ndim == 1:
+        array = pa.array(values)
+    else:
+        array = pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), values.shape[1])
+    return table.set_column(table.column_names.index(name), name, array)
+
+
+def _on_the_grid(clean: Path) -> tuple[dict[str, object], list[dict[str, object]], pa.Table, np.ndarray, float]:
+    """The clean set with its samples moved onto the exact 1/fps grid (under 2 ms each): the
+    tolerances below are then measured from no jitter."""
+    from safety_monitor.data.dataset_checks import column_array
+
+    info, episodes, table = _parts(clean)
+    index, time_s = column_array(table, "episode_index"), column_array(table, "time_s").copy()
+    period = 1.0 / float(info["fps"])  # type: ignore[arg-type]
+    for number in np.unique(index):
+        rows = np.nonzero(index == number)[0]
+        time_s[rows] = time_s[rows[0]] + period * np.arange(len(rows))
+    table = _with_column(table, "time_s", time_s)
+    from safety_monitor.data.dataset_checks import check_dataset
+
+    check_dataset(info, episodes, table, "set")
+    return info, episodes, table, time_s, period
+
+
+def _judged(  # type: ignore[no-untyped-def]
+    info, episodes, table, refused: bool, field: str, text: str = ""
+) -> None:
+    """Refused naming ``field`` (with ``text`` in the message), or taken whole."""
+    from safety_monitor.data.dataset_checks import check_dataset
+
+    if refused:
+        assert text in _check_refuses(info, episodes, table, field)
+    else:
+        check_dataset(info, episodes, table, "set")
+
+
+@pytest.mark.parametrize(("shift", "refused"), [(0.08, False), (0.12, True)])
+def test_a_sample_off_the_grid_by_the_ticks_jitter_is_taken_and_past_ten_percent_refused(
+    clean: Path, shift: float, refused: bool
+) -> None:
+    """The per-sample tolerance is 10 % of the period (the control tick's jitter at 40 Hz is 4 %):
+    one sample 8 % of a period late passes, 12 % is refused."""
+
+    info, episodes, table, time_s, period = _on_the_grid(clean)
+    time_s[5] += shift * period
+    _judged(info, episodes, _with_column(table, "time_s", time_s), refused, "fps", "apart, info.json says")
+
+
+@pytest.mark.parametrize(("stretch", "refused"), [(0.008, False), (0.015, True)])
+def test_a_mean_sample_step_within_one_percent_of_the_period_is_taken_and_past_it_refused(
+    clean: Path, stretch: float, refused: bool
+) -> None:
+    """Every step of every episode 0.8 % long passes; 1.5 % long (each step well inside the 10 %
+    per-sample tolerance) is refused on the mean."""
+    from safety_monitor.data.dataset_checks import column_array
+
+    info, episodes, table, time_s, period = _on_the_grid(clean)
+    index = column_array(table, "episode_index")
+    for number in np.unique(index):
+        rows = np.nonzero(index == number)[0]
+        time_s[rows] = time_s[rows[0]] + (1 + stretch) * period * np.arange(len(rows))
+    _judged(info, episodes, _with_column(table, "time_s", time_s), refused, "fps", "on average")
+
+
+@pytest.mark.parametrize(("offset_m", "refused"), [(0.04, False), (0.06, True)])
+@pytest.mark.parametrize("fell", [True, False])
+def test_a_label_is_checked_against_the_fall_level_with_a_five_centimetre_margin(
+    clean: Path, fell: bool, offset_m: float, refused: bool
+) -> None:
+    """A fall whose CoM stays 4 cm over the level (the nominal model's CoM, read against the
+    plant's fall) is taken, 6 cm over is refused; a safe episode dipping 4 cm under it is taken,
+    6 cm under is refused."""
+    from safety_monitor.data.dataset_checks import column_array
+
+    info, episodes, table = _parts(clean)
+    level = load_spec(str(info["robot"])).fall_height_m
+    e = _fallen(episodes) if fell else _safe(episodes)
+    rows = column_array(table, "episode_index") == e["episode_index"]
+    com = column_array(table, "com").copy()
+    if fell:
+        com[rows, 2] = np.maximum(com[rows, 2], level + offset_m)
+    else:
+        com[np.nonzero(rows)[0][-1], 2] = level - offset_m
+    _judged(info, episodes, _with_column(table, "com", com), refused, "fell")

@@ -142,6 +142,37 @@ def test_the_capture_point_rule_alarms_as_offline(trained_omni_cp: Path, small_d
         assert (None if online is not None and fall is not None and online > fall + 1e-9 else online) == cnn[k]
 
 
+def test_a_window_at_exactly_the_threshold_is_the_classifiers_alarm_though_the_rule_fires_too(
+    trained_omni_cp: Path, small_dataset: Path
+) -> None:
+    """The alarm's reason is the classifier's whenever its probability reaches the threshold
+    (>=, as the alarm itself): a window at exactly the threshold on a sample where the rule also
+    fires is a fault alarm, not the rule's."""
+    from safety_monitor.runtime.verdict import CAPTURE_POINT_REASON, FAULT_REASON
+
+    model, dataset, episodes, _, _ = _alarming_model(trained_omni_cp, small_dataset)
+    scores = np.concatenate([-e.extras["capture_point_margin_m"] for e in episodes])
+    model.baseline_thresholds["capture_point"] = float(np.quantile(scores, 0.9))
+    # A threshold over every window: only the rule alarms.
+    rule_only = FallMonitor(model, TALOS, MonitorConfig(capture_point_rule=True, threshold=0.999999))
+    tied = 0
+    for e in episodes:
+        _replay(rule_only, dataset.episode(e.index))
+        if rule_only.alarm is None:
+            continue
+        assert rule_only.alarm.reason == CAPTURE_POINT_REASON
+        at = rule_only.alarm
+        # The threshold at the classifier's probability on the rule's sample.
+        monitor = FallMonitor(model, TALOS, MonitorConfig(capture_point_rule=True, threshold=at.probability))
+        _replay(monitor, dataset.episode(e.index))
+        assert monitor.alarm is not None
+        if monitor.alarm.time_s == at.time_s:  # no earlier window over that probability
+            assert monitor.alarm.probability == monitor.threshold
+            assert monitor.alarm.reason == FAULT_REASON
+            tied += 1
+    assert tied > 0
+
+
 def test_the_capture_point_rule_needs_its_threshold(trained: Path) -> None:
     model = load_predictor(trained)
     del model.baseline_thresholds["capture_point"]

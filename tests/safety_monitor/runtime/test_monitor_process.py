@@ -948,3 +948,22 @@ def test_a_stamp_exactly_max_gap_behind_is_out_of_order_not_a_clock_set_back() -
     monitor = FallMonitor(SHIPPED, TALOS, MonitorConfig(max_gap_s=0.125, clock_resync_inputs=1))
     _fed(monitor, [1.0, 0.875])
     assert monitor.degraded["non-monotonic timestamp"] == 1 and "clock set back" not in monitor.degraded
+
+
+def test_a_window_started_again_forgets_that_the_last_sample_failed() -> None:
+    """A sample whose features failed, then a gap past max_gap_s: the new window is judged on its
+    own. Once it is full (the classifier deferred to the next tick) the monitor is OK between
+    samples, not DEGRADED for a failure in the window the gap dropped."""
+    monitor = FallMonitor(SHIPPED, TALOS)
+    state = _standing_ticks(0.0, 1)[0].state()
+    real = monitor.features.extract
+    monitor.features.extract = lambda *a, **k: np.full(real(*a, **k).shape, np.nan)  # type: ignore[method-assign]
+    monitor.update(state, 0.0)
+    assert monitor.degraded["bad features"] == 1
+    monitor.features.extract = real  # type: ignore[method-assign]
+    period = 1.0 / monitor.model.sample_rate_hz
+    start = 1.0  # past max_gap_s: the window starts again
+    for k in range(monitor.model.window):
+        monitor.update(state, start + k * period, defer=True)
+    assert monitor.samples == monitor.model.window and "stale input" in str(monitor.last_reason)
+    assert monitor.status_between_samples() is MonitorStatus.OK
