@@ -54,6 +54,8 @@ class NumpyCnn:
 
     def one(self, window: np.ndarray) -> np.ndarray:
         """Single window (window, features) -> (outputs,), the online path."""
+        if np.shape(window) != (self.window, self.features):  # ravel would read a longer one's oldest rows
+            raise ValueError(f"window of shape {np.shape(window)}, the network reads ({self.window}, {self.features})")
         w = np.asarray(window, dtype=np.float32).ravel()
         h = w[self._im2col] @ self.conv_w + self.conv_b
         np.maximum(h, 0.0, out=h)

@@ -37,7 +37,17 @@ from safety_monitor.runtime.scaler import MinMaxScaler
 # 3: the feature set is named ("omni" sees the frontal plane; "sagittal" is the paper's).
 # 2: features in the base-heading mid-sole frame, lead times to the 0.45 m (Talos) fall level.
 MODEL_FORMAT = "safety-monitor-model/5"
-_READABLE = (MODEL_FORMAT, "safety-monitor-model/4", "safety-monitor-model/3")
+# What each older format this library wrote did not hold yet: a format-3 file given a
+# "classifier.frame": "dcm" was read as midsole, as format 3 means, without a word.
+_LATER_FIELDS: dict[str, dict[str, frozenset[str]]] = {
+    MODEL_FORMAT: {},
+    "safety-monitor-model/4": {"classifier": frozenset(("false_alarm_curve",))},
+    "safety-monitor-model/3": {
+        "classifier": frozenset(("false_alarm_curve", "frame")),
+        "lead_time": frozenset(("frame",)),
+    },
+}
+_READABLE = tuple(_LATER_FIELDS)
 _REGENERATE = (
     "regenerate the data set with this library (safety-monitor generate) and train the model again "
     "(safety-monitor train)"
@@ -293,8 +303,7 @@ def load_predictor_and_digest(directory: str | Path, robot: str | None = None) -
             "(to use an edited file anyway, delete its meta_sha256)",
             "meta_sha256",
         )
-    if meta["format"] == MODEL_FORMAT:  # what this library writes; older formats held other fields
-        _refuse_unknown_fields(meta, meta_path)
+    _refuse_unknown_fields(meta, meta_path)
     field = _Fields(meta, meta_path)
     modern = meta["format"] != "safety-monitor-model/3"
     model_robot = field.get("robot", str)
@@ -511,8 +520,11 @@ _KNOWN_FIELDS: dict[str, frozenset[str]] = {
 
 
 def _refuse_unknown_fields(meta: dict[str, object], path: Path) -> None:
-    """Refuse a field the current format does not have, by its dotted name."""
-    for holder, known in _KNOWN_FIELDS.items():
+    """Refuse a field the file's format does not have, by its dotted name."""
+    form = str(meta["format"])
+    later = _LATER_FIELDS[form]
+    for holder, every in _KNOWN_FIELDS.items():
+        known = every - later.get(holder, frozenset())
         node = meta if not holder else meta.get(holder)
         if not isinstance(node, dict):
             continue  # missing or not an object: the field checks name it
@@ -520,7 +532,7 @@ def _refuse_unknown_fields(meta: dict[str, object], path: Path) -> None:
         if unknown:
             dotted = f"{holder}.{unknown[0]}" if holder else unknown[0]
             raise PredictorFileError(
-                f"{path}: {dotted} is no field of {MODEL_FORMAT} (a typo? {holder or 'the file'} holds "
+                f"{path}: {dotted} is no field of {form} (a typo? {holder or 'the file'} holds "
                 f"{', '.join(sorted(known))})",
                 dotted,
             )

@@ -123,6 +123,8 @@ def test_a_model_json_whose_baselines_are_not_the_rules_is_refused_by_name(
     meta = json.loads(path.read_text())
     edit(meta["baselines"])  # type: ignore[operator]
     meta["format"] = format_
+    if format_ == "safety-monitor-model/4":
+        meta["classifier"].pop("false_alarm_curve", None)  # no field of format 4
     del meta["meta_sha256"]  # an edited file, loaded on purpose
     path.write_text(json.dumps(meta))
     with pytest.raises(PredictorFileError) as refused:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from safety_monitor.runtime.numpy_cnn import merge_members, sigmoid
+from safety_monitor.runtime.numpy_cnn import NumpyCnn, merge_members, sigmoid
 from safety_monitor.runtime.scaler import MinMaxScaler
 
 
@@ -49,3 +49,23 @@ def test_an_ensemble_of_none_or_of_incomplete_members_is_refused() -> None:
     with pytest.raises(ValueError, match="share one architecture"):
         merge_members([member, {**member, "conv.bias": np.zeros(3)}])
     assert merge_members([member, member])["conv.weight"].shape == (4, 3, 3)
+
+
+def test_one_window_of_another_shape_is_refused() -> None:
+    """The online path gathers by a fixed index: a window one sample longer ran on its oldest
+    rows (the newest dropped) while the batch path refused it."""
+    rng = np.random.default_rng(0)
+    params = {
+        "conv.weight": rng.normal(size=(4, 3, 3)),
+        "conv.bias": rng.normal(size=4),
+        "fc1.weight": rng.normal(size=(5, 4 * 4)),  # 10 - 3 + 1 = 8 steps, pooled to 4
+        "fc1.bias": rng.normal(size=5),
+        "fc2.weight": rng.normal(size=(1, 5)),
+        "fc2.bias": rng.normal(size=1),
+    }
+    net = NumpyCnn(params, 10)
+    window = rng.normal(size=(10, 3))
+    np.testing.assert_allclose(net.one(window), net(window[None])[0], rtol=1e-5)
+    for shape in ((11, 3), (9, 3), (10, 4), (30,)):
+        with pytest.raises(ValueError, match="window of shape"):
+            net.one(rng.normal(size=shape))

@@ -426,11 +426,10 @@ def test_a_format_4_file_reads_without_a_curve_and_a_5_file_must_hold_a_well_for
     directory = tmp_path / "g1"
     shutil.copytree(pretrained_dir("g1"), directory)
     assert load_predictor(directory).false_alarm_curve is not None
-    _edit_json(directory, _set("format", "safety-monitor-model/4"))
-    assert load_predictor(directory).false_alarm_curve is None  # format 4 had none: not read
-    _edit_json(directory, _set("format", "safety-monitor-model/5"))
     _edit_json(directory, _drop(CURVE))
     assert load_predictor(directory).false_alarm_curve is None  # optional: a model made without one
+    _edit_json(directory, _set("format", "safety-monitor-model/4"))  # format 4 had none
+    assert load_predictor(directory).false_alarm_curve is None
 
 
 @pytest.mark.parametrize(
@@ -481,3 +480,28 @@ def test_a_predictor_is_not_saved_onto_a_file(tmp_path: Path) -> None:
         save_predictor(load_predictor(SHIPPED), target)
     assert refused.value.field == "directory"
     assert target.read_text() == "not a directory"
+
+
+@pytest.mark.parametrize(
+    ("shipped", "change", "field"),
+    [
+        # Format 3 is read as midsole: a frame written into one was ignored without a word.
+        ("talos-sagittal", _set("classifier.frame", "dcm"), "classifier.frame"),
+        ("talos-sagittal", _set("lead_time.frame", "dcm"), "lead_time.frame"),
+        ("talos-sagittal", _set("classifier.thresold", 0.5), "classifier.thresold"),  # a typo
+        # A current file relabelled 4: its curve is no field of 4 (read without one before).
+        ("talos", _set("format", "safety-monitor-model/4"), "classifier.false_alarm_curve"),
+    ],
+    ids=["3-classifier-frame", "3-lead-frame", "3-typo", "5-as-4"],
+)
+def test_an_older_format_holding_a_field_it_did_not_have_is_refused(
+    tmp_path: Path, shipped: str, change: Callable[[dict[str, Any]], None], field: str
+) -> None:
+    directory = tmp_path / "model"
+    shutil.copytree(pretrained_dir(shipped), directory)
+    load_predictor(directory)  # as shipped
+    _edit_json(directory, change)
+    with pytest.raises(PredictorFileError) as refused:
+        load_predictor(directory)
+    assert refused.value.field == field, str(refused.value)
+    assert "is no field of safety-monitor-model/" in str(refused.value)
