@@ -4,6 +4,10 @@ The scene: free-floating base, a floor, one torque motor per actuated joint limi
 effort, box soles matching the spec rectangle, and collision geometry fitted to the URDF collision
 meshes so that every body can hit the floor (a fall is physical). Robot geoms collide with the
 floor only, never with each other. 1 ms step, implicitfast integrator, elliptic friction cones.
+Joints: the spec's armature and viscous damping (the URDF's damping replaced); the URDF's Coulomb
+friction (``<dynamics friction=...>``) kept as MuJoCo's URDF import reads it, as ``frictionloss``
+[N m]: Talos 1 N m on its 20 torso, arm, gripper and head joints, none on its legs; G1 none. The
+controller's model has no friction (the plant's data sets and models were made with it).
 :func:`build_visual_scene` adds, for rendering only, the URDF visual meshes and a checkered floor.
 """
 

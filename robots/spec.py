@@ -6,11 +6,10 @@ joint is referred to by name so the two libraries' different joint orders never 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 
 
 def _check_names(
@@ -48,13 +47,11 @@ class SoleSpec:
         _check_names(self, ("frame", "parent_link"), "sole ")
         for name in ("length_m", "width_m"):  # inf built a scene with an infinite sole box
             value = getattr(self, name)
-            if not (is_number(value) and math.isfinite(value) and value > 0):
+            if not (finite_float(value) is not None and value > 0):
                 raise InvalidConfigError(f"sole {name} must be a positive finite number [m], got {value!r}", name)
         offset = self.offset_m
         if offset is not None and not (
-            isinstance(offset, tuple | list)
-            and len(offset) == 3
-            and all(is_number(x) and math.isfinite(x) for x in offset)
+            isinstance(offset, tuple | list) and len(offset) == 3 and all(finite_float(x) is not None for x in offset)
         ):
             raise InvalidConfigError(f"sole offset_m must be 3 finite numbers [m] or None, got {offset!r}", "offset_m")
         if offset is not None:  # hashable, as the spec holding it must be
@@ -109,7 +106,8 @@ class RobotSpec:
     armature_kgm2:
         Reflected rotor inertia added to every actuated joint, in MuJoCo and Pinocchio alike.
     joint_damping_nms:
-        Viscous joint damping [N m s/rad] in simulation (friction of the transmission).
+        Viscous joint damping [N m s/rad] in simulation (friction of the transmission). The
+        URDF's Coulomb friction stays the URDF's (robots.scene).
     pd_kp, pd_kd:
         Joint PD gains [N m/rad], [N m s/rad] of the simple posture holder used by tests and demos.
     imu_frame:
@@ -164,8 +162,7 @@ class RobotSpec:
                 isinstance(pair, tuple | list)
                 and len(pair) == 2
                 and isinstance(pair[0], str)
-                and is_number(pair[1])
-                and math.isfinite(pair[1])
+                and finite_float(pair[1]) is not None
             ):
                 raise InvalidConfigError(
                     f"posture must be (joint name, finite angle [rad]) pairs, got {pair!r}", "posture"
@@ -182,7 +179,7 @@ class RobotSpec:
             ("fall_height_m", False),
         ):
             value = getattr(self, name)
-            if not (is_number(value) and math.isfinite(value) and (value > 0 if strict else value >= 0)):
+            if not (finite_float(value) is not None and (value > 0 if strict else value >= 0)):
                 bound = "positive" if strict else "non-negative"
                 raise InvalidConfigError(f"{name} must be a {bound} finite number, got {value!r}", name)
         if (self.srdf is None) != (self.srdf_posture is None):

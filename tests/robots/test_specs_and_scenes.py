@@ -52,6 +52,31 @@ def test_scene_compiles_with_required_options(spec: RobotSpec) -> None:
         assert model.geom_size[geom] == pytest.approx([sole.length_m / 2, sole.width_m / 2, SOLE_THICKNESS_M / 2])
 
 
+def test_the_scenes_joint_friction_is_the_urdfs_and_its_damping_the_specs(spec: RobotSpec) -> None:
+    """Read from the URDF here with ElementTree, not through MuJoCo's import: Coulomb friction
+    [N m] per joint as the URDF says it (Talos: 1 N m on 20 joints, none on the legs), viscous
+    damping the spec's on every actuated joint (the URDF's replaced)."""
+    import xml.etree.ElementTree as ET
+
+    from robots.data_path import robot_file
+
+    scene = build_scene(spec)
+    model = scene.model
+    urdf = {}
+    for joint in ET.parse(robot_file(spec.urdf)).getroot().findall("joint"):  # not transmissions' joints
+        dynamics = joint.find("dynamics")
+        urdf[joint.get("name")] = float(dynamics.get("friction", 0.0)) if dynamics is not None else 0.0
+    rubbing = []
+    for name, dof in zip(scene.joint_names, scene.dof_adr, strict=True):
+        assert model.dof_frictionloss[dof] == urdf[name], name
+        assert model.dof_damping[dof] == spec.joint_damping_nms, name
+        if urdf[name] > 0:
+            rubbing.append(name)
+    legs = {joint for leg in spec.legs for joint in dataclasses.astuple(leg)}
+    assert not legs & set(rubbing)
+    assert len(rubbing) == (20 if spec.name == "talos" else 0)
+
+
 def test_robot_collides_with_floor_only(spec: RobotSpec) -> None:
     model = build_scene(spec).model
     floor = build_scene(spec).floor_geom_id
