@@ -312,8 +312,11 @@ def fallback_table(summary: dict[str, object], fallbacks: tuple[str, ...]) -> st
             f = entry[name]
             mean, peak = f["impact_torso_speed_mean_mps"], f["impact_torso_speed_max_mps"]
             impact = "(no impact)" if mean is None else f"{num(mean, '.2f')} / {num(peak, '.2f')}"
+            # Undecided runs without a fallback (rare: the runner runs on while the robot goes
+            # down) are in neither count; said where there are some.
+            pushes = f"{group} ({entry['undecided']} undecided)" if entry.get("undecided") else group
             lines.append(
-                f"| {group} | {entry['would_fall']} | {entry['alarmed_before_fall']} | "
+                f"| {pushes} | {entry['would_fall']} | {entry['alarmed_before_fall']} | "
                 f"{entry['false_triggers']} / {entry['safe']} | {name} | "
                 f"{f['recovered']} ({num(f['recovery_rate'], '.2f')}) | "
                 f"{f['engaged_on_safe']} | {f['safe_pushes_fallen']} | "

@@ -8,9 +8,12 @@ no fallback, then with each fallback, and counts:
   (not fallen, no impact, standing again at the end; see :mod:`safety_monitor.scenarios.scenario`) — the
   follow-up paper's 0.97;
 - impact severity: the torso's speed at the first non-foot ground contact [m/s], mean and max
-  over the runs that hit the ground, with and without the fallback;
+  over the would-fall pushes' runs that hit the ground, with and without the fallback (a safe
+  push the fallback made fall counts in ``safe_pushes_fallen``);
 - false-trigger rate: share of the safe pushes on which the monitor alarmed (the fallback took
-  over), and how many of those the fallback then made fall;
+  over), and how many of those the fallback then made fall; a push whose run without a fallback
+  is undecided (it ended while the robot still moved or went down) is neither would-fall nor
+  safe, and is counted apart (``undecided``);
 - joint limits: the furthest any joint went past its model range in a run that ends standing
   [rad] (MuJoCo's limits are soft; the standing QP has no joint-position limit, the stepping
   QP's are soft: :class:`controller.tasks.JointPositionLimits`).
@@ -18,7 +21,6 @@ no fallback, then with each fallback, and counts:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +28,7 @@ import numpy as np
 from controller.fallbacks import FALLBACKS, fallback_asks_threshold, fallback_wants_reflex
 from robots import RobotSpec, load_spec
 from robots.errors import InvalidConfigError
-from robots.numbers import is_integer, is_number
+from robots.numbers import finite_float, is_integer, is_number
 from safety_monitor.data.protocol import FAULT_TYPES
 from safety_monitor.data.states import check_state
 from safety_monitor.progress import progress_bar
@@ -80,7 +82,7 @@ class FallbackStudy:
                 raise InvalidConfigError(f"{name} names one twice: {', '.join(names)}", name)
         for name, bounds in (("unsafe_severity", self.unsafe_severity), ("safe_severity", self.safe_severity)):
             pair = isinstance(bounds, tuple | list) and len(bounds) == 2 and all(is_number(b) for b in bounds)
-            if not (pair and all(math.isfinite(b) for b in bounds) and 0 <= bounds[0] <= bounds[1]):
+            if not (pair and all(finite_float(b) is not None for b in bounds) and 0 <= bounds[0] <= bounds[1]):
                 raise InvalidConfigError(f"{name} must be (low, high), finite numbers with 0 <= low <= high", name)
         if self.threshold is not None and not (is_number(self.threshold) and 0 < self.threshold < 1):
             raise InvalidConfigError(f"threshold must be in (0, 1) or None, got {self.threshold!r}", "threshold")
@@ -203,11 +205,13 @@ def summarise_study(runs: list[StudyRun]) -> dict[str, object]:
     for group, members in groups.items():
         baseline = {s: by_key[(s, "none")] for s in members}
         would_fall = [s for s in members if baseline[s].fell]
-        safe = [s for s in members if not baseline[s].fell]
+        # An undecided run is no safe push: its alarm may be a fall's, not a false trigger.
+        safe = [s for s in members if not baseline[s].fell and not baseline[s].undecided]
         false_triggers = sum(1 for s in safe if baseline[s].alarm_time_s is not None)
         entry: dict[str, object] = {
             "would_fall": len(would_fall),
             "safe": len(safe),
+            "undecided": len(members) - len(would_fall) - len(safe),
             "alarmed_before_fall": sum(1 for s in would_fall if _alarmed_before_fall(baseline[s])),
             "false_triggers": false_triggers,
             "false_trigger_rate": false_triggers / len(safe) if safe else None,
@@ -221,6 +225,7 @@ def summarise_study(runs: list[StudyRun]) -> dict[str, object]:
                 "recovered": recovered,
                 "recovery_rate": recovered / len(fell) if fell else None,
                 "fell": sum(1 for r in results if r.fell),
+                "undecided": sum(1 for r in results if r.undecided),
                 "safe_pushes_fallen": sum(1 for r in kept if r.fell or not r.recovered),
                 "engaged_on_safe": sum(1 for r in kept if r.fallback_time_s is not None),
                 # The probabilities its runs' monitors alarmed at (none for onset-engaged runs).

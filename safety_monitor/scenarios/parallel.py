@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from controller.plugins import Tick
 from robots import load_spec
 from robots.errors import InvalidConfigError
+from robots.numbers import is_integer
 from safety_monitor.runtime.monitor import MonitorConfig
 from safety_monitor.scenarios.scenario import Scenario, ScenarioResult, run_scenario
 from safety_monitor.workers import worker_pool
@@ -70,7 +71,13 @@ def _run(job: ScenarioJob) -> ScenarioResult:
 def run_jobs(jobs: Sequence[ScenarioJob], workers: int = 1) -> Iterator[ScenarioResult]:
     """Results of ``jobs`` in their order; ``workers`` > 1 spawns that many single-threaded
     processes (every run is deterministic, so the results do not depend on ``workers``)."""
-    if workers <= 1 or len(jobs) <= 1:
+    if not (is_integer(workers) and workers >= 1):  # refused on the call, not on the first result
+        raise InvalidConfigError(f"workers must be a positive integer, got {workers!r}", "workers")
+    return _results(jobs, int(workers))
+
+
+def _results(jobs: Sequence[ScenarioJob], workers: int) -> Iterator[ScenarioResult]:
+    if workers == 1 or len(jobs) <= 1:
         yield from map(_run, jobs)
         return
     with worker_pool(min(workers, len(jobs))) as pool:

@@ -79,6 +79,7 @@ def test_an_alarm_before_the_push_is_no_alarm_before_the_fall_in_the_study() -> 
             alarm_time_s=alarm_s,
             fault_time_s=onset,
             recovered=False,
+            undecided=False,
             fallback_time_s=None,
             alarm_threshold=0.9,
             impact_torso_speed_mps=2.0,
@@ -88,6 +89,36 @@ def test_an_alarm_before_the_push_is_no_alarm_before_the_fall_in_the_study() -> 
 
     assert summarise_study([run(onset - 0.5)])["all"]["alarmed_before_fall"] == 0  # type: ignore[index]
     assert summarise_study([run(onset + 0.2)])["all"]["alarmed_before_fall"] == 1  # type: ignore[index]
+
+
+def test_a_push_undecided_without_a_fallback_is_no_safe_push_and_no_false_trigger() -> None:
+    """An undecided baseline (the run ended while the robot still moved or went down) was counted
+    safe: its alarm a false trigger, its fallback's run a safe push fallen."""
+    from safety_monitor.cli import fallback_table
+    from safety_monitor.scenarios.fallback_study import StudyRun, summarise_study
+    from safety_monitor.scenarios.scenario import Scenario
+    from tests.safety_monitor.scenario_results import scenario_result
+
+    going = Scenario("g1", "abrupt", 100.0)
+    quiet = Scenario("g1", "abrupt", 60.0, seed=1)
+    plain = scenario_result(fallback="none", recovered=False, undecided=True, alarm_time_s=1.7)
+    saved = scenario_result(fallback="recover", fallback_time_s=1.7, fallback_triggered=True)
+    runs = [
+        StudyRun(going, "none", plain),
+        StudyRun(going, "recover", saved),
+        StudyRun(quiet, "none", scenario_result(fallback="none")),
+        StudyRun(quiet, "recover", scenario_result(fallback="recover")),
+    ]
+    summary = summarise_study(runs)
+    every = summary["all"]
+    assert isinstance(every, dict)
+    assert (every["would_fall"], every["safe"], every["undecided"]) == (0, 1, 1)
+    assert (every["false_triggers"], every["false_trigger_rate"]) == (0, 0.0)
+    assert every["none"]["undecided"] == 1 and every["none"]["safe_pushes_fallen"] == 0
+    assert every["recover"]["engaged_on_safe"] == 0 and every["recover"]["undecided"] == 0
+    assert "| all (1 undecided) | 0 |" in fallback_table(summary, ("recover",))
+    decided = summarise_study([*runs[2:]])
+    assert "| all | 0 |" in fallback_table(decided, ("recover",))
 
 
 def test_a_classifier_kept_twice_is_checked_against_the_set_it_was_trained_on(

@@ -481,3 +481,21 @@ def test_the_demo_refuses_its_fallbacks_before_any_run() -> None:
         with pytest.raises(InvalidConfigError) as refused:
             run_demo(str(pretrained_dir("talos")), fallbacks=bad)  # type: ignore[arg-type]
         assert refused.value.field == "fallbacks"
+
+
+@pytest.mark.parametrize("workers", [0, -3, 2.5, "2", True, None])
+def test_a_worker_count_that_is_none_is_refused_by_name_before_any_run(workers: object) -> None:
+    """0 or -3 ran serially, 2.5 went to the pool, "2" raised a bare TypeError (the CLI checks
+    --workers; the library's callers were not)."""
+    from safety_monitor.scenarios.demo import run_demo
+    from safety_monitor.scenarios.fallback_study import FallbackStudy, run_study
+    from safety_monitor.scenarios.parallel import run_jobs
+
+    for call in (
+        lambda: run_jobs([], workers),  # type: ignore[arg-type]
+        lambda: run_demo(str(pretrained_dir("talos")), workers=workers),  # type: ignore[arg-type]
+        lambda: run_study(FallbackStudy("talos", str(pretrained_dir("talos")), count=1), workers, progress=False),  # type: ignore[arg-type]
+    ):
+        with pytest.raises(InvalidConfigError) as refused:
+            call()
+        assert refused.value.field == "workers"
