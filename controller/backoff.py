@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 from robots.errors import InvalidConfigError
-from robots.numbers import is_integer, is_number
+from robots.numbers import finite_float, is_integer
 
 
 class FailureBackoff:
@@ -32,7 +31,7 @@ class FailureBackoff:
             raise InvalidConfigError(
                 "failure_backoff_ticks must be a whole number, at least 1", "failure_backoff_ticks"
             )
-        if not (is_number(fallen_fraction) and math.isfinite(fallen_fraction) and fallen_fraction >= 0):
+        if not (finite_float(fallen_fraction) is not None and fallen_fraction >= 0):
             # NaN: never fallen (as the loop's backoff_below_com_fraction is checked)
             raise InvalidConfigError(
                 "fallen_fraction must be a finite non-negative fraction of the standing CoM height",

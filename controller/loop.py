@@ -30,7 +30,7 @@ from controller.sole_release import SoleRelease
 from models.mujoco_adapter import MujocoStateReader
 from models.state import RobotState
 from robots.errors import InvalidConfigError, SimulationDivergedError
-from robots.numbers import is_integer, is_number
+from robots.numbers import finite_float, is_integer
 from robots.scene import Scene
 from robots.spec import RobotSpec
 
@@ -178,7 +178,7 @@ class ControlLoop:
         self.alarm: Alarm | None = None
         self.fallback_engaged_time_s: float | None = None
         rate_hz = controller.rate_hz
-        if not (is_number(rate_hz) and math.isfinite(rate_hz) and rate_hz > 0):
+        if not (finite_float(rate_hz) is not None and rate_hz > 0):
             raise InvalidConfigError(
                 f"the controller's rate_hz must be a positive number [Hz], got {rate_hz!r}", "rate_hz"
             )
@@ -263,8 +263,12 @@ class ControlLoop:
 
     def _report(self, source: str, exc: BaseException) -> None:
         if source not in self.counters.errors:
-            self.counters.errors[source] = f"{type(exc).__name__}: {exc}"
-            log.warning("%s raised %s: %s (counted; reported once)", source, type(exc).__name__, exc)
+            try:
+                text = f"{type(exc).__name__}: {exc}"
+            except Exception:  # an exception whose __str__ raises: out of the loop's handler, before
+                text = f"{type(exc).__name__}: (its message raised)"
+            self.counters.errors[source] = text
+            log.warning("%s raised %s (counted; reported once)", source, text)
 
     def _measured_state(self, q: np.ndarray, v: np.ndarray) -> RobotState:
         # q, v: this tick's (measured) state, already read; the wrenches and torques are read now.
@@ -452,7 +456,7 @@ class ControlLoop:
         A plant that blew up (MuJoCo resets a diverged state to the model's initial one, its
         clock to 0: a NaN force, one of 1e12 N) raises :class:`SimulationDivergedError` instead of
         running on from the reset, which, with a push scheduled by time, never ended."""
-        if not (is_number(duration_s) and math.isfinite(duration_s) and duration_s > 0):
+        if not (finite_float(duration_s) is not None and duration_s > 0):
             raise InvalidConfigError("duration_s must be a positive finite number [s]", "duration_s")
         # Counted in ticks, not against the plant's clock: its sum of 1 ms steps drifts past the
         # 1e-9 s margin in a long run (29 of a 4 h soak's 60 s chunks ran a tick more). A duration
@@ -546,6 +550,12 @@ def _check_arguments(
     for plugin in plugins:
         if not callable(getattr(plugin, "on_tick", None)):
             raise InvalidConfigError(f"a plugin must have on_tick(tick), got {type(plugin).__name__}", "plugins")
+        # Its errors are counted under its name: a list there raised a TypeError out of the loop.
+        name = getattr(plugin, "name", type(plugin).__name__)
+        if not isinstance(name, str):
+            raise InvalidConfigError(
+                f"a plugin's name must be a string, got {type(name).__name__} on {type(plugin).__name__}", "plugins"
+            )
         # A plugin that says which robot it is for (the fall monitors, the reflex: a ``spec``)
         # would read this robot's states as another's and watch nothing, degraded every tick.
         spec = getattr(plugin, "spec", None)
@@ -564,10 +574,10 @@ def _check_arguments(
         raise InvalidConfigError(
             f"{len(releases)} SoleRelease plugins on the loop's controller: give it one", "plugins"
         )
-    if not (is_number(safe_damping_nms) and math.isfinite(safe_damping_nms) and safe_damping_nms >= 0):
+    if not ((damping := finite_float(safe_damping_nms)) is not None and damping >= 0):
         raise InvalidConfigError("safe_damping_nms must be a finite non-negative number [N m s]", "safe_damping_nms")
     fraction = backoff_below_com_fraction  # over 1: backs off even upright (a test's lever)
-    if not (is_number(fraction) and math.isfinite(fraction) and fraction >= 0):
+    if not ((fraction_value := finite_float(fraction)) is not None and fraction_value >= 0):
         raise InvalidConfigError(
             "backoff_below_com_fraction must be a finite non-negative fraction of the standing CoM height",
             "backoff_below_com_fraction",

@@ -6,13 +6,11 @@ joint damping) and the reference that tests the scenes stand.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 
 
 class PosturePD:
@@ -20,7 +18,7 @@ class PosturePD:
 
     def __init__(self, model: pin.Model, q_ref: np.ndarray, kp: float, kd: float) -> None:
         for name, gain in (("kp", kp), ("kd", kd)):
-            if not (is_number(gain) and math.isfinite(gain) and gain >= 0):  # kd NaN: NaN torques
+            if not (finite_float(gain) is not None and gain >= 0):  # kd NaN: NaN torques
                 raise InvalidConfigError(f"{name} must be a non-negative finite number, got {gain!r}", name)
         reference = np.asarray(q_ref, dtype=float)
         if reference.shape != (model.nq,) or not np.isfinite(reference).all():

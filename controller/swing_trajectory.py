@@ -12,12 +12,12 @@ ankle 0.10 rad past its roll range). After the swing the reference keeps descend
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from robots.errors import InvalidConfigError
+from robots.numbers import finite_float
 
 
 @dataclass(frozen=True)
@@ -40,13 +40,14 @@ class SwingTrajectory:
                     f"swing {name} must be 3 finite numbers [m], got {getattr(self, name)!r}", name
                 )
         # NaN and infinity failed none of the comparisons below (a NaN or infinite reference).
-        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+        # A string or None raised a bare TypeError, 10**400 an OverflowError, True a 1 s swing.
+        if not ((d := finite_float(self.duration_s)) is not None and d > 0):
             raise InvalidConfigError("swing duration_s must be a positive finite number [s]", "duration_s")
-        if not (math.isfinite(self.clearance_m) and self.clearance_m >= 0):
+        if not ((h := finite_float(self.clearance_m)) is not None and h >= 0):
             raise InvalidConfigError("swing clearance_m must be a non-negative finite number [m]", "clearance_m")
-        if not (math.isfinite(self.descent_mps) and self.descent_mps >= 0):  # negative: rising after the swing
+        if not ((r := finite_float(self.descent_mps)) is not None and r >= 0):  # negative: rising after the swing
             raise InvalidConfigError("swing descent_mps must be a non-negative finite number [m/s]", "descent_mps")
-        if not 0 < self.horizontal_fraction <= 1:
+        if not ((f := finite_float(self.horizontal_fraction)) is not None and 0 < f <= 1):
             raise InvalidConfigError("swing horizontal_fraction must be in (0, 1]", "horizontal_fraction")
 
     def at(self, time_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -7,7 +7,6 @@ is usually much larger than its position counterpart's derivative would suggest)
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +14,7 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
 from robots.errors import InvalidConfigError, InvalidStateError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 
 
 @dataclass(frozen=True)
@@ -41,7 +40,7 @@ class ComEstimatorConfig:
             if value is None and name == "velocity_noise_mps":
                 continue
             # A bool read as 1 s, an infinity gave NaN estimates, a string a bare TypeError.
-            if not (is_number(value) and math.isfinite(value) and value > 0):
+            if not (finite_float(value) is not None and value > 0):
                 raise InvalidConfigError(f"{name} must be a positive finite number, got {value!r}", name)
 
 

@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 
 _GRAVITY_MPS2 = 9.81
 # x^2 + y^2 of the base quaternion past which its z axis points more than 150 deg from the
@@ -59,8 +59,8 @@ class PlausibilityConfig:
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
             value = getattr(self, name)
-            number = is_number(value)  # True is no margin
-            if not (number and math.isfinite(value) and value > 0):
+            # True is no margin; 10**400 raised an OverflowError.
+            if not (finite_float(value) is not None and value > 0):
                 raise InvalidConfigError(f"{name} must be a positive finite number, got {value!r}", name)
 
 

@@ -28,7 +28,7 @@ import numpy as np
 from models.mujoco_adapter import MujocoStateReader
 from models.sensor_readings import SensorReadings
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 from robots.scene import Scene
 
 
@@ -69,7 +69,7 @@ class SensorNoise:
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
-            if not (is_number(value) and math.isfinite(value) and value >= 0):
+            if not (finite_float(value) is not None and value >= 0):
                 raise InvalidConfigError(f"{name} must be a finite number >= 0", name)
 
 

@@ -39,7 +39,7 @@ from filterpy.kalman import KalmanFilter
 from models.sensor_readings import SensorReadings
 from models.state import RobotState
 from robots.errors import InvalidConfigError, InvalidStateError
-from robots.numbers import is_number
+from robots.numbers import finite_float, is_number
 from robots.pinocchio_model import build_pinocchio_model, robot_mass_kg
 from robots.spec import RobotSpec
 
@@ -123,14 +123,14 @@ class StateEstimatorConfig:
             if name == "clock_resync_readings" and not (isinstance(value, int | np.integer) and value >= 1):
                 raise InvalidConfigError(f"{name} must be a whole number >= 1, got {value!r}", name)
             if name == "level_start_s":
-                if not (math.isfinite(value) and value >= 0):
+                if not (finite_float(value) is not None and value >= 0):
                     raise InvalidConfigError(f"{name} must be >= 0", name)
                 continue
             if name in ("odometry_resync_s", "max_step_s"):  # math.inf: never, any
                 if not value > 0:
                     raise InvalidConfigError(f"{name} must be positive (math.inf: never)", name)
                 continue
-            if not (math.isfinite(value) and value > 0):
+            if not (finite_float(value) is not None and value > 0):
                 raise InvalidConfigError(f"{name} must be positive", name)
         if not self.level_max_rad < math.pi / 2:
             raise InvalidConfigError("level_max_rad must be under pi/2 (a quarter turn)", "level_max_rad")

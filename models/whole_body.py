@@ -7,7 +7,6 @@ the support polygon, the instantaneous capture point and the margins of ZMP and 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +18,7 @@ from models.linalg import cross3, heading_rad
 from models.state import RobotState
 from models.support_polygon import SupportPolygon
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 from robots.pinocchio_model import actuated_joint_names, build_pinocchio_model
 from robots.spec import RobotSpec, check_spec
 
@@ -39,7 +38,7 @@ class WholeBodyConfig:
     def __post_init__(self) -> None:
         for name in ("contact_force_n", "corner_contact_tolerance_m"):
             value = getattr(self, name)  # NaN loaded no sole ever: the ZMP stayed the CoM's projection
-            if not (is_number(value) and math.isfinite(value) and value > 0):
+            if not (finite_float(value) is not None and value > 0):
                 raise InvalidConfigError(f"{name} must be a finite positive number, got {value!r}", name)
 
 

@@ -18,7 +18,6 @@ your own alarm-raising plugins), because a fallback that works leaves no fall to
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
@@ -26,7 +25,7 @@ from typing import TypeVar
 from controller.plugins import Fallback, Plugin, Tick
 from models.state import RobotState
 from robots.errors import InvalidConfigError
-from robots.numbers import is_integer, is_number
+from robots.numbers import finite_float, is_integer
 from robots.spec import RobotSpec
 from safety_monitor.pretrained import pretrained_dir
 from safety_monitor.runtime.predictor import FallPredictor
@@ -116,7 +115,7 @@ def _fresh(value: _T, field: str) -> _T:
 def assert_fired_before_fall(report: TriggerReport, margin_s: float = 0.2) -> None:
     """The scenario must fall without the fallback, and the fallback must take over at least
     ``margin_s`` [s] before that fall."""
-    if not (is_number(margin_s) and math.isfinite(margin_s) and margin_s >= 0):
+    if not (finite_float(margin_s) is not None and margin_s >= 0):
         raise InvalidConfigError(f"margin_s must be a finite number of seconds >= 0, got {margin_s!r}", "margin_s")
     what = _pushed(report)
     _assert_decided(report, what, with_fallback=False)
@@ -238,7 +237,7 @@ def standing_states(spec: RobotSpec, count: int = 20, period_s: float = 0.025) -
     0.5 s: good input for a monitor, to corrupt in tests of its input handling."""
     from safety_monitor.data.simulate import make_push, simulate_push
 
-    if not (is_number(period_s) and math.isfinite(period_s) and 0 < period_s <= 1.5):
+    if not (finite_float(period_s) is not None and 0 < period_s <= 1.5):
         raise InvalidConfigError(f"period_s must be a number of seconds in (0, 1.5], got {period_s!r}", "period_s")
     if not (is_integer(count) and count >= 1):
         raise InvalidConfigError(f"count must be a positive integer, got {count!r}", "count")

@@ -10,12 +10,11 @@ Measured with each standing sole's yaw torque bounded by friction (``StandingGai
 
 from __future__ import annotations
 
-import math
 from itertools import pairwise
 
 from robots import load_spec
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 
 # robot -> (fault, link, azimuth_deg) -> (largest force that stood, smallest that fell) [N]
 MEASURED_THRESHOLDS_N: dict[str, dict[tuple[str, str, float], tuple[float, float]]] = {
@@ -182,7 +181,7 @@ def link_grid(robot: str, fault: str, link: str) -> list[tuple[float, float]]:
 def interpolate_azimuth(grid: list[tuple[float, float]], direction_deg: float) -> float:
     """The value at ``direction_deg`` of ``grid`` [(azimuth_deg, value)] in azimuth order, linear
     between its points and periodic over 360 deg."""
-    if not (is_number(direction_deg) and math.isfinite(direction_deg)):
+    if not (finite_float(direction_deg) is not None):
         raise InvalidConfigError(f"direction_deg must be a finite number [deg], got {direction_deg!r}", "direction_deg")
     azimuth = direction_deg % 360.0
     points = [*grid, (grid[0][0] + 360.0, grid[0][1])]

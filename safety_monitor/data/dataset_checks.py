@@ -11,7 +11,6 @@ radians past its stop, a shard listed twice (read twice), samples at another rat
 from __future__ import annotations
 
 import itertools
-import math
 
 import numpy as np
 import pyarrow as pa
@@ -19,7 +18,7 @@ import pyarrow as pa
 from models.plausibility import StateBounds
 from robots import load_spec
 from robots.errors import SafetyMonitorError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 from robots.pinocchio_model import build_pinocchio_model
 from robots.spec import RobotSpec
 from safety_monitor.data.protocol import FAULT_TYPES, episode_seeds
@@ -236,7 +235,7 @@ def _check_episode_fields(
             refuse(field, "must be a string")
     for field in ("fault_time_s", "recorded_fault_time_s", "direction_deg"):
         value = e.get(field)
-        if not (is_number(value) and math.isfinite(value)):
+        if not (finite_float(value) is not None):
             refuse(field, "must be a finite number")
     for field in ("fault_time_s", "recorded_fault_time_s"):
         value = float(e[field])  # type: ignore[arg-type]
@@ -246,7 +245,7 @@ def _check_episode_fields(
     if times is not None and not (isinstance(times, list) and times and times[0] == e["fault_time_s"]):
         refuse("fault_times_s", "must be a list that starts with fault_time_s")
     fall = e.get("fall_time_s")
-    if e["fell"] and not (is_number(fall) and math.isfinite(fall)):
+    if e["fell"] and not (finite_float(fall) is not None):
         refuse("fall_time_s", "must be a finite number for an episode that fell")
     if not e["fell"] and fall is not None:
         refuse("fall_time_s", "must be null for an episode that did not fall")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -21,7 +20,7 @@ import numpy as np
 
 from models.simulated_sensors import HARDWARE_LIKE_SENSORS, SensorNoise
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float, is_number
 from robots.scene import Scene
 
 
@@ -54,7 +53,7 @@ class HardwareLikeConfig:
         if not (
             isinstance(pair, tuple | list)
             and len(pair) == 2
-            and all(is_number(x) and math.isfinite(x) for x in pair)
+            and all(finite_float(x) is not None for x in pair)
             and 0 < pair[0] <= pair[1]
         ):
             raise InvalidConfigError(
@@ -70,7 +69,7 @@ class HardwareLikeConfig:
             "latency_s",
         ):
             value = getattr(self, name)
-            if not (is_number(value) and math.isfinite(value) and value >= 0):
+            if not (finite_float(value) is not None and value >= 0):
                 raise InvalidConfigError(f"{name} must be a finite number >= 0, got {value!r}", name)
         if not isinstance(self.sensors, SensorNoise):
             raise InvalidConfigError(f"sensors must be a SensorNoise, got {type(self.sensors).__name__}", "sensors")

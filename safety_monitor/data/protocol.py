@@ -25,7 +25,7 @@ from dataclasses import fields as dataclass_fields
 import numpy as np
 
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float, is_number
 from robots.spec import RobotSpec
 from safety_monitor.data.calibration import MEASURED_THRESHOLDS_N, interpolate_azimuth, link_grid, threshold_n
 from safety_monitor.data.faults import ABRUPT_DURATION_S, INCIPIENT_HOLD_S, Push
@@ -135,7 +135,7 @@ class FaultProtocol:
             ("direction_deg", -math.inf, False),
         ):
             value = getattr(self, name)
-            if not is_number(value) or not math.isfinite(value) or value < least or (strict and value == least):
+            if finite_float(value) is None or value < least or (strict and value == least):
                 bound = "" if least == -math.inf else f" {'>' if strict else '>='} {least:g}"
                 raise InvalidConfigError(f"{name} must be a finite number{bound}, got {value!r}", name)
         if not self.sample_rate_hz <= 1000:
@@ -169,9 +169,9 @@ def _check_grid(kind: str, link: str, grid: object) -> None:
                 f"{where}: each point must be [azimuth_deg, threshold_n], got {point!r:.60}", "link_thresholds_n"
             )
         azimuth, threshold = point
-        if not (math.isfinite(azimuth) and 0.0 <= azimuth < 360.0):
+        if not (finite_float(azimuth) is not None and 0.0 <= azimuth < 360.0):
             raise InvalidConfigError(f"{where}: azimuth {azimuth!r} is not in [0, 360) deg", "link_thresholds_n")
-        if not (math.isfinite(threshold) and threshold > 0):
+        if not (finite_float(threshold) is not None and threshold > 0):
             raise InvalidConfigError(
                 f"{where}: threshold {threshold!r} is not a positive number [N]", "link_thresholds_n"
             )

@@ -24,6 +24,7 @@ from controller.plugins import ActuatorModel, Fallback, Plugin, SensorModel, Sta
 from controller.sole_release import SoleRelease
 from controller.standing_qp import StandingQP
 from robots.errors import InvalidConfigError, InvalidStateError, SimulationDivergedError
+from robots.numbers import finite_float
 from robots.pinocchio_model import standing_configuration
 from robots.scene import Scene, build_scene
 from robots.spec import RobotSpec
@@ -197,7 +198,7 @@ def run_pushes(
     """
     if not pushes:
         raise InvalidConfigError("at least one push is needed", "push")
-    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+    if duration_s is not None and not (finite_float(duration_s) is not None and duration_s > 0):
         raise InvalidConfigError(f"duration must be finite and positive [s], got {duration_s}", "duration")
     rules = rules or RunRules()
     scene = build_scene(spec) if scene is None else scene

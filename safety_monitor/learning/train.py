@@ -24,7 +24,7 @@ from tqdm import tqdm
 from models.dcm_frame import DcmFrame, check_frame, frame_of
 from models.features import FEATURE_SETS, feature_set
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float, is_number
 from safety_monitor.data.dataset import Dataset, named_sets
 from safety_monitor.learning.baselines import RULES, tune_rule
 from safety_monitor.learning.cnn import Cnn1d, CnnConfig
@@ -182,7 +182,7 @@ class TrainConfig:
         ):
             value = getattr(self, name)
             closed_low = name in ("regressor_range_s", "lead_classifier_noise", "checkpoint_max_fpr")
-            ok = is_number(value) and math.isfinite(value) and (low <= value if closed_low else low < value)
+            ok = finite_float(value) is not None and (low <= value if closed_low else low < value)
             if not (ok and (value <= high if name == "checkpoint_max_fpr" else value < high)):
                 raise InvalidConfigError(f"{name} must be a finite number {what}, got {value!r}", name)
         for name in ("tune_interval_offsets", "subtract_initial", "threshold_on_training"):

@@ -35,7 +35,7 @@ from controller.plugins import Fallback, Plugin, Tick
 from controller.state_source import EstimatedState
 from robots import load_spec
 from robots.errors import InvalidConfigError
-from robots.numbers import is_integer, is_number
+from robots.numbers import finite_float, is_integer, is_number
 from robots.scene import build_scene
 from robots.spec import RobotSpec
 from safety_monitor.data.calibration import threshold_n
@@ -421,7 +421,7 @@ def _run(
     all_plugins = (*((timed,) if timed is not None else ()), *plugins)
     pushes = scenario.pushes(spec)
     duration = scenario.duration_s
-    if duration is not None and not (math.isfinite(duration) and duration > pushes[-1].end_s):
+    if duration is not None and not (finite_float(duration) is not None and duration > pushes[-1].end_s):
         # A run that ends before the push has no outcome ("recovered" from nothing); an infinite
         # one never returns when the robot stands.
         raise InvalidConfigError(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,7 +9,7 @@ import numpy as np
 from controller.plugins import Tick
 from models.whole_body import BalanceState, WholeBodyModel
 from robots.errors import InvalidConfigError, SafetyMonitorError
-from robots.numbers import is_number
+from robots.numbers import finite_float
 from robots.spec import RobotSpec
 from safety_monitor.data.simulate import make_push, simulate_push
 
@@ -78,7 +77,7 @@ def stand(
     for name, value in (("duration_s", duration_s), ("push_force_n", push_force_n), ("push_time_s", push_time_s)):
         if value is None and name == "push_force_n":
             continue
-        if not (is_number(value) and math.isfinite(value)):
+        if not (finite_float(value) is not None):
             raise InvalidConfigError(f"{name} must be a finite number, got {value!r}", name)
     if not duration_s > 0:
         raise InvalidConfigError("duration_s must be positive", "duration_s")

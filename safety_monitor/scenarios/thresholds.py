@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from robots import load_spec
 from robots.errors import InvalidConfigError
-from robots.numbers import is_integer, is_number
+from robots.numbers import finite_float, is_integer, is_number
 from robots.pinocchio_model import robot_mass_kg
 from robots.scene import build_scene
 from robots.spec import RobotSpec, check_spec
@@ -71,11 +71,11 @@ def find_threshold(
     runs on ``state`` ("true" or "estimated")."""
     check_spec(spec)
     _check_tolerance(tolerance)
-    if initial_n is not None and not (is_number(initial_n) and math.isfinite(initial_n) and initial_n > 0):
+    if initial_n is not None and not (finite_float(initial_n) is not None and initial_n > 0):
         raise InvalidConfigError(f"initial_n must be a finite positive force [N], got {initial_n!r}", "initial_n")
-    if not (is_number(direction_deg) and math.isfinite(direction_deg)):
+    if not (finite_float(direction_deg) is not None):
         raise InvalidConfigError(f"direction_deg must be a finite number [deg], got {direction_deg!r}", "direction_deg")
-    if not (is_number(max_force_n) and math.isfinite(max_force_n) and max_force_n > 0):
+    if not (finite_float(max_force_n) is not None and max_force_n > 0):
         # NaN: "high > nan" never held, and a push that never falls was bisected up for ever.
         raise InvalidConfigError(f"max_force_n must be a finite positive force [N], got {max_force_n!r}", "max_force_n")
     runs = 0

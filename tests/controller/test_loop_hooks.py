@@ -591,3 +591,52 @@ def test_a_held_tick_under_a_fallback_is_a_fallback_tick_and_a_short_velocity_no
     torques = loop.safe_command(q, np.ones(7))  # v[6:] of one velocity broadcast over 32 joints
     np.testing.assert_array_equal(torques, held)
     assert "safe command" in loop.counters.errors
+
+
+class UnprintableError(Exception):
+    def __str__(self) -> str:
+        raise RuntimeError("no message")
+
+
+class UnprintableThrower:
+    name = "unprintable"
+
+    def on_tick(self, tick: Tick) -> None:
+        raise UnprintableError()
+
+
+def test_an_exception_whose_message_raises_is_counted_and_the_loop_goes_on() -> None:
+    """The handler built the exception's message: a plugin's exception whose __str__ raised went
+    out of run(), through the handler meant to keep it in."""
+    loop = _loop(plugins=(UnprintableThrower(),))
+    loop.run(0.01)
+    assert loop.counters.plugin_errors == {"unprintable": 5}
+    assert loop.counters.errors["plugin unprintable"] == "UnprintableError: (its message raised)"
+
+
+@pytest.mark.parametrize("name", [["monitor"], None, 3])
+def test_a_plugin_whose_name_is_no_string_is_refused_when_the_loop_is_built(name: object) -> None:
+    """Its errors are counted under its name: a list raised a TypeError out of the loop."""
+    plugin = Thrower()
+    plugin.name = name  # type: ignore[assignment]
+    with pytest.raises(InvalidConfigError, match="name must be a string") as refused:
+        _loop(plugins=(plugin,))
+    assert refused.value.field == "plugins"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"safe_damping_nms": 10**400}, "safe_damping_nms"),
+        ({"backoff_below_com_fraction": 10**400}, "backoff_below_com_fraction"),
+    ],
+)
+def test_an_integer_past_a_floats_range_is_refused_by_name(kwargs: dict[str, object], field: str) -> None:
+    """math.isfinite(10**400) raises an OverflowError: it went out of the checks unnamed."""
+    with pytest.raises(InvalidConfigError) as refused:
+        _loop(**kwargs)
+    assert refused.value.field == field
+    loop = _loop()
+    with pytest.raises(InvalidConfigError) as refused:
+        loop.run(10**400)
+    assert refused.value.field == "duration_s"
