@@ -462,3 +462,54 @@ def test_loads_that_cannot_be_read_are_skipped_and_said() -> None:
     assert plugin.skipped == 1 and "AttributeError" in str(plugin.last_error)
     plugin.on_tick(Tick(1.0, q0, np.zeros(qp.nv), np.zeros(qp.nj), lambda: None, lambda: np.zeros(3)))  # type: ignore[arg-type,return-value]
     assert plugin.skipped == 2 and "(3,)" in str(plugin.last_error)
+
+
+def test_the_load_and_height_bounds_are_strict_where_the_docstring_says_so() -> None:
+    """A sole carrying exactly unloaded_fraction of the weight is not unloaded, the other at exactly
+    loaded_fraction bears weight; a released sole at exactly loaded_fraction is not restored by
+    its load. A lowest corner exactly lifted_m up is not lifted; exactly landed_m is not landed."""
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    up, down = _rolled(q0, np.radians(3.0)), _rolled(q0, np.radians(0.5))
+    lifted, landed = qp.sole_clearance_m(LEFT, up), qp.sole_clearance_m(LEFT, down)
+    plugin = SoleRelease(qp)
+    unloaded, loaded = plugin._unloaded_n, plugin._loaded_n
+    for k in range(10):  # at the unloaded bound: never unloaded
+        plugin.on_tick(_tick(1.0 + 0.002 * k, up, qp.nv, unloaded, 800.0))
+    assert qp.released == []
+    for k in range(10):  # the other at exactly the loaded bound: bears weight
+        plugin.on_tick(_tick(2.0 + 0.002 * k, up, qp.nv, 0.0, loaded))
+    assert qp.released == [LEFT]
+    plugin.on_tick(_tick(2.1, up, qp.nv, loaded, 800.0))
+    assert qp.released == [LEFT]  # at the loaded bound, in the air: still released
+    qp.reset(q0)
+    at_the_bounds = SoleRelease(qp, SoleReleaseConfig(lifted_m=lifted, landed_m=landed))
+    for k in range(10):
+        at_the_bounds.on_tick(_tick(3.0 + 0.002 * k, up, qp.nv, 0.0, 800.0))
+    assert qp.released == []  # exactly lifted_m up: not lifted
+    higher = _rolled(q0, np.radians(3.5))
+    at_the_bounds.on_tick(_tick(3.1, higher, qp.nv, 0.0, 800.0))
+    assert qp.released == [LEFT]
+    at_the_bounds.on_tick(_tick(3.2, down, qp.nv, 0.0, 800.0))
+    assert qp.released == [LEFT]  # exactly landed_m up: not landed
+    at_the_bounds.on_tick(_tick(3.3, q0, qp.nv, 0.0, 800.0))
+    assert qp.released == []
+
+
+def test_a_restore_drops_the_height_check_it_was_waiting_for() -> None:
+    """Restored by its load while a height check waited recheck_s (50 ms here, longer than
+    release_s): unloaded and lifted again, the sole is released release_s later, not at the
+    check the released sole had scheduled."""
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    up = _rolled(q0, np.radians(3.0))
+    plugin = SoleRelease(qp, SoleReleaseConfig(recheck_s=0.05))
+    for k in range(6):
+        plugin.on_tick(_tick(1.0 + 0.002 * k, up, qp.nv, 0.0, 800.0))
+    assert qp.released == [LEFT]
+    plugin.on_tick(_tick(1.012, up, qp.nv, 0.0, 800.0))  # released, in the air: a check until 1.062
+    plugin.on_tick(_tick(1.014, up, qp.nv, 400.0, 400.0))
+    assert qp.released == []  # restored by its load
+    for k in range(1, 7):
+        plugin.on_tick(_tick(1.014 + 0.002 * k, up, qp.nv, 0.0, 800.0))
+    assert qp.released == [LEFT]  # 10 ms after it unloaded again

@@ -151,6 +151,7 @@ def test_model_round_trip_and_checks(trained: Path, tmp_path: Path) -> None:
     assert err.value.field == "lead_time.frame"
     meta["format"] = "safety-monitor-model/3"
     del meta["classifier"]["frame"]
+    meta["classifier"].pop("false_alarm_curve", None)  # no field of format 3 either
     (broken / "model.json").write_text(json.dumps(meta))
     old = load_predictor(broken)
     assert (old.classifier_frame, old.lead_time_frame) == ("midsole", "midsole")

@@ -85,3 +85,25 @@ def test_monitor_configs_at_their_edges_are_refused_by_name(kwargs: dict[str, fl
     with pytest.raises(InvalidConfigError) as refused:
         MonitorConfig(**kwargs)  # type: ignore[arg-type]
     assert refused.value.field == field
+
+
+class _RecordedBlock(np.ndarray):
+    """A float block that records its stores in order: (index, what the block held after)."""
+
+    stores: list[tuple[object, float]]
+
+    def __setitem__(self, key: object, value: object) -> None:
+        super().__setitem__(key, value)  # type: ignore[index]
+        self.stores.append((key, float(self[0])))
+
+
+def test_a_verdict_is_written_sequence_last_behind_a_minus_one() -> None:
+    """The reader trusts a block whose sequence number is the same before and after its copy:
+    the writer marks it -1 first and writes the new number last. A writer that wrote the number
+    first (or never marked it) let a reader take a half-written verdict for a whole one."""
+    block = np.full(Verdict.SIZE, 7.0).view(_RecordedBlock)
+    block.stores = []
+    Verdict(8, MonitorStatus.ALARM, FallAlarm(2.125, 0.97, 0.61, "[0,1]"), 3).write(block)
+    assert [key for key, _ in block.stores] == [0, slice(1, None, None), 0]
+    assert [seq for _, seq in block.stores] == [-1.0, -1.0, 8.0]  # -1 while the fields change
+    assert Verdict.read(np.asarray(block)).seq == 8
