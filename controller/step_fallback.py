@@ -70,6 +70,10 @@ GRACE_CLEARANCE_M = 0.01
 LIFTED_CLEARANCE_M = 0.005
 # The longest swing a StepConfig takes [s]: a step is a fraction of a second (Talos 0.2, G1 0.17).
 MAX_SWING_S = 2.0
+# ... and the shortest [s]: 25 ticks at 500 Hz. A swing of 0.1 ms jumped the sole's reference the
+# whole step on the first tick after lift-off, and touchdown (armed half a swing in) was taken on
+# that tick with the sole still loaded: a "step" whose foot never moved.
+MIN_SWING_S = 0.05
 STEP_ALARM_THRESHOLD = 0.3
 # A probability is a point on one model's scale, so G1 asks for its own: its model (omni-cp, 2900
 # episodes) alarms at 0.9 on 11 % of g1-omni-test's safe pushes with 0.98 s of mean lead, where
@@ -225,6 +229,8 @@ class StepConfig:
                 raise InvalidConfigError(f"{name} must be positive", name)
         if self.swing_s > MAX_SWING_S:  # 300 s overflowed the planner's exp(omega T) on every tick
             raise InvalidConfigError(f"swing_s must be at most {MAX_SWING_S} s, got {self.swing_s}", "swing_s")
+        if self.swing_s < MIN_SWING_S:
+            raise InvalidConfigError(f"swing_s must be at least {MIN_SWING_S} s, got {self.swing_s}", "swing_s")
         # The same fraction says "touched down" for the swing sole and "unloaded" for the other:
         # at half the weight or more both soles of a balanced double support are unloaded, and
         # the robot stepped after every landing until max_steps.

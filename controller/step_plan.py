@@ -25,7 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.errors import InvalidConfigError
-from robots.numbers import is_number
+from robots.numbers import finite_float
+
+# The least gap [m] between a landing sole and a stance sole turned from the robot's heading.
+FOOT_CLEARANCE_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -40,7 +43,7 @@ class StepLimits:
     def __post_init__(self) -> None:
         for name in ("max_forward_m", "max_backward_m", "min_width_m", "max_width_m"):
             value = getattr(self, name)  # an infinite reach planned landings no leg reaches
-            if not (is_number(value) and math.isfinite(value) and value > 0):
+            if not (finite_float(value) is not None and value > 0):
                 raise InvalidConfigError(f"{name} must be a positive finite number [m], got {value!r}", name)
         if not self.min_width_m < self.max_width_m:
             raise InvalidConfigError("need 0 < min_width_m < max_width_m", "min_width_m")
@@ -98,6 +101,21 @@ def _miss_m(point: np.ndarray, center: np.ndarray, yaw: float, foot: Foot) -> fl
     return float(np.linalg.norm(np.maximum(local, 0.0)))
 
 
+def _clear_of_stance(swing: Foot, stance: Foot, yaw: float, x: float, limits: StepLimits) -> float:
+    """The least lateral offset [m] (heading frame, from the stance sole's centre) at which the
+    swing sole, landing at ``x`` ahead with the heading ``yaw``, keeps ``FOOT_CLEARANCE_M`` from a
+    stance sole turned from that heading (0 where ``x`` alone keeps it clear). ``min_width_m``
+    clears a stance sole along the heading; one turned 45 deg reaches 0.117 m sideways (Talos),
+    and a landing at 0.17 m overlapped it by 1.2 cm (the scene's robot geoms do not collide)."""
+    turn = stance.yaw_rad - yaw
+    c, s = abs(math.cos(turn)), abs(math.sin(turn))
+    reach_x = 0.5 * (stance.length_m * c + stance.width_m * s)  # the stance sole's half extents
+    reach_y = 0.5 * (stance.length_m * s + stance.width_m * c)
+    if abs(x) >= reach_x + swing.length_m / 2 + FOOT_CLEARANCE_M:
+        return 0.0
+    return min(reach_y + swing.width_m / 2 + FOOT_CLEARANCE_M, limits.max_width_m)
+
+
 def plan_for(
     swing: Foot,
     stance: Foot,
@@ -121,6 +139,7 @@ def plan_for(
     local = to_world.T @ (target - stance.center)
     x = float(np.clip(local[0], -limits.max_backward_m, limits.max_forward_m))
     lateral = float(np.clip(swing.side * local[1], limits.min_width_m, limits.max_width_m))
+    lateral = max(lateral, _clear_of_stance(swing, stance, yaw, x, limits))
     landing = stance.center + to_world @ np.array([x, swing.side * lateral])
     return StepPlan(swing.name, stance.name, landing, yaw, xi_td, _miss_m(xi_td, landing, yaw, swing))
 
@@ -143,8 +162,16 @@ def plan_step(
     if xi.shape != (2,) or not np.isfinite(xi).all():
         raise InvalidConfigError(f"xi must be the capture point's finite (x, y) [m], got {xi!r}", "xi")
     for name, value in (("omega", omega), ("duration_s", duration_s)):
-        if not (math.isfinite(value) and value > 0):
+        if not ((number := finite_float(value)) is not None and number > 0):
             raise InvalidConfigError(f"{name} must be a finite positive number, got {value!r}", name)
+    if not ((over := finite_float(overshoot_m)) is not None and over >= 0):  # NaN or inf: a NaN landing
+        raise InvalidConfigError(
+            f"overshoot_m must be a finite non-negative number [m], got {overshoot_m!r}", "overshoot_m"
+        )
+    if heading_rad is not None and finite_float(heading_rad) is None:
+        raise InvalidConfigError(
+            f"heading_rad must be a finite number [rad] or None, got {heading_rad!r}", "heading_rad"
+        )
     a, b = feet
     plans = [
         plan_for(a, b, xi, omega, duration_s, limits, overshoot_m, heading_rad),

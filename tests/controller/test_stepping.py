@@ -658,6 +658,12 @@ def test_step_limits_refuse_an_infinite_or_nan_reach_by_name() -> None:
         ({"start": np.array([np.nan, 0.0, 0.0])}, "start"),
         ({"end": np.zeros(2)}, "end"),
         ({"duration_s": float("inf")}, "duration_s"),
+        # A string or None raised a bare TypeError; True was a 1 s swing.
+        ({"duration_s": "0.2"}, "duration_s"),
+        ({"duration_s": None}, "duration_s"),
+        ({"duration_s": True}, "duration_s"),
+        ({"clearance_m": None}, "clearance_m"),
+        ({"horizontal_fraction": "1"}, "horizontal_fraction"),
     ],
 )
 def test_a_swing_of_non_finite_or_wrong_sized_inputs_is_refused(change: dict[str, object], field: str) -> None:
@@ -704,3 +710,82 @@ def test_the_landing_overshoots_by_its_distance_and_the_miss_reads_the_soles_len
     with pytest.raises(InvalidConfigError) as refused:  # no width to step to
         StepLimits(max_forward_m=0.45, max_backward_m=0.35, min_width_m=0.2, max_width_m=0.2)
     assert refused.value.field == "min_width_m"
+
+
+def test_a_swing_shorter_than_a_few_control_ticks_is_refused() -> None:
+    """swing_s 0.1 ms jumped the sole's reference the whole step on the first tick after lift-off,
+    and touchdown (armed half a swing in) was taken on that tick, the sole still loaded."""
+    from controller.step_fallback import MIN_SWING_S, STEP_CONFIGS, StepConfig
+
+    with pytest.raises(InvalidConfigError) as error:
+        StepConfig(swing_s=1e-4)
+    assert error.value.field == "swing_s"
+    assert StepConfig(swing_s=MIN_SWING_S).swing_s == MIN_SWING_S
+    assert all(config.swing_s > MIN_SWING_S for config in STEP_CONFIGS.values())
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"overshoot_m": float("nan")}, "overshoot_m"),
+        ({"overshoot_m": float("inf")}, "overshoot_m"),
+        ({"overshoot_m": -1.0}, "overshoot_m"),  # the landing behind the capture point it chases
+        ({"heading_rad": float("nan")}, "heading_rad"),
+        ({"omega": 10**400}, "omega"),
+    ],
+)
+def test_a_plan_of_a_non_finite_overshoot_or_heading_is_refused(change: dict[str, object], field: str) -> None:
+    """The docstring said a NaN landing is refused; the overshoot and heading went unchecked."""
+    arguments: dict[str, object] = {"omega": 3.3, "overshoot_m": 0.06, "heading_rad": 0.0}
+    arguments.update(change)
+    omega = arguments.pop("omega")
+    with pytest.raises(InvalidConfigError) as refused:
+        plan_step((LEFT, RIGHT), np.array([0.15, 0.0]), omega, 0.2, LIMITS, **arguments)  # type: ignore[arg-type]
+    assert refused.value.field == field
+
+
+def _corners(center: np.ndarray, yaw: float, length_m: float, width_m: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    half = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * [length_m / 2, width_m / 2]
+    return center + half @ np.array([[c, s], [-s, c]])
+
+
+def _gap_m(a: np.ndarray, b: np.ndarray) -> float:
+    """The separating-axis gap of two rectangles given by their corners (negative: overlap)."""
+    gaps = []
+    for corners in (a, b):
+        for k in range(2):
+            edge = corners[k + 1] - corners[k]
+            axis = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)
+            pa, pb = a @ axis, b @ axis
+            gaps.append(max(pb.min() - pa.max(), pa.min() - pb.max()))
+    return float(max(gaps))
+
+
+@pytest.mark.parametrize("turn_deg", [0.0, 15.0, 30.0, 45.0, 60.0, 90.0])
+def test_an_inward_step_keeps_clear_of_a_stance_sole_turned_from_the_heading(
+    turn_deg: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The lateral bound min_width_m clears a stance sole along the robot's heading; one turned
+    30-70 deg (a push turns soles, 51 deg seen on Talos) was overlapped by the landing, and came
+    within the clearance from 20 deg. Up to 15 deg, and for a landing ahead of the stance sole at
+    any turn, the plan is the one it was."""
+    import controller.step_plan as step_plan
+
+    turned = Foot("right", RIGHT.center, -np.radians(turn_deg), 0.20, 0.13, -1.0, 440.0)
+    stance = _corners(turned.center, turned.yaw_rad, 0.20, 0.13)
+
+    def plans() -> tuple[step_plan.StepPlan, step_plan.StepPlan]:
+        inward = step_plan.plan_for(LEFT, turned, np.array([0.0, -0.07]), 3.3, 0.2, LIMITS, 0.06, heading_rad=0.0)
+        ahead = step_plan.plan_for(LEFT, turned, np.array([0.6, 0.0]), 3.3, 0.2, LIMITS, 0.06, heading_rad=0.0)
+        return inward, ahead
+
+    inward, ahead = plans()
+    assert _gap_m(_corners(inward.landing, inward.yaw_rad, 0.20, 0.13), stance) >= step_plan.FOOT_CLEARANCE_M - 1e-9
+    monkeypatch.setattr(step_plan, "_clear_of_stance", lambda *_: 0.0)  # the plan before
+    inward_before, ahead_before = plans()
+    np.testing.assert_array_equal(ahead.landing, ahead_before.landing)  # clear by x alone
+    if turn_deg <= 15:
+        np.testing.assert_array_equal(inward.landing, inward_before.landing)
+    elif turn_deg in (45, 60):  # the plan before overlapped it
+        assert _gap_m(_corners(inward_before.landing, inward_before.yaw_rad, 0.20, 0.13), stance) < 0
