@@ -170,9 +170,15 @@ def _assert_decided(report: TriggerReport, what: str, with_fallback: bool = True
         runs.append(("with the fallback", report.with_fallback))
     for name, run in runs:
         if run.undecided:
+            duration = report.scenario.duration_s
+            ended = (
+                f"ended at duration_s {duration} s"
+                if duration is not None
+                else "ended after the runner's extension (it runs on while the robot goes down)"
+            )
+            advice = "lengthen duration_s, or leave it None" if duration is not None else "give a longer duration_s"
             raise AssertionError(
-                f"the run {name} of the {what} ended at duration_s {report.scenario.duration_s} s with the robot "
-                "still moving or going down: no outcome (lengthen duration_s, or leave it None)"
+                f"the run {name} of the {what} {ended} with the robot still moving or going down: no outcome ({advice})"
             )
 
 
@@ -233,14 +239,24 @@ class _StateSampler:
 
 
 def standing_states(spec: RobotSpec, count: int = 20, period_s: float = 0.025) -> list[RobotState]:
-    """The last ``count`` states, ``period_s`` apart, of 1.5 s of standing after a 20 N nudge at
-    0.5 s: good input for a monitor, to corrupt in tests of its input handling."""
+    """The last ``count`` states of 1.5 s of standing after a 20 N nudge at 0.5 s, one at the
+    first control tick at or after each multiple of ``period_s`` (a whole number of ticks apart:
+    a 25 ms period on G1's 2 ms ticks gives 24 and 26 ms, as the loop samples a monitor at 40 Hz):
+    good input for a monitor, to corrupt in tests of its input handling. A period under one
+    control tick is refused (every tick's state, not that period)."""
     from safety_monitor.data.simulate import make_push, simulate_push
 
     if not (finite_float(period_s) is not None and 0 < period_s <= 1.5):
         raise InvalidConfigError(f"period_s must be a number of seconds in (0, 1.5], got {period_s!r}", "period_s")
     if not (is_integer(count) and count >= 1):
         raise InvalidConfigError(f"count must be a positive integer, got {count!r}", "count")
+    from controller.gains import gains_for
+
+    tick_s = 1.0 / gains_for(spec.name).rate_hz
+    if period_s < tick_s - 1e-12:
+        raise InvalidConfigError(
+            f"period_s {period_s} s is under one control tick of {spec.name} ({tick_s} s)", "period_s"
+        )
 
     sampler = _StateSampler(period_s)
     simulate_push(spec, make_push(spec, "abrupt", 20.0, 0.5), duration_s=1.5, plugins=(sampler,))

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.errors import InvalidConfigError
+from robots.numbers import finite_float
 
 ABRUPT_DURATION_S = 0.075
 INCIPIENT_HOLD_S = 1.0
@@ -40,13 +41,19 @@ class Push:
     def __post_init__(self) -> None:
         if self.kind not in ("abrupt", "incipient"):
             raise InvalidConfigError(f"unknown fault type {self.kind!r}; use abrupt or incipient", "fault")
-        if not (np.isfinite(self.force_n) and self.force_n >= 0):
-            raise InvalidConfigError("force must be a finite non-negative number [N]", "force")
+        # A string raised a bare TypeError out of np.isfinite, True was a 1 N push.
+        if not ((force := finite_float(self.force_n)) is not None and force >= 0):
+            raise InvalidConfigError(
+                f"force must be a finite non-negative number [N], got {self.force_n!r:.40}", "force"
+            )
         # Each time and rate finite, by its own name: a NaN slope made a push of 0 N that never
         # acted, an infinite duration or start one the runner refused under another field's name.
         for name in ("start_s", "duration_s", "slope_nps", "hold_s", "edge_s", "direction_deg"):
-            if not np.isfinite(getattr(self, name)):
-                raise InvalidConfigError(f"{name} must be finite, got {getattr(self, name)!r}", name)
+            if finite_float(getattr(self, name)) is None:
+                raise InvalidConfigError(f"{name} must be a finite number, got {getattr(self, name)!r:.40}", name)
+        if self.body is not None and not (isinstance(self.body, str) and self.body):
+            # "" pushed the torso (read as no body), 5 raised a bare TypeError in MuJoCo's lookup.
+            raise InvalidConfigError(f"body must be a link's name or None, got {self.body!r:.40}", "body")
         if not self.start_s >= 0:
             raise InvalidConfigError("start_s must be non-negative", "start_s")
         if not self.duration_s > 0:

@@ -54,14 +54,19 @@ class RunRules:
 
     def __post_init__(self) -> None:
         for name in ("settle_s", "after_fall_s", "undecided_s"):
-            if not getattr(self, name) >= 0:
-                raise InvalidConfigError(f"{name} must be >= 0 [s]", name)
+            # inf was refused later as duration_s, 10**400 raised an OverflowError, "3" a TypeError.
+            if not ((value := finite_float(getattr(self, name))) is not None and value >= 0):
+                raise InvalidConfigError(
+                    f"{name} must be a finite number >= 0 [s], got {getattr(self, name)!r:.40}", name
+                )
 
 
 def body_id(scene: Scene, name: str) -> int:
-    """The MuJoCo id of body ``name``; a clear error naming the field when it does not exist."""
+    """The MuJoCo id of the robot's body ``name``; a clear error naming the field when the robot
+    has none (the world, id 0, is no robot body: a push on it moved nothing)."""
     index = int(mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, name))
-    if index < 0:
+    root = scene.model.body_rootid
+    if index <= 0 or root[index] != root[scene.base_body_id]:
         names = sorted(
             n for b in range(1, scene.model.nbody) if (n := mujoco.mj_id2name(scene.model, mujoco.mjtObj.mjOBJ_BODY, b))
         )
@@ -198,6 +203,17 @@ def run_pushes(
     """
     if not pushes:
         raise InvalidConfigError("at least one push is needed", "push")
+    for k, p in enumerate(pushes):
+        if not isinstance(p, Push):
+            raise InvalidConfigError(f"push {k} is a {type(p).__name__}, not a Push", "push")
+        if k and p.start_s < pushes[k - 1].end_s - 1e-9:
+            # Out of order, the run ended after the list's last push (a later one never acted);
+            # overlapping, the schedule applied the first alone.
+            raise InvalidConfigError(
+                f"push {k} starts at {p.start_s:.3f} s, before push {k - 1} ends ({pushes[k - 1].end_s:.3f} s): "
+                "give the pushes in time order, one after the other",
+                "push",
+            )
     if duration_s is not None and not (finite_float(duration_s) is not None and duration_s > 0):
         raise InvalidConfigError(f"duration must be finite and positive [s], got {duration_s}", "duration")
     rules = rules or RunRules()
@@ -217,8 +233,8 @@ def run_pushes(
         state_source=state_source,
     )
     loop.reset(standing_configuration(spec, controller.model))
-    fallback_name = default_body or spec.torso_link
-    names = tuple(p.body or fallback_name for p in pushes)
+    fallback_name = default_body if default_body is not None else spec.torso_link
+    names = tuple(p.body if p.body is not None else fallback_name for p in pushes)
     schedule = PushSchedule(pushes, [body_id(scene, n) for n in names])
     fall: list[float] = []
 

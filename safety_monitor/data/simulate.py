@@ -87,7 +87,7 @@ def simulate_push(
     whose noise ``seed`` draws; ``loop.state_source.errors`` then holds its errors).
     ``sole_release``: the standing QP releases a sole the robot lifts (see
     :func:`~safety_monitor.data.runner.run_pushes`)."""
-    pushes = push if isinstance(push, tuple) else (push,)
+    pushes = tuple(push) if isinstance(push, tuple | list) else (push,)
     check_state(state)
     scene = build_scene(spec)
     run = run_pushes(

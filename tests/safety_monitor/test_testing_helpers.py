@@ -7,6 +7,7 @@ from __future__ import annotations
 import threading
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from controller.plugins import Tick
@@ -36,6 +37,11 @@ def test_assert_never_fired_refuses_runs_with_no_outcome() -> None:
     for report in (TriggerReport(SCENARIO, cut, cut), TriggerReport(SCENARIO, result(), cut)):
         with pytest.raises(AssertionError, match="no outcome"):
             assert_never_fired(report)
+    # Undecided after the runner's extension (no duration_s): "lengthen duration_s, or leave it
+    # None" was no advice for a run that had left it None.
+    extended = TriggerReport(replace(SCENARIO, duration_s=None), cut, cut)
+    with pytest.raises(AssertionError, match=r"after the runner's extension.*give a longer duration_s"):
+        assert_never_fired(extended)
 
 
 def test_every_assert_refuses_a_run_whose_plugin_raised() -> None:
@@ -129,8 +135,18 @@ class Resettable(AlarmOnce):
 @pytest.mark.parametrize(("change", "field"), [({"count": 0}, "count"), ({"count": -2}, "count"),
                                                ({"count": 2.0}, "count"), ({"count": 61}, "count"),
                                                ({"period_s": 0.0}, "period_s"),
-                                               ({"period_s": float("nan")}, "period_s")])  # fmt: skip
+                                               ({"period_s": float("nan")}, "period_s"),
+                                               ({"period_s": 0.0003}, "period_s")])  # fmt: skip
 def test_standing_states_refuses_counts_it_cannot_give(change: dict[str, object], field: str) -> None:
     with pytest.raises(InvalidConfigError) as err:
         standing_states(G1, **change)  # type: ignore[arg-type]
     assert err.value.field == field
+
+
+def test_standing_states_are_the_first_ticks_at_or_after_each_multiple_of_the_period() -> None:
+    """A whole number of ticks apart (G1's controller ticks every 2 ms): 24 ms exactly; 25 ms
+    alternates 24 and 26 (as the loop samples a 40 Hz monitor)."""
+    times = [s.time_s for s in standing_states(G1, count=6, period_s=0.024)]
+    assert np.diff(times) == pytest.approx([0.024] * 5, abs=1e-9)
+    times = [s.time_s for s in standing_states(G1, count=6, period_s=0.025)]
+    assert sorted({round(d, 6) for d in np.diff(times)}) == [0.024, 0.026]

@@ -49,6 +49,15 @@ def test_soft_edges_rise_smoothly() -> None:
         ({"duration_s": float("inf")}, "duration_s"),
         ({"start_s": float("inf")}, "start_s"),
         ({"edge_s": float("nan")}, "edge_s"),
+        # A string raised a bare TypeError out of np.isfinite, True was a 1 N push, 10**400 an
+        # OverflowError; "" pushed the torso, 5 raised in MuJoCo's lookup.
+        ({"force_n": "100"}, "force"),
+        ({"force_n": True}, "force"),
+        ({"force_n": 10**400}, "force"),
+        ({"start_s": None}, "start_s"),
+        ({"direction_deg": "90"}, "direction_deg"),
+        ({"body": ""}, "body"),
+        ({"body": 5}, "body"),
     ],
 )
 def test_bad_push_names_the_field(kwargs: dict[str, object], field: str) -> None:
@@ -227,3 +236,66 @@ def test_a_link_threshold_grid_that_cannot_be_interpolated_is_refused(tamper: st
     with pytest.raises(InvalidConfigError) as err:
         calibrated_protocol(TALOS, "omni", link_thresholds_n=grids)
     assert err.value.field == "link_thresholds_n"
+
+
+def test_a_push_on_no_body_of_the_robot_is_refused() -> None:
+    """The body "world" (MuJoCo's id 0) passed the lookup: a push on it moved nothing, and a
+    check of a fallback's trigger on a 2x push read "recovered", its alarms "never fired"."""
+    from safety_monitor.data.runner import run_pushes
+    from safety_monitor.scenarios.scenario import Scenario
+
+    for call in (
+        lambda: run_pushes(TALOS, [Push("abrupt", 0.5, 100.0, body="world")], duration_s=0.6),
+        lambda: run_pushes(TALOS, [Push("abrupt", 0.5, 100.0)], default_body="world", duration_s=0.6),
+        lambda: Scenario("talos", "abrupt", 100.0, body="world"),
+    ):
+        with pytest.raises(InvalidConfigError, match="no body 'world'") as refused:
+            call()
+        assert refused.value.field == "body"
+
+
+@pytest.mark.parametrize(
+    "pushes",
+    [
+        (Push("abrupt", 5.0, 250.0), Push("abrupt", 1.0, 10.0)),  # the later one first: never acted
+        (Push("abrupt", 1.0, 100.0), Push("abrupt", 1.05, 100.0, direction_deg=90.0)),  # overlapping
+        (Push("abrupt", 1.0, 100.0), "push"),
+    ],
+    ids=["out-of-order", "overlapping", "no-push"],
+)
+def test_pushes_out_of_time_order_or_overlapping_are_refused(pushes: tuple[object, ...]) -> None:
+    """Out of order, the run ended after the list's last push and a 2.4x push later in time never
+    acted (the run read "did not fall"); overlapping, the schedule applied the first alone."""
+    from safety_monitor.data.simulate import simulate_push
+
+    with pytest.raises(InvalidConfigError) as refused:
+        simulate_push(TALOS, pushes, duration_s=0.1)  # type: ignore[arg-type]
+    assert refused.value.field == "push"
+
+
+def test_a_list_of_pushes_is_taken_as_a_tuple_is() -> None:
+    """A list raised an AttributeError (taken as one push)."""
+    from safety_monitor.data.simulate import simulate_push
+
+    pushes = [Push("abrupt", 0.1, 20.0), Push("abrupt", 0.3, 20.0)]
+    _, as_list = simulate_push(TALOS, pushes, duration_s=0.4)  # type: ignore[arg-type]
+    _, as_tuple = simulate_push(TALOS, tuple(pushes), duration_s=0.4)
+    np.testing.assert_array_equal(as_list.data.qpos, as_tuple.data.qpos)  # both pushes acted alike
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"settle_s": float("inf")}, "settle_s"),  # refused later as duration_s
+        ({"settle_s": 10**400}, "settle_s"),  # an OverflowError
+        ({"after_fall_s": "3"}, "after_fall_s"),  # a bare TypeError
+        ({"undecided_s": True}, "undecided_s"),  # ran as 1 s
+        ({"undecided_s": -1.0}, "undecided_s"),
+    ],
+)
+def test_run_rules_refuse_what_is_no_finite_duration(change: dict[str, object], field: str) -> None:
+    from safety_monitor.data.runner import RunRules
+
+    with pytest.raises(InvalidConfigError) as refused:
+        RunRules(**change)  # type: ignore[arg-type]
+    assert refused.value.field == field
