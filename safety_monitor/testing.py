@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
 
+from controller.gains import gains_for
 from controller.plugins import Fallback, Plugin, Tick
 from models.state import RobotState
 from robots.errors import InvalidConfigError
@@ -250,8 +251,6 @@ def standing_states(spec: RobotSpec, count: int = 20, period_s: float = 0.025) -
         raise InvalidConfigError(f"period_s must be a number of seconds in (0, 1.5], got {period_s!r}", "period_s")
     if not (is_integer(count) and count >= 1):
         raise InvalidConfigError(f"count must be a positive integer, got {count!r}", "count")
-    from controller.gains import gains_for
-
     tick_s = 1.0 / gains_for(spec.name).rate_hz
     if period_s < tick_s - 1e-12:
         raise InvalidConfigError(

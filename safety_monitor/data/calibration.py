@@ -181,7 +181,7 @@ def link_grid(robot: str, fault: str, link: str) -> list[tuple[float, float]]:
 def interpolate_azimuth(grid: list[tuple[float, float]], direction_deg: float) -> float:
     """The value at ``direction_deg`` of ``grid`` [(azimuth_deg, value)] in azimuth order, linear
     between its points and periodic over 360 deg."""
-    if not (finite_float(direction_deg) is not None):
+    if finite_float(direction_deg) is None:
         raise InvalidConfigError(f"direction_deg must be a finite number [deg], got {direction_deg!r}", "direction_deg")
     azimuth = direction_deg % 360.0
     points = [*grid, (grid[0][0] + 360.0, grid[0][1])]

@@ -235,7 +235,7 @@ def _check_episode_fields(
             refuse(field, "must be a string")
     for field in ("fault_time_s", "recorded_fault_time_s", "direction_deg"):
         value = e.get(field)
-        if not (finite_float(value) is not None):
+        if finite_float(value) is None:
             refuse(field, "must be a finite number")
     for field in ("fault_time_s", "recorded_fault_time_s"):
         value = float(e[field])  # type: ignore[arg-type]
@@ -245,7 +245,7 @@ def _check_episode_fields(
     if times is not None and not (isinstance(times, list) and times and times[0] == e["fault_time_s"]):
         refuse("fault_times_s", "must be a list that starts with fault_time_s")
     fall = e.get("fall_time_s")
-    if e["fell"] and not (finite_float(fall) is not None):
+    if e["fell"] and finite_float(fall) is None:
         refuse("fall_time_s", "must be a finite number for an episode that fell")
     if not e["fell"] and fall is not None:
         refuse("fall_time_s", "must be null for an episode that did not fall")

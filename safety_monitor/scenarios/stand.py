@@ -77,7 +77,7 @@ def stand(
     for name, value in (("duration_s", duration_s), ("push_force_n", push_force_n), ("push_time_s", push_time_s)):
         if value is None and name == "push_force_n":
             continue
-        if not (finite_float(value) is not None):
+        if finite_float(value) is None:
             raise InvalidConfigError(f"{name} must be a finite number, got {value!r}", name)
     if not duration_s > 0:
         raise InvalidConfigError("duration_s must be positive", "duration_s")

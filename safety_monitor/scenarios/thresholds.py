@@ -73,7 +73,7 @@ def find_threshold(
     _check_tolerance(tolerance)
     if initial_n is not None and not (finite_float(initial_n) is not None and initial_n > 0):
         raise InvalidConfigError(f"initial_n must be a finite positive force [N], got {initial_n!r}", "initial_n")
-    if not (finite_float(direction_deg) is not None):
+    if finite_float(direction_deg) is None:
         raise InvalidConfigError(f"direction_deg must be a finite number [deg], got {direction_deg!r}", "direction_deg")
     if not (finite_float(max_force_n) is not None and max_force_n > 0):
         # NaN: "high > nan" never held, and a push that never falls was bisected up for ever.
