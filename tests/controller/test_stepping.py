@@ -781,7 +781,11 @@ def test_an_inward_step_keeps_clear_of_a_stance_sole_turned_from_the_heading(
         return inward, ahead
 
     inward, ahead = plans()
-    assert _gap_m(_corners(inward.landing, inward.yaw_rad, 0.20, 0.13), stance) >= step_plan.FOOT_CLEARANCE_M - 1e-9
+    assert step_plan.FOOT_CLEARANCE_M == 0.01
+    assert _gap_m(_corners(inward.landing, inward.yaw_rad, 0.20, 0.13), stance) >= 0.01 - 1e-9
+    for x in np.linspace(-0.12, 0.12, 9):  # inward and a little ahead or behind: still clear
+        plan = step_plan.plan_for(LEFT, turned, np.array([x, -0.07]), 3.3, 0.2, LIMITS, 0.06, heading_rad=0.0)
+        assert _gap_m(_corners(plan.landing, plan.yaw_rad, 0.20, 0.13), stance) >= 0.01 - 1e-9, x
     monkeypatch.setattr(step_plan, "_clear_of_stance", lambda *_: 0.0)  # the plan before
     inward_before, ahead_before = plans()
     np.testing.assert_array_equal(ahead.landing, ahead_before.landing)  # clear by x alone
