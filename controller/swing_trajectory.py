@@ -41,13 +41,14 @@ class SwingTrajectory:
                 )
         # NaN and infinity failed none of the comparisons below (a NaN or infinite reference).
         # A string or None raised a bare TypeError, 10**400 an OverflowError, True a 1 s swing.
-        if not ((d := finite_float(self.duration_s)) is not None and d > 0):
+        if not (finite_float(self.duration_s) is not None and self.duration_s > 0):
             raise InvalidConfigError("swing duration_s must be a positive finite number [s]", "duration_s")
-        if not ((h := finite_float(self.clearance_m)) is not None and h >= 0):
+        if not (finite_float(self.clearance_m) is not None and self.clearance_m >= 0):
             raise InvalidConfigError("swing clearance_m must be a non-negative finite number [m]", "clearance_m")
-        if not ((r := finite_float(self.descent_mps)) is not None and r >= 0):  # negative: rising after the swing
+        # Negative: rising after the swing.
+        if not (finite_float(self.descent_mps) is not None and self.descent_mps >= 0):
             raise InvalidConfigError("swing descent_mps must be a non-negative finite number [m/s]", "descent_mps")
-        if not ((f := finite_float(self.horizontal_fraction)) is not None and 0 < f <= 1):
+        if not (finite_float(self.horizontal_fraction) is not None and 0 < self.horizontal_fraction <= 1):
             raise InvalidConfigError("swing horizontal_fraction must be in (0, 1]", "horizontal_fraction")
 
     def at(self, time_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
