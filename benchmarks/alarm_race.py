@@ -23,6 +23,7 @@ from script_errors import run_main
 from models.features import FEATURE_SETS
 from safety_monitor.data.dataset import load_dataset
 from safety_monitor.learning.baselines import rule_alarms
+from safety_monitor.learning.evaluate import check_set
 from safety_monitor.learning.metrics import first_alarms, outcomes, summarise
 from safety_monitor.learning.train import TrainConfig
 from safety_monitor.learning.windows import Episode, episodes_from, make_windows, split_episodes
@@ -84,13 +85,17 @@ def main() -> None:
     names = FEATURE_SETS[model.feature_set].classifier
     sets: dict[str, list[Episode]] = {}
     if args.held_out:
-        episodes = episodes_from(load_dataset(args.held_out), names)
+        training = load_dataset(args.held_out)
+        check_set(training, model, args.held_out)  # another robot's set, or another rate, refused
+        episodes = episodes_from(training, names)
         config = TrainConfig()
         simulated = [e for e in episodes if e.fault_type in ("abrupt", "incipient")]
         sets["held-out test"] = split_episodes(simulated, config.test_count, config.val_fraction, config.seed)[2]
         sets["intermittent"] = [e for e in episodes if e.fault_type == "intermittent"]
     for path in args.data:
-        sets[path] = episodes_from(load_dataset(path), names)
+        dataset = load_dataset(path)
+        check_set(dataset, model, path)
+        sets[path] = episodes_from(dataset, names)
     report = {name: race(model, episodes) for name, episodes in sets.items()}
     if args.json:
         print(json.dumps(report))

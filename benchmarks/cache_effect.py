@@ -60,6 +60,9 @@ def _last_level_cache_mb() -> float:
     return max(sizes, default=32.0)
 
 
+MANY_TICKS = "after 25 controller ticks"  # the condition timed a fifth as many times
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", default=str(pretrained_dir("talos")))
@@ -94,7 +97,7 @@ def main() -> None:
     conditions: dict[str, Callable[[], object]] = {
         "warm (back to back)": lambda: None,
         "after 1 controller tick": lambda: controller.compute(q, v),
-        "after 25 controller ticks": lambda: [controller.compute(q, v) for _ in range(25)],
+        MANY_TICKS: lambda: [controller.compute(q, v) for _ in range(25)],
         evict: memory.sum,
     }
     fewer = max(args.count // 5, 50)  # 25 controller ticks before each timing: a fifth as many
@@ -107,7 +110,7 @@ def main() -> None:
     for name, stage in stages.items():
         cells = []
         for condition_name, before in conditions.items():
-            count = args.count if "25" not in condition_name else fewer
+            count = fewer if condition_name == MANY_TICKS else args.count  # not by a "25" in a label
             p50, p99 = _time(stage, before, count)
             cells.append(f"{p50:>12.1f} / {p99:>7.1f}{'':>6}")
         print(f"{name:<42}{''.join(cells)}")

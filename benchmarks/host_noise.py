@@ -19,6 +19,8 @@ import time
 import numpy as np
 from script_errors import positive_float, positive_int, run_main
 
+from robots.errors import SafetyMonitorError
+
 
 def _workload(a: np.ndarray, loops: int) -> float:
     x = a
@@ -57,10 +59,21 @@ def main() -> None:
     parser.add_argument("--work-us", type=positive_float, default=170.0, help="the workload's length to aim at [us]")
     args = parser.parse_args()
     gc.disable()
-    loops = 2000
-    probe = np.median(_measure(200, loops))
-    loops = max(100, int(loops * args.work_us / probe))  # size the scalar loop to the aim
-    print(f"a fixed workload of about {args.work_us:.0f} us, {args.count} times, a 100 us gap between")
+    # The matrix products cost the same whatever the loop: time them alone, then the loop's share
+    # per pass, and size the loop to what is left of the aim (scaling the loop to the whole
+    # workload's time missed a 50 us aim by 2.4x and a 500 us one by 0.6x).
+    fixed = float(np.median(_measure(200, 0)))
+    per_loop = (float(np.median(_measure(200, 2000))) - fixed) / 2000
+    if not args.work_us > fixed:
+        raise SafetyMonitorError(
+            f"--work-us {args.work_us:g} is under the workload's fixed part ({fixed:.0f} us on this host)", "work_us"
+        )
+    loops = max(1, round((args.work_us - fixed) / max(per_loop, 1e-6)))
+    achieved = float(np.median(_measure(200, loops)))
+    print(
+        f"a fixed workload aimed at {args.work_us:.0f} us ({achieved:.0f} us at the median when sized), "
+        f"{args.count} times, a 100 us gap between"
+    )
     _report("plain", _measure(args.count, loops))
     try:
         os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})

@@ -34,6 +34,7 @@ from models.features import FEATURE_SETS
 from safety_monitor.data.dataset import Dataset, load_dataset
 from safety_monitor.data.protocol import FaultProtocol
 from safety_monitor.learning.baselines import rule_alarms
+from safety_monitor.learning.evaluate import check_set
 from safety_monitor.learning.windows import episodes_from
 from safety_monitor.runtime.predictor import FallPredictor
 from safety_monitor.runtime.predictor_files import load_predictor
@@ -66,7 +67,8 @@ def _last(meta: dict[str, object], field: str) -> object:
     return values[-1]
 
 
-def bound_report(model: FallPredictor, dataset: Dataset) -> dict[str, Any]:
+def bound_report(model: FallPredictor, dataset: Dataset, name: str = "data") -> dict[str, Any]:
+    check_set(dataset, model, name)  # another robot's set, or another rate, refused
     episodes = episodes_from(dataset, FEATURE_SETS[model.feature_set].classifier)
     decided = decided_times_s(dataset)
     alarms = {
@@ -119,7 +121,7 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     model = load_predictor(args.model)
-    reports = {path: bound_report(model, load_dataset(path)) for path in args.data}
+    reports = {path: bound_report(model, load_dataset(path), path) for path in args.data}
     if args.json:
         print(json.dumps(reports))
         return

@@ -69,7 +69,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--before", required=True, type=checkout, help="the older checkout")
     parser.add_argument("--rounds", type=positive_int, default=6)
-    parser.add_argument("--solver", default="daqp", help="the standing QP's solver: osqp or daqp")
+    parser.add_argument("--solver", default="daqp", choices=("osqp", "daqp"), help="the standing QP's solver")
     parser.add_argument("--rate", type=positive_float, default=500.0, help="controller rate [Hz]")
     parser.add_argument("--seconds", type=positive_float, default=3.0, help="simulated time per run [s]")
     args = parser.parse_args()

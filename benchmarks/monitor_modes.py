@@ -5,8 +5,10 @@ Run: python benchmarks/monitor_modes.py [--rounds 5] [--rate 500] [--solver daqp
 
 Each round runs the same loop as ``benchmarks/monitor_tick.py`` (Talos, plant 1 kHz, a safe
 abrupt push at 1 s, no alarm; the standing QP's sole release in the loop unless
-``--no-sole-release``) once per mode, the order turned by one mode each round (no mode always
-first or always after the same one): no monitor; no monitor and no sole release
+``--no-sole-release``) once per mode, the order turned by one mode each round and run backwards
+every other round (no mode always first or always after the same one; turning alone kept each
+mode's predecessor, so the no-monitor baseline always ran just after a ProcessMonitor's worker had
+closed): no monitor; no monitor and no sole release
 (its cost); a plugin that does
 nothing, timed the same way (its slowest ticks are the host's); ``FallMonitor`` in the control
 thread; the same with ``spread_sample``; ``FallMonitor`` with the capture-point reflex beside it
@@ -124,7 +126,8 @@ def main() -> None:
     late: dict[str, list[tuple[int, float]]] = {name: [] for name in modes}
     names = list(modes)
     for k in range(args.rounds):
-        for name in names[k % len(names) :] + names[: k % len(names)]:
+        turned = names[k % len(names) :] + names[: k % len(names)]
+        for name in turned if k % 2 == 0 else turned[::-1]:
             make = modes[name]
             monitor = make() if make is not None else None
             timed = TimedMonitor(monitor, cpu_time=True) if monitor is not None else None

@@ -227,13 +227,14 @@ def main() -> None:
 def _stages(model: str, spec: RobotSpec, states: list[Any]) -> dict[str, list[float]]:
     """Per-stage times [us] of the monitor's sampling and inference ticks, on ``states``."""
     monitor = FallMonitor(model, spec)
+    book = FallMonitor(model, spec)  # the window's bookkeeping timed on its own window
     out = np.zeros(monitor.features.size)
     stages: dict[str, list[float]] = {
         "read the state (types, shapes, finite)": [],
         "plausibility gate": [],
         "features (Pinocchio + arithmetic)": [],
         "whole sampling tick (update)": [],
-        "window bookkeeping (the rest)": [],
+        "window bookkeeping (commit)": [],
         "classifier (inference tick)": [],
         "alarm tick (+ lead time, regressor)": [],
     }
@@ -270,7 +271,13 @@ def _stages(model: str, spec: RobotSpec, states: list[Any]) -> dict[str, list[fl
         stages["plausibility gate"].append((t2 - t1) * 1e6)
         stages["features (Pinocchio + arithmetic)"].append((t3 - t2) * 1e6)
         stages["whole sampling tick (update)"].append((t4 - t3) * 1e6)
-        stages["window bookkeeping (the rest)"].append(((t4 - t3) - (t3 - t0)) * 1e6)
+        # Timed itself: the whole tick less the stages timed before it read a warmer second pass
+        # (a negative median).
+        features = out.copy()
+        t8 = time.perf_counter()
+        book._commit(features, 0.025 * (k + 1))
+        stages["window bookkeeping (commit)"].append((time.perf_counter() - t8) * 1e6)
+        book._pending_s = None
         stages["classifier (inference tick)"].append((t5 - t4) * 1e6)
     alarms = len(stages["alarm tick (+ lead time, regressor)"])
     if regressor.calls != alarms:

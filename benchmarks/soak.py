@@ -80,10 +80,16 @@ def main() -> None:
     parser.add_argument("--minutes", type=positive_float, default=60.0, help="simulated time [min]")
     parser.add_argument("--seed", type=non_negative_int, default=0)
     parser.add_argument("--report-minutes", type=positive_float, default=5.0)
-    parser.add_argument("--push-min", type=float, default=0.2, help="smallest push, x the threshold at its azimuth")
-    parser.add_argument("--push-max", type=float, default=0.5, help="largest push, x the threshold at its azimuth")
+    parser.add_argument(
+        "--push-min", type=positive_float, default=0.2, help="smallest push, x the threshold at its azimuth"
+    )
+    parser.add_argument(
+        "--push-max", type=positive_float, default=0.5, help="largest push, x the threshold at its azimuth"
+    )
     parser.add_argument("--json", default=None, help="write the final figures here")
     args = parser.parse_args()
+    if args.push_min > args.push_max:  # NumPy's uniform drew from [max, min] with a bare ValueError
+        parser.error(f"--push-min ({args.push_min:g}) is over --push-max ({args.push_max:g})")
     spec = load_spec(args.robot)
     config = HardwareLikeConfig()
     plant, actuator, sensor, pushes_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(args.seed).spawn(4))

@@ -7,7 +7,7 @@ forward abrupt threshold, at 1.0 s), run with and without ``SoleRelease``, alter
 ``--rounds`` rounds in this one process: the control tick's p50 / p99 (controller and plugins) of
 each and their ratio, and the plugin's own ``on_tick`` (the soles' loads read and judged). No
 sole lifts on this push, so both runs follow the same trajectory: the difference is the
-plugin's reading alone. Medians over the rounds.
+plugin's reading alone. Medians over the rounds; the side that runs first swaps each round.
 """
 
 from __future__ import annotations
@@ -43,7 +43,8 @@ def _run(robot: str, seconds: float, sole_release: bool) -> tuple[np.ndarray, np
         SoleRelease.on_tick = original  # type: ignore[method-assign]
     if result.fell:
         raise SystemExit(f"{robot} fell under the benchmark's push: no comparison")
-    return steady(loop.record.controller_tick_s) * 1e6, steady(own) * 1e6  # after the start's transient
+    # After the start's transient; the run without the plugin has no on_tick of its own to time.
+    return steady(loop.record.controller_tick_s) * 1e6, (steady(own) * 1e6 if sole_release else np.zeros(0))
 
 
 def main() -> None:
@@ -54,8 +55,8 @@ def main() -> None:
     args = parser.parse_args()
     rows: dict[bool, list[tuple[float, float]]] = {True: [], False: []}
     own_p50, own_p99 = [], []
-    for _ in range(args.rounds):
-        for flag in (False, True):
+    for k in range(args.rounds):
+        for flag in (False, True) if k % 2 == 0 else (True, False):
             ticks, own = _run(args.robot, args.seconds, flag)
             rows[flag].append((float(np.percentile(ticks, 50)), float(np.percentile(ticks, 99))))
             if flag:

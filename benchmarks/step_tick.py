@@ -1,10 +1,11 @@
 """Cost of the step fallback's ticks against the standing QP's, side by side in one run.
 
 Run: python benchmarks/step_tick.py [--robot talos] [--severity 1.3] [--rounds 3] [--swing-s 0.2 0.3]
-    [--solver daqp osqp] [--joint-limits on off]
+    [--solver daqp osqp] [--joint-limits on off] [--contact-wrench-cone on off]
 Each round runs the same forward push: standing QP only (the robot falls), then with the step
 fallback engaged at the push onset, once per variant asked for (every combination of the swing
-times, QP solvers and joint-limit rows given; default: the fallback's own settings), in turn, so
+times, QP solvers, joint-limit rows and soles' wrench rows given: the contact wrench cone's or the
+separate ones; default: the fallback's own settings), in turn, so
 that the variants are compared in one run. Per control tick it prints p50 / p99 [us] of the
 standing QP's ticks, of the step's single-support and double-support ticks, and of the ticks that
 switch a contact (the QP's workspace is rebuilt there).
@@ -58,18 +59,23 @@ def main() -> None:
     parser.add_argument("--swing-s", type=float, nargs="+", default=None, help="swing times [s] to compare")
     parser.add_argument("--solver", nargs="+", default=["daqp"], help="the step QP's solvers to compare")
     parser.add_argument("--joint-limits", nargs="+", choices=("on", "off"), default=None, help="with/without")
+    parser.add_argument(
+        "--contact-wrench-cone", nargs="+", choices=("on", "off"), default=None, help="the soles' rows: with/without"
+    )
     args = parser.parse_args()
     spec = load_spec(args.robot)
     push = make_push(spec, "abrupt", args.severity * threshold_n(spec.name, "abrupt", 0.0), 1.5, 0.0)
     base = STEP_CONFIGS.get(spec.name, StepConfig())
     swings = [base.swing_s] if args.swing_s is None else args.swing_s
     limits = [base.joint_limits] if args.joint_limits is None else [x == "on" for x in args.joint_limits]
+    cone_args = args.contact_wrench_cone
+    cones = [base.contact_wrench_cone] if cone_args is None else [x == "on" for x in cone_args]
     variants: dict[str, tuple[StepConfig, str]] = {
-        f"{swing:.2f} s, {solver}, joint limits {'on' if on else 'off'}": (
-            replace(base, swing_s=swing, joint_limits=on),
+        f"{swing:.2f} s, {solver}, joint limits {'on' if on else 'off'}, wrench cone {'on' if cone else 'off'}": (
+            replace(base, swing_s=swing, joint_limits=on, contact_wrench_cone=cone),
             solver,
         )
-        for swing, solver, on in itertools.product(swings, args.solver, limits)
+        for swing, solver, on, cone in itertools.product(swings, args.solver, limits, cones)
     }
     standing: list[float] = []
     ticks_by: dict[str, tuple[list[float], list[float], list[float]]] = {label: ([], [], []) for label in variants}

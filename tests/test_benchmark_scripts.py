@@ -54,6 +54,11 @@ def test_every_benchmark_script_starts_and_prints_its_usage() -> None:
         (["monitor_compare.py", "--before", "..", "--process", "--spread"], "--spread is the in-thread monitor's"),
         # Fewer ticks than the warm-up left: an empty array's percentile was a traceback.
         (["controller_tick.py", "--seconds", "0.01"], "too short a run"),
+        # NumPy's "high - low < 0" traceback; a solver name that failed in the child process.
+        (["soak.py", "--minutes", "0.01", "--push-min", "0.9", "--push-max", "0.1"], "is over --push-max"),
+        (["loop_compare.py", "--before", "..", "--solver", "foo"], "invalid choice: 'foo'"),
+        # An aim under the matrix products' own time was printed as met.
+        (["host_noise.py", "--count", "10", "--work-us", "1"], "under the workload's fixed part"),
     ],
 )
 def test_a_bad_option_ends_a_script_with_one_line(args: list[str], text: str) -> None:
@@ -111,3 +116,17 @@ def test_two_studies_of_one_draw_are_compared_push_by_push(tmp_path: Path) -> No
         [sys.executable, "compare_runs.py", str(before), str(other)], cwd=BENCHMARKS, capture_output=True, text=True
     )
     assert done.returncode == 2 and "error (runs): the files are not of the same draw" in done.stderr
+
+
+def test_the_sole_release_cost_runs_both_sides() -> None:
+    """It refused every run: the side without the plugin has no on_tick to time, and the
+    warm-up's check took the empty list for too short a run."""
+    done = subprocess.run(
+        [sys.executable, "sole_release_cost.py", "--rounds", "1", "--seconds", "1.2"],
+        cwd=BENCHMARKS,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "| ratio |" in done.stdout and "| SoleRelease.on_tick alone |" in done.stdout

@@ -37,7 +37,7 @@ class EvaluationSet:
     lead_episodes: list[Episode]
 
 
-def _check_set(dataset: Dataset, model: FallPredictor, name: str) -> None:
+def check_set(dataset: Dataset, model: FallPredictor, name: str) -> None:
     """Refuse what is no data set, another robot's set, or one sampled at another rate."""
     if not isinstance(dataset, Dataset):
         raise InvalidConfigError(f"{name}: expected a Dataset (load_dataset), got {type(dataset).__name__}", "data")
@@ -56,7 +56,7 @@ def _check_set(dataset: Dataset, model: FallPredictor, name: str) -> None:
 def sets_from(dataset: Dataset, model: FallPredictor, name: str) -> list[EvaluationSet]:
     """The training dataset gives its held-out test split and its intermittent episodes; any other
     dataset is used whole. Another robot's set, or one sampled at another rate, is refused."""
-    _check_set(dataset, model, name)
+    check_set(dataset, model, name)
     features = FEATURE_SETS[model.feature_set]
     clf = episodes_from(dataset, features.classifier)
     lead = episodes_from(dataset, features.lead_time)
@@ -262,7 +262,7 @@ def fall_windows(
     fault classifier's probability on each window: what the lead-time components are scored on,
     and which of those windows the pipeline answers (probability at or over the threshold).
     Refused as :func:`sets_from` refuses, and a set with no fall."""
-    _check_set(dataset, model, name)
+    check_set(dataset, model, name)
     features = FEATURE_SETS[model.feature_set]
     clf = episodes_from(dataset, features.classifier)
     lead = episodes_from(dataset, features.lead_time)
