@@ -144,6 +144,9 @@ def _simulate(args: argparse.Namespace) -> int:
             raise SafetyMonitorError(
                 "--video needs imageio-ffmpeg: pip install 'safety-monitor[video]'", "video"
             ) from None
+        from safety_monitor.scenarios.video import check_offscreen
+
+        check_offscreen()  # before the run, not after it
     from safety_monitor.runtime.verdict import MonitorConfig
 
     result = run_scenario(

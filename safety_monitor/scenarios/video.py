@@ -11,6 +11,7 @@ is no display). Frames go to ffmpeg through imageio-ffmpeg (``pip install safety
 from __future__ import annotations
 
 import copy
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -46,6 +47,28 @@ def _arrow(scene: mujoco.MjvScene, start: np.ndarray, force: np.ndarray) -> None
     scene.ngeom += 1
 
 
+def _offscreen_advice(exc: Exception) -> InvalidConfigError:
+    """The error for a failed offscreen context, naming the ``MUJOCO_GL`` that failed and the others."""
+    tried = os.environ.get("MUJOCO_GL")
+    others = [gl for gl in ("egl", "osmesa") if gl != tried]
+    said = f"MUJOCO_GL={tried}" if tried else "MuJoCo's default (no MUJOCO_GL)"
+    return InvalidConfigError(
+        f"MuJoCo cannot render offscreen here with {said} ({exc}); try "
+        + " or ".join(f"MUJOCO_GL={gl}" for gl in others),
+        "video",
+    )
+
+
+def check_offscreen() -> None:
+    """Refuse, before a simulation, a host where MuJoCo cannot render offscreen: a 1 x 1 renderer
+    of an empty model is made and closed (the video's own comes after the run)."""
+    try:
+        renderer = mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 1, 1)
+    except Exception as exc:
+        raise _offscreen_advice(exc) from exc
+    renderer.close()
+
+
 class _Camera:
     """An offscreen renderer of the visual scene of ``scene``: side view, following the base."""
 
@@ -67,9 +90,7 @@ class _Camera:
         try:
             self.renderer = mujoco.Renderer(self.model, height, width)
         except Exception as exc:
-            raise InvalidConfigError(
-                f"MuJoCo cannot render offscreen here ({exc}); set MUJOCO_GL=egl or MUJOCO_GL=osmesa", "video"
-            ) from exc
+            raise _offscreen_advice(exc) from exc
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.camera.azimuth = 90.0  # looking along +y: forward pushes go left to right

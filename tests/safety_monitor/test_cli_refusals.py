@@ -372,3 +372,29 @@ def test_plot_recorded_refuses_the_simulation_options_it_would_ignore(
         assert main(["thresholds", "--robot", "talos", "--plot-recorded", str(plot), *extra]) == 2
         assert "has no use with it" in capsys.readouterr().err
     assert not plot.exists()
+
+
+def test_a_video_without_an_offscreen_context_is_refused_before_the_run(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Found by the video's renderer after the whole simulation before (47 s of a default run),
+    with advice to set the very MUJOCO_GL that had failed."""
+    import mujoco
+
+    import safety_monitor.scenarios.scenario as scenario
+
+    def no_context(*args: object, **kwargs: object) -> None:
+        raise mujoco.FatalError("an OpenGL platform library has not been loaded into this process")
+
+    def not_run(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the simulation ran")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_context)
+    monkeypatch.setattr(scenario, "run_scenario", not_run)
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    video = tmp_path / "run.mp4"
+    argv = ["simulate", "--fault", "abrupt", "--force", "100", "--model", "none", "--video", str(video)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "cannot render offscreen" in err and "with MUJOCO_GL=osmesa" in err and "try MUJOCO_GL=egl" in err
+    assert "or MUJOCO_GL=osmesa" not in err and not video.exists()
