@@ -37,6 +37,13 @@ class StandingGains:
         sagittal plane spun the soles on the ground (Talos's diagonal thresholds 18-41 % lower,
         G1's 1.5-1.9x lower); the stepping controller has it on too (a single stance sole asked
         for more yaw torque than it holds spins on the ground).
+    contact_wrench_cone: bound each sole's yaw torque also by what forces at the sole's corners can
+        make with the CoP and the tangential force where they are (the rectangle's contact
+        wrench cone, :class:`~controller.contacts.SoleContact`): without it the rows bound the
+        forces, the CoP and the yaw torque each on its own and accept wrenches no sole makes
+        (24 of the 32 vertices of Talos's accepted set, all 32 of G1's). Off for standing (the
+        calibration module, data sets and shipped models were made without it); the stepping
+        controller turns it on (``StepConfig.contact_wrench_cone``).
     polygon_zmp: put the CoM task's desired ZMP at the support polygon's nearest point (the
         loaded soles' hull, each sole shrunk by ``zmp_margin_m``) rather than clamping it to the
         polygon's bounding box; the CMP margin is then not used. Off for standing (the recorded
@@ -72,6 +79,7 @@ class StandingGains:
     zmp_margin_m: float = 0.01
     cmp_margin_m: float = 0.0
     torsion_limit: bool = False
+    contact_wrench_cone: bool = False
     polygon_zmp: bool = False
     joint_limits: bool = False
     joint_limit_weight: float = 100.0

@@ -43,6 +43,7 @@ def sole_contact(model: pin.Model, sole: SoleSpec, gains: StandingGains) -> Sole
         gains.min_normal_force_n,
         gains.foot_kd,
         gains.torsion_limit,
+        gains.contact_wrench_cone,
     )
 
 

@@ -136,11 +136,17 @@ class StepConfig:
     the trailing foot steps too; torsion_limit: each sole's yaw torque bounded by what friction over
     it holds (:class:`controller.gains.StandingGains`): without it the QP asked a single stance sole
     for more yaw torque than it holds, and the sole spun on the ground (seen: 140 deg within 0.4 s
-    of a lateral step, the robot turning with it); cmp_margin_m: how far past the support box the
-    CoM task's desired ZMP may go [m] (:class:`controller.tasks.ComTask`): the contacts cannot put
-    the ZMP there, and the QP's compromise turns the upper body, whose angular momentum puts the
-    centroidal moment pivot past the sole (the hip strategy, on one foot). Abrupt would-fall pushes
-    up to 2x, every azimuth (study, --count 60), recovered with 0 against 0.3: G1 38 against 46 of
+    of a lateral step, the robot turning with it); contact_wrench_cone: each sole's rows the contact
+    wrench cone of its rectangle (:class:`controller.contacts.SoleContact`), so that the QP asks a
+    stance sole only for wrenches forces at its corners can make (the separate rows let it ask for
+    the CoP at a corner with a yaw torque the tangential force cannot give). Abrupt would-fall
+    pushes up to 2x, every azimuth (study, 2026-12-25): G1 56 against 53 of 58 with step's trigger
+    (count 60), 51 against 49 (seed 1), 48 against 47 with the monitor alone, 55 against 53 at the
+    onset; Talos 58 of 58 either way; no safe push floored; cmp_margin_m: how far past the support
+    box the CoM task's desired ZMP may go [m] (:class:`controller.tasks.ComTask`): the contacts
+    cannot put the ZMP there, and the QP's compromise turns the upper body, whose angular momentum
+    puts the centroidal moment pivot past the sole (the hip strategy, on one foot). Abrupt
+    would-fall pushes up to 2x, every azimuth (study, --count 60), recovered with 0 against 0.3: G1 38 against 46 of
     58 on the monitor's trigger, 41 against 49 at the onset; Talos (its ZMP on the polygon before)
     55 against 58, 57 against 58. On G1's 56 monitor-trigger runs 0.05 caught 34, 0.15 39, 0.2 42,
     0.3 44, 0.4 and 0.6 43, and freeing the upper body further (torso weight 0.001, posture 1e-5, as
@@ -199,6 +205,7 @@ class StepConfig:
     alarm_threshold: float | None = STEP_ALARM_THRESHOLD
     capture_point_reflex: bool = True
     torsion_limit: bool = True
+    contact_wrench_cone: bool = True
     polygon_zmp: bool = False
     capture_polygon: bool = True
     joint_limits: bool = True
@@ -325,6 +332,7 @@ class StepFallback:
                 gains,
                 dcm_gain=self.config.dcm_gain,
                 torsion_limit=self.config.torsion_limit,
+                contact_wrench_cone=self.config.contact_wrench_cone,
                 polygon_zmp=self.config.polygon_zmp,
                 joint_limits=self.config.joint_limits,
                 joint_limit_braking_radps2=self.config.joint_limit_braking_radps2,

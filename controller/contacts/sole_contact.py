@@ -25,7 +25,19 @@ class SoleContact:
     - wrench (9 inequalities, constant): |fx|, |fy| <= mu fz (linearised friction pyramid),
       the CoP (-ty / fz, tx / fz) inside the sole rectangle shrunk by ``cop_margin``, and
       fz >= f_min; with ``torsion_limit`` two more, |tz| <= mu r fz (r: two thirds of the
-      smaller CoP half-size).
+      smaller CoP half-size); with ``contact_wrench_cone`` eight more, the yaw-torque faces of
+      the contact wrench cone of the shrunk rectangle (below).
+
+    The nine rows bound the forces and the CoP each on its own, so they accept wrenches that no
+    set of forces at the rectangle's corners makes (the CoP at the heel corner with the yaw torque
+    at its bound and the tangential force the wrong way, say). ``contact_wrench_cone`` adds what
+    couples them: the wrenches that corner forces, each in the friction pyramid |fx_i|, |fy_i| <=
+    mu fz_i, can make are exactly those of the nine rows with, for the half-sizes X, Y,
+
+        -mu (X + Y) fz + |Y fx - mu tx| + |X fy - mu ty|  <=  tz  <=  mu (X + Y) fz - |Y fx + mu tx| - |X fy + mu ty|
+
+    (Caron, Pham and Nakamura, 2015, the closed-form CWC of a rectangular sole), each absolute
+    value split into its two signs: eight linear rows. With ``torsion_limit`` both bounds hold.
 
     Its Jacobian of the current tick (``jacobian``) is what the dynamics and actuation rows map
     its wrench with.
@@ -40,6 +52,7 @@ class SoleContact:
     min_normal_force_n : f_min [N].
     kd : residual velocity damping [1/s].
     torsion_limit : bound the yaw torque as well.
+    contact_wrench_cone : bound the yaw torque by the corner forces' reach as well.
     """
 
     n_wrench = 6
@@ -56,6 +69,7 @@ class SoleContact:
         min_normal_force_n: float,
         kd: float,
         torsion_limit: bool = False,
+        contact_wrench_cone: bool = False,
     ) -> None:
         check_name("contact", name)
         # Finite too: an infinite length or friction put -inf into the cone and CoP rows; a
@@ -69,6 +83,10 @@ class SoleContact:
         check_gains(f"contact {name!r}", min_normal_force_n=min_normal_force_n, kd=kd)
         if not isinstance(torsion_limit, bool | np.bool_):
             raise InvalidConfigError(f"contact {name!r}: torsion_limit must be True or False", "torsion_limit")
+        if not isinstance(contact_wrench_cone, bool | np.bool_):
+            raise InvalidConfigError(
+                f"contact {name!r}: contact_wrench_cone must be True or False", "contact_wrench_cone"
+            )
         self.name = name
         self.frame_id = check_frame_id(name, frame_id)
         self.kd = kd
@@ -76,9 +94,19 @@ class SoleContact:
         hx, hy = cop_margin * length_m / 2, cop_margin * width_m / 2
         mu = friction
         self.torsion_limit = bool(torsion_limit)
-        self.n_wrench_rows = 11 if torsion_limit else 9
+        self.contact_wrench_cone = bool(contact_wrench_cone)
         radius = 2.0 / 3.0 * min(hx, hy)
-        self.torsion_rows = np.array([[0, 0, -mu * radius, 0, 0, 1], [0, 0, -mu * radius, 0, 0, -1]], dtype=float)
+        torsion = [[0, 0, -mu * radius, 0, 0, 1], [0, 0, -mu * radius, 0, 0, -1]] if torsion_limit else []
+        if contact_wrench_cone:
+            # tz + s1 (Y fx + mu tx) + s2 (X fy + mu ty) <= mu (X + Y) fz, and
+            # -tz + s1 (Y fx - mu tx) + s2 (X fy - mu ty) <= mu (X + Y) fz, for s1, s2 in {1, -1}.
+            for up in (1, -1):
+                for s1 in (1, -1):
+                    for s2 in (1, -1):
+                        torsion.append([s1 * hy, s2 * hx, -mu * (hx + hy), up * s1 * mu, up * s2 * mu, up])
+        # Rows 9 on, each C w <= 0: the yaw-torque bounds asked for.
+        self.torsion_rows = np.array(torsion, dtype=float).reshape(len(torsion), 6)
+        self.n_wrench_rows = 9 + len(torsion)
         # w = [fx, fy, fz, tx, ty, tz];  C w <= 0.
         self.wrench_cone = np.array(
             [
@@ -96,13 +124,12 @@ class SoleContact:
         self.jacobian = np.zeros((6, 0))
 
     def wrench_structure(self, layout: VariableLayout) -> np.ndarray:
-        """(9 or 11, n) bool: the structural non-zeros of the wrench rows (constant ones)."""
+        """(``n_wrench_rows``, n) bool: the structural non-zeros of the wrench rows (constant ones)."""
         mask = np.zeros((self.n_wrench_rows, layout.n), dtype=bool)
         columns = layout.wrenches[self.name]
         mask[:8, columns] = self.wrench_cone != 0
         mask[8, columns.start + 2] = True
-        if self.torsion_limit:
-            mask[9:, columns] = self.torsion_rows != 0
+        mask[9:, columns] = self.torsion_rows != 0
         return mask
 
     def motion_structure(self, tree: KinematicTree, layout: VariableLayout) -> np.ndarray:
@@ -118,9 +145,8 @@ class SoleContact:
         wrench_rows.u[:8] = 0.0
         wrench_rows.A[8, columns.start + 2] = 1.0
         wrench_rows.l[8] = self.min_normal_force_n
-        if self.torsion_limit:
-            wrench_rows.A[9:, columns] = self.torsion_rows
-            wrench_rows.u[9:] = 0.0
+        wrench_rows.A[9:, columns] = self.torsion_rows
+        wrench_rows.u[9:] = 0.0
 
     def update(self, terms: WholeBodyTerms, motion_rows: RowBlock, layout: VariableLayout) -> None:
         """This tick's Jacobian and motion rows."""

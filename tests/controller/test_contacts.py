@@ -138,3 +138,97 @@ def test_the_torsion_limit_bounds_the_yaw_torque_by_friction_over_the_sole(spec)
     # Its rows' structure is what the tree-derived sparsity pattern says (the OSQP pattern).
     _, a_mask = limited.formulation.sparsity()
     assert not (limited.formulation.A[~a_mask]).any()
+
+
+def _corner_wrench(corners: list[tuple[float, float]], forces: np.ndarray) -> np.ndarray:
+    """The wrench [f; tau] at the sole frame's origin of forces (4, 3) at the corners (x, y, 0)."""
+    x = np.array([c[0] for c in corners])
+    y = np.array([c[1] for c in corners])
+    fx, fy, fz = forces.T
+    return np.array([fx.sum(), fy.sum(), fz.sum(), (y * fz).sum(), -(x * fz).sum(), (x * fy - y * fx).sum()])
+
+
+def _made_by_corner_forces(corners: list[tuple[float, float]], mu: float, wrench: np.ndarray) -> bool:
+    """Whether forces at the corners, each in the friction pyramid |fx|, |fy| <= mu fz, make
+    ``wrench``: a linear program (scipy's HiGHS; scipy comes with qpsolvers and OSQP)."""
+    from scipy.optimize import linprog
+
+    a_eq = np.zeros((6, 12))
+    for i, (x, y) in enumerate(corners):
+        a_eq[:, 3 * i : 3 * i + 3] = [[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, y], [0, 0, -x], [-y, x, 0]]
+    pyramid = []
+    for i in range(4):
+        for axis in (0, 1):
+            for sign in (1, -1):
+                row = np.zeros(12)
+                row[3 * i + axis], row[3 * i + 2] = sign, -mu
+                pyramid.append(row)
+    result = linprog(
+        np.zeros(12), A_ub=np.array(pyramid), b_ub=np.zeros(len(pyramid)), A_eq=a_eq, b_eq=wrench,
+        bounds=[(None, None), (None, None), (0, None)] * 4, method="highs",
+    )  # fmt: skip
+    return bool(result.status == 0)
+
+
+@pytest.mark.parametrize("spec", [TALOS, G1], ids=lambda s: s.name)
+def test_the_contact_wrench_cone_is_what_forces_at_the_corners_make(spec) -> None:  # type: ignore[no-untyped-def]
+    """With ``contact_wrench_cone`` (the stepping controller's) the wrench rows accept exactly the
+    wrenches that forces at the shrunk sole's corners, each in the friction pyramid, make: every
+    such wrench passes (random forces, half of them on the pyramid's edges), every wrench the
+    rows pass is made by some (a linear program finds the forces), and of the wrenches the
+    nine separate rows pass, the ones the new rows refuse are made by none. Without it the rows
+    accept such wrenches: the CoP at a corner with the yaw torque the tangential force cannot
+    give."""
+    from dataclasses import replace
+
+    from controller.gains import gains_for
+    from robots.pinocchio_model import standing_configuration
+
+    gains = replace(gains_for(spec.name), contact_wrench_cone=True)
+    qp = StandingQP(spec, gains)
+    qp.reset(standing_configuration(spec, qp.model))
+    plain = make_qp(spec)
+    mu = gains.friction
+    rng = np.random.default_rng(11)
+    for sole in spec.soles:
+        hx, hy = gains.cop_margin * sole.length_m / 2, gains.cop_margin * sole.width_m / 2
+        corners = [(sx * hx, sy * hy) for sx in (1, -1) for sy in (1, -1)]
+        C, _, u = _wrench_rows(qp, sole.frame)
+        assert C.shape[0] == 9 + 2 * gains.torsion_limit + 8
+        for _ in range(300):
+            fz = rng.uniform(0, 100, 4) + 5 * gains.min_normal_force_n / 4
+            tangential = rng.uniform(-1, 1, (4, 2))
+            if rng.random() < 0.5:
+                tangential = np.sign(tangential)
+            forces = np.column_stack([mu * tangential * fz[:, None], fz])
+            value = C[:8] @ _corner_wrench(corners, forces)
+            assert (value <= 1e-9).all()
+            assert (C[-8:] @ _corner_wrench(corners, forces) <= 1e-9).all()
+        passed = refused = 0
+        scale = np.array([mu, mu, 1.0, hy, hx, mu * (hx + hy)]) * 300.0
+        while passed < 40 or refused < 40:
+            wrench = rng.uniform(-1, 1, 6) * scale
+            wrench[2] = 300.0
+            separate = C[:8] @ wrench <= 0
+            if not separate.all():
+                continue
+            if (C[-8:] @ wrench <= u[-8:]).all():
+                if passed < 40:
+                    assert _made_by_corner_forces(corners, mu, wrench), wrench
+                passed += 1
+            else:
+                if refused < 40:
+                    assert not _made_by_corner_forces(corners, mu, wrench), wrench
+                refused += 1
+        # The outer heel corner carrying nearly the whole load, pushed forward, twisting the wrong
+        # way: the separate rows (the yaw torque within the disc's bound) take it, the cone does
+        # not, and no corner forces make it.
+        heel = np.array([0.3 * mu * 300, 0.0, 300.0, -0.95 * hy * 300, 0.95 * hx * 300, -0.5 * mu * 300 * hy])
+        assert _violated(plain, sole.frame, heel) == []
+        assert _violated(qp, sole.frame, heel) != []
+        assert not _made_by_corner_forces(corners, mu, heel)
+    # The standing controller's gains leave it off (its data sets were made without it); the
+    # stepping controller's turn it on.
+    assert not any(c.contact_wrench_cone for c in plain.formulation.contacts)
+    _, a_mask = qp.formulation.sparsity()
+    assert not (qp.formulation.A[~a_mask]).any()

@@ -203,6 +203,7 @@ def test_parts_that_are_not_parts_are_refused_when_added() -> None:
         ("min_normal_force_n", -50.0),  # the soles could pull on the ground
         ("posture_weight", -1.0),
         ("torsion_limit", "no"),  # read as True
+        ("contact_wrench_cone", "no"),
         ("dcm_gain", "3"),  # a bare TypeError
         ("foot_kd", None),
         pytest.param("rate_hz", 10**400, id="rate_hz-huge"),  # OverflowError, no field named
@@ -455,6 +456,9 @@ def test_parts_with_numbers_that_are_not_numbers_are_refused_by_name() -> None:
     with pytest.raises(InvalidConfigError) as refused:
         SoleContact(None, frame, **good, min_normal_force_n=5.0, kd=10.0)  # type: ignore[arg-type]
     assert refused.value.field == "name"
+    with pytest.raises(InvalidConfigError) as refused:
+        SoleContact("sole", frame, **good, min_normal_force_n=5.0, kd=10.0, contact_wrench_cone="yes")  # type: ignore[arg-type]
+    assert refused.value.field == "contact_wrench_cone"
     with pytest.raises(InvalidConfigError) as refused:
         JointPositionLimits(qp.model, period_s=True)  # type: ignore[arg-type]
     assert refused.value.field == "period_s"

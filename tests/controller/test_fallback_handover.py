@@ -116,7 +116,9 @@ def test_nan_readings_in_a_steps_swing_change_no_phase_and_the_step_lands() -> N
     loop.run(1.5, push)
     assert loop.counters.fallback_errors == len(readings.times_s)
     assert len(step.touchdowns_s) >= 1 and step.phase.name in ("STANDING", "LANDED")
-    assert [c.name for c in step.controller.formulation.contacts] == [s.frame for s in TALOS.soles]
+    # Both soles contacts again, in whichever order the steps left them (one step since the
+    # stance sole's rows are the contact wrench cone's; two before, which put them back in order).
+    assert sorted(c.name for c in step.controller.formulation.contacts) == sorted(s.frame for s in TALOS.soles)
     assert loop.record.com_height_m[-1] > 0.85
 
 

@@ -171,6 +171,8 @@ def test_a_step_saves_a_push_that_floors_the_standing_robot() -> None:
     fallen, _ = simulate_push(TALOS, push)
     assert fallen.fell
     step = StepFallback(TALOS)
+    # Its soles' rows are the contact wrench cone's (the standing controller's are not).
+    assert all(c.contact_wrench_cone for c in step.controller.formulation.contacts)
     result, loop = simulate_push(TALOS, push, plugins=(OnsetTrigger(push.start_s),), fallback=step)
     assert not result.fell and loop.fallback_engaged_time_s is not None
     assert len(step.touchdowns_s) >= 1 and step.failures == 0
