@@ -312,7 +312,10 @@ class StepFallback:
     ran out of iterations on 1 % of a lateral step's ticks (each a tick of gravity compensation
     mid-swing), which DAQP, an active-set method exact on its active set, never did; its
     single-support tick p50 / p99 513 / 971 against OSQP's 555 / 1030 us
-    (``benchmarks/step_tick.py``)."""
+    (``benchmarks/step_tick.py``). With the contact wrench cone's rows (``StepConfig``'s, on) OSQP
+    fails more: G1 engaged at the onset of a 1.5x push at 90 deg, 130 solves at OSQP's iteration
+    limit against 3 without the cone, and the robot fell (DAQP: none, and it stood); the cone's
+    studies ran on DAQP. With OSQP, turn the cone off."""
 
     name = "step"
 
