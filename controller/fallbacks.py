@@ -143,7 +143,7 @@ class RecoverFallback:
     def command(self, tick: Tick) -> np.ndarray:
         require_finite(tick, self.name)
         start = tick.time_s if self.engaged_s is None else self.engaged_s
-        self.sole_release.on_tick(tick)
+        self.sole_release.follow(tick)  # its own QP, which commands now
         c = self.config
         self.controller.com_ref[2] = self._height_ref_m - c.squat_m * _smoothstep((tick.time_s - start) / c.squat_s)
         return self.guard.command(tick.q, tick.v)

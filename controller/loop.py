@@ -321,8 +321,9 @@ class ControlLoop:
             self.counters.solver_failures += 1
             command = self.safe_command(q, v)
             source = "safe"
+        commanding = self.fallback.name if self._fallback_active and self.fallback is not None else None
         if estimate is not None:
-            tick = Tick(float(data.time), q, v, command, lambda: estimate)
+            tick = Tick(float(data.time), q, v, command, lambda: estimate, fallback=commanding)
         else:
             reader = self.reader
             tick = Tick(
@@ -332,6 +333,7 @@ class ControlLoop:
                 command,
                 lambda: self._measured_state(q, v),
                 lambda: reader.sole_normal_forces(data),
+                commanding,
             )
         for plugin in self.plugins:
             before = (tick.command, tick.overridden_by, len(tick.alarms))

@@ -36,7 +36,9 @@ class Tick:
     controller computed [N m]; ``state()``: the full :class:`RobotState`, sole wrenches included,
     built only when a plugin asks for it; ``sole_normal_forces()``: the soles' normal forces [N]
     (left, right), the state's if it is built or ``loads_fn`` is not given, else read alone (a
-    plugin that needs the loads every tick need not build the state every tick).
+    plugin that needs the loads every tick need not build the state every tick); ``fallback``:
+    the name of the fallback that commands this tick (engaged on an earlier tick: ``command`` is
+    then its last one, and the loop's controller computed nothing), None while the controller does.
     """
 
     def __init__(
@@ -47,6 +49,7 @@ class Tick:
         command: np.ndarray,
         state_fn: Callable[[], RobotState],
         loads_fn: Callable[[], np.ndarray] | None = None,
+        fallback: str | None = None,
     ) -> None:
         self.time_s = time_s
         self.q = q
@@ -58,6 +61,7 @@ class Tick:
         self._state_fn = state_fn
         self._loads_fn = loads_fn
         self._state: RobotState | None = None
+        self.fallback = fallback
 
     def state(self) -> RobotState:
         if self._state is None:

@@ -117,6 +117,17 @@ class SoleRelease:
         self._next_height_s.clear()
 
     def on_tick(self, tick: Tick) -> None:
+        """The loop's call: :meth:`follow` while the loop's controller commands, nothing once a
+        fallback does (the loop hands back only on a reset, which restores the soles): that
+        controller then computes nothing, and its contact set is left as it is. Followed through
+        a step, its kinematics and rebuilds took up to 0.86 ms of G1's swing ticks, of which
+        the step's own command took 0.4 ms."""
+        if tick.fallback is None:
+            self.follow(tick)
+
+    def follow(self, tick: Tick) -> None:
+        """Release and restore the controller's soles from this tick's loads, whoever commands
+        (a fallback whose own QP it follows calls this from its command)."""
         loads = self._loads(tick)
         if loads is None:
             return

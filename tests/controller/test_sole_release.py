@@ -17,6 +17,7 @@ from models.state import RobotState
 from robots import TALOS
 from robots.errors import InvalidConfigError
 from robots.pinocchio_model import robot_mass_kg, standing_configuration
+from robots.scene import build_scene
 from safety_monitor.data.faults import Push
 from safety_monitor.data.simulate import incipient_slope_nps, simulate_push
 
@@ -141,11 +142,11 @@ def test_plugin_refuses_what_is_no_standing_qp() -> None:
     assert info.value.field == "controller"
 
 
-def _tick(time_s: float, q: np.ndarray, nv: int, left_n: float, right_n: float) -> Tick:
+def _tick(time_s: float, q: np.ndarray, nv: int, left_n: float, right_n: float, fallback: str | None = None) -> Tick:
     wrenches = np.zeros((2, 6))
     wrenches[:, 2] = (left_n, right_n)
     state = RobotState(time_s, q, np.zeros(nv), wrenches, np.zeros(nv - 6))
-    return Tick(time_s, q, np.zeros(nv), np.zeros(nv - 6), lambda: state)
+    return Tick(time_s, q, np.zeros(nv), np.zeros(nv - 6), lambda: state, fallback=fallback)
 
 
 def _rolled(q0: np.ndarray, angle_rad: float) -> np.ndarray:
@@ -299,11 +300,67 @@ def test_the_recover_fallback_releases_its_own_soles() -> None:
     q0 = standing_configuration(TALOS, fallback.controller.model)
     up = _rolled(q0, np.radians(3.0))
     fallback.engage(_tick(1.0, up, fallback.controller.nv, 400.0, 400.0), Alarm(1.0, "test", "test"))
-    for k in range(6):
-        fallback.command(_tick(1.0 + 0.002 * k, up, fallback.controller.nv, 0.0, 800.0))
+    for k in range(6):  # the ticks as the loop hands them over while recover commands
+        fallback.command(_tick(1.0 + 0.002 * k, up, fallback.controller.nv, 0.0, 800.0, fallback="recover"))
     assert fallback.controller.released == [LEFT]
     fallback.engage(_tick(2.0, q0, fallback.controller.nv, 400.0, 400.0), Alarm(2.0, "test", "test"))
     assert fallback.controller.released == []  # a second engagement stands on both soles
+
+
+def test_the_loops_controller_is_left_alone_while_a_fallback_commands() -> None:
+    """Once a fallback commands, the loop's controller computes nothing until a reset: its
+    soles are neither released nor restored (through a step, its kinematics and rebuilds cost up
+    to 0.86 ms of a G1 swing tick), and no timer runs for them; ``follow`` still switches."""
+    qp = StandingQP(TALOS, gains_for("talos"))
+    q0 = _stand(qp)
+    plugin = SoleRelease(qp)
+    up = _rolled(q0, np.radians(3.0))
+    heights: list[str] = []
+    clearance = qp.sole_clearance_m
+    qp.sole_clearance_m = lambda name, q: heights.append(name) or clearance(name, q)  # type: ignore[method-assign]
+    for k in range(10):
+        plugin.on_tick(_tick(1.0 + 0.002 * k, up, qp.nv, 0.0, 800.0, fallback="step"))
+    assert (qp.released, plugin.releases, heights) == ([], 0, [])
+    plugin.on_tick(_tick(1.020, up, qp.nv, 0.0, 800.0))  # a reset handed back: it starts anew
+    assert qp.released == []
+    plugin.follow(_tick(1.030, up, qp.nv, 0.0, 800.0, fallback="recover"))
+    assert qp.released == [LEFT]
+    for k in range(3):
+        plugin.on_tick(_tick(1.1 + 0.002 * k, q0, qp.nv, 400.0, 400.0, fallback="step"))
+    assert qp.released == [LEFT]  # loaded again, but not restored while the fallback commands
+
+
+def test_the_loop_says_which_fallback_commands() -> None:
+    """``Tick.fallback``: None while the loop's controller commands, the fallback's name from
+    the tick after it engaged on."""
+    from controller.plugins import Alarm
+
+    class Engage:
+        name = "engage at 0.1 s"
+
+        def on_tick(self, tick: Tick) -> None:
+            seen.append((round(tick.time_s, 3), tick.fallback))
+            if tick.time_s >= 0.1 - 1e-9:
+                tick.raise_alarm(self.name, "test")
+
+    class Hold:
+        name = "hold"
+
+        def engage(self, tick: Tick, alarm: Alarm) -> None:
+            self.tau = tick.command.copy()
+
+        def command(self, tick: Tick) -> np.ndarray:
+            return self.tau
+
+    seen: list[tuple[float, str | None]] = []
+    qp = StandingQP(TALOS, gains_for("talos"))
+    loop = ControlLoop(build_scene(TALOS), qp, plugins=(Engage(),), fallback=Hold())
+    loop.reset(standing_configuration(TALOS, qp.model))
+    loop.run(0.11)
+    rate = qp.rate_hz
+    assert [f for t, f in seen if t < 0.1] == [None] * round(0.1 * rate)
+    assert seen[round(0.1 * rate)] == (0.1, None)  # the tick it engaged on
+    assert {f for t, f in seen if t > 0.1 + 1e-9} == {"hold"}
 
 
 def test_recheck_s_spaces_the_kinematics_out() -> None:
