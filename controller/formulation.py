@@ -27,7 +27,8 @@ each task's residual rows, each contact's wrench rows, the inequality constraint
 Every part states its own rows, constant entries, Hessian diagonal, gradient and structural
 sparsity; the formulation only works out the offsets. Contacts and tasks are added and removed by name,
 which rebuilds the arrays (the problem's size changes) and bumps :attr:`Formulation.revision`,
-the signal for a solver workspace to be set up again. Rebuilt rather than kept with its wrench
+the signal for a solver workspace to be set up again (:meth:`Formulation.change` makes several
+edits in one rebuild). Rebuilt rather than kept with its wrench
 forced to zero: a kept contact would leave its 6 columns and 15 rows in every tick's KKT system,
 with its motion rows to relax and fz >= f_min to turn into fz = 0; contacts change about once a
 step, and a rebuild costs one OSQP setup and that tick's warm start (about 1.5 ms on Talos,
@@ -109,19 +110,52 @@ class Formulation:
 
     def remove_contact(self, name: str) -> SoleContact:
         """Drop contact ``name`` (its wrench columns and its rows); returns it for a later add."""
-        contact = self.contact(name)
-        self._contacts.remove(contact)
-        self._build()
+        self.contact(name)  # refused by name: no active contact
+        (contact,) = self.change(remove=(name,))
+        assert isinstance(contact, SoleContact)
         return contact
 
     def add_contact(self, contact: SoleContact) -> None:
         """Append ``contact`` after the active ones (its columns and rows come last of their kind)."""
         self._check_parts([contact], ())
-        if any(c.name == contact.name for c in self._contacts):
-            raise InvalidConfigError(f"contact {contact.name!r} is already active", "contact")
-        self._check_parts([*self._contacts, contact], self._tasks)
-        self._contacts.append(contact)
+        self.change(add=(contact,))
+
+    def change(self, remove: Sequence[str] = (), add: Sequence[SoleContact | Task] = ()) -> list[SoleContact | Task]:
+        """Drop the contacts and tasks named in ``remove``, then append ``add`` (each contact after
+        the active contacts, each task after the active tasks, in the order given), with one
+        rebuild: what :meth:`remove_contact`, :meth:`remove_task`, :meth:`add_contact` and
+        :meth:`add_task` in that order give, in the time of one of them (a stepping controller's
+        lift-off and touchdown each swap a contact for a task; two rebuilds were 0.2-0.4 ms of a
+        G1 tick that switched). Refused whole, the formulation unchanged, on a name that is no
+        active part, one named twice, or a part whose name would be taken. Returns the removed
+        parts in the order named."""
+        if isinstance(remove, str):  # one name, not its letters
+            raise InvalidConfigError(f"remove must be a sequence of names, got the string {remove!r}", "remove")
+        removed: list[SoleContact | Task] = []
+        active: list[SoleContact | Task] = [*self._contacts, *self._tasks]
+        for name in remove:
+            part = next((p for p in active if p.name == name), None)
+            if part is None:
+                raise InvalidConfigError(f"no active contact or task {name!r}", "remove")
+            if any(p is part for p in removed):
+                raise InvalidConfigError(f"{name!r} is named twice in remove", "remove")
+            removed.append(part)
+        gone = {id(p) for p in removed}
+        contacts = [c for c in self._contacts if id(c) not in gone]
+        tasks = [t for t in self._tasks if id(t) not in gone]
+        added_contacts = [p for p in add if isinstance(p, SoleContact)]
+        added_tasks = [p for p in add if not isinstance(p, SoleContact)]
+        self._check_parts(added_contacts, added_tasks)  # each a part of its kind, its frames the model's
+        for kind, kept, added in (("contact", contacts, added_contacts), ("task", tasks, added_tasks)):
+            for part in added:
+                if any(p.name == part.name for p in kept):
+                    raise InvalidConfigError(f"{kind} {part.name!r} is already active", kind)
+        contacts += added_contacts
+        tasks += added_tasks
+        self._check_parts(contacts, tasks)  # names unique across constraints, contacts and tasks
+        self._contacts, self._tasks = contacts, tasks
         self._build()
+        return removed
 
     # -- the task set ----------------------------------------------------------------------
     @property
@@ -133,20 +167,15 @@ class Formulation:
         """Append ``task`` after the active ones (e.g. a stepping controller's swing-foot task);
         rebuilds the arrays as a contact change does."""
         self._check_parts((), [task])
-        if any(t.name == task.name for t in self._tasks):
-            raise InvalidConfigError(f"task {task.name!r} is already active", "task")
-        self._check_parts(self._contacts, [*self._tasks, task])
-        self._tasks.append(task)
-        self._build()
+        self.change(add=(task,))
 
     def remove_task(self, name: str) -> Task:
         """Drop task ``name`` (its slack columns, rows and weights); returns it for a later add."""
-        for task in self._tasks:
-            if task.name == name:
-                self._tasks.remove(task)
-                self._build()
-                return task
-        raise InvalidConfigError(f"no active task {name!r}", "task")
+        if not any(t.name == name for t in self._tasks):
+            raise InvalidConfigError(f"no active task {name!r}", "task")
+        (task,) = self.change(remove=(name,))
+        assert isinstance(task, Task)
+        return task
 
     def set_weight(self, name: str, weight: float) -> None:
         """Change task ``name``'s weight: the task's and the Hessian's together (a solver

@@ -196,10 +196,13 @@ class StandingQP:
     def remove_contact(self, name: str) -> SoleContact:
         """Stop holding sole ``name`` (a sole frame name); returns the contact for :meth:`add_contact`.
         The last sole is kept: the standing QP's support polygon and CoM task need one."""
+        self._check_not_last(name)
+        return self.formulation.remove_contact(name)
+
+    def _check_not_last(self, name: str) -> None:
         contacts = self.formulation.contacts
         if len(contacts) == 1 and contacts[0].name == name:
             raise InvalidConfigError(f"{name!r} is the last sole in contact: the standing QP needs one", "contact")
-        return self.formulation.remove_contact(name)
 
     def release_sole(self, name: str, q: np.ndarray) -> None:
         """Take sole ``name`` out of the contacts and put its foot back down where it was: a frame
@@ -221,7 +224,8 @@ class StandingQP:
         task = self._hold_tasks[name]
         if any(t.name == task.name for t in self.formulation.tasks):
             raise InvalidConfigError(f"a task named {task.name!r} is already in the formulation", "task")
-        self.remove_contact(name)  # refuses the last sole in contact
+        self._check_not_last(name)
+        self.formulation.contact(name)  # refused by name: no active contact
         placement = self._clearance_data.oMf[self._sole_contacts[name].frame_id]  # at q, just worked out
         yaw = float(np.arctan2(placement.rotation[1, 0], placement.rotation[0, 0]))
         task.position_ref = np.array([*placement.translation[:2], ground_z])
@@ -229,7 +233,7 @@ class StandingQP:
         task.rotation_ref = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         task.velocity_ref = np.zeros(3)
         task.acceleration_ref = np.zeros(3)
-        self.formulation.add_task(task)
+        self.formulation.change(remove=(name,), add=(task,))  # one rebuild
         self.released.append(name)
 
     def restore_sole(self, name: str, q: np.ndarray) -> None:
@@ -242,20 +246,19 @@ class StandingQP:
         self.set_support(q)
 
     def _restore(self, name: str) -> None:
-        f = self.formulation
-        f.remove_task(self._hold_tasks[name].name)
+        hold = self._hold_tasks[name].name
+        if not any(t.name == hold for t in self.formulation.tasks):
+            raise InvalidConfigError(f"no active task {hold!r}", "task")
         self.released.remove(name)
-        self._contacts_in_spec_order()
+        self._contacts_in_spec_order(remove=(hold,))
 
-    def _contacts_in_spec_order(self) -> None:
+    def _contacts_in_spec_order(self, remove: tuple[str, ...] = ()) -> None:
         """The soles not released as contacts, in the spec's order: the workspace of before a
-        release, not one of another column order."""
+        release, not one of another column order; ``remove``: tasks dropped in the same rebuild
+        (one for the lot: a restore took four)."""
         f = self.formulation
-        for contact in f.contacts:
-            f.remove_contact(contact.name)
-        for sole, contact in self._sole_contacts.items():
-            if sole not in self.released:
-                f.add_contact(contact)
+        soles = [contact for sole, contact in self._sole_contacts.items() if sole not in self.released]
+        f.change(remove=(*remove, *(c.name for c in f.contacts)), add=soles)
 
     def sole_clearance_m(self, name: str, q: np.ndarray) -> float:
         """How far [m] the lowest corner of sole ``name`` is above the lowest corner of the other
@@ -290,11 +293,9 @@ class StandingQP:
             raise InvalidConfigError("warm up with every sole in contact", "sole")
         f = self.formulation
         for name, task in self._hold_tasks.items():
-            f.remove_contact(name)
-            f.add_task(task)
+            f.change(remove=(name,), add=(task,))
             self.prepare()
-            f.remove_task(task.name)
-            self._contacts_in_spec_order()
+            self._contacts_in_spec_order(remove=(task.name,))
         self.prepare()
 
     def set_weight(self, task: str, weight: float) -> None:

@@ -382,11 +382,10 @@ class StepFallback:
         ticks that switch contacts do not pay for them."""
         f = self.controller.formulation
         for name, task in self._swing_tasks.items():
-            contact = f.remove_contact(name)
-            f.add_task(task)
+            (contact,) = f.change(remove=(name,), add=(task,))
             self.controller.prepare()
-            f.remove_task(task.name)
-            f.add_contact(contact)  # the other contact order: double support after this foot's step
+            # The other contact order: double support after this foot's step.
+            f.change(remove=(task.name,), add=(contact,))
             self.controller.prepare()
         # Both soles went out and back in turn: the contacts are in their first order again.
 
@@ -430,11 +429,12 @@ class StepFallback:
     def engage(self, tick: Tick, alarm: Alarm) -> None:
         require_finite(tick, self.name)  # before the formulation is touched
         f = self.controller.formulation
-        for name, task in self._swing_tasks.items():  # a second engagement starts from standing
-            if task in f.tasks:
-                f.remove_task(task.name)
-            if name not in [c.name for c in f.contacts]:
-                f.add_contact(self._contacts[name])
+        # A second engagement starts from standing (one rebuild for what it puts back).
+        swinging = [task.name for task in self._swing_tasks.values() if task in f.tasks]
+        active = [c.name for c in f.contacts]
+        put_back = [self._contacts[name] for name in self._swing_tasks if name not in active]
+        if swinging or put_back:
+            f.change(remove=swinging, add=put_back)
         # The standing posture where the robot stands, not at the origin facing +x.
         q_ref = standing_reference_at(self.controller.model, self._data, self._q_ref, tick.q, self._sole_frames)
         self.controller.reset(q_ref)
@@ -506,9 +506,7 @@ class StepFallback:
             [[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]]
         )
         task.position_ref, task.velocity_ref, task.acceleration_ref = trajectory.at(0.0)
-        f = self.controller.formulation
-        f.remove_contact(plan.swing)
-        f.add_task(task)
+        self.controller.formulation.change(remove=(plan.swing,), add=(task,))  # one rebuild
         self.controller.set_support(tick.q)  # the stance sole alone
         self.steps.append(plan)
         self._unloaded_s = {}
@@ -536,9 +534,9 @@ class StepFallback:
         assert self._swing is not None
         self._aired_touchdown = aired
         plan = self._swing[0]
-        f = self.controller.formulation
-        f.remove_task(self._swing_tasks[plan.swing].name)
-        f.add_contact(self._contacts[plan.swing])
+        self.controller.formulation.change(
+            remove=(self._swing_tasks[plan.swing].name,), add=(self._contacts[plan.swing],)
+        )
         self.controller.set_support(tick.q)
         self.touchdowns_s.append(tick.time_s)
         self._swing = None

@@ -127,3 +127,110 @@ def test_sparsity_pattern_holds_every_non_zero_at_random_states(spec: RobotSpec,
         assert not f.H[~h_pattern].any()
     # Structural, not incidental: most of the mask is used at a generic state.
     assert (f.A[mask] != 0).mean() > 0.9
+
+
+def _arrays(qp: StandingQP) -> dict[str, np.ndarray]:
+    f = qp.formulation
+    return {key: getattr(f, key).copy() for key in ("A", "l", "u", "g", "H", "equality")}
+
+
+@pytest.mark.parametrize("side", [0, 1], ids=["left", "right"])
+def test_a_change_in_one_rebuild_is_the_edits_one_by_one(side: int) -> None:
+    """A lift-off (a contact for a frame task) and a touchdown (the task for the contact), each
+    in one rebuild, give the arrays of the same edits made one at a time, to the bit."""
+    from controller.tasks import FrameTask
+
+    one, each = make_qp(TALOS), make_qp(TALOS)
+    name = TALOS.soles[side].frame
+    q, v, _ = random_state(one, np.random.default_rng(7))
+    tasks = [FrameTask(qp.model.getFrameId(name), 10.0, 100.0, 20.0, name="swing") for qp in (one, each)]
+    revision = one.formulation.revision
+    (contact,) = one.formulation.change(remove=(name,), add=(tasks[0],))
+    assert one.formulation.revision == revision + 1  # one rebuild
+    each_contact = each.formulation.remove_contact(name)
+    each.formulation.add_task(tasks[1])
+    for qp in (one, each):
+        qp.formulation.update(q, v)
+    assert [c.name for c in one.formulation.contacts] == [c.name for c in each.formulation.contacts]
+    assert [t.name for t in one.formulation.tasks] == [t.name for t in each.formulation.tasks]
+    for key, value in _arrays(each).items():
+        np.testing.assert_array_equal(_arrays(one)[key], value, err_msg=key)
+    assert contact.name == name
+    removed = one.formulation.change(remove=("swing",), add=(contact,))
+    assert removed == [tasks[0]]
+    each.formulation.remove_task("swing")
+    each.formulation.add_contact(each_contact)
+    for qp in (one, each):
+        qp.formulation.update(q, v)
+    assert [c.name for c in one.formulation.contacts] == [c.name for c in each.formulation.contacts]
+    for key, value in _arrays(each).items():
+        np.testing.assert_array_equal(_arrays(one)[key], value, err_msg=key)
+
+
+@pytest.mark.parametrize(
+    ("remove", "add", "field"),
+    [
+        (("no_such_part",), (), "remove"),
+        (("com", "com"), (), "remove"),
+        ("com", (), "remove"),  # a string is no sequence of names
+        ((), ("the left sole again",), "contact"),
+        ((), ("a task of the name com",), "task"),
+        ((), ("not a part",), "task"),
+    ],
+)
+def test_a_change_refused_leaves_the_formulation_as_it_was(remove: object, add: tuple[str, ...], field: str) -> None:
+    from controller.tasks import FrameTask
+
+    qp = make_qp(TALOS)
+    f = qp.formulation
+    left = TALOS.soles[0].frame
+    parts: dict[str, object] = {
+        "the left sole again": f.contact(left),
+        "a task of the name com": FrameTask(qp.model.getFrameId(left), 1.0, 1.0, 1.0, name="com"),
+        "not a part": object(),
+    }
+    before = (f.contacts, f.tasks, f.revision, _arrays(qp))
+    with pytest.raises(InvalidConfigError) as err:
+        f.change(remove=remove, add=[parts[a] for a in add])  # type: ignore[arg-type]
+    assert err.value.field == field
+    assert (f.contacts, f.tasks, f.revision) == before[:3]
+    for key, value in before[3].items():
+        np.testing.assert_array_equal(_arrays(qp)[key], value)
+
+
+def test_a_restore_and_a_step_rebuild_once() -> None:
+    """The standing QP's sole release and restore, and the stepping controller's lift-off and
+    touchdown, each rebuild the formulation once (a restore took four, a switch two)."""
+    from controller.step_fallback import StepFallback
+    from safety_monitor.data.calibration import threshold_n
+    from safety_monitor.data.simulate import make_push, simulate_push
+    from safety_monitor.scenarios.parallel import OnsetTrigger
+
+    qp = make_qp(TALOS)
+    left = TALOS.soles[0].frame
+    q = qp.q_ref.copy()
+    q[2] += 0.03
+    revision = qp.formulation.revision
+    qp.release_sole(left, q)
+    assert qp.formulation.revision == revision + 1
+    qp.restore_sole(left, q)
+    assert qp.formulation.revision == revision + 2
+    assert [c.name for c in qp.formulation.contacts] == [s.frame for s in TALOS.soles]  # the spec's order
+    assert not any(t.name.startswith("hold") for t in qp.formulation.tasks)
+
+    step = StepFallback(G1)
+    formulation = step.controller.formulation
+    command, bumps = step.command, []
+
+    def counted(tick):  # type: ignore[no-untyped-def]
+        before = formulation.revision
+        out = command(tick)
+        bumps.append(formulation.revision - before)
+        return out
+
+    step.command = counted  # type: ignore[method-assign]
+    push = make_push(G1, "abrupt", 1.3 * threshold_n("g1", "abrupt", 0.0), 1.0, 0.0)
+    simulate_push(G1, push, duration_s=2.5, plugins=(OnsetTrigger(push.start_s),), fallback=step)
+    assert len(step.steps) >= 1 and len(step.touchdowns_s) >= 1
+    assert sorted(set(bumps)) == [0, 1]  # every switch one rebuild
+    assert bumps.count(1) == len(step.steps) + len(step.touchdowns_s)
