@@ -330,10 +330,14 @@ def test_the_loops_controller_is_left_alone_while_a_fallback_commands() -> None:
     assert qp.released == [LEFT]  # loaded again, but not restored while the fallback commands
 
 
-def test_the_loop_says_which_fallback_commands() -> None:
+@pytest.mark.parametrize("estimated", [False, True], ids=["simulator's state", "state source"])
+def test_the_loop_says_which_fallback_commands(estimated: bool) -> None:
     """``Tick.fallback``: None while the loop's controller commands, the fallback's name from
-    the tick after it engaged on."""
+    the tick after it engaged on; on either of the loop's paths to a tick (the simulator's state
+    read, or a state source's estimate)."""
     from controller.plugins import Alarm
+    from controller.state_source import EstimatedState
+    from models.simulated_sensors import IDEAL_SENSORS
 
     class Engage:
         name = "engage at 0.1 s"
@@ -354,7 +358,9 @@ def test_the_loop_says_which_fallback_commands() -> None:
 
     seen: list[tuple[float, str | None]] = []
     qp = StandingQP(TALOS, gains_for("talos"))
-    loop = ControlLoop(build_scene(TALOS), qp, plugins=(Engage(),), fallback=Hold())
+    scene = build_scene(TALOS)
+    source = EstimatedState(scene, IDEAL_SENSORS) if estimated else None
+    loop = ControlLoop(scene, qp, plugins=(Engage(),), fallback=Hold(), state_source=source)
     loop.reset(standing_configuration(TALOS, qp.model))
     loop.run(0.11)
     rate = qp.rate_hz
