@@ -28,7 +28,10 @@ Every part states its own rows, constant entries, Hessian diagonal, gradient and
 sparsity; the formulation only works out the offsets. Contacts and tasks are added and removed by name,
 which rebuilds the arrays (the problem's size changes) and bumps :attr:`Formulation.revision`,
 the signal for a solver workspace to be set up again (:meth:`Formulation.change` makes several
-edits in one rebuild). Rebuilt rather than kept with its wrench
+edits in one rebuild). The arrays of the last few part sets are kept: a switch back to one of
+them (a stepping controller's double support after a step, a sole released and restored) takes
+its arrays again, the parts' constant entries written anew, instead of stacking it from nothing.
+Rebuilt rather than kept with its wrench
 forced to zero: a kept contact would leave its 6 columns and 15 rows in every tick's KKT system,
 with its motion rows to relax and fz >= f_min to turn into fz = 0; contacts change about once a
 step, and a rebuild costs one OSQP setup and that tick's warm start (about 1.5 ms on Talos,
@@ -53,6 +56,23 @@ from robots.errors import InvalidConfigError
 from robots.numbers import is_integer
 
 REGULARISATION = 1e-8  # Hessian diagonal of the variables no task weighs (keeps it definite for dense solvers)
+KEPT_STACKINGS = 8  # part sets whose arrays are kept for a switch back (a stepping controller uses four)
+# What one part set's stacking is: the layout, the arrays and the row blocks (views into them).
+_STACKED = (
+    "layout",
+    "n",
+    "m",
+    "A",
+    "l",
+    "u",
+    "g",
+    "equality",
+    "blocks",
+    "_contact_rows",
+    "_constraint_rows",
+    "_task_rows",
+    "H",
+)
 
 
 def _motion(name: str) -> str:
@@ -91,6 +111,8 @@ class Formulation:
         self._tasks: list[Task] = list(tasks)
         self._contacts: list[SoleContact] = list(contacts)
         self.revision = 0
+        # Part ids -> (the parts, held so that their ids stay theirs; the stacking's attributes).
+        self._kept: dict[tuple[int, ...], tuple[tuple[object, ...], dict[str, object]]] = {}
         for constraint in self.constraints:
             constraint.check_model(self.nv)
         self._check_parts(self._contacts, self._tasks)
@@ -127,10 +149,15 @@ class Formulation:
         :meth:`add_task` in that order give, in the time of one of them (a stepping controller's
         lift-off and touchdown each swap a contact for a task; two rebuilds were 0.2-0.4 ms of a
         G1 tick that switched). Refused whole, the formulation unchanged, on a name that is no
-        active part, one named twice, or a part whose name would be taken. Returns the removed
-        parts in the order named."""
+        active part, one named twice, a part whose name would be taken (or is added twice), or one
+        part given as ``add`` instead of a sequence of them. Returns the removed parts in the
+        order named."""
         if isinstance(remove, str):  # one name, not its letters
             raise InvalidConfigError(f"remove must be a sequence of names, got the string {remove!r}", "remove")
+        if isinstance(add, (SoleContact, Task)):  # one part, not a sequence of them
+            raise InvalidConfigError(
+                f"add must be a sequence of parts, got one {type(add).__name__} {add.name!r}", "add"
+            )
         removed: list[SoleContact | Task] = []
         active: list[SoleContact | Task] = [*self._contacts, *self._tasks]
         for name in remove:
@@ -145,16 +172,21 @@ class Formulation:
         tasks = [t for t in self._tasks if id(t) not in gone]
         added_contacts = [p for p in add if isinstance(p, SoleContact)]
         added_tasks = [p for p in add if not isinstance(p, SoleContact)]
-        self._check_parts(added_contacts, added_tasks)  # each a part of its kind, its frames the model's
         for kind, kept, added in (("contact", contacts, added_contacts), ("task", tasks, added_tasks)):
+            names: list[object] = [p.name for p in kept]
             for part in added:
-                if any(p.name == part.name for p in kept):
-                    raise InvalidConfigError(f"{kind} {part.name!r} is already active", kind)
+                part_name = getattr(part, "name", None)  # a part that is none is refused below
+                if isinstance(part_name, str) and part_name in names:
+                    where = "is already active" if any(p.name == part_name for p in kept) else "is added twice"
+                    raise InvalidConfigError(f"{kind} {part_name!r} {where}", kind)
+                names.append(part_name)
+        self._check_parts(added_contacts, added_tasks)  # each a part of its kind, its frames the model's
         contacts += added_contacts
         tasks += added_tasks
-        self._check_parts(contacts, tasks)  # names unique across constraints, contacts and tasks
+        self._check_names(contacts, tasks)  # unique across constraints, contacts and tasks
         self._contacts, self._tasks = contacts, tasks
-        self._build()
+        if not self._take_kept():
+            self._build()
         return removed
 
     # -- the task set ----------------------------------------------------------------------
@@ -208,6 +240,11 @@ class Formulation:
                         f"got shape {np.shape(q_ref)}",
                         "q_ref",
                     )
+        self._check_names(contacts, tasks)
+
+    def _check_names(self, contacts: Sequence[SoleContact], tasks: Sequence[Task]) -> None:
+        """The names of the constraints, ``contacts`` and ``tasks`` unique (the parts checked by
+        :meth:`_check_parts` when they came in)."""
         names = [c.name for c in self.constraints] + [c.name for c in contacts] + [t.name for t in tasks]
         if len(set(names)) != len(names):
             raise InvalidConfigError(f"names of constraints, contacts and tasks must be unique: {names}", "name")
@@ -256,6 +293,30 @@ class Formulation:
             task.setup(self.blocks[task.name], layout)
         self.H = np.diag(self._hessian_diagonal())
         self.revision += 1
+        parts = (*contacts, *self._tasks)
+        if len(self._kept) >= KEPT_STACKINGS:  # the oldest goes
+            del self._kept[next(iter(self._kept))]
+        self._kept[tuple(map(id, parts))] = (parts, {name: getattr(self, name) for name in _STACKED})
+
+    def _take_kept(self) -> bool:
+        """Take the kept stacking of the current parts, if there is one: its arrays as the last
+        tick of that part set left them (every tick's entries are written by :meth:`update`), the
+        parts' constant entries and the Hessian's weights written again (a weight set since, or a
+        part's constants, are the part's now). False when none is kept."""
+        parts = (*self._contacts, *self._tasks)
+        kept = self._kept.pop(tuple(map(id, parts)), None)
+        if kept is None:
+            return False
+        self._kept[tuple(map(id, parts))] = kept  # the most recent again
+        for name, value in kept[1].items():
+            setattr(self, name, value)
+        for contact in self._contacts:
+            contact.setup(self.blocks[_wrench(contact.name)], self.layout)
+        for task in self._tasks:
+            task.setup(self.blocks[task.name], self.layout)
+        self.H[np.diag_indices(self.n)] = self._hessian_diagonal()
+        self.revision += 1
+        return True
 
     def _hessian_diagonal(self) -> np.ndarray:
         """(n,) the tasks' weights on their columns, REGULARISATION on the rest and as the floor

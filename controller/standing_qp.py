@@ -437,8 +437,9 @@ class StandingQP:
         corners = []
         for contact in self.formulation.contacts:
             placement = self.data.oMf[contact.frame_id]
+            rotation, translation = placement.rotation, placement.translation  # each read a copy
             for x, y in self.soles[contact.name].corners_local(shrink_m):
-                corners.append((placement.rotation @ np.array([x, y, 0.0]) + placement.translation)[:2])
+                corners.append((rotation @ np.array([x, y, 0.0]) + translation)[:2])
         return np.array(corners)
 
     # -- one tick ------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from controller.formulation import Formulation
 from controller.standing_qp import StandingQP
 from robots import G1, TALOS, RobotSpec
 from robots.errors import InvalidConfigError
@@ -234,3 +235,64 @@ def test_a_restore_and_a_step_rebuild_once() -> None:
     assert len(step.steps) >= 1 and len(step.touchdowns_s) >= 1
     assert sorted(set(bumps)) == [0, 1]  # every switch one rebuild
     assert bumps.count(1) == len(step.steps) + len(step.touchdowns_s)
+
+
+def _fresh_stacking(f: Formulation, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+    """The arrays a formulation stacked anew from ``f``'s parts gives at (q, v)."""
+    fresh = Formulation(f.model, f.constraints, f.contacts, f.tasks)
+    fresh.update(q, v)
+    return {key: getattr(fresh, key) for key in ("A", "l", "u", "g", "H", "equality")}
+
+
+def test_a_switch_back_takes_the_kept_arrays_which_a_fresh_stacking_gives() -> None:
+    """A part set seen before is taken from the kept stackings (the same arrays, no rebuild),
+    and after the tick's update they are what stacking those parts anew gives, to the bit: after
+    ticks of other part sets, with a task's weight set and a contact's minimum force changed
+    while it was out of the problem."""
+    from controller.step_fallback import StepFallback
+
+    step = StepFallback(G1)  # its warm-up stacked both single supports and both orders
+    f = step.controller.formulation
+    rng = np.random.default_rng(3)
+    states = [random_state(step.controller, rng)[:2] for _ in range(4)]
+    left = G1.soles[0].frame
+    swing = step._swing_tasks[left]
+    f.update(*states[0])
+    (contact,) = f.change(remove=(left,), add=(swing,))
+    single = f.A
+    f.update(*states[1])
+    contact.min_normal_force_n += 7.0  # a constant of the contact, changed while it is out
+    f.change(remove=(swing.name,), add=(contact,))
+    f.set_weight("com", 2.5 * f.tasks[0].weight)  # while the single support is kept
+    f.update(*states[2])
+    for key, value in _fresh_stacking(f, *states[2]).items():
+        np.testing.assert_array_equal(getattr(f, key), value, err_msg=key)
+    assert f.rows(f"{left}/wrench").l[8] == contact.min_normal_force_n
+    f.change(remove=(left,), add=(swing,))
+    assert f.A is single  # taken, not stacked again
+    f.update(*states[3])
+    for key, value in _fresh_stacking(f, *states[3]).items():
+        np.testing.assert_array_equal(getattr(f, key), value, err_msg=key)
+
+
+def test_a_change_names_a_lone_part_and_a_part_added_twice() -> None:
+    """One part given as ``add`` (not a sequence of them) and the same part twice in ``add`` are
+    refused by the field and kind, the formulation unchanged (the first raised a TypeError, the
+    second a name clash that listed the constraints)."""
+    from controller.tasks import FrameTask
+
+    qp = make_qp(TALOS)
+    f = qp.formulation
+    left = TALOS.soles[0].frame
+    swing = FrameTask(qp.model.getFrameId(left), 1.0, 1.0, 1.0, name="swing")
+    before = (f.contacts, f.tasks, f.revision, _arrays(qp))
+    for add, field, words in (
+        (swing, "add", "add must be a sequence of parts, got one FrameTask 'swing'"),
+        ((swing, swing), "task", "task 'swing' is added twice"),
+    ):
+        with pytest.raises(InvalidConfigError, match=words) as err:
+            f.change(remove=(left,), add=add)  # type: ignore[arg-type]
+        assert err.value.field == field
+        assert (f.contacts, f.tasks, f.revision) == before[:3]
+        for key, value in before[3].items():
+            np.testing.assert_array_equal(_arrays(qp)[key], value)
