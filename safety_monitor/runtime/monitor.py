@@ -46,6 +46,7 @@ from safety_monitor.runtime.verdict import (
     MonitorStatus,
     check_monitor_arguments,
     check_spec_for_model,
+    missed_reason,
 )
 
 __all__ = ["FallAlarm", "FallMonitor", "HeldStateWatch", "MonitorConfig", "MonitorStatus", "SampleGrid"]
@@ -60,7 +61,10 @@ class SampleGrid:
     it at the late sample rather than catching up with a burst of close samples, and is counted
     in ``missed`` (grid points without a sample: a window with a hole in it). Inputs at about the
     grid's own rate miss slots when their stamps jitter (one a little early waits for the next):
-    feed at least twice the rate."""
+    feed at least twice the rate. Both monitors degrade the sample that comes after a miss
+    (:func:`~safety_monitor.runtime.verdict.missed_reason`) unless a degraded input stood for the
+    points missed: a stream slower than the grid was classified OK, its windows'
+    samples two or three periods apart where the model was trained on one."""
 
     def __init__(self, period_s: float) -> None:
         self.period_s = period_s
@@ -70,15 +74,19 @@ class SampleGrid:
     def due(self, time_s: float) -> bool:
         return self.next_s is None or time_s + 1e-9 >= self.next_s
 
-    def take(self, time_s: float) -> None:
-        """A sample was taken at ``time_s``: move to the next grid point."""
+    def take(self, time_s: float) -> int:
+        """A sample was taken at ``time_s``: move to the next grid point. Returns how many grid
+        points before it had no sample (0 on the grid)."""
         period, next_s = self.period_s, self.next_s
-        if next_s is None or time_s - next_s >= period:
-            if next_s is not None:
-                self.missed += int((time_s - next_s) // period)
+        # 1 ns as due() allows: a sample a whole period late to the rounding missed a point (a
+        # 20 Hz stream's 50 ms steps read 0.0249999 late and kept the grid, a point without one).
+        if next_s is None or time_s - next_s + 1e-9 >= period:
+            skipped = 0 if next_s is None else int((time_s - next_s + 1e-9) // period)
+            self.missed += skipped
             self.next_s = time_s + period
-        else:
-            self.next_s = next_s + period
+            return skipped
+        self.next_s = next_s + period
+        return 0
 
     def restart(self) -> None:
         self.next_s = None
@@ -497,18 +505,23 @@ class FallMonitor(MonitorFrontEnd):
         if (hole := self._refused.usable(t)) is not None:
             self._restart_window()  # this state is the first of the new window
             self._degrade(hole, t)
-        self._grid.take(t)
+        skipped = self._grid.take(t)
+        unexplained = self._hole_unexplained(skipped)
         if spread:
             self._hold(parsed)
-            return self.status
+        else:
 
-        def sample() -> None:
-            self._sample(parsed)
-            if not defer:
-                self._infer()  # a no-op unless the sample completed a window
+            def sample() -> None:
+                self._sample(parsed)
+                if not defer:
+                    self._infer()  # a no-op unless the sample completed a window
 
-        failed = self._guarded(sample, t)
-        return self.status if failed is None else failed
+            if (failed := self._guarded(sample, t)) is not None:
+                return failed
+        if unexplained:  # after the sample: its status is DEGRADED (or ALARM), whatever the window says
+            self._degrade(missed_reason(skipped, self.period_s, t), t)
+            self._degraded_since_sample = False
+        return self.status
 
     def _guarded(self, work: Callable[[], object], time_s: float) -> MonitorStatus | None:
         """Run ``work``; an exception never reaches the caller's loop: it is degraded, counted

@@ -82,6 +82,7 @@ from safety_monitor.runtime.verdict import (
     Verdict,
     check_monitor_arguments,
     check_spec_for_model,
+    missed_reason,
 )
 
 _RESULT = Verdict.SIZE
@@ -630,9 +631,12 @@ class ProcessMonitor(MonitorFrontEnd):
         if self._dead is not None:
             self._degrade(self._dead, tick.time_s)
             return
-        self._grid.take(tick.time_s)
+        skipped = self._grid.take(tick.time_s)
         self._in_flight.append((seq, tick.time_s))
         self.samples += 1
+        if self._hole_unexplained(skipped):  # as the thread degrades it
+            self._degrade(missed_reason(skipped, self.period_s, tick.time_s), tick.time_s)
+            self._degraded_since_sample = False
 
     def update(self, state: RobotState | Mapping[str, object], time_s: float | None = None) -> MonitorStatus:
         """Take one state outside a control loop, as :meth:`FallMonitor.update` does: a

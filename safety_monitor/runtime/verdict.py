@@ -235,6 +235,15 @@ def check_spec_for_model(spec: RobotSpec, robot: str) -> None:
             )
 
 
+def missed_reason(skipped: int, period_s: float, time_s: float) -> str:
+    """The degraded reason of a sample at ``time_s`` [s] taken after ``skipped`` grid points
+    without one (counted as "missed sample": the window has a hole the model never saw)."""
+    return (
+        f"missed sample: {skipped} grid point(s) without a state before {time_s:.3f} s (the model samples "
+        f"at {1.0 / period_s:g} Hz: feed at least twice that)"
+    )
+
+
 class MonitorFrontEnd:
     """The loop-facing half of a fall monitor: alarm, status, degradations, the plugin hook.
 
@@ -254,6 +263,7 @@ class MonitorFrontEnd:
         self.repeated = 0  # inputs skipped for repeating the last accepted timestamp
         self._behind = 0  # inputs in a row stamped before the last accepted one
         self._behind_s = math.nan  # the last of those
+        self._degraded_since_sample = False  # an input degraded since the last sample was taken
 
     def _behind_clock(self, time_s: float, last_s: float) -> bool:
         """An input stamped ``time_s``, before the last accepted one (``last_s``): DEGRADED
@@ -276,7 +286,16 @@ class MonitorFrontEnd:
         self._degrade(f"clock set back: {last_s - time_s:.3f} s behind the last input, the window starts again", time_s)
         return True
 
+    def _hole_unexplained(self, skipped: int) -> bool:
+        """On a sample taken after ``skipped`` grid points without one: whether that hole in the
+        window is news, no degraded input since the last sample having stood for it (a refused
+        state, a bad stamp: counted under their own reasons). Starts the next sample's count."""
+        unexplained = skipped > 0 and not self._degraded_since_sample
+        self._degraded_since_sample = False
+        return unexplained
+
     def _degrade(self, reason: str, time_s: float) -> MonitorStatus:
+        self._degraded_since_sample = True
         self.degraded[reason.split(":")[0]] += 1
         self.last_reason = reason
         if self.config.degraded_policy == "alarm" and self.alarm is None:

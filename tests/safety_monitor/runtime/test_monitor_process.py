@@ -363,6 +363,25 @@ def test_max_gap_is_judged_between_inputs_not_between_samples(recorded_fall: lis
     assert not worker.degraded and not thread.degraded
 
 
+def test_a_stream_slower_than_the_model_is_degraded_in_both_monitors(recorded_fall: list[RobotState]) -> None:
+    """A fall stream fed at 20 Hz (every 25th of the loop's 2 ms states), half the model's 40 Hz:
+    every sample after the first came a grid point late, and each is DEGRADED in both monitors,
+    counted as a missed sample, none OK (it was classified OK, the window's samples 50 ms apart where the
+    model was trained on 25). At 100 Hz (every 5th) none is."""
+    slow = [(s.time_s, s) for k, s in enumerate(recorded_fall) if k % 25 == 0]
+    thread, worker, in_thread, in_worker = _both(slow)
+    sampled = thread.samples  # until the alarm (sampling stops once it is latched)
+    assert sampled > 20 and worker.samples == sampled
+    assert thread.missed_samples == worker.missed_samples == sampled - 1
+    assert thread.degraded["missed sample"] == worker.degraded["missed sample"] == sampled - 1
+    assert MonitorStatus.OK not in in_thread and MonitorStatus.OK not in in_worker
+    fast = [(s.time_s, s) for k, s in enumerate(recorded_fall) if k % 5 == 0]
+    thread, worker, in_thread, _ = _both(fast)
+    assert thread.missed_samples == worker.missed_samples == 0
+    assert not thread.degraded and not worker.degraded and MonitorStatus.OK in in_thread
+    assert thread.alarm is not None and worker.alarm == thread.alarm
+
+
 def test_a_clock_set_back_right_after_the_alarms_sample_keeps_the_alarm(recorded_fall: list[RobotState]) -> None:
     """The clock set back by 0.5 s on the input after the one the in-thread monitor alarms on:
     both alarm on that sample. The worker is stopped from that sample until the resync, so that
@@ -389,12 +408,15 @@ def test_a_pause_under_max_gap_keeps_the_window_and_a_gap_over_it_restarts_it_as
     recorded_fall: list[RobotState],
 ) -> None:
     """An 80 ms pause in the stream (under the 0.1 s ``max_gap_s``) keeps the window in both
-    monitors; a 150 ms one restarts it in both, counted once as stale input in both."""
+    monitors, the sample after it degraded once as a missed sample in both; a 150 ms one
+    restarts it in both, counted once as stale input in both."""
     for pause in (80, 150):  # [ms]; the loop ticks every 2 ms
         inputs = [(s.time_s, s) for k, s in enumerate(recorded_fall) if not 700 <= k < 700 + pause // 2]
         thread, worker, _, _ = _both(inputs)
         assert thread.alarm is not None and worker.alarm == thread.alarm, pause
-        assert worker.degraded == thread.degraded == ({"stale input": 1} if pause > 100 else {}), pause
+        assert worker.degraded == thread.degraded == ({"stale input": 1} if pause > 100 else {"missed sample": 1}), (
+            pause
+        )
         assert worker.missed_samples == thread.missed_samples, pause
 
 

@@ -144,4 +144,11 @@ def test_bad_timestamps_degrade_and_time_goes_on(
     expected = MonitorStatus.OK if between else MonitorStatus.DEGRADED
     assert monitor.update(good | {"time_s": stamp}) is expected, (stamp, monitor.last_reason)
     assert monitor.alarm is None
-    assert monitor.update(good, t + 0.025) is MonitorStatus.OK
+    missed = monitor.degraded["missed sample"]
+    if between:  # a good input, then none at the grid point t: the next sample is one point late
+        assert monitor.update(good, t + 0.025) is MonitorStatus.DEGRADED
+        assert monitor.degraded["missed sample"] == missed + 1
+        assert monitor.update(good, t + 0.05) is MonitorStatus.OK
+    else:  # the bad input stood for the grid point t: counted under its own reason, not again
+        assert monitor.update(good, t + 0.025) is MonitorStatus.OK
+        assert monitor.degraded["missed sample"] == missed
