@@ -31,7 +31,10 @@ class RobotState:
     ----------
     q: configuration, size nq [m, -, rad].
     v: velocity, size nv [m/s, rad/s].
-    sole_wrenches: shape (2, 6), left then right sole [N, N m].
+    sole_wrenches: shape (2, 6), left then right sole, [fx fy fz tx ty tz] [N, N m]: the ground's
+        wrench on the sole in the sole frame (``RobotSpec.soles``' frames: the rectangle's centre
+        on the contact plane, z up when standing), about that frame's origin, as a 6-axis F/T
+        sensor there measures it.
     tau: joint torques [N m], size nv - 6 (zeros where unmeasured).
     held: the source's last state handed back again, no new information (the state estimator
         sets it on the estimate it returns while it refuses readings: a dead IMU); a monitor
