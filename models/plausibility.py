@@ -97,6 +97,10 @@ class StateBounds:
         pull[[2, 8]] = np.maximum(self._pull_n, -2 * self._total_n)
         self._lower = np.concatenate((self._q_lower, -self._v_bound, -self._tau_bound, pull))
         self._upper = np.concatenate((self._q_upper, self._v_bound, self._tau_bound, component))
+        # The same intervals in the order of a state packed as [q, v, sole_wrenches, tau]
+        # (:meth:`packed_reason`).
+        self._packed_lower = np.concatenate((self._q_lower, -self._v_bound, pull, -self._tau_bound))
+        self._packed_upper = np.concatenate((self._q_upper, self._v_bound, component, self._tau_bound))
 
     def reason(self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray) -> str | None:
         """Why this (shape-checked, finite) state cannot be real; None when it can."""
@@ -108,6 +112,19 @@ class StateBounds:
         if within and left + right <= self._total_n and not turned_over:
             return None
         return self._explain(q, v, sole_wrenches, tau)
+
+    def packed_reason(self, x: np.ndarray) -> str | None:
+        """:meth:`reason` of a finite state packed in one array as [q, v, sole_wrenches (12, left
+        then right), tau] (a worker's shared slot): no concatenation on the way, the same answer."""
+        nq, nv = self.nq, self.nv
+        within = not ((x < self._packed_lower).any() or (x > self._packed_upper).any())
+        w = nq + nv
+        left, right = float(x[w + 2]), float(x[w + 8])
+        qx, qy = float(x[3]), float(x[4])
+        turned_over = qx * qx + qy * qy > _TURNED_OVER and min(left, right) > self._both_n
+        if within and left + right <= self._total_n and not turned_over:
+            return None
+        return self._explain(x[:nq], x[nq:w], x[w : w + 12].reshape(2, 6), x[w + 12 :])
 
     def _explain(self, q: np.ndarray, v: np.ndarray, sole_wrenches: np.ndarray, tau: np.ndarray) -> str | None:
         """:meth:`reason`'s answer, bound by bound: the first one broken, in words."""

@@ -10,11 +10,12 @@ there and takes it when it is: a late worker gives a late verdict, its age repor
 the status DEGRADED; the control thread is never held. Samples keep being posted on their grid
 while verdicts are pending, into a ring of slots that holds ``timeout_s`` of them: a worker that
 catches up classifies the same windows as the in-thread monitor, none with a hole (but for a
-state the worker refuses, implausible though finite: its grid slot is lost, where the in-thread
-monitor samples the next tick). The control
-thread judges the input stream (timestamps, gaps, sizes, finiteness) as the in-thread monitor
-does and tells the worker when its window must start again; the worker checks the rest
-(plausibility, features). ``simulation_lockstep=True`` instead waits on the due tick for the verdict (up to
+state the worker refuses, implausible though finite: in real time its grid slot is lost, where
+the in-thread monitor samples the next tick). The control thread judges the input stream
+(timestamps, gaps, sizes, finiteness; in lockstep the plausibility gate too) as the in-thread
+monitor does, a refused state leaving its grid slot open for the next tick's, and tells the
+worker when its window must start again; the worker checks the rest (plausibility, features).
+``simulation_lockstep=True`` instead waits on the due tick for the verdict (up to
 ``timeout_s``), so that the tick an alarm reaches the loop does not depend on scheduling and the
 same seed gives the same trajectory: for simulations only, never for a robot. The alarm keeps the
 sample's time, as the in-process monitor's does.
@@ -59,7 +60,7 @@ from types import TracebackType
 import numpy as np
 
 from controller.plugins import Tick
-from models.plausibility import state_arrays_problem
+from models.plausibility import StateBounds, state_arrays_problem
 from models.state import RobotState
 from robots.errors import InvalidConfigError, WorkerStartError
 from robots.numbers import finite_float, is_number
@@ -98,6 +99,17 @@ _REASONS = 16
 # others), one atomic pipe write each, so that the worker takes each sample for what it was posted
 # as even when the control thread has dropped one in flight and posted the next.
 _MESSAGE = struct.Struct("<Bq")
+# The monitors with a worker, for a fork's child to disown (multiprocessing answers a process's
+# liveness to its parent only: the child's first late verdict raised an AssertionError into its loop).
+_LIVE: weakref.WeakSet[ProcessMonitor] = weakref.WeakSet()
+
+
+def _disown_after_fork() -> None:
+    for monitor in list(_LIVE):
+        monitor._forked()
+
+
+os.register_at_fork(after_in_child=_disown_after_fork)
 _QUIT, _SAMPLE, _RESET, _RESTART_CLOCK = 0, 1, 2, 3
 
 
@@ -157,8 +169,8 @@ def _serve(
         given = MonitorConfig(**config)  # type: ignore[arg-type]
         sampled = replace(given, max_gap_s=math.inf)
         # The caller's spec itself (its soles, its joints), not the registry's of that name; the
-        # states it refuses (implausible ones: the control thread checks no bounds) restart its
-        # window after the caller's max_gap_s, as the thread's do.
+        # states it refuses (implausible ones, in real time: the control thread checks the bounds
+        # in lockstep only) restart its window after the caller's max_gap_s, as the thread's do.
         monitor = FallMonitor(predictor, spec, sampled, refused_gap_s=given.max_gap_s)
         nq, nv = monitor.nq, monitor.nv
         slot, total = _layout(nq, nv, slots)
@@ -285,6 +297,12 @@ class ProcessMonitor(MonitorFrontEnd):
         self.simulation_lockstep = simulation_lockstep
         pin_model = build_pinocchio_model(spec)
         self._nq, self._nv = int(pin_model.nq), int(pin_model.nv)
+        # In lockstep the plausibility gate here too, as the thread's monitor refuses an
+        # implausible state: the grid slot stays open for the next tick's, and the alarms are the
+        # thread's to the sample (refused in the worker, the slot was lost: a fall's alarm 24-72 ms
+        # later). In real time the worker's gate alone: here it cost the sampling tick 20-30 us
+        # (benchmarks/monitor_tick.py --monitor process), and a glitch's slot is lost.
+        self._gate = StateBounds(pin_model, self.config.plausibility) if simulation_lockstep else None
         # Slots for every sample that can be in flight before the oldest times out, and two more.
         self._slots = math.ceil(self.timeout_s / self.period_s) + 2
         self._slot, total = _layout(self._nq, self._nv, self._slots)
@@ -358,6 +376,17 @@ class ProcessMonitor(MonitorFrontEnd):
         self._shutdown = weakref.finalize(
             self, _stop_worker, self._process, self._request, self._done, self._shm, self._open
         )
+        _LIVE.add(self)
+
+    def _forked(self) -> None:
+        """In a forked child: the worker, its pipes and its shared memory are the parent's. The
+        monitor is DEGRADED from now on and touches none of them (not at its close nor at the
+        child's exit): a monitor for the child is built in the child."""
+        self._dead = "used in a forked child: the worker is the parent process's (build one in the child)"
+        self._open = [False]
+        self._in_flight.clear()
+        self._shutdown.detach()
+        self.status = MonitorStatus.ALARM if self.alarm is not None else MonitorStatus.DEGRADED
 
     def _release(self) -> None:
         """A constructor that failed: the worker stopped, the pipes and the shared memory freed."""
@@ -426,6 +455,15 @@ class ProcessMonitor(MonitorFrontEnd):
     def missed_samples(self) -> int:
         """Grid points no tick came near enough to sample (see :class:`~safety_monitor.runtime.monitor.SampleGrid`)."""
         return self._grid.missed
+
+    @property
+    def pending_age_s(self) -> float:
+        """How long the oldest sample without a verdict has waited at the last tick's time [s],
+        0 with none in flight: a stopped worker shows here on every tick, where
+        ``verdict_age_s`` changes only when a verdict comes."""
+        if not self._in_flight or self._last_time_s is None:
+            return 0.0
+        return max(self._last_time_s - self._in_flight[0][1], 0.0)
 
     def _send(self, kind: int, seq: int = 0) -> None:
         """A request to the worker, never waiting: a closed pipe marks it dead, a full one (a
@@ -560,7 +598,7 @@ class ProcessMonitor(MonitorFrontEnd):
     def _finalized(self, time_s: float) -> None:
         """The finalizer ran (at the interpreter's exit) on a monitor still in use: closed."""
         self._in_flight.clear()
-        self._dead = "closed"
+        self._dead = self._dead or "closed"
         self._degrade(self._dead, time_s)
 
     def _post(self, tick: Tick) -> None:
@@ -620,6 +658,9 @@ class ProcessMonitor(MonitorFrontEnd):
             # next tick's state (in the worker, the whole slot's sample would be lost).
             self._refuse(bad, tick.time_s)
             return
+        if self._gate is not None and (implausible := self._gate.packed_reason(x[2:])) is not None:
+            self._refuse(implausible, tick.time_s)  # the slot's number still -1: nothing posted
+            return
         if (hole := self._refused.usable(tick.time_s)) is not None:
             self._restart_window()  # before the sample: the worker's new window starts with it
             self._degrade(hole, tick.time_s)
@@ -643,7 +684,9 @@ class ProcessMonitor(MonitorFrontEnd):
         RobotState, or a dict with q, v, sole_wrenches, tau (and time_s); ``time_s`` [s]
         overrides its timestamp. The state is posted on the ticks that sample it and the verdict
         collected from ``latency_s`` after (waiting for it only with ``simulation_lockstep``);
-        bad input is degraded, never raised."""
+        bad input is degraded, never raised. The latency and ``timeout_s`` run on the states'
+        timestamps, not the wall clock: a replay faster than real time needs
+        ``simulation_lockstep`` (without it the worker reads as late and verdicts drop)."""
         if isinstance(state, RobotState):
             stamp: object = state.time_s if time_s is None else time_s
             given: RobotState | str = state

@@ -42,8 +42,17 @@ def test_the_fast_check_and_the_bound_by_bound_reasons_refuse_the_same_states() 
             wrenches[0, rng.choice((0, 1, 3, 4, 5))] = rng.choice((-1, 1)) * 2 * bounds._total_n * rng.uniform(0.5, 1.5)
         fast = bounds.reason(q, v, wrenches, tau)
         assert fast == bounds._explain(q, v, wrenches, tau)
+        # The packed form ProcessMonitor's control thread checks: the same answer.
+        assert bounds.packed_reason(np.concatenate((q, v, wrenches.ravel(), tau))) == fast
         refused += fast is not None
     assert 1000 < refused < 2500  # both answers exercised
+    # The packed intervals are the unpacked ones moved, not merely stricter (_explain has the
+    # last word on a refusal, so over-strict intervals would give the same answers, slowly).
+    nq, nv = model.nq, model.nv
+    start = nq + nv
+    moved = np.r_[0:start, start + nv - 6 : start + nv + 6, start : start + nv - 6]
+    np.testing.assert_array_equal(bounds._packed_lower, bounds._lower[moved])
+    np.testing.assert_array_equal(bounds._packed_upper, bounds._upper[moved])
 
 
 def test_the_plugins_state_check_names_the_first_bad_field() -> None:
@@ -208,6 +217,7 @@ def test_a_base_turned_over_with_one_sole_loaded_passes_every_path_and_the_quart
         wrenches = np.zeros((2, 6))
         wrenches[:, 2] = np.array(load) * bounds.weight_n
         assert bounds.reason(q, v, wrenches, tau) is None, (tilt_deg, load)
+        assert bounds.packed_reason(np.concatenate((q, v, wrenches.ravel(), tau))) is None, (tilt_deg, load)
         rows.append((q, wrenches))
     n = len(rows)
     q_all, w_all = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
@@ -215,6 +225,7 @@ def test_a_base_turned_over_with_one_sole_loaded_passes_every_path_and_the_quart
     both = np.zeros((2, 6))
     both[:, 2] = 0.26 * bounds.weight_n
     assert "upside down" in (bounds.reason(_turned(q0, 165.0), v, both, tau) or "")
+    assert "upside down" in (bounds.packed_reason(np.concatenate((_turned(q0, 165.0), v, both.ravel(), tau))) or "")
 
 
 def test_the_pull_bound_and_an_unspecified_effort_limit() -> None:

@@ -251,12 +251,22 @@ def _standing_ticks(start_s: float, count: int, edit: dict[int, float] | None = 
 def test_the_workers_reasons_reach_the_parent_and_a_clock_set_back_is_followed() -> None:
     """What the worker refuses is counted in ``degraded`` by the worker's reason, as the
     in-thread monitor would count it (before: only a count in ``worker_degraded``); a clock set
-    back is taken after three ticks and the worker told, so verdicts keep coming."""
+    back is taken after three ticks and the worker told, so verdicts keep coming. (An implausible
+    state is refused before it is posted, as in the thread: the worker's count stays 0.)"""
+    from models.plausibility import PlausibilityConfig
+
     config = MonitorConfig(degraded_policy="alarm")
-    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
-        for tick in _standing_ticks(0.0, 400, edit={100: 1e6}):  # a sampling tick's base at 10^6 m/s
+    loose = MonitorConfig(plausibility=PlausibilityConfig(base_speed_mps=1e300))
+    with ProcessMonitor(SHIPPED, TALOS, loose, simulation_lockstep=True) as worker:
+        # A sampling tick's base at 10^39 m/s: through the gate (10^300), past float32 in the worker.
+        for tick in _standing_ticks(0.0, 400, edit={100: 1e39}):
             worker.on_tick(tick)
-        assert worker.degraded == {"implausible v": 1} and worker.worker_degraded == 1
+        assert worker.degraded == {"bad features": 1} and worker.worker_degraded == 1
+        assert (worker.last_reason or "").startswith("bad features: not finite in float32")
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for tick in _standing_ticks(0.0, 400, edit={100: 1e6}):  # 10^6 m/s: refused in the control thread
+            worker.on_tick(tick)
+        assert worker.degraded == {"implausible v": 1} and worker.worker_degraded == 0
         assert (worker.last_reason or "").startswith("implausible v: v[0] = 1e+06")
         before = worker.inferences
         for tick in _standing_ticks(0.2, 400):  # the clock set back by 0.2 s
@@ -562,9 +572,10 @@ def test_a_verdict_that_answers_several_samples_brings_each_ones_reason() -> Non
         assert worker.degraded == thread.degraded == {"implausible v": 1, "implausible tau": 1}
 
 
-def test_a_sample_the_worker_refuses_is_degraded_for_one_tick_as_in_thread() -> None:
-    """Lockstep, a base speed of 10^6 m/s on a sampling tick: DEGRADED on one tick in both (the
-    worker's, one latency later), then back (it stayed DEGRADED until the next verdict)."""
+def test_an_implausible_sample_is_degraded_on_its_tick_as_in_thread() -> None:
+    """Lockstep, a base speed of 10^6 m/s on a sampling tick: DEGRADED on that one tick in both
+    (refused in the control thread, as in the thread's monitor; the worker refused it one
+    latency later, and before that it stayed DEGRADED until the next verdict)."""
     edits = {400: ("v", 0, 1e6)}
     thread = FallMonitor(SHIPPED, TALOS)
     in_thread = [thread.update(_standing_input(k, edits), k * 0.001) for k in range(600)]
@@ -572,8 +583,9 @@ def test_a_sample_the_worker_refuses_is_degraded_for_one_tick_as_in_thread() -> 
         in_worker = [worker.update(_standing_input(k, edits), k * 0.001) for k in range(600)]
     degraded = MonitorStatus.DEGRADED
     assert [k for k, s in enumerate(in_thread) if s is degraded] == [400]
-    assert [k for k, s in enumerate(in_worker) if s is degraded] == [405]
+    assert [k for k, s in enumerate(in_worker) if s is degraded] == [400]
     assert worker.degraded == thread.degraded == {"implausible v": 1}
+    assert worker.worker_degraded == 0
 
 
 def test_a_sample_whose_features_fail_keeps_the_status_degraded_until_the_next_sample_as_in_thread() -> None:
@@ -989,3 +1001,79 @@ def test_a_window_started_again_forgets_that_the_last_sample_failed() -> None:
         monitor.update(state, start + k * period, defer=True)
     assert monitor.samples == monitor.model.window and "stale input" in str(monitor.last_reason)
     assert monitor.status_between_samples() is MonitorStatus.OK
+
+
+def test_implausible_samples_in_a_fall_give_the_threads_alarm_in_lockstep(recorded_fall: list[RobotState]) -> None:
+    """A joint at 10^4 rad/s on five ticks about sampling ticks of a recorded fall: the alarm is
+    the in-thread monitor's, at the same sample (refused in the worker, their grid slots were
+    lost and the alarm came 24-72 ms later, in lockstep too)."""
+
+    def wild(state: RobotState) -> RobotState:
+        v = state.v.copy()
+        v[6] = 1e4
+        return RobotState(state.time_s, state.q, v, state.sole_wrenches, state.tau)
+
+    edited = {287, 288, 300, 312, 313}
+    inputs = [(s.time_s, wild(s) if k in edited else s) for k, s in enumerate(recorded_fall)]
+    thread, worker, _, _ = _both(inputs)
+    assert thread.alarm is not None and worker.alarm == thread.alarm
+    assert worker.degraded == thread.degraded and thread.degraded["implausible v"] >= 2  # the due ones
+    assert worker.worker_degraded == 0
+
+
+def test_a_forked_child_gets_a_degraded_monitor_and_leaves_the_parents_worker_alone(
+    recorded_fall: list[RobotState],
+) -> None:
+    """A monitor used in a fork's child: DEGRADED, naming it, never a raise (the child's first
+    late verdict raised multiprocessing's AssertionError into its loop), and neither its use nor
+    its close touches the parent's worker, which goes on to the in-thread monitor's alarm."""
+    thread = FallMonitor(SHIPPED, TALOS)
+    _replay(thread, [(s.time_s, s) for s in recorded_fall])
+    with ProcessMonitor(SHIPPED, TALOS, simulation_lockstep=True) as worker:
+        for state in recorded_fall[:100]:
+            worker.update(state)
+        pid = os.fork()
+        if pid == 0:  # the child: report through the exit code only
+            code = 1
+            try:
+                statuses = {worker.update(state) for state in recorded_fall[100:200]}
+                reason = worker.last_reason or ""
+                worker.reset()
+                worker.close()
+                if statuses == {MonitorStatus.DEGRADED} and reason.startswith("used in a forked child"):
+                    code = 0
+            finally:
+                os._exit(code)
+        _, status = os.waitpid(pid, 0)
+        assert os.waitstatus_to_exitcode(status) == 0
+        for state in recorded_fall[100:]:
+            worker.update(state)
+        assert worker.alarm == thread.alarm and worker.alarm is not None
+        assert not worker.degraded
+
+
+def test_pending_age_shows_a_stopped_worker_on_every_tick() -> None:
+    """With the worker stopped, ``pending_age_s`` grows tick by tick with the oldest unanswered
+    sample's wait (``verdict_age_s`` keeps the last verdict's until one comes), and is 0 again
+    once the worker has answered."""
+    import time
+
+    with ProcessMonitor(SHIPPED, TALOS) as worker:
+        for k in range(100):
+            worker.update(_standing_input(k, {}), k * 0.001)
+            time.sleep(0.001)
+        assert worker.pending_age_s < 0.03
+        os.kill(worker._process.pid, signal.SIGSTOP)  # type: ignore[arg-type]
+        try:
+            ages = []
+            for k in range(100, 200):
+                worker.update(_standing_input(k, {}), k * 0.001)
+                ages.append(worker.pending_age_s)
+        finally:
+            os.kill(worker._process.pid, signal.SIGCONT)  # type: ignore[arg-type]
+        assert ages == sorted(ages) and ages[-1] >= 0.07  # the oldest posted by 0.125 s, still waiting at 0.199
+        assert worker.verdict_age_s is not None and worker.verdict_age_s < 0.03
+        time.sleep(0.2)
+        worker.update(_standing_input(200, {}), 0.2)
+        worker.update(_standing_input(201, {}), 0.201)
+        assert worker.pending_age_s < 0.03
