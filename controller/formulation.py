@@ -116,6 +116,7 @@ class Formulation:
         for constraint in self.constraints:
             constraint.check_model(self.nv)
         self._check_parts(self._contacts, self._tasks)
+        self._check_names(self._contacts, self._tasks)
         self._build()
 
     # -- the contact set ------------------------------------------------------------------
@@ -220,7 +221,8 @@ class Formulation:
         raise InvalidConfigError(f"no active task {name!r}", "task")
 
     def _check_parts(self, contacts: Sequence[SoleContact], tasks: Sequence[Task]) -> None:
-        """Each part a Task or SoleContact with a unique name, and every frame it names one of the model's."""
+        """Each part a Task or SoleContact, and every frame it names one of the model's (the names:
+        :meth:`_check_names`, on the whole set)."""
         for kind, parts, cls in (("contact", contacts, SoleContact), ("task", tasks, Task)):
             for part in parts:
                 if not isinstance(part, cls):
@@ -240,7 +242,6 @@ class Formulation:
                         f"got shape {np.shape(q_ref)}",
                         "q_ref",
                     )
-        self._check_names(contacts, tasks)
 
     def _check_names(self, contacts: Sequence[SoleContact], tasks: Sequence[Task]) -> None:
         """The names of the constraints, ``contacts`` and ``tasks`` unique (the parts checked by
@@ -303,11 +304,11 @@ class Formulation:
         tick of that part set left them (every tick's entries are written by :meth:`update`), the
         parts' constant entries and the Hessian's weights written again (a weight set since, or a
         part's constants, are the part's now). False when none is kept."""
-        parts = (*self._contacts, *self._tasks)
-        kept = self._kept.pop(tuple(map(id, parts)), None)
+        key = tuple(map(id, (*self._contacts, *self._tasks)))
+        kept = self._kept.pop(key, None)
         if kept is None:
             return False
-        self._kept[tuple(map(id, parts))] = kept  # the most recent again
+        self._kept[key] = kept  # the most recent again
         for name, value in kept[1].items():
             setattr(self, name, value)
         for contact in self._contacts:

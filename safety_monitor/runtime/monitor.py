@@ -46,7 +46,6 @@ from safety_monitor.runtime.verdict import (
     MonitorStatus,
     check_monitor_arguments,
     check_spec_for_model,
-    missed_reason,
 )
 
 __all__ = ["FallAlarm", "FallMonitor", "HeldStateWatch", "MonitorConfig", "MonitorStatus", "SampleGrid"]
@@ -519,8 +518,7 @@ class FallMonitor(MonitorFrontEnd):
             if (failed := self._guarded(sample, t)) is not None:
                 return failed
         if unexplained:  # after the sample: its status is DEGRADED (or ALARM), whatever the window says
-            self._degrade(missed_reason(skipped, self.period_s, t), t)
-            self._degraded_since_sample = False
+            self._degrade_missed(skipped, self.period_s, t)
         return self.status
 
     def _guarded(self, work: Callable[[], object], time_s: float) -> MonitorStatus | None:

@@ -83,7 +83,6 @@ from safety_monitor.runtime.verdict import (
     Verdict,
     check_monitor_arguments,
     check_spec_for_model,
-    missed_reason,
 )
 
 _RESULT = Verdict.SIZE
@@ -676,8 +675,7 @@ class ProcessMonitor(MonitorFrontEnd):
         self._in_flight.append((seq, tick.time_s))
         self.samples += 1
         if self._hole_unexplained(skipped):  # as the thread degrades it
-            self._degrade(missed_reason(skipped, self.period_s, tick.time_s), tick.time_s)
-            self._degraded_since_sample = False
+            self._degrade_missed(skipped, self.period_s, tick.time_s)
 
     def update(self, state: RobotState | Mapping[str, object], time_s: float | None = None) -> MonitorStatus:
         """Take one state outside a control loop, as :meth:`FallMonitor.update` does: a

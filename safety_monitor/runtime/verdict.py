@@ -294,6 +294,12 @@ class MonitorFrontEnd:
         self._degraded_since_sample = False
         return unexplained
 
+    def _degrade_missed(self, skipped: int, period_s: float, time_s: float) -> None:
+        """The sample at ``time_s`` DEGRADED for the ``skipped`` grid points before it (an
+        unexplained hole: :meth:`_hole_unexplained`); the next sample's count starts after it."""
+        self._degrade(missed_reason(skipped, period_s, time_s), time_s)
+        self._degraded_since_sample = False
+
     def _degrade(self, reason: str, time_s: float) -> MonitorStatus:
         self._degraded_since_sample = True
         self.degraded[reason.split(":")[0]] += 1
